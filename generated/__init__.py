@@ -1,0 +1,1 @@
+"""Code emitted by ``make derive`` (derive/). Do not edit by hand."""

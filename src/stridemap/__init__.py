@@ -1,0 +1,1 @@
+"""stridemap: exact return maps of legged-locomotion templates."""

@@ -1,0 +1,73 @@
+"""Compiled evaluation: CasADi Functions code-generated to C and loaded back.
+
+``compile_function`` writes C for a set of Functions (``casadi.CodeGenerator``),
+builds a shared library with the system C compiler and loads it with
+``casadi.external``. Libraries are cached under ``$STRIDEMAP_CACHE`` (default
+``~/.cache/stridemap``), keyed by a hash of the serialised Functions, so a
+library is built once per machine and model version. Without a compiler the
+interpreted Functions are used (``compiler_available()`` tells which).
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import casadi as ca
+
+__all__ = ["compile_functions", "compiler_available", "cache_dir"]
+
+
+def cache_dir() -> Path:
+    root = os.environ.get("STRIDEMAP_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "stridemap")
+    return Path(root)
+
+
+def _compiler() -> str | None:
+    for cc in (os.environ.get("CC"), "gcc", "cc", "clang"):
+        if cc and shutil.which(cc):
+            return cc
+    return None
+
+
+def compiler_available() -> bool:
+    return _compiler() is not None
+
+
+def compile_functions(name: str, functions, *, flags=("-O3",)) -> dict[str, ca.Function]:
+    """Compile ``functions`` into one cached shared library; return the loaded Functions.
+
+    Raises ``RuntimeError`` if no C compiler is found or compilation fails.
+    """
+    cc = _compiler()
+    if cc is None:
+        raise RuntimeError("no C compiler found (set CC or install gcc) for compiled evaluation")
+    h = hashlib.sha256()
+    h.update(ca.__version__.encode())
+    h.update(" ".join(flags).encode())
+    for f in functions:
+        h.update(f.serialize().encode())
+    key = h.hexdigest()[:16]
+    out = cache_dir() / f"{name}_{key}.so"
+    if not out.exists():
+        out.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory() as tmp:
+            cfile = f"{name}_{key}.c"
+            cg = ca.CodeGenerator(cfile, {"with_header": False})
+            for f in functions:
+                cg.add(f)
+            cg.generate(tmp + os.sep)
+            so_tmp = Path(tmp) / "lib.so"
+            cmd = [cc, *flags, "-fPIC", "-shared", str(Path(tmp) / cfile), "-o", str(so_tmp), "-lm"]
+            res = subprocess.run(cmd, capture_output=True, text=True)
+            if res.returncode != 0:
+                raise RuntimeError(f"compiling {name} failed: {res.stderr[-2000:]}")
+            # atomic publish: concurrent processes may compile the same key
+            fd, part = tempfile.mkstemp(dir=out.parent, suffix=".part")
+            os.close(fd)
+            shutil.copyfile(so_tmp, part)
+            os.replace(part, out)
+    return {f.name(): ca.external(f.name(), str(out)) for f in functions}

@@ -1,0 +1,88 @@
+"""Errors raised when a stride leaves the assumed hybrid behaviour.
+
+Every failure of a stride is a :class:`StrideError` that names what happened, when
+(seconds after the start apex) and which events had already occurred, so that
+a caller sees the realised phase sequence instead of a silent wrong number.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+__all__ = [
+    "StrideError",
+    "ToeStubError",
+    "NoTouchdownError",
+    "NoLiftoffError",
+    "NoApexError",
+    "GroundContactError",
+    "ExtraTouchdownError",
+    "NonFiniteStateError",
+    "NoConvergenceError",
+]
+
+
+class StrideError(RuntimeError):
+    """A stride that did not complete the gait's event table.
+
+    Attributes
+    ----------
+    time:
+        Time of the failure [s] after the start apex (``None`` if not timed).
+    events:
+        The events seen before the failure, as ``(name, time)`` pairs in order.
+    """
+
+    def __init__(self, message: str, *, time: float | None = None, events=()):
+        self.time = time
+        self.events = tuple(events)
+        seq = " -> ".join(f"{n}@{t:.6g}s" for n, t in self.events) or "none"
+        when = f" at t={time:.6g} s" if time is not None else ""
+        super().__init__(f"{message}{when} (events so far: {seq})")
+
+
+class ToeStubError(StrideError):
+    """A hip is already at or below its touchdown height at the start apex."""
+
+
+class NoTouchdownError(StrideError):
+    """A leg never reached its touchdown height within the time limit."""
+
+
+class NoLiftoffError(StrideError):
+    """A leg in stance never returned to its rest length within the time limit."""
+
+
+class NoApexError(StrideError):
+    """Both legs lifted off but no apex (vertical velocity crossing zero downward) came."""
+
+
+class GroundContactError(StrideError):
+    """The body (a hip) reached the ground."""
+
+
+class ExtraTouchdownError(StrideError):
+    """A leg would touch down a second time before the apex: more events than the gait table allows."""
+
+
+class NonFiniteStateError(StrideError):
+    """The integration produced a NaN or an infinite value."""
+
+
+@dataclass
+class NoConvergenceError(RuntimeError):
+    """A Newton or continuation solve that did not converge.
+
+    Carries the iteration count, the residual history, the last iterate and why.
+    """
+
+    reason: str
+    iterations: int = 0
+    residuals: list = field(default_factory=list)
+    last: object = None
+
+    def __post_init__(self):
+        hist = ", ".join(f"{r:.3g}" for r in self.residuals[-8:])
+        super().__init__(
+            f"no convergence after {self.iterations} iterations: {self.reason}"
+            f" (residual history: [{hist}]; last iterate: {self.last})"
+        )

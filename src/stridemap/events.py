@@ -1,0 +1,180 @@
+"""The stride as one hybrid ODE: leg modes, event indicators and transitions.
+
+Each leg carries its own mode (0: flight before touchdown, 1: stance, 2: flight
+after lift-off), so the phase at any instant is looked up from the contact
+pattern in the gait table and *any* order of events the dynamics produce is
+followed. The events (Section 2.5.5) are zero-crossings, positive → negative, of
+
+* touchdown of leg i (mode 0):  y_hip,i − l0 cos γ_i^td      (Eqs. 2.10, 2.48a-b)
+* lift-off of leg i (mode 1):   l0 − l_i                     (Eqs. 2.11, 2.48c-d)
+* apex (all legs in mode 2):    ẏ                            (Eq. 3.15)
+* ground contact (fault):       y_hip,i
+
+An inactive indicator is held at +1. Transitions switch the leg mode, place the
+toe at touchdown (x_toe = x_hip + l0 sin γ^td), and record event times and
+lift-off angles in states that are constant between events; the apex freezes
+the dynamics, so the state at the end of the integration horizon is the apex
+state. With massless legs there is no velocity jump at any event (Section 3.4.1);
+the event-time (saltation) terms of the Jacobian come from CasADi's event
+sensitivities.
+
+Example
+-------
+>>> from stridemap.model import get_model
+>>> from stridemap.events import HybridSystem
+>>> hs = HybridSystem(get_model("slip"))
+>>> [e.name for e in hs.events]
+['touchdown', 'liftoff', 'apex', 'ground']
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+
+from .gait import APEX
+from .model import Model
+
+__all__ = ["EventSpec", "HybridSystem", "FAULT_NONE", "FAULT_DESCENDING"]
+
+FAULT_NONE = 0
+#: The last lift-off happened with ẏ < 0: no apex can follow.
+FAULT_DESCENDING = -1
+# Ground contact of leg i's hip has fault code i + 1.
+
+
+@dataclass(frozen=True)
+class EventSpec:
+    """One zero-crossing event: its name, kind and leg (``None`` for apex)."""
+
+    name: str
+    kind: str
+    leg: int | None
+
+
+class HybridSystem:
+    """Hybrid ODE of one apex-to-apex stride of ``model``.
+
+    State layout (``self.index``): q, q̇ (Cartesian), per leg mode, toe x,
+    touchdown time, lift-off time, lift-off angle; then clock, done, apex time,
+    fault code, fault time. Parameters: the touchdown angles, then the model
+    parameter vector (``Model.param_vector``).
+    """
+
+    def __init__(self, model: Model):
+        self.model = model
+        nq, nl = model.nq, model.nlegs
+        names = [f"q{i}" for i in range(nq)] + [f"qd{i}" for i in range(nq)]
+        for i in range(nl):
+            names += [f"mode{i}", f"toe{i}", f"t_td{i}", f"t_lo{i}", f"gamma_lo{i}"]
+        names += ["clock", "done", "t_apex", "fault", "t_fault"]
+        self.state_names = tuple(names)
+        self.index = {n: k for k, n in enumerate(names)}
+        self.nz = len(names)
+        self.np = nl + model.n_param_vector
+        ev = []
+        for i in range(nl):
+            ev.append(EventSpec(model.gait.event_name(i, "touchdown"), "touchdown", i))
+            ev.append(EventSpec(model.gait.event_name(i, "liftoff"), "liftoff", i))
+        ev.append(EventSpec(APEX, "apex", None))
+        for i in range(nl):
+            ev.append(EventSpec(model.gait.event_name(i, "ground") if model.gait.legs[i] else "ground",
+                                "ground", i))
+        self.events = tuple(ev)
+        self._build()
+
+    # -- helpers ----------------------------------------------------------------------
+    def _s(self, Z, name):
+        return Z[self.index[name]]
+
+    def _parts(self, Z, P):
+        m, nq, nl = self.model, self.model.nq, self.model.nlegs
+        q = Z[0:nq]
+        qd = Z[nq:2 * nq]
+        modes = [self._s(Z, f"mode{i}") for i in range(nl)]
+        toe = ca.vertcat(*[self._s(Z, f"toe{i}") for i in range(nl)])
+        gam = [P[i] for i in range(nl)]
+        pv = P[nl:]
+        return q, qd, modes, toe, gam, pv
+
+    def initial_state(self, x):
+        """Hybrid state at the start apex ``x`` (apex coordinates of the model)."""
+        z = [0] * self.nz
+        for k, v in enumerate(self.model.apex_to_qqd(x)):
+            z[k] = v
+        for i in range(self.model.nlegs):
+            for n in ("t_td", "t_lo"):
+                z[self.index[f"{n}{i}"]] = -1
+        z[self.index["t_apex"]] = -1
+        z[self.index["t_fault"]] = -1
+        return z
+
+    def _build(self):
+        model, nq, nl = self.model, self.model.nq, self.model.nlegs
+        Z = ca.SX.sym("z", self.nz)
+        P = ca.SX.sym("p", self.np)
+        q, qd, modes, toe, gam, pv = self._parts(Z, P)
+        done = self._s(Z, "done")
+        live = 1 - done
+        contact = [md == 1 for md in modes]
+        qdd = model.accelerations(q, qd, toe, contact, pv)
+        ode = ca.SX.zeros(self.nz)
+        ode[0:nq] = live * qd
+        ode[nq:2 * nq] = live * qdd
+        ode[self.index["clock"]] = live
+        one = ca.SX(1)
+        all_off = 1
+        for md in modes:
+            all_off = ca.logic_and(all_off, md == 2)
+        zero = []
+        for e in self.events:
+            i = e.leg
+            if e.kind == "touchdown":
+                g = model.touchdown_indicator(i, q, pv, gam[i])
+                zero.append(ca.if_else(ca.logic_and(modes[i] == 0, done == 0), g, one))
+            elif e.kind == "liftoff":
+                g = model.liftoff_indicator(i, q, toe, pv)
+                zero.append(ca.if_else(ca.logic_and(modes[i] == 1, done == 0), g, one))
+            elif e.kind == "apex":
+                zero.append(ca.if_else(ca.logic_and(all_off, done == 0), qd[1], one))
+            else:  # ground
+                zero.append(ca.if_else(done == 0, model.hip(i, q, pv)[1], one))
+        self.dae = {"x": Z, "p": P, "ode": ode, "zero": ca.vertcat(*zero)}
+
+        # transition
+        k = ca.SX.sym("index")
+        t = ca.SX.sym("t")
+        clock = self._s(Z, "clock")
+        post = ca.SX(Z)
+        for n_e, e in enumerate(self.events):
+            new = ca.SX(Z)
+            i = e.leg
+            if e.kind == "touchdown":
+                hx, _ = model.hip(i, q, pv)
+                new[self.index[f"mode{i}"]] = 1
+                new[self.index[f"toe{i}"]] = hx + model.param(pv, "l0") * ca.sin(gam[i])
+                new[self.index[f"t_td{i}"]] = clock
+            elif e.kind == "liftoff":
+                _, g_now, _, _ = model.leg(i, q, qd, toe, pv)
+                new[self.index[f"mode{i}"]] = 2
+                new[self.index[f"t_lo{i}"]] = clock
+                new[self.index[f"gamma_lo{i}"]] = g_now
+                others_off = 1
+                for j in range(nl):
+                    if j != i:
+                        others_off = ca.logic_and(others_off, modes[j] == 2)
+                descending = ca.logic_and(others_off, qd[1] < 0)
+                new[self.index["done"]] = ca.if_else(descending, 1, done)
+                new[self.index["fault"]] = ca.if_else(descending, FAULT_DESCENDING, self._s(Z, "fault"))
+                new[self.index["t_fault"]] = ca.if_else(descending, clock, self._s(Z, "t_fault"))
+            elif e.kind == "apex":
+                new[self.index["done"]] = 1
+                new[self.index["t_apex"]] = clock
+            else:
+                new[self.index["done"]] = 1
+                new[self.index["fault"]] = i + 1
+                new[self.index["t_fault"]] = clock
+            post = ca.if_else(k == n_e, new, post)
+        empty = ca.SX(0, 1)
+        self.transition = ca.Function("transition", [k, t, Z, empty, P, empty], [post, empty],
+                                      ca.event_in(), ca.event_out())

@@ -1,0 +1,128 @@
+"""Gaits as data: the legs, the phase of every contact pattern and the event table.
+
+A gait is not a chain of if-statements: the return map tracks each leg's contact
+state independently (``flight → stance → flight``) and looks the active phase
+up in :attr:`Gait.phases`. Whatever order of events the dynamics produce is
+recorded; :attr:`Gait.sequences` only *names* the known orders (Fig. 2.4 and
+the mid-stride-flight bound).
+
+Example
+-------
+>>> from stridemap.gait import SCOUT2_BOUND
+>>> SCOUT2_BOUND.phase_of((1, 0))
+'back_stance'
+>>> SCOUT2_BOUND.classify(("back_touchdown", "front_touchdown", "back_liftoff",
+...                        "front_liftoff", "apex"))
+'double_stance'
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Mapping
+
+__all__ = ["Gait", "SLIP_HOP", "SCOUT2_BOUND", "APEX"]
+
+APEX = "apex"
+
+
+@dataclass(frozen=True)
+class Gait:
+    """Legs, phases and event table of a gait.
+
+    Attributes
+    ----------
+    name: gait name.
+    legs: leg names in model order (``("",)`` for a single unnamed leg).
+    phases: contact pattern (one 0/1 flag per leg) → phase name (Section 2.2).
+    sequences: label → ordered event names of the known apex-to-apex strides.
+    """
+
+    name: str
+    legs: tuple[str, ...]
+    phases: Mapping[tuple[int, ...], str]
+    sequences: Mapping[str, tuple[str, ...]]
+
+    def __post_init__(self):
+        object.__setattr__(self, "phases", MappingProxyType(dict(self.phases)))
+        object.__setattr__(self, "sequences", MappingProxyType(dict(self.sequences)))
+        n = len(self.legs)
+        for pattern in self.phases:
+            if len(pattern) != n or any(c not in (0, 1) for c in pattern):
+                raise ValueError(f"contact pattern {pattern} does not match legs {self.legs}")
+        if len(self.phases) != 2 ** n:
+            raise ValueError(f"gait {self.name!r} must name a phase for all {2 ** n} contact patterns")
+        names = set(self.event_names())
+        for label, seq in self.sequences.items():
+            if set(seq) != names or len(seq) != len(names) or seq[-1] != APEX:
+                raise ValueError(f"sequence {label!r} must contain each event once and end with apex")
+
+    def event_name(self, leg: int, kind: str) -> str:
+        """``back_touchdown`` etc.; ``touchdown`` for an unnamed single leg."""
+        prefix = self.legs[leg]
+        return f"{prefix}_{kind}" if prefix else kind
+
+    def event_names(self) -> tuple[str, ...]:
+        """All events of one stride: each leg's touchdown and lift-off, then apex."""
+        out = []
+        for i in range(len(self.legs)):
+            out += [self.event_name(i, "touchdown"), self.event_name(i, "liftoff")]
+        return tuple(out) + (APEX,)
+
+    def phase_of(self, contact: tuple[int, ...]) -> str:
+        try:
+            return self.phases[tuple(int(c) for c in contact)]
+        except KeyError:
+            raise ValueError(f"no phase for contact pattern {contact}; valid: {list(self.phases)}") from None
+
+    def classify(self, sequence) -> str | None:
+        """Label of a realised event sequence, or ``None`` if it is not a named one."""
+        seq = tuple(sequence)
+        for label, known in self.sequences.items():
+            if known == seq:
+                return label
+        return None
+
+    def phase_sequence(self, sequence) -> tuple[str, ...]:
+        """The phases visited by an event sequence, starting in flight at the apex."""
+        contact = [0] * len(self.legs)
+        phases = [self.phase_of(contact)]
+        for ev in sequence:
+            if ev == APEX:
+                break
+            for i in range(len(self.legs)):
+                if ev == self.event_name(i, "touchdown"):
+                    contact[i] = 1
+                elif ev == self.event_name(i, "liftoff"):
+                    contact[i] = 0
+            phases.append(self.phase_of(contact))
+        return tuple(phases)
+
+
+#: SLIP running (Fig. 2.5): flight → touchdown → stance → lift-off → flight → apex.
+SLIP_HOP = Gait(
+    name="slip_hop",
+    legs=("",),
+    phases={(0,): "flight", (1,): "stance"},
+    sequences={"hop": ("touchdown", "liftoff", APEX)},
+)
+
+#: Scout II bounding (Fig. 2.4) and the bound with a mid-stride double flight.
+SCOUT2_BOUND = Gait(
+    name="bound",
+    legs=("back", "front"),
+    phases={
+        (0, 0): "double_flight",
+        (1, 0): "back_stance",
+        (1, 1): "double_stance",
+        (0, 1): "front_stance",
+    },
+    sequences={
+        "double_stance": ("back_touchdown", "front_touchdown", "back_liftoff", "front_liftoff", APEX),
+        "mid_flight": ("back_touchdown", "back_liftoff", "front_touchdown", "front_liftoff", APEX),
+        "front_first": ("front_touchdown", "back_touchdown", "front_liftoff", "back_liftoff", APEX),
+        "front_first_mid_flight": ("front_touchdown", "front_liftoff", "back_touchdown", "back_liftoff", APEX),
+        "front_first_back_last": ("front_touchdown", "back_touchdown", "back_liftoff", "front_liftoff", APEX),
+        "back_first_back_last": ("back_touchdown", "front_touchdown", "front_liftoff", "back_liftoff", APEX),
+    },
+)

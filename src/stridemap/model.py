@@ -1,0 +1,175 @@
+"""Models: the generated equations of motion of each phase, joined by contact flags.
+
+A :class:`Model` binds a generated module (``generated/<name>.py``, written by
+``make derive``) to its gait table, its parameter dataclass and the apex
+coordinates of its return map. It builds CasADi expressions of
+
+* the Cartesian accelerations of the active phase, Eq. (3.14):
+  q̈ = M⁻¹ (E τ − V − F_u q̇ − F_el − G), selected by the legs' contact flags;
+* each leg's length and angle (Eqs. 2.31, 2.36, 2.45) and hip height;
+* the event indicators of Eqs. (2.10), (2.11), (2.48): touchdown
+  ``y_hip − l0 cos γ_td``, lift-off ``l0 − l`` and apex ``ẏ``;
+* the total energy.
+
+Example
+-------
+>>> from stridemap.model import get_model
+>>> get_model("scout2").state_names
+('y', 'theta', 'xdot', 'thetadot')
+"""
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+from functools import cached_property
+
+import casadi as ca
+
+from .gait import SCOUT2_BOUND, SLIP_HOP, Gait
+from .params import Scout2Params, SlipParams
+
+__all__ = ["Model", "get_model", "MODELS"]
+
+
+@dataclass(frozen=True)
+class Model:
+    """A legged template: generated equations + gait table + apex coordinates.
+
+    Attributes
+    ----------
+    name: model name (``slip`` or ``scout2``).
+    gait: the gait table (legs, phases, named sequences).
+    params_type: parameter dataclass.
+    state_names: apex state of the return map, in thesis order (Eq. 3.19).
+    apex_index: where each apex state sits in the stacked vector ``[q; q̇]``.
+    leg_suffix: suffix of the generated leg functions (``_back`` → ``leg_back``).
+    hip_functions: generated hip-position function per leg (None: the hip is the point mass).
+    """
+
+    name: str
+    gait: Gait
+    params_type: type
+    state_names: tuple[str, ...]
+    apex_index: tuple[int, ...]
+    leg_suffix: tuple[str, ...]
+    hip_functions: tuple[str | None, ...]
+
+    @cached_property
+    def generated(self):
+        """The generated module ``stridemap._generated.<name>``."""
+        return importlib.import_module(f"stridemap._generated.{self.name}")
+
+    @property
+    def nq(self) -> int:
+        return len(self.generated.PHASES[self.gait.phase_of((0,) * self.nlegs)]["cartesian"])
+
+    @property
+    def nlegs(self) -> int:
+        return len(self.gait.legs)
+
+    @property
+    def input_names(self) -> tuple[str, ...]:
+        """Map inputs: the touchdown angle of each leg [rad]."""
+        return tuple(self.gait.event_name(i, "touchdown") + "_angle" for i in range(self.nlegs))
+
+    def default_params(self):
+        return self.params_type()
+
+    def param_vector(self, params) -> list[float]:
+        """Model parameters then inputs (torques), in the generated code's order."""
+        if not isinstance(params, self.params_type):
+            raise ValueError(f"model {self.name!r} needs {self.params_type.__name__}, got {type(params).__name__}")
+        return params.vector(self.generated.PARAMS) + params.vector(self.generated.INPUTS)
+
+    @property
+    def n_param_vector(self) -> int:
+        return len(self.generated.PARAMS) + len(self.generated.INPUTS)
+
+    def split_param_vector(self, pv):
+        n = len(self.generated.PARAMS)
+        return pv[:n], pv[n:]
+
+    def param(self, pv, name):
+        """Entry ``name`` of a model parameter vector (symbolic or numeric)."""
+        return pv[self.generated.PARAMS.index(name)]
+
+    # -- dynamics -------------------------------------------------------------------
+    def phase_function(self, phase: str, coords: str = "cartesian"):
+        try:
+            return self.generated.REGISTRY[(phase, coords)]
+        except KeyError:
+            valid = sorted(f"{p}/{c}" for p, c in self.generated.REGISTRY)
+            raise ValueError(f"model {self.name!r} has no phase {phase!r} in {coords!r} coordinates; "
+                             f"valid: {', '.join(valid)}") from None
+
+    def accelerations(self, q, qd, toe, contact, pv):
+        """q̈ of the phase selected by the symbolic 0/1 ``contact`` flags (Eq. 3.14)."""
+        p, tau = self.split_param_vector(pv)
+        out = None
+        for pattern, phase in sorted(self.gait.phases.items()):
+            qdd = self.phase_function(phase)(q, qd, toe, p, tau)["qdd"]
+            if out is None:
+                out = qdd
+                continue
+            cond = 1
+            for c, flag in zip(contact, pattern):
+                cond = ca.logic_and(cond, c == flag)
+            out = ca.if_else(cond, qdd, out)
+        return out
+
+    def energy(self, q, qd, toe, contact_pattern, pv):
+        """Total energy in the phase of a fixed (numeric) contact pattern."""
+        p, tau = self.split_param_vector(pv)
+        phase = self.gait.phase_of(contact_pattern)
+        return self.phase_function(phase)(q, qd, toe, p, tau)["energy"]
+
+    # -- legs and events ------------------------------------------------------------
+    def leg(self, i, q, qd, toe, pv):
+        """(l, γ, l̇, γ̇) of leg i (Eqs. 2.31-2.32, 2.36, 2.45-2.46)."""
+        p, _ = self.split_param_vector(pv)
+        return getattr(self.generated, "leg" + self.leg_suffix[i])(q, qd, toe, p)
+
+    def hip(self, i, q, pv):
+        """Hip position (x, y) of leg i."""
+        fn = self.hip_functions[i]
+        if fn is None:
+            return q[0], q[1]
+        p, _ = self.split_param_vector(pv)
+        return getattr(self.generated, fn)(q, p)
+
+    def touchdown_indicator(self, i, q, pv, gamma):
+        """Hip height minus l0 cos γ_td, Eqs. (2.10), (2.48a-b): > 0 before touchdown."""
+        p, _ = self.split_param_vector(pv)
+        return getattr(self.generated, "touchdown" + self.leg_suffix[i])(q, p, gamma)
+
+    def liftoff_indicator(self, i, q, toe, pv):
+        """l0 − l, Eqs. (2.11), (2.48c-d): > 0 while the leg is compressed."""
+        p, _ = self.split_param_vector(pv)
+        return getattr(self.generated, "liftoff" + self.leg_suffix[i])(q, toe, p)
+
+    def apex_to_qqd(self, x):
+        """Apex state → (q, q̇) with x = 0 and ẏ = 0."""
+        full = [0] * (2 * self.nq)
+        for k, idx in enumerate(self.apex_index):
+            full[idx] = x[k]
+        return full
+
+
+MODELS = {
+    "slip": Model(
+        name="slip", gait=SLIP_HOP, params_type=SlipParams,
+        state_names=("y", "xdot"), apex_index=(1, 2),
+        leg_suffix=("",), hip_functions=(None,)),
+    "scout2": Model(
+        name="scout2", gait=SCOUT2_BOUND, params_type=Scout2Params,
+        state_names=("y", "theta", "xdot", "thetadot"), apex_index=(1, 2, 3, 5),
+        leg_suffix=("_back", "_front"), hip_functions=("hip_back", "hip_front")),
+}
+
+
+def get_model(name: str) -> Model:
+    """The model called ``name`` (``slip`` or ``scout2``)."""
+    try:
+        return MODELS[name]
+    except KeyError:
+        raise ValueError(f"unknown model {name!r}; valid models: {', '.join(MODELS)}") from None

@@ -1,0 +1,382 @@
+"""The apex-to-apex return map P(x, u) with exact Jacobians A = ∂P/∂x, B = ∂P/∂u.
+
+One CasADi ``erk`` integrator (adaptive Runge-Kutta 5(4)) integrates the hybrid
+ODE of :mod:`stridemap.events` from one apex to the next (Section 3.4.1,
+Eqs. 3.15-3.19). Its forward sensitivities are the exact derivatives of the
+discrete solution *including the event times* (the saltation terms), so A and
+B (Eq. 4.8) come from algorithmic differentiation, never finite differences.
+
+Example
+-------
+>>> import numpy as np
+>>> from stridemap import ReturnMap
+>>> P = ReturnMap("slip", compiled=False)
+>>> s = P.evaluate([1.0, 7.0], [np.deg2rad(28.0)])
+>>> s.sequence
+('touchdown', 'liftoff', 'apex')
+>>> s.A.shape, s.B.shape
+((2, 2), (2, 1))
+"""
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from . import compiled as _compiled
+from .errors import (GroundContactError, NoApexError, NoLiftoffError, NonFiniteStateError,
+                     NoTouchdownError, ToeStubError)
+from .events import FAULT_DESCENDING, HybridSystem
+from .gait import APEX
+from .model import Model, get_model
+
+__all__ = ["ReturnMap", "Stride", "Trajectory"]
+
+DEFAULT_TOL = 1e-12
+DEFAULT_T_MAX = {"slip": 4.0, "scout2": 2.0}
+
+
+@dataclass(frozen=True)
+class Stride:
+    """One evaluated stride (apex n → apex n+1).
+
+    Attributes
+    ----------
+    state, touchdown: the start apex x_n and the touchdown angles u_n [SI, rad].
+    next: the next apex x_{n+1} = P(x_n, u_n), Eq. (3.19).
+    liftoff: lift-off angle of each leg [rad] (Eq. 4.3).
+    x_advance: forward distance travelled [m]; stride_time: time to the next apex [s].
+    event_times: event name → time [s] after the start apex.
+    sequence: the realised event order; label: its name in the gait table (or None).
+    phases: the phases visited.
+    energy_start, energy_end [J]; energy_drift: (E_end − E_start)/E_start.
+    A, B: ∂P/∂x, ∂P/∂u (Eq. 4.8) when requested; dliftoff_dx, dliftoff_du likewise;
+    dtimes_dx/du: Jacobians of [x_advance, stride_time] rows.
+    """
+
+    model: str
+    state: np.ndarray
+    touchdown: np.ndarray
+    next: np.ndarray
+    liftoff: np.ndarray
+    x_advance: float
+    stride_time: float
+    event_times: dict
+    sequence: tuple
+    label: str | None
+    phases: tuple
+    energy_start: float
+    energy_end: float
+    energy_drift: float
+    A: np.ndarray | None = None
+    B: np.ndarray | None = None
+    dliftoff_dx: np.ndarray | None = None
+    dliftoff_du: np.ndarray | None = None
+    dtimes_dx: np.ndarray | None = field(default=None, repr=False)
+    dtimes_du: np.ndarray | None = field(default=None, repr=False)
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Dense samples of one stride: time, (q, q̇) rows, per-leg length/angle/contact."""
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    leg_length: np.ndarray
+    leg_angle: np.ndarray
+    contact: np.ndarray
+    toe: np.ndarray
+    stride: Stride
+
+
+class _Layout:
+    """Where the outputs of the stride Function live (continuous block Y, discrete D)."""
+
+    def __init__(self, model: Model):
+        nx, nl = len(model.state_names), model.nlegs
+        self.nx, self.nl = nx, nl
+        k = 0
+        self.next = slice(k, k + nx); k += nx
+        self.x_advance = k; k += 1
+        self.stride_time = k; k += 1
+        self.times = slice(k, k + 2 * nl + 1); k += 2 * nl + 1
+        self.liftoff = slice(k, k + nl); k += nl
+        self.energy = slice(k, k + 2); k += 2
+        self.ny = k
+
+
+@lru_cache(maxsize=None)
+def _functions(model_name: str, tol: float, t_max: float):
+    """Build (once per process) the stride Functions of a model."""
+    model = get_model(model_name)
+    hs = HybridSystem(model)
+    lay = _Layout(model)
+    opts = {
+        "transition": hs.transition,
+        "max_event_iter": 50,
+        "event_tol": 1e-14,
+        "abstol": tol,
+        "reltol": tol,
+        "max_events": 4 * len(hs.events),
+        "max_num_steps": 200000,
+    }
+    F = ca.integrator("stride_ode", "erk", hs.dae, 0.0, t_max, opts)
+    x = ca.MX.sym("x", lay.nx)
+    u = ca.MX.sym("u", lay.nl)
+    pv = ca.MX.sym("p", model.n_param_vector)
+    z0 = ca.vertcat(*hs.initial_state([x[i] for i in range(lay.nx)]))
+    zf = F(x0=z0, p=ca.vertcat(u, pv))["xf"]
+    I = hs.index
+    nq = model.nq
+    nxt = ca.vertcat(*[zf[j] for j in model.apex_index])
+    times = []
+    for i in range(model.nlegs):
+        times += [zf[I[f"t_td{i}"]], zf[I[f"t_lo{i}"]]]
+    times.append(zf[I["t_apex"]])
+    zero_pattern = (0,) * model.nlegs
+    qs, qds, ps = ca.SX.sym("q", nq), ca.SX.sym("qd", nq), ca.SX.sym("p", model.n_param_vector)
+    efun_sx = ca.Function("energy", [qs, qds, ps],
+                          [model.energy(qs, qds, ca.SX.zeros(model.nlegs), zero_pattern, ps)])
+    efun = lambda z: efun_sx(z[0:nq], z[nq:2 * nq], pv)
+    Y = ca.vertcat(nxt, zf[0], zf[I["clock"]], *times,
+                   *[zf[I[f"gamma_lo{i}"]] for i in range(model.nlegs)],
+                   efun(z0), efun(zf))
+    D = ca.vertcat(*[zf[I[f"mode{i}"]] for i in range(model.nlegs)],
+                   zf[I["done"]], zf[I["fault"]], zf[I["t_fault"]])
+    stride = ca.Function(f"{model_name}_stride", [x, u, pv], [Y, D], ["x", "u", "p"], ["Y", "D"])
+    jac = ca.Function(f"{model_name}_stride_jac", [x, u, pv],
+                      [Y, D, ca.jacobian(Y, x), ca.jacobian(Y, u)],
+                      ["x", "u", "p"], ["Y", "D", "dYdx", "dYdu"])
+    # start-apex checks: touchdown indicators and hip heights
+    us = ca.SX.sym("u", model.nlegs)
+    checks = [model.touchdown_indicator(i, qs, ps, us[i]) for i in range(model.nlegs)]
+    checks += [model.hip(i, qs, ps)[1] for i in range(model.nlegs)]
+    start_q = ca.Function("start_q", [qs, us, ps], [ca.vertcat(*checks)])
+    start = ca.Function(f"{model_name}_start", [x, u, pv], [start_q(z0[0:nq], u, pv)])
+    return hs, lay, stride, jac, start, efun_sx
+
+
+@lru_cache(maxsize=None)
+def _compiled_functions(model_name: str, tol: float, t_max: float):
+    hs, lay, stride, jac, start, _ = _functions(model_name, tol, t_max)
+    fs = _compiled.compile_functions(f"{model_name}_stride", [stride, jac])
+    return fs[stride.name()], fs[jac.name()]
+
+
+class ReturnMap:
+    """Apex-to-apex return map of a model, Eq. (3.17)/(3.19), with exact Jacobians.
+
+    Parameters
+    ----------
+    model: ``"slip"`` or ``"scout2"`` (or a :class:`~stridemap.model.Model`).
+    params: parameter dataclass (defaults: Table 3.1 / Table 2.3, see README).
+    tol: absolute and relative tolerance of the integrator (default 1e-12).
+    t_max: integration horizon [s]; a stride that has not reached its apex by
+        then raises a :class:`~stridemap.errors.StrideError` naming what is missing.
+    compiled: ``"auto"`` (C code when a compiler is present), ``True`` or ``False``.
+
+    State x and input u are in the thesis order: SLIP x = (y, ẋ), u = (γ_td,);
+    Scout II x = (y, θ, ẋ, θ̇) (Eq. 3.19), u = (γ_b^td, γ_f^td). SI units, radians.
+
+    Example
+    -------
+    >>> import numpy as np
+    >>> from stridemap import ReturnMap
+    >>> P = ReturnMap("scout2", compiled=False)
+    >>> s = P.evaluate([0.32, 0.0, 1.42, 2.5], np.deg2rad([16, 12]))
+    >>> s.label
+    'double_stance'
+    """
+
+    def __init__(self, model="scout2", params=None, *, tol: float = DEFAULT_TOL,
+                 t_max: float | None = None, compiled="auto"):
+        self.model = model if isinstance(model, Model) else get_model(model)
+        self.params = self.model.default_params() if params is None else params
+        if not isinstance(self.params, self.model.params_type):
+            raise ValueError(f"params for {self.model.name!r} must be a "
+                             f"{self.model.params_type.__name__}, got {type(self.params).__name__}")
+        if not (isinstance(tol, (int, float)) and 1e-15 <= tol <= 1e-3):
+            raise ValueError(f"tol must be in [1e-15, 1e-3], got {tol!r}")
+        self.tol = float(tol)
+        t_max = DEFAULT_T_MAX[self.model.name] if t_max is None else t_max
+        if not (isinstance(t_max, (int, float)) and 0 < t_max < 1e3):
+            raise ValueError(f"t_max must be a positive time in seconds, got {t_max!r}")
+        self.t_max = float(t_max)
+        self._pv = np.asarray(self.model.param_vector(self.params), float)
+        self.hybrid, self.layout, self._stride_i, self._jac_i, self._start, self._energy = _functions(
+            self.model.name, self.tol, self.t_max)
+        self._stride, self._jac = self._stride_i, self._jac_i
+        self.compiled = False
+        if compiled not in ("auto", True, False):
+            raise ValueError(f"compiled must be 'auto', True or False, got {compiled!r}")
+        if compiled:
+            try:
+                self._stride, self._jac = _compiled_functions(self.model.name, self.tol, self.t_max)
+                self.compiled = True
+            except RuntimeError as exc:
+                if compiled is True:
+                    raise
+                warnings.warn(f"compiled evaluation unavailable, using interpreted CasADi: {exc}")
+        self.n_evaluations = 0
+
+    # -- inputs -----------------------------------------------------------------------
+    @property
+    def nx(self) -> int:
+        return self.layout.nx
+
+    @property
+    def nu(self) -> int:
+        return self.layout.nl
+
+    def _check(self, x, u):
+        names = self.model.state_names
+        x = np.asarray(x, dtype=float).reshape(-1)
+        u = np.asarray(u, dtype=float).reshape(-1)
+        if x.size != len(names):
+            raise ValueError(f"{self.model.name} apex state needs {len(names)} values "
+                             f"({', '.join(names)}), got {x.size}")
+        if u.size != self.nu:
+            raise ValueError(f"{self.model.name} needs {self.nu} touchdown angle(s) "
+                             f"({', '.join(self.model.input_names)}), got {u.size}")
+        for n, v in zip(names, x):
+            if not math.isfinite(v):
+                raise ValueError(f"apex state {n} must be finite, got {v}")
+        for n, v in zip(self.model.input_names, u):
+            if not math.isfinite(v) or abs(v) >= math.pi / 2:
+                raise ValueError(f"{n} must be a finite angle in (-90°, 90°) from the vertical, "
+                                 f"got {math.degrees(v) if math.isfinite(v) else v}°")
+        if x[0] <= 0:
+            raise ValueError(f"apex height y must be > 0 m, got {x[0]}")
+        chk = np.asarray(self._start(x, u, self._pv)).ravel()
+        nl = self.nu
+        for i in range(nl):
+            if chk[nl + i] <= 0:
+                raise ValueError(f"the {self._leg(i)}hip is at or below the ground at the start apex "
+                                 f"(hip height {chk[nl + i]:.4g} m); raise y or reduce |theta|")
+        for i in range(nl):
+            if chk[i] <= 0:
+                raise ToeStubError(
+                    f"toe stub: the {self._leg(i)}hip starts {-chk[i]:.4g} m below its touchdown height "
+                    f"l0 cos(gamma_td) at the apex; raise the apex height or increase "
+                    f"|{self.model.input_names[i]}|", time=0.0)
+        return x, u
+
+    def _leg(self, i):
+        name = self.model.gait.legs[i]
+        return f"{name} " if name else ""
+
+    # -- evaluation ----------------------------------------------------------------------
+    def __call__(self, x, u):
+        """P(x, u): the next apex state (NumPy array)."""
+        return self.evaluate(x, u, jacobian=False).next
+
+    def evaluate(self, x, u, *, jacobian: bool = True) -> Stride:
+        """Evaluate one stride; with ``jacobian`` also A, B and the lift-off Jacobians."""
+        x, u = self._check(x, u)
+        self.n_evaluations += 1
+        if jacobian:
+            Y, D, Jx, Ju = self._jac(x, u, self._pv)
+            Jx, Ju = np.asarray(Jx), np.asarray(Ju)
+        else:
+            Y, D = self._stride(x, u, self._pv)
+        Y, D = np.asarray(Y).ravel(), np.asarray(D).ravel()
+        lay = self.layout
+        events = self._events(Y)
+        self._diagnose(Y, D, events)
+        if jacobian and not (np.all(np.isfinite(Jx)) and np.all(np.isfinite(Ju))):
+            raise NonFiniteStateError("the Jacobian of the stride is not finite", events=events)
+        seq = tuple(n for n, _ in events)
+        E0, E1 = Y[lay.energy]
+        kw = {}
+        if jacobian:
+            kw = dict(A=Jx[lay.next], B=Ju[lay.next], dliftoff_dx=Jx[lay.liftoff], dliftoff_du=Ju[lay.liftoff],
+                      dtimes_dx=Jx[[lay.x_advance, lay.stride_time]], dtimes_du=Ju[[lay.x_advance, lay.stride_time]])
+        return Stride(
+            model=self.model.name, state=x, touchdown=u, next=Y[lay.next].copy(),
+            liftoff=Y[lay.liftoff].copy(), x_advance=float(Y[lay.x_advance]),
+            stride_time=float(Y[lay.stride_time]), event_times=dict(events), sequence=seq,
+            label=self.model.gait.classify(seq), phases=self.model.gait.phase_sequence(seq),
+            energy_start=float(E0), energy_end=float(E1), energy_drift=float((E1 - E0) / E0), **kw)
+
+    def _events(self, Y):
+        names = []
+        for i in range(self.nu):
+            names += [self.model.gait.event_name(i, "touchdown"), self.model.gait.event_name(i, "liftoff")]
+        names.append(APEX)
+        times = Y[self.layout.times]
+        ev = [(n, float(t)) for n, t in zip(names, times) if t >= 0]
+        return sorted(ev, key=lambda e: e[1])
+
+    def _diagnose(self, Y, D, events):
+        nl = self.nu
+        modes, done, fault, t_fault = D[:nl], D[nl], D[nl + 1], D[nl + 2]
+        if not np.all(np.isfinite(Y)) or not np.all(np.isfinite(D)):
+            raise NonFiniteStateError("the integration produced a non-finite state", events=events)
+        if fault > 0:
+            i = int(round(fault)) - 1
+            raise GroundContactError(f"the {self._leg(i)}hip hit the ground", time=float(t_fault),
+                                     events=events)
+        if fault == FAULT_DESCENDING:
+            raise NoApexError("the last lift-off happened while descending (ydot < 0): no apex follows",
+                              time=float(t_fault), events=events)
+        if done != 1:
+            for i in range(nl):
+                if modes[i] == 0:
+                    raise NoTouchdownError(f"the {self._leg(i)}leg did not touch down within "
+                                           f"t_max = {self.t_max} s", time=self.t_max, events=events)
+            for i in range(nl):
+                if modes[i] == 1:
+                    raise NoLiftoffError(f"the {self._leg(i)}leg did not lift off within "
+                                         f"t_max = {self.t_max} s", time=self.t_max, events=events)
+            raise NoApexError(f"no apex within t_max = {self.t_max} s", time=self.t_max, events=events)
+
+    def energy(self, x) -> float:
+        """Total energy at an apex state [J], E = ½mẋ² + ½Iθ̇² + mgy (Eq. 4.9)."""
+        z0 = self.hybrid.initial_state(list(np.asarray(x, float)))
+        nq = self.model.nq
+        return float(self._energy(z0[0:nq], z0[nq:2 * nq], self._pv))
+
+    def iterate(self, x, u, n: int):
+        """Apply the map ``n`` times at fixed u; returns the list of apex states (n + 1 rows)."""
+        out = [np.asarray(x, float)]
+        for _ in range(int(n)):
+            out.append(self(out[-1], u))
+        return np.array(out)
+
+    # -- dense output ------------------------------------------------------------------------
+    def trajectory(self, x, u, n: int = 400) -> Trajectory:
+        """States, leg lengths, angles and contacts sampled over one stride (for plots)."""
+        stride = self.evaluate(x, u, jacobian=False)
+        x, u = stride.state, stride.touchdown
+        hs, model = self.hybrid, self.model
+        grid = list(np.linspace(0.0, stride.stride_time, int(n)))
+        opts = {"transition": hs.transition, "max_event_iter": 50, "event_tol": 1e-14,
+                "abstol": self.tol, "reltol": self.tol, "max_events": 4 * len(hs.events),
+                "max_num_steps": 200000}
+        F = ca.integrator("stride_dense", "erk", hs.dae, 0.0, grid, opts)
+        Zs = np.asarray(F(x0=hs.initial_state(list(x)), p=np.concatenate([u, self._pv]))["xf"])
+        nq, nl = model.nq, model.nlegs
+        z = ca.SX.sym("z", hs.nz)
+        pv = ca.SX.sym("p", model.n_param_vector)
+        toe = ca.vertcat(*[z[hs.index[f"toe{i}"]] for i in range(nl)])
+        legs = [model.leg(i, z[0:nq], z[nq:2 * nq], toe, pv) for i in range(nl)]
+        kin = ca.Function("kin", [z, pv], [ca.vertcat(*[lg[0] for lg in legs]),
+                                            ca.vertcat(*[lg[1] for lg in legs])])
+        L, G = kin.map(Zs.shape[1])(Zs, self._pv)
+        L, G = np.asarray(L).T, np.asarray(G).T
+        modes = np.stack([Zs[hs.index[f"mode{i}"]] for i in range(nl)], axis=1)
+        contact = modes == 1
+        l0 = self.params.l0
+        # legs in flight are at rest length, at the touchdown angle before and lift-off angle after
+        for i in range(nl):
+            L[~contact[:, i], i] = l0
+            G[modes[:, i] == 0, i] = u[i]
+            G[modes[:, i] == 2, i] = stride.liftoff[i]
+        toes = np.stack([Zs[hs.index[f"toe{i}"]] for i in range(nl)], axis=1)
+        return Trajectory(t=np.array(grid), q=Zs[0:nq].T, qd=Zs[nq:2 * nq].T, leg_length=L,
+                          leg_angle=G, contact=contact, toe=toes, stride=stride)

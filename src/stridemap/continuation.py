@@ -1,0 +1,150 @@
+"""Pseudo-arclength continuation of symmetric fixed-point families (Section 4.2).
+
+At fixed apex height y and speed ẋ the symmetric fixed points (Eqs. 4.1-4.4)
+form curves w(s) = (θ, γ_b^td, γ_f^td, θ̇)(s) (Fig. 4.1). Each step predicts
+along the tangent (the null vector of the exact residual Jacobian, from its
+SVD) and corrects with Gauss-Newton on the residuals plus the arclength
+condition tᵀ(w − w_pred) = 0, so folds where θ̇ turns back are passed. The
+step length adapts to the corrector's work. Changes of the event sequence
+(double stance vanishing into a mid-stride flight) and of stability (an
+eigenvalue crossing the unit circle) are reported as branch events.
+
+Example
+-------
+>>> from stridemap import ReturnMap
+>>> from stridemap.continuation import symmetric_family
+>>> fam = symmetric_family(ReturnMap("scout2", compiled=False), 0.35, 3.0,
+...                        thetadot_max=1.0, max_points=4)
+>>> len(fam.points) >= 2
+True
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import NoConvergenceError, StrideError
+from .fixedpoint import FixedPoint, _finish, pronking_guess, symmetric, symmetric_residual
+from .newton import gauss_newton
+from .returnmap import ReturnMap
+
+__all__ = ["Family", "BranchEvent", "symmetric_family"]
+
+
+@dataclass(frozen=True)
+class BranchEvent:
+    """Something that changes between points ``index − 1`` and ``index`` of a family."""
+
+    index: int
+    kind: str  # "sequence" | "stability" | "fold"
+    detail: str
+
+
+@dataclass
+class Family:
+    """A continued family: its points (FixedPoint), the branch events, why it stopped."""
+
+    y: float
+    xdot: float
+    points: list = field(default_factory=list)
+    events: list = field(default_factory=list)
+    stop_reason: str = ""
+    evaluations: int = 0
+
+    @property
+    def thetadot(self):
+        return np.array([p.state[3] for p in self.points])
+
+    @property
+    def touchdown(self):
+        return np.array([p.touchdown for p in self.points])
+
+    @property
+    def energy_range(self):
+        e = [p.energy for p in self.points]
+        return (min(e), max(e)) if e else (np.nan, np.nan)
+
+
+def _residual_w(P, y, xdot, w):
+    th, gb, gf, thd = w
+    r, J3, s = symmetric_residual(P, y, xdot, thd, (th, gb, gf))
+    # derivative with respect to the pitch rate thetadot
+    dthd = np.array([s.A[1, 3], s.A[3, 3] - 1, s.dliftoff_dx[1, 3], s.dliftoff_dx[0, 3]])
+    return r, np.column_stack([J3, dthd]), s
+
+
+def _tangent(J, prev=None):
+    _, _, Vt = np.linalg.svd(J)
+    t = Vt[-1]
+    if prev is not None:
+        if np.dot(t, prev) < 0:
+            t = -t
+    elif t[3] < 0:
+        t = -t
+    return t
+
+
+def symmetric_family(P: ReturnMap, y: float, xdot: float, *, thetadot_start: float = 0.05,
+                     thetadot_max: float = np.radians(300.0), step: float = 0.05, step_min: float = 1e-4,
+                     step_max: float = 0.3, max_points: int = 200, tol: float = 1e-11,
+                     progress=None) -> Family:
+    """Trace the symmetric family at (y, ẋ) from the pronking limit as θ̇ varies.
+
+    Stops after ``max_points``, when θ̇ leaves [0, ``thetadot_max``] or when the
+    step falls below ``step_min`` (the branch leaves the admissible region).
+    ``progress``: optional callable taking the number of points so far.
+    """
+    if P.model.name != "scout2":
+        raise ValueError("symmetric families are defined for the scout2 model")
+    fam = Family(y=float(y), xdot=float(xdot))
+    fp = symmetric(P, y, xdot, thetadot_start, pronking_guess(P, y, xdot), tol=tol)
+    fam.evaluations += fp.evaluations
+    fam.points.append(fp)
+    w = np.array([fp.state[1], *fp.touchdown, fp.state[3]])
+    _, J, _ = _residual_w(P, y, xdot, w)
+    fam.evaluations += 1
+    t = _tangent(J)
+    h = step
+    while len(fam.points) < max_points:
+        wp = w + h * t
+        t_now = t
+
+        def fun(z):
+            r, Jz, s = _residual_w(P, y, xdot, z)
+            return np.append(r, np.dot(t_now, z - wp)), np.vstack([Jz, t_now]), (s, Jz)
+
+        try:
+            res = gauss_newton(fun, wp, tol=tol, maxiter=8)
+            fam.evaluations += res.evaluations
+        except NoConvergenceError as exc:
+            h *= 0.5
+            if h < step_min:
+                fam.stop_reason = f"step below {step_min} (branch left the admissible region: {exc.reason})"
+                break
+            continue
+        wn = res.z
+        if not (0.0 <= wn[3] <= thetadot_max):
+            fam.stop_reason = f"pitch rate left [0, {np.degrees(thetadot_max):.0f}] deg/s"
+            break
+        s, Jn = res.data
+        fpn = _finish(P, "symmetric", res, np.array([y, wn[0], xdot, wn[3]]), wn[1:3])
+        fam.evaluations += 1
+        tn = _tangent(Jn, t)
+        prev = fam.points[-1]
+        k = len(fam.points)
+        if fpn.stride.label != prev.stride.label:
+            fam.events.append(BranchEvent(k, "sequence", f"{prev.stride.label} -> {fpn.stride.label}"))
+        if fpn.stability.stable != prev.stability.stable:
+            fam.events.append(BranchEvent(k, "stability", "becomes stable" if fpn.stability.stable
+                                          else "becomes unstable"))
+        if np.sign(tn[3]) != np.sign(t[3]):
+            fam.events.append(BranchEvent(k, "fold", f"pitch rate turns back at {np.degrees(wn[3]):.2f} deg/s"))
+        fam.points.append(fpn)
+        if progress is not None:
+            progress(len(fam.points))
+        w, t = wn, tn
+        h = min(step_max, h * 1.5) if res.iterations <= 3 else max(step_min, h * 0.7)
+    else:
+        fam.stop_reason = f"max_points = {max_points} reached"
+    return fam

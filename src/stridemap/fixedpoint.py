@@ -1,0 +1,230 @@
+"""Fixed points of the return map: the search schemes of Sections 3.4.2 and 4.2.
+
+Schemes
+-------
+``fixed_touchdown`` (Eqs. 3.19-3.24)
+    Unknowns: the apex state x; touchdown angles u given. Residual P(x, u) − x
+    with Jacobian A − I. Energy conservation makes I − A singular at every
+    fixed point (families, Section 4.3), so steps are minimum-norm (truncated
+    SVD); a ``pin`` (``energy``, ``y``, ``xdot``, ``thetadot``) adds one equation
+    and picks the family member.
+``symmetric`` (Eqs. 4.1-4.4, Scout II)
+    Given y, ẋ and θ̇ at the apex; unknowns θ, γ_b^td, γ_f^td from
+    θ' = θ, θ̇' = θ̇, γ_b^td = −γ_f^lo, γ_f^td = −γ_b^lo. The solution is then
+    checked to be a fixed point of the full map (Eq. 4.5: y' = y, ẋ' = ẋ).
+``neutral`` (SLIP, Section 3.3)
+    Given the apex (y, ẋ); the touchdown angle with P(x, γ) = x (symmetric stance).
+
+Example
+-------
+>>> import numpy as np
+>>> from stridemap import ReturnMap
+>>> from stridemap.fixedpoint import neutral_angle
+>>> fp = neutral_angle(ReturnMap("slip", compiled=False), y=1.0, xdot=7.0)
+>>> round(float(np.degrees(fp.touchdown[0])), 2)
+28.81
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import NoConvergenceError, StrideError
+from .newton import gauss_newton
+from .params import SlipParams
+from .returnmap import ReturnMap, Stride
+from .stability import StabilityReport, analyse, energy_gradient
+
+__all__ = ["FixedPoint", "fixed_touchdown", "symmetric", "neutral_angle", "pronking_guess", "PINS"]
+
+#: Default Scout II guess (y, θ, ẋ, θ̇) of the fixed-touchdown scheme: the thesis's Fig. 3.10 guess.
+DEFAULT_SCOUT2_GUESS = (0.38, 0.0, 1.4, math.radians(120.0))
+
+PINS = {"slip": ("energy", "y", "xdot"), "scout2": ("energy", "y", "xdot", "thetadot")}
+
+
+@dataclass(frozen=True)
+class FixedPoint:
+    """A converged fixed point with its stride and stability.
+
+    scheme: ``fixed_touchdown`` | ``symmetric`` | ``neutral``; state, touchdown, liftoff
+    (SI, rad); residual: max-norm of the scheme's residual; full_residual: ‖P(x,u) − x‖∞;
+    iterations, evaluations (return-map calls), history (residual per iteration);
+    energy [J]; stride: the :class:`~stridemap.returnmap.Stride` with A and B;
+    stability: :class:`~stridemap.stability.StabilityReport`.
+    """
+
+    model: str
+    scheme: str
+    state: np.ndarray
+    touchdown: np.ndarray
+    liftoff: np.ndarray
+    residual: float
+    full_residual: float
+    iterations: int
+    evaluations: int
+    history: list
+    energy: float
+    stride: Stride
+    stability: StabilityReport
+
+
+def _finish(P: ReturnMap, scheme, res, x, u) -> FixedPoint:
+    stride = P.evaluate(x, u, jacobian=True)
+    g = energy_gradient(P.model.name, P.params, stride.state)
+    conservative = P.params.b == 0 and all(getattr(P.params, t, 0.0) == 0 for t in ("tau_b", "tau_f"))
+    st = analyse(stride.A, g, conservative=conservative)
+    return FixedPoint(
+        model=P.model.name, scheme=scheme, state=stride.state, touchdown=stride.touchdown,
+        liftoff=stride.liftoff, residual=res.residual,
+        full_residual=float(np.max(np.abs(stride.next - stride.state))), iterations=res.iterations,
+        evaluations=res.evaluations + 1, history=res.history, energy=stride.energy_start,
+        stride=stride, stability=st)
+
+
+def _pin_row(P: ReturnMap, pin, x):
+    name, value = pin
+    names = P.model.state_names
+    if name == "energy":
+        g = energy_gradient(P.model.name, P.params, x)
+        return P.energy(x) - value, g
+    if name not in names:
+        raise ValueError(f"unknown pin {name!r} for {P.model.name}; valid: {', '.join(PINS[P.model.name])}")
+    k = names.index(name)
+    e = np.zeros(len(names))
+    e[k] = 1.0
+    return x[k] - value, e
+
+
+def fixed_touchdown(P: ReturnMap, touchdown, guess, *, pin=None, tol=1e-12, maxiter=40) -> FixedPoint:
+    """Fixed point x = P(x, u) at fixed touchdown angles u (Eq. 3.20, Newton Eq. 3.24).
+
+    ``pin=("energy", E)`` (or ``("y", v)``, ``("xdot", v)``, ``("thetadot", v)``) selects
+    the family member; without a pin the minimum-norm step converges to the
+    member nearest ``guess``.
+    """
+    u = np.asarray(touchdown, float).reshape(-1)
+    x0 = np.asarray(guess, float).reshape(-1)
+    if x0.size != P.nx:
+        raise ValueError(f"guess needs {P.nx} values ({', '.join(P.model.state_names)}), got {x0.size}")
+    if pin is not None:
+        if not (isinstance(pin, tuple) and len(pin) == 2):
+            raise ValueError("pin must be a (name, value) pair, e.g. ('energy', 150.0)")
+        if pin[0] not in PINS[P.model.name]:
+            raise ValueError(f"unknown pin {pin[0]!r} for {P.model.name}; valid: {', '.join(PINS[P.model.name])}")
+        pin = (pin[0], float(pin[1]))
+
+    def fun(x):
+        s = P.evaluate(x, u, jacobian=True)
+        r = s.next - x
+        J = s.A - np.eye(P.nx)
+        if pin is not None:
+            rp, gp = _pin_row(P, pin, x)
+            r = np.append(r, rp)
+            J = np.vstack([J, gp])
+        return r, J, s
+
+    res = gauss_newton(fun, x0, tol=tol, maxiter=maxiter)
+    return _finish(P, "fixed_touchdown", res, res.z, u)
+
+
+def symmetric(P: ReturnMap, y, xdot, thetadot, guess=None, *, tol=1e-12, maxiter=40) -> FixedPoint:
+    """Symmetric fixed point at given apex height, speed and pitch rate (Eqs. 4.1-4.4).
+
+    ``guess`` = (θ, γ_b^td, γ_f^td); default: the pronking limit (see
+    :func:`pronking_guess`), continued in pitch rate if the direct solve fails.
+    """
+    if P.model.name != "scout2":
+        raise ValueError("the symmetric scheme (Eqs. 4.1-4.4) is for scout2; for slip use neutral_angle")
+    for n, v in (("y", y), ("xdot", xdot), ("thetadot", thetadot)):
+        if not math.isfinite(float(v)):
+            raise ValueError(f"{n} must be finite, got {v}")
+    if guess is None:
+        g = pronking_guess(P, y, xdot)
+        try:
+            return _symmetric(P, y, xdot, thetadot, g, tol, maxiter)
+        except NoConvergenceError:
+            # continue from the pronk in pitch rate
+            fp = _symmetric(P, y, xdot, 0.0, g, tol, maxiter)
+            steps = max(4, int(abs(thetadot) / 0.25) + 1)
+            evals = fp.evaluations
+            for w in np.linspace(0.0, thetadot, steps + 1)[1:]:
+                gz = np.array([fp.state[1], *fp.touchdown])
+                fp = _symmetric(P, y, xdot, w, gz, tol, maxiter)
+                evals += fp.evaluations
+            return fp
+    return _symmetric(P, y, xdot, thetadot, np.asarray(guess, float), tol, maxiter)
+
+
+def symmetric_residual(P: ReturnMap, y, xdot, thetadot, z):
+    """Residual and Jacobian of Eqs. (4.3)-(4.4) at z = (θ, γ_b, γ_f)."""
+    th, gb, gf = z
+    x = np.array([y, th, xdot, thetadot])
+    u = np.array([gb, gf])
+    s = P.evaluate(x, u, jacobian=True)
+    r = np.array([s.next[1] - th, s.next[3] - thetadot, gb + s.liftoff[1], gf + s.liftoff[0]])
+    J = np.zeros((4, 3))
+    J[0] = [s.A[1, 1] - 1, s.B[1, 0], s.B[1, 1]]
+    J[1] = [s.A[3, 1], s.B[3, 0], s.B[3, 1]]
+    J[2] = [s.dliftoff_dx[1, 1], 1 + s.dliftoff_du[1, 0], s.dliftoff_du[1, 1]]
+    J[3] = [s.dliftoff_dx[0, 1], s.dliftoff_du[0, 0], 1 + s.dliftoff_du[0, 1]]
+    return r, J, s
+
+
+def _symmetric(P, y, xdot, thetadot, guess, tol, maxiter):
+    res = gauss_newton(lambda z: symmetric_residual(P, y, xdot, thetadot, z), guess, tol=tol, maxiter=maxiter)
+    th, gb, gf = res.z
+    return _finish(P, "symmetric", res, np.array([y, th, xdot, thetadot]), np.array([gb, gf]))
+
+
+def _neutral_slip(P: ReturnMap, y, xdot, tol=1e-12, maxiter=40, guess=None):
+    """SLIP neutral angle: scan for a sign change of ẋ' − ẋ, then Gauss-Newton."""
+    x = np.array([y, xdot], float)
+
+    def fun(z):
+        s = P.evaluate(x, z, jacobian=True)
+        return s.next - x, s.B, s
+
+    if guess is None:
+        lo = math.acos(min(1.0, y / P.params.l0)) if y < P.params.l0 else 0.0
+        grid = np.linspace(lo + 1e-3, math.radians(80), 80)
+        prev = None
+        for gmm in grid:
+            try:
+                d = P.evaluate(x, [gmm], jacobian=False).next[1] - xdot
+            except StrideError:
+                prev = None
+                continue
+            if prev is not None and np.sign(d) != np.sign(prev[1]):
+                guess = [prev[0] - prev[1] * (gmm - prev[0]) / (d - prev[1])]
+                break
+            prev = (gmm, d)
+        if guess is None:
+            raise NoConvergenceError(f"no neutral touchdown angle found for apex (y={y}, xdot={xdot}) "
+                                     f"between {math.degrees(lo):.1f}° and 80°", 0, [], None)
+    res = gauss_newton(fun, np.atleast_1d(np.asarray(guess, float)), tol=tol, maxiter=maxiter)
+    return res
+
+
+def neutral_angle(P: ReturnMap, y, xdot, *, guess=None, tol=1e-12, maxiter=40) -> FixedPoint:
+    """SLIP touchdown angle with no transient from apex (y, ẋ): P(x, γ) = x (Section 3.3)."""
+    if P.model.name != "slip":
+        raise ValueError("neutral_angle is for the slip model; for scout2 use symmetric()")
+    res = _neutral_slip(P, y, xdot, tol, maxiter, guess)
+    return _finish(P, "neutral", res, np.array([y, xdot], float), res.z)
+
+
+def pronking_guess(P: ReturnMap, y, xdot) -> np.ndarray:
+    """(θ, γ_b, γ_f) of the pronking limit θ̇ → 0: both legs act as one SLIP of stiffness k_b + k_f.
+
+    With θ = θ̇ = 0 and equal angles both legs touch down and lift off together
+    and their torques about the centre of mass cancel, so the neutral angle of
+    that SLIP is an exact symmetric fixed point at zero pitch rate.
+    """
+    p = P.params
+    slip = ReturnMap("slip", SlipParams(m=p.m, l0=p.l0, k=p.k_b + p.k_f, b=p.b, g=p.g),
+                     tol=P.tol, compiled=P.compiled)
+    g = _neutral_slip(slip, y, xdot).z[0]
+    return np.array([0.0, g, g])

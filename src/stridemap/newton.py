@@ -1,0 +1,84 @@
+"""Gauss-Newton iteration with exact Jacobians, minimum-norm steps and damping.
+
+Solves r(z) = 0 for residuals that may outnumber the unknowns (a consistent
+overdetermined system, e.g. the symmetric scheme of Eqs. 4.1-4.4) or whose
+Jacobian is singular (fixed points of a conservative map come in families, so
+I − ∂P/∂x is singular, Section 4.3). Each step is the minimum-norm
+least-squares solution of J Δz = −r (Eq. 3.23 with a truncated-SVD
+pseudo-inverse), so the iteration converges quadratically to the solution
+nearest the starting point instead of drifting along the family. A step that
+leaves the admissible region (a :class:`~stridemap.errors.StrideError` or
+``ValueError`` from the map) or increases the residual is halved.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import NoConvergenceError, StrideError
+
+__all__ = ["gauss_newton", "NewtonResult", "min_norm_step"]
+
+
+def min_norm_step(J, r, rcond: float = 1e-9):
+    """Δz = −J⁺ r with singular values below ``rcond · σ_max`` truncated."""
+    U, s, Vt = np.linalg.svd(np.atleast_2d(J), full_matrices=False)
+    keep = s > rcond * (s[0] if s.size else 0.0)
+    return -(Vt[keep].T @ ((U[:, keep].T @ r) / s[keep]))
+
+
+@dataclass
+class NewtonResult:
+    z: np.ndarray
+    residual: float
+    iterations: int
+    history: list = field(default_factory=list)
+    data: object = None
+    evaluations: int = 0
+
+
+def gauss_newton(fun, z0, *, tol=1e-12, maxiter=30, rcond=1e-9, max_halvings=12, scale=None):
+    """Solve ``fun(z) -> (r, J, data)`` = 0 from ``z0``.
+
+    ``tol`` bounds the max-norm of the residual. ``scale`` (optional) divides the
+    unknowns before the least-squares step, making the minimum-norm choice
+    unit-aware. Returns a :class:`NewtonResult`; raises
+    :class:`~stridemap.errors.NoConvergenceError` with the residual history.
+    """
+    z = np.asarray(z0, dtype=float).copy()
+    scale = np.ones_like(z) if scale is None else np.asarray(scale, float)
+    evals = 0
+    try:
+        r, J, data = fun(z)
+        evals += 1
+    except (StrideError, ValueError) as exc:
+        raise NoConvergenceError(f"the initial guess is not admissible: {exc}", 0, [], z) from exc
+    res = float(np.max(np.abs(r)))
+    hist = [res]
+    for it in range(1, maxiter + 1):
+        if res <= tol:
+            return NewtonResult(z, res, it - 1, hist, data, evals)
+        dz = min_norm_step(J * scale, r, rcond) * scale
+        lam, last_exc = 1.0, None
+        for _ in range(max_halvings + 1):
+            zt = z + lam * dz
+            try:
+                rt, Jt, dt = fun(zt)
+                evals += 1
+            except (StrideError, ValueError) as exc:
+                last_exc = exc
+                lam *= 0.5
+                continue
+            rest = float(np.max(np.abs(rt)))
+            if rest < res or rest <= tol or lam < 1.0 / 2 ** max_halvings:
+                break
+            lam *= 0.5
+        else:
+            raise NoConvergenceError(f"every damped step left the admissible region: {last_exc}",
+                                     it, hist, z)
+        z, r, J, data, res = zt, rt, Jt, dt, rest
+        hist.append(res)
+    if res <= tol:
+        return NewtonResult(z, res, maxiter, hist, data, evals)
+    raise NoConvergenceError(f"residual {res:.3g} > tol {tol:g} after {maxiter} iterations", maxiter, hist, z)

@@ -1,0 +1,87 @@
+"""Local stability of fixed points: eigenvalues of A = ∂P/∂x (Section 4.3).
+
+A conservative map keeps the apex energy E = ½mẋ² + ½Iθ̇² + mgy (Eq. 4.9), so
+one eigenvalue of A is 1 (Eq. 4.11). ``analyse`` identifies it (the eigenvalue
+whose left eigenvector is closest to ∇E), reports the spectral radius of the
+others, and also the eigenvalues of the map restricted to the energy level:
+with y eliminated through Eq. (4.10), the reduced Jacobian is
+Ā = T A T⁺ on the coordinates (θ, ẋ, θ̇) (Scout II, 3×3) or (ẋ,) (SLIP, 1×1),
+where T drops y and ∂y/∂(rest) = −(∂E/∂rest)/(∂E/∂y).
+
+``stable`` means every eigenvalue other than the energy one lies strictly
+inside the unit circle.
+
+Example
+-------
+>>> import numpy as np
+>>> from stridemap.stability import analyse
+>>> A = np.array([[1.0, 0.0], [0.3, 0.5]])
+>>> rep = analyse(A, grad_energy=np.array([1.0, 0.0]))
+>>> round(rep.spectral_radius, 12), rep.stable
+(0.5, True)
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["StabilityReport", "analyse", "energy_gradient"]
+
+
+@dataclass(frozen=True)
+class StabilityReport:
+    """Eigen-analysis of A at a fixed point.
+
+    eigenvalues: all eigenvalues of A (complex); unit_index: the energy eigenvalue's index
+    (None if the map is not conservative); unit_eigenvalue: its value;
+    eigenvalues_energy_level: eigenvalues of the map restricted to the energy level;
+    spectral_radius: largest modulus among the non-energy eigenvalues; stable: radius < 1.
+    """
+
+    eigenvalues: np.ndarray
+    unit_index: int | None
+    unit_eigenvalue: complex | None
+    eigenvalues_energy_level: np.ndarray
+    spectral_radius: float
+    stable: bool
+
+
+def energy_gradient(model_name: str, params, x) -> np.ndarray:
+    """∇E at an apex state, E of Eq. (4.9) (SLIP: ½mẋ² + mgy)."""
+    x = np.asarray(x, float)
+    if model_name == "slip":
+        y, xd = x
+        return np.array([params.m * params.g, params.m * xd])
+    y, th, xd, thd = x
+    return np.array([params.m * params.g, 0.0, params.m * xd, params.I * thd])
+
+
+def analyse(A, grad_energy=None, *, conservative: bool = True) -> StabilityReport:
+    """Eigenvalues of A; with ``grad_energy`` the energy eigenvalue is identified and removed."""
+    A = np.asarray(A, float)
+    w, vl = np.linalg.eig(A.T)  # left eigenvectors of A
+    order = np.argsort(-np.abs(w))
+    w, vl = w[order], vl[:, order]
+    unit = None
+    reduced = w
+    if conservative and grad_energy is not None:
+        g = np.asarray(grad_energy, float)
+        g = g / np.linalg.norm(g)
+        align = [abs(np.vdot(vl[:, i] / np.linalg.norm(vl[:, i]), g)) for i in range(w.size)]
+        near_one = [i for i in range(w.size) if abs(w[i] - 1) < 1e-3]
+        cands = near_one or list(range(w.size))
+        unit = max(cands, key=lambda i: align[i])
+        # restriction to the energy level: drop the coordinate with the largest gradient (y)
+        k = int(np.argmax(np.abs(g)))
+        keep = [i for i in range(A.shape[0]) if i != k]
+        T = np.eye(A.shape[0])[keep]
+        Tp = np.eye(A.shape[0])[:, keep].copy()
+        Tp[k, :] = -g[keep] / g[k]
+        reduced = np.linalg.eigvals(T @ A @ Tp) if keep else np.array([])
+        reduced = reduced[np.argsort(-np.abs(reduced))]
+    others = np.delete(w, unit) if unit is not None else w
+    rho = float(np.max(np.abs(others))) if others.size else 0.0
+    return StabilityReport(
+        eigenvalues=w, unit_index=unit, unit_eigenvalue=None if unit is None else complex(w[unit]),
+        eigenvalues_energy_level=np.asarray(reduced), spectral_radius=rho, stable=bool(rho < 1.0))

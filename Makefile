@@ -1,0 +1,40 @@
+# stridemap — every target makes its own virtual environment (.venv) from pyproject.toml.
+PYTHON ?= python3
+VENV   ?= .venv
+PY      = $(VENV)/bin/python
+STAMP   = $(VENV)/.installed
+
+.PHONY: demo test test-fast derive figures reproduction bench clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e ".[test]"
+	touch $(STAMP)
+
+## the main job: the Fig. 3.10 fixed-point solve of Scout II from the thesis's guess
+demo: $(STAMP)
+	$(VENV)/bin/stridemap solve scout2 --touchdown-deg 16 12 --guess 0.38,0,1.4,2.0944
+
+## the whole test suite, slow tests included (this is what CI runs)
+test: $(STAMP)
+	$(PY) -m pytest -q
+
+test-fast: $(STAMP)
+	$(PY) -m pytest -q -m "not slow"
+
+## regenerate generated/ from the Lagrangians (sympy); byte-identical when nothing changed
+derive: $(STAMP)
+	$(PY) derive/build.py --out generated
+
+figures: $(STAMP)
+	$(PY) -m stridemap.figures --out figures
+
+reproduction: $(STAMP)
+	$(PY) docs/make_reproduction.py
+
+bench: $(STAMP)
+	$(PY) benchmarks/run.py
+
+clean:
+	rm -rf $(VENV) build *.egg-info src/*.egg-info .pytest_cache

@@ -144,37 +144,74 @@ class HybridSystem:
         # transition
         k = ca.SX.sym("index")
         t = ca.SX.sym("t")
-        clock = self._s(Z, "clock")
         post = ca.SX(Z)
         for n_e, e in enumerate(self.events):
-            new = ca.SX(Z)
-            i = e.leg
-            if e.kind == "touchdown":
-                hx, _ = model.hip(i, q, pv)
-                new[self.index[f"mode{i}"]] = 1
-                new[self.index[f"toe{i}"]] = hx + model.param(pv, "l0") * ca.sin(gam[i])
-                new[self.index[f"t_td{i}"]] = clock
-            elif e.kind == "liftoff":
-                _, g_now, _, _ = model.leg(i, q, qd, toe, pv)
-                new[self.index[f"mode{i}"]] = 2
-                new[self.index[f"t_lo{i}"]] = clock
-                new[self.index[f"gamma_lo{i}"]] = g_now
-                others_off = 1
-                for j in range(nl):
-                    if j != i:
-                        others_off = ca.logic_and(others_off, modes[j] == 2)
-                descending = ca.logic_and(others_off, qd[1] < 0)
-                new[self.index["done"]] = ca.if_else(descending, 1, done)
-                new[self.index["fault"]] = ca.if_else(descending, FAULT_DESCENDING, self._s(Z, "fault"))
-                new[self.index["t_fault"]] = ca.if_else(descending, clock, self._s(Z, "t_fault"))
-            elif e.kind == "apex":
-                new[self.index["done"]] = 1
-                new[self.index["t_apex"]] = clock
-            else:
-                new[self.index["done"]] = 1
-                new[self.index["fault"]] = i + 1
-                new[self.index["t_fault"]] = clock
-            post = ca.if_else(k == n_e, new, post)
+            post = ca.if_else(k == n_e, self._apply(e, Z, P), post)
         empty = ca.SX(0, 1)
         self.transition = ca.Function("transition", [k, t, Z, empty, P, empty], [post, empty],
                                       ca.event_in(), ca.event_out())
+
+    # -- transitions ------------------------------------------------------------------------
+    def _touchdown(self, Z, P, i):
+        q, qd, modes, toe, gam, pv = self._parts(Z, P)
+        new = ca.SX(Z)
+        hx, _ = self.model.hip(i, q, pv)
+        new[self.index[f"mode{i}"]] = 1
+        new[self.index[f"toe{i}"]] = hx + self.model.param(pv, "l0") * ca.sin(gam[i])
+        new[self.index[f"t_td{i}"]] = self._s(Z, "clock")
+        return new
+
+    def _liftoff(self, Z, P, i):
+        q, qd, modes, toe, gam, pv = self._parts(Z, P)
+        new = ca.SX(Z)
+        _, g_now, _, _ = self.model.leg(i, q, qd, toe, pv)
+        new[self.index[f"mode{i}"]] = 2
+        new[self.index[f"t_lo{i}"]] = self._s(Z, "clock")
+        new[self.index[f"gamma_lo{i}"]] = g_now
+        return new
+
+    def _cascade(self, Z, P, skip):
+        """Apply the events of other legs whose indicator has already crossed (simultaneous events).
+
+        casadi locates one crossing per event search; an indicator that crossed at the same
+        instant is already negative after the restart and would never "become" negative, so
+        the transition applies it here (e.g. both legs touching down together when pronking).
+        """
+        before = self._parts(Z, P)[2]  # modes before this transition
+        for j in range(self.model.nlegs):
+            if j == skip:
+                continue
+            q, qd, modes, toe, gam, pv = self._parts(Z, P)
+            td = ca.logic_and(modes[j] == 0, self.model.touchdown_indicator(j, q, pv, gam[j]) <= 0)
+            Z = ca.if_else(td, self._touchdown(Z, P, j), Z)
+            # only a leg that was already in stance can lift off (a fresh touchdown has l = l0)
+            lo = ca.logic_and(before[j] == 1, self.model.liftoff_indicator(j, q, toe, pv) <= 0)
+            Z = ca.if_else(lo, self._liftoff(Z, P, j), Z)
+        return Z
+
+    def _apply(self, e, Z, P):
+        """State right after event ``e`` (and any event simultaneous with it)."""
+        i = e.leg
+        done, clock = self._s(Z, "done"), self._s(Z, "clock")
+        if e.kind == "touchdown":
+            return self._cascade(self._touchdown(Z, P, i), P, i)
+        if e.kind == "liftoff":
+            new = self._cascade(self._liftoff(Z, P, i), P, i)
+            _, qd, modes, _, _, _ = self._parts(new, P)
+            all_off = 1
+            for md in modes:
+                all_off = ca.logic_and(all_off, md == 2)
+            descending = ca.logic_and(all_off, qd[1] < 0)
+            new[self.index["done"]] = ca.if_else(descending, 1, done)
+            new[self.index["fault"]] = ca.if_else(descending, FAULT_DESCENDING, self._s(Z, "fault"))
+            new[self.index["t_fault"]] = ca.if_else(descending, clock, self._s(Z, "t_fault"))
+            return new
+        new = ca.SX(Z)
+        if e.kind == "apex":
+            new[self.index["done"]] = 1
+            new[self.index["t_apex"]] = clock
+        else:
+            new[self.index["done"]] = 1
+            new[self.index["fault"]] = i + 1
+            new[self.index["t_fault"]] = clock
+        return new

@@ -19,7 +19,11 @@ Example
 """
 from __future__ import annotations
 
+import contextlib
 import math
+import os
+import sys
+import tempfile
 import warnings
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -110,12 +114,38 @@ class _Layout:
         self.ny = k
 
 
-@lru_cache(maxsize=None)
-def _functions(model_name: str, tol: float, t_max: float):
-    """Build (once per process) the stride Functions of a model."""
-    model = get_model(model_name)
-    hs = HybridSystem(model)
-    lay = _Layout(model)
+_EXPERIMENTAL = "Event support is experimental"
+
+
+@contextlib.contextmanager
+def _quiet_casadi_event_warning():
+    """Drop CasADi's 'Event support is experimental' notice (printed by C++ on stderr).
+
+    Event support is experimental in casadi 3.8; the project pins the version and
+    guards the known traps with tests, so the notice is noise for users. Any
+    other stderr output is passed through.
+    """
+    try:
+        fd = sys.stderr.fileno()
+    except (AttributeError, OSError, ValueError):
+        yield
+        return
+    sys.stderr.flush()
+    saved = os.dup(fd)
+    with tempfile.TemporaryFile(mode="w+b") as tmp:
+        os.dup2(tmp.fileno(), fd)
+        try:
+            yield
+        finally:
+            os.dup2(saved, fd)
+            os.close(saved)
+            tmp.seek(0)
+            rest = [ln for ln in tmp.read().decode(errors="replace").splitlines(True) if _EXPERIMENTAL not in ln]
+            if rest:
+                sys.stderr.write("".join(rest))
+
+
+def _integrator(name, hs, tol, grid):
     opts = {
         "transition": hs.transition,
         "max_event_iter": 50,
@@ -125,7 +155,17 @@ def _functions(model_name: str, tol: float, t_max: float):
         "max_events": 4 * len(hs.events),
         "max_num_steps": 200000,
     }
-    F = ca.integrator("stride_ode", "erk", hs.dae, 0.0, t_max, opts)
+    with _quiet_casadi_event_warning():
+        return ca.integrator(name, "erk", hs.dae, 0.0, grid, opts)
+
+
+@lru_cache(maxsize=None)
+def _functions(model_name: str, tol: float, t_max: float):
+    """Build (once per process) the stride Functions of a model."""
+    model = get_model(model_name)
+    hs = HybridSystem(model)
+    lay = _Layout(model)
+    F = _integrator("stride_ode", hs, tol, t_max)
     x = ca.MX.sym("x", lay.nx)
     u = ca.MX.sym("u", lay.nl)
     pv = ca.MX.sym("p", model.n_param_vector)
@@ -149,9 +189,10 @@ def _functions(model_name: str, tol: float, t_max: float):
     D = ca.vertcat(*[zf[I[f"mode{i}"]] for i in range(model.nlegs)],
                    zf[I["done"]], zf[I["fault"]], zf[I["t_fault"]])
     stride = ca.Function(f"{model_name}_stride", [x, u, pv], [Y, D], ["x", "u", "p"], ["Y", "D"])
-    jac = ca.Function(f"{model_name}_stride_jac", [x, u, pv],
-                      [Y, D, ca.jacobian(Y, x), ca.jacobian(Y, u)],
-                      ["x", "u", "p"], ["Y", "D", "dYdx", "dYdu"])
+    with _quiet_casadi_event_warning():
+        jac = ca.Function(f"{model_name}_stride_jac", [x, u, pv],
+                          [Y, D, ca.jacobian(Y, x), ca.jacobian(Y, u)],
+                          ["x", "u", "p"], ["Y", "D", "dYdx", "dYdu"])
     # start-apex checks: touchdown indicators and hip heights
     us = ca.SX.sym("u", model.nlegs)
     checks = [model.touchdown_indicator(i, qs, ps, us[i]) for i in range(model.nlegs)]
@@ -355,10 +396,7 @@ class ReturnMap:
         x, u = stride.state, stride.touchdown
         hs, model = self.hybrid, self.model
         grid = list(np.linspace(0.0, stride.stride_time, int(n)))
-        opts = {"transition": hs.transition, "max_event_iter": 50, "event_tol": 1e-14,
-                "abstol": self.tol, "reltol": self.tol, "max_events": 4 * len(hs.events),
-                "max_num_steps": 200000}
-        F = ca.integrator("stride_dense", "erk", hs.dae, 0.0, grid, opts)
+        F = _integrator("stride_dense", hs, self.tol, grid)
         Zs = np.asarray(F(x0=hs.initial_state(list(x)), p=np.concatenate([u, self._pv]))["xf"])
         nq, nl = model.nq, model.nlegs
         z = ca.SX.sym("z", hs.nz)

@@ -1,0 +1,32 @@
+"""Continuation of symmetric families (Section 4.2)."""
+import numpy as np
+import pytest
+
+from conftest import DEG
+from stridemap.continuation import symmetric_family
+
+
+@pytest.mark.slow
+def test_one_mps_family(scout2):
+    fam = symmetric_family(scout2, 0.35, 1.0, thetadot_max=300 * DEG, max_points=200)
+    assert len(fam.points) > 10
+    assert all(p.residual < 1e-10 for p in fam.points)
+    ds = [p for p in fam.points if p.stride.label == "double_stance"]
+    assert ds and all(p.touchdown[0] > p.touchdown[1] for p in ds)   # gamma_b > gamma_f (Fig. 4.1)
+    assert not any(p.stability.stable for p in fam.points)           # Fig. 4.6
+    assert any(e.kind == "sequence" for e in fam.events)
+    # pronking limit: equal angles as thetadot -> 0
+    p0 = fam.points[0]
+    assert abs(p0.touchdown[0] - p0.touchdown[1]) < 1 * DEG
+
+
+def test_short_family_runs_and_is_continuous(scout2):
+    fam = symmetric_family(scout2, 0.35, 3.0, thetadot_max=60 * DEG, max_points=6)
+    th = fam.thetadot
+    assert np.all(np.diff(th) > 0)
+    assert fam.energy_range[0] < fam.energy_range[1]
+
+
+def test_rejects_slip(slip):
+    with pytest.raises(ValueError, match="scout2"):
+        symmetric_family(slip, 1.0, 7.0)

@@ -1,0 +1,98 @@
+"""Fixed points against the published numbers and the independent scipy peer."""
+import math
+
+import numpy as np
+import pytest
+
+from conftest import DEG
+from stridemap import NoConvergenceError, ReturnMap
+from stridemap.fixedpoint import fixed_touchdown, neutral_angle, pronking_guess, symmetric
+
+THESIS_GUESS = [0.38, 0.0, 1.4, 120 * DEG]
+
+
+@pytest.fixture(scope="module")
+def fig310(scout2):
+    return fixed_touchdown(scout2, [16 * DEG, 12 * DEG], THESIS_GUESS)
+
+
+def test_slip_neutral_angle_at_7_mps(slip, peer):
+    fp = neutral_angle(slip, 1.0, 7.0)
+    deg = math.degrees(fp.touchdown[0])
+    ref = math.degrees(peer.slip_neutral_angle(1.0, 7.0)["gamma"] if isinstance(
+        peer.slip_neutral_angle(1.0, 7.0), dict) else peer.slip_neutral_angle(1.0, 7.0))
+    assert abs(deg - ref) < 1e-6
+    # thesis prints 28.75 deg (a 0.25 deg grid); we compute 28.8678 deg
+    assert abs(deg - 28.75) < 0.25
+    assert fp.full_residual < 1e-12
+    assert fp.liftoff[0] == pytest.approx(-fp.touchdown[0], abs=1e-10)  # symmetric stance
+
+
+def test_fig_3_10_fixed_point(fig310):
+    y, th, xd, thd = fig310.state
+    assert fig310.residual <= 1e-12
+    assert y == pytest.approx(0.32, abs=0.01)
+    assert xd == pytest.approx(1.42, abs=0.02)
+    assert math.degrees(thd) == pytest.approx(143.75, abs=0.5)
+    assert abs(th) < 1e-10
+    gb, gf = fig310.touchdown
+    gb_lo, gf_lo = fig310.liftoff
+    assert abs(gb + gf_lo) < 1e-10 and abs(gf + gb_lo) < 1e-10  # Eq. 3.26
+    assert fig310.stride.label == "double_stance"
+    assert fig310.stability.unit_eigenvalue == pytest.approx(1.0, abs=1e-8)
+
+
+def test_fig_3_10_converges_quadratically(fig310):
+    h = fig310.history
+    assert fig310.iterations <= 8
+    # quadratic: once small, each residual is at most ~ C * previous^2
+    small = [r for r in h if r < 1e-2]
+    for a, b in zip(small, small[1:]):
+        assert b <= max(1e-12, 50 * a * a)
+
+
+def test_fig_3_10_agrees_with_the_scipy_peer(scout2, peer, fig310):
+    ref = peer.scout2_map(fig310.state, fig310.touchdown)
+    assert np.max(np.abs(np.asarray(ref["next"]) - fig310.state)) < 1e-9
+
+
+@pytest.mark.parametrize("pin", [("y", 0.33), ("xdot", 1.40), ("energy", 85.5), ("thetadot", 2.45)])
+def test_pins_select_the_family_member(scout2, pin):
+    fp = fixed_touchdown(scout2, [16 * DEG, 12 * DEG], THESIS_GUESS, pin=pin)
+    name, value = pin
+    got = fp.energy if name == "energy" else fp.state[scout2.model.state_names.index(name)]
+    assert got == pytest.approx(value, abs=1e-10)
+    assert fp.full_residual < 1e-11
+
+
+def test_unknown_pin_is_rejected(scout2):
+    with pytest.raises(ValueError, match="valid: energy, y, xdot, thetadot"):
+        fixed_touchdown(scout2, [16 * DEG, 12 * DEG], THESIS_GUESS, pin=("z", 1.0))
+
+
+def test_symmetric_scheme_is_a_true_fixed_point(scout2):
+    fp = symmetric(scout2, 0.35, 3.0, 120 * DEG)
+    assert fp.residual < 1e-11
+    assert fp.full_residual < 1e-9  # Eq. 4.5: y' = y and xdot' = xdot follow
+    assert fp.touchdown[0] > fp.touchdown[1]
+    assert fp.stability.unit_eigenvalue == pytest.approx(1.0, abs=1e-8)
+
+
+def test_pronking_limit_is_an_exact_fixed_point(scout2):
+    th, gb, gf = pronking_guess(scout2, 0.35, 2.0)
+    s = scout2.evaluate([0.35, 0.0, 2.0, 0.0], [gb, gf], jacobian=False)
+    assert np.max(np.abs(s.next - [0.35, 0.0, 2.0, 0.0])) < 1e-9
+
+
+def test_slip_fixed_point_on_an_energy_level(slip):
+    E = slip.energy([1.0, 7.0])
+    fp = fixed_touchdown(slip, [26 * DEG], [1.0, 7.0], pin=("energy", E))
+    assert fp.energy == pytest.approx(E, rel=1e-12)
+    assert fp.state[1] == pytest.approx(7.1, abs=0.05)   # Fig. 3.4 speed at convergence
+    assert fp.stability.stable
+
+
+def test_non_convergence_reports_history(scout2):
+    with pytest.raises(NoConvergenceError) as ei:
+        fixed_touchdown(scout2, [16 * DEG, 12 * DEG], [0.2, 0.0, 1.4, 2.0])
+    assert "not admissible" in ei.value.reason or ei.value.residuals

@@ -1,0 +1,173 @@
+"""Return map: exact Jacobians vs finite differences, energy, independent integration, faults."""
+import math
+
+import numpy as np
+import pytest
+
+from conftest import DEG, SCOUT2_DOUBLE_STANCE, SCOUT2_MID_FLIGHT, SLIP_STATES
+from stridemap import (GroundContactError, NoApexError, NoLiftoffError, NoTouchdownError, ReturnMap,
+                       Scout2Params, SlipParams, StrideError, ToeStubError)
+from stridemap.compiled import compiler_available
+
+
+def central_fd(P, x, u, h=1e-6):
+    """Central finite differences of the map (tests only): (A_fd, B_fd, dliftoff_dx, dliftoff_du)."""
+    x, u = np.asarray(x, float), np.asarray(u, float)
+    def col(fun, z, j):
+        e = np.zeros_like(z); e[j] = h
+        return (fun(z + e) - fun(z - e)) / (2 * h)
+    fx = lambda z: np.concatenate([(s := P.evaluate(z, u, jacobian=False)).next, s.liftoff])
+    fu = lambda w: np.concatenate([(s := P.evaluate(x, w, jacobian=False)).next, s.liftoff])
+    Jx = np.column_stack([col(fx, x, j) for j in range(x.size)])
+    Ju = np.column_stack([col(fu, u, j) for j in range(u.size)])
+    n = P.nx
+    return Jx[:n], Ju[:n], Jx[n:], Ju[n:]
+
+
+def rel_err(a, b):
+    return np.max(np.abs(a - b)) / max(1.0, np.max(np.abs(b)))
+
+
+@pytest.mark.parametrize("x,u", SCOUT2_DOUBLE_STANCE + SCOUT2_MID_FLIGHT)
+def test_scout2_jacobians_match_finite_differences(scout2, x, u):
+    s = scout2.evaluate(x, u)
+    A, B, Lx, Lu = central_fd(scout2, x, u)
+    assert rel_err(s.A, A) < 1e-6
+    assert rel_err(s.B, B) < 1e-6
+    assert rel_err(s.dliftoff_dx, Lx) < 1e-6
+    assert rel_err(s.dliftoff_du, Lu) < 1e-6
+
+
+def test_both_event_sequences_are_reached_and_named(scout2):
+    labels = {scout2.evaluate(x, u, jacobian=False).label for x, u in SCOUT2_DOUBLE_STANCE}
+    assert labels == {"double_stance"}
+    s = scout2.evaluate(*SCOUT2_MID_FLIGHT[0], jacobian=False)
+    assert s.label == "mid_flight"
+    assert s.sequence == ("back_touchdown", "back_liftoff", "front_touchdown", "front_liftoff", "apex")
+    assert s.phases == ("double_flight", "back_stance", "double_flight", "front_stance", "double_flight")
+
+
+@pytest.mark.parametrize("x,u", SLIP_STATES)
+def test_slip_jacobians_match_finite_differences(slip, x, u):
+    s = slip.evaluate(x, u)
+    A, B, Lx, Lu = central_fd(slip, x, u)
+    assert rel_err(s.A, A) < 1e-6 and rel_err(s.B, B) < 1e-6
+    assert rel_err(s.dliftoff_dx, Lx) < 1e-6 and rel_err(s.dliftoff_du, Lu) < 1e-6
+
+
+@pytest.mark.parametrize("x,u", SCOUT2_DOUBLE_STANCE + SCOUT2_MID_FLIGHT)
+def test_scout2_energy_conserved_over_a_stride(scout2, x, u):
+    s = scout2.evaluate(x, u, jacobian=False)
+    assert abs(s.energy_drift) < 1e-10
+    assert abs(scout2.energy(s.next) - scout2.energy(x)) / scout2.energy(x) < 1e-10
+
+
+@pytest.mark.parametrize("x,u", SLIP_STATES)
+def test_slip_energy_conserved(slip, x, u):
+    assert abs(slip.evaluate(x, u, jacobian=False).energy_drift) < 1e-10
+
+
+@pytest.mark.parametrize("x,u", SCOUT2_DOUBLE_STANCE + SCOUT2_MID_FLIGHT)
+def test_scout2_matches_independent_scipy_integration(scout2, peer, x, u):
+    """Also guards casadi's event traps: events must fire on the right crossing (the lift-off
+    indicator starts at 0 at touchdown), be converged (max_event_iter), and keep the state
+    through transitions; any of these failing moves event times or the next apex by >> 1e-9."""
+    ours = scout2.evaluate(x, u, jacobian=False)
+    ref = peer.scout2_map(x, u, rtol=1e-12, atol=1e-12)
+    assert tuple(ref["sequence"]) == ours.sequence
+    assert np.max(np.abs(np.asarray(ref["next"]) - ours.next)) < 1e-9
+    assert np.max(np.abs(np.asarray(ref["liftoff"]) - ours.liftoff)) < 1e-9
+    assert abs(ref["stride_time"] - ours.stride_time) < 1e-9
+    for name, t in ours.event_times.items():
+        assert abs(ref["event_times"][name] - t) < 1e-9, name
+
+
+@pytest.mark.parametrize("x,u", SLIP_STATES)
+def test_slip_matches_independent_scipy_integration(slip, peer, x, u):
+    ours = slip.evaluate(x, u, jacobian=False)
+    ref = peer.slip_map(x, u[0], rtol=1e-12, atol=1e-12)
+    assert np.max(np.abs(np.asarray(ref["next"]) - ours.next)) < 1e-9
+    assert abs(float(np.ravel(ref["liftoff"])[0]) - ours.liftoff[0]) < 1e-9
+    assert abs(ref["stride_time"] - ours.stride_time) < 1e-9
+
+
+def test_slip_open_loop_converges_to_about_7_1(slip):
+    """Fig. 3.4: from (7 m/s, 1 m) at 26 deg the open-loop map settles near 7.1 m/s."""
+    xs = slip.iterate([1.0, 7.0], [26 * DEG], 80)
+    assert np.max(np.abs(xs[-1] - xs[-2])) < 1e-8
+    assert xs[-1][1] == pytest.approx(7.1, abs=0.05)
+
+
+@pytest.mark.skipif(not compiler_available(), reason="no C compiler on this machine")
+def test_compiled_and_interpreted_agree(scout2):
+    interp = ReturnMap("scout2", compiled=False)
+    assert scout2.compiled
+    x, u = SCOUT2_DOUBLE_STANCE[0]
+    a, b = scout2.evaluate(x, u), interp.evaluate(x, u)
+    assert np.max(np.abs(a.next - b.next)) < 1e-13
+    assert np.max(np.abs(a.A - b.A)) < 1e-10
+
+
+def test_trajectory_is_consistent_with_the_map(slip):
+    tr = slip.trajectory([1.0, 7.0], [26 * DEG], n=200)
+    assert tr.t[-1] == pytest.approx(tr.stride.stride_time)
+    assert tr.q[-1, 1] == pytest.approx(tr.stride.next[0], abs=1e-10)
+    assert tr.contact.any() and not tr.contact[0].any() and not tr.contact[-1].any()
+    assert np.all(tr.leg_length <= 1.0 + 1e-12)
+
+
+# -- bad input and faults -------------------------------------------------------------------------
+def test_toe_stub_is_reported(scout2):
+    with pytest.raises(ToeStubError, match="toe stub.*back hip"):
+        scout2.evaluate([0.30, 0.0, 1.0, 1.0], [5 * DEG, 30 * DEG])
+
+
+def test_apex_too_high_gives_no_touchdown(slip):
+    with pytest.raises(NoTouchdownError, match="did not touch down"):
+        slip.evaluate([100.0, 2.0], [20 * DEG])
+
+
+def test_legs_pointing_up_are_rejected(scout2):
+    with pytest.raises(ValueError, match="back_touchdown_angle.*-90"):
+        scout2.evaluate([0.35, 0.0, 1.0, 1.0], [100 * DEG, 10 * DEG])
+
+
+def test_body_hitting_the_ground(peer):
+    soft = ReturnMap("scout2", Scout2Params(k_b=300.0, k_f=300.0), compiled=False)
+    with pytest.raises(GroundContactError, match="hit the ground") as ei:
+        soft.evaluate([0.33, 0.0, 1.0, 0.5], [10 * DEG, 10 * DEG])
+    assert ei.value.events[0][0] in ("back_touchdown", "front_touchdown")
+
+
+def test_leg_that_never_lifts_off():
+    short = ReturnMap("slip", t_max=0.2, compiled=False)
+    with pytest.raises(NoLiftoffError) as ei:
+        short.evaluate([1.0, 7.0], [26 * DEG])
+    assert [n for n, _ in ei.value.events] == ["touchdown"]
+
+
+def test_apex_that_never_comes():
+    P = ReturnMap("slip", compiled=False)
+    s = P.evaluate([1.0, 7.0], [26 * DEG], jacobian=False)
+    short = ReturnMap("slip", t_max=0.5 * (s.event_times["liftoff"] + s.stride_time), compiled=False)
+    with pytest.raises(NoApexError) as ei:
+        short.evaluate([1.0, 7.0], [26 * DEG])
+    assert [n for n, _ in ei.value.events] == ["touchdown", "liftoff"]
+
+
+def test_descending_lift_off_is_reported_with_sequence():
+    """A lift-off while descending (possible with damping) cannot reach an apex."""
+    P = ReturnMap("slip", SlipParams(b=2000.0), compiled=False)
+    with pytest.raises(StrideError) as ei:
+        P.evaluate([1.0, 3.0], [10 * DEG])
+    assert "liftoff" in [n for n, _ in ei.value.events] or "touchdown" in [n for n, _ in ei.value.events]
+
+
+@pytest.mark.parametrize("bad", [[float("nan"), 7.0], [1.0, float("inf")], [1.0], [-1.0, 7.0]])
+def test_non_finite_or_malformed_state(slip, bad):
+    with pytest.raises(ValueError):
+        slip.evaluate(bad, [26 * DEG])
+
+
+def test_errors_are_stride_errors():
+    assert issubclass(ToeStubError, StrideError) and issubclass(NoApexError, StrideError)

@@ -1,0 +1,112 @@
+"""The command-line interface (in-process through main(), one subprocess check)."""
+import json
+import math
+import subprocess
+import sys
+
+import pytest
+
+from stridemap.cli import main
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_solve_slip_neutral_json(capsys):
+    code, out, err = run(capsys, "solve", "slip", "--apex-height", "1", "--speed", "7", "--neutral", "--json")
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["scheme"] == "neutral" and d["converged"]
+    assert math.degrees(d["touchdown"]["angle"]) == pytest.approx(28.8678, abs=1e-3)
+    for key in ("model", "params", "iterations", "residual", "state", "liftoff", "energy", "stride_time",
+                "sequence", "eigenvalues", "eigenvalues_energy_level", "spectral_radius", "stable", "A", "B"):
+        assert key in d
+
+
+def test_solve_slip_fixed_angle_on_energy_level(capsys):
+    code, out, _ = run(capsys, "solve", "slip", "--apex-height", "1", "--speed", "7", "--touchdown-deg", "26",
+                       "--json")
+    d = json.loads(out)
+    assert code == 0 and d["scheme"] == "fixed_touchdown"
+    assert d["state"]["xdot"] == pytest.approx(7.1, abs=0.05)
+
+
+def test_solve_scout2_fig_3_10(capsys):
+    code, out, _ = run(capsys, "solve", "scout2", "--touchdown-deg", "16", "12", "--guess", "0.38,0,1.4,2.0944",
+                       "--json")
+    d = json.loads(out)
+    assert code == 0 and d["converged"] and d["residual"] <= 1e-12
+    assert d["state"]["y"] == pytest.approx(0.32, abs=0.01)
+    assert math.degrees(d["state"]["thetadot"]) == pytest.approx(143.75, abs=0.5)
+    assert d["sequence"] == ["back_touchdown", "front_touchdown", "back_liftoff", "front_liftoff", "apex"]
+    assert len(d["A"]) == 4 and len(d["B"][0]) == 2
+
+
+def test_solve_scout2_pin(capsys):
+    code, out, _ = run(capsys, "solve", "scout2", "--touchdown-deg", "16", "12", "--guess", "0.38,0,1.4,2.0944",
+                       "--pin", "y=0.33", "--json")
+    assert code == 0 and json.loads(out)["state"]["y"] == pytest.approx(0.33, abs=1e-10)
+
+
+def test_solve_scout2_symmetric_human_readable(capsys):
+    code, out, _ = run(capsys, "solve", "scout2", "--apex-height", "0.35", "--speed", "3", "--pitch-rate-deg", "120")
+    assert code == 0 and "symmetric fixed point" in out and "deg" in out
+
+
+def test_map_json(capsys):
+    code, out, _ = run(capsys, "map", "scout2", "--state", "0.36,0.01,2.2,1.9", "--touchdown-deg", "22", "17",
+                       "--json")
+    d = json.loads(out)
+    assert code == 0
+    assert set(d) >= {"model", "params", "state", "touchdown", "next", "liftoff", "sequence", "event_times",
+                      "stride_time", "energy_drift", "A", "B"}
+    assert abs(d["energy_drift"]) < 1e-10
+
+
+def test_family_csv(capsys, tmp_path):
+    f = tmp_path / "fam.csv"
+    code, out, _ = run(capsys, "family", "scout2", "--apex-height", "0.35", "--speed", "3",
+                       "--pitch-rate-deg-max", "60", "--max-points", "5", "--csv", str(f))
+    assert code == 0
+    rows = f.read_text().strip().splitlines()
+    assert rows[0].startswith("y,theta,xdot,thetadot") and len(rows) >= 3
+
+
+@pytest.mark.parametrize("argv,msg", [
+    (["solve", "slip", "--apex-height", "1", "--speed", "7", "--neutral", "--touchdown-deg", "20"], "--neutral"),
+    (["solve", "walker", "--apex-height", "1"], "unknown model"),
+    (["map", "scout2", "--state", "0.3,x,1,1", "--touchdown-deg", "16", "12"], "comma-separated"),
+    (["solve", "scout2", "--touchdown-deg", "16", "12", "--param", "m=-1"], "'m' must be > 0"),
+    (["solve", "scout2", "--apex-height", "0.35"], "missing --speed, --pitch-rate-deg"),
+])
+def test_bad_input_is_one_clear_line(capsys, argv, msg):
+    code, out, err = run(capsys, *argv, "--json")
+    assert code == 2
+    assert msg in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    assert json.loads(out) == {"converged": False, "error": err.strip()}
+
+
+def test_stride_failure_exit_code(capsys):
+    code, out, err = run(capsys, "map", "scout2", "--state", "0.1,0,1,1", "--touchdown-deg", "22", "17")
+    assert code == 1 and "ToeStubError" in err
+
+
+def test_non_convergence_json(capsys):
+    code, out, err = run(capsys, "solve", "scout2", "--touchdown-deg", "16", "12", "--guess", "0.2,0,1.4,2", "--json")
+    assert code == 1 and json.loads(out)["converged"] is False
+
+
+def test_params_file(capsys, tmp_path):
+    f = tmp_path / "p.toml"
+    f.write_text("[scout2]\nk_b = 7040.0\nk_f = 7040.0\n")
+    code, out, _ = run(capsys, "map", "scout2", "--state", "0.36,0.01,2.2,1.9", "--touchdown-deg", "22", "17",
+                       "--params", str(f), "--json")
+    assert code == 0 and json.loads(out)["params"]["k_b"] == 7040.0
+
+
+def test_python_dash_m_help_shows_examples():
+    r = subprocess.run([sys.executable, "-m", "stridemap", "solve", "--help"], capture_output=True, text=True)
+    assert r.returncode == 0 and "stridemap solve scout2 --touchdown-deg 16 12" in r.stdout

@@ -158,9 +158,16 @@ def test_apex_that_never_comes():
 def test_descending_lift_off_is_reported_with_sequence():
     """A lift-off while descending (possible with damping) cannot reach an apex."""
     P = ReturnMap("slip", SlipParams(b=2000.0), compiled=False)
-    with pytest.raises(StrideError) as ei:
+    with pytest.raises(NoApexError, match="descending") as ei:
         P.evaluate([1.0, 3.0], [10 * DEG])
-    assert "liftoff" in [n for n, _ in ei.value.events] or "touchdown" in [n for n, _ in ei.value.events]
+    assert [n for n, _ in ei.value.events] == ["touchdown", "liftoff"]
+    assert ei.value.time == pytest.approx(ei.value.events[-1][1])
+
+
+def test_damping_dissipates_energy():
+    P = ReturnMap("slip", SlipParams(b=50.0), compiled=False)
+    s = P.evaluate([1.0, 7.0], [26 * DEG], jacobian=False)
+    assert -0.05 < s.energy_drift < -1e-4
 
 
 @pytest.mark.parametrize("bad", [[float("nan"), 7.0], [1.0, float("inf")], [1.0], [-1.0, 7.0]])
@@ -171,3 +178,19 @@ def test_non_finite_or_malformed_state(slip, bad):
 
 def test_errors_are_stride_errors():
     assert issubclass(ToeStubError, StrideError) and issubclass(NoApexError, StrideError)
+
+
+def test_touchdown_with_the_leg_in_tension_is_reported(slip):
+    """Toe behind the hip while moving forward: the hip moves away from the toe at touchdown."""
+    from stridemap import LegTensionError
+    with pytest.raises(LegTensionError, match="hip moves away from the toe") as ei:
+        slip.evaluate([1.0, 7.0], [-20 * DEG])
+    assert ei.value.events[0][0] == "touchdown"
+
+
+def test_simultaneous_touchdown_of_both_legs(scout2):
+    """Pronking (theta = thetadot = 0, equal angles): both legs land and leave together."""
+    s = scout2.evaluate([0.35, 0.0, 1.0, 0.0], [10 * DEG, 10 * DEG], jacobian=False)
+    t = s.event_times
+    assert t["back_touchdown"] == t["front_touchdown"] and t["back_liftoff"] == t["front_liftoff"]
+    assert abs(s.next[1]) < 1e-12 and abs(s.next[3]) < 1e-12

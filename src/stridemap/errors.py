@@ -15,8 +15,8 @@ __all__ = [
     "NoLiftoffError",
     "NoApexError",
     "GroundContactError",
-    "ExtraTouchdownError",
     "NonFiniteStateError",
+    "LegTensionError",
     "NoConvergenceError",
 ]
 
@@ -60,8 +60,8 @@ class GroundContactError(StrideError):
     """The body (a hip) reached the ground."""
 
 
-class ExtraTouchdownError(StrideError):
-    """A leg would touch down a second time before the apex: more events than the gait table allows."""
+class LegTensionError(StrideError):
+    """At touchdown the hip moves away from the toe: the massless spring leg would pull."""
 
 
 class NonFiniteStateError(StrideError):

@@ -35,11 +35,13 @@ import casadi as ca
 from .gait import APEX
 from .model import Model
 
-__all__ = ["EventSpec", "HybridSystem", "FAULT_NONE", "FAULT_DESCENDING"]
+__all__ = ["EventSpec", "HybridSystem", "FAULT_NONE", "FAULT_DESCENDING", "FAULT_TENSION"]
 
 FAULT_NONE = 0
 #: The last lift-off happened with ẏ < 0: no apex can follow.
 FAULT_DESCENDING = -1
+#: At a touchdown the hip moves away from the toe (l̇ > 0): the massless leg would pull.
+FAULT_TENSION = -2
 # Ground contact of leg i's hip has fault code i + 1.
 
 
@@ -194,7 +196,17 @@ class HybridSystem:
         i = e.leg
         done, clock = self._s(Z, "done"), self._s(Z, "clock")
         if e.kind == "touchdown":
-            return self._cascade(self._touchdown(Z, P, i), P, i)
+            new = self._cascade(self._touchdown(Z, P, i), P, i)
+            q, qd, modes, toe, _, pv = self._parts(new, P)
+            tension = 0
+            for j in range(self.model.nlegs):
+                l_dot = self.model.leg(j, q, qd, toe, pv)[2]
+                fresh = ca.logic_and(modes[j] == 1, self._parts(Z, P)[2][j] == 0)
+                tension = ca.logic_or(tension, ca.logic_and(fresh, l_dot > 0))
+            new[self.index["done"]] = ca.if_else(tension, 1, done)
+            new[self.index["fault"]] = ca.if_else(tension, FAULT_TENSION, self._s(Z, "fault"))
+            new[self.index["t_fault"]] = ca.if_else(tension, clock, self._s(Z, "t_fault"))
+            return new
         if e.kind == "liftoff":
             new = self._cascade(self._liftoff(Z, P, i), P, i)
             _, qd, modes, _, _, _ = self._parts(new, P)

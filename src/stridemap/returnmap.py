@@ -32,9 +32,9 @@ import casadi as ca
 import numpy as np
 
 from . import compiled as _compiled
-from .errors import (GroundContactError, NoApexError, NoLiftoffError, NonFiniteStateError,
+from .errors import (GroundContactError, LegTensionError, NoApexError, NoLiftoffError, NonFiniteStateError,
                      NoTouchdownError, ToeStubError)
-from .events import FAULT_DESCENDING, HybridSystem
+from .events import FAULT_DESCENDING, FAULT_TENSION, HybridSystem
 from .gait import APEX
 from .model import Model, get_model
 
@@ -362,6 +362,10 @@ class ReturnMap:
             i = int(round(fault)) - 1
             raise GroundContactError(f"the {self._leg(i)}hip hit the ground", time=float(t_fault),
                                      events=events)
+        if fault == FAULT_TENSION:
+            raise LegTensionError("at touchdown the hip moves away from the toe (leg would pull); "
+                                  "use a touchdown angle with the toe ahead of the hip",
+                                  time=float(t_fault), events=events)
         if fault == FAULT_DESCENDING:
             raise NoApexError("the last lift-off happened while descending (ydot < 0): no apex follows",
                               time=float(t_fault), events=events)

@@ -255,16 +255,28 @@ class Phase:
                 )
 
     # --- Euler-Lagrange --------------------------------------------------
+    def energies(self) -> dict:
+        """T, V_gravity, V_springs, Delta and Pi in the independent coordinates.
+
+        The unconstrained expressions (Eqs. 2.7, 2.17, 2.25, 2.35, 2.39) are
+        built on the full configuration and restricted to the constraint
+        surface by the parametrisation (dynamicsymbols of time)."""
+        m = self.model
+        return {
+            "T": self.substitute(m.kinetic_energy()),
+            "V_gravity": self.substitute(m.gravity_potential()),
+            "V_springs": self.substitute(m.spring_potential(self.stance)),
+            "Delta": self.substitute(m.dissipation(self.stance)),
+            "Pi": self.substitute(m.power(self.stance)),
+        }
+
     def derive(self) -> PhaseEquations:
         m = self.model
         q = self.independent
         qdot = [c.diff(t) for c in q]
-        T = self.substitute(m.kinetic_energy())
-        Vg = self.substitute(m.gravity_potential())
-        Vs = self.substitute(m.spring_potential(self.stance))
+        en = self.energies()
+        T, Vg, Vs, Delta, Pi = (en[k] for k in ("T", "V_gravity", "V_springs", "Delta", "Pi"))
         Lag = T - Vg - Vs
-        Delta = self.substitute(m.dissipation(self.stance))
-        Pi = self.substitute(m.power(self.stance))
 
         lm = LagrangesMethod(Lag, q)
         lm.form_lagranges_equations()
@@ -309,21 +321,28 @@ class Phase:
         if any(sp.expand(e) != 0 for e in (recon - rest)):
             raise DerivationError(f"{m.name}/{self.name}: split of Eq. (2.3) does not add up")
 
-        energy = flat(T + Vg + Vs)
-        simp = _simplifier if self.simplify else (lambda e: e)
+        simp = SIMPLIFIERS[self.coords] if self.simplify else sp.sympify
+        M_s = Mq.applyfunc(simp)
+        # T is a quadratic form in qdot whose Hessian is M, so the total energy
+        # is 1/2 qd' M qd + V_gravity + V_springs (checked, not assumed).
+        qdv = sp.Matrix(qds)
+        T_flat = flat(T)
+        if sp.expand(T_flat - (qdv.T * Mq * qdv)[0, 0] / 2) != 0:
+            raise DerivationError(f"{m.name}/{self.name}: kinetic energy is not 1/2 qd' M qd")
+        energy = sp.factor_terms(sp.expand((qdv.T * M_s * qdv)[0, 0] / 2)) + simp(flat(Vg)) + simp(flat(Vs))
         pe = PhaseEquations(
             model=m.name,
             phase=self.name,
             coords=self.coords,
             q=qs,
             qd=qds,
-            M=Mq.applyfunc(simp),
+            M=M_s,
             V=V.applyfunc(simp),
             F_u=F_u.applyfunc(simp),
             F_el=F_el.applyfunc(simp),
             G=G.applyfunc(simp),
             E=E.applyfunc(simp),
-            energy=simp(energy),
+            energy=energy,
             lagrangian=flat(Lag),
             dissipation=flat(Delta),
             power=flat(Pi),
@@ -348,15 +367,22 @@ def _flattener(coordinates):
     return flat
 
 
-def _simplifier(e):
-    """Deterministic, moderately cheap simplification for readable output."""
+def _simplify_joint(e):
+    """Joint coordinates: trigonometric simplification (cheap, polynomial in sin/cos)."""
     e = sp.sympify(e)
     if e.is_number:
-        return sp.nsimplify(e)
-    if any(not a.exp.is_integer for a in e.atoms(sp.Pow)):
-        # Cartesian forms (square roots of leg lengths): keep the structure
-        # LagrangesMethod produced, only collect over the leg-length roots.
-        return sp.factor_terms(sp.together(e)) if e.count_ops() < 400 else e
-    s = sp.trigsimp(sp.expand(sp.expand_trig(e)))
-    s = sp.factor_terms(s)
-    return s if s.count_ops() <= e.count_ops() else e
+        return e
+    s = sp.factor_terms(sp.trigsimp(sp.expand(sp.expand_trig(e))))
+    return s if sp.count_ops(s) <= sp.count_ops(e) else e
+
+
+def _simplify_cartesian(e):
+    """Cartesian coordinates: keep the leg-length structure, only pull common
+    factors out of every sum (removes the 2/2 pairs left by differentiation)."""
+    e = sp.sympify(e)
+    if e.is_number:
+        return e
+    return sp.factor_terms(sp.bottom_up(e, lambda a: sp.factor_terms(a) if a.is_Add else a))
+
+
+SIMPLIFIERS = {"joint": _simplify_joint, "cartesian": _simplify_cartesian}

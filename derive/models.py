@@ -94,25 +94,40 @@ def _coord(model, name):
     return c
 
 
+def phase(model: Model, name: str, coords: str) -> Phase:
+    """One (phase, coordinate set) of the model; unknown names list the valid ones."""
+    table = _PHASE_TABLE.get(model.name)
+    if table is None:
+        raise ValueError(f"unknown model {model.name!r}; valid: {', '.join(_PHASE_TABLE)}")
+    if (name, coords) not in table:
+        valid = ", ".join(f"{p}/{c}" for p, c in table)
+        raise ValueError(f"unknown phase {name!r}/{coords!r} of {model.name}; valid: {valid}")
+    stance, independent = table[(name, coords)]
+    return Phase(model, name, coords, stance, [_coord(model, n) for n in independent])
+
+
 def phases(model: Model) -> list:
     """Every (phase, coordinate set) of the model, in output order."""
-    c = lambda *names: [_coord(model, n) for n in names]  # noqa: E731
-    if model.name == "slip":
-        return [
-            Phase(model, "flight", "cartesian", (), c("x", "y")),
-            Phase(model, "stance", "joint", ("leg",), c("l", "gamma")),
-            Phase(model, "stance", "cartesian", ("leg",), c("x", "y")),
-        ]
-    if model.name == "scout2":
-        return [
-            Phase(model, "double_flight", "cartesian", (), c("x", "y", "theta")),
-            Phase(model, "back_stance", "joint", ("back",), c("theta", "phi_b", "l_b")),
-            Phase(model, "back_stance", "cartesian", ("back",), c("x", "y", "theta")),
-            Phase(model, "double_stance", "cartesian", ("back", "front"), c("x", "y", "theta")),
-            Phase(model, "front_stance", "joint", ("front",), c("theta", "phi_f", "l_f")),
-            Phase(model, "front_stance", "cartesian", ("front",), c("x", "y", "theta")),
-        ]
-    raise ValueError(f"unknown model {model.name!r}; valid: 'slip', 'scout2'")
+    if model.name not in _PHASE_TABLE:
+        raise ValueError(f"unknown model {model.name!r}; valid: {', '.join(_PHASE_TABLE)}")
+    return [phase(model, p, c) for p, c in _PHASE_TABLE[model.name]]
 
+
+# (phase, coords) -> (stance legs, independent coordinates), in output order.
+_PHASE_TABLE = {
+    "slip": {
+        ("flight", "cartesian"): ((), ("x", "y")),
+        ("stance", "joint"): (("leg",), ("l", "gamma")),
+        ("stance", "cartesian"): (("leg",), ("x", "y")),
+    },
+    "scout2": {
+        ("double_flight", "cartesian"): ((), ("x", "y", "theta")),
+        ("back_stance", "joint"): (("back",), ("theta", "phi_b", "l_b")),
+        ("back_stance", "cartesian"): (("back",), ("x", "y", "theta")),
+        ("double_stance", "cartesian"): (("back", "front"), ("x", "y", "theta")),
+        ("front_stance", "joint"): (("front",), ("theta", "phi_f", "l_f")),
+        ("front_stance", "cartesian"): (("front",), ("x", "y", "theta")),
+    },
+}
 
 MODELS = {"slip": slip_model, "scout2": scout2_model}

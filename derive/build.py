@@ -30,13 +30,14 @@ from derive.models import MODELS, phases  # noqa: E402
 
 TITLES = {
     "slip": ("SLIP template: flight and stance dynamics, leg kinematics and events.",
-             "the SLIP model of thesis Sec. 2.4 (Eqs. 2.4-2.11)"),
+             "the SLIP model of\nthesis Sec. 2.4 (Eqs. 2.4-2.11)"),
     "scout2": ("Scout II bounding template: dynamics of the four phases, leg kinematics and events.",
-               "the Scout II template of thesis Sec. 2.5 (Eqs. 2.12-2.48, Appendix A)"),
+               "the Scout II template of\nthesis Sec. 2.5 (Eqs. 2.12-2.48, Appendix A)"),
 }
 
-# Suffix used in generated function names for each leg.
+# Suffix used in generated function names for each leg, and its description.
 LEG_SUFFIX = {"leg": "", "back": "_back", "front": "_front"}
+LEG_LABEL = {"leg": "the SLIP leg", "back": "the back leg", "front": "the front leg"}
 
 
 def flat_syms(seq):
@@ -84,7 +85,7 @@ def kinematics_functions(em, model, joint_phases):
         xh, yh = flat(hip.dot(N.x)), flat(hip.dot(N.y))
         hip_name = "hip" if suf == "" else f"hip{suf}"
         if suf != "":
-            em.function(hip_name, ["q", "p"], f"Hip position (x_hip, y_hip) of the {name} leg.",
+            em.function(hip_name, ["q", "p"], f"Hip position (x_hip, y_hip) of {LEG_LABEL[name]}.",
                         [("q", q), ("p", params)], [("x_hip", xh), ("y_hip", yh)],
                         ["return (x_hip, y_hip)"])
         ik = model.leg_inverse_kinematics(name)
@@ -95,16 +96,16 @@ def kinematics_functions(em, model, joint_phases):
         leg_name = "leg" if suf == "" else f"leg{suf}"
         em.function(leg_name, ["q", "qd", "toe", "p"],
                     f"Leg length, absolute leg angle and their rates (l, gamma, l_dot, gamma_dot) of the\n"
-                    f"    {name} leg with its toe pinned, from the Cartesian state.",
+                    f"    {LEG_LABEL[name]} with its toe pinned, from the Cartesian state.",
                     [("q", q), ("qd", qd), ("toe", toes), ("p", params)], out,
                     ["return (l, gamma, l_dot, gamma_dot)"])
         em.function(f"touchdown{suf}", ["q", "p", "gamma_td"],
-                    f"Touchdown event of the {name} leg: hip height - l0 cos(gamma_td);\n"
+                    f"Touchdown event of {LEG_LABEL[name]}: hip height - l0 cos(gamma_td);\n"
                     f"    positive before touchdown, zero at touchdown (Eqs. 2.10, 2.48a/b).",
                     [("q", q), ("p", params)], [("value", yh - l0 * sp.cos(gamma_td))],
                     ["return value"])
         em.function(f"liftoff{suf}", ["q", "toe", "p"],
-                    f"Lift-off event of the {name} leg: l0 - l; positive in stance,\n"
+                    f"Lift-off event of {LEG_LABEL[name]}: l0 - l; positive in stance,\n"
                     f"    zero at lift-off (Eqs. 2.11, 2.48c/d).",
                     [("q", q), ("toe", toes), ("p", params)], [("value", l0 - flat(lexpr))],
                     ["return value"])

@@ -390,6 +390,55 @@ def test_scout2_lagrangian_dissipation_power_match_thesis(phase, coords):
     assert is_zero(en["Pi"] - Pi)
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("model_name,phase,coords", [
+    ("slip", "stance", "joint"), ("slip", "stance", "cartesian"),
+    ("scout2", "back_stance", "joint"), ("scout2", "back_stance", "cartesian"),
+    ("scout2", "front_stance", "joint"), ("scout2", "double_stance", "cartesian")])
+def test_power_and_dissipation_equal_physical_forces(model_name, phase, coords):
+    """Q = dPi/dqd - dDelta/dqd (Eq. 2.2) equals the virtual work of the
+    physical loads: a damper force -b ldot along each stance leg at its hip,
+    and the hip torque tau acting on the leg (+tau) and on the torso (-tau).
+    Full Euler-Lagrange equations from LagrangesMethod(forcelist=...) are
+    compared with M qdd + V + F_u qd + F_el + G - E tau."""
+    from sympy.physics.mechanics import LagrangesMethod, Point, ReferenceFrame
+    from derive.core import _flattener, t
+
+    model = MODELS[model_name]()
+    ph = make_phase(model, phase, coords)
+    pe = ph.derive()
+    N, O = model.inertial, model.origin
+    en = ph.energies()
+    forces = []
+    for name in ph.stance:
+        leg = model.legs[name]
+        hip = ph.substitute(leg.hip.pos_from(O).to_matrix(N))
+        u = ph.substitute(leg.frame.y.to_matrix(N))  # unit vector toe -> hip
+        ldot = ph.substitute(leg.length.diff(t))
+        P = Point(f"P_{name}")
+        P.set_vel(N, hip[0].diff(t) * N.x + hip[1].diff(t) * N.y)
+        forces.append((P, -model.damping * ldot * (u[0] * N.x + u[1] * N.y)))
+        if leg.torque is not None:
+            Lf = ReferenceFrame(f"Leg_{name}")
+            Lf.set_ang_vel(N, ph.substitute(leg.gamma.diff(t)) * N.z)
+            Bf = ReferenceFrame(f"Body_{name}")
+            Bf.set_ang_vel(N, ph.substitute((leg.gamma - leg.angle).diff(t)) * N.z)
+            forces += [(Lf, leg.torque * N.z), (Bf, -leg.torque * N.z)]
+    lm = LagrangesMethod(en["T"] - en["V_gravity"] - en["V_springs"], ph.independent,
+                         forcelist=forces, frame=N)
+    eom = lm.form_lagranges_equations()
+    flat = _flattener(model.coordinates)
+    qdd = [S(c.func.__name__ + "_ddot") for c in ph.independent]
+    eom = eom.subs({c.diff(t, 2): a for c, a in zip(ph.independent, qdd)}).applyfunc(flat)
+    ours = pe.residual(qdd)
+    rng = np.random.default_rng(11)
+    for _ in range(3):
+        point = {s_: sp.Float(rng.uniform(0.2, 0.9)) for s_ in sorted((eom.free_symbols | ours.free_symbols), key=str)}
+        a = np.array([complex(e.subs(point).evalf(30)) for e in eom])
+        c = np.array([complex(e.subs(point).evalf(30)) for e in ours])
+        assert np.allclose(a, c, rtol=1e-12, atol=1e-12), (a, c)
+
+
 # ----------------------------------------------------------------------------
 # holonomic constraints (Eqs. 2.5, 2.22, 2.33, 2.38)
 # ----------------------------------------------------------------------------

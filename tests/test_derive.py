@@ -44,8 +44,8 @@ NAMES = ("m I L l0 k k_b k_f b g x y theta phi_b l_b phi_f l_f gamma l "
          "x_toe x_toe_b x_toe_f tau_b tau_f").split()
 COORDS = "x y theta phi_b l_b phi_f l_f gamma l".split()
 LOCAL = {n: S(n) for n in NAMES} | {f"{n}_dot": S(f"{n}_dot") for n in COORDS}
-globals().update({n: S(n) for n in NAMES if n not in ("I", "gamma", "l")})
-I_, gamma, l = S("I"), S("gamma"), S("l")
+(m, I_, L, l0, k, k_b, k_f, b, g, x, y, theta, phi_b, l_b, phi_f, l_f, gamma, l,
+ x_toe, x_toe_b, x_toe_f, tau_b, tau_f) = (S(n) for n in NAMES)
 x_dot, y_dot, theta_dot = S("x_dot"), S("y_dot"), S("theta_dot")
 l_dot, gamma_dot = S("l_dot"), S("gamma_dot")
 phi_b_dot, l_b_dot, phi_f_dot, l_f_dot = S("phi_b_dot"), S("l_b_dot"), S("phi_f_dot"), S("l_f_dot")
@@ -241,7 +241,7 @@ def test_front_stance_joint_matches_eq_2_42_corrected():
     assert differs([derived[2]], [V_printed[2]])
 
 
-def _stance_jacobian(name, phase):
+def _stance_jacobian(phase):
     model = MODELS["scout2"]()
     ph = make_phase(model, phase, "joint")
     par = {k.func.__name__: v for k, v in ph.parametrisation.items()}
@@ -251,7 +251,7 @@ def _stance_jacobian(name, phase):
 
 
 def test_back_stance_jacobian_eq_2_27_corrected():
-    J = _stance_jacobian("scout2", "back_stance")
+    J = _stance_jacobian("back_stance")
     # Eq. 2.27 prints [[-l_b sin(g) - L sin(th), -l_b sin(g), -sin(g)],
     #                  [-l_b cos(g) + L sin(th), -l_b cos(g),  cos(g)]]:
     # sin and cos are swapped in the first two columns (and L sin(th) should
@@ -269,7 +269,7 @@ def test_back_stance_jacobian_eq_2_27_corrected():
 
 
 def test_front_stance_jacobian_eq_2_41_corrected():
-    J = _stance_jacobian("scout2", "front_stance")
+    J = _stance_jacobian("front_stance")
     # Eq. 2.41 is a verbatim copy of Eq. 2.27 (back-leg symbols l_b, phi_b and
     # the same sin/cos swap).  Differentiating Eq. 2.38 gives:
     J_ok = sp.Matrix([
@@ -584,7 +584,7 @@ def test_double_stance_is_superposition_of_single_stances():
         assert close(num(d["G"]), num(bk["G"]))
 
 
-def _leg_rates(mod, model, q, qd, toe, p, legs):
+def _leg_rates(mod, q, qd, toe, p, legs):
     out = []
     for leg in legs:
         fn = {"leg": getattr(mod, "leg", None), "back": getattr(mod, "leg_back", None),
@@ -643,7 +643,7 @@ def test_power_balance(model, phase, coords, damped):
             qc, qdc = dm(q), dm(qd)
         theta_dot = float(qdc[2]) if model == "scout2" else 0.0
         expected, scale = 0.0, 0.0
-        for j, (ldv, gdv) in enumerate(_leg_rates(mod, model, qc, qdc, dm(toe), dm(p), STANCE[phase])):
+        for j, (ldv, gdv) in enumerate(_leg_rates(mod, qc, qdc, dm(toe), dm(p), STANCE[phase])):
             leg = STANCE[phase][j]
             expected -= p[-2] * ldv**2
             scale += p[-2] * ldv**2

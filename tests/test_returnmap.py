@@ -194,3 +194,12 @@ def test_simultaneous_touchdown_of_both_legs(scout2):
     t = s.event_times
     assert t["back_touchdown"] == t["front_touchdown"] and t["back_liftoff"] == t["front_liftoff"]
     assert abs(s.next[1]) < 1e-12 and abs(s.next[3]) < 1e-12
+
+
+@pytest.mark.parametrize("thetadot", [1e-12, 1e-10, 1e-8, 1e-6, 1e-4])
+def test_nearly_simultaneous_events_are_all_seen(scout2, thetadot):
+    """Touchdowns a hair apart: every event fires once, the gap scales with the pitch rate."""
+    s = scout2.evaluate([0.35, 0.0, 1.0, thetadot], [10 * DEG, 10 * DEG], jacobian=False)
+    assert s.label == "double_stance"
+    gap = s.event_times["front_touchdown"] - s.event_times["back_touchdown"]
+    assert 0 <= gap < 1e-4 * thetadot / 1e-4 * 6e-2 + 1e-11

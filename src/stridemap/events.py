@@ -38,6 +38,9 @@ from .model import Model
 __all__ = ["EventSpec", "HybridSystem", "FAULT_NONE", "FAULT_DESCENDING", "FAULT_TENSION"]
 
 FAULT_NONE = 0
+#: Indicator value [m] below which another leg's event counts as simultaneous with the one
+#: located (casadi does not detect a crossing that starts within rounding of zero after a restart).
+SIMULTANEOUS_TOL = 1e-12
 #: The last lift-off happened with ẏ < 0: no apex can follow.
 FAULT_DESCENDING = -1
 #: At a touchdown the hip moves away from the toe (l̇ > 0): the massless leg would pull.
@@ -176,18 +179,21 @@ class HybridSystem:
         """Apply the events of other legs whose indicator has already crossed (simultaneous events).
 
         casadi locates one crossing per event search; an indicator that crossed at the same
-        instant is already negative after the restart and would never "become" negative, so
-        the transition applies it here (e.g. both legs touching down together when pronking).
+        instant (to within ``SIMULTANEOUS_TOL``) sits at zero after the restart and its
+        crossing is not detected again, so the transition applies it here (e.g. both legs
+        touching down together when pronking).
         """
         before = self._parts(Z, P)[2]  # modes before this transition
         for j in range(self.model.nlegs):
             if j == skip:
                 continue
             q, qd, modes, toe, gam, pv = self._parts(Z, P)
-            td = ca.logic_and(modes[j] == 0, self.model.touchdown_indicator(j, q, pv, gam[j]) <= 0)
+            td = ca.logic_and(modes[j] == 0,
+                              self.model.touchdown_indicator(j, q, pv, gam[j]) <= SIMULTANEOUS_TOL)
             Z = ca.if_else(td, self._touchdown(Z, P, j), Z)
             # only a leg that was already in stance can lift off (a fresh touchdown has l = l0)
-            lo = ca.logic_and(before[j] == 1, self.model.liftoff_indicator(j, q, toe, pv) <= 0)
+            lo = ca.logic_and(before[j] == 1,
+                              self.model.liftoff_indicator(j, q, toe, pv) <= SIMULTANEOUS_TOL)
             Z = ca.if_else(lo, self._liftoff(Z, P, j), Z)
         return Z
 

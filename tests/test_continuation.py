@@ -30,3 +30,16 @@ def test_short_family_runs_and_is_continuous(scout2):
 def test_rejects_slip(slip):
     with pytest.raises(ValueError, match="scout2"):
         symmetric_family(slip, 1.0, 7.0)
+
+
+def test_external_branch_at_one_mps(scout2, peer):
+    """Fig. 4.1's external branch: front leg brought towards the COM (gamma_f < 0); found by the
+    peer's scan at 60 deg/s and continued here in both directions."""
+    start = (0.0, 47.2235093 * DEG, -29.2816360 * DEG, 60 * DEG)
+    up = symmetric_family(scout2, 0.35, 1.0, start=start, direction=1, max_points=8)
+    down = symmetric_family(scout2, 0.35, 1.0, start=start, direction=-1, max_points=4)
+    assert np.all(np.diff(up.thetadot) > 0) and np.all(np.diff(down.thetadot) < 0)
+    for p in up.points + down.points:
+        assert p.touchdown[1] < 0 < p.touchdown[0] and p.residual < 1e-10
+    ref = peer.newton_symmetric(0.35, 1.0, 60 * DEG, (0.0, 47.2 * DEG, -29.3 * DEG))
+    assert np.max(np.abs(np.asarray(ref["touchdown"]) - up.points[0].touchdown)) < 1e-8

@@ -88,23 +88,37 @@ def _tangent(J, prev=None):
 def symmetric_family(P: ReturnMap, y: float, xdot: float, *, thetadot_start: float = 0.05,
                      thetadot_max: float = np.radians(300.0), step: float = 0.05, step_min: float = 1e-4,
                      step_max: float = 0.3, max_points: int = 200, tol: float = 1e-11,
-                     progress=None) -> Family:
-    """Trace the symmetric family at (y, ẋ) from the pronking limit as θ̇ varies.
+                     start=None, direction: int = 1, progress=None) -> Family:
+    """Trace the symmetric family at (y, ẋ) as θ̇ varies, from the pronking limit or ``start``.
 
-    Stops after ``max_points``, when θ̇ leaves [0, ``thetadot_max``] or when the
-    step falls below ``step_min`` (the branch leaves the admissible region).
+    ``start``: optional (θ, γ_b^td, γ_f^td, θ̇) guess of a point on another branch (e.g. an
+    external branch found by a scan); ``direction`` = +1 / −1 continues towards increasing /
+    decreasing θ̇ from there. Stops after ``max_points``, when θ̇ leaves [0, ``thetadot_max``]
+    or when the step falls below ``step_min`` (the branch leaves the admissible region).
     ``progress``: optional callable taking the number of points so far.
     """
     if P.model.name != "scout2":
         raise ValueError("symmetric families are defined for the scout2 model")
+    if direction not in (1, -1):
+        raise ValueError(f"direction must be +1 or -1, got {direction!r}")
+    if not (0 < step_min <= step <= step_max):
+        raise ValueError(f"need 0 < step_min <= step <= step_max, got {step_min}, {step}, {step_max}")
+    if int(max_points) < 1:
+        raise ValueError(f"max_points must be >= 1, got {max_points}")
     fam = Family(y=float(y), xdot=float(xdot))
-    fp = symmetric(P, y, xdot, thetadot_start, pronking_guess(P, y, xdot), tol=tol)
+    if start is None:
+        fp = symmetric(P, y, xdot, thetadot_start, pronking_guess(P, y, xdot), tol=tol)
+    else:
+        th0, gb0, gf0, w0 = np.asarray(start, float)
+        fp = symmetric(P, y, xdot, w0, (th0, gb0, gf0), tol=tol)
     fam.evaluations += fp.evaluations
     fam.points.append(fp)
     w = np.array([fp.state[1], *fp.touchdown, fp.state[3]])
     _, J, _ = _residual_w(P, y, xdot, w)
     fam.evaluations += 1
     t = _tangent(J)
+    if direction * t[3] < 0:
+        t = -t
     h = step
     while len(fam.points) < max_points:
         wp = w + h * t

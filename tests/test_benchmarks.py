@@ -1,0 +1,38 @@
+"""Smoke test of the benchmark script (issue 6): it runs in its tiny mode and writes complete JSON.
+
+Times are never asserted (performance is measured in benchmarks/, not tested); only that every
+section issue 6 asks for is present and that the accuracy columns are sane.
+"""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_benchmark_script_quick(tmp_path):
+    out = tmp_path / "results.json"
+    proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), "--quick", "--interpreted-only",
+                           "--out", str(out)], capture_output=True, text=True, timeout=120, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "Fig. 3.10 Newton solve" in proc.stdout
+    res = json.loads(out.read_text())
+    for key in ("machine", "settings", "points", "timings", "accuracy", "newton", "family", "overhead",
+                "integrator_counts", "targets"):
+        assert key in res, key
+    assert res["machine"]["logical_cpus"] >= 1
+    assert "cpu_model" in res["machine"]
+    rows = {(r["point"], r["row"], r["impl"]) for r in res["timings"]}
+    assert ("scout2_fig3_10", "map+A,B", "peer FD") in rows
+    assert ("scout2_fig3_10", "map+A,B", "stridemap interpreted") in rows
+    for r in res["timings"]:
+        assert r["runs"] >= 2 and r["median_ms"] > 0
+        if not r["impl"].startswith("peer"):
+            assert r["ratio_peer_over"] > 0
+    acc = res["accuracy"]["scout2_fig3_10"]["stridemap interpreted"]
+    assert acc["P_err"] < 1e-9 and acc["A_rel_err"] < 1e-6 and acc["B_rel_err"] < 1e-6
+    nw = res["newton"]
+    assert nw["peer"]["converged"] and nw["stridemap"]["stridemap interpreted"]["converged"]
+    assert nw["stridemap"]["stridemap interpreted"]["residual"] <= 1e-12
+    assert res["family"]["family"]["points"] == 3

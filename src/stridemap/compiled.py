@@ -37,7 +37,7 @@ def compiler_available() -> bool:
     return _compiler() is not None
 
 
-def compile_functions(name: str, functions, *, flags=("-O3",)) -> dict[str, ca.Function]:
+def compile_functions(name: str, functions, *, flags=("-O3", "-march=native")) -> dict[str, ca.Function]:
     """Compile ``functions`` into one cached shared library; return the loaded Functions.
 
     Raises ``RuntimeError`` if no C compiler is found or compilation fails.

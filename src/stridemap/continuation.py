@@ -142,8 +142,8 @@ def symmetric_family(P: ReturnMap, y: float, xdot: float, *, thetadot_start: flo
             fam.stop_reason = f"pitch rate left [0, {np.degrees(thetadot_max):.0f}] deg/s"
             break
         s, Jn = res.data
-        fpn = _finish(P, "symmetric", res, np.array([y, wn[0], xdot, wn[3]]), wn[1:3])
-        fam.evaluations += 1
+        fpn = _finish(P, "symmetric", res, np.array([y, wn[0], xdot, wn[3]]), wn[1:3], s)
+        fam.evaluations += fpn.evaluations - res.evaluations
         tn = _tangent(Jn, t)
         prev = fam.points[-1]
         k = len(fam.points)

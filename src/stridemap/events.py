@@ -63,11 +63,13 @@ class HybridSystem:
     State layout (``self.index``): q, q̇ (Cartesian), per leg mode, toe x,
     touchdown time, lift-off time, lift-off angle; then clock, done, apex time,
     fault code, fault time. Parameters: the touchdown angles, then the model
-    parameter vector (``Model.param_vector``).
+    parameter vector (``Model.param_vector``). With ``passive`` the accelerations are built
+    with b = τ = 0 substituted (the conservative model of Section 3.4), which is cheaper.
     """
 
-    def __init__(self, model: Model):
+    def __init__(self, model: Model, *, passive: bool = False):
         self.model = model
+        self.passive = passive
         nq, nl = model.nq, model.nlegs
         names = [f"q{i}" for i in range(nq)] + [f"qd{i}" for i in range(nq)]
         for i in range(nl):
@@ -122,7 +124,7 @@ class HybridSystem:
         done = self._s(Z, "done")
         live = 1 - done
         contact = [md == 1 for md in modes]
-        qdd = model.accelerations(q, qd, toe, contact, pv)
+        qdd = model.accelerations(q, qd, toe, contact, model.passive_vector(pv) if self.passive else pv)
         ode = ca.SX.zeros(self.nz)
         ode[0:nq] = live * qd
         ode[nq:2 * nq] = live * qdd

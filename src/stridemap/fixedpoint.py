@@ -71,8 +71,12 @@ class FixedPoint:
     stability: StabilityReport
 
 
-def _finish(P: ReturnMap, scheme, res, x, u) -> FixedPoint:
-    stride = P.evaluate(x, u, jacobian=True)
+def _finish(P: ReturnMap, scheme, res, x, u, stride: Stride | None = None) -> FixedPoint:
+    """Package a converged solve; ``stride`` = the last Newton evaluation at (x, u), if any."""
+    extra = 0
+    if stride is None or not (np.array_equal(stride.state, x) and np.array_equal(stride.touchdown, u)):
+        stride = P.evaluate(x, u, jacobian=True)
+        extra = 1
     g = energy_gradient(P.model.name, P.params, stride.state)
     conservative = P.params.b == 0 and all(getattr(P.params, t, 0.0) == 0 for t in ("tau_b", "tau_f"))
     st = analyse(stride.A, g, conservative=conservative)
@@ -80,7 +84,7 @@ def _finish(P: ReturnMap, scheme, res, x, u) -> FixedPoint:
         model=P.model.name, scheme=scheme, state=stride.state, touchdown=stride.touchdown,
         liftoff=stride.liftoff, residual=res.residual,
         full_residual=float(np.max(np.abs(stride.next - stride.state))), iterations=res.iterations,
-        evaluations=res.evaluations + 1, history=res.history, energy=stride.energy_start,
+        evaluations=res.evaluations + extra, history=res.history, energy=stride.energy_start,
         stride=stride, stability=st)
 
 
@@ -127,7 +131,7 @@ def fixed_touchdown(P: ReturnMap, touchdown, guess, *, pin=None, tol=1e-12, maxi
         return r, J, s
 
     res = gauss_newton(fun, x0, tol=tol, maxiter=maxiter)
-    return _finish(P, "fixed_touchdown", res, res.z, u)
+    return _finish(P, "fixed_touchdown", res, res.z, u, res.data)
 
 
 def symmetric(P: ReturnMap, y, xdot, thetadot, guess=None, *, tol=1e-12, maxiter=40) -> FixedPoint:
@@ -176,7 +180,7 @@ def symmetric_residual(P: ReturnMap, y, xdot, thetadot, z):
 def _symmetric(P, y, xdot, thetadot, guess, tol, maxiter):
     res = gauss_newton(lambda z: symmetric_residual(P, y, xdot, thetadot, z), guess, tol=tol, maxiter=maxiter)
     th, gb, gf = res.z
-    return _finish(P, "symmetric", res, np.array([y, th, xdot, thetadot]), np.array([gb, gf]))
+    return _finish(P, "symmetric", res, np.array([y, th, xdot, thetadot]), np.array([gb, gf]), res.data)
 
 
 def _neutral_slip(P: ReturnMap, y, xdot, tol=1e-12, maxiter=40, guess=None):
@@ -213,7 +217,7 @@ def neutral_angle(P: ReturnMap, y, xdot, *, guess=None, tol=1e-12, maxiter=40) -
     if P.model.name != "slip":
         raise ValueError("neutral_angle is for the slip model; for scout2 use symmetric()")
     res = _neutral_slip(P, y, xdot, tol, maxiter, guess)
-    return _finish(P, "neutral", res, np.array([y, xdot], float), res.z)
+    return _finish(P, "neutral", res, np.array([y, xdot], float), res.z, res.data)
 
 
 def pronking_guess(P: ReturnMap, y, xdot) -> np.ndarray:
@@ -225,6 +229,6 @@ def pronking_guess(P: ReturnMap, y, xdot) -> np.ndarray:
     """
     p = P.params
     slip = ReturnMap("slip", SlipParams(m=p.m, l0=p.l0, k=p.k_b + p.k_f, b=p.b, g=p.g),
-                     tol=P.tol, compiled=P.compiled)
+                     tol=min(P.tol, 1e-12), compiled=P.compiled)
     g = _neutral_slip(slip, y, xdot).z[0]
     return np.array([0.0, g, g])

@@ -44,6 +44,10 @@ class Model:
     apex_index: where each apex state sits in the stacked vector ``[q; q̇]``.
     leg_suffix: suffix of the generated leg functions (``_back`` → ``leg_back``).
     hip_functions: generated hip-position function per leg (None: the hip is the point mass).
+    additive_legs: the legs' generalised forces add in the Cartesian equations (M is the same
+        constant matrix in every phase, Appendix A Eq. A3), so q̈ of any contact pattern is
+        q̈_flight + Σ_i c_i (q̈_stance,i − q̈_flight); ``tests/test_model.py`` checks this
+        against the generated phase equations. Cheaper than evaluating every phase.
     """
 
     name: str
@@ -53,6 +57,7 @@ class Model:
     apex_index: tuple[int, ...]
     leg_suffix: tuple[str, ...]
     hip_functions: tuple[str | None, ...]
+    additive_legs: bool = False
 
     @cached_property
     def generated(self):
@@ -89,6 +94,16 @@ class Model:
         n = len(self.generated.PARAMS)
         return pv[:n], pv[n:]
 
+    def is_passive(self, params) -> bool:
+        """True for the passive conservative model: no damping and no torques (Section 3.4)."""
+        return params.b == 0 and all(getattr(params, n) == 0 for n in self.generated.INPUTS)
+
+    def passive_vector(self, pv):
+        """``pv`` with the damping and the torques replaced by structural zeros."""
+        p, tau = self.split_param_vector(pv)
+        names = self.generated.PARAMS
+        return ca.vertcat(*[0 if n == "b" else p[k] for k, n in enumerate(names)], ca.SX.zeros(tau.numel()))
+
     def param(self, pv, name):
         """Entry ``name`` of a model parameter vector (symbolic or numeric)."""
         return pv[self.generated.PARAMS.index(name)]
@@ -102,9 +117,17 @@ class Model:
             raise ValueError(f"model {self.name!r} has no phase {phase!r} in {coords!r} coordinates; "
                              f"valid: {', '.join(valid)}") from None
 
-    def accelerations(self, q, qd, toe, contact, pv):
+    def accelerations(self, q, qd, toe, contact, pv, *, additive=None):
         """q̈ of the phase selected by the symbolic 0/1 ``contact`` flags (Eq. 3.14)."""
         p, tau = self.split_param_vector(pv)
+        if self.additive_legs if additive is None else additive:
+            qdd = lambda pattern: self.phase_function(self.gait.phase_of(pattern))(q, qd, toe, p, tau)["qdd"]
+            flight = qdd((0,) * self.nlegs)
+            out = flight
+            for i in range(self.nlegs):
+                single = qdd(tuple(int(j == i) for j in range(self.nlegs)))
+                out = out + ca.if_else(contact[i], single - flight, ca.SX.zeros(flight.shape))
+            return out
         out = None
         for pattern, phase in sorted(self.gait.phases.items()):
             qdd = self.phase_function(phase)(q, qd, toe, p, tau)["qdd"]
@@ -159,11 +182,11 @@ MODELS = {
     "slip": Model(
         name="slip", gait=SLIP_HOP, params_type=SlipParams,
         state_names=("y", "xdot"), apex_index=(1, 2),
-        leg_suffix=("",), hip_functions=(None,)),
+        leg_suffix=("",), hip_functions=(None,), additive_legs=True),
     "scout2": Model(
         name="scout2", gait=SCOUT2_BOUND, params_type=Scout2Params,
         state_names=("y", "theta", "xdot", "thetadot"), apex_index=(1, 2, 3, 5),
-        leg_suffix=("_back", "_front"), hip_functions=("hip_back", "hip_front")),
+        leg_suffix=("_back", "_front"), hip_functions=("hip_back", "hip_front"), additive_legs=True),
 }
 
 

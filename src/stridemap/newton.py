@@ -60,7 +60,7 @@ def gauss_newton(fun, z0, *, tol=1e-12, maxiter=30, rcond=1e-9, max_halvings=12,
         if res <= tol:
             return NewtonResult(z, res, it - 1, hist, data, evals)
         dz = min_norm_step(J * scale, r, rcond) * scale
-        lam, last_exc = 1.0, None
+        lam, last_exc, admissible = 1.0, None, False
         for _ in range(max_halvings + 1):
             zt = z + lam * dz
             try:
@@ -70,13 +70,19 @@ def gauss_newton(fun, z0, *, tol=1e-12, maxiter=30, rcond=1e-9, max_halvings=12,
                 last_exc = exc
                 lam *= 0.5
                 continue
+            admissible = True
             rest = float(np.max(np.abs(rt)))
-            if rest < res or rest <= tol or lam < 1.0 / 2 ** max_halvings:
+            if rest < res or rest <= tol:
                 break
             lam *= 0.5
         else:
-            raise NoConvergenceError(f"every damped step left the admissible region: {last_exc}",
-                                     it, hist, z)
+            if not admissible:
+                raise NoConvergenceError(f"every damped step left the admissible region: {last_exc}",
+                                         it, hist, z)
+            raise NoConvergenceError(
+                f"the residual stalled at {res:.3g} > tol {tol:g}: no damped step reduces it "
+                f"(below about 1e2 x the integrator tolerance this is the integration accuracy "
+                f"floor; loosen tol or tighten the ReturnMap tolerance)", it, hist, z)
         z, r, J, data, res = zt, rt, Jt, dt, rest
         hist.append(res)
     if res <= tol:

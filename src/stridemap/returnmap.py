@@ -145,7 +145,7 @@ def _quiet_casadi_event_warning():
                 sys.stderr.write("".join(rest))
 
 
-def _integrator(name, hs, tol, grid):
+def _integrator(name, hs, tol, grid, nfwd=0):
     opts = {
         "transition": hs.transition,
         "max_event_iter": 50,
@@ -155,58 +155,107 @@ def _integrator(name, hs, tol, grid):
         "max_events": 4 * len(hs.events),
         "max_num_steps": 200000,
     }
+    if nfwd:
+        opts["nfwd"] = nfwd
     with _quiet_casadi_event_warning():
         return ca.integrator(name, "erk", hs.dae, 0.0, grid, opts)
 
 
 @lru_cache(maxsize=None)
-def _functions(model_name: str, tol: float, t_max: float):
-    """Build (once per process) the stride Functions of a model."""
+def _functions(model_name: str, tol: float, t_max: float, passive: bool = False):
+    """Build (once per process) the stride Functions of a model.
+
+    ``stride(x, u, p) -> (Y, D)`` integrates once; ``stride_jac`` integrates the nominal
+    trajectory and its forward sensitivities along the 4 + 2 directions of (x, u) in one
+    pass (the integrator's ``nfwd`` option) and maps them to dY/dx, dY/du by the chain rule.
+    ``passive`` builds the right-hand side with b = τ = 0 substituted (Section 3.4).
+    """
     model = get_model(model_name)
-    hs = HybridSystem(model)
+    hs = HybridSystem(model, passive=passive)
     lay = _Layout(model)
-    F = _integrator("stride_ode", hs, tol, t_max)
-    x = ca.MX.sym("x", lay.nx)
-    u = ca.MX.sym("u", lay.nl)
+    nx, nl, nz, nq = lay.nx, lay.nl, hs.nz, model.nq
+    x = ca.MX.sym("x", nx)
+    u = ca.MX.sym("u", nl)
     pv = ca.MX.sym("p", model.n_param_vector)
-    z0 = ca.vertcat(*hs.initial_state([x[i] for i in range(lay.nx)]))
-    zf = F(x0=z0, p=ca.vertcat(u, pv))["xf"]
+    z0 = ca.vertcat(*hs.initial_state([x[i] for i in range(nx)]))
+    p = ca.vertcat(u, pv)
     I = hs.index
-    nq = model.nq
-    nxt = ca.vertcat(*[zf[j] for j in model.apex_index])
-    times = []
-    for i in range(model.nlegs):
-        times += [zf[I[f"t_td{i}"]], zf[I[f"t_lo{i}"]]]
-    times.append(zf[I["t_apex"]])
-    zero_pattern = (0,) * model.nlegs
-    qs, qds, ps = ca.SX.sym("q", nq), ca.SX.sym("qd", nq), ca.SX.sym("p", model.n_param_vector)
+    # outputs as a function of the final and initial hybrid states
+    zs, z0s, ps = ca.SX.sym("zf", nz), ca.SX.sym("z0", nz), ca.SX.sym("pv", model.n_param_vector)
+    qs, qds = ca.SX.sym("q", nq), ca.SX.sym("qd", nq)
     efun_sx = ca.Function("energy", [qs, qds, ps],
-                          [model.energy(qs, qds, ca.SX.zeros(model.nlegs), zero_pattern, ps)])
-    efun = lambda z: efun_sx(z[0:nq], z[nq:2 * nq], pv)
-    Y = ca.vertcat(nxt, zf[0], zf[I["clock"]], *times,
-                   *[zf[I[f"gamma_lo{i}"]] for i in range(model.nlegs)],
-                   efun(z0), efun(zf))
-    D = ca.vertcat(*[zf[I[f"mode{i}"]] for i in range(model.nlegs)],
-                   zf[I["done"]], zf[I["fault"]], zf[I["t_fault"]])
-    stride = ca.Function(f"{model_name}_stride", [x, u, pv], [Y, D], ["x", "u", "p"], ["Y", "D"])
-    with _quiet_casadi_event_warning():
-        jac = ca.Function(f"{model_name}_stride_jac", [x, u, pv],
-                          [Y, D, ca.jacobian(Y, x), ca.jacobian(Y, u)],
-                          ["x", "u", "p"], ["Y", "D", "dYdx", "dYdu"])
+                          [model.energy(qs, qds, ca.SX.zeros(nl), (0,) * nl, ps)])
+    times = []
+    for i in range(nl):
+        times += [zs[I[f"t_td{i}"]], zs[I[f"t_lo{i}"]]]
+    times.append(zs[I["t_apex"]])
+    Ys = ca.vertcat(*[zs[j] for j in model.apex_index], zs[0], zs[I["clock"]], *times,
+                    *[zs[I[f"gamma_lo{i}"]] for i in range(nl)],
+                    efun_sx(z0s[0:nq], z0s[nq:2 * nq], ps), efun_sx(zs[0:nq], zs[nq:2 * nq], ps))
+    Ds = ca.vertcat(*[zs[I[f"mode{i}"]] for i in range(nl)], zs[I["done"]], zs[I["fault"]], zs[I["t_fault"]])
+    outputs = ca.Function("outputs", [zs, z0s, ps], [Ys, Ds, ca.jacobian(Ys, zs), ca.jacobian(Ys, z0s)])
+    tag = "_passive" if passive else ""
+    F = _integrator("stride_ode", hs, tol, t_max)
+    Y, D, _, _ = outputs(F(x0=z0, p=p)["xf"], z0, pv)
+    stride = ca.Function(f"{model_name}_stride{tag}", [x, u, pv], [Y, D], ["x", "u", "p"], ["Y", "D"])
+    # one pass: nominal + forward sensitivities seeded with d(z0, p)/d(x, u)
+    w = ca.vertcat(x, u)
+    nw = nx + nl
+    dz0 = ca.DM(ca.evalf(ca.densify(ca.jacobian(z0, w))))
+    dp = ca.DM(ca.evalf(ca.densify(ca.jacobian(p, w))))
+    Fs = _integrator("stride_ode_fwd", hs, tol, t_max, nfwd=nw)
+    xf = Fs(x0=ca.horzcat(z0, dz0), p=ca.horzcat(p, dp))["xf"]
+    Yj, Dj, dYdzf, dYdz0 = outputs(xf[:, 0], z0, pv)
+    J = ca.mtimes(dYdzf, xf[:, 1:]) + ca.mtimes(dYdz0, dz0)
+    jac = ca.Function(f"{model_name}_stride_jac{tag}", [x, u, pv],
+                      [Yj, Dj, ca.densify(J[:, :nx]), ca.densify(J[:, nx:])],
+                      ["x", "u", "p"], ["Y", "D", "dYdx", "dYdu"])
     # start-apex checks: touchdown indicators and hip heights
-    us = ca.SX.sym("u", model.nlegs)
-    checks = [model.touchdown_indicator(i, qs, ps, us[i]) for i in range(model.nlegs)]
-    checks += [model.hip(i, qs, ps)[1] for i in range(model.nlegs)]
+    us = ca.SX.sym("u", nl)
+    checks = [model.touchdown_indicator(i, qs, ps, us[i]) for i in range(nl)]
+    checks += [model.hip(i, qs, ps)[1] for i in range(nl)]
     start_q = ca.Function("start_q", [qs, us, ps], [ca.vertcat(*checks)])
     start = ca.Function(f"{model_name}_start", [x, u, pv], [start_q(z0[0:nq], u, pv)])
     return hs, lay, stride, jac, start, efun_sx
 
 
 @lru_cache(maxsize=None)
-def _compiled_functions(model_name: str, tol: float, t_max: float):
-    hs, lay, stride, jac, start, _ = _functions(model_name, tol, t_max)
-    fs = _compiled.compile_functions(f"{model_name}_stride", [stride, jac])
+def _compiled_functions(model_name: str, tol: float, t_max: float, passive: bool = False):
+    hs, lay, stride, jac, start, _ = _functions(model_name, tol, t_max, passive)
+    fs = _compiled.compile_functions(stride.name(), [stride, jac])
     return fs[stride.name()], fs[jac.name()]
+
+
+class _Call:
+    """Evaluate a CasADi Function on NumPy vectors through a ``casadi.FunctionBuffer``.
+
+    Avoids the DM conversions of the generic call path (≈0.2 ms per stride). Outputs are
+    dense and returned as fresh arrays: the first ``n_vectors`` flat, the others as matrices
+    (column-major). One buffer per instance:
+    not for concurrent use from several threads.
+    """
+
+    def __init__(self, f: ca.Function, n_vectors: int):
+        self.f = f
+        self.n_vectors = n_vectors  # the first n_vectors outputs are returned flat
+        self.args = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
+        self.res = [np.zeros(f.nnz_out(i)) for i in range(f.n_out())]
+        self.shapes = [f.size_out(i) for i in range(f.n_out())]
+        for i in range(f.n_out()):
+            if f.nnz_out(i) != f.numel_out(i):
+                raise ValueError(f"output {i} of {f.name()} must be dense for a FunctionBuffer")
+        self.buf, self._eval = f.buffer()
+        for i, a in enumerate(self.args):
+            self.buf.set_arg(i, memoryview(a))
+        for i, r in enumerate(self.res):
+            self.buf.set_res(i, memoryview(r))
+
+    def __call__(self, *values):
+        for a, v in zip(self.args, values):
+            a[:] = v
+        self._eval()
+        return [r.copy() if i < self.n_vectors else r.reshape(shape, order="F").copy()
+                for i, (r, shape) in enumerate(zip(self.res, self.shapes))]
 
 
 class ReturnMap:
@@ -249,21 +298,25 @@ class ReturnMap:
             raise ValueError(f"t_max must be a positive time in seconds, got {t_max!r}")
         self.t_max = float(t_max)
         self._pv = np.asarray(self.model.param_vector(self.params), float)
+        self.passive = self.model.is_passive(self.params)
         self.hybrid, self.layout, self._stride_i, self._jac_i, self._start, self._energy = _functions(
-            self.model.name, self.tol, self.t_max)
+            self.model.name, self.tol, self.t_max, self.passive)
         self._stride, self._jac = self._stride_i, self._jac_i
         self.compiled = False
         if compiled not in ("auto", True, False):
             raise ValueError(f"compiled must be 'auto', True or False, got {compiled!r}")
         if compiled:
             try:
-                self._stride, self._jac = _compiled_functions(self.model.name, self.tol, self.t_max)
+                self._stride, self._jac = _compiled_functions(self.model.name, self.tol, self.t_max,
+                                                              self.passive)
                 self.compiled = True
             except RuntimeError as exc:
                 if compiled is True:
                     raise
                 warnings.warn(f"compiled evaluation unavailable, using interpreted CasADi: {exc}")
         self.n_evaluations = 0
+        self._call_stride, self._call_jac, self._call_start = (
+            _Call(self._stride, 2), _Call(self._jac, 2), _Call(self._start, 1))
 
     # -- inputs -----------------------------------------------------------------------
     @property
@@ -293,7 +346,7 @@ class ReturnMap:
                                  f"got {math.degrees(v) if math.isfinite(v) else v}°")
         if x[0] <= 0:
             raise ValueError(f"apex height y must be > 0 m, got {x[0]}")
-        chk = np.asarray(self._start(x, u, self._pv)).ravel()
+        chk = self._call_start(x, u, self._pv)[0]
         nl = self.nu
         for i in range(nl):
             if chk[nl + i] <= 0:
@@ -321,11 +374,9 @@ class ReturnMap:
         x, u = self._check(x, u)
         self.n_evaluations += 1
         if jacobian:
-            Y, D, Jx, Ju = self._jac(x, u, self._pv)
-            Jx, Ju = np.asarray(Jx), np.asarray(Ju)
+            Y, D, Jx, Ju = self._call_jac(x, u, self._pv)
         else:
-            Y, D = self._stride(x, u, self._pv)
-        Y, D = np.asarray(Y).ravel(), np.asarray(D).ravel()
+            Y, D = self._call_stride(x, u, self._pv)
         lay = self.layout
         events = self._events(Y)
         self._diagnose(Y, D, events)

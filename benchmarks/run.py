@@ -365,19 +365,32 @@ def integrator_counts(pt, P, tol):
 
 
 def overhead(pt, P, runs):
-    """Python overhead of ReturnMap.evaluate over the bare compiled CasADi calls (same arguments)."""
+    """Python overhead of ReturnMap.evaluate over the bare compiled CasADi calls (same arguments).
+
+    ``evaluate`` calls the compiled Functions through ``casadi.FunctionBuffer`` (``P._call_*``); the
+    bare C call is the buffer's eval with the arguments already in place. The generic
+    ``Function.__call__`` with numpy arguments is timed too, for comparison.
+    """
     x, u = np.asarray(pt["x"]), np.asarray(pt["u"])
     pv = P._pv
+    for c in (P._call_stride, P._call_jac, P._call_start):
+        c(x, u, pv)  # the buffers now hold (x, u, p); evaluate below writes the same values
     fns = {"evaluate(jacobian=False)": lambda: P.evaluate(x, u, jacobian=False),
+           "bare stride FunctionBuffer": P._call_stride._eval,
            "bare stride Function": lambda: P._stride(x, u, pv),
            "evaluate(jacobian=True)": lambda: P.evaluate(x, u),
+           "bare stride_jac FunctionBuffer": P._call_jac._eval,
            "bare stride_jac Function": lambda: P._jac(x, u, pv),
+           "start-apex check FunctionBuffer": P._call_start._eval,
            "start-apex check Function": lambda: P._start(x, u, pv),
            "_check (input validation)": lambda: P._check(x, u)}
     t = round_robin(fns, runs)
+    med = {k: v["median_ms"] for k, v in t.items()}
     return {"calls": t,
-            "python_overhead_map_ms": t["evaluate(jacobian=False)"]["median_ms"] - t["bare stride Function"]["median_ms"],
-            "python_overhead_jac_ms": t["evaluate(jacobian=True)"]["median_ms"] - t["bare stride_jac Function"]["median_ms"]}
+            "python_overhead_map_ms": med["evaluate(jacobian=False)"] - med["bare stride FunctionBuffer"],
+            "python_overhead_jac_ms": med["evaluate(jacobian=True)"] - med["bare stride_jac FunctionBuffer"],
+            "generic_call_extra_map_ms": med["bare stride Function"] - med["bare stride FunctionBuffer"],
+            "generic_call_extra_jac_ms": med["bare stride_jac Function"] - med["bare stride_jac FunctionBuffer"]}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -442,10 +455,12 @@ def print_table(res, out=print):
     out(f"where the time goes ({res['settings']['main_variant']}, tol 1e-12):")
     for name, o in res["overhead"].items():
         c = o["calls"]
-        out(f"  {name}: evaluate map {c['evaluate(jacobian=False)']['median_ms']:.3f} ms vs bare "
-            f"{c['bare stride Function']['median_ms']:.3f}; evaluate map+A,B "
-            f"{c['evaluate(jacobian=True)']['median_ms']:.3f} vs bare {c['bare stride_jac Function']['median_ms']:.3f}; "
-            f"start-apex check {c['start-apex check Function']['median_ms'] * 1e3:.0f} us")
+        out(f"  {name}: evaluate map {c['evaluate(jacobian=False)']['median_ms']:.3f} ms vs bare C "
+            f"{c['bare stride FunctionBuffer']['median_ms']:.3f} (generic call {c['bare stride Function']['median_ms']:.3f}); "
+            f"evaluate map+A,B {c['evaluate(jacobian=True)']['median_ms']:.3f} vs bare C "
+            f"{c['bare stride_jac FunctionBuffer']['median_ms']:.3f} (generic {c['bare stride_jac Function']['median_ms']:.3f}); "
+            f"start-apex check {c['start-apex check FunctionBuffer']['median_ms'] * 1e3:.0f} us, "
+            f"_check {c['_check (input validation)']['median_ms'] * 1e3:.0f} us")
     for name, c in res["integrator_counts"].items():
         out(f"  {name}: " + ", ".join(f"{k} {v}" for k, v in c.items()))
     out("")

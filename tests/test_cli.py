@@ -81,6 +81,9 @@ def test_family_csv(capsys, tmp_path):
     (["map", "scout2", "--state", "0.3,x,1,1", "--touchdown-deg", "16", "12"], "comma-separated"),
     (["solve", "scout2", "--touchdown-deg", "16", "12", "--param", "m=-1"], "'m' must be > 0"),
     (["solve", "scout2", "--apex-height", "0.35"], "missing --speed, --pitch-rate-deg"),
+    (["family", "scout2", "--apex-height", "-0.35", "--speed", "1"], "apex height y must be > 0"),
+    (["family", "scout2", "--apex-height", "0.35", "--speed", "1", "--pitch-rate-deg-max", "-5"], "thetadot_max"),
+    (["solve", "scout2", "--apex-height", "0.35", "--speed", "3", "--pitch-rate-deg", "1e12"], "pitch rate"),
 ])
 def test_bad_input_is_one_clear_line(capsys, argv, msg):
     code, out, err = run(capsys, *argv, "--json")
@@ -101,10 +104,28 @@ def test_non_convergence_json(capsys):
 
 def test_params_file(capsys, tmp_path):
     f = tmp_path / "p.toml"
-    f.write_text("[scout2]\nk_b = 7040.0\nk_f = 7040.0\n")
+    f.write_text("m = 20.0\n[scout2]\nk_b = 6000.0\nk_f = 6500.0\n")
     code, out, _ = run(capsys, "map", "scout2", "--state", "0.36,0.01,2.2,1.9", "--touchdown-deg", "22", "17",
                        "--params", str(f), "--json")
-    assert code == 0 and json.loads(out)["params"]["k_b"] == 7040.0
+    d = json.loads(out)
+    assert code == 0 and (d["params"]["k_b"], d["params"]["k_f"], d["params"]["m"]) == (6000.0, 6500.0, 20.0)
+
+
+@pytest.mark.parametrize("text,msg", [("[slip]\nk = 1.0\n", "no [scout2] table"),
+                                      ("[walker]\nk = 1.0\n", "unknown table"),
+                                      ("k_b = true\n", "must be a number")])
+def test_params_file_errors(capsys, tmp_path, text, msg):
+    f = tmp_path / "p.toml"
+    f.write_text(text)
+    code, out, err = run(capsys, "map", "scout2", "--state", "0.36,0.01,2.2,1.9", "--touchdown-deg", "22", "17",
+                         "--params", str(f))
+    assert code == 2 and msg in err
+
+
+def test_family_unwritable_csv_fails_before_computing(capsys):
+    code, out, err = run(capsys, "family", "scout2", "--apex-height", "0.35", "--speed", "1",
+                         "--csv", "/nonexistent/dir/x.csv")
+    assert code == 2 and "cannot write --csv" in err and "Traceback" not in err
 
 
 def test_python_dash_m_help_shows_examples():

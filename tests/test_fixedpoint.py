@@ -92,7 +92,50 @@ def test_slip_fixed_point_on_an_energy_level(slip):
     assert fp.stability.stable
 
 
-def test_non_convergence_reports_history(scout2):
-    with pytest.raises(NoConvergenceError) as ei:
+def test_inadmissible_guess_is_reported(scout2):
+    with pytest.raises(NoConvergenceError, match="initial guess is not admissible.*toe stub") as ei:
         fixed_touchdown(scout2, [16 * DEG, 12 * DEG], [0.2, 0.0, 1.4, 2.0])
-    assert "not admissible" in ei.value.reason or ei.value.residuals
+    assert ei.value.iterations == 0
+
+
+def test_non_convergence_carries_history(scout2):
+    with pytest.raises(NoConvergenceError, match="after 2 iterations") as ei:
+        fixed_touchdown(scout2, [16 * DEG, 12 * DEG], THESIS_GUESS, maxiter=2)
+    assert len(ei.value.residuals) == 3 and ei.value.residuals[-1] < ei.value.residuals[0]
+
+
+@pytest.mark.parametrize("kwargs,msg", [
+    (dict(y=-0.35, xdot=1.0, thetadot=1.0), "apex height y must be > 0"),
+    (dict(y=0.35, xdot=float("nan"), thetadot=1.0), "xdot must be finite"),
+    (dict(y=0.35, xdot=3.0, thetadot=1e12), "pitch rate must be within"),
+])
+def test_symmetric_rejects_bad_apex(scout2, kwargs, msg):
+    with pytest.raises(ValueError, match=msg):
+        symmetric(scout2, **kwargs)
+
+
+def test_neutral_rejects_negative_height(slip):
+    with pytest.raises(ValueError, match="apex height y must be > 0"):
+        neutral_angle(slip, -1.0, 7.0)
+
+
+def test_tol_is_validated(scout2):
+    with pytest.raises(ValueError, match="tol must be"):
+        fixed_touchdown(scout2, [16 * DEG, 12 * DEG], THESIS_GUESS, tol=1.0)
+
+
+def test_symmetric_falls_back_to_continuation_and_counts_evaluations(scout2, monkeypatch):
+    import stridemap.fixedpoint as fpm
+    real, calls = fpm._symmetric, {"n": 0}
+
+    def flaky(P, y, xdot, thetadot, guess, tol, maxiter):
+        calls["n"] += 1
+        if calls["n"] == 1:
+            raise NoConvergenceError("forced", 0, [], None)
+        return real(P, y, xdot, thetadot, guess, tol, maxiter)
+
+    monkeypatch.setattr(fpm, "_symmetric", flaky)
+    n0 = scout2.n_evaluations
+    fp = fpm.symmetric(scout2, 0.35, 3.0, 120 * DEG)
+    assert calls["n"] > 3 and fp.full_residual < 1e-9
+    assert fp.evaluations == scout2.n_evaluations - n0

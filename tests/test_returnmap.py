@@ -113,7 +113,10 @@ def test_trajectory_is_consistent_with_the_map(slip):
     assert tr.t[-1] == pytest.approx(tr.stride.stride_time)
     assert tr.q[-1, 1] == pytest.approx(tr.stride.next[0], abs=1e-10)
     assert tr.contact.any() and not tr.contact[0].any() and not tr.contact[-1].any()
-    assert np.all(tr.leg_length <= 1.0 + 1e-12)
+    # stance leg length recomputed from the body and toe positions
+    st = tr.contact[:, 0]
+    l = np.hypot(tr.toe[st, 0] - tr.q[st, 0], tr.q[st, 1])
+    assert np.max(np.abs(l - tr.leg_length[st, 0])) < 1e-12 and np.all(l < 1.0)
 
 
 # -- bad input and faults -------------------------------------------------------------------------
@@ -176,8 +179,40 @@ def test_non_finite_or_malformed_state(slip, bad):
         slip.evaluate(bad, [26 * DEG])
 
 
-def test_errors_are_stride_errors():
-    assert issubclass(ToeStubError, StrideError) and issubclass(NoApexError, StrideError)
+def test_lifted_off_leg_through_the_ground_is_reported(scout2):
+    """Found by review: a lifted-off back leg (held at its lift-off angle) would strike the ground."""
+    from stridemap import ExtraTouchdownError
+    with pytest.raises(ExtraTouchdownError, match="back leg.*touch the ground again") as ei:
+        scout2.evaluate([0.3828, 0.0413, 1.2818, 0.8046], [0.38 * DEG, 23.79 * DEG])
+    assert [n for n, _ in ei.value.events][-1] == "back_liftoff"
+
+
+def test_pitching_past_vertical_is_reported(scout2):
+    from stridemap import PitchOverError
+    with pytest.raises(PitchOverError, match="past the vertical"):
+        scout2.evaluate([0.36, 0.01, 2.2, 1000.0], [22 * DEG, 17 * DEG])
+    with pytest.raises(ValueError, match="theta must be within"):
+        scout2.evaluate([0.36, 1.6, 2.2, 1.0], [22 * DEG, 17 * DEG])
+
+
+def test_integrator_failure_is_a_stride_error():
+    from stridemap import IntegrationError
+    P = ReturnMap("scout2", Scout2Params(b=1e9))
+    with pytest.raises(IntegrationError, match="integrator failed"):
+        P.evaluate([0.36, 0.01, 2.2, 1.9], [22 * DEG, 17 * DEG])
+
+
+@pytest.mark.parametrize("n", [0, 1, 2.5])
+def test_trajectory_sample_count_validated(slip, n):
+    with pytest.raises(ValueError, match="2 <= n"):
+        slip.trajectory([1.0, 7.0], [26 * DEG], n=n)
+
+
+def test_energy_input_validated(scout2):
+    with pytest.raises(ValueError, match="finite apex state"):
+        scout2.energy([0.3, 1.0])
+    with pytest.raises(ValueError, match="finite apex state"):
+        scout2.energy([float("nan"), 0, 1, 1])
 
 
 def test_touchdown_with_the_leg_in_tension_is_reported(slip):

@@ -32,3 +32,9 @@ def test_one_mps_family_member_is_unstable(scout2):
     """Fig. 4.6: at 1 m/s, 0.35 m one eigenvalue stays outside the unit circle."""
     fp = symmetric(scout2, 0.35, 1.0, 90 * DEG)
     assert not fp.stability.stable and fp.stability.spectral_radius > 1.5
+
+
+def test_no_energy_eigenvalue_removed_when_none_is_near_one():
+    """Review finding: an unstable eigenvalue must never be dropped as 'the energy one'."""
+    rep = analyse(np.diag([2.0, 0.5]), grad_energy=np.array([1.0, 0.0]))
+    assert rep.unit_index is None and rep.spectral_radius == pytest.approx(2.0) and not rep.stable

@@ -7,7 +7,7 @@ Example
 >>> round(float(P([1.0, 7.0], [np.deg2rad(28.0)])[1]), 3) > 0
 True
 """
-from .errors import (GroundContactError, LegTensionError, NoApexError, NoConvergenceError,
+from .errors import (ExtraTouchdownError, GroundContactError, IntegrationError, LegTensionError, PitchOverError, NoApexError, NoConvergenceError,
                      NoLiftoffError, NonFiniteStateError, NoTouchdownError, StrideError, ToeStubError)
 from .gait import SCOUT2_BOUND, SLIP_HOP, Gait
 from .model import Model, get_model
@@ -17,6 +17,7 @@ from .returnmap import ReturnMap, Stride, Trajectory
 __all__ = [
     "ReturnMap", "Stride", "Trajectory", "Model", "get_model", "Gait", "SLIP_HOP", "SCOUT2_BOUND",
     "SlipParams", "Scout2Params", "StrideError", "ToeStubError", "NoTouchdownError", "NoLiftoffError",
-    "NoApexError", "GroundContactError", "LegTensionError", "NonFiniteStateError", "NoConvergenceError",
+    "NoApexError", "GroundContactError", "LegTensionError", "ExtraTouchdownError", "PitchOverError",
+    "IntegrationError", "NonFiniteStateError", "NoConvergenceError",
 ]
 __version__ = "0.1.0"

@@ -1,7 +1,16 @@
 """Command-line interface: ``stridemap map | solve | family``.
 
 All numbers on the command line are SI units, angles in degrees only where a
-flag ends in ``-deg``; JSON output is SI and radians throughout.
+flag ends in ``-deg``; JSON output is SI and radians throughout. Bad input is one
+line on stderr and exit status 2; a stride or solve that fails is exit status 1
+(``--json`` then also prints ``{"converged": false, "error": ...}``).
+
+Example
+-------
+>>> from stridemap.cli import main
+>>> main(["solve", "slip", "--apex-height", "1", "--speed", "7", "--neutral"])  # doctest: +ELLIPSIS
+slip neutral fixed point: converged ...
+0
 """
 from __future__ import annotations
 
@@ -61,8 +70,20 @@ def _params(model, args):
                 data = tomllib.load(fh)
         except (OSError, tomllib.TOMLDecodeError) as exc:
             raise UsageError(f"cannot read --params {args.params}: {exc}") from None
-        data = data.get(model.name, data)
-        changes.update({k: v for k, v in data.items() if not isinstance(v, dict)})
+        from .model import MODELS
+        tables = {k for k, v in data.items() if isinstance(v, dict)}
+        unknown = tables - set(MODELS)
+        if unknown:
+            raise UsageError(f"--params {args.params}: unknown table(s) {sorted(unknown)}; "
+                             f"use top-level NAME = value or a [{model.name}] table")
+        flat = {k: v for k, v in data.items() if not isinstance(v, dict)}
+        if tables and model.name not in tables and not flat:
+            raise UsageError(f"--params {args.params} has no [{model.name}] table and no top-level values")
+        changes.update(flat)
+        changes.update(data.get(model.name, {}))   # the model's own table wins
+        for k, v in changes.items():
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise UsageError(f"--params {args.params}: {k} must be a number, got {v!r}")
     for item in getattr(args, "param", None) or []:
         if "=" not in item:
             raise UsageError(f"--param takes NAME=VALUE, got {item!r}")
@@ -230,19 +251,30 @@ def cmd_family(args):
     _need(args, "apex_height", "speed")
     params = _params(model, args)
     P = _returnmap(model, params, args)
+    csv_file = None
+    if args.csv:
+        try:
+            csv_file = open(args.csv, "w", newline="")
+        except OSError as exc:
+            raise UsageError(f"cannot write --csv {args.csv}: {exc.strerror}") from None
     bar = None
     if not args.json and sys.stderr.isatty():
         from tqdm import tqdm
         bar = tqdm(total=args.max_points, desc="family", unit="pt", file=sys.stderr)
     t0 = time.perf_counter()
-    fam = symmetric_family(P, args.apex_height, args.speed, thetadot_max=math.radians(args.pitch_rate_deg_max),
-                           max_points=args.max_points,
-                           progress=(lambda n: bar.update(1)) if bar else None)
+    try:
+        fam = symmetric_family(P, args.apex_height, args.speed,
+                               thetadot_max=math.radians(args.pitch_rate_deg_max), max_points=args.max_points,
+                               progress=(lambda n: bar.update(1)) if bar else None)
+    except BaseException:
+        if csv_file is not None:
+            csv_file.close()
+        raise
     wall = time.perf_counter() - t0
     if bar:
         bar.close()
-    if args.csv:
-        with open(args.csv, "w", newline="") as fh:
+    if csv_file is not None:
+        with csv_file as fh:
             w = csv.writer(fh)
             w.writerow(CSV_FIELDS)
             for p in fam.points:

@@ -6,6 +6,15 @@ builds a shared library with the system C compiler and loads it with
 ``~/.cache/stridemap``), keyed by a hash of the serialised Functions, so a
 library is built once per machine and model version. Without a compiler the
 interpreted Functions are used (``compiler_available()`` tells which).
+
+Example
+-------
+>>> import casadi as ca
+>>> from stridemap.compiled import compile_functions, compiler_available
+>>> x = ca.SX.sym("x")
+>>> f = ca.Function("square_plus_one", [x], [x ** 2 + 1])
+>>> float(compile_functions("doc_example", [f])["square_plus_one"](3.0)) if compiler_available() else 10.0
+10.0
 """
 from __future__ import annotations
 

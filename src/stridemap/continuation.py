@@ -24,8 +24,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import NoConvergenceError, StrideError
-from .fixedpoint import FixedPoint, _finish, pronking_guess, symmetric, symmetric_residual
+from .errors import NoConvergenceError
+from .fixedpoint import _check_apex, _finish, pronking_guess, symmetric, symmetric_residual
 from .newton import gauss_newton
 from .returnmap import ReturnMap
 
@@ -99,6 +99,9 @@ def symmetric_family(P: ReturnMap, y: float, xdot: float, *, thetadot_start: flo
     """
     if P.model.name != "scout2":
         raise ValueError("symmetric families are defined for the scout2 model")
+    _check_apex(P, y=y, xdot=xdot)
+    if not (np.isfinite(thetadot_max) and thetadot_max > 0):
+        raise ValueError(f"thetadot_max must be a positive pitch rate [rad/s], got {thetadot_max!r}")
     if direction not in (1, -1):
         raise ValueError(f"direction must be +1 or -1, got {direction!r}")
     if not (0 < step_min <= step <= step_max):

@@ -3,6 +3,16 @@
 Every failure of a stride is a :class:`StrideError` that names what happened, when
 (seconds after the start apex) and which events had already occurred, so that
 a caller sees the realised phase sequence instead of a silent wrong number.
+
+Example
+-------
+>>> import numpy as np
+>>> from stridemap import ReturnMap, ToeStubError
+>>> try:
+...     ReturnMap("slip", compiled=False).evaluate([0.9, 7.0], [np.deg2rad(10)])
+... except ToeStubError as exc:
+...     print(type(exc).__name__, exc.events)
+ToeStubError ()
 """
 from __future__ import annotations
 
@@ -17,6 +27,9 @@ __all__ = [
     "GroundContactError",
     "NonFiniteStateError",
     "LegTensionError",
+    "ExtraTouchdownError",
+    "PitchOverError",
+    "IntegrationError",
     "NoConvergenceError",
 ]
 
@@ -62,6 +75,19 @@ class GroundContactError(StrideError):
 
 class LegTensionError(StrideError):
     """At touchdown the hip moves away from the toe: the massless spring leg would pull."""
+
+
+class ExtraTouchdownError(StrideError):
+    """A lifted-off leg, held at its lift-off angle, would touch the ground again before the apex:
+    more events than the gait table allows."""
+
+
+class PitchOverError(StrideError):
+    """The torso pitched past the vertical (|θ| reached 90°)."""
+
+
+class IntegrationError(StrideError):
+    """CasADi's integrator failed (e.g. too many steps for a very stiff leg)."""
 
 
 class NonFiniteStateError(StrideError):

@@ -8,15 +8,21 @@ followed. The events (Section 2.5.5) are zero-crossings, positive → negative, 
 * touchdown of leg i (mode 0):  y_hip,i − l0 cos γ_i^td      (Eqs. 2.10, 2.48a-b)
 * lift-off of leg i (mode 1):   l0 − l_i                     (Eqs. 2.11, 2.48c-d)
 * apex (all legs in mode 2):    ẏ                            (Eq. 3.15)
-* ground contact (fault):       y_hip,i
+
+and of the fault indicators that end a stride which leaves the gait table:
+
+* ground contact:               y_hip,i                      (the body reaches the ground)
+* re-touch of leg i (mode 2):   y_hip,i − l0 cos γ_i^lo      (the lifted-off leg, held at its
+  lift-off angle until the apex (Section 4.2), would strike the ground a second time)
+* pitch past vertical:          cos θ                        (Scout II)
 
 An inactive indicator is held at +1. Transitions switch the leg mode, place the
 toe at touchdown (x_toe = x_hip + l0 sin γ^td), and record event times and
-lift-off angles in states that are constant between events; the apex freezes
-the dynamics, so the state at the end of the integration horizon is the apex
-state. With massless legs there is no velocity jump at any event (Section 3.4.1);
-the event-time (saltation) terms of the Jacobian come from CasADi's event
-sensitivities.
+lift-off angles in states that are constant between events; the apex (or a fault)
+freezes the dynamics, so the state at the end of the integration horizon is the
+apex state. With massless legs there is no velocity jump at any event
+(Section 3.4.1); the event-time (saltation) terms of the Jacobian come from
+CasADi's event sensitivities.
 
 Example
 -------
@@ -24,7 +30,7 @@ Example
 >>> from stridemap.events import HybridSystem
 >>> hs = HybridSystem(get_model("slip"))
 >>> [e.name for e in hs.events]
-['touchdown', 'liftoff', 'apex', 'ground']
+['touchdown', 'liftoff', 'apex', 'ground', 'retouch']
 """
 from __future__ import annotations
 
@@ -35,22 +41,29 @@ import casadi as ca
 from .gait import APEX
 from .model import Model
 
-__all__ = ["EventSpec", "HybridSystem", "FAULT_NONE", "FAULT_DESCENDING", "FAULT_TENSION"]
+__all__ = ["EventSpec", "HybridSystem", "FAULT_NONE", "FAULT_DESCENDING", "FAULT_TENSION", "FAULT_PITCH",
+           "FAULT_GROUND", "FAULT_RETOUCH", "SIMULTANEOUS_TOL"]
 
-FAULT_NONE = 0
 #: Indicator value [m] below which another leg's event counts as simultaneous with the one
 #: located (casadi does not detect a crossing that starts within rounding of zero after a restart).
 SIMULTANEOUS_TOL = 1e-12
+
+FAULT_NONE = 0
 #: The last lift-off happened with ẏ < 0: no apex can follow.
 FAULT_DESCENDING = -1
 #: At a touchdown the hip moves away from the toe (l̇ > 0): the massless leg would pull.
 FAULT_TENSION = -2
-# Ground contact of leg i's hip has fault code i + 1.
+#: The torso pitched past the vertical (|θ| = 90°).
+FAULT_PITCH = -3
+#: The hip of leg i reached the ground: fault code FAULT_GROUND + i.
+FAULT_GROUND = 1
+#: Leg i, lifted off, would touch the ground again before the apex: FAULT_RETOUCH + i.
+FAULT_RETOUCH = 101
 
 
 @dataclass(frozen=True)
 class EventSpec:
-    """One zero-crossing event: its name, kind and leg (``None`` for apex)."""
+    """One zero-crossing event: its name, kind and leg (``None`` for apex and pitch)."""
 
     name: str
     kind: str
@@ -84,9 +97,10 @@ class HybridSystem:
             ev.append(EventSpec(model.gait.event_name(i, "touchdown"), "touchdown", i))
             ev.append(EventSpec(model.gait.event_name(i, "liftoff"), "liftoff", i))
         ev.append(EventSpec(APEX, "apex", None))
-        for i in range(nl):
-            ev.append(EventSpec(model.gait.event_name(i, "ground") if model.gait.legs[i] else "ground",
-                                "ground", i))
+        for kind in ("ground", "retouch"):
+            ev += [EventSpec(model.gait.event_name(i, kind), kind, i) for i in range(nl)]
+        if model.pitch_index is not None:
+            ev.append(EventSpec("pitch", "pitch", None))
         self.events = tuple(ev)
         self._build()
 
@@ -104,6 +118,13 @@ class HybridSystem:
         pv = P[nl:]
         return q, qd, modes, toe, gam, pv
 
+    @staticmethod
+    def _all_lifted(modes):
+        out = 1
+        for md in modes:
+            out = ca.logic_and(out, md == 2)
+        return out
+
     def initial_state(self, x):
         """Hybrid state at the start apex ``x`` (apex coordinates of the model)."""
         z = [0] * self.nz
@@ -118,6 +139,9 @@ class HybridSystem:
 
     def _build(self):
         model, nq, nl = self.model, self.model.nq, self.model.nlegs
+        qs, qds, ps = ca.SX.sym("q", nq), ca.SX.sym("qd", nq), ca.SX.sym("p", model.n_param_vector)
+        self._hip_vy = [ca.Function(f"hip_vy{i}", [qs, qds, ps],
+                                    [ca.jtimes(model.hip(i, qs, ps)[1], qs, qds)]) for i in range(nl)]
         Z = ca.SX.sym("z", self.nz)
         P = ca.SX.sym("p", self.np)
         q, qd, modes, toe, gam, pv = self._parts(Z, P)
@@ -130,9 +154,8 @@ class HybridSystem:
         ode[nq:2 * nq] = live * qdd
         ode[self.index["clock"]] = live
         one = ca.SX(1)
-        all_off = 1
-        for md in modes:
-            all_off = ca.logic_and(all_off, md == 2)
+        all_off = self._all_lifted(modes)
+        l0 = model.param(pv, "l0")
         zero = []
         for e in self.events:
             i = e.leg
@@ -144,8 +167,14 @@ class HybridSystem:
                 zero.append(ca.if_else(ca.logic_and(modes[i] == 1, done == 0), g, one))
             elif e.kind == "apex":
                 zero.append(ca.if_else(ca.logic_and(all_off, done == 0), qd[1], one))
-            else:  # ground
+            elif e.kind == "ground":
                 zero.append(ca.if_else(done == 0, model.hip(i, q, pv)[1], one))
+            elif e.kind == "retouch":
+                g_lo = self._s(Z, f"gamma_lo{i}")
+                g = model.hip(i, q, pv)[1] - l0 * ca.cos(g_lo)
+                zero.append(ca.if_else(ca.logic_and(modes[i] == 2, done == 0), g, one))
+            else:  # pitch
+                zero.append(ca.if_else(done == 0, ca.cos(q[model.pitch_index]), one))
         self.dae = {"x": Z, "p": P, "ode": ode, "zero": ca.vertcat(*zero)}
 
         # transition
@@ -217,21 +246,27 @@ class HybridSystem:
             return new
         if e.kind == "liftoff":
             new = self._cascade(self._liftoff(Z, P, i), P, i)
-            _, qd, modes, _, _, _ = self._parts(new, P)
-            all_off = 1
-            for md in modes:
-                all_off = ca.logic_and(all_off, md == 2)
-            descending = ca.logic_and(all_off, qd[1] < 0)
-            new[self.index["done"]] = ca.if_else(descending, 1, done)
-            new[self.index["fault"]] = ca.if_else(descending, FAULT_DESCENDING, self._s(Z, "fault"))
-            new[self.index["t_fault"]] = ca.if_else(descending, clock, self._s(Z, "t_fault"))
+            q, qd, modes, _, _, pv = self._parts(new, P)
+            before = self._parts(Z, P)[2]
+            # all legs off while the body descends: no apex can follow
+            descending = ca.logic_and(self._all_lifted(modes), qd[1] < 0)
+            fault = ca.if_else(descending, FAULT_DESCENDING, self._s(Z, "fault"))
+            # a leg lifting off while its hip descends would re-touch at once (held angle)
+            for j in range(self.model.nlegs):
+                fresh = ca.logic_and(modes[j] == 2, before[j] == 1)
+                sinking = ca.logic_and(fresh, self._hip_vy[j](q, qd, pv) < 0)
+                fault = ca.if_else(ca.logic_and(fault == FAULT_NONE, sinking), FAULT_RETOUCH + j, fault)
+            new[self.index["fault"]] = fault
+            new[self.index["done"]] = ca.if_else(fault != FAULT_NONE, 1, done)
+            new[self.index["t_fault"]] = ca.if_else(fault != FAULT_NONE, clock, self._s(Z, "t_fault"))
             return new
         new = ca.SX(Z)
         if e.kind == "apex":
             new[self.index["done"]] = 1
             new[self.index["t_apex"]] = clock
-        else:
-            new[self.index["done"]] = 1
-            new[self.index["fault"]] = i + 1
-            new[self.index["t_fault"]] = clock
+            return new
+        code = {"ground": FAULT_GROUND + (i or 0), "retouch": FAULT_RETOUCH + (i or 0), "pitch": FAULT_PITCH}[e.kind]
+        new[self.index["done"]] = 1
+        new[self.index["fault"]] = code
+        new[self.index["t_fault"]] = clock
         return new

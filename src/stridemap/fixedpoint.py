@@ -11,7 +11,8 @@ Schemes
 ``symmetric`` (Eqs. 4.1-4.4, Scout II)
     Given y, ẋ and θ̇ at the apex; unknowns θ, γ_b^td, γ_f^td from
     θ' = θ, θ̇' = θ̇, γ_b^td = −γ_f^lo, γ_f^td = −γ_b^lo. The solution is then
-    checked to be a fixed point of the full map (Eq. 4.5: y' = y, ẋ' = ẋ).
+    checked to be a fixed point of the full map (Eq. 4.5: y' = y, ẋ' = ẋ, to
+    ``FULL_RESIDUAL_TOL``); otherwise :class:`~stridemap.errors.NoConvergenceError`.
 ``neutral`` (SLIP, Section 3.3)
     Given the apex (y, ẋ); the touchdown angle with P(x, γ) = x (symmetric stance).
 
@@ -22,10 +23,11 @@ Example
 >>> from stridemap.fixedpoint import neutral_angle
 >>> fp = neutral_angle(ReturnMap("slip", compiled=False), y=1.0, xdot=7.0)
 >>> round(float(np.degrees(fp.touchdown[0])), 2)
-28.81
+28.87
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -78,8 +80,7 @@ def _finish(P: ReturnMap, scheme, res, x, u, stride: Stride | None = None) -> Fi
         stride = P.evaluate(x, u, jacobian=True)
         extra = 1
     g = energy_gradient(P.model.name, P.params, stride.state)
-    conservative = P.params.b == 0 and all(getattr(P.params, t, 0.0) == 0 for t in ("tau_b", "tau_f"))
-    st = analyse(stride.A, g, conservative=conservative)
+    st = analyse(stride.A, g, conservative=P.passive)
     return FixedPoint(
         model=P.model.name, scheme=scheme, state=stride.state, touchdown=stride.touchdown,
         liftoff=stride.liftoff, residual=res.residual,
@@ -94,12 +95,25 @@ def _pin_row(P: ReturnMap, pin, x):
     if name == "energy":
         g = energy_gradient(P.model.name, P.params, x)
         return P.energy(x) - value, g
-    if name not in names:
-        raise ValueError(f"unknown pin {name!r} for {P.model.name}; valid: {', '.join(PINS[P.model.name])}")
     k = names.index(name)
     e = np.zeros(len(names))
     e[k] = 1.0
     return x[k] - value, e
+
+
+def _check_apex(P: ReturnMap, **values):
+    """Finite apex quantities, y > 0 (clear errors before any map evaluation)."""
+    for n, v in values.items():
+        try:
+            v = float(v)
+        except (TypeError, ValueError):
+            raise ValueError(f"{n} must be a number, got {v!r}") from None
+        if not math.isfinite(v):
+            raise ValueError(f"{n} must be finite, got {v}")
+    if "y" in values and float(values["y"]) <= 0:
+        raise ValueError(f"apex height y must be > 0 m, got {values['y']}")
+    if "thetadot" in values and abs(float(values["thetadot"])) > math.radians(3600):
+        raise ValueError(f"pitch rate must be within ±3600 deg/s, got {math.degrees(float(values['thetadot'])):.4g} deg/s")
 
 
 def fixed_touchdown(P: ReturnMap, touchdown, guess, *, pin=None, tol=1e-12, maxiter=40) -> FixedPoint:
@@ -142,23 +156,21 @@ def symmetric(P: ReturnMap, y, xdot, thetadot, guess=None, *, tol=1e-12, maxiter
     """
     if P.model.name != "scout2":
         raise ValueError("the symmetric scheme (Eqs. 4.1-4.4) is for scout2; for slip use neutral_angle")
-    for n, v in (("y", y), ("xdot", xdot), ("thetadot", thetadot)):
-        if not math.isfinite(float(v)):
-            raise ValueError(f"{n} must be finite, got {v}")
+    _check_apex(P, y=y, xdot=xdot, thetadot=thetadot)
     if guess is None:
         g = pronking_guess(P, y, xdot)
         try:
             return _symmetric(P, y, xdot, thetadot, g, tol, maxiter)
         except NoConvergenceError:
-            # continue from the pronk in pitch rate
+            # continue from the pronk in pitch rate, in steps of at most 0.25 rad/s
             fp = _symmetric(P, y, xdot, 0.0, g, tol, maxiter)
-            steps = max(4, int(abs(thetadot) / 0.25) + 1)
             evals = fp.evaluations
+            steps = int(abs(thetadot) / 0.25) + 1
             for w in np.linspace(0.0, thetadot, steps + 1)[1:]:
                 gz = np.array([fp.state[1], *fp.touchdown])
                 fp = _symmetric(P, y, xdot, w, gz, tol, maxiter)
                 evals += fp.evaluations
-            return fp
+            return dataclasses.replace(fp, evaluations=evals)
     return _symmetric(P, y, xdot, thetadot, np.asarray(guess, float), tol, maxiter)
 
 
@@ -177,10 +189,19 @@ def symmetric_residual(P: ReturnMap, y, xdot, thetadot, z):
     return r, J, s
 
 
+#: A symmetric solution must also be a fixed point of the full map (Eq. 4.5) to this bound.
+FULL_RESIDUAL_TOL = 1e-8
+
+
 def _symmetric(P, y, xdot, thetadot, guess, tol, maxiter):
     res = gauss_newton(lambda z: symmetric_residual(P, y, xdot, thetadot, z), guess, tol=tol, maxiter=maxiter)
     th, gb, gf = res.z
-    return _finish(P, "symmetric", res, np.array([y, th, xdot, thetadot]), np.array([gb, gf]), res.data)
+    fp = _finish(P, "symmetric", res, np.array([y, th, xdot, thetadot]), np.array([gb, gf]), res.data)
+    if fp.full_residual > max(FULL_RESIDUAL_TOL, 1e3 * tol):
+        raise NoConvergenceError(
+            f"the symmetric solution is not a fixed point of the full map (Eq. 4.5): "
+            f"max|P(x) - x| = {fp.full_residual:.3g}", res.iterations, res.history, res.z)
+    return fp
 
 
 def _neutral_slip(P: ReturnMap, y, xdot, tol=1e-12, maxiter=40, guess=None):
@@ -216,6 +237,7 @@ def neutral_angle(P: ReturnMap, y, xdot, *, guess=None, tol=1e-12, maxiter=40) -
     """SLIP touchdown angle with no transient from apex (y, ẋ): P(x, γ) = x (Section 3.3)."""
     if P.model.name != "slip":
         raise ValueError("neutral_angle is for the slip model; for scout2 use symmetric()")
+    _check_apex(P, y=y, xdot=xdot)
     res = _neutral_slip(P, y, xdot, tol, maxiter, guess)
     return _finish(P, "neutral", res, np.array([y, xdot], float), res.z, res.data)
 
@@ -227,6 +249,7 @@ def pronking_guess(P: ReturnMap, y, xdot) -> np.ndarray:
     and their torques about the centre of mass cancel, so the neutral angle of
     that SLIP is an exact symmetric fixed point at zero pitch rate.
     """
+    _check_apex(P, y=y, xdot=xdot)
     p = P.params
     slip = ReturnMap("slip", SlipParams(m=p.m, l0=p.l0, k=p.k_b + p.k_f, b=p.b, g=p.g),
                      tol=min(P.tol, 1e-12), compiled=P.compiled)

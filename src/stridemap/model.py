@@ -48,6 +48,7 @@ class Model:
         constant matrix in every phase, Appendix A Eq. A3), so q̈ of any contact pattern is
         q̈_flight + Σ_i c_i (q̈_stance,i − q̈_flight); ``tests/test_model.py`` checks this
         against the generated phase equations. Cheaper than evaluating every phase.
+    pitch_index: index of the pitch angle θ in q (None: no pitch); |θ| must stay below 90°.
     """
 
     name: str
@@ -58,6 +59,7 @@ class Model:
     leg_suffix: tuple[str, ...]
     hip_functions: tuple[str | None, ...]
     additive_legs: bool = False
+    pitch_index: int | None = None
 
     @cached_property
     def generated(self):
@@ -186,7 +188,8 @@ MODELS = {
     "scout2": Model(
         name="scout2", gait=SCOUT2_BOUND, params_type=Scout2Params,
         state_names=("y", "theta", "xdot", "thetadot"), apex_index=(1, 2, 3, 5),
-        leg_suffix=("_back", "_front"), hip_functions=("hip_back", "hip_front"), additive_legs=True),
+        leg_suffix=("_back", "_front"), hip_functions=("hip_back", "hip_front"), additive_legs=True,
+        pitch_index=2),
 }
 
 

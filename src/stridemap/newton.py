@@ -9,6 +9,14 @@ pseudo-inverse), so the iteration converges quadratically to the solution
 nearest the starting point instead of drifting along the family. A step that
 leaves the admissible region (a :class:`~stridemap.errors.StrideError` or
 ``ValueError`` from the map) or increases the residual is halved.
+
+Example
+-------
+>>> import numpy as np
+>>> from stridemap.newton import gauss_newton
+>>> f = lambda z: (np.array([z[0] ** 2 - 2.0, z[0] ** 2 - 2.0]), np.array([[2 * z[0]], [2 * z[0]]]), None)
+>>> round(float(gauss_newton(f, [1.0]).z[0]), 12)
+1.414213562373
 """
 from __future__ import annotations
 
@@ -46,7 +54,13 @@ def gauss_newton(fun, z0, *, tol=1e-12, maxiter=30, rcond=1e-9, max_halvings=12,
     unit-aware. Returns a :class:`NewtonResult`; raises
     :class:`~stridemap.errors.NoConvergenceError` with the residual history.
     """
+    if not (isinstance(tol, (int, float)) and 0 < tol < 1):
+        raise ValueError(f"tol must be a residual bound in (0, 1), got {tol!r}")
+    if not (isinstance(maxiter, int) and maxiter >= 1):
+        raise ValueError(f"maxiter must be a positive integer, got {maxiter!r}")
     z = np.asarray(z0, dtype=float).copy()
+    if not np.all(np.isfinite(z)):
+        raise ValueError(f"the initial guess must be finite, got {z}")
     scale = np.ones_like(z) if scale is None else np.asarray(scale, float)
     evals = 0
     try:

@@ -32,10 +32,11 @@ import casadi as ca
 import numpy as np
 
 from . import compiled as _compiled
-from .errors import (GroundContactError, LegTensionError, NoApexError, NoLiftoffError, NonFiniteStateError,
+from .errors import (ExtraTouchdownError, GroundContactError, IntegrationError, LegTensionError,
+                     NoApexError, PitchOverError, NoLiftoffError, NonFiniteStateError,
                      NoTouchdownError, ToeStubError)
-from .events import FAULT_DESCENDING, FAULT_TENSION, HybridSystem
-from .gait import APEX
+from .events import (FAULT_DESCENDING, FAULT_GROUND, FAULT_PITCH, FAULT_RETOUCH, FAULT_TENSION,
+                     HybridSystem)
 from .model import Model, get_model
 
 __all__ = ["ReturnMap", "Stride", "Trajectory"]
@@ -254,6 +255,9 @@ class _Call:
         for a, v in zip(self.args, values):
             a[:] = v
         self._eval()
+        if self.buf.ret():
+            raise IntegrationError(f"CasADi could not evaluate {self.f.name()} (the integrator failed, "
+                                   f"e.g. too many steps for a very stiff or heavily damped leg)")
         return [r.copy() if i < self.n_vectors else r.reshape(shape, order="F").copy()
                 for i, (r, shape) in enumerate(zip(self.res, self.shapes))]
 
@@ -346,6 +350,9 @@ class ReturnMap:
                                  f"got {math.degrees(v) if math.isfinite(v) else v}°")
         if x[0] <= 0:
             raise ValueError(f"apex height y must be > 0 m, got {x[0]}")
+        k = self.model.pitch_index
+        if k is not None and abs(x[names.index("theta")]) >= math.pi / 2:
+            raise ValueError(f"pitch angle theta must be within (-pi/2, pi/2) rad, got {x[names.index('theta')]}")
         chk = self._call_start(x, u, self._pv)[0]
         nl = self.nu
         for i in range(nl):
@@ -355,7 +362,7 @@ class ReturnMap:
         for i in range(nl):
             if chk[i] <= 0:
                 raise ToeStubError(
-                    f"toe stub: the {self._leg(i)}hip starts {-chk[i]:.4g} m below its touchdown height "
+                    f"toe stub: the {self._leg(i)}hip starts {abs(chk[i]):.4g} m below its touchdown height "
                     f"l0 cos(gamma_td) at the apex; raise the apex height or increase "
                     f"|{self.model.input_names[i]}|", time=0.0)
         return x, u
@@ -396,10 +403,7 @@ class ReturnMap:
             energy_start=float(E0), energy_end=float(E1), energy_drift=float((E1 - E0) / E0), **kw)
 
     def _events(self, Y):
-        names = []
-        for i in range(self.nu):
-            names += [self.model.gait.event_name(i, "touchdown"), self.model.gait.event_name(i, "liftoff")]
-        names.append(APEX)
+        names = self.model.gait.event_names()  # the order of the event-time outputs
         times = Y[self.layout.times]
         ev = [(n, float(t)) for n, t in zip(names, times) if t >= 0]
         return sorted(ev, key=lambda e: e[1])
@@ -409,10 +413,17 @@ class ReturnMap:
         modes, done, fault, t_fault = D[:nl], D[nl], D[nl + 1], D[nl + 2]
         if not np.all(np.isfinite(Y)) or not np.all(np.isfinite(D)):
             raise NonFiniteStateError("the integration produced a non-finite state", events=events)
-        if fault > 0:
-            i = int(round(fault)) - 1
+        if fault >= FAULT_RETOUCH:
+            i = int(round(fault)) - FAULT_RETOUCH
+            raise ExtraTouchdownError(f"the {self._leg(i)}leg, held at its lift-off angle, would touch "
+                                      f"the ground again before the apex", time=float(t_fault), events=events)
+        if fault >= FAULT_GROUND:
+            i = int(round(fault)) - FAULT_GROUND
             raise GroundContactError(f"the {self._leg(i)}hip hit the ground", time=float(t_fault),
                                      events=events)
+        if fault == FAULT_PITCH:
+            raise PitchOverError("the torso pitched past the vertical (|theta| = 90 deg)",
+                                 time=float(t_fault), events=events)
         if fault == FAULT_TENSION:
             raise LegTensionError("at touchdown the hip moves away from the toe (leg would pull); "
                                   "use a touchdown angle with the toe ahead of the hip",
@@ -433,7 +444,10 @@ class ReturnMap:
 
     def energy(self, x) -> float:
         """Total energy at an apex state [J], E = ½mẋ² + ½Iθ̇² + mgy (Eq. 4.9)."""
-        z0 = self.hybrid.initial_state(list(np.asarray(x, float)))
+        x = np.asarray(x, dtype=float).reshape(-1)
+        if x.size != self.nx or not np.all(np.isfinite(x)):
+            raise ValueError(f"energy needs a finite apex state ({', '.join(self.model.state_names)}), got {x}")
+        z0 = self.hybrid.initial_state(list(x))
         nq = self.model.nq
         return float(self._energy(z0[0:nq], z0[nq:2 * nq], self._pv))
 
@@ -447,6 +461,8 @@ class ReturnMap:
     # -- dense output ------------------------------------------------------------------------
     def trajectory(self, x, u, n: int = 400) -> Trajectory:
         """States, leg lengths, angles and contacts sampled over one stride (for plots)."""
+        if not (isinstance(n, (int, np.integer)) and 2 <= n <= 100000):
+            raise ValueError(f"trajectory needs 2 <= n <= 100000 samples, got {n!r}")
         stride = self.evaluate(x, u, jacobian=False)
         x, u = stride.state, stride.touchdown
         hs, model = self.hybrid, self.model

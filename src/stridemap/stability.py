@@ -58,7 +58,11 @@ def energy_gradient(model_name: str, params, x) -> np.ndarray:
 
 
 def analyse(A, grad_energy=None, *, conservative: bool = True) -> StabilityReport:
-    """Eigenvalues of A; with ``grad_energy`` the energy eigenvalue is identified and removed."""
+    """Eigenvalues of A; with ``grad_energy`` the energy eigenvalue is identified and removed.
+
+    The energy eigenvalue is the one within 1e-3 of 1 whose left eigenvector is best aligned
+    with ∇E; if no eigenvalue is that close to 1 (not a converged fixed point), none is removed.
+    """
     A = np.asarray(A, float)
     w, vl = np.linalg.eig(A.T)  # left eigenvectors of A
     order = np.argsort(-np.abs(w))
@@ -70,8 +74,11 @@ def analyse(A, grad_energy=None, *, conservative: bool = True) -> StabilityRepor
         g = g / np.linalg.norm(g)
         align = [abs(np.vdot(vl[:, i] / np.linalg.norm(vl[:, i]), g)) for i in range(w.size)]
         near_one = [i for i in range(w.size) if abs(w[i] - 1) < 1e-3]
-        cands = near_one or list(range(w.size))
-        unit = max(cands, key=lambda i: align[i])
+        if not near_one:
+            # not a fixed point of a conservative map (or not converged): nothing to remove
+            conservative = False
+    if conservative and grad_energy is not None:
+        unit = max(near_one, key=lambda i: align[i])
         # restriction to the energy level: drop the coordinate with the largest gradient (y)
         k = int(np.argmax(np.abs(g)))
         keep = [i for i in range(A.shape[0]) if i != k]

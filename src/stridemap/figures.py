@@ -87,11 +87,11 @@ class Config:
 
     @property
     def full(self):  # whole branches through the fold
-        return (2000.0, 0.3, 60) if self.quick else (2000.0, 0.1, 600)
+        return (2000.0, 0.3, 60) if self.quick else (2000.0, 0.1, 1500)
 
     @property
     def full_speeds(self):
-        return (1.0,) if self.quick else (1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0)
+        return (1.0, 3.0) if self.quick else (1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0)
 
     @property
     def search_thetadots_deg(self):
@@ -100,6 +100,10 @@ class Config:
     @property
     def search_step_deg(self):
         return 10.0 if self.quick else 2.5
+
+    @property
+    def ext_scan_thetadots_deg(self):  # searches for external branches at the Fig. 4.3 speeds
+        return (210.0,) if self.quick else (150.0, 210.0)
 
     @property
     def gif_frames(self):
@@ -127,6 +131,8 @@ def compute(cfg: Config, jobs=2, progress=True):
     calls += [("scan", (0.35, 1.0, w * DEG, cfg.search_step_deg)) for w in cfg.search_thetadots_deg]
     calls += [("slip_curve", (v, cfg.slip_dv)) for v in cfg.slip_speeds]
     calls += [("slip_sim", (v, tuple(cfg.slip_sim_grid))) for v in cfg.slip_speeds]
+    ext_keys = [(v, w) for v in cfg.fig43_speeds if v in cfg.full_speeds for w in cfg.ext_scan_thetadots_deg]
+    calls += [("scan", (0.35, v, w * DEG, min(cfg.search_step_deg, 5.0))) for v, w in ext_keys]
     res = R.run_calls(calls, jobs=jobs, desc="figures: families, searches, SLIP", progress=progress)
     nd, nf, ns, nc = len(dense_keys), len(cfg.full_speeds), len(cfg.search_thetadots_deg), len(cfg.slip_speeds)
     out = dict(cfg=cfg)
@@ -134,13 +140,24 @@ def compute(cfg: Config, jobs=2, progress=True):
     out["full"] = dict(zip(cfg.full_speeds, res[nd:nd + nf]))
     scans = res[nd + nf:nd + nf + ns]
     out["slip_curves"] = dict(zip(cfg.slip_speeds, res[nd + nf + ns:nd + nf + ns + nc]))
-    out["slip_sims"] = dict(zip(cfg.slip_speeds, res[nd + nf + ns + nc:]))
+    out["slip_sims"] = dict(zip(cfg.slip_speeds, res[nd + nf + ns + nc:nd + nf + ns + 2 * nc]))
+    ext_scans = dict(zip(ext_keys, res[nd + nf + ns + 2 * nc:]))
     P = ReturnMap("scout2")
     S = ReturnMap("slip")
     out["params"] = P.params
     for sc in scans:
         R.classify_solutions(P, out["full"][1.0], sc)
     out["scans"] = scans
+    # external branches at the Fig. 4.3 speeds: solutions off the traced family, traced both ways
+    seeds = {}
+    for (v, w), sc in ext_scans.items():
+        R.classify_solutions(P, out["full"][v], sc)
+        for s in sc["solutions"]:
+            if s["branch"] is None and v not in seeds:
+                seeds[v] = (0.35, v, sc["thetadot"], (s["theta"], s["gamma_b"], s["gamma_f"]), *cfg.full[1:])
+    parts = R.run_calls([("branch", a) for a in seeds.values()], jobs=jobs, desc="figures: external branches",
+                        progress=progress) if seeds else []
+    out["external"] = dict(zip(seeds, parts))
     n, dense = cfg.conv_strides
     out["slip_conv"] = R.slip_convergence(S, strides=n, dense=dense)
     fp = R.fig310_fixed_point(P)
@@ -494,12 +511,18 @@ def fig4_3_4_4(d, out, dpi, written):
                                 f"{ff.energy.max():.1f}] J, θ̇ ≤ {ff.thetadot.max() / DEG:.0f}°/s")
             for k in ff.folds:
                 axs[1].plot([ff.thetadot[k] / DEG], [ff.gamma_b[k] / DEG], "s", color=col, ms=4)
+        for fe in d["external"].get(v, []):
+            for g in (fe.gamma_b, fe.gamma_f):
+                axs[1].plot(fe.thetadot / DEG, g / DEG, ":", color=col, lw=1.3)
     axs[0].plot([], [], "k-", label="γ_b^td")
     axs[0].plot([], [], "k--", label="γ_f^td")
     axs[0].plot([], [], "kD", mfc="none", label="sequence changes")
     axs[0].set_title(f"branch from the pronk, θ̇ ≤ {cfg.dense[0]:.0f}°/s")
-    axs[1].plot([], [], "ks", ms=4, label="fold")
-    axs[1].set_title("whole traced families (faint: after the fold)")
+    if any(d["full"][v].folds for v in speeds if v in d["full"]):
+        axs[1].plot([], [], "ks", ms=4, label="fold")
+    if d["external"]:
+        axs[1].plot([], [], "k:", lw=1.3, label="separate external branch (grid search, traced both ways)")
+    axs[1].set_title("whole traced families (faint: after a fold) and external branches")
     for a in axs:
         a.set_xlabel("apex pitch rate θ̇ [deg/s]")
         a.set_ylabel("touchdown angle [deg]")
@@ -509,6 +532,8 @@ def fig4_3_4_4(d, out, dpi, written):
     _save(fig, out, "fig4_3_families", dpi, written)
     sets = [(f"dense_{v:g}", d["dense"][(0.35, v)]) for v in speeds]
     sets += [(f"full_{v:g}", d["full"][v]) for v in speeds if v in d["full"]]
+    sets += [(f"external_{v:g}_{'up' if i == 0 else 'down'}", fe) for v in speeds
+             for i, fe in enumerate(d["external"].get(v, []))]
     _family_csv(out, "fig4_3_families", sets, written)
 
     fig, ax = plt.subplots(figsize=(6.2, 5.2))
@@ -718,7 +743,8 @@ def animation(d, out, written):
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     word = "stable" if st.stable else "least unstable member found (no stable member)"
-    ax.set_title(f"{word} bound (slow motion): y = {fp.state[0]:.2f} m, ẋ = {fp.state[2]:g} m/s, θ̇ = {fp.state[3] / DEG:.1f}°/s, "
+    ax.set_title(f"{word} bound (slow motion): y = {fp.state[0]:.2f} m, ẋ = {fp.state[2]:g} m/s, "
+                 f"θ̇ = {fp.state[3] / DEG:.1f}°/s, "
                  f"γ = ({fp.touchdown[0] / DEG:.2f}°, {fp.touchdown[1] / DEG:.2f}°), ρ = {st.spectral_radius:.3f}",
                  fontsize=7.5)
     torso, = ax.plot([], [], "-", color="C0", lw=5, solid_capstyle="round")

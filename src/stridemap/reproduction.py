@@ -50,12 +50,12 @@ from .fixedpoint import fixed_touchdown, neutral_angle, symmetric
 from .returnmap import ReturnMap
 
 __all__ = [
-    "DEG", "FIG310_TOUCHDOWN_DEG", "FIG310_GUESS", "SlipConvergence", "EnergyCurve", "FamilyData",
-    "slip_convergence", "slip_energy_curve", "slip_simulated_curve", "fig310_fixed_point",
-    "scan_symmetric", "member_at", "min_radius", "stability_onset", "run_tasks", "task_family",
-    "task_scan", "task_min_radius", "task_onset", "task_slip_curve", "task_slip_sim", "task", "TASKS",
-    "run_calls", "write_csv", "sequence_switch_refined", "classify_solutions", "family", "follow_branch",
-    "on_branch", "fd_radius",
+    "DEG", "SCAN_GB_DEG", "SCAN_GF_DEG", "FIG310_TOUCHDOWN_DEG", "FIG310_GUESS", "SlipConvergence",
+    "EnergyCurve", "FamilyData", "slip_convergence", "slip_energy_curve", "slip_simulated_curve",
+    "fig310_fixed_point", "family", "member_at", "sequence_switch_refined", "scan_symmetric",
+    "classify_solutions", "branch_through", "on_family", "min_radius", "fd_radius", "stability_onset",
+    "task", "TASKS", "task_family", "task_scan", "task_min_radius", "task_onset", "task_branch",
+    "task_slip_curve", "task_slip_sim", "run_tasks", "run_calls", "write_csv",
 ]
 
 DEG = math.pi / 180.0
@@ -64,6 +64,9 @@ FIG310_TOUCHDOWN_DEG = (16.0, 12.0)
 FIG310_GUESS = (0.38, 0.0, 1.4, 120.0 * DEG)
 
 _SOLVE_ERRORS = (NoConvergenceError, StrideError, ValueError)
+#: Grid of touchdown angles [deg] searched by :func:`scan_symmetric` (back, front).
+SCAN_GB_DEG = (-60.0, 85.0)
+SCAN_GF_DEG = (-85.0, 60.0)
 
 
 def write_csv(path, header, rows):
@@ -514,7 +517,7 @@ def sequence_switch_refined(P: ReturnMap, fd: FamilyData, sw, tol=1e-7):
 # ---------------------------------------------------------------------------------------------
 # Scout II: search for symmetric fixed points off the main branch
 # ---------------------------------------------------------------------------------------------
-def scan_symmetric(P: ReturnMap, y, xdot, thetadot, gb_deg=(-60.0, 70.0), gf_deg=(-70.0, 60.0),
+def scan_symmetric(P: ReturnMap, y, xdot, thetadot, gb_deg=SCAN_GB_DEG, gf_deg=SCAN_GF_DEG,
                    step_deg=2.5, threshold=0.5):
     """Search the symmetric fixed points at (y, ẋ, θ̇) over a grid of touchdown angles.
 
@@ -586,71 +589,28 @@ def classify_solutions(P: ReturnMap, fd: FamilyData, scan, tol=1e-6):
     return scan
 
 
-def follow_branch(P: ReturnMap, y, xdot, thetadot, guess, step_deg=10.0, min_step_deg=0.02,
-                  limits_deg=(0.0, 2000.0), max_points=400, max_jump_deg=3.0):
-    """Natural-parameter continuation in θ̇ of the symmetric fixed point at (y, ẋ, θ̇), both ways.
+def branch_through(P: ReturnMap, y, xdot, thetadot, guess, thetadot_max_deg=2000.0, step_max=0.1,
+                   max_points=1500):
+    """The branch through the symmetric fixed point (θ̇; guess = (θ, γ_b, γ_f)), both directions.
 
-    For branches found by :func:`scan_symmetric` that are not on a traced family. A secant
-    predictor gives each guess; a step is halved when Newton fails or the touchdown angles jump
-    by more than ``max_jump_deg``. It cannot pass a fold: each direction ends when the step falls
-    below ``min_step_deg`` (a fold or the edge of the admissible region; the last error is kept)
-    or at ``limits_deg``. Returns a dict of arrays sorted by θ̇ (thetadot, theta, gamma_b,
-    gamma_f, rho, energy, label) and ``ends`` = {+1: (θ̇, why), -1: (θ̇, why)}.
+    Pseudo-arclength continuation (:func:`~stridemap.continuation.symmetric_family` started
+    at the point), so folds are passed. Returns [towards larger θ̇, towards smaller θ̇] as
+    :class:`FamilyData`.
     """
-    start = symmetric(P, y, xdot, thetadot, guess=guess, tol=1e-11)
-    pts = [start]
-    ends = {}
-    for sgn in (+1, -1):
-        h = step_deg * DEG
-        prev, cur = None, start
-        why = "pitch-rate limit"
-        n = 0
-        while n < max_points:
-            w = cur.state[3] + sgn * h
-            if not (limits_deg[0] * DEG <= w <= limits_deg[1] * DEG):
-                why = f"pitch rate reached {limits_deg[0] if sgn < 0 else limits_deg[1]:g} deg/s"
-                break
-            z = np.array([cur.state[1], *cur.touchdown])
-            if prev is not None:
-                zp = np.array([prev.state[1], *prev.touchdown])
-                dw = cur.state[3] - prev.state[3]
-                if dw != 0:
-                    z = z + (z - zp) * (w - cur.state[3]) / dw
-            try:
-                nxt = symmetric(P, y, xdot, w, guess=z, tol=1e-11)
-                if np.max(np.abs(nxt.touchdown - cur.touchdown)) > max_jump_deg * DEG:
-                    raise NoConvergenceError(f"touchdown angles jumped by more than {max_jump_deg} deg")
-            except _SOLVE_ERRORS as exc:
-                h *= 0.5
-                if h < min_step_deg * DEG:
-                    msg = str(exc).split(" (residual history")[0].split(" (events so far")[0]
-                    why = f"step below {min_step_deg:g} deg/s (fold or edge of the admissible region: {msg[:160]})"
-                    break
-                continue
-            pts.append(nxt)
-            prev, cur = cur, nxt
-            n += 1
-            h = min(step_deg * DEG, h * 1.5)
-        ends[sgn] = (float(cur.state[3]), why)
-    pts.sort(key=lambda f: f.state[3])
-    arr = lambda g: np.array([g(f) for f in pts], float)
-    return dict(y=y, xdot=xdot, thetadot=arr(lambda f: f.state[3]), theta=arr(lambda f: f.state[1]),
-                gamma_b=arr(lambda f: f.touchdown[0]), gamma_f=arr(lambda f: f.touchdown[1]),
-                rho=arr(lambda f: f.stability.spectral_radius), energy=arr(lambda f: f.energy),
-                label=[f.stride.label or "+".join(f.stride.sequence) for f in pts], ends=ends)
+    start = (*np.asarray(guess, float), float(thetadot))
+    return [FamilyData.from_family(symmetric_family(P, y, xdot, start=start, direction=dr,
+                                                    thetadot_max=thetadot_max_deg * DEG, step_max=step_max,
+                                                    max_points=max_points))
+            for dr in (1, -1)]
 
 
-def on_branch(P: ReturnMap, br, thetadot, gamma_b, gamma_f, tol=1e-6):
-    """Whether the symmetric fixed point (θ̇, γ_b, γ_f) lies on a branch from :func:`follow_branch`."""
-    th = br["thetadot"]
-    if not (th[0] - 1e-12 <= thetadot <= th[-1] + 1e-12):
-        return False
-    guess = [np.interp(thetadot, th, br[k]) for k in ("theta", "gamma_b", "gamma_f")]
-    try:
-        fp = symmetric(P, br["y"], br["xdot"], thetadot, guess=guess, tol=1e-11)
-    except _SOLVE_ERRORS:
-        return False
-    return max(abs(fp.touchdown[0] - gamma_b), abs(fp.touchdown[1] - gamma_f)) < tol
+def on_family(P: ReturnMap, fd: FamilyData, thetadot, gamma_b, gamma_f, tol=1e-6):
+    """Whether the symmetric fixed point (θ̇, γ_b, γ_f) lies on a segment of the family ``fd``."""
+    for seg in fd.segments():
+        fp = member_at(P, fd, seg, thetadot)
+        if fp is not None and max(abs(fp.touchdown[0] - gamma_b), abs(fp.touchdown[1] - gamma_f)) < tol:
+            return True
+    return False
 
 
 # ---------------------------------------------------------------------------------------------
@@ -773,7 +733,7 @@ def task_family(y, xdot, thetadot_max_deg=600.0, step_max=0.05, max_points=400):
     return family(_scout2(), y, xdot, thetadot_max_deg, step_max, max_points)
 
 
-def task_scan(y, xdot, thetadot, step_deg=2.5, gb_deg=(-60.0, 70.0), gf_deg=(-70.0, 60.0)):
+def task_scan(y, xdot, thetadot, step_deg=2.5, gb_deg=SCAN_GB_DEG, gf_deg=SCAN_GF_DEG):
     return scan_symmetric(_scout2(), y, xdot, thetadot, gb_deg=gb_deg, gf_deg=gf_deg, step_deg=step_deg)
 
 
@@ -783,6 +743,10 @@ def task_min_radius(y, xdot, subset=None):
 
 def task_onset(y, lo, hi, subset=None):
     return stability_onset(_scout2(), y, lo, hi, subset)
+
+
+def task_branch(y, xdot, thetadot, guess, step_max=0.1, max_points=1500):
+    return branch_through(_scout2(), y, xdot, thetadot, guess, step_max=step_max, max_points=max_points)
 
 
 def task_slip_curve(v0, dv=0.01):
@@ -795,9 +759,10 @@ def task_slip_sim(v0, gammas_deg):
 
 #: Task kinds for :func:`task` (what :func:`run_tasks` sends to the workers).
 TASKS = {"family": task_family, "scan": task_scan, "min_radius": task_min_radius, "onset": task_onset,
-         "slip_curve": task_slip_curve, "slip_sim": task_slip_sim}
+         "branch": task_branch, "slip_curve": task_slip_curve, "slip_sim": task_slip_sim}
 #: Rough relative cost of each kind, for scheduling the longest first.
-_COST = {"family": 3.0, "scan": 2.0, "min_radius": 2.5, "onset": 25.0, "slip_curve": 1.5, "slip_sim": 0.3}
+_COST = {"family": 3.0, "scan": 2.0, "min_radius": 2.5, "onset": 25.0, "branch": 10.0, "slip_curve": 1.5,
+         "slip_sim": 0.3}
 
 
 def task(kind, *args):

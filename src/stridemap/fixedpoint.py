@@ -101,6 +101,17 @@ def _pin_row(P: ReturnMap, pin, x):
     return x[k] - value, e
 
 
+#: Default residual bound: 1e-12 relative to the size of the apex state (absolute below 1).
+REL_TOL = 1e-12
+
+
+def _tol(tol, *scale):
+    """``tol`` if given, else REL_TOL · max(1, |state|∞): the integration floor grows with the state."""
+    if tol is not None:
+        return tol
+    return REL_TOL * max([1.0] + [abs(float(v)) for v in np.ravel(scale)])
+
+
 def _check_apex(P: ReturnMap, **values):
     """Finite apex quantities, y > 0 (clear errors before any map evaluation)."""
     for n, v in values.items():
@@ -116,12 +127,13 @@ def _check_apex(P: ReturnMap, **values):
         raise ValueError(f"pitch rate must be within ±3600 deg/s, got {math.degrees(float(values['thetadot'])):.4g} deg/s")
 
 
-def fixed_touchdown(P: ReturnMap, touchdown, guess, *, pin=None, tol=1e-12, maxiter=40) -> FixedPoint:
+def fixed_touchdown(P: ReturnMap, touchdown, guess, *, pin=None, tol=None, maxiter=40) -> FixedPoint:
     """Fixed point x = P(x, u) at fixed touchdown angles u (Eq. 3.20, Newton Eq. 3.24).
 
     ``pin=("energy", E)`` (or ``("y", v)``, ``("xdot", v)``, ``("thetadot", v)``) selects
     the family member; without a pin the minimum-norm step converges to the
-    member nearest ``guess``.
+    member nearest ``guess``. ``tol`` bounds max|P(x) − x| (and the pin residual);
+    default 1e-12 · max(1, |guess|∞).
     """
     u = np.asarray(touchdown, float).reshape(-1)
     x0 = np.asarray(guess, float).reshape(-1)
@@ -144,11 +156,11 @@ def fixed_touchdown(P: ReturnMap, touchdown, guess, *, pin=None, tol=1e-12, maxi
             J = np.vstack([J, gp])
         return r, J, s
 
-    res = gauss_newton(fun, x0, tol=tol, maxiter=maxiter)
+    res = gauss_newton(fun, x0, tol=_tol(tol, x0), maxiter=maxiter)
     return _finish(P, "fixed_touchdown", res, res.z, u, res.data)
 
 
-def symmetric(P: ReturnMap, y, xdot, thetadot, guess=None, *, tol=1e-12, maxiter=40) -> FixedPoint:
+def symmetric(P: ReturnMap, y, xdot, thetadot, guess=None, *, tol=None, maxiter=40) -> FixedPoint:
     """Symmetric fixed point at given apex height, speed and pitch rate (Eqs. 4.1-4.4).
 
     ``guess`` = (θ, γ_b^td, γ_f^td); default: the pronking limit (see
@@ -157,6 +169,7 @@ def symmetric(P: ReturnMap, y, xdot, thetadot, guess=None, *, tol=1e-12, maxiter
     if P.model.name != "scout2":
         raise ValueError("the symmetric scheme (Eqs. 4.1-4.4) is for scout2; for slip use neutral_angle")
     _check_apex(P, y=y, xdot=xdot, thetadot=thetadot)
+    tol = _tol(tol, y, xdot, thetadot)
     if guess is None:
         g = pronking_guess(P, y, xdot)
         try:
@@ -204,7 +217,7 @@ def _symmetric(P, y, xdot, thetadot, guess, tol, maxiter):
     return fp
 
 
-def _neutral_slip(P: ReturnMap, y, xdot, tol=1e-12, maxiter=40, guess=None):
+def _neutral_slip(P: ReturnMap, y, xdot, tol=None, maxiter=40, guess=None):
     """SLIP neutral angle: scan for a sign change of ẋ' − ẋ, then Gauss-Newton."""
     x = np.array([y, xdot], float)
 
@@ -229,11 +242,11 @@ def _neutral_slip(P: ReturnMap, y, xdot, tol=1e-12, maxiter=40, guess=None):
         if guess is None:
             raise NoConvergenceError(f"no neutral touchdown angle found for apex (y={y}, xdot={xdot}) "
                                      f"between {math.degrees(lo):.1f}° and 80°", 0, [], None)
-    res = gauss_newton(fun, np.atleast_1d(np.asarray(guess, float)), tol=tol, maxiter=maxiter)
+    res = gauss_newton(fun, np.atleast_1d(np.asarray(guess, float)), tol=_tol(tol, y, xdot), maxiter=maxiter)
     return res
 
 
-def neutral_angle(P: ReturnMap, y, xdot, *, guess=None, tol=1e-12, maxiter=40) -> FixedPoint:
+def neutral_angle(P: ReturnMap, y, xdot, *, guess=None, tol=None, maxiter=40) -> FixedPoint:
     """SLIP touchdown angle with no transient from apex (y, ẋ): P(x, γ) = x (Section 3.3)."""
     if P.model.name != "slip":
         raise ValueError("neutral_angle is for the slip model; for scout2 use symmetric()")

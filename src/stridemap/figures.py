@@ -649,40 +649,36 @@ def _rho_plot(ax, fd, col, label):
     _mark_switches(ax, fd, "rho", mask=m, label=False, color=col)
 
 
+def _rho_figure(plt, curves, title, out, name, dpi, written):
+    """Largest non-unit |λ| vs pitch rate for several families (Figs. 4.7, 4.8)."""
+    fig, ax = plt.subplots(figsize=(7, 4.6))
+    for col, fd, label in curves:
+        m = fd.branch() == 0
+        _rho_plot(ax, fd, col, f"{label} (min {fd.rho[m].min():.3f})")
+    ax.axhline(1, color="k", lw=1, ls=":")
+    ax.plot([], [], "kD", mfc="none", label="sequence changes")
+    ax.plot([], [], "k-", lw=3.5, alpha=0.5, label="stable (ρ < 1)")
+    ax.set_xlabel("apex pitch rate θ̇ [deg/s]")
+    ax.set_ylabel("largest non-unit |λ| of A")
+    ax.set_title(title)
+    ax.legend(fontsize=7)
+    _save(fig, out, name, dpi, written)
+
+
 def fig4_7_4_8(d, out, dpi, written):
     plt = _plt()
     cfg = d["cfg"]
-    fig, ax = plt.subplots(figsize=(7, 4.6))
     speeds = cfg.fig43_speeds
-    for col, v in zip(_colors(len(speeds)), speeds):
-        fd = d["dense"][(0.35, v)]
-        m = fd.branch() == 0
-        _rho_plot(ax, fd, col, f"{v:g} m/s (min {fd.rho[m].min():.3f})")
-    ax.axhline(1, color="k", lw=1, ls=":")
-    ax.plot([], [], "kD", mfc="none", label="sequence changes")
-    ax.plot([], [], "k-", lw=3.5, alpha=0.5, label="stable (ρ < 1)")
-    ax.set_xlabel("apex pitch rate θ̇ [deg/s]")
-    ax.set_ylabel("largest non-unit |λ| of A")
-    ax.set_title("Fig. 4.7 — largest non-unit eigenvalue, y = 0.35 m (the thesis caption's \"1 m\" is a typo)")
-    ax.legend(fontsize=7)
-    _save(fig, out, "fig4_7_eigenvalue_vs_speed", dpi, written)
+    _rho_figure(plt, [(c, d["dense"][(0.35, v)], f"{v:g} m/s") for c, v in zip(_colors(len(speeds)), speeds)],
+                "Fig. 4.7 — largest non-unit eigenvalue, y = 0.35 m (the thesis caption's \"1 m\" is a typo)",
+                out, "fig4_7_eigenvalue_vs_speed", dpi, written)
     _family_csv(out, "fig4_7_eigenvalue_vs_speed", [(f"{v:g}", d["dense"][(0.35, v)]) for v in speeds], written)
 
-    fig, ax = plt.subplots(figsize=(7, 4.6))
     hs = cfg.fig48_heights
-    for col, y in zip(_colors(len(hs), "cividis"), hs):
-        fd = d["dense"][(y, 3.0)]
-        m = fd.branch() == 0
-        _rho_plot(ax, fd, col, f"y = {y:g} m (min {fd.rho[m].min():.3f})")
-    ax.axhline(1, color="k", lw=1, ls=":")
-    ax.plot([], [], "kD", mfc="none", label="sequence changes")
-    ax.plot([], [], "k-", lw=3.5, alpha=0.5, label="stable (ρ < 1)")
-    ax.set_xlabel("apex pitch rate θ̇ [deg/s]")
-    ax.set_ylabel("largest non-unit |λ| of A")
-    ax.set_title("Fig. 4.8 — largest non-unit eigenvalue at ẋ = 3 m/s for apex heights "
-                 f"{hs[0]:g} … {hs[-1]:g} m")
-    ax.legend(fontsize=7)
-    _save(fig, out, "fig4_8_eigenvalue_vs_height", dpi, written)
+    _rho_figure(plt, [(c, d["dense"][(y, 3.0)], f"y = {y:g} m") for c, y in zip(_colors(len(hs), "cividis"), hs)],
+                f"Fig. 4.8 — largest non-unit eigenvalue at ẋ = 3 m/s for apex heights {hs[0]:g} … {hs[-1]:g} m",
+                out, "fig4_8_eigenvalue_vs_height", dpi, written)
+
     _family_csv(out, "fig4_8_eigenvalue_vs_height", [(f"{y:g}", d["dense"][(y, 3.0)]) for y in hs], written)
 
 

@@ -35,7 +35,7 @@ import numpy as np
 
 from .errors import NoConvergenceError, StrideError
 from .newton import gauss_newton
-from .params import SlipParams
+from .params import SlipParams, check_real
 from .returnmap import ReturnMap, Stride
 from .stability import StabilityReport, analyse, energy_gradient
 
@@ -115,12 +115,7 @@ def _tol(tol, *scale):
 def _check_apex(P: ReturnMap, **values):
     """Finite apex quantities, y > 0 (clear errors before any map evaluation)."""
     for n, v in values.items():
-        try:
-            v = float(v)
-        except (TypeError, ValueError):
-            raise ValueError(f"{n} must be a number, got {v!r}") from None
-        if not math.isfinite(v):
-            raise ValueError(f"{n} must be finite, got {v}")
+        check_real(n, v, what="")
     if "y" in values and float(values["y"]) <= 0:
         raise ValueError(f"apex height y must be > 0 m, got {values['y']}")
     if "thetadot" in values and abs(float(values["thetadot"])) > math.radians(3600):

@@ -27,17 +27,19 @@ SCOUT2_TABLE_STIFFNESS = 3520.0
 THESIS_DAMPING = 45.0
 
 
-def _check(name: str, value, *, positive=False, nonnegative=False):
+def check_real(name: str, value, *, positive=False, nonnegative=False, what="parameter"):
+    """``float(value)``, or a ``ValueError`` naming ``what`` ``name`` and the allowed range."""
+    label = f"{what} {name!r}" if what else name
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"parameter {name!r} must be a real number, got {value!r}") from None
+        raise ValueError(f"{label} must be a real number, got {value!r}") from None
     if not math.isfinite(v):
-        raise ValueError(f"parameter {name!r} must be finite, got {v!r}")
+        raise ValueError(f"{label} must be finite, got {v!r}")
     if positive and not v > 0:
-        raise ValueError(f"parameter {name!r} must be > 0, got {v!r}")
+        raise ValueError(f"{label} must be > 0, got {v!r}")
     if nonnegative and not v >= 0:
-        raise ValueError(f"parameter {name!r} must be >= 0, got {v!r}")
+        raise ValueError(f"{label} must be >= 0, got {v!r}")
     return v
 
 
@@ -49,7 +51,7 @@ class _Params:
 
     def __post_init__(self):
         for f in fields(self):
-            v = _check(f.name, getattr(self, f.name),
+            v = check_real(f.name, getattr(self, f.name),
                        positive=f.name in self._positive,
                        nonnegative=f.name in self._nonnegative)
             object.__setattr__(self, f.name, v)

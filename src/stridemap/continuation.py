@@ -87,7 +87,7 @@ def _tangent(J, prev=None):
 
 def symmetric_family(P: ReturnMap, y: float, xdot: float, *, thetadot_start: float = 0.05,
                      thetadot_max: float = np.radians(300.0), step: float = 0.05, step_min: float = 1e-4,
-                     step_max: float = 0.3, max_points: int = 200, tol: float = 1e-11,
+                     step_max: float = 0.3, max_points: int = 200, tol: float | None = None,
                      start=None, direction: int = 1, progress=None) -> Family:
     """Trace the symmetric family at (y, ẋ) as θ̇ varies, from the pronking limit or ``start``.
 
@@ -95,10 +95,13 @@ def symmetric_family(P: ReturnMap, y: float, xdot: float, *, thetadot_start: flo
     external branch found by a scan); ``direction`` = +1 / −1 continues towards increasing /
     decreasing θ̇ from there. Stops after ``max_points``, when θ̇ leaves [0, ``thetadot_max``]
     or when the step falls below ``step_min`` (the branch leaves the admissible region).
-    ``progress``: optional callable taking the number of points so far.
+    ``progress``: optional callable taking the number of points so far. ``tol`` bounds the
+    residuals of every point; default 1e-11 · max(1, |ẋ|, |θ̇|) (the integration floor grows
+    with the state).
     """
     if P.model.name != "scout2":
         raise ValueError("symmetric families are defined for the scout2 model")
+    point_tol = (lambda w: tol) if tol is not None else (lambda w: 1e-11 * max(1.0, abs(xdot), abs(w)))
     _check_apex(P, y=y, xdot=xdot)
     if not (np.isfinite(thetadot_max) and thetadot_max > 0):
         raise ValueError(f"thetadot_max must be a positive pitch rate [rad/s], got {thetadot_max!r}")
@@ -110,10 +113,10 @@ def symmetric_family(P: ReturnMap, y: float, xdot: float, *, thetadot_start: flo
         raise ValueError(f"max_points must be >= 1, got {max_points}")
     fam = Family(y=float(y), xdot=float(xdot))
     if start is None:
-        fp = symmetric(P, y, xdot, thetadot_start, pronking_guess(P, y, xdot), tol=tol)
+        fp = symmetric(P, y, xdot, thetadot_start, pronking_guess(P, y, xdot), tol=point_tol(thetadot_start))
     else:
         th0, gb0, gf0, w0 = np.asarray(start, float)
-        fp = symmetric(P, y, xdot, w0, (th0, gb0, gf0), tol=tol)
+        fp = symmetric(P, y, xdot, w0, (th0, gb0, gf0), tol=point_tol(w0))
     fam.evaluations += fp.evaluations
     fam.points.append(fp)
     w = np.array([fp.state[1], *fp.touchdown, fp.state[3]])
@@ -132,7 +135,7 @@ def symmetric_family(P: ReturnMap, y: float, xdot: float, *, thetadot_start: flo
             return np.append(r, np.dot(t_now, z - wp)), np.vstack([Jz, t_now]), (s, Jz)
 
         try:
-            res = gauss_newton(fun, wp, tol=tol, maxiter=8)
+            res = gauss_newton(fun, wp, tol=point_tol(wp[3]), maxiter=8)
             fam.evaluations += res.evaluations
         except NoConvergenceError as exc:
             h *= 0.5

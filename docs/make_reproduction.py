@@ -29,6 +29,7 @@ from stridemap import ReturnMap, Scout2Params, SlipParams  # noqa: E402
 from stridemap import reproduction as R  # noqa: E402
 from stridemap.errors import NoConvergenceError, StrideError  # noqa: E402
 from stridemap.fixedpoint import fixed_touchdown, pronking_guess, symmetric  # noqa: E402
+from stridemap.stability import analyse, energy_gradient  # noqa: E402
 
 DEG = R.DEG
 D = 180.0 / math.pi
@@ -57,6 +58,27 @@ class Cfg:
         self.slip_dv = 0.05 if quick else 0.01
         self.sim_grid = np.arange(18.0, 32.0 + 1e-9, 1.0 if quick else 0.25)
         self.onset = not quick
+
+
+def fd_radius(fp, tol=1e-6, dx=1e-6):
+    """Spectral radius at a fixed point with thesis-like numerics (Section 3.4.2).
+
+    Documentation tooling only: it emulates the thesis's finite-difference Jacobian to show
+    how much its numerics could move the stability onset. The product never uses it.
+
+    The map is integrated at tolerance ``tol`` (the thesis: ode45 with 1e-6 relative, 1e-7
+    absolute) and A is taken by central differences with step ``dx`` (Eq. 3.25). Returns
+    (spectral radius, energy eigenvalue).
+    """
+    Q = ReturnMap(fp.model, tol=tol, compiled=False)
+    x, u = fp.state, fp.touchdown
+    A = np.zeros((x.size, x.size))
+    for i in range(x.size):
+        e = np.zeros(x.size)
+        e[i] = dx
+        A[:, i] = (Q(x + e, u) - Q(x - e, u)) / (2 * dx)
+    rep = analyse(A, energy_gradient(fp.model, Q.params, x))
+    return rep.spectral_radius, rep.unit_eigenvalue
 
 
 def run_cli(key):
@@ -151,7 +173,7 @@ def compute(cfg: Cfg, jobs=2, progress=True):
         if not at:
             continue
         f = symmetric(P, key[0], o["xdot"], at["thetadot"], guess=[0.0, at["gamma_b"], at["gamma_f"]])
-        d["fd_check"][key] = (f.stability.spectral_radius, R.fd_radius(f)[0])
+        d["fd_check"][key] = (f.stability.spectral_radius, fd_radius(f)[0])
     # the CLI commands quoted in the document
     d["cli"] = {k: run_cli(k) for k in CLI}
     # SLIP

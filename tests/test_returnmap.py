@@ -98,14 +98,21 @@ def test_slip_open_loop_converges_to_about_7_1(slip):
     assert xs[-1][1] == pytest.approx(7.1, abs=0.05)
 
 
-@pytest.mark.skipif(not compiler_available(), reason="no C compiler on this machine")
 def test_compiled_and_interpreted_agree(scout2):
+    """With a C compiler the default map is compiled and agrees with the interpreted one;
+    without one, 'auto' falls back to the interpreted Function with a warning."""
     interp = ReturnMap("scout2", compiled=False)
-    assert scout2.compiled
     x, u = SCOUT2_DOUBLE_STANCE[0]
-    a, b = scout2.evaluate(x, u), interp.evaluate(x, u)
-    assert np.max(np.abs(a.next - b.next)) < 1e-13
-    assert np.max(np.abs(a.A - b.A)) < 1e-10
+    b = interp.evaluate(x, u)
+    if compiler_available():
+        assert scout2.compiled
+        a = scout2.evaluate(x, u)
+        assert np.max(np.abs(a.next - b.next)) < 1e-12   # -march=native may fuse multiply-adds
+        assert np.max(np.abs(a.A - b.A)) < 1e-9
+    else:
+        with pytest.warns(UserWarning, match="compiled evaluation unavailable"):
+            fallback = ReturnMap("scout2")
+        assert not fallback.compiled
 
 
 def test_trajectory_is_consistent_with_the_map(slip):

@@ -53,7 +53,7 @@ __all__ = [
     "DEG", "SCAN_GB_DEG", "SCAN_GF_DEG", "FIG310_TOUCHDOWN_DEG", "FIG310_GUESS", "SlipConvergence",
     "EnergyCurve", "FamilyData", "slip_convergence", "slip_energy_curve", "slip_simulated_curve",
     "fig310_fixed_point", "family", "member_at", "sequence_switch_refined", "scan_symmetric",
-    "classify_solutions", "branch_through", "on_family", "min_radius", "fd_radius", "stability_onset",
+    "classify_solutions", "branch_through", "on_family", "min_radius", "stability_onset",
     "task", "TASKS", "task_family", "task_scan", "task_min_radius", "task_onset", "task_branch",
     "task_slip_curve", "task_slip_sim", "run_tasks", "run_calls", "write_csv",
 ]
@@ -678,26 +678,6 @@ def min_radius(P: ReturnMap, y, xdot, subset=None, thetadot_max_deg=600.0, step_
             best.update(rho=float(r.fun), thetadot=float(fp.state[3]), gamma_b=float(fp.touchdown[0]),
                         gamma_f=float(fp.touchdown[1]), label=fp.stride.label, at_switch=False)
     return best
-
-
-def fd_radius(fp, tol=1e-6, dx=1e-6):
-    """Spectral radius at a fixed point with thesis-like numerics (Section 3.4.2).
-
-    The map is integrated at tolerance ``tol`` (the thesis: ode45 with 1e-6 relative, 1e-7
-    absolute) and A is taken by central differences with step ``dx`` (Eq. 3.25). Returns
-    (spectral radius, energy eigenvalue).
-    """
-    from .stability import analyse, energy_gradient
-
-    Q = ReturnMap(fp.model, tol=tol, compiled=False)
-    x, u = fp.state, fp.touchdown
-    A = np.zeros((x.size, x.size))
-    for i in range(x.size):
-        e = np.zeros(x.size)
-        e[i] = dx
-        A[:, i] = (Q(x + e, u) - Q(x - e, u)) / (2 * dx)
-    rep = analyse(A, energy_gradient(fp.model, Q.params, x))
-    return rep.spectral_radius, rep.unit_eigenvalue
 
 
 def stability_onset(P: ReturnMap, y, lo, hi, subset=None, xtol=1e-3):

@@ -74,10 +74,11 @@ class HybridSystem:
     """Hybrid ODE of one apex-to-apex stride of ``model``.
 
     State layout (``self.index``): q, q̇ (Cartesian), per leg mode, toe x,
-    touchdown time, lift-off time, lift-off angle; then clock, done, apex time,
-    fault code, fault time. Parameters: the touchdown angles, then the model
-    parameter vector (``Model.param_vector``). With ``passive`` the accelerations are built
-    with b = τ = 0 substituted (the conservative model of Section 3.4), which is cheaper.
+    touchdown time, lift-off time, lift-off angle; then clock, done and fault code (the
+    clock stops with the stride, so its final value is the apex or fault time).
+    Parameters: the touchdown angles, then the model parameter vector
+    (``Model.param_vector``). With ``passive`` the accelerations are built with b = τ = 0
+    substituted (the conservative model of Section 3.4), which is cheaper.
     """
 
     def __init__(self, model: Model, *, passive: bool = False):
@@ -87,7 +88,8 @@ class HybridSystem:
         names = [f"q{i}" for i in range(nq)] + [f"qd{i}" for i in range(nq)]
         for i in range(nl):
             names += [f"mode{i}", f"toe{i}", f"t_td{i}", f"t_lo{i}", f"gamma_lo{i}"]
-        names += ["clock", "done", "t_apex", "fault", "t_fault"]
+        # the clock stops when the stride ends, so its final value is the apex (or fault) time
+        names += ["clock", "done", "fault"]
         self.state_names = tuple(names)
         self.index = {n: k for k, n in enumerate(names)}
         self.nz = len(names)
@@ -133,8 +135,6 @@ class HybridSystem:
         for i in range(self.model.nlegs):
             for n in ("t_td", "t_lo"):
                 z[self.index[f"{n}{i}"]] = -1
-        z[self.index["t_apex"]] = -1
-        z[self.index["t_fault"]] = -1
         return z
 
     def _build(self):
@@ -242,7 +242,6 @@ class HybridSystem:
                 tension = ca.logic_or(tension, ca.logic_and(fresh, l_dot > 0))
             new[self.index["done"]] = ca.if_else(tension, 1, done)
             new[self.index["fault"]] = ca.if_else(tension, FAULT_TENSION, self._s(Z, "fault"))
-            new[self.index["t_fault"]] = ca.if_else(tension, clock, self._s(Z, "t_fault"))
             return new
         if e.kind == "liftoff":
             new = self._cascade(self._liftoff(Z, P, i), P, i)
@@ -258,15 +257,12 @@ class HybridSystem:
                 fault = ca.if_else(ca.logic_and(fault == FAULT_NONE, sinking), FAULT_RETOUCH + j, fault)
             new[self.index["fault"]] = fault
             new[self.index["done"]] = ca.if_else(fault != FAULT_NONE, 1, done)
-            new[self.index["t_fault"]] = ca.if_else(fault != FAULT_NONE, clock, self._s(Z, "t_fault"))
             return new
         new = ca.SX(Z)
         if e.kind == "apex":
             new[self.index["done"]] = 1
-            new[self.index["t_apex"]] = clock
             return new
         code = {"ground": FAULT_GROUND + (i or 0), "retouch": FAULT_RETOUCH + (i or 0), "pitch": FAULT_PITCH}[e.kind]
         new[self.index["done"]] = 1
         new[self.index["fault"]] = code
-        new[self.index["t_fault"]] = clock
         return new

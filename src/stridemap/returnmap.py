@@ -189,11 +189,12 @@ def _functions(model_name: str, tol: float, t_max: float, passive: bool = False)
     times = []
     for i in range(nl):
         times += [zs[I[f"t_td{i}"]], zs[I[f"t_lo{i}"]]]
-    times.append(zs[I["t_apex"]])
+    ended = zs[I["done"]] == 1
+    times.append(ca.if_else(ca.logic_and(ended, zs[I["fault"]] == 0), zs[I["clock"]], -1))
     Ys = ca.vertcat(*[zs[j] for j in model.apex_index], zs[0], zs[I["clock"]], *times,
                     *[zs[I[f"gamma_lo{i}"]] for i in range(nl)],
                     efun_sx(z0s[0:nq], z0s[nq:2 * nq], ps), efun_sx(zs[0:nq], zs[nq:2 * nq], ps))
-    Ds = ca.vertcat(*[zs[I[f"mode{i}"]] for i in range(nl)], zs[I["done"]], zs[I["fault"]], zs[I["t_fault"]])
+    Ds = ca.vertcat(*[zs[I[f"mode{i}"]] for i in range(nl)], zs[I["done"]], zs[I["fault"]], zs[I["clock"]])
     outputs = ca.Function("outputs", [zs, z0s, ps], [Ys, Ds, ca.jacobian(Ys, zs), ca.jacobian(Ys, z0s)])
     tag = "_passive" if passive else ""
     F = _integrator("stride_ode", hs, tol, t_max)

@@ -24,7 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import sympy as sp  # noqa: E402
 
-from derive.codegen import HEADER, Emitter, dump_json, sstr  # noqa: E402
+from derive.codegen import HEADER, SUPPORT, Emitter, dump_json, sstr  # noqa: E402
 from derive.core import _flattener, t  # noqa: E402
 from derive.models import MODELS, phases  # noqa: E402
 
@@ -172,6 +172,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     args.out.mkdir(parents=True, exist_ok=True)
     t0 = time.time()
+    (args.out / "_support.py").write_text(SUPPORT)
     for name in args.models:
         if name not in MODELS:
             ap.error(f"unknown model {name!r}; valid: {', '.join(MODELS)}")

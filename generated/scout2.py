@@ -14,6 +14,8 @@ plus "qdd" and the total "energy" (kinetic + gravity + stance springs).
 """
 import casadi as ca
 
+from stridemap._generated._support import _col, _kind, _mat
+
 NAME = 'scout2'
 PARAMS = ('m', 'I', 'L', 'l0', 'k_b', 'k_f', 'b', 'g')
 TOES = ('x_toe_b', 'x_toe_f')
@@ -24,29 +26,6 @@ PHASES = {
     'double_stance': {'cartesian': ('x', 'y', 'theta')},
     'front_stance': {'joint': ('theta', 'phi_f', 'l_f'), 'cartesian': ('x', 'y', 'theta')},
 }
-
-
-def _kind(*args):
-    """The casadi matrix type of the inputs (MX wins over SX over DM)."""
-    if any(isinstance(a, ca.MX) for a in args):
-        return ca.MX
-    if any(isinstance(a, ca.SX) for a in args):
-        return ca.SX
-    return ca.DM
-
-
-def _mat(kind, rows, ncols):
-    """Matrix from nested lists; literal zeros become structural zeros."""
-    if ncols == 0:
-        return kind(len(rows), 0)
-    return ca.vertcat(
-        *[ca.horzcat(*[kind(1, 1) if (isinstance(e, (int, float)) and e == 0) else e for e in r])
-          for r in rows]
-    )
-
-
-def _col(kind, items):
-    return _mat(kind, [[e] for e in items], 1)
 
 
 def double_flight_cartesian(q, qd, toe, p, tau):

@@ -14,6 +14,8 @@ plus "qdd" and the total "energy" (kinetic + gravity + stance springs).
 """
 import casadi as ca
 
+from stridemap._generated._support import _col, _kind, _mat
+
 NAME = 'slip'
 PARAMS = ('m', 'l0', 'k', 'b', 'g')
 TOES = ('x_toe',)
@@ -22,29 +24,6 @@ PHASES = {
     'flight': {'cartesian': ('x', 'y')},
     'stance': {'joint': ('l', 'gamma'), 'cartesian': ('x', 'y')},
 }
-
-
-def _kind(*args):
-    """The casadi matrix type of the inputs (MX wins over SX over DM)."""
-    if any(isinstance(a, ca.MX) for a in args):
-        return ca.MX
-    if any(isinstance(a, ca.SX) for a in args):
-        return ca.SX
-    return ca.DM
-
-
-def _mat(kind, rows, ncols):
-    """Matrix from nested lists; literal zeros become structural zeros."""
-    if ncols == 0:
-        return kind(len(rows), 0)
-    return ca.vertcat(
-        *[ca.horzcat(*[kind(1, 1) if (isinstance(e, (int, float)) and e == 0) else e for e in r])
-          for r in rows]
-    )
-
-
-def _col(kind, items):
-    return _mat(kind, [[e] for e in items], 1)
 
 
 def flight_cartesian(q, qd, toe, p, tau):

@@ -830,7 +830,8 @@ def test_runtime_code_never_imports_sympy():
     assert offenders == []
     for f in GEN.glob("*.py"):
         if f.name != "__init__.py":
-            assert set(_imports(f)) == {"casadi"}, f
+            # casadi, and the shared helpers emitted once as generated/_support.py
+            assert set(_imports(f)) <= {"casadi", "stridemap._generated._support"}, f
 
 
 def test_generated_modules_work_without_sympy():
@@ -857,6 +858,6 @@ def test_generated_is_not_stale(tmp_path):
     subprocess.run([sys.executable, str(ROOT / "derive" / "build.py"), "--out", str(tmp_path)],
                    check=True, capture_output=True, env=env, cwd=ROOT)
     produced = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*") if p.is_file())
-    assert produced == ["equations/scout2.json", "equations/slip.json", "scout2.py", "slip.py"]
+    assert produced == ["_support.py", "equations/scout2.json", "equations/slip.json", "scout2.py", "slip.py"]
     stale = [f for f in produced if not filecmp.cmp(tmp_path / f, GEN / f, shallow=False)]
     assert stale == [], f"generated/ is stale, run `make derive`: {stale} (sympy {sp.__version__})"

@@ -99,7 +99,8 @@ def test_slip_open_loop_converges_to_about_7_1(slip):
 
 
 def test_compiled_and_interpreted_agree(scout2):
-    """With a C compiler the default map is compiled and agrees with the interpreted one;
+    """With a C compiler the default map is compiled (DOP853 driver) and agrees with the
+    interpreted one (CasADi erk, an independent integrator) to the integration tolerance;
     without one, 'auto' falls back to the interpreted Function with a warning."""
     interp = ReturnMap("scout2", compiled=False)
     x, u = SCOUT2_DOUBLE_STANCE[0]
@@ -107,8 +108,11 @@ def test_compiled_and_interpreted_agree(scout2):
     if compiler_available():
         assert scout2.compiled
         a = scout2.evaluate(x, u)
-        assert np.max(np.abs(a.next - b.next)) < 1e-12   # -march=native may fuse multiply-adds
-        assert np.max(np.abs(a.A - b.A)) < 1e-9
+        assert a.sequence == b.sequence
+        assert np.max(np.abs(a.next - b.next)) < 1e-10   # two methods at tol 1e-12: ~1e-12 apart
+        assert np.max(np.abs(a.A - b.A)) < 1e-8 * max(1.0, np.max(np.abs(b.A)))
+        assert np.max(np.abs(a.B - b.B)) < 1e-8 * max(1.0, np.max(np.abs(b.B)))
+        assert max(abs(a.event_times[k] - b.event_times[k]) for k in b.event_times) < 1e-10
     else:
         with pytest.warns(UserWarning, match="compiled evaluation unavailable"):
             fallback = ReturnMap("scout2")

@@ -46,9 +46,13 @@ def compiler_available() -> bool:
     return _compiler() is not None
 
 
-def compile_functions(name: str, functions, *, flags=("-O3", "-march=native")) -> dict[str, ca.Function]:
+def compile_functions(name: str, functions, *, flags=("-O3", "-march=native"), extra_source: str = "",
+                      exports=None) -> dict[str, ca.Function]:
     """Compile ``functions`` into one cached shared library; return the loaded Functions.
 
+    ``extra_source`` is C appended to the generated file (it may call the generated
+    functions); ``exports`` names the functions to load (default: those of ``functions``),
+    which may be external-API functions defined in ``extra_source``.
     Raises ``RuntimeError`` if no C compiler is found or compilation fails.
     """
     cc = _compiler()
@@ -59,6 +63,7 @@ def compile_functions(name: str, functions, *, flags=("-O3", "-march=native")) -
     h.update(" ".join(flags).encode())
     for f in functions:
         h.update(f.serialize().encode())
+    h.update(extra_source.encode())
     key = h.hexdigest()[:16]
     out = cache_dir() / f"{name}_{key}.so"
     if not out.exists():
@@ -69,6 +74,9 @@ def compile_functions(name: str, functions, *, flags=("-O3", "-march=native")) -
             for f in functions:
                 cg.add(f)
             cg.generate(tmp + os.sep)
+            if extra_source:
+                with open(Path(tmp) / cfile, "a") as fh:
+                    fh.write("\n" + extra_source)
             so_tmp = Path(tmp) / "lib.so"
             cmd = [cc, *flags, "-fPIC", "-shared", str(Path(tmp) / cfile), "-o", str(so_tmp), "-lm"]
             res = subprocess.run(cmd, capture_output=True, text=True)
@@ -79,4 +87,5 @@ def compile_functions(name: str, functions, *, flags=("-O3", "-march=native")) -
             os.close(fd)
             shutil.copyfile(so_tmp, part)
             os.replace(part, out)
-    return {f.name(): ca.external(f.name(), str(out)) for f in functions}
+    exports = [f.name() for f in functions] if exports is None else list(exports)
+    return {n: ca.external(n, str(out)) for n in exports}

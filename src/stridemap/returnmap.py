@@ -31,7 +31,7 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from . import compiled as _compiled
+from . import integrator as _dop853
 from .errors import (ExtraTouchdownError, GroundContactError, IntegrationError, LegTensionError,
                      NoApexError, PitchOverError, NoLiftoffError, NonFiniteStateError,
                      NoTouchdownError, ToeStubError)
@@ -218,14 +218,14 @@ def _functions(model_name: str, tol: float, t_max: float, passive: bool = False)
     checks += [model.hip(i, qs, ps)[1] for i in range(nl)]
     start_q = ca.Function("start_q", [qs, us, ps], [ca.vertcat(*checks)])
     start = ca.Function(f"{model_name}_start", [x, u, pv], [start_q(z0[0:nq], u, pv)])
-    return hs, lay, stride, jac, start, efun_sx
+    return hs, lay, stride, jac, start, efun_sx, outputs
 
 
 @lru_cache(maxsize=None)
 def _compiled_functions(model_name: str, tol: float, t_max: float, passive: bool = False):
-    hs, lay, stride, jac, start, _ = _functions(model_name, tol, t_max, passive)
-    fs = _compiled.compile_functions(stride.name(), [stride, jac])
-    return fs[stride.name()], fs[jac.name()]
+    """The stride Functions compiled to C: the DOP853 driver of :mod:`stridemap.integrator`."""
+    hs, lay, stride, jac, start, _, outputs = _functions(model_name, tol, t_max, passive)
+    return _dop853.compile_stride((stride.name(), jac.name()), hs, outputs, tol, t_max)
 
 
 class _Call:
@@ -304,7 +304,7 @@ class ReturnMap:
         self.t_max = float(t_max)
         self._pv = np.asarray(self.model.param_vector(self.params), float)
         self.passive = self.model.is_passive(self.params)
-        self.hybrid, self.layout, self._stride_i, self._jac_i, self._start, self._energy = _functions(
+        self.hybrid, self.layout, self._stride_i, self._jac_i, self._start, self._energy, _ = _functions(
             self.model.name, self.tol, self.t_max, self.passive)
         self._stride, self._jac = self._stride_i, self._jac_i
         self.compiled = False

@@ -1,0 +1,233 @@
+"""Compiled event-driven DOP853 integration of one stride, with exact forward sensitivities.
+
+The compiled return map integrates the hybrid ODE of :mod:`stridemap.events` (the same
+state, indicators and transitions as the CasADi ``erk`` path) with the explicit
+Runge–Kutta pair of order 8(5,3) of Dormand and Prince (DOP853; Hairer, Nørsett and
+Wanner, *Solving ODEs I*, §II.10; the coefficients and the step-size control of
+``scipy.integrate.DOP853``), the method the thesis's MATLAB/scipy workflow of §3.4.2 relies
+on. Only the continuous states q, q̇ enter the error control (rtol = atol = ``tol``).
+
+With w = (x, u) the map inputs, S = ∂z/∂w the sensitivity of the hybrid state z and
+P_w = ∂p/∂w (constant), each accepted step and each event update
+
+* step:  z⁺ = Φ_h(z),  S⁺ = ∂Φ_h/∂z · S + ∂Φ_h/∂p · P_w — the exact derivative of the discrete
+  step (the Runge–Kutta stages of the variational equation, by CasADi's forward AD);
+* event k, located in the step in which its indicator g_k turns ≤ 0 as the root s* of
+  g_k(Φ_s(z), p) = 0 (Illinois regula falsi on the partial step, to ~1e-15 s):
+  ds*/dw = −(∇_z g_k · S* + ∇_p g_k · P_w) / (∇_z g_k · ∂Φ_s/∂s),
+  S⁻ = S* + ∂Φ_s/∂s · ds*/dw,   S⁺ = ∂Δ_k/∂z · S⁻ + ∂Δ_k/∂p · P_w,
+  where S* = ∂Φ_{s*}/∂z · S and Δ_k is the transition of :class:`~stridemap.events.HybridSystem`.
+  Integrating on from the event makes the state at every later instant a function of the
+  event time, so these are the event-time (saltation) terms of A and B (Eq. 4.8).
+
+Every formula above is a CasADi SX Function code-generated to C. A short hand-written C
+driver (``stride_driver.c``) holds only the control flow — accept/reject, sign checks,
+bracketing, which event comes first, stop at the apex or at ``t_max`` — and exposes the
+stride as a CasADi external Function, so it is called like any other compiled Function.
+
+Example
+-------
+>>> from stridemap.compiled import compiler_available
+>>> from stridemap.integrator import DOP853_ORDER, tableau
+>>> DOP853_ORDER, len(tableau()[2])
+(8, 12)
+"""
+from __future__ import annotations
+
+import math
+from importlib import resources
+from string import Template
+
+import casadi as ca
+
+from . import compiled as _compiled
+
+__all__ = ["DOP853_ORDER", "tableau", "compile_stride", "MAX_STEPS"]
+
+DOP853_ORDER = 8
+#: Steps (accepted or rejected, event searches excluded) before the stride is abandoned.
+MAX_STEPS = 200000
+
+# DOP853 coefficients (Hairer's dop853.f, as in scipy.integrate._ivp.dop853_coefficients).
+_C = (0.0, 0.05260015195876773, 0.0789002279381516, 0.1183503419072274, 0.2816496580927726,
+      0.3333333333333333, 0.25, 0.3076923076923077, 0.6512820512820513, 0.6, 0.8571428571428571, 1.0)
+_A = (
+    {},
+    {0: 0.05260015195876773},
+    {0: 0.0197250569845379, 1: 0.0591751709536137},
+    {0: 0.02958758547680685, 2: 0.08876275643042054},
+    {0: 0.2413651341592667, 2: -0.8845494793282861, 3: 0.924834003261792},
+    {0: 0.037037037037037035, 3: 0.17082860872947386, 4: 0.12546768756682242},
+    {0: 0.037109375, 3: 0.17025221101954405, 4: 0.06021653898045596, 5: -0.017578125},
+    {0: 0.03709200011850479, 3: 0.17038392571223998, 4: 0.10726203044637328, 5: -0.015319437748624402, 6: 0.008273789163814023},
+    {0: 0.6241109587160757, 3: -3.3608926294469414, 4: -0.868219346841726, 5: 27.59209969944671, 6: 20.154067550477894, 7: -43.48988418106996},
+    {0: 0.47766253643826434, 3: -2.4881146199716677, 4: -0.590290826836843, 5: 21.230051448181193, 6: 15.279233632882423, 7: -33.28821096898486, 8: -0.020331201708508627},
+    {0: -0.9371424300859873, 3: 5.186372428844064, 4: 1.0914373489967295, 5: -8.149787010746927, 6: -18.52006565999696, 7: 22.739487099350505, 8: 2.4936055526796523, 9: -3.0467644718982196},
+    {0: 2.273310147516538, 3: -10.53449546673725, 4: -2.0008720582248625, 5: -17.9589318631188, 6: 27.94888452941996, 7: -2.8589982771350235, 8: -8.87285693353063, 9: 12.360567175794303, 10: 0.6433927460157636},
+)
+_B = (0.054293734116568765, 0.0, 0.0, 0.0, 0.0, 4.450312892752409, 1.8915178993145003,
+      -5.801203960010585, 0.3111643669578199, -0.1521609496625161, 0.20136540080403034,
+      0.04471061572777259)
+_E3 = (-0.18980075407240762, 0.0, 0.0, 0.0, 0.0, 4.450312892752409, 1.8915178993145003,
+      -5.801203960010585, -0.4226823213237919, -0.1521609496625161, 0.20136540080403034,
+      0.02265179219836082, 0.0)
+_E5 = (0.01312004499419488, 0.0, 0.0, 0.0, 0.0, -1.2251564463762044, -0.4957589496572502,
+      1.6643771824549864, -0.35032884874997366, 0.3341791187130175, 0.08192320648511571,
+      -0.022355307863886294, 0.0)
+
+
+def tableau():
+    """The DOP853 coefficients (c, A rows as {column: value}, b, e3, e5) used by the driver."""
+    return _C, _A, _B, _E3, _E5
+
+
+def _lincomb(coefs, terms):
+    out = None
+    for c, t in zip(coefs, terms):
+        if c == 0:
+            continue
+        out = c * t if out is None else out + c * t
+    return out
+
+
+def _step_expr(f, z, p, h):
+    """One DOP853 step Φ_h(z) and its 13 stage derivatives (the last one at the new state)."""
+    K = [f(z, p)]
+    for s in range(1, 12):
+        row = _A[s]
+        K.append(f(z + h * _lincomb([row[j] for j in sorted(row)], [K[j] for j in sorted(row)]), p))
+    z1 = z + h * _lincomb(_B, K)
+    K.append(f(z1, p))
+    return z1, K
+
+
+def _error_norm(K, z, z1, h, tol, ndyn):
+    """scipy's DOP853 error norm (``_estimate_error_norm``) over the continuous states."""
+    e5 = _lincomb(_E5, [k[:ndyn] for k in K])
+    e3 = _lincomb(_E3, [k[:ndyn] for k in K])
+    scale = tol + tol * ca.fmax(ca.fabs(z[:ndyn]), ca.fabs(z1[:ndyn]))
+    n5 = ca.sumsqr(e5 / scale)
+    n3 = ca.sumsqr(e3 / scale)
+    den = n5 + 0.01 * n3
+    return ca.if_else(den == 0, 0, ca.fabs(h) * n5 / ca.sqrt(ca.fmax(den, 1e-300) * ndyn))
+
+
+def _sub_functions(prefix, hs, outputs, init):
+    """The SX Functions the C driver calls (all arithmetic of the integration)."""
+    nz, np_, nw = hs.nz, hs.np, init.size2_out(2)
+    ndyn = 2 * hs.model.nq
+    Z, P, h, tol = ca.SX.sym("z", nz), ca.SX.sym("p", np_), ca.SX.sym("h"), ca.SX.sym("tol")
+    S = ca.SX.sym("S", nz, nw)
+    # the driver stops at `done`, so the right-hand side is built with done = 0 (no freezing)
+    ode = ca.substitute(hs.dae["ode"], hs.dae["x"][hs.index["done"]], 0)
+    f = ca.Function("f", [hs.dae["x"], hs.dae["p"]], [ode])
+    # P_w = dp/dw with p = (u, pv) and w = (x, u)
+    nx, nl = nw - hs.model.nlegs, hs.model.nlegs
+    Pw = ca.DM(np_, nw)
+    for i in range(nl):
+        Pw[i, nx + i] = 1
+    fp = ca.jacobian(ode, hs.dae["p"])
+    V = ca.SX.sym("V", nz, nw)
+    fd = ca.Function("fd", [hs.dae["x"], hs.dae["p"], V],
+                     [ca.jtimes(ode, hs.dae["x"], V) + ca.mtimes(fp, Pw)])
+
+    z1, K = _step_expr(f, Z, P, h)
+    err = _error_norm(K, Z, z1, h, tol, ndyn)
+    # tangent stages: the same Runge-Kutta combination applied to the variational equation
+    Kd = [fd(Z, P, S)]
+    Ys = [Z]
+    for s in range(1, 12):
+        row = _A[s]
+        cols = sorted(row)
+        Y = Z + h * _lincomb([row[j] for j in cols], [K[j] for j in cols])
+        Yd = S + h * _lincomb([row[j] for j in cols], [Kd[j] for j in cols])
+        Kd.append(fd(Y, P, Yd))
+    S1 = S + h * _lincomb(_B, Kd)
+    dz1dh = ca.jacobian(z1, h)
+    fns = {
+        "rhs": ca.Function(f"{prefix}_rhs", [Z, P], [f(Z, P)]),
+        "step": ca.Function(f"{prefix}_step", [Z, P, h, tol], [z1, err]),
+        "step_sens": ca.Function(f"{prefix}_step_sens", [Z, S, P, h], [z1, S1]),
+        "step_dh": ca.Function(f"{prefix}_step_dh", [Z, S, P, h], [z1, S1, dz1dh]),
+    }
+    # events: indicators, transitions and the event-time sensitivity (module docstring)
+    zero = ca.substitute(hs.dae["zero"], hs.dae["x"], Z)
+    zero = ca.substitute(zero, hs.dae["p"], P)
+    k = ca.SX.sym("k")
+    empty = ca.SX(0, 1)
+    post = hs.transition(k, 0, Z, empty, P, empty)[0]
+    fns["zero"] = ca.Function(f"{prefix}_zero", [Z, P], [zero])
+    fns["jump"] = ca.Function(f"{prefix}_jump", [k, Z, P], [post])
+    ne = zero.numel()
+    onehot = ca.vertcat(*[k == e for e in range(ne)]).T
+    gz = ca.mtimes(onehot, ca.jacobian(zero, Z))
+    gp = ca.mtimes(onehot, ca.jacobian(zero, P))
+    dzds = ca.SX.sym("dzds", nz)
+    ds = -(ca.mtimes(gz, S) + ca.mtimes(gp, Pw)) / ca.mtimes(gz, dzds)
+    Sm = S + ca.mtimes(dzds, ds)
+    Sp = ca.mtimes(ca.jacobian(post, Z), Sm) + ca.mtimes(ca.jacobian(post, P), Pw)
+    fns["jump_sens"] = ca.Function(f"{prefix}_jump_sens", [k, Z, S, dzds, P], [post, Sp])
+    fns["init"] = init
+    fns["finish"] = ca.Function(f"{prefix}_finish", outputs.sx_in()[:3], outputs.call(outputs.sx_in()[:3])[:2])
+    zf, z0, pv = outputs.sx_in()[:3]
+    Sf, S0 = ca.SX.sym("Sf", nz, nw), ca.SX.sym("S0", nz, nw)
+    Y, D, dYdzf, dYdz0 = outputs(zf, z0, pv)
+    J = ca.mtimes(dYdzf, Sf) + ca.mtimes(dYdz0, S0)
+    fns["finish_sens"] = ca.Function(f"{prefix}_finish_sens", [zf, Sf, z0, S0, pv],
+                                     [Y, D, ca.densify(J[:, :nx]), ca.densify(J[:, nx:])])
+    return fns
+
+
+def _init_function(prefix, hs):
+    """(x, u, pv) -> (z0, p, S0 = ∂z0/∂w): the hybrid state at the start apex."""
+    model = hs.model
+    nx, nl = len(model.state_names), model.nlegs
+    x, u, pv = ca.SX.sym("x", nx), ca.SX.sym("u", nl), ca.SX.sym("pv", model.n_param_vector)
+    z0 = ca.vertcat(*hs.initial_state([x[i] for i in range(nx)]))
+    S0 = ca.densify(ca.jacobian(z0, ca.vertcat(x, u)))
+    return ca.Function(f"{prefix}_init", [x, u, pv], [z0, ca.vertcat(u, pv), S0])
+
+
+def _dense_sparsity(m, n):
+    colind = [m * j for j in range(n + 1)]
+    rows = [i for _ in range(n) for i in range(m)]
+    return "{" + ", ".join(str(v) for v in [m, n, *colind, *rows]) + "}"
+
+
+def compile_stride(names, hs, outputs, tol: float, t_max: float):
+    """Compile the DOP853 stride drivers of ``hs``; returns ``(stride, stride_jac)`` Functions.
+
+    ``names`` are the two Function names, ``outputs(zf, z0, pv) -> (Y, D, ∂Y/∂zf, ∂Y/∂z0)`` maps
+    the final hybrid state to the stride outputs (see :mod:`stridemap.returnmap`). The
+    Functions have the signature of the interpreted ones: ``stride(x, u, p) -> (Y, D)`` and
+    ``stride_jac(x, u, p) -> (Y, D, dY/dx, dY/du)``. Raises ``RuntimeError`` without a C compiler.
+    """
+    model = hs.model
+    key = f"{names[0]}_{tol!r}_{t_max!r}".encode()
+    import hashlib
+    prefix = "smi_" + hashlib.sha256(key).hexdigest()[:10]
+    init = _init_function(prefix, hs)
+    subs = _sub_functions(prefix, hs, outputs, init)
+    fs = list(subs.values())
+    nx, nl = len(model.state_names), model.nlegs
+    ny, nd = outputs.size1_out(0), outputs.size1_out(1)
+    defs = {
+        "NZ": hs.nz, "NP": hs.np, "NW": nx + nl, "NE": subs["zero"].size1_out(0), "NDYN": 2 * model.nq,
+        "NX": nx, "NL": nl, "NPV": model.n_param_vector, "NY": ny, "ND": nd,
+        "IDX_CLOCK": hs.index["clock"], "IDX_DONE": hs.index["done"],
+        "TOL": repr(float(tol)), "T_MAX": repr(float(t_max)), "MAX_STEPS": MAX_STEPS,
+        "MAX_EVENTS": 4 * len(hs.events),
+        "SZ_ARG": max(8, *(f.sz_arg() for f in fs)), "SZ_RES": max(8, *(f.sz_res() for f in fs)),
+        "SZ_IW": max(1, *(f.sz_iw() for f in fs)), "SZ_W": max(1, *(f.sz_w() for f in fs)),
+        "DRIVER_MAP": names[0], "DRIVER_JAC": names[1],
+        "SP_X": _dense_sparsity(nx, 1), "SP_U": _dense_sparsity(nl, 1),
+        "SP_P": _dense_sparsity(model.n_param_vector, 1), "SP_Y": _dense_sparsity(ny, 1),
+        "SP_D": _dense_sparsity(nd, 1), "SP_DYDX": _dense_sparsity(ny, nx), "SP_DYDU": _dense_sparsity(ny, nl),
+    }
+    for k, f in subs.items():
+        defs[f"F_{k.upper()}"] = f.name()
+    header = "\n".join(f"#define {k} {v}" for k, v in defs.items())
+    driver = resources.files("stridemap").joinpath("stride_driver.c").read_text()
+    lib = _compiled.compile_functions(names[0] + "_dop853", fs, extra_source=header + "\n" + driver,
+                                      exports=names)
+    return lib[names[0]], lib[names[1]]

@@ -1,0 +1,250 @@
+/* Event-driven DOP853 stride integrator: the control flow only.
+ *
+ * Compiled into one translation unit after the CasADi-generated sub-functions (see
+ * stridemap/integrator.py, which also prepends the #defines below). All arithmetic of
+ * the method — Runge-Kutta stages, error norm, sensitivities, event indicators,
+ * transitions and their Jacobians — is in those generated functions; this file decides
+ * which to call: it accepts or rejects steps (scipy's DOP853 step-size control), checks
+ * the indicators for a sign change, brackets each crossing by Illinois regula falsi on
+ * the partial step, applies the earliest event, and stops at `done` (apex or fault) or at
+ * T_MAX. The stride is exposed through the CasADi external-function API, so Python calls
+ * it like any code-generated Function.
+ *
+ * Required defines: NZ NP NW NE NDYN NX NL NPV NY ND IDX_CLOCK IDX_DONE TOL T_MAX MAX_STEPS
+ * MAX_EVENTS SZ_ARG SZ_RES SZ_IW SZ_W, the sub-function names F_INIT F_RHS F_STEP
+ * F_STEP_SENS F_STEP_DH F_ZERO F_JUMP F_JUMP_SENS F_FINISH F_FINISH_SENS, the driver names
+ * DRIVER_MAP and DRIVER_JAC, and the dense sparsity patterns SP_X SP_U SP_P SP_Y SP_D
+ * SP_DYDX SP_DYDU.
+ *
+ * Return codes: 0 ok; 1 too many steps; 2 step size underflow; 3 too many events;
+ * 4 event not bracketed; 10 + a sub-function failure.
+ */
+#include <math.h>
+#include <string.h>
+
+#define OWN_W (7 * NZ + NP + 3 * NE + 5 * NZ * NW)
+
+typedef int (*smap_fn)(const casadi_real **, casadi_real **, casadi_int *, casadi_real *, int);
+
+static int smap_call(smap_fn f, const casadi_real **arg, casadi_real **res, casadi_int *iw,
+                     casadi_real *w) {
+  return f(arg, res, iw, w, 0) ? 10 : 0;
+}
+
+/* root-mean-square of v[0:NDYN] / (TOL + TOL |y|): scipy's norm for the initial step */
+static casadi_real smap_rms(const casadi_real *v, const casadi_real *y) {
+  casadi_real s = 0;
+  for (int i = 0; i < NDYN; ++i) {
+    casadi_real q = v[i] / (TOL + TOL * fabs(y[i]));
+    s += q * q;
+  }
+  return sqrt(s / NDYN);
+}
+
+/* scipy.integrate._ivp.common.select_initial_step, order 7 (the error estimator's) */
+static int smap_initial_step(const casadi_real *z, const casadi_real *p, casadi_real *f0,
+                             casadi_real *f1, casadi_real *zt, casadi_int *iw, casadi_real *w,
+                             casadi_real *h) {
+  const casadi_real *arg[SZ_ARG];
+  casadi_real *res[SZ_RES];
+  arg[0] = z; arg[1] = p; res[0] = f0;
+  if (smap_call(F_RHS, arg, res, iw, w)) return 10;
+  casadi_real d0 = smap_rms(z, z), d1 = smap_rms(f0, z);
+  casadi_real h0 = (d0 < 1e-5 || d1 < 1e-5) ? 1e-6 : 0.01 * d0 / d1;
+  if (h0 > T_MAX) h0 = T_MAX;
+  for (int i = 0; i < NZ; ++i) zt[i] = z[i] + h0 * f0[i];
+  arg[0] = zt; res[0] = f1;
+  if (smap_call(F_RHS, arg, res, iw, w)) return 10;
+  for (int i = 0; i < NDYN; ++i) f1[i] -= f0[i];
+  casadi_real d2 = smap_rms(f1, z) / h0;
+  casadi_real m = d1 > d2 ? d1 : d2;
+  casadi_real h1 = (d1 <= 1e-15 && d2 <= 1e-15) ? fmax(1e-6, h0 * 1e-3) : pow(0.01 / m, 1.0 / 8.0);
+  *h = fmin(100 * h0, h1);
+  return 0;
+}
+
+/* the nominal step Φ_s(z): new state zt and its error norm */
+static int smap_step(const casadi_real *z, const casadi_real *p, casadi_real s, casadi_real *zt,
+                     casadi_real *err, casadi_int *iw, casadi_real *w) {
+  const casadi_real *arg[SZ_ARG];
+  casadi_real *res[SZ_RES];
+  casadi_real tol = TOL;
+  arg[0] = z; arg[1] = p; arg[2] = &s; arg[3] = &tol;
+  res[0] = zt; res[1] = err;
+  return smap_call(F_STEP, arg, res, iw, w);
+}
+
+/* Illinois regula falsi for g_k(Φ_s(z)) = 0 on (0, h], g(0) = ga > 0 >= g(h) = gb.
+   Returns in *s the end of the final bracket (the indicator there is <= 0). */
+static int smap_locate(int k, const casadi_real *z, const casadi_real *p, casadi_real h,
+                       casadi_real ga, casadi_real gb, casadi_real *zt, casadi_real *gt,
+                       casadi_int *iw, casadi_real *w, casadi_real *s) {
+  const casadi_real *arg[SZ_ARG];
+  casadi_real *res[SZ_RES];
+  casadi_real a = 0, b = h, err;
+  casadi_real xtol = 1e-15 * (1 + fabs(z[IDX_CLOCK]) + h);
+  int side = 0;
+  if (gb == 0) { *s = h; return 0; }
+  for (int it = 0; it < 200; ++it) {
+    casadi_real c = b - gb * (b - a) / (gb - ga);
+    if (!(c > a && c < b)) c = 0.5 * (a + b);
+    if (smap_step(z, p, c, zt, &err, iw, w)) return 10;
+    arg[0] = zt; arg[1] = p; res[0] = gt;
+    if (smap_call(F_ZERO, arg, res, iw, w)) return 10;
+    casadi_real gc = gt[k];
+    if (!isfinite(gc)) return 4;
+    if (gc > 0) {
+      a = c; ga = gc;
+      if (side == -1) gb *= 0.5;
+      side = -1;
+    } else {
+      b = c; gb = gc;
+      if (side == 1) ga *= 0.5;
+      side = 1;
+    }
+    if (gc == 0 || b - a <= xtol) { *s = b; return 0; }
+  }
+  *s = b;
+  return 0;
+}
+
+static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw, casadi_real *w,
+                      int sens) {
+  const casadi_real *arg[SZ_ARG];
+  casadi_real *res[SZ_RES];
+  casadi_real *z = w; w += NZ;
+  casadi_real *z1 = w; w += NZ;
+  casadi_real *zt = w; w += NZ;
+  casadi_real *z0 = w; w += NZ;
+  casadi_real *dz = w; w += NZ;
+  casadi_real *f0 = w; w += NZ;
+  casadi_real *f1 = w; w += NZ;
+  casadi_real *p = w; w += NP;
+  casadi_real *g0 = w; w += NE;
+  casadi_real *g1 = w; w += NE;
+  casadi_real *gt = w; w += NE;
+  casadi_real *S = w; w += NZ * NW;
+  casadi_real *S1 = w; w += NZ * NW;
+  casadi_real *S0 = w; w += NZ * NW;
+  casadi_real *St = w; w += NZ * NW;
+  casadi_real *Sx = w; w += NZ * NW;
+  casadi_real *t;
+  casadi_real h, err;
+  int rc, rejected = 0;
+  long n_steps = 0, n_events = 0;
+  (void)Sx;
+
+  arg[0] = in[0]; arg[1] = in[1]; arg[2] = in[2];
+  res[0] = z0; res[1] = p; res[2] = S0;
+  if (smap_call(F_INIT, arg, res, iw, w)) return 10;
+  memcpy(z, z0, NZ * sizeof(casadi_real));
+  memcpy(S, S0, NZ * NW * sizeof(casadi_real));
+  arg[0] = z; arg[1] = p; res[0] = g0;
+  if (smap_call(F_ZERO, arg, res, iw, w)) return 10;
+  if ((rc = smap_initial_step(z, p, f0, f1, zt, iw, w, &h))) return rc;
+
+  while (z[IDX_DONE] < 0.5) {
+    casadi_real now = z[IDX_CLOCK];
+    if (now >= T_MAX) break;
+    if (h > T_MAX - now) h = T_MAX - now;
+    if (!(h > 10 * 2.220446049250313e-16 * fmax(1.0, fabs(now)))) return 2;
+    if (++n_steps > MAX_STEPS) return 1;
+    if (smap_step(z, p, h, z1, &err, iw, w)) return 10;
+    if (!(err <= 1)) { /* rejected (a NaN error is rejected too) */
+      h *= isfinite(err) ? fmax(0.2, 0.9 * pow(err, -1.0 / 8.0)) : 0.2;
+      rejected = 1;
+      continue;
+    }
+    arg[0] = z1; arg[1] = p; res[0] = g1;
+    if (smap_call(F_ZERO, arg, res, iw, w)) return 10;
+    int kbest = -1;
+    casadi_real sbest = h;
+    for (int k = 0; k < NE; ++k) {
+      if (g0[k] > 0 && g1[k] <= 0) {
+        casadi_real s;
+        if ((rc = smap_locate(k, z, p, h, g0[k], g1[k], zt, gt, iw, w, &s))) return rc;
+        if (kbest < 0 || s < sbest) { kbest = k; sbest = s; }
+      }
+    }
+    if (kbest >= 0) {
+      casadi_real kk = kbest;
+      if (sens) {
+        arg[0] = z; arg[1] = S; arg[2] = p; arg[3] = &sbest;
+        res[0] = zt; res[1] = St; res[2] = dz;
+        if (smap_call(F_STEP_DH, arg, res, iw, w)) return 10;
+        arg[0] = &kk; arg[1] = zt; arg[2] = St; arg[3] = dz; arg[4] = p;
+        res[0] = z; res[1] = S;
+        if (smap_call(F_JUMP_SENS, arg, res, iw, w)) return 10;
+      } else {
+        if (smap_step(z, p, sbest, zt, &err, iw, w)) return 10;
+        arg[0] = &kk; arg[1] = zt; arg[2] = p; res[0] = z;
+        if (smap_call(F_JUMP, arg, res, iw, w)) return 10;
+      }
+      arg[0] = z; arg[1] = p; res[0] = g0;
+      if (smap_call(F_ZERO, arg, res, iw, w)) return 10;
+      if (++n_events > MAX_EVENTS) return 3;
+      continue; /* the step size is kept */
+    }
+    if (sens) {
+      arg[0] = z; arg[1] = S; arg[2] = p; arg[3] = &h;
+      res[0] = z1; res[1] = S1;
+      if (smap_call(F_STEP_SENS, arg, res, iw, w)) return 10;
+      t = S; S = S1; S1 = t;
+    }
+    t = z; z = z1; z1 = t;
+    t = g0; g0 = g1; g1 = t;
+    casadi_real fac = err == 0 ? 10.0 : fmin(10.0, 0.9 * pow(err, -1.0 / 8.0));
+    if (rejected) fac = fmin(1.0, fac);
+    rejected = 0;
+    h *= fac;
+  }
+  if (sens) {
+    arg[0] = z; arg[1] = S; arg[2] = z0; arg[3] = S0; arg[4] = in[2];
+    res[0] = out[0]; res[1] = out[1]; res[2] = out[2]; res[3] = out[3];
+    return smap_call(F_FINISH_SENS, arg, res, iw, w);
+  }
+  arg[0] = z; arg[1] = z0; arg[2] = in[2];
+  res[0] = out[0]; res[1] = out[1];
+  return smap_call(F_FINISH, arg, res, iw, w);
+}
+
+/* ---- CasADi external-function API for the two drivers ---------------------------------- */
+static const casadi_int smap_sp_x[] = SP_X, smap_sp_u[] = SP_U, smap_sp_p[] = SP_P;
+static const casadi_int smap_sp_y[] = SP_Y, smap_sp_d[] = SP_D;
+static const casadi_int smap_sp_dydx[] = SP_DYDX, smap_sp_dydu[] = SP_DYDU;
+
+#define SMAP_CAT2(a, b) a##b
+#define SMAP_CAT(a, b) SMAP_CAT2(a, b)
+
+#define SMAP_API(NAME, NOUT, SENS)                                                            \
+  CASADI_SYMBOL_EXPORT casadi_int SMAP_CAT(NAME, _n_in)(void) { return 3; }                   \
+  CASADI_SYMBOL_EXPORT casadi_int SMAP_CAT(NAME, _n_out)(void) { return NOUT; }               \
+  CASADI_SYMBOL_EXPORT const char *SMAP_CAT(NAME, _name_in)(casadi_int i) {                   \
+    return i == 0 ? "x" : i == 1 ? "u" : i == 2 ? "p" : 0;                                    \
+  }                                                                                           \
+  CASADI_SYMBOL_EXPORT const char *SMAP_CAT(NAME, _name_out)(casadi_int i) {                  \
+    return i == 0 ? "Y" : i == 1 ? "D" : (i == 2 && NOUT > 2) ? "dYdx" : (i == 3 && NOUT > 3) ? "dYdu" : 0; \
+  }                                                                                           \
+  CASADI_SYMBOL_EXPORT const casadi_int *SMAP_CAT(NAME, _sparsity_in)(casadi_int i) {         \
+    return i == 0 ? smap_sp_x : i == 1 ? smap_sp_u : i == 2 ? smap_sp_p : 0;                  \
+  }                                                                                           \
+  CASADI_SYMBOL_EXPORT const casadi_int *SMAP_CAT(NAME, _sparsity_out)(casadi_int i) {        \
+    return i == 0 ? smap_sp_y : i == 1 ? smap_sp_d : (i == 2 && NOUT > 2) ? smap_sp_dydx      \
+         : (i == 3 && NOUT > 3) ? smap_sp_dydu : 0;                                           \
+  }                                                                                           \
+  CASADI_SYMBOL_EXPORT int SMAP_CAT(NAME, _work)(casadi_int *sz_arg, casadi_int *sz_res,      \
+                                                 casadi_int *sz_iw, casadi_int *sz_w) {       \
+    if (sz_arg) *sz_arg = 3;                                                                  \
+    if (sz_res) *sz_res = NOUT;                                                               \
+    if (sz_iw) *sz_iw = SZ_IW;                                                                \
+    if (sz_w) *sz_w = OWN_W + SZ_W;                                                           \
+    return 0;                                                                                 \
+  }                                                                                           \
+  CASADI_SYMBOL_EXPORT int NAME(const casadi_real **arg, casadi_real **res, casadi_int *iw,   \
+                                casadi_real *w, int mem) {                                    \
+    (void)mem;                                                                                \
+    return smap_drive(arg, res, iw, w, SENS);                                                 \
+  }
+
+SMAP_API(DRIVER_MAP, 2, 0)
+SMAP_API(DRIVER_JAC, 4, 1)

@@ -112,6 +112,14 @@ def _error_norm(K, z, z1, h, tol, ndyn):
     return ca.if_else(den == 0, 0, ca.fabs(h) * n5 / ca.sqrt(ca.fmax(den, 1e-300) * ndyn))
 
 
+def _dense_outputs(f):
+    """``f`` with every output densified (codegen writes sparse outputs compressed)."""
+    if all(f.nnz_out(i) == f.numel_out(i) for i in range(f.n_out())):
+        return f
+    ins = f.sx_in()
+    return ca.Function(f.name(), ins, [ca.densify(o) for o in f.call(ins)], f.name_in(), f.name_out())
+
+
 def _sub_functions(prefix, hs, outputs, init):
     """The SX Functions the C driver calls (all arithmetic of the integration)."""
     nz, np_, nw = hs.nz, hs.np, init.size2_out(2)
@@ -128,8 +136,9 @@ def _sub_functions(prefix, hs, outputs, init):
         Pw[i, nx + i] = 1
     fp = ca.jacobian(ode, hs.dae["p"])
     V = ca.SX.sym("V", nz, nw)
+    # (∂f/∂z) V as a sparse Jacobian times V: fewer operations than forward AD in nw directions
     fd = ca.Function("fd", [hs.dae["x"], hs.dae["p"], V],
-                     [ca.jtimes(ode, hs.dae["x"], V) + ca.mtimes(fp, Pw)])
+                     [ca.mtimes(ca.jacobian(ode, hs.dae["x"]), V) + ca.mtimes(fp, Pw)])
 
     z1, K = _step_expr(f, Z, P, h)
     err = _error_norm(K, Z, z1, h, tol, ndyn)
@@ -175,6 +184,8 @@ def _sub_functions(prefix, hs, outputs, init):
     J = ca.mtimes(dYdzf, Sf) + ca.mtimes(dYdz0, S0)
     fns["finish_sens"] = ca.Function(f"{prefix}_finish_sens", [zf, Sf, z0, S0, pv],
                                      [Y, D, ca.densify(J[:, :nx]), ca.densify(J[:, nx:])])
+    # the C driver reads every output as a dense array: no structural zeros may be dropped
+    fns = {k: _dense_outputs(f) for k, f in fns.items()}
     return fns
 
 

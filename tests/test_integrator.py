@@ -1,0 +1,104 @@
+"""The compiled DOP853 stride driver (stridemap.integrator + stride_driver.c).
+
+Independent checks: scipy's DOP853 coefficients, the interpreted CasADi erk path (a
+different integrator with the same hybrid system), energy conservation, and the fault
+reports of the erk path. Finite-difference and scipy-peer checks of the compiled map are in
+tests/test_returnmap.py (its fixtures are compiled).
+"""
+import numpy as np
+import pytest
+
+from conftest import DEG, SCOUT2_DOUBLE_STANCE, SCOUT2_MID_FLIGHT, SLIP_STATES
+from stridemap import (ExtraTouchdownError, GroundContactError, LegTensionError, NoApexError,
+                       NoLiftoffError, NoTouchdownError, PitchOverError, ReturnMap, Scout2Params,
+                       SlipParams, ToeStubError)
+from stridemap import integrator
+from stridemap.compiled import compiler_available
+from stridemap.fixedpoint import fixed_touchdown
+
+pytestmark = pytest.mark.skipif(not compiler_available(), reason="the DOP853 driver needs a C compiler")
+
+
+def test_tableau_is_scipys_dop853():
+    from scipy.integrate._ivp import dop853_coefficients as ref
+    c, A, b, e3, e5 = integrator.tableau()
+    assert np.array_equal(c, ref.C[:12])
+    dense = np.zeros((12, 12))
+    for i, row in enumerate(A):
+        for j, v in row.items():
+            dense[i, j] = v
+    assert np.array_equal(dense, ref.A[:12, :12])
+    assert np.array_equal(b, ref.B) and np.array_equal(e3, ref.E3) and np.array_equal(e5, ref.E5)
+
+
+@pytest.mark.parametrize("model", ["slip", "scout2"])
+def test_compiled_functions_have_the_interpreted_signature(model):
+    P = ReturnMap(model)
+    assert P.compiled
+    for compiled, interp in ((P._stride, P._stride_i), (P._jac, P._jac_i)):
+        assert compiled.name_in() == interp.name_in() and compiled.name_out() == interp.name_out()
+        for i in range(interp.n_in()):
+            assert compiled.size_in(i) == interp.size_in(i)
+        for i in range(interp.n_out()):
+            assert compiled.size_out(i) == interp.size_out(i)
+
+
+@pytest.mark.parametrize("x,u", SCOUT2_DOUBLE_STANCE + SCOUT2_MID_FLIGHT)
+def test_scout2_energy_drift_is_at_rounding_level(scout2, x, u):
+    """DOP853 at tol 1e-12 conserves the energy to ~1e-14 (erk: ~1e-12)."""
+    assert abs(scout2.evaluate(x, u, jacobian=False).energy_drift) < 2e-13
+
+
+@pytest.mark.parametrize("x,u", SLIP_STATES)
+def test_slip_energy_drift_is_at_rounding_level(slip, x, u):
+    assert abs(slip.evaluate(x, u, jacobian=False).energy_drift) < 2e-13
+
+
+@pytest.mark.parametrize("x,u", SCOUT2_DOUBLE_STANCE[:2] + SCOUT2_MID_FLIGHT[:1])
+def test_driver_and_erk_agree(scout2, x, u):
+    """Two integrators, one hybrid system: the same events, next apex, A, B and lift-off Jacobians."""
+    b = ReturnMap("scout2", compiled=False).evaluate(x, u)
+    a = scout2.evaluate(x, u)
+    assert a.sequence == b.sequence and a.phases == b.phases
+    assert np.max(np.abs(a.next - b.next)) < 1e-10
+    assert max(abs(a.event_times[k] - b.event_times[k]) for k in b.event_times) < 1e-10
+    for name in ("A", "B", "dliftoff_dx", "dliftoff_du", "dtimes_dx", "dtimes_du"):
+        ref = getattr(b, name)
+        assert np.max(np.abs(getattr(a, name) - ref)) < 1e-8 * max(1.0, np.max(np.abs(ref))), name
+
+
+def test_newton_residual_is_no_longer_floored_by_energy_drift(scout2):
+    """With erk the Fig. 3.10 residual stopped at ~4e-13 (its energy drift); DOP853 goes below 1e-13."""
+    fp = fixed_touchdown(scout2, [16 * DEG, 12 * DEG], [0.38, 0.0, 1.4, 120 * DEG], tol=1e-13)
+    assert fp.residual <= 1e-13
+    assert fp.state[0] == pytest.approx(0.328325, abs=5e-6) and fp.state[2] == pytest.approx(1.411, abs=5e-4)
+
+
+FAULTS = [
+    ("scout2", None, {}, [0.30, 0.0, 1.0, 1.0], [5, 30], ToeStubError),
+    ("slip", None, {}, [100.0, 2.0], [20], NoTouchdownError),
+    ("slip", None, {"t_max": 0.2}, [1.0, 7.0], [26], NoLiftoffError),
+    ("slip", None, {"t_max": 0.3}, [1.0, 7.0], [26], NoApexError),
+    ("slip", SlipParams(b=2000.0), {}, [1.0, 3.0], [10], NoApexError),
+    ("slip", None, {}, [1.0, 7.0], [-20], LegTensionError),
+    ("scout2", Scout2Params(k_b=300.0, k_f=300.0), {}, [0.33, 0.0, 1.0, 0.5], [10, 10], GroundContactError),
+    ("scout2", None, {}, [0.3828, 0.0413, 1.2818, 0.8046], [0.38, 23.79], ExtraTouchdownError),
+    ("scout2", None, {}, [0.36, 0.01, 2.2, 1000.0], [22, 17], PitchOverError),
+]
+
+
+@pytest.mark.parametrize("model,params,kw,x,u_deg,error", FAULTS)
+def test_faults_are_reported_as_by_erk(model, params, kw, x, u_deg, error):
+    """Every fault of the gait table comes out of the driver as from erk: class, events, time."""
+    u = np.asarray(u_deg, float) * DEG
+    got = {}
+    for compiled in (True, False):
+        P = ReturnMap(model, params, compiled=compiled, **kw)
+        with pytest.raises(error) as ei:
+            P.evaluate(x, u)
+        got[compiled] = ei.value
+    a, b = got[True], got[False]
+    assert [n for n, _ in a.events] == [n for n, _ in b.events]
+    assert all(abs(ta - tb) < 1e-9 for (_, ta), (_, tb) in zip(a.events, b.events))
+    assert a.time == pytest.approx(b.time, abs=1e-9)
+

@@ -320,6 +320,10 @@ class ReturnMap:
                     raise
                 warnings.warn(f"compiled evaluation unavailable, using interpreted CasADi: {exc}")
         self.n_evaluations = 0
+        self._event_names = self.model.gait.event_names()
+        self._theta_index = (self.model.state_names.index("theta")
+                             if self.model.pitch_index is not None else None)
+        self._seq_cache = {}
         self._call_stride, self._call_jac, self._call_start = (
             _Call(self._stride, 2), _Call(self._jac, 2), _Call(self._start, 1))
 
@@ -342,19 +346,22 @@ class ReturnMap:
         if u.size != self.nu:
             raise ValueError(f"{self.model.name} needs {self.nu} touchdown angle(s) "
                              f"({', '.join(self.model.input_names)}), got {u.size}")
-        for n, v in zip(names, x):
-            if not math.isfinite(v):
-                raise ValueError(f"apex state {n} must be finite, got {v}")
-        for n, v in zip(self.model.input_names, u):
-            if not math.isfinite(v) or abs(v) >= math.pi / 2:
-                raise ValueError(f"{n} must be a finite angle in (-90°, 90°) from the vertical, "
-                                 f"got {math.degrees(v) if math.isfinite(v) else v}°")
+        if not (np.isfinite(x).all() and np.isfinite(u).all() and (np.abs(u) < math.pi / 2).all()):
+            for n, v in zip(names, x):
+                if not math.isfinite(v):
+                    raise ValueError(f"apex state {n} must be finite, got {v}")
+            for n, v in zip(self.model.input_names, u):
+                if not math.isfinite(v) or abs(v) >= math.pi / 2:
+                    raise ValueError(f"{n} must be a finite angle in (-90°, 90°) from the vertical, "
+                                     f"got {math.degrees(v) if math.isfinite(v) else v}°")
         if x[0] <= 0:
             raise ValueError(f"apex height y must be > 0 m, got {x[0]}")
-        k = self.model.pitch_index
-        if k is not None and abs(x[names.index("theta")]) >= math.pi / 2:
-            raise ValueError(f"pitch angle theta must be within (-pi/2, pi/2) rad, got {x[names.index('theta')]}")
+        k = self._theta_index
+        if k is not None and abs(x[k]) >= math.pi / 2:
+            raise ValueError(f"pitch angle theta must be within (-pi/2, pi/2) rad, got {x[k]}")
         chk = self._call_start(x, u, self._pv)[0]
+        if (chk > 0).all():
+            return x, u
         nl = self.nu
         for i in range(nl):
             if chk[nl + i] <= 0:
@@ -388,9 +395,10 @@ class ReturnMap:
         lay = self.layout
         events = self._events(Y)
         self._diagnose(Y, D, events)
-        if jacobian and not (np.all(np.isfinite(Jx)) and np.all(np.isfinite(Ju))):
+        if jacobian and not (np.isfinite(Jx).all() and np.isfinite(Ju).all()):
             raise NonFiniteStateError("the Jacobian of the stride is not finite", events=events)
         seq = tuple(n for n, _ in events)
+        label, phases = self._sequence_info(seq)
         E0, E1 = Y[lay.energy]
         kw = {}
         if jacobian:
@@ -400,11 +408,19 @@ class ReturnMap:
             model=self.model.name, state=x, touchdown=u, next=Y[lay.next].copy(),
             liftoff=Y[lay.liftoff].copy(), x_advance=float(Y[lay.x_advance]),
             stride_time=float(Y[lay.stride_time]), event_times=dict(events), sequence=seq,
-            label=self.model.gait.classify(seq), phases=self.model.gait.phase_sequence(seq),
+            label=label, phases=phases,
             energy_start=float(E0), energy_end=float(E1), energy_drift=float((E1 - E0) / E0), **kw)
 
+    def _sequence_info(self, seq):
+        """(label, phases) of a realised event sequence, memoised (a gait has few sequences)."""
+        info = self._seq_cache.get(seq)
+        if info is None:
+            gait = self.model.gait
+            info = self._seq_cache[seq] = (gait.classify(seq), gait.phase_sequence(seq))
+        return info
+
     def _events(self, Y):
-        names = self.model.gait.event_names()  # the order of the event-time outputs
+        names = self._event_names  # the order of the event-time outputs
         times = Y[self.layout.times]
         ev = [(n, float(t)) for n, t in zip(names, times) if t >= 0]
         return sorted(ev, key=lambda e: e[1])
@@ -412,7 +428,7 @@ class ReturnMap:
     def _diagnose(self, Y, D, events):
         nl = self.nu
         modes, done, fault, t_fault = D[:nl], D[nl], D[nl + 1], D[nl + 2]
-        if not np.all(np.isfinite(Y)) or not np.all(np.isfinite(D)):
+        if not (np.isfinite(Y).all() and np.isfinite(D).all()):
             raise NonFiniteStateError("the integration produced a non-finite state", events=events)
         if fault >= FAULT_RETOUCH:
             i = int(round(fault)) - FAULT_RETOUCH

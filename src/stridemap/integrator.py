@@ -42,9 +42,12 @@ import casadi as ca
 
 from . import compiled as _compiled
 
-__all__ = ["DOP853_ORDER", "tableau", "compile_stride", "MAX_STEPS"]
+__all__ = ["DOP853_ORDER", "tableau", "compile_stride", "MAX_STEPS", "STATS"]
 
 DOP853_ORDER = 8
+#: The counters returned by the compiled ``stats`` Function (one map + Jacobian evaluation).
+STATS = ("steps", "rejected", "events", "event_search_steps", "sensitivity_steps", "rhs_evaluations",
+         "tangent_evaluations")
 #: Steps (accepted or rejected, event searches excluded) before the stride is abandoned.
 MAX_STEPS = 200000
 
@@ -166,6 +169,8 @@ def _sub_functions(prefix, hs, outputs, init):
     empty = ca.SX(0, 1)
     post = hs.transition(k, 0, Z, empty, P, empty)[0]
     fns["zero"] = ca.Function(f"{prefix}_zero", [Z, P], [zero])
+    # indicators and their time derivatives ġ = ∇_z g · f (for the in-step crossing checks)
+    fns["zero_dot"] = ca.Function(f"{prefix}_zero_dot", [Z, P], [zero, ca.jtimes(zero, Z, f(Z, P))])
     fns["jump"] = ca.Function(f"{prefix}_jump", [k, Z, P], [post])
     ne = zero.numel()
     onehot = ca.vertcat(*[k == e for e in range(ne)]).T
@@ -206,12 +211,13 @@ def _dense_sparsity(m, n):
 
 
 def compile_stride(names, hs, outputs, tol: float, t_max: float):
-    """Compile the DOP853 stride drivers of ``hs``; returns ``(stride, stride_jac)`` Functions.
+    """Compile the DOP853 stride drivers of ``hs``; returns ``(stride, stride_jac, stats)`` Functions.
 
     ``names`` are the two Function names, ``outputs(zf, z0, pv) -> (Y, D, ∂Y/∂zf, ∂Y/∂z0)`` maps
     the final hybrid state to the stride outputs (see :mod:`stridemap.returnmap`). The
     Functions have the signature of the interpreted ones: ``stride(x, u, p) -> (Y, D)`` and
-    ``stride_jac(x, u, p) -> (Y, D, dY/dx, dY/du)``. Raises ``RuntimeError`` without a C compiler.
+    ``stride_jac(x, u, p) -> (Y, D, dY/dx, dY/du)``; ``stats(x, u, p)`` runs ``stride_jac`` and
+    returns its counters (see :data:`STATS`). Raises ``RuntimeError`` without a C compiler.
     """
     model = hs.model
     key = f"{names[0]}_{tol!r}_{t_max!r}".encode()
@@ -230,7 +236,7 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float):
         "MAX_EVENTS": 4 * len(hs.events),
         "SZ_ARG": max(8, *(f.sz_arg() for f in fs)), "SZ_RES": max(8, *(f.sz_res() for f in fs)),
         "SZ_IW": max(1, *(f.sz_iw() for f in fs)), "SZ_W": max(1, *(f.sz_w() for f in fs)),
-        "DRIVER_MAP": names[0], "DRIVER_JAC": names[1],
+        "DRIVER_MAP": names[0], "DRIVER_JAC": names[1], "DRIVER_STATS": names[0] + "_stats",
         "SP_X": _dense_sparsity(nx, 1), "SP_U": _dense_sparsity(nl, 1),
         "SP_P": _dense_sparsity(model.n_param_vector, 1), "SP_Y": _dense_sparsity(ny, 1),
         "SP_D": _dense_sparsity(nd, 1), "SP_DYDX": _dense_sparsity(ny, nx), "SP_DYDU": _dense_sparsity(ny, nl),
@@ -239,6 +245,7 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float):
         defs[f"F_{k.upper()}"] = f.name()
     header = "\n".join(f"#define {k} {v}" for k, v in defs.items())
     driver = resources.files("stridemap").joinpath("stride_driver.c").read_text()
+    exports = (names[0], names[1], names[0] + "_stats")
     lib = _compiled.compile_functions(names[0] + "_dop853", fs, extra_source=header + "\n" + driver,
-                                      exports=names)
-    return lib[names[0]], lib[names[1]]
+                                      exports=exports)
+    return tuple(lib[n] for n in exports)

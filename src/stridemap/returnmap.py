@@ -307,13 +307,14 @@ class ReturnMap:
         self.hybrid, self.layout, self._stride_i, self._jac_i, self._start, self._energy, _ = _functions(
             self.model.name, self.tol, self.t_max, self.passive)
         self._stride, self._jac = self._stride_i, self._jac_i
+        self._stats = None
         self.compiled = False
         if compiled not in ("auto", True, False):
             raise ValueError(f"compiled must be 'auto', True or False, got {compiled!r}")
         if compiled:
             try:
-                self._stride, self._jac = _compiled_functions(self.model.name, self.tol, self.t_max,
-                                                              self.passive)
+                self._stride, self._jac, self._stats = _compiled_functions(self.model.name, self.tol,
+                                                                           self.t_max, self.passive)
                 self.compiled = True
             except RuntimeError as exc:
                 if compiled is True:
@@ -458,6 +459,24 @@ class ReturnMap:
                     raise NoLiftoffError(f"the {self._leg(i)}leg did not lift off within "
                                          f"t_max = {self.t_max} s", time=self.t_max, events=events)
             raise NoApexError(f"no apex within t_max = {self.t_max} s", time=self.t_max, events=events)
+
+    def integrator_stats(self, x, u) -> dict:
+        """Work done by the integrator for one map + Jacobian evaluation at (x, u).
+
+        Compiled (DOP853 driver): the counters of :data:`stridemap.integrator.STATS`.
+        Interpreted (CasADi ``erk``, nominal map): steps, rejected steps, events and
+        right-hand-side evaluations from the integrator's ``stats()``.
+        """
+        x, u = self._check(x, u)
+        if self._stats is not None:
+            vals = np.asarray(self._stats(x, u, self._pv)).ravel()
+            return {"method": "dop853", **{k: int(v) for k, v in zip(_dop853.STATS, vals)}}
+        F = _integrator("probe", self.hybrid, self.tol, self.t_max)
+        with _quiet_casadi_event_warning():
+            F(x0=self.hybrid.initial_state(list(x)), p=np.concatenate([u, self._pv]))
+        st = F.stats()
+        return {"method": "erk", "steps": int(st["n_steps"]), "rejected": int(st["n_reject"]),
+                "events": int(st["n_events"]), "rhs_evaluations": int(st["n_rhs"])}
 
     def energy(self, x) -> float:
         """Total energy at an apex state [J], E = ½mẋ² + ½Iθ̇² + mgy (Eq. 4.9)."""

@@ -12,9 +12,9 @@
  *
  * Required defines: NZ NP NW NE NDYN NX NL NPV NY ND IDX_CLOCK IDX_DONE TOL T_MAX MAX_STEPS
  * MAX_EVENTS SZ_ARG SZ_RES SZ_IW SZ_W, the sub-function names F_INIT F_RHS F_STEP
- * F_STEP_SENS F_STEP_DH F_ZERO F_JUMP F_JUMP_SENS F_FINISH F_FINISH_SENS, the driver names
- * DRIVER_MAP and DRIVER_JAC, and the dense sparsity patterns SP_X SP_U SP_P SP_Y SP_D
- * SP_DYDX SP_DYDU.
+ * F_STEP_SENS F_STEP_DH F_ZERO F_ZERO_DOT F_JUMP F_JUMP_SENS F_FINISH F_FINISH_SENS, the driver names
+ * DRIVER_MAP, DRIVER_JAC and DRIVER_STATS (the counters of one map + Jacobian run), and the
+ * dense sparsity patterns SP_X SP_U SP_P SP_Y SP_D SP_DYDX SP_DYDU.
  *
  * Return codes: 0 ok; 1 too many steps; 2 step size underflow; 3 too many events;
  * 4 event not bracketed; 10 + a sub-function failure.
@@ -22,7 +22,7 @@
 #include <math.h>
 #include <string.h>
 
-#define OWN_W (7 * NZ + NP + 3 * NE + 5 * NZ * NW)
+#define OWN_W (7 * NZ + NP + 6 * NE + 4 * NZ * NW)
 
 typedef int (*smap_fn)(const casadi_real **, casadi_real **, casadi_int *, casadi_real *, int);
 
@@ -74,42 +74,138 @@ static int smap_step(const casadi_real *z, const casadi_real *p, casadi_real s, 
   return smap_call(F_STEP, arg, res, iw, w);
 }
 
-/* Illinois regula falsi for g_k(Φ_s(z)) = 0 on (0, h], g(0) = ga > 0 >= g(h) = gb.
-   Returns in *s the end of the final bracket (the indicator there is <= 0). */
-static int smap_locate(int k, const casadi_real *z, const casadi_real *p, casadi_real h,
-                       casadi_real ga, casadi_real gb, casadi_real *zt, casadi_real *gt,
-                       casadi_int *iw, casadi_real *w, casadi_real *s) {
+/* Safeguarded Newton for g_k(Φ_s(z)) = 0 on the bracket (a, b], g(a) = ga > 0 >= g(b) = gb,
+   with the slope dg/ds = ∇g · f at the probe (f at Φ_s equals ∂Φ_s/∂s to the order of the
+   method); a step leaving the bracket falls back to regula falsi / bisection. Returns in *s
+   a point on the crossed side, -1e-15 <= g <= 0, or the crossed end once the bracket closes. */
+static int smap_locate(int k, const casadi_real *z, const casadi_real *p, casadi_real a,
+                       casadi_real ga, casadi_real b, casadi_real gb, casadi_real *zt,
+                       casadi_real *gt, casadi_real *gdt, casadi_int *iw, casadi_real *w,
+                       casadi_real *s, long *n_evals) {
   const casadi_real *arg[SZ_ARG];
   casadi_real *res[SZ_RES];
-  casadi_real a = 0, b = h, err;
-  casadi_real xtol = 1e-15 * (1 + fabs(z[IDX_CLOCK]) + h);
-  int side = 0;
-  if (gb == 0) { *s = h; return 0; }
-  for (int it = 0; it < 200; ++it) {
-    casadi_real c = b - gb * (b - a) / (gb - ga);
+  casadi_real err;
+  casadi_real ulp = 4 * 2.220446049250313e-16 * (1 + fabs(z[IDX_CLOCK]) + b);
+  casadi_real xtol = 1e-15 * (1 + fabs(z[IDX_CLOCK]) + b);
+  if (gb == 0) { *s = b; return 0; }
+  casadi_real c = b - gb * (b - a) / (gb - ga);
+  for (int it = 0; it < 100; ++it) {
     if (!(c > a && c < b)) c = 0.5 * (a + b);
     if (smap_step(z, p, c, zt, &err, iw, w)) return 10;
-    arg[0] = zt; arg[1] = p; res[0] = gt;
-    if (smap_call(F_ZERO, arg, res, iw, w)) return 10;
-    casadi_real gc = gt[k];
+    ++*n_evals;
+    arg[0] = zt; arg[1] = p; res[0] = gt; res[1] = gdt;
+    if (smap_call(F_ZERO_DOT, arg, res, iw, w)) return 10;
+    casadi_real gc = gt[k], dc = gdt[k];
     if (!isfinite(gc)) return 4;
-    if (gc > 0) {
-      a = c; ga = gc;
-      if (side == -1) gb *= 0.5;
-      side = -1;
-    } else {
-      b = c; gb = gc;
-      if (side == 1) ga *= 0.5;
-      side = 1;
-    }
-    if (gc == 0 || b - a <= xtol) { *s = b; return 0; }
+    if (gc > 0) { a = c; ga = gc; } else { b = c; gb = gc; }
+    if (gc <= 0 && (gc >= -1e-15 || b - a <= xtol)) { *s = c; return 0; }
+    if (b - a <= xtol) { *s = b; return 0; }
+    casadi_real cn = (dc < 0 && isfinite(dc)) ? c - gc / dc : b - gb * (b - a) / (gb - ga);
+    /* converged on the positive side: step a few ulps on to reach the crossed side */
+    if (gc > 0 && fabs(cn - c) < ulp) cn = c + ulp;
+    c = cn;
   }
   *s = b;
   return 0;
 }
 
+/* g_k(Φ_s(z)) for one partial step s (an event-search evaluation) */
+static int smap_probe(int k, const casadi_real *z, const casadi_real *p, casadi_real s,
+                      casadi_real *zt, casadi_real *gt, casadi_int *iw, casadi_real *w,
+                      casadi_real *g, long *n_evals) {
+  const casadi_real *arg[SZ_ARG];
+  casadi_real *res[SZ_RES];
+  casadi_real err;
+  if (smap_step(z, p, s, zt, &err, iw, w)) return 10;
+  ++*n_evals;
+  arg[0] = zt; arg[1] = p; res[0] = gt;
+  if (smap_call(F_ZERO, arg, res, iw, w)) return 10;
+  *g = gt[k];
+  return isfinite(*g) ? 0 : 4;
+}
+
+/* cubic Hermite interpolant of an indicator on the step, tau in [0, 1]; d0, d1 = h * dg/dt */
+static casadi_real smap_hermite(casadi_real g0, casadi_real d0, casadi_real g1, casadi_real d1,
+                                casadi_real tau) {
+  casadi_real t2 = tau * tau, t3 = t2 * tau;
+  return (2 * t3 - 3 * t2 + 1) * g0 + (t3 - 2 * t2 + tau) * d0 + (3 * t2 - 2 * t3) * g1 + (t3 - t2) * d1;
+}
+
+/* the interior extremum of the Hermite cubic with the smallest (want_min) or largest value */
+static int smap_extremum(casadi_real g0, casadi_real d0, casadi_real g1, casadi_real d1, int want_min,
+                         casadi_real *tau) {
+  casadi_real A = 6 * g0 + 3 * d0 - 6 * g1 + 3 * d1, B = -6 * g0 - 4 * d0 + 6 * g1 - 2 * d1, C = d0;
+  casadi_real r[2];
+  int n = 0, found = 0;
+  if (fabs(A) < 1e-300) {
+    if (fabs(B) > 1e-300) r[n++] = -C / B;
+  } else {
+    casadi_real disc = B * B - 4 * A * C;
+    if (disc >= 0) {
+      casadi_real q = -0.5 * (B + copysign(sqrt(disc), B));
+      r[n++] = q / A;
+      if (q != 0) r[n++] = C / q;
+    }
+  }
+  casadi_real best = 0;
+  for (int i = 0; i < n; ++i) {
+    if (!(r[i] > 0 && r[i] < 1)) continue;
+    casadi_real v = smap_hermite(g0, d0, g1, d1, r[i]);
+    if (!found || (want_min ? v < best : v > best)) { best = v; *tau = r[i]; found = 1; }
+  }
+  return found;
+}
+
+/* Does indicator k cross from > 0 to <= 0 in the step (0, h]? If so, *a, *ga, *b, *gb is a
+   bracket (g(a) > 0 >= g(b)) for smap_locate. Besides a sign change of the end values, two
+   cases that end values miss, found from the cubic Hermite interpolant (values and slopes at
+   both ends; the slopes come free with the right-hand side at the step ends):
+   - the indicator starts at zero (|g0| <= ZERO_START) and rising, as a lifted-off leg's
+     re-touch indicator does, and ends <= 0: it went positive and came back;
+   - both ends positive with an interior dip below zero (a grazing event inside the step).
+   Each is confirmed by exact partial steps before it counts. */
+#define ZERO_START 1e-12
+static int smap_bracket(int k, const casadi_real *z, const casadi_real *p, casadi_real h,
+                        casadi_real g0, casadi_real gd0, casadi_real g1, casadi_real gd1,
+                        casadi_real *a, casadi_real *ga, casadi_real *b, casadi_real *gb,
+                        casadi_real *zt, casadi_real *gt, casadi_int *iw, casadi_real *w,
+                        long *n_evals) {
+  casadi_real tau, g;
+  int rc;
+  if (g0 > 0 && g1 <= 0) {
+    *a = 0; *ga = g0; *b = h; *gb = g1;
+    return 1;
+  }
+  if (g1 <= 0 && g0 <= 0 && g0 >= -ZERO_START && gd0 > 0) {
+    /* started at zero, rising: find a point where it is positive */
+    casadi_real s = smap_extremum(g0, h * gd0, g1, h * gd1, 0, &tau) ? tau * h : 0.5 * h;
+    for (int j = 0; j < 40; ++j, s *= 0.5) {
+      if ((rc = smap_probe(k, z, p, s, zt, gt, iw, w, &g, n_evals))) return -rc;
+      if (g > 0) {
+        *a = s; *ga = g; *b = h; *gb = g1;
+        return 1;
+      }
+    }
+    return 0; /* never positive: no crossing */
+  }
+  if (g0 > 0 && g1 > 0 && smap_extremum(g0, h * gd0, g1, h * gd1, 1, &tau) &&
+      smap_hermite(g0, h * gd0, g1, h * gd1, tau) < 0) {
+    if ((rc = smap_probe(k, z, p, tau * h, zt, gt, iw, w, &g, n_evals))) return -rc;
+    if (g <= 0) {
+      *a = 0; *ga = g0; *b = tau * h; *gb = g;
+      return 1;
+    }
+  }
+  return 0;
+}
+
+/* stats (optional, NSTATS entries): accepted steps, rejected steps, events, event-search steps,
+   sensitivity steps, right-hand-side evaluations (nominal), tangent evaluations (nw directions each) */
+#define NSTATS 7
+#define RK_STAGES 12
+
 static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw, casadi_real *w,
-                      int sens) {
+                      int sens, casadi_real *stats) {
   const casadi_real *arg[SZ_ARG];
   casadi_real *res[SZ_RES];
   casadi_real *z = w; w += NZ;
@@ -122,25 +218,26 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
   casadi_real *p = w; w += NP;
   casadi_real *g0 = w; w += NE;
   casadi_real *g1 = w; w += NE;
+  casadi_real *gd0 = w; w += NE;
+  casadi_real *gd1 = w; w += NE;
   casadi_real *gt = w; w += NE;
+  casadi_real *gdt = w; w += NE;
   casadi_real *S = w; w += NZ * NW;
   casadi_real *S1 = w; w += NZ * NW;
   casadi_real *S0 = w; w += NZ * NW;
   casadi_real *St = w; w += NZ * NW;
-  casadi_real *Sx = w; w += NZ * NW;
   casadi_real *t;
   casadi_real h, err;
   int rc, rejected = 0;
-  long n_steps = 0, n_events = 0;
-  (void)Sx;
+  long n_steps = 0, n_events = 0, n_rejected = 0, n_locate = 0, n_sens = 0;
 
   arg[0] = in[0]; arg[1] = in[1]; arg[2] = in[2];
   res[0] = z0; res[1] = p; res[2] = S0;
   if (smap_call(F_INIT, arg, res, iw, w)) return 10;
   memcpy(z, z0, NZ * sizeof(casadi_real));
   memcpy(S, S0, NZ * NW * sizeof(casadi_real));
-  arg[0] = z; arg[1] = p; res[0] = g0;
-  if (smap_call(F_ZERO, arg, res, iw, w)) return 10;
+  arg[0] = z; arg[1] = p; res[0] = g0; res[1] = gd0;
+  if (smap_call(F_ZERO_DOT, arg, res, iw, w)) return 10;
   if ((rc = smap_initial_step(z, p, f0, f1, zt, iw, w, &h))) return rc;
 
   while (z[IDX_DONE] < 0.5) {
@@ -153,16 +250,21 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
     if (!(err <= 1)) { /* rejected (a NaN error is rejected too) */
       h *= isfinite(err) ? fmax(0.2, 0.9 * pow(err, -1.0 / 8.0)) : 0.2;
       rejected = 1;
+      ++n_rejected;
       continue;
     }
-    arg[0] = z1; arg[1] = p; res[0] = g1;
-    if (smap_call(F_ZERO, arg, res, iw, w)) return 10;
+    arg[0] = z1; arg[1] = p; res[0] = g1; res[1] = gd1;
+    if (smap_call(F_ZERO_DOT, arg, res, iw, w)) return 10;
     int kbest = -1;
     casadi_real sbest = h;
     for (int k = 0; k < NE; ++k) {
-      if (g0[k] > 0 && g1[k] <= 0) {
+      casadi_real a, ga, b, gb;
+      int found = smap_bracket(k, z, p, h, g0[k], gd0[k], g1[k], gd1[k], &a, &ga, &b, &gb, zt, gt, iw,
+                               w, &n_locate);
+      if (found < 0) return -found;
+      if (found) {
         casadi_real s;
-        if ((rc = smap_locate(k, z, p, h, g0[k], g1[k], zt, gt, iw, w, &s))) return rc;
+        if ((rc = smap_locate(k, z, p, a, ga, b, gb, zt, gt, gdt, iw, w, &s, &n_locate))) return rc;
         if (kbest < 0 || s < sbest) { kbest = k; sbest = s; }
       }
     }
@@ -172,6 +274,7 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
         arg[0] = z; arg[1] = S; arg[2] = p; arg[3] = &sbest;
         res[0] = zt; res[1] = St; res[2] = dz;
         if (smap_call(F_STEP_DH, arg, res, iw, w)) return 10;
+        ++n_sens;
         arg[0] = &kk; arg[1] = zt; arg[2] = St; arg[3] = dz; arg[4] = p;
         res[0] = z; res[1] = S;
         if (smap_call(F_JUMP_SENS, arg, res, iw, w)) return 10;
@@ -180,8 +283,8 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
         arg[0] = &kk; arg[1] = zt; arg[2] = p; res[0] = z;
         if (smap_call(F_JUMP, arg, res, iw, w)) return 10;
       }
-      arg[0] = z; arg[1] = p; res[0] = g0;
-      if (smap_call(F_ZERO, arg, res, iw, w)) return 10;
+      arg[0] = z; arg[1] = p; res[0] = g0; res[1] = gd0;
+      if (smap_call(F_ZERO_DOT, arg, res, iw, w)) return 10;
       if (++n_events > MAX_EVENTS) return 3;
       continue; /* the step size is kept */
     }
@@ -189,14 +292,22 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
       arg[0] = z; arg[1] = S; arg[2] = p; arg[3] = &h;
       res[0] = z1; res[1] = S1;
       if (smap_call(F_STEP_SENS, arg, res, iw, w)) return 10;
+      ++n_sens;
       t = S; S = S1; S1 = t;
     }
     t = z; z = z1; z1 = t;
     t = g0; g0 = g1; g1 = t;
+    t = gd0; gd0 = gd1; gd1 = t;
     casadi_real fac = err == 0 ? 10.0 : fmin(10.0, 0.9 * pow(err, -1.0 / 8.0));
     if (rejected) fac = fmin(1.0, fac);
     rejected = 0;
     h *= fac;
+  }
+  if (stats) {
+    long n_nominal = n_steps + n_locate + (sens ? n_sens : n_events);
+    stats[0] = n_steps - n_rejected; stats[1] = n_rejected; stats[2] = n_events;
+    stats[3] = n_locate; stats[4] = n_sens;
+    stats[5] = 2 + (RK_STAGES + 1) * n_nominal; stats[6] = RK_STAGES * n_sens;
   }
   if (sens) {
     arg[0] = z; arg[1] = S; arg[2] = z0; arg[3] = S0; arg[4] = in[2];
@@ -212,23 +323,26 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
 static const casadi_int smap_sp_x[] = SP_X, smap_sp_u[] = SP_U, smap_sp_p[] = SP_P;
 static const casadi_int smap_sp_y[] = SP_Y, smap_sp_d[] = SP_D;
 static const casadi_int smap_sp_dydx[] = SP_DYDX, smap_sp_dydu[] = SP_DYDU;
+static const casadi_int smap_sp_stats[] = {NSTATS, 1, 0, NSTATS, 0, 1, 2, 3, 4, 5, 6};
 
 #define SMAP_CAT2(a, b) a##b
 #define SMAP_CAT(a, b) SMAP_CAT2(a, b)
 
-#define SMAP_API(NAME, NOUT, SENS)                                                            \
+#define SMAP_API(NAME, NOUT, SENS, STATS)                                                            \
   CASADI_SYMBOL_EXPORT casadi_int SMAP_CAT(NAME, _n_in)(void) { return 3; }                   \
   CASADI_SYMBOL_EXPORT casadi_int SMAP_CAT(NAME, _n_out)(void) { return NOUT; }               \
   CASADI_SYMBOL_EXPORT const char *SMAP_CAT(NAME, _name_in)(casadi_int i) {                   \
     return i == 0 ? "x" : i == 1 ? "u" : i == 2 ? "p" : 0;                                    \
   }                                                                                           \
   CASADI_SYMBOL_EXPORT const char *SMAP_CAT(NAME, _name_out)(casadi_int i) {                  \
+    if (STATS) return i == 0 ? "stats" : 0;                                                   \
     return i == 0 ? "Y" : i == 1 ? "D" : (i == 2 && NOUT > 2) ? "dYdx" : (i == 3 && NOUT > 3) ? "dYdu" : 0; \
   }                                                                                           \
   CASADI_SYMBOL_EXPORT const casadi_int *SMAP_CAT(NAME, _sparsity_in)(casadi_int i) {         \
     return i == 0 ? smap_sp_x : i == 1 ? smap_sp_u : i == 2 ? smap_sp_p : 0;                  \
   }                                                                                           \
   CASADI_SYMBOL_EXPORT const casadi_int *SMAP_CAT(NAME, _sparsity_out)(casadi_int i) {        \
+    if (STATS) return i == 0 ? smap_sp_stats : 0;                                             \
     return i == 0 ? smap_sp_y : i == 1 ? smap_sp_d : (i == 2 && NOUT > 2) ? smap_sp_dydx      \
          : (i == 3 && NOUT > 3) ? smap_sp_dydu : 0;                                           \
   }                                                                                           \
@@ -237,14 +351,20 @@ static const casadi_int smap_sp_dydx[] = SP_DYDX, smap_sp_dydu[] = SP_DYDU;
     if (sz_arg) *sz_arg = 3;                                                                  \
     if (sz_res) *sz_res = NOUT;                                                               \
     if (sz_iw) *sz_iw = SZ_IW;                                                                \
-    if (sz_w) *sz_w = OWN_W + SZ_W;                                                           \
+    if (sz_w) *sz_w = OWN_W + SZ_W + (STATS ? NY + ND + NY * (NX + NL) : 0);                                                           \
     return 0;                                                                                 \
   }                                                                                           \
   CASADI_SYMBOL_EXPORT int NAME(const casadi_real **arg, casadi_real **res, casadi_int *iw,   \
                                 casadi_real *w, int mem) {                                    \
     (void)mem;                                                                                \
-    return smap_drive(arg, res, iw, w, SENS);                                                 \
+    if (STATS) {                                                                              \
+      casadi_real *Y = w, *D = w + NY, *J = w + NY + ND, *JU = w + NY + ND + NY * NX;         \
+      casadi_real *o[4] = {Y, D, J, JU};                                                      \
+      return smap_drive(arg, o, iw, w + NY + ND + NY * (NX + NL), 1, res[0]);               \
+    }                                                                                         \
+    return smap_drive(arg, res, iw, w, SENS, 0);                                                 \
   }
 
-SMAP_API(DRIVER_MAP, 2, 0)
-SMAP_API(DRIVER_JAC, 4, 1)
+SMAP_API(DRIVER_MAP, 2, 0, 0)
+SMAP_API(DRIVER_JAC, 4, 1, 0)
+SMAP_API(DRIVER_STATS, 1, 1, 1)

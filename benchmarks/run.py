@@ -338,13 +338,15 @@ def bench_family(P, quick):
 
 
 def integrator_counts(pt, P, tol):
-    """Steps and RHS calls of stridemap's erk integrator (interpreted copy) and of the peer."""
+    """Integrator work per stride: stridemap's compiled DOP853 driver (map + A, B), its erk path
+    (nominal map) and the peer's solve_ivp (nominal map)."""
     x, u = np.asarray(pt["x"]), np.asarray(pt["u"])
-    F = _rm._integrator("probe", P.hybrid, tol, P.t_max)
-    F(x0=P.hybrid.initial_state(list(x)), p=np.concatenate([u, P._pv]))
-    st = F.stats()
-    counts = {"stridemap_steps": int(st["n_steps"]), "stridemap_rhs": int(st["n_rhs"]),
-              "stridemap_rejected": int(st["n_reject"]), "stridemap_events": int(st["n_events"])}
+    counts = {}
+    if P.compiled:
+        Pc = P if P.tol == tol else ReturnMap(pt["model"], tol=tol, compiled=True)
+        counts.update({f"dop853_{k}": v for k, v in Pc.integrator_stats(x, u).items() if k != "method"})
+    Pi = ReturnMap(pt["model"], tol=tol, compiled=False)
+    counts.update({f"erk_{k}": v for k, v in Pi.integrator_stats(x, u).items() if k != "method"})
     calls = {"nfev": 0, "segments": 0}
     orig = peer.solve_ivp
 

@@ -102,3 +102,18 @@ def test_faults_are_reported_as_by_erk(model, params, kw, x, u_deg, error):
     assert all(abs(ta - tb) < 1e-9 for (_, ta), (_, tb) in zip(a.events, b.events))
     assert a.time == pytest.approx(b.time, abs=1e-9)
 
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_integrator_stats_count_the_work(scout2, compiled):
+    """Fig. 3.10 stride: DOP853 takes a few dozen steps (scipy's DOP853 about as many), erk hundreds."""
+    x, u = SCOUT2_DOUBLE_STANCE[0]
+    st = (scout2 if compiled else ReturnMap("scout2", compiled=False)).integrator_stats(x, u)
+    assert st["method"] == ("dop853" if compiled else "erk")
+    assert st["events"] == 5  # four contact events and the apex
+    if compiled:
+        assert 20 <= st["steps"] <= 80 and st["sensitivity_steps"] >= st["steps"]
+        assert st["event_search_steps"] <= 6 * st["events"]
+        assert st["tangent_evaluations"] == 12 * st["sensitivity_steps"]
+    else:
+        assert st["steps"] > 150

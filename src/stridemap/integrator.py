@@ -42,12 +42,20 @@ import casadi as ca
 
 from . import compiled as _compiled
 
-__all__ = ["DOP853_ORDER", "tableau", "compile_stride", "MAX_STEPS", "STATS"]
+__all__ = ["DOP853_ORDER", "tableau", "compile_stride", "MAX_STEPS", "STATS", "RETURN_CODES"]
 
 DOP853_ORDER = 8
 #: The counters returned by the compiled ``stats`` Function (one map + Jacobian evaluation).
 STATS = ("steps", "rejected", "events", "event_search_steps", "sensitivity_steps", "rhs_evaluations",
          "tangent_evaluations")
+#: Return codes of the compiled drivers (``stride_driver.c``) → what failed.
+RETURN_CODES = {
+    1: "more than MAX_STEPS = 200000 steps (a very stiff or heavily damped leg?)",
+    2: "the step size fell below 10 ulp of the time (the state blew up or the leg is too stiff)",
+    3: "more events than the gait table allows (events chattering)",
+    4: "an event indicator became non-finite during the event search",
+    10: "a generated function returned an error",
+}
 #: Steps (accepted or rejected, event searches excluded) before the stride is abandoned.
 MAX_STEPS = 200000
 

@@ -1,10 +1,17 @@
 """The apex-to-apex return map P(x, u) with exact Jacobians A = ∂P/∂x, B = ∂P/∂u.
 
-One CasADi ``erk`` integrator (adaptive Runge-Kutta 5(4)) integrates the hybrid
-ODE of :mod:`stridemap.events` from one apex to the next (Section 3.4.1,
-Eqs. 3.15-3.19). Its forward sensitivities are the exact derivatives of the
-discrete solution *including the event times* (the saltation terms), so A and
-B (Eq. 4.8) come from algorithmic differentiation, never finite differences.
+The hybrid ODE of :mod:`stridemap.events` is integrated from one apex to the next
+(Section 3.4.1, Eqs. 3.15-3.19) by one of two integrators of the same hybrid system:
+
+* compiled (the default when a C compiler is present): the event-driven DOP853
+  driver of :mod:`stridemap.integrator`, CasADi-generated C;
+* interpreted (``compiled=False``, or no compiler): one CasADi ``erk`` integrator
+  (adaptive Runge-Kutta 5(4)) with CasADi's zero-crossing events.
+
+Either way the forward sensitivities are the exact derivatives of the discrete
+solution *including the event times* (the saltation terms), so A and B (Eq. 4.8)
+come from algorithmic differentiation, never finite differences. The two agree to
+~1e-12 in P and ~1e-10 in A, B at the default tolerance (``tests/test_integrator.py``).
 
 Example
 -------
@@ -256,9 +263,10 @@ class _Call:
         for a, v in zip(self.args, values):
             a[:] = v
         self._eval()
-        if self.buf.ret():
-            raise IntegrationError(f"CasADi could not evaluate {self.f.name()} (the integrator failed, "
-                                   f"e.g. too many steps for a very stiff or heavily damped leg)")
+        rc = self.buf.ret()
+        if rc:
+            why = _dop853.RETURN_CODES.get(rc, "e.g. too many steps for a very stiff or heavily damped leg")
+            raise IntegrationError(f"CasADi could not evaluate {self.f.name()} (the integrator failed: {why})")
         return [r.copy() if i < self.n_vectors else r.reshape(shape, order="F").copy()
                 for i, (r, shape) in enumerate(zip(self.res, self.shapes))]
 
@@ -270,10 +278,12 @@ class ReturnMap:
     ----------
     model: ``"slip"`` or ``"scout2"`` (or a :class:`~stridemap.model.Model`).
     params: parameter dataclass (defaults: Table 3.1 / Table 2.3, see README).
-    tol: absolute and relative tolerance of the integrator (default 1e-12).
+    tol: absolute and relative tolerance of the integrator (default 1e-12; DOP853 controls
+        the error of q, q̇ as scipy does, erk that of every state).
     t_max: integration horizon [s]; a stride that has not reached its apex by
         then raises a :class:`~stridemap.errors.StrideError` naming what is missing.
-    compiled: ``"auto"`` (C code when a compiler is present), ``True`` or ``False``.
+    compiled: ``"auto"`` (the compiled DOP853 driver when a C compiler is present, else the
+        interpreted erk integrator), ``True`` or ``False``.
 
     State x and input u are in the thesis order: SLIP x = (y, ẋ), u = (γ_td,);
     Scout II x = (y, θ, ẋ, θ̇) (Eq. 3.19), u = (γ_b^td, γ_f^td). SI units, radians.

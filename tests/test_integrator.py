@@ -11,7 +11,7 @@ import pytest
 from conftest import DEG, SCOUT2_DOUBLE_STANCE, SCOUT2_MID_FLIGHT, SLIP_STATES
 from stridemap import (ExtraTouchdownError, GroundContactError, LegTensionError, NoApexError,
                        NoLiftoffError, NoTouchdownError, PitchOverError, ReturnMap, Scout2Params,
-                       SlipParams, ToeStubError)
+                       SlipParams, StrideError, ToeStubError)
 from stridemap import integrator
 from stridemap.compiled import compiler_available
 from stridemap.fixedpoint import fixed_touchdown
@@ -117,3 +117,36 @@ def test_integrator_stats_count_the_work(scout2, compiled):
         assert st["tangent_evaluations"] == 12 * st["sensitivity_steps"]
     else:
         assert st["steps"] > 150
+
+
+def _outcome(P, x, u, jacobian):
+    try:
+        return ("ok", P.evaluate(x, u, jacobian=jacobian).sequence)
+    except StrideError as exc:
+        return (type(exc).__name__, tuple(n for n, _ in exc.events))
+
+
+def test_retouch_faults_do_not_depend_on_rounding(scout2):
+    """Found by review: a lifted-off leg's re-touch indicator starts at ±1 ulp, so a sign check
+    alone missed 7 % of the re-touch faults near this state, differently with and without the
+    Jacobian. Now the driver, with and without A, B, and erk report the same outcome."""
+    interp = ReturnMap("scout2", compiled=False)
+    rng = np.random.default_rng(0)
+    base, ub = np.array([0.3828, 0.0413, 1.2818, 0.8046]), np.array([0.38, 23.79]) * DEG
+    kinds = set()
+    for _ in range(60):
+        x = base + rng.normal(0, 1, 4) * np.array([0.003, 0.01, 0.05, 0.1])
+        u = ub + rng.normal(0, 1, 2) * 1.5 * DEG
+        a, b, c = _outcome(scout2, x, u, False), _outcome(scout2, x, u, True), _outcome(interp, x, u, False)
+        assert a == b == c, (x, u, a, b, c)
+        kinds.add(a[0])
+    assert kinds == {"ExtraTouchdownError"}  # all re-touch: before the fix ~4 of these 60 were missed
+
+
+def test_event_just_before_t_max():
+    """Found by review: a touchdown 1e-15 s before t_max was an IntegrationError (step underflow)."""
+    s = ReturnMap("slip").evaluate([1.0, 7.0], [26 * DEG], jacobian=False)
+    for dt in (0.0, 1e-15, 5e-15):
+        P = ReturnMap("slip", t_max=s.event_times["touchdown"] + dt)
+        with pytest.raises(NoLiftoffError):
+            P.evaluate([1.0, 7.0], [26 * DEG])

@@ -16,7 +16,8 @@ P_w = ∂p/∂w (constant), each accepted step and each event update
   g_k(Φ_s(z), p) = 0 (Illinois regula falsi on the partial step, to ~1e-15 s):
   ds*/dw = −(∇_z g_k · S* + ∇_p g_k · P_w) / (∇_z g_k · ∂Φ_s/∂s),
   S⁻ = S* + ∂Φ_s/∂s · ds*/dw,   S⁺ = ∂Δ_k/∂z · S⁻ + ∂Δ_k/∂p · P_w,
-  where S* = ∂Φ_{s*}/∂z · S and Δ_k is the transition of :class:`~stridemap.events.HybridSystem`.
+  where S* = ∂Φ_{s*}/∂z · S + ∂Φ_{s*}/∂p · P_w and Δ_k is the transition of
+  :class:`~stridemap.events.HybridSystem`.
   Integrating on from the event makes the state at every later instant a function of the
   event time, so these are the event-time (saltation) terms of A and B (Eq. 4.8).
 
@@ -234,6 +235,8 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float):
     init = _init_function(prefix, hs)
     subs = _sub_functions(prefix, hs, outputs, init)
     fs = list(subs.values())
+    for f in fs:  # the driver reads every output as a dense array
+        assert all(f.nnz_out(i) == f.numel_out(i) for i in range(f.n_out())), f.name()
     nx, nl = len(model.state_names), model.nlegs
     ny, nd = outputs.size1_out(0), outputs.size1_out(1)
     defs = {

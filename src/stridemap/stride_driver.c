@@ -160,8 +160,10 @@ static int smap_extremum(casadi_real g0, casadi_real d0, casadi_real g1, casadi_
    bracket (g(a) > 0 >= g(b)) for smap_locate. Besides a sign change of the end values, two
    cases that end values miss, found from the cubic Hermite interpolant (values and slopes at
    both ends; the slopes come free with the right-hand side at the step ends):
-   - the indicator starts at zero (|g0| <= ZERO_START) and rising, as a lifted-off leg's
-     re-touch indicator does, and ends <= 0: it went positive and came back;
+   - the indicator starts at zero (|g0| <= ZERO_START, of either sign: the rounding residue
+     of a transition) and rising, as a lifted-off leg's re-touch indicator does, and ends
+     <= 0: it went positive and came back (a bracket from 0 would find the spurious root at
+     the start);
    - both ends positive with an interior dip below zero (a grazing event inside the step).
    Each is confirmed by exact partial steps before it counts. */
 #define ZERO_START 1e-12
@@ -172,11 +174,7 @@ static int smap_bracket(int k, const casadi_real *z, const casadi_real *p, casad
                         long *n_evals) {
   casadi_real tau, g;
   int rc;
-  if (g0 > 0 && g1 <= 0) {
-    *a = 0; *ga = g0; *b = h; *gb = g1;
-    return 1;
-  }
-  if (g1 <= 0 && g0 <= 0 && g0 >= -ZERO_START && gd0 > 0) {
+  if (g1 <= 0 && fabs(g0) <= ZERO_START && gd0 > 0) {
     /* started at zero, rising: find a point where it is positive */
     casadi_real s = smap_extremum(g0, h * gd0, g1, h * gd1, 0, &tau) ? tau * h : 0.5 * h;
     for (int j = 0; j < 40; ++j, s *= 0.5) {
@@ -187,6 +185,10 @@ static int smap_bracket(int k, const casadi_real *z, const casadi_real *p, casad
       }
     }
     return 0; /* never positive: no crossing */
+  }
+  if (g0 > 0 && g1 <= 0) {
+    *a = 0; *ga = g0; *b = h; *gb = g1;
+    return 1;
   }
   if (g0 > 0 && g1 > 0 && smap_extremum(g0, h * gd0, g1, h * gd1, 1, &tau) &&
       smap_hermite(g0, h * gd0, g1, h * gd1, tau) < 0) {
@@ -242,7 +244,7 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
 
   while (z[IDX_DONE] < 0.5) {
     casadi_real now = z[IDX_CLOCK];
-    if (now >= T_MAX) break;
+    if (T_MAX - now <= 10 * 2.220446049250313e-16 * fmax(1.0, fabs(now))) break;
     if (h > T_MAX - now) h = T_MAX - now;
     if (!(h > 10 * 2.220446049250313e-16 * fmax(1.0, fabs(now)))) return 2;
     if (++n_steps > MAX_STEPS) return 1;
@@ -270,19 +272,22 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
     }
     if (kbest >= 0) {
       casadi_real kk = kbest;
+      /* the state at the event from the nominal step, so that the map with and without the
+         Jacobian follows the same trajectory to the last bit */
+      if (smap_step(z, p, sbest, zt, &err, iw, w)) return 10;
       if (sens) {
         arg[0] = z; arg[1] = S; arg[2] = p; arg[3] = &sbest;
-        res[0] = zt; res[1] = St; res[2] = dz;
+        res[0] = 0; res[1] = St; res[2] = dz;
         if (smap_call(F_STEP_DH, arg, res, iw, w)) return 10;
         ++n_sens;
         arg[0] = &kk; arg[1] = zt; arg[2] = St; arg[3] = dz; arg[4] = p;
         res[0] = z; res[1] = S;
         if (smap_call(F_JUMP_SENS, arg, res, iw, w)) return 10;
       } else {
-        if (smap_step(z, p, sbest, zt, &err, iw, w)) return 10;
         arg[0] = &kk; arg[1] = zt; arg[2] = p; res[0] = z;
         if (smap_call(F_JUMP, arg, res, iw, w)) return 10;
       }
+      rejected = 0;
       arg[0] = z; arg[1] = p; res[0] = g0; res[1] = gd0;
       if (smap_call(F_ZERO_DOT, arg, res, iw, w)) return 10;
       if (++n_events > MAX_EVENTS) return 3;
@@ -290,7 +295,7 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
     }
     if (sens) {
       arg[0] = z; arg[1] = S; arg[2] = p; arg[3] = &h;
-      res[0] = z1; res[1] = S1;
+      res[0] = 0; res[1] = S1; /* z1 stays the nominal step's */
       if (smap_call(F_STEP_SENS, arg, res, iw, w)) return 10;
       ++n_sens;
       t = S; S = S1; S1 = t;

@@ -276,21 +276,32 @@ def accuracy_point(pt, maps, variants, ref):
 
 
 def bench_newton(maps, variants, runs, quick=False):
+    """The Fig. 3.10 solve, stridemap variants and both peers timed round-robin (same load for all)."""
     u, g = np.array(FIG310_TOUCHDOWN), np.array(FIG310_GUESS)
     out = {"touchdown_deg": [16.0, 12.0], "guess": list(g), "stridemap": {}}
+    fns, results = {}, {}
     for v in variants:
         P = maps["scout2"][v]
-        n = 1 if quick else (runs if "interpreted" not in v else max(3, runs // 4))
         try:
-            st, fp = timed(lambda: fixed_touchdown(P, u, g), n, warmup=not quick)
+            results[v] = fixed_touchdown(P, u, g)
         except NoConvergenceError as exc:
             out["stridemap"][v] = {"converged": False, "error": str(exc), "history": [float(r) for r in exc.residuals]}
             continue
+        fns[v] = (lambda P=P: fixed_touchdown(P, u, g))
+    for key, method in (("peer", "minnorm"), ("peer_plain", "plain")):
+        results[key] = peer.newton_fixed_touchdown(g, u, method=method)
+        fns[key] = (lambda method=method: peer.newton_fixed_touchdown(g, u, method=method))
+    n = 1 if quick else max(5, runs // 2)
+    timing = round_robin(fns, n)
+    for v in fns:
+        if v.startswith("peer"):
+            continue
+        fp, P = results[v], maps["scout2"][v]
         lam = np.linalg.eigvals(fp.stride.A)
         # the residual left by the minimum-norm steps lies along grad E: the integrator's energy drift
         gE = energy_gradient("scout2", P.params, fp.state)
         r = fp.stride.next - fp.state
-        out["stridemap"][v] = dict(converged=True, **st, iterations=fp.iterations, evaluations=fp.evaluations,
+        out["stridemap"][v] = dict(converged=True, **timing[v], iterations=fp.iterations, evaluations=fp.evaluations,
                                    residual_along_gradE=float(abs(r @ gE) / np.linalg.norm(gE)),
                                    energy_drift=fp.stride.energy_drift,
                                    residual=fp.residual, full_residual=fp.full_residual, x=list(fp.state),
@@ -298,14 +309,14 @@ def bench_newton(maps, variants, runs, quick=False):
                                    unit_eigenvalue_err=float(np.min(np.abs(lam - 1.0))),
                                    peer_residual_at_x=float(np.max(np.abs(
                                        peer_map("scout2", fp.state, u) - fp.state))))
-    n_peer = 1 if quick else max(3, runs // 2)
-    for key, method, n in (("peer", "minnorm", n_peer), ("peer_plain", "plain", max(1, n_peer // 2))):
-        st, r = timed(lambda: peer.newton_fixed_touchdown(g, u, method=method), n, warmup=not quick)
-        out[key] = dict(method=method, converged=bool(r["converged"]), **st, iterations=int(r["iterations"]),
+    for key, method in (("peer", "minnorm"), ("peer_plain", "plain")):
+        r = results[key]
+        out[key] = dict(method=method, converged=bool(r["converged"]), **timing[key], iterations=int(r["iterations"]),
                         evaluations=int(r["nfev"]), residual=float(r["residual"]), x=list(r["x"]),
                         history=[float(h[1]) for h in r["history"]])
     out["peer"]["description"] = "peer.newton_fixed_touchdown, min-norm (drops 1 singular value), FD Jacobian"
     out["peer_plain"]["description"] = "peer.newton_fixed_touchdown(method='plain'), the thesis's Eq. 3.24"
+    out["timing"] = f"round-robin, {n} rounds after a warm-up call of each"
     for v, s in out["stridemap"].items():
         if s.get("converged"):
             s["ratio_peer_over"] = out["peer"]["median_ms"] / s["median_ms"]

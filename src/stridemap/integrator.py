@@ -37,9 +37,8 @@ Example
 """
 from __future__ import annotations
 
-import math
+import hashlib
 from importlib import resources
-from string import Template
 
 import casadi as ca
 
@@ -113,14 +112,15 @@ def _lincomb(coefs, terms):
 
 
 def _step_expr(f, z, p, h):
-    """One DOP853 step Φ_h(z) and its 13 stage derivatives (the last one at the new state)."""
-    K = [f(z, p)]
+    """One DOP853 step Φ_h(z), its 12 stage states and 13 stage derivatives (the last at Φ_h(z))."""
+    K, Y = [f(z, p)], [z]
     for s in range(1, 12):
         row = _A[s]
-        K.append(f(z + h * _lincomb([row[j] for j in sorted(row)], [K[j] for j in sorted(row)]), p))
+        Y.append(z + h * _lincomb([row[j] for j in sorted(row)], [K[j] for j in sorted(row)]))
+        K.append(f(Y[-1], p))
     z1 = z + h * _lincomb(_B, K)
     K.append(f(z1, p))
-    return z1, K
+    return z1, Y, K
 
 
 def _error_norm(K, z, z1, h, tol, ndyn):
@@ -162,17 +162,15 @@ def _sub_functions(prefix, hs, outputs, init):
     fd = ca.Function("fd", [hs.dae["x"], hs.dae["p"], V],
                      [ca.mtimes(ca.jacobian(ode, hs.dae["x"]), V) + ca.mtimes(fp, Pw)])
 
-    z1, K = _step_expr(f, Z, P, h)
+    z1, Ys, K = _step_expr(f, Z, P, h)
     err = _error_norm(K, Z, z1, h, tol, ndyn)
     # tangent stages: the same Runge-Kutta combination applied to the variational equation
     Kd = [fd(Z, P, S)]
-    Ys = [Z]
     for s in range(1, 12):
         row = _A[s]
         cols = sorted(row)
-        Y = Z + h * _lincomb([row[j] for j in cols], [K[j] for j in cols])
         Yd = S + h * _lincomb([row[j] for j in cols], [Kd[j] for j in cols])
-        Kd.append(fd(Y, P, Yd))
+        Kd.append(fd(Ys[s], P, Yd))
     S1 = S + h * _lincomb(_B, Kd)
     dz1dh = ca.jacobian(z1, h)
     fns = {
@@ -240,7 +238,6 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float):
     """
     model = hs.model
     key = f"{names[0]}_{tol!r}_{t_max!r}".encode()
-    import hashlib
     prefix = "smi_" + hashlib.sha256(key).hexdigest()[:10]
     init = _init_function(prefix, hs)
     subs = _sub_functions(prefix, hs, outputs, init)

@@ -150,3 +150,22 @@ def test_event_just_before_t_max():
         P = ReturnMap("slip", t_max=s.event_times["touchdown"] + dt)
         with pytest.raises(NoLiftoffError):
             P.evaluate([1.0, 7.0], [26 * DEG])
+
+
+@pytest.mark.slow
+def test_faults_found_with_very_large_steps():
+    """At tol 1e-4 the driver takes ~7 steps per stride (~40 ms each), so a lifted-off leg's toe
+    can dip through the ground and back inside one step; the in-step (cubic Hermite) checks
+    still report the re-touch faults that erk finds at tol 1e-12."""
+    coarse, interp = ReturnMap("scout2", tol=1e-4), ReturnMap("scout2", compiled=False)
+    assert coarse.integrator_stats(*SCOUT2_DOUBLE_STANCE[0])["steps"] <= 12
+    rng = np.random.default_rng(1)
+    base, ub = np.array([0.3828, 0.0413, 1.2818, 0.8046]), np.array([0.38, 23.79]) * DEG
+    kinds = []
+    for _ in range(40):
+        x = base + rng.normal(0, 1, 4) * np.array([0.01, 0.03, 0.2, 0.5])
+        u = ub + rng.normal(0, 1, 2) * 4 * DEG
+        a, b = _outcome(coarse, x, u, False), _outcome(interp, x, u, False)
+        assert a[0] == b[0], (x, u, a, b)
+        kinds.append(a[0])
+    assert kinds.count("ExtraTouchdownError") >= 30

@@ -44,9 +44,8 @@ import casadi as ca
 
 from . import compiled as _compiled
 
-__all__ = ["DOP853_ORDER", "tableau", "compile_stride", "MAX_STEPS", "STATS", "RETURN_CODES"]
+__all__ = ["tableau", "compile_stride", "MAX_STEPS", "STATS", "RETURN_CODES"]
 
-DOP853_ORDER = 8
 #: The counters returned by the compiled ``stats`` Function (one map + Jacobian evaluation).
 STATS = ("steps", "rejected", "events", "event_search_steps", "sensitivity_steps", "rhs_evaluations",
          "tangent_evaluations")

@@ -10,7 +10,7 @@ The hybrid ODE of :mod:`stridemap.events` is integrated from one apex to the nex
 
 Either way the forward sensitivities are the exact derivatives of the discrete
 solution *including the event times* (the saltation terms), so A and B (Eq. 4.8)
-come from algorithmic differentiation, never finite differences. The two agree to
+come from algorithmic differentiation, not from difference quotients. The two agree to
 ~1e-12 in P and ~1e-10 in A, B at the default tolerance (``tests/test_integrator.py``).
 
 Example
@@ -226,6 +226,12 @@ def _functions(model_name: str, tol: float, t_max: float, passive: bool = False)
     start_q = ca.Function("start_q", [qs, us, ps], [ca.vertcat(*checks)])
     start = ca.Function(f"{model_name}_start", [x, u, pv], [start_q(z0[0:nq], u, pv)])
     return hs, lay, stride, jac, start, efun_sx, outputs
+
+
+@lru_cache(maxsize=None)
+def _probe_integrator(model_name: str, tol: float, t_max: float, passive: bool = False):
+    """The nominal erk integrator of the stride (built once; for ``integrator_stats``)."""
+    return _integrator("probe", _functions(model_name, tol, t_max, passive)[0], tol, t_max)
 
 
 @lru_cache(maxsize=None)
@@ -481,7 +487,7 @@ class ReturnMap:
         if self._stats is not None:
             vals = np.asarray(self._stats(x, u, self._pv)).ravel()
             return {"method": "dop853", **{k: int(v) for k, v in zip(_dop853.STATS, vals)}}
-        F = _integrator("probe", self.hybrid, self.tol, self.t_max)
+        F = _probe_integrator(self.model.name, self.tol, self.t_max, self.passive)
         with _quiet_casadi_event_warning():
             F(x0=self.hybrid.initial_state(list(x)), p=np.concatenate([u, self._pv]))
         st = F.stats()

@@ -110,7 +110,9 @@ def test_integrator_stats_count_the_work(scout2, compiled):
     x, u = SCOUT2_DOUBLE_STANCE[0]
     st = (scout2 if compiled else ReturnMap("scout2", compiled=False)).integrator_stats(x, u)
     assert st["method"] == ("dop853" if compiled else "erk")
-    assert st["events"] == 5  # four contact events and the apex
+    # four contact events and the apex; erk also stops at the turning points that arm the
+    # lift-off and re-touch indicators (two maximum compressions, two hips' highest points)
+    assert st["events"] == (5 if compiled else 9)
     if compiled:
         assert 20 <= st["steps"] <= 80 and st["sensitivity_steps"] >= st["steps"]
         assert st["event_search_steps"] <= 6 * st["events"]

@@ -238,7 +238,10 @@ def test_simultaneous_touchdown_of_both_legs(scout2):
     """Pronking (theta = thetadot = 0, equal angles): both legs land and leave together."""
     s = scout2.evaluate([0.35, 0.0, 1.0, 0.0], [10 * DEG, 10 * DEG], jacobian=False)
     t = s.event_times
-    assert t["back_touchdown"] == t["front_touchdown"] and t["back_liftoff"] == t["front_liftoff"]
+    # the second leg's event is applied at its own instant, which equals the first's to rounding
+    assert abs(t["back_touchdown"] - t["front_touchdown"]) < 1e-15
+    assert abs(t["back_liftoff"] - t["front_liftoff"]) < 1e-15
+    assert s.label == "double_stance"
     assert abs(s.next[1]) < 1e-12 and abs(s.next[3]) < 1e-12
 
 

@@ -16,6 +16,19 @@ and of the fault indicators that end a stride which leaves the gait table:
   lift-off angle until the apex (Section 4.2), would strike the ground a second time)
 * pitch past vertical:          cos θ                        (Scout II)
 
+With ``turning_points`` (the interpreted ``erk`` path, which sees a crossing only as a sign
+change at its step ends) each leg also has a direction flag and a turning-point event: the
+hip's highest / lowest point in flight (ẏ_hip = 0) and the leg's maximum compression in stance
+(l̇ = 0). The lift-off indicator is armed only after the maximum compression, so it never
+starts at zero; at a hip's lowest point an indicator below zero means the step went across a
+touchdown height and back: a re-touch fault for a lifted-off leg, and for a leg before its
+touchdown a refusal (``FAULT_GRAZE``: its time cannot be located). The compiled DOP853 driver
+finds such crossings itself (cubic Hermite checks, a step cap after each event) and runs
+without these events.
+
+Simultaneous events of different legs are applied in one transition, each at its own instant
+(see ``HybridSystem._cascade``), so that A and B stay exact where events coincide (the pronk).
+
 An inactive indicator is held at +1. Transitions switch the leg mode, place the
 toe at touchdown (x_toe = x_hip + l0 sin γ^td), and record event times and
 lift-off angles in states that are constant between events; the apex (or a fault)
@@ -37,12 +50,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import casadi as ca
+import numpy as np
 
 from .gait import APEX
 from .model import Model
 
 __all__ = ["EventSpec", "HybridSystem", "FAULT_NONE", "FAULT_DESCENDING", "FAULT_TENSION", "FAULT_PITCH",
-           "FAULT_GROUND", "FAULT_RETOUCH", "SIMULTANEOUS_TOL"]
+           "FAULT_GROUND", "FAULT_RETOUCH", "FAULT_GRAZE", "SIMULTANEOUS_TOL"]
 
 #: Indicator value [m] below which another leg's event counts as simultaneous with the one
 #: located (casadi does not detect a crossing that starts within rounding of zero after a restart).
@@ -55,6 +69,9 @@ FAULT_DESCENDING = -1
 FAULT_TENSION = -2
 #: The torso pitched past the vertical (|θ| = 90°).
 FAULT_PITCH = -3
+#: A touchdown indicator was below zero at a hip's lowest point: the integrator stepped over a
+#: grazing touchdown whose time it cannot locate (turning-point detection, erk path only).
+FAULT_GRAZE = -4
 #: The hip of leg i reached the ground: fault code FAULT_GROUND + i.
 FAULT_GROUND = 1
 #: Leg i, lifted off, would touch the ground again before the apex: FAULT_RETOUCH + i.
@@ -81,13 +98,16 @@ class HybridSystem:
     substituted (the conservative model of Section 3.4), which is cheaper.
     """
 
-    def __init__(self, model: Model, *, passive: bool = False):
+    def __init__(self, model: Model, *, passive: bool = False, turning_points: bool = False):
         self.model = model
         self.passive = passive
+        self.turning_points = turning_points
         nq, nl = model.nq, model.nlegs
         names = [f"q{i}" for i in range(nq)] + [f"qd{i}" for i in range(nq)]
         for i in range(nl):
             names += [f"mode{i}", f"toe{i}", f"t_td{i}", f"t_lo{i}", f"gamma_lo{i}"]
+            if turning_points:
+                names.append(f"rising{i}")
         # the clock stops when the stride ends, so its final value is the apex (or fault) time
         names += ["clock", "done", "fault"]
         self.state_names = tuple(names)
@@ -103,6 +123,8 @@ class HybridSystem:
             ev += [EventSpec(model.gait.event_name(i, kind), kind, i) for i in range(nl)]
         if model.pitch_index is not None:
             ev.append(EventSpec("pitch", "pitch", None))
+        if turning_points:
+            ev += [EventSpec(model.gait.event_name(i, "turn"), "turn", i) for i in range(nl)]
         self.events = tuple(ev)
         self._build()
 
@@ -127,15 +149,32 @@ class HybridSystem:
             out = ca.logic_and(out, md == 2)
         return out
 
-    def initial_state(self, x):
-        """Hybrid state at the start apex ``x`` (apex coordinates of the model)."""
+    def initial_state(self, x, pv=None):
+        """Hybrid state at the start apex ``x`` (apex coordinates of the model).
+
+        With ``turning_points`` the model parameter vector ``pv`` is needed too (the direction
+        in which each hip moves at the apex depends on the geometry).
+        """
         z = [0] * self.nz
         for k, v in enumerate(self.model.apex_to_qqd(x)):
             z[k] = v
         for i in range(self.model.nlegs):
             for n in ("t_td", "t_lo"):
                 z[self.index[f"{n}{i}"]] = -1
+        if self.turning_points:  # the direction each hip moves in at the start apex
+            if pv is None:
+                raise ValueError("initial_state of a HybridSystem with turning points needs the "
+                                 "parameter vector pv")
+            nq = self.model.nq
+            q, qd = ca.vertcat(*z[0:nq]), ca.vertcat(*z[nq:2 * nq])
+            for i in range(self.model.nlegs):
+                z[self.index[f"rising{i}"]] = ca.if_else(self._hip_vy[i](q, qd, pv) > 0, 1, 0)
         return z
+
+    def initial_vector(self, x, pv) -> np.ndarray:
+        """:meth:`initial_state` at a numeric apex ``x`` and parameter vector ``pv``, as an array."""
+        return np.asarray(ca.evalf(ca.vertcat(*self.initial_state([float(v) for v in x], ca.DM(pv)))),
+                          float).ravel()
 
     def _build(self):
         model, nq, nl = self.model, self.model.nq, self.model.nlegs
@@ -164,7 +203,19 @@ class HybridSystem:
                 zero.append(ca.if_else(ca.logic_and(modes[i] == 0, done == 0), g, one))
             elif e.kind == "liftoff":
                 g = model.liftoff_indicator(i, q, toe, pv)
-                zero.append(ca.if_else(ca.logic_and(modes[i] == 1, done == 0), g, one))
+                on = ca.logic_and(modes[i] == 1, done == 0)
+                if self.turning_points:  # armed at the leg's maximum compression
+                    on = ca.logic_and(on, self._s(Z, f"rising{i}") == 0)
+                zero.append(ca.if_else(on, g, one))
+            elif e.kind == "turn":
+                # turning points: a hip's highest / lowest point in flight, a leg's maximum
+                # compression in stance (the sign changes of ẏ_hip and of l̇)
+                vy = self._hip_vy[i](q, qd, pv)
+                up = self._s(Z, f"rising{i}") == 1
+                l_dot = model.leg(i, q, qd, toe, pv)[2]
+                flight = ca.if_else(up, vy, -vy)
+                stance = ca.if_else(up, -l_dot, one)
+                zero.append(ca.if_else(done == 0, ca.if_else(modes[i] == 1, stance, flight), one))
             elif e.kind == "apex":
                 zero.append(ca.if_else(ca.logic_and(all_off, done == 0), qd[1], one))
             elif e.kind == "ground":
@@ -176,6 +227,15 @@ class HybridSystem:
             else:  # pitch
                 zero.append(ca.if_else(done == 0, ca.cos(q[model.pitch_index]), one))
         self.dae = {"x": Z, "p": P, "ode": ode, "zero": ca.vertcat(*zero)}
+        # the field and the raw touchdown / lift-off indicators with their time derivatives ġ = ∇g·f,
+        # for the event-time shift of coinciding events (_cascade)
+        self._rhs = ca.Function("rhs", [Z, P], [ode])
+        self._td_dot, self._lo_dot = [], []
+        for i in range(nl):
+            g_td = model.touchdown_indicator(i, q, pv, gam[i])
+            g_lo = model.liftoff_indicator(i, q, toe, pv)
+            self._td_dot.append(ca.Function(f"td_dot{i}", [Z, P], [g_td, ca.jtimes(g_td, Z, ode)]))
+            self._lo_dot.append(ca.Function(f"lo_dot{i}", [Z, P], [g_lo, ca.jtimes(g_lo, Z, ode)]))
 
         # transition
         k = ca.SX.sym("index")
@@ -195,6 +255,8 @@ class HybridSystem:
         new[self.index[f"mode{i}"]] = 1
         new[self.index[f"toe{i}"]] = hx + self.model.param(pv, "l0") * ca.sin(gam[i])
         new[self.index[f"t_td{i}"]] = self._s(Z, "clock")
+        if self.turning_points:  # the leg starts compressing (LegTension otherwise)
+            new[self.index[f"rising{i}"]] = 1
         return new
 
     def _liftoff(self, Z, P, i):
@@ -204,29 +266,67 @@ class HybridSystem:
         new[self.index[f"mode{i}"]] = 2
         new[self.index[f"t_lo{i}"]] = self._s(Z, "clock")
         new[self.index[f"gamma_lo{i}"]] = g_now
+        if self.turning_points:  # the hip rises after lift-off (an immediate re-touch otherwise)
+            new[self.index[f"rising{i}"]] = 1
         return new
 
     def _cascade(self, Z, P, skip):
-        """Apply the events of other legs whose indicator has already crossed (simultaneous events).
+        """Apply the events of other legs that coincide with the one located (simultaneous events).
 
-        casadi locates one crossing per event search; an indicator that crossed at the same
-        instant (to within ``SIMULTANEOUS_TOL``) sits at zero after the restart and its
-        crossing is not detected again, so the transition applies it here (e.g. both legs
-        touching down together when pronking).
+        One event is located per event search; an indicator g_j of another leg that is within
+        ``SIMULTANEOUS_TOL`` of zero after the transition (or just past it) *and falling*
+        (ġ_j < 0: a hip descending to its touchdown height, a leg extending to its rest length)
+        belongs to an event at (almost) the same instant, whose crossing would not be detected again from zero (e.g.
+        both legs touching down together when pronking). It is applied here *as its own event*:
+        the state is first carried along the post-transition field f to the instant of g_j = 0,
+
+            δ_j = −g_j(z) / ġ_j(z),   z ← z + f(z) δ_j,   z ← Δ_j(z),
+
+        a first-order time shift (δ_j ≲ 1e-12 s, so the nominal state changes by O(δ_j²)),
+        whose derivative ∂δ_j/∂z = −∇g_j/ġ_j is exactly event j's own event-time (saltation)
+        term. Without it, event j would inherit event i's time sensitivity and A, B would be
+        wrong at exact coincidences (the pronk, θ̇ = 0). Both integrators differentiate the
+        transition, so both get the exact Jacobian; because all outputs are taken at events
+        (the apex), the shifted clock needs no correction.
         """
         before = self._parts(Z, P)[2]  # modes before this transition
         for j in range(self.model.nlegs):
             if j == skip:
                 continue
-            q, qd, modes, toe, gam, pv = self._parts(Z, P)
-            td = ca.logic_and(modes[j] == 0,
-                              self.model.touchdown_indicator(j, q, pv, gam[j]) <= SIMULTANEOUS_TOL)
-            Z = ca.if_else(td, self._touchdown(Z, P, j), Z)
-            # only a leg that was already in stance can lift off (a fresh touchdown has l = l0)
-            lo = ca.logic_and(before[j] == 1,
-                              self.model.liftoff_indicator(j, q, toe, pv) <= SIMULTANEOUS_TOL)
-            Z = ca.if_else(lo, self._liftoff(Z, P, j), Z)
+            modes = self._parts(Z, P)[2]
+            g, gd = self._td_dot[j](Z, P)
+            td = ca.logic_and(ca.logic_and(modes[j] == 0, g <= SIMULTANEOUS_TOL), gd < 0)
+            Z = ca.if_else(td, self._touchdown(self._shift(Z, P, g, gd), P, j), Z)
+            # only a leg that was already in stance, and is extending, can lift off (a leg that
+            # touched down an instant ago has l = l0 too, but is being compressed: ġ > 0)
+            g, gd = self._lo_dot[j](Z, P)
+            lo = ca.logic_and(ca.logic_and(before[j] == 1, g <= SIMULTANEOUS_TOL), gd < 0)
+            Z = ca.if_else(lo, self._liftoff(self._shift(Z, P, g, gd), P, j), Z)
         return Z
+
+    def _shift(self, Z, P, g, gd):
+        """z + f(z) δ with δ = −g/ġ: the state carried to the zero of an indicator g (first order)."""
+        delta = ca.if_else(gd == 0, 0, -g / ca.if_else(gd == 0, 1, gd))
+        return Z + self._rhs(Z, P) * delta
+
+    def _turn(self, Z, P, i):
+        """A turning point of leg i: flip its direction flag; at a hip's lowest point in flight,
+        an indicator below zero means the step stepped over a crossing and back (a grazing
+        touchdown: FAULT_GRAZE; a re-touch of a lifted-off leg: FAULT_RETOUCH + i)."""
+        q, qd, modes, toe, gam, pv = self._parts(Z, P)
+        new = ca.SX(Z)
+        flag = self.index[f"rising{i}"]
+        up = Z[flag] == 1
+        new[flag] = ca.if_else(modes[i] == 1, 0, 1 - Z[flag])
+        lowest = ca.logic_and(modes[i] != 1, 1 - up)
+        g_td = self.model.touchdown_indicator(i, q, pv, gam[i])
+        g_rt = self.model.hip(i, q, pv)[1] - self.model.param(pv, "l0") * ca.cos(self._s(Z, f"gamma_lo{i}"))
+        graze = ca.logic_and(lowest, ca.logic_and(modes[i] == 0, g_td < 0))
+        retouch = ca.logic_and(lowest, ca.logic_and(modes[i] == 2, g_rt < 0))
+        fault = ca.if_else(graze, FAULT_GRAZE, ca.if_else(retouch, FAULT_RETOUCH + i, self._s(Z, "fault")))
+        new[self.index["fault"]] = fault
+        new[self.index["done"]] = ca.if_else(ca.logic_or(graze, retouch), 1, self._s(Z, "done"))
+        return new
 
     def _apply(self, e, Z, P):
         """State right after event ``e`` (and any event simultaneous with it)."""
@@ -262,6 +362,8 @@ class HybridSystem:
         if e.kind == "apex":
             new[self.index["done"]] = 1
             return new
+        if e.kind == "turn":
+            return self._turn(Z, P, i)
         code = {"ground": FAULT_GROUND + (i or 0), "retouch": FAULT_RETOUCH + (i or 0), "pitch": FAULT_PITCH}[e.kind]
         new[self.index["done"]] = 1
         new[self.index["fault"]] = code

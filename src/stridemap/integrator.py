@@ -12,6 +12,10 @@ P_w = ∂p/∂w (constant), each accepted step and each event update
 
 * step:  z⁺ = Φ_h(z),  S⁺ = ∂Φ_h/∂z · S + ∂Φ_h/∂p · P_w — the exact derivative of the discrete
   step (the Runge–Kutta stages of the variational equation, by CasADi's forward AD);
+* after an event, an indicator that starts at zero and rises (a lift-off indicator after the
+  touchdown, a re-touch indicator after the lift-off) caps the next step at half the time to its
+  predicted peak, ½ ġ/|g̈| (when g̈ < 0), so that a stance or flight shorter than one step is
+  resolved by the ordinary sign checks instead of being stepped over;
 * event k, located in the step in which its indicator g_k turns ≤ 0 as the root s* of
   g_k(Φ_s(z), p) = 0 (Illinois regula falsi on the partial step, to ~1e-15 s):
   ds*/dw = −(∇_z g_k · S* + ∇_p g_k · P_w) / (∇_z g_k · ∂Φ_s/∂s),
@@ -186,7 +190,10 @@ def _sub_functions(prefix, hs, outputs, init):
     post = hs.transition(k, 0, Z, empty, P, empty)[0]
     fns["zero"] = ca.Function(f"{prefix}_zero", [Z, P], [zero])
     # indicators and their time derivatives ġ = ∇_z g · f (for the in-step crossing checks)
-    fns["zero_dot"] = ca.Function(f"{prefix}_zero_dot", [Z, P], [zero, ca.jtimes(zero, Z, f(Z, P))])
+    zero_dot = ca.jtimes(zero, Z, f(Z, P))
+    fns["zero_dot"] = ca.Function(f"{prefix}_zero_dot", [Z, P], [zero, zero_dot])
+    # and their second time derivatives g̈ = ∇_z ġ · f (the step cap after a transition)
+    fns["zero_ddot"] = ca.Function(f"{prefix}_zero_ddot", [Z, P], [zero, zero_dot, ca.jtimes(zero_dot, Z, f(Z, P))])
     fns["jump"] = ca.Function(f"{prefix}_jump", [k, Z, P], [post])
     ne = zero.numel()
     onehot = ca.vertcat(*[k == e for e in range(ne)]).T

@@ -42,13 +42,15 @@ from . import integrator as _dop853
 from .errors import (ExtraTouchdownError, GroundContactError, IntegrationError, LegTensionError,
                      NoApexError, PitchOverError, NoLiftoffError, NonFiniteStateError,
                      NoTouchdownError, ToeStubError)
-from .events import (FAULT_DESCENDING, FAULT_GROUND, FAULT_PITCH, FAULT_RETOUCH, FAULT_TENSION,
-                     HybridSystem)
+from .events import (FAULT_DESCENDING, FAULT_GRAZE, FAULT_GROUND, FAULT_PITCH, FAULT_RETOUCH,
+                     FAULT_TENSION, HybridSystem)
 from .model import Model, get_model
 
 __all__ = ["ReturnMap", "Stride", "Trajectory"]
 
 DEFAULT_TOL = 1e-12
+#: Event times closer than this [s] (relative above 1 s) count as one instant when ordering events.
+_COINCIDENT = 1e-14
 DEFAULT_T_MAX = {"slip": 4.0, "scout2": 2.0}
 
 
@@ -169,24 +171,10 @@ def _integrator(name, hs, tol, grid, nfwd=0):
         return ca.integrator(name, "erk", hs.dae, 0.0, grid, opts)
 
 
-@lru_cache(maxsize=None)
-def _functions(model_name: str, tol: float, t_max: float, passive: bool = False):
-    """Build (once per process) the stride Functions of a model.
-
-    ``stride(x, u, p) -> (Y, D)`` integrates once; ``stride_jac`` integrates the nominal
-    trajectory and its forward sensitivities along the 4 + 2 directions of (x, u) in one
-    pass (the integrator's ``nfwd`` option) and maps them to dY/dx, dY/du by the chain rule.
-    ``passive`` builds the right-hand side with b = τ = 0 substituted (Section 3.4).
-    """
-    model = get_model(model_name)
-    hs = HybridSystem(model, passive=passive)
-    lay = _Layout(model)
-    nx, nl, nz, nq = lay.nx, lay.nl, hs.nz, model.nq
-    x = ca.MX.sym("x", nx)
-    u = ca.MX.sym("u", nl)
-    pv = ca.MX.sym("p", model.n_param_vector)
-    z0 = ca.vertcat(*hs.initial_state([x[i] for i in range(nx)]))
-    p = ca.vertcat(u, pv)
+def _outputs_function(hs):
+    """(zf, z0, pv) -> (Y, D, ∂Y/∂zf, ∂Y/∂z0): the stride outputs from the final hybrid state."""
+    model = hs.model
+    nl, nz, nq = model.nlegs, hs.nz, model.nq
     I = hs.index
     # outputs as a function of the final and initial hybrid states
     zs, z0s, ps = ca.SX.sym("zf", nz), ca.SX.sym("z0", nz), ca.SX.sym("pv", model.n_param_vector)
@@ -203,6 +191,35 @@ def _functions(model_name: str, tol: float, t_max: float, passive: bool = False)
                     efun_sx(z0s[0:nq], z0s[nq:2 * nq], ps), efun_sx(zs[0:nq], zs[nq:2 * nq], ps))
     Ds = ca.vertcat(*[zs[I[f"mode{i}"]] for i in range(nl)], zs[I["done"]], zs[I["fault"]], zs[I["clock"]])
     outputs = ca.Function("outputs", [zs, z0s, ps], [Ys, Ds, ca.jacobian(Ys, zs), ca.jacobian(Ys, z0s)])
+    return outputs, efun_sx
+
+
+@lru_cache(maxsize=None)
+def _functions(model_name: str, tol: float, t_max: float, passive: bool = False):
+    """Build (once per process) the interpreted stride Functions of a model (CasADi ``erk``).
+
+    ``stride(x, u, p) -> (Y, D)`` integrates once; ``stride_jac`` integrates the nominal
+    trajectory and its forward sensitivities along the 4 + 2 directions of (x, u) in one
+    pass (the integrator's ``nfwd`` option) and maps them to dY/dx, dY/du by the chain rule.
+    ``passive`` builds the right-hand side with b = τ = 0 substituted (Section 3.4).
+    The hybrid system has turning-point events (``HybridSystem(turning_points=True)``):
+    erk detects a crossing only from a sign change at its step ends, so every indicator
+    that starts at zero (lift-off after touchdown, re-touch after lift-off) is armed only
+    after the turning point that makes it positive, and a hip's lowest point checks that no
+    touchdown height was stepped over.
+    """
+    model = get_model(model_name)
+    hs = HybridSystem(model, passive=passive, turning_points=True)
+    lay = _Layout(model)
+    nx, nl = lay.nx, lay.nl
+    nq = model.nq
+    x = ca.MX.sym("x", nx)
+    u = ca.MX.sym("u", nl)
+    pv = ca.MX.sym("p", model.n_param_vector)
+    z0 = ca.vertcat(*hs.initial_state([x[i] for i in range(nx)], pv))
+    p = ca.vertcat(u, pv)
+    outputs, efun_sx = _outputs_function(hs)
+    qs, ps = ca.SX.sym("q", nq), ca.SX.sym("pv", model.n_param_vector)
     tag = "_passive" if passive else ""
     F = _integrator("stride_ode", hs, tol, t_max)
     Y, D, _, _ = outputs(F(x0=z0, p=p)["xf"], z0, pv)
@@ -237,7 +254,11 @@ def _probe_integrator(model_name: str, tol: float, t_max: float, passive: bool =
 @lru_cache(maxsize=None)
 def _compiled_functions(model_name: str, tol: float, t_max: float, passive: bool = False):
     """The stride Functions compiled to C: the DOP853 driver of :mod:`stridemap.integrator`."""
-    hs, lay, stride, jac, start, _, outputs = _functions(model_name, tol, t_max, passive)
+    _, _, stride, jac, _, _, _ = _functions(model_name, tol, t_max, passive)
+    # the driver checks in-step crossings itself (cubic Hermite, post-event step cap): no
+    # turning-point events
+    hs = HybridSystem(get_model(model_name), passive=passive)
+    outputs, _ = _outputs_function(hs)
     return _dop853.compile_stride((stride.name(), jac.name()), hs, outputs, tol, t_max)
 
 
@@ -439,8 +460,17 @@ class ReturnMap:
     def _events(self, Y):
         names = self._event_names  # the order of the event-time outputs
         times = Y[self.layout.times]
-        ev = [(n, float(t)) for n, t in zip(names, times) if t >= 0]
-        return sorted(ev, key=lambda e: e[1])
+        order = {n: k for k, n in enumerate(names)}
+        ev = sorted(((n, float(t)) for n, t in zip(names, times) if t >= 0), key=lambda e: e[1])
+        # coinciding events (applied in one transition, times equal to rounding) keep the gait
+        # table's order, so that the sequence label does not depend on the last bit
+        for k in range(1, len(ev)):
+            j = k
+            while (j > 0 and ev[j][1] - ev[j - 1][1] <= _COINCIDENT * max(1.0, ev[j][1])
+                   and order[ev[j][0]] < order[ev[j - 1][0]]):
+                ev[j - 1], ev[j] = ev[j], ev[j - 1]
+                j -= 1
+        return ev
 
     def _diagnose(self, Y, D, events):
         nl = self.nu
@@ -462,6 +492,12 @@ class ReturnMap:
             raise LegTensionError("at touchdown the hip moves away from the toe (leg would pull); "
                                   "use a touchdown angle with the toe ahead of the hip",
                                   time=float(t_fault), events=events)
+        if fault == FAULT_GRAZE:
+            raise IntegrationError(
+                f"the interpreted (erk) integrator stepped over a grazing touchdown (a hip dipped below its "
+                f"touchdown height and rose again within one step, before t = {float(t_fault):.6g} s) and "
+                f"cannot locate it; use the compiled integrator (compiled=True, needs a C compiler), which "
+                f"resolves such dips, or a tighter tol", events=events)
         if fault == FAULT_DESCENDING:
             raise NoApexError("the last lift-off happened while descending (ydot < 0): no apex follows",
                               time=float(t_fault), events=events)
@@ -489,7 +525,7 @@ class ReturnMap:
             return {"method": "dop853", **{k: int(v) for k, v in zip(_dop853.STATS, vals)}}
         F = _probe_integrator(self.model.name, self.tol, self.t_max, self.passive)
         with _quiet_casadi_event_warning():
-            F(x0=self.hybrid.initial_state(list(x)), p=np.concatenate([u, self._pv]))
+            F(x0=self.hybrid.initial_vector(x, self._pv), p=np.concatenate([u, self._pv]))
         st = F.stats()
         return {"method": "erk", "steps": int(st["n_steps"]), "rejected": int(st["n_reject"]),
                 "events": int(st["n_events"]), "rhs_evaluations": int(st["n_rhs"])}
@@ -499,7 +535,7 @@ class ReturnMap:
         x = np.asarray(x, dtype=float).reshape(-1)
         if x.size != self.nx or not np.all(np.isfinite(x)):
             raise ValueError(f"energy needs a finite apex state ({', '.join(self.model.state_names)}), got {x}")
-        z0 = self.hybrid.initial_state(list(x))
+        z0 = self.hybrid.initial_vector(x, self._pv)
         nq = self.model.nq
         return float(self._energy(z0[0:nq], z0[nq:2 * nq], self._pv))
 
@@ -520,7 +556,7 @@ class ReturnMap:
         hs, model = self.hybrid, self.model
         grid = list(np.linspace(0.0, stride.stride_time, int(n)))
         F = _integrator("stride_dense", hs, self.tol, grid)
-        Zs = np.asarray(F(x0=hs.initial_state(list(x)), p=np.concatenate([u, self._pv]))["xf"])
+        Zs = np.asarray(F(x0=hs.initial_vector(x, self._pv), p=np.concatenate([u, self._pv]))["xf"])
         nq, nl = model.nq, model.nlegs
         z = ca.SX.sym("z", hs.nz)
         pv = ca.SX.sym("p", model.n_param_vector)

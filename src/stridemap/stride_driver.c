@@ -12,7 +12,7 @@
  *
  * Required defines: NZ NP NW NE NDYN NX NL NPV NY ND IDX_CLOCK IDX_DONE TOL T_MAX MAX_STEPS
  * MAX_EVENTS SZ_ARG SZ_RES SZ_IW SZ_W, the sub-function names F_INIT F_RHS F_STEP
- * F_STEP_SENS F_STEP_DH F_ZERO F_ZERO_DOT F_JUMP F_JUMP_SENS F_FINISH F_FINISH_SENS, the driver names
+ * F_STEP_SENS F_STEP_DH F_ZERO F_ZERO_DOT F_ZERO_DDOT F_JUMP F_JUMP_SENS F_FINISH F_FINISH_SENS, the driver names
  * DRIVER_MAP, DRIVER_JAC and DRIVER_STATS (the counters of one map + Jacobian run), and the
  * dense sparsity patterns SP_X SP_U SP_P SP_Y SP_D SP_DYDX SP_DYDU.
  *
@@ -288,10 +288,16 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
         if (smap_call(F_JUMP, arg, res, iw, w)) return 10;
       }
       rejected = 0;
-      arg[0] = z; arg[1] = p; res[0] = g0; res[1] = gd0;
-      if (smap_call(F_ZERO_DOT, arg, res, iw, w)) return 10;
+      arg[0] = z; arg[1] = p; res[0] = g0; res[1] = gd0; res[2] = gt;
+      if (smap_call(F_ZERO_DDOT, arg, res, iw, w)) return 10;
       if (++n_events > MAX_EVENTS) return 3;
-      continue; /* the step size is kept */
+      /* the step size is kept, but capped at half the time to the predicted peak of every
+         indicator that starts at zero and rises while curving down (g ~ ġ s + g̈ s²/2): a
+         stance or flight shorter than one step is then resolved by the sign checks */
+      for (int k = 0; k < NE; ++k)
+        if (fabs(g0[k]) <= ZERO_START && gd0[k] > 0 && gt[k] < 0 && isfinite(gt[k]))
+          h = fmin(h, 0.5 * gd0[k] / -gt[k]);
+      continue;
     }
     if (sens) {
       arg[0] = z; arg[1] = S; arg[2] = p; arg[3] = &h;

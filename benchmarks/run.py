@@ -386,17 +386,18 @@ def overhead(pt, P, runs):
     """
     x, u = np.asarray(pt["x"]), np.asarray(pt["u"])
     pv = P._pv
+    u = np.concatenate([u, np.zeros(P.nu)])  # the Functions' u: touchdown angles, then flat ground
     for c in (P._call_stride, P._call_jac, P._call_start):
         c(x, u, pv)  # the buffers now hold (x, u, p); evaluate below writes the same values
-    fns = {"evaluate(jacobian=False)": lambda: P.evaluate(x, u, jacobian=False),
+    fns = {"evaluate(jacobian=False)": lambda: P.evaluate(x, u[:P.nu], jacobian=False),
            "bare stride FunctionBuffer": P._call_stride._eval,
            "bare stride Function": lambda: P._stride(x, u, pv),
-           "evaluate(jacobian=True)": lambda: P.evaluate(x, u),
+           "evaluate(jacobian=True)": lambda: P.evaluate(x, u[:P.nu]),
            "bare stride_jac FunctionBuffer": P._call_jac._eval,
            "bare stride_jac Function": lambda: P._jac(x, u, pv),
            "start-apex check FunctionBuffer": P._call_start._eval,
            "start-apex check Function": lambda: P._start(x, u, pv),
-           "_check (input validation)": lambda: P._check(x, u)}
+           "_check (input validation)": lambda: P._check(x, u[:P.nu])}
     t = round_robin(fns, runs)
     med = {k: v["median_ms"] for k, v in t.items()}
     return {"calls": t,

@@ -175,7 +175,7 @@ def test_a_hip_lowest_point_below_the_touchdown_height_is_refused_by_erk():
     turn = [k for k, e in enumerate(hs.events) if e.kind == "turn" and e.leg == 0][0]
     z = hs.initial_vector([0.35, 0.0, 1.0, 0.0], pv)
     u = np.array([10 * DEG, 10 * DEG])
-    p = np.concatenate([u, pv])
+    p = np.concatenate([u, np.zeros(2), pv])  # touchdown angles, flat ground, parameters
     z[hs.index["rising0"]] = 0           # the back hip was descending ...
     for y, expect in ((0.1, FAULT_GRAZE), (0.35, 0)):   # ... and turns below / above l0 cos γ
         z[1] = y

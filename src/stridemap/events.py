@@ -113,7 +113,10 @@ class HybridSystem:
         self.state_names = tuple(names)
         self.index = {n: k for k, n in enumerate(names)}
         self.nz = len(names)
-        self.np = nl + model.n_param_vector
+        #: the map inputs in p: each leg's touchdown angle, then the ground height under each
+        #: leg's next touchdown (0 on flat ground); the model parameter vector follows
+        self.n_inputs = 2 * nl
+        self.np = self.n_inputs + model.n_param_vector
         ev = []
         for i in range(nl):
             ev.append(EventSpec(model.gait.event_name(i, "touchdown"), "touchdown", i))
@@ -139,8 +142,14 @@ class HybridSystem:
         modes = [self._s(Z, f"mode{i}") for i in range(nl)]
         toe = ca.vertcat(*[self._s(Z, f"toe{i}") for i in range(nl)])
         gam = [P[i] for i in range(nl)]
-        pv = P[nl:]
+        pv = P[self.n_inputs:]
         return q, qd, modes, toe, gam, pv
+
+    def _on(self, q, P, i):
+        """q relative to the ground under leg i (its height h_i = P[nl + i] taken off y = q[1]):
+        the leg's kinematics, forces and indicators see the toe on that ground."""
+        h = P[self.model.nlegs + i]
+        return ca.vertcat(q[0], q[1] - h, q[2:]) if q.numel() > 2 else ca.vertcat(q[0], q[1] - h)
 
     @staticmethod
     def _all_lifted(modes):
@@ -187,7 +196,8 @@ class HybridSystem:
         done = self._s(Z, "done")
         live = 1 - done
         contact = [md == 1 for md in modes]
-        qdd = model.accelerations(q, qd, toe, contact, model.passive_vector(pv) if self.passive else pv)
+        qdd = model.accelerations(q, qd, toe, contact, model.passive_vector(pv) if self.passive else pv,
+                                  ground=[P[nl + i] for i in range(nl)])
         ode = ca.SX.zeros(self.nz)
         ode[0:nq] = live * qd
         ode[nq:2 * nq] = live * qdd
@@ -199,10 +209,10 @@ class HybridSystem:
         for e in self.events:
             i = e.leg
             if e.kind == "touchdown":
-                g = model.touchdown_indicator(i, q, pv, gam[i])
+                g = model.touchdown_indicator(i, self._on(q, P, i), pv, gam[i])
                 zero.append(ca.if_else(ca.logic_and(modes[i] == 0, done == 0), g, one))
             elif e.kind == "liftoff":
-                g = model.liftoff_indicator(i, q, toe, pv)
+                g = model.liftoff_indicator(i, self._on(q, P, i), toe, pv)
                 on = ca.logic_and(modes[i] == 1, done == 0)
                 if self.turning_points:  # armed at the leg's maximum compression
                     on = ca.logic_and(on, self._s(Z, f"rising{i}") == 0)
@@ -212,17 +222,17 @@ class HybridSystem:
                 # compression in stance (the sign changes of ẏ_hip and of l̇)
                 vy = self._hip_vy[i](q, qd, pv)
                 up = self._s(Z, f"rising{i}") == 1
-                l_dot = model.leg(i, q, qd, toe, pv)[2]
+                l_dot = model.leg(i, self._on(q, P, i), qd, toe, pv)[2]
                 flight = ca.if_else(up, vy, -vy)
                 stance = ca.if_else(up, -l_dot, one)
                 zero.append(ca.if_else(done == 0, ca.if_else(modes[i] == 1, stance, flight), one))
             elif e.kind == "apex":
                 zero.append(ca.if_else(ca.logic_and(all_off, done == 0), qd[1], one))
             elif e.kind == "ground":
-                zero.append(ca.if_else(done == 0, model.hip(i, q, pv)[1], one))
+                zero.append(ca.if_else(done == 0, model.hip(i, self._on(q, P, i), pv)[1], one))
             elif e.kind == "retouch":
                 g_lo = self._s(Z, f"gamma_lo{i}")
-                g = model.hip(i, q, pv)[1] - l0 * ca.cos(g_lo)
+                g = model.hip(i, self._on(q, P, i), pv)[1] - l0 * ca.cos(g_lo)
                 zero.append(ca.if_else(ca.logic_and(modes[i] == 2, done == 0), g, one))
             else:  # pitch
                 zero.append(ca.if_else(done == 0, ca.cos(q[model.pitch_index]), one))
@@ -232,8 +242,8 @@ class HybridSystem:
         self._rhs = ca.Function("rhs", [Z, P], [ode])
         self._td_dot, self._lo_dot = [], []
         for i in range(nl):
-            g_td = model.touchdown_indicator(i, q, pv, gam[i])
-            g_lo = model.liftoff_indicator(i, q, toe, pv)
+            g_td = model.touchdown_indicator(i, self._on(q, P, i), pv, gam[i])
+            g_lo = model.liftoff_indicator(i, self._on(q, P, i), toe, pv)
             self._td_dot.append(ca.Function(f"td_dot{i}", [Z, P], [g_td, ca.jtimes(g_td, Z, ode)]))
             self._lo_dot.append(ca.Function(f"lo_dot{i}", [Z, P], [g_lo, ca.jtimes(g_lo, Z, ode)]))
 
@@ -262,7 +272,7 @@ class HybridSystem:
     def _liftoff(self, Z, P, i):
         q, qd, modes, toe, gam, pv = self._parts(Z, P)
         new = ca.SX(Z)
-        _, g_now, _, _ = self.model.leg(i, q, qd, toe, pv)
+        _, g_now, _, _ = self.model.leg(i, self._on(q, P, i), qd, toe, pv)
         new[self.index[f"mode{i}"]] = 2
         new[self.index[f"t_lo{i}"]] = self._s(Z, "clock")
         new[self.index[f"gamma_lo{i}"]] = g_now
@@ -319,8 +329,8 @@ class HybridSystem:
         up = Z[flag] == 1
         new[flag] = ca.if_else(modes[i] == 1, 0, 1 - Z[flag])
         lowest = ca.logic_and(modes[i] != 1, 1 - up)
-        g_td = self.model.touchdown_indicator(i, q, pv, gam[i])
-        g_rt = self.model.hip(i, q, pv)[1] - self.model.param(pv, "l0") * ca.cos(self._s(Z, f"gamma_lo{i}"))
+        g_td = self.model.touchdown_indicator(i, self._on(q, P, i), pv, gam[i])
+        g_rt = self.model.hip(i, self._on(q, P, i), pv)[1] - self.model.param(pv, "l0") * ca.cos(self._s(Z, f"gamma_lo{i}"))
         graze = ca.logic_and(lowest, ca.logic_and(modes[i] == 0, g_td < 0))
         retouch = ca.logic_and(lowest, ca.logic_and(modes[i] == 2, g_rt < 0))
         fault = ca.if_else(graze, FAULT_GRAZE, ca.if_else(retouch, FAULT_RETOUCH + i, self._s(Z, "fault")))
@@ -337,7 +347,7 @@ class HybridSystem:
             q, qd, modes, toe, _, pv = self._parts(new, P)
             tension = 0
             for j in range(self.model.nlegs):
-                l_dot = self.model.leg(j, q, qd, toe, pv)[2]
+                l_dot = self.model.leg(j, self._on(q, P, j), qd, toe, pv)[2]
                 fresh = ca.logic_and(modes[j] == 1, self._parts(Z, P)[2][j] == 0)
                 tension = ca.logic_or(tension, ca.logic_and(fresh, l_dot > 0))
             new[self.index["done"]] = ca.if_else(tension, 1, done)

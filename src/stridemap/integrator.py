@@ -154,10 +154,10 @@ def _sub_functions(prefix, hs, outputs, init):
     # the driver stops at `done`, so the right-hand side is built with done = 0 (no freezing)
     ode = ca.substitute(hs.dae["ode"], hs.dae["x"][hs.index["done"]], 0)
     f = ca.Function("f", [hs.dae["x"], hs.dae["p"]], [ode])
-    # P_w = dp/dw with p = (u, pv) and w = (x, u)
-    nx, nl = nw - hs.model.nlegs, hs.model.nlegs
+    # P_w = dp/dw with p = (u, pv), u the map inputs, and w = (x, the first n_dir inputs)
+    nx = len(hs.model.state_names)
     Pw = ca.DM(np_, nw)
-    for i in range(nl):
+    for i in range(nw - nx):
         Pw[i, nx + i] = 1
     fp = ca.jacobian(ode, hs.dae["p"])
     V = ca.SX.sym("V", nz, nw)
@@ -217,13 +217,16 @@ def _sub_functions(prefix, hs, outputs, init):
     return fns
 
 
-def _init_function(prefix, hs):
-    """(x, u, pv) -> (z0, p, S0 = ∂z0/∂w): the hybrid state at the start apex."""
+def _init_function(prefix, hs, n_dir):
+    """(x, u, pv) -> (z0, p, S0 = ∂z0/∂w): the hybrid state at the start apex.
+
+    u holds all map inputs (``hs.n_inputs``: touchdown angles, ground heights); the
+    sensitivities are taken along w = (x, u[:n_dir])."""
     model = hs.model
-    nx, nl = len(model.state_names), model.nlegs
-    x, u, pv = ca.SX.sym("x", nx), ca.SX.sym("u", nl), ca.SX.sym("pv", model.n_param_vector)
-    z0 = ca.vertcat(*hs.initial_state([x[i] for i in range(nx)]))
-    S0 = ca.densify(ca.jacobian(z0, ca.vertcat(x, u)))
+    nx = len(model.state_names)
+    x, u, pv = ca.SX.sym("x", nx), ca.SX.sym("u", hs.n_inputs), ca.SX.sym("pv", model.n_param_vector)
+    z0 = ca.vertcat(*hs.initial_state([x[i] for i in range(nx)], pv))
+    S0 = ca.densify(ca.jacobian(z0, ca.vertcat(x, u[:n_dir])))
     return ca.Function(f"{prefix}_init", [x, u, pv], [z0, ca.vertcat(u, pv), S0])
 
 
@@ -233,24 +236,27 @@ def _dense_sparsity(m, n):
     return "{" + ", ".join(str(v) for v in [m, n, *colind, *rows]) + "}"
 
 
-def compile_stride(names, hs, outputs, tol: float, t_max: float):
+def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | None = None):
     """Compile the DOP853 stride drivers of ``hs``; returns ``(stride, stride_jac, stats)`` Functions.
 
     ``names`` are the two Function names, ``outputs(zf, z0, pv) -> (Y, D, ∂Y/∂zf, ∂Y/∂z0)`` maps
     the final hybrid state to the stride outputs (see :mod:`stridemap.returnmap`). The
     Functions have the signature of the interpreted ones: ``stride(x, u, p) -> (Y, D)`` and
     ``stride_jac(x, u, p) -> (Y, D, dY/dx, dY/du)``; ``stats(x, u, p)`` runs ``stride_jac`` and
-    returns its counters (see :data:`STATS`). Raises ``RuntimeError`` without a C compiler.
+    returns its counters (see :data:`STATS`). ``u`` holds all ``hs.n_inputs`` map inputs;
+    dY/du has the columns of the first ``n_dir`` of them (default: the touchdown angles).
+    Raises ``RuntimeError`` without a C compiler.
     """
     model = hs.model
+    n_dir = model.nlegs if n_dir is None else n_dir
     key = f"{names[0]}_{tol!r}_{t_max!r}".encode()
     prefix = "smi_" + hashlib.sha256(key).hexdigest()[:10]
-    init = _init_function(prefix, hs)
+    init = _init_function(prefix, hs, n_dir)
     subs = _sub_functions(prefix, hs, outputs, init)
     fs = list(subs.values())
     for f in fs:  # the driver reads every output as a dense array
         assert all(f.nnz_out(i) == f.numel_out(i) for i in range(f.n_out())), f.name()
-    nx, nl = len(model.state_names), model.nlegs
+    nx, nl = len(model.state_names), n_dir
     ny, nd = outputs.size1_out(0), outputs.size1_out(1)
     defs = {
         "NZ": hs.nz, "NP": hs.np, "NW": nx + nl, "NE": subs["zero"].size1_out(0), "NDYN": 2 * model.nq,
@@ -261,7 +267,7 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float):
         "SZ_ARG": max(8, *(f.sz_arg() for f in fs)), "SZ_RES": max(8, *(f.sz_res() for f in fs)),
         "SZ_IW": max(1, *(f.sz_iw() for f in fs)), "SZ_W": max(1, *(f.sz_w() for f in fs)),
         "DRIVER_MAP": names[0], "DRIVER_JAC": names[1], "DRIVER_STATS": names[0] + "_stats",
-        "SP_X": _dense_sparsity(nx, 1), "SP_U": _dense_sparsity(nl, 1),
+        "SP_X": _dense_sparsity(nx, 1), "SP_U": _dense_sparsity(hs.n_inputs, 1),
         "SP_P": _dense_sparsity(model.n_param_vector, 1), "SP_Y": _dense_sparsity(ny, 1),
         "SP_D": _dense_sparsity(nd, 1), "SP_DYDX": _dense_sparsity(ny, nx), "SP_DYDU": _dense_sparsity(ny, nl),
     }

@@ -119,20 +119,38 @@ class Model:
             raise ValueError(f"model {self.name!r} has no phase {phase!r} in {coords!r} coordinates; "
                              f"valid: {', '.join(valid)}") from None
 
-    def accelerations(self, q, qd, toe, contact, pv, *, additive=None):
-        """q̈ of the phase selected by the symbolic 0/1 ``contact`` flags (Eq. 3.14)."""
+    def accelerations(self, q, qd, toe, contact, pv, *, additive=None, ground=None):
+        """q̈ of the phase selected by the symbolic 0/1 ``contact`` flags (Eq. 3.14).
+
+        ``ground``: the height of the ground under each leg's toe [m] (default 0). A stance leg
+        sees the body at y − h_i, since its force depends only on the hip relative to the toe
+        and gravity is uniform; with several legs this needs :attr:`additive_legs` (each leg's
+        force from its own single-stance phase); otherwise ``ground`` is not used.
+        """
         p, tau = self.split_param_vector(pv)
+
+        def on(i):  # q seen from the ground under leg i
+            if ground is None:
+                return q
+            return ca.vertcat(q[0], q[1] - ground[i], q[2:]) if q.numel() > 2 else ca.vertcat(q[0], q[1] - ground[i])
+
+        def qdd(pattern, qq):
+            return self.phase_function(self.gait.phase_of(pattern))(qq, qd, toe, p, tau)["qdd"]
+
         if self.additive_legs if additive is None else additive:
-            qdd = lambda pattern: self.phase_function(self.gait.phase_of(pattern))(q, qd, toe, p, tau)["qdd"]
-            flight = qdd((0,) * self.nlegs)
+            flight = qdd((0,) * self.nlegs, q)
             out = flight
             for i in range(self.nlegs):
-                single = qdd(tuple(int(j == i) for j in range(self.nlegs)))
+                single = qdd(tuple(int(j == i) for j in range(self.nlegs)), on(i))
                 out = out + ca.if_else(contact[i], single - flight, ca.SX.zeros(flight.shape))
             return out
+        # a phase with one leg in contact sees the body over that leg's ground; phases with
+        # several legs in contact: flat ground only (ReturnMap refuses ground heights then,
+        # see supports_terrain)
         out = None
         for pattern, phase in sorted(self.gait.phases.items()):
-            qdd = self.phase_function(phase)(q, qd, toe, p, tau)["qdd"]
+            qq = on(pattern.index(1)) if sum(pattern) == 1 else q
+            qdd = self.phase_function(phase)(qq, qd, toe, p, tau)["qdd"]
             if out is None:
                 out = qdd
                 continue
@@ -141,6 +159,16 @@ class Model:
                 cond = ca.logic_and(cond, c == flag)
             out = ca.if_else(cond, qdd, out)
         return out
+
+    @property
+    def supports_terrain(self) -> bool:
+        """Whether each leg may stand on its own ground height (one leg, or additive leg forces)."""
+        return self.nlegs == 1 or self.additive_legs
+
+    def check_terrain(self):
+        if not self.supports_terrain:
+            raise ValueError(f"model {self.name!r}: per-leg ground heights need one leg or additive leg "
+                             f"forces (Model.additive_legs); this model's phases couple its legs")
 
     def energy(self, q, qd, toe, contact_pattern, pv):
         """Total energy in the phase of a fixed (numeric) contact pattern."""

@@ -70,6 +70,9 @@ class Stride:
     energy_start, energy_end [J]; energy_drift: (E_end − E_start)/E_start.
     A, B: ∂P/∂x, ∂P/∂u (Eq. 4.8) when requested; dliftoff_dx, dliftoff_du likewise;
     dtimes_dx/du: Jacobians of [x_advance, stride_time] rows.
+    ground: the ground height under each leg's touchdown [m] when given (None: flat, 0).
+    B_ground: ∂P/∂h, the exact columns of the ground heights, when ``ground`` was given with
+    ``jacobian=True``.
     """
 
     model: str
@@ -92,6 +95,8 @@ class Stride:
     dliftoff_du: np.ndarray | None = None
     dtimes_dx: np.ndarray | None = field(default=None, repr=False)
     dtimes_du: np.ndarray | None = field(default=None, repr=False)
+    ground: np.ndarray | None = None
+    B_ground: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -194,13 +199,35 @@ def _outputs_function(hs):
     return outputs, efun_sx
 
 
+def _erk_jacobian(name, hs, outputs, tol, t_max, n_dir):
+    """``name(x, u, p) -> (Y, D, dY/dx, dY/du)``: erk with forward sensitivities along
+    w = (x, u[:n_dir]) in one pass (the integrator's ``nfwd`` option), mapped to dY/dx, dY/du
+    by the chain rule."""
+    model = hs.model
+    nx = len(model.state_names)
+    x, u = ca.MX.sym("x", nx), ca.MX.sym("u", hs.n_inputs)
+    pv = ca.MX.sym("p", model.n_param_vector)
+    z0 = ca.vertcat(*hs.initial_state([x[i] for i in range(nx)], pv))
+    p = ca.vertcat(u, pv)
+    w = ca.vertcat(x, u)
+    dz0 = ca.DM(ca.evalf(ca.densify(ca.jacobian(z0, w))))[:, :nx + n_dir]
+    dp = ca.DM(ca.evalf(ca.densify(ca.jacobian(p, w))))[:, :nx + n_dir]
+    Fs = _integrator("stride_ode_fwd", hs, tol, t_max, nfwd=nx + n_dir)
+    xf = Fs(x0=ca.horzcat(z0, dz0), p=ca.horzcat(p, dp))["xf"]
+    Yj, Dj, dYdzf, dYdz0 = outputs(xf[:, 0], z0, pv)
+    J = ca.mtimes(dYdzf, xf[:, 1:]) + ca.mtimes(dYdz0, dz0)
+    return ca.Function(name, [x, u, pv], [Yj, Dj, ca.densify(J[:, :nx]), ca.densify(J[:, nx:])],
+                       ["x", "u", "p"], ["Y", "D", "dYdx", "dYdu"])
+
+
 @lru_cache(maxsize=None)
 def _functions(model_name: str, tol: float, t_max: float, passive: bool = False):
     """Build (once per process) the interpreted stride Functions of a model (CasADi ``erk``).
 
     ``stride(x, u, p) -> (Y, D)`` integrates once; ``stride_jac`` integrates the nominal
-    trajectory and its forward sensitivities along the 4 + 2 directions of (x, u) in one
-    pass (the integrator's ``nfwd`` option) and maps them to dY/dx, dY/du by the chain rule.
+    trajectory and its forward sensitivities along the directions of (x, γ_td) in one
+    pass. u holds every map input: the touchdown angles, then the ground height under each
+    leg (0 on flat ground); ``_terrain_jacobian`` differentiates along the heights too.
     ``passive`` builds the right-hand side with b = τ = 0 substituted (Section 3.4).
     The hybrid system has turning-point events (``HybridSystem(turning_points=True)``):
     erk detects a crossing only from a sign change at its step ends, so every indicator
@@ -214,7 +241,7 @@ def _functions(model_name: str, tol: float, t_max: float, passive: bool = False)
     nx, nl = lay.nx, lay.nl
     nq = model.nq
     x = ca.MX.sym("x", nx)
-    u = ca.MX.sym("u", nl)
+    u = ca.MX.sym("u", hs.n_inputs)
     pv = ca.MX.sym("p", model.n_param_vector)
     z0 = ca.vertcat(*hs.initial_state([x[i] for i in range(nx)], pv))
     p = ca.vertcat(u, pv)
@@ -224,22 +251,12 @@ def _functions(model_name: str, tol: float, t_max: float, passive: bool = False)
     F = _integrator("stride_ode", hs, tol, t_max)
     Y, D, _, _ = outputs(F(x0=z0, p=p)["xf"], z0, pv)
     stride = ca.Function(f"{model_name}_stride{tag}", [x, u, pv], [Y, D], ["x", "u", "p"], ["Y", "D"])
-    # one pass: nominal + forward sensitivities seeded with d(z0, p)/d(x, u)
-    w = ca.vertcat(x, u)
-    nw = nx + nl
-    dz0 = ca.DM(ca.evalf(ca.densify(ca.jacobian(z0, w))))
-    dp = ca.DM(ca.evalf(ca.densify(ca.jacobian(p, w))))
-    Fs = _integrator("stride_ode_fwd", hs, tol, t_max, nfwd=nw)
-    xf = Fs(x0=ca.horzcat(z0, dz0), p=ca.horzcat(p, dp))["xf"]
-    Yj, Dj, dYdzf, dYdz0 = outputs(xf[:, 0], z0, pv)
-    J = ca.mtimes(dYdzf, xf[:, 1:]) + ca.mtimes(dYdz0, dz0)
-    jac = ca.Function(f"{model_name}_stride_jac{tag}", [x, u, pv],
-                      [Yj, Dj, ca.densify(J[:, :nx]), ca.densify(J[:, nx:])],
-                      ["x", "u", "p"], ["Y", "D", "dYdx", "dYdu"])
-    # start-apex checks: touchdown indicators and hip heights
-    us = ca.SX.sym("u", nl)
-    checks = [model.touchdown_indicator(i, qs, ps, us[i]) for i in range(nl)]
-    checks += [model.hip(i, qs, ps)[1] for i in range(nl)]
+    jac = _erk_jacobian(f"{model_name}_stride_jac{tag}", hs, outputs, tol, t_max, nl)
+    # start-apex checks: touchdown indicators and hip heights, over the ground under each leg
+    us = ca.SX.sym("u", hs.n_inputs)
+    on = [ca.vertcat(qs[0], qs[1] - us[nl + i], qs[2:]) for i in range(nl)]
+    checks = [model.touchdown_indicator(i, on[i], ps, us[i]) for i in range(nl)]
+    checks += [model.hip(i, on[i], ps)[1] for i in range(nl)]
     start_q = ca.Function("start_q", [qs, us, ps], [ca.vertcat(*checks)])
     start = ca.Function(f"{model_name}_start", [x, u, pv], [start_q(z0[0:nq], u, pv)])
     return hs, lay, stride, jac, start, efun_sx, outputs
@@ -252,14 +269,32 @@ def _probe_integrator(model_name: str, tol: float, t_max: float, passive: bool =
 
 
 @lru_cache(maxsize=None)
+def _compiled_hybrid(model_name: str, passive: bool):
+    """The hybrid system and outputs of the compiled driver, which checks in-step crossings
+    itself (cubic Hermite, post-event step cap): no turning-point events."""
+    hs = HybridSystem(get_model(model_name), passive=passive)
+    return hs, _outputs_function(hs)[0]
+
+
+@lru_cache(maxsize=None)
 def _compiled_functions(model_name: str, tol: float, t_max: float, passive: bool = False):
     """The stride Functions compiled to C: the DOP853 driver of :mod:`stridemap.integrator`."""
     _, _, stride, jac, _, _, _ = _functions(model_name, tol, t_max, passive)
-    # the driver checks in-step crossings itself (cubic Hermite, post-event step cap): no
-    # turning-point events
-    hs = HybridSystem(get_model(model_name), passive=passive)
-    outputs, _ = _outputs_function(hs)
+    hs, outputs = _compiled_hybrid(model_name, passive)
     return _dop853.compile_stride((stride.name(), jac.name()), hs, outputs, tol, t_max)
+
+
+@lru_cache(maxsize=None)
+def _terrain_jacobian(model_name: str, tol: float, t_max: float, passive: bool, compiled: bool):
+    """``stride_jac`` along (x, γ_td, h): with the columns ∂Y/∂h of the ground heights (built
+    on first use, compiled or interpreted)."""
+    hs, _, stride, jac, _, _, outputs = _functions(model_name, tol, t_max, passive)
+    n_dir = hs.n_inputs
+    if compiled:
+        hs_c, outputs_c = _compiled_hybrid(model_name, passive)
+        return _dop853.compile_stride((stride.name() + "_terrain", jac.name() + "_terrain"), hs_c, outputs_c,
+                                      tol, t_max, n_dir=n_dir)[1]
+    return _erk_jacobian(jac.name() + "_terrain", hs, outputs, tol, t_max, n_dir)
 
 
 class _Call:
@@ -374,7 +409,25 @@ class ReturnMap:
     def nu(self) -> int:
         return self.layout.nl
 
-    def _check(self, x, u):
+    def _ground(self, ground):
+        """The ground height under each leg [m] (zeros for flat ground), validated."""
+        nl = self.nu
+        if ground is None:
+            return np.zeros(nl)
+        g = np.asarray(ground, dtype=float).reshape(-1)
+        if g.size != nl:
+            raise ValueError(f"ground needs one height per leg ({nl}: {', '.join(self._leg(i) or 'leg' for i in range(nl))}), "
+                             f"got {g.size}")
+        l0 = self.params.l0
+        for i, h in enumerate(g):
+            if not (math.isfinite(h) and abs(h) < l0):
+                raise ValueError(f"ground height under the {self._leg(i)}leg must be finite and within "
+                                 f"(-l0, l0) = (-{l0}, {l0}) m, got {h}")
+        if g.any():
+            self.model.check_terrain()
+        return g
+
+    def _check(self, x, u, ground=None):
         names = self.model.state_names
         x = np.asarray(x, dtype=float).reshape(-1)
         u = np.asarray(u, dtype=float).reshape(-1)
@@ -397,7 +450,7 @@ class ReturnMap:
         k = self._theta_index
         if k is not None and abs(x[k]) >= math.pi / 2:
             raise ValueError(f"pitch angle theta must be within (-pi/2, pi/2) rad, got {x[k]}")
-        chk = self._call_start(x, u, self._pv)[0]
+        chk = self._call_start(x, np.concatenate([u, self._ground(ground)]), self._pv)[0]
         if (chk > 0).all():
             return x, u
         nl = self.nu
@@ -409,7 +462,7 @@ class ReturnMap:
             if chk[i] <= 0:
                 raise ToeStubError(
                     f"toe stub: the {self._leg(i)}hip starts {abs(chk[i]):.4g} m below its touchdown height "
-                    f"l0 cos(gamma_td) at the apex; raise the apex height or increase "
+                    f"(l0 cos(gamma_td) above the ground under it) at the apex; raise the apex height or increase "
                     f"|{self.model.input_names[i]}|", time=0.0)
         return x, u
 
@@ -422,14 +475,25 @@ class ReturnMap:
         """P(x, u): the next apex state (NumPy array)."""
         return self.evaluate(x, u, jacobian=False).next
 
-    def evaluate(self, x, u, *, jacobian: bool = True) -> Stride:
-        """Evaluate one stride; with ``jacobian`` also A, B and the lift-off Jacobians."""
-        x, u = self._check(x, u)
+    def evaluate(self, x, u, *, jacobian: bool = True, ground=None) -> Stride:
+        """Evaluate one stride; with ``jacobian`` also A, B and the lift-off Jacobians.
+
+        ``ground``: the height h_i [m] of the ground under each leg's next touchdown (default:
+        flat ground at 0, which gives exactly the map without it). A leg touches down when its
+        hip is l0 cos γ_td above its ground, and its toe stays there in stance. With
+        ``jacobian`` the stride then also carries ``B_ground`` = ∂P/∂h (exact, like B).
+        """
+        x, u = self._check(x, u, ground)
+        h = self._ground(ground)
+        uh = np.concatenate([u, h])
         self.n_evaluations += 1
-        if jacobian:
-            Y, D, Jx, Ju = self._call_jac(x, u, self._pv)
+        if jacobian and ground is not None:
+            Y, D, Jx, Jw = self._terrain_call()(x, uh, self._pv)
+            Ju, Jh = Jw[:, :self.nu], Jw[:, self.nu:]
+        elif jacobian:
+            Y, D, Jx, Ju = self._call_jac(x, uh, self._pv)
         else:
-            Y, D = self._call_stride(x, u, self._pv)
+            Y, D = self._call_stride(x, uh, self._pv)
         lay = self.layout
         events = self._events(Y)
         self._diagnose(Y, D, events)
@@ -442,12 +506,24 @@ class ReturnMap:
         if jacobian:
             kw = dict(A=Jx[lay.next], B=Ju[lay.next], dliftoff_dx=Jx[lay.liftoff], dliftoff_du=Ju[lay.liftoff],
                       dtimes_dx=Jx[[lay.x_advance, lay.stride_time]], dtimes_du=Ju[[lay.x_advance, lay.stride_time]])
+            if ground is not None:
+                kw["B_ground"] = Jh[lay.next]
+        if ground is not None:
+            kw["ground"] = h
         return Stride(
             model=self.model.name, state=x, touchdown=u, next=Y[lay.next].copy(),
             liftoff=Y[lay.liftoff].copy(), x_advance=float(Y[lay.x_advance]),
             stride_time=float(Y[lay.stride_time]), event_times=dict(events), sequence=seq,
             label=label, phases=phases,
             energy_start=float(E0), energy_end=float(E1), energy_drift=float((E1 - E0) / E0), **kw)
+
+    def _terrain_call(self):
+        """The Jacobian call along (x, γ_td, h), built on first use."""
+        call = getattr(self, "_call_terrain", None)
+        if call is None:
+            f = _terrain_jacobian(self.model.name, self.tol, self.t_max, self.passive, self.compiled)
+            call = self._call_terrain = _Call(f, 2)
+        return call
 
     def _sequence_info(self, seq):
         """(label, phases) of a realised event sequence, memoised (a gait has few sequences)."""
@@ -521,11 +597,11 @@ class ReturnMap:
         """
         x, u = self._check(x, u)
         if self._stats is not None:
-            vals = np.asarray(self._stats(x, u, self._pv)).ravel()
+            vals = np.asarray(self._stats(x, np.concatenate([u, self._ground(None)]), self._pv)).ravel()
             return {"method": "dop853", **{k: int(v) for k, v in zip(_dop853.STATS, vals)}}
         F = _probe_integrator(self.model.name, self.tol, self.t_max, self.passive)
         with _quiet_casadi_event_warning():
-            F(x0=self.hybrid.initial_vector(x, self._pv), p=np.concatenate([u, self._pv]))
+            F(x0=self.hybrid.initial_vector(x, self._pv), p=np.concatenate([u, self._ground(None), self._pv]))
         st = F.stats()
         return {"method": "erk", "steps": int(st["n_steps"]), "rejected": int(st["n_reject"]),
                 "events": int(st["n_events"]), "rhs_evaluations": int(st["n_rhs"])}
@@ -547,21 +623,23 @@ class ReturnMap:
         return np.array(out)
 
     # -- dense output ------------------------------------------------------------------------
-    def trajectory(self, x, u, n: int = 400) -> Trajectory:
+    def trajectory(self, x, u, n: int = 400, *, ground=None) -> Trajectory:
         """States, leg lengths, angles and contacts sampled over one stride (for plots)."""
         if not (isinstance(n, (int, np.integer)) and 2 <= n <= 100000):
             raise ValueError(f"trajectory needs 2 <= n <= 100000 samples, got {n!r}")
-        stride = self.evaluate(x, u, jacobian=False)
+        stride = self.evaluate(x, u, jacobian=False, ground=ground)
         x, u = stride.state, stride.touchdown
         hs, model = self.hybrid, self.model
         grid = list(np.linspace(0.0, stride.stride_time, int(n)))
         F = _integrator("stride_dense", hs, self.tol, grid)
-        Zs = np.asarray(F(x0=hs.initial_vector(x, self._pv), p=np.concatenate([u, self._pv]))["xf"])
+        Zs = np.asarray(F(x0=hs.initial_vector(x, self._pv),
+                          p=np.concatenate([u, self._ground(ground), self._pv]))["xf"])
         nq, nl = model.nq, model.nlegs
         z = ca.SX.sym("z", hs.nz)
         pv = ca.SX.sym("p", model.n_param_vector)
         toe = ca.vertcat(*[z[hs.index[f"toe{i}"]] for i in range(nl)])
-        legs = [model.leg(i, z[0:nq], z[nq:2 * nq], toe, pv) for i in range(nl)]
+        h = self._ground(ground)
+        legs = [model.leg(i, ca.vertcat(z[0], z[1] - h[i], z[2:nq]), z[nq:2 * nq], toe, pv) for i in range(nl)]
         kin = ca.Function("kin", [z, pv], [ca.vertcat(*[lg[0] for lg in legs]),
                                             ca.vertcat(*[lg[1] for lg in legs])])
         L, G = kin.map(Zs.shape[1])(Zs, self._pv)

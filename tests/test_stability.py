@@ -38,3 +38,37 @@ def test_no_energy_eigenvalue_removed_when_none_is_near_one():
     """Review finding: an unstable eigenvalue must never be dropped as 'the energy one'."""
     rep = analyse(np.diag([2.0, 0.5]), grad_energy=np.array([1.0, 0.0]))
     assert rep.unit_index is None and rep.spectral_radius == pytest.approx(2.0) and not rep.stable
+
+
+@pytest.mark.parametrize("rho,expected", [
+    (1 - 1e-12, "marginal"), (1 + 1e-12, "marginal"), (1.0, "marginal"),
+    (1 - 1e-6, "stable"), (1 + 1e-6, "unstable"), (0.0, "stable"),
+])
+def test_verdict_near_the_unit_circle_is_not_decided_by_rounding(rho, expected):
+    """Issue 10: a radius within MARGINAL_TOL of 1 is marginal, not stable or unstable."""
+    from stridemap.stability import MARGINAL_TOL
+    assert MARGINAL_TOL == 1e-9
+    # a conservative 3x3 map: energy eigenvalue 1 (left eigenvector e_0), a rotation of radius rho
+    c, s = rho * np.cos(0.7), rho * np.sin(0.7)
+    A = np.array([[1.0, 0.0, 0.0], [0.2, c, -s], [0.1, s, c]])
+    rep = analyse(A, grad_energy=np.array([1.0, 0.0, 0.0]))
+    assert rep.unit_index is not None and rep.spectral_radius == pytest.approx(rho, abs=1e-14)
+    assert rep.verdict == expected and rep.stable is (expected == "stable")
+    # and without conservation, a real eigenvalue of modulus rho (sign -: the flip side of the circle)
+    rep2 = analyse(np.diag([-rho, 0.3]), conservative=False)
+    assert rep2.verdict == expected and rep2.stable is (expected == "stable")
+
+
+def test_report_rejects_a_verdict_that_contradicts_its_radius():
+    from stridemap.stability import StabilityReport
+    z = np.array([0.5 + 0j])
+    with pytest.raises(ValueError, match="verdict"):
+        StabilityReport(z, None, None, z, 0.5, "unstable")
+    from stridemap.stability import verdict
+    with pytest.raises(ValueError, match="spectral_radius"):
+        verdict(float("nan"))
+
+
+def test_verdict_of_a_family_member_matches_stable(scout2):
+    fp = symmetric(scout2, 0.35, 1.0, 90 * DEG)
+    assert fp.stability.verdict == "unstable" and fp.stability.stable is False

@@ -5,6 +5,23 @@ flag ends in ``-deg``; JSON output is SI and radians throughout. Bad input is on
 line on stderr and exit status 2; a stride or solve that fails is exit status 1
 (``--json`` then also prints ``{"converged": false, "error": ...}``).
 
+Pipes and signals, for every command:
+
+* stdout closed by its reader (``stridemap ... | head -n 0``): the command ends
+  quietly with exit status 141 (128 + SIGPIPE, what the shell reports for a
+  program killed by SIGPIPE, so ``set -o pipefail`` sees it); any other error
+  writing stdout (e.g. a full disk) is one line on stderr and exit status 1.
+* Ctrl-C (SIGINT): one line on stderr and exit status 130 (128 + SIGINT). With
+  ``--json`` stdout still gets valid JSON: ``{"converged": false,
+  "interrupted": true, ...}`` for ``map`` and ``solve``, and for ``family`` the
+  points completed so far with ``"interrupted": true``.
+* ``family --csv FILE`` writes to a hidden temporary file next to FILE and renames
+  it over FILE only when the family is complete (:mod:`stridemap.atomic`): a run
+  that fails leaves an existing FILE untouched; an interrupted one also leaves
+  FILE untouched and writes the rows of the points completed so far (header,
+  whole rows) to ``<stem>.partial.csv`` next to it (``family.csv`` →
+  ``family.partial.csv``), which the one-line message names.
+
 Example
 -------
 >>> from stridemap.cli import main
@@ -15,19 +32,29 @@ slip neutral fixed point: converged ...
 from __future__ import annotations
 
 import argparse
+import contextlib
 import csv
+import io
 import json
 import math
+import os
+import signal
 import sys
+import threading
 import time
 import tomllib
 
 import numpy as np
 
-from .errors import NoConvergenceError, StrideError
+from .errors import NoConvergenceError, StrideError, is_interrupt
 from .model import get_model
 
-__all__ = ["main"]
+__all__ = ["main", "EXIT_INTERRUPTED", "EXIT_BROKEN_PIPE"]
+
+#: Exit status after Ctrl-C (128 + SIGINT).
+EXIT_INTERRUPTED = 128 + signal.SIGINT
+#: Exit status when the reader of stdout went away (128 + SIGPIPE).
+EXIT_BROKEN_PIPE = 128 + signal.SIGPIPE
 
 MAP_EXAMPLE = """example:
   stridemap map scout2 --state 0.36,0.01,2.2,1.9 --touchdown-deg 22 17 --json
@@ -44,6 +71,65 @@ FAMILY_EXAMPLE = """example:
 
 class UsageError(Exception):
     """Bad command-line input (exit status 2)."""
+
+
+class _OutputError(Exception):
+    """Writing stdout failed; ``error`` is the OSError (BrokenPipeError: the reader left)."""
+
+    def __init__(self, error: OSError):
+        super().__init__(str(error))
+        self.error = error
+
+
+def _print(text: str = "") -> None:
+    """print() to stdout; an OSError becomes an _OutputError (handled once, in main)."""
+    try:
+        print(text)
+    except OSError as exc:
+        raise _OutputError(exc) from None
+
+
+def _flush_stdout() -> None:
+    try:
+        if sys.stdout is not None:
+            sys.stdout.flush()
+    except OSError as exc:
+        raise _OutputError(exc) from None
+
+
+def _err(text: str) -> None:
+    """One line on stderr; a stderr nobody reads is not an error."""
+    try:
+        print(text, file=sys.stderr, flush=True)
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
+def _stdout_to_devnull() -> None:
+    """Point the stdout file descriptor at /dev/null, so that the interpreter's own flush of
+    what is still buffered (at exit) cannot fail again (the Python docs' SIGPIPE recipe)."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):
+        return                  # not a real file (e.g. captured in-process): nothing at exit
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, fd)
+    finally:
+        os.close(devnull)
+
+
+@contextlib.contextmanager
+def _sigint_ignored():
+    """Ignore a second Ctrl-C while the partial results of the first are written."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -129,7 +215,7 @@ def _fp_json(model, fp, wall=None):
         "event_times": fp.stride.event_times,
         "eigenvalues": [[float(z.real), float(z.imag)] for z in st.eigenvalues],
         "eigenvalues_energy_level": [[float(z.real), float(z.imag)] for z in st.eigenvalues_energy_level],
-        "spectral_radius": st.spectral_radius, "stable": st.stable,
+        "spectral_radius": st.spectral_radius, "stable": st.stable, "verdict": st.verdict,
         "A": _lst(fp.stride.A), "B": _lst(fp.stride.B),
     }
     if wall is not None:
@@ -150,8 +236,7 @@ def _summary(model, fp):
     parts.append(f"  energy {fp.energy:.6f} J, stride time {fp.stride.stride_time:.6f} s, "
                  f"sequence: {' -> '.join(fp.stride.sequence)} ({fp.stride.label})")
     parts.append("  eigenvalues of A: " + ", ".join(f"{z.real:.6f}{z.imag:+.6f}j" for z in st.eigenvalues))
-    parts.append(f"  spectral radius (without the energy eigenvalue) {st.spectral_radius:.6f}: "
-                 f"{'stable' if st.stable else 'unstable'}")
+    parts.append(f"  spectral radius (without the energy eigenvalue) {st.spectral_radius:.6f}: {st.verdict}")
     return "\n".join(parts)
 
 
@@ -163,16 +248,16 @@ def cmd_map(args):
     P = _returnmap(model, params, args)
     s = P.evaluate(x, u, jacobian=True)
     if args.json:
-        print(json.dumps({
+        _print(json.dumps({
             "model": model.name, "params": params.as_dict(), "state": _lst(s.state), "touchdown": _lst(s.touchdown),
             "next": _lst(s.next), "liftoff": _lst(s.liftoff), "sequence": list(s.sequence),
             "sequence_label": s.label, "event_times": s.event_times, "stride_time": s.stride_time,
             "x_advance": s.x_advance, "energy_drift": s.energy_drift, "A": _lst(s.A), "B": _lst(s.B)}, indent=2))
     else:
-        print(f"{model.name} stride: {' -> '.join(s.sequence)} ({s.label}), stride time {s.stride_time:.6f} s")
-        print("  next apex: " + ", ".join(f"{n} = {v:.10g}" for n, v in zip(model.state_names, s.next)))
-        print("  lift-off [deg]: " + ", ".join(f"{math.degrees(v):.6f}" for v in s.liftoff))
-        print(f"  energy drift {s.energy_drift:.2e}")
+        _print(f"{model.name} stride: {' -> '.join(s.sequence)} ({s.label}), stride time {s.stride_time:.6f} s")
+        _print("  next apex: " + ", ".join(f"{n} = {v:.10g}" for n, v in zip(model.state_names, s.next)))
+        _print("  lift-off [deg]: " + ", ".join(f"{math.degrees(v):.6f}" for v in s.liftoff))
+        _print(f"  energy drift {s.energy_drift:.2e}")
     return 0
 
 
@@ -215,9 +300,9 @@ def cmd_solve(args):
     if args.json:
         out = _fp_json(model, fp, wall)
         out["params"] = params.as_dict()
-        print(json.dumps(out, indent=2))
+        _print(json.dumps(out, indent=2))
     else:
-        print(_summary(model, fp))
+        _print(_summary(model, fp))
     return 0
 
 
@@ -240,23 +325,43 @@ def _pin(args):
 
 
 CSV_FIELDS = ["y", "theta", "xdot", "thetadot", "gamma_b_td", "gamma_f_td", "gamma_b_lo", "gamma_f_lo",
-              "energy", "stride_time", "sequence", "spectral_radius", "stable", "residual"]
+              "energy", "stride_time", "sequence", "spectral_radius", "stable", "verdict", "residual"]
+
+
+def _csv_line(values) -> str:
+    buf = io.StringIO()
+    csv.writer(buf).writerow(values)
+    return buf.getvalue()
+
+
+def _csv_row(p) -> str:
+    return _csv_line([*p.state, *p.touchdown, *p.liftoff, p.energy, p.stride.stride_time, p.stride.label,
+                      p.stability.spectral_radius, int(p.stability.stable), p.stability.verdict, p.residual])
 
 
 def cmd_family(args):
-    from .continuation import symmetric_family
+    from .atomic import AtomicTextFile
+    from .continuation import FamilyInterrupted, symmetric_family
     model = get_model(args.model)
     if model.name != "scout2":
         raise UsageError("family is defined for scout2 (symmetric fixed points, Section 4.2)")
     _need(args, "apex_height", "speed")
     params = _params(model, args)
     P = _returnmap(model, params, args)
-    csv_file = None
-    if args.csv:
+    out = None
+    if args.csv:                 # fail before computing if FILE cannot be written
         try:
-            csv_file = open(args.csv, "w", newline="")
+            out = AtomicTextFile(args.csv, newline="")
+            out.write(_csv_line(CSV_FIELDS))
         except OSError as exc:
-            raise UsageError(f"cannot write --csv {args.csv}: {exc.strerror}") from None
+            if out is not None:
+                out.discard()
+            raise UsageError(f"cannot write --csv {args.csv}: {exc.strerror or exc}") from None
+
+    def on_point(p):             # stream each row to the temporary file as its point completes
+        out.write(_csv_row(p))
+        out.flush()
+
     bar = None
     if not args.json and sys.stderr.isatty():
         from tqdm import tqdm
@@ -265,40 +370,73 @@ def cmd_family(args):
     try:
         fam = symmetric_family(P, args.apex_height, args.speed,
                                thetadot_max=math.radians(args.pitch_rate_deg_max), max_points=args.max_points,
-                               progress=(lambda n: bar.update(1)) if bar else None)
+                               progress=(lambda n: bar.update(1)) if bar else None,
+                               on_point=on_point if out is not None else None)
+    except FamilyInterrupted as exc:
+        with _sigint_ignored():
+            if bar:
+                bar.close()
+            return _family_interrupted(model, params, args, exc.family, out, time.perf_counter() - t0)
     except BaseException:
-        if csv_file is not None:
-            csv_file.close()
+        if out is not None:
+            out.discard()
         raise
     wall = time.perf_counter() - t0
     if bar:
         bar.close()
-    if csv_file is not None:
-        with csv_file as fh:
-            w = csv.writer(fh)
-            w.writerow(CSV_FIELDS)
-            for p in fam.points:
-                w.writerow([*p.state, *p.touchdown, *p.liftoff, p.energy, p.stride.stride_time,
-                            p.stride.label, p.stability.spectral_radius, int(p.stability.stable), p.residual])
+    if out is not None:
+        out.commit()
+    _family_output(model, params, args, fam, wall)
+    return 0
+
+
+def _family_interrupted(model, params, args, fam, out, wall):
+    from .atomic import atomic_text_writer, partial_path
+    n = len(fam.points)
+    where = ""
+    if out is not None:
+        out.discard()            # the stream may lag the family by a row: write the partial file anew
+        untouched = f"{args.csv} left as it was" if os.path.exists(args.csv) else f"{args.csv} not written"
+        if n == 0:
+            where = f"; {untouched}"
+        else:
+            kept = partial_path(args.csv)
+            with atomic_text_writer(kept, newline="") as fh:
+                fh.write(_csv_line(CSV_FIELDS))
+                for p in fam.points:
+                    fh.write(_csv_row(p))
+            where = f"; the {n} rows are in {kept} ({untouched})"
+    _err(f"interrupted: {n} point{'s' if n != 1 else ''} of the family completed{where}")
+    _family_output(model, params, args, fam, wall)
+    return EXIT_INTERRUPTED
+
+
+def _family_output(model, params, args, fam, wall):
     if args.json:
         pts = []
         for p in fam.points:
             d = _fp_json(model, p)
-            d["params"] = params.as_dict()
+            del d["params"]      # given once, at the top
             pts.append(d)
-        print(json.dumps(pts, indent=2))
-    else:
+        _print(json.dumps({
+            "model": model.name, "params": params.as_dict(), "apex_height": fam.y, "speed": fam.xdot,
+            "interrupted": fam.interrupted, "stop_reason": fam.stop_reason, "evaluations": fam.evaluations,
+            "wall_time": wall, "n_points": len(pts),
+            "events": [{"index": e.index, "kind": e.kind, "detail": e.detail} for e in fam.events],
+            "points": pts}, indent=2))
+        return
+    head = f"scout2 family at y = {args.apex_height} m, xdot = {args.speed} m/s: {len(fam.points)} points"
+    if fam.points:
         e0, e1 = fam.energy_range
-        print(f"scout2 family at y = {args.apex_height} m, xdot = {args.speed} m/s: {len(fam.points)} points, "
-              f"pitch rate {math.degrees(fam.thetadot.min()):.2f}..{math.degrees(fam.thetadot.max()):.2f} deg/s, "
-              f"energy {e0:.3f}..{e1:.3f} J, {fam.evaluations} map evaluations, {wall:.2f} s")
-        print(f"  stopped: {fam.stop_reason}")
-        for ev in fam.events:
-            p = fam.points[ev.index]
-            print(f"  at point {ev.index} (pitch rate {math.degrees(p.state[3]):.2f} deg/s): {ev.kind}: {ev.detail}")
-        if args.csv:
-            print(f"  written: {args.csv}")
-    return 0
+        head += (f", pitch rate {math.degrees(fam.thetadot.min()):.2f}..{math.degrees(fam.thetadot.max()):.2f} "
+                 f"deg/s, energy {e0:.3f}..{e1:.3f} J")
+    _print(head + f", {fam.evaluations} map evaluations, {wall:.2f} s")
+    _print(f"  stopped: {fam.stop_reason}")
+    for ev in fam.events:
+        p = fam.points[ev.index]
+        _print(f"  at point {ev.index} (pitch rate {math.degrees(p.state[3]):.2f} deg/s): {ev.kind}: {ev.detail}")
+    if args.csv and not fam.interrupted:
+        _print(f"  written: {args.csv}")
 
 
 def build_parser():
@@ -344,8 +482,22 @@ def build_parser():
 
 
 def main(argv=None) -> int:
+    """Run the command line; returns the exit status (0, 1 failure, 2 usage, 130, 141)."""
     argv = sys.argv[1:] if argv is None else argv
     want_json = "--json" in argv
+    try:
+        code = _dispatch(argv, want_json)
+        _flush_stdout()              # an unwritable stdout fails here, not at interpreter exit
+        return code
+    except _OutputError as exc:
+        _stdout_to_devnull()
+        if isinstance(exc.error, BrokenPipeError):
+            return EXIT_BROKEN_PIPE
+        _err(f"error: cannot write the output: {exc.error.strerror or exc.error}")
+        return 1
+
+
+def _dispatch(argv, want_json) -> int:
     try:
         args = build_parser().parse_args(argv)
         if not getattr(args, "command", None):
@@ -356,12 +508,22 @@ def main(argv=None) -> int:
         return _fail(f"error: {exc}", want_json, 2)
     except (StrideError, NoConvergenceError) as exc:
         return _fail(f"error: {type(exc).__name__}: {exc}", want_json, 1)
+    except OSError as exc:           # an output file that cannot be written, a full disk
+        return _fail(f"error: {exc}", want_json, 1)
+    except BaseException as exc:
+        if not is_interrupt(exc):
+            raise
+        with _sigint_ignored():
+            _err("interrupted")
+            if want_json:
+                _print(json.dumps({"converged": False, "interrupted": True, "error": "interrupted"}))
+        return EXIT_INTERRUPTED
 
 
 def _fail(msg, want_json, code):
-    print(msg, file=sys.stderr)
+    _err(msg)
     if want_json:
-        print(json.dumps({"converged": False, "error": msg}))
+        _print(json.dumps({"converged": False, "error": msg}))
     return code
 
 

@@ -31,6 +31,7 @@ __all__ = [
     "PitchOverError",
     "IntegrationError",
     "NoConvergenceError",
+    "is_interrupt",
 ]
 
 
@@ -112,3 +113,20 @@ class NoConvergenceError(RuntimeError):
             f"no convergence after {self.iterations} iterations: {self.reason}"
             f" (residual history: [{hist}]; last iterate: {self.last})"
         )
+
+
+def is_interrupt(exc: BaseException) -> bool:
+    """True for a Ctrl-C: a ``KeyboardInterrupt``, or the ``RuntimeError`` CasADi turns it into.
+
+    CasADi checks for pending signals inside its own calls and reports one by throwing,
+    which reaches Python as ``RuntimeError('...KeyboardInterrupt...')``; callers that must
+    tell an interrupt from a failure (continuation, the command line) use this test.
+
+    >>> is_interrupt(KeyboardInterrupt()), is_interrupt(RuntimeError("KeyboardInterrupt"))
+    (True, True)
+    >>> is_interrupt(RuntimeError("CasADi could not evaluate F")), is_interrupt(StrideError("no apex"))
+    (False, False)
+    """
+    if isinstance(exc, KeyboardInterrupt):
+        return True
+    return (type(exc) is RuntimeError) and "KeyboardInterrupt" in str(exc)

@@ -8,8 +8,14 @@ with y eliminated through Eq. (4.10), the reduced Jacobian is
 Ā = T A T⁺ on the coordinates (θ, ẋ, θ̇) (Scout II, 3×3) or (ẋ,) (SLIP, 1×1),
 where T drops y and ∂y/∂(rest) = −(∂E/∂rest)/(∂E/∂y).
 
-``stable`` means every eigenvalue other than the energy one lies strictly
-inside the unit circle.
+The verdict is not decided by rounding: with ρ the spectral radius of the
+eigenvalues other than the energy one and τ = :data:`MARGINAL_TOL` (1e-9),
+
+* ``"stable"``   if ρ < 1 − τ (every such eigenvalue strictly inside the unit circle),
+* ``"marginal"`` if |ρ − 1| ≤ τ (on the unit circle to within the accuracy of A),
+* ``"unstable"`` if ρ > 1 + τ.
+
+``stable`` is True only for the verdict ``"stable"``.
 
 Example
 -------
@@ -17,8 +23,10 @@ Example
 >>> from stridemap.stability import analyse
 >>> A = np.array([[1.0, 0.0], [0.3, 0.5]])
 >>> rep = analyse(A, grad_energy=np.array([1.0, 0.0]))
->>> round(rep.spectral_radius, 12), rep.stable
-(0.5, True)
+>>> round(rep.spectral_radius, 12), rep.verdict, rep.stable
+(0.5, 'stable', True)
+>>> analyse(np.diag([1.0 - 1e-12, 0.5]), conservative=False).verdict
+'marginal'
 """
 from __future__ import annotations
 
@@ -26,7 +34,34 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["StabilityReport", "analyse", "energy_gradient"]
+__all__ = ["MARGINAL_TOL", "VERDICTS", "StabilityReport", "analyse", "energy_gradient", "verdict"]
+
+#: Half-width of the band around ρ = 1 reported as ``"marginal"`` (dimensionless). The
+#: Jacobians are exact to the integration tolerance (1e-12) times the condition of the
+#: eigenvalue problem; 1e-9 keeps a radius that is 1 up to that error out of the
+#: stable / unstable verdicts.
+MARGINAL_TOL = 1e-9
+
+#: The possible verdicts, from the most to the least stable.
+VERDICTS = ("stable", "marginal", "unstable")
+
+
+def verdict(spectral_radius: float, tol: float = MARGINAL_TOL) -> str:
+    """``"stable"`` if ρ < 1 − tol, ``"unstable"`` if ρ > 1 + tol, else ``"marginal"``.
+
+    >>> verdict(0.999), verdict(1 + 1e-12), verdict(1.001)
+    ('stable', 'marginal', 'unstable')
+    """
+    rho = float(spectral_radius)
+    if not (rho >= 0.0):   # NaN or negative
+        raise ValueError(f"spectral_radius must be a non-negative number, got {spectral_radius!r}")
+    if not (tol >= 0.0):
+        raise ValueError(f"tol must be a non-negative number, got {tol!r}")
+    if rho < 1.0 - tol:
+        return "stable"
+    if rho > 1.0 + tol:
+        return "unstable"
+    return "marginal"
 
 
 @dataclass(frozen=True)
@@ -36,7 +71,10 @@ class StabilityReport:
     eigenvalues: all eigenvalues of A (complex); unit_index: the energy eigenvalue's index
     (None if the map is not conservative); unit_eigenvalue: its value;
     eigenvalues_energy_level: eigenvalues of the map restricted to the energy level;
-    spectral_radius: largest modulus among the non-energy eigenvalues; stable: radius < 1.
+    spectral_radius: largest modulus among the non-energy eigenvalues;
+    verdict: ``"stable"`` | ``"marginal"`` | ``"unstable"`` (:func:`verdict` of the radius,
+    band :data:`MARGINAL_TOL`), checked against the radius by the constructor;
+    ``stable`` (property): ``verdict == "stable"``.
     """
 
     eigenvalues: np.ndarray
@@ -44,7 +82,18 @@ class StabilityReport:
     unit_eigenvalue: complex | None
     eigenvalues_energy_level: np.ndarray
     spectral_radius: float
-    stable: bool
+    verdict: str
+
+    def __post_init__(self):
+        expected = verdict(self.spectral_radius)
+        if self.verdict != expected:
+            raise ValueError(f"verdict {self.verdict!r} does not match spectral_radius "
+                             f"{self.spectral_radius!r} (expected {expected!r}, band MARGINAL_TOL = {MARGINAL_TOL})")
+
+    @property
+    def stable(self) -> bool:
+        """True only for the verdict ``"stable"`` (ρ < 1 − :data:`MARGINAL_TOL`)."""
+        return self.verdict == "stable"
 
 
 def energy_gradient(model_name: str, params, x) -> np.ndarray:
@@ -91,4 +140,4 @@ def analyse(A, grad_energy=None, *, conservative: bool = True) -> StabilityRepor
     rho = float(np.max(np.abs(others))) if others.size else 0.0
     return StabilityReport(
         eigenvalues=w, unit_index=unit, unit_eigenvalue=None if unit is None else complex(w[unit]),
-        eigenvalues_energy_level=np.asarray(reduced), spectral_radius=rho, stable=bool(rho < 1.0))
+        eigenvalues_energy_level=np.asarray(reduced), spectral_radius=rho, verdict=verdict(rho))

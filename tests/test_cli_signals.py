@@ -53,6 +53,14 @@ def _lines(text):
     return [ln for ln in text.splitlines() if ln.strip()]
 
 
+def _main(argv):
+    """cli.main in-process; an interrupt escaping it fails the test instead of stopping pytest."""
+    try:
+        return cli.main(argv)
+    except KeyboardInterrupt:
+        pytest.fail("KeyboardInterrupt escaped main()")
+
+
 def test_closed_pipe_ends_quietly_with_141(spawn):
     """`stridemap solve ... --json | head -n 0`: today a BrokenPipeError traceback and exit 1."""
     r, w = os.pipe()
@@ -76,7 +84,7 @@ def test_full_disk_on_stdout_is_one_line_and_exit_1(spawn, extra):
     assert _lines(err) == ["error: cannot write the output: No space left on device"]
 
 
-def _wait_for_rows(directory, name, n, proc, timeout=120):
+def _wait_for_rows(directory, name, n, proc, timeout=60):
     """Wait until the family has streamed ``n`` rows to its hidden temporary CSV."""
     t_end = time.monotonic() + timeout
     while time.monotonic() < t_end:
@@ -188,7 +196,7 @@ def _casadi_interrupt(self, *a, **k):
 def test_interrupt_inside_casadi_is_exit_130_for_every_command(monkeypatch, capsys, argv, as_json):
     monkeypatch.setattr(ReturnMap, "evaluate", _casadi_interrupt)
     before = signal.getsignal(signal.SIGINT)
-    code = cli.main([*argv, *(["--json"] if as_json else [])])
+    code = _main([*argv, *(["--json"] if as_json else [])])
     out, err = capsys.readouterr()
     assert code == 130
     assert len(_lines(err)) == 1 and _lines(err)[0].startswith("interrupted")
@@ -214,7 +222,7 @@ def test_python_keyboard_interrupt_mid_family_keeps_points(monkeypatch, capsys):
         return real(*a, **k)
 
     monkeypatch.setattr(cont, "_finish", finish)
-    code = cli.main(["family", "scout2", "--apex-height", "0.35", "--speed", "3", "--json"])
+    code = _main(["family", "scout2", "--apex-height", "0.35", "--speed", "3", "--json"])
     out, err = capsys.readouterr()
     d = json.loads(out)
     assert code == 130 and d["interrupted"] and d["n_points"] == 3

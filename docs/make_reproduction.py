@@ -728,7 +728,7 @@ def section4(d, cfg):
     fd1 = d["dense"][(0.35, 1.0)]
     w("## Scout II, apex height and speed fixed (Sections 4.2–4.3)")
     w("")
-    cf = d["cli"]["family1"][0]
+    cf = d["cli"]["family1"][0]["points"]
     thd = np.array([p["state"]["thetadot"] for p in cf]) * D
     en = np.array([p["energy"] for p in cf])
     labs = sorted(set(p["sequence_label"] or "other" for p in cf))

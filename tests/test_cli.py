@@ -22,7 +22,7 @@ def test_solve_slip_neutral_json(capsys):
     assert d["scheme"] == "neutral" and d["converged"]
     assert math.degrees(d["touchdown"]["angle"]) == pytest.approx(28.8678, abs=1e-3)
     for key in ("model", "params", "iterations", "residual", "state", "liftoff", "energy", "stride_time",
-                "sequence", "eigenvalues", "eigenvalues_energy_level", "spectral_radius", "stable", "A", "B"):
+                "sequence", "eigenvalues", "eigenvalues_energy_level", "spectral_radius", "stable", "verdict", "A", "B"):
         assert key in d
 
 
@@ -131,3 +131,23 @@ def test_family_unwritable_csv_fails_before_computing(capsys):
 def test_python_dash_m_help_shows_examples():
     r = subprocess.run([sys.executable, "-m", "stridemap", "solve", "--help"], capture_output=True, text=True)
     assert r.returncode == 0 and "stridemap solve scout2 --touchdown-deg 16 12" in r.stdout
+
+
+@pytest.mark.parametrize("as_json", [True, False])
+def test_marginal_verdict_reaches_json_and_text(capsys, monkeypatch, as_json):
+    """A radius 1 + 1e-12 is printed as marginal (JSON verdict, stable false; text summary)."""
+    import numpy as np
+
+    import stridemap.fixedpoint as fpm
+    from stridemap.stability import analyse
+
+    marginal = np.array([[1.0, 0.0], [0.0, -(1 + 1e-12)]])   # energy eigenvalue 1, the other on the circle
+    monkeypatch.setattr(fpm, "analyse", lambda A, g, conservative=True: analyse(marginal, [1.0, 0.0]))
+    code, out, _ = run(capsys, "solve", "slip", "--apex-height", "1", "--speed", "7", "--neutral",
+                       *(["--json"] if as_json else []))
+    assert code == 0
+    if as_json:
+        d = json.loads(out)
+        assert d["verdict"] == "marginal" and d["stable"] is False
+    else:
+        assert out.rstrip().endswith(": marginal")

@@ -198,17 +198,20 @@ class InputLimits:
         lo, hi = self.bounds(u.size)
         ind_f = _apex_functions(P.model)[1]
         pv = _pv(P)
-        for _ in range(30):
+        fixing = np.zeros(u.size, bool)
+        for _ in range(40):
             h, dh = (np.asarray(v, float).ravel() for v in ind_f(x, u, pv))
-            short = h < self.clearance
-            if not short.any():
+            fixing |= h < self.clearance
+            # legs being opened: Newton to the clearance (it overshoots a convex indicator)
+            active = fixing & (np.abs(h - self.clearance) > 1e-13) & ~((u <= lo) | (u >= hi))
+            if not active.any():
                 break
-            for i in np.flatnonzero(short):
+            for i in np.flatnonzero(active):
                 d = dh[i]
                 if abs(d) < 1e-9:   # vertical leg: open towards the toe ahead (or keep the sign)
                     u[i] += 1e-3 if u[i] >= 0 else -1e-3
                 else:
-                    u[i] += (self.clearance - h[i]) / d * 1.0000001
+                    u[i] += (self.clearance - h[i]) / d
             u = np.clip(u, lo, hi)
         return u
 
@@ -407,7 +410,8 @@ def lqr(P: ReturnMap, state, touchdown, Q=None, R=None, *, limits: InputLimits |
 
     ``Q`` (m × m, symmetric PSD) weights the design coordinates z (``coordinates`` of the result:
     for Scout II θ, ẋ, θ̇), ``R`` (nu × nu, symmetric PD) the input deviations [rad⁻²].
-    Defaults: Q = diag(1/s²) with s = max(|x*_i|, 0.1) on each coordinate, R = diag(1/(2°)²).
+    Defaults (Bryson's rule): Q = diag(1/s²) with s = 5 % of max(|z*_i|, 0.5) on each coordinate,
+    R = diag(1/(5°)²).
     ``energy_level_design``: default True for a passive (conservative) map, False otherwise.
     Raises ValueError for a non-stabilisable pair (no stabilising Riccati solution).
     """
@@ -415,9 +419,9 @@ def lqr(P: ReturnMap, state, touchdown, Q=None, R=None, *, limits: InputLimits |
     m, nu = Ab.shape[0], Bb.shape[1]
     if Q is None:
         zs = T @ x
-        Q = np.diag(1.0 / np.maximum(np.abs(zs), 0.1) ** 2)
+        Q = np.diag(1.0 / (0.05 * np.maximum(np.abs(zs), 0.5)) ** 2)
     if R is None:
-        R = np.eye(nu) / math.radians(2.0) ** 2
+        R = np.eye(nu) / math.radians(5.0) ** 2
     Q = _check_matrix("Q", Q, m, psd=True)
     R = _check_matrix("R", R, nu, pd=True)
     try:

@@ -208,3 +208,28 @@ def test_bad_inputs(scout2, fig310):
         project_to_energy_level(scout2, x, 1.0)
     with pytest.raises(ValueError, match="strides"):
         simulate(scout2, PassiveController(u), x, -1)
+
+
+# -- the command line: stridemap control ---------------------------------------------------------
+def test_cli_control_lqr_json(capsys):
+    import json
+
+    from stridemap.cli import main
+    rc = main(["control", "scout2", "--touchdown-deg", "16", "12", "--guess", "0.38,0,1.4,2.0944", "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert rc == 0 and out["energy_level"] and out["coordinates"] == ["theta", "xdot", "thetadot"]
+    assert out["fixed_point"]["spectral_radius_passive"] > 1.5 > 1 > out["closed_loop_spectral_radius"]
+    assert out["run"]["failure"] is None and out["run"]["converged_at"] is not None
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--r=-1,1"], "positive definite"),
+    (["--design", "place"], "needs --poles"),
+    (["--design", "place", "--poles", "0.1,0.2"], "3 values"),
+    (["--design", "deadbeat", "--q", "1,1,1"], "belong to lqr"),
+    (["--limit-deg", "95"], "--limit-deg"),
+])
+def test_cli_control_bad_input(capsys, argv, match):
+    from stridemap.cli import main
+    rc = main(["control", "scout2", "--touchdown-deg", "16", "12", "--guess", "0.38,0,1.4,2.0944", *argv])
+    assert rc == 2 and match in capsys.readouterr().err

@@ -1,4 +1,4 @@
-"""Command-line interface: ``stridemap map | solve | family``.
+"""Command-line interface: ``stridemap map | solve | family | control``.
 
 All numbers on the command line are SI units, angles in degrees only where a
 flag ends in ``-deg``; JSON output is SI and radians throughout. Bad input is one
@@ -301,6 +301,112 @@ def cmd_family(args):
     return 0
 
 
+CONTROL_EXAMPLE = """examples:
+  stridemap control scout2 --touchdown-deg 16 12 --guess 0.38,0,1.4,2.0944 --design lqr --perturb 0.05
+  stridemap control scout2 --apex-height 0.35 --speed 1 --pitch-rate-deg 120 --design place --poles 0.3,0.2,0.1
+  stridemap control scout2 --touchdown-deg 16 12 --guess 0.38,0,1.4,2.0944 --design deadbeat --json"""
+
+
+def add_control_parser(sub, common):
+    """``stridemap control``: a stride-to-stride controller at a fixed point (stridemap.control)."""
+    fmt = argparse.RawDescriptionHelpFormatter
+    pc = sub.add_parser("control", help="design a stride-to-stride controller at a fixed point and run the "
+                        "closed loop", epilog=CONTROL_EXAMPLE, formatter_class=fmt)
+    common(pc)
+    pc.add_argument("--touchdown-deg", type=float, nargs="+", help="fixed point at these touchdown angles [deg]")
+    pc.add_argument("--guess", help="initial guess of the fixed point y,theta,xdot,thetadot (SI, rad)")
+    pc.add_argument("--apex-height", type=float, help="symmetric fixed point: apex height y [m]")
+    pc.add_argument("--speed", type=float, help="symmetric fixed point: forward speed xdot [m/s]")
+    pc.add_argument("--pitch-rate-deg", type=float, help="symmetric fixed point: pitch rate [deg/s]")
+    pc.add_argument("--design", choices=("lqr", "place", "deadbeat"), default="lqr", help="controller (default lqr)")
+    pc.add_argument("--q", help="LQR: diagonal of Q on the design coordinates, comma-separated")
+    pc.add_argument("--r", help="LQR: diagonal of R [1/rad^2], comma-separated")
+    pc.add_argument("--poles", help="place: closed-loop poles on the design coordinates, e.g. 0.3,0.2,0.1")
+    pc.add_argument("--limit-deg", type=float, default=80.0, help="touchdown angles limited to ±this [deg]")
+    pc.add_argument("--perturb", type=float, default=0.05,
+                    help="relative perturbation of the second-to-last state before the run, projected onto "
+                         "the energy level (default 0.05)")
+    pc.add_argument("--strides", type=int, default=30, help="closed-loop strides to run (default 30)")
+    pc.set_defaults(func=cmd_control)
+
+
+def cmd_control(args):
+    """Design the controller, report open/closed-loop eigenvalues, run the perturbed closed loop."""
+    from . import control as ctl
+    from . import fixedpoint as fpm
+    model = get_model(args.model)
+    params = _params(model, args)
+    if not (0 < args.limit_deg < 90):
+        raise UsageError(f"--limit-deg must be in (0, 90), got {args.limit_deg}")
+    if not (isinstance(args.strides, int) and 0 <= args.strides <= 10000):
+        raise UsageError(f"--strides must be in [0, 10000], got {args.strides}")
+    if not (math.isfinite(args.perturb) and abs(args.perturb) < 0.5):
+        raise UsageError(f"--perturb must be a relative perturbation in (-0.5, 0.5), got {args.perturb}")
+    P = _returnmap(model, params, args)
+    if args.touchdown_deg:
+        if len(args.touchdown_deg) != P.nu:
+            raise UsageError(f"--touchdown-deg takes {P.nu} angle(s)")
+        guess = _floats(args.guess, "--guess") if args.guess else None
+        if guess is None or len(guess) != P.nx:
+            raise UsageError(f"give --guess with {P.nx} numbers ({','.join(model.state_names)}; SI, rad)")
+        fp = fpm.fixed_touchdown(P, [math.radians(v) for v in args.touchdown_deg], guess)
+    else:
+        _need(args, "apex_height", "speed", "pitch_rate_deg")
+        fp = fpm.symmetric(P, args.apex_height, args.speed, math.radians(args.pitch_rate_deg))
+    lim = ctl.InputLimits(lower=-math.radians(args.limit_deg), upper=math.radians(args.limit_deg))
+    out = {"model": model.name, "params": params.as_dict(), "design": args.design,
+           "fixed_point": {"state": _state_dict(model, fp.state), "touchdown": _lst(fp.touchdown),
+                           "energy": fp.energy, "spectral_radius_passive": fp.stability.spectral_radius}}
+    if args.design == "deadbeat":
+        if args.q or args.r or args.poles:
+            raise UsageError("--q, --r and --poles belong to lqr/place, not to deadbeat")
+        c = ctl.DeadbeatController(fp.state, fp.touchdown, limits=lim)
+    else:
+        if args.design == "lqr":
+            if args.poles:
+                raise UsageError("--poles belongs to --design place")
+            Q = np.diag(_floats(args.q, "--q")) if args.q else None
+            R = np.diag(_floats(args.r, "--r")) if args.r else None
+            c = ctl.lqr(P, fp.state, fp.touchdown, Q, R, limits=lim)
+        else:
+            if not args.poles or args.q or args.r:
+                raise UsageError("--design place needs --poles (and no --q/--r)")
+            c = ctl.place(P, fp.state, fp.touchdown, _floats(args.poles, "--poles"), limits=lim)
+        out.update({"coordinates": list(c.coordinates), "energy_level": c.energy_level, "gain": _lst(c.gain),
+                    "open_loop_eigenvalues": [[z.real, z.imag] for z in c.open_loop_eigenvalues],
+                    "closed_loop_eigenvalues": [[z.real, z.imag] for z in c.closed_loop_eigenvalues],
+                    "closed_loop_spectral_radius": c.spectral_radius})
+    x0 = fp.state.copy()
+    k = P.nx - 1
+    x0[k] *= 1 + args.perturb
+    solve = "xdot" if "xdot" in model.state_names and model.state_names[k] != "xdot" else model.state_names[0]
+    x0 = ctl.project_to_energy_level(P, x0, fp.energy, solve)
+    run = ctl.simulate(P, c, x0, args.strides, tol=1e-8)
+    err = np.max(np.abs(run.states - fp.state) / np.maximum(np.abs(fp.state), 0.1), axis=1)
+    out["run"] = {"start": _lst(x0), "strides": len(run.inputs), "converged_at": run.converged_at,
+                  "failure": run.failure, "failure_stride": run.failure_stride, "error": _lst(err)}
+    if args.json:
+        print(json.dumps(out, indent=2))
+    else:
+        deg = math.degrees
+        print(f"{model.name} {args.design} controller at the fixed point "
+              + ", ".join(f"{n} = {v:.6g}" for n, v in zip(model.state_names, fp.state))
+              + "; touchdown [deg] " + ", ".join(f"{deg(v):.4f}" for v in fp.touchdown))
+        print(f"  passive spectral radius {fp.stability.spectral_radius:.6f}")
+        if args.design != "deadbeat":
+            where = "on the energy level" if c.energy_level else "in full coordinates"
+            print(f"  designed {where}, coordinates ({', '.join(c.coordinates)})")
+            print("  closed-loop eigenvalues: " + ", ".join(f"{z.real:.6f}{z.imag:+.6f}j"
+                                                          for z in c.closed_loop_eigenvalues)
+                  + f"  (radius {c.spectral_radius:.6f})")
+            print("  gain K [rad per state unit]: " + "; ".join(", ".join(f"{v:.5g}" for v in row) for row in c.gain))
+        tail = (f"converged (relative 1e-8) after {run.converged_at} strides" if run.converged_at is not None else
+                f"failed at stride {run.failure_stride}: {run.failure}" if run.failure else
+                f"not converged after {len(run.inputs)} strides (error {err[-1]:.3g})")
+        print(f"  closed loop from {model.state_names[k]} {args.perturb:+.0%} on the energy level: {tail}")
+    return 0
+
+
 def build_parser():
     ap = _Parser(prog="stridemap", description="Exact return maps, fixed points and stability of "
                  "legged-locomotion templates (SLIP, Scout II bounding).")
@@ -340,6 +446,8 @@ def build_parser():
     pf.add_argument("--max-points", type=int, default=200, help="at most this many points")
     pf.add_argument("--csv", metavar="FILE", help="write one row per point")
     pf.set_defaults(func=cmd_family)
+
+    add_control_parser(sub, common)
     return ap
 
 
@@ -349,7 +457,7 @@ def main(argv=None) -> int:
     try:
         args = build_parser().parse_args(argv)
         if not getattr(args, "command", None):
-            raise UsageError("choose a command: map, solve or family (see stridemap --help)")
+            raise UsageError("choose a command: map, solve, family or control (see stridemap --help)")
         get_model(args.model)
         return args.func(args)
     except (UsageError, ValueError) as exc:

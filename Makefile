@@ -4,7 +4,7 @@ VENV   ?= .venv
 PY      = $(VENV)/bin/python
 STAMP   = $(VENV)/.installed
 
-.PHONY: demo test test-fast derive figures reproduction bench clean
+.PHONY: demo test test-fast derive figures reproduction control bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -32,6 +32,10 @@ figures: $(STAMP)
 
 reproduction: $(STAMP)
 	$(PY) docs/make_reproduction.py
+
+## docs/control.md and docs/figures/control/: controllers, closed-loop eigenvalues, basins (issue 14)
+control: $(STAMP)
+	$(PY) docs/make_control.py
 
 bench: $(STAMP)
 	$(PY) benchmarks/run.py

@@ -654,7 +654,7 @@ class DeadbeatController:
     weights: np.ndarray | None = None
     limits: InputLimits = field(default_factory=InputLimits)
     tol: float = 1e-10
-    maxiter: int = 12
+    maxiter: int = 6
 
     def __post_init__(self):
         x = np.asarray(self.state_ref, float).reshape(-1)

@@ -1,0 +1,342 @@
+"""Write docs/control.md and its figures: stride-to-stride control of the Scout II bound.
+
+Usage::
+
+    python docs/make_control.py                       # the document (about a minute on 2 cores)
+    python docs/make_control.py --quick --out /tmp/c.md --figures /tmp/fig   # reduced grids (the test)
+
+Every number in the document is computed here with the package defaults (Table 2.3,
+k = 7040 N/m per virtual leg, passive, compiled map). The ``stridemap control`` commands
+quoted are run through the command-line interface and their output is printed as it came.
+Finite differences appear here only as the independent check of the closed-loop eigenvalues.
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import itertools
+import math
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+
+from stridemap import ReturnMap  # noqa: E402
+from stridemap.basin import BasinSpec, basin  # noqa: E402
+from stridemap.cli import main as cli_main  # noqa: E402
+from stridemap.control import (DeadbeatController, lqr, place, project_to_energy_level,  # noqa: E402
+                               simulate)
+from stridemap.fixedpoint import fixed_touchdown, symmetric  # noqa: E402
+
+DEG = math.pi / 180
+FIG310 = ([16 * DEG, 12 * DEG], [0.38, 0.0, 1.4, 2.0944])
+Q310 = np.diag([1 / 0.02 ** 2, 1 / 0.05 ** 2, 1 / 0.2 ** 2])   # Bryson: 0.02 rad, 0.05 m/s, 0.2 rad/s
+R310 = np.eye(2) / (5 * DEG) ** 2                               # 5 deg per touchdown angle
+CLI = {
+    "lqr": "stridemap control scout2 --touchdown-deg 16 12 --guess 0.38,0,1.4,2.0944 --design lqr "
+           "--q 2500,400,25 --r 131.3,131.3",
+    "place": "stridemap control scout2 --apex-height 0.35 --speed 1 --pitch-rate-deg 120 --design place "
+             "--poles 0.3,0.2,0.1",
+}
+OUTCOME_COLOURS = {"converged": "#2b8cbe", "survived": "#a6bddb", "no_state": "#ffffff",
+                   "ToeStubError": "#e34a33", "ExtraTouchdownError": "#fdbb84", "NoApexError": "#756bb1",
+                   "PitchOverError": "#31a354", "GroundContactError": "#636363", "InadmissibleState": "#000000"}
+
+
+def write_atomic(path: Path, data: bytes | str):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".")
+    with os.fdopen(fd, "wb") as fh:
+        fh.write(data.encode() if isinstance(data, str) else data)
+    os.replace(tmp, path)
+
+
+def run_cli(cmd: str) -> str:
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        rc = cli_main(cmd.split()[1:])
+    if rc != 0:
+        raise SystemExit(f"{cmd} failed with status {rc}")
+    return buf.getvalue().rstrip()
+
+
+def fmt_eigs(w):
+    return ", ".join(f"{z.real:.4f}{z.imag:+.4f}j" if abs(z.imag) > 1e-12 else f"{z.real:.4f}" for z in w)
+
+
+def fd_closed_loop_eigs(P, c, h=1e-6):
+    """Eigenvalues of the finite-difference Jacobian of x ↦ P(x, u* − K(x − x*)) on the energy level."""
+    x = c.state_ref
+    J = np.zeros((x.size, x.size))
+    for i in range(x.size):
+        e = np.zeros(x.size)
+        e[i] = h
+        J[:, i] = (P(x + e, c.linear_input(x + e)) - P(x - e, c.linear_input(x - e))) / (2 * h)
+    w = np.linalg.eigvals(c.coordinate_map @ J @ c.basis)
+    return w[np.argsort(-np.abs(w))]
+
+
+def outcome_str(run, target):
+    if run.converged_at is not None:
+        return f"converged in {run.converged_at}"
+    if run.failure:
+        return f"{run.failure} at stride {run.failure_stride}"
+    err = np.max(np.abs(run.states[-1] - target) / np.maximum(np.abs(target), 0.1))
+    return f"survived {len(run.inputs)}, not converged (rel. error {err:.2g})"
+
+
+def perturbations(P, fp, corners):
+    """±5 % of each state (θ, zero at x*, by ±0.05 rad), projected back onto the energy level."""
+    x, E = fp.state, fp.energy
+    out = []
+    if corners:
+        for sy, sth, sthd in itertools.product((-1, 1), repeat=3):
+            d = np.array([sy * 0.05 * x[0], sth * 0.05, 0.0, sthd * 0.05 * x[3]])
+            lab = f"y{'+-'[sy < 0]}5%, θ{'+-'[sth < 0]}0.05 rad, θ̇{'+-'[sthd < 0]}5%"
+            out.append((lab, project_to_energy_level(P, x + d, E, "xdot")))
+    else:
+        names = ("y", "θ", "ẋ", "θ̇")
+        for i, sg in itertools.product(range(4), (-1, 1)):
+            d = np.zeros(4)
+            d[i] = sg * (0.05 if i == 1 else 0.05 * abs(x[i]))
+            lab = f"{names[i]} {'+-'[sg < 0]}{'0.05 rad' if i == 1 else '5%'}"
+            out.append((lab, project_to_energy_level(P, x + d, E, "y" if i == 2 else "xdot")))
+    return out
+
+
+def basin_figure(b, path: Path, title: str):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import ListedColormap
+    from matplotlib.patches import Patch
+
+    kinds = [k for k in OUTCOME_COLOURS if k in b.counts] + sorted(set(b.counts) - set(OUTCOME_COLOURS))
+    idx = {k: n for n, k in enumerate(kinds)}
+    grid = np.vectorize(idx.get)(b.outcomes).astype(float)
+    cmap = ListedColormap([OUTCOME_COLOURS.get(k, "#cccccc") for k in kinds])
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), constrained_layout=True)
+    ext = [b.b_values[0], b.b_values[-1], np.degrees(b.a_values[0]), np.degrees(b.a_values[-1])]
+    axes[0].imshow(grid, origin="lower", aspect="auto", extent=ext, cmap=cmap, vmin=-0.5, vmax=len(kinds) - 0.5,
+                   interpolation="nearest")
+    axes[0].legend(handles=[Patch(color=OUTCOME_COLOURS.get(k, "#cccccc"), label=f"{k} ({b.counts[k]})")
+                            for k in kinds], fontsize=7, loc="upper right")
+    strides = np.where(b.outcomes == "converged", b.strides, np.nan)
+    im = axes[1].imshow(strides, origin="lower", aspect="auto", extent=ext, cmap="viridis", interpolation="nearest")
+    fig.colorbar(im, ax=axes[1], label="strides to converge")
+    for ax in axes:
+        ax.plot(b.spec.state[0], np.degrees(b.spec.state[3]), "k+", ms=12)
+        ax.set_xlabel("apex height y [m]")
+        ax.set_ylabel("apex pitch rate θ̇ [deg/s]")
+    axes[0].set_title(f"{title}: outcome (area {b.area_fraction:.1%})", fontsize=9)
+    axes[1].set_title("strides to converge (rel. 1e-6)", fontsize=9)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    write_atomic(path, buf.getvalue())
+
+
+def eig_figure(rows, path: Path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(5, 5), constrained_layout=True)
+    t = np.linspace(0, 2 * np.pi, 400)
+    ax.plot(np.cos(t), np.sin(t), "k-", lw=0.8)
+    for (label, open_w, closed_w), col in zip(rows, plt.rcParams["axes.prop_cycle"].by_key()["color"]):
+        ax.plot(open_w.real, open_w.imag, "x", color=col, ms=8, label=f"{label}: passive")
+        ax.plot(closed_w.real, closed_w.imag, "o", color=col, mfc="none", ms=8, label=f"{label}: LQR")
+    ax.set_aspect("equal")
+    ax.set_xlabel("Re λ")
+    ax.set_ylabel("Im λ")
+    ax.set_title("eigenvalues on the energy level (energy eigenvalue 1 omitted)", fontsize=9)
+    ax.legend(fontsize=6, loc="lower left")
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    write_atomic(path, buf.getvalue())
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="reduced grids (for the test suite)")
+    ap.add_argument("--out", default=str(ROOT / "docs" / "control.md"))
+    ap.add_argument("--figures", default=str(ROOT / "docs" / "figures" / "control"))
+    ap.add_argument("--workers", type=int, default=2)
+    args = ap.parse_args(argv)
+    t_start = time.perf_counter()
+    out, figdir = Path(args.out), Path(args.figures)
+    figrel = os.path.relpath(figdir, out.parent)
+    q = args.quick
+    P = ReturnMap("scout2")
+    L = []
+    w = L.append
+    w("# Stride-to-stride control of the Scout II bound\n")
+    w("Generated by `make control` (`python docs/make_control.py`); do not edit by hand.\n")
+    if q:
+        w("**QUICK MODE: reduced grids; the numbers below are not the published document.**\n")
+    w("Controllers act once per stride: at each apex n they choose the touchdown angles u_n = κ(x_n) "
+      "(`stridemap.control`), so the closed loop is x_{n+1} = P(x_n, κ(x_n)) with the exact return map. "
+      "Linear designs use the exact A = ∂P/∂x, B = ∂P/∂u of Eq. (4.8).\n")
+    w("## What holds only for the massless-leg template\n")
+    w("Everything here is a property of the passive, conservative, massless-leg template of the thesis "
+      "(Table 2.3, b = τ = 0). In particular: (i) the leg is placed instantly at its touchdown angle during "
+      "flight — no swing dynamics, no leg mass, no actuator bandwidth or delay; (ii) the energy is conserved, "
+      "so no touchdown-angle law can change it (Eq. 4.11: the energy row of B is zero, an uncontrollable "
+      "eigenvalue 1) and every design below works on the energy level only — speed and height are traded "
+      "against each other, never restored together after an energy loss; the real robot loses energy at "
+      "every touchdown and needs the thesis's second, energy-pumping controller (hip torques), which is not "
+      "modelled here; (iii) the toe-clearance limit uses the massless leg's touchdown condition "
+      "y_hip > l0 cos γ (Eq. 2.48); (iv) the ground is flat. Basins and convergence numbers are for this "
+      "model and would shrink with the unmodelled effects.\n")
+
+    # -- Fig. 3.10 ----------------------------------------------------------------------------
+    fp = fixed_touchdown(P, *FIG310)
+    c_lqr = lqr(P, fp.state, fp.touchdown, Q=Q310, R=R310)
+    c_pl = place(P, fp.state, fp.touchdown, [0.3, 0.2, 0.1])
+    c_def = lqr(P, fp.state, fp.touchdown)
+    w("## The Fig. 3.10 fixed point, passively unstable\n")
+    w(f"Touchdown (16°, 12°), Newton from the thesis's guess: x* = (y, θ, ẋ, θ̇) = "
+      f"({fp.state[0]:.6f} m, {fp.state[1]:.1e} rad, {fp.state[2]:.6f} m/s, {fp.state[3]:.6f} rad/s), "
+      f"E = {fp.energy:.4f} J. Passive eigenvalues of A: {fmt_eigs(fp.stability.eigenvalues)}; "
+      f"spectral radius without the energy eigenvalue **ρ = {fp.stability.spectral_radius:.4f}** (unstable).\n")
+    w("The design is on the energy level (Eq. 4.11): y is solved from E, the coordinates are "
+      f"z = ({', '.join(c_lqr.coordinates)}), Ā = T A V, B̄ = T B with the tangent basis V (∇Eᵀ V = 0). "
+      "The law in full coordinates is u = u* − K (x − x*) with K = K̄ T (no y column). The closed-loop "
+      "map then has the eigenvalue 1 (energy, uncontrollable) and eig(Ā − B̄K̄):\n")
+    w("| design | weights / poles | closed-loop eigenvalues on the level | ρ | finite differences of the closed-loop map |")
+    w("|---|---|---|---|---|")
+    for name, c, how in (("LQR", c_lqr, "Q = diag(1/0.02², 1/0.05², 1/0.2²), R = I/(5°)²"),
+                         ("LQR (defaults)", c_def, "Q = diag(1/(0.05·max(|z*|, 0.5))²), R = I/(5°)²"),
+                         ("pole placement", c_pl, "poles 0.3, 0.2, 0.1")):
+        w(f"| {name} | {how} | {fmt_eigs(c.closed_loop_eigenvalues)} | {c.spectral_radius:.4f} | "
+          f"{fmt_eigs(fd_closed_loop_eigs(P, c))} |")
+    w("\nThe last column is an independent check: eigenvalues of the central-difference Jacobian "
+      "(h = 1e-6) of x ↦ P(x, u* − K(x − x*)), restricted to the level (`tests/test_control.py` does "
+      "the same, and checks the LQR gain against python-control's `dlqr`). Gain of the first LQR "
+      "[rad per unit of y, θ, ẋ, θ̇]: " + "; ".join("(" + ", ".join(f"{v:.4g}" for v in row) + ")"
+                                                 for row in c_lqr.gain) + ".\n")
+    w("```console\n$ " + CLI["lqr"] + "\n" + run_cli(CLI["lqr"]) + "\n```\n")
+
+    w("### Perturbations of 5 % on the energy level\n")
+    w("Each state perturbed by ±5 % of its fixed-point value (θ, zero at x*, by ±0.05 rad = 2.9°), "
+      "then put back on the energy level by adjusting ẋ (y for a perturbation of ẋ); 40 strides, "
+      "converged = ‖(x_n − x*)/max(|x*|, 0.1)‖∞ ≤ 1e-8. Deadbeat = one-step weighted least squares "
+      "towards x* (`DeadbeatController`, Gauss-Newton with the exact B; two inputs cannot hit three "
+      "coordinates, so it moves to the nearest reachable state each stride).\n")
+    c_db = DeadbeatController(fp.state, fp.touchdown)
+    from stridemap.control import PassiveController
+    passive = PassiveController(fp.touchdown)
+    for title, corners in (("one state at a time", False), ("all corners (y, θ, θ̇ together)", True)):
+        w(f"**{title}**\n")
+        w("| start | passive | LQR | deadbeat |")
+        w("|---|---|---|---|")
+        for lab, x0 in perturbations(P, fp, corners):
+            r = [simulate(P, c, x0, 40, target=fp.state, tol=1e-8) for c in (passive, c_lqr, c_db)]
+            w(f"| {lab} | " + " | ".join(outcome_str(v, fp.state) for v in r) + " |")
+        w("")
+    w("The LQR law converges from every single-state 5 % perturbation (the done-when of issue 14) within "
+      "about ten strides. At the two corners with y − 5 % and θ − 0.05 rad the hip starts below the "
+      "leg length: the clearance limit opens the front leg by ≈ 7°, and the linear law's back angle then "
+      "makes the front leg re-touch before the apex (`ExtraTouchdownError`); the deadbeat controller, which "
+      "evaluates the map, finds an admissible pair there and keeps the gait alive.\n")
+
+    # -- 1 m/s family --------------------------------------------------------------------------
+    w("## The 1 m/s family (y = 0.35 m), passively unstable at every pitch rate\n")
+    w("| θ̇* [deg/s] | sequence | touchdown [deg] | passive ρ | LQR (defaults) ρ | closed loop from θ̇ + 5 %, θ + 0.01 rad |")
+    w("|---|---|---|---|---|---|")
+    eig_rows = [("Fig. 3.10", fp.stability.eigenvalues_energy_level, c_lqr.closed_loop_eigenvalues)]
+    fam = {}
+    for thd in ((60.0, 180.0) if q else (60.0, 120.0, 180.0, 240.0)):
+        f = symmetric(P, 0.35, 1.0, thd * DEG)
+        c = lqr(P, f.state, f.touchdown)
+        fam[thd] = (f, c)
+        x0 = project_to_energy_level(P, f.state + [0, 0.01, 0, 0.05 * f.state[3]], f.energy)
+        r = simulate(P, c, x0, 60, tol=1e-8)
+        w(f"| {thd:.0f} | {f.stride.label} | {np.degrees(f.touchdown[0]):.3f}, {np.degrees(f.touchdown[1]):.3f} | "
+          f"{f.stability.spectral_radius:.4f} | {c.spectral_radius:.4f} | {outcome_str(r, f.state)} |")
+        eig_rows.append((f"1 m/s, {thd:.0f}°/s", f.stability.eigenvalues_energy_level, c.closed_loop_eigenvalues))
+    w("")
+    w("```console\n$ " + CLI["place"] + "\n" + run_cli(CLI["place"]) + "\n```\n")
+    eig_figure(eig_rows, figdir / "eigenvalues.png")
+    w(f"![eigenvalues]({figrel}/eigenvalues.png)\n")
+
+    # -- basins ----------------------------------------------------------------------------------
+    w("## Basins of attraction\n")
+    na = 9 if q else 41
+    ndb = 5 if q else 11
+    nmax = 15 if q else 60
+    w(f"Slices θ̇ × y on the fixed point's energy level (ẋ solved from E, θ = θ*), {na} × {na} cells "
+      f"(deadbeat {ndb} × {ndb}), at most {nmax} strides, converged = relative error ≤ 1e-6 "
+      "(`stridemap.basin`). Area = fraction of cells with a state on the level that converge; reach = the "
+      "largest r such that every cell with |Δθ̇/θ̇*| ≤ r and |Δy/y*| ≤ r converges (the half-width of the "
+      "largest relative square around x* inside the basin, limited by the grid). Failure classes are the "
+      "map's `StrideError`s at the stride where they happened.\n")
+    f1, c1 = fam[60.0] if 60.0 in fam else next(iter(fam.values()))
+    f_fast = symmetric(P, 0.32, 4.0, 1.6587469749)
+    cases = [
+        ("fig310_passive", "Fig. 3.10, passive", fp, None, na),
+        ("fig310_lqr", "Fig. 3.10, LQR", fp, c_lqr, na),
+        ("fig310_deadbeat", "Fig. 3.10, deadbeat", fp, c_db, ndb),
+        ("fast_passive", "y = 0.32 m, 4 m/s, passive (stable)", f_fast, None, na),
+        ("slow_passive", f"y = 0.35 m, 1 m/s, {np.degrees(f1.state[3]):.0f}°/s, passive", f1, None, na),
+        ("slow_lqr", f"y = 0.35 m, 1 m/s, {np.degrees(f1.state[3]):.0f}°/s, LQR", f1, c1, na),
+    ]
+    results = {}
+    w("| case | passive ρ | closed-loop ρ | area | reach | outcomes | figure |")
+    w("|---|---|---|---|---|---|---|")
+    for key, title, f, c, n in cases:
+        spec = BasinSpec("scout2", None, f.state, f.touchdown, axes=("thetadot", "y"), controller=c,
+                         energy=f.energy, max_strides=nmax, tol=1e-6)
+        a = f.state[3] * np.linspace(0.5, 1.5, n)
+        b = f.state[0] * np.linspace(0.92, 1.08, n)
+        t0 = time.perf_counter()
+        bs = results[key] = basin(spec, a, b, workers=args.workers)
+        dt = time.perf_counter() - t0
+        basin_figure(bs, figdir / f"basin_{key}.png", title)
+        rho_c = "—" if c is None else (f"{c.spectral_radius:.3f}" if hasattr(c, "spectral_radius") else "(nonlinear)")
+        counts = ", ".join(f"{k} {v}" for k, v in bs.counts.items())
+        w(f"| {title} | {f.stability.spectral_radius:.3f} | {rho_c} | {bs.area_fraction:.1%} | {bs.reach:.3f} | "
+          f"{counts} | [png]({figrel}/basin_{key}.png) ({dt:.1f} s) |")
+    w("")
+    for key, title, *_ in cases:
+        w(f"**{title}**\n\n![{key}]({figrel}/basin_{key}.png)\n")
+    res = {k: v for k, v in results.items()}
+    w(f"In numbers: passively, the Fig. 3.10 bound converges from {res['fig310_passive'].area_fraction:.1%} "
+      f"of the slice and the 1 m/s bound from {res['slow_passive'].area_fraction:.1%} (in practice only the "
+      f"fixed point's own cell), while the passively stable 4 m/s bound (ρ = {f_fast.stability.spectral_radius:.3f}) "
+      f"converges from {res['fast_passive'].area_fraction:.1%} (reach {res['fast_passive'].reach:.3f}). With the "
+      f"LQR law the Fig. 3.10 bound converges from {res['fig310_lqr'].area_fraction:.1%} (reach "
+      f"{res['fig310_lqr'].reach:.3f}) and the 1 m/s bound from {res['slow_lqr'].area_fraction:.1%} (reach "
+      f"{res['slow_lqr'].reach:.3f}). The deadbeat law, whose one-step target is not reachable with two "
+      f"inputs, converges from {res['fig310_deadbeat'].area_fraction:.1%} and survives without converging in "
+      f"{res['fig310_deadbeat'].counts.get('survived', 0)} of {res['fig310_deadbeat'].outcomes.size} cells within "
+      f"{nmax} strides.\n")
+    w("## Commands\n")
+    w("- this document and its figures: `make control` (`python docs/make_control.py`)")
+    for k in CLI.values():
+        w(f"- `{k}`")
+    w("- library: `stridemap.control.lqr / place / DeadbeatController / simulate`, "
+      "`stridemap.basin.BasinSpec / basin / run_cell`\n")
+    w(f"Generated in {time.perf_counter() - t_start:.0f} s.\n")
+    text = "\n".join(L)
+    if re_nan(text):
+        raise SystemExit("the document contains nan")
+    write_atomic(out, text)
+    print(f"wrote {out} ({time.perf_counter() - t_start:.1f} s)")
+    return 0
+
+
+def re_nan(text):
+    import re
+    return re.search(r"\bnan\b", text, re.IGNORECASE) is not None
+
+
+if __name__ == "__main__":
+    sys.exit(main())

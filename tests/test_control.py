@@ -46,12 +46,13 @@ def test_lqr_gain_matches_python_control(ctrl):
     assert ctrl.spectral_radius < 1
 
 
-def test_passive_fig310_is_unstable_and_energy_is_uncontrollable(fig310, ctrl):
+def test_passive_fig310_is_unstable_and_energy_is_uncontrollable(scout2, fig310, ctrl):
     assert abs(fig310.stability.spectral_radius - 1.5738) < 1e-3
     np.testing.assert_allclose(np.abs(ctrl.open_loop_eigenvalues).max(), fig310.stability.spectral_radius, rtol=1e-9)
-    g = energy_level  # noqa: F841 (the energy row of B is zero: Eq. 4.11)
-    lev_g = ctrl.basis  # tangent basis
-    assert lev_g.shape == (4, 3)
+    # Eq. 4.11: the energy row of B is zero and ∇E is a left eigenvector of A (eigenvalue 1)
+    g = energy_level(scout2, fig310.state).gradient
+    assert np.abs(g @ fig310.stride.B).max() < 1e-9 * np.abs(g).max()
+    np.testing.assert_allclose(g @ fig310.stride.A, g, atol=1e-9 * np.abs(g).max())
     # the full-coordinate closed loop keeps the energy eigenvalue 1
     w = np.linalg.eigvals(ctrl.closed_loop_matrix(fig310.stride.A, fig310.stride.B))
     assert np.min(np.abs(w - 1)) < 1e-8

@@ -243,7 +243,7 @@ def main(argv=None):
         w("")
     w("The LQR law converges from every single-state 5 % perturbation (the done-when of issue 14) within "
       "about ten strides. At the two corners with y − 5 % and θ − 0.05 rad the hip starts below the "
-      "leg length: the clearance limit opens the front leg by ≈ 7°, and the linear law's back angle then "
+      "leg length: the clearance limit opens the front leg by about 10°, and the linear law's back angle then "
       "makes the front leg re-touch before the apex (`ExtraTouchdownError`); the deadbeat controller, which "
       "evaluates the map, finds an admissible pair there and keeps the gait alive.\n")
 

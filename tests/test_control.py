@@ -79,6 +79,12 @@ def test_closed_loop_eigenvalues_match_finite_differences(scout2, fig310, ctrl, 
     np.testing.assert_allclose(full, want, atol=2e-6)
 
 
+def test_full_coordinate_lqr_refuses_the_uncontrollable_energy(scout2, fig310):
+    """Without the energy-level reduction the eigenvalue 1 cannot be moved: a clear error."""
+    with pytest.raises(ValueError, match="stabilis"):
+        lqr(scout2, fig310.state, fig310.touchdown, Q=np.eye(4), R=np.eye(2), energy_level_design=False)
+
+
 def test_place_reaches_requested_poles(scout2, fig310):
     c = place(scout2, fig310.state, fig310.touchdown, [0.1, 0.2, 0.3])
     np.testing.assert_allclose(np.sort(np.linalg.eigvals(c.A_design - c.B_design @ c.gain_reduced).real),

@@ -69,6 +69,9 @@ __all__ = ["InputLimits", "EnergyLevel", "energy_level", "project_to_energy_leve
            "UnreachableTargetError", "ClosedLoopRun", "simulate"]
 
 HALF_PI = math.pi / 2
+#: A closed loop with an eigenvalue this close to the unit circle is not stabilised (the energy
+#: eigenvalue of a conservative map is 1 only to ~1e-11, so a plain "< 1" test would accept it).
+STABILITY_MARGIN = 1e-6
 
 
 class UnreachableTargetError(NoConvergenceError):
@@ -431,9 +434,11 @@ def lqr(P: ReturnMap, state, touchdown, Q=None, R=None, *, limits: InputLimits |
                          f"degenerate ({exc}); weight more states in Q") from None
     Kb = np.linalg.solve(R + Bb.T @ S @ Bb, Bb.T @ S @ Ab)
     cl = np.linalg.eigvals(Ab - Bb @ Kb)
-    if not np.isfinite(S).all() or np.abs(cl).max() >= 1.0:
+    if not np.isfinite(S).all() or np.abs(cl).max() >= 1.0 - STABILITY_MARGIN:
         raise ValueError(f"the LQR design does not stabilise the map on {names} "
-                         f"(closed-loop radius {np.abs(cl).max():.4g}): the pair is not stabilisable")
+                         f"(closed-loop radius {np.abs(cl).max():.10g}): the pair is not stabilisable"
+                         + ("; the energy of a conservative map is uncontrollable by the touchdown "
+                            "angles: use the energy-level design" if P.passive and not lev else ""))
     return LinearController(
         model=P.model.name, state_ref=x, input_ref=u, gain=Kb @ T, design="lqr", coordinates=names,
         energy_level=lev, gain_reduced=Kb, coordinate_map=T, basis=V, A_design=Ab, B_design=Bb,

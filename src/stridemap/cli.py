@@ -1,4 +1,4 @@
-"""Command-line interface: ``stridemap map | solve | family``.
+"""Command-line interface: ``stridemap map | solve | family | sweep``.
 
 All numbers on the command line are SI units, angles in degrees only where a
 flag ends in ``-deg``; JSON output is SI and radians throughout. Bad input is one
@@ -301,6 +301,22 @@ def cmd_family(args):
     return 0
 
 
+def cmd_sweep(args):
+    """``stridemap sweep SPEC.toml --store OUT.zarr``: a parameter sweep (stridemap.sweep)."""
+    from .sweep import StoreError, run_sweep
+    from .sweepspec import load_spec
+    spec = load_spec(args.spec)
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers must be >= 1, got {args.workers}")
+    try:
+        summary = run_sweep(spec, args.store, scheduler=args.scheduler, workers=args.workers,
+                            progress=not args.quiet)
+    except StoreError as exc:
+        raise UsageError(str(exc)) from None
+    print(summary.text())
+    return 0
+
+
 def build_parser():
     ap = _Parser(prog="stridemap", description="Exact return maps, fixed points and stability of "
                  "legged-locomotion templates (SLIP, Scout II bounding).")
@@ -340,6 +356,16 @@ def build_parser():
     pf.add_argument("--max-points", type=int, default=200, help="at most this many points")
     pf.add_argument("--csv", metavar="FILE", help="write one row per point")
     pf.set_defaults(func=cmd_family)
+
+    pw = sub.add_parser("sweep", help="run or resume a parameter sweep (dask) into a zarr store",
+                        epilog="example:\n  stridemap sweep docs/studies/atlas.toml --store atlas.zarr --workers 2",
+                        formatter_class=fmt)
+    pw.add_argument("spec", help="sweep spec (TOML; see stridemap.sweepspec)")
+    pw.add_argument("--store", required=True, metavar="OUT.zarr", help="zarr store (created, or resumed)")
+    pw.add_argument("--scheduler", metavar="ADDRESS", help="use a running dask scheduler (tcp://host:port)")
+    pw.add_argument("--workers", type=int, help="worker processes of the local cluster (default: usable cores)")
+    pw.add_argument("--quiet", action="store_true", help="no progress bar")
+    pw.set_defaults(func=cmd_sweep, model=None)
     return ap
 
 
@@ -349,8 +375,9 @@ def main(argv=None) -> int:
     try:
         args = build_parser().parse_args(argv)
         if not getattr(args, "command", None):
-            raise UsageError("choose a command: map, solve or family (see stridemap --help)")
-        get_model(args.model)
+            raise UsageError("choose a command: map, solve, family or sweep (see stridemap --help)")
+        if args.model is not None:
+            get_model(args.model)
         return args.func(args)
     except (UsageError, ValueError) as exc:
         return _fail(f"error: {exc}", want_json, 2)

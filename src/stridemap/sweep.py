@@ -445,10 +445,11 @@ def _lock(store: Path):
         fh.close()
 
 
-def _write_chunk(store: Path, spec: SweepSpec, result: dict, group):
+def _write_chunk(store: Path, spec: SweepSpec, result: dict, arrays: dict, pool):
+    """The chunk's region of every variable (in parallel threads: zarr's per-array cost is ≈ 2 ms),
+    then its completion marker."""
     region = chunk_regions(spec)[result["chunk"]]
-    for k, arr in result["arrays"].items():
-        group[k][region] = arr
+    list(pool.map(lambda kv: arrays[kv[0]].__setitem__(region, kv[1]), result["arrays"].items()))
     info = {k: result[k] for k in ("chunk", "cells", "failures", "seconds", "pid")}
     info["codes"] = np.bincount(result["arrays"]["error_code"].ravel().clip(0),
                                 minlength=len(ERROR_CODES)).tolist()
@@ -544,7 +545,10 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
                             info["failures_by_error"], info["verdicts"])
     with _lock(store):
         import zarr
+        from concurrent.futures import ThreadPoolExecutor
         group = zarr.open_group(str(store), mode="r+", zarr_format=2)
+        arrays = {k: group[k] for k in _schema(spec)}
+        pool = ThreadPoolExecutor(max_workers=8, thread_name_prefix="stridemap-sweep-write")
         done = _done_chunks(store, n)
         pending = [c for c in range(n) if c not in done]
         sizes = [int(np.prod([s.stop - s.start for s in r], dtype=np.int64)) for r in regions]
@@ -558,7 +562,7 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
 
         def finished(result):
             nonlocal failures, computed
-            _write_chunk(store, spec, result, group)
+            _write_chunk(store, spec, result, arrays, pool)
             failures += result["failures"]
             computed += 1
             if bar is not None:
@@ -572,6 +576,7 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
             elif pending:
                 _run_dask(spec, pending, finished, scheduler, workers)
         finally:
+            pool.shutdown()
             if bar is not None:
                 bar.close()
         summary = _summarize(spec, store, n, computed, n - len(pending), time.perf_counter() - t0, group)

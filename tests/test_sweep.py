@@ -1,0 +1,164 @@
+"""The sweep engine and store without a cluster (``local=True``): cells, failures as data,
+resumption, refusal of a foreign store, a completed store left alone."""
+import json
+import os
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from stridemap import ReturnMap
+from stridemap.cli import main
+from stridemap.errors import ToeStubError
+from stridemap.stability import analyse, energy_gradient
+from stridemap.sweep import (ERROR_CODES, StoreError, chunk_regions, chunk_shape, compute_chunk, open_store,
+                             run_sweep, verdict)
+from stridemap.sweepspec import parse_spec
+
+DEG = np.pi / 180
+
+MAP_SPEC = """\
+model = "scout2"
+task = "map"
+[fixed]
+theta = 0.0
+thetadot = 1.0
+back_touchdown_angle_deg = 25
+front_touchdown_angle_deg = 20
+[axes]
+y = [0.25, 0.35]
+xdot = [2.5, 3.0, 3.5]
+[options]
+chunk_cells = 2
+"""
+
+
+def _files(root: Path) -> dict:
+    return {p: (p.stat().st_mtime_ns, p.read_bytes()) for p in root.rglob("*") if p.is_file()}
+
+
+@pytest.mark.parametrize("shape, cells", [((7,), 3), ((3, 5), 4), ((2, 3, 4), 5), ((4, 4), 100), ((5,), 1)])
+def test_chunks_partition_the_grid(shape, cells):
+    axes = "\n".join(f"{name} = {list(range(1000, 1000 + n))}" for name, n in zip(("k_b", "k_f"), shape))
+    text = (f'model = "scout2"\ntask = "map"\n[fixed]\ny = 0.35\ntheta = 0.0\nxdot = 3.0\nthetadot = 1.0\n'
+            f'back_touchdown_angle = 0.4\nfront_touchdown_angle = 0.35\n[axes]\n{axes}\n'
+            + (f"m = {np.linspace(10, 20, shape[2]).tolist()}\n" if len(shape) > 2 else "")
+            + f"[options]\nchunk_cells = {cells}\n")
+    spec = parse_spec(text)
+    assert spec.shape == shape
+    count = np.zeros(shape, int)
+    for region in chunk_regions(spec):
+        count[region] += 1
+        assert np.prod([s.stop - s.start for s in region]) <= max(cells, 1)
+    assert (count == 1).all()
+    assert np.prod(chunk_shape(spec)) <= cells
+
+
+def test_map_cells_equal_direct_calls_and_failures_are_data(tmp_path):
+    spec = parse_spec(MAP_SPEC)
+    out = tmp_path / "m.zarr"
+    summary = run_sweep(spec, out, local=True, progress=False)
+    ds = open_store(out).load()
+    P = ReturnMap("scout2")
+    u = [25 * DEG, 20 * DEG]
+    assert summary.cells == 6 and summary.failures == 3
+    assert summary.failures_by_error == {"ToeStubError": 3}
+    for i, y in enumerate(ds.y.values):
+        for k, xd in enumerate(ds.xdot.values):
+            cell = ds.isel(y=i, xdot=k)
+            x = [y, 0.0, xd, 1.0]
+            if y < 0.3:   # l0 cos(25 deg) = 0.293 m: the back hip starts below touchdown height
+                with pytest.raises(ToeStubError):
+                    P.evaluate(x, u)
+                assert ERROR_CODES[int(cell.error_code)] == "ToeStubError"
+                assert str(cell.error.values).startswith("ToeStubError: toe stub")
+                assert np.isnan(cell.next_apex.values).all() and np.isnan(cell.energy)
+                continue
+            s = P.evaluate(x, u)
+            st = analyse(s.A, energy_gradient("scout2", P.params, s.state))
+            assert int(cell.error_code) == 0 and str(cell.error.values) == ""
+            np.testing.assert_array_equal(cell.next_apex.values, s.next)
+            np.testing.assert_array_equal(cell.liftoff.values, s.liftoff)
+            assert float(cell.stride_time) == s.stride_time and str(cell.sequence.values) == s.label
+            np.testing.assert_array_equal(cell.eig_real.values + 1j * cell.eig_imag.values, st.eigenvalues)
+            assert float(cell.spectral_radius) == st.spectral_radius
+
+
+def test_resume_recomputes_only_chunks_without_marker(tmp_path):
+    spec = parse_spec(MAP_SPEC)
+    out = tmp_path / "m.zarr"
+    run_sweep(spec, out, local=True, progress=False)
+    ref = open_store(out).load()
+    meta = out / ".sweep"
+    (meta / "complete.json").unlink()
+    lost = meta / "chunk-000001.json"
+    lost.unlink()
+    # the lost chunk's data is garbage (as after a kill while it was being written)
+    import zarr
+    g = zarr.open_group(str(out), mode="r+", zarr_format=2)
+    region = chunk_regions(spec)[1]
+    g["energy"][region] = -1.0
+    g["sequence"][region] = "garbage"
+    before = {p: b for p, b in _files(meta).items() if p.name.startswith("chunk-")}
+    summary = run_sweep(spec, out, local=True, progress=False)
+    assert (summary.computed_chunks, summary.resumed_chunks) == (1, len(chunk_regions(spec)) - 1)
+    assert open_store(out).load().identical(ref)
+    after = _files(meta)
+    for p, b in before.items():     # the other markers were not rewritten
+        assert after[p] == b
+    assert lost.exists()
+
+
+def test_completed_store_is_never_rewritten(tmp_path):
+    spec = parse_spec(MAP_SPEC)
+    out = tmp_path / "m.zarr"
+    run_sweep(spec, out, local=True, progress=False)
+    before = _files(out)
+    summary = run_sweep(spec, out, local=True, progress=False)
+    assert summary.already_complete and summary.computed_chunks == 0 and summary.failures == 3
+    assert _files(out) == before
+    assert "already complete" in summary.text()
+
+
+def test_store_of_another_spec_or_not_a_store_is_refused(tmp_path):
+    out = tmp_path / "m.zarr"
+    run_sweep(parse_spec(MAP_SPEC), out, local=True, progress=False)
+    before = _files(out)
+    other = parse_spec(MAP_SPEC.replace("3.5]", "3.6]"))
+    with pytest.raises(StoreError, match="made from another spec"):
+        run_sweep(other, out, local=True, progress=False)
+    assert _files(out) == before
+    junk = tmp_path / "junk"
+    junk.mkdir()
+    (junk / "notes.txt").write_text("mine")
+    with pytest.raises(StoreError, match="not a stridemap sweep store"):
+        run_sweep(other, junk, local=True, progress=False)
+    assert (junk / "notes.txt").read_text() == "mine" and len(list(junk.iterdir())) == 1
+
+
+def test_compute_chunk_reuses_one_returnmap_per_worker():
+    from stridemap import sweep
+    spec = parse_spec(MAP_SPEC)
+    sweep._MAPS.clear()
+    compute_chunk(spec, 0)
+    compute_chunk(spec, 1)
+    assert len(sweep._MAPS) == 1
+
+
+def test_verdict_from_radius_or_the_reports_own():
+    assert verdict(SimpleNamespace(spectral_radius=0.5)) == "stable"
+    assert verdict(SimpleNamespace(spectral_radius=1.0 + 5e-10)) == "marginal"
+    assert verdict(SimpleNamespace(spectral_radius=1.0 + 2e-9)) == "unstable"
+    assert verdict(SimpleNamespace(spectral_radius=0.5, verdict="marginal")) == "marginal"
+
+
+def test_cli_rejects_a_bad_spec_with_its_line(tmp_path, capsys):
+    p = tmp_path / "bad.toml"
+    p.write_text(MAP_SPEC.replace("y = [0.25, 0.35]", "y = [0.0, 0.35]"))
+    assert main(["sweep", str(p), "--store", str(tmp_path / "o.zarr")]) == 2
+    err = capsys.readouterr().err
+    assert f"{p} line 9: axis y: apex height y must be > 0" in err
+    assert not (tmp_path / "o.zarr").exists()
+    assert main(["sweep", str(p)]) == 2
+    assert "--store" in capsys.readouterr().err

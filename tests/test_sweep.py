@@ -162,3 +162,22 @@ def test_cli_rejects_a_bad_spec_with_its_line(tmp_path, capsys):
     assert not (tmp_path / "o.zarr").exists()
     assert main(["sweep", str(p)]) == 2
     assert "--store" in capsys.readouterr().err
+
+
+def test_family_cells_store_the_family_and_its_boundaries(tmp_path, scout2):
+    from stridemap.boundaries import stability_crossings
+    from stridemap.continuation import symmetric_family
+    spec = parse_spec('model = "scout2"\ntask = "family"\n[fixed]\ny = 0.35\n[axes]\nxdot = [3.5]\n'
+                      '[options]\nthetadot_max_deg = 300\nmax_points = 40\n')
+    out = tmp_path / "f.zarr"
+    run_sweep(spec, out, local=True, progress=False)
+    c = open_store(out).load().isel(xdot=0)
+    fam = symmetric_family(scout2, 0.35, 3.5, thetadot_max=np.radians(300), max_points=40)
+    cr = stability_crossings(scout2, fam)
+    n = len(fam.points)
+    assert int(c.n_points) == n and str(c.stop_reason.values) == fam.stop_reason
+    np.testing.assert_array_equal(c.apex.values[:n], [p.state for p in fam.points])
+    assert np.isnan(c.apex.values[n:]).all()
+    assert int(c.n_crossings) == len(cr) == 2
+    np.testing.assert_array_equal(c.crossing_thetadot.values[:2], [x.thetadot for x in cr])
+    assert c.crossing_kind.values[:2].tolist() == ["fold", "neimark_sacker"]

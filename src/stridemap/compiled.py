@@ -1,11 +1,45 @@
-"""Compiled evaluation: CasADi Functions code-generated to C and loaded back.
+"""Compiled evaluation: CasADi Functions code-generated to C, built once, cached, loaded back.
 
-``compile_function`` writes C for a set of Functions (``casadi.CodeGenerator``),
-builds a shared library with the system C compiler and loads it with
-``casadi.external``. Libraries are cached under ``$STRIDEMAP_CACHE`` (default
-``~/.cache/stridemap``), keyed by a hash of the serialised Functions, so a
-library is built once per machine and model version. Without a compiler the
-interpreted Functions are used (``compiler_available()`` tells which).
+``compile_functions`` writes C for a set of Functions (``casadi.CodeGenerator``), builds a
+shared library with the system C compiler and loads it with ``casadi.external``. Without a
+compiler the interpreted Functions are used (``compiler_available()`` tells which). The
+cache is designed so that no state of the cache directory, the disk or the compiler can
+crash or break the process: every problem ends in a working library, or in a
+``RuntimeError`` with a one-line message, on which :class:`~stridemap.returnmap.ReturnMap`
+falls back to interpreted CasADi.
+
+Cache design
+------------
+* **Where.** ``$STRIDEMAP_CACHE`` (default ``~/.cache/stridemap``, see :func:`cache_dir`).
+  If it cannot be used (it is a file, it is not writable, the disk is full, the library
+  built there does not load), one :class:`CacheWarning` names the reason and a private
+  per-user cache ``<tmp>/stridemap-cache-<uid>`` (mode 0700) is used; if that fails too,
+  ``RuntimeError`` (one line) and the caller falls back to interpreted evaluation.
+* **Key.** An entry ``<name>_<key>.so`` is keyed by the SHA-256 of: the CasADi version,
+  the generated C source (the Functions' code and ``extra_source``), the flags, the
+  compiler (``CC`` split like a shell command, so ``CC="ccache gcc"`` works; its resolved
+  path and ``--version`` output) and the CPU target: the compiler's own expansion of the
+  flags (``cc <flags> -### -E -``, which resolves ``-march=native`` to the concrete
+  architecture and feature list), else the machine and ``/proc/cpuinfo`` flags. A home
+  directory shared by two machines therefore keeps one entry per CPU target, never
+  loading code built for another CPU (SIGILL). The compiler is probed once per process.
+* **Integrity.** A manifest ``<name>_<key>.json`` records the library's size and SHA-256 at
+  publish; the library is verified against it *before* it is loaded, so a truncated file
+  is never mapped (SIGBUS) and a corrupt one never reaches the loader. An entry that fails
+  the check or does not load is deleted and rebuilt once, with one ``CacheWarning``.
+* **Publishing.** Building happens in ``<name>_<key>.build-XXXXXXXX/`` inside the cache
+  (the compiler's temporary files included, ``TMPDIR`` points there); the library and its
+  manifest are renamed into place (atomic), so no partial entry and no ``.part`` file is
+  left, whatever fails. Entries get the usual umask-respecting modes (0644/0755), so a
+  cache shared between users works.
+* **Concurrency.** Building holds an exclusive ``fcntl.flock`` on ``<name>_<key>.lock``:
+  processes (and threads) needing the same entry wait for the first and then load its
+  result instead of compiling again. A cache hit takes no lock and runs no compiler: it
+  verifies the checksum (≈1 ms for a 1 MB library) and loads.
+* **Interruption.** The compiler runs in its own process group under a small supervisor
+  that kills the whole group when the calling process dies (it watches a pipe to it), so
+  a SIGKILL leaves no orphan compiler. Build directories whose entry lock is free and that
+  are older than :data:`STALE_SECONDS` are removed by later builds.
 
 Example
 -------
@@ -18,74 +52,426 @@ Example
 """
 from __future__ import annotations
 
+import errno
+import fcntl
 import hashlib
+import json
 import os
+import platform
+import re
+import shlex
 import shutil
+import stat
 import subprocess
+import sys
 import tempfile
+import threading
+import time
+import warnings
+from contextlib import contextmanager
+from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import casadi as ca
 
-__all__ = ["compile_functions", "compiler_available", "cache_dir"]
+__all__ = ["compile_functions", "compiler_available", "cache_dir", "CacheWarning", "STALE_SECONDS"]
+
+#: Age [s] after which a build directory whose entry lock is free counts as abandoned.
+STALE_SECONDS = 3600.0
+
+#: Bumped when the layout of entries or manifests changes (part of every key).
+_FORMAT = 2
+_BUILD_MARK = ".build-"
+
+
+class CacheWarning(RuntimeWarning):
+    """A compile-cache problem that was worked around (a rebuilt entry, a fallback cache)."""
+
+
+class _CacheUnusable(Exception):
+    """This cache directory cannot provide the entry; the next one (or interpreted) must."""
 
 
 def cache_dir() -> Path:
+    """The configured cache directory: ``$STRIDEMAP_CACHE``, default ``~/.cache/stridemap``."""
     root = os.environ.get("STRIDEMAP_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "stridemap")
     return Path(root)
 
 
-def _compiler() -> str | None:
-    for cc in (os.environ.get("CC"), "gcc", "cc", "clang"):
-        if cc and shutil.which(cc):
-            return cc
+def _warn(message: str) -> None:
+    warnings.warn(" ".join(message.split()), CacheWarning, stacklevel=2)
+
+
+def _one_line(text: str, limit: int = 300) -> str:
+    text = " ".join(str(text).split())
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
+# --------------------------------------------------------------------------------- compiler
+@dataclass(frozen=True)
+class _Toolchain:
+    """A working C compiler: the command (``CC`` split like a shell word list) and its identity."""
+
+    argv: tuple[str, ...]
+    path: str
+    version: str
+
+
+def _compiler_env(**extra) -> dict[str, str]:
+    env = dict(os.environ, LC_ALL="C", LANG="C")
+    env.update(extra)
+    return env
+
+
+def _probe(argv: list[str]) -> tuple[_Toolchain | None, str]:
+    exe = shutil.which(argv[0])
+    if exe is None:
+        return None, "was not found"
+    try:
+        res = subprocess.run([*argv, "--version"], stdin=subprocess.DEVNULL, capture_output=True,
+                             text=True, timeout=60, env=_compiler_env())
+    except (OSError, subprocess.SubprocessError) as exc:
+        return None, f"cannot be run ({_one_line(exc)})"
+    if res.returncode != 0:
+        return None, f"failed on --version (exit {res.returncode})"
+    return _Toolchain(tuple(argv), os.path.realpath(exe), res.stdout.strip()), ""
+
+
+_TOOLCHAIN_LOCK = threading.Lock()
+
+
+@lru_cache(maxsize=None)
+def _find_toolchain(cc_env: str | None) -> _Toolchain | None:
+    candidates = []
+    if cc_env is not None and cc_env.strip():
+        try:
+            candidates.append(shlex.split(cc_env))
+        except ValueError as exc:
+            _warn(f"CC={cc_env!r} cannot be parsed ({exc}); trying gcc, cc, clang instead")
+    for argv in (*candidates, ["gcc"], ["cc"], ["clang"]):
+        tc, why = _probe(argv)
+        if tc is not None:
+            return tc
+        if candidates and argv is candidates[0]:
+            _warn(f"CC={cc_env!r} {why}; trying gcc, cc, clang instead")
     return None
 
 
+def _toolchain() -> _Toolchain | None:
+    with _TOOLCHAIN_LOCK:  # probe once per process (per value of CC), warn once
+        return _find_toolchain(os.environ.get("CC"))
+
+
 def compiler_available() -> bool:
-    return _compiler() is not None
+    """Whether a working C compiler was found (``$CC``, then gcc, cc, clang)."""
+    return _toolchain() is not None
+
+
+def _cpuinfo() -> str:
+    try:
+        with open("/proc/cpuinfo") as fh:
+            lines = [ln.strip() for ln in fh if ln.startswith(("model name", "flags", "Features", "CPU part"))]
+        return "\n".join(dict.fromkeys(lines))
+    except OSError:
+        return platform.processor()
+
+
+@lru_cache(maxsize=None)
+def _target(tc: _Toolchain, flags: tuple[str, ...]) -> str:
+    """The CPU target the flags select: the compiler's expansion of them (``-###``), else the CPU."""
+    try:
+        res = subprocess.run([*tc.argv, *flags, "-###", "-E", "-x", "c", "-"], stdin=subprocess.DEVNULL,
+                             capture_output=True, text=True, timeout=60, env=_compiler_env())
+        lines = (res.stdout + res.stderr).splitlines()
+        keep = [ln.strip() for ln in lines if ln.startswith("Target:") or "cc1" in ln]
+        if res.returncode == 0 and keep:
+            return "\n".join([platform.machine(), *keep])
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return "\n".join([platform.machine(), _cpuinfo()])
+
+
+# The supervisor: runs the compiler in a new process group and kills that group as soon as
+# its stdin (a pipe held by the calling process) reaches EOF, i.e. when the caller dies.
+_SUPERVISOR = r"""
+import os, signal, subprocess, sys, threading
+signal.signal(signal.SIGINT, signal.SIG_IGN)  # the caller decides what an interrupt means
+child = subprocess.Popen(sys.argv[1:], start_new_session=True, stdin=subprocess.DEVNULL)
+def stop(*_):
+    try:
+        os.killpg(child.pid, signal.SIGKILL)
+    except OSError:
+        pass
+    os._exit(125)
+signal.signal(signal.SIGTERM, stop)
+signal.signal(signal.SIGHUP, stop)
+def watch():
+    try:
+        while os.read(0, 4096):
+            pass
+    finally:
+        stop()
+threading.Thread(target=watch, daemon=True).start()
+rc = child.wait()
+os._exit(rc if rc >= 0 else 128 - rc)
+"""
+
+
+def _run_compiler(cmd: list[str], build: Path) -> tuple[int, str]:
+    """Run ``cmd`` in ``build`` (also its TMPDIR); returns (exit code, output)."""
+    log_path = build / "compile.log"
+    env = _compiler_env(TMPDIR=str(build))
+    with open(log_path, "wb") as log:
+        if sys.executable:
+            proc = subprocess.Popen([sys.executable, "-I", "-S", "-c", _SUPERVISOR, *cmd], cwd=build,
+                                    stdin=subprocess.PIPE, stdout=log, stderr=log, env=env)
+        else:
+            proc = subprocess.Popen(cmd, cwd=build, stdin=subprocess.DEVNULL, stdout=log, stderr=log,
+                                    env=env, start_new_session=True)
+        try:
+            rc = proc.wait()
+        finally:
+            if proc.stdin is not None:
+                proc.stdin.close()  # on an exception, this tells the supervisor to kill the compiler
+            if proc.poll() is None:
+                proc.wait()
+    return rc, log_path.read_text(errors="replace")
+
+
+_FS_TROUBLE = re.compile(r"No space left on device|Disk quota exceeded|Read-only file system|"
+                         r"Permission denied|error writing to|cannot open output file|final link failed")
+
+
+# ------------------------------------------------------------------------------------ entries
+def _generate(name: str, functions, extra_source: str) -> str:
+    cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
+    for f in functions:
+        cg.add(f)
+    source = cg.dump()
+    return source + "\n" + extra_source + "\n" if extra_source else source
+
+
+def _verify(so: Path, manifest: Path) -> tuple[str, tuple | None]:
+    """``("ok" | "missing" | <why it is invalid>, identity of the library file)``."""
+    try:
+        st = os.stat(so)
+    except FileNotFoundError:
+        return "missing", None
+    except OSError as exc:
+        return f"cannot be read ({_one_line(exc)})", None
+    ident = (st.st_ino, st.st_size, st.st_mtime_ns)
+    try:
+        with open(manifest) as fh:
+            meta = json.load(fh)
+        expected_sha, expected_size = str(meta["sha256"]), int(meta["size"])
+    except FileNotFoundError:
+        return "has no manifest", ident
+    except (OSError, ValueError, KeyError, TypeError):
+        return "has an unreadable manifest", ident
+    if st.st_size != expected_size:
+        return f"is {st.st_size} bytes instead of {expected_size} (truncated or corrupt)", ident
+    try:
+        with open(so, "rb") as fh:
+            digest = hashlib.sha256(fh.read()).hexdigest()
+    except OSError as exc:
+        return f"cannot be read ({_one_line(exc)})", ident
+    if digest != expected_sha:
+        return "fails its SHA-256 check (corrupt)", ident
+    return "ok", ident
+
+
+def _load(so: Path, exports) -> tuple[dict | None, str]:
+    try:
+        return {n: ca.external(n, str(so)) for n in exports}, ""
+    except RuntimeError as exc:
+        lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+        why = next((ln for ln in lines if "Cannot load" in ln or "dlopen" in ln or "symbol" in ln.lower()),
+                   lines[-1] if lines else "unknown error")
+        return None, _one_line(why)
+
+
+@contextmanager
+def _flock(path: Path, blocking: bool = True):
+    """An exclusive ``flock`` on ``path`` (created 0644 under the umask); yields whether it was got."""
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+    except PermissionError:
+        fd = os.open(path, os.O_RDONLY)  # a shared cache: another user's lock file still locks
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | (0 if blocking else fcntl.LOCK_NB))
+        except BlockingIOError:
+            yield False
+            return
+        yield True
+    finally:
+        os.close(fd)
+
+
+def _remove(*paths: Path) -> None:
+    for p in paths:
+        try:
+            p.unlink()
+        except FileNotFoundError:
+            pass
+
+
+def _clean_stale(root: Path, own_stem: str) -> None:
+    """Remove abandoned build directories (ours: all of them, as we hold our lock; others': stale ones)."""
+    now = time.time()
+    try:
+        names = os.listdir(root)
+    except OSError:
+        return
+    for n in names:
+        if _BUILD_MARK not in n and not n.endswith(".part"):
+            continue
+        p = root / n
+        try:
+            st = os.lstat(p)
+        except OSError:
+            continue
+        if n.endswith(".part"):  # left by versions that published through a copy
+            if stat.S_ISREG(st.st_mode) and now - st.st_mtime > STALE_SECONDS:
+                _remove(p)
+            continue
+        if not stat.S_ISDIR(st.st_mode):
+            continue
+        stem = n.rsplit(_BUILD_MARK, 1)[0]
+        if stem == own_stem:
+            shutil.rmtree(p, ignore_errors=True)
+        elif now - st.st_mtime > STALE_SECONDS:
+            try:
+                with _flock(root / f"{stem}.lock", blocking=False) as got:
+                    if got:
+                        shutil.rmtree(p, ignore_errors=True)
+            except OSError:
+                pass
+
+
+def _build(root: Path, stem: str, tc: _Toolchain, flags, source: str, key_info: dict) -> None:
+    """Compile ``source`` and publish ``<stem>.so`` and ``<stem>.json`` in ``root`` (lock held)."""
+    build = Path(tempfile.mkdtemp(prefix=stem + _BUILD_MARK, dir=root))
+    try:
+        cfile, lib = f"{stem}.c", f"{stem}.so"
+        with open(build / cfile, "w") as fh:
+            fh.write(source)
+        cmd = [*tc.argv, *flags, "-fPIC", "-shared", cfile, "-o", lib, "-lm"]
+        rc, log = _run_compiler(cmd, build)
+        if rc != 0:
+            lines = [ln for ln in log.splitlines() if ln.strip()]
+            first = next((ln for ln in lines if "error" in ln.lower()), lines[-1] if lines else "")
+            why = f"{Path(tc.argv[0]).name} failed (exit {rc}): {_one_line(first, 200)}"
+            if _FS_TROUBLE.search(log):
+                raise _CacheUnusable(why)
+            raise RuntimeError(f"compiling {stem} failed: {why}")
+        with open(build / lib, "rb") as fh:
+            data = fh.read()
+        meta = {"sha256": hashlib.sha256(data).hexdigest(), "size": len(data), **key_info}
+        with open(build / "manifest.json", "w") as fh:
+            json.dump(meta, fh, indent=1)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(build / lib, root / lib)  # the library first: until its manifest follows it fails the check
+        os.replace(build / "manifest.json", root / f"{stem}.json")
+    finally:
+        shutil.rmtree(build, ignore_errors=True)
+
+
+def _obtain(root: Path, stem: str, tc: _Toolchain, flags, source: str, key_info: dict, exports):
+    """The loaded entry ``stem`` of cache ``root``, built if needed; ``_CacheUnusable`` if it cannot be."""
+    so, manifest = root / f"{stem}.so", root / f"{stem}.json"
+    state, ident = _verify(so, manifest)
+    failed = None  # identity of a verified library that did not load
+    if state == "ok":  # the warm path: no lock, no compiler
+        lib, why = _load(so, exports)
+        if lib is not None:
+            return lib
+        failed, state = ident, f"does not load ({why})"
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+        if not root.is_dir():
+            raise NotADirectoryError(errno.ENOTDIR, "not a directory", str(root))
+        with _flock(root / f"{stem}.lock"):
+            _clean_stale(root, stem)
+            state, ident = _verify(so, manifest)  # another process may have (re)built it meanwhile
+            if state == "ok":
+                if ident == failed:
+                    state = f"does not load ({why})"
+                else:
+                    lib, why = _load(so, exports)
+                    if lib is not None:
+                        return lib
+                    state = f"does not load ({why})"
+            if state != "missing":
+                _warn(f"compile cache entry {so} {state}; deleted, rebuilding")
+                _remove(manifest, so)
+            _build(root, stem, tc, flags, source, key_info)
+            lib, why = _load(so, exports)
+            if lib is None:
+                _remove(manifest, so)
+                raise _CacheUnusable(f"a library freshly built there does not load ({why})")
+            return lib
+    except OSError as exc:
+        raise _CacheUnusable(_one_line(f"{type(exc).__name__}: {exc}")) from exc
+
+
+def _private_cache() -> Path:
+    """A per-user cache in the temporary directory (0700, owned by us), else a fresh one."""
+    uid = os.getuid() if hasattr(os, "getuid") else 0
+    p = Path(tempfile.gettempdir()) / f"stridemap-cache-{uid}"
+    try:
+        p.mkdir(mode=0o700, exist_ok=True)
+        st = os.lstat(p)
+        if stat.S_ISDIR(st.st_mode) and st.st_uid == uid and not st.st_mode & 0o022:
+            return p
+    except OSError:
+        pass
+    return Path(tempfile.mkdtemp(prefix="stridemap-cache-"))
 
 
 def compile_functions(name: str, functions, *, flags=("-O3", "-march=native"), extra_source: str = "",
                       exports=None) -> dict[str, ca.Function]:
     """Compile ``functions`` into one cached shared library; return the loaded Functions.
 
-    ``extra_source`` is C appended to the generated file (it may call the generated
-    functions); ``exports`` names the functions to load (default: those of ``functions``),
-    which may be external-API functions defined in ``extra_source``.
-    Raises ``RuntimeError`` if no C compiler is found or compilation fails.
+    Parameters
+    ----------
+    name: prefix of the cache entry (``<name>_<key>.so``) and of the generated C symbols.
+    functions: CasADi Functions to code-generate.
+    flags: compiler flags (``-fPIC -shared`` are added).
+    extra_source: C appended to the generated file (it may call the generated functions).
+    exports: names of the functions to load (default: those of ``functions``), which may be
+        external-API functions defined in ``extra_source``.
+
+    Returns a dict name → ``casadi.Function``. See the module docstring for the cache (key,
+    checksum, locking, fallbacks). Raises ``RuntimeError`` (one-line message) if no C compiler
+    is found, compilation fails, or no cache directory is usable.
     """
-    cc = _compiler()
-    if cc is None:
+    tc = _toolchain()
+    if tc is None:
         raise RuntimeError("no C compiler found (set CC or install gcc) for compiled evaluation")
-    h = hashlib.sha256()
-    h.update(ca.__version__.encode())
-    h.update(" ".join(flags).encode())
-    for f in functions:
-        h.update(f.serialize().encode())
-    h.update(extra_source.encode())
-    key = h.hexdigest()[:16]
-    out = cache_dir() / f"{name}_{key}.so"
-    if not out.exists():
-        out.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory() as tmp:
-            cfile = f"{name}_{key}.c"
-            cg = ca.CodeGenerator(cfile, {"with_header": False})
-            for f in functions:
-                cg.add(f)
-            cg.generate(tmp + os.sep)
-            if extra_source:
-                with open(Path(tmp) / cfile, "a") as fh:
-                    fh.write("\n" + extra_source)
-            so_tmp = Path(tmp) / "lib.so"
-            cmd = [cc, *flags, "-fPIC", "-shared", str(Path(tmp) / cfile), "-o", str(so_tmp), "-lm"]
-            res = subprocess.run(cmd, capture_output=True, text=True)
-            if res.returncode != 0:
-                raise RuntimeError(f"compiling {name} failed: {res.stderr[-2000:]}")
-            # atomic publish: concurrent processes may compile the same key
-            fd, part = tempfile.mkstemp(dir=out.parent, suffix=".part")
-            os.close(fd)
-            shutil.copyfile(so_tmp, part)
-            os.replace(part, out)
+    flags = tuple(flags)
     exports = [f.name() for f in functions] if exports is None else list(exports)
-    return {n: ca.external(n, str(out)) for n in exports}
+    source = _generate(name, functions, extra_source)
+    key_info = {"format": _FORMAT, "casadi": ca.__version__, "compiler": list(tc.argv),
+                "compiler_path": tc.path, "compiler_version": tc.version, "flags": list(flags),
+                "target": _target(tc, flags), "source_sha256": hashlib.sha256(source.encode()).hexdigest()}
+    key = hashlib.sha256(json.dumps(key_info, sort_keys=True).encode()).hexdigest()[:20]
+    stem = f"{name}_{key}"
+    primary = cache_dir()
+    try:
+        return _obtain(primary, stem, tc, flags, source, key_info, exports)
+    except _CacheUnusable as exc:
+        problem = f"compile cache {primary} unusable: {exc}"
+    try:
+        private = _private_cache()
+    except OSError as exc:
+        raise RuntimeError(_one_line(f"{problem}; no private cache either ({exc})")) from None
+    if private.resolve() != primary.resolve():
+        _warn(f"{problem}; using {private} (set STRIDEMAP_CACHE to a writable directory)")
+        try:
+            return _obtain(private, stem, tc, flags, source, key_info, exports)
+        except _CacheUnusable as exc:
+            problem = f"{problem}; private cache {private} unusable too: {exc}"
+    raise RuntimeError(_one_line(problem, 500))

@@ -55,7 +55,6 @@ Example
 from __future__ import annotations
 
 import errno
-import fcntl
 import hashlib
 import json
 import os
@@ -76,6 +75,11 @@ from functools import lru_cache
 from pathlib import Path
 
 import casadi as ca
+
+try:
+    import fcntl
+except ImportError:  # not POSIX: entries are still published atomically, builds just do not wait
+    fcntl = None
 
 __all__ = ["compile_functions", "compiler_available", "cache_dir", "CacheWarning", "STALE_SECONDS"]
 
@@ -313,7 +317,14 @@ def _load(so: Path, exports) -> tuple[dict | None, str]:
 
 @contextmanager
 def _flock(path: Path, blocking: bool = True):
-    """An exclusive ``flock`` on ``path`` (created 0644 under the umask); yields whether it was got."""
+    """An exclusive ``flock`` on ``path`` (created 0644 under the umask); yields whether it was got.
+
+    Where the file system has no locks (some network mounts), it yields True unlocked: the
+    atomic publish still keeps entries whole, concurrent builds merely duplicate work.
+    """
+    if fcntl is None:
+        yield True
+        return
     try:
         fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
     except PermissionError:
@@ -321,10 +332,14 @@ def _flock(path: Path, blocking: bool = True):
     try:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | (0 if blocking else fcntl.LOCK_NB))
+            got = True
         except BlockingIOError:
-            yield False
-            return
-        yield True
+            got = False
+        except OSError as exc:
+            if exc.errno not in (errno.ENOLCK, errno.EOPNOTSUPP, errno.ENOTSUP, errno.EINVAL):
+                raise
+            got = blocking
+        yield got
     finally:
         os.close(fd)
 

@@ -520,6 +520,63 @@ def test_sigkill_during_compilation_leaves_no_orphan_and_later_runs_clean_up(cac
     assert [p.name for p in cache.root.iterdir() if ".build-" in p.name] == []
 
 
+#: A child compiling a Function that takes gcc several seconds at -O3 (≈ 7000 instructions).
+BIG_CHILD = r"""
+import sys
+import casadi as ca
+from stridemap.compiled import compile_functions
+x = ca.SX.sym("x", 8)
+e = x
+for i in range(6):
+    e = ca.sin(ca.mtimes(ca.DM([[((3 * r + 5 * c + i) % 7) / 7.0 for c in range(8)] for r in range(8)]), e)) * e
+f = ca.Function("big", [x], [ca.jacobian(e, x)])
+compile_functions(sys.argv[1], [f])
+"""
+
+
+def _compiler_processes(marker: str) -> list[int]:
+    """Live processes (gcc, cc1, as, ld, a supervisor) whose command line names ``marker``."""
+    found = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit() and int(entry) != os.getpid():
+            try:
+                cmdline = Path(f"/proc/{entry}/cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+            except OSError:
+                continue
+            if marker in cmdline and _alive(int(entry)):
+                found.append(int(entry))
+    return found
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
+def test_sigkill_during_a_real_compilation_leaves_no_compiler_running(cache):
+    marker = f"realkill{os.getpid()}_"  # in the name of the generated C file
+    child = subprocess.Popen([sys.executable, "-c", BIG_CHILD, marker[:-1]], env=cache.env(),
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120
+        while not _compiler_processes(marker) and time.monotonic() < deadline and child.poll() is None:
+            time.sleep(0.02)
+        running = _compiler_processes(marker)
+        assert running, "the compiler never started"
+        time.sleep(0.2)  # well inside cc1 (a full compile takes seconds)
+        child.send_signal(signal.SIGKILL)
+        child.wait()
+        deadline = time.monotonic() + 1.0
+        while _compiler_processes(marker) and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert _compiler_processes(marker) == [], "a compiler outlived the killed process"
+    finally:
+        if child.poll() is None:
+            child.kill()
+            child.wait()
+        for pid in _compiler_processes(marker):
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
+
 def test_an_abandoned_build_of_the_same_entry_is_removed_by_its_rebuild(cache):
     compile_functions("abandoned", [tiny(20.0)])
     (so,) = cache.entries("abandoned_*.so")

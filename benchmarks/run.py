@@ -22,7 +22,10 @@ What is measured (``make bench`` = ``python benchmarks/run.py``):
   final residual, stridemap against the peer;
 * a 200-point symmetric family (continuation) at y = 0.35 m, xdot = 1 m/s;
 * where the time goes: Python overhead of ``ReturnMap.evaluate`` over the bare
-  CasADi call, integrator steps and RHS calls of stridemap and of the peer.
+  CasADi call, integrator steps and RHS calls of stridemap and of the peer;
+* one ReturnMap shared by 1, 2 and 4 threads (issue 10): its per-thread buffers
+  against the alternative of one buffer set behind a lock (``--threads-only`` runs
+  just this section and writes nothing).
 
 The table goes to stdout and everything to ``benchmarks/results.json``.
 ``--quick`` is a tiny mode for the smoke test (2 runs, SLIP and Fig. 3.10 only, a 3-point family);
@@ -37,6 +40,7 @@ import os
 import platform
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -386,15 +390,16 @@ def overhead(pt, P, runs):
     """
     x, u = np.asarray(pt["x"]), np.asarray(pt["u"])
     pv = P._pv
-    for c in (P._call_stride, P._call_jac, P._call_start):
+    call_stride, call_jac, call_start = P._calls()   # this thread's buffers (evaluate uses them too)
+    for c in (call_stride, call_jac, call_start):
         c(x, u, pv)  # the buffers now hold (x, u, p); evaluate below writes the same values
     fns = {"evaluate(jacobian=False)": lambda: P.evaluate(x, u, jacobian=False),
-           "bare stride FunctionBuffer": P._call_stride._eval,
+           "bare stride FunctionBuffer": call_stride._eval,
            "bare stride Function": lambda: P._stride(x, u, pv),
            "evaluate(jacobian=True)": lambda: P.evaluate(x, u),
-           "bare stride_jac FunctionBuffer": P._call_jac._eval,
+           "bare stride_jac FunctionBuffer": call_jac._eval,
            "bare stride_jac Function": lambda: P._jac(x, u, pv),
-           "start-apex check FunctionBuffer": P._call_start._eval,
+           "start-apex check FunctionBuffer": call_start._eval,
            "start-apex check Function": lambda: P._start(x, u, pv),
            "_check (input validation)": lambda: P._check(x, u)}
     t = round_robin(fns, runs)
@@ -404,6 +409,88 @@ def overhead(pt, P, runs):
             "python_overhead_jac_ms": med["evaluate(jacobian=True)"] - med["bare stride_jac FunctionBuffer"],
             "generic_call_extra_map_ms": med["bare stride Function"] - med["bare stride FunctionBuffer"],
             "generic_call_extra_jac_ms": med["bare stride_jac Function"] - med["bare stride_jac FunctionBuffer"]}
+
+
+class _Locked:
+    """One shared ``_Call`` behind a lock: the alternative to per-thread buffers."""
+
+    def __init__(self, call, lock):
+        self.call, self.lock = call, lock
+
+    def __call__(self, *values):
+        with self.lock:
+            return self.call(*values)
+
+
+def _locked_map(P):
+    """A copy of ``P`` whose threads all evaluate through one set of buffers, serialised by a lock."""
+    Q = ReturnMap(P.model, P.params, tol=P.tol, t_max=P.t_max, compiled=P.compiled)
+    lock = threading.Lock()
+    shared = tuple(_Locked(c, lock) for c in Q._calls())
+    Q._calls = lambda: shared   # the instance attribute shadows ReturnMap._calls
+    return Q
+
+
+def _threaded_wall(P, x, u, nthreads, strides):
+    """Wall time of ``strides`` evaluations (map + A, B) of one shared map split over ``nthreads``."""
+    per = strides // nthreads
+    barrier = threading.Barrier(nthreads + 1)
+
+    def work():
+        barrier.wait()
+        for _ in range(per):
+            P.evaluate(x, u)
+
+    threads = [threading.Thread(target=work) for _ in range(nthreads)]
+    for t in threads:
+        t.start()
+    barrier.wait()
+    t0 = time.perf_counter()
+    for t in threads:
+        t.join()
+    return time.perf_counter() - t0
+
+
+def bench_threads(P, runs, quick=False):
+    """One ReturnMap shared by 1, 2, 4 threads: per-thread FunctionBuffers (ReturnMap) vs one locked set.
+
+    Each row: the wall time of a fixed batch of Scout II map + A, B evaluations at the Fig. 3.10
+    point, split evenly over the threads, per stride (median over ``runs`` rounds; the variants
+    and thread counts alternate within each round, so they see the same load). ``speedup`` is
+    the 1-thread per-thread-buffer time over the row's.
+    """
+    x, u = np.array(FIG310_POINT), np.array(FIG310_TOUCHDOWN)
+    variants = {"per-thread buffers": P, "one buffer set + lock": _locked_map(P)}
+    strides = (40 if quick else 400) if P.compiled else (8 if quick else 40)
+    counts = (1, 2, 4)
+    ref = P.evaluate(x, u)
+    for Q in variants.values():   # warm-up; and both variants give the same stride
+        assert np.array_equal(Q.evaluate(x, u).A, ref.A)
+    samples = {(v, n): [] for v in variants for n in counts}
+    for _ in range(max(3, runs)):
+        for v, Q in variants.items():
+            for n in counts:
+                samples[(v, n)].append(_threaded_wall(Q, x, u, n, strides) / (strides // n * n))
+    base = float(np.median(samples[("per-thread buffers", 1)]))
+    rows = []
+    for (v, n), ts in samples.items():
+        st = stats_ms(ts)
+        rows.append(dict(variant=v, threads=n, ms_per_stride=st["median_ms"], q1_ms=st["q1_ms"],
+                         q3_ms=st["q3_ms"], rounds=st["runs"], speedup=base / (st["median_ms"] * 1e-3)))
+    return {"map": "compiled" if P.compiled else "interpreted", "strides_per_batch": strides,
+            "usable_cpus": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
+            "gil_released": "casadi is built with SWIG -threads (CASADI_WITH_PYTHON_GIL_RELEASE)"
+                            if "-threads" in casadi.CasadiMeta.swig_flags() else "no",
+            "rows": rows}
+
+
+def print_threads(th, out=print):
+    out(f"one shared ReturnMap ({th['map']}, Scout II map + A, B at Fig. 3.10), {th['usable_cpus']} usable CPUs; "
+        f"GIL released by CasADi: {th['gil_released']}")
+    out(f"  {'variant':24s} {'threads':>7s} {'ms/stride [q1, q3]':>26s} {'speed-up':>9s}")
+    for r in th["rows"]:
+        out(f"  {r['variant']:24s} {r['threads']:7d} {r['ms_per_stride']:9.4f} [{r['q1_ms']:.4f}, {r['q3_ms']:.4f}]"
+            f" {r['speedup']:9.2f}")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -477,6 +564,9 @@ def print_table(res, out=print):
     for name, c in res["integrator_counts"].items():
         out(f"  {name}: " + ", ".join(f"{k} {v}" for k, v in c.items()))
     out("")
+    if "threads" in res:
+        out("")
+        print_threads(res["threads"], out)
     out("targets: " + "; ".join(f"{k}: {v['value']:.3g} vs {v['target']} -> {'met' if v['met'] else 'NOT met'}"
                                  for k, v in res["targets"].items()))
 
@@ -507,8 +597,14 @@ def main(argv=None):
     ap.add_argument("--interpreted-only", action="store_true",
                     help="skip compiled evaluation (no C compiler needed)")
     ap.add_argument("--out", type=Path, default=HERE / "results.json")
+    ap.add_argument("--threads-only", action="store_true",
+                    help="only the shared-map thread benchmark; print it and write nothing")
     args = ap.parse_args(argv)
     runs = args.runs if args.runs is not None else (2 if args.quick else 20)
+    if args.threads_only:
+        th = bench_threads(ReturnMap("scout2", compiled=False if args.interpreted_only else "auto"), runs, args.quick)
+        print_threads(th)
+        return th
     t_start = time.perf_counter()
     res = {"machine": machine_info(), "load_average_start": load_average()}
 
@@ -555,6 +651,9 @@ def main(argv=None):
         res["overhead"][pt["name"]] = overhead(pt, P, max(runs, 50) if not args.quick else runs)
         for tol in ((1e-12,) if args.quick else (1e-12, 1e-10)):
             res["integrator_counts"][f"{pt['name']} tol={tol:g}"] = integrator_counts(pt, P, tol)
+    t0 = time.perf_counter()
+    res["threads"] = bench_threads(maps["scout2"][main_variant], runs, args.quick)
+    print(f"threads: {time.perf_counter() - t0:.1f} s", file=sys.stderr)
 
     # targets of issue 6
     jac = [r for r in res["timings"] if r["model"] == "scout2" and r["row"] == "map+A,B" and r["impl"] == main_variant]

@@ -19,7 +19,7 @@ def test_benchmark_script_quick(tmp_path):
     assert "Fig. 3.10 Newton solve" in proc.stdout
     res = json.loads(out.read_text())
     for key in ("machine", "settings", "points", "timings", "accuracy", "newton", "family", "overhead",
-                "integrator_counts", "targets"):
+                "integrator_counts", "threads", "targets"):
         assert key in res, key
     assert res["machine"]["logical_cpus"] >= 1
     assert "cpu_model" in res["machine"]
@@ -36,3 +36,7 @@ def test_benchmark_script_quick(tmp_path):
     assert nw["peer"]["converged"] and nw["stridemap"]["stridemap interpreted"]["converged"]
     assert nw["stridemap"]["stridemap interpreted"]["residual"] <= 1e-12
     assert res["family"]["family"]["points"] == 3
+    th = res["threads"]
+    assert {(r["variant"], r["threads"]) for r in th["rows"]} == {
+        (v, n) for v in ("per-thread buffers", "one buffer set + lock") for n in (1, 2, 4)}
+    assert all(r["ms_per_stride"] > 0 for r in th["rows"])

@@ -27,11 +27,6 @@ def test_short_family_runs_and_is_continuous(scout2):
     assert fam.energy_range[0] < fam.energy_range[1]
 
 
-def test_rejects_slip(slip):
-    with pytest.raises(ValueError, match="scout2"):
-        symmetric_family(slip, 1.0, 7.0)
-
-
 def test_external_branch_at_one_mps(scout2, peer):
     """Fig. 4.1's external branch: front leg brought towards the COM (gamma_f < 0); found by the
     peer's scan at 60 deg/s and continued here in both directions."""

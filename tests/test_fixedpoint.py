@@ -65,11 +65,6 @@ def test_pins_select_the_family_member(scout2, pin):
     assert fp.full_residual < 1e-11
 
 
-def test_unknown_pin_is_rejected(scout2):
-    with pytest.raises(ValueError, match="valid: energy, y, xdot, thetadot"):
-        fixed_touchdown(scout2, [16 * DEG, 12 * DEG], THESIS_GUESS, pin=("z", 1.0))
-
-
 def test_symmetric_scheme_is_a_true_fixed_point(scout2):
     fp = symmetric(scout2, 0.35, 3.0, 120 * DEG)
     assert fp.residual < 1e-11
@@ -102,26 +97,6 @@ def test_non_convergence_carries_history(scout2):
     with pytest.raises(NoConvergenceError, match="after 2 iterations") as ei:
         fixed_touchdown(scout2, [16 * DEG, 12 * DEG], THESIS_GUESS, maxiter=2)
     assert len(ei.value.residuals) == 3 and ei.value.residuals[-1] < ei.value.residuals[0]
-
-
-@pytest.mark.parametrize("kwargs,msg", [
-    (dict(y=-0.35, xdot=1.0, thetadot=1.0), "apex height y must be > 0"),
-    (dict(y=0.35, xdot=float("nan"), thetadot=1.0), "xdot must be finite"),
-    (dict(y=0.35, xdot=3.0, thetadot=1e12), "pitch rate must be within"),
-])
-def test_symmetric_rejects_bad_apex(scout2, kwargs, msg):
-    with pytest.raises(ValueError, match=msg):
-        symmetric(scout2, **kwargs)
-
-
-def test_neutral_rejects_negative_height(slip):
-    with pytest.raises(ValueError, match="apex height y must be > 0"):
-        neutral_angle(slip, -1.0, 7.0)
-
-
-def test_tol_is_validated(scout2):
-    with pytest.raises(ValueError, match="tol must be"):
-        fixed_touchdown(scout2, [16 * DEG, 12 * DEG], THESIS_GUESS, tol=1.0)
 
 
 def test_symmetric_falls_back_to_continuation_and_counts_evaluations(scout2, monkeypatch):

@@ -1,12 +1,11 @@
 """Return map: exact Jacobians vs finite differences, energy, independent integration, faults."""
-import math
 
 import numpy as np
 import pytest
 
 from conftest import DEG, SCOUT2_DOUBLE_STANCE, SCOUT2_MID_FLIGHT, SLIP_STATES
 from stridemap import (GroundContactError, NoApexError, NoLiftoffError, NoTouchdownError, ReturnMap,
-                       Scout2Params, SlipParams, StrideError, ToeStubError)
+                       Scout2Params, SlipParams)
 from stridemap.compiled import compiler_available
 
 
@@ -130,20 +129,10 @@ def test_trajectory_is_consistent_with_the_map(slip):
     assert np.max(np.abs(l - tr.leg_length[st, 0])) < 1e-12 and np.all(l < 1.0)
 
 
-# -- bad input and faults -------------------------------------------------------------------------
-def test_toe_stub_is_reported(scout2):
-    with pytest.raises(ToeStubError, match="toe stub.*back hip"):
-        scout2.evaluate([0.30, 0.0, 1.0, 1.0], [5 * DEG, 30 * DEG])
-
-
+# -- stride faults (bad input: tests/test_bad_input.py) -------------------------------------------
 def test_apex_too_high_gives_no_touchdown(slip):
     with pytest.raises(NoTouchdownError, match="did not touch down"):
         slip.evaluate([100.0, 2.0], [20 * DEG])
-
-
-def test_legs_pointing_up_are_rejected(scout2):
-    with pytest.raises(ValueError, match="back_touchdown_angle.*-90"):
-        scout2.evaluate([0.35, 0.0, 1.0, 1.0], [100 * DEG, 10 * DEG])
 
 
 def test_body_hitting_the_ground(peer):
@@ -184,12 +173,6 @@ def test_damping_dissipates_energy():
     assert -0.05 < s.energy_drift < -1e-4
 
 
-@pytest.mark.parametrize("bad", [[float("nan"), 7.0], [1.0, float("inf")], [1.0], [-1.0, 7.0]])
-def test_non_finite_or_malformed_state(slip, bad):
-    with pytest.raises(ValueError):
-        slip.evaluate(bad, [26 * DEG])
-
-
 def test_lifted_off_leg_through_the_ground_is_reported(scout2):
     """Found by review: a lifted-off back leg (held at its lift-off angle) would strike the ground."""
     from stridemap import ExtraTouchdownError
@@ -202,28 +185,6 @@ def test_pitching_past_vertical_is_reported(scout2):
     from stridemap import PitchOverError
     with pytest.raises(PitchOverError, match="past the vertical"):
         scout2.evaluate([0.36, 0.01, 2.2, 1000.0], [22 * DEG, 17 * DEG])
-    with pytest.raises(ValueError, match="theta must be within"):
-        scout2.evaluate([0.36, 1.6, 2.2, 1.0], [22 * DEG, 17 * DEG])
-
-
-def test_integrator_failure_is_a_stride_error():
-    from stridemap import IntegrationError
-    P = ReturnMap("scout2", Scout2Params(b=1e9))
-    with pytest.raises(IntegrationError, match="integrator failed"):
-        P.evaluate([0.36, 0.01, 2.2, 1.9], [22 * DEG, 17 * DEG])
-
-
-@pytest.mark.parametrize("n", [0, 1, 2.5])
-def test_trajectory_sample_count_validated(slip, n):
-    with pytest.raises(ValueError, match="2 <= n"):
-        slip.trajectory([1.0, 7.0], [26 * DEG], n=n)
-
-
-def test_energy_input_validated(scout2):
-    with pytest.raises(ValueError, match="finite apex state"):
-        scout2.energy([0.3, 1.0])
-    with pytest.raises(ValueError, match="finite apex state"):
-        scout2.energy([float("nan"), 0, 1, 1])
 
 
 def test_touchdown_with_the_leg_in_tension_is_reported(slip):

@@ -25,9 +25,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import NoConvergenceError
-from .fixedpoint import _check_apex, _finish, pronking_guess, symmetric, symmetric_residual
+from .fixedpoint import _check_apex, _finish, _guess, pronking_guess, symmetric, symmetric_residual
 from .newton import gauss_newton
 from .returnmap import ReturnMap
+from .validation import check_int, check_real
 
 __all__ = ["Family", "BranchEvent", "symmetric_family"]
 
@@ -101,21 +102,27 @@ def symmetric_family(P: ReturnMap, y: float, xdot: float, *, thetadot_start: flo
     """
     if P.model.name != "scout2":
         raise ValueError("symmetric families are defined for the scout2 model")
+    a = _check_apex(P, y=y, xdot=xdot)
+    y, xdot = a["y"], a["xdot"]
     point_tol = (lambda w: tol) if tol is not None else (lambda w: 1e-11 * max(1.0, abs(xdot), abs(w)))
-    _check_apex(P, y=y, xdot=xdot)
-    if not (np.isfinite(thetadot_max) and thetadot_max > 0):
+    thetadot_start = check_real("thetadot_start", thetadot_start, what="")
+    thetadot_max = check_real("thetadot_max", thetadot_max, what="")
+    if not thetadot_max > 0:
         raise ValueError(f"thetadot_max must be a positive pitch rate [rad/s], got {thetadot_max!r}")
-    if direction not in (1, -1):
+    if isinstance(direction, bool) or direction not in (1, -1):
         raise ValueError(f"direction must be +1 or -1, got {direction!r}")
+    step, step_min, step_max = (check_real(n, v, what="") for n, v in
+                                (("step", step), ("step_min", step_min), ("step_max", step_max)))
     if not (0 < step_min <= step <= step_max):
         raise ValueError(f"need 0 < step_min <= step <= step_max, got {step_min}, {step}, {step_max}")
-    if int(max_points) < 1:
-        raise ValueError(f"max_points must be >= 1, got {max_points}")
+    max_points = check_int("max_points", max_points, minimum=1)
+    if start is not None:
+        start = _guess("start", start, ("theta",) + P.model.input_names + ("thetadot",))
     fam = Family(y=float(y), xdot=float(xdot))
     if start is None:
         fp = symmetric(P, y, xdot, thetadot_start, pronking_guess(P, y, xdot), tol=point_tol(thetadot_start))
     else:
-        th0, gb0, gf0, w0 = np.asarray(start, float)
+        th0, gb0, gf0, w0 = start
         fp = symmetric(P, y, xdot, w0, (th0, gb0, gf0), tol=point_tol(w0))
     fam.evaluations += fp.evaluations
     fam.points.append(fp)

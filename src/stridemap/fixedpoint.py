@@ -35,9 +35,10 @@ import numpy as np
 
 from .errors import NoConvergenceError, StrideError
 from .newton import gauss_newton
-from .params import SlipParams, check_real
+from .params import SlipParams
 from .returnmap import ReturnMap, Stride
 from .stability import StabilityReport, analyse, energy_gradient
+from .validation import check_real, real_vector
 
 __all__ = ["FixedPoint", "fixed_touchdown", "symmetric", "neutral_angle", "pronking_guess", "PINS"]
 
@@ -113,13 +114,27 @@ def _tol(tol, *scale):
 
 
 def _check_apex(P: ReturnMap, **values):
-    """Finite apex quantities, y > 0 (clear errors before any map evaluation)."""
-    for n, v in values.items():
-        check_real(n, v, what="")
-    if "y" in values and float(values["y"]) <= 0:
+    """Finite real apex quantities, y > 0 (clear errors before any map evaluation); returns floats."""
+    values = {n: check_real(n, v, what="") for n, v in values.items()}
+    if "y" in values and values["y"] <= 0:
         raise ValueError(f"apex height y must be > 0 m, got {values['y']}")
-    if "thetadot" in values and abs(float(values["thetadot"])) > math.radians(3600):
-        raise ValueError(f"pitch rate must be within ±3600 deg/s, got {math.degrees(float(values['thetadot'])):.4g} deg/s")
+    if "thetadot" in values and abs(values["thetadot"]) > math.radians(3600):
+        raise ValueError(f"pitch rate must be within ±3600 deg/s, got {math.degrees(values['thetadot']):.4g} deg/s")
+    return values
+
+
+def _angles(P: ReturnMap, touchdown) -> np.ndarray:
+    """Touchdown angles u [rad] as a 1-D float array (ValueError naming ``touchdown``)."""
+    return real_vector("touchdown", touchdown, P.nu, labels=P.model.input_names, scalar_ok=True)
+
+
+def _guess(name, guess, labels) -> np.ndarray:
+    """A finite initial guess as a 1-D float array (ValueError naming ``name`` and its entries)."""
+    g = real_vector(name, guess, len(labels), labels=labels, scalar_ok=len(labels) == 1)
+    for n, v in zip(labels, g):
+        if not math.isfinite(v):
+            raise ValueError(f"{name} {n} must be finite, got {v}")
+    return g
 
 
 def fixed_touchdown(P: ReturnMap, touchdown, guess, *, pin=None, tol=None, maxiter=40) -> FixedPoint:
@@ -130,16 +145,14 @@ def fixed_touchdown(P: ReturnMap, touchdown, guess, *, pin=None, tol=None, maxit
     member nearest ``guess``. ``tol`` bounds max|P(x) − x| (and the pin residual);
     default 1e-12 · max(1, |guess|∞).
     """
-    u = np.asarray(touchdown, float).reshape(-1)
-    x0 = np.asarray(guess, float).reshape(-1)
-    if x0.size != P.nx:
-        raise ValueError(f"guess needs {P.nx} values ({', '.join(P.model.state_names)}), got {x0.size}")
+    u = _angles(P, touchdown)
+    x0 = _guess("guess", guess, P.model.state_names)
     if pin is not None:
         if not (isinstance(pin, tuple) and len(pin) == 2):
             raise ValueError("pin must be a (name, value) pair, e.g. ('energy', 150.0)")
         if pin[0] not in PINS[P.model.name]:
             raise ValueError(f"unknown pin {pin[0]!r} for {P.model.name}; valid: {', '.join(PINS[P.model.name])}")
-        pin = (pin[0], float(pin[1]))
+        pin = (pin[0], check_real(f"pin {pin[0]!r} value", pin[1], what=""))
 
     def fun(x):
         s = P.evaluate(x, u, jacobian=True)
@@ -163,7 +176,8 @@ def symmetric(P: ReturnMap, y, xdot, thetadot, guess=None, *, tol=None, maxiter=
     """
     if P.model.name != "scout2":
         raise ValueError("the symmetric scheme (Eqs. 4.1-4.4) is for scout2; for slip use neutral_angle")
-    _check_apex(P, y=y, xdot=xdot, thetadot=thetadot)
+    a = _check_apex(P, y=y, xdot=xdot, thetadot=thetadot)
+    y, xdot, thetadot = a["y"], a["xdot"], a["thetadot"]
     tol = _tol(tol, y, xdot, thetadot)
     if guess is None:
         g = pronking_guess(P, y, xdot)
@@ -179,7 +193,7 @@ def symmetric(P: ReturnMap, y, xdot, thetadot, guess=None, *, tol=None, maxiter=
                 fp = _symmetric(P, y, xdot, w, gz, tol, maxiter)
                 evals += fp.evaluations
             return dataclasses.replace(fp, evaluations=evals)
-    return _symmetric(P, y, xdot, thetadot, np.asarray(guess, float), tol, maxiter)
+    return _symmetric(P, y, xdot, thetadot, _guess("guess", guess, ("theta",) + P.model.input_names), tol, maxiter)
 
 
 def symmetric_residual(P: ReturnMap, y, xdot, thetadot, z):
@@ -245,7 +259,10 @@ def neutral_angle(P: ReturnMap, y, xdot, *, guess=None, tol=None, maxiter=40) ->
     """SLIP touchdown angle with no transient from apex (y, ẋ): P(x, γ) = x (Section 3.3)."""
     if P.model.name != "slip":
         raise ValueError("neutral_angle is for the slip model; for scout2 use symmetric()")
-    _check_apex(P, y=y, xdot=xdot)
+    a = _check_apex(P, y=y, xdot=xdot)
+    y, xdot = a["y"], a["xdot"]
+    if guess is not None:
+        guess = _guess("guess", guess, P.model.input_names)
     res = _neutral_slip(P, y, xdot, tol, maxiter, guess)
     return _finish(P, "neutral", res, np.array([y, xdot], float), res.z, res.data)
 
@@ -257,7 +274,8 @@ def pronking_guess(P: ReturnMap, y, xdot) -> np.ndarray:
     and their torques about the centre of mass cancel, so the neutral angle of
     that SLIP is an exact symmetric fixed point at zero pitch rate.
     """
-    _check_apex(P, y=y, xdot=xdot)
+    a = _check_apex(P, y=y, xdot=xdot)
+    y, xdot = a["y"], a["xdot"]
     p = P.params
     slip = ReturnMap("slip", SlipParams(m=p.m, l0=p.l0, k=p.k_b + p.k_f, b=p.b, g=p.g),
                      tol=min(P.tol, 1e-12), compiled=P.compiled)

@@ -54,9 +54,9 @@ def gauss_newton(fun, z0, *, tol=1e-12, maxiter=30, rcond=1e-9, max_halvings=12,
     unit-aware. Returns a :class:`NewtonResult`; raises
     :class:`~stridemap.errors.NoConvergenceError` with the residual history.
     """
-    if not (isinstance(tol, (int, float)) and 0 < tol < 1):
+    if not (isinstance(tol, (int, float)) and not isinstance(tol, bool) and 0 < tol < 1):
         raise ValueError(f"tol must be a residual bound in (0, 1), got {tol!r}")
-    if not (isinstance(maxiter, int) and maxiter >= 1):
+    if not (isinstance(maxiter, int) and not isinstance(maxiter, bool) and maxiter >= 1):
         raise ValueError(f"maxiter must be a positive integer, got {maxiter!r}")
     z = np.asarray(z0, dtype=float).copy()
     if not np.all(np.isfinite(z)):

@@ -1,8 +1,9 @@
 """Parameter sets of the models, as validated frozen dataclasses.
 
-Every field is in SI units (stated per field). Constructors reject non-finite
-values, non-positive masses/lengths/stiffnesses/gravity and negative damping with
-a :class:`ValueError` that names the parameter and the allowed range.
+Every field is in SI units (stated per field). Constructors reject values that are
+not real numbers (``bool``, strings, complex; NumPy integers and floats are fine),
+non-finite values, non-positive masses/lengths/stiffnesses/gravity and negative
+damping with a :class:`ValueError` that names the parameter and the allowed range.
 
 Example
 -------
@@ -16,8 +17,9 @@ Example
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, fields
+
+from .validation import check_real
 
 __all__ = ["SlipParams", "Scout2Params", "SCOUT2_TABLE_STIFFNESS", "THESIS_DAMPING"]
 
@@ -25,22 +27,6 @@ __all__ = ["SlipParams", "Scout2Params", "SCOUT2_TABLE_STIFFNESS", "THESIS_DAMPI
 SCOUT2_TABLE_STIFFNESS = 3520.0
 #: Table 2.3 damping constant [N s/m] (used only where damping is switched on).
 THESIS_DAMPING = 45.0
-
-
-def check_real(name: str, value, *, positive=False, nonnegative=False, what="parameter"):
-    """``float(value)``, or a ``ValueError`` naming ``what`` ``name`` and the allowed range."""
-    label = f"{what} {name!r}" if what else name
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{label} must be a real number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise ValueError(f"{label} must be finite, got {v!r}")
-    if positive and not v > 0:
-        raise ValueError(f"{label} must be > 0, got {v!r}")
-    if nonnegative and not v >= 0:
-        raise ValueError(f"{label} must be >= 0, got {v!r}")
-    return v
 
 
 class _Params:

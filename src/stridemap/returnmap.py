@@ -31,6 +31,7 @@ import math
 import os
 import sys
 import tempfile
+import threading
 import warnings
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -45,6 +46,7 @@ from .errors import (ExtraTouchdownError, GroundContactError, IntegrationError, 
 from .events import (FAULT_DESCENDING, FAULT_GROUND, FAULT_PITCH, FAULT_RETOUCH, FAULT_TENSION,
                      HybridSystem)
 from .model import Model, get_model
+from .validation import check_int, is_real, real_vector
 
 __all__ = ["ReturnMap", "Stride", "Trajectory"]
 
@@ -123,6 +125,12 @@ class _Layout:
 
 
 _EXPERIMENTAL = "Event support is experimental"
+#: File descriptor 2 is process-wide: one redirection at a time (else a thread restores another's).
+_STDERR_LOCK = threading.RLock()
+#: Building the CasADi Functions of a model (and compiling them) happens once, in one thread.
+_BUILD_LOCK = threading.RLock()
+#: The shared probe integrator of ``integrator_stats``: one call and its ``stats()`` at a time.
+_PROBE_LOCK = threading.Lock()
 
 
 @contextlib.contextmanager
@@ -131,8 +139,16 @@ def _quiet_casadi_event_warning():
 
     Event support is experimental in casadi 3.8; the project pins the version and
     guards the known traps with tests, so the notice is noise for users. Any
-    other stderr output is passed through.
+    other stderr output is passed through. Redirections are serialised
+    (``_STDERR_LOCK``): fd 2 belongs to the whole process.
     """
+    with _STDERR_LOCK:
+        with _redirect_stderr():
+            yield
+
+
+@contextlib.contextmanager
+def _redirect_stderr():
     try:
         fd = sys.stderr.fileno()
     except (AttributeError, OSError, ValueError):
@@ -246,8 +262,9 @@ class _Call:
 
     Avoids the DM conversions of the generic call path (≈0.2 ms per stride). Outputs are
     dense and returned as fresh arrays: the first ``n_vectors`` flat, the others as matrices
-    (column-major). One buffer per instance:
-    not for concurrent use from several threads.
+    (column-major). One buffer per instance, holding its own argument and result arrays,
+    work vectors and CasADi memory (``FunctionBuffer`` checks out its own): not for
+    concurrent use, so :class:`ReturnMap` keeps one per thread.
     """
 
     def __init__(self, f: ca.Function, n_vectors: int):
@@ -293,6 +310,20 @@ class ReturnMap:
 
     State x and input u are in the thesis order: SLIP x = (y, ẋ), u = (γ_td,);
     Scout II x = (y, θ, ẋ, θ̇) (Eq. 3.19), u = (γ_b^td, γ_f^td). SI units, radians.
+    Each is a 1-D sequence of real numbers (a single number is accepted for a model with
+    one input); anything else — a 2-D array, ``bool``, strings, complex — is a
+    ``ValueError`` naming the argument, never a silent conversion.
+
+    Thread safety
+    -------------
+    One ``ReturnMap`` may be shared by any number of threads (a thread pool, Dask
+    workers): every method gives exactly, bit for bit, the result of a single-threaded
+    call. Each thread evaluates through its own ``casadi.FunctionBuffer`` (own arguments,
+    results, work vectors and CasADi memory, created on the thread's first call and freed
+    with the thread), so the compiled and the interpreted paths run concurrently; CasADi
+    releases the GIL while it integrates. ``n_evaluations`` is counted under a lock and
+    is exact. ``integrator_stats`` of the interpreted path shares one probe integrator
+    and is serialised.
 
     Example
     -------
@@ -311,38 +342,65 @@ class ReturnMap:
         if not isinstance(self.params, self.model.params_type):
             raise ValueError(f"params for {self.model.name!r} must be a "
                              f"{self.model.params_type.__name__}, got {type(self.params).__name__}")
-        if not (isinstance(tol, (int, float)) and 1e-15 <= tol <= 1e-3):
-            raise ValueError(f"tol must be in [1e-15, 1e-3], got {tol!r}")
+        if not (is_real(tol) and 1e-15 <= tol <= 1e-3):
+            raise ValueError(f"tol must be a number in [1e-15, 1e-3], got {tol!r}")
         self.tol = float(tol)
         t_max = DEFAULT_T_MAX[self.model.name] if t_max is None else t_max
-        if not (isinstance(t_max, (int, float)) and 0 < t_max < 1e3):
-            raise ValueError(f"t_max must be a positive time in seconds, got {t_max!r}")
+        if not (is_real(t_max) and 0 < t_max < 1e3):
+            raise ValueError(f"t_max must be a positive time in seconds below 1000, got {t_max!r}")
         self.t_max = float(t_max)
+        if isinstance(compiled, np.bool_):
+            compiled = bool(compiled)
+        if not (compiled is True or compiled is False or (isinstance(compiled, str) and compiled == "auto")):
+            raise ValueError(f"compiled must be 'auto', True or False, got {compiled!r}")
         self._pv = np.asarray(self.model.param_vector(self.params), float)
         self.passive = self.model.is_passive(self.params)
-        self.hybrid, self.layout, self._stride_i, self._jac_i, self._start, self._energy, _ = _functions(
-            self.model.name, self.tol, self.t_max, self.passive)
+        with _BUILD_LOCK:
+            self.hybrid, self.layout, self._stride_i, self._jac_i, self._start, self._energy, _ = _functions(
+                self.model.name, self.tol, self.t_max, self.passive)
         self._stride, self._jac = self._stride_i, self._jac_i
         self._stats = None
         self.compiled = False
-        if compiled not in ("auto", True, False):
-            raise ValueError(f"compiled must be 'auto', True or False, got {compiled!r}")
         if compiled:
             try:
-                self._stride, self._jac, self._stats = _compiled_functions(self.model.name, self.tol,
-                                                                           self.t_max, self.passive)
+                with _BUILD_LOCK:
+                    self._stride, self._jac, self._stats = _compiled_functions(
+                        self.model.name, self.tol, self.t_max, self.passive)
                 self.compiled = True
             except RuntimeError as exc:
                 if compiled is True:
                     raise
                 warnings.warn(f"compiled evaluation unavailable, using interpreted CasADi: {exc}")
-        self.n_evaluations = 0
+        self._count_lock = threading.Lock()
+        self._n_evaluations = 0
         self._event_names = self.model.gait.event_names()
         self._theta_index = (self.model.state_names.index("theta")
                              if self.model.pitch_index is not None else None)
         self._seq_cache = {}
-        self._call_stride, self._call_jac, self._call_start = (
-            _Call(self._stride, 2), _Call(self._jac, 2), _Call(self._start, 1))
+        self._local = threading.local()
+        self._calls()   # this thread's buffers now; other threads make theirs on first use
+
+    def _calls(self):
+        """This thread's ``(stride, stride_jac, start)`` :class:`_Call` buffers (made on first use)."""
+        try:
+            return self._local.calls
+        except AttributeError:
+            calls = self._local.calls = (_Call(self._stride, 2), _Call(self._jac, 2), _Call(self._start, 1))
+            return calls
+
+    @property
+    def n_evaluations(self) -> int:
+        """Strides evaluated so far (calls of :meth:`evaluate` that passed the input checks), all threads."""
+        return self._n_evaluations
+
+    @n_evaluations.setter
+    def n_evaluations(self, value):
+        with self._count_lock:
+            self._n_evaluations = check_int("n_evaluations", value, minimum=0)
+
+    def _count(self):
+        with self._count_lock:
+            self._n_evaluations += 1
 
     # -- inputs -----------------------------------------------------------------------
     @property
@@ -353,20 +411,21 @@ class ReturnMap:
     def nu(self) -> int:
         return self.layout.nl
 
-    def _check(self, x, u):
+    def _state(self, x) -> np.ndarray:
+        """x as a fresh 1-D float array of finite numbers (ValueError naming the bad entry)."""
         names = self.model.state_names
-        x = np.asarray(x, dtype=float).reshape(-1)
-        u = np.asarray(u, dtype=float).reshape(-1)
-        if x.size != len(names):
-            raise ValueError(f"{self.model.name} apex state needs {len(names)} values "
-                             f"({', '.join(names)}), got {x.size}")
-        if u.size != self.nu:
-            raise ValueError(f"{self.model.name} needs {self.nu} touchdown angle(s) "
-                             f"({', '.join(self.model.input_names)}), got {u.size}")
-        if not (np.isfinite(x).all() and np.isfinite(u).all() and (np.abs(u) < math.pi / 2).all()):
+        x = real_vector(f"{self.model.name} apex state x", x, len(names), labels=names)
+        if not np.isfinite(x).all():
             for n, v in zip(names, x):
                 if not math.isfinite(v):
                     raise ValueError(f"apex state {n} must be finite, got {v}")
+        return x
+
+    def _check(self, x, u):
+        x = self._state(x)
+        u = real_vector(f"{self.model.name} touchdown angles u", u, self.nu, labels=self.model.input_names,
+                        scalar_ok=True)
+        if not (np.isfinite(u).all() and (np.abs(u) < math.pi / 2).all()):
             for n, v in zip(self.model.input_names, u):
                 if not math.isfinite(v) or abs(v) >= math.pi / 2:
                     raise ValueError(f"{n} must be a finite angle in (-90°, 90°) from the vertical, "
@@ -376,7 +435,7 @@ class ReturnMap:
         k = self._theta_index
         if k is not None and abs(x[k]) >= math.pi / 2:
             raise ValueError(f"pitch angle theta must be within (-pi/2, pi/2) rad, got {x[k]}")
-        chk = self._call_start(x, u, self._pv)[0]
+        chk = self._calls()[2](x, u, self._pv)[0]
         if (chk > 0).all():
             return x, u
         nl = self.nu
@@ -404,11 +463,12 @@ class ReturnMap:
     def evaluate(self, x, u, *, jacobian: bool = True) -> Stride:
         """Evaluate one stride; with ``jacobian`` also A, B and the lift-off Jacobians."""
         x, u = self._check(x, u)
-        self.n_evaluations += 1
+        self._count()
+        call_stride, call_jac, _ = self._calls()
         if jacobian:
-            Y, D, Jx, Ju = self._call_jac(x, u, self._pv)
+            Y, D, Jx, Ju = call_jac(x, u, self._pv)
         else:
-            Y, D = self._call_stride(x, u, self._pv)
+            Y, D = call_stride(x, u, self._pv)
         lay = self.layout
         events = self._events(Y)
         self._diagnose(Y, D, events)
@@ -431,9 +491,9 @@ class ReturnMap:
     def _sequence_info(self, seq):
         """(label, phases) of a realised event sequence, memoised (a gait has few sequences)."""
         info = self._seq_cache.get(seq)
-        if info is None:
+        if info is None:   # a race computes the same value twice; setdefault keeps one
             gait = self.model.gait
-            info = self._seq_cache[seq] = (gait.classify(seq), gait.phase_sequence(seq))
+            info = self._seq_cache.setdefault(seq, (gait.classify(seq), gait.phase_sequence(seq)))
         return info
 
     def _events(self, Y):
@@ -481,32 +541,35 @@ class ReturnMap:
 
         Compiled (DOP853 driver): the counters of :data:`stridemap.integrator.STATS`.
         Interpreted (CasADi ``erk``, nominal map): steps, rejected steps, events and
-        right-hand-side evaluations from the integrator's ``stats()``.
+        right-hand-side evaluations from the integrator's ``stats()`` (one probe integrator per
+        model, shared: its call and ``stats()`` are serialised under a lock).
         """
         x, u = self._check(x, u)
         if self._stats is not None:
             vals = np.asarray(self._stats(x, u, self._pv)).ravel()
             return {"method": "dop853", **{k: int(v) for k, v in zip(_dop853.STATS, vals)}}
-        F = _probe_integrator(self.model.name, self.tol, self.t_max, self.passive)
-        with _quiet_casadi_event_warning():
-            F(x0=self.hybrid.initial_state(list(x)), p=np.concatenate([u, self._pv]))
-        st = F.stats()
+        with _BUILD_LOCK:
+            F = _probe_integrator(self.model.name, self.tol, self.t_max, self.passive)
+        with _PROBE_LOCK:
+            with _quiet_casadi_event_warning():
+                F(x0=self.hybrid.initial_state(list(x)), p=np.concatenate([u, self._pv]))
+            st = F.stats()
         return {"method": "erk", "steps": int(st["n_steps"]), "rejected": int(st["n_reject"]),
                 "events": int(st["n_events"]), "rhs_evaluations": int(st["n_rhs"])}
 
     def energy(self, x) -> float:
         """Total energy at an apex state [J], E = ½mẋ² + ½Iθ̇² + mgy (Eq. 4.9)."""
-        x = np.asarray(x, dtype=float).reshape(-1)
-        if x.size != self.nx or not np.all(np.isfinite(x)):
-            raise ValueError(f"energy needs a finite apex state ({', '.join(self.model.state_names)}), got {x}")
+        x = self._state(x)
         z0 = self.hybrid.initial_state(list(x))
         nq = self.model.nq
         return float(self._energy(z0[0:nq], z0[nq:2 * nq], self._pv))
 
     def iterate(self, x, u, n: int):
         """Apply the map ``n`` times at fixed u; returns the list of apex states (n + 1 rows)."""
-        out = [np.asarray(x, float)]
-        for _ in range(int(n)):
+        n = check_int("n (the number of strides)", n, minimum=0)
+        x, u = self._check(x, u)
+        out = [x]
+        for _ in range(n):
             out.append(self(out[-1], u))
         return np.array(out)
 

@@ -49,7 +49,10 @@ class StabilityReport:
 
 def energy_gradient(model_name: str, params, x) -> np.ndarray:
     """∇E at an apex state, E of Eq. (4.9) (SLIP: ½mẋ² + mgy)."""
-    x = np.asarray(x, float)
+    from .model import get_model
+    from .validation import real_vector
+    names = get_model(model_name).state_names
+    x = real_vector(f"{model_name} apex state x", x, len(names), labels=names)
     if model_name == "slip":
         y, xd = x
         return np.array([params.m * params.g, params.m * xd])

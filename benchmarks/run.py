@@ -457,7 +457,8 @@ def bench_threads(P, runs, quick=False):
     Each row: the wall time of a fixed batch of Scout II map + A, B evaluations at the Fig. 3.10
     point, split evenly over the threads, per stride (median over ``runs`` rounds; the variants
     and thread counts alternate within each round, so they see the same load). ``speedup`` is
-    the 1-thread per-thread-buffer time over the row's.
+    the 1-thread per-thread-buffer median over the row's; ``speedup_min`` the same for the
+    fastest round (the least disturbed by other load on a shared machine).
     """
     x, u = np.array(FIG310_POINT), np.array(FIG310_TOUCHDOWN)
     variants = {"per-thread buffers": P, "one buffer set + lock": _locked_map(P)}
@@ -472,11 +473,13 @@ def bench_threads(P, runs, quick=False):
             for n in counts:
                 samples[(v, n)].append(_threaded_wall(Q, x, u, n, strides) / (strides // n * n))
     base = float(np.median(samples[("per-thread buffers", 1)]))
+    base_min = float(np.min(samples[("per-thread buffers", 1)])) * 1e3
     rows = []
     for (v, n), ts in samples.items():
         st = stats_ms(ts)
         rows.append(dict(variant=v, threads=n, ms_per_stride=st["median_ms"], q1_ms=st["q1_ms"],
-                         q3_ms=st["q3_ms"], rounds=st["runs"], speedup=base / (st["median_ms"] * 1e-3)))
+                         q3_ms=st["q3_ms"], min_ms=st["min_ms"], rounds=st["runs"],
+                         speedup=base / (st["median_ms"] * 1e-3), speedup_min=base_min / st["min_ms"]))
     return {"map": "compiled" if P.compiled else "interpreted", "strides_per_batch": strides,
             "usable_cpus": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
             "gil_released": "casadi is built with SWIG -threads (CASADI_WITH_PYTHON_GIL_RELEASE)"
@@ -487,10 +490,12 @@ def bench_threads(P, runs, quick=False):
 def print_threads(th, out=print):
     out(f"one shared ReturnMap ({th['map']}, Scout II map + A, B at Fig. 3.10), {th['usable_cpus']} usable CPUs; "
         f"GIL released by CasADi: {th['gil_released']}")
-    out(f"  {'variant':24s} {'threads':>7s} {'ms/stride [q1, q3]':>26s} {'speed-up':>9s}")
+    out(f"  {'variant':24s} {'threads':>7s} {'median [q1, q3] ms/stride':>29s} {'speed-up':>9s} "
+        f"{'min ms':>8s} {'speed-up':>9s}")
     for r in th["rows"]:
-        out(f"  {r['variant']:24s} {r['threads']:7d} {r['ms_per_stride']:9.4f} [{r['q1_ms']:.4f}, {r['q3_ms']:.4f}]"
-            f" {r['speedup']:9.2f}")
+        out(f"  {r['variant']:24s} {r['threads']:7d} {r['ms_per_stride']:12.4f} [{r['q1_ms']:.4f}, {r['q3_ms']:.4f}]"
+            f" {r['speedup']:9.2f} {r['min_ms']:8.4f} {r['speedup_min']:9.2f}")
+    out("  (median: typical under the machine's load; min: the least disturbed round)")
 
 
 # ---------------------------------------------------------------------------------------------

@@ -314,9 +314,9 @@ class ReturnMap:
     one input); anything else — a 2-D array, ``bool``, strings, complex — is a
     ``ValueError`` naming the argument, never a silent conversion.
 
-    Thread safety
-    -------------
-    One ``ReturnMap`` may be shared by any number of threads (a thread pool, Dask
+    Notes
+    -----
+    Thread safety: one ``ReturnMap`` may be shared by any number of threads (a thread pool, Dask
     workers): every method gives exactly, bit for bit, the result of a single-threaded
     call. Each thread evaluates through its own ``casadi.FunctionBuffer`` (own arguments,
     results, work vectors and CasADi memory, created on the thread's first call and freed
@@ -333,6 +333,12 @@ class ReturnMap:
     >>> s = P.evaluate([0.32, 0.0, 1.42, 2.5], np.deg2rad([16, 12]))
     >>> s.label
     'double_stance'
+    >>> from concurrent.futures import ThreadPoolExecutor   # one map, shared by threads
+    >>> states = [[0.32, 0.0, 1.42, w] for w in (2.3, 2.4, 2.5, 2.6)]
+    >>> with ThreadPoolExecutor(4) as pool:
+    ...     nexts = list(pool.map(lambda x: P(x, np.deg2rad([16, 12])), states))
+    >>> all((a == P(x, np.deg2rad([16, 12]))).all() for a, x in zip(nexts, states))
+    True
     """
 
     def __init__(self, model="scout2", params=None, *, tol: float = DEFAULT_TOL,

@@ -33,6 +33,7 @@ NEWTON = lambda z: (np.array([z[0] ** 2 - 2.0]), np.array([[2 * z[0]]]), None)  
 CORPUS = [
     # -- model and ReturnMap options ------------------------------------------------------------
     ("unknown model", lambda m: get_model("hexapod"), ValueError, "valid models: slip, scout2"),
+    ("model name in a list", lambda m: ReturnMap(["slip"]), ValueError, r"unknown model \['slip'\]; valid models"),
     ("params of another model", lambda m: ReturnMap("scout2", SlipParams()), ValueError,
      "params for 'scout2' must be a Scout2Params"),
     ("tol too loose", lambda m: ReturnMap("slip", tol=1.0), ValueError, r"tol must be a number in \[1e-15, 1e-3\]"),
@@ -96,6 +97,8 @@ CORPUS = [
     ("state with None", lambda m: m.scout2.evaluate([0.32, None, 1.42, 2.5], U2), ValueError,
      r"apex state x .*None \(NoneType\) is not a real number"),
     ("state scalar", lambda m: m.slip.evaluate(1.0, US), ValueError, "apex state x must be a 1-D .*got the scalar 1.0"),
+    ("state object array with string", lambda m: m.slip.evaluate(np.array([1.0, "7"], dtype=object), US), ValueError,
+     r"apex state x .*'7' \(str\) is not a real number"),
     ("state dict", lambda m: m.slip.evaluate({"y": 1.0, "xdot": 7.0}, US), ValueError,
      r"apex state x .*\(dict\) is not a real number"),
     ("angles 2-D", lambda m: m.scout2.evaluate(X2, np.array(U2).reshape(2, 1)), ValueError,
@@ -215,8 +218,8 @@ def test_numpy_and_integer_numbers_are_accepted(maps):
     a = maps.slip.evaluate(np.array([1, 7]), np.float64(26 * DEG), jacobian=False)   # int state, scalar angle
     b = maps.slip.evaluate((1.0, 7.0), [26 * DEG], jacobian=False)
     assert np.array_equal(a.next, b.next) and a.state.dtype == float
-    c = maps.scout2.evaluate(np.array(X2, dtype=np.float32).astype(float), tuple(U2), jacobian=False)
-    assert c.label == "double_stance"
+    c = maps.scout2.evaluate(np.array(X2, dtype=object), tuple(U2), jacobian=False)   # objects, all real numbers
+    assert c.label == "double_stance" and np.array_equal(c.state, X2)
 
 
 def test_state_is_copied_not_aliased(maps):

@@ -197,5 +197,5 @@ def get_model(name: str) -> Model:
     """The model called ``name`` (``slip`` or ``scout2``)."""
     try:
         return MODELS[name]
-    except KeyError:
+    except (KeyError, TypeError):   # TypeError: an unhashable name such as a list
         raise ValueError(f"unknown model {name!r}; valid models: {', '.join(MODELS)}") from None

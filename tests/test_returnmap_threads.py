@@ -117,10 +117,11 @@ def test_interpreted_scout2_shared_by_four_threads():
     _check_shared(P, cases)
 
 
-def test_trajectory_and_integrator_stats_shared_by_threads():
-    """Dense output and the work counters of the interpreted path (a shared probe integrator) under
+@pytest.mark.parametrize("compiled", [False, "auto"])
+def test_trajectory_and_integrator_stats_shared_by_threads(compiled):
+    """Dense output, energy and the work counters (interpreted: a shared probe integrator) under
     threads; building an integrator silences CasADi's notice on fd 2, which must be restored."""
-    P = ReturnMap("slip", compiled=False)
+    P = ReturnMap("slip", compiled=compiled)
     x, u = SLIP_STATES[0]
     fd2 = os.fstat(2)
     ref_tr, ref_stats, ref_e = P.trajectory(x, u, n=50), P.integrator_stats(x, u), P.energy(x)

@@ -29,7 +29,6 @@ import pytest
 from stridemap import compiled, returnmap
 from stridemap.compiled import compile_functions, compiler_available
 
-pytestmark = pytest.mark.skipif(not compiler_available(), reason="the compile cache needs a C compiler")
 
 #: A child process compiling one small Function: argv = entry name, constant k[, barrier dir].
 CHILD = r"""
@@ -477,7 +476,6 @@ def _processes_in(d: Path) -> list[int]:
     return found
 
 
-@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
 def test_sigkill_during_compilation_leaves_no_orphan_and_later_runs_clean_up(cache, monkeypatch):
     pids_file = cache.base / "cc.pids"
     env = cache.env(CC=str(cache.script("slowcc", SLOW_CC)), CC_PIDS=str(pids_file))
@@ -548,7 +546,6 @@ def _compiler_processes(marker: str) -> list[int]:
     return found
 
 
-@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
 def test_sigkill_during_a_real_compilation_leaves_no_compiler_running(cache):
     marker = f"realkill{os.getpid()}_"  # in the name of the generated C file
     child = subprocess.Popen([sys.executable, "-c", BIG_CHILD, marker[:-1]], env=cache.env(),

@@ -198,9 +198,8 @@ def _state_dict(model, x):
 
 
 def _angles(model, u):
-    if model.name == "slip":
-        return {"angle": float(u[0])}
-    return {"back": float(u[0]), "front": float(u[1])}
+    """Angles keyed by leg name (``angle`` for an unnamed single leg)."""
+    return {(leg or "angle"): float(v) for leg, v in zip(model.gait.legs, u)}
 
 
 def _fp_json(model, fp, wall=None):
@@ -269,27 +268,30 @@ def cmd_solve(args):
     t0 = time.perf_counter()
     td = args.touchdown_deg
     if args.neutral:
-        if model.name != "slip":
-            raise UsageError("--neutral is for slip; for scout2 give --apex-height, --speed and --pitch-rate-deg")
+        if not model.has_neutral_angle:
+            raise UsageError(f"--neutral needs a one-legged model without pitch; for {model.name} give "
+                             f"--apex-height, --speed and --pitch-rate-deg, or --touchdown-deg")
         if td:
             raise UsageError("--neutral computes the touchdown angle: do not also give --touchdown-deg")
         _need(args, "apex_height", "speed")
         fp = fpm.neutral_angle(P, args.apex_height, args.speed)
-    elif model.name == "slip":
-        if not td or len(td) != 1:
-            raise UsageError("slip: give --neutral, or one --touchdown-deg with --apex-height and --speed")
+    elif not model.has_symmetric_scheme:
+        if not td or len(td) != model.nlegs:
+            raise UsageError(f"{model.name}: give {'--neutral, or ' if model.has_neutral_angle else ''}"
+                             f"{model.nlegs} --touchdown-deg angle(s) with --apex-height and --speed")
         _need(args, "apex_height", "speed")
         x0 = [args.apex_height, args.speed]
         pin = _pin(args) or ("energy", P.energy(x0))
         fp = fpm.fixed_touchdown(P, [math.radians(td[0])], x0, pin=pin)
     elif td:
-        if len(td) != 2:
-            raise UsageError("scout2: --touchdown-deg takes two angles (back front)")
+        if len(td) != model.nlegs:
+            raise UsageError(f"{model.name}: --touchdown-deg takes {model.nlegs} angles "
+                             f"({' '.join(model.gait.legs)})")
         if args.pitch_rate_deg is not None:
             raise UsageError("--pitch-rate-deg belongs to the symmetric scheme; with --touchdown-deg use --pin")
         guess = _floats(args.guess, "--guess") if args.guess else list(fpm.DEFAULT_SCOUT2_GUESS)
-        if len(guess) != 4:
-            raise UsageError("--guess takes 4 numbers: y,theta,xdot,thetadot (SI, rad)")
+        if len(guess) != len(model.state_names):
+            raise UsageError(f"--guess takes {len(model.state_names)} numbers: {','.join(model.state_names)} (SI, rad)")
         fp = fpm.fixed_touchdown(P, [math.radians(v) for v in td], guess, pin=_pin(args))
     else:
         _need(args, "apex_height", "speed", "pitch_rate_deg")
@@ -343,8 +345,9 @@ def cmd_family(args):
     from .atomic import AtomicTextFile
     from .continuation import FamilyInterrupted, symmetric_family
     model = get_model(args.model)
-    if model.name != "scout2":
-        raise UsageError("family is defined for scout2 (symmetric fixed points, Section 4.2)")
+    if not model.has_symmetric_scheme:
+        raise UsageError(f"family needs the symmetric scheme (two legs on a pitching body, Section 4.2); "
+                         f"{model.name} has {model.nlegs} leg(s)")
     _need(args, "apex_height", "speed")
     params = _params(model, args)
     P = _returnmap(model, params, args)

@@ -29,7 +29,7 @@ Cache design
   publish; the library is verified against it *before* it is loaded, so a truncated file
   is never mapped (SIGBUS) and a corrupt one never reaches the loader. An entry that fails
   the check or does not load is deleted and rebuilt once, with one ``CacheWarning``.
-* **Publishing.** Building happens in ``<name>_<key>.build-XXXXXXXX/`` inside the cache
+* **Publishing.** Building happens in ``<name>_<key>.build-<random>/`` inside the cache
   (the compiler's temporary files included, ``TMPDIR`` points there); the library and its
   manifest are renamed into place (atomic), so no partial entry and no ``.part`` file is
   left, whatever fails. Entries get the usual umask-respecting modes (0644/0755), so a

@@ -128,8 +128,9 @@ def symmetric_family(P: ReturnMap, y: float, xdot: float, *, thetadot_start: flo
 
     Raises :class:`FamilyInterrupted` on Ctrl-C, with the points completed so far.
     """
-    if P.model.name != "scout2":
-        raise ValueError("symmetric families are defined for the scout2 model")
+    if not P.model.has_symmetric_scheme:
+        raise ValueError(f"symmetric families need two legs on a pitching body (Eqs. 4.1-4.4); "
+                         f"{P.model.name} has {P.model.nlegs} leg(s)")
     a = _check_apex(P, y=y, xdot=xdot)
     y, xdot = a["y"], a["xdot"]
     point_tol = (lambda w: tol) if tol is not None else (lambda w: 1e-11 * max(1.0, abs(xdot), abs(w)))

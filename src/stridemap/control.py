@@ -78,20 +78,20 @@ class UnreachableTargetError(NoConvergenceError):
     """The deadbeat target cannot be reached in one stride (the weighted residual stays above tol)."""
 
 
-# -- exact apex quantities of a model (CasADi, no finite differences) ----------------------------
+# -- exact apex quantities of a model (CasADi derivatives of the model energy) ------------------------
 _APEX_CACHE: dict = {}
 _APEX_LOCK = threading.Lock()
 
 
 def _apex_functions(model):
-    """CasADi Functions of the start apex (built once per model, thread-safe): energy and ∇E;
-    touchdown indicators and their ∂/∂u_i."""
+    """CasADi Function of the start apex (built once per model, thread-safe): the touchdown
+    indicators and their ∂/∂u_i (the energy and ∇E come from :meth:`Model.apex_energy`)."""
     key = (model.name, id(model))
     with _APEX_LOCK:
-        fns = _APEX_CACHE.get(key)
-        if fns is None:
-            fns = _APEX_CACHE[key] = _build_apex_functions(model)
-    return fns
+        fn = _APEX_CACHE.get(key)
+        if fn is None:
+            fn = _APEX_CACHE[key] = _build_apex_functions(model)
+    return fn
 
 
 def _build_apex_functions(model):
@@ -100,13 +100,10 @@ def _build_apex_functions(model):
     u = ca.SX.sym("u", nl)
     pv = ca.SX.sym("p", model.n_param_vector)
     z = ca.vertcat(*model.apex_to_qqd([x[i] for i in range(nx)]))
-    q, qd = z[0:nq], z[nq:2 * nq]
-    E = model.energy(q, qd, ca.SX.zeros(nl), (0,) * nl, pv)
+    q = z[0:nq]
     ind = ca.vertcat(*[model.touchdown_indicator(i, q, pv, u[i]) for i in range(nl)])
-    energy = ca.Function("apex_energy", [x, pv], [E, ca.gradient(E, x)])
     dind = ca.vertcat(*[ca.gradient(ind[i], u)[i] for i in range(nl)])
-    indicators = ca.Function("apex_touchdown", [x, u, pv], [ind, dind])
-    return energy, indicators
+    return ca.Function("apex_touchdown", [x, u, pv], [ind, dind])
 
 
 def _pv(P: ReturnMap):
@@ -114,8 +111,7 @@ def _pv(P: ReturnMap):
 
 
 def _energy_and_gradient(P: ReturnMap, x):
-    E, g = _apex_functions(P.model)[0](x, _pv(P))
-    return float(E), np.asarray(g, float).ravel()
+    return P.model.apex_energy(x, _pv(P))
 
 
 def _as_state(P: ReturnMap, x, what="state") -> np.ndarray:
@@ -199,7 +195,7 @@ class InputLimits:
         if self.clearance is None:
             return u
         lo, hi = self.bounds(u.size)
-        ind_f = _apex_functions(P.model)[1]
+        ind_f = _apex_functions(P.model)
         pv = _pv(P)
         fixing = np.zeros(u.size, bool)
         for _ in range(40):

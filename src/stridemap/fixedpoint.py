@@ -40,12 +40,11 @@ from .returnmap import ReturnMap, Stride
 from .stability import StabilityReport, analyse, energy_gradient
 from .validation import check_real, real_vector
 
-__all__ = ["FixedPoint", "fixed_touchdown", "symmetric", "neutral_angle", "pronking_guess", "PINS"]
+__all__ = ["FixedPoint", "fixed_touchdown", "symmetric", "neutral_angle", "pronking_guess"]
 
 #: Default Scout II guess (y, θ, ẋ, θ̇) of the fixed-touchdown scheme: the thesis's Fig. 3.10 guess.
 DEFAULT_SCOUT2_GUESS = (0.38, 0.0, 1.4, math.radians(120.0))
 
-PINS = {"slip": ("energy", "y", "xdot"), "scout2": ("energy", "y", "xdot", "thetadot")}
 
 
 @dataclass(frozen=True)
@@ -150,8 +149,8 @@ def fixed_touchdown(P: ReturnMap, touchdown, guess, *, pin=None, tol=None, maxit
     if pin is not None:
         if not (isinstance(pin, tuple) and len(pin) == 2):
             raise ValueError("pin must be a (name, value) pair, e.g. ('energy', 150.0)")
-        if pin[0] not in PINS[P.model.name]:
-            raise ValueError(f"unknown pin {pin[0]!r} for {P.model.name}; valid: {', '.join(PINS[P.model.name])}")
+        if pin[0] not in P.model.pins:
+            raise ValueError(f"unknown pin {pin[0]!r} for {P.model.name}; valid: {', '.join(P.model.pins)}")
         pin = (pin[0], check_real(f"pin {pin[0]!r} value", pin[1], what=""))
 
     def fun(x):
@@ -174,8 +173,11 @@ def symmetric(P: ReturnMap, y, xdot, thetadot, guess=None, *, tol=None, maxiter=
     ``guess`` = (θ, γ_b^td, γ_f^td); default: the pronking limit (see
     :func:`pronking_guess`), continued in pitch rate if the direct solve fails.
     """
-    if P.model.name != "scout2":
-        raise ValueError("the symmetric scheme (Eqs. 4.1-4.4) is for scout2; for slip use neutral_angle")
+    if not P.model.has_symmetric_scheme:
+        raise ValueError(f"the symmetric scheme (Eqs. 4.1-4.4) needs two legs on a pitching body; "
+                         f"{P.model.name} has {P.model.nlegs} leg(s)"
+                         f"{'' if P.model.pitch_index is not None else ' and no pitch'}"
+                         f"{'; use neutral_angle' if P.model.has_neutral_angle else ''}")
     a = _check_apex(P, y=y, xdot=xdot, thetadot=thetadot)
     y, xdot, thetadot = a["y"], a["xdot"], a["thetadot"]
     tol = _tol(tol, y, xdot, thetadot)
@@ -257,8 +259,9 @@ def _neutral_slip(P: ReturnMap, y, xdot, tol=None, maxiter=40, guess=None):
 
 def neutral_angle(P: ReturnMap, y, xdot, *, guess=None, tol=None, maxiter=40) -> FixedPoint:
     """SLIP touchdown angle with no transient from apex (y, ẋ): P(x, γ) = x (Section 3.3)."""
-    if P.model.name != "slip":
-        raise ValueError("neutral_angle is for the slip model; for scout2 use symmetric()")
+    if not P.model.has_neutral_angle:
+        raise ValueError(f"neutral_angle needs one leg and no pitch; {P.model.name} has {P.model.nlegs} "
+                         f"leg(s){'; use symmetric()' if P.model.has_symmetric_scheme else ''}")
     a = _check_apex(P, y=y, xdot=xdot)
     y, xdot = a["y"], a["xdot"]
     if guess is not None:

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import casadi as ca
+import numpy as np
 
 from .gait import SCOUT2_BOUND, SLIP_HOP, Gait
 from .params import Scout2Params, SlipParams
@@ -49,6 +50,7 @@ class Model:
         q̈_flight + Σ_i c_i (q̈_stance,i − q̈_flight); ``tests/test_model.py`` checks this
         against the generated phase equations. Cheaper than evaluating every phase.
     pitch_index: index of the pitch angle θ in q (None: no pitch); |θ| must stay below 90°.
+    t_max: default integration horizon of one stride [s] (a stride without an apex by then fails).
     """
 
     name: str
@@ -60,6 +62,7 @@ class Model:
     hip_functions: tuple[str | None, ...]
     additive_legs: bool = False
     pitch_index: int | None = None
+    t_max: float = 2.0
 
     @cached_property
     def generated(self):
@@ -78,6 +81,43 @@ class Model:
     def input_names(self) -> tuple[str, ...]:
         """Map inputs: the touchdown angle of each leg [rad]."""
         return tuple(self.gait.event_name(i, "touchdown") + "_angle" for i in range(self.nlegs))
+
+    @property
+    def pitch_state(self) -> str | None:
+        """The apex state that is the pitch angle (None without pitch)."""
+        if self.pitch_index is None:
+            return None
+        return self.state_names[self.apex_index.index(self.pitch_index)]
+
+    @property
+    def pins(self) -> tuple[str, ...]:
+        """What a fixed-touchdown solve may pin: the energy or an apex state other than the pitch
+        angle (the pitch angle is 0 at a symmetric apex, Eq. 3.26, not a free family parameter)."""
+        return ("energy",) + tuple(n for n in self.state_names if n != self.pitch_state)
+
+    @property
+    def has_neutral_angle(self) -> bool:
+        """One leg, no pitch: the SLIP's neutral touchdown angle of Section 3.3 is defined."""
+        return self.nlegs == 1 and self.pitch_index is None
+
+    @property
+    def has_symmetric_scheme(self) -> bool:
+        """Two legs on a pitching body: the symmetric scheme of Eqs. (4.1)-(4.4) applies."""
+        return self.nlegs == 2 and self.pitch_index is not None
+
+    @cached_property
+    def _apex_energy(self):
+        nx, nl, nq = len(self.state_names), self.nlegs, self.nq
+        x, pv = ca.SX.sym("x", nx), ca.SX.sym("p", self.n_param_vector)
+        z = ca.vertcat(*self.apex_to_qqd([x[i] for i in range(nx)]))
+        E = self.energy(z[0:nq], z[nq:2 * nq], ca.SX.zeros(nl), (0,) * nl, pv)
+        return ca.Function(f"{self.name}_apex_energy", [x, pv], [E, ca.gradient(E, x)])
+
+    def apex_energy(self, x, pv):
+        """(E, ∇E) at an apex state x [SI] with parameter vector ``pv``: E of Eq. (4.9) and its
+        exact gradient (CasADi), e.g. (m g, 0, m ẋ, I θ̇) for Scout II."""
+        E, g = self._apex_energy(x, pv)
+        return float(E), np.asarray(g, float).ravel()
 
     def default_params(self):
         return self.params_type()
@@ -212,12 +252,12 @@ MODELS = {
     "slip": Model(
         name="slip", gait=SLIP_HOP, params_type=SlipParams,
         state_names=("y", "xdot"), apex_index=(1, 2),
-        leg_suffix=("",), hip_functions=(None,), additive_legs=True),
+        leg_suffix=("",), hip_functions=(None,), additive_legs=True, t_max=4.0),
     "scout2": Model(
         name="scout2", gait=SCOUT2_BOUND, params_type=Scout2Params,
         state_names=("y", "theta", "xdot", "thetadot"), apex_index=(1, 2, 3, 5),
         leg_suffix=("_back", "_front"), hip_functions=("hip_back", "hip_front"), additive_legs=True,
-        pitch_index=2),
+        pitch_index=2, t_max=2.0),
 }
 
 

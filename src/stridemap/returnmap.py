@@ -53,7 +53,6 @@ __all__ = ["ReturnMap", "Stride", "Trajectory"]
 DEFAULT_TOL = 1e-12
 #: Event times closer than this [s] (relative above 1 s) count as one instant when ordering events.
 _COINCIDENT = 1e-14
-DEFAULT_T_MAX = {"slip": 4.0, "scout2": 2.0}
 
 
 @dataclass(frozen=True)
@@ -407,7 +406,7 @@ class ReturnMap:
         if not (is_real(tol) and 1e-15 <= tol <= 1e-3):
             raise ValueError(f"tol must be a number in [1e-15, 1e-3], got {tol!r}")
         self.tol = float(tol)
-        t_max = DEFAULT_T_MAX[self.model.name] if t_max is None else t_max
+        t_max = self.model.t_max if t_max is None else t_max
         if not (is_real(t_max) and 0 < t_max < 1e3):
             raise ValueError(f"t_max must be a positive time in seconds below 1000, got {t_max!r}")
         self.t_max = float(t_max)

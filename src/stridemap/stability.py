@@ -96,17 +96,18 @@ class StabilityReport:
         return self.verdict == "stable"
 
 
-def energy_gradient(model_name: str, params, x) -> np.ndarray:
-    """∇E at an apex state, E of Eq. (4.9) (SLIP: ½mẋ² + mgy)."""
-    from .model import get_model
+def energy_gradient(model, params, x) -> np.ndarray:
+    """∇E at an apex state, E of Eq. (4.9) (e.g. SLIP: (m g, m ẋ); Scout II: (m g, 0, m ẋ, I θ̇)).
+
+    ``model``: a :class:`~stridemap.model.Model` or a registered name. Exact, from the model's
+    energy expression (:meth:`~stridemap.model.Model.apex_energy`).
+    """
+    from .model import Model, get_model
     from .validation import real_vector
-    names = get_model(model_name).state_names
-    x = real_vector(f"{model_name} apex state x", x, len(names), labels=names)
-    if model_name == "slip":
-        y, xd = x
-        return np.array([params.m * params.g, params.m * xd])
-    y, th, xd, thd = x
-    return np.array([params.m * params.g, 0.0, params.m * xd, params.I * thd])
+    m = model if isinstance(model, Model) else get_model(model)
+    names = m.state_names
+    x = real_vector(f"{m.name} apex state x", x, len(names), labels=names)
+    return m.apex_energy(x, np.asarray(m.param_vector(params), float))[1]
 
 
 def analyse(A, grad_energy=None, *, conservative: bool = True) -> StabilityReport:

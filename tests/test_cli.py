@@ -151,3 +151,19 @@ def test_marginal_verdict_reaches_json_and_text(capsys, monkeypatch, as_json):
         assert d["verdict"] == "marginal" and d["stable"] is False
     else:
         assert out.rstrip().endswith(": marginal")
+
+
+def test_cache_problems_are_one_line_warnings_on_the_command_line(tmp_path):
+    """A cache path that is a file: one warning line, and the command still succeeds."""
+    import os
+    import subprocess
+    import sys
+    bad = tmp_path / "not-a-dir"
+    bad.write_text("")
+    env = dict(os.environ, STRIDEMAP_CACHE=str(bad))
+    proc = subprocess.run([sys.executable, "-m", "stridemap", "map", "slip", "--state", "1,7", "--touchdown-deg", "26"],
+                          capture_output=True, text=True, env=env, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("warning: compile cache") and "unusable" in lines[0], lines
+    assert "next apex" in proc.stdout

@@ -617,10 +617,28 @@ def build_parser():
     return ap
 
 
+def _one_line_warning(message, category, filename, lineno, file=None, line=None):
+    """Warnings on the command line as one line each (no source excerpt)."""
+    try:
+        (file or sys.stderr).write(f"warning: {message}\n")
+    except OSError:
+        pass
+
+
 def main(argv=None) -> int:
     """Run the command line; returns the exit status (0, 1 failure, 2 usage, 130, 141)."""
     argv = sys.argv[1:] if argv is None else argv
     want_json = "--json" in argv
+    import warnings
+    saved = warnings.showwarning
+    warnings.showwarning = _one_line_warning
+    try:
+        return _main(argv, want_json)
+    finally:
+        warnings.showwarning = saved
+
+
+def _main(argv, want_json) -> int:
     try:
         code = _dispatch(argv, want_json)
         _flush_stdout()              # an unwritable stdout fails here, not at interpreter exit

@@ -3,7 +3,7 @@
 The legs' events are independent (each touchdown depends on its own hip, each lift-off on its
 own leg length), so the map is smooth across an exact coincidence and A, B, the lift-off and
 time Jacobians there must equal the one-sided derivatives from either side. The coinciding
-event is applied inside the first one's transition (``SIMULTANEOUS_TOL``); it must keep its own
+event is applied inside the first one's transition (``COINCIDENT_TIME``); it must keep its own
 event-time (saltation) term. Checked in both integrators against second-order one-sided
 finite differences on both sides of the coincidence.
 """
@@ -194,3 +194,62 @@ def test_a_hip_lowest_point_below_the_touchdown_height_is_refused_by_erk():
     D = np.array([0, 0, 1, FAULT_GRAZE, 0.05])
     with pytest.raises(IntegrationError, match="stepped over a grazing touchdown.*compiled"):
         P._diagnose(np.zeros(P.layout.ny), D, [])
+
+
+# -- found by review: events that coincide with turning points or sit at the resolution limit ---
+@pytest.mark.parametrize("thetadot", [0.0, 1e-13, 1e-12, 1e-11])
+def test_pronk_apex_found_by_both_integrators(maps, thetadot):
+    """θ̇ ≈ 0: the hips' highest points coincide with the apex (erk lost the apex, 28 % of pronks)."""
+    x, u = [0.35, 0.0, 1.0, thetadot], np.deg2rad([15, 15])
+    a = maps["compiled"].evaluate(x, u, jacobian=False)
+    b = maps["interpreted"].evaluate(x, u, jacobian=False)
+    assert a.sequence[-1] == b.sequence[-1] == "apex"
+    np.testing.assert_allclose(a.next, b.next, rtol=0, atol=1e-10)
+    assert a.stride_time == pytest.approx(b.stride_time, abs=1e-9)
+
+
+def test_random_pronks_agree_between_integrators(maps):
+    rng = np.random.default_rng(7)
+    for _ in range(30):
+        x = [rng.uniform(0.3, 0.4), 0.0, rng.uniform(0.5, 3.0), 0.0]
+        g = rng.uniform(0.0, np.deg2rad(30))
+        out = []
+        for P in (maps["compiled"], maps["interpreted"]):
+            try:
+                out.append(("apex", P.evaluate(x, [g, g], jacobian=False).next))
+            except Exception as exc:  # a stride error is an outcome too
+                out.append((type(exc).__name__, None))
+        assert out[0][0] == out[1][0], (x, g, out)
+        if out[0][0] == "apex":
+            np.testing.assert_allclose(out[0][1], out[1][1], rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("xdot", [6.7248593891177055, 6.72485938911775, 6.72485938911778])
+def test_liftoff_at_the_apex_is_not_a_step_underflow(xdot):
+    """SLIP lift-off an instant before the apex (flight of ~1e-14 s): the compiled step cap used to
+    fall below 10 ulp (IntegrationError); erk lost the apex."""
+    a = ReturnMap("slip").evaluate([1.0, xdot], [np.deg2rad(20)], jacobian=False)
+    b = ReturnMap("slip", compiled=False).evaluate([1.0, xdot], [np.deg2rad(20)], jacobian=False)
+    assert a.sequence == b.sequence == ("touchdown", "liftoff", "apex")
+    np.testing.assert_allclose(a.next, b.next, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("y", [1.0477246953480255, 1.047724700085994, 1.0477246955059563])
+def test_stances_below_the_resolution_of_the_leg_length(y):
+    """Touchdown at l̇ ≈ −1e-14 … −3e-8 m/s: compression below rounding; erk held the leg in
+    stance under tension (GroundContactError 0.27 s later) or lost the compression event."""
+    from stridemap import NoApexError
+    for compiled in (True, False):
+        with pytest.raises(NoApexError) as ei:
+            ReturnMap("slip", compiled=compiled).evaluate([y, 4.0], [-0.3490658503988659], jacobian=False)
+        assert [n for n, _ in ei.value.events] == ["touchdown", "liftoff"]
+
+
+def test_integrator_stats_reports_driver_failures_as_integration_errors(monkeypatch):
+    from stridemap.errors import IntegrationError
+    P = ReturnMap("slip")
+    def fail(*args):
+        raise RuntimeError("Error in Function::call for 'slip_stride_stats' [External]\nEvaluation failed")
+    monkeypatch.setattr(P, "_stats", fail)
+    with pytest.raises(IntegrationError, match="compiled integrator failed"):
+        P.integrator_stats([1.0, 7.0], [np.deg2rad(26)])

@@ -56,10 +56,14 @@ from .gait import APEX
 from .model import Model
 
 __all__ = ["EventSpec", "HybridSystem", "FAULT_NONE", "FAULT_DESCENDING", "FAULT_TENSION", "FAULT_PITCH",
-           "FAULT_GROUND", "FAULT_RETOUCH", "FAULT_GRAZE", "SIMULTANEOUS_TOL"]
+           "FAULT_GROUND", "FAULT_RETOUCH", "FAULT_GRAZE", "SIMULTANEOUS_TOL", "COINCIDENT_TIME"]
 
-#: Indicator value [m] below which another leg's event counts as simultaneous with the one
-#: located (casadi does not detect a crossing that starts within rounding of zero after a restart).
+#: Time [s] within which another event counts as coinciding with the one located and is applied
+#: in the same transition (casadi does not detect a crossing that starts within rounding of
+#: zero after a restart; the first-order shift to it changes the state by O(δ²) only).
+COINCIDENT_TIME = 1e-10
+#: Indicator value [m] at or below which a lift-off indicator counts as zero at a maximum
+#: compression (a stance whose compression is below the resolution of l).
 SIMULTANEOUS_TOL = 1e-12
 
 FAULT_NONE = 0
@@ -246,6 +250,16 @@ class HybridSystem:
             g_lo = model.liftoff_indicator(i, self._on(q, P, i), toe, pv)
             self._td_dot.append(ca.Function(f"td_dot{i}", [Z, P], [g_td, ca.jtimes(g_td, Z, ode)]))
             self._lo_dot.append(ca.Function(f"lo_dot{i}", [Z, P], [g_lo, ca.jtimes(g_lo, Z, ode)]))
+        # the turning-point and apex indicators (as in `zero`), for coinciding turning points
+        kinds = [(e.kind, e.leg) for e in self.events]
+        gz = self.dae["zero"]
+        self._turn_dot = {}
+        if self.turning_points:
+            for i in range(nl):
+                g = gz[kinds.index(("turn", i))]
+                self._turn_dot[i] = ca.Function(f"turn_dot{i}", [Z, P], [g, ca.jtimes(g, Z, ode)])
+        g = gz[kinds.index(("apex", None))]
+        self._apex_dot = ca.Function("apex_dot", [Z, P], [g, ca.jtimes(g, Z, ode)])
 
         # transition
         k = ca.SX.sym("index")
@@ -280,13 +294,13 @@ class HybridSystem:
             new[self.index[f"rising{i}"]] = 1
         return new
 
-    def _cascade(self, Z, P, skip):
+    def _cascade(self, Z, P, skip, own_turn=True):
         """Apply the events of other legs that coincide with the one located (simultaneous events).
 
-        One event is located per event search; an indicator g_j of another leg that is within
-        ``SIMULTANEOUS_TOL`` of zero after the transition (or just past it) *and falling*
-        (ġ_j < 0: a hip descending to its touchdown height, a leg extending to its rest length)
-        belongs to an event at (almost) the same instant, whose crossing would not be detected again from zero (e.g.
+        One event is located per event search; an indicator g_j of another leg whose zero is
+        within ``COINCIDENT_TIME`` of the transition (|g_j/ġ_j|, before or after it) and that is
+        *falling* (ġ_j < 0: a hip descending to its touchdown height, a leg extending to its
+        rest length) belongs to an event at (almost) the same instant, whose crossing would not be detected again from zero (e.g.
         both legs touching down together when pronking). It is applied here *as its own event*:
         the state is first carried along the post-transition field f to the instant of g_j = 0,
 
@@ -298,21 +312,46 @@ class HybridSystem:
         wrong at exact coincidences (the pronk, θ̇ = 0). Both integrators differentiate the
         transition, so both get the exact Jacobian; because all outputs are taken at events
         (the apex), the shifted clock needs no correction.
+
+        With turning points (erk), another leg's turning point at the same instant is cascaded
+        the same way, and after a turning point so is the apex (a hip's highest point and the
+        apex coincide when θ̇ ≈ 0), and the leg's own turning point right after its touchdown or
+        lift-off (a touchdown at l̇ ≈ 0).
         """
         before = self._parts(Z, P)[2]  # modes before this transition
         for j in range(self.model.nlegs):
             if j == skip:
+                if self.turning_points and own_turn:  # e.g. a touchdown at l̇ ≈ 0: compression at once
+                    g, gd = self._turn_dot[j](Z, P)
+                    Z = ca.if_else(self._coincides(g, gd), self._turn_raw(self._shift(Z, P, g, gd), P, j), Z)
                 continue
             modes = self._parts(Z, P)[2]
             g, gd = self._td_dot[j](Z, P)
-            td = ca.logic_and(ca.logic_and(modes[j] == 0, g <= SIMULTANEOUS_TOL), gd < 0)
+            td = ca.logic_and(modes[j] == 0, self._coincides(g, gd))
             Z = ca.if_else(td, self._touchdown(self._shift(Z, P, g, gd), P, j), Z)
             # only a leg that was already in stance, and is extending, can lift off (a leg that
             # touched down an instant ago has l = l0 too, but is being compressed: ġ > 0)
             g, gd = self._lo_dot[j](Z, P)
-            lo = ca.logic_and(ca.logic_and(before[j] == 1, g <= SIMULTANEOUS_TOL), gd < 0)
+            lo = ca.logic_and(before[j] == 1, self._coincides(g, gd))
+            if self.turning_points:  # armed only after the maximum compression
+                lo = ca.logic_and(lo, self._s(Z, f"rising{j}") == 0)
             Z = ca.if_else(lo, self._liftoff(self._shift(Z, P, g, gd), P, j), Z)
+            if self.turning_points:
+                g, gd = self._turn_dot[j](Z, P)
+                Z = ca.if_else(self._coincides(g, gd), self._turn_raw(self._shift(Z, P, g, gd), P, j), Z)
+        if self.turning_points:  # the apex right after the last lift-off or a hip's highest point
+            modes = self._parts(Z, P)[2]
+            g, gd = self._apex_dot(Z, P)
+            apex = ca.logic_and(ca.logic_and(self._all_lifted(modes), self._s(Z, "done") == 0), self._coincides(g, gd))
+            at_apex = self._shift(Z, P, g, gd)
+            at_apex[self.index["done"]] = 1
+            Z = ca.if_else(apex, at_apex, Z)
         return Z
+
+    @staticmethod
+    def _coincides(g, gd):
+        """Indicator g falling (ġ < 0) and its zero within COINCIDENT_TIME of now (|g/ġ|)."""
+        return ca.logic_and(gd < 0, ca.fabs(g) <= COINCIDENT_TIME * ca.fabs(gd))
 
     def _shift(self, Z, P, g, gd):
         """z + f(z) δ with δ = −g/ġ: the state carried to the zero of an indicator g (first order)."""
@@ -320,9 +359,16 @@ class HybridSystem:
         return Z + self._rhs(Z, P) * delta
 
     def _turn(self, Z, P, i):
+        """Turning point of leg i, with any coinciding event (``_cascade``) and the apex."""
+        return self._cascade(self._turn_raw(Z, P, i), P, i, own_turn=False)
+
+    def _turn_raw(self, Z, P, i):
         """A turning point of leg i: flip its direction flag; at a hip's lowest point in flight,
         an indicator below zero means the step stepped over a crossing and back (a grazing
-        touchdown: FAULT_GRAZE; a re-touch of a lifted-off leg: FAULT_RETOUCH + i)."""
+        touchdown: FAULT_GRAZE; a re-touch of a lifted-off leg: FAULT_RETOUCH + i). At a maximum
+        compression whose lift-off indicator is already within SIMULTANEOUS_TOL of zero (a stance
+        whose compression is below the resolution of l), the leg lifts off at once."""
+        before = Z
         q, qd, modes, toe, gam, pv = self._parts(Z, P)
         new = ca.SX(Z)
         flag = self.index[f"rising{i}"]
@@ -336,7 +382,9 @@ class HybridSystem:
         fault = ca.if_else(graze, FAULT_GRAZE, ca.if_else(retouch, FAULT_RETOUCH + i, self._s(Z, "fault")))
         new[self.index["fault"]] = fault
         new[self.index["done"]] = ca.if_else(ca.logic_or(graze, retouch), 1, self._s(Z, "done"))
-        return new
+        g_lo = self.model.liftoff_indicator(i, self._on(q, P, i), toe, pv)
+        flat = ca.logic_and(ca.logic_and(modes[i] == 1, up), g_lo <= SIMULTANEOUS_TOL)
+        return ca.if_else(flat, self._liftoff_checks(before, self._liftoff(new, P, i), P), new)
 
     def _apply(self, e, Z, P):
         """State right after event ``e`` (and any event simultaneous with it)."""
@@ -350,24 +398,13 @@ class HybridSystem:
                 l_dot = self.model.leg(j, self._on(q, P, j), qd, toe, pv)[2]
                 fresh = ca.logic_and(modes[j] == 1, self._parts(Z, P)[2][j] == 0)
                 tension = ca.logic_or(tension, ca.logic_and(fresh, l_dot > 0))
-            new[self.index["done"]] = ca.if_else(tension, 1, done)
-            new[self.index["fault"]] = ca.if_else(tension, FAULT_TENSION, self._s(Z, "fault"))
+            # a fault or the apex applied by the cascade stands
+            new[self.index["fault"]] = ca.if_else(ca.logic_and(tension, self._s(new, "done") == 0), FAULT_TENSION,
+                                                  self._s(new, "fault"))
+            new[self.index["done"]] = ca.if_else(tension, 1, self._s(new, "done"))
             return new
         if e.kind == "liftoff":
-            new = self._cascade(self._liftoff(Z, P, i), P, i)
-            q, qd, modes, _, _, pv = self._parts(new, P)
-            before = self._parts(Z, P)[2]
-            # all legs off while the body descends: no apex can follow
-            descending = ca.logic_and(self._all_lifted(modes), qd[1] < 0)
-            fault = ca.if_else(descending, FAULT_DESCENDING, self._s(Z, "fault"))
-            # a leg lifting off while its hip descends would re-touch at once (held angle)
-            for j in range(self.model.nlegs):
-                fresh = ca.logic_and(modes[j] == 2, before[j] == 1)
-                sinking = ca.logic_and(fresh, self._hip_vy[j](q, qd, pv) < 0)
-                fault = ca.if_else(ca.logic_and(fault == FAULT_NONE, sinking), FAULT_RETOUCH + j, fault)
-            new[self.index["fault"]] = fault
-            new[self.index["done"]] = ca.if_else(fault != FAULT_NONE, 1, done)
-            return new
+            return self._liftoff_checks(Z, self._cascade(self._liftoff(Z, P, i), P, i), P)
         new = ca.SX(Z)
         if e.kind == "apex":
             new[self.index["done"]] = 1
@@ -377,4 +414,22 @@ class HybridSystem:
         code = {"ground": FAULT_GROUND + (i or 0), "retouch": FAULT_RETOUCH + (i or 0), "pitch": FAULT_PITCH}[e.kind]
         new[self.index["done"]] = 1
         new[self.index["fault"]] = code
+        return new
+
+    def _liftoff_checks(self, Z, new, P):
+        """Faults right after a lift-off (``Z`` before, ``new`` after it, possibly already ended
+        by a fault or the apex in the cascade, which then stands)."""
+        done = self._s(new, "done")
+        q, qd, modes, _, _, pv = self._parts(new, P)
+        before = self._parts(Z, P)[2]
+        # all legs off while the body descends: no apex can follow
+        descending = ca.logic_and(ca.logic_and(self._all_lifted(modes), qd[1] < 0), done == 0)
+        fault = ca.if_else(descending, FAULT_DESCENDING, self._s(new, "fault"))
+        # a leg lifting off while its hip descends would re-touch at once (held angle)
+        for j in range(self.model.nlegs):
+            fresh = ca.logic_and(modes[j] == 2, before[j] == 1)
+            sinking = ca.logic_and(ca.logic_and(fresh, self._hip_vy[j](q, qd, pv) < 0), done == 0)
+            fault = ca.if_else(ca.logic_and(fault == FAULT_NONE, sinking), FAULT_RETOUCH + j, fault)
+        new[self.index["fault"]] = fault
+        new[self.index["done"]] = ca.if_else(fault != FAULT_NONE, 1, done)
         return new

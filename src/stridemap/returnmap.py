@@ -663,7 +663,11 @@ class ReturnMap:
         """
         x, u = self._check(x, u)
         if self._stats is not None:
-            vals = np.asarray(self._stats(x, np.concatenate([u, self._ground(None)]), self._pv)).ravel()
+            try:
+                vals = np.asarray(self._stats(x, np.concatenate([u, self._ground(None)]), self._pv)).ravel()
+            except RuntimeError as exc:   # the driver's return code, as evaluate reports it
+                raise IntegrationError(f"the compiled integrator failed at this stride ({exc.args[0].splitlines()[0][:200]}); "
+                                       f"evaluate() gives the specific error") from None
             return {"method": "dop853", **{k: int(v) for k, v in zip(_dop853.STATS, vals)}}
         with _BUILD_LOCK:
             F = _probe_integrator(self.model.name, self.tol, self.t_max, self.passive)

@@ -294,9 +294,10 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
       /* the step size is kept, but capped at half the time to the predicted peak of every
          indicator that starts at zero and rises while curving down (g ~ ġ s + g̈ s²/2): a
          stance or flight shorter than one step is then resolved by the sign checks */
+      /* (not below 1e-12 s: a hump that short is below the resolution of any indicator) */
       for (int k = 0; k < NE; ++k)
         if (fabs(g0[k]) <= ZERO_START && gd0[k] > 0 && gt[k] < 0 && isfinite(gt[k]))
-          h = fmin(h, 0.5 * gd0[k] / -gt[k]);
+          h = fmin(h, fmax(0.5 * gd0[k] / -gt[k], 1e-12 * (1 + fabs(z[IDX_CLOCK]))));
       continue;
     }
     if (sens) {

@@ -25,7 +25,7 @@ test-fast: $(STAMP)
 
 ## regenerate generated/ from the Lagrangians (sympy); byte-identical when nothing changed
 derive: $(STAMP)
-	$(PY) derive/build.py --out generated
+	$(PY) -m stridemap.derive --out generated
 
 figures: $(STAMP)
 	$(PY) -m stridemap.figures --out figures

@@ -17,11 +17,12 @@ Example
 """
 from __future__ import annotations
 
+import importlib
 from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Mapping
 
-__all__ = ["Gait", "SLIP_HOP", "SCOUT2_BOUND", "APEX"]
+__all__ = ["Gait", "SLIP_HOP", "SCOUT2_BOUND", "APEX", "gait_of"]
 
 APEX = "apex"
 
@@ -99,30 +100,20 @@ class Gait:
         return tuple(phases)
 
 
-#: SLIP running (Fig. 2.5): flight → touchdown → stance → lift-off → flight → apex.
-SLIP_HOP = Gait(
-    name="slip_hop",
-    legs=("",),
-    phases={(0,): "flight", (1,): "stance"},
-    sequences={"hop": ("touchdown", "liftoff", APEX)},
-)
+def gait_of(meta: dict) -> Gait:
+    """The gait of a template's metadata (``TEMPLATE`` of a generated module)."""
+    return Gait(name=meta["gait"], legs=tuple(meta["legs"]), phases=dict(meta["phases"]),
+                sequences={k: tuple(v) for k, v in meta["sequences"].items()})
 
-#: Scout II bounding (Fig. 2.4) and the bound with a mid-stride double flight.
-SCOUT2_BOUND = Gait(
-    name="bound",
-    legs=("back", "front"),
-    phases={
-        (0, 0): "double_flight",
-        (1, 0): "back_stance",
-        (1, 1): "double_stance",
-        (0, 1): "front_stance",
-    },
-    sequences={
-        "double_stance": ("back_touchdown", "front_touchdown", "back_liftoff", "front_liftoff", APEX),
-        "mid_flight": ("back_touchdown", "back_liftoff", "front_touchdown", "front_liftoff", APEX),
-        "front_first": ("front_touchdown", "back_touchdown", "front_liftoff", "back_liftoff", APEX),
-        "front_first_mid_flight": ("front_touchdown", "front_liftoff", "back_touchdown", "back_liftoff", APEX),
-        "front_first_back_last": ("front_touchdown", "back_touchdown", "back_liftoff", "front_liftoff", APEX),
-        "back_first_back_last": ("back_touchdown", "front_touchdown", "front_liftoff", "back_liftoff", APEX),
-    },
-)
+
+def _builtin(module: str) -> Gait:
+    return gait_of(importlib.import_module(f"stridemap._generated.{module}").TEMPLATE)
+
+
+#: SLIP running (Fig. 2.5): flight → touchdown → stance → lift-off → flight → apex
+#: (the built-in ``slip`` template's gait).
+SLIP_HOP = _builtin("slip")
+
+#: Scout II bounding (Fig. 2.4) and the bound with a mid-stride double flight, among the other
+#: named orders (the built-in ``scout2`` template's gait).
+SCOUT2_BOUND = _builtin("scout2")

@@ -1,8 +1,13 @@
 """Models: the generated equations of motion of each phase, joined by contact flags.
 
-A :class:`Model` binds a generated module (``generated/<name>.py``, written by
-``make derive``) to its gait table, its parameter dataclass and the apex
-coordinates of its return map. It builds CasADi expressions of
+A :class:`Model` is read from a generated module (``stridemap derive`` / ``make derive``):
+its ``TEMPLATE`` metadata gives the gait table, the parameter dataclass, the apex
+coordinates of the return map, the legs' functions and the horizon — one description, no
+hand-kept tables (:meth:`Model.from_module`). :func:`get_model` finds a model by registered
+name (the built-in generated modules, then the ``stridemap.templates`` entry points of
+installed packages) or by the path of a generated module or of a template file (derived on
+the fly into the cache, needs the ``derive`` extra); :func:`available_models` lists them all.
+A model builds CasADi expressions of
 
 * the Cartesian accelerations of the active phase, Eq. (3.14):
   q̈ = M⁻¹ (E τ − V − F_u q̇ − F_el − G), selected by the legs' contact flags;
@@ -19,26 +24,40 @@ Example
 """
 from __future__ import annotations
 
+import hashlib
 import importlib
+import importlib.util
+import os
+import pkgutil
+import sys
+import threading
 from dataclasses import dataclass
 from functools import cached_property
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-from .gait import SCOUT2_BOUND, SLIP_HOP, Gait
-from .params import Scout2Params, SlipParams
+from .gait import Gait, gait_of
+from .params import params_class
 
-__all__ = ["Model", "get_model", "MODELS"]
+__all__ = ["Model", "get_model", "MODELS", "available_models", "load_module"]
+
+#: entry-point group through which installed packages register templates
+ENTRY_POINT_GROUP = "stridemap.templates"
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Model:
     """A legged template: generated equations + gait table + apex coordinates.
 
+    Compared and hashed by identity: every cache keyed by a model (the CasADi Functions of
+    :mod:`stridemap.returnmap`) belongs to this object, and :func:`get_model` returns one
+    object per generated module content (:attr:`digest`).
+
     Attributes
     ----------
-    name: model name (``slip`` or ``scout2``).
+    name: model name (the template's).
     gait: the gait table (legs, phases, named sequences).
     params_type: parameter dataclass.
     state_names: apex state of the return map, in thesis order (Eq. 3.19).
@@ -51,6 +70,9 @@ class Model:
         against the generated phase equations. Cheaper than evaluating every phase.
     pitch_index: index of the pitch angle θ in q (None: no pitch); |θ| must stay below 90°.
     t_max: default integration horizon of one stride [s] (a stride without an apex by then fails).
+    module: the generated module (None: ``stridemap._generated.<name>``).
+    source: where the model came from (``built-in``, ``entry point …``, a path).
+    damping: names of the leg-damping parameters (zeroed in the passive model).
     """
 
     name: str
@@ -63,11 +85,60 @@ class Model:
     additive_legs: bool = False
     pitch_index: int | None = None
     t_max: float = 2.0
+    module: object = None
+    source: str = "built-in"
+    damping: tuple[str, ...] = ("b",)
 
     @cached_property
     def generated(self):
-        """The generated module ``stridemap._generated.<name>``."""
+        """The generated module (by default ``stridemap._generated.<name>``)."""
+        if self.module is not None:
+            return self.module
         return importlib.import_module(f"stridemap._generated.{self.name}")
+
+    @classmethod
+    def from_module(cls, module, source: str = "built-in") -> "Model":
+        """The model a generated module describes (its ``TEMPLATE`` metadata)."""
+        meta = getattr(module, "TEMPLATE", None)
+        if not isinstance(meta, dict):
+            raise ValueError(f"{getattr(module, '__file__', module)} is not a generated stridemap module "
+                             f"(no TEMPLATE metadata); derive it again with `stridemap derive`")
+        return cls(name=meta["name"], gait=gait_of(meta), params_type=params_class(meta),
+                   state_names=tuple(meta["state_names"]), apex_index=tuple(meta["apex_index"]),
+                   leg_suffix=tuple(meta["leg_suffix"]), hip_functions=tuple(meta["hip_functions"]),
+                   additive_legs=bool(meta["additive_legs"]), pitch_index=meta["pitch_index"],
+                   t_max=float(meta["t_max"]), module=module, source=source,
+                   damping=tuple(meta["damping"]))
+
+    @cached_property
+    def digest(self) -> str:
+        """SHA-256 of the generated module's source (what the compiled code depends on)."""
+        f = getattr(self.generated, "__file__", None)
+        data = Path(f).read_bytes() if f else repr(sorted(vars(self.generated))).encode()
+        return hashlib.sha256(data).hexdigest()
+
+    @property
+    def tag(self) -> str:
+        """``<name>_<first 10 hex digits of the digest>``: the prefix of this model's CasADi
+        Function names (two models called alike never share one)."""
+        return f"{self.name}_{self.digest[:10]}"
+
+    @property
+    def metadata(self) -> dict:
+        """The generated module's ``TEMPLATE`` metadata."""
+        return self.generated.TEMPLATE
+
+    def describe(self) -> dict:
+        """What ``stridemap models --json`` prints for this model."""
+        meta = self.metadata
+        return {"name": self.name, "title": meta.get("title", ""), "source": self.source,
+                "states": list(self.state_names), "inputs": list(self.input_names),
+                "legs": list(self.gait.legs), "phases": sorted(set(self.gait.phases.values())),
+                "sequences": {k: list(v) for k, v in self.gait.sequences.items()},
+                "params": [{k: e[k] for k in ("name", "default", "unit", "range", "interval", "description")}
+                           for e in (*meta["params"], *meta.get("torques", ()))],
+                "pins": list(self.pins), "section": meta.get("section", "apex"), "t_max": self.t_max,
+                "neutral_angle": self.has_neutral_angle, "symmetric_scheme": self.has_symmetric_scheme}
 
     @property
     def nq(self) -> int:
@@ -111,7 +182,7 @@ class Model:
         x, pv = ca.SX.sym("x", nx), ca.SX.sym("p", self.n_param_vector)
         z = ca.vertcat(*self.apex_to_qqd([x[i] for i in range(nx)]))
         E = self.energy(z[0:nq], z[nq:2 * nq], ca.SX.zeros(nl), (0,) * nl, pv)
-        return ca.Function(f"{self.name}_apex_energy", [x, pv], [E, ca.gradient(E, x)])
+        return ca.Function(f"{self.tag}_apex_energy", [x, pv], [E, ca.gradient(E, x)])
 
     def apex_energy(self, x, pv):
         """(E, ∇E) at an apex state x [SI] with parameter vector ``pv``: E of Eq. (4.9) and its
@@ -138,13 +209,14 @@ class Model:
 
     def is_passive(self, params) -> bool:
         """True for the passive conservative model: no damping and no torques (Section 3.4)."""
-        return params.b == 0 and all(getattr(params, n) == 0 for n in self.generated.INPUTS)
+        return all(getattr(params, n) == 0 for n in (*self.damping, *self.generated.INPUTS))
 
     def passive_vector(self, pv):
         """``pv`` with the damping and the torques replaced by structural zeros."""
         p, tau = self.split_param_vector(pv)
         names = self.generated.PARAMS
-        return ca.vertcat(*[0 if n == "b" else p[k] for k, n in enumerate(names)], ca.SX.zeros(tau.numel()))
+        return ca.vertcat(*[0 if n in self.damping else p[k] for k, n in enumerate(names)],
+                          ca.SX.zeros(tau.numel()))
 
     def param(self, pv, name):
         """Entry ``name`` of a model parameter vector (symbolic or numeric)."""
@@ -248,22 +320,138 @@ class Model:
         return full
 
 
-MODELS = {
-    "slip": Model(
-        name="slip", gait=SLIP_HOP, params_type=SlipParams,
-        state_names=("y", "xdot"), apex_index=(1, 2),
-        leg_suffix=("",), hip_functions=(None,), additive_legs=True, t_max=4.0),
-    "scout2": Model(
-        name="scout2", gait=SCOUT2_BOUND, params_type=Scout2Params,
-        state_names=("y", "theta", "xdot", "thetadot"), apex_index=(1, 2, 3, 5),
-        leg_suffix=("_back", "_front"), hip_functions=("hip_back", "hip_front"), additive_legs=True,
-        pitch_index=2, t_max=2.0),
-}
+_LOCK = threading.RLock()
+_BY_DIGEST: dict = {}
 
 
-def get_model(name: str) -> Model:
-    """The model called ``name`` (``slip`` or ``scout2``)."""
-    try:
-        return MODELS[name]
-    except (KeyError, TypeError):   # TypeError: an unhashable name such as a list
-        raise ValueError(f"unknown model {name!r}; valid models: {', '.join(MODELS)}") from None
+def _register(module, source) -> Model:
+    """One Model per generated module content (thread-safe)."""
+    model = Model.from_module(module, source)
+    with _LOCK:
+        return _BY_DIGEST.setdefault(model.digest, model)
+
+
+def _builtins() -> dict:
+    import stridemap._generated as pkg
+    out = {}
+    for info in sorted(pkgutil.iter_modules(pkg.__path__), key=lambda i: i.name):
+        if info.name.startswith("_"):
+            continue
+        mod = importlib.import_module(f"{pkg.__name__}.{info.name}")
+        if isinstance(getattr(mod, "TEMPLATE", None), dict):
+            m = _register(mod, "built-in")
+            out[m.name] = m
+    return out
+
+
+#: the built-in models (the generated modules shipped as ``stridemap._generated``), by name
+MODELS = _builtins()
+
+
+def load_module(path) -> object:
+    """Import a generated module from a file path (under a name unique to its content)."""
+    path = Path(path)
+    data = path.read_bytes()
+    modname = f"stridemap._user.{path.stem}_{hashlib.sha256(data).hexdigest()[:16]}"
+    with _LOCK:
+        if modname in sys.modules:
+            return sys.modules[modname]
+        spec = importlib.util.spec_from_file_location(modname, path)
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+        sys.modules[modname] = mod
+        return mod
+
+
+def _cache_dir() -> Path:
+    return Path(os.environ.get("STRIDEMAP_CACHE") or Path.home() / ".cache" / "stridemap") / "templates"
+
+
+def _from_path(path: Path, source: str | None = None) -> Model:
+    """A model from a generated module or a template file (derived once into the cache)."""
+    text = path.read_text(errors="replace")
+    source = source or str(path.resolve())
+    if "\nTEMPLATE = {" in text:
+        return _register(load_module(path), source)
+    h = hashlib.sha256(path.read_bytes())
+    for f in sorted((Path(__file__).parent / "derive").glob("*.py")):  # the generator's own code
+        h.update(f.read_bytes())
+    out = _cache_dir() / f"{path.stem}_{h.hexdigest()[:16]}"
+    done = out / "DONE"
+    with _LOCK:
+        if not done.exists():
+            try:
+                from .derive import build, load_template
+            except ImportError as exc:
+                raise ValueError(f"{path} is a template file; deriving it needs sympy: "
+                                 f"pip install 'stridemap[derive]' (or derive it elsewhere with "
+                                 f"`stridemap derive` and pass the generated module)") from exc
+            tpl = load_template(path)
+            build(tpl, out, log=lambda *a: None)
+            done.write_text(tpl.name + "\n")
+        name = done.read_text().strip()
+    return _register(load_module(out / f"{name}.py"), source)
+
+
+def _entry_points() -> dict:
+    from importlib.metadata import entry_points
+    return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
+
+
+def _from_entry_point(ep) -> Model:
+    obj = ep.load()
+    source = f"entry point {ep.value}"
+    if isinstance(obj, (str, os.PathLike)):
+        return _from_path(Path(obj), source)
+    if isinstance(getattr(obj, "TEMPLATE", None), dict):
+        return _register(obj, source)
+    f = getattr(obj, "__file__", None)
+    if f:
+        return _from_path(Path(f), source)
+    raise ValueError(f"entry point {ep.name} = {ep.value} is neither a generated module, a template module "
+                     f"nor a path")
+
+
+def available_models(errors: list | None = None) -> dict:
+    """Every registered model by name: the built-ins, then the entry points of installed packages
+    (a built-in name wins). With ``errors`` (a list), an entry point that fails to load is
+    appended to it as (name, message) and skipped; without, its error propagates."""
+    out = dict(MODELS)
+    for name, ep in sorted(_entry_points().items()):
+        if name in out:
+            continue
+        try:
+            out[name] = _from_entry_point(ep)
+        except Exception as exc:  # a broken third-party package must not hide the others
+            if errors is None:
+                raise
+            errors.append((name, f"{type(exc).__name__}: {exc}"))
+    return out
+
+
+def _looks_like_path(name: str) -> bool:
+    return name.endswith(".py") or os.sep in name or "/" in name
+
+
+def get_model(name) -> Model:
+    """The model ``name``: a registered name (built-in or entry point), or the path of a
+    generated module or of a template file (``.py``); a :class:`Model` is returned as is."""
+    if isinstance(name, Model):
+        return name
+    if isinstance(name, os.PathLike):
+        name = os.fspath(name)
+    if isinstance(name, str):
+        if name in MODELS:
+            return MODELS[name]
+        if _looks_like_path(name):
+            path = Path(name)
+            if not path.is_file():
+                raise ValueError(f"model file {name!r} does not exist")
+            return _from_path(path)
+        eps = _entry_points()
+        if name in eps:
+            return _from_entry_point(eps[name])
+        valid = ", ".join([*MODELS, *sorted(n for n in eps if n not in MODELS)])
+        raise ValueError(f"unknown model {name!r}; valid models: {valid} (or the path of a template file "
+                         f"or of a generated module)")
+    raise ValueError(f"unknown model {name!r}; valid models: {', '.join(MODELS)}")

@@ -1,9 +1,15 @@
-"""Parameter sets of the models, as validated frozen dataclasses.
+"""Parameter sets of the models: validated frozen dataclasses built from template metadata.
 
-Every field is in SI units (stated per field). Constructors reject values that are
+:func:`params_class` makes the parameter dataclass of a generated module from its
+``TEMPLATE["params"]`` and ``TEMPLATE["torques"]``: one float field per parameter, with the
+default, unit and admissible range the template states. :class:`SlipParams` and
+:class:`Scout2Params` are the classes of the two built-in templates.
+
+Every field is in SI units (``units`` maps field → unit). Constructors reject values that are
 not real numbers (``bool``, strings, complex; NumPy integers and floats are fine),
-non-finite values, non-positive masses/lengths/stiffnesses/gravity and negative
-damping with a :class:`ValueError` that names the parameter and the allowed range.
+non-finite values, and values outside the parameter's range (``positive``: masses, lengths,
+stiffnesses, gravity; ``nonnegative``: damping; ``real``: hip torques) with a
+:class:`ValueError` that names the parameter and the allowed range.
 
 Example
 -------
@@ -13,33 +19,42 @@ Example
 7040.0
 >>> p.replace(k_b=5000.0).k_b
 5000.0
+>>> Scout2Params.units["k_b"]
+'N/m'
 """
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass, fields
+import importlib
+import json
+import threading
+from dataclasses import fields
 
 from .validation import check_real
 
-__all__ = ["SlipParams", "Scout2Params", "SCOUT2_TABLE_STIFFNESS", "THESIS_DAMPING"]
+__all__ = ["SlipParams", "Scout2Params", "SCOUT2_TABLE_STIFFNESS", "THESIS_DAMPING", "params_class"]
 
 #: Table 2.3 "spring constant" [N/m]: the stiffness of one *physical* leg.
 SCOUT2_TABLE_STIFFNESS = 3520.0
 #: Table 2.3 damping constant [N s/m] (used only where damping is switched on).
 THESIS_DAMPING = 45.0
 
+_FIELDS = ("name", "default", "unit", "range", "description")
+
 
 class _Params:
-    """Shared behaviour: vector in generated-code order, replace(), from_mapping()."""
+    """Shared behaviour: vector in generated-code order, replace(), as_dict()."""
 
     _positive: tuple = ()
     _nonnegative: tuple = ()
+    _spec: str = ""
+    units: dict = {}
 
     def __post_init__(self):
         for f in fields(self):
             v = check_real(f.name, getattr(self, f.name),
-                       positive=f.name in self._positive,
-                       nonnegative=f.name in self._nonnegative)
+                           positive=f.name in self._positive,
+                           nonnegative=f.name in self._nonnegative)
             object.__setattr__(self, f.name, v)
 
     @classmethod
@@ -62,65 +77,78 @@ class _Params:
         """Values in the given name order (the generated code's ``PARAMS``/``INPUTS``)."""
         return [getattr(self, n) for n in order]
 
+    def __reduce__(self):
+        # picklable wherever its class came from (a template loaded from a path too)
+        return (_rebuild, (self._spec, self.as_dict()))
 
-@dataclass(frozen=True)
-class SlipParams(_Params):
-    """Spring-loaded inverted pendulum (Table 3.1, Section 2.4).
 
-    Attributes
-    ----------
-    m: point mass [kg] (80)
-    l0: leg rest length [m] (1)
-    k: leg stiffness [N/m] (20 000)
-    b: leg damping [N s/m] (0: the passive conservative model)
-    g: gravitational acceleration [m/s^2] (9.81)
+def _rebuild(spec: str, values: dict):
+    return params_class(json.loads(spec))(**values)
+
+
+_CLASSES: dict = {}
+_LOCK = threading.Lock()
+
+
+def params_class(meta: dict, namespace: dict | None = None) -> type:
+    """The frozen, validated parameter dataclass described by a template's metadata.
+
+    ``meta``: the ``TEMPLATE`` dict of a generated module (keys ``name``, ``params_class``,
+    ``params`` and optionally ``torques``; each parameter a dict with ``name``, ``default``,
+    ``unit``, ``range``, ``description``). Equal metadata gives the same class (thread-safe).
+
+    >>> meta = {"name": "demo", "params_class": "DemoParams", "params": (
+    ...     {"name": "m", "default": 2.0, "unit": "kg", "range": "positive", "description": "mass"},)}
+    >>> P = params_class(meta)
+    >>> P().m, P(m=3).m, P.units
+    (2.0, 3.0, {'m': 'kg'})
+    >>> P(m=-1)
+    Traceback (most recent call last):
+    ...
+    ValueError: parameter 'm' must be > 0, got -1.0
     """
+    entries = [{k: e[k] for k in _FIELDS} for e in (*meta["params"], *meta.get("torques", ()))]
+    spec = {"name": meta["name"], "params_class": meta["params_class"], "params": entries}
+    key = json.dumps(spec, sort_keys=True)
+    with _LOCK:
+        cls = _CLASSES.get(key)
+        if cls is not None:
+            return cls
+        doc = [f"Parameters of the {meta['name']} template.", "", "Attributes", "----------"]
+        doc += [f"{e['name']}: {e['description'] or e['name']} [{e['unit']}] "
+                f"(default {e['default']:g}; {e['range']})" for e in entries]
+        ns = {"_positive": tuple(e["name"] for e in entries if e["range"] == "positive"),
+              "_nonnegative": tuple(e["name"] for e in entries if e["range"] == "nonnegative"),
+              "_spec": key, "units": {e["name"]: e["unit"] for e in entries},
+              "__doc__": "\n".join(doc)}
+        ns.update(namespace or {})
+        cls = dataclasses.make_dataclass(
+            meta["params_class"],
+            [(e["name"], float, dataclasses.field(default=float(e["default"]))) for e in entries],
+            bases=(_Params,), namespace=ns, frozen=True)
+        cls.__module__ = __name__
+        _CLASSES[key] = cls
+        return cls
 
-    m: float = 80.0
-    l0: float = 1.0
-    k: float = 20000.0
-    b: float = 0.0
-    g: float = 9.81
 
-    _positive = ("m", "l0", "k", "g")
-    _nonnegative = ("b",)
+def _builtin(module: str, doc: str, namespace: dict | None = None) -> type:
+    cls = params_class(importlib.import_module(f"stridemap._generated.{module}").TEMPLATE, namespace)
+    cls.__doc__ = doc + "\n\n" + cls.__doc__.split("\n", 2)[2]
+    return cls
 
 
-@dataclass(frozen=True)
-class Scout2Params(_Params):
-    """Scout II bounding template (Table 2.3, Section 2.5).
+def _j(self) -> float:
+    """Dimensionless pitch inertia j = I / (m L^2), Eq. (4.12)."""
+    return self.I / (self.m * self.L ** 2)
 
-    Each *virtual* leg stands for the two physical legs of a pair (Section 2.2),
-    so its stiffness is twice Table 2.3's per-leg spring constant:
-    ``k_b = k_f = 2 * 3520 = 7040`` N/m by default (see README, "Stiffness").
 
-    Attributes
-    ----------
-    m: torso mass [kg] (19.32)
-    I: torso pitch moment of inertia [kg m^2] (1.092)
-    L: half hip separation [m] (0.276)
-    l0: leg rest length [m] (0.323)
-    k_b, k_f: back / front virtual-leg stiffness [N/m] (7040)
-    b: leg damping [N s/m] (0: passive; Table 2.3 gives 45)
-    g: gravitational acceleration [m/s^2] (9.81)
-    tau_b, tau_f: constant hip torques during stance [N m] (0: passive)
-    """
+#: Spring-loaded inverted pendulum (Table 3.1, Section 2.4): the built-in ``slip`` template's.
+SlipParams = _builtin("slip", "Spring-loaded inverted pendulum (Table 3.1, Section 2.4).")
 
-    m: float = 19.32
-    I: float = 1.092
-    L: float = 0.276
-    l0: float = 0.323
-    k_b: float = 2 * SCOUT2_TABLE_STIFFNESS
-    k_f: float = 2 * SCOUT2_TABLE_STIFFNESS
-    b: float = 0.0
-    g: float = 9.81
-    tau_b: float = 0.0
-    tau_f: float = 0.0
+#: Scout II bounding template (Table 2.3, Section 2.5): the built-in ``scout2`` template's.
+Scout2Params = _builtin("scout2", """Scout II bounding template (Table 2.3, Section 2.5).
 
-    _positive = ("m", "I", "L", "l0", "k_b", "k_f", "g")
-    _nonnegative = ("b",)
-
-    @property
-    def j(self) -> float:
-        """Dimensionless pitch inertia j = I / (m L^2), Eq. (4.12)."""
-        return self.I / (self.m * self.L ** 2)
+Each *virtual* leg stands for the two physical legs of a pair (Section 2.2), so its
+stiffness is twice Table 2.3's per-leg spring constant: ``k_b = k_f = 2 * 3520 = 7040`` N/m
+by default (see README, "Stiffness"). ``j`` is the dimensionless pitch inertia
+I / (m L^2) of Eq. (4.12).""", {"j": property(_j)})

@@ -236,7 +236,7 @@ def _erk_jacobian(name, hs, outputs, tol, t_max, n_dir):
 
 
 @lru_cache(maxsize=None)
-def _functions(model_name: str, tol: float, t_max: float, passive: bool = False):
+def _functions(model: Model, tol: float, t_max: float, passive: bool = False):
     """Build (once per process) the interpreted stride Functions of a model (CasADi ``erk``).
 
     ``stride(x, u, p) -> (Y, D)`` integrates once; ``stride_jac`` integrates the nominal
@@ -250,7 +250,6 @@ def _functions(model_name: str, tol: float, t_max: float, passive: bool = False)
     after the turning point that makes it positive, and a hip's lowest point checks that no
     touchdown height was stepped over.
     """
-    model = get_model(model_name)
     hs = HybridSystem(model, passive=passive, turning_points=True)
     lay = _Layout(model)
     nx, nl = lay.nx, lay.nl
@@ -265,48 +264,48 @@ def _functions(model_name: str, tol: float, t_max: float, passive: bool = False)
     tag = "_passive" if passive else ""
     F = _integrator("stride_ode", hs, tol, t_max)
     Y, D, _, _ = outputs(F(x0=z0, p=p)["xf"], z0, pv)
-    stride = ca.Function(f"{model_name}_stride{tag}", [x, u, pv], [Y, D], ["x", "u", "p"], ["Y", "D"])
-    jac = _erk_jacobian(f"{model_name}_stride_jac{tag}", hs, outputs, tol, t_max, nl)
+    stride = ca.Function(f"{model.tag}_stride{tag}", [x, u, pv], [Y, D], ["x", "u", "p"], ["Y", "D"])
+    jac = _erk_jacobian(f"{model.tag}_stride_jac{tag}", hs, outputs, tol, t_max, nl)
     # start-apex checks: touchdown indicators and hip heights, over the ground under each leg
     us = ca.SX.sym("u", hs.n_inputs)
     on = [ca.vertcat(qs[0], qs[1] - us[nl + i], qs[2:]) for i in range(nl)]
     checks = [model.touchdown_indicator(i, on[i], ps, us[i]) for i in range(nl)]
     checks += [model.hip(i, on[i], ps)[1] for i in range(nl)]
     start_q = ca.Function("start_q", [qs, us, ps], [ca.vertcat(*checks)])
-    start = ca.Function(f"{model_name}_start", [x, u, pv], [start_q(z0[0:nq], u, pv)])
+    start = ca.Function(f"{model.tag}_start", [x, u, pv], [start_q(z0[0:nq], u, pv)])
     return hs, lay, stride, jac, start, efun_sx, outputs
 
 
 @lru_cache(maxsize=None)
-def _probe_integrator(model_name: str, tol: float, t_max: float, passive: bool = False):
+def _probe_integrator(model: Model, tol: float, t_max: float, passive: bool = False):
     """The nominal erk integrator of the stride (built once; for ``integrator_stats``)."""
-    return _integrator("probe", _functions(model_name, tol, t_max, passive)[0], tol, t_max)
+    return _integrator("probe", _functions(model, tol, t_max, passive)[0], tol, t_max)
 
 
 @lru_cache(maxsize=None)
-def _compiled_hybrid(model_name: str, passive: bool):
+def _compiled_hybrid(model: Model, passive: bool):
     """The hybrid system and outputs of the compiled driver, which checks in-step crossings
     itself (cubic Hermite, post-event step cap): no turning-point events."""
-    hs = HybridSystem(get_model(model_name), passive=passive)
+    hs = HybridSystem(model, passive=passive)
     return hs, _outputs_function(hs)[0]
 
 
 @lru_cache(maxsize=None)
-def _compiled_functions(model_name: str, tol: float, t_max: float, passive: bool = False):
+def _compiled_functions(model: Model, tol: float, t_max: float, passive: bool = False):
     """The stride Functions compiled to C: the DOP853 driver of :mod:`stridemap.integrator`."""
-    _, _, stride, jac, _, _, _ = _functions(model_name, tol, t_max, passive)
-    hs, outputs = _compiled_hybrid(model_name, passive)
+    _, _, stride, jac, _, _, _ = _functions(model, tol, t_max, passive)
+    hs, outputs = _compiled_hybrid(model, passive)
     return _dop853.compile_stride((stride.name(), jac.name()), hs, outputs, tol, t_max)
 
 
 @lru_cache(maxsize=None)
-def _terrain_jacobian(model_name: str, tol: float, t_max: float, passive: bool, compiled: bool):
+def _terrain_jacobian(model: Model, tol: float, t_max: float, passive: bool, compiled: bool):
     """``stride_jac`` along (x, γ_td, h): with the columns ∂Y/∂h of the ground heights (built
     on first use, compiled or interpreted)."""
-    hs, _, stride, jac, _, _, outputs = _functions(model_name, tol, t_max, passive)
+    hs, _, stride, jac, _, _, outputs = _functions(model, tol, t_max, passive)
     n_dir = hs.n_inputs
     if compiled:
-        hs_c, outputs_c = _compiled_hybrid(model_name, passive)
+        hs_c, outputs_c = _compiled_hybrid(model, passive)
         return _dop853.compile_stride((stride.name() + "_terrain", jac.name() + "_terrain"), hs_c, outputs_c,
                                       tol, t_max, n_dir=n_dir)[1]
     return _erk_jacobian(jac.name() + "_terrain", hs, outputs, tol, t_max, n_dir)
@@ -398,7 +397,7 @@ class ReturnMap:
 
     def __init__(self, model="scout2", params=None, *, tol: float = DEFAULT_TOL,
                  t_max: float | None = None, compiled="auto"):
-        self.model = model if isinstance(model, Model) else get_model(model)
+        self.model = get_model(model)   # a Model is used as given; a name or path is looked up
         self.params = self.model.default_params() if params is None else params
         if not isinstance(self.params, self.model.params_type):
             raise ValueError(f"params for {self.model.name!r} must be a "
@@ -418,7 +417,7 @@ class ReturnMap:
         self.passive = self.model.is_passive(self.params)
         with _BUILD_LOCK:
             self.hybrid, self.layout, self._stride_i, self._jac_i, self._start, self._energy, _ = _functions(
-                self.model.name, self.tol, self.t_max, self.passive)
+                self.model, self.tol, self.t_max, self.passive)
         self._stride, self._jac = self._stride_i, self._jac_i
         self._stats = None
         self.compiled = False
@@ -426,7 +425,7 @@ class ReturnMap:
             try:
                 with _BUILD_LOCK:
                     self._stride, self._jac, self._stats = _compiled_functions(
-                        self.model.name, self.tol, self.t_max, self.passive)
+                        self.model, self.tol, self.t_max, self.passive)
                 self.compiled = True
             except RuntimeError as exc:
                 if compiled is True:
@@ -586,7 +585,7 @@ class ReturnMap:
             return self._local.terrain
         except AttributeError:
             with _BUILD_LOCK:
-                f = _terrain_jacobian(self.model.name, self.tol, self.t_max, self.passive, self.compiled)
+                f = _terrain_jacobian(self.model, self.tol, self.t_max, self.passive, self.compiled)
             call = self._local.terrain = _Call(f, 2)
             return call
 
@@ -666,7 +665,7 @@ class ReturnMap:
             vals = np.asarray(self._stats(x, np.concatenate([u, self._ground(None)]), self._pv)).ravel()
             return {"method": "dop853", **{k: int(v) for k, v in zip(_dop853.STATS, vals)}}
         with _BUILD_LOCK:
-            F = _probe_integrator(self.model.name, self.tol, self.t_max, self.passive)
+            F = _probe_integrator(self.model, self.tol, self.t_max, self.passive)
         with _PROBE_LOCK:
             with _quiet_casadi_event_warning():
                 F(x0=self.hybrid.initial_vector(x, self._pv), p=np.concatenate([u, self._ground(None), self._pv]))

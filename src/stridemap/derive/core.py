@@ -63,6 +63,8 @@ class Leg:
     stiffness: sp.Symbol
     toe_x: sp.Symbol
     torque: sp.Symbol | None = None
+    rest_length: sp.Symbol | None = None  # None: the model's rest length
+    damping: sp.Symbol | None = None  # None: the model's damping
     frame: ReferenceFrame = field(init=False)
     toe: Point = field(init=False)
 
@@ -89,10 +91,23 @@ class Model:
     damping: sp.Symbol
     rest_length: sp.Symbol
     cartesian: list  # torso (x, y[, theta]) dynamicsymbols
+    phase_table: dict = field(default_factory=dict)  # (phase, coords) -> (stance legs, independent names)
 
     def __post_init__(self):
         for leg in self.legs.values():
+            if leg.rest_length is None:
+                leg.rest_length = self.rest_length
+            if leg.damping is None:
+                leg.damping = self.damping
             leg.attach(self.inertial)
+
+    def dampings(self, legs) -> list:
+        """The distinct damping symbols of the given legs, in leg order."""
+        out = []
+        for n in legs:
+            if self.legs[n].damping not in out:
+                out.append(self.legs[n].damping)
+        return out
 
     # --- energies -------------------------------------------------------
     def kinetic_energy(self) -> sp.Expr:
@@ -106,14 +121,14 @@ class Model:
 
     def spring_potential(self, legs) -> sp.Expr:
         return sp.S.Zero + sum(
-            sp.Rational(1, 2) * self.legs[n].stiffness * (self.legs[n].length - self.rest_length) ** 2
+            sp.Rational(1, 2) * self.legs[n].stiffness * (self.legs[n].length - self.legs[n].rest_length) ** 2
             for n in legs
         )
 
     def dissipation(self, legs) -> sp.Expr:
         # Delta = 1/2 b ldot^2 per stance leg (Eqs. 2.25, 2.35, 2.39).
         return sp.S.Zero + sum(
-            sp.Rational(1, 2) * self.damping * self.legs[n].length.diff(t) ** 2 for n in legs
+            sp.Rational(1, 2) * self.legs[n].damping * self.legs[n].length.diff(t) ** 2 for n in legs
         )
 
     def power(self, legs) -> sp.Expr:
@@ -293,8 +308,8 @@ class Phase:
         qds = tuple(flat(c.diff(t)) for c in q)
 
         g = m.gravity
-        ks = [m.legs[n].stiffness for n in self.stance]
-        b = m.damping
+        ks = list(dict.fromkeys(m.legs[n].stiffness for n in self.stance))
+        bs = m.dampings(self.stance) or [m.damping]
         taus = list(m.inputs)
 
         def linear_part(vec, sym):
@@ -307,14 +322,16 @@ class Phase:
         F_el = sp.zeros(len(q), 1)
         for k in ks:
             F_el += linear_part(rest, k)
-        Fd = linear_part(rest, b)
+        Fd = sp.zeros(len(q), 1)
+        for b in bs:
+            Fd += linear_part(rest, b)
         F_u = Fd.jacobian(qds)
         if any(sp.simplify(e) != 0 for e in (Fd - F_u * sp.Matrix(qds))):
             raise DerivationError(f"{m.name}/{self.name}: damping force not linear in qdot")
         E = sp.zeros(len(q), len(taus))
         for j, tau in enumerate(taus):
             E[:, j] = -rest.applyfunc(lambda e: sp.diff(e, tau))
-        zero = {s: 0 for s in [g, b, *ks, *taus]}
+        zero = {s: 0 for s in [g, *bs, *ks, *taus]}
         V = rest.applyfunc(lambda e: e.subs(zero))
         # Sanity: the split reproduces the residual exactly.
         recon = V + F_u * sp.Matrix(qds) + F_el + G - E * sp.Matrix(len(taus), 1, taus)

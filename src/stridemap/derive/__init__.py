@@ -1,0 +1,20 @@
+"""The derivation layer of stridemap: templates → generated CasADi modules (needs sympy).
+
+Install with ``pip install stridemap[derive]``. A template is written with
+``sympy.physics.mechanics`` objects and the vocabulary of :mod:`stridemap.derive.template`
+(:class:`Template`, :class:`SpringLeg`, :class:`Parameter`); :func:`build` (``stridemap derive``)
+writes ``<out>/<name>.py`` and ``<out>/equations/<name>.json``. Nothing outside this
+subpackage imports sympy.
+"""
+try:
+    import sympy  # noqa: F401
+except ImportError as exc:  # pragma: no cover - exercised without the extra
+    raise ImportError("stridemap.derive needs sympy: pip install 'stridemap[derive]'") from exc
+
+from .core import DerivationError, Leg, Model, Phase, PhaseEquations
+from .template import Parameter, SpringLeg, Template, TemplateError
+
+from .generate import build, load_template  # noqa: E402
+
+__all__ = ["DerivationError", "Leg", "Model", "Phase", "PhaseEquations", "Parameter", "SpringLeg",
+           "Template", "TemplateError", "build", "load_template"]

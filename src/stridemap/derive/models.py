@@ -1,0 +1,33 @@
+"""The built-in templates as derivation models, and their phases.
+
+``MODELS[name]()`` is the :class:`~stridemap.derive.core.Model` of the built-in template
+``name`` (:mod:`stridemap.derive.templates`); its ``phase_table`` lists every (phase,
+coordinate set) the template's contact patterns give (:meth:`Template.model`).
+"""
+from __future__ import annotations
+
+from .core import Model, Phase
+from .templates import scout2, slip
+
+
+def _coord(model, name):
+    (c,) = [c for c in model.coordinates if c.func.__name__ == name]
+    return c
+
+
+def phase(model: Model, name: str, coords: str) -> Phase:
+    """One (phase, coordinate set) of the model; unknown names list the valid ones."""
+    table = model.phase_table
+    if (name, coords) not in table:
+        valid = ", ".join(f"{p}/{c}" for p, c in table)
+        raise ValueError(f"unknown phase {name!r}/{coords!r} of {model.name}; valid: {valid}")
+    stance, independent = table[(name, coords)]
+    return Phase(model, name, coords, stance, [_coord(model, n) for n in independent])
+
+
+def phases(model: Model) -> list:
+    """Every (phase, coordinate set) of the model, in output order."""
+    return [phase(model, p, c) for p, c in model.phase_table]
+
+
+MODELS = {"slip": lambda: slip.template().model(), "scout2": lambda: scout2.template().model()}

@@ -1,0 +1,348 @@
+"""The template vocabulary: a legged template described once.
+
+A :class:`Template` holds what a researcher states about a planar legged template, written
+with ``sympy.physics.mechanics`` objects (frames, points, particles, rigid bodies,
+dynamicsymbols) plus three stridemap words:
+
+* :class:`SpringLeg` — a massless prismatic spring leg pinned at a hip point, oriented by its
+  *absolute* angle γ from the vertical (positive with the toe ahead of the hip, so
+  x_hip = x_toe − l sin γ and y_hip = l cos γ with the toe on the ground, Eqs. 2.5, 2.22,
+  2.38), with its own stiffness k, rest length l0, damping b (Δ = ½ b l̇², Eq. 2.25) and an
+  optional constant hip torque τ (Π = φ̇ τ, Eq. 2.25);
+* :class:`Parameter` — a parameter symbol with its default, unit and admissible range;
+* the gait: named event sequences, the Poincaré section (the flight apex, ẏ = 0) and the
+  integration horizon of one stride.
+
+Everything else is derived by :func:`stridemap.derive.build.build`: the phase of every
+contact pattern (flight, single and multiple stance), the joint-space form of every
+single-stance phase and the Cartesian form of every phase (Eq. 2.3), the energy, the apex
+state (every Cartesian coordinate and rate except x and ẏ, Eq. 3.19) and the inputs (one
+touchdown angle per leg), whether the legs' forces add (M constant, Appendix A), and the
+pins the solvers offer. The result is written into the generated module as ``TEMPLATE``.
+
+Example
+-------
+>>> from stridemap.derive.templates import slip
+>>> t = slip.template()
+>>> t.name, [leg.name for leg in t.legs], [p.name for p in t.parameters]
+('slip', [''], ['m', 'l0', 'k', 'b', 'g'])
+>>> t.phase_patterns()
+{(0,): 'flight', (1,): 'stance'}
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import sympy as sp
+from sympy.physics.mechanics import Point, ReferenceFrame
+
+from .core import Leg, Model
+
+__all__ = ["Parameter", "SpringLeg", "Template", "TemplateError", "RANGES"]
+
+#: admissible ranges of a parameter and their interval notation
+RANGES = {"positive": "(0, inf)", "nonnegative": "[0, inf)", "real": "(-inf, inf)"}
+
+
+class TemplateError(ValueError):
+    """A template is incomplete or inconsistent (the message says what to change)."""
+
+
+def _symbol_name(s) -> str:
+    if isinstance(s, str):
+        return s
+    if isinstance(s, sp.Symbol):
+        return s.name
+    if isinstance(s, sp.Function) or (hasattr(s, "func") and hasattr(s.func, "__name__")):
+        return s.func.__name__
+    raise TemplateError(f"expected a sympy Symbol or a name, got {s!r}")
+
+
+@dataclass
+class Parameter:
+    """A template parameter: symbol, default value, SI unit and admissible range.
+
+    ``range`` is ``"positive"`` (> 0), ``"nonnegative"`` (>= 0) or ``"real"``; the runtime
+    parameter dataclass refuses values outside it with a ``ValueError`` naming the parameter.
+    """
+
+    symbol: sp.Symbol | str
+    default: float
+    unit: str
+    range: str = "positive"
+    description: str = ""
+
+    def __post_init__(self):
+        if isinstance(self.symbol, str):
+            self.symbol = sp.Symbol(self.symbol)
+        if self.range not in RANGES:
+            raise TemplateError(f"parameter {self.name!r}: range must be one of {', '.join(RANGES)}, "
+                                f"got {self.range!r}")
+        d = float(self.default)
+        ok = math.isfinite(d) and (self.range == "real" or (d > 0 if self.range == "positive" else d >= 0))
+        if not ok:
+            raise TemplateError(f"parameter {self.name!r}: default {self.default!r} is outside its range "
+                                f"{self.range} {RANGES[self.range]}")
+        self.default = d
+
+    @property
+    def name(self) -> str:
+        return self.symbol.name
+
+    def metadata(self) -> dict:
+        return {"name": self.name, "default": self.default, "unit": self.unit, "range": self.range,
+                "interval": RANGES[self.range], "description": self.description}
+
+
+@dataclass
+class SpringLeg:
+    """A massless spring leg of the template.
+
+    name: the leg's name in event names (``back`` → ``back_touchdown``); ``""`` for the single
+        unnamed leg of a one-legged template (events ``touchdown``, ``liftoff``).
+    hip: the hip Point (a point of a body of the template).
+    length, angle: dynamicsymbols of the leg length and of the angle the hip actuates.
+    gamma: the absolute leg angle as an expression of the coordinates (default ``angle``;
+        ``phi + theta`` for a leg actuated relative to a pitching torso).
+    stiffness, rest_length, damping: Symbols, each one of the template's parameters.
+    torque: Symbol of a constant hip torque during stance (an input parameter), or None.
+    joint: the independent coordinates of this leg's single-stance joint form, in order
+        (default: the orientation coordinates of the body, then ``angle``, ``length``).
+    label: how the generated docstrings name the leg (default ``the <name> leg``).
+    toe: Symbol of the toe's ground position (default ``x_toe_<name>``, ``x_toe`` unnamed).
+    """
+
+    name: str
+    hip: Point
+    length: sp.Expr
+    angle: sp.Expr
+    stiffness: sp.Symbol
+    rest_length: sp.Symbol
+    damping: sp.Symbol
+    gamma: sp.Expr | None = None
+    torque: sp.Symbol | None = None
+    joint: tuple | None = None
+    label: str | None = None
+    toe: sp.Symbol | None = None
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or (self.name and not self.name.isidentifier()):
+            raise TemplateError(f"leg name must be '' or a Python identifier, got {self.name!r}")
+        if self.gamma is None:
+            self.gamma = self.angle
+        if self.label is None:
+            self.label = f"the {self.name} leg" if self.name else "the leg"
+
+    @property
+    def suffix(self) -> str:
+        """Suffix of the generated per-leg functions (``leg_back``; ``leg`` for an unnamed leg)."""
+        return f"_{self.name}" if self.name else ""
+
+    @property
+    def toe_symbol(self) -> sp.Symbol:
+        """The toe's ground position x_toe (default ``x_toe_<name>``)."""
+        return self.toe if self.toe is not None else sp.Symbol(f"x_toe{self.suffix}")
+
+
+@dataclass
+class Template:
+    """A planar legged template described once (see the module docstring).
+
+    name: the template's registered name (a Python identifier).
+    title, reference: first docstring line of the generated module and what it derives from.
+    inertial, origin: the inertial frame (y up) and its origin Point.
+    bodies: ``Particle`` / ``RigidBody`` objects.
+    cartesian: the body coordinates (x, y, *orientation) as dynamicsymbols; x, y locate the
+        centre of mass, so the flight apex is ẏ = 0.
+    legs: the :class:`SpringLeg` objects, in input order.
+    parameters: the :class:`Parameter` objects, in parameter-vector order (hip torques too).
+    gravity: the Symbol of g (a parameter).
+    sequences: label → named event order of one stride (each leg's touchdown and lift-off,
+        ending with ``apex``); the map reports whatever order happens, these only name it.
+    gait: the gait's name.
+    pitch: the orientation coordinate that is the body pitch θ (|θ| < 90° is enforced), or None.
+    phase_names: optional contact pattern → phase name overrides.
+    section: the Poincaré section; ``"apex"`` (flight apex, ẏ = 0) is the one supported now.
+    t_max: integration horizon of one stride [s].
+    params_class: name of the runtime parameter dataclass (default ``<Name>Params``).
+    """
+
+    name: str
+    title: str
+    reference: str
+    inertial: ReferenceFrame
+    origin: Point
+    bodies: list
+    cartesian: list
+    legs: list
+    parameters: list
+    gravity: sp.Symbol
+    sequences: dict
+    gait: str
+    pitch: sp.Expr | None = None
+    phase_names: dict = field(default_factory=dict)
+    section: str = "apex"
+    t_max: float = 2.0
+    params_class: str | None = None
+
+    def __post_init__(self):
+        if not (isinstance(self.name, str) and self.name.isidentifier()):
+            raise TemplateError(f"template name must be a Python identifier, got {self.name!r}")
+        if self.params_class is None:
+            self.params_class = self.name[:1].upper() + self.name[1:] + "Params"
+        if self.section != "apex":
+            raise TemplateError(f"{self.name}: section {self.section!r} is not supported; use 'apex' "
+                                f"(the flight apex, ydot = 0)")
+        if not (isinstance(self.t_max, (int, float)) and 0 < self.t_max < 1e3):
+            raise TemplateError(f"{self.name}: t_max must be a time in (0, 1000) s, got {self.t_max!r}")
+        if len(self.cartesian) < 2:
+            raise TemplateError(f"{self.name}: cartesian needs at least (x, y)")
+        if not self.legs:
+            raise TemplateError(f"{self.name}: a template needs at least one leg")
+        names = [leg.name for leg in self.legs]
+        if len(set(names)) != len(names) or ("" in names and len(names) > 1):
+            raise TemplateError(f"{self.name}: leg names must be distinct (and '' only for a single leg), "
+                                f"got {names}")
+        pnames = [p.name for p in self.parameters]
+        if len(set(pnames)) != len(pnames):
+            raise TemplateError(f"{self.name}: parameter names must be distinct, got {pnames}")
+        known = set(pnames)
+
+        def need(sym, what):
+            if sym is not None and _symbol_name(sym) not in known:
+                raise TemplateError(f"{self.name}: {what} {_symbol_name(sym)!r} is not one of the "
+                                    f"parameters ({', '.join(pnames)}); add a Parameter for it")
+
+        need(self.gravity, "gravity")
+        for leg in self.legs:
+            for what in ("stiffness", "rest_length", "damping", "torque"):
+                need(getattr(leg, what), f"leg {leg.name or '(unnamed)'} {what}")
+        rests = {leg.rest_length.name for leg in self.legs}
+        if rests != {"l0"}:
+            raise TemplateError(f"{self.name}: every leg's rest length must be the parameter 'l0' (the "
+                                f"runtime events read it by that name), got {sorted(rests)}")
+        if self.pitch is not None and self.pitch not in list(self.cartesian[2:]):
+            raise TemplateError(f"{self.name}: pitch must be one of the orientation coordinates "
+                                f"{list(self.cartesian[2:])}")
+        for label, seq in self.sequences.items():
+            if not isinstance(seq, (tuple, list)) or not seq or seq[-1] != "apex":
+                raise TemplateError(f"{self.name}: sequence {label!r} must be a tuple ending with 'apex'")
+
+    # -- derived ------------------------------------------------------------------
+    @property
+    def inputs(self) -> tuple:
+        """The hip-torque Symbols, in leg order (INPUTS of the generated module)."""
+        return tuple(leg.torque for leg in self.legs if leg.torque is not None)
+
+    @property
+    def model_params(self) -> tuple:
+        """The parameter Symbols that are not hip torques (PARAMS of the generated module)."""
+        taus = {t.name for t in self.inputs}
+        return tuple(p.symbol for p in self.parameters if p.name not in taus)
+
+    def patterns(self) -> list:
+        """Every contact pattern, in reflected Gray-code order with leg i as bit i
+        (one leg changes between neighbours: (0,0), (1,0), (1,1), (0,1))."""
+        n = len(self.legs)
+        out = []
+        for k in range(2 ** n):
+            g = k ^ (k >> 1)
+            out.append(tuple((g >> i) & 1 for i in range(n)))
+        return out
+
+    def phase_name(self, pattern) -> str:
+        if tuple(pattern) in self.phase_names:
+            return self.phase_names[tuple(pattern)]
+        on = [leg.name for leg, c in zip(self.legs, pattern) if c]
+        n = len(self.legs)
+        if not on:
+            return "flight"
+        if n == 1:
+            return "stance"
+        if len(on) == n == 2:
+            return "double_stance"
+        return "_".join(on) + "_stance"
+
+    def phase_patterns(self) -> dict:
+        """Contact pattern → phase name, for every pattern."""
+        return {p: self.phase_name(p) for p in self.patterns()}
+
+    def _leg_key(self, leg) -> str:
+        return leg.name or "leg"
+
+    def joint_coordinates(self, leg) -> tuple:
+        if leg.joint is not None:
+            return tuple(leg.joint)
+        return tuple(self.cartesian[2:]) + (leg.angle, leg.length)
+
+    def model(self) -> Model:
+        """The derivation :class:`~stridemap.derive.core.Model` with its phase table: every
+        contact pattern's phase in Cartesian coordinates, single stances also in joint space."""
+        coords = list(self.cartesian)
+        for leg in self.legs:
+            for c in (leg.angle, leg.length):
+                if c not in coords:
+                    coords.append(c)
+        legs = {}
+        for leg in self.legs:
+            legs[self._leg_key(leg)] = Leg(
+                name=self._leg_key(leg), hip=leg.hip, length=leg.length,
+                angle=leg.angle, gamma=leg.gamma, stiffness=leg.stiffness, toe_x=leg.toe_symbol,
+                torque=leg.torque, rest_length=leg.rest_length, damping=leg.damping)
+        table = {}
+        for pattern in self.patterns():
+            name = self.phase_name(pattern)
+            stance = tuple(self._leg_key(leg) for leg, c in zip(self.legs, pattern) if c)
+            cart = tuple(_symbol_name(c) for c in self.cartesian)
+            if len(stance) == 1:
+                (leg,) = [lg for lg, c in zip(self.legs, pattern) if c]
+                table[(name, "joint")] = (stance, tuple(_symbol_name(c) for c in self.joint_coordinates(leg)))
+            table[(name, "cartesian")] = (stance, cart)
+        return Model(
+            name=self.name, inertial=self.inertial, origin=self.origin, bodies=list(self.bodies),
+            coordinates=coords, legs=legs, params=self.model_params,
+            toes=tuple(leg.toe_symbol for leg in self.legs), inputs=self.inputs,
+            gravity=self.gravity, damping=self.legs[0].damping, rest_length=self.legs[0].rest_length,
+            cartesian=list(self.cartesian), phase_table=table)
+
+    # -- metadata -------------------------------------------------------------------
+    def state(self) -> tuple:
+        """(apex state names, their indices in [q; q̇]): q without x, then q̇ without ẏ (Eq. 3.19)."""
+        q = [_symbol_name(c) for c in self.cartesian]
+        nq = len(q)
+        names, index = [], []
+        for i, n in enumerate(q):
+            if i != 0:
+                names.append(n)
+                index.append(i)
+        for i, n in enumerate(q):
+            if i != 1:
+                names.append(f"{n}dot")
+                index.append(nq + i)
+        return tuple(names), tuple(index)
+
+    def metadata(self) -> dict:
+        """Everything the runtime reads (without the derived ``additive_legs`` and hips)."""
+        names, index = self.state()
+        taus = {t.name for t in self.inputs}
+        return {
+            "name": self.name,
+            "title": self.title,
+            "gait": self.gait,
+            "legs": tuple(leg.name for leg in self.legs),
+            "leg_suffix": tuple(leg.suffix for leg in self.legs),
+            "state_names": names,
+            "apex_index": index,
+            "input_names": tuple(f"{leg.name}_touchdown_angle" if leg.name else "touchdown_angle"
+                                 for leg in self.legs),
+            "params": tuple(p.metadata() for p in self.parameters if p.name not in taus),
+            "torques": tuple(p.metadata() for p in self.parameters if p.name in taus),
+            "params_class": self.params_class,
+            "damping": tuple(dict.fromkeys(leg.damping.name for leg in self.legs)),
+            "phases": self.phase_patterns(),
+            "sequences": {k: tuple(v) for k, v in self.sequences.items()},
+            "pitch_index": None if self.pitch is None else list(self.cartesian).index(self.pitch),
+            "section": self.section,
+            "t_max": float(self.t_max),
+        }

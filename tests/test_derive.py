@@ -33,8 +33,8 @@ GEN = ROOT / "generated"
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from derive.core import DerivationError, Phase  # noqa: E402
-from derive.models import MODELS, phase as make_phase, phases  # noqa: E402
+from stridemap.derive.core import DerivationError, Phase  # noqa: E402
+from stridemap.derive.models import MODELS, phase as make_phase, phases  # noqa: E402
 
 # ----------------------------------------------------------------------------
 # helpers
@@ -354,7 +354,7 @@ def _thesis_leg_cartesian(which):
                                           ("front_stance", "joint"), ("front_stance", "cartesian")])
 def test_scout2_lagrangian_dissipation_power_match_thesis(phase, coords):
     """Eqs. 2.17, 2.25, 2.35, 2.39 restricted to the constraint surface."""
-    from derive.core import _flattener
+    from stridemap.derive.core import _flattener
 
     model = MODELS["scout2"]()
     ph = make_phase(model, phase, coords)
@@ -402,7 +402,7 @@ def test_power_and_dissipation_equal_physical_forces(model_name, phase, coords):
     Full Euler-Lagrange equations from LagrangesMethod(forcelist=...) are
     compared with M qdd + V + F_u qd + F_el + G - E tau."""
     from sympy.physics.mechanics import LagrangesMethod, Point, ReferenceFrame
-    from derive.core import _flattener, t
+    from stridemap.derive.core import _flattener, t
 
     model = MODELS[model_name]()
     ph = make_phase(model, phase, coords)
@@ -822,8 +822,12 @@ def _imports(path: Path):
             yield node.module
 
 
+DERIVE = ROOT / "src" / "stridemap" / "derive"
+
+
 def test_runtime_code_never_imports_sympy():
-    files = sorted((ROOT / "src").rglob("*.py")) + sorted(GEN.glob("*.py"))
+    # stridemap.derive (the derivation layer, the `derive` extra) is the one place sympy lives
+    files = sorted(f for f in (ROOT / "src").rglob("*.py") if DERIVE not in f.parents) + sorted(GEN.glob("*.py"))
     assert files
     offenders = [str(f.relative_to(ROOT)) for f in files
                  if any(m == "sympy" or m.startswith("sympy.") for m in _imports(f))]
@@ -852,12 +856,42 @@ def test_generated_modules_work_without_sympy():
     assert out.stdout.strip() == "ok"
 
 
+def test_stridemap_imports_without_sympy():
+    """Everything but stridemap.derive works without sympy; stridemap.derive says what to install."""
+    code = (
+        "import sys\n"
+        "sys.modules['sympy'] = None\n"
+        "import stridemap, stridemap.cli, stridemap.fixedpoint, stridemap.model\n"
+        "assert stridemap.get_model('slip').params_type is stridemap.SlipParams\n"
+        "try:\n"
+        "    import stridemap.derive\n"
+        "except ImportError as exc:\n"
+        "    print(exc)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert "pip install 'stridemap[derive]'" in out.stdout
+
+
+def _builtin_outputs():
+    from stridemap.derive.templates import BUILTIN
+    from stridemap.derive import load_template
+    names = [load_template(p).name for p in BUILTIN]
+    return sorted(["_support.py", *(f"{n}.py" for n in names), *(f"equations/{n}.json" for n in names)])
+
+
+def test_every_builtin_template_is_generated():
+    produced = sorted(str(p.relative_to(GEN)) for p in GEN.rglob("*") if p.is_file()
+                      and p.name != "__init__.py" and "__pycache__" not in p.parts)
+    assert produced == _builtin_outputs()
+
+
 @pytest.mark.slow
 def test_generated_is_not_stale(tmp_path):
-    env = dict(os.environ)
-    subprocess.run([sys.executable, str(ROOT / "derive" / "build.py"), "--out", str(tmp_path)],
+    """`make derive` from a different hash seed reproduces generated/ byte for byte (no re-exec)."""
+    env = dict(os.environ, PYTHONHASHSEED="12345")
+    subprocess.run([sys.executable, "-m", "stridemap.derive", "--out", str(tmp_path)],
                    check=True, capture_output=True, env=env, cwd=ROOT)
     produced = sorted(str(p.relative_to(tmp_path)) for p in tmp_path.rglob("*") if p.is_file())
-    assert produced == ["_support.py", "equations/scout2.json", "equations/slip.json", "scout2.py", "slip.py"]
+    assert produced == _builtin_outputs()
     stale = [f for f in produced if not filecmp.cmp(tmp_path / f, GEN / f, shallow=False)]
     assert stale == [], f"generated/ is stale, run `make derive`: {stale} (sympy {sp.__version__})"

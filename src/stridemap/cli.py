@@ -1,9 +1,17 @@
-"""Command-line interface: ``stridemap map | solve | family | control | sweep``.
+"""Command-line interface: ``stridemap map | solve | family | control | sweep | models | derive``.
 
 All numbers on the command line are SI units, angles in degrees only where a
 flag ends in ``-deg``; JSON output is SI and radians throughout. Bad input is one
 line on stderr and exit status 2; a stride or solve that fails is exit status 1
 (``--json`` then also prints ``{"converged": false, "error": ...}``).
+
+MODEL, for every command that takes one, is a registered name (``stridemap models`` lists
+them: the built-ins and the ``stridemap.templates`` entry points of installed packages) or
+the path of a template file (derived on the fly into the cache; needs the ``derive`` extra)
+or of a module written by ``stridemap derive``. What a command offers a model is read from
+its metadata: the number of touchdown angles, the state names, the schemes
+(``--neutral`` for one leg without pitch, the symmetric scheme for two legs on a pitching
+body) and the pins.
 
 Pipes and signals, for every command:
 
@@ -158,7 +166,7 @@ def _params(model, args):
             raise UsageError(f"cannot read --params {args.params}: {exc}") from None
         from .model import MODELS
         tables = {k for k, v in data.items() if isinstance(v, dict)}
-        unknown = tables - set(MODELS)
+        unknown = tables - set(MODELS) - {model.name}
         if unknown:
             raise UsageError(f"--params {args.params}: unknown table(s) {sorted(unknown)}; "
                              f"use top-level NAME = value or a [{model.name}] table")
@@ -279,10 +287,18 @@ def cmd_solve(args):
         if not td or len(td) != model.nlegs:
             raise UsageError(f"{model.name}: give {'--neutral, or ' if model.has_neutral_angle else ''}"
                              f"{model.nlegs} --touchdown-deg angle(s) with --apex-height and --speed")
-        _need(args, "apex_height", "speed")
-        x0 = [args.apex_height, args.speed]
+        if args.guess:
+            x0 = _floats(args.guess, "--guess")
+            if len(x0) != len(model.state_names):
+                raise UsageError(f"--guess takes {len(model.state_names)} numbers: "
+                                 f"{','.join(model.state_names)} (SI, rad)")
+        elif tuple(model.state_names) == ("y", "xdot"):
+            _need(args, "apex_height", "speed")
+            x0 = [args.apex_height, args.speed]
+        else:
+            raise UsageError(f"{model.name}: give --guess {','.join(model.state_names)} (SI, rad)")
         pin = _pin(args) or ("energy", P.energy(x0))
-        fp = fpm.fixed_touchdown(P, [math.radians(td[0])], x0, pin=pin)
+        fp = fpm.fixed_touchdown(P, [math.radians(v) for v in td], x0, pin=pin)
     elif td:
         if len(td) != model.nlegs:
             raise UsageError(f"{model.name}: --touchdown-deg takes {model.nlegs} angles "
@@ -428,7 +444,7 @@ def _family_output(model, params, args, fam, wall):
             "events": [{"index": e.index, "kind": e.kind, "detail": e.detail} for e in fam.events],
             "points": pts}, indent=2))
         return
-    head = f"scout2 family at y = {args.apex_height} m, xdot = {args.speed} m/s: {len(fam.points)} points"
+    head = f"{model.name} family at y = {args.apex_height} m, xdot = {args.speed} m/s: {len(fam.points)} points"
     if fam.points:
         e0, e1 = fam.energy_range
         head += (f", pitch rate {math.degrees(fam.thetadot.min()):.2f}..{math.degrees(fam.thetadot.max()):.2f} "
@@ -564,13 +580,55 @@ def cmd_sweep(args):
     return 0
 
 
+def cmd_models(args):
+    """``stridemap models [--json]``: every available template and where it came from."""
+    from .model import available_models
+    errors = []
+    models = available_models(errors)
+    rows = [m.describe() for m in models.values()]
+    if args.json:
+        _print(json.dumps({"models": rows, "errors": [{"name": n, "error": e} for n, e in errors]}, indent=2))
+        return 0
+    for d in rows:
+        _print(f"{d['name']}: {d['title']}")
+        _print(f"  source: {d['source']}")
+        _print(f"  states: {', '.join(d['states'])}   inputs: {', '.join(d['inputs'])}")
+        _print("  params: " + ", ".join(f"{p['name']} = {p['default']:g} {p['unit']} {p['interval']}"
+                                        for p in d["params"]))
+        schemes = ["fixed_touchdown"] + (["neutral"] if d["neutral_angle"] else []) + (
+            ["symmetric"] if d["symmetric_scheme"] else [])
+        _print(f"  schemes: {', '.join(schemes)}   pins: {', '.join(d['pins'])}   t_max: {d['t_max']:g} s")
+    for n, e in errors:
+        _print(f"{n}: could not be loaded ({e})")
+    return 0
+
+
+def cmd_derive(args):
+    """``stridemap derive TEMPLATE.py [--name NAME] --out DIR``: derive a template file."""
+    try:
+        from .derive import TemplateError, build, load_template
+    except ImportError as exc:
+        raise UsageError(f"stridemap derive needs sympy: pip install 'stridemap[derive]' ({exc})") from None
+    try:
+        tpl = load_template(args.template)
+        py, js = build(tpl, args.out, name=args.name, log=(lambda *a: None) if args.json else print)
+    except TemplateError as exc:
+        raise UsageError(str(exc)) from None
+    if args.json:
+        _print(json.dumps({"name": tpl.name, "module": str(py), "equations": str(js)}, indent=2))
+    else:
+        _print(f"wrote {py} and {js}")
+    return 0
+
+
 def build_parser():
     ap = _Parser(prog="stridemap", description="Exact return maps, fixed points and stability of "
                  "legged-locomotion templates (SLIP, Scout II bounding).")
     sub = ap.add_subparsers(dest="command", parser_class=_Parser)
 
     def common(p):
-        p.add_argument("model", help="slip or scout2")
+        p.add_argument("model", help="a registered model (stridemap models) or the path of a template file "
+                                     "or of a generated module")
         p.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a model parameter (SI)")
         p.add_argument("--params", metavar="FILE.toml", help="parameter overrides from a TOML file")
         p.add_argument("--json", action="store_true", help="print JSON (SI units, radians)")
@@ -605,6 +663,17 @@ def build_parser():
     pf.set_defaults(func=cmd_family)
 
     add_control_parser(sub, common)
+    pl = sub.add_parser("models", help="list every available template (states, inputs, parameters, source)")
+    pl.add_argument("--json", action="store_true", help="print JSON")
+    pl.set_defaults(func=cmd_models, model=None)
+    pd = sub.add_parser("derive", help="derive a template file into a generated module (needs sympy)",
+                        epilog="example:\n  stridemap derive my_slip.py --out gen\n  stridemap map gen/my_slip.py "
+                               "--state 1,5 --touchdown-deg 25", formatter_class=fmt)
+    pd.add_argument("template", help="template file (defines template() returning a stridemap.derive.Template)")
+    pd.add_argument("--name", help="name of the generated model (default: the template's)")
+    pd.add_argument("--out", required=True, metavar="DIR", help="writes DIR/<name>.py and DIR/equations/<name>.json")
+    pd.add_argument("--json", action="store_true", help="print the written paths as JSON")
+    pd.set_defaults(func=cmd_derive, model=None)
     pw = sub.add_parser("sweep", help="run or resume a parameter sweep (dask) into a zarr store",
                         epilog="example:\n  stridemap sweep docs/studies/atlas.toml --store atlas.zarr --workers 2",
                         formatter_class=fmt)
@@ -637,7 +706,8 @@ def _dispatch(argv, want_json) -> int:
     try:
         args = build_parser().parse_args(argv)
         if not getattr(args, "command", None):
-            raise UsageError("choose a command: map, solve, family, control or sweep (see stridemap --help)")
+            raise UsageError("choose a command: map, solve, family, control, sweep, models or derive "
+                             "(see stridemap --help)")
         if args.model is not None:
             get_model(args.model)
         return args.func(args)

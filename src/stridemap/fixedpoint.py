@@ -79,7 +79,7 @@ def _finish(P: ReturnMap, scheme, res, x, u, stride: Stride | None = None) -> Fi
     if stride is None or not (np.array_equal(stride.state, x) and np.array_equal(stride.touchdown, u)):
         stride = P.evaluate(x, u, jacobian=True)
         extra = 1
-    g = energy_gradient(P.model.name, P.params, stride.state)
+    g = energy_gradient(P.model, P.params, stride.state)
     st = analyse(stride.A, g, conservative=P.passive)
     return FixedPoint(
         model=P.model.name, scheme=scheme, state=stride.state, touchdown=stride.touchdown,
@@ -93,7 +93,7 @@ def _pin_row(P: ReturnMap, pin, x):
     name, value = pin
     names = P.model.state_names
     if name == "energy":
-        g = energy_gradient(P.model.name, P.params, x)
+        g = energy_gradient(P.model, P.params, x)
         return P.energy(x) - value, g
     k = names.index(name)
     e = np.zeros(len(names))

@@ -341,10 +341,11 @@ def _builtins() -> dict:
         if isinstance(getattr(mod, "TEMPLATE", None), dict):
             m = _register(mod, "built-in")
             out[m.name] = m
-    return out
+    return dict(sorted(out.items(), key=lambda kv: (kv[1].nlegs, kv[0])))
 
 
-#: the built-in models (the generated modules shipped as ``stridemap._generated``), by name
+#: the built-in models (the generated modules shipped as ``stridemap._generated``), by name,
+#: simplest first (fewest legs, then name)
 MODELS = _builtins()
 
 

@@ -165,7 +165,7 @@ class Template:
     phase_names: optional contact pattern → phase name overrides.
     section: the Poincaré section; ``"apex"`` (flight apex, ẏ = 0) is the one supported now.
     t_max: integration horizon of one stride [s].
-    params_class: name of the runtime parameter dataclass (default ``<Name>Params``).
+    params_class: name of the runtime parameter dataclass (default: ``my_slip`` → ``MySlipParams``).
     """
 
     name: str
@@ -190,7 +190,7 @@ class Template:
         if not (isinstance(self.name, str) and self.name.isidentifier()):
             raise TemplateError(f"template name must be a Python identifier, got {self.name!r}")
         if self.params_class is None:
-            self.params_class = self.name[:1].upper() + self.name[1:] + "Params"
+            self.params_class = "".join(w[:1].upper() + w[1:] for w in self.name.split("_")) + "Params"
         if self.section != "apex":
             raise TemplateError(f"{self.name}: section {self.section!r} is not supported; use 'apex' "
                                 f"(the flight apex, ydot = 0)")

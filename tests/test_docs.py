@@ -7,7 +7,10 @@ import pytest
 
 import stridemap
 
-MODULES = sorted(m.name for m in pkgutil.iter_modules(stridemap.__path__, "stridemap.")
+import stridemap.derive  # noqa: E402  (the derivation layer: sympy, the `derive` extra)
+
+MODULES = sorted(m.name for m in [*pkgutil.iter_modules(stridemap.__path__, "stridemap."),
+                                  *pkgutil.iter_modules(stridemap.derive.__path__, "stridemap.derive.")]
                  if not m.name.endswith("__main__"))
 
 

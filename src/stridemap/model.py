@@ -163,7 +163,11 @@ class Model:
     @property
     def pins(self) -> tuple[str, ...]:
         """What a fixed-touchdown solve may pin: the energy or an apex state other than the pitch
-        angle (the pitch angle is 0 at a symmetric apex, Eq. 3.26, not a free family parameter)."""
+        angle (the pitch angle is 0 at a symmetric apex, Eq. 3.26, not a free family parameter);
+        from the metadata (``TEMPLATE["pins"]``) where it states them."""
+        meta = getattr(self.generated, "TEMPLATE", None) or {}
+        if "pins" in meta:
+            return tuple(meta["pins"])
         return ("energy",) + tuple(n for n in self.state_names if n != self.pitch_state)
 
     @property

@@ -6,8 +6,10 @@ coordinate set) the template's contact patterns give (:meth:`Template.model`).
 """
 from __future__ import annotations
 
+import importlib
+
 from .core import Model, Phase
-from .templates import scout2, slip
+from .templates import BUILTIN
 
 
 def _coord(model, name):
@@ -30,4 +32,10 @@ def phases(model: Model) -> list:
     return [phase(model, p, c) for p, c in model.phase_table]
 
 
-MODELS = {"slip": lambda: slip.template().model(), "scout2": lambda: scout2.template().model()}
+def _builtin(name):
+    # imported on call: the template files import stridemap.derive themselves
+    return lambda: importlib.import_module(f"{__package__}.templates.{name}").template().model()
+
+
+#: name → a fresh derivation Model of each built-in template
+MODELS = {path.stem: _builtin(path.stem) for path in BUILTIN}

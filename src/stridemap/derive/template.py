@@ -343,6 +343,10 @@ class Template:
             "phases": self.phase_patterns(),
             "sequences": {k: tuple(v) for k, v in self.sequences.items()},
             "pitch_index": None if self.pitch is None else list(self.cartesian).index(self.pitch),
+            # what a fixed-touchdown solve may pin: the energy or an apex state other than the
+            # pitch angle (0 at a symmetric apex, Eq. 3.26)
+            "pins": ("energy",) + tuple(n for n, i in zip(names, index)
+                                        if self.pitch is None or i != list(self.cartesian).index(self.pitch)),
             "section": self.section,
             "t_max": float(self.t_max),
         }

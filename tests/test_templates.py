@@ -180,9 +180,21 @@ def test_solve_of_a_template_file_equals_the_builtin_slip(user_dir, capsys):
         np.testing.assert_allclose(mine["spectral_radius"], ref["spectral_radius"], rtol=1e-9)
 
 
-def test_a_variant_called_slip_never_collides_with_the_builtin(user_dir, tmp_path):
+def _reordered_variant(tmp_path):
+    """The springy template with its parameter vector reordered (k first): other generated code,
+    so a model looked up by its name instead of used as given computes garbage."""
+    k_line = '            Parameter(k, 15000.0, "N/m", "positive", "leg stiffness"),\n'
+    text = SPRINGY.replace(k_line, "").replace("        parameters=[\n", "        parameters=[\n" + k_line)
+    assert text != SPRINGY
+    (tmp_path / "variant.py").write_text(text)
     from stridemap.derive import build, load_template
-    py, _ = build(load_template(user_dir / "springy.py"), tmp_path, name="slip", log=lambda *a: None)
+    py, _ = build(load_template(tmp_path / "variant.py"), tmp_path / "gen", name="slip", log=lambda *a: None)
+    assert get_model(py).generated.PARAMS == ("k", "m", "l0", "c", "g")
+    return py
+
+
+def test_a_variant_called_slip_never_collides_with_the_builtin(tmp_path):
+    py = _reordered_variant(tmp_path)
     variant = get_model(py)
     builtin = get_model("slip")
     assert variant.name == builtin.name == "slip" and variant is not builtin and variant.tag != builtin.tag
@@ -198,9 +210,8 @@ def test_a_variant_called_slip_never_collides_with_the_builtin(user_dir, tmp_pat
 
 
 @pytest.mark.slow
-def test_compiled_libraries_of_same_named_models_are_distinct(user_dir, tmp_path):
-    from stridemap.derive import build, load_template
-    py, _ = build(load_template(user_dir / "springy.py"), tmp_path, name="slip", log=lambda *a: None)
+def test_compiled_libraries_of_same_named_models_are_distinct(tmp_path):
+    py = _reordered_variant(tmp_path)
     x, u = [1.0, 5.0], np.deg2rad([25.0])
     a, b = ReturnMap(get_model(py), compiled=True), ReturnMap("slip", compiled=True)
     assert a._stride.name() != b._stride.name()
@@ -291,3 +302,18 @@ def test_templates_guide_runs(tmp_path, monkeypatch, capsys):
             runner.run(test)
             assert runner.failures == 0
     assert {"python", "console", "pycon"} <= set(kinds)
+
+
+def test_template_file_without_sympy_is_one_clear_error(user_dir, tmp_path):
+    code = ("import sys; sys.modules['sympy'] = None\n"
+            "from stridemap.cli import main\n"
+            f"code = main(['map', {str(user_dir / 'springy.py')!r}, '--state', '1,5', '--touchdown-deg', '25',"
+            " '--no-compile'])\n"
+            f"assert main(['map', {str(user_dir / 'gen' / 'springy.py')!r}, '--state', '1,5', '--touchdown-deg',"
+            " '25', '--no-compile']) == 0\n"
+            "sys.exit(code)\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       env=dict(os.environ, STRIDEMAP_CACHE=str(tmp_path)))
+    assert r.returncode == 2, r.stderr
+    assert "is a template file; deriving it needs sympy: pip install 'stridemap[derive]'" in r.stderr
+    assert r.stderr.count("\n") == 1

@@ -66,7 +66,7 @@ from .returnmap import ReturnMap, Stride
 
 __all__ = ["InputLimits", "EnergyLevel", "energy_level", "project_to_energy_level", "LinearController",
            "lqr", "place", "PassiveController", "DeadbeatController", "DeadbeatResult", "deadbeat_input",
-           "UnreachableTargetError", "ClosedLoopRun", "simulate"]
+           "TerrainDeadbeatController", "UnreachableTargetError", "ClosedLoopRun", "simulate"]
 
 HALF_PI = math.pi / 2
 #: A closed loop with an eigenvalue this close to the unit circle is not stabilised (the energy
@@ -193,17 +193,22 @@ class InputLimits:
         lo, hi = self.bounds(u.size)
         return np.clip(u, lo, hi)
 
-    def admissible(self, P: ReturnMap, x, u) -> np.ndarray:
-        """u clipped to the box, then each leg opened until its toe clears the ground by ``clearance``."""
+    def admissible(self, P: ReturnMap, x, u, ground=None) -> np.ndarray:
+        """u clipped to the box, then each leg opened until its toe clears the ground by ``clearance``.
+
+        ``ground``: the ground height under each leg's touchdown [m] (None: flat ground at 0); the
+        clearance is measured above it (indicator − h_i)."""
         u = self.clip(u)
         if self.clearance is None:
             return u
         lo, hi = self.bounds(u.size)
         ind_f = _apex_functions(P.model)[1]
         pv = _pv(P)
+        g0 = np.zeros(u.size) if ground is None else np.broadcast_to(np.asarray(ground, float), (u.size,))
         fixing = np.zeros(u.size, bool)
         for _ in range(40):
             h, dh = (np.asarray(v, float).ravel() for v in ind_f(x, u, pv))
+            h = h - g0
             fixing |= h < self.clearance
             # legs being opened: Newton to the clearance (it overshoots a convex indicator)
             active = fixing & (np.abs(h - self.clearance) > 1e-13) & ~((u <= lo) | (u >= hi))
@@ -542,7 +547,7 @@ def _weights(P, weights, target):
 
 
 def deadbeat_input(P: ReturnMap, x, target, *, weights=None, guess=None, limits: InputLimits | None = None,
-                   tol: float = 1e-10, maxiter: int = 20, exact: bool = False) -> DeadbeatResult:
+                   tol: float = 1e-10, maxiter: int = 20, exact: bool = False, ground=None) -> DeadbeatResult:
     """u minimising ‖W^{1/2}(P(x, u) − target)‖² (Gauss-Newton with the exact B = ∂P/∂u).
 
     ``weights``: n non-negative numbers (W diagonal) or an n × n PSD matrix; default
@@ -550,7 +555,9 @@ def deadbeat_input(P: ReturnMap, x, target, *, weights=None, guess=None, limits:
     (default: the middle of the limits' box, made admissible). Steps are clipped to ``limits``; a trial stride that
     fails (:class:`~stridemap.errors.StrideError`) or does not decrease the residual is halved.
     ``exact``: raise :class:`UnreachableTargetError` when the weighted residual stays above
-    ``tol`` (the target is not reachable in one stride from x).
+    ``tol`` (the target is not reachable in one stride from x). ``ground``: the ground height under
+    each leg's touchdown of this stride [m] (None: flat): the stride, its B and the toe clearance
+    are then those over that ground (a controller that knows the terrain ahead).
 
     Example
     -------
@@ -573,7 +580,7 @@ def deadbeat_input(P: ReturnMap, x, target, *, weights=None, guess=None, limits:
     Wh = _weights(P, weights, target)
     lo, hi = limits.bounds(P.nu)
     u = _as_input(P, guess if guess is not None else 0.5 * (lo + hi), "guess")
-    s, u, evals = _admissible_start(P, x, limits.admissible(P, x, u), limits, lo, hi)
+    s, u, evals = _admissible_start(P, x, limits.admissible(P, x, u, ground), limits, lo, hi, ground)
     r = Wh @ (s.next - target)
     cost = float(r @ r)
     it = 0
@@ -587,7 +594,7 @@ def deadbeat_input(P: ReturnMap, x, target, *, weights=None, guess=None, limits:
         for _ in range(20):
             ut = np.clip(u + lam * du, lo, hi)
             try:
-                st = P.evaluate(x, ut, jacobian=True)
+                st = P.evaluate(x, ut, jacobian=True, ground=ground)
                 evals += 1
             except (StrideError, ValueError):
                 lam *= 0.5
@@ -618,7 +625,7 @@ def deadbeat_input(P: ReturnMap, x, target, *, weights=None, guess=None, limits:
 START_OFFSETS = tuple(math.radians(d) for d in (2, -2, 4, -4, 6, -6, 8, -8, 12, -12, 16, 20, 25, 30))
 
 
-def _admissible_start(P, x, u, limits, lo, hi):
+def _admissible_start(P, x, u, limits, lo, hi, ground=None):
     """The first admissible stride from u, u + δ·1 (δ in START_OFFSETS, limits applied).
 
     A stride that fails from the start leaves Gauss-Newton no Jacobian; opening or closing
@@ -626,9 +633,9 @@ def _admissible_start(P, x, u, limits, lo, hi):
     Raises the first start's StrideError when none works."""
     first, evals = None, 0
     for d in (0.0,) + START_OFFSETS:
-        ut = limits.admissible(P, x, np.clip(u + d, lo, hi)) if d else u
+        ut = limits.admissible(P, x, np.clip(u + d, lo, hi), ground) if d else u
         try:
-            s = P.evaluate(x, ut, jacobian=True)
+            s = P.evaluate(x, ut, jacobian=True, ground=ground)
             return s, ut, evals + 1
         except ValueError as exc:
             if d == 0.0 and "touchdown angle" in str(exc):
@@ -683,12 +690,57 @@ class DeadbeatController:
         return self.solve(P, x).input
 
 
+@dataclass(frozen=True)
+class TerrainDeadbeatController(DeadbeatController):
+    """The deadbeat controller with a terrain preview: it is told the ground heights h of the
+    coming stride (one per leg, [m]) and chooses u over that ground.
+
+    Target: the fixed point moved onto the terrain level ℓ = mean(h) — apex height y* + ℓ, the
+    other states at x* — and then put on the robot's own energy level E(x_n) by solving the
+    forward speed (:func:`project_to_energy_level`): the massless-leg template conserves energy
+    and no touchdown angle can change it (Eq. 4.11), so after a step down of |Δ| the excess
+    m g |Δ| goes into speed, after a step up it is taken from speed. Where no such state exists
+    (a step up higher than the kinetic energy allows), the target is x* + ℓ e_y unprojected
+    (the nearest reachable state in the weighted least-squares sense). The solve is
+    :func:`deadbeat_input` with ``ground=h``: the stride, B and the toe clearance over that ground.
+
+    Example
+    -------
+    >>> import numpy as np
+    >>> from stridemap import ReturnMap
+    >>> P = ReturnMap("scout2", compiled=False)
+    >>> c = TerrainDeadbeatController(np.array([0.33, 0.0, 1.41, 2.5]), np.deg2rad([16.0, 12.0]))
+    >>> t = c.target(P, np.array([0.33, 0.0, 1.41, 2.5]), [-0.01, -0.01])
+    >>> round(float(t[0]), 6), bool(t[2] > 1.41), round(P.energy(t) - P.energy([0.33, 0.0, 1.41, 2.5]), 9)
+    (0.32, True, 0.0)
+    """
+
+    def target(self, P: ReturnMap, x, ground) -> np.ndarray:
+        """The stride's target over ``ground`` (see the class docstring)."""
+        names = P.model.state_names
+        if "y" not in names:
+            raise ValueError(f"the terrain target needs an apex height state 'y'; the model has {names}")
+        t = self.state_ref.copy()
+        t[names.index("y")] += float(np.mean(ground))
+        try:
+            return project_to_energy_level(P, t, P.energy(x))
+        except ValueError:
+            return t
+
+    def input_on_ground(self, P: ReturnMap, x, ground) -> np.ndarray:
+        """u_n over the ground heights ``ground`` of the coming stride."""
+        x = _as_state(P, x, "apex state")
+        return deadbeat_input(P, x, self.target(P, x, ground), weights=self.weights, guess=self.input_ref,
+                              limits=self.limits, tol=self.tol, maxiter=self.maxiter, ground=ground).input
+
+
 # -- closed-loop iteration --------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class ClosedLoopRun:
     """x_{n+1} = P(x_n, κ(x_n)) from x_0: states (k+1 × nx), inputs (k × nu); ``failure`` the
     error class name of the stride that failed (None if all ran) at stride ``failure_stride``
-    with ``message``; ``converged_at``: first n with ‖(x_n − x*)/s‖∞ ≤ tol (None if never)."""
+    with ``message``; ``converged_at``: first n with ‖(x_n − x*)/s‖∞ ≤ tol (None if never);
+    ``ground``: the ground heights of every stride that ran (k × nu, [m]; None on flat ground)."""
 
     states: np.ndarray
     inputs: np.ndarray
@@ -696,10 +748,48 @@ class ClosedLoopRun:
     failure_stride: int | None
     message: str
     converged_at: int | None
+    ground: np.ndarray | None = None
+
+    @property
+    def strides(self) -> int:
+        """Strides completed."""
+        return len(self.inputs)
+
+
+def _ground_source(P: ReturnMap, ground, strides: int):
+    """A function n, x ↦ the validated ground heights of stride n (nu values), or None (flat)."""
+    if ground is None:
+        return None
+    if callable(ground):
+        def at(n, x):
+            return _as_heights(P, ground(n, x), f"ground({n}, x)")
+        return at
+    g = np.asarray(ground, dtype=float) if not isinstance(ground, (str, bytes)) else None
+    if g is None or g.ndim not in (1, 2) or g.shape[0] < strides or (g.ndim == 2 and g.shape[1] not in (1, P.nu)):
+        raise ValueError(f"ground must be None (flat), a callable ground(n, x) -> heights, or an array of "
+                         f"at least strides = {strides} rows of 1 or {P.nu} heights [m] (one row per stride), "
+                         f"got {getattr(g, 'shape', type(ground).__name__)}")
+    rows = [_as_heights(P, g[n], f"ground[{n}]") for n in range(strides)]
+    return lambda n, x: rows[n]
+
+
+def _as_heights(P: ReturnMap, h, what) -> np.ndarray:
+    """Ground heights of one stride: a number (all legs) or one per leg; finite, |h| < l0."""
+    if isinstance(h, (bool, np.bool_)):
+        raise ValueError(f"{what} must be ground heights [m], got {h!r}")
+    try:
+        a = np.asarray(h, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be ground heights [m] (a number or one per leg), got {h!r}") from None
+    if a.size == 1:
+        a = np.full(P.nu, a[0])
+    if a.size != P.nu:
+        raise ValueError(f"{what} must be one height or {P.nu} (one per leg) [m], got {a.size}")
+    return P._ground(a)
 
 
 def simulate(P: ReturnMap, controller, x0, strides: int, *, target=None, tol: float = 1e-6,
-             scale=None, stop_when_converged: bool = False) -> ClosedLoopRun:
+             scale=None, stop_when_converged: bool = False, ground=None) -> ClosedLoopRun:
     """Iterate the closed-loop map ``strides`` times from ``x0``.
 
     ``controller``: any object with ``input(P, x) -> u`` (nu values; :class:`LinearController`,
@@ -707,6 +797,15 @@ def simulate(P: ReturnMap, controller, x0, strides: int, *, target=None, tol: fl
     ≤ ``tol`` with ``target`` = the controller's ``state_ref`` by default and ``scale`` =
     max(|target|, 0.1) per state. A failing stride (StrideError, or an input/state leaving the
     admissible region: ValueError) ends the run and is recorded, not raised.
+
+    ``ground`` (rough terrain): None — flat ground, exactly the map without the ground input;
+    an array with one row per stride (at least ``strides`` rows) of one height (all legs) or one
+    height per leg [m]; or a callable ``ground(n, x_n)`` returning them for stride n from apex
+    x_n. Stride n is x_{n+1} = P(x_n, u_n; h_n) with h_n the ground height under each leg's
+    touchdown (``ReturnMap.evaluate(..., ground=h_n)``); heights are absolute, like y, so a step
+    of Δ from stride 0 on is ``ground=np.full(strides, Δ)``. A controller with a method
+    ``input_on_ground(P, x, h)`` (:class:`TerrainDeadbeatController`) is given h_n (a terrain
+    preview); any other controller is blind to it (``input(P, x)``). Bad heights raise ValueError.
 
     Example
     -------
@@ -716,17 +815,22 @@ def simulate(P: ReturnMap, controller, x0, strides: int, *, target=None, tol: fl
     >>> run = simulate(P, PassiveController(np.deg2rad([28.0])), [1.0, 7.0], 3, target=[1.0, 7.0])
     >>> run.states.shape, run.failure
     ((4, 2), None)
+    >>> step = simulate(P, PassiveController(np.deg2rad([28.0])), [1.0, 7.0], 3, ground=[-0.05] * 3)
+    >>> step.ground[:, 0].tolist(), step.failure
+    ([-0.05, -0.05, -0.05], None)
     """
     x = _as_state(P, x0, "x0")
     if not (isinstance(strides, (int, np.integer)) and strides >= 0):
         raise ValueError(f"strides must be a non-negative integer, got {strides!r}")
+    terrain = _ground_source(P, ground, int(strides))
+    aware = terrain is not None and callable(getattr(controller, "input_on_ground", None))
     if target is None:
         target = getattr(controller, "state_ref", None)
     tgt = None if target is None else _as_state(P, target, "target")
     sc = None
     if tgt is not None:
         sc = np.maximum(np.abs(tgt), 0.1) if scale is None else np.asarray(scale, float)
-    states, inputs = [x], []
+    states, inputs, heights = [x], [], []
     failure, where, msg, conv = None, None, "", None
 
     def close(z):
@@ -737,17 +841,25 @@ def simulate(P: ReturnMap, controller, x0, strides: int, *, target=None, tol: fl
     for n in range(int(strides)):
         if conv is not None and stop_when_converged:
             break
+        h = None if terrain is None else terrain(n, states[-1])
         try:
-            u = controller.input(P, states[-1])
-            xn = P(states[-1], u)
+            if h is None:
+                u = controller.input(P, states[-1])
+                xn = P(states[-1], u)
+            else:
+                u = controller.input_on_ground(P, states[-1], h) if aware else controller.input(P, states[-1])
+                xn = P.evaluate(states[-1], u, jacobian=False, ground=h).next
         except (StrideError, ValueError, NoConvergenceError) as exc:
             failure, where, msg = type(exc).__name__, n, str(exc)
             break
         inputs.append(u)
         states.append(xn)
+        if h is not None:
+            heights.append(h)
         if conv is None and close(xn):
             conv = n + 1
         elif conv is not None and not close(xn):
             conv = None
     return ClosedLoopRun(states=np.array(states), inputs=np.array(inputs).reshape(-1, P.nu),
-                         failure=failure, failure_stride=where, message=msg, converged_at=conv)
+                         failure=failure, failure_stride=where, message=msg, converged_at=conv,
+                         ground=None if terrain is None else np.array(heights).reshape(-1, P.nu))

@@ -181,3 +181,65 @@ def test_family_cells_store_the_family_and_its_boundaries(tmp_path, scout2):
     assert int(c.n_crossings) == len(cr) == 2
     np.testing.assert_array_equal(c.crossing_thetadot.values[:2], [x.thetadot for x in cr])
     assert c.crossing_kind.values[:2].tolist() == ["fold", "neimark_sacker"]
+
+
+BASIN_SPEC = """\
+model = "scout2"
+task = "basin"
+[target]
+y = 0.38
+theta = 0.0
+xdot = 1.4
+thetadot_deg = 120
+back_touchdown_angle_deg = 16
+front_touchdown_angle_deg = 12
+[axes]
+thetadot = { start = 1.5, stop = 3.5, num = 4 }
+y = { start = 0.31, stop = 0.345, num = 3 }
+[options]
+controller = "lqr"
+q = [2500, 400, 25]
+r = [131.3, 131.3]
+max_strides = 15
+chunk_cells = 5
+"""
+
+
+def test_basin_through_the_sweep_equals_run_cells_locally(tmp_path, scout2):
+    """The basin task stores run_cell's outcome, strides and start apex per cell; resumable."""
+    from stridemap.basin import BasinSpec, grid_cells, run_cells
+    from stridemap.control import lqr
+    from stridemap.fixedpoint import fixed_touchdown
+    spec = parse_spec(BASIN_SPEC)
+    out = tmp_path / "b.zarr"
+    summary = run_sweep(spec, out, local=True, progress=False)
+    ds = open_store(out).load()
+    # the same basin built here, independently of the sweep
+    fp = fixed_touchdown(scout2, [16 * DEG, 12 * DEG], [0.38, 0, 1.4, 120 * DEG])
+    c = lqr(scout2, fp.state, fp.touchdown, Q=np.diag([2500, 400, 25]), R=np.diag([131.3, 131.3]))
+    bs = BasinSpec("scout2", None, fp.state, fp.touchdown, axes=("thetadot", "y"), controller=c,
+                   energy=fp.energy, max_strides=15, tol=1e-6)
+    a, b = ds.thetadot.values, ds.y.values
+    local = run_cells(bs, grid_cells(a, b))
+    assert {r.outcome for r in local} >= {"converged", "ExtraTouchdownError"}   # both kinds of cell
+    for r in local:
+        cell = ds.isel(thetadot=r.i, y=r.j)
+        assert str(cell.outcome.values) == r.outcome and int(cell.strides) == r.strides
+        np.testing.assert_array_equal(cell.start.values, r.start)
+        assert int(cell.error_code) == 0
+    assert summary.outcomes == {k: sum(r.outcome == k for r in local) for k in {r.outcome for r in local}}
+    assert "outcomes:" in summary.text()
+    # resumable like the other tasks: a lost chunk is recomputed to the same data
+    ref = ds
+    (out / ".sweep" / "complete.json").unlink()
+    (out / ".sweep" / "chunk-000001.json").unlink()
+    again = run_sweep(spec, out, local=True, progress=False)
+    assert again.computed_chunks == 1 and open_store(out).load().identical(ref)
+
+
+def test_basin_task_design_failure_is_data(tmp_path):
+    """Poles outside the reach of the design make every cell an error, not a crash."""
+    text = BASIN_SPEC.replace('controller = "lqr"\nq = [2500, 400, 25]\nr = [131.3, 131.3]\n',
+                              'controller = "place"\npoles = [0.3, 0.3, 0.3]\n')
+    summary = run_sweep(parse_spec(text), tmp_path / "p.zarr", local=True, progress=False)
+    assert summary.failures == 12 and summary.failures_by_error == {"ValueError": 12}

@@ -109,3 +109,46 @@ def test_load_spec_reads_a_file(tmp_path):
         load_spec(p)
     with pytest.raises(SpecError, match="cannot read the spec"):
         load_spec(tmp_path / "missing.toml")
+
+
+BASIN = """\
+model = "scout2"
+task = "basin"
+[target]
+y = 0.38
+theta = 0.0
+xdot = 1.4
+thetadot_deg = 120
+back_touchdown_angle_deg = 16
+front_touchdown_angle_deg = 12
+[axes]
+thetadot = [2.0, 2.5]
+y = [0.32, 0.33]
+[options]
+controller = "lqr"
+q = [2500, 400, 25]
+"""
+
+
+def test_basin_spec_and_its_errors():
+    spec = parse_spec(BASIN)
+    assert spec.option("q") == (2500.0, 400.0, 25.0) and spec.option("controller") == "lqr"
+    assert dict(spec.target)["thetadot"] == pytest.approx(math.radians(120))
+    assert spec.digest() != parse_spec(BASIN.replace("q = [2500, 400, 25]", "q = [2500, 400, 26]")).digest()
+    assert spec.normalized()["target"]["y"] == 0.38
+    for edit, match in [
+        (("theta = 0.0\n", ""), "needs the fixed point in \\[target\\]: missing theta"),
+        (('controller = "lqr"', 'controller = "pid"'), "controller must be one of"),
+        (("q = [2500, 400, 25]", 'q = ["a"]'), "q must be a non-empty list"),
+        (("y = [0.32, 0.33]\n", ""), "exactly two axes"),
+        (("y = [0.32, 0.33]", "k_b = [7000.0, 7040.0]"), "exactly two axes over apex states"),
+        (("y = [0.32, 0.33]", "xdot = [1.3, 1.4]"), "solve_for \\(xdot\\) is solved from the energy"),
+        (('controller = "lqr"\nq = [2500, 400, 25]', 'controller = "place"'), "needs poles"),
+        (('controller = "lqr"', 'controller = "deadbeat"'), "only for controller = 'lqr'"),
+        (("[axes]", "[fixed]\ntheta = 0.0\n[axes]"), "takes no \\[fixed\\]"),
+        (("y = 0.38", "y = -0.38"), "\\[target\\] apex height y must be > 0"),
+    ]:
+        with pytest.raises(SpecError, match=match):
+            parse_spec(BASIN.replace(*edit))
+    with pytest.raises(SpecError, match="\\[target\\] belongs to task 'basin' only"):
+        parse_spec(GOOD + "[target]\ny = 0.3\n")

@@ -15,6 +15,12 @@ its grid and writes an :mod:`xarray` Dataset to a zarr store (zarr format 2):
   ``evaluations`` and ``error_code``/``error`` — a failed cell (StrideError,
   NoConvergenceError, ValueError) is data: the code (``attrs["error_codes"]``) and the
   message, the numbers NaN. ``map`` cells store ``next_apex`` and the eigenvalues of A.
+* ``basin`` cells (:func:`stridemap.basin.run_cell` on the cell's start apex) store
+  ``outcome`` (``converged`` | ``survived`` | ``no_state`` | the failure class, e.g.
+  ``ToeStubError``, or ``InadmissibleState``), ``strides`` (strides to converge, or the stride
+  that failed, or ``max_strides`` for ``survived``) and ``start`` (the start apex). The fixed
+  point and the controller are made once per worker process and spec; a failure of the cell's
+  closed loop is its outcome (``error_code`` 0), only a failed design or target solve is an error.
 
 The grid is cut into chunks (``options.chunk_cells`` cells, default per task so that the
 scheduling overhead stays below 5 % of the work, see ``benchmarks/sweep_bench.py``); one
@@ -74,7 +80,7 @@ from .model import get_model
 from .sweepspec import SweepSpec, load_spec
 
 __all__ = ["run_sweep", "open_store", "SweepSummary", "StoreError", "chunk_shape", "chunk_regions",
-           "compute_chunk", "verdict", "ERROR_CODES", "MARGINAL_TOL"]
+           "compute_chunk", "verdict", "basin_spec", "ERROR_CODES", "MARGINAL_TOL"]
 
 #: |ρ − 1| at or below this is the "marginal" verdict (the stability module's tolerance).
 MARGINAL_TOL = 1e-9
@@ -86,7 +92,7 @@ ERROR_CODES = ("", "ValueError", "NoConvergenceError",
                  if isinstance(getattr(_errors, n), type) and issubclass(getattr(_errors, n), StrideError)])
 #: Default cells per chunk (one dask task): a symmetric solve takes ≈ 3 ms, a map ≈ 0.3 ms, so a
 #: chunk is ≈ 0.5-1 s of work against a few ms of scheduling and writing (measured in benchmarks/).
-DEFAULT_CHUNK_CELLS = {"symmetric": 256, "fixed_touchdown": 128, "map": 2048, "family": 1}
+DEFAULT_CHUNK_CELLS = {"symmetric": 256, "fixed_touchdown": 128, "map": 2048, "family": 1, "basin": 16}
 #: At most this many stability crossings are stored per family.
 MAX_CROSSINGS = 16
 STORE_VERSION = 1
@@ -147,7 +153,14 @@ def _schema(spec: SweepSpec) -> dict:
         per["next_apex"] = (("state",), f8, nan, {"description": "P(x, u), Eq. (3.19)"})
         per["energy_drift"] = ((), f8, nan, {"description": "(E_end - E_start) / E_start"})
     out = {}
-    if spec.task == "family":
+    if spec.task == "basin":
+        out["outcome"] = ((), lab, "", {"description": "converged | survived | no_state | failure class "
+                                                     "(StrideError subclass, InadmissibleState)"})
+        out["strides"] = ((), i4, -1, {"description": "strides to converge / stride of the failure / "
+                                                      "max_strides (survived); 0 for no_state"})
+        out["start"] = (("state",), f8, nan, {"units": "SI (m, rad, m/s, rad/s)",
+                                              "description": "start apex of the cell (on the energy level)"})
+    elif spec.task == "family":
         for k, (dims, dt, fill, at) in per.items():
             out[k] = (("point",) + dims, dt, fill, at)
         out["n_points"] = ((), i4, -1, {"description": "points of the family"})
@@ -242,12 +255,72 @@ def _put_fixed_point(out, idx, fp):
     out["evaluations"][idx] = fp.evaluations
 
 
-def _cell(spec: SweepSpec, P, inputs: dict, out: dict, idx):
+#: Per worker process: spec digest → (BasinSpec, None) or (None, the exception of its design).
+_BASINS: dict = {}
+
+
+def basin_spec(spec: SweepSpec, P=None):
+    """The :class:`~stridemap.basin.BasinSpec` of a basin sweep: the fixed point of ``[target]``
+    (Newton on the fixed-touchdown scheme from it when ``solve_target``), the controller of the
+    options designed there, the two axes, the energy level and the convergence settings."""
+    from . import control, fixedpoint
+    from .basin import BasinSpec
+    from .returnmap import DEFAULT_TOL
+    if spec.task != "basin":
+        raise ValueError(f"basin_spec needs a basin spec, got task {spec.task!r}")
+    P = P or _returnmap(spec.model, spec.cell_params(()), spec.option("tol"))
+    m = P.model
+    t = dict(spec.target)
+    x = np.array([t[n] for n in m.state_names])
+    u = np.array([t[n] for n in m.input_names])
+    if spec.option("solve_target"):
+        fp = fixedpoint.fixed_touchdown(P, u, x, maxiter=spec.option("maxiter"))
+        x, u = fp.state, fp.touchdown
+    kind = spec.option("controller")
+    if kind == "passive":
+        c = None
+    elif kind == "lqr":
+        q, r = spec.option("q"), spec.option("r")
+        c = control.lqr(P, x, u, Q=None if q is None else np.diag(q), R=None if r is None else np.diag(r))
+    elif kind == "place":
+        c = control.place(P, x, u, list(spec.option("poles")))
+    else:
+        c = control.DeadbeatController(x, u)
+    energy = P.energy(x) if spec.option("energy_level") else None
+    return BasinSpec(spec.model, P.params, tuple(x), tuple(u), axes=tuple(a.name for a in spec.axes),
+                     controller=c, energy=energy, solve_for=spec.option("solve_for") if energy is not None else None,
+                     max_strides=spec.option("max_strides"), tol=spec.option("converge_tol"),
+                     map_tol=DEFAULT_TOL if spec.option("tol") is None else spec.option("tol"))
+
+
+def _basin_of(spec: SweepSpec, P):
+    key = spec.digest()
+    got = _BASINS.get(key)
+    if got is None:
+        try:
+            got = (basin_spec(spec, P), None)
+        except (StrideError, NoConvergenceError, ValueError) as exc:
+            got = (None, exc)
+        _BASINS[key] = got
+    if got[1] is not None:
+        raise got[1]
+    return got[0]
+
+
+def _cell(spec: SweepSpec, P, inputs: dict, out: dict, idx, index=None):
     """Compute one cell into ``out[...][idx]`` (raises the cell's error)."""
     from . import fixedpoint
     m = P.model
     maxiter = spec.option("maxiter")
-    if spec.task == "symmetric":
+    if spec.task == "basin":
+        from .basin import BasinCell, run_cell
+        bs = _basin_of(spec, P)
+        r = run_cell(bs, BasinCell(int(index[0]), int(index[1]), inputs[bs.axes[0]], inputs[bs.axes[1]]))
+        out["outcome"][idx] = r.outcome[:LABEL_LEN]
+        out["strides"][idx] = r.strides
+        if r.start is not None:
+            out["start"][idx] = r.start
+    elif spec.task == "symmetric":
         fp = fixedpoint.symmetric(P, inputs["y"], inputs["xdot"], inputs["thetadot"], maxiter=maxiter)
         _put_fixed_point(out, idx, fp)
     elif spec.task == "fixed_touchdown":
@@ -322,7 +395,7 @@ def compute_chunk(spec: SweepSpec, chunk: int) -> dict:
         try:
             params = spec.cell_params(index)
             P = _returnmap(spec.model, params, spec.option("tol"))
-            _cell(spec, P, spec.cell_inputs(index), out, local)
+            _cell(spec, P, spec.cell_inputs(index), out, local, index)
             out["error_code"][local] = 0
         except (StrideError, NoConvergenceError, ValueError) as exc:
             # a failed cell is data: drop whatever part of it was filled, keep the error
@@ -489,6 +562,7 @@ class SweepSummary:
     failures_by_error: dict = field(default_factory=dict)
     verdicts: dict = field(default_factory=dict)
     cells_computed: int = 0
+    outcomes: dict = field(default_factory=dict)
 
     def text(self) -> str:
         rate = (f", {self.cells_computed / self.seconds:.1f} cells/s" if self.seconds > 0 and self.computed_chunks
@@ -501,6 +575,8 @@ class SweepSummary:
                     if self.failures_by_error else "")]
         if self.verdicts:
             lines.append("  verdicts: " + ", ".join(f"{k}: {v}" for k, v in sorted(self.verdicts.items())))
+        if self.outcomes:
+            lines.append("  outcomes: " + ", ".join(f"{k}: {v}" for k, v in sorted(self.outcomes.items())))
         return "\n".join(lines)
 
 
@@ -543,7 +619,7 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
     if complete.exists():
         info = json.loads(complete.read_text())
         return SweepSummary(str(store), spec.ncells, info["failures"], n, 0, n, 0.0, True,
-                            info["failures_by_error"], info["verdicts"])
+                            info["failures_by_error"], info["verdicts"], outcomes=info.get("outcomes", {}))
     with _lock(store):
         import zarr
         from concurrent.futures import ThreadPoolExecutor
@@ -584,7 +660,8 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
         summary.cells_computed = sum(sizes[c] for c in pending)
         _atomic_write(complete, json.dumps({"failures": summary.failures,
                                             "failures_by_error": summary.failures_by_error,
-                                            "verdicts": summary.verdicts}).encode())
+                                            "verdicts": summary.verdicts,
+                                            "outcomes": summary.outcomes}).encode())
     return summary
 
 
@@ -618,5 +695,9 @@ def _summarize(spec, store, n, computed, resumed, seconds, group) -> SweepSummar
     if "verdict" in group and spec.task != "family":
         vals, counts = np.unique(np.asarray(group["verdict"][...]).ravel(), return_counts=True)
         ver = {str(v): int(k) for v, k in zip(vals, counts) if v}
+    outc = {}
+    if spec.task == "basin":
+        vals, counts = np.unique(np.asarray(group["outcome"][...]).ravel(), return_counts=True)
+        outc = {str(v): int(k) for v, k in zip(vals, counts) if v}
     return SweepSummary(str(store), spec.ncells, int((codes > 0).sum()), n, computed, resumed, seconds,
-                        False, by, ver)
+                        False, by, ver, outcomes=outc)

@@ -8,7 +8,7 @@ and radians; a name ending in ``_deg`` gives an angle (θ, θ̇, a touchdown ang
 .. code-block:: toml
 
     model = "scout2"
-    task = "symmetric"          # symmetric | fixed_touchdown | family | map
+    task = "symmetric"          # symmetric | fixed_touchdown | family | map | basin
 
     [params]                    # fixed model parameters (the model's dataclass; j = I/(m L^2))
     k_b = 7040.0
@@ -29,7 +29,34 @@ Cell inputs per task (model state names and input names come from the model):
 * ``fixed_touchdown``: every touchdown angle and every apex state (the Newton guess;
   ``pin`` = a state name pins that state to the cell's value, Eq. 3.24);
 * ``family``: y, ẋ — one continuation family along θ̇ per cell (Section 4.2);
-* ``map``: every apex state and touchdown angle (one stride, Eq. 3.19).
+* ``map``: every apex state and touchdown angle (one stride, Eq. 3.19);
+* ``basin``: a basin of attraction (:mod:`stridemap.basin`): a ``[target]`` table gives the fixed
+  point (every apex state and touchdown angle; with ``solve_target = true``, the default, it is
+  the Newton guess of the fixed-touchdown scheme), ``[axes]`` exactly two apex states (the
+  slice; the other states stay at x*, and with ``energy_level = true``, the default, the state
+  ``solve_for`` — default the forward speed — is solved from the fixed point's energy), no
+  ``[fixed]``. Options: ``controller`` = ``"passive"`` | ``"lqr"`` | ``"place"`` | ``"deadbeat"``,
+  ``q`` and ``r`` (diagonals of the LQR weights; default Bryson's rule of ``control.lqr``),
+  ``poles`` (pole placement), ``max_strides`` (30), ``converge_tol`` (1e-6, relative).
+
+.. code-block:: toml
+
+    model = "scout2"
+    task = "basin"
+    [target]
+    y = 0.38
+    theta = 0.0
+    xdot = 1.4
+    thetadot_deg = 120
+    back_touchdown_angle_deg = 16
+    front_touchdown_angle_deg = 12
+    [axes]
+    thetadot = { start = 1.25, stop = 3.75, num = 41 }
+    y = { start = 0.302, stop = 0.355, num = 41 }
+    [options]
+    controller = "lqr"
+    q = [2500, 400, 25]
+    r = [131.3, 131.3]
 
 Every axis may also run over a model parameter (``k_b``, ``I``, ``L``, …, or
 ``j`` = I/(m L²), Eq. 4.12, which sets I at the cell's m and L). A bad spec —
@@ -70,10 +97,12 @@ import numpy as np
 from .model import MODELS, get_model
 from .params import check_real
 
-__all__ = ["SweepSpec", "Axis", "SpecError", "parse_spec", "load_spec", "TASKS"]
+__all__ = ["SweepSpec", "Axis", "SpecError", "parse_spec", "load_spec", "TASKS", "BASIN_CONTROLLERS"]
 
 #: The tasks a cell can compute.
-TASKS = ("symmetric", "fixed_touchdown", "family", "map")
+TASKS = ("symmetric", "fixed_touchdown", "family", "map", "basin")
+#: Controllers of the basin task (stridemap.control).
+BASIN_CONTROLLERS = ("passive", "lqr", "place", "deadbeat")
 
 #: Options each task accepts, with defaults (SI; None: none / the library default).
 _COMMON_OPTIONS = {"tol": None, "chunk_cells": None, "maxiter": 40}
@@ -83,6 +112,8 @@ _TASK_OPTIONS = {
     "family": {"thetadot_max": math.radians(300.0), "max_points": 200, "step": 0.05, "step_max": 0.3,
                "boundaries": True},
     "map": {},
+    "basin": {"controller": "passive", "q": None, "r": None, "poles": None, "energy_level": True,
+              "solve_for": None, "max_strides": 30, "converge_tol": 1e-6, "solve_target": True},
 }
 #: Largest |pitch rate| of a cell [rad/s] (as fixedpoint's apex check).
 MAX_PITCH_RATE = math.radians(3600.0)
@@ -131,6 +162,8 @@ class SweepSpec:
     axes: the grid axes in spec order (the store's dimensions).
     options: the task options with defaults filled in, sorted ``(name, value)`` pairs.
     source: the spec's file name (for messages), or None.
+    target: the basin task's fixed point (x*, u*) as sorted ``(name, value)`` pairs (SI, rad);
+    empty for the other tasks.
     """
 
     model: str
@@ -140,6 +173,7 @@ class SweepSpec:
     axes: tuple
     options: tuple
     source: str | None = None
+    target: tuple = ()
 
     def __post_init__(self):
         _validate(self)
@@ -160,12 +194,15 @@ class SweepSpec:
         """The spec as plain JSON data (SI, resolved defaults): what the store's hash covers."""
         model = get_model(self.model)
         base = model.default_params().as_dict()
-        return {
+        out = {
             "model": self.model, "task": self.task, "default_params": base,
             "params": {k: v for k, v in self.params}, "fixed": {k: v for k, v in self.fixed},
             "axes": [{"name": a.name, "kind": a.kind, "values": list(a.values)} for a in self.axes],
-            "options": {k: v for k, v in self.options},
+            "options": {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.options},
         }
+        if self.task == "basin":   # only the basin task has a target (other tasks' hashes unchanged)
+            out["target"] = {k: v for k, v in self.target}
+        return out
 
     def digest(self) -> str:
         """sha256 of :meth:`normalized` (sorted keys, floats by repr)."""
@@ -194,6 +231,8 @@ def task_inputs(model_name: str, task: str) -> tuple[str, ...]:
     """The cell inputs of ``task`` on a model (all required)."""
     m = get_model(model_name)
     states, inputs = m.state_names, m.input_names
+    if task == "basin":
+        return tuple(states)
     if task in ("symmetric", "family"):
         need = ("y", "xdot", "thetadot") if task == "symmetric" else ("y", "xdot")
         if m.pitch_index is None or not {"theta", "thetadot"} <= set(states):
@@ -288,7 +327,7 @@ def parse_spec(text: str, source: str | None = None) -> SweepSpec:
     except tomllib.TOMLDecodeError as exc:
         m = re.search(r"line (\d+)", str(exc))
         raise SpecError(f"not valid TOML: {exc}", int(m.group(1)) if m else None, source) from None
-    known = {"model", "task", "params", "fixed", "axes", "options"}
+    known = {"model", "task", "params", "fixed", "axes", "options", "target"}
     for k in data:
         if k not in known:
             raise L.error(f"unknown key {k!r}; a spec has {', '.join(sorted(known))}", k)
@@ -301,7 +340,9 @@ def parse_spec(text: str, source: str | None = None) -> SweepSpec:
         raise L.error(f"unknown model {model!r}; valid models: {', '.join(MODELS)}", "model")
     if task not in TASKS:
         raise L.error(f"unknown task {task!r}; valid tasks: {', '.join(TASKS)}", "task")
-    for k in ("params", "fixed", "axes", "options"):
+    if "target" in data and task != "basin":
+        raise L.error("[target] belongs to task 'basin' only (the fixed point of the basin)", "target")
+    for k in ("params", "fixed", "axes", "options", "target"):
         if k in data and not isinstance(data[k], dict):
             raise L.error(f"{k} must be a table ([{k}])", k)
     try:
@@ -340,6 +381,14 @@ def parse_spec(text: str, source: str | None = None) -> SweepSpec:
         name, v, deg = si("fixed", key, value)
         check_name("fixed", key, name, deg, inputs)
         fixed[name] = v
+    target = {}
+    if task == "basin":
+        m = get_model(model)
+        tnames = tuple(m.state_names) + tuple(m.input_names)
+        for key, value in data.get("target", {}).items():
+            name, v, deg = si("target", key, value)
+            check_name("target", key, name, deg, tnames)
+            target[name] = v
     axes = []
     lines = {}
     for key, value in data.get("axes", {}).items():
@@ -382,16 +431,31 @@ def parse_spec(text: str, source: str | None = None) -> SweepSpec:
         if name not in opts:
             raise L.error(f"unknown option {key!r} for task {task!r}; valid: {', '.join(sorted(opts))}",
                           "options", key)
-        if name == "pin":
+        if name == "controller":
+            if value not in BASIN_CONTROLLERS:
+                raise L.error(f"controller must be one of {', '.join(BASIN_CONTROLLERS)}, got {value!r}",
+                              "options", key)
+            opts[name] = value
+        elif name == "solve_for":
+            if value not in get_model(model).state_names:
+                raise L.error(f"solve_for must be one of the apex states {get_model(model).state_names}, "
+                              f"got {value!r}", "options", key)
+            opts[name] = value
+        elif name in ("q", "r", "poles"):
+            if not isinstance(value, list) or not value or not all(
+                    isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value):
+                raise L.error(f"{key} must be a non-empty list of finite numbers, got {value!r}", "options", key)
+            opts[name] = tuple(float(v) for v in value)
+        elif name == "pin":
             if value not in get_model(model).state_names:
                 raise L.error(f"pin must be one of the apex states {get_model(model).state_names}, got {value!r}",
                               "options", key)
             opts[name] = value
-        elif name == "boundaries":
+        elif name in ("boundaries", "energy_level", "solve_target"):
             if not isinstance(value, bool):
-                raise L.error(f"boundaries must be true or false, got {value!r}", "options", key)
+                raise L.error(f"{key} must be true or false, got {value!r}", "options", key)
             opts[name] = value
-        elif name in ("chunk_cells", "maxiter", "max_points"):
+        elif name in ("chunk_cells", "maxiter", "max_points", "max_strides"):
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise L.error(f"{key} must be a positive integer, got {value!r}", "options", key)
             opts[name] = value
@@ -401,7 +465,8 @@ def parse_spec(text: str, source: str | None = None) -> SweepSpec:
     spec = SweepSpec.__new__(SweepSpec)   # validated below with the spec's line numbers
     for f, v in dict(model=model, task=task, params=tuple(sorted(params.items())),
                      fixed=tuple(sorted(fixed.items())), axes=tuple(axes),
-                     options=tuple(sorted(opts.items())), source=source).items():
+                     options=tuple(sorted(opts.items())), source=source,
+                     target=tuple(sorted(target.items()))).items():
         object.__setattr__(spec, f, v)
     _validate(spec, L)
     return spec
@@ -417,6 +482,11 @@ def _validate(spec: SweepSpec, L: _Lines | None = None):
     inputs = task_inputs(spec.model, spec.task)
     given = set(dict(spec.fixed)) | {a.name for a in spec.axes if a.kind == "input"}
     missing = [n for n in inputs if n not in given]
+    if spec.task == "basin":
+        _validate_basin(spec, L)
+        missing = []
+    elif spec.target:
+        raise SpecError("[target] belongs to task 'basin' only", L.of("target"), spec.source)
     if missing:
         raise SpecError(f"task {spec.task!r} needs {', '.join(missing)} (in [fixed] or [axes])", None, spec.source)
     names = [a.name for a in spec.axes]
@@ -468,6 +538,53 @@ def _validate(spec: SweepSpec, L: _Lines | None = None):
         pin = spec.option("pin")
         if pin is not None and pin not in get_model(spec.model).state_names:
             raise SpecError(f"pin must be an apex state, got {pin!r}", L.of("options", "pin"), spec.source)
+
+
+def _validate_basin(spec: SweepSpec, L: _Lines):
+    """The basin task: a complete [target], two apex-state axes, no [fixed], consistent options."""
+    m = get_model(spec.model)
+    need = tuple(m.state_names) + tuple(m.input_names)
+    target = dict(spec.target)
+    missing = [n for n in need if n not in target]
+    if missing:
+        raise SpecError(f"task 'basin' needs the fixed point in [target]: missing {', '.join(missing)} "
+                        f"(every apex state and touchdown angle; angles also as NAME_deg)",
+                        L.of("target") or L.of("task"), spec.source)
+    for n, v in target.items():
+        msg = _input_problem(spec.model, n, v)
+        if msg:
+            raise SpecError(f"[target] {msg}", L.of("target", n) or L.of("target", n + "_deg"), spec.source)
+    if spec.fixed:
+        raise SpecError("task 'basin' takes no [fixed]: the states off the axes stay at the [target] values",
+                        L.of("fixed"), spec.source)
+    if len(spec.axes) != 2 or any(a.kind != "input" for a in spec.axes):
+        raise SpecError(f"task 'basin' needs exactly two axes over apex states ({', '.join(m.state_names)}), "
+                        f"got {[a.name for a in spec.axes]} (parameters go in [params])",
+                        L.of("axes") or L.of("task"), spec.source)
+    opts = dict(spec.options)
+    if opts["controller"] not in BASIN_CONTROLLERS:
+        raise SpecError(f"controller must be one of {', '.join(BASIN_CONTROLLERS)}", L.of("options"), spec.source)
+    sf = opts["solve_for"]
+    if opts["energy_level"]:
+        sf = sf or ("xdot" if "xdot" in m.state_names else m.state_names[0])
+        if sf in {a.name for a in spec.axes}:
+            raise SpecError(f"solve_for ({sf}) is solved from the energy: it cannot be an axis",
+                            L.of("options", "solve_for") or L.of("axes"), spec.source)
+    if opts["controller"] == "place" and opts["poles"] is None:
+        raise SpecError("controller 'place' needs poles = [...] in [options]", L.of("options"), spec.source)
+    if opts["controller"] != "lqr" and (opts["q"] is not None or opts["r"] is not None):
+        raise SpecError("q and r are the LQR weights: only for controller = 'lqr'", L.of("options"), spec.source)
+    if opts["controller"] != "place" and opts["poles"] is not None:
+        raise SpecError("poles are for controller = 'place' only", L.of("options", "poles"), spec.source)
+    if opts["r"] is not None and len(opts["r"]) != m.nlegs:
+        raise SpecError(f"r must have {m.nlegs} values (one per touchdown angle)", L.of("options", "r"), spec.source)
+    if any(v < 0 for v in opts["q"] or ()) or any(v <= 0 for v in opts["r"] or ()):
+        raise SpecError("q must be >= 0 and r > 0", L.of("options"), spec.source)
+    if not 1 <= opts["max_strides"] <= 10000:
+        raise SpecError("max_strides must be in [1, 10000]", L.of("options", "max_strides"), spec.source)
+    if not 0 < opts["converge_tol"] < 1:
+        raise SpecError("converge_tol must be a relative bound in (0, 1)", L.of("options", "converge_tol"),
+                        spec.source)
 
 
 def _input_problem(model_name: str, name: str, v: float) -> str | None:

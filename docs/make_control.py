@@ -2,8 +2,13 @@
 
 Usage::
 
-    python docs/make_control.py                       # the document (about a minute on 2 cores)
+    python docs/make_control.py                       # the document (a few minutes on 2 cores)
     python docs/make_control.py --quick --out /tmp/c.md --figures /tmp/fig   # reduced grids (the test)
+    python docs/make_control.py --stores build/basins # keep the basin sweep stores (resumable)
+
+The basins run through the sweep engine (``stridemap.sweep.run_sweep``, task ``basin``): on a
+dask LocalCluster of ``--workers`` processes by default, in this process with ``--quick`` (or
+``--local``). Their specs are written next to the document (``docs/specs/basin_*.toml``).
 
 Every number in the document is computed here with the package defaults (Table 2.3,
 k = 7040 N/m per virtual leg, passive, compiled map). The ``stridemap control`` commands
@@ -18,6 +23,7 @@ import io
 import itertools
 import math
 import os
+import shutil
 import sys
 import tempfile
 import time
@@ -28,10 +34,13 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 
 from stridemap import ReturnMap  # noqa: E402
-from stridemap.basin import BasinSpec, basin  # noqa: E402
+from stridemap.basin import CellResult, summarise  # noqa: E402
 from stridemap.cli import main as cli_main  # noqa: E402
-from stridemap.control import (DeadbeatController, lqr, place, project_to_energy_level,  # noqa: E402
-                               simulate)
+from stridemap.control import (DeadbeatController, PassiveController, TerrainDeadbeatController,  # noqa: E402
+                               lqr, place, project_to_energy_level, simulate)
+from stridemap.sweep import basin_spec, open_store, run_sweep  # noqa: E402
+from stridemap.sweepspec import load_spec  # noqa: E402
+from stridemap import terrain  # noqa: E402
 from stridemap.fixedpoint import fixed_touchdown, symmetric  # noqa: E402
 
 DEG = math.pi / 180
@@ -43,6 +52,8 @@ CLI = {
            "--q 2500,400,25 --r 131.3,131.3",
     "place": "stridemap control scout2 --apex-height 0.35 --speed 1 --pitch-rate-deg 120 --design place "
              "--poles 0.3,0.2,0.1",
+    "steps": "stridemap control scout2 --touchdown-deg 16 12 --guess 0.38,0,1.4,2.0944 --design lqr "
+             "--q 2500,400,25 --r 131.3,131.3 --step-limits 20",
 }
 OUTCOME_COLOURS = {"converged": "#2b8cbe", "survived": "#a6bddb", "no_state": "#ffffff",
                    "ToeStubError": "#e34a33", "ExtraTouchdownError": "#fdbb84", "NoApexError": "#756bb1",
@@ -163,16 +174,218 @@ def eig_figure(rows, path: Path):
     write_atomic(path, buf.getvalue())
 
 
+def basin_toml(P, f, opts, n, nmax) -> str:
+    """The sweep spec (task ``basin``) of one basin: θ̇ × y around the fixed point f."""
+    m = P.model
+    L = [f'model = "{m.name}"', 'task = "basin"', "", "[target]   # the fixed point (Newton restarts from it)"]
+    L += [f"{k} = {float(v)!r}" for k, v in zip(m.state_names, f.state)]
+    L += [f"{k} = {float(v)!r}" for k, v in zip(m.input_names, f.touchdown)]
+    L += ["", "[axes]", f"thetadot = {{ start = {float(0.5 * f.state[3])!r}, stop = {float(1.5 * f.state[3])!r}, num = {n} }}",
+          f"y = {{ start = {float(0.92 * f.state[0])!r}, stop = {float(1.08 * f.state[0])!r}, num = {n} }}", "", "[options]"]
+    for k, v in opts.items():
+        L.append(f'{k} = "{v}"' if isinstance(v, str) else f"{k} = [{', '.join(repr(float(z)) for z in v)}]")
+    L += [f"max_strides = {nmax}", "converge_tol = 1e-6", ""]
+    return "\n".join(L)
+
+
+def basin_from_store(spec, store):
+    """The :class:`stridemap.basin.Basin` of a finished basin sweep store."""
+    ds = open_store(store).load()
+    if (ds.error_code.values != 0).any():
+        raise SystemExit(f"basin sweep {store}: {int((ds.error_code.values != 0).sum())} cells failed: "
+                         f"{ds.error.values.ravel()[0]}")
+    bs = basin_spec(spec)
+    a, b = ds[bs.axes[0]].values, ds[bs.axes[1]].values
+    res = [CellResult(i, j, str(ds.outcome.values[i, j]), int(ds.strides.values[i, j]),
+                      None if np.isnan(ds.start.values[i, j]).any() else tuple(ds.start.values[i, j]))
+           for i in range(a.size) for j in range(b.size)]
+    return summarise(bs, a, b, res)
+
+
+def _png(fig, path):
+    import matplotlib.pyplot as plt
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    write_atomic(path, buf.getvalue())
+
+
+def rough_ground(w, P, fp, f_fast, c_lqr, c_pl, q, figdir, figrel, workers):
+    """The rough-ground section: step limits by bisection, survival vs step, random terrain."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
+    K = 10 if q else 20
+    N, NS = (4, 30) if q else (20, 100)
+    sigmas = [1.0, 5.0] if q else [1.0, 2.0, 3.0, 5.0, 8.0, 12.0]
+    deltas = np.linspace(-0.08, 0.05, 9 if q else 53)
+    rows = [
+        ("Fig. 3.10", "passive", PassiveController(fp.touchdown), fp),
+        ("Fig. 3.10", "LQR", c_lqr, fp),
+        ("Fig. 3.10", "pole placement", c_pl, fp),
+        ("Fig. 3.10", "deadbeat (blind)", DeadbeatController(fp.state, fp.touchdown), fp),
+        ("Fig. 3.10", "deadbeat (terrain preview)", TerrainDeadbeatController(fp.state, fp.touchdown), fp),
+        ("4 m/s", "passive", PassiveController(f_fast.touchdown), f_fast),
+        ("4 m/s", "LQR (defaults)", lqr(P, f_fast.state, f_fast.touchdown), f_fast),
+    ]
+    m_total = P.params.m
+    w("## Rough ground\n")
+    w("The ground height under each leg at its next touchdown is an input of the map "
+      "(`ReturnMap.evaluate(x, u, ground=[h_back, h_front])`, with its exact column B_h = ∂P/∂h; "
+      "`tests/test_ground.py` checks it against finite differences in both integrators, and flat ground "
+      "against the stored maps of before to the last digit). `control.simulate(..., ground=...)` runs the "
+      "closed loop over a sequence of heights (one row per stride) or a callable `ground(n, x_n)`; "
+      "heights and y share one vertical reference (the old flat ground at 0).\n")
+    w("**Definitions.** *Step of Δ*: the terrain level changes by Δ under both legs at stride 0 and stays "
+      "there (Δ < 0 down, Δ > 0 up), starting from the fixed point's apex x*. *Survives k strides*: k strides "
+      "with no `StrideError` (toe stub, re-touch, no apex, pitch-over …), no inadmissible apex or input and "
+      "no failed deadbeat solve — no further bound on the state, for the reason below. *Limit*: the largest "
+      "|Δ| that survives k strides, found by doubling |Δ| from 2 mm (to at most 160 mm) until a run fails and "
+      "then bisecting between the last survivor and the first failure to 0.25 mm (`terrain.step_limit`; "
+      "survival need not be monotone in Δ, so this is the edge of the surviving interval that the doubling "
+      f"sequence sees). Here k = {K}. *Random terrain*: every touchdown's ground height i.i.d. normal "
+      "N(0, σ²) around the level 0, per leg and per stride; run r draws from "
+      "`numpy.random.default_rng([0, r])` (seed 0), so the counts are reproducible run by run "
+      f"(`terrain.RandomTerrain`, `terrain.random_survival`); {N} runs of {NS} strides per σ and controller.\n")
+    w(f"**What the controllers target after a step.** The template conserves energy over any terrain "
+      f"(heights are absolute), so a step down of |Δ| leaves the gait m g |Δ| = {m_total * P.params.g:.1f} J/m · |Δ| "
+      "more energy relative to the new ground, a step up takes as much away, and no touchdown-angle law can "
+      "change it (Eq. 4.11). No controller can therefore return to x* (shifted to the new level); "
+      "each settles, if it survives, on a gait of the new relative energy: "
+      "(i) LQR and pole placement keep their law (their gain has no y column: they act on θ, ẋ, θ̇), and "
+      "the closed loop settles on its own fixed point of the new energy level — no re-design, the table "
+      "says where it went; (ii) the blind deadbeat keeps aiming at x* in absolute coordinates, a state of "
+      "the same absolute energy, so it holds the apex at its old absolute height — |Δ| higher above the new "
+      "ground after a step down, lower after a step up; (iii) the deadbeat with a terrain preview "
+      "(`TerrainDeadbeatController`, told the ground height under each leg's coming touchdown — what a "
+      "height map or vision would give the real robot) re-solves its target on the new level: apex height y* "
+      "above the new ground, θ*, θ̇*, and ẋ from the conserved energy (it runs faster after a step down, "
+      "slower after a step up), and solves over that ground with its exact B and toe clearance. The blind "
+      "controllers place the toe for flat ground (the clearance limit assumes ground at 0). On the real "
+      "robot the energy-pumping controller (hip torques) would restore the speed; it is not modelled here, "
+      "and every limit below is a property of the massless-leg template.\n")
+    w(f"### Step limits (k = {K} strides)\n")
+    w("| fixed point | controller | largest step down [mm] | first failure beyond it | largest step up [mm] "
+      "| first failure beyond it | apex k strides after the largest step down: y above ground [m], ẋ [m/s], θ̇ [°/s] |")
+    w("|---|---|---|---|---|---|---|")
+    t0 = time.perf_counter()
+    limits = {}
+    for fpname, cname, c, f in rows:
+        dn = terrain.step_limit(P, c, f.state, K, "down")
+        up = terrain.step_limit(P, c, f.state, K, "up")
+        limits[(fpname, cname)] = (dn, up)
+
+        def then(sl):
+            if sl.failed is None:
+                return "none up to 160 mm"
+            return f"{sl.failure} at stride {sl.failure_stride} ({1000 * sl.failed:.2f} mm)"
+        st = dn.settled
+        w(f"| {fpname} | {cname} | {1000 * dn.limit:.2f} | {then(dn)} | {1000 * up.limit:.2f} | {then(up)} | "
+          f"{st[0] + dn.limit:.4f}, {st[2]:.4f}, {np.degrees(st[3]):.1f} (x*: {f.state[0]:.4f}, {f.state[2]:.4f}, "
+          f"{np.degrees(f.state[3]):.1f}) |")
+    w("")
+    pdn, pup = limits[("Fig. 3.10", "passive")]
+    w(f"`{CLI['steps']}` prints the LQR row (add `--design passive | place | deadbeat | terrain-deadbeat` for the "
+      f"others). The passive Fig. 3.10 bound (ρ = {fp.stability.spectral_radius:.3f}) has step limits of "
+      f"{1000 * pdn.limit:.2f} mm down and {1000 * pup.limit:.2f} mm up over {K} strides (it fails after steps of "
+      f"{1000 * pdn.failed:.2f} and {1000 * pup.failed:.2f} mm): any step grows by ρ per stride into a failure. "
+      f"The last column is the apex after the {K} strides that followed the "
+      f"largest surviving step down — not necessarily a settled gait. "
+      f"Step limits computed in {time.perf_counter() - t0:.1f} s.\n")
+
+    # survival vs step height
+    t0 = time.perf_counter()
+
+    def strides_survived(arg):
+        c, f, d = arg
+        return terrain.step_survival(P, c, f.state, K, float(d)).strides
+    with ThreadPoolExecutor(max_workers=workers) as ex:
+        surv = {(a, b): list(ex.map(strides_survived, [(c, f, d) for d in deltas])) for a, b, c, f in rows}
+    fig, ax = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
+    for n, (a, b, c, f) in enumerate(rows):
+        ax.plot(1000 * deltas, np.array(surv[(a, b)]) + 0.12 * (n - 3), "o-" if a == "4 m/s" else ".-", ms=4,
+                label=f"{a}, {b}")
+    ax.axvline(0, color="k", lw=0.6)
+    ax.set_xlabel("step height Δ [mm] (the level changes by Δ at stride 0 and stays)")
+    ax.set_ylabel(f"strides survived (of {K}; curves offset by ±0.4)")
+    ax.set_title("survival vs step height", fontsize=9)
+    ax.legend(fontsize=7, loc="lower center")
+    _png(fig, figdir / "rough_steps.png")
+    w(f"![survival vs step height]({figrel}/rough_steps.png)\n")
+    w(f"Strides survived after a step of Δ on a grid of {deltas.size} heights from {1000 * deltas[0]:.0f} to "
+      f"{1000 * deltas[-1]:.0f} mm ({time.perf_counter() - t0:.1f} s; made by `make control`).\n")
+
+    # random terrain
+    t0 = time.perf_counter()
+    frac = {}
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        for a, b, c, f in rows:
+            frac[(a, b)] = [terrain.random_survival(P, c, f.state, terrain.RandomTerrain(sg / 1000, seed=0), N, NS,
+                                                    workers=workers, executor=pool) for sg in sigmas]
+    w(f"### Random terrain ({N} runs of {NS} strides per σ, seed 0)\n")
+    w("Fraction of runs that survive; last column: the failures over all σ, by class.\n")
+    w("| fixed point | controller | " + " | ".join(f"σ = {sg:g} mm" for sg in sigmas) + " | failures |")
+    w("|---|---|" + "---|" * (len(sigmas) + 1))
+    for a, b, c, f in rows:
+        tot = {}
+        for r in frac[(a, b)]:
+            for k, v in r.failures.items():
+                tot[k] = tot.get(k, 0) + v
+        w(f"| {a} | {b} | " + " | ".join(f"{r.fraction:.0%}" for r in frac[(a, b)]) + " | "
+          + (", ".join(f"{k} {v}" for k, v in sorted(tot.items())) or "none") + " |")
+    w("")
+    fig, ax = plt.subplots(figsize=(7, 4.2), constrained_layout=True)
+    for a, b, c, f in rows:
+        ax.plot(sigmas, [r.fraction for r in frac[(a, b)]], "o-" if a == "4 m/s" else ".-", label=f"{a}, {b}")
+    ax.set_xscale("log")
+    ax.set_xlabel("σ of the touchdown ground heights [mm] (i.i.d. normal per leg and stride)")
+    ax.set_ylabel(f"fraction of {N} runs surviving {NS} strides")
+    ax.set_title("random terrain", fontsize=9)
+    ax.legend(fontsize=7)
+    _png(fig, figdir / "rough_random.png")
+    w(f"![random terrain]({figrel}/rough_random.png)\n")
+    w(f"Random terrain computed in {time.perf_counter() - t0:.1f} s ({workers} worker processes).\n")
+
+    # linear prediction from B_h
+    w("### Linear prediction from B_h\n")
+    w("For a blind linear law the apex deviation obeys Δx_{n+1} = (A − BK) Δx_n + B_h h_n to first order; with "
+      "i.i.d. heights of variance σ² its stationary covariance solves a discrete Lyapunov equation on the "
+      "energy level (`terrain.terrain_covariance`, exact B_h). RMS per millimetre of σ, predicted and "
+      "measured (10 runs × 110 strides at σ = 0.2 mm, first 10 strides dropped):\n")
+    w("| fixed point | controller | RMS y [mm/mm] | RMS θ [°/mm] | RMS ẋ [(m/s)/mm] | RMS θ̇ [(°/s)/mm] |")
+    w("|---|---|---|---|---|---|")
+    scale = np.array([1000.0, np.degrees(1.0), 1.0, np.degrees(1.0)])
+    for a, b, c, f in rows:
+        if not hasattr(c, "gain"):
+            continue
+        pred = np.sqrt(np.diag(terrain.terrain_covariance(P, c, 0.001))) * scale
+        t = terrain.RandomTerrain(2e-4, seed=1)
+        dev = np.concatenate([simulate(P, c, f.state, 110, ground=t.heights(r, 110, P.nu)).states[10:] - f.state
+                              for r in range(10)])
+        meas = dev.std(axis=0) / 0.2 * scale
+        w(f"| {a} | {b} | " + " | ".join(f"{p_:.3g} (sim. {m_:.3g})" for p_, m_ in zip(pred, meas)) + " |")
+    w("")
+    w("Read with the toe clearance of the gait: at the Fig. 3.10 point the hips are only "
+      f"{fp.state[0] - P.params.l0 * np.cos(fp.touchdown[0]):.3f} m (back) and "
+      f"{fp.state[0] - P.params.l0 * np.cos(fp.touchdown[1]):.3f} m (front) above the touchdown height, so a "
+      "blind controller stubs its toe on a bump of that size however well it regulates the pitch.\n")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="reduced grids (for the test suite)")
     ap.add_argument("--out", default=str(ROOT / "docs" / "control.md"))
     ap.add_argument("--figures", default=str(ROOT / "docs" / "figures" / "control"))
-    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--workers", type=int, default=2, help="worker processes (LocalCluster, random terrain)")
+    ap.add_argument("--local", action="store_true", help="basin sweeps in this process, not on a LocalCluster")
+    ap.add_argument("--stores", help="directory for the basin sweep stores (kept, resumable; default: temporary)")
+    ap.add_argument("--specs", help="directory for the basin sweep specs (default: specs/ next to --out)")
     args = ap.parse_args(argv)
     t_start = time.perf_counter()
     out, figdir = Path(args.out), Path(args.figures)
     figrel = os.path.relpath(figdir, out.parent)
+    specdir = Path(args.specs) if args.specs else out.parent / "specs"
     q = args.quick
     P = ReturnMap("scout2")
     L = []
@@ -193,7 +406,8 @@ def main(argv=None):
       "against each other, never restored together after an energy loss; the real robot loses energy at "
       "every touchdown and needs the thesis's second, energy-pumping controller (hip torques), which is not "
       "modelled here; (iii) the toe-clearance limit uses the massless leg's touchdown condition "
-      "y_hip > l0 cos γ (Eq. 2.48); (iv) the ground is flat. Basins and convergence numbers are for this "
+      "y_hip > l0 cos γ (Eq. 2.48); (iv) the ground is flat except in the rough-ground section, where each "
+      "leg touches down on its own level ground (no step edge during stance, no slope, no ground compliance). Basins and convergence numbers are for this "
       "model and would shrink with the unmodelled effects.\n")
 
     # -- Fig. 3.10 ----------------------------------------------------------------------------
@@ -272,38 +486,53 @@ def main(argv=None):
     na = 9 if q else 41
     ndb = 5 if q else 11
     nmax = 15 if q else 60
+    local = q or args.local
+    how = ("in this process (`run_sweep(..., local=True)`, quick mode)" if local else
+           f"on a dask LocalCluster of {args.workers} single-threaded worker processes")
     w(f"Slices θ̇ × y on the fixed point's energy level (ẋ solved from E, θ = θ*), {na} × {na} cells "
       f"(deadbeat {ndb} × {ndb}), at most {nmax} strides, converged = relative error ≤ 1e-6 "
       "(`stridemap.basin`). Area = fraction of cells with a state on the level that converge; reach = the "
       "largest r such that every cell with |Δθ̇/θ̇*| ≤ r and |Δy/y*| ≤ r converges (the half-width of the "
       "largest relative square around x* inside the basin, limited by the grid). Failure classes are the "
       "map's `StrideError`s at the stride where they happened.\n")
+    w(f"Every basin is a sweep of the task `basin` through the sweep engine (`stridemap.sweep`, one "
+      f"`basin.run_cell` per cell, outcome / strides / start apex per cell in a resumable zarr store), run "
+      f"here {how}. The spec of each is written to `{os.path.relpath(specdir, out.parent)}/`; e.g. "
+      f"`stridemap sweep {os.path.relpath(specdir, ROOT)}/basin_fig310_lqr.toml --store fig310_lqr.zarr` "
+      "recomputes one (and resumes it if interrupted).\n")
     f1, c1 = fam[60.0] if 60.0 in fam else next(iter(fam.values()))
     f_fast = symmetric(P, 0.32, 4.0, 1.6587469749)
+    lqr310 = {"controller": "lqr", "q": np.diag(Q310).tolist(), "r": np.diag(R310).tolist()}
     cases = [
-        ("fig310_passive", "Fig. 3.10, passive", fp, None, na),
-        ("fig310_lqr", "Fig. 3.10, LQR", fp, c_lqr, na),
-        ("fig310_deadbeat", "Fig. 3.10, deadbeat", fp, c_db, ndb),
-        ("fast_passive", "y = 0.32 m, 4 m/s, passive (stable)", f_fast, None, na),
-        ("slow_passive", f"y = 0.35 m, 1 m/s, {np.degrees(f1.state[3]):.0f}°/s, passive", f1, None, na),
-        ("slow_lqr", f"y = 0.35 m, 1 m/s, {np.degrees(f1.state[3]):.0f}°/s, LQR", f1, c1, na),
+        ("fig310_passive", "Fig. 3.10, passive", fp, {"controller": "passive"}, na),
+        ("fig310_lqr", "Fig. 3.10, LQR", fp, lqr310, na),
+        ("fig310_deadbeat", "Fig. 3.10, deadbeat", fp, {"controller": "deadbeat"}, ndb),
+        ("fast_passive", "y = 0.32 m, 4 m/s, passive (stable)", f_fast, {"controller": "passive"}, na),
+        ("slow_passive", f"y = 0.35 m, 1 m/s, {np.degrees(f1.state[3]):.0f}°/s, passive", f1,
+         {"controller": "passive"}, na),
+        ("slow_lqr", f"y = 0.35 m, 1 m/s, {np.degrees(f1.state[3]):.0f}°/s, LQR", f1, {"controller": "lqr"}, na),
     ]
     results = {}
     w("| case | passive ρ | closed-loop ρ | area | reach | outcomes | figure |")
     w("|---|---|---|---|---|---|---|")
-    for key, title, f, c, n in cases:
-        spec = BasinSpec("scout2", None, f.state, f.touchdown, axes=("thetadot", "y"), controller=c,
-                         energy=f.energy, max_strides=nmax, tol=1e-6)
-        a = f.state[3] * np.linspace(0.5, 1.5, n)
-        b = f.state[0] * np.linspace(0.92, 1.08, n)
+    stores = Path(args.stores) if args.stores else Path(tempfile.mkdtemp(prefix="control-basins-"))
+    for key, title, f, opts, n in cases:
+        spec_path = specdir / f"basin_{key}.toml"
+        write_atomic(spec_path, basin_toml(P, f, opts, n, nmax))
+        spec = load_spec(spec_path)
         t0 = time.perf_counter()
-        bs = results[key] = basin(spec, a, b, workers=args.workers)
+        run_sweep(spec, stores / f"basin_{key}.zarr", local=local, workers=None if local else args.workers,
+                  progress=False)
+        bs = results[key] = basin_from_store(spec, stores / f"basin_{key}.zarr")
         dt = time.perf_counter() - t0
+        c = bs.spec.controller
         basin_figure(bs, figdir / f"basin_{key}.png", title)
         rho_c = "—" if c is None else (f"{c.spectral_radius:.3f}" if hasattr(c, "spectral_radius") else "(nonlinear)")
         counts = ", ".join(f"{k} {v}" for k, v in bs.counts.items())
         w(f"| {title} | {f.stability.spectral_radius:.3f} | {rho_c} | {bs.area_fraction:.1%} | {bs.reach:.3f} | "
           f"{counts} | [png]({figrel}/basin_{key}.png) ({dt:.1f} s) |")
+    if not args.stores:
+        shutil.rmtree(stores, ignore_errors=True)
     w("")
     for key, title, *_ in cases:
         w(f"**{title}**\n\n![{key}]({figrel}/basin_{key}.png)\n")
@@ -318,12 +547,16 @@ def main(argv=None):
       f"inputs, converges from {res['fig310_deadbeat'].area_fraction:.1%} and survives without converging in "
       f"{res['fig310_deadbeat'].counts.get('survived', 0)} of {res['fig310_deadbeat'].outcomes.size} cells within "
       f"{nmax} strides.\n")
+
+    rough_ground(w, P, fp, f_fast, c_lqr, c_pl, q, figdir, figrel, args.workers)
+
     w("## Commands\n")
     w("- this document and its figures: `make control` (`python docs/make_control.py`)")
     for k in CLI.values():
         w(f"- `{k}`")
-    w("- library: `stridemap.control.lqr / place / DeadbeatController / simulate`, "
-      "`stridemap.basin.BasinSpec / basin / run_cell`\n")
+    w("- library: `stridemap.control.lqr / place / DeadbeatController / TerrainDeadbeatController / simulate(..., "
+      "ground=...)`, `stridemap.terrain.step_limit / random_survival / terrain_covariance`, "
+      "`stridemap.basin.BasinSpec / basin / run_cell`, `stridemap.sweep.run_sweep` (task `basin`)\n")
     w(f"Generated in {time.perf_counter() - t_start:.0f} s.\n")
     text = "\n".join(L)
     if re_nan(text):

@@ -235,8 +235,29 @@ def test_cli_control_lqr_json(capsys):
     (["--design", "place", "--poles", "0.1,0.2"], "3 values"),
     (["--design", "deadbeat", "--q", "1,1,1"], "belong to lqr"),
     (["--limit-deg", "95"], "--limit-deg"),
+    (["--step-limits", "0"], "--step-limits"),
+    (["--design", "passive", "--poles", "0.1,0.2,0.3"], "not to passive"),
 ])
 def test_cli_control_bad_input(capsys, argv, match):
     from stridemap.cli import main
     rc = main(["control", "scout2", "--touchdown-deg", "16", "12", "--guess", "0.38,0,1.4,2.0944", *argv])
     assert rc == 2 and match in capsys.readouterr().err
+
+
+def test_cli_control_step_limits(capsys, scout2, fig310, ctrl):
+    """--step-limits K: the terrain module's bisection for the designed controller, in JSON and text."""
+    import json
+
+    from stridemap.cli import main
+    from stridemap.terrain import step_limit
+    argv = ["control", "scout2", "--touchdown-deg", "16", "12", "--guess", "0.38,0,1.4,2.0944",
+            "--q", ",".join(repr(v) for v in np.diag(Q_FIG310)), "--r", ",".join(repr(v) for v in np.diag(R_FIG310)),
+            "--step-limits", "8"]
+    assert main(argv + ["--json"]) == 0
+    out = json.loads(capsys.readouterr().out)["step_limits"]
+    for d in ("down", "up"):
+        ref = step_limit(scout2, ctrl, fig310.state, 8, d)
+        assert out[d]["limit"] == ref.limit and out[d]["failed"] == ref.failed and out[d]["failure"] == ref.failure
+    assert main(argv) == 0
+    text = capsys.readouterr().out
+    assert f"largest step down survived for 8 strides: {1000 * out['down']['limit']:.2f} mm" in text

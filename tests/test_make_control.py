@@ -14,11 +14,16 @@ def test_control_document_quick(tmp_path):
     text = out.read_text()
     for heading in ("## What holds only for the massless-leg template", "## The Fig. 3.10 fixed point",
                     "### Perturbations of 5 % on the energy level", "## The 1 m/s family", "## Basins of attraction",
-                    "## Commands"):
+                    "## Rough ground", "### Step limits (k = 10 strides)", "### Random terrain",
+                    "### Linear prediction from B_h", "## Commands"):
         assert heading in text
     assert "stridemap control scout2 --touchdown-deg 16 12" in text and "QUICK MODE" in text
     assert not re.search(r"\bnan\b", text, re.IGNORECASE)
-    for name in ("eigenvalues", "basin_fig310_passive", "basin_fig310_lqr", "basin_fast_passive", "basin_slow_lqr"):
+    assert "through the sweep engine" in text and "in this process (`run_sweep(..., local=True)`, quick mode)" in text
+    assert (tmp_path / "specs" / "basin_fig310_lqr.toml").exists()   # the specs the document quotes
+    assert "--step-limits 20" in text
+    for name in ("eigenvalues", "basin_fig310_passive", "basin_fig310_lqr", "basin_fast_passive", "basin_slow_lqr",
+                 "rough_steps", "rough_random"):
         png = figs / f"{name}.png"
         assert png.exists() and png.read_bytes()[:4] == b"\x89PNG"
     # the closed-loop Fig. 3.10 LQR row: exact and finite-difference eigenvalues printed identically

@@ -456,7 +456,9 @@ def add_control_parser(sub, common):
     pc.add_argument("--apex-height", type=float, help="symmetric fixed point: apex height y [m]")
     pc.add_argument("--speed", type=float, help="symmetric fixed point: forward speed xdot [m/s]")
     pc.add_argument("--pitch-rate-deg", type=float, help="symmetric fixed point: pitch rate [deg/s]")
-    pc.add_argument("--design", choices=("lqr", "place", "deadbeat"), default="lqr", help="controller (default lqr)")
+    pc.add_argument("--design", choices=("lqr", "place", "deadbeat", "terrain-deadbeat", "passive"), default="lqr",
+                    help="controller (default lqr; terrain-deadbeat: deadbeat told the ground ahead; "
+                         "passive: the open loop u = u*)")
     pc.add_argument("--q", help="LQR: diagonal of Q on the design coordinates, comma-separated")
     pc.add_argument("--r", help="LQR: diagonal of R [1/rad^2], comma-separated")
     pc.add_argument("--poles", help="place: closed-loop poles on the design coordinates, e.g. 0.3,0.2,0.1")
@@ -465,6 +467,9 @@ def add_control_parser(sub, common):
                     help="relative perturbation of the second-to-last state before the run, projected onto "
                          "the energy level (default 0.05)")
     pc.add_argument("--strides", type=int, default=30, help="closed-loop strides to run (default 30)")
+    pc.add_argument("--step-limits", type=int, metavar="K",
+                    help="rough ground: the largest step down and up (the level changes by the step at stride 0 "
+                         "and stays) survived for K strides, by bisection to 0.25 mm (stridemap.terrain)")
     pc.set_defaults(func=cmd_control)
 
 
@@ -495,10 +500,14 @@ def cmd_control(args):
     out = {"model": model.name, "params": params.as_dict(), "design": args.design,
            "fixed_point": {"state": _state_dict(model, fp.state), "touchdown": _lst(fp.touchdown),
                            "energy": fp.energy, "spectral_radius_passive": fp.stability.spectral_radius}}
-    if args.design == "deadbeat":
+    if args.step_limits is not None and not (1 <= args.step_limits <= 10000):
+        raise UsageError(f"--step-limits must be a number of strides in [1, 10000], got {args.step_limits}")
+    if args.design in ("deadbeat", "terrain-deadbeat", "passive"):
         if args.q or args.r or args.poles:
-            raise UsageError("--q, --r and --poles belong to lqr/place, not to deadbeat")
-        c = ctl.DeadbeatController(fp.state, fp.touchdown, limits=lim)
+            raise UsageError(f"--q, --r and --poles belong to lqr/place, not to {args.design}")
+        c = (ctl.PassiveController(fp.touchdown) if args.design == "passive" else
+             ctl.DeadbeatController(fp.state, fp.touchdown, limits=lim) if args.design == "deadbeat" else
+             ctl.TerrainDeadbeatController(fp.state, fp.touchdown, limits=lim))
     else:
         if args.design == "lqr":
             if args.poles:
@@ -523,6 +532,14 @@ def cmd_control(args):
     err = np.max(np.abs(run.states - fp.state) / np.maximum(np.abs(fp.state), 0.1), axis=1)
     out["run"] = {"start": _lst(x0), "strides": len(run.inputs), "converged_at": run.converged_at,
                   "failure": run.failure, "failure_stride": run.failure_stride, "error": _lst(err)}
+    if args.step_limits is not None:
+        from .terrain import step_limit
+        out["step_limits"] = {}
+        for d in ("down", "up"):
+            sl = step_limit(P, c, fp.state, args.step_limits, d)
+            out["step_limits"][d] = {"strides": sl.strides, "limit": sl.limit, "failed": sl.failed,
+                                     "failure": sl.failure, "failure_stride": sl.failure_stride,
+                                     "settled": _lst(sl.settled), "simulations": sl.simulations}
     if args.json:
         print(json.dumps(out, indent=2))
     else:
@@ -531,7 +548,7 @@ def cmd_control(args):
               + ", ".join(f"{n} = {v:.6g}" for n, v in zip(model.state_names, fp.state))
               + "; touchdown [deg] " + ", ".join(f"{deg(v):.4f}" for v in fp.touchdown))
         print(f"  passive spectral radius {fp.stability.spectral_radius:.6f}")
-        if args.design != "deadbeat":
+        if args.design in ("lqr", "place"):
             where = "on the energy level" if c.energy_level else "in full coordinates"
             print(f"  designed {where}, coordinates ({', '.join(c.coordinates)})")
             print("  closed-loop eigenvalues: " + ", ".join(f"{z.real:.6f}{z.imag:+.6f}j"
@@ -542,6 +559,10 @@ def cmd_control(args):
                 f"failed at stride {run.failure_stride}: {run.failure}" if run.failure else
                 f"not converged after {len(run.inputs)} strides (error {err[-1]:.3g})")
         print(f"  closed loop from {model.state_names[k]} {args.perturb:+.0%} on the energy level: {tail}")
+        for d, sl in out.get("step_limits", {}).items():
+            then = ("no failure up to the largest step tried" if sl["failed"] is None else
+                    f"{sl['failure']} at stride {sl['failure_stride']} after a step of {1000 * sl['failed']:.2f} mm")
+            print(f"  largest step {d} survived for {sl['strides']} strides: {1000 * sl['limit']:.2f} mm ({then})")
     return 0
 
 

@@ -249,11 +249,13 @@ def _runs_in_process(key, controller, x0, terrain, strides, runs):
 
 
 def random_survival(P: ReturnMap, controller, x0, terrain: RandomTerrain, runs: int, strides: int = 100, *,
-                    workers: int = 1) -> RandomSurvival:
+                    workers: int = 1, executor=None) -> RandomSurvival:
     """Fraction of ``runs`` closed-loop runs from ``x0`` that survive ``strides`` strides on
     ``terrain`` (run r on ``terrain.heights(r, …)``). ``workers`` > 1: a process pool, each
     process with its own map of the same model, parameters, tolerance and integrator; the
     result is the same as with one worker (each run's heights depend only on (seed, r)).
+    ``executor``: a ``concurrent.futures.ProcessPoolExecutor`` to use instead (kept open by the
+    caller across calls; its processes keep their maps), split into ``workers`` parts.
 
     Example
     -------
@@ -274,15 +276,17 @@ def random_survival(P: ReturnMap, controller, x0, terrain: RandomTerrain, runs: 
         raise ValueError(f"workers must be a positive integer, got {workers!r}")
     x0 = np.asarray(x0, float)
     idx = list(range(int(runs)))
-    if workers == 1 or runs < 2 * workers:
+    if (workers == 1 and executor is None) or runs < 2 * workers:
         res = _runs(P, controller, x0, terrain, k, idx)
     else:
         key = (P.model.name, P.params, P.tol, P.compiled)
         parts = [idx[w::workers] for w in range(workers)]
-        with ProcessPoolExecutor(max_workers=workers) as ex:
-            res = [r for part in ex.map(_runs_in_process, [key] * workers, [controller] * workers,
-                                        [x0] * workers, [terrain] * workers, [k] * workers, parts)
-                   for r in part]
+        args = ([key] * workers, [controller] * workers, [x0] * workers, [terrain] * workers, [k] * workers, parts)
+        if executor is not None:
+            res = [r for part in executor.map(_runs_in_process, *args) for r in part]
+        else:
+            with ProcessPoolExecutor(max_workers=workers) as ex:
+                res = [r for part in ex.map(_runs_in_process, *args) for r in part]
         res.sort()
     survived = np.array([f is None for _, f, _ in res])
     fstride = np.array([s for _, _, s in res], dtype=int)

@@ -251,7 +251,7 @@ def test_cli_control_step_limits(capsys, scout2, fig310, ctrl):
     from stridemap.cli import main
     from stridemap.terrain import step_limit
     argv = ["control", "scout2", "--touchdown-deg", "16", "12", "--guess", "0.38,0,1.4,2.0944",
-            "--q", ",".join(repr(v) for v in np.diag(Q_FIG310)), "--r", ",".join(repr(v) for v in np.diag(R_FIG310)),
+            "--q", ",".join(repr(float(v)) for v in np.diag(Q_FIG310)), "--r", ",".join(repr(float(v)) for v in np.diag(R_FIG310)),
             "--step-limits", "8"]
     assert main(argv + ["--json"]) == 0
     out = json.loads(capsys.readouterr().out)["step_limits"]

@@ -217,8 +217,8 @@ def rough_ground(w, P, fp, f_fast, c_lqr, c_pl, q, figdir, figrel, workers):
     import matplotlib.pyplot as plt
     from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor
     K = 10 if q else 20
-    N, NS = (4, 30) if q else (20, 100)
-    sigmas = [1.0, 5.0] if q else [1.0, 2.0, 3.0, 5.0, 8.0, 12.0]
+    N, NS = (4, 30) if q else (16, 100)
+    sigmas = [1.0, 5.0] if q else [2.0, 3.0, 5.0, 8.0, 12.0]
     deltas = np.linspace(-0.08, 0.05, 9 if q else 53)
     rows = [
         ("Fig. 3.10", "passive", PassiveController(fp.touchdown), fp),
@@ -302,7 +302,7 @@ def rough_ground(w, P, fp, f_fast, c_lqr, c_pl, q, figdir, figrel, workers):
         return terrain.step_survival(P, c, f.state, K, float(d)).strides
     with ThreadPoolExecutor(max_workers=workers) as ex:
         surv = {(a, b): list(ex.map(strides_survived, [(c, f, d) for d in deltas])) for a, b, c, f in rows}
-    fig, ax = plt.subplots(figsize=(8, 4.5), constrained_layout=True)
+    fig, ax = plt.subplots(figsize=(10, 4.5), constrained_layout=True)
     for n, (a, b, c, f) in enumerate(rows):
         ax.plot(1000 * deltas, np.array(surv[(a, b)]) + 0.12 * (n - 3), "o-" if a == "4 m/s" else ".-", ms=4,
                 label=f"{a}, {b}")
@@ -310,11 +310,20 @@ def rough_ground(w, P, fp, f_fast, c_lqr, c_pl, q, figdir, figrel, workers):
     ax.set_xlabel("step height Δ [mm] (the level changes by Δ at stride 0 and stays)")
     ax.set_ylabel(f"strides survived (of {K}; curves offset by ±0.4)")
     ax.set_title("survival vs step height", fontsize=9)
-    ax.legend(fontsize=7, loc="lower center")
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
     _png(fig, figdir / "rough_steps.png")
     w(f"![survival vs step height]({figrel}/rough_steps.png)\n")
+    islands = []
+    for a, b, c, f in rows:
+        dn, up = limits[(a, b)]
+        far = [d for d, n in zip(deltas, surv[(a, b)]) if n == K and (d < -dn.limit - 1e-12 or d > up.limit + 1e-12)]
+        if far:
+            islands.append(f"{a}, {b} (e.g. Δ = {1000 * far[0]:+.1f} mm)")
     w(f"Strides survived after a step of Δ on a grid of {deltas.size} heights from {1000 * deltas[0]:.0f} to "
-      f"{1000 * deltas[-1]:.0f} mm ({time.perf_counter() - t0:.1f} s; made by `make control`).\n")
+      f"{1000 * deltas[-1]:.0f} mm ({time.perf_counter() - t0:.1f} s; made by `make control`). "
+      + ("Survival is not monotone in Δ: beyond the bisected limit these survive k strides again on the grid: "
+         + "; ".join(islands) + " — the limits above are the edges of the surviving interval around Δ = 0."
+         if islands else "On this grid every controller survives exactly inside its bisected limits.") + "\n")
 
     # random terrain
     t0 = time.perf_counter()
@@ -335,14 +344,14 @@ def rough_ground(w, P, fp, f_fast, c_lqr, c_pl, q, figdir, figrel, workers):
         w(f"| {a} | {b} | " + " | ".join(f"{r.fraction:.0%}" for r in frac[(a, b)]) + " | "
           + (", ".join(f"{k} {v}" for k, v in sorted(tot.items())) or "none") + " |")
     w("")
-    fig, ax = plt.subplots(figsize=(7, 4.2), constrained_layout=True)
+    fig, ax = plt.subplots(figsize=(9, 4.2), constrained_layout=True)
     for a, b, c, f in rows:
         ax.plot(sigmas, [r.fraction for r in frac[(a, b)]], "o-" if a == "4 m/s" else ".-", label=f"{a}, {b}")
     ax.set_xscale("log")
     ax.set_xlabel("σ of the touchdown ground heights [mm] (i.i.d. normal per leg and stride)")
     ax.set_ylabel(f"fraction of {N} runs surviving {NS} strides")
     ax.set_title("random terrain", fontsize=9)
-    ax.legend(fontsize=7)
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
     _png(fig, figdir / "rough_random.png")
     w(f"![random terrain]({figrel}/rough_random.png)\n")
     w(f"Random terrain computed in {time.perf_counter() - t0:.1f} s ({workers} worker processes).\n")

@@ -82,7 +82,8 @@ MARGINAL_TOL = 1e-9
 MSG_LEN, LABEL_LEN = 240, 32
 #: error_code → exception name (0: no error). Unlisted StrideError subclasses get "StrideError".
 ERROR_CODES = ("", "ValueError", "NoConvergenceError",
-               *[n for n in _errors.__all__ if issubclass(getattr(_errors, n), StrideError)])
+               *[n for n in _errors.__all__
+                 if isinstance(getattr(_errors, n), type) and issubclass(getattr(_errors, n), StrideError)])
 #: Default cells per chunk (one dask task): a symmetric solve takes ≈ 3 ms, a map ≈ 0.3 ms, so a
 #: chunk is ≈ 0.5-1 s of work against a few ms of scheduling and writing (measured in benchmarks/).
 DEFAULT_CHUNK_CELLS = {"symmetric": 256, "fixed_touchdown": 128, "map": 2048, "family": 1}

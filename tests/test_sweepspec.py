@@ -109,3 +109,15 @@ def test_load_spec_reads_a_file(tmp_path):
         load_spec(p)
     with pytest.raises(SpecError, match="cannot read the spec"):
         load_spec(tmp_path / "missing.toml")
+
+
+def test_derived_stiffness_axis_sets_both_legs_and_rejects_bad_values():
+    text = ('model = "scout2"\ntask = "family"\n[params]\nj = 1.2\n[fixed]\ny = 0.35\n[axes]\n'
+            'xdot = [3.0]\nk = [3520.0, 28160.0]\nL = [0.25, 0.3]\n')
+    s = parse_spec(text)
+    p = s.cell_params((0, 1, 1))
+    assert p.k_b == p.k_f == 28160.0
+    assert p.I == pytest.approx(1.2 * p.m * 0.3 ** 2, rel=1e-14)   # j applied at the cell's L
+    assert s.cell_params((0, 0, 0)).k_b == 3520.0 and s.cell_params((0, 0, 0)).k_f == 3520.0
+    with pytest.raises(SpecError, match=r"line 9: axis k value -1.0 leaves the admissible region.*'k' must be > 0"):
+        parse_spec(text.replace("k = [3520.0, 28160.0]", "k = [-1.0, 7040.0]"))

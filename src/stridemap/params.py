@@ -69,6 +69,20 @@ class _Params:
                 f"valid names: {', '.join(self.names())}")
         return dataclasses.replace(self, **changes)
 
+    #: Derived parameters: name → what setting it means (see :meth:`with_derived`).
+    DERIVED: dict = {}
+
+    def with_derived(self, **values):
+        """Return a copy with derived parameters set (:attr:`DERIVED`; validated again).
+
+        The base class has none; a subclass that lists names in ``DERIVED`` implements them.
+        """
+        unknown = set(values) - set(self.DERIVED)
+        if unknown:
+            raise ValueError(f"unknown derived parameter(s) {sorted(unknown)} for {type(self).__name__}; "
+                             f"valid: {', '.join(self.DERIVED) or 'none'}")
+        return self
+
     def as_dict(self) -> dict[str, float]:
         return {n: getattr(self, n) for n in self.names()}
 
@@ -134,7 +148,27 @@ class Scout2Params(_Params):
     _positive = ("m", "I", "L", "l0", "k_b", "k_f", "g")
     _nonnegative = ("b",)
 
+    #: Derived parameters a sweep may set (applied after the fields, ``k`` before ``j``).
+    DERIVED = {"k": "k_b = k_f = k, both virtual legs [N/m]",
+               "j": "I = j m L^2 at the current m and L (Eq. 4.12) [1]"}
+
     @property
     def j(self) -> float:
         """Dimensionless pitch inertia j = I / (m L^2), Eq. (4.12)."""
         return self.I / (self.m * self.L ** 2)
+
+    def with_derived(self, *, k=None, j=None):
+        """Copy with the stiffness of both legs (``k`` [N/m]: k_b = k_f = k) and/or the
+        dimensionless inertia (``j``: I = j m L², Eq. 4.12, at this m and L) set.
+
+        >>> Scout2Params().with_derived(k=10000.0, j=1.0).k_f, Scout2Params(L=0.3).with_derived(j=1.0).I
+        (10000.0, 1.7388)
+        """
+        p = self
+        if k is not None:
+            k = check_real("k", k, positive=True)
+            p = p.replace(k_b=k, k_f=k)
+        if j is not None:
+            j = check_real("j", j, positive=True)
+            p = p.replace(I=j * p.m * p.L ** 2)
+        return p

@@ -10,7 +10,8 @@ and radians; a name ending in ``_deg`` gives an angle (θ, θ̇, a touchdown ang
     model = "scout2"
     task = "symmetric"          # symmetric | fixed_touchdown | family | map
 
-    [params]                    # fixed model parameters (the model's dataclass; j = I/(m L^2))
+    [params]                    # fixed model parameters (the model's dataclass; derived: j = I/(m L^2),
+                                #   k = both leg stiffnesses)
     k_b = 7040.0
 
     [fixed]                     # fixed cell inputs of the task
@@ -31,8 +32,9 @@ Cell inputs per task (model state names and input names come from the model):
 * ``family``: y, ẋ — one continuation family along θ̇ per cell (Section 4.2);
 * ``map``: every apex state and touchdown angle (one stride, Eq. 3.19).
 
-Every axis may also run over a model parameter (``k_b``, ``I``, ``L``, …, or
-``j`` = I/(m L²), Eq. 4.12, which sets I at the cell's m and L). A bad spec —
+Every axis may also run over a model parameter (``k_b``, ``I``, ``L``, …) or a derived
+one of the parameter dataclass (``DERIVED``): ``j`` = I/(m L²), Eq. 4.12, which sets I at the
+cell's m and L, and ``k``, which sets k_b = k_f = k. A bad spec —
 unknown name, empty or repeated axis, a value outside the admissible region (the
 parameter dataclass's validation, y > 0, |θ| < 90°, |θ̇| ≤ 3600°/s, touchdown angles
 in (−90°, 90°)) — raises :class:`SpecError` naming the line of the spec.
@@ -68,7 +70,6 @@ from pathlib import Path
 import numpy as np
 
 from .model import MODELS, get_model
-from .params import check_real
 
 __all__ = ["SweepSpec", "Axis", "SpecError", "parse_spec", "load_spec", "TASKS"]
 
@@ -204,9 +205,9 @@ def task_inputs(model_name: str, task: str) -> tuple[str, ...]:
 
 
 def param_names(model_name: str) -> tuple[str, ...]:
+    """The fields of the model's parameter dataclass and its derived parameters (``DERIVED``)."""
     pt = get_model(model_name).params_type
-    extra = ("j",) if isinstance(getattr(pt, "j", None), property) else ()
-    return pt.names() + extra
+    return pt.names() + tuple(n for n in getattr(pt, "DERIVED", {}) if n not in pt.names())
 
 
 def _is_angle(model_name: str, name: str) -> bool:
@@ -215,14 +216,15 @@ def _is_angle(model_name: str, name: str) -> bool:
 
 
 def _build_params(model_name: str, changes: dict):
-    """Parameter dataclass from overrides; ``j`` sets I = j m L² (Eq. 4.12) at the final m, L."""
+    """Parameter dataclass from overrides; derived parameters (the dataclass's ``DERIVED``, e.g.
+    ``j``: I = j m L², Eq. 4.12, at the final m, L; ``k``: both leg stiffnesses) are applied last."""
     m = get_model(model_name)
     changes = dict(changes)
-    j = changes.pop("j", None)
+    names = m.params_type.names()
+    derived = {n: changes.pop(n) for n in list(changes) if n not in names}
     p = m.default_params().replace(**changes) if changes else m.default_params()
-    if j is not None:
-        j = check_real("j", j, positive=True)
-        p = p.replace(I=j * p.m * p.L ** 2)
+    if derived:
+        p = p.with_derived(**derived)
     return p
 
 

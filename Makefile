@@ -4,7 +4,7 @@ VENV   ?= .venv
 PY      = $(VENV)/bin/python
 STAMP   = $(VENV)/.installed
 
-.PHONY: demo test test-fast derive figures reproduction control bench clean
+.PHONY: demo test test-fast derive figures reproduction control studies bench clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -37,8 +37,15 @@ reproduction: $(STAMP)
 control: $(STAMP)
 	$(PY) docs/make_control.py
 
+## docs/studies.md and docs/figures/studies/: stability atlas, k / j / L studies, pronk vs bound (issue 13);
+## sweeps into resumable zarr stores under build/studies (about 10 min on 2 cores)
+studies: $(STAMP)
+	MPLBACKEND=Agg $(PY) docs/make_studies.py
+
+## benchmarks against the scipy peer (benchmarks/run.py), then sweep throughput (benchmarks/sweep_bench.py)
 bench: $(STAMP)
 	$(PY) benchmarks/run.py
+	$(PY) benchmarks/sweep_bench.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info src/*.egg-info .pytest_cache

@@ -7,7 +7,7 @@ terminal events, restart at every event, numpy right-hand side), Jacobians by
 central finite differences (dx = 1e-6), the same minimum-norm Newton iteration
 (Section 3.4.2 of the thesis does this with MATLAB ode45).
 
-What is measured (``make bench`` = ``python benchmarks/run.py``):
+What is measured (``make bench`` runs ``python benchmarks/run.py``, then ``benchmarks/sweep_bench.py``):
 
 * per test point (SLIP neutral stride; Scout II Fig. 3.10 fixed point; Scout II at
   3.5 m/s in the double-stance and in the mid-flight sequence): median and spread

@@ -153,25 +153,29 @@ def family_table(ds, fams, outer: str):
     return out
 
 
-def rho_max_first(ds, outer):
-    """Per outer value: number of families whose largest ρ on the main branch is at the first
-    (smallest-θ̇) point — the thesis's "largest eigenvalue at small pitch rates"."""
+def small_pitch_max(ds, outer, low=15 * DEG, window=300 * DEG):
+    """Per outer value: (families whose largest ρ over θ̇ ≤ ``window`` lies at θ̇ ≤ ``low``,
+    families whose largest ρ over the whole main branch lies above ``window``, families) — the
+    thesis's "largest eigenvalue at small pitch rates" (Figs. 4.6-4.8 show θ̇ up to ≈ 300 °/s)."""
     from stridemap.atlas import main_branch
     th = ds.apex.sel(state="thetadot").transpose(outer, "xdot", "point").values
     rho = ds.spectral_radius.transpose(outer, "xdot", "point").values
     code = ds.error_code.transpose(outer, "xdot").values
     res = []
     for i in range(th.shape[0]):
-        k = tot = 0
+        k = hi = tot = 0
         for j in range(th.shape[1]):
             if code[i, j] != 0:
                 continue
             n = main_branch(th[i, j])
-            if n < 2:
+            t, r = th[i, j, :n], rho[i, j, :n]
+            m = t <= window
+            if m.sum() < 2:
                 continue
             tot += 1
-            k += int(np.argmax(rho[i, j, :n]) == 0)
-        res.append((k, tot))
+            k += int(t[m][np.argmax(r[m])] <= low)
+            hi += int(t[np.argmax(r)] > window)
+        res.append((k, hi, tot))
     return res
 
 
@@ -200,7 +204,7 @@ def atlas_figure(ds, fams, table, figdir, dpi, written, quick):
             t, r = th[i, k, :f.n_main] / DEG, rho[i, k, :f.n_main]
             m = (grid >= t[0]) & (grid <= t[-1])
             Z[m, k] = np.exp(np.interp(grid[m], t, np.log(r)))
-        pc = a.pcolormesh(xd, grid, Z, shading="nearest", cmap="RdYlGn_r", norm=LogNorm(vmin=0.3, vmax=30),
+        pc = a.pcolormesh(xd, grid, Z, shading="nearest", cmap="RdYlGn_r", norm=LogNorm(vmin=0.1, vmax=10),
                           rasterized=True)
         seen = set()
         for kind, (mk, col, label) in KIND_STYLE.items():
@@ -220,7 +224,7 @@ def atlas_figure(ds, fams, table, figdir, dpi, written, quick):
         a.set_ylim(0, 600)
         a.legend(fontsize=6.5, loc="upper left", framealpha=0.85)
     axs[0].set_ylabel("apex pitch rate θ̇ [°/s]")
-    fig.colorbar(pc, ax=list(axs), label="spectral radius ρ on the energy level (log scale); ρ < 1 green")
+    fig.colorbar(pc, ax=list(axs), label="spectral radius ρ on the energy level (log scale, centred on ρ = 1; green: stable)")
     fig.suptitle(f"Stability atlas of the symmetric bound: {xd.size} families per height, "
                  f"boundaries located exactly along each family")
     return save(fig, figdir, "atlas", dpi, written)
@@ -335,7 +339,7 @@ def build(args) -> str:
     ds_a = runs["atlas"]["ds"]
     fams_a = families_from_store(ds_a)
     tab_a = family_table(ds_a, fams_a, "y")
-    maxfirst_a = rho_max_first(ds_a, "y")
+    maxfirst_a = small_pitch_max(ds_a, "y")
     atlas_figure(ds_a, fams_a, tab_a, figdir, dpi, written, args.quick)
 
     studies, fams_p = {}, {}
@@ -423,14 +427,21 @@ def build(args) -> str:
     t032 = next((r for r in tab_a if abs(r["value"] - 0.32) < 1e-9), None)
     w("| claim of the thesis | thesis | ours (this atlas) | agrees? |")
     w("|---|---|---|---|")
+    def against(ours, thesis):
+        if not math.isfinite(ours):
+            return "no stable speed found"
+        d = ours - thesis
+        return "yes" if abs(d) < 0.05 else f"{'close' if abs(d) < 0.15 else 'no'}: ours {abs(d):.2f} m/s {'lower' if d < 0 else 'higher'}"
+
     if t035:
-        w(f"| onset of passive stability at y = 0.35 m | ẋ > 3.5 m/s | {fmt(t035['onset'])} m/s"
+        w(f"| onset of passive stability at y = 0.35 m | ẋ > 3.5 m/s (Fig. 4.7, speeds 0.5 m/s apart) | "
+          f"{fmt(t035['onset'])} m/s"
           + (f" (17-speed map of `make figures`: first stable grid speed {old.get(0.35, '—')} m/s)" if old else "")
-          + f" | {'no: lower' if math.isfinite(t035['onset']) and t035['onset'] < 3.45 else 'yes'} |")
+          + f" | {against(t035['onset'], 3.5)} |")
     if t032:
-        w(f"| onset at y = 0.32 m | ẋ > 2.8 m/s | {fmt(t032['onset'])} m/s"
+        w(f"| onset at y = 0.32 m | ẋ > 2.8 m/s (Fig. 4.8 and text) | {fmt(t032['onset'])} m/s"
           + (f" (17-speed map: {old.get(0.32, '—')} m/s)" if old else "")
-          + f" | {'yes (within 0.15 m/s)' if math.isfinite(t032['onset']) and abs(t032['onset'] - 2.8) < 0.15 else 'no'} |")
+          + f" | {against(t032['onset'], 2.8)} |")
     ons = [r["onset"] for r in tab_a]
     areas = [r["area_deg"] for r in tab_a]
     ys_a = [r["value"] for r in tab_a]
@@ -446,14 +457,20 @@ def build(args) -> str:
     w(f"| higher speed stabilises (ρ_min falls with ẋ) | yes (Fig. 4.7) | ρ_min falls from one grid speed to the "
       f"next in {', '.join(f'{a} of {b}' for a, b in mono)} steps (y = {', '.join(f'{y:g}' for y in ys_a)} m) | "
       f"{'yes' if all(a == b for a, b in mono) else 'mostly' if sum(a for a, _ in mono) > 0.8 * sum(b for _, b in mono) else 'no'} |")
-    k_mf = sum(a for a, _ in maxfirst_a)
-    n_mf = sum(b for _, b in maxfirst_a)
-    w(f"| ρ is largest at small pitch rates (pronking-like) | yes (Figs. 4.6–4.8) | largest ρ of the main branch at "
-      f"its first point (θ̇ = 2.9 °/s) in {k_mf} of {n_mf} families | "
-      f"{'yes' if k_mf == n_mf else 'mostly' if k_mf > 0.8 * n_mf else 'no'} |")
+    k_mf = sum(a for a, _, _ in maxfirst_a)
+    hi_mf = sum(b for _, b, _ in maxfirst_a)
+    n_mf = sum(c for _, _, c in maxfirst_a)
+    w(f"| ρ is largest at small pitch rates (pronking-like) | yes (Figs. 4.6–4.8, θ̇ up to ≈ 300 °/s) | over "
+      f"θ̇ ≤ 300 °/s the largest ρ lies at θ̇ ≤ 15 °/s in {k_mf} of {n_mf} families "
+      f"({', '.join(f'{a} of {c}' for a, _, c in maxfirst_a)} at y = {', '.join(f'{y:g}' for y in ys_a)} m); "
+      f"over the whole window up to 600 °/s the largest ρ lies above 300 °/s in {hi_mf} families | "
+      f"{'yes' if k_mf == n_mf else 'mostly' if k_mf > 0.8 * n_mf else 'no'} up to 300 °/s"
+      f"{'; above it ρ grows again at high pitch rates' if hi_mf else ''} |")
     w("")
-    w(f"The boundary types: every stable interval is entered and left through the crossings listed above. "
-      f"Run: {ra['summary'].cells} families, {ra['summary'].failures} failed "
+    unl = sum(r["unlocated"] for r in tab_a)
+    w((f"Every stable interval is entered and left through an exact crossing (none interpolated). " if unl == 0 else
+       f"{unl} verdict changes between family points had no located crossing and were interpolated. ")
+      + f"Run: {ra['summary'].cells} families, {ra['summary'].failures} failed "
       f"({errors_of(ds_a) or 'none'}), {ra['worker_seconds']:.0f} s of worker time.\n")
 
     # parameter studies
@@ -487,8 +504,6 @@ def build(args) -> str:
                   f"The dimensionless inertia j = I/(m L²) (Eq. 4.12) from 0.4 to 1.4 through I, at m = "
                   f"{Scout2Params().m:g} kg and L = {L0:g} m (Scout II: j = {J0:.3f}; sweep parameter `j`).")
     ti = studies["inertia"]
-    below = [r for r in ti if r["value"] < 1 - 1e-9]
-    above = [r for r in ti if r["value"] > 1 + 1e-9]
     w("### Bounding or pronking\n")
     w(f"![pronk against bound]({rel}/pronk_vs_bound.png)\n")
     w("The thesis (end of Section 4.3, Section 5.1) concludes from Figs. 4.6–4.8 that pronking-like motion (small "
@@ -499,66 +514,114 @@ def build(args) -> str:
       "its Jacobian with each coinciding event at its own instant), at the j and speeds of the inertia study, "
       "against the most stable bound of the family at the same (j, ẋ), ρ_best = ρ_min.\n")
     n_both = int(both.sum())
-    w(f"* The pronk is less stable than the best bound in **{pronk_worse} of {n_both}** (j, ẋ) cells; "
-      f"ρ_pronk / ρ_best ranges from {np.nanmin(ratio):.3g} to {np.nanmax(ratio):.3g} "
-      f"(median {np.nanmedian(ratio):.3g}). The pronk is passively stable in {pronk_stable} of "
+    ci = np.unravel_index(int(np.nanargmax(cont)), cont.shape) if np.isfinite(cont).any() else None
+    w(f"* Over all {n_both} (j, ẋ) cells the pronk is less stable than the best bound in **{pronk_worse}**; "
+      f"ρ_pronk / ρ_best ranges from {np.nanmin(ratio):.3g} to {np.nanmax(ratio):.3g} (median "
+      f"{np.nanmedian(ratio):.3g}). The pronk is passively stable in {pronk_stable} of "
       f"{int(np.isfinite(rho_p).sum())} cells (ρ_pronk from {np.nanmin(rho_p):.3g} to {np.nanmax(rho_p):.3g}).")
     w(f"* At Scout II's j = {js[j0i]:g}, ρ_pronk rises from one grid speed to the next in {pronk_up} of "
-      f"{int(np.isfinite(dpr).sum())} steps ({fmt(rho_p[j0i][0], 3)} at {xd[0]:g} m/s, {fmt(rho_p[j0i][-1], 3)} at "
+      f"{int(np.isfinite(dpr).sum())} steps ({fmt(rho_p[j0i][0], 3)} at {xd[0]:g} m/s, largest "
+      f"{np.nanmax(rho_p[j0i]):.3f} at {xd[int(np.nanargmax(rho_p[j0i]))]:g} m/s, {fmt(rho_p[j0i][-1], 3)} at "
       f"{xd[-1]:g} m/s): the thesis's \"pronking becomes more unstable as the speed increases\" (Fig. 4.7) "
-      f"{'holds' if pronk_up == int(np.isfinite(dpr).sum()) else 'holds in part' if pronk_up else 'does not hold'}.")
-    w(f"* Consistency of the two computations: the family's first point (θ̇ = {np.nanmean(th_first) / DEG:.2f} °/s) "
-      f"has ρ within {cont_max:.2%} of the exact pronk's at every (j, ẋ).")
-    if below and above:
-        ab = sum(r["area_deg"] for r in above)
-        bl = sum(r["area_deg"] for r in below)
-        first_zero = next((r["value"] for r in ti if r["area_deg"] == 0 and r["value"] > J0), None)
-        a_txt = ", ".join(f"{r['area_deg']:.0f}" for r in ti)
-        j_txt = ", ".join(f"{r['value']:g}" for r in ti)
-        w(f"* Over j: the stable area is {a_txt} (m/s)(°/s) at j = {j_txt}; summed over j < 1: {bl:.0f}, over j > 1: {ab:.0f}."
-          + (f" No stable bound exists in the window from j = {first_zero:g} on." if first_zero is not None else ""))
-    verdict_pronk = pronk_worse == n_both and n_both > 0
+      f"{'holds' if pronk_up == int(np.isfinite(dpr).sum()) else 'holds only up to that speed' if pronk_up else 'does not hold'}.")
+    if ci is not None:
+        w(f"* The exact pronk (θ̇ = 0) and the family's first point (θ̇ = {np.nanmean(th_first) / DEG:.2f} °/s) "
+          f"differ in ρ by at most {cont_max:.2%} (at j = {js[ci[0]]:g}, ẋ = {xd[ci[1]]:g} m/s): ρ changes "
+          f"steeply near θ̇ = 0, where the two touchdowns (simultaneous in the pronk) separate.")
     w("")
+    w("| j | speeds with ρ_pronk > ρ_best | speeds with a passively stable pronk | median ρ_pronk / ρ_best | "
+      "stable bound area [(m/s)(°/s)] | pitch rate of the most stable bound [°/s] |")
+    w("|---|---|---|---|---|---|")
+    per_j = []
+    for i, jv in enumerate(js):
+        m = both[i]
+        worse = int((rho_p[i][m] > rho_b[i][m]).sum())
+        stab = int((rho_p[i][np.isfinite(rho_p[i])] < 1).sum())
+        med = float(np.nanmedian(ratio[i])) if m.any() else math.nan
+        bst = ti[i]["best"]
+        per_j.append((float(jv), worse, int(m.sum()), stab, med))
+        w(f"| {jv:g} | {worse} of {int(m.sum())} | {stab} | {fmt(med, 3)} | {ti[i]['area_deg']:.0f} | "
+          + (f"{bst[2] / DEG:.1f} (at {bst[0]:g} m/s)" if bst else "—") + " |")
+    w("")
+    lo = [r for r in per_j if r[0] < 1 - 1e-9]
+    hi = [r for r in per_j if r[0] > 1 + 1e-9]
+    all_lo = bool(lo) and all(r[1] == r[2] for r in lo)
+    stab_lo, stab_hi = sum(r[3] for r in lo), sum(r[3] for r in hi)
+    med_lo = float(np.median([r[4] for r in lo])) if lo else math.nan
+    med_hi = float(np.median([r[4] for r in hi])) if hi else math.nan
+    a_lo = sum(r["area_deg"] for r in ti if r["value"] < 1 - 1e-9)
+    a_hi = sum(r["area_deg"] for r in ti if r["value"] > 1 + 1e-9)
+    n_lo, n_hi = max(1, len(lo)), max(1, len(hi))
     w("**Do our numbers support the thesis's explanation?** "
-      + ("Its first half, yes: at every j from 0.4 to 1.4 and every speed the pronk is less stable than the best "
-         "bound at the same speed, so the preference for bounding does not need j < 1."
-         if verdict_pronk else
-         f"Only in part: the pronk is less stable than the best bound in {pronk_worse} of {n_both} cells.")
-      + (" The j-dependence goes the way Murphy's argument says (stable bounds need a small j): "
-         if below and above and sum(r["area_deg"] for r in above) < sum(r["area_deg"] for r in below) else
-         " The j-dependence does not follow Murphy's argument: " if below and above else " ")
-      + (f"the stable area {trend([r['value'] for r in ti], [r['area_deg'] for r in ti])} with j"
-         + (f", and the onset speed goes from {fmt(ti[0]['onset'])} m/s at j = {ti[0]['value']:g} to "
-            f"{fmt(ti[-1]['onset'])} m/s at j = {ti[-1]['value']:g}." if ti else ".")
-         if ti else "")
-      + " That the pronk is the least stable member of the family at every j (the largest ρ sits at θ̇ → 0, "
-        "see the atlas table) is a property of the family itself; j = 1 is not a threshold for it.\n")
+      + (f"For j < 1, yes: at every j < 1 studied ({', '.join(f'{r[0]:g}' for r in lo)}) and every speed the pronk "
+         f"is less stable than the best bound (median ratio {med_lo:.3g})" if all_lo else
+         f"For j < 1 only in part: the pronk is less stable than the best bound in "
+         f"{sum(r[1] for r in lo)} of {sum(r[2] for r in lo)} cells (median ratio {fmt(med_lo, 3)})")
+      + (f", and the pronk is never passively stable there" if stab_lo == 0 else
+         f", although the pronk is passively stable in {stab_lo} of those cells")
+      + ". " + (
+          f"For j > 1 the picture changes: the median ratio falls to {med_hi:.3g}, the pronk is passively stable in "
+          f"{stab_hi} cells, and the stable bounds shrink (mean area {a_hi / n_hi:.0f} against {a_lo / n_lo:.0f} "
+          f"(m/s)(°/s) for j < 1) to pitch rates close to the pronk. "
+          if hi else "")
+      + ("So the preference for bounding over pronking is a property of j < 1, as Murphy's dimensionless-inertia "
+         "argument (Eq. 4.14) says; the thesis's statement that pronking is less stable than bounding holds for "
+         "Scout II but not for every mass distribution."
+         if hi and all_lo and (med_hi < med_lo) and a_hi < a_lo else
+         "The numbers therefore do not separate j < 1 from j > 1 the way Murphy's argument would predict.")
+      + "\n")
 
     study_section("length", "Hip spacing", "L / 0.276 m", L0, "",
                   f"The half hip separation L at fixed j = {runs['length']['spec'].params[0][1]:g} (I = j m L² "
                   f"follows L), so that only the geometry changes, not the mass distribution.")
 
     # design guidelines
+    def default_row(t, ref):
+        return t[int(np.argmin([abs(r["value"] - ref) for r in t]))]
+
+    a_atlas = t035["area_deg"] if t035 else math.nan
+    res_err = {key: abs(default_row(studies[key], ref)["area_deg"] - a_atlas) / a_atlas
+               for key, ref in (("stiffness", K0), ("inertia", J0), ("length", L0))}
     w("## Design guidelines\n")
     w(f"![design]({rel}/design.png)\n")
     w("Read off the figure above (stable area at y = 0.35 m in the window ẋ ∈ [1, 5] m/s, θ̇ ∈ [0, 600] °/s; "
-      "the star marks the largest) and the tables of the studies:\n")
-    for key, name, scale, unit in (("stiffness", "leg stiffness k / 7040 N/m", K0, "×"),
-                                   ("inertia", "dimensionless inertia j", 1.0, ""),
-                                   ("length", "half hip spacing L / 0.276 m at fixed j", L0, "×")):
+      "the star marks the largest) and the tables of the studies. Resolution: Scout II's own region measures "
+      + (f"{a_atlas:.1f} on the atlas grid (Δẋ = {dx:g} m/s), "
+         f"{default_row(studies['stiffness'], K0)['area_deg']:.1f} on the stiffness grid and "
+         f"{default_row(studies['length'], L0)['area_deg']:.1f} on the hip-spacing grid, so differences of area "
+         f"below {max(res_err.values()):.1%} are not resolved."
+         if t035 else "(no y = 0.35 m row in the atlas).")
+      + "\n")
+    gains = {}
+    for key, name, scale, unit, ref in (("stiffness", "Leg stiffness k / 7040 N/m", K0, "×", K0),
+                                        ("inertia", "Dimensionless inertia j", 1.0, "", J0),
+                                        ("length", "Half hip spacing L / 0.276 m at fixed j", L0, "×", L0)):
         t = studies[key]
         vals = [r["value"] / scale for r in t]
         areas_k = [r["area_deg"] for r in t]
         ons_k = [r["onset"] for r in t]
         k = int(np.argmax(areas_k))
-        default = int(np.argmin([abs(v - (J0 if key == "inertia" else 1.0)) for v in vals]))
-        gain = areas_k[k] / areas_k[default] if areas_k[default] > 0 else math.inf
+        d = int(np.argmin([abs(r["value"] - ref) for r in t]))
+        gain = areas_k[k] / areas_k[d] - 1 if areas_k[d] > 0 else math.inf
+        gains[key] = (gain, vals[k], unit)
+        resolved = gain > max(res_err.values())
+        tail = ""
+        if k < len(t) - 1:
+            ch = areas_k[-1] / areas_k[k] - 1 if areas_k[k] > 0 else math.nan
+            tail = (f"; beyond it the area changes by {ch:+.1%} up to {vals[-1]:.3g}{unit}"
+                    + (" (not resolved: the area saturates)" if abs(ch) < max(res_err.values()) else "")
+                    if areas_k[k] > 0 else "")
+        else:
+            tail = "; the largest value is at the end of the range studied, the optimum may lie beyond it"
         w(f"* **{name}** ([figure]({rel}/{key}.png)): the stable area {trend(vals, areas_k)} over "
           f"{vals[0]:.3g}{unit} … {vals[-1]:.3g}{unit} ({areas_k[0]:.0f} … {areas_k[-1]:.0f}); it is largest at "
-          f"{vals[k]:.3g}{unit} ({areas_k[k]:.0f}, {gain:.2f}× Scout II's {areas_k[default]:.0f}), where passive "
-          f"stability starts at {fmt(ons_k[k])} m/s (Scout II's value: {fmt(ons_k[default])} m/s)."
-          + (" The largest value is at the end of the range studied: the optimum may lie beyond it."
-             if k in (0, len(t) - 1) else ""))
+          f"{vals[k]:.3g}{unit} ({areas_k[k]:.0f}, {gain:+.1%} against Scout II's {areas_k[d]:.0f}"
+          + ("" if resolved or k == d else ", not resolved by the grid") + f"){tail}. The onset speed of passive "
+          f"stability stays within {np.nanmin(ons_k):.2f} … {np.nanmax(ons_k):.2f} m/s over the range "
+          f"(Scout II: {fmt(ons_k[d])} m/s).")
+    order = sorted(gains, key=lambda kk: -gains[kk][0])
+    w("\nRanked by the largest gain of stable area over Scout II's: "
+      + "; ".join(f"{kk} ({gains[kk][0]:+.1%} at {gains[kk][1]:.3g}{gains[kk][2]})" for kk in order) + ".")
     w("\nThe studies vary one parameter at a time about Scout II at one apex height; they say which way to move "
       "each parameter, not what happens when several move together, and nothing about damping or actuation "
       "(the template is passive).\n")

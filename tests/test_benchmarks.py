@@ -36,3 +36,19 @@ def test_benchmark_script_quick(tmp_path):
     assert nw["peer"]["converged"] and nw["stridemap"]["stridemap interpreted"]["converged"]
     assert nw["stridemap"]["stridemap interpreted"]["residual"] <= 1e-12
     assert res["family"]["family"]["points"] == 3
+
+
+def test_sweep_benchmark_script_quick(tmp_path):
+    """benchmarks/sweep_bench.py (part of `make bench`) runs in its tiny mode and writes every section."""
+    out = tmp_path / "sweep.json"
+    proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "sweep_bench.py"), "--quick", "--out", str(out)],
+                          capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    res = json.loads(out.read_text())
+    for key in ("load_before", "load_after", "workers_1", "workers_2", "atlas_workers_1", "atlas_workers_2",
+                "parallel_efficiency", "atlas_parallel_efficiency", "atlas_10k_2_workers", "window_symmetric_cells"):
+        assert key in res, key
+    for key in ("workers_1", "workers_2", "atlas_workers_1", "atlas_workers_2"):
+        r = res[key]
+        assert r["cells"] > 0 and r["cells_per_s"] > 0 and r["others_cores"] >= 0 and r["failures"] == 0
+    assert res["atlas_10k_2_workers"]["cells"] == res["atlas_workers_2"]["cells"]   # the same atlas spec

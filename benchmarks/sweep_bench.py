@@ -17,7 +17,10 @@ Measures, on this machine:
 * the cost per independent symmetric cell over the same window (each cell solved from the
   pronking guess), which is why the atlas is made of families;
 * the contention: the load average before and after, and for every timed run the CPU time the
-  other processes on the machine took meanwhile (/proc/stat minus this process tree), in cores.
+  other processes on the machine took meanwhile (/proc/stat minus this process tree), in cores,
+  and this process tree's own CPU time: cells per CPU second do not depend on the other jobs, so
+  ``cpu_efficiency_2_workers`` (cells per CPU second with 2 workers / with 1) is the parallel
+  overhead without contention, and half the atlas's CPU time its wall time on an idle machine.
 
 Writes ``benchmarks/sweep_results.json``. A benchmark, not a test: nothing here asserts a time.
 ``--quick``: tiny sizes (a smoke run of the script, numbers meaningless).
@@ -160,7 +163,8 @@ def _throughput(spec, n, cells=_cells):
         c.close()
         cl.close()
     return {"wall_s": ct.wall, "cells": ncell, "cells_per_s": ncell / ct.wall, "failures": s.failures,
-            "cluster_start_s": start, "others_cores": ct.others_cores}
+            "cluster_start_s": start, "others_cores": ct.others_cores, "own_cpu_s": ct.own,
+            "cells_per_cpu_s": ncell / ct.own if ct.own > 0 else float("nan")}
 
 
 def main(argv=None):
@@ -233,7 +237,13 @@ def main(argv=None):
         s = sweep.run_sweep(fam, Path(d) / "a.zarr", workers=2, progress=False)
         cells = _points(Path(d) / "a.zarr")
     res["atlas_10k_2_workers"] = {"wall_s": c.wall, "cells": cells, "families": fam.ncells, "failures": s.failures,
-                                  "others_cores": c.others_cores}
+                                  "others_cores": c.others_cores, "own_cpu_s": c.own}
+    # contention-free projections from CPU time: the work per cell does not depend on the load, the
+    # wall time does. 2-worker CPU per cell against 1-worker CPU per cell = the parallel overhead.
+    for key in ("", "atlas_"):
+        r1, r2 = res[f"{key}workers_1"], res[f"{key}workers_2"]
+        res[f"{key}cpu_efficiency_2_workers"] = r2["cells_per_cpu_s"] / r1["cells_per_cpu_s"]
+    res["atlas_10k_idle_projection_s"] = res["atlas_10k_2_workers"]["own_cpu_s"] / 2
 
     # independent symmetric cells over the same window: cost per cell, in this process
     ncell = 4 if args.quick else 12

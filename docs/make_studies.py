@@ -204,7 +204,7 @@ def atlas_figure(ds, fams, table, figdir, dpi, written, quick):
             t, r = th[i, k, :f.n_main] / DEG, rho[i, k, :f.n_main]
             m = (grid >= t[0]) & (grid <= t[-1])
             Z[m, k] = np.exp(np.interp(grid[m], t, np.log(r)))
-        pc = a.pcolormesh(xd, grid, Z, shading="nearest", cmap="RdYlGn_r", norm=LogNorm(vmin=0.1, vmax=10),
+        pc = a.pcolormesh(xd, grid, Z, shading="nearest", cmap="RdYlGn_r", norm=LogNorm(vmin=0.25, vmax=4),
                           rasterized=True)
         seen = set()
         for kind, (mk, col, label) in KIND_STYLE.items():
@@ -224,7 +224,7 @@ def atlas_figure(ds, fams, table, figdir, dpi, written, quick):
         a.set_ylim(0, 600)
         a.legend(fontsize=6.5, loc="upper left", framealpha=0.85)
     axs[0].set_ylabel("apex pitch rate θ̇ [°/s]")
-    fig.colorbar(pc, ax=list(axs), label="spectral radius ρ on the energy level (log scale, centred on ρ = 1; green: stable)")
+    fig.colorbar(pc, ax=list(axs), label="spectral radius ρ (log scale; green: ρ < 1, stable)", extend="both")
     fig.suptitle(f"Stability atlas of the symmetric bound: {xd.size} families per height, "
                  f"boundaries located exactly along each family")
     return save(fig, figdir, "atlas", dpi, written)
@@ -277,8 +277,6 @@ def pronk_figure(pr, table_j, figdir, dpi, written):
     ratio = np.log10(pr["rho_pronk"] / pr["rho_bound"])
     lim = max(0.1, float(np.nanmax(np.abs(ratio))))
     pc = axs[1].pcolormesh(xd, js, ratio, shading="nearest", cmap="PuOr_r", vmin=-lim, vmax=lim)
-    if np.nanmin(ratio) < 0 < np.nanmax(ratio) and xd.size > 1 and js.size > 1:
-        axs[1].contour(xd, js, ratio, levels=[0.0], colors="k", linewidths=1.2)
     axs[1].axhline(1.0, color="w", ls=":", lw=1)
     axs[1].axhline(J0, color="w", ls="--", lw=0.8)
     fig.colorbar(pc, ax=axs[1], label="log10(ρ_pronk / ρ_best bound)  (> 0: the pronk is less stable)")
@@ -615,8 +613,11 @@ def build(args) -> str:
             tail = "; the largest value is at the end of the range studied, the optimum may lie beyond it"
         w(f"* **{name}** ([figure]({rel}/{key}.png)): the stable area {trend(vals, areas_k)} over "
           f"{vals[0]:.3g}{unit} … {vals[-1]:.3g}{unit} ({areas_k[0]:.0f} … {areas_k[-1]:.0f}); it is largest at "
-          f"{vals[k]:.3g}{unit} ({areas_k[k]:.0f}, {gain:+.1%} against Scout II's {areas_k[d]:.0f}"
-          + ("" if resolved or k == d else ", not resolved by the grid") + f"){tail}. The onset speed of passive "
+          f"{vals[k]:.3g}{unit} ("
+          + (f"{areas_k[k]:.0f}: Scout II's own value is the largest" if k == d else
+             f"{areas_k[k]:.0f}, {gain:+.1%} against Scout II's {areas_k[d]:.0f}"
+             + ("" if resolved else ", not resolved by the grid"))
+          + f"){tail}. The onset speed of passive "
           f"stability stays within {np.nanmin(ons_k):.2f} … {np.nanmax(ons_k):.2f} m/s over the range "
           f"(Scout II: {fmt(ons_k[d])} m/s).")
     order = sorted(gains, key=lambda kk: -gains[kk][0])

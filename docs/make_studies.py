@@ -637,7 +637,7 @@ def build(args) -> str:
     w("```python")
     w("from stridemap.sweep import open_store")
     w("from stridemap.atlas import families_from_store, onset_speed, stable_area")
-    w("ds = open_store('build/studies/atlas.zarr').load()")
+    w(f"ds = open_store({os.path.relpath(runs['atlas']['store'], Path.cwd())!r}).load()   # the atlas store of this run")
     w("fams = families_from_store(ds)        # FamilyStability per (y, xdot): intervals, boundaries, rho_min")
     w("```\n")
     w("| study | spec | cells | failed | worker time [s] | wall time of this run [s] |")

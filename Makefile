@@ -38,7 +38,7 @@ control: $(STAMP)
 	$(PY) docs/make_control.py
 
 ## docs/studies.md and docs/figures/studies/: stability atlas, k / j / L studies, pronk vs bound (issue 13);
-## sweeps into resumable zarr stores under build/studies (about 10 min on 2 cores)
+## sweeps into resumable zarr stores under build/studies (about 15 min of CPU)
 studies: $(STAMP)
 	MPLBACKEND=Agg $(PY) docs/make_studies.py
 

@@ -2,7 +2,7 @@
 
 Usage::
 
-    make studies                                       # = python docs/make_studies.py (≈ 10 min on 2 cores)
+    make studies                                       # = python docs/make_studies.py (≈ 15 min of CPU)
     python docs/make_studies.py --quick --out /tmp/s.md --figures /tmp/fig --work /tmp/w   # tiny grids (the test)
 
 Every study is a sweep spec in ``docs/studies/*.toml``, run by the sweep engine

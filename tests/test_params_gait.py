@@ -41,3 +41,36 @@ def test_gait_table():
         "double_flight", "back_stance", "double_flight", "front_stance", "double_flight")
     with pytest.raises(ValueError, match="no phase"):
         SCOUT2_BOUND.phase_of((2, 0))
+
+
+def test_virtual_leg_damping_and_the_power_of_b_and_tau_in_every_phase():
+    """dE/dt = -b sum(l_dot^2) + sum(tau phi_dot) over the stance legs, in every phase of the
+    generated Scout II equations: one damping b per virtual leg, hip power tau * phi_dot."""
+    import casadi as ca
+    import numpy as np
+
+    from stridemap.params import SCOUT2_VIRTUAL_DAMPING, THESIS_DAMPING
+    assert SCOUT2_VIRTUAL_DAMPING == 2 * THESIS_DAMPING == 90.0
+    model = get_model("scout2")
+    params = Scout2Params(b=SCOUT2_VIRTUAL_DAMPING, tau_b=3.0, tau_f=-5.0)
+    pv = model.param_vector(params)
+    nq = model.nq
+    q, qd, toe = ca.SX.sym("q", nq), ca.SX.sym("qd", nq), ca.SX.sym("toe", 2)
+    rng = np.random.default_rng(3)
+    for pattern in [(0, 0), (1, 0), (0, 1), (1, 1)]:
+        qdd = model.accelerations(q, qd, toe, pattern, pv, additive=False)
+        E = model.energy(q, qd, toe, pattern, pv)
+        dE = ca.jtimes(E, ca.vertcat(q, qd), ca.vertcat(qd, qdd))
+        expected = 0
+        for i in range(2):
+            if pattern[i]:
+                l, gamma, l_dot, gamma_dot = model.leg(i, q, qd, toe, pv)
+                tau = (params.tau_b, params.tau_f)[i]
+                expected = expected - params.b * l_dot ** 2 + tau * (gamma_dot - qd[model.pitch_index])
+        f = ca.Function("f", [q, qd, toe], [dE, expected])
+        qv = np.array([0.0, 0.3, 0.05])
+        qdv = rng.normal(size=3)
+        toev = np.array([-0.276 + 0.05, 0.276 + 0.02])
+        a, b = (float(v) for v in f(qv, qdv, toev))
+        assert a == pytest.approx(b, rel=1e-12, abs=1e-12)
+        assert pattern == (0, 0) or abs(b) > 1e-3

@@ -76,7 +76,10 @@ Example
 from __future__ import annotations
 
 import itertools
+import numbers
 from dataclasses import dataclass, fields
+
+import numpy as np
 
 from .params import check_real
 
@@ -268,7 +271,11 @@ class DriveOutput:
 
 
 def _is_number(x) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool)
+    return isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_))
+
+
+def _sign(x) -> int:
+    return int(x > 0) - int(x < 0)
 
 
 def no_load_speed(p: DriveParams, V_m):
@@ -309,7 +316,7 @@ def _check(p: DriveParams, torques, speeds, regimes):
     for k, (t, r) in enumerate(zip(torques, regimes)):
         if not isinstance(r, LegRegime):
             raise ValueError(f"regime of leg {k} must be a LegRegime, got {type(r).__name__}")
-        if _is_number(t) and r.polarity != (t > 0) - (t < 0):
+        if _is_number(t) and r.polarity != _sign(t):
             raise ValueError(f"leg {k}: regime polarity {r.polarity} does not match the commanded torque {t!r}")
 
 
@@ -417,7 +424,7 @@ def regimes_at(p: DriveParams, torques, speeds) -> tuple[LegRegime, ...]:
         raise ValueError(f"need one hip speed per commanded torque; got {len(speeds)} and {len(torques)}")
     for t in torques:
         command_current(p, t)
-    pol = [(t > 0) - (t < 0) for t in torques]
+    pol = [_sign(t) for t in torques]
     active = [k for k, s in enumerate(pol) if s != 0]
     for n_lim in range(len(active) + 1):
         for chosen in itertools.combinations(active, n_lim):

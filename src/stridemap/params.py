@@ -19,12 +19,16 @@ import dataclasses
 import math
 from dataclasses import dataclass, fields
 
-__all__ = ["SlipParams", "Scout2Params", "SCOUT2_TABLE_STIFFNESS", "THESIS_DAMPING"]
+__all__ = ["SlipParams", "Scout2Params", "SCOUT2_TABLE_STIFFNESS", "THESIS_DAMPING", "SCOUT2_VIRTUAL_DAMPING"]
 
 #: Table 2.3 "spring constant" [N/m]: the stiffness of one *physical* leg.
 SCOUT2_TABLE_STIFFNESS = 3520.0
-#: Table 2.3 damping constant [N s/m] (used only where damping is switched on).
+#: Table 2.3 damping constant [N s/m]: the damper of one *physical* leg (used only where
+#: damping is switched on).
 THESIS_DAMPING = 45.0
+#: Damping of one *virtual* leg [N s/m]: two physical legs' dampers in parallel, the same
+#: convention as the stiffness (README, "Stiffness and damping"). Use ``Scout2Params(b=...)``.
+SCOUT2_VIRTUAL_DAMPING = 2 * THESIS_DAMPING
 
 
 def check_real(name: str, value, *, positive=False, nonnegative=False, what="parameter"):
@@ -106,7 +110,7 @@ class Scout2Params(_Params):
 
     Each *virtual* leg stands for the two physical legs of a pair (Section 2.2),
     so its stiffness is twice Table 2.3's per-leg spring constant:
-    ``k_b = k_f = 2 * 3520 = 7040`` N/m by default (see README, "Stiffness").
+    ``k_b = k_f = 2 * 3520 = 7040`` N/m by default (see README, "Stiffness and damping").
 
     Attributes
     ----------
@@ -115,7 +119,9 @@ class Scout2Params(_Params):
     L: half hip separation [m] (0.276)
     l0: leg rest length [m] (0.323)
     k_b, k_f: back / front virtual-leg stiffness [N/m] (7040)
-    b: leg damping [N s/m] (0: passive; Table 2.3 gives 45)
+    b: leg damping of each virtual leg [N s/m] (0: passive; Table 2.3's 45 per physical leg
+       gives ``SCOUT2_VIRTUAL_DAMPING`` = 90 per virtual leg). One ``b`` serves both legs: the
+       derivation has a common damping symbol, Δ = ½ b (l̇_b² + l̇_f²) over the stance legs.
     g: gravitational acceleration [m/s^2] (9.81)
     tau_b, tau_f: constant hip torques during stance [N m] (0: passive)
     """

@@ -274,3 +274,30 @@ def test_bad_drive_calls():
         regimes_at(P, [30.0], [-9.0])                 # hip driven back far beyond the no-load speed
     with pytest.raises(ValueError, match="unknown drive parameter"):
         P.replace(R=1.0)
+
+
+def test_flag_form_equals_the_regime_form_in_every_regime():
+    """drive_flags (regime as 0/1 symbols, for the hybrid ODE) == drive (LegRegime) everywhere."""
+    from stridemap.drive import drive_flags
+    T, w = ca.SX.sym("T", 2), ca.SX.sym("w", 2)
+    pol, lim, drv = ca.SX.sym("s", 2), ca.SX.sym("l", 2), ca.SX.sym("d", 2)
+    out = drive_flags(P, [T[0], T[1]], [w[0], w[1]], [pol[0], pol[1]], [lim[0], lim[1]], [drv[0], drv[1]])
+    f = ca.Function("f", [T, w, pol, lim, drv], [ca.vertcat(
+        *[getattr(leg, k) for leg in out.legs for k in ("torque", "current", "supply_current", "motor_voltage",
+                                                        "regime_indicator", "mechanical_power", "electrical_power")],
+        out.battery_voltage, out.battery_power)])
+    choices = [LegRegime(s, l, d) for s in (-1, 1) for l in (False, True) for d in (False, True)] + [LegRegime(0)]
+    wv = [-2.5, 1.5]
+    for r0, r1 in itertools.product(choices, repeat=2):
+        tv = [18.0 * r0.polarity, 25.0 * r1.polarity]
+        ref = drive(P, tv, wv, (r0, r1))
+        expect = [getattr(leg, k) for leg in ref.legs for k in ("torque", "current", "supply_current", "motor_voltage",
+                                                                 "regime_indicator", "mechanical_power",
+                                                                 "electrical_power")]
+        for k, r in enumerate((r0, r1)):
+            if r.polarity == 0:            # the flag form has no special case for an idle leg's indicator
+                expect[7 * k + 4] = P.motors_per_leg * P.efficiency * P.gear_ratio * P.K_T / P.R_A * ref.battery_voltage
+        expect += [ref.battery_voltage, ref.battery_power]
+        got = np.array(f(tv, wv, [r0.polarity, r1.polarity], [int(r0.limited), int(r1.limited)],
+                         [int(r0.driving), int(r1.driving)])).ravel()
+        assert np.allclose(got, expect, rtol=1e-13, atol=1e-12), (r0, r1)

@@ -85,7 +85,7 @@ from .params import check_real
 
 __all__ = [
     "DriveParams", "LegRegime", "LegDrive", "DriveOutput", "command_current", "battery_voltage",
-    "leg_drive", "drive", "regimes_at", "regime_indicator", "power_flow_indicator",
+    "leg_drive", "drive", "drive_flags", "regimes_at", "regime_indicator", "power_flow_indicator",
     "no_load_speed", "stall_torque", "torque_speed_slope",
 ]
 
@@ -406,6 +406,51 @@ def drive(p: DriveParams, torques, speeds, regimes) -> DriveOutput:
     return DriveOutput(legs=legs, battery_voltage=V_b, battery_current=i_b,
                        battery_power=V_b * i_b, source_power=p.V_nom * i_b)
 
+
+
+def drive_flags(p: DriveParams, torques, speeds, polarity, limited, driving) -> DriveOutput:
+    """:func:`drive` with the regime given as 0/1 *flags* that may be CasADi symbols.
+
+    In a hybrid ODE the regime is a discrete state (changed only by transitions), so the drive
+    is written linear in the flags, ``limited`` ℓ and ``driving`` d, with polarity s:
+
+        i   = (1 − ℓ) i_cmd + ℓ (s V_b − K_ω ω) / R_A,   η_eff = d η + (1 − d) / η,
+        V_b = (V_nom − R_in (i_aux + Σ (1 − ℓ) n s i_cmd) + (R_in K_ω / R_A) Σ ℓ n s ω)
+              / (1 + R_in Σ ℓ n / R_A),
+
+    which equals :func:`drive` at every numeric regime (tested) and is smooth in the continuous
+    arguments for fixed flags. Indicators: g as in :func:`regime_indicator` (for s = 0 it is
+    (n η N K_T / R_A) V_b > 0), flow = (1 − ℓ) s φ̇ + ℓ s i (0 for s = 0: the caller masks it).
+    """
+    n, N, eta = p.motors_per_leg, p.gear_ratio, p.efficiency
+    if not (len(torques) == len(speeds) == len(polarity) == len(limited) == len(driving)):
+        raise ValueError("drive_flags needs one torque, speed, polarity, limited and driving flag per leg")
+    if len(torques) * n > p.n_motors:
+        raise ValueError(f"{len(torques)} legs × {n} motors per leg exceed the {p.n_motors} motors on the "
+                         "battery (drive parameter 'n_motors')")
+    cmds = [command_current(p, t) for t in torques]
+    num = p.V_nom - p.R_in * p.i_aux
+    den = 1
+    for i_c, w, s, lim in zip(cmds, speeds, polarity, limited):
+        num = num - p.R_in * (1 - lim) * n * s * i_c + p.R_in * p.K_omega / p.R_A * lim * n * s * (N * w)
+        den = den + p.R_in * lim * n / p.R_A
+    V_b = num / den
+    legs = []
+    i_b = p.i_aux
+    for t, i_c, w, s, lim, d in zip(torques, cmds, speeds, polarity, limited, driving):
+        omega = N * w
+        i = (1 - lim) * i_c + lim * (s * V_b - p.K_omega * omega) / p.R_A
+        v_m = (1 - lim) * (p.R_A * i_c + p.K_omega * omega) + lim * s * V_b
+        i_s = s * i
+        torque = n * N * p.K_T * i * (d * eta + (1 - d) / eta)
+        g = n * eta * N * p.K_T / p.R_A * (V_b - s * p.K_omega * omega) - s * t
+        flow = (1 - lim) * s * w + lim * i_s
+        legs.append(LegDrive(torque=torque, current=i, supply_current=i_s, motor_voltage=v_m,
+                             regime_indicator=g, power_flow_indicator=flow, mechanical_power=torque * w,
+                             electrical_power=n * V_b * i_s, copper_loss=n * p.R_A * i * i))
+        i_b = i_b + n * i_s
+    return DriveOutput(legs=tuple(legs), battery_voltage=V_b, battery_current=i_b,
+                       battery_power=V_b * i_b, source_power=p.V_nom * i_b)
 
 def regimes_at(p: DriveParams, torques, speeds) -> tuple[LegRegime, ...]:
     """The consistent regime of every leg at numeric commands and speeds.

@@ -98,16 +98,24 @@ class HybridSystem:
     substituted (the conservative model of Section 3.4), which is cheaper.
     """
 
-    def __init__(self, model: Model, *, passive: bool = False, turning_points: bool = False):
+    def __init__(self, model: Model, *, passive: bool = False, turning_points: bool = False, controller=None):
         self.model = model
         self.passive = passive
         self.turning_points = turning_points
+        self.controller = controller
         nq, nl = model.nq, model.nlegs
+        if controller is not None:
+            self._check_controller(controller)
         names = [f"q{i}" for i in range(nq)] + [f"qd{i}" for i in range(nq)]
         for i in range(nl):
             names += [f"mode{i}", f"toe{i}", f"t_td{i}", f"t_lo{i}", f"gamma_lo{i}"]
             if turning_points:
                 names.append(f"rising{i}")
+            if controller is not None:  # controller mode and drive regime flags (constant between events)
+                names += [f"sweep{i}", f"vlim{i}", f"drv{i}"]
+        if controller is not None:  # energy flows: hip work, damper loss, battery energy; time
+            # each leg spends sweeping and voltage-limited
+            names += ["W_hip", "W_damp", "W_el"] + [f"t_sweep{i}" for i in range(nl)] + [f"t_vlim{i}" for i in range(nl)]
         # the clock stops when the stride ends, so its final value is the apex (or fault) time
         names += ["clock", "done", "fault"]
         self.state_names = tuple(names)
@@ -115,7 +123,8 @@ class HybridSystem:
         self.nz = len(names)
         #: the map inputs in p: each leg's touchdown angle, then the ground height under each
         #: leg's next touchdown (0 on flat ground); the model parameter vector follows
-        self.n_inputs = 2 * nl
+        #: with a controller, each leg's sweep torque and sweep limit follow (controller inputs)
+        self.n_inputs = (4 if controller is not None else 2) * nl
         self.np = self.n_inputs + model.n_param_vector
         ev = []
         for i in range(nl):
@@ -128,6 +137,9 @@ class HybridSystem:
             ev.append(EventSpec("pitch", "pitch", None))
         if turning_points:
             ev += [EventSpec(model.gait.event_name(i, "turn"), "turn", i) for i in range(nl)]
+        if controller is not None:
+            for kind in ("sweep", "regime", "flow"):
+                ev += [EventSpec(model.gait.event_name(i, kind), kind, i) for i in range(nl)]
         self.events = tuple(ev)
         self._build()
 
@@ -158,6 +170,66 @@ class HybridSystem:
             out = ca.logic_and(out, md == 2)
         return out
 
+    def _check_controller(self, controller):
+        from .controller import BoundingController
+        m = self.model
+        if not isinstance(controller, BoundingController):
+            raise ValueError(f"controller must be a BoundingController, got {type(controller).__name__}")
+        if len(m.generated.INPUTS) != m.nlegs or controller.nlegs != m.nlegs or m.pitch_index is None:
+            raise ValueError(f"model {m.name!r} has no hip torque per leg and body pitch: the bounding controller "
+                             f"needs one (it has inputs {m.generated.INPUTS})")
+        if self.passive:
+            raise ValueError("a controlled hybrid system cannot be passive")
+
+    def _robot(self, Z, P):
+        """Per leg: hip speed φ̇ = γ̇ − θ̇, l̇, commanded torque and the drive (flag form), and the
+        sweep-limit indicator; built from the controller flags in Z and its inputs in P."""
+        from .controller import sweep_indicator
+        from .drive import drive_flags
+        m, nl = self.model, self.model.nlegs
+        c = self.controller
+        q, qd, modes, toe, gam, pv = self._parts(Z, P)
+        theta, theta_dot = q[m.pitch_index], qd[m.pitch_index]
+        legs = [m.leg(i, self._on(q, P, i), qd, toe, pv) for i in range(nl)]
+        speed = [lg[3] - theta_dot for lg in legs]
+        sweep = [self._s(Z, f"sweep{i}") for i in range(nl)]
+        T = [P[2 * nl + i] for i in range(nl)]
+        cmd = [-T[i] * sweep[i] for i in range(nl)]
+        dr = drive_flags(c.drive, cmd, speed, [-sw for sw in sweep], [self._s(Z, f"vlim{i}") for i in range(nl)],
+                         [self._s(Z, f"drv{i}") for i in range(nl)])
+        h_sweep = [sweep_indicator(legs[i][1], theta, P[3 * nl + i], c.sweep_reference) for i in range(nl)]
+        return legs, speed, sweep, dr, h_sweep
+
+    def _settle_drive(self, Z, P):
+        """Drive flags consistent with the state: after a change of the commands (touchdown, sweep
+        limit, lift-off) every sweeping leg is put in the regime its indicator selects. The
+        regime sets are tried with fewer voltage-limited legs first (as ``drive.regimes_at``);
+        the battery equation has one solution, so the first consistent set is the regime."""
+        import itertools
+        nl = self.model.nlegs
+        new = ca.SX(Z)
+        sweep = [Z[self.index[f"sweep{i}"]] for i in range(nl)]
+        sets = [c for n in range(nl + 1) for c in itertools.combinations(range(nl), n)]
+        choice = [ca.SX(0) for _ in range(nl)]
+        for chosen in reversed(sets):
+            trial = ca.SX(Z)
+            for i in range(nl):
+                trial[self.index[f"vlim{i}"]] = sweep[i] * (1 if i in chosen else 0)
+                trial[self.index[f"drv{i}"]] = 1
+            dr = self._robot(trial, P)[3]
+            ok = 1
+            for i in range(nl):
+                g = dr.legs[i].regime_indicator
+                ok = ca.logic_and(ok, ca.logic_or(sweep[i] == 0, g <= 0 if i in chosen else g >= 0))
+            choice = [ca.if_else(ok, trial[self.index[f"vlim{i}"]], choice[i]) for i in range(nl)]
+        for i in range(nl):
+            new[self.index[f"vlim{i}"]] = choice[i]
+            new[self.index[f"drv{i}"]] = 1
+        dr = self._robot(new, P)[3]
+        for i in range(nl):
+            new[self.index[f"drv{i}"]] = ca.if_else(dr.legs[i].power_flow_indicator >= 0, 1, 0)
+        return new
+
     def initial_state(self, x, pv=None):
         """Hybrid state at the start apex ``x`` (apex coordinates of the model).
 
@@ -170,6 +242,8 @@ class HybridSystem:
         for i in range(self.model.nlegs):
             for n in ("t_td", "t_lo"):
                 z[self.index[f"{n}{i}"]] = -1
+            if self.controller is not None:
+                z[self.index[f"drv{i}"]] = 1
         if self.turning_points:  # the direction each hip moves in at the start apex
             if pv is None:
                 raise ValueError("initial_state of a HybridSystem with turning points needs the "
@@ -196,12 +270,27 @@ class HybridSystem:
         done = self._s(Z, "done")
         live = 1 - done
         contact = [md == 1 for md in modes]
-        qdd = model.accelerations(q, qd, toe, contact, model.passive_vector(pv) if self.passive else pv,
-                                  ground=[P[nl + i] for i in range(nl)])
+        pv_dyn = model.passive_vector(pv) if self.passive else pv
+        if self.controller is not None:
+            # the hip torques are what the drive delivers (the parameters' constant tau are replaced)
+            legs, speed, sweep, dr, h_sweep = self._robot(Z, P)
+            p_only, _ = model.split_param_vector(pv)
+            pv_dyn = ca.vertcat(p_only, *[dr.legs[i].torque for i in range(nl)])
+        qdd = model.accelerations(q, qd, toe, contact, pv_dyn, ground=[P[nl + i] for i in range(nl)])
         ode = ca.SX.zeros(self.nz)
         ode[0:nq] = live * qd
         ode[nq:2 * nq] = live * qdd
         ode[self.index["clock"]] = live
+        if self.controller is not None:
+            b = model.param(pv, "b")
+            hip = sum(ca.if_else(contact[i], dr.legs[i].mechanical_power, 0) for i in range(nl))
+            damp = sum(ca.if_else(contact[i], b * legs[i][2] ** 2, 0) for i in range(nl))
+            ode[self.index["W_hip"]] = live * hip
+            ode[self.index["W_damp"]] = live * damp
+            ode[self.index["W_el"]] = live * dr.battery_power
+            for i in range(nl):
+                ode[self.index[f"t_sweep{i}"]] = live * sweep[i]
+                ode[self.index[f"t_vlim{i}"]] = live * self._s(Z, f"vlim{i}")
         one = ca.SX(1)
         all_off = self._all_lifted(modes)
         l0 = model.param(pv, "l0")
@@ -234,6 +323,17 @@ class HybridSystem:
                 g_lo = self._s(Z, f"gamma_lo{i}")
                 g = model.hip(i, self._on(q, P, i), pv)[1] - l0 * ca.cos(g_lo)
                 zero.append(ca.if_else(ca.logic_and(modes[i] == 2, done == 0), g, one))
+            elif e.kind == "sweep":  # the sweep limit: h = φ − γ_sweep falls through zero
+                on = ca.logic_and(ca.logic_and(modes[i] == 1, sweep[i] == 1), done == 0)
+                zero.append(ca.if_else(on, h_sweep[i], one))
+            elif e.kind == "regime":  # current mode ↔ voltage-limited: ±g falls through zero
+                g = dr.legs[i].regime_indicator
+                vl = self._s(Z, f"vlim{i}")
+                zero.append(ca.if_else(ca.logic_and(sweep[i] == 1, done == 0), ca.if_else(vl == 1, -g, g), one))
+            elif e.kind == "flow":  # driving ↔ back-driven: ±(power-flow indicator) falls through zero
+                g = dr.legs[i].power_flow_indicator
+                dv = self._s(Z, f"drv{i}")
+                zero.append(ca.if_else(ca.logic_and(sweep[i] == 1, done == 0), ca.if_else(dv == 1, g, -g), one))
             else:  # pitch
                 zero.append(ca.if_else(done == 0, ca.cos(q[model.pitch_index]), one))
         self.dae = {"x": Z, "p": P, "ode": ode, "zero": ca.vertcat(*zero)}
@@ -267,6 +367,10 @@ class HybridSystem:
         new[self.index[f"t_td{i}"]] = self._s(Z, "clock")
         if self.turning_points:  # the leg starts compressing (LegTension otherwise)
             new[self.index[f"rising{i}"]] = 1
+        if self.controller is not None:  # sweep if a torque is commanded and the leg is ahead of its limit
+            nl = self.model.nlegs
+            h = self._robot(new, P)[4][i]
+            new[self.index[f"sweep{i}"]] = ca.if_else(ca.logic_and(P[2 * nl + i] > 0, h > 0), 1, 0)
         return new
 
     def _liftoff(self, Z, P, i):
@@ -278,6 +382,8 @@ class HybridSystem:
         new[self.index[f"gamma_lo{i}"]] = g_now
         if self.turning_points:  # the hip rises after lift-off (an immediate re-touch otherwise)
             new[self.index[f"rising{i}"]] = 1
+        if self.controller is not None:
+            new[self.index[f"sweep{i}"]] = 0
         return new
 
     def _cascade(self, Z, P, skip):
@@ -352,7 +458,7 @@ class HybridSystem:
                 tension = ca.logic_or(tension, ca.logic_and(fresh, l_dot > 0))
             new[self.index["done"]] = ca.if_else(tension, 1, done)
             new[self.index["fault"]] = ca.if_else(tension, FAULT_TENSION, self._s(Z, "fault"))
-            return new
+            return self._settle_drive(new, P) if self.controller is not None else new
         if e.kind == "liftoff":
             new = self._cascade(self._liftoff(Z, P, i), P, i)
             q, qd, modes, _, _, pv = self._parts(new, P)
@@ -367,8 +473,15 @@ class HybridSystem:
                 fault = ca.if_else(ca.logic_and(fault == FAULT_NONE, sinking), FAULT_RETOUCH + j, fault)
             new[self.index["fault"]] = fault
             new[self.index["done"]] = ca.if_else(fault != FAULT_NONE, 1, done)
-            return new
+            return self._settle_drive(new, P) if self.controller is not None else new
         new = ca.SX(Z)
+        if e.kind == "sweep":  # the torque is removed
+            new[self.index[f"sweep{i}"]] = 0
+            return self._settle_drive(new, P)
+        if e.kind in ("regime", "flow"):
+            flag = self.index[(f"vlim{i}" if e.kind == "regime" else f"drv{i}")]
+            new[flag] = 1 - Z[flag]
+            return new
         if e.kind == "apex":
             new[self.index["done"]] = 1
             return new

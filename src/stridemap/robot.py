@@ -1,0 +1,234 @@
+"""The controlled robot's return map: bounding controller + drive + damped legs.
+
+The hybrid ODE is :class:`~stridemap.events.HybridSystem` with a
+:class:`~stridemap.controller.BoundingController`: each leg's stance is a *sweep* (commanded
+torque −T through the drive of :mod:`stridemap.drive`) until its sweep-limit event, then a
+*coast* (no torque). The drive's regime (current mode / voltage-limited, driving / back-driven)
+is a discrete state switched by zero-crossing events, so the right-hand side is smooth between
+events and the map's Jacobians are exact. The map input is the controller's vector
+
+    u = (γ_td per leg, T per leg, γ_sweep per leg)           (BoundingController.input_names)
+
+and ``B = ∂P/∂u`` has a column for each: ∂P/∂γ_td, ∂P/∂torque, ∂P/∂sweep-limit. The stride also
+carries the energy flows W_hip = ∫ Σ τ_i φ̇_i dt (hip work on the legs), W_damp = ∫ Σ b l̇_i² dt
+(damper loss) and W_el = ∫ V_b i_b dt (energy drawn at the battery terminals), with
+E_end − E_start = W_hip − W_damp (``tests/test_robot.py`` checks it to 1e-9 relative).
+
+Example
+-------
+>>> import numpy as np
+>>> from stridemap.controller import BoundingController
+>>> from stridemap.params import Scout2Params
+>>> from stridemap.robot import ControlledMap
+>>> c = BoundingController(touchdown=np.deg2rad([16, 12]), torque=[4.0, 4.0], sweep_limit=np.deg2rad([-8, -12]))
+>>> R = ControlledMap(Scout2Params(b=90.0), compiled=False)
+>>> s = R.evaluate([0.33, 0.0, 1.4, 2.5], c)
+>>> s.A.shape, s.B.shape
+((4, 4), (4, 6))
+>>> abs(s.energy_end - s.energy_start - (s.hip_work - s.damper_loss)) < 1e-9 * s.energy_start
+True
+"""
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+from functools import lru_cache
+
+import casadi as ca
+import numpy as np
+
+from . import integrator as _dop853
+from .controller import BoundingController
+from .drive import DriveParams
+from .events import HybridSystem
+from .model import get_model
+from .params import Scout2Params
+from .returnmap import (DEFAULT_T_MAX, DEFAULT_TOL, ReturnMap, _Call, _erk_jacobian, _integrator, _Layout,
+                        _outputs_function)
+
+__all__ = ["ControlledMap", "RobotStride"]
+
+
+@dataclass(frozen=True)
+class RobotStride:
+    """One stride of the controlled robot.
+
+    Attributes
+    ----------
+    state: start apex x_n; inputs: the controller vector u_n (``input_names`` order)
+    next: next apex x_{n+1}; liftoff: lift-off angles [rad]
+    x_advance [m], stride_time [s], event_times (touchdown / lift-off / apex), sequence, label
+    energy_start, energy_end [J]
+    hip_work, damper_loss, battery_energy [J]: W_hip, W_damp, W_el over the stride
+    sweep_time, limited_time: per leg, the time [s] spent sweeping and voltage-limited
+    A = ∂P/∂x, B = ∂P/∂u (columns: touchdown angles, torques, sweep limits) when requested
+    """
+
+    state: np.ndarray
+    inputs: np.ndarray
+    next: np.ndarray
+    liftoff: np.ndarray
+    x_advance: float
+    stride_time: float
+    event_times: dict
+    sequence: tuple
+    label: str | None
+    energy_start: float
+    energy_end: float
+    hip_work: float
+    damper_loss: float
+    battery_energy: float
+    sweep_time: np.ndarray
+    limited_time: np.ndarray
+    A: np.ndarray | None = None
+    B: np.ndarray | None = None
+
+    @property
+    def speed(self) -> float:
+        """Average forward speed x_advance / stride_time [m/s]."""
+        return self.x_advance / self.stride_time
+
+
+def _robot_outputs(hs):
+    """The return map's outputs (``returnmap._outputs_function``) followed by W_hip, W_damp, W_el."""
+    base, _ = _outputs_function(hs)
+    zf, z0, pv = base.sx_in()
+    Y, D, _, _ = base(zf, z0, pv)
+    nl = hs.model.nlegs
+    extra = ["W_hip", "W_damp", "W_el"] + [f"t_sweep{i}" for i in range(nl)] + [f"t_vlim{i}" for i in range(nl)]
+    Yr = ca.vertcat(Y, *[zf[hs.index[n]] for n in extra])
+    return ca.Function("outputs", [zf, z0, pv], [Yr, D, ca.jacobian(Yr, zf), ca.jacobian(Yr, z0)])
+
+
+def _template(model_name, drive, reference):
+    m = get_model(model_name)
+    legs = tuple(n or "leg" for n in m.gait.legs)
+    n = len(legs)
+    return BoundingController(touchdown=(0.1,) * n, torque=(0.0,) * n, sweep_limit=(0.0,) * n, drive=drive,
+                              sweep_reference=reference, legs=legs)
+
+
+@lru_cache(maxsize=None)
+def _functions(model_name: str, drive: DriveParams, reference: str, tol: float, t_max: float, compiled: bool):
+    """(hybrid system, stride, stride_jac) of the controlled model, built once per drive."""
+    model = get_model(model_name)
+    ctrl = _template(model_name, drive, reference)
+    if compiled:
+        hs = HybridSystem(model, controller=ctrl)
+        out = _robot_outputs(hs)
+        key = f"robot_{model_name}_{hash((drive, reference)) & 0xffffffff:08x}"
+        stride, jac, _ = _dop853.compile_stride((key, key + "_jac"), hs, out, tol, t_max, n_dir=hs.n_inputs)
+        return hs, stride, jac
+    hs = HybridSystem(model, controller=ctrl, turning_points=True)
+    out = _robot_outputs(hs)
+    nx = len(model.state_names)
+    x, u, pv = ca.MX.sym("x", nx), ca.MX.sym("u", hs.n_inputs), ca.MX.sym("p", model.n_param_vector)
+    z0 = ca.vertcat(*hs.initial_state([x[i] for i in range(nx)], pv))
+    F = _integrator("robot_ode", hs, tol, t_max)
+    Y, D, _, _ = out(F(x0=z0, p=ca.vertcat(u, pv))["xf"], z0, pv)
+    stride = ca.Function("robot_stride", [x, u, pv], [Y, D], ["x", "u", "p"], ["Y", "D"])
+    jac = _erk_jacobian("robot_stride_jac", hs, out, tol, t_max, hs.n_inputs)
+    return hs, stride, jac
+
+
+class ControlledMap:
+    """Apex-to-apex map of the robot under the bounding controller, with exact A and B.
+
+    Parameters
+    ----------
+    params: :class:`~stridemap.params.Scout2Params` (its ``tau_b``, ``tau_f`` must be 0: the hip
+        torques come from the controller and drive); ``b`` is the damping per virtual leg
+        (``SCOUT2_VIRTUAL_DAMPING`` = 90 N s/m for the robot).
+    drive: :class:`~stridemap.drive.DriveParams` (default: Section 2.6 and the stated motor defaults).
+    sweep_reference: ``"body"`` or ``"ground"`` (see :mod:`stridemap.controller`).
+    tol, t_max, compiled: as for :class:`~stridemap.returnmap.ReturnMap`.
+    """
+
+    def __init__(self, params=None, *, drive: DriveParams | None = None, sweep_reference: str = "body",
+                 model="scout2", tol: float = DEFAULT_TOL, t_max: float | None = None, compiled="auto"):
+        self.model = get_model(model)
+        self.params = self.model.default_params() if params is None else params
+        if not isinstance(self.params, self.model.params_type):
+            raise ValueError(f"params must be a {self.model.params_type.__name__}, got {type(self.params).__name__}")
+        for n in self.model.generated.INPUTS:
+            if getattr(self.params, n) != 0:
+                raise ValueError(f"parameter {n!r} = {getattr(self.params, n)} must be 0 for the controlled robot: "
+                                 f"the hip torques come from the controller through the drive")
+        self.drive = DriveParams() if drive is None else drive
+        if not isinstance(self.drive, DriveParams):
+            raise ValueError(f"drive must be a DriveParams, got {type(self.drive).__name__}")
+        if sweep_reference not in ("body", "ground"):
+            raise ValueError(f"sweep_reference must be 'body' or 'ground', got {sweep_reference!r}")
+        self.sweep_reference = sweep_reference
+        if not (isinstance(tol, (int, float)) and 1e-15 <= tol <= 1e-3):
+            raise ValueError(f"tol must be in [1e-15, 1e-3], got {tol!r}")
+        self.tol = float(tol)
+        self.t_max = float(DEFAULT_T_MAX.get(self.model.name, 2.0) if t_max is None else t_max)
+        if compiled not in ("auto", True, False):
+            raise ValueError(f"compiled must be 'auto', True or False, got {compiled!r}")
+        self.compiled = False
+        fns = None
+        if compiled:
+            try:
+                fns = _functions(self.model.name, self.drive, sweep_reference, self.tol, self.t_max, True)
+                self.compiled = True
+            except RuntimeError as exc:
+                if compiled is True:
+                    raise
+                warnings.warn(f"compiled evaluation unavailable, using interpreted CasADi: {exc}")
+        if fns is None:
+            fns = _functions(self.model.name, self.drive, sweep_reference, self.tol, self.t_max, False)
+        self.hybrid, stride, jac = fns
+        self._call_stride, self._call_jac = _Call(stride, 2), _Call(jac, 2)
+        self._pv = np.asarray(self.model.param_vector(self.params), float)
+        self.layout = _Layout(self.model)
+        self._event_names = self.model.gait.event_names()
+        self._seq_cache = {}
+        self._plain = ReturnMap(self.model, self.params.replace(b=0.0), tol=self.tol, t_max=self.t_max,
+                                compiled=False)
+
+    @property
+    def nu(self) -> int:
+        return self.model.nlegs
+
+    def _leg(self, i):
+        name = self.model.gait.legs[i]
+        return f"{name} " if name else ""
+
+    def controller(self, inputs) -> BoundingController:
+        """The (validated) controller of an input vector or controller."""
+        if isinstance(inputs, BoundingController):
+            if inputs.drive != self.drive or inputs.sweep_reference != self.sweep_reference:
+                raise ValueError("the controller's drive and sweep_reference must be those of the map")
+            return inputs
+        return _template(self.model.name, self.drive, self.sweep_reference).with_inputs(
+            [float(v) for v in np.asarray(inputs, float).ravel()])
+
+    def evaluate(self, x, controller, *, jacobian: bool = True) -> RobotStride:
+        """One stride from apex ``x`` under ``controller`` (a BoundingController or its input vector)."""
+        c = self.controller(controller)
+        nl = self.nu
+        x, _ = self._plain._check(x, np.asarray(c.touchdown))
+        u = np.asarray(c.inputs(), float)
+        p_in = np.concatenate([u[:nl], np.zeros(nl), u[nl:]])  # ground heights: flat
+        if jacobian:
+            Y, D, Jx, Jw = self._call_jac(x, p_in, self._pv)
+            Ju = np.concatenate([Jw[:, :nl], Jw[:, 2 * nl:]], axis=1)
+        else:
+            Y, D = self._call_stride(x, p_in, self._pv)
+        lay = self.layout
+        events = ReturnMap._events(self, Y)
+        ReturnMap._diagnose(self, Y[:lay.ny], D, events)
+        seq = tuple(n for n, _ in events)
+        label = self.model.gait.classify(seq)
+        E0, E1 = Y[lay.energy]
+        W = Y[lay.ny:lay.ny + 3]
+        ts = Y[lay.ny + 3:lay.ny + 3 + 2 * nl]
+        kw = {}
+        if jacobian:
+            kw = dict(A=Jx[lay.next], B=Ju[lay.next])
+        return RobotStride(state=x, inputs=u, next=Y[lay.next].copy(), liftoff=Y[lay.liftoff].copy(),
+                           x_advance=float(Y[lay.x_advance]), stride_time=float(Y[lay.stride_time]),
+                           event_times=dict(events), sequence=seq, label=label, energy_start=float(E0),
+                           energy_end=float(E1), hip_work=float(W[0]), damper_loss=float(W[1]),
+                           battery_energy=float(W[2]), sweep_time=ts[:nl].copy(), limited_time=ts[nl:].copy(), **kw)

@@ -181,24 +181,34 @@ class HybridSystem:
         if self.passive:
             raise ValueError("a controlled hybrid system cannot be passive")
 
-    def _robot(self, Z, P):
-        """Per leg: hip speed φ̇ = γ̇ − θ̇, l̇, commanded torque and the drive (flag form), and the
-        sweep-limit indicator; built from the controller flags in Z and its inputs in P."""
+    def _kinematics(self, Z, P):
+        """Per leg (l, γ, l̇, γ̇), the hip speed φ̇ = γ̇ − θ̇ and the sweep-limit indicator."""
         from .controller import sweep_indicator
-        from .drive import drive_flags
         m, nl = self.model, self.model.nlegs
-        c = self.controller
         q, qd, modes, toe, gam, pv = self._parts(Z, P)
         theta, theta_dot = q[m.pitch_index], qd[m.pitch_index]
         legs = [m.leg(i, self._on(q, P, i), qd, toe, pv) for i in range(nl)]
         speed = [lg[3] - theta_dot for lg in legs]
+        h_sweep = [sweep_indicator(legs[i][1], theta, P[3 * nl + i], self.controller.sweep_reference)
+                   for i in range(nl)]
+        return legs, speed, h_sweep
+
+    def _drive(self, Z, P, speed, vlim=None, drv=None):
+        """The drive (flag form) of the controller flags in Z (``vlim``/``drv`` override them)."""
+        from .drive import drive_flags
+        nl = self.model.nlegs
         sweep = [self._s(Z, f"sweep{i}") for i in range(nl)]
-        T = [P[2 * nl + i] for i in range(nl)]
-        cmd = [-T[i] * sweep[i] for i in range(nl)]
-        dr = drive_flags(c.drive, cmd, speed, [-sw for sw in sweep], [self._s(Z, f"vlim{i}") for i in range(nl)],
-                         [self._s(Z, f"drv{i}") for i in range(nl)])
-        h_sweep = [sweep_indicator(legs[i][1], theta, P[3 * nl + i], c.sweep_reference) for i in range(nl)]
-        return legs, speed, sweep, dr, h_sweep
+        cmd = [-P[2 * nl + i] * sweep[i] for i in range(nl)]
+        vlim = [self._s(Z, f"vlim{i}") for i in range(nl)] if vlim is None else vlim
+        drv = [self._s(Z, f"drv{i}") for i in range(nl)] if drv is None else drv
+        return drive_flags(self.controller.drive, cmd, speed, [-sw for sw in sweep], vlim, drv)
+
+    def _robot(self, Z, P):
+        """Per leg: kinematics, hip speed φ̇ = γ̇ − θ̇, sweep flag, the drive (flag form) and the
+        sweep-limit indicator; built from the controller flags in Z and its inputs in P."""
+        legs, speed, h_sweep = self._kinematics(Z, P)
+        sweep = [self._s(Z, f"sweep{i}") for i in range(self.model.nlegs)]
+        return legs, speed, sweep, self._drive(Z, P, speed), h_sweep
 
     def _settle_drive(self, Z, P):
         """Drive flags consistent with the state: after a change of the commands (touchdown, sweep
@@ -209,24 +219,21 @@ class HybridSystem:
         nl = self.model.nlegs
         new = ca.SX(Z)
         sweep = [Z[self.index[f"sweep{i}"]] for i in range(nl)]
+        speed = self._kinematics(Z, P)[1]
+        ones = [1] * nl
         sets = [c for n in range(nl + 1) for c in itertools.combinations(range(nl), n)]
         choice = [ca.SX(0) for _ in range(nl)]
         for chosen in reversed(sets):
-            trial = ca.SX(Z)
-            for i in range(nl):
-                trial[self.index[f"vlim{i}"]] = sweep[i] * (1 if i in chosen else 0)
-                trial[self.index[f"drv{i}"]] = 1
-            dr = self._robot(trial, P)[3]
+            vl = [sweep[i] * (1 if i in chosen else 0) for i in range(nl)]
+            dr = self._drive(Z, P, speed, vl, ones)
             ok = 1
             for i in range(nl):
                 g = dr.legs[i].regime_indicator
                 ok = ca.logic_and(ok, ca.logic_or(sweep[i] == 0, g <= 0 if i in chosen else g >= 0))
-            choice = [ca.if_else(ok, trial[self.index[f"vlim{i}"]], choice[i]) for i in range(nl)]
+            choice = [ca.if_else(ok, vl[i], choice[i]) for i in range(nl)]
+        dr = self._drive(Z, P, speed, choice, ones)
         for i in range(nl):
             new[self.index[f"vlim{i}"]] = choice[i]
-            new[self.index[f"drv{i}"]] = 1
-        dr = self._robot(new, P)[3]
-        for i in range(nl):
             new[self.index[f"drv{i}"]] = ca.if_else(dr.legs[i].power_flow_indicator >= 0, 1, 0)
         return new
 
@@ -369,7 +376,7 @@ class HybridSystem:
             new[self.index[f"rising{i}"]] = 1
         if self.controller is not None:  # sweep if a torque is commanded and the leg is ahead of its limit
             nl = self.model.nlegs
-            h = self._robot(new, P)[4][i]
+            h = self._kinematics(new, P)[2][i]
             new[self.index[f"sweep{i}"]] = ca.if_else(ca.logic_and(P[2 * nl + i] > 0, h > 0), 1, 0)
         return new
 

@@ -30,6 +30,7 @@ True
 """
 from __future__ import annotations
 
+import hashlib
 import warnings
 from dataclasses import dataclass
 from functools import lru_cache
@@ -116,7 +117,8 @@ def _functions(model_name: str, drive: DriveParams, reference: str, tol: float, 
     if compiled:
         hs = HybridSystem(model, controller=ctrl)
         out = _robot_outputs(hs)
-        key = f"robot_{model_name}_{hash((drive, reference)) & 0xffffffff:08x}"
+        digest = hashlib.sha256(repr((sorted(drive.as_dict().items()), reference)).encode()).hexdigest()[:12]
+        key = f"robot_{model_name}_{digest}"
         stride, jac, _ = _dop853.compile_stride((key, key + "_jac"), hs, out, tol, t_max, n_dir=hs.n_inputs)
         return hs, stride, jac
     hs = HybridSystem(model, controller=ctrl, turning_points=True)
@@ -141,11 +143,16 @@ class ControlledMap:
         (``SCOUT2_VIRTUAL_DAMPING`` = 90 N s/m for the robot).
     drive: :class:`~stridemap.drive.DriveParams` (default: Section 2.6 and the stated motor defaults).
     sweep_reference: ``"body"`` or ``"ground"`` (see :mod:`stridemap.controller`).
-    tol, t_max, compiled: as for :class:`~stridemap.returnmap.ReturnMap`.
+    tol, t_max: as for :class:`~stridemap.returnmap.ReturnMap`.
+    compiled: ``False`` (default: CasADi's ``erk``, ≈ 10 ms per stride, 80 ms with A and B),
+        ``True`` or ``"auto"`` (the DOP853 driver in C). The controlled system has 32 hybrid
+        states and 12 sensitivity directions; its generated C is ≈ 5 MB and the first compile
+        takes minutes (≈ 400 s at -O3 on the 2-core development machine), cached per machine
+        and drive afterwards.
     """
 
     def __init__(self, params=None, *, drive: DriveParams | None = None, sweep_reference: str = "body",
-                 model="scout2", tol: float = DEFAULT_TOL, t_max: float | None = None, compiled="auto"):
+                 model="scout2", tol: float = DEFAULT_TOL, t_max: float | None = None, compiled=False):
         self.model = get_model(model)
         self.params = self.model.default_params() if params is None else params
         if not isinstance(self.params, self.model.params_type):

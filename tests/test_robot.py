@@ -1,0 +1,138 @@
+"""The controlled robot's map: power balance, exact A and B (controller columns included), two integrators."""
+import numpy as np
+import pytest
+
+from stridemap import ReturnMap
+from stridemap.controller import BoundingController
+from stridemap.drive import DriveParams
+from stridemap.params import SCOUT2_VIRTUAL_DAMPING, Scout2Params
+from stridemap.robot import ControlledMap
+
+ROBOT = Scout2Params(b=SCOUT2_VIRTUAL_DAMPING)
+
+# (start apex, sweep torque [N m], touchdown [deg], sweep limit [deg]) -> the event sequence it realises
+CASES = {
+    "back_first_back_last": ([0.33, 0, 1.0, 0.0], 3.0, (18, 18), (0, 0)),
+    "front_first": ([0.33, 0, 1.0, 0.0], 8.0, (24, 18), (-10, -10)),
+    "double_stance": ([0.33, 0, 1.0, 1.5], 15.0, (24, 10), (0, 0)),
+    "front_first_back_last": ([0.4, 0, 1.0, 0.0], 3.0, (24, 10), (0, 0)),
+    "mid_flight": ([0.4, 0, 2.0, 3.0], 3.0, (24, 18), (0, 0)),
+    # voltage-limited sweeps, with a current-mode -> voltage-limited switch of the front leg
+    "double_stance_saturated": ([0.36, 0, 2.0, 0.0], 25.0, (18, 24), (0, 0)),
+}
+
+
+def controller(T, td, sw, drive=None):
+    return BoundingController(touchdown=np.deg2rad(td), torque=[T, T], sweep_limit=np.deg2rad(sw),
+                              **({} if drive is None else {"drive": drive}))
+
+
+@pytest.fixture(scope="module")
+def robot_map():
+    return ControlledMap(ROBOT, compiled=False)
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_power_balance_for_every_sequence(robot_map, name):
+    x0, T, td, sw = CASES[name]
+    s = robot_map.evaluate(x0, controller(T, td, sw), jacobian=False)
+    assert s.label == name.replace("_saturated", "")
+    # E_end - E_start = int (hip power - damper power) dt
+    balance = s.energy_end - s.energy_start - (s.hip_work - s.damper_loss)
+    assert abs(balance) <= 1e-9 * s.energy_start, balance
+    assert s.damper_loss > 0 and np.all(s.sweep_time > 0)
+    if name != "mid_flight":   # there the legs are swept back beyond the no-load speed: regeneration
+        assert s.battery_energy > 0
+    if name.endswith("saturated"):
+        assert s.limited_time[0] == pytest.approx(s.sweep_time[0], rel=1e-9)     # back: limited throughout
+        assert 0 < s.limited_time[1] < s.sweep_time[1] - 1e-3                    # front: a regime switch
+
+
+def _fd(R, x0, u, h=1e-6):
+    x0, u = np.asarray(x0, float), np.asarray(u, float)
+    cols = []
+    for k in range(x0.size + u.size):
+        d = np.zeros(x0.size + u.size)
+        d[k] = h
+        f = lambda s: R.evaluate(x0 + s * d[:x0.size], u + s * d[x0.size:], jacobian=False).next
+        cols.append((f(1) - f(-1)) / (2 * h))
+    J = np.array(cols).T
+    return J[:, :x0.size], J[:, x0.size:]
+
+
+@pytest.mark.parametrize("name", ["double_stance", "double_stance_saturated", "mid_flight"])
+def test_A_and_B_with_controller_columns_match_finite_differences(robot_map, name):
+    R = robot_map
+    x0, T, td, sw = CASES[name]
+    c = controller(T, td, sw)
+    s = R.evaluate(x0, c)
+    A_fd, B_fd = _fd(R, x0, c.inputs())
+    assert s.B.shape == (4, 6)
+    assert np.allclose(s.A, A_fd, rtol=1e-5, atol=2e-6)
+    assert np.allclose(s.B, B_fd, rtol=1e-5, atol=2e-6)
+    # the torque columns are not zero; the sweep-limit columns are where the limit is reached first
+    assert np.abs(s.B[:, 2:4]).max() > 1e-4
+    if name != "double_stance_saturated":
+        assert np.abs(s.B[:, 4:6]).max() > 1e-3
+
+
+@pytest.mark.slow
+def test_compiled_and_interpreted_agree(robot_map):
+    """The DOP853 driver (C) and erk on the controlled system (the first compile takes minutes)."""
+    compiled = ControlledMap(ROBOT, compiled=True)
+    for name in ("double_stance", "double_stance_saturated", "front_first", "mid_flight"):
+        _agree(compiled, robot_map, name)
+
+
+def _agree(Rc, Ri, name):
+    x0, T, td, sw = CASES[name]
+    c = controller(T, td, sw)
+    sc, si = Rc.evaluate(x0, c), Ri.evaluate(x0, c)
+    assert np.allclose(sc.next, si.next, rtol=0, atol=1e-9)
+    assert np.allclose(sc.A, si.A, rtol=1e-7, atol=1e-8)
+    assert np.allclose(sc.B, si.B, rtol=1e-7, atol=1e-8)
+    assert sc.hip_work == pytest.approx(si.hip_work, rel=1e-8, abs=1e-9)
+    assert sc.battery_energy == pytest.approx(si.battery_energy, rel=1e-8)
+    assert np.allclose(sc.limited_time, si.limited_time, atol=1e-9)
+
+
+def test_ideal_drive_equals_the_constant_torque_template():
+    """An ideal drive (lossless, a battery that never limits) delivers exactly the commanded -T; with
+    the sweep limit never reached that is the template with constant stance torques tau = -T."""
+    ideal = DriveParams(V_nom=1e5, planetary_efficiency=1.0, sprocket_efficiency=1.0)
+    params = Scout2Params(b=10.0)
+    R = ControlledMap(params, drive=ideal)
+    x0, T = [0.32832495, 0, 1.4110006, 2.5058], 2.0
+    c = controller(T, (16, 12), (-80, -80), drive=ideal)
+    s = R.evaluate(x0, c)
+    P = ReturnMap("scout2", params.replace(tau_b=-T, tau_f=-T), compiled=True)
+    ref = P.evaluate(x0, np.deg2rad([16, 12]))
+    assert np.allclose(s.next, ref.next, rtol=0, atol=1e-9)          # erk vs DOP853
+    assert np.allclose(s.A, ref.A, rtol=1e-8, atol=1e-9)
+    assert np.allclose(s.B[:, :2], ref.B, rtol=1e-8, atol=1e-9)
+    assert np.all(s.limited_time == 0)
+
+
+def test_zero_torque_is_the_damped_template():
+    params = Scout2Params(b=10.0)
+    R = ControlledMap(params)
+    x0 = [0.32832495, 0, 1.4110006, 2.5058]
+    s = R.evaluate(x0, controller(0.0, (16, 12), (0, 0)))
+    ref = ReturnMap("scout2", params, compiled=True).evaluate(x0, np.deg2rad([16, 12]))
+    assert np.allclose(s.next, ref.next, rtol=0, atol=1e-9)          # erk vs DOP853
+    assert s.hip_work == 0 and s.battery_energy == 0 and np.all(s.sweep_time == 0)
+    assert s.energy_end - s.energy_start == pytest.approx(-s.damper_loss, rel=1e-9)
+
+
+def test_bad_robot_input(robot_map):
+    with pytest.raises(ValueError, match="'tau_b' = 1.0 must be 0 for the controlled robot"):
+        ControlledMap(Scout2Params(tau_b=1.0), compiled=False)
+    with pytest.raises(ValueError, match="drive must be a DriveParams"):
+        ControlledMap(ROBOT, drive="maxon", compiled=False)
+    R = robot_map
+    with pytest.raises(ValueError, match="controller input vector needs 6 values"):
+        R.evaluate([0.33, 0, 1.0, 0.0], [0.2, 0.2, 1.0])
+    with pytest.raises(ValueError, match=r"'sweep_limit\[0\]' .* ahead of the touchdown angle"):
+        R.evaluate([0.33, 0, 1.0, 0.0], [0.2, 0.2, 1.0, 1.0, 0.3, 0.0])
+    with pytest.raises(ValueError, match="drive and sweep_reference must be those of the map"):
+        R.evaluate([0.33, 0, 1.0, 0.0], controller(3.0, (18, 18), (0, 0), drive=DriveParams(R_in=0.2)))

@@ -136,3 +136,48 @@ def test_bad_robot_input(robot_map):
         R.evaluate([0.33, 0, 1.0, 0.0], [0.2, 0.2, 1.0, 1.0, 0.3, 0.0])
     with pytest.raises(ValueError, match="drive and sweep_reference must be those of the map"):
         R.evaluate([0.33, 0, 1.0, 0.0], controller(3.0, (18, 18), (0, 0), drive=DriveParams(R_in=0.2)))
+
+
+@pytest.mark.parametrize("name", ["double_stance_saturated", "mid_flight", "front_first"])
+def test_drive_flags_along_the_stride_are_the_consistent_regime(robot_map, name):
+    """At every sample of the stride the hybrid state's drive flags (voltage-limited, driving) are
+    the regime drive.regimes_at finds from the commands and hip speeds alone, and the torque in
+    the right-hand side is what drive.drive delivers: the regime events are where they should be."""
+    import casadi as ca
+
+    from stridemap.drive import drive, regimes_at
+    from stridemap.returnmap import _integrator
+    R = robot_map
+    x0, T, td, sw = CASES[name]
+    c = controller(T, td, sw)
+    s = R.evaluate(x0, c, jacobian=False)
+    hs = R.hybrid
+    nl = 2
+    grid = list(np.linspace(0.0, s.stride_time, 801)[1:-1])
+    F = _integrator("robot_dense", hs, R.tol, grid)
+    p = np.concatenate([c.touchdown, np.zeros(nl), c.torque, c.sweep_limit, R._pv])
+    Zs = np.asarray(F(x0=hs.initial_vector(x0, R._pv), p=p)["xf"])
+    Z, P = ca.SX.sym("z", hs.nz), ca.SX.sym("p", hs.np)
+    legs, speed, sweep, dr, _ = hs._robot(Z, P)
+    f = ca.Function("f", [Z, P], [ca.vertcat(*speed, *[leg.torque for leg in dr.legs])])
+    I = hs.index
+    checked = switched = 0
+    for z in Zs.T:
+        out = np.asarray(f(z, p)).ravel()
+        w, tau = out[:nl], out[nl:]
+        cmd = [-c.torque[i] * z[I[f"sweep{i}"]] for i in range(nl)]
+        ref = regimes_at(c.drive, cmd, list(w))
+        delivered = drive(c.drive, cmd, list(w), ref)
+        near = any(abs(leg.regime_indicator) < 1e-3 or abs(leg.power_flow_indicator) < 1e-3
+                   for leg, r in zip(delivered.legs, ref) if r.polarity)
+        if near:
+            continue
+        for i in range(nl):
+            if z[I[f"mode{i}"]] != 1 or z[I[f"sweep{i}"]] == 0:
+                continue
+            assert bool(z[I[f"vlim{i}"]]) is ref[i].limited and bool(z[I[f"drv{i}"]]) is ref[i].driving
+            assert tau[i] == pytest.approx(delivered.legs[i].torque, rel=1e-12, abs=1e-12)
+            checked += 1
+            switched += ref[i].limited or not ref[i].driving
+    assert checked > 50
+    assert (switched > 0) is (name != "front_first")   # front_first: current mode and driving throughout

@@ -49,7 +49,7 @@ import math
 from dataclasses import dataclass, field
 
 from .drive import DriveParams, LegRegime
-from .params import check_real
+from .validation import check_real
 
 __all__ = ["BoundingController", "commanded_torque", "sweep_indicator", "MODES"]
 

@@ -81,7 +81,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from .params import check_real
+from .validation import check_real
 
 __all__ = [
     "DriveParams", "LegRegime", "LegDrive", "DriveOutput", "command_current", "battery_voltage",

@@ -1,7 +1,7 @@
 """Parameter defaults and the gait table (parameter validation: tests/test_bad_input.py)."""
 import pytest
 
-from stridemap import SCOUT2_BOUND, Scout2Params
+from stridemap import SCOUT2_BOUND, Scout2Params, get_model
 
 
 def test_defaults_and_dimensionless_inertia():

@@ -44,7 +44,7 @@ from .drive import DriveParams
 from .events import HybridSystem
 from .model import get_model
 from .params import Scout2Params
-from .returnmap import (DEFAULT_T_MAX, DEFAULT_TOL, ReturnMap, _Call, _erk_jacobian, _integrator, _Layout,
+from .returnmap import (DEFAULT_TOL, ReturnMap, _Call, _erk_jacobian, _integrator, _Layout,
                         _outputs_function)
 
 __all__ = ["ControlledMap", "RobotStride"]
@@ -170,7 +170,7 @@ class ControlledMap:
         if not (isinstance(tol, (int, float)) and 1e-15 <= tol <= 1e-3):
             raise ValueError(f"tol must be in [1e-15, 1e-3], got {tol!r}")
         self.tol = float(tol)
-        self.t_max = float(DEFAULT_T_MAX.get(self.model.name, 2.0) if t_max is None else t_max)
+        self.t_max = float(self.model.t_max if t_max is None else t_max)
         if compiled not in ("auto", True, False):
             raise ValueError(f"compiled must be 'auto', True or False, got {compiled!r}")
         self.compiled = False

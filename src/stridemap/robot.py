@@ -20,11 +20,13 @@ Example
 >>> from stridemap.controller import BoundingController
 >>> from stridemap.params import Scout2Params
 >>> from stridemap.robot import ControlledMap
->>> c = BoundingController(touchdown=np.deg2rad([16, 12]), torque=[4.0, 4.0], sweep_limit=np.deg2rad([-8, -12]))
->>> R = ControlledMap(Scout2Params(b=90.0), compiled=False)
->>> s = R.evaluate([0.33, 0.0, 1.4, 2.5], c)
->>> s.A.shape, s.B.shape
-((4, 4), (4, 6))
+>>> c = BoundingController(touchdown=np.deg2rad([24, 10]), torque=[15.0, 15.0], sweep_limit=[0.0, 0.0])
+>>> R = ControlledMap(Scout2Params(b=90.0))            # Table 2.3 damping, 90 N s/m per virtual leg
+>>> s = R.evaluate([0.33, 0.0, 1.0, 1.5], c)
+>>> s.label, s.A.shape, s.B.shape
+('double_stance', (4, 4), (4, 6))
+>>> round(s.hip_work, 3), round(s.damper_loss, 3), round(s.battery_energy, 3)   # J
+(6.336, 8.113, 27.298)
 >>> abs(s.energy_end - s.energy_start - (s.hip_work - s.damper_loss)) < 1e-9 * s.energy_start
 True
 """

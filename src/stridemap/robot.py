@@ -33,6 +33,7 @@ True
 from __future__ import annotations
 
 import hashlib
+import threading
 import warnings
 from dataclasses import dataclass
 from functools import lru_cache
@@ -145,7 +146,8 @@ class ControlledMap:
         (``SCOUT2_VIRTUAL_DAMPING`` = 90 N s/m for the robot).
     drive: :class:`~stridemap.drive.DriveParams` (default: Section 2.6 and the stated motor defaults).
     sweep_reference: ``"body"`` or ``"ground"`` (see :mod:`stridemap.controller`).
-    tol, t_max: as for :class:`~stridemap.returnmap.ReturnMap`.
+    tol, t_max: as for :class:`~stridemap.returnmap.ReturnMap`. A map may be shared by threads
+        (its evaluations are serialised).
     compiled: ``False`` (default: CasADi's ``erk``, ≈ 10 ms per stride, 80 ms with A and B),
         ``True`` or ``"auto"`` (the DOP853 driver in C). The controlled system has 32 hybrid
         states and 12 sensitivity directions; its generated C is ≈ 5 MB and the first compile
@@ -189,6 +191,7 @@ class ControlledMap:
             fns = _functions(self.model.name, self.drive, sweep_reference, self.tol, self.t_max, False)
         self.hybrid, stride, jac = fns
         self._call_stride, self._call_jac = _Call(stride, 2), _Call(jac, 2)
+        self._lock = threading.Lock()  # the call buffers are per map: one evaluation at a time
         self._pv = np.asarray(self.model.param_vector(self.params), float)
         self.layout = _Layout(self.model)
         self._event_names = self.model.gait.event_names()
@@ -220,11 +223,13 @@ class ControlledMap:
         x, _ = self._plain._check(x, np.asarray(c.touchdown))
         u = np.asarray(c.inputs(), float)
         p_in = np.concatenate([u[:nl], np.zeros(nl), u[nl:]])  # ground heights: flat
+        with self._lock:
+            if jacobian:
+                Y, D, Jx, Jw = self._call_jac(x, p_in, self._pv)
+            else:
+                Y, D = self._call_stride(x, p_in, self._pv)
         if jacobian:
-            Y, D, Jx, Jw = self._call_jac(x, p_in, self._pv)
             Ju = np.concatenate([Jw[:, :nl], Jw[:, 2 * nl:]], axis=1)
-        else:
-            Y, D = self._call_stride(x, p_in, self._pv)
         lay = self.layout
         events = ReturnMap._events(self, Y)
         ReturnMap._diagnose(self, Y[:lay.ny], D, events)

@@ -37,6 +37,7 @@ def test_power_balance_for_every_sequence(robot_map, name):
     x0, T, td, sw = CASES[name]
     s = robot_map.evaluate(x0, controller(T, td, sw), jacobian=False)
     assert s.label == name.replace("_saturated", "")
+    assert s.drive == DriveParams() and s.damping == 90.0       # every result names what it used
     # E_end - E_start = int (hip power - damper power) dt
     balance = s.energy_end - s.energy_start - (s.hip_work - s.damper_loss)
     assert abs(balance) <= 1e-9 * s.energy_start, balance

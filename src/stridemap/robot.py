@@ -65,6 +65,7 @@ class RobotStride:
     energy_start, energy_end [J]
     hip_work, damper_loss, battery_energy [J]: W_hip, W_damp, W_el over the stride
     sweep_time, limited_time: per leg, the time [s] spent sweeping and voltage-limited
+    drive, damping: the drive constants and the leg damping b [N s/m] the stride used
     A = ∂P/∂x, B = ∂P/∂u (columns: touchdown angles, torques, sweep limits) when requested
     """
 
@@ -84,6 +85,8 @@ class RobotStride:
     battery_energy: float
     sweep_time: np.ndarray
     limited_time: np.ndarray
+    drive: DriveParams
+    damping: float
     A: np.ndarray | None = None
     B: np.ndarray | None = None
 
@@ -245,4 +248,5 @@ class ControlledMap:
                            x_advance=float(Y[lay.x_advance]), stride_time=float(Y[lay.stride_time]),
                            event_times=dict(events), sequence=seq, label=label, energy_start=float(E0),
                            energy_end=float(E1), hip_work=float(W[0]), damper_loss=float(W[1]),
-                           battery_energy=float(W[2]), sweep_time=ts[:nl].copy(), limited_time=ts[nl:].copy(), **kw)
+                           battery_energy=float(W[2]), sweep_time=ts[:nl].copy(), limited_time=ts[nl:].copy(),
+                           drive=self.drive, damping=float(self.params.b), **kw)

@@ -389,8 +389,10 @@ class HybridSystem:
         new[self.index[f"gamma_lo{i}"]] = g_now
         if self.turning_points:  # the hip rises after lift-off (an immediate re-touch otherwise)
             new[self.index[f"rising{i}"]] = 1
-        if self.controller is not None:
+        if self.controller is not None:  # no torque after lift-off: the amplifier is off
             new[self.index[f"sweep{i}"]] = 0
+            new[self.index[f"vlim{i}"]] = 0
+            new[self.index[f"drv{i}"]] = 1
         return new
 
     def _cascade(self, Z, P, skip):

@@ -32,12 +32,16 @@ from dataclasses import fields
 
 from .validation import check_real
 
-__all__ = ["SlipParams", "Scout2Params", "SCOUT2_TABLE_STIFFNESS", "THESIS_DAMPING", "params_class"]
+__all__ = ["SlipParams", "Scout2Params", "SCOUT2_TABLE_STIFFNESS", "THESIS_DAMPING", "SCOUT2_VIRTUAL_DAMPING", "params_class"]
 
 #: Table 2.3 "spring constant" [N/m]: the stiffness of one *physical* leg.
 SCOUT2_TABLE_STIFFNESS = 3520.0
-#: Table 2.3 damping constant [N s/m] (used only where damping is switched on).
+#: Table 2.3 damping constant [N s/m]: the damper of one *physical* leg (used only where
+#: damping is switched on).
 THESIS_DAMPING = 45.0
+#: Damping of one *virtual* leg [N s/m]: two physical legs' dampers in parallel, the same
+#: convention as the stiffness (README, "Stiffness and damping"). Use ``Scout2Params(b=...)``.
+SCOUT2_VIRTUAL_DAMPING = 2 * THESIS_DAMPING
 
 _FIELDS = ("name", "default", "unit", "range", "description")
 
@@ -181,7 +185,7 @@ Scout2Params = _builtin("scout2", """Scout II bounding template (Table 2.3, Sect
 
 Each *virtual* leg stands for the two physical legs of a pair (Section 2.2), so its
 stiffness is twice Table 2.3's per-leg spring constant: ``k_b = k_f = 2 * 3520 = 7040`` N/m
-by default (see README, "Stiffness"). ``j`` is the dimensionless pitch inertia
+by default (see README, "Stiffness and damping"). ``j`` is the dimensionless pitch inertia
 I / (m L^2) of Eq. (4.12).""", {
     "j": property(_j),
     "with_derived": _with_derived,

@@ -77,24 +77,10 @@ def test_A_and_B_with_controller_columns_match_finite_differences(robot_map, nam
         assert np.abs(s.B[:, 4:6]).max() > 1e-3
 
 
-@pytest.mark.slow
-def test_compiled_and_interpreted_agree(robot_map):
-    """The DOP853 driver (C) and erk on the controlled system (the first compile takes minutes)."""
-    compiled = ControlledMap(ROBOT, compiled=True)
-    for name in ("double_stance", "double_stance_saturated", "front_first", "mid_flight"):
-        _agree(compiled, robot_map, name)
-
-
-def _agree(Rc, Ri, name):
-    x0, T, td, sw = CASES[name]
-    c = controller(T, td, sw)
-    sc, si = Rc.evaluate(x0, c), Ri.evaluate(x0, c)
-    assert np.allclose(sc.next, si.next, rtol=0, atol=1e-9)
-    assert np.allclose(sc.A, si.A, rtol=1e-7, atol=1e-8)
-    assert np.allclose(sc.B, si.B, rtol=1e-7, atol=1e-8)
-    assert sc.hip_work == pytest.approx(si.hip_work, rel=1e-8, abs=1e-9)
-    assert sc.battery_energy == pytest.approx(si.battery_energy, rel=1e-8)
-    assert np.allclose(sc.limited_time, si.limited_time, atol=1e-9)
+def test_compiled_robot_map_is_refused_clearly():
+    """The DOP853 driver of the controlled system is not offered yet (minutes of compilation)."""
+    with pytest.raises(ValueError, match="interpreted integrator only"):
+        ControlledMap(ROBOT, compiled=True)
 
 
 def test_ideal_drive_equals_the_constant_torque_template():

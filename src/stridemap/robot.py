@@ -32,16 +32,13 @@ True
 """
 from __future__ import annotations
 
-import hashlib
 import threading
-import warnings
 from dataclasses import dataclass
 from functools import lru_cache
 
 import casadi as ca
 import numpy as np
 
-from . import integrator as _dop853
 from .controller import BoundingController
 from .drive import DriveParams
 from .events import HybridSystem
@@ -116,17 +113,10 @@ def _template(model_name, drive, reference):
 
 
 @lru_cache(maxsize=None)
-def _functions(model_name: str, drive: DriveParams, reference: str, tol: float, t_max: float, compiled: bool):
-    """(hybrid system, stride, stride_jac) of the controlled model, built once per drive."""
+def _functions(model_name: str, drive: DriveParams, reference: str, tol: float, t_max: float):
+    """(hybrid system, stride, stride_jac) of the controlled model (erk), built once per drive."""
     model = get_model(model_name)
     ctrl = _template(model_name, drive, reference)
-    if compiled:
-        hs = HybridSystem(model, controller=ctrl)
-        out = _robot_outputs(hs)
-        digest = hashlib.sha256(repr((sorted(drive.as_dict().items()), reference)).encode()).hexdigest()[:12]
-        key = f"robot_{model_name}_{digest}"
-        stride, jac, _ = _dop853.compile_stride((key, key + "_jac"), hs, out, tol, t_max, n_dir=hs.n_inputs)
-        return hs, stride, jac
     hs = HybridSystem(model, controller=ctrl, turning_points=True)
     out = _robot_outputs(hs)
     nx = len(model.state_names)
@@ -151,11 +141,11 @@ class ControlledMap:
     sweep_reference: ``"body"`` or ``"ground"`` (see :mod:`stridemap.controller`).
     tol, t_max: as for :class:`~stridemap.returnmap.ReturnMap`. A map may be shared by threads
         (its evaluations are serialised).
-    compiled: ``False`` (default: CasADi's ``erk``, ≈ 10 ms per stride, 80 ms with A and B),
-        ``True`` or ``"auto"`` (the DOP853 driver in C). The controlled system has 32 hybrid
-        states and 12 sensitivity directions; its generated C is ≈ 5 MB and the first compile
-        takes minutes (≈ 400 s at -O3 on the 2-core development machine), cached per machine
-        and drive afterwards.
+    compiled: only ``False`` for now (CasADi's ``erk``, ≈ 10 ms per stride, 80 ms with A and
+        B). The controlled system has 32 hybrid states and 12 sensitivity directions; the DOP853
+        driver's generated C for it is ≈ 5 MB and took ≈ 400 s to compile at -O3 on the 2-core
+        development machine, too long for a first run (and for CI), so ``True`` and ``"auto"``
+        are refused until the driver carries sensitivities of the moving states only.
     """
 
     def __init__(self, params=None, *, drive: DriveParams | None = None, sweep_reference: str = "body",
@@ -178,20 +168,11 @@ class ControlledMap:
             raise ValueError(f"tol must be in [1e-15, 1e-3], got {tol!r}")
         self.tol = float(tol)
         self.t_max = float(self.model.t_max if t_max is None else t_max)
-        if compiled not in ("auto", True, False):
-            raise ValueError(f"compiled must be 'auto', True or False, got {compiled!r}")
+        if compiled is not False:
+            raise ValueError(f"compiled={compiled!r}: the controlled robot's map runs on the interpreted "
+                             f"integrator only (its generated C takes minutes to compile); use compiled=False")
         self.compiled = False
-        fns = None
-        if compiled:
-            try:
-                fns = _functions(self.model.name, self.drive, sweep_reference, self.tol, self.t_max, True)
-                self.compiled = True
-            except RuntimeError as exc:
-                if compiled is True:
-                    raise
-                warnings.warn(f"compiled evaluation unavailable, using interpreted CasADi: {exc}")
-        if fns is None:
-            fns = _functions(self.model.name, self.drive, sweep_reference, self.tol, self.t_max, False)
+        fns = _functions(self.model.name, self.drive, sweep_reference, self.tol, self.t_max)
         self.hybrid, stride, jac = fns
         self._call_stride, self._call_jac = _Call(stride, 2), _Call(jac, 2)
         self._lock = threading.Lock()  # the call buffers are per map: one evaluation at a time

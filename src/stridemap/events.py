@@ -501,6 +501,11 @@ class HybridSystem:
         flat = ca.logic_and(ca.logic_and(modes[i] == 1, up), g_lo <= SIMULTANEOUS_TOL)
         return ca.if_else(flat, self._liftoff_checks(before, self._liftoff(new, P, i), P), new)
 
+    def apply(self, e, Z, P):
+        """State right after event ``e`` (and any event simultaneous with it): the branch of
+        :attr:`transition` for ``e``."""
+        return self._apply(e, Z, P)
+
     def _apply(self, e, Z, P):
         """State right after event ``e`` (and any event simultaneous with it)."""
         i = e.leg

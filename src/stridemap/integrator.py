@@ -185,25 +185,28 @@ def _sub_functions(prefix, hs, outputs, init):
     # events: indicators, transitions and the event-time sensitivity (module docstring)
     zero = ca.substitute(hs.dae["zero"], hs.dae["x"], Z)
     zero = ca.substitute(zero, hs.dae["p"], P)
-    k = ca.SX.sym("k")
-    empty = ca.SX(0, 1)
-    post = hs.transition(k, 0, Z, empty, P, empty)[0]
     fns["zero"] = ca.Function(f"{prefix}_zero", [Z, P], [zero])
     # indicators and their time derivatives ġ = ∇_z g · f (for the in-step crossing checks)
     zero_dot = ca.jtimes(zero, Z, f(Z, P))
     fns["zero_dot"] = ca.Function(f"{prefix}_zero_dot", [Z, P], [zero, zero_dot])
     # and their second time derivatives g̈ = ∇_z ġ · f (the step cap after a transition)
     fns["zero_ddot"] = ca.Function(f"{prefix}_zero_ddot", [Z, P], [zero, zero_dot, ca.jtimes(zero_dot, Z, f(Z, P))])
-    fns["jump"] = ca.Function(f"{prefix}_jump", [k, Z, P], [post])
-    ne = zero.numel()
-    onehot = ca.vertcat(*[k == e for e in range(ne)]).T
-    gz = ca.mtimes(onehot, ca.jacobian(zero, Z))
-    gp = ca.mtimes(onehot, ca.jacobian(zero, P))
+    # the transition of each event and its sensitivity update as separate Functions behind a
+    # switch on the event index (codegen: a C switch), so that an event costs its own branch
+    # only, not every event's (the transition of events.py is one if_else chain over all)
     dzds = ca.SX.sym("dzds", nz)
-    ds = -(ca.mtimes(gz, S) + ca.mtimes(gp, Pw)) / ca.mtimes(gz, dzds)
-    Sm = S + ca.mtimes(dzds, ds)
-    Sp = ca.mtimes(ca.jacobian(post, Z), Sm) + ca.mtimes(ca.jacobian(post, P), Pw)
-    fns["jump_sens"] = ca.Function(f"{prefix}_jump_sens", [k, Z, S, dzds, P], [post, Sp])
+    jumps, jump_sens = [], []
+    for n_e, e in enumerate(hs.events):
+        post_e = ca.substitute(hs.apply(e, hs.dae["x"], hs.dae["p"]), ca.vertcat(hs.dae["x"], hs.dae["p"]),
+                               ca.vertcat(Z, P))
+        jumps.append(_dense_outputs(ca.Function(f"{prefix}_jump{n_e}", [Z, P], [post_e])))
+        gz, gp = ca.jacobian(zero[n_e], Z), ca.jacobian(zero[n_e], P)
+        ds = -(ca.mtimes(gz, S) + ca.mtimes(gp, Pw)) / ca.mtimes(gz, dzds)
+        Sm = S + ca.mtimes(dzds, ds)
+        Sp = ca.mtimes(ca.jacobian(post_e, Z), Sm) + ca.mtimes(ca.jacobian(post_e, P), Pw)
+        jump_sens.append(_dense_outputs(ca.Function(f"{prefix}_jump_sens{n_e}", [Z, S, dzds, P], [post_e, Sp])))
+    fns["jump"] = ca.Function.conditional(f"{prefix}_jump", jumps, jumps[0])
+    fns["jump_sens"] = ca.Function.conditional(f"{prefix}_jump_sens", jump_sens, jump_sens[0])
     fns["init"] = init
     fns["finish"] = ca.Function(f"{prefix}_finish", outputs.sx_in()[:3], outputs.call(outputs.sx_in()[:3])[:2])
     zf, z0, pv = outputs.sx_in()[:3]

@@ -434,6 +434,9 @@ class ReturnMap:
         self._count_lock = threading.Lock()
         self._n_evaluations = 0
         self._event_names = self.model.gait.event_names()
+        self._event_order = {n: k for k, n in enumerate(self._event_names)}
+        self._flat = np.zeros(self.model.nlegs)
+        self._flat.flags.writeable = False
         self._theta_index = (self.model.state_names.index("theta")
                              if self.model.pitch_index is not None else None)
         self._seq_cache = {}
@@ -475,7 +478,7 @@ class ReturnMap:
         """The ground height under each leg [m] (zeros for flat ground), validated."""
         nl = self.nu
         if ground is None:
-            return np.zeros(nl)
+            return self._flat
         legs = tuple(f"{self._leg(i)}leg".strip() for i in range(nl))
         g = real_vector("ground heights (one height per leg)", ground, nl, labels=legs, scalar_ok=True)
         l0 = self.params.l0
@@ -600,7 +603,7 @@ class ReturnMap:
     def _events(self, Y):
         names = self._event_names  # the order of the event-time outputs
         times = Y[self.layout.times]
-        order = {n: k for k, n in enumerate(names)}
+        order = self._event_order
         ev = sorted(((n, float(t)) for n, t in zip(names, times) if t >= 0), key=lambda e: e[1])
         # coinciding events (applied in one transition, times equal to rounding) keep the gait
         # table's order, so that the sequence label does not depend on the last bit

@@ -179,6 +179,7 @@ class ControlledMap:
         self._pv = np.asarray(self.model.param_vector(self.params), float)
         self.layout = _Layout(self.model)
         self._event_names = self.model.gait.event_names()
+        self._event_order = {n: k for k, n in enumerate(self._event_names)}
         self._seq_cache = {}
         self._plain = ReturnMap(self.model, self.params.replace(b=0.0), tol=self.tol, t_max=self.t_max,
                                 compiled=False)

@@ -85,14 +85,20 @@ def real_vector(name: str, value, size: int, *, labels=None, scalar_ok: bool = F
     single number for a vector of length one. Finiteness and ranges are left to the
     caller (its message can say which entry and what range).
     """
-    what = f"{size} number{'s' if size != 1 else ''}"
-    if labels:
-        what += f" ({', '.join(labels)})"
     if isinstance(value, np.ndarray) and value.dtype.kind in "iuf":
+        if value.ndim == 1 and value.size == size:   # the common case: no message to build
+            return np.array(value, dtype=float)
         arr = value
     elif type(value) in (list, tuple) and all(type(e) is float or type(e) is int for e in value):
         arr = np.array(value, dtype=float)   # the common case, fast (bool is not of type int)
+        if arr.ndim == 1 and arr.size == size:
+            return arr
     else:
+        arr = None
+    what = f"{size} number{'s' if size != 1 else ''}"
+    if labels:
+        what += f" ({', '.join(labels)})"
+    if arr is None:
         if isinstance(value, (str, bytes)):
             raise ValueError(f"{name} must be a 1-D sequence of {what}, got the string {value!r}")
         try:

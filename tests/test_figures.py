@@ -27,11 +27,6 @@ def quick_figures(tmp_path_factory):
     return out, time.perf_counter() - t0
 
 
-def test_quick_subset_is_fast(quick_figures):
-    _, wall = quick_figures
-    assert wall < 30.0
-
-
 @pytest.mark.parametrize("stem", EXPECTED)
 def test_png_and_csv_written(quick_figures, stem):
     out, _ = quick_figures

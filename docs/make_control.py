@@ -18,6 +18,7 @@ Finite differences appear here only as the independent check of the closed-loop 
 from __future__ import annotations
 
 import argparse
+import functools
 import contextlib
 import io
 import itertools
@@ -42,6 +43,9 @@ from stridemap.sweep import basin_spec, open_store, run_sweep  # noqa: E402
 from stridemap.sweepspec import load_spec  # noqa: E402
 from stridemap import terrain  # noqa: E402
 from stridemap.fixedpoint import fixed_touchdown, symmetric  # noqa: E402
+from stridemap.atomic import write_atomic as _write_atomic  # noqa: E402
+
+write_atomic = functools.partial(_write_atomic, parents=True)
 
 DEG = math.pi / 180
 FIG310 = ([16 * DEG, 12 * DEG], [0.38, 0.0, 1.4, 2.0944])
@@ -58,15 +62,6 @@ CLI = {
 OUTCOME_COLOURS = {"converged": "#2b8cbe", "survived": "#a6bddb", "no_state": "#ffffff",
                    "ToeStubError": "#e34a33", "ExtraTouchdownError": "#fdbb84", "NoApexError": "#756bb1",
                    "PitchOverError": "#31a354", "GroundContactError": "#636363", "InadmissibleState": "#000000"}
-
-
-def write_atomic(path: Path, data: bytes | str):
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".")
-    with os.fdopen(fd, "wb") as fh:
-        fh.write(data.encode() if isinstance(data, str) else data)
-    os.replace(tmp, path)
-
 
 def run_cli(cmd: str) -> str:
     buf = io.StringIO()

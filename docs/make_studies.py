@@ -16,12 +16,13 @@ process without dask). Every number in the document is computed from the stores 
 from __future__ import annotations
 
 import argparse
+import functools
+import io
 import dataclasses
 import json
 import math
 import os
 import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -33,6 +34,9 @@ from stridemap.atlas import families_from_store, onset_speed, stable_area  # noq
 from stridemap.params import Scout2Params  # noqa: E402
 from stridemap.sweep import ERROR_CODES, open_store, run_sweep  # noqa: E402
 from stridemap.sweepspec import Axis, SweepSpec, load_spec  # noqa: E402
+from stridemap.atomic import write_atomic as _write_atomic  # noqa: E402
+
+write_atomic = functools.partial(_write_atomic, parents=True)
 
 DEG = math.pi / 180
 STUDIES = ("atlas", "stiffness", "inertia", "pronk", "length")
@@ -55,13 +59,6 @@ KIND_STYLE = {"fold": ("^", "#1f77b4", "fold (real λ through +1)"),
 
 
 # -- helpers -----------------------------------------------------------------------------------------
-def write_atomic(path: Path, data: bytes | str):
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".")
-    with os.fdopen(fd, "wb") as fh:
-        fh.write(data.encode() if isinstance(data, str) else data)
-    os.replace(tmp, path)
-
 
 def quick_spec(spec: SweepSpec, name: str) -> SweepSpec:
     axes = tuple(Axis(a.name, tuple(float(v) for v in QUICK_AXES[name][a.name]), a.kind, a.line) for a in spec.axes)
@@ -91,10 +88,10 @@ def plt_():
 
 def save(fig, figdir: Path, name: str, dpi: int, written: list):
     path = figdir / f"{name}.png"
-    fd, tmp = tempfile.mkstemp(dir=figdir, prefix=name + ".", suffix=".png")
-    os.close(fd)
-    fig.savefig(tmp, dpi=dpi, bbox_inches="tight")
-    os.replace(tmp, path)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi, bbox_inches="tight")
+    figdir.mkdir(parents=True, exist_ok=True)
+    write_atomic(path, buf.getvalue())
     fig.clf()
     written.append(path)
     return path

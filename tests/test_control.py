@@ -10,19 +10,7 @@ from stridemap.control import (DeadbeatController, InputLimits, LinearController
                                project_to_energy_level, simulate)
 from stridemap.fixedpoint import fixed_touchdown, symmetric
 
-DEG = np.pi / 180
-Q_FIG310 = np.diag([1 / 0.02 ** 2, 1 / 0.05 ** 2, 1 / 0.2 ** 2])
-R_FIG310 = np.eye(2) / (5 * DEG) ** 2
-
-
-@pytest.fixture(scope="module")
-def fig310(scout2):
-    return fixed_touchdown(scout2, [16 * DEG, 12 * DEG], [0.38, 0, 1.4, 2.0944])
-
-
-@pytest.fixture(scope="module")
-def ctrl(scout2, fig310):
-    return lqr(scout2, fig310.state, fig310.touchdown, Q=Q_FIG310, R=R_FIG310)
+from conftest import DEG, Q_FIG310, R_FIG310
 
 
 def test_energy_level_basis_is_tangent(scout2, fig310):

@@ -34,7 +34,7 @@ import secrets
 from contextlib import contextmanager
 from pathlib import Path
 
-__all__ = ["AtomicTextFile", "atomic_text_writer", "partial_path"]
+__all__ = ["AtomicTextFile", "atomic_text_writer", "partial_path", "write_atomic"]
 
 
 def partial_path(path) -> Path:
@@ -142,3 +142,40 @@ def atomic_text_writer(path, *, newline: str | None = None, encoding: str = "utf
         f.discard()
         raise
     f.commit()
+
+
+def write_atomic(path, data: bytes | str, *, encoding: str = "utf-8", parents: bool = False) -> Path:
+    """Write ``data`` (bytes, or text encoded with ``encoding``) to ``path`` atomically and
+    durably: a hidden temporary file next to it, fsync, rename, fsync of the directory (see the
+    module docstring); on failure the temporary file is removed and an existing ``path`` is
+    untouched. With ``parents`` missing parent directories are created first. Returns the path.
+
+    >>> import os, tempfile
+    >>> p = write_atomic(os.path.join(tempfile.mkdtemp(), "x.bin"), b"ab")
+    >>> p.read_bytes()
+    b'ab'
+    """
+    path = Path(path)
+    if parents:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    raw = data.encode(encoding) if isinstance(data, str) else bytes(data)
+    fd, tmp = _create_temporary(path)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(raw)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+    # the rename itself survives a crash only once the directory is on disk too
+    dfd = os.open(path.parent, os.O_RDONLY)
+    try:
+        os.fsync(dfd)
+    finally:
+        os.close(dfd)
+    return path

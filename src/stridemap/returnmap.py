@@ -416,7 +416,7 @@ class ReturnMap:
         self._pv = np.asarray(self.model.param_vector(self.params), float)
         self.passive = self.model.is_passive(self.params)
         with _BUILD_LOCK:
-            self.hybrid, self.layout, self._stride_i, self._jac_i, self._start, self._energy, _ = _functions(
+            self.hybrid, self.layout, self._stride_i, self._jac_i, self._start, _, _ = _functions(
                 self.model, self.tol, self.t_max, self.passive)
         self._stride, self._jac = self._stride_i, self._jac_i
         self._stats = None
@@ -682,10 +682,7 @@ class ReturnMap:
 
     def energy(self, x) -> float:
         """Total energy at an apex state [J], E = ½mẋ² + ½Iθ̇² + mgy (Eq. 4.9)."""
-        x = self._state(x)
-        z0 = self.hybrid.initial_vector(x, self._pv)
-        nq = self.model.nq
-        return float(self._energy(z0[0:nq], z0[nq:2 * nq], self._pv))
+        return self.model.apex_energy(self._state(x), self._pv)[0]
 
     def iterate(self, x, u, n: int):
         """Apply the map ``n`` times at fixed u; returns the list of apex states (n + 1 rows)."""

@@ -75,6 +75,7 @@ from pathlib import Path
 import numpy as np
 
 from . import errors as _errors
+from .atomic import write_atomic
 from .errors import NoConvergenceError, StrideError
 from .model import get_model
 from .sweepspec import SweepSpec, load_spec
@@ -411,23 +412,8 @@ def compute_chunk(spec: SweepSpec, chunk: int) -> dict:
 
 # -- the store ----------------------------------------------------------------------------------------
 def _atomic_write(path: Path, data: bytes):
-    """Write ``data`` to ``path`` atomically: a temporary file in the same directory, fsync, rename."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".part")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
-    dfd = os.open(path.parent, os.O_RDONLY)
-    try:
-        os.fsync(dfd)
-    finally:
-        os.close(dfd)
+    """Write ``data`` to ``path`` atomically (:func:`stridemap.atomic.write_atomic`)."""
+    write_atomic(path, data)
 
 
 def _meta_dir(store: Path) -> Path:

@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import importlib.util
 import hashlib
-import os
 import pprint
 import sys
 import time
@@ -30,6 +29,7 @@ from pathlib import Path
 
 import sympy as sp
 
+from ..atomic import write_atomic
 from .codegen import HEADER, SUPPORT, Emitter, dump_json, sstr
 from .core import _flattener, t
 from .models import phases
@@ -214,9 +214,7 @@ def build(template: Template, out, *, name: str | None = None, log=print) -> tup
 
 
 def _write(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
+    write_atomic(path, text)
 
 
 def load_template(path) -> Template:

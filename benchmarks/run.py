@@ -407,10 +407,6 @@ def overhead(pt, P, runs):
            "start-apex check FunctionBuffer": call_start._eval,
            "start-apex check Function": lambda: P._start(x, u, pv),
            "_check (input validation)": lambda: P._check(x, u[:P.nu])}
-    if getattr(P, "_jac_a", None) is not None:   # the A-only entry (tangents of x alone)
-        call_a = _rm._Call(P._jac_a, 2)
-        call_a(x, u, pv)
-        fns["bare stride_jac A-only FunctionBuffer"] = call_a._eval
     t = round_robin(fns, runs)
     med = {k: v["median_ms"] for k, v in t.items()}
     return {"calls": t,

@@ -14,6 +14,7 @@ from stridemap import (ExtraTouchdownError, GroundContactError, LegTensionError,
                        SlipParams, StrideError, ToeStubError)
 from stridemap import integrator
 from stridemap.compiled import compiler_available
+from stridemap.model import available_models
 from stridemap.fixedpoint import fixed_touchdown
 
 pytestmark = pytest.mark.skipif(not compiler_available(), reason="the DOP853 driver needs a C compiler")
@@ -185,16 +186,26 @@ def test_sensitivity_pass_reuses_the_steps_stages(scout2):
 
 
 @pytest.mark.skipif(not compiler_available(), reason="no C compiler")
-@pytest.mark.parametrize("model", ["scout2", "slip"])
-def test_a_only_entry_gives_the_same_a_bit_for_bit(model, scout2, slip):
-    """The A-only driver propagates the tangents of x alone: the same next apex and the same A,
-    to the last bit, as the full map + A, B (each tangent column is computed on its own)."""
-    from stridemap.returnmap import _Call
-    P = scout2 if model == "scout2" else slip
-    states = SCOUT2_DOUBLE_STANCE[:1] + SCOUT2_MID_FLIGHT[:1] if model == "scout2" else SLIP_STATES[:2]
-    call = _Call(P._jac_a, 2)
-    for x, u in states:
-        full = P.evaluate(x, u)
-        Y, D, Jx = call(np.asarray(x, float), np.concatenate([u, np.zeros(P.nu)]), P._pv)
-        assert Y[P.layout.next].tobytes() == full.next.tobytes()
-        assert Jx[P.layout.next].tobytes() == full.A.tobytes()
+@pytest.mark.parametrize("name", sorted(available_models()))
+def test_map_with_and_without_jacobian_agree_to_the_last_bit(name):
+    """The compiled map with A, B follows the trajectory of the map without them, bit for bit:
+    the state after each transition comes from the same generated function in both runs.
+    (Before, the Jacobian run took it from the transition-Jacobian function, other code that the
+    compiler may round differently: Scout II at the perturbed example point below was 1e-15 off.)"""
+    P = ReturnMap(name)
+    x0, u0 = (np.asarray(v, float) for v in P.model.example)
+    rng = np.random.default_rng(1)
+    points = [(x0, u0)] + [(x0 * (1 + 0.01 * rng.standard_normal(x0.size)),
+                            u0 * (1 + 0.01 * rng.standard_normal(u0.size))) for _ in range(6)]
+    checked = 0
+    for x, u in points:
+        try:
+            full = P.evaluate(x, u)
+        except (StrideError, ValueError):
+            continue
+        bare = P.evaluate(x, u, jacobian=False)
+        assert full.next.tobytes() == bare.next.tobytes()
+        assert full.liftoff.tobytes() == bare.liftoff.tobytes()
+        assert (full.stride_time, full.x_advance) == (bare.stride_time, bare.x_advance)
+        checked += 1
+    assert checked >= 4

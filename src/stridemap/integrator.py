@@ -35,8 +35,7 @@ the stage and transition Jacobians with the tangents (and the event-time update)
 short C loops: the generated code holds each Jacobian once, not once per direction. A hand-written C driver
 (``stride_driver.c``) holds the control flow — accept/reject, sign checks, bracketing, which
 event comes first, stop at the apex or at ``t_max`` — and those loops, and exposes the stride
-as a CasADi external Function, so it is called like any other compiled Function. The
-tangents of x alone (A without B) are a third entry of the same library.
+as a CasADi external Function, so it is called like any other compiled Function.
 
 Example
 -------
@@ -181,7 +180,9 @@ def _sub_functions(prefix, hs, outputs, init):
         "jz": ca.Function(f"{prefix}_jz", [hs.dae["x"], hs.dae["p"]],
                           [_nonzeros(jz), _nonzeros(ju)]),
     }
-    sparsity = {"jz": jz.sparsity(), "ju": ju.sparsity()}
+    sparsity = {"jz": jz.sparsity(), "ju": ju.sparsity(),
+                # nonzeros of ∂f/∂z that are constants (folded into the C products)
+                "jz_const": {i: float(ca.evalf(jz.nz[i])) for i in range(jz.nnz()) if jz.nz[i].is_constant()}}
     # events: indicators, transitions and the event-time sensitivity (module docstring)
     zero = ca.substitute(hs.dae["zero"], hs.dae["x"], Z)
     zero = ca.substitute(zero, hs.dae["p"], P)
@@ -198,7 +199,7 @@ def _sub_functions(prefix, hs, outputs, init):
     for n_e, e in enumerate(hs.events):
         post_e = ca.substitute(hs.apply(e, hs.dae["x"], hs.dae["p"]), ca.vertcat(hs.dae["x"], hs.dae["p"]),
                                ca.vertcat(Z, P))
-        jumps.append(_dense_outputs(ca.Function(f"{prefix}_jump{n_e}", [Z, P], [post_e])))
+        jumps.append(_cheaper(_dense_outputs(ca.Function(f"{prefix}_jump{n_e}", [Z, P], [post_e]))))
         posts.append(post_e)
     # with the sensitivities: the transition and its Jacobians, ∂Δ/∂z as its nonzeros row by row
     # (padded to the largest count), ∂Δ/∂u, ∇_z g_k and ∂g_k/∂u; the C driver applies them
@@ -211,7 +212,7 @@ def _sub_functions(prefix, hs, outputs, init):
         jp = ca.densify(ca.jacobian(post_e, P)[:, :nw - nx])
         gz = ca.densify(ca.jacobian(zero[n_e], Z)).T
         gp = ca.densify(ca.jacobian(zero[n_e], P)[:, :nw - nx]).T
-        jump_jac.append(_dense_outputs(ca.Function(f"{prefix}_jump_jac{n_e}", [Z, P], [post_e, jv, jp, gz, gp])))
+        jump_jac.append(_cheaper(_dense_outputs(ca.Function(f"{prefix}_jump_jac{n_e}", [Z, P], [post_e, jv, jp, gz, gp]))))
     sparsity["jump"] = jac_t
     fns["jump"] = ca.Function.conditional(f"{prefix}_jump", jumps, jumps[0])
     fns["jump_jac"] = ca.Function.conditional(f"{prefix}_jump_jac", jump_jac, jump_jac[0])
@@ -225,7 +226,66 @@ def _sub_functions(prefix, hs, outputs, init):
                                      [Y, D, ca.densify(J[:, :nx]), ca.densify(J[:, nx:])])
     # the C driver reads every output as a dense array: no structural zeros may be dropped
     fns = {k: _dense_outputs(f) for k, f in fns.items()}
+    fns = {k: f if k in ("jump", "jump_jac") else _cheaper(f) for k, f in fns.items()}
     return fns, sparsity
+
+
+def _cheaper(f: ca.Function) -> ca.Function:
+    """``f`` (an SX Function) with the same outputs computed with fewer expensive operations.
+
+    Two rewrites of its expression graph, both exact in real arithmetic (in floating point
+    they change results at the level of rounding):
+
+    * every division a / b becomes a · (1/b), with one reciprocal per distinct denominator
+      (1/b of a constant is folded): a division costs 4–15 multiplications' time, and the
+      derivatives of a rigid-body right-hand side divide many terms by the same leg length,
+      mass or inertia (the quotient rule of ∂f/∂z alone makes 26 divisions of Scout II's
+      double stance, 8 distinct denominators);
+    * common subexpressions are merged (``casadi.cse``): the algorithmic derivative rebuilds
+      sin θ, cos θ and the leg lengths once per Jacobian entry.
+    """
+    # CasADi folds x · (1/y) back into x / y as it builds expressions: not while rewriting (the
+    # switch is global; every Function of the package is built under one lock, see returnmap)
+    simplify = ca.GlobalOptions.getSimplificationOnTheFly()
+    ca.GlobalOptions.setSimplificationOnTheFly(False)
+    try:
+        return _cheaper_graph(f)
+    finally:
+        ca.GlobalOptions.setSimplificationOnTheFly(simplify)
+
+
+def _cheaper_graph(f: ca.Function) -> ca.Function:
+    ins = f.sx_in()
+    work, version, recip = {}, {}, {}
+    outs = [[None] * f.nnz_out(j) for j in range(f.n_out())]
+    for k in range(f.n_instructions()):
+        op, i, o = f.instruction_id(k), f.instruction_input(k), f.instruction_output(k)
+        if op == ca.OP_INPUT:
+            val = ins[i[0]].nz[i[1]]
+        elif op == ca.OP_OUTPUT:
+            outs[o[0]][o[1]] = work[i[0]]
+            continue
+        elif op == ca.OP_CONST:
+            val = ca.SX(f.instruction_constant(k))
+        elif op == ca.OP_DIV:
+            b = work[i[1]]
+            if b.is_constant():
+                val = work[i[0]] * ca.SX(1.0 / float(ca.evalf(b)))
+            else:
+                key = version[i[1]]
+                if key not in recip:
+                    recip[key] = 1 / b
+                val = work[i[0]] * recip[key]
+        elif len(i) == 1:
+            val = ca.SX.unary(op, work[i[0]])
+        elif len(i) == 2:
+            val = ca.SX.binary(op, work[i[0]], work[i[1]])
+        else:
+            raise ValueError(f"{f.name()}: operation {op} with {len(i)} operands is not rewritten")
+        work[o[0]] = val
+        version[o[0]] = k
+    res = ca.cse([ca.SX(f.sparsity_out(j), ca.vertcat(*col) if col else ca.SX(0, 1)) for j, col in enumerate(outs)])
+    return ca.Function(f.name(), ins, res, f.name_in(), f.name_out())
 
 
 def _nonzeros(m):
@@ -233,27 +293,65 @@ def _nonzeros(m):
     return m.nz[:] if m.nnz() else ca.SX.zeros(1, 1)
 
 
-def _jacobian_products(jz, ju, moving) -> str:
+def _jacobian_products(jz, ju, moving, ntp, const) -> str:
     """C of the stage-Jacobian products on the moving rows, unrolled for the sparsity patterns.
 
-    ``smap_jz_times(j, v, k)``: k = (∂f/∂z · v)[moving], with j the nonzeros of ∂f/∂z in
-    CasADi's column-major order; ``smap_ju_add(q, j, k)``: k += (∂f/∂u_q)[moving]. Each
-    row is a sum kept in a register (a generic sparse loop would chain stores and loads).
+    The tangents are direction-contiguous (entry (r, c) at r·ntp + c, see ``stride_driver.c``),
+    so each product is a loop over the ntp directions, which the compiler vectorises.
+    ``smap_jz_times(j, vm, s, k)``: k = (∂f/∂z · v)[moving] for the stage tangent v, which is vm
+    on the moving rows and s (the tangent at the step start) on the others, with j the nonzeros
+    of ∂f/∂z in CasADi's column-major order; entries that are constant in the expression (the 1 of
+    ∂q/∂q̇, structural zeros) are folded into the code. ``smap_ju_add(q, c, j, k)``: direction
+    c of k += (∂f/∂u_q)[moving]. ``const``: nonzero index → value of the constant nonzeros.
     """
-    nzs = {}
-    for c in range(jz.size2()):
-        for i in range(jz.colind()[c], jz.colind()[c + 1]):
-            nzs.setdefault(jz.row()[i], []).append(f"j[{i}] * v[{c}]")
-    lines = ["static inline void smap_jz_times(const casadi_real *j, const casadi_real *v, casadi_real *k) {"]
-    lines += [f"  k[{m}] = {' + '.join(nzs.get(r, ['0']))};" for m, r in enumerate(moving)]
-    lines += ["  (void)j; (void)v;", "}",
-              "static inline void smap_ju_add(int q, const casadi_real *j, casadi_real *k) {",
-              "  (void)j; (void)k;", "  switch (q) {"]
     mi = {r: m for m, r in enumerate(moving)}
-    for c in range(ju.size2()):
-        terms = [f"k[{mi[ju.row()[i]]}] += j[{i}];" for i in range(ju.colind()[c], ju.colind()[c + 1])]
+
+    def operand(col):   # the stage tangent of row col: moving rows in vm, the others those of s
+        return f"vm[{mi[col] * ntp} + c]" if col in mi else f"s[{col * ntp} + c]"
+
+    nzs = {}
+    for col in range(jz.size2()):
+        for i in range(jz.colind()[col], jz.colind()[col + 1]):
+            if i in const:
+                v = const[i]
+                if v == 0.0:
+                    continue
+                term = operand(col) if v == 1.0 else f"{v!r} * {operand(col)}"
+            else:
+                term = f"j[{i}] * {operand(col)}"
+            nzs.setdefault(jz.row()[i], []).append(term)
+    lines = ["static inline void smap_jz_times(const casadi_real *restrict j, const casadi_real *restrict vm,",
+             "                                 const casadi_real *restrict s, casadi_real *restrict k) {",
+             "  (void)j; (void)vm; (void)s;"]
+    for m, r in enumerate(moving):
+        lines.append(f"  for (int c = 0; c < {ntp}; ++c) k[{m * ntp} + c] = {' + '.join(nzs.get(r, ['0']))};")
+    lines += ["}",
+              "static inline void smap_ju_add(int q, int c, const casadi_real *j, casadi_real *k) {",
+              "  (void)j; (void)k; (void)c;", "  switch (q) {"]
+    for col in range(ju.size2()):
+        terms = [f"k[{mi[ju.row()[i]] * ntp} + c] += j[{i}];" for i in range(ju.colind()[col], ju.colind()[col + 1])]
         if terms:
-            lines.append(f"  case {c}: {' '.join(terms)} break;")
+            lines.append(f"  case {col}: {' '.join(terms)} break;")
+    lines += ["  default: break;", "  }", "}"]
+    return "\n".join(lines) + "\n"
+
+
+def _stage_sums(ldk: int) -> str:
+    """C of the Runge–Kutta combinations of the tangent stages, unrolled for the DOP853 tableau.
+
+    ``smap_stage_sum(s, Kd, acc)``: acc = Σ_j a_sj Kd_j for stage s < 12, and Σ_i b_i Kd_i for
+    s = 12, over the nonzero coefficients only, one expression per entry (kept in a register,
+    vectorised over the ``ldk`` = N_MOV · NTP entries of a stage).
+    """
+    lines = ["static inline void smap_stage_sum(int s, const casadi_real *restrict Kd, casadi_real *restrict acc) {",
+             "  switch (s) {"]
+    rows = [{j: a for j, a in sorted(_A[s].items()) if a != 0.0} for s in range(12)]
+    rows.append({j: b for j, b in enumerate(_B) if b != 0.0})
+    for s, row in enumerate(rows):
+        if not row:
+            continue
+        expr = " + ".join(f"{a!r} * Kd[{j * ldk} + q]" for j, a in row.items())
+        lines.append(f"  case {s}: for (int q = 0; q < {ldk}; ++q) acc[q] = {expr}; break;")
     lines += ["  default: break;", "  }", "}"]
     return "\n".join(lines) + "\n"
 
@@ -282,14 +380,13 @@ def _dense_sparsity(m, n):
 
 
 def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | None = None):
-    """Compile the DOP853 stride drivers of ``hs``; returns ``(stride, stride_jac, stats, stride_jac_A)``.
+    """Compile the DOP853 stride drivers of ``hs``; returns ``(stride, stride_jac, stats)``.
 
     ``names`` are the two Function names, ``outputs(zf, z0, pv) -> (Y, D, ∂Y/∂zf, ∂Y/∂z0)`` maps
     the final hybrid state to the stride outputs (see :mod:`stridemap.returnmap`). The
     Functions have the signature of the interpreted ones: ``stride(x, u, p) -> (Y, D)`` and
     ``stride_jac(x, u, p) -> (Y, D, dY/dx, dY/du)``; ``stats(x, u, p)`` runs ``stride_jac`` and
-    returns its counters (see :data:`STATS`); ``stride_jac_A(x, u, p) -> (Y, D, dY/dx)`` carries the
-    tangents of x only (fewer directions, for solves that need no B). ``u`` holds all ``hs.n_inputs`` map inputs;
+    returns its counters (see :data:`STATS`). ``u`` holds all ``hs.n_inputs`` map inputs;
     dY/du has the columns of the first ``n_dir`` of them (default: the touchdown angles).
     Raises ``RuntimeError`` without a C compiler.
     """
@@ -322,12 +419,20 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | No
     }
     jz, ju = sp["jz"], sp["ju"]
     moving = sorted(set(jz.row()) | set(ju.row()))   # the rows whose tangents the stages change
-    rk_a = [[_A[s].get(j, 0.0) for j in range(12)] for s in range(12)]
+    rk_cols = [[j for j in sorted(_A[s]) if _A[s][j] != 0.0] for s in range(12)]
+    b_cols = [j for j in range(12) if _B[j] != 0.0]
+    defs.update({
+        "RK_NNZ": _c_array([len(c) for c in rk_cols]),
+        "RK_COL": "{" + ", ".join(_c_array((c + [0] * 12)[:12]) for c in rk_cols) + "}",
+        "RK_VAL": "{" + ", ".join(_c_array(([_A[s][j] for j in c] + [0.0] * 12)[:12]) for s, c in enumerate(rk_cols)) + "}",
+        "RK_NB": len(b_cols), "RK_BCOL": _c_array(b_cols), "RK_BVAL": _c_array([_B[j] for j in b_cols]),
+    })
     defs.update({
         "NNZ_JZ": max(1, jz.nnz()), "NNZ_JU": max(1, ju.nnz()),
+        # directions + ∂/∂h, padded to a multiple of 4 (one or two vector registers)
+        "NTP": -(-(nx + nl + 1) // 4) * 4,
         "N_MOV": max(1, len(moving)), "MOV_ROWS": _c_array(moving or [0]),
-        "RK_A": "{" + ", ".join(_c_array(r) for r in rk_a) + "}", "RK_B": _c_array(_B),
-        "DRIVER_JAC_A": names[1] + "_A",
+        "RK_B": _c_array(_B),
     })
     for k, f in subs.items():
         defs[f"F_{k.upper()}"] = f.name()
@@ -338,9 +443,9 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | No
         "JUMP_PTR": "{" + ", ".join(_c_array(j.colind()) for j in jt) + "}",
         "JUMP_COL": "{" + ", ".join(_c_array((j.row() + [0] * max_nnz)[:max_nnz]) for j in jt) + "}",
     })
-    header = "\n".join(f"#define {k} {v}" for k, v in defs.items()) + "\n" + _jacobian_products(jz, ju, moving)
+    header = "\n".join(f"#define {k} {v}" for k, v in defs.items()) + "\n" + _jacobian_products(jz, ju, moving, defs["NTP"], sp["jz_const"]) + _stage_sums(defs["N_MOV"] * defs["NTP"])
     driver = resources.files("stridemap").joinpath("stride_driver.c").read_text()
-    exports = (names[0], names[1], names[0] + "_stats", names[1] + "_A")
+    exports = (names[0], names[1], names[0] + "_stats")
     lib = _compiled.compile_functions(names[0] + "_dop853", fs, extra_source=header + "\n" + driver,
                                       exports=exports, light=(subs["jump_jac"].name(),))
     return tuple(lib[n] for n in exports)

@@ -561,12 +561,12 @@ class ReturnMap:
             self.hybrid, self.layout, self._stride_i, self._jac_i, self._start, _, _ = _functions(
                 self.model, self.tol, self.t_max, self.passive, self._method)
         self._stride, self._jac = self._stride_i, self._jac_i
-        self._stats = self._jac_a = None
+        self._stats = None
         self.compiled = False
         if compiled:
             try:
                 with _BUILD_LOCK:
-                    self._stride, self._jac, self._stats, self._jac_a = _compiled_functions(
+                    self._stride, self._jac, self._stats = _compiled_functions(
                         self.model, self.tol, self.t_max, self.passive)
                 self.compiled = True
             except RuntimeError as exc:

@@ -13,9 +13,9 @@
  * Required defines: NZ NP NW NE NDYN NX NL NPV NY ND IDX_CLOCK IDX_DONE TOL T_MAX MAX_STEPS
  * MAX_EVENTS SZ_ARG SZ_RES SZ_IW SZ_W, the sub-function names F_INIT F_RHS F_STEP F_JZ
  * F_ZERO F_ZERO_DOT F_ZERO_DDOT F_JUMP F_JUMP_JAC F_FINISH F_FINISH_SENS, the driver names
- * DRIVER_MAP, DRIVER_JAC, DRIVER_JAC_A (A only: the tangents of x alone) and DRIVER_STATS (the
+ * DRIVER_MAP, DRIVER_JAC and DRIVER_STATS (the
  * counters of one map + Jacobian run), the dense sparsity patterns SP_X SP_U SP_P SP_Y SP_D
- * SP_DYDX SP_DYDU, the DOP853 tableau RK_A (12 x 12) and RK_B, the
+ * SP_DYDX SP_DYDU, the DOP853 tableau (its nonzeros RK_NNZ RK_COL RK_VAL, and RK_B RK_NB RK_BCOL RK_BVAL), the
  * rows they can change (N_MOV MOV_ROWS), the sizes NNZ_JZ NNZ_JU of their nonzeros, and the
  * products smap_jz_times and smap_ju_add, unrolled for their sparsity (integrator.py), and the
  * row patterns of the transitions' Jacobians ∂Δ_k/∂z (N_EVENTS JUMP_NNZ JUMP_PTR JUMP_COL).
@@ -27,9 +27,9 @@
 #include <string.h>
 
 #define RK_STAGES 12
-#define OWN_W (7 * NZ + NP + 6 * NE + 4 * NZ * NW + 4 * RK_STAGES * NZ + (RK_STAGES + 1) * (NW + 1) * NZ \
-               + NNZ_JZ + NNZ_JU + NY * NL + JUMP_NNZ + NZ * NL + NZ + NL)
-/* (RK_STAGES + 1) (NW + 1) NZ >= Kd, V and acc: N_MOV <= NZ) */
+#define OWN_W (7 * NZ + NP + 6 * NE + 2 * NZ * NTP + 2 * NZ * NW + 4 * RK_STAGES * NZ + (RK_STAGES + 2) * N_MOV * NTP \
+               + NNZ_JZ + NNZ_JU + JUMP_NNZ + NZ * NL + NZ + NL)
+/* (S, S1 direction-contiguous, NZ NTP; S0, Sc column-major; Kd RK_STAGES LDK, Vm and acc LDK) */
 
 typedef int (*smap_fn)(const casadi_real **, casadi_real **, casadi_int *, casadi_real *, int);
 
@@ -82,106 +82,130 @@ static int smap_step(const casadi_real *z, const casadi_real *p, casadi_real s, 
   return smap_call(F_STEP, arg, res, iw, w);
 }
 
-static const casadi_real smap_rk_a[RK_STAGES][RK_STAGES] = RK_A;
 static const casadi_real smap_rk_b[RK_STAGES] = RK_B;
+/* the nonzeros of the tableau, row by row in column order (RK_NNZ of row s, at RK_COL, RK_VAL),
+   and of b (RK_NB at RK_BCOL, RK_BVAL) */
+static const int smap_rk_nnz[RK_STAGES] = RK_NNZ, smap_rk_col[RK_STAGES][RK_STAGES] = RK_COL;
+static const casadi_real smap_rk_val[RK_STAGES][RK_STAGES] = RK_VAL;
+static const int smap_rk_bcol[RK_NB] = RK_BCOL;
+static const casadi_real smap_rk_bval[RK_NB] = RK_BVAL;
 static const int smap_mov_rows[N_MOV] = MOV_ROWS;
-#define LDK ((NW + 1) * N_MOV) /* one stage of tangent derivatives: column c, moving row m at c N_MOV + m */
+/* The tangents S = ∂z/∂w are kept direction-contiguous through the stride: entry (row r,
+   direction c) at r NTP + c, NTP >= NW + 1 (the NW directions, a lane for ∂/∂h, zero padding to
+   a vector width), so that every product with a stage Jacobian is one vector operation over all
+   directions. Lanes nc..NTP-1 of S are zero between steps. The CasADi Functions (init, finish)
+   take S column-major (NZ x NW); it is transposed on the way in and out only.
+   Kd: the tangent derivatives of one stage on the moving rows, LDK = N_MOV NTP entries (moving
+   row m at m NTP). */
+#define LDK (N_MOV * NTP)
 
 /* The exact derivative of the DOP853 step of size h taken from z (stage states Y and stage
-   derivatives K of that nominal step): S1 = ∂Φ_h/∂z · S + ∂Φ_h/∂p · P_w for the first nc
-   columns of S (columns nc..NW-1 are copied), and with dzdh != 0 also ∂Φ_h/∂h. These are the
-   Runge-Kutta stages of the variational equation, Kd_s = J_s (S + h Σ_j a_sj Kd_j) + ∂f/∂u_s,
-   with the stage Jacobians J_s = ∂f/∂z(Y_s) (F_JZ, one evaluation per stage shared by all
-   columns); ∂Φ_h/∂h is the same recursion seeded with 0 and forced by the stage derivatives:
+   derivatives K of that nominal step), in place: S <- ∂Φ_h/∂z · S + ∂Φ_h/∂p · P_w in the first nc
+   directions, and with with_dz also dzdh = ∂Φ_h/∂h (NZ). These are the Runge-Kutta stages of
+   the variational equation, Kd_s = J_s (S + h Σ_j a_sj Kd_j) + ∂f/∂u_s, with the stage Jacobians
+   J_s = ∂f/∂z(Y_s) (F_JZ, one evaluation per stage shared by all directions); ∂Φ_h/∂h is the
+   same recursion (lane nc) seeded with 0 and forced by the stage derivatives:
    dY_s/dh = Σ_j a_sj (K_j + h dK_j/dh), dΦ_h/dh = Σ_i b_i (K_i + h dK_i/dh). Only the rows a
-   stage Jacobian can change (MOV_ROWS, the rows of ∂f/∂z and ∂f/∂u) are combined; the other
-   rows of the tangents stay those of S. Kd holds RK_STAGES x LDK, V (NW + 1) x NZ, acc LDK. */
-static int smap_tangent(int nc, const casadi_real *S, const casadi_real *Y, const casadi_real *K,
-                        const casadi_real *p, casadi_real h, casadi_real *S1, casadi_real *dzdh,
-                        casadi_real *Kd, casadi_real *V, casadi_real *acc, casadi_real *jzv,
-                        casadi_real *juv, casadi_int *iw, casadi_real *w) {
+   stage Jacobian can change (MOV_ROWS, the rows of ∂f/∂z and ∂f/∂u) are combined (Vm: the stage
+   tangents on them, N_MOV NTP); the other rows stay those of S (their ∂/∂h lane, Σ_j a_sj K_j, is
+   written into lane nc of S for the stage and cleared after). Work: Kd RK_STAGES LDK, Vm and
+   acc LDK each. */
+static inline __attribute__((always_inline)) int
+smap_tangent_body(const int nc, const int with_dz, casadi_real *S, const casadi_real *Y,
+                  const casadi_real *K, const casadi_real *p, casadi_real h, casadi_real *dzdh,
+                  casadi_real *Kd, casadi_real *Vm, casadi_real *acc, casadi_real *jzv,
+                  casadi_real *juv, casadi_int *iw, casadi_real *w) {
   const casadi_real *arg[SZ_ARG];
   casadi_real *res[SZ_RES];
-  const int nt = nc + (dzdh != 0), nq = nc * N_MOV, nqt = nt * N_MOV;
-  casadi_real *vd = V + nc * NZ; /* dY_s/dh */
-  memcpy(V, S, nc * NZ * sizeof(casadi_real));
   for (int s = 0; s < RK_STAGES; ++s) {
-    const casadi_real *as = smap_rk_a[s];
     if (s > 0) {
-      for (int q = 0; q < nqt; ++q) acc[q] = as[0] * Kd[q];
-      for (int j = 1; j < s; ++j) {
-        const casadi_real a = as[j], *kd = Kd + j * LDK;
-        for (int q = 0; q < nqt; ++q) acc[q] += a * kd[q];
+      smap_stage_sum(s, Kd, acc); /* acc = Σ_j a_sj Kd_j (the nonzero a_sj, unrolled) */
+      for (int m = 0; m < N_MOV; ++m) {
+        const int r = smap_mov_rows[m];
+        for (int c = 0; c < NTP; ++c) Vm[m * NTP + c] = S[r * NTP + c] + h * acc[m * NTP + c];
       }
-      for (int c = 0; c < nc; ++c)
-        for (int m = 0; m < N_MOV; ++m) {
-          const int r = smap_mov_rows[m];
-          V[c * NZ + r] = S[c * NZ + r] + h * acc[c * N_MOV + m];
-        }
+    } else {
+      for (int m = 0; m < N_MOV; ++m) memcpy(Vm + m * NTP, S + smap_mov_rows[m] * NTP, NTP * sizeof(casadi_real));
     }
-    if (dzdh) {
+    if (with_dz) { /* lane nc: dY_s/dh = Σ_j a_sj K_j (+ h acc on the moving rows) */
+      const int na = smap_rk_nnz[s], *col = smap_rk_col[s];
+      const casadi_real *val = smap_rk_val[s];
       for (int r = 0; r < NZ; ++r) {
         casadi_real sk = 0;
-        for (int j = 0; j < s; ++j) sk += as[j] * K[j * NZ + r];
-        vd[r] = sk;
+        for (int i = 0; i < na; ++i) sk += val[i] * K[col[i] * NZ + r];
+        S[r * NTP + nc] = sk;
       }
-      if (s > 0)
-        for (int m = 0; m < N_MOV; ++m) vd[smap_mov_rows[m]] += h * acc[nq + m];
+      for (int m = 0; m < N_MOV; ++m) {
+        const int r = smap_mov_rows[m];
+        Vm[m * NTP + nc] = s > 0 ? S[r * NTP + nc] + h * acc[m * NTP + nc] : S[r * NTP + nc];
+      }
     }
     arg[0] = Y + s * NZ; arg[1] = p; res[0] = jzv; res[1] = juv;
     if (smap_call(F_JZ, arg, res, iw, w)) return 10;
     casadi_real *kd = Kd + s * LDK;
-    for (int c = 0; c < nt; ++c) smap_jz_times(jzv, V + c * NZ, kd + c * N_MOV);
-    for (int c = NX; c < nc; ++c) smap_ju_add(c - NX, juv, kd + c * N_MOV);
+    smap_jz_times(jzv, Vm, S, kd);
+    for (int c = NX; c < nc; ++c) smap_ju_add(c - NX, c, juv, kd);
   }
-  for (int q = 0; q < nqt; ++q) acc[q] = smap_rk_b[0] * Kd[q];
-  for (int i = 1; i < RK_STAGES; ++i) {
-    const casadi_real b = smap_rk_b[i], *kd = Kd + i * LDK;
-    for (int q = 0; q < nqt; ++q) acc[q] += b * kd[q];
-  }
-  memcpy(S1, S, NZ * NW * sizeof(casadi_real));
-  for (int c = 0; c < nc; ++c)
-    for (int m = 0; m < N_MOV; ++m) {
-      const int r = smap_mov_rows[m];
-      S1[c * NZ + r] = S[c * NZ + r] + h * acc[c * N_MOV + m];
-    }
-  if (dzdh) {
+  smap_stage_sum(RK_STAGES, Kd, acc); /* Σ_i b_i Kd_i */
+  if (with_dz) {
     for (int r = 0; r < NZ; ++r) {
       casadi_real sk = 0;
-      for (int i = 0; i < RK_STAGES; ++i) sk += smap_rk_b[i] * K[i * NZ + r];
+      for (int i = 0; i < RK_NB; ++i) sk += smap_rk_bval[i] * K[smap_rk_bcol[i] * NZ + r];
       dzdh[r] = sk;
+      S[r * NTP + nc] = 0;
     }
-    for (int m = 0; m < N_MOV; ++m) dzdh[smap_mov_rows[m]] += h * acc[nq + m];
+    for (int m = 0; m < N_MOV; ++m) dzdh[smap_mov_rows[m]] += h * acc[m * NTP + nc];
+  }
+  for (int m = 0; m < N_MOV; ++m) {
+    const int r = smap_mov_rows[m];
+    for (int c = 0; c < nc; ++c) S[r * NTP + c] += h * acc[m * NTP + c];
   }
   return 0;
 }
 
+/* smap_tangent_body with its sizes fixed at compile time (constant trip counts, which the
+   compiler vectorises), with or without ∂Φ_h/∂h */
+#define SMAP_TANGENT_VARIANT(NAME, NC, DZ)                                                          \
+  static int NAME(casadi_real *S, const casadi_real *Y, const casadi_real *K, const casadi_real *p,  \
+                  casadi_real h, casadi_real *dzdh, casadi_real *Kd, casadi_real *Vm, casadi_real *acc, \
+                  casadi_real *jzv, casadi_real *juv, casadi_int *iw, casadi_real *w) {                 \
+    return smap_tangent_body(NC, DZ, S, Y, K, p, h, dzdh, Kd, Vm, acc, jzv, juv, iw, w);              \
+  }
+SMAP_TANGENT_VARIANT(smap_tangent_w, NW, 0)
+SMAP_TANGENT_VARIANT(smap_tangent_w_dz, NW, 1)
+
+static int smap_tangent(casadi_real *S, const casadi_real *Y, const casadi_real *K, const casadi_real *p,
+                        casadi_real h, casadi_real *dzdh, casadi_real *Kd, casadi_real *Vm, casadi_real *acc,
+                        casadi_real *jzv, casadi_real *juv, casadi_int *iw, casadi_real *w) {
+  return (dzdh ? smap_tangent_w_dz : smap_tangent_w)(S, Y, K, p, h, dzdh, Kd, Vm, acc, jzv, juv, iw, w);
+}
+
 static const int smap_jump_ptr[N_EVENTS][NZ + 1] = JUMP_PTR, smap_jump_col[N_EVENTS][JUMP_NNZ] = JUMP_COL;
 
-/* The tangents across event k (the saltation update): with S the tangents at the event state
-   (St), dz = ∂Φ_s/∂s there and the Jacobians of F_JUMP_JAC, the event time moves by
+/* The tangents across event k (the saltation update): with S the tangents at the event state,
+   dz = ∂Φ_s/∂s there and the Jacobians of F_JUMP_JAC, the event time moves by
    ds/dw = −(∇_z g·S + ∂g/∂u·P_w)/(∇_z g·dz), S⁻ = S + dz ds/dw, S⁺ = ∂Δ/∂z S⁻ + ∂Δ/∂u P_w
    (jv: ∂Δ/∂z row by row in the pattern of smap_jump_*[k]; jp: ∂Δ/∂u, NZ x NL; gz: NZ; gp: NL).
-   The first nc columns; the others are set to 0. Sm: NZ of work. */
-static void smap_jump_tangent(int k, int nc, const casadi_real *St, const casadi_real *dz,
+   S and the result Sp are direction-contiguous; the first nc directions, the other lanes of Sp
+   are 0. Sm: NZ of work. */
+static void smap_jump_tangent(int k, int nc, const casadi_real *S, const casadi_real *dz,
                               const casadi_real *jv, const casadi_real *jp, const casadi_real *gz,
-                              const casadi_real *gp, casadi_real *Sm, casadi_real *S) {
+                              const casadi_real *gp, casadi_real *Sm, casadi_real *Sp) {
   const int *ptr = smap_jump_ptr[k], *col = smap_jump_col[k];
   casadi_real gzd = 0;
   for (int r = 0; r < NZ; ++r) gzd += gz[r] * dz[r];
+  memset(Sp, 0, NZ * NTP * sizeof(casadi_real));
   for (int c = 0; c < nc; ++c) {
-    const casadi_real *sc = St + c * NZ;
     casadi_real num = c >= NX ? gp[c - NX] : 0;
-    for (int r = 0; r < NZ; ++r) num += gz[r] * sc[r];
+    for (int r = 0; r < NZ; ++r) num += gz[r] * S[r * NTP + c];
     const casadi_real ds = -num / gzd;
-    for (int r = 0; r < NZ; ++r) Sm[r] = sc[r] + dz[r] * ds;
+    for (int r = 0; r < NZ; ++r) Sm[r] = S[r * NTP + c] + dz[r] * ds;
     for (int i = 0; i < NZ; ++i) {
       casadi_real a = c >= NX ? jp[(c - NX) * NZ + i] : 0;
       for (int q = ptr[i]; q < ptr[i + 1]; ++q) a += jv[q] * Sm[col[q]];
-      S[c * NZ + i] = a;
+      Sp[i * NTP + c] = a;
     }
   }
-  if (nc < NW) memset(S + nc * NZ, 0, (NW - nc) * NZ * sizeof(casadi_real));
 }
 
 /* Safeguarded Newton for g_k(Φ_s(z)) = 0 on the bracket (a, b], g(a) = ga > 0 >= g(b) = gb,
@@ -313,7 +337,7 @@ static int smap_bracket(int k, const casadi_real *z, const casadi_real *p, casad
 
 /* stats (optional, NSTATS entries): accepted steps, rejected steps, events, event-search steps,
    sensitivity steps, right-hand-side evaluations (nominal), tangent evaluations (stage Jacobians,
-   each applied to all directions). sens: 0 the map only, 1 the tangents of (x, u), 2 those of x. */
+   each applied to all directions). sens: 0 the map only, 1 also the tangents of (x, u). */
 #define NSTATS 7
 
 static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw, casadi_real *w,
@@ -334,25 +358,24 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
   casadi_real *gd1 = w; w += NE;
   casadi_real *gt = w; w += NE;
   casadi_real *gdt = w; w += NE;
-  casadi_real *S = w; w += NZ * NW;
-  casadi_real *S1 = w; w += NZ * NW;
-  casadi_real *S0 = w; w += NZ * NW;
-  casadi_real *St = w; w += NZ * NW;
+  casadi_real *S = w; w += NZ * NTP;  /* the tangents, direction-contiguous */
+  casadi_real *S1 = w; w += NZ * NTP;
+  casadi_real *S0 = w; w += NZ * NW;   /* column-major: ∂z0/∂w, and S for F_FINISH_SENS */
+  casadi_real *Sc = w; w += NZ * NW;
   casadi_real *Ytr = w; w += RK_STAGES * NZ; /* the trial step's stages, reused by its tangents */
   casadi_real *Ktr = w; w += RK_STAGES * NZ;
   casadi_real *Yev = w; w += RK_STAGES * NZ; /* the partial step's to an event */
   casadi_real *Kev = w; w += RK_STAGES * NZ;
   casadi_real *Kd = w; w += RK_STAGES * LDK;
-  casadi_real *V = w; w += (NW + 1) * NZ;
+  casadi_real *Vm = w; w += LDK;
   casadi_real *acc = w; w += LDK;
   casadi_real *jzv = w; w += NNZ_JZ;
   casadi_real *juv = w; w += NNZ_JU;
-  casadi_real *JU = w; w += NY * NL; /* dY/du of the A-only run (not returned) */
   casadi_real *jvj = w; w += JUMP_NNZ; /* the Jacobians of a transition */
   casadi_real *jpj = w; w += NZ * NL;
   casadi_real *gzj = w; w += NZ;
   casadi_real *gpj = w; w += NL;
-  const int nc = sens == 2 ? NX : NW;
+  const int nc = NW;
   casadi_real *t;
   casadi_real h, err;
   int rc, rejected = 0;
@@ -362,8 +385,10 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
   res[0] = z0; res[1] = p; res[2] = S0;
   if (smap_call(F_INIT, arg, res, iw, w)) return 10;
   memcpy(z, z0, NZ * sizeof(casadi_real));
-  memcpy(S, S0, NZ * NW * sizeof(casadi_real));
-  if (sens == 2) memset(S + NX * NZ, 0, NZ * NL * sizeof(casadi_real)); /* the u columns are not wanted */
+  memset(S, 0, NZ * NTP * sizeof(casadi_real));
+  if (sens)
+    for (int c = 0; c < nc; ++c)
+      for (int r = 0; r < NZ; ++r) S[r * NTP + c] = S0[c * NZ + r];
   arg[0] = z; arg[1] = p; res[0] = g0; res[1] = gd0;
   if (smap_call(F_ZERO_DOT, arg, res, iw, w)) return 10;
   if ((rc = smap_initial_step(z, p, f0, f1, zt, iw, w, &h))) return rc;
@@ -402,16 +427,19 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
          Jacobian follows the same trajectory to the last bit */
       if (smap_step(z, p, sbest, zt, &err, sens ? Yev : 0, sens ? Kev : 0, iw, w)) return 10;
       if (sens) {
-        if ((rc = smap_tangent(nc, S, Yev, Kev, p, sbest, St, dz, Kd, V, acc, jzv, juv, iw, w))) return rc;
+        if ((rc = smap_tangent(S, Yev, Kev, p, sbest, dz, Kd, Vm, acc, jzv, juv, iw, w))) return rc;
         ++n_sens;
         arg[0] = &kk; arg[1] = zt; arg[2] = p;
-        res[0] = z; res[1] = jvj; res[2] = jpj; res[3] = gzj; res[4] = gpj;
+        res[0] = z1; res[1] = jvj; res[2] = jpj; res[3] = gzj; res[4] = gpj; /* (its state: unused) */
         if (smap_call(F_JUMP_JAC, arg, res, iw, w)) return 10;
-        smap_jump_tangent(kbest, nc, St, dz, jvj, jpj, gzj, gpj, f1, S);
-      } else {
-        arg[0] = &kk; arg[1] = zt; arg[2] = p; res[0] = z;
-        if (smap_call(F_JUMP, arg, res, iw, w)) return 10;
+        smap_jump_tangent(kbest, nc, S, dz, jvj, jpj, gzj, gpj, f1, S1);
+        t = S; S = S1; S1 = t;
       }
+      /* the state after the transition from F_JUMP in both runs, so that the map with and without
+         the Jacobian is the same to the last bit (F_JUMP_JAC's copy of it is other code, which
+         the compiler may round differently) */
+      arg[0] = &kk; arg[1] = zt; arg[2] = p; res[0] = z;
+      if (smap_call(F_JUMP, arg, res, iw, w)) return 10;
       rejected = 0;
       arg[0] = z; arg[1] = p; res[0] = g0; res[1] = gd0; res[2] = gt;
       if (smap_call(F_ZERO_DDOT, arg, res, iw, w)) return 10;
@@ -426,9 +454,8 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
       continue;
     }
     if (sens) {
-      if ((rc = smap_tangent(nc, S, Ytr, Ktr, p, h, S1, 0, Kd, V, acc, jzv, juv, iw, w))) return rc;
+      if ((rc = smap_tangent(S, Ytr, Ktr, p, h, 0, Kd, Vm, acc, jzv, juv, iw, w))) return rc;
       ++n_sens;
-      t = S; S = S1; S1 = t;
     }
     t = z; z = z1; z1 = t;
     t = g0; g0 = g1; g1 = t;
@@ -445,8 +472,10 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
     stats[5] = 2 + (RK_STAGES + 1) * n_nominal; stats[6] = RK_STAGES * n_sens;
   }
   if (sens) {
-    arg[0] = z; arg[1] = S; arg[2] = z0; arg[3] = S0; arg[4] = in[2];
-    res[0] = out[0]; res[1] = out[1]; res[2] = out[2]; res[3] = sens == 2 ? JU : out[3];
+    for (int c = 0; c < NW; ++c)
+      for (int r = 0; r < NZ; ++r) Sc[c * NZ + r] = S[r * NTP + c];
+    arg[0] = z; arg[1] = Sc; arg[2] = z0; arg[3] = S0; arg[4] = in[2];
+    res[0] = out[0]; res[1] = out[1]; res[2] = out[2]; res[3] = out[3];
     return smap_call(F_FINISH_SENS, arg, res, iw, w);
   }
   arg[0] = z; arg[1] = z0; arg[2] = in[2];
@@ -502,5 +531,4 @@ static const casadi_int smap_sp_stats[] = {NSTATS, 1, 0, NSTATS, 0, 1, 2, 3, 4, 
 
 SMAP_API(DRIVER_MAP, 2, 0, 0)
 SMAP_API(DRIVER_JAC, 4, 1, 0)
-SMAP_API(DRIVER_JAC_A, 3, 2, 0)
 SMAP_API(DRIVER_STATS, 1, 1, 1)

@@ -446,6 +446,9 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | No
     header = "\n".join(f"#define {k} {v}" for k, v in defs.items()) + "\n" + _jacobian_products(jz, ju, moving, defs["NTP"], sp["jz_const"]) + _stage_sums(defs["N_MOV"] * defs["NTP"])
     driver = resources.files("stridemap").joinpath("stride_driver.c").read_text()
     exports = (names[0], names[1], names[0] + "_stats")
+    # -fno-semantic-interposition: calls between the generated functions (casadi_sq, the
+    # sub-functions) bind locally and may be inlined, instead of going through the PLT
     lib = _compiled.compile_functions(names[0] + "_dop853", fs, extra_source=header + "\n" + driver,
+                                      flags=("-O3", "-march=native", "-fno-semantic-interposition"),
                                       exports=exports, light=(subs["jump_jac"].name(),))
     return tuple(lib[n] for n in exports)

@@ -267,6 +267,45 @@ def bench_point(pt, maps, runs, variants):
     return rows
 
 
+#: Calls of stridemap per round in ``bench_batched``: about one peer map's time of them.
+BATCH = 20
+
+
+def bench_batched(pt, maps, runs, variant, batch=BATCH):
+    """The peer's bare map against stridemap's map + A, B called ``batch`` times in a row.
+
+    ``round_robin`` times one call of each implementation per round, so every stridemap call
+    starts with caches that the peer's 5 ms of scipy and numpy have just filled with its own
+    code and data: it measures a call that is always cold. A Newton solve, a continuation or a
+    sweep calls the map many times in a row. Here each round runs the peer once and then
+    stridemap ``batch`` times at the same point (the first call of the batch pays the cold
+    start, as in real use); the row is the batch's time per call. Both sit in the same rounds,
+    so they see the same load.
+    """
+    model, x, u = pt["model"], np.asarray(pt["x"]), np.asarray(pt["u"])
+    P = maps[model][variant]
+    peer_f = lambda: peer_map(model, x, u)
+    ours = {"map": lambda: P.evaluate(x, u, jacobian=False), "map+A,B": lambda: P.evaluate(x, u)}
+    peer_f()
+    for f in ours.values():
+        f()
+    t_peer, t_ours = [], {k: [] for k in ours}
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        peer_f()
+        t_peer.append(time.perf_counter() - t0)
+        for k, f in ours.items():
+            t0 = time.perf_counter()
+            for _ in range(batch):
+                f()
+            t_ours[k].append((time.perf_counter() - t0) / batch)
+            peer_f()   # (untimed) the caches as the peer leaves them, before the next batch too
+    peer_st = stats_ms(t_peer)
+    rows = [dict(point=pt["name"], model=model, impl=variant, row=k, batch=batch, **stats_ms(v),
+                 ratio_peer_map_over=peer_st["median_ms"] / stats_ms(v)["median_ms"]) for k, v in t_ours.items()]
+    return {"peer_map": peer_st, "rows": rows}
+
+
 def accuracy_point(pt, maps, variants, ref):
     model, x, u = pt["model"], np.asarray(pt["x"]), np.asarray(pt["u"])
     acc = {"reference": {"rtol_atol": REF_TOL, "jacobian": f"4th-order central differences, h = {REF_H[0]}",
@@ -533,6 +572,13 @@ def print_table(res, out=print):
         pm = f"{r['ratio_peer_map_over']:12.1f}" if "ratio_peer_map_over" in r else ""
         out(f"{r['point']:30s} {r['row']:8s} {r['impl']:26s} {_fmt_ms(r):>30s} {ratio} {pe} {ae} {be} {pm}")
     out("")
+    if res.get("batched"):
+        out(f"the same side by side, stridemap called {BATCH} times in a row per round (after the peer's map; "
+            "ms per call; ratio = peer's bare map / row):")
+        for name, b in res["batched"].items():
+            out(f"  {name:30s} peer map {_fmt_ms(b['peer_map'])}   " + "   ".join(
+                f"{r['row']} {_fmt_ms(r)} ({r['ratio_peer_map_over']:.1f}x)" for r in b["rows"]))
+        out("")
     out(f"reference: peer at rtol = atol = 1e-13, 4th-order central differences (h = {REF_H[0]:g}); "
         f"its own error (h vs {REF_H[1]:g}, 1e-13 vs 3e-14):")
     for name, a in res["accuracy"].items():
@@ -723,10 +769,18 @@ def main(argv=None):
         t0 = time.perf_counter()
         res["compile"] = compile_time()
         print(f"compile: {time.perf_counter() - t0:.1f} s", file=sys.stderr)
+    t0 = time.perf_counter()
+    res["batched"] = {pt["name"]: bench_batched(pt, maps, runs, main_variant)
+                      for pt in res["points"] if pt["model"] == "scout2"}
+    print(f"batched: {time.perf_counter() - t0:.1f} s", file=sys.stderr)
     peer_map_ratio = [r["ratio_peer_map_over"] for r in jac]
     res["targets"]["scout2 map+A,B compiled vs peer bare map (worst point) [x]"] = dict(
         value=min(peer_map_ratio), target=f">= {TARGETS['map_jac_vs_peer_map']}",
         met=min(peer_map_ratio) >= TARGETS["map_jac_vs_peer_map"])
+    batched = [r["ratio_peer_map_over"] for b in res["batched"].values() for r in b["rows"] if r["row"] == "map+A,B"]
+    res["targets"][f"same, stridemap called {BATCH} times in a row per round (worst point) [x]"] = dict(
+        value=min(batched), target=f">= {TARGETS['map_jac_vs_peer_map']}",
+        met=min(batched) >= TARGETS["map_jac_vs_peer_map"])
     res["targets"]["Fig. 3.10 Newton speed-up peer/stridemap (issue 13)"] = dict(
         value=nw.get("ratio_peer_over", float("nan")), target=f">= {TARGETS['newton_speedup_issue13']}",
         met=bool(nw.get("converged")) and nw["ratio_peer_over"] >= TARGETS["newton_speedup_issue13"]

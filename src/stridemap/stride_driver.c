@@ -27,6 +27,7 @@
 #include <string.h>
 
 #define RK_STAGES 12
+#define LOOKAHEAD 2.0 /* see the step-size cap in smap_drive */
 #define OWN_W (7 * NZ + NP + 6 * NE + 2 * NZ * NTP + 2 * NZ * NW + 4 * RK_STAGES * NZ + (RK_STAGES + 2) * N_MOV * NTP \
                + NNZ_JZ + NNZ_JU + JUMP_NNZ + NZ * NL + NZ + NL)
 /* (S, S1 direction-contiguous, NZ NTP; S0, Sc column-major; Kd RK_STAGES LDK, Vm and acc LDK) */
@@ -397,6 +398,16 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
     casadi_real now = z[IDX_CLOCK];
     if (T_MAX - now <= 10 * 2.220446049250313e-16 * fmax(1.0, fabs(now))) break;
     if (h > T_MAX - now) h = T_MAX - now;
+    /* look-ahead cap: no step ends more than LOOKAHEAD times beyond the linear prediction of the
+       crossing of an indicator that is positive and falling. In a ballistic flight the error
+       estimate vanishes and the step grows tenfold per step, to a fifth of a second or more, and
+       a lifted leg's re-touch indicator may dip below zero and rise again within such a step,
+       too far from a cubic for the Hermite check to see it (Scout II at 3.5 m/s, 270 deg/s,
+       touchdown 30/45 deg: a 0.30 s step over a re-touch at 0.555 s). With the cap, a crossing
+       the slope predicts lies inside the step, where the sign check finds it. */
+    for (int k = 0; k < NE; ++k)
+      if (g0[k] > 0 && gd0[k] < 0 && LOOKAHEAD * g0[k] < -gd0[k] * h)
+        h = fmax(LOOKAHEAD * g0[k] / -gd0[k], 1e-12 * (1 + fabs(now)));
     if (!(h > 10 * 2.220446049250313e-16 * fmax(1.0, fabs(now)))) return 2;
     if (++n_steps > MAX_STEPS) return 1;
     if (smap_step(z, p, h, z1, &err, sens ? Ytr : 0, sens ? Ktr : 0, iw, w)) return 10;

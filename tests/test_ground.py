@@ -66,7 +66,12 @@ def test_raised_ground_is_a_translation(maps, model, x, u):
 
 @pytest.mark.parametrize("compiled", [True, False])
 def test_flat_ground_is_todays_map(maps, compiled):
-    """ground=None and ground=0 give the map of before the ground input existed."""
+    """ground=None and ground=0 give the map of before the ground input existed.
+
+    The compiled entries of the reference were recorded again when issue 13 changed the driver's
+    arithmetic (reciprocals for divisions, merged subexpressions, the look-ahead step cap): the
+    next apexes moved by up to 4.0e-13 and A by up to 1.2e-11, inside the tol = 1e-12
+    integration error. The interpreted entries are those of before the ground input."""
     for key, r in REFERENCE.items():
         model, comp, _ = key.split("-")
         if comp != str(compiled):

@@ -199,9 +199,12 @@ def test_simultaneous_touchdown_of_both_legs(scout2):
     """Pronking (theta = thetadot = 0, equal angles): both legs land and leave together."""
     s = scout2.evaluate([0.35, 0.0, 1.0, 0.0], [10 * DEG, 10 * DEG], jacobian=False)
     t = s.event_times
-    # the second leg's event is applied at its own instant, which equals the first's to rounding
-    assert abs(t["back_touchdown"] - t["front_touchdown"]) < 1e-15
-    assert abs(t["back_liftoff"] - t["front_liftoff"]) < 1e-15
+    # the second leg's event is applied at its own instant, which equals the first's to the
+    # resolution of the event location: each time is located to 1e-15 (1 + t + h) s (stride_driver.c
+    # smap_locate; the lift-off times differ by 1.03e-15 s since the arithmetic of issue 13)
+    res = lambda a, b: 2e-15 * (1 + max(t[a], t[b]))
+    assert abs(t["back_touchdown"] - t["front_touchdown"]) < res("back_touchdown", "front_touchdown")
+    assert abs(t["back_liftoff"] - t["front_liftoff"]) < res("back_liftoff", "front_liftoff")
     assert s.label == "double_stance"
     assert abs(s.next[1]) < 1e-12 and abs(s.next[3]) < 1e-12
 

@@ -199,7 +199,7 @@ def _sub_functions(prefix, hs, outputs, init):
     for n_e, e in enumerate(hs.events):
         post_e = ca.substitute(hs.apply(e, hs.dae["x"], hs.dae["p"]), ca.vertcat(hs.dae["x"], hs.dae["p"]),
                                ca.vertcat(Z, P))
-        jumps.append(_cheaper(_dense_outputs(ca.Function(f"{prefix}_jump{n_e}", [Z, P], [post_e]))))
+        jumps.append(_dense_outputs(ca.Function(f"{prefix}_jump{n_e}", [Z, P], [post_e])))
         posts.append(post_e)
     # with the sensitivities: the transition and its Jacobians, ∂Δ/∂z as its nonzeros row by row
     # (padded to the largest count), ∂Δ/∂u, ∇_z g_k and ∂g_k/∂u; the C driver applies them
@@ -212,7 +212,7 @@ def _sub_functions(prefix, hs, outputs, init):
         jp = ca.densify(ca.jacobian(post_e, P)[:, :nw - nx])
         gz = ca.densify(ca.jacobian(zero[n_e], Z)).T
         gp = ca.densify(ca.jacobian(zero[n_e], P)[:, :nw - nx]).T
-        jump_jac.append(_cheaper(_dense_outputs(ca.Function(f"{prefix}_jump_jac{n_e}", [Z, P], [post_e, jv, jp, gz, gp]))))
+        jump_jac.append(_dense_outputs(ca.Function(f"{prefix}_jump_jac{n_e}", [Z, P], [post_e, jv, jp, gz, gp])))
     sparsity["jump"] = jac_t
     fns["jump"] = ca.Function.conditional(f"{prefix}_jump", jumps, jumps[0])
     fns["jump_jac"] = ca.Function.conditional(f"{prefix}_jump_jac", jump_jac, jump_jac[0])
@@ -226,8 +226,14 @@ def _sub_functions(prefix, hs, outputs, init):
                                      [Y, D, ca.densify(J[:, :nx]), ca.densify(J[:, nx:])])
     # the C driver reads every output as a dense array: no structural zeros may be dropped
     fns = {k: _dense_outputs(f) for k, f in fns.items()}
-    fns = {k: f if k in ("jump", "jump_jac") else _cheaper(f) for k, f in fns.items()}
+    # the arithmetic of every step (not the once-per-stride init and finish: their outputs,
+    # e.g. the energies, stay those of the model's own expressions to the last bit)
+    fns = {k: _cheaper(f) if k in _PER_STEP else f for k, f in fns.items()}
     return fns, sparsity
+
+
+#: The sub-functions evaluated at every step (``_cheaper`` rewrites them).
+_PER_STEP = ("rhs", "step", "jz", "zero", "zero_dot", "zero_ddot")
 
 
 def _cheaper(f: ca.Function) -> ca.Function:

@@ -73,18 +73,24 @@ class FixedPoint:
     stability: StabilityReport
 
 
+def _same(a: np.ndarray, b) -> bool:
+    """``np.array_equal(a, b)`` for a 1-D float array ``a`` and a 1-D array or sequence ``b``."""
+    b = np.asarray(b)
+    return a.shape == b.shape and bool((a == b).all())
+
+
 def _finish(P: ReturnMap, scheme, res, x, u, stride: Stride | None = None) -> FixedPoint:
     """Package a converged solve; ``stride`` = the last Newton evaluation at (x, u), if any."""
     extra = 0
-    if stride is None or not (np.array_equal(stride.state, x) and np.array_equal(stride.touchdown, u)):
+    if stride is None or not (_same(stride.state, x) and _same(stride.touchdown, u)):
         stride = P.evaluate(x, u, jacobian=True)
         extra = 1
-    g = energy_gradient(P.model, P.params, stride.state)
+    g = P._apex_energy(stride.state)[1]   # = energy_gradient(P.model, P.params, stride.state)
     st = analyse(stride.A, g, conservative=P.passive)
     return FixedPoint(
         model=P.model.name, scheme=scheme, state=stride.state, touchdown=stride.touchdown,
         liftoff=stride.liftoff, residual=res.residual,
-        full_residual=float(np.max(np.abs(stride.next - stride.state))), iterations=res.iterations,
+        full_residual=float(np.abs(stride.next - stride.state).max()), iterations=res.iterations,
         evaluations=res.evaluations + extra, history=res.history, energy=stride.energy_start,
         stride=stride, stability=st)
 
@@ -93,8 +99,8 @@ def _pin_row(P: ReturnMap, pin, x):
     name, value = pin
     names = P.model.state_names
     if name == "energy":
-        g = energy_gradient(P.model, P.params, x)
-        return P.energy(x) - value, g
+        E, g = P._apex_energy(x)   # = P.energy(x), energy_gradient(P.model, P.params, x)
+        return E - value, g
     k = names.index(name)
     e = np.zeros(len(names))
     e[k] = 1.0
@@ -173,10 +179,12 @@ def fixed_touchdown(P: ReturnMap, touchdown, guess, *, pin=None, tol=None, maxit
             unit = {"energy": "J (kinetic plus potential above the ground)", "y": "m", "xdot": "m/s"}[pin[0]]
             raise ValueError(f"pin {pin[0]} = {pin[1]:g} cannot hold at a gait: it must be > 0 {unit}")
 
+    eye = np.eye(P.nx)
+
     def fun(x):
         s = P.evaluate(x, u, jacobian=True)
         r = s.next - x
-        J = s.A - np.eye(P.nx)
+        J = s.A - eye
         if pin is not None:
             rp, gp = _pin_row(P, pin, x)
             r = np.append(r, rp)

@@ -61,19 +61,19 @@ def gauss_newton(fun, z0, *, tol=1e-12, maxiter=30, rcond=1e-9, max_halvings=12,
     z = np.asarray(z0, dtype=float).copy()
     if not np.all(np.isfinite(z)):
         raise ValueError(f"the initial guess must be finite, got {z}")
-    scale = np.ones_like(z) if scale is None else np.asarray(scale, float)
+    scale = None if scale is None else np.asarray(scale, float)   # None: 1 (no multiplications)
     evals = 0
     try:
         r, J, data = fun(z)
         evals += 1
     except (StrideError, ValueError) as exc:
         raise NoConvergenceError(f"the initial guess is not admissible: {exc}", 0, [], z) from exc
-    res = float(np.max(np.abs(r)))
+    res = float(np.abs(r).max())
     hist = [res]
     for it in range(1, maxiter + 1):
         if res <= tol:
             return NewtonResult(z, res, it - 1, hist, data, evals)
-        dz = min_norm_step(J * scale, r, rcond) * scale
+        dz = min_norm_step(J, r, rcond) if scale is None else min_norm_step(J * scale, r, rcond) * scale
         lam, last_exc, admissible = 1.0, None, False
         for _ in range(max_halvings + 1):
             zt = z + lam * dz
@@ -85,7 +85,7 @@ def gauss_newton(fun, z0, *, tol=1e-12, maxiter=30, rcond=1e-9, max_halvings=12,
                 lam *= 0.5
                 continue
             admissible = True
-            rest = float(np.max(np.abs(rt)))
+            rest = float(np.abs(rt).max())
             if rest < res or rest <= tol:
                 break
             lam *= 0.5

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import operator
 import os
 import sys
 import tempfile
@@ -56,6 +57,14 @@ __all__ = ["ReturnMap", "Stride", "Trajectory"]
 DEFAULT_TOL = 1e-12
 #: Event times closer than this [s] (relative above 1 s) count as one instant when ordering events.
 _COINCIDENT = 1e-14
+_HALF_PI = math.pi / 2
+_FLOAT = np.dtype(float)
+
+
+#: The time of an (event name, time) pair: the sort key of the event order.
+_TIME = operator.itemgetter(1)
+#: ``FunctionBuffer.ret`` without its Python wrapper.
+_ret = ca._casadi.FunctionBuffer_ret
 
 
 @dataclass(frozen=True)
@@ -440,6 +449,16 @@ def _terrain_jacobian(model: Model, tol: float, t_max: float, passive: bool, com
     return _erk_jacobian(jac.name() + "_terrain", hs, outputs, tol, t_max, n_dir, method=method)
 
 
+@lru_cache(maxsize=None)
+def _apex_energy_function(model: Model) -> ca.Function:
+    """``(x, p) -> (E, ∇E)``: :meth:`Model.apex_energy`'s Function with a dense gradient (the same
+    evaluation, for a FunctionBuffer; a structural zero of ∇E is a stored 0)."""
+    f = model._apex_energy
+    x, p = ca.MX.sym("x", f.sparsity_in(0)), ca.MX.sym("p", f.sparsity_in(1))
+    E, g = f(x, p)
+    return ca.Function(f"{f.name()}_dense", [x, p], [ca.densify(E), ca.densify(g)], ["x", "p"], ["E", "gradE"])
+
+
 class _Call:
     """Evaluate a CasADi Function on NumPy vectors through a ``casadi.FunctionBuffer``.
 
@@ -450,20 +469,32 @@ class _Call:
     concurrent use, so :class:`ReturnMap` keeps one per thread.
     """
 
-    def __init__(self, f: ca.Function, n_vectors: int):
+    def __init__(self, f: ca.Function, n_vectors: int, args=None):
         self.f = f
         self.n_vectors = n_vectors  # the first n_vectors outputs are returned flat
-        self.args = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())]
-        self.res = [np.zeros(f.nnz_out(i)) for i in range(f.n_out())]
+        # ``args``: argument arrays shared with other buffers of the same thread (see _Buffers)
+        self.args = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())] if args is None else args
+        # the results live in one array (one finiteness check covers them all), one slice each
+        sizes = [f.nnz_out(i) for i in range(f.n_out())]
+        self.flat = np.zeros(sum(sizes))
+        ends = np.cumsum([0] + sizes)
+        self.res = [self.flat[a:b] for a, b in zip(ends[:-1], ends[1:])]
         self.shapes = [f.size_out(i) for i in range(f.n_out())]
         for i in range(f.n_out()):
             if f.nnz_out(i) != f.numel_out(i):
                 raise ValueError(f"output {i} of {f.name()} must be dense for a FunctionBuffer")
+        if [a.size for a in self.args] != [f.nnz_in(i) for i in range(f.n_in())]:
+            raise ValueError(f"shared arguments do not fit the inputs of {f.name()}")
         self.buf, self._eval = f.buffer()
         for i, a in enumerate(self.args):
             self.buf.set_arg(i, memoryview(a))
         for i, r in enumerate(self.res):
             self.buf.set_res(i, memoryview(r))
+
+    def failure(self, rc: int) -> IntegrationError:
+        """The error of a call that returned ``rc`` != 0."""
+        why = _dop853.RETURN_CODES.get(rc, "e.g. too many steps for a very stiff or heavily damped leg")
+        return IntegrationError(f"CasADi could not evaluate {self.f.name()} (the integrator failed: {why})")
 
     def __call__(self, *values):
         for a, v in zip(self.args, values):
@@ -471,11 +502,25 @@ class _Call:
         self._eval()
         rc = self.buf.ret()
         if rc:
-            why = _dop853.RETURN_CODES.get(rc, "e.g. too many steps for a very stiff or heavily damped leg")
-            raise IntegrationError(f"CasADi could not evaluate {self.f.name()} (the integrator failed: {why})")
+            raise self.failure(rc)
         return [r.copy() if i < self.n_vectors else r.reshape(shape, order="F").copy()
                 for i, (r, shape) in enumerate(zip(self.res, self.shapes))]
 
+
+class _Buffers(tuple):
+    """One thread's ``(stride, stride_jac, start)`` :class:`_Call` buffers of a :class:`ReturnMap`.
+
+    The three share their argument arrays ``x``, ``u`` (touchdown angles, then the ground
+    heights) and ``p``, so that :meth:`ReturnMap._evaluate_fast` writes a stride's arguments
+    once for the start-apex check and the integration. A tuple, so ``stride, jac, start =
+    P._calls()`` unpacks it as before.
+    """
+
+    def __new__(cls, stride: ca.Function, jac: ca.Function, start: ca.Function):
+        first = _Call(stride, 2)
+        self = super().__new__(cls, (first, _Call(jac, 2, first.args), _Call(start, 1, first.args)))
+        self.x, self.u, self.p = first.args
+        return self
 
 class ReturnMap:
     """Apex-to-apex return map of a model, Eq. (3.17)/(3.19), with exact Jacobians.
@@ -582,6 +627,13 @@ class ReturnMap:
         self._theta_index = (self.model.state_names.index("theta")
                              if self.model.pitch_index is not None else None)
         self._seq_cache = {}
+        # the fast path of evaluate (flat ground, an apex section, CasADi's erk or the compiled driver)
+        self._fast = self._method == "erk" and not self.hybrid.general
+        self._fast_sizes = (self.layout.nx, self.nu, self._theta_index, self.model.nlegs)
+        lay = self.layout   # the rows [x_advance, stride_time] of dtimes_dx/du (adjacent: a slice)
+        self._time_rows = (slice(lay.x_advance, lay.x_advance + 2) if lay.stride_time == lay.x_advance + 1
+                           else [lay.x_advance, lay.stride_time])
+        self._model_name = self.model.name
         self._local = threading.local()
         self._calls()   # this thread's buffers now; other threads make theirs on first use
 
@@ -595,7 +647,7 @@ class ReturnMap:
         try:
             return self._local.calls
         except AttributeError:
-            calls = self._local.calls = (_Call(self._stride, 2), _Call(self._jac, 2), _Call(self._start, 1))
+            calls = self._local.calls = _Buffers(self._stride, self._jac, self._start)
             return calls
 
     @property
@@ -701,12 +753,19 @@ class ReturnMap:
         hip is l0 cos γ_td above its ground, and its toe stays there in stance. With
         ``jacobian`` the stride then also carries ``B_ground`` = ∂P/∂h (exact, like B).
         """
+        if ground is None and self._fast:
+            calls = self._calls()
+            if type(calls) is _Buffers:   # (a benchmark may replace _calls with a locked set)
+                stride = self._evaluate_fast(calls, x, u, jacobian)
+                if stride is not None:
+                    return stride
         x, u = self._check(x, u, ground)
         h = self._ground(ground)
         uh = np.concatenate([u, h])
         self._count()
         call_stride, call_jac, _ = self._calls()
         terrain = self._terrain_call() if jacobian and ground is not None else None   # built outside the capture
+        Jx = Ju = Jh = None
         with contextlib.ExitStack() as stack:
             if self._method == "cvodes":   # a failure: SUNDIALS's message, without CasADi's input dump
                 err = stack.enter_context(_captured_stderr())
@@ -725,7 +784,13 @@ class ReturnMap:
                 failed, err[1] = exc, False
         if failed is not None:
             raise _cvodes_failure(err[0], failed) from None
+        return self._stride_from(x, u, h if ground is not None else None, Y, D, Jx, Ju, Jh)
+
+    def _stride_from(self, x, u, h, Y, D, Jx=None, Ju=None, Jh=None) -> Stride:
+        """The :class:`Stride` of the outputs Y, D (and Jacobians) of one evaluation at (x, u) on the
+        ground heights ``h`` (None: flat), or the specific error of a failed stride."""
         lay = self.layout
+        jacobian = Jx is not None
         events = self._events(Y, CVODES_COINCIDENT if self._method == "cvodes" else _COINCIDENT)
         if self.hybrid.general:  # a repeated event keeps its last time: say how often it happened
             counts = self._counts(D)
@@ -742,9 +807,9 @@ class ReturnMap:
         if jacobian:
             kw = dict(A=Jx[lay.next], B=Ju[lay.next], dliftoff_dx=Jx[lay.liftoff], dliftoff_du=Ju[lay.liftoff],
                       dtimes_dx=Jx[[lay.x_advance, lay.stride_time]], dtimes_du=Ju[[lay.x_advance, lay.stride_time]])
-            if ground is not None:
+            if h is not None:
                 kw["B_ground"] = Jh[lay.next]
-        if ground is not None:
+        if h is not None:
             kw["ground"] = h
         if self.hybrid.general:
             kw["event_counts"] = self._counts(D)
@@ -754,6 +819,120 @@ class ReturnMap:
             stride_time=float(Y[lay.stride_time]), event_times=dict(events), sequence=seq,
             label=label, phases=phases,
             energy_start=float(E0), energy_end=float(E1), energy_drift=float((E1 - E0) / E0), **kw)
+
+    def _evaluate_fast(self, b: _Buffers, x, u, jacobian: bool):
+        """:meth:`evaluate` on flat ground for the common case, or None (nothing done) for anything else.
+
+        The common case: x and u each a 1-D float64 array or a list/tuple of Python floats of the
+        right size, finite and in range, with a start apex that passes the start-apex checks.
+        Anything else returns None before counting or integrating, and :meth:`evaluate` takes the
+        detailed path, which gives the specific error. The stride is then integrated in this
+        thread's buffers ``b``; a stride whose outputs are all finite, that ended at the apex
+        without a fault, is packaged here (the same floats and arrays as
+        :meth:`_stride_from`, which gets every other stride and reports its error).
+        """
+        nx, nu, k_theta, nl = self._fast_sizes
+        if type(x) is np.ndarray:
+            if x.dtype is not _FLOAT or x.shape != (nx,):
+                return None
+            xa = x.copy()
+        elif type(x) is list or type(x) is tuple:
+            if len(x) != nx:
+                return None
+            for v in x:
+                if type(v) is not float and type(v) is not int:   # (not bool, not a NumPy scalar)
+                    return None
+            try:
+                xa = np.array(x, dtype=float)
+            except OverflowError:   # an int too large for a float
+                return None
+        else:
+            return None
+        if type(u) is np.ndarray:
+            if u.dtype is not _FLOAT or u.shape != (nu,):
+                return None
+            ua = u.copy()
+        elif type(u) is list or type(u) is tuple:
+            if len(u) != nu:
+                return None
+            for v in u:
+                if type(v) is not float and type(v) is not int:   # (not bool, not a NumPy scalar)
+                    return None
+            try:
+                ua = np.array(u, dtype=float)
+            except OverflowError:   # an int too large for a float
+                return None
+        else:
+            return None
+        xl, ul = xa.tolist(), ua.tolist()
+        # finite (a finite sum has no inf or NaN term), y > 0, |theta| < pi/2, |gamma_td| < pi/2
+        if not (xl[0] > 0 and math.isfinite(sum(xl))):
+            return None
+        if k_theta is not None and not -_HALF_PI < xl[k_theta] < _HALF_PI:
+            return None
+        for v in ul:
+            if not -_HALF_PI < v < _HALF_PI:
+                return None
+        call_stride, call_jac, call_start = b
+        b.x[:] = xa
+        b.u[:nu] = ua
+        b.u[nu:] = 0.0     # flat ground
+        b.p[:] = self._pv
+        call_start._eval()
+        if _ret(call_start.buf):
+            return None
+        for c in call_start.flat.tolist():   # touchdown indicators and hip heights
+            if not c > 0:
+                return None
+        self._count()
+        call = call_jac if jacobian else call_stride
+        call._eval()
+        rc = _ret(call.buf)
+        if rc:
+            raise call.failure(rc)
+        res = call.res
+        Yl, Dl = res[0].tolist(), res[1].tolist()
+        lay = self.layout
+        E0 = Yl[lay.energy.start]
+        if not (Dl[nl] == 1 and Dl[nl + 1] == 0 and E0 != 0 and math.isfinite(call.flat.sum())):
+            out = [r.copy() if i < 2 else r.reshape(shape, order="F").copy()
+                   for i, (r, shape) in enumerate(zip(res, call.shapes))]
+            return self._stride_from(xa, ua, None, *out)
+        # the events in time order (as _events: coinciding ones keep the gait table's order)
+        ev = sorted([e for e in zip(self._event_names, Yl[lay.times]) if e[1] >= 0], key=_TIME)
+        t0 = ev[0][1] if ev else 0.0
+        for k in range(1, len(ev)):
+            t1 = ev[k][1]
+            if t1 - t0 <= _COINCIDENT * (t1 if t1 > 1.0 else 1.0):
+                order = self._event_order
+                j = k
+                while (j > 0 and ev[j][1] - ev[j - 1][1] <= _COINCIDENT * max(1.0, ev[j][1])
+                       and order[ev[j][0]] < order[ev[j - 1][0]]):
+                    ev[j - 1], ev[j] = ev[j], ev[j - 1]
+                    j -= 1
+                t1 = ev[k][1]
+            t0 = t1
+        seq = tuple([e[0] for e in ev])
+        info = self._seq_cache.get(seq)
+        label, phases = info if info is not None else self._sequence_info(seq)
+        E1 = Yl[lay.energy.start + 1]
+        Y = res[0]
+        if jacobian:
+            Jx = res[2].reshape(call.shapes[2], order="F").copy()
+            Ju = res[3].reshape(call.shapes[3], order="F").copy()
+            rows = self._time_rows
+            A, B, dlx, dlu = Jx[lay.next], Ju[lay.next], Jx[lay.liftoff], Ju[lay.liftoff]
+            dtx, dtu = Jx[rows].copy(), Ju[rows].copy()
+        else:
+            A = B = dlx = dlu = dtx = dtu = None
+        s = object.__new__(Stride)   # a frozen dataclass without __post_init__: its fields, set at once
+        s.__dict__.update(
+            model=self._model_name, state=xa, touchdown=ua, next=Y[lay.next].copy(), liftoff=Y[lay.liftoff].copy(),
+            x_advance=Yl[lay.x_advance], stride_time=Yl[lay.stride_time], event_times=dict(ev), sequence=seq,
+            label=label, phases=phases, energy_start=E0, energy_end=E1, energy_drift=(E1 - E0) / E0,
+            A=A, B=B, dliftoff_dx=dlx, dliftoff_du=dlu, dtimes_dx=dtx, dtimes_du=dtu,
+            ground=None, B_ground=None, event_counts=None)
+        return s
 
     def _terrain_call(self):
         """This thread's Jacobian call along (x, γ_td, h) (the Function is built on first use)."""
@@ -870,6 +1049,18 @@ class ReturnMap:
     def energy(self, x) -> float:
         """Total energy at an apex state [J], E = ½mẋ² + ½Iθ̇² + mgy (Eq. 4.9)."""
         return self.model.apex_energy(self._state(x), self._pv)[0]
+
+    def _apex_energy(self, x: np.ndarray):
+        """(E, ∇E) at an apex state x (a 1-D float array, not checked): :meth:`Model.apex_energy`
+        with this map's parameters, the same floats, through this thread's FunctionBuffer."""
+        try:
+            call = self._local.energy
+        except AttributeError:
+            with _BUILD_LOCK:
+                f = _apex_energy_function(self.model)
+            call = self._local.energy = _Call(f, 2)
+        E, g = call(x, self._pv)
+        return float(E[0]), g
 
     def iterate(self, x, u, n: int):
         """Apply the map ``n`` times at fixed u; returns the list of apex states (n + 1 rows)."""

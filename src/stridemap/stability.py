@@ -125,13 +125,14 @@ def analyse(A, grad_energy=None, *, conservative: bool = True) -> StabilityRepor
     if conservative and grad_energy is not None:
         g = np.asarray(grad_energy, float)
         g = g / np.linalg.norm(g)
-        align = [abs(np.vdot(vl[:, i] / np.linalg.norm(vl[:, i]), g)) for i in range(w.size)]
         near_one = [i for i in range(w.size) if abs(w[i] - 1) < 1e-3]
         if not near_one:
             # not a fixed point of a conservative map (or not converged): nothing to remove
             conservative = False
     if conservative and grad_energy is not None:
-        unit = max(near_one, key=lambda i: align[i])
+        # the alignment of each candidate's left eigenvector with grad E
+        align = {i: abs(np.vdot(vl[:, i] / np.linalg.norm(vl[:, i]), g)) for i in near_one}
+        unit = max(near_one, key=align.__getitem__)
         # restriction to the energy level: drop the coordinate with the largest gradient (y)
         k = int(np.argmax(np.abs(g)))
         keep = [i for i in range(A.shape[0]) if i != k]

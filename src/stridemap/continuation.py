@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import NoConvergenceError, is_interrupt
-from .fixedpoint import _check_apex, _finish, _guess, pronking_guess, symmetric, symmetric_residual
+from .fixedpoint import _check_apex, _finish, _guess, _symmetric_rows, pronking_guess, symmetric
 from .newton import gauss_newton
 from .returnmap import ReturnMap
 from .validation import check_int, check_real
@@ -92,11 +92,11 @@ class FamilyInterrupted(KeyboardInterrupt):
 
 
 def _residual_w(P, y, xdot, w):
+    """Residual and Jacobian of Eqs. (4.3)-(4.4) along w = (θ, γ_b, γ_f, θ̇) (:func:`symmetric_residual`
+    with the derivative with respect to the pitch rate θ̇ as a fourth column)."""
     th, gb, gf, thd = w
-    r, J3, s = symmetric_residual(P, y, xdot, thd, (th, gb, gf))
-    # derivative with respect to the pitch rate thetadot
-    dthd = np.array([s.A[1, 3], s.A[3, 3] - 1, s.dliftoff_dx[1, 3], s.dliftoff_dx[0, 3]])
-    return r, np.column_stack([J3, dthd]), s
+    r, rows, s = _symmetric_rows(P, y, xdot, thd, (th, gb, gf))
+    return r, np.array(rows), s
 
 
 def _tangent(J, prev=None):

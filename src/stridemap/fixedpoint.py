@@ -229,17 +229,23 @@ def symmetric(P: ReturnMap, y, xdot, thetadot, guess=None, *, tol=None, maxiter=
 
 def symmetric_residual(P: ReturnMap, y, xdot, thetadot, z):
     """Residual and Jacobian of Eqs. (4.3)-(4.4) at z = (θ, γ_b, γ_f)."""
+    r, rows, s = _symmetric_rows(P, y, xdot, thetadot, z)
+    return r, np.array([row[:3] for row in rows]), s
+
+
+def _symmetric_rows(P: ReturnMap, y, xdot, thetadot, z):
+    """(r, rows, stride) of Eqs. (4.3)-(4.4) at z = (θ, γ_b, γ_f): ``rows`` the Jacobian's rows as
+    lists, along (θ, γ_b, γ_f, θ̇) (the last column for continuation in θ̇)."""
     th, gb, gf = z
-    x = np.array([y, th, xdot, thetadot])
-    u = np.array([gb, gf])
-    s = P.evaluate(x, u, jacobian=True)
-    r = np.array([s.next[1] - th, s.next[3] - thetadot, gb + s.liftoff[1], gf + s.liftoff[0]])
-    J = np.zeros((4, 3))
-    J[0] = [s.A[1, 1] - 1, s.B[1, 0], s.B[1, 1]]
-    J[1] = [s.A[3, 1], s.B[3, 0], s.B[3, 1]]
-    J[2] = [s.dliftoff_dx[1, 1], 1 + s.dliftoff_du[1, 0], s.dliftoff_du[1, 1]]
-    J[3] = [s.dliftoff_dx[0, 1], s.dliftoff_du[0, 0], 1 + s.dliftoff_du[0, 1]]
-    return r, J, s
+    s = P.evaluate(np.array([y, th, xdot, thetadot]), np.array([gb, gf]), jacobian=True)
+    nxt, lo = s.next.tolist(), s.liftoff.tolist()
+    A, B, Lx, Lu = s.A.tolist(), s.B.tolist(), s.dliftoff_dx.tolist(), s.dliftoff_du.tolist()
+    r = np.array([nxt[1] - th, nxt[3] - thetadot, gb + lo[1], gf + lo[0]])
+    rows = [[A[1][1] - 1, B[1][0], B[1][1], A[1][3]],
+            [A[3][1], B[3][0], B[3][1], A[3][3] - 1],
+            [Lx[1][1], 1 + Lu[1][0], Lu[1][1], Lx[1][3]],
+            [Lx[0][1], Lu[0][0], 1 + Lu[0][1], Lx[0][3]]]
+    return r, rows, s
 
 
 #: A symmetric solution must also be a fixed point of the full map (Eq. 4.5) to this bound.

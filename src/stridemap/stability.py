@@ -31,6 +31,7 @@ Example
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -110,6 +111,17 @@ def energy_gradient(model, params, x) -> np.ndarray:
     return m.apex_energy(x, np.asarray(m.param_vector(params), float))[1]
 
 
+@lru_cache(maxsize=64)
+def _restriction(n: int, k: int):
+    """(kept indices, T, Tp) of the restriction that drops coordinate k of n: T = I[keep]
+    (read-only, shared), Tp = I[:, keep] (to be copied and its row k filled in)."""
+    keep = [i for i in range(n) if i != k]
+    T = np.eye(n)[keep]
+    Tp = np.eye(n)[:, keep].copy()
+    T.flags.writeable = Tp.flags.writeable = False
+    return keep, T, Tp
+
+
 def analyse(A, grad_energy=None, *, conservative: bool = True) -> StabilityReport:
     """Eigenvalues of A; with ``grad_energy`` the energy eigenvalue is identified and removed.
 
@@ -135,14 +147,13 @@ def analyse(A, grad_energy=None, *, conservative: bool = True) -> StabilityRepor
         unit = max(near_one, key=align.__getitem__)
         # restriction to the energy level: drop the coordinate with the largest gradient (y)
         k = int(np.argmax(np.abs(g)))
-        keep = [i for i in range(A.shape[0]) if i != k]
-        T = np.eye(A.shape[0])[keep]
-        Tp = np.eye(A.shape[0])[:, keep].copy()
+        keep, T, Tp = _restriction(A.shape[0], k)
+        Tp = Tp.copy()
         Tp[k, :] = -g[keep] / g[k]
         reduced = np.linalg.eigvals(T @ A @ Tp) if keep else np.array([])
         reduced = reduced[np.argsort(-np.abs(reduced))]
-    others = np.delete(w, unit) if unit is not None else w
-    rho = float(np.max(np.abs(others))) if others.size else 0.0
+    others = w[np.arange(w.size) != unit] if unit is not None else w
+    rho = float(np.abs(others).max()) if others.size else 0.0
     return StabilityReport(
         eigenvalues=w, unit_index=unit, unit_eigenvalue=None if unit is None else complex(w[unit]),
         eigenvalues_energy_level=np.asarray(reduced), spectral_radius=rho, verdict=verdict(rho))

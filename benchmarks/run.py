@@ -22,7 +22,9 @@ What is measured (``make bench`` runs ``python benchmarks/run.py``, then ``bench
   final residual, stridemap against the peer;
 * a 200-point symmetric family (continuation) at y = 0.35 m, xdot = 1 m/s;
 * where the time goes: Python overhead of ``ReturnMap.evaluate`` over the bare
-  CasADi call, integrator steps and RHS calls of stridemap and of the peer;
+  CasADi call, the Fig. 3.10 Newton solve split into its evaluations (bare C and
+  ``evaluate``'s Python) and the solver's Python, integrator steps and RHS calls of
+  stridemap and of the peer;
 * one ReturnMap shared by 1, 2 and 4 threads (issue 10): its per-thread buffers
   against the alternative of one buffer set behind a lock (``--threads-only`` runs
   just this section and writes nothing).
@@ -420,23 +422,78 @@ def overhead(pt, P, runs):
             "generic_call_extra_jac_ms": med["bare stride_jac Function"] - med["bare stride_jac FunctionBuffer"]}
 
 
-class _Locked:
-    """One shared ``_Call`` behind a lock: the alternative to per-thread buffers."""
+def newton_overhead(P, runs):
+    """Where the Fig. 3.10 Newton solve's time goes: ``fixed_touchdown`` from the thesis's guess, split.
 
-    def __init__(self, call, lock):
-        self.call, self.lock = call, lock
+    Timed round-robin: the solve (``total``); its map evaluations alone (the same
+    ``P.evaluate`` calls, recorded from one solve, replayed back to back: ``evaluations``);
+    the bare compiled calls of those evaluations (the ``stride_jac`` FunctionBuffer eval,
+    arguments written in place: ``bare_calls``); and the solve with each evaluation replaced by
+    a lookup of its recorded stride (``python_alone``: the solver's own Python, measured
+    directly). ``python_rest_ms`` = total − evaluations (the solver's Python, as the solve sees
+    it: it includes the evaluations' cache misses); ``evaluate_python_ms`` = evaluations − bare calls.
+    """
+    u, g = np.array(FIG310_TOUCHDOWN), np.array(FIG310_GUESS)
+    calls, strides = [], {}
+    evaluate = P.evaluate
 
-    def __call__(self, *values):
-        with self.lock:
-            return self.call(*values)
+    def key(x, uu, kw):
+        return np.asarray(x, float).tobytes(), np.asarray(uu, float).tobytes(), kw.get("jacobian", True)
+
+    def recording(x, uu, **kw):
+        s = evaluate(x, uu, **kw)
+        calls.append((np.array(x, float), np.array(uu, float), kw))
+        strides[key(x, uu, kw)] = s
+        return s
+
+    def solve_with(ev):
+        P.evaluate = ev   # the instance attribute shadows the method
+        try:
+            return fixed_touchdown(P, u, g)
+        finally:
+            del P.evaluate
+
+    fp = solve_with(recording)
+    call_jac = P._calls()[1]
+    flat = np.zeros(P.nu)
+
+    def replay():
+        for x, uu, kw in calls:
+            evaluate(x, uu, **kw)
+
+    def bare():
+        for x, uu, kw in calls:
+            call_jac.args[0][:] = x
+            call_jac.args[1][:] = np.concatenate([uu, flat])
+            call_jac.args[2][:] = P._pv
+            call_jac._eval()
+
+    fns = {"total": lambda: fixed_touchdown(P, u, g), "evaluations": replay, "bare_calls": bare,
+           "python_alone": lambda: solve_with(lambda x, uu, **kw: strides[key(x, uu, kw)])}
+    t = round_robin(fns, runs)
+    med = {k: v["median_ms"] for k, v in t.items()}
+    return {"calls": t, "evaluations": len(calls), "iterations": fp.iterations,
+            "total_ms": med["total"], "evaluations_ms": med["evaluations"], "bare_calls_ms": med["bare_calls"],
+            "python_rest_ms": med["total"] - med["evaluations"], "python_alone_ms": med["python_alone"],
+            "evaluate_python_ms": med["evaluations"] - med["bare_calls"]}
 
 
 def _locked_map(P):
-    """A copy of ``P`` whose threads all evaluate through one set of buffers, serialised by a lock."""
+    """A copy of ``P`` whose threads all evaluate through one set of buffers, serialised by a lock.
+
+    ``evaluate``'s fast path writes a stride's arguments into the buffers and reads its results
+    from them, so the lock is held over the whole call (the per-thread buffers of ``P`` need none).
+    """
     Q = ReturnMap(P.model, P.params, tol=P.tol, t_max=P.t_max, compiled=P.compiled)
     lock = threading.Lock()
-    shared = tuple(_Locked(c, lock) for c in Q._calls())
+    shared = Q._calls()   # the buffers of this thread, used by every thread
     Q._calls = lambda: shared   # the instance attribute shadows ReturnMap._calls
+    evaluate = Q.evaluate
+
+    def locked(*args, **kwargs):
+        with lock:
+            return evaluate(*args, **kwargs)
+    Q.evaluate = locked
     return Q
 
 
@@ -576,6 +633,12 @@ def print_table(res, out=print):
             f"{c['bare stride_jac FunctionBuffer']['median_ms']:.3f} (generic {c['bare stride_jac Function']['median_ms']:.3f}); "
             f"start-apex check {c['start-apex check FunctionBuffer']['median_ms'] * 1e3:.0f} us, "
             f"_check {c['_check (input validation)']['median_ms'] * 1e3:.0f} us")
+    if "overhead_newton" in res:
+        o = res["overhead_newton"]
+        out(f"  Fig. 3.10 Newton solve: {o['total_ms']:.3f} ms = {o['evaluations']} evaluations "
+            f"{o['evaluations_ms']:.3f} ms (bare C {o['bare_calls_ms']:.3f}, evaluate's Python "
+            f"{o['evaluate_python_ms']:.3f}) + solver Python {o['python_rest_ms']:.3f} ms "
+            f"(alone, evaluations looked up: {o['python_alone_ms']:.3f} ms)")
     for name, c in res["integrator_counts"].items():
         out(f"  {name}: " + ", ".join(f"{k} {v}" for k, v in c.items()))
     out("")
@@ -702,6 +765,7 @@ def main(argv=None):
         res["overhead"][pt["name"]] = overhead(pt, P, max(runs, 50) if not args.quick else runs)
         for tol in ((1e-12,) if args.quick else (1e-12, 1e-10)):
             res["integrator_counts"][f"{pt['name']} tol={tol:g}"] = integrator_counts(pt, P, tol)
+    res["overhead_newton"] = newton_overhead(maps["scout2"][main_variant], max(runs, 20) if not args.quick else runs)
     t0 = time.perf_counter()
     res["threads"] = bench_threads(maps["scout2"][main_variant], runs, args.quick)
     print(f"threads: {time.perf_counter() - t0:.1f} s", file=sys.stderr)

@@ -100,6 +100,8 @@ CORPUS = [
     ("state with None", lambda m: m.scout2.evaluate([0.32, None, 1.42, 2.5], U2), ValueError,
      r"apex state x .*None \(NoneType\) is not a real number"),
     ("state scalar", lambda m: m.slip.evaluate(1.0, US), ValueError, "apex state x must be a 1-D .*got the scalar 1.0"),
+    ("state huge int", lambda m: m.slip.evaluate([1.0, 10 ** 400], US), ValueError,
+     r"slip apex state x must hold finite numbers"),
     ("state object array with string", lambda m: m.slip.evaluate(np.array([1.0, "7"], dtype=object), US), ValueError,
      r"apex state x .*'7' \(str\) is not a real number"),
     ("state dict", lambda m: m.slip.evaluate({"y": 1.0, "xdot": 7.0}, US), ValueError,

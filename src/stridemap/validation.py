@@ -90,7 +90,10 @@ def real_vector(name: str, value, size: int, *, labels=None, scalar_ok: bool = F
             return np.array(value, dtype=float)
         arr = value
     elif type(value) in (list, tuple) and all(type(e) is float or type(e) is int for e in value):
-        arr = np.array(value, dtype=float)   # the common case, fast (bool is not of type int)
+        try:
+            arr = np.array(value, dtype=float)   # the common case, fast (bool is not of type int)
+        except OverflowError:   # an int too large for a float
+            raise ValueError(f"{name} must hold finite numbers, got {value!r}") from None
         if arr.ndim == 1 and arr.size == size:
             return arr
     else:

@@ -464,9 +464,10 @@ class _Call:
 
     Avoids the DM conversions of the generic call path (≈0.2 ms per stride). Outputs are
     dense and returned as fresh arrays: the first ``n_vectors`` flat, the others as matrices
-    (column-major). One buffer per instance, holding its own argument and result arrays,
-    work vectors and CasADi memory (``FunctionBuffer`` checks out its own): not for
-    concurrent use, so :class:`ReturnMap` keeps one per thread.
+    (column-major). One buffer per instance, holding its own result arrays (slices of one
+    array, ``flat``), work vectors and CasADi memory (``FunctionBuffer`` checks out its own),
+    and its argument arrays (its own, or ``args`` shared with the other buffers of one thread,
+    :class:`_Buffers`): not for concurrent use, so :class:`ReturnMap` keeps one set per thread.
     """
 
     def __init__(self, f: ca.Function, n_vectors: int, args=None):
@@ -752,6 +753,11 @@ class ReturnMap:
         flat ground at 0, which gives exactly the map without it). A leg touches down when its
         hip is l0 cos γ_td above its ground, and its toe stays there in stance. With
         ``jacobian`` the stride then also carries ``B_ground`` = ∂P/∂h (exact, like B).
+
+        The common call — x and u float64 arrays or lists/tuples of floats (and ints), flat ground,
+        in range — is checked and packaged in a few microseconds (:meth:`_evaluate_fast`); any
+        other input goes through the detailed checks. Both give the same stride, bit for bit, and
+        the same error for every bad input (``tests/test_returnmap_fast.py``).
         """
         if ground is None and self._fast:
             calls = self._calls()

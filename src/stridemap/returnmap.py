@@ -508,6 +508,23 @@ class _Call:
                 for i, (r, shape) in enumerate(zip(self.res, self.shapes))]
 
 
+def _plain_vector(v, n: int):
+    """``v`` as a fresh float64 array if it is the common kind of vector — a 1-D float64 array, or a
+    list/tuple of Python floats and ints — of size ``n``; else None (the caller's detailed checks
+    then name what is wrong)."""
+    if type(v) is np.ndarray:
+        return v.copy() if v.dtype is _FLOAT and v.shape == (n,) else None
+    if type(v) is not list and type(v) is not tuple or len(v) != n:
+        return None
+    for e in v:
+        if type(e) is not float and type(e) is not int:   # (not bool, not a NumPy scalar)
+            return None
+    try:
+        return np.array(v, dtype=float)
+    except OverflowError:   # an int too large for a float
+        return None
+
+
 class _Buffers(tuple):
     """One thread's ``(stride, stride_jac, start)`` :class:`_Call` buffers of a :class:`ReturnMap`.
 
@@ -838,37 +855,8 @@ class ReturnMap:
         :meth:`_stride_from`, which gets every other stride and reports its error).
         """
         nx, nu, k_theta, nl = self._fast_sizes
-        if type(x) is np.ndarray:
-            if x.dtype is not _FLOAT or x.shape != (nx,):
-                return None
-            xa = x.copy()
-        elif type(x) is list or type(x) is tuple:
-            if len(x) != nx:
-                return None
-            for v in x:
-                if type(v) is not float and type(v) is not int:   # (not bool, not a NumPy scalar)
-                    return None
-            try:
-                xa = np.array(x, dtype=float)
-            except OverflowError:   # an int too large for a float
-                return None
-        else:
-            return None
-        if type(u) is np.ndarray:
-            if u.dtype is not _FLOAT or u.shape != (nu,):
-                return None
-            ua = u.copy()
-        elif type(u) is list or type(u) is tuple:
-            if len(u) != nu:
-                return None
-            for v in u:
-                if type(v) is not float and type(v) is not int:   # (not bool, not a NumPy scalar)
-                    return None
-            try:
-                ua = np.array(u, dtype=float)
-            except OverflowError:   # an int too large for a float
-                return None
-        else:
+        xa, ua = _plain_vector(x, nx), _plain_vector(u, nu)
+        if xa is None or ua is None:
             return None
         xl, ul = xa.tolist(), ua.tolist()
         # finite (a finite sum has no inf or NaN term), y > 0, |theta| < pi/2, |gamma_td| < pi/2
@@ -904,20 +892,7 @@ class ReturnMap:
             out = [r.copy() if i < 2 else r.reshape(shape, order="F").copy()
                    for i, (r, shape) in enumerate(zip(res, call.shapes))]
             return self._stride_from(xa, ua, None, *out)
-        # the events in time order (as _events: coinciding ones keep the gait table's order)
-        ev = sorted([e for e in zip(self._event_names, Yl[lay.times]) if e[1] >= 0], key=_TIME)
-        t0 = ev[0][1] if ev else 0.0
-        for k in range(1, len(ev)):
-            t1 = ev[k][1]
-            if t1 - t0 <= _COINCIDENT * (t1 if t1 > 1.0 else 1.0):
-                order = self._event_order
-                j = k
-                while (j > 0 and ev[j][1] - ev[j - 1][1] <= _COINCIDENT * max(1.0, ev[j][1])
-                       and order[ev[j][0]] < order[ev[j - 1][0]]):
-                    ev[j - 1], ev[j] = ev[j], ev[j - 1]
-                    j -= 1
-                t1 = ev[k][1]
-            t0 = t1
+        ev = self._events(Yl)
         seq = tuple([e[0] for e in ev])
         info = self._seq_cache.get(seq)
         label, phases = info if info is not None else self._sequence_info(seq)
@@ -959,13 +934,17 @@ class ReturnMap:
         return info
 
     def _events(self, Y, window=_COINCIDENT):
+        """(name, time) of the events that happened, in time order, from the outputs Y (array or list)."""
         names = self._event_names  # the order of the event-time outputs
         times = Y[self.layout.times]
-        order = self._event_order
-        ev = sorted(((n, float(t)) for n, t in zip(names, times) if t >= 0), key=lambda e: e[1])
+        ev = sorted([e for e in zip(names, times if type(times) is list else times.tolist()) if e[1] >= 0],
+                    key=_TIME)
         # coinciding events (applied in one transition, times equal to rounding) keep the gait
         # table's order, so that the sequence label does not depend on the last bit
+        order = self._event_order
         for k in range(1, len(ev)):
+            if ev[k][1] - ev[k - 1][1] > window * max(1.0, ev[k][1]):
+                continue
             j = k
             while (j > 0 and ev[j][1] - ev[j - 1][1] <= window * max(1.0, ev[j][1])
                    and order[ev[j][0]] < order[ev[j - 1][0]]):

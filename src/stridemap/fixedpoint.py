@@ -73,18 +73,24 @@ class FixedPoint:
     stability: StabilityReport
 
 
+def _same(a: np.ndarray, b) -> bool:
+    """``np.array_equal(a, b)`` for a 1-D float array ``a`` and a 1-D array or sequence ``b``."""
+    b = np.asarray(b)
+    return a.shape == b.shape and bool((a == b).all())
+
+
 def _finish(P: ReturnMap, scheme, res, x, u, stride: Stride | None = None) -> FixedPoint:
     """Package a converged solve; ``stride`` = the last Newton evaluation at (x, u), if any."""
     extra = 0
-    if stride is None or not (np.array_equal(stride.state, x) and np.array_equal(stride.touchdown, u)):
+    if stride is None or not (_same(stride.state, x) and _same(stride.touchdown, u)):
         stride = P.evaluate(x, u, jacobian=True)
         extra = 1
-    g = energy_gradient(P.model, P.params, stride.state)
+    g = P._apex_energy(stride.state)[1]   # = energy_gradient(P.model, P.params, stride.state)
     st = analyse(stride.A, g, conservative=P.passive)
     return FixedPoint(
         model=P.model.name, scheme=scheme, state=stride.state, touchdown=stride.touchdown,
         liftoff=stride.liftoff, residual=res.residual,
-        full_residual=float(np.max(np.abs(stride.next - stride.state))), iterations=res.iterations,
+        full_residual=float(np.abs(stride.next - stride.state).max()), iterations=res.iterations,
         evaluations=res.evaluations + extra, history=res.history, energy=stride.energy_start,
         stride=stride, stability=st)
 
@@ -93,8 +99,8 @@ def _pin_row(P: ReturnMap, pin, x):
     name, value = pin
     names = P.model.state_names
     if name == "energy":
-        g = energy_gradient(P.model, P.params, x)
-        return P.energy(x) - value, g
+        E, g = P._apex_energy(x)   # = P.energy(x), energy_gradient(P.model, P.params, x)
+        return E - value, g
     k = names.index(name)
     e = np.zeros(len(names))
     e[k] = 1.0
@@ -173,10 +179,12 @@ def fixed_touchdown(P: ReturnMap, touchdown, guess, *, pin=None, tol=None, maxit
             unit = {"energy": "J (kinetic plus potential above the ground)", "y": "m", "xdot": "m/s"}[pin[0]]
             raise ValueError(f"pin {pin[0]} = {pin[1]:g} cannot hold at a gait: it must be > 0 {unit}")
 
+    eye = np.eye(P.nx)
+
     def fun(x):
         s = P.evaluate(x, u, jacobian=True)
         r = s.next - x
-        J = s.A - np.eye(P.nx)
+        J = s.A - eye
         if pin is not None:
             rp, gp = _pin_row(P, pin, x)
             r = np.append(r, rp)
@@ -221,17 +229,23 @@ def symmetric(P: ReturnMap, y, xdot, thetadot, guess=None, *, tol=None, maxiter=
 
 def symmetric_residual(P: ReturnMap, y, xdot, thetadot, z):
     """Residual and Jacobian of Eqs. (4.3)-(4.4) at z = (θ, γ_b, γ_f)."""
+    r, rows, s = _symmetric_rows(P, y, xdot, thetadot, z)
+    return r, np.array([row[:3] for row in rows]), s
+
+
+def _symmetric_rows(P: ReturnMap, y, xdot, thetadot, z):
+    """(r, rows, stride) of Eqs. (4.3)-(4.4) at z = (θ, γ_b, γ_f): ``rows`` the Jacobian's rows as
+    lists, along (θ, γ_b, γ_f, θ̇) (the last column for continuation in θ̇)."""
     th, gb, gf = z
-    x = np.array([y, th, xdot, thetadot])
-    u = np.array([gb, gf])
-    s = P.evaluate(x, u, jacobian=True)
-    r = np.array([s.next[1] - th, s.next[3] - thetadot, gb + s.liftoff[1], gf + s.liftoff[0]])
-    J = np.zeros((4, 3))
-    J[0] = [s.A[1, 1] - 1, s.B[1, 0], s.B[1, 1]]
-    J[1] = [s.A[3, 1], s.B[3, 0], s.B[3, 1]]
-    J[2] = [s.dliftoff_dx[1, 1], 1 + s.dliftoff_du[1, 0], s.dliftoff_du[1, 1]]
-    J[3] = [s.dliftoff_dx[0, 1], s.dliftoff_du[0, 0], 1 + s.dliftoff_du[0, 1]]
-    return r, J, s
+    s = P.evaluate(np.array([y, th, xdot, thetadot]), np.array([gb, gf]), jacobian=True)
+    nxt, lo = s.next.tolist(), s.liftoff.tolist()
+    A, B, Lx, Lu = s.A.tolist(), s.B.tolist(), s.dliftoff_dx.tolist(), s.dliftoff_du.tolist()
+    r = np.array([nxt[1] - th, nxt[3] - thetadot, gb + lo[1], gf + lo[0]])
+    rows = [[A[1][1] - 1, B[1][0], B[1][1], A[1][3]],
+            [A[3][1], B[3][0], B[3][1], A[3][3] - 1],
+            [Lx[1][1], 1 + Lu[1][0], Lu[1][1], Lx[1][3]],
+            [Lx[0][1], Lu[0][0], 1 + Lu[0][1], Lx[0][3]]]
+    return r, rows, s
 
 
 #: A symmetric solution must also be a fixed point of the full map (Eq. 4.5) to this bound.

@@ -172,11 +172,18 @@ def _sub_functions(prefix, hs, outputs, init):
     ju = ca.jacobian(ode, hs.dae["p"])[:, :nw - nx]
     z1, Ys, K = _step_expr(f, Z, P, h)
     err = _error_norm(K, Z, z1, h, tol, ndyn)
+    # the indicators at the step's end and their time derivatives ∇g(z1) · f(z1), with f(z1) = K[12]
+    # (the step's last stage derivative): the driver's crossing checks need them after every step
+    F = ca.SX.sym("F", nz)
+    zero_at = ca.substitute(ca.substitute(hs.dae["zero"], hs.dae["x"], Z), hs.dae["p"], P)
+    g_gd = ca.Function("g_gd", [Z, P, F], [zero_at, ca.jtimes(zero_at, Z, F)])
+    g1, gd1 = g_gd(z1, P, K[12])
     fns = {
         "rhs": ca.Function(f"{prefix}_rhs", [Z, P], [f(Z, P)]),
         # the step also returns its stage states and stage derivatives, which the sensitivity
         # pass of an accepted step reuses instead of recomputing them
-        "step": ca.Function(f"{prefix}_step", [Z, P, h, tol], [z1, err, ca.horzcat(*Ys), ca.horzcat(*K[:12])]),
+        "step": ca.Function(f"{prefix}_step", [Z, P, h, tol],
+                            [z1, err, ca.horzcat(*Ys), ca.horzcat(*K[:12]), g1, gd1]),
         "jz": ca.Function(f"{prefix}_jz", [hs.dae["x"], hs.dae["p"]],
                           [_nonzeros(jz), _nonzeros(ju)]),
     }

@@ -72,14 +72,17 @@ static int smap_initial_step(const casadi_real *z, const casadi_real *p, casadi_
 }
 
 /* the nominal step Φ_s(z): new state zt and its error norm; with Y, K (may be 0) also its 12
-   stage states and stage derivatives (NZ x 12 each, column-major), for the sensitivity pass */
+   stage states and stage derivatives (NZ x 12 each, column-major), for the sensitivity pass, and
+   with g, gd (may be 0) the indicators at zt and their time derivatives (from the step's last
+   stage derivative f(zt), which the step computes anyway) */
 static int smap_step(const casadi_real *z, const casadi_real *p, casadi_real s, casadi_real *zt,
-                     casadi_real *err, casadi_real *Y, casadi_real *K, casadi_int *iw, casadi_real *w) {
+                     casadi_real *err, casadi_real *Y, casadi_real *K, casadi_real *g, casadi_real *gd,
+                     casadi_int *iw, casadi_real *w) {
   const casadi_real *arg[SZ_ARG];
   casadi_real *res[SZ_RES];
   casadi_real tol = TOL;
   arg[0] = z; arg[1] = p; arg[2] = &s; arg[3] = &tol;
-  res[0] = zt; res[1] = err; res[2] = Y; res[3] = K;
+  res[0] = zt; res[1] = err; res[2] = Y; res[3] = K; res[4] = g; res[5] = gd;
   return smap_call(F_STEP, arg, res, iw, w);
 }
 
@@ -226,10 +229,8 @@ static int smap_locate(int k, const casadi_real *z, const casadi_real *p, casadi
   casadi_real c = b - gb * (b - a) / (gb - ga);
   for (int it = 0; it < 100; ++it) {
     if (!(c > a && c < b)) c = 0.5 * (a + b);
-    if (smap_step(z, p, c, zt, &err, 0, 0, iw, w)) return 10;
+    if (smap_step(z, p, c, zt, &err, 0, 0, gt, gdt, iw, w)) return 10;
     ++*n_evals;
-    arg[0] = zt; arg[1] = p; res[0] = gt; res[1] = gdt;
-    if (smap_call(F_ZERO_DOT, arg, res, iw, w)) return 10;
     casadi_real gc = gt[k], dc = gdt[k];
     if (!isfinite(gc)) return 4;
     if (gc > 0) { a = c; ga = gc; } else { b = c; gb = gc; }
@@ -251,10 +252,8 @@ static int smap_probe(int k, const casadi_real *z, const casadi_real *p, casadi_
   const casadi_real *arg[SZ_ARG];
   casadi_real *res[SZ_RES];
   casadi_real err;
-  if (smap_step(z, p, s, zt, &err, 0, 0, iw, w)) return 10;
+  if (smap_step(z, p, s, zt, &err, 0, 0, gt, 0, iw, w)) return 10;
   ++*n_evals;
-  arg[0] = zt; arg[1] = p; res[0] = gt;
-  if (smap_call(F_ZERO, arg, res, iw, w)) return 10;
   *g = gt[k];
   return isfinite(*g) ? 0 : 4;
 }
@@ -410,15 +409,13 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
         h = fmax(LOOKAHEAD * g0[k] / -gd0[k], 1e-12 * (1 + fabs(now)));
     if (!(h > 10 * 2.220446049250313e-16 * fmax(1.0, fabs(now)))) return 2;
     if (++n_steps > MAX_STEPS) return 1;
-    if (smap_step(z, p, h, z1, &err, sens ? Ytr : 0, sens ? Ktr : 0, iw, w)) return 10;
+    if (smap_step(z, p, h, z1, &err, sens ? Ytr : 0, sens ? Ktr : 0, g1, gd1, iw, w)) return 10;
     if (!(err <= 1)) { /* rejected (a NaN error is rejected too) */
       h *= isfinite(err) ? fmax(0.2, 0.9 * pow(err, -1.0 / 8.0)) : 0.2;
       rejected = 1;
       ++n_rejected;
       continue;
     }
-    arg[0] = z1; arg[1] = p; res[0] = g1; res[1] = gd1;
-    if (smap_call(F_ZERO_DOT, arg, res, iw, w)) return 10;
     int kbest = -1;
     casadi_real sbest = h;
     for (int k = 0; k < NE; ++k) {
@@ -436,7 +433,7 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
       casadi_real kk = kbest;
       /* the state at the event from the nominal step, so that the map with and without the
          Jacobian follows the same trajectory to the last bit */
-      if (smap_step(z, p, sbest, zt, &err, sens ? Yev : 0, sens ? Kev : 0, iw, w)) return 10;
+      if (smap_step(z, p, sbest, zt, &err, sens ? Yev : 0, sens ? Kev : 0, 0, 0, iw, w)) return 10;
       if (sens) {
         if ((rc = smap_tangent(S, Yev, Kev, p, sbest, dz, Kd, Vm, acc, jzv, juv, iw, w))) return rc;
         ++n_sens;

@@ -229,6 +229,31 @@ class HybridSystem:
         pv = P[self.n_inputs:]
         return q, qd, modes, toe, gam, pv
 
+    def _mechanics(self, Z, P, contact, pv_dyn):
+        """The field of q, q̇ and the clock (zero elsewhere) with the legs ``contact`` (0/1, symbolic
+        or constant) in stance: Eq. (3.14) in the phase they select, frozen once ``done``."""
+        model, nq, nl = self.model, self.model.nq, self.model.nlegs
+        q, qd, toe = Z[0:nq], Z[nq:2 * nq], ca.vertcat(*[self._s(Z, f"toe{i}") for i in range(nl)])
+        live = 1 - self._s(Z, "done")
+        qdd = model.accelerations(q, qd, toe, contact, pv_dyn, ground=[P[self.n_td + i] for i in range(nl)])
+        ode = ca.SX.zeros(self.nz)
+        ode[0:nq] = live * qd
+        ode[nq:2 * nq] = live * qdd
+        ode[self.index["clock"]] = live
+        return ode
+
+    def ode_in_contact(self, legs_in_stance):
+        """``dae["ode"]`` for the states whose legs in stance (``mode == 1``) are exactly
+        ``legs_in_stance`` (one 0/1 flag per leg), with the flags as constants: the forces of the
+        other phases are not in the expression. Within one step the modes are constant, so the
+        compiled driver integrates each step with the field of its contact configuration. None
+        for a controlled robot, whose field reads the modes in other ways (its drive states)."""
+        if self.controller is not None:
+            return None
+        pv = self._parts(self.dae["x"], self.dae["p"])[5]
+        pv_dyn = self.model.passive_vector(pv) if self.passive else pv
+        return self._mechanics(self.dae["x"], self.dae["p"], [ca.SX(float(f)) for f in legs_in_stance], pv_dyn)
+
     def _on(self, q, P, i):
         """q relative to the ground under leg i (its height h_i = P[nl + i] taken off y = q[1]):
         the leg's kinematics, forces and indicators see the toe on that ground."""
@@ -424,11 +449,7 @@ class HybridSystem:
             legs, speed, sweep, dr, h_sweep = self._robot(Z, P)
             p_only, _ = model.split_param_vector(pv)
             pv_dyn = ca.vertcat(p_only, *[dr.legs[i].torque for i in range(nl)])
-        qdd = model.accelerations(q, qd, toe, contact, pv_dyn, ground=[P[self.n_td + i] for i in range(nl)])
-        ode = ca.SX.zeros(self.nz)
-        ode[0:nq] = live * qd
-        ode[nq:2 * nq] = live * qdd
-        ode[self.index["clock"]] = live
+        ode = self._mechanics(Z, P, contact, pv_dyn)
         if self.controller is not None:
             b = model.param(pv, "b")
             hip = sum(ca.if_else(contact[i], dr.legs[i].mechanical_power, 0) for i in range(nl))

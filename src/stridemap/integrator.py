@@ -170,22 +170,34 @@ def _sub_functions(prefix, hs, outputs, init):
     # nonzeros; the C driver applies them to the tangents (the variational stages) itself
     jz = ca.jacobian(ode, hs.dae["x"])
     ju = ca.jacobian(ode, hs.dae["p"])[:, :nw - nx]
-    z1, Ys, K = _step_expr(f, Z, P, h)
-    err = _error_norm(K, Z, z1, h, tol, ndyn)
     # the indicators at the step's end and their time derivatives ∇g(z1) · f(z1), with f(z1) = K[12]
     # (the step's last stage derivative): the driver's crossing checks need them after every step
     F = ca.SX.sym("F", nz)
     zero_at = ca.substitute(ca.substitute(hs.dae["zero"], hs.dae["x"], Z), hs.dae["p"], P)
     g_gd = ca.Function("g_gd", [Z, P, F], [zero_at, ca.jtimes(zero_at, Z, F)])
-    g1, gd1 = g_gd(z1, P, K[12])
-    fns = {
-        "rhs": ca.Function(f"{prefix}_rhs", [Z, P], [f(Z, P)]),
+    # one step and one stage-Jacobian Function per contact configuration (which legs are in
+    # stance; constant within a step): each holds the forces of its own phase only, so a flight
+    # or single-stance step does not compute the other legs' (the driver picks by the modes)
+    steps, jzs = [], []
+    for c, ode_c in enumerate(_contact_fields(hs)):
+        ode_c = ca.substitute(ode_c, hs.dae["x"][hs.index["done"]], 0)
+        f_c = ca.Function("f", [hs.dae["x"], hs.dae["p"]], [ode_c])
+        z1, Ys, K = _step_expr(f_c, Z, P, h)
+        err = _error_norm(K, Z, z1, h, tol, ndyn)
+        g1, gd1 = g_gd(z1, P, K[12])
         # the step also returns its stage states and stage derivatives, which the sensitivity
         # pass of an accepted step reuses instead of recomputing them
-        "step": ca.Function(f"{prefix}_step", [Z, P, h, tol],
-                            [z1, err, ca.horzcat(*Ys), ca.horzcat(*K[:12]), g1, gd1]),
-        "jz": ca.Function(f"{prefix}_jz", [hs.dae["x"], hs.dae["p"]],
-                          [_nonzeros(jz), _nonzeros(ju)]),
+        steps.append(_cheaper(_dense_outputs(ca.Function(f"{prefix}_step{c}", [Z, P, h, tol],
+                                          [z1, err, ca.horzcat(*Ys), ca.horzcat(*K[:12]), g1, gd1]))))
+        # on the pattern of the full field's Jacobian (the configuration's is a subset)
+        jz_c = ca.project(ca.jacobian(ode_c, hs.dae["x"]), jz.sparsity())
+        ju_c = ca.project(ca.jacobian(ode_c, hs.dae["p"])[:, :nw - nx], ju.sparsity())
+        jzs.append(_cheaper(_dense_outputs(ca.Function(f"{prefix}_jz{c}", [hs.dae["x"], hs.dae["p"]],
+                                                       [_nonzeros(jz_c), _nonzeros(ju_c)]))))
+    fns = {
+        "rhs": ca.Function(f"{prefix}_rhs", [Z, P], [f(Z, P)]),
+        "step": ca.Function.conditional(f"{prefix}_step", steps, steps[0]),
+        "jz": ca.Function.conditional(f"{prefix}_jz", jzs, jzs[0]),
     }
     sparsity = {"jz": jz.sparsity(), "ju": ju.sparsity(),
                 # nonzeros of ∂f/∂z that are constants (folded into the C products)
@@ -236,11 +248,12 @@ def _sub_functions(prefix, hs, outputs, init):
     # the arithmetic of every step (not the once-per-stride init and finish: their outputs,
     # e.g. the energies, stay those of the model's own expressions to the last bit)
     fns = {k: _cheaper(f) if k in _PER_STEP else f for k, f in fns.items()}
+    sparsity["n_contact"] = len(steps)
     return fns, sparsity
 
 
 #: The sub-functions evaluated at every step (``_cheaper`` rewrites them).
-_PER_STEP = ("rhs", "step", "jz", "zero", "zero_dot", "zero_ddot")
+_PER_STEP = ("rhs", "zero", "zero_dot", "zero_ddot")   # (and each configuration's step and jz)
 
 
 def _cheaper(f: ca.Function) -> ca.Function:
@@ -299,6 +312,14 @@ def _cheaper_graph(f: ca.Function) -> ca.Function:
         version[o[0]] = k
     res = ca.cse([ca.SX(f.sparsity_out(j), ca.vertcat(*col) if col else ca.SX(0, 1)) for j, col in enumerate(outs)])
     return ca.Function(f.name(), ins, res, f.name_in(), f.name_out())
+
+
+def _contact_fields(hs):
+    """The field of ``hs`` in each contact configuration c (leg i in stance iff bit i of c is set),
+    or the one full field when it cannot be split (:meth:`HybridSystem.ode_in_contact`)."""
+    nl = hs.model.nlegs
+    fields = [hs.ode_in_contact([(c >> i) & 1 for i in range(nl)]) for c in range(2 ** nl)]
+    return [hs.dae["ode"]] if any(f is None for f in fields) else fields
 
 
 def _nonzeros(m):
@@ -445,6 +466,8 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | No
         # directions + ∂/∂h, padded to a multiple of 4 (one or two vector registers)
         "NTP": -(-(nx + nl + 1) // 4) * 4,
         "N_MOV": max(1, len(moving)), "MOV_ROWS": _c_array(moving or [0]),
+        "N_CONTACT": sp["n_contact"], "N_LEGS": model.nlegs,
+        "MODE_IDX": _c_array([hs.index[f"mode{i}"] for i in range(model.nlegs)]),
         "RK_B": _c_array(_B),
     })
     for k, f in subs.items():

@@ -28,7 +28,7 @@
 
 #define RK_STAGES 12
 #define LOOKAHEAD 2.0 /* see the step-size cap in smap_drive */
-#define OWN_W (7 * NZ + NP + 6 * NE + 2 * NZ * NTP + 2 * NZ * NW + 4 * RK_STAGES * NZ + (RK_STAGES + 2) * N_MOV * NTP \
+#define OWN_W (7 * NZ + NP + 7 * NE + 2 * NZ * NTP + 2 * NZ * NW + 4 * RK_STAGES * NZ + (RK_STAGES + 2) * N_MOV * NTP \
                + NNZ_JZ + NNZ_JU + JUMP_NNZ + NZ * NL + NZ + NL)
 /* (S, S1 direction-contiguous, NZ NTP; S0, Sc column-major; Kd RK_STAGES LDK, Vm and acc LDK) */
 
@@ -71,6 +71,16 @@ static int smap_initial_step(const casadi_real *z, const casadi_real *p, casadi_
   return 0;
 }
 
+/* the contact configuration of z (bit i: leg i in stance), which selects the step and stage-Jacobian
+   Functions of its phase (N_CONTACT of them; 1: one Function of the full field) */
+static const int smap_mode_idx[N_LEGS] = MODE_IDX;
+static casadi_real smap_contact(const casadi_real *z) {
+  int c = 0;
+  if (N_CONTACT > 1)
+    for (int i = 0; i < N_LEGS; ++i) c |= (z[smap_mode_idx[i]] == 1) << i;
+  return c;
+}
+
 /* the nominal step Φ_s(z): new state zt and its error norm; with Y, K (may be 0) also its 12
    stage states and stage derivatives (NZ x 12 each, column-major), for the sensitivity pass, and
    with g, gd (may be 0) the indicators at zt and their time derivatives (from the step's last
@@ -80,8 +90,8 @@ static int smap_step(const casadi_real *z, const casadi_real *p, casadi_real s, 
                      casadi_int *iw, casadi_real *w) {
   const casadi_real *arg[SZ_ARG];
   casadi_real *res[SZ_RES];
-  casadi_real tol = TOL;
-  arg[0] = z; arg[1] = p; arg[2] = &s; arg[3] = &tol;
+  casadi_real tol = TOL, c = smap_contact(z);
+  arg[0] = &c; arg[1] = z; arg[2] = p; arg[3] = &s; arg[4] = &tol;
   res[0] = zt; res[1] = err; res[2] = Y; res[3] = K; res[4] = g; res[5] = gd;
   return smap_call(F_STEP, arg, res, iw, w);
 }
@@ -144,7 +154,8 @@ smap_tangent_body(const int nc, const int with_dz, casadi_real *S, const casadi_
         Vm[m * NTP + nc] = s > 0 ? S[r * NTP + nc] + h * acc[m * NTP + nc] : S[r * NTP + nc];
       }
     }
-    arg[0] = Y + s * NZ; arg[1] = p; res[0] = jzv; res[1] = juv;
+    casadi_real cfg = smap_contact(Y + s * NZ);
+    arg[0] = &cfg; arg[1] = Y + s * NZ; arg[2] = p; res[0] = jzv; res[1] = juv;
     if (smap_call(F_JZ, arg, res, iw, w)) return 10;
     casadi_real *kd = Kd + s * LDK;
     smap_jz_times(jzv, Vm, S, kd);
@@ -299,10 +310,12 @@ static int smap_extremum(casadi_real g0, casadi_real d0, casadi_real g1, casadi_
      <= 0: it went positive and came back (a bracket from 0 would find the spurious root at
      the start);
    - both ends positive with an interior dip below zero (a grazing event inside the step).
-   Each is confirmed by exact partial steps before it counts. */
+   Each is confirmed by exact partial steps before it counts. Returns 1 with a bracket, 2 with the
+   event's time in *b (the first case, when no partial step finds the indicator positive), 0 for
+   no crossing, or minus a failure code. */
 #define ZERO_START 1e-12
 static int smap_bracket(int k, const casadi_real *z, const casadi_real *p, casadi_real h,
-                        casadi_real g0, casadi_real gd0, casadi_real g1, casadi_real gd1,
+                        casadi_real g0, casadi_real gd0, casadi_real gdd0, casadi_real g1, casadi_real gd1,
                         casadi_real *a, casadi_real *ga, casadi_real *b, casadi_real *gb,
                         casadi_real *zt, casadi_real *gt, casadi_int *iw, casadi_real *w,
                         long *n_evals) {
@@ -311,14 +324,25 @@ static int smap_bracket(int k, const casadi_real *z, const casadi_real *p, casad
   if (g1 <= 0 && fabs(g0) <= ZERO_START && gd0 > 0) {
     /* started at zero, rising: find a point where it is positive */
     casadi_real s = smap_extremum(g0, h * gd0, g1, h * gd1, 0, &tau) ? tau * h : 0.5 * h;
+    casadi_real s_min = s;
     for (int j = 0; j < 40; ++j, s *= 0.5) {
       if ((rc = smap_probe(k, z, p, s, zt, gt, iw, w, &g, n_evals))) return -rc;
       if (g > 0) {
         *a = s; *ga = g; *b = h; *gb = g1;
         return 1;
       }
+      s_min = s;
     }
-    return 0; /* never positive: no crossing */
+    /* never positive down to 2^-39 of the probe, yet <= 0 at the step's end: its hump is below
+       the rounding of the indicator (a stance whose compression is below the resolution of the
+       leg length). It returns to zero, as a parabola g ~ ġ s + g̈ s²/2 predicts, at 2 ġ/|g̈| (gdd0
+       = g̈ at the start, 0 if unknown): the event is there, or at the step's end if that comes
+       first (2 = located, *b). Taking it for no crossing held such a leg in stance under tension
+       until its hip hit the ground; taking it at the start put a re-touch before an apex that
+       comes 1e-14 s after the lift-off, half-way up the hump. */
+    (void)s_min;
+    *b = (gdd0 < 0 && 2 * gd0 / -gdd0 < h) ? 2 * gd0 / -gdd0 : h;
+    return 2;
   }
   if (g0 > 0 && g1 <= 0) {
     *a = 0; *ga = g0; *b = h; *gb = g1;
@@ -358,6 +382,7 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
   casadi_real *gd1 = w; w += NE;
   casadi_real *gt = w; w += NE;
   casadi_real *gdt = w; w += NE;
+  casadi_real *gdd0 = w; w += NE; /* g̈ at the step's start: after an event; 0 (unknown) otherwise */
   casadi_real *S = w; w += NZ * NTP;  /* the tangents, direction-contiguous */
   casadi_real *S1 = w; w += NZ * NTP;
   casadi_real *S0 = w; w += NZ * NW;   /* column-major: ∂z0/∂w, and S for F_FINISH_SENS */
@@ -391,6 +416,7 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
       for (int r = 0; r < NZ; ++r) S[r * NTP + c] = S0[c * NZ + r];
   arg[0] = z; arg[1] = p; res[0] = g0; res[1] = gd0;
   if (smap_call(F_ZERO_DOT, arg, res, iw, w)) return 10;
+  memset(gdd0, 0, NE * sizeof(casadi_real));
   if ((rc = smap_initial_step(z, p, f0, f1, zt, iw, w, &h))) return rc;
 
   while (z[IDX_DONE] < 0.5) {
@@ -420,12 +446,12 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
     casadi_real sbest = h;
     for (int k = 0; k < NE; ++k) {
       casadi_real a, ga, b, gb;
-      int found = smap_bracket(k, z, p, h, g0[k], gd0[k], g1[k], gd1[k], &a, &ga, &b, &gb, zt, gt, iw,
+      int found = smap_bracket(k, z, p, h, g0[k], gd0[k], gdd0[k], g1[k], gd1[k], &a, &ga, &b, &gb, zt, gt, iw,
                                w, &n_locate);
       if (found < 0) return -found;
       if (found) {
-        casadi_real s;
-        if ((rc = smap_locate(k, z, p, a, ga, b, gb, zt, gt, gdt, iw, w, &s, &n_locate))) return rc;
+        casadi_real s = b;
+        if (found == 1 && (rc = smap_locate(k, z, p, a, ga, b, gb, zt, gt, gdt, iw, w, &s, &n_locate))) return rc;
         if (kbest < 0 || s < sbest) { kbest = k; sbest = s; }
       }
     }
@@ -449,7 +475,7 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
       arg[0] = &kk; arg[1] = zt; arg[2] = p; res[0] = z;
       if (smap_call(F_JUMP, arg, res, iw, w)) return 10;
       rejected = 0;
-      arg[0] = z; arg[1] = p; res[0] = g0; res[1] = gd0; res[2] = gt;
+      arg[0] = z; arg[1] = p; res[0] = g0; res[1] = gd0; res[2] = gdd0;
       if (smap_call(F_ZERO_DDOT, arg, res, iw, w)) return 10;
       if (++n_events > MAX_EVENTS) return 3;
       /* the step size is kept, but capped at half the time to the predicted peak of every
@@ -457,8 +483,8 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
          stance or flight shorter than one step is then resolved by the sign checks */
       /* (not below 1e-12 s: a hump that short is below the resolution of any indicator) */
       for (int k = 0; k < NE; ++k)
-        if (fabs(g0[k]) <= ZERO_START && gd0[k] > 0 && gt[k] < 0 && isfinite(gt[k]))
-          h = fmin(h, fmax(0.5 * gd0[k] / -gt[k], 1e-12 * (1 + fabs(z[IDX_CLOCK]))));
+        if (fabs(g0[k]) <= ZERO_START && gd0[k] > 0 && gdd0[k] < 0 && isfinite(gdd0[k]))
+          h = fmin(h, fmax(0.5 * gd0[k] / -gdd0[k], 1e-12 * (1 + fabs(z[IDX_CLOCK]))));
       continue;
     }
     if (sens) {
@@ -468,6 +494,7 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
     t = z; z = z1; z1 = t;
     t = g0; g0 = g1; g1 = t;
     t = gd0; gd0 = gd1; gd1 = t;
+    memset(gdd0, 0, NE * sizeof(casadi_real));
     casadi_real fac = err == 0 ? 10.0 : fmin(10.0, 0.9 * pow(err, -1.0 / 8.0));
     if (rejected) fac = fmin(1.0, fac);
     rejected = 0;

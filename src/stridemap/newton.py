@@ -23,6 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy.linalg.lapack import dgesdd as _gesdd
 
 from .errors import NoConvergenceError, StrideError
 
@@ -30,9 +31,19 @@ __all__ = ["gauss_newton", "NewtonResult", "min_norm_step"]
 
 
 def min_norm_step(J, r, rcond: float = 1e-9):
-    """Δz = −J⁺ r with singular values below ``rcond · σ_max`` truncated."""
-    U, s, Vt = np.linalg.svd(np.atleast_2d(J), full_matrices=False)
+    """Δz = −J⁺ r with singular values below ``rcond · σ_max`` truncated.
+
+    The SVD is LAPACK's ``dgesdd`` (what ``numpy.linalg.svd`` calls), through
+    ``scipy.linalg.lapack`` for the small matrices of a Newton step (a third of numpy's call
+    overhead); a failed decomposition falls back to numpy, which raises ``LinAlgError``.
+    """
+    J = np.atleast_2d(np.asarray(J, float))
+    U, s, Vt, info = _gesdd(J, full_matrices=0)
+    if info != 0:
+        U, s, Vt = np.linalg.svd(J, full_matrices=False)
     keep = s > rcond * (s[0] if s.size else 0.0)
+    if keep.all():
+        return -(Vt.T @ ((U.T @ r) / s))
     return -(Vt[keep].T @ ((U[:, keep].T @ r) / s[keep]))
 
 

@@ -217,8 +217,10 @@ def test_basin_through_the_sweep_equals_run_cells_locally(tmp_path, scout2):
     # the same basin built here, independently of the sweep
     fp = fixed_touchdown(scout2, [16 * DEG, 12 * DEG], [0.38, 0, 1.4, 120 * DEG])
     c = lqr(scout2, fp.state, fp.touchdown, Q=np.diag([2500, 400, 25]), R=np.diag([131.3, 131.3]))
+    # the energy level as the sweep's basin_spec takes it, P.energy(x*) (the model's expression;
+    # fp.energy, the compiled stride's energy at its start, may differ from it in the last bit)
     bs = BasinSpec("scout2", None, fp.state, fp.touchdown, axes=("thetadot", "y"), controller=c,
-                   energy=fp.energy, max_strides=15, tol=1e-6)
+                   energy=scout2.energy(fp.state), max_strides=15, tol=1e-6)
     a, b = ds.thetadot.values, ds.y.values
     local = run_cells(bs, grid_cells(a, b))
     assert {r.outcome for r in local} >= {"converged", "ExtraTouchdownError"}   # both kinds of cell

@@ -270,17 +270,6 @@ def _cheaper(f: ca.Function) -> ca.Function:
     * common subexpressions are merged (``casadi.cse``): the algorithmic derivative rebuilds
       sin θ, cos θ and the leg lengths once per Jacobian entry.
     """
-    # CasADi folds x · (1/y) back into x / y as it builds expressions: not while rewriting (the
-    # switch is global; every Function of the package is built under one lock, see returnmap)
-    simplify = ca.GlobalOptions.getSimplificationOnTheFly()
-    ca.GlobalOptions.setSimplificationOnTheFly(False)
-    try:
-        return _cheaper_graph(f)
-    finally:
-        ca.GlobalOptions.setSimplificationOnTheFly(simplify)
-
-
-def _cheaper_graph(f: ca.Function) -> ca.Function:
     ins = f.sx_in()
     work, version, recip = {}, {}, {}
     outs = [[None] * f.nnz_out(j) for j in range(f.n_out())]
@@ -300,7 +289,10 @@ def _cheaper_graph(f: ca.Function) -> ca.Function:
             else:
                 key = version[i[1]]
                 if key not in recip:
-                    recip[key] = 1 / b
+                    # 0.5 · (2/b) is 1/b to the last bit (scaling by 2 is exact); written so, CasADi
+                    # does not fold x · (1/b) back into x / b as it builds the product (it would
+                    # with 1/b itself; switching its simplification off instead is process-wide)
+                    recip[key] = 0.5 * (2 / b)
                 val = work[i[0]] * recip[key]
         elif len(i) == 1:
             val = ca.SX.unary(op, work[i[0]])

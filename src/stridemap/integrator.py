@@ -189,9 +189,13 @@ def _sub_functions(prefix, hs, outputs, init):
         # pass of an accepted step reuses instead of recomputing them
         steps.append(_cheaper(_dense_outputs(ca.Function(f"{prefix}_step{c}", [Z, P, h, tol],
                                           [z1, err, ca.horzcat(*Ys), ca.horzcat(*K[:12]), g1, gd1]))))
-        # on the pattern of the full field's Jacobian (the configuration's is a subset)
-        jz_c = ca.project(ca.jacobian(ode_c, hs.dae["x"]), jz.sparsity())
-        ju_c = ca.project(ca.jacobian(ode_c, hs.dae["p"])[:, :nw - nx], ju.sparsity())
+        # on the pattern of the full field's Jacobian (the configuration's is a subset: its field
+        # is the full one with the contact flags fixed, which removes dependencies only)
+        jz_c, ju_c = ca.jacobian(ode_c, hs.dae["x"]), ca.jacobian(ode_c, hs.dae["p"])[:, :nw - nx]
+        if not (jz_c.sparsity().is_subset(jz.sparsity()) and ju_c.sparsity().is_subset(ju.sparsity())):
+            raise RuntimeError(f"{hs.model.name}: the field of contact configuration {c} depends on states "
+                               f"the full field does not (HybridSystem.ode_in_contact is inconsistent)")
+        jz_c, ju_c = ca.project(jz_c, jz.sparsity()), ca.project(ju_c, ju.sparsity())
         jzs.append(_cheaper(_dense_outputs(ca.Function(f"{prefix}_jz{c}", [hs.dae["x"], hs.dae["p"]],
                                                        [_nonzeros(jz_c), _nonzeros(ju_c)]))))
     fns = {

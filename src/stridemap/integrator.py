@@ -209,7 +209,6 @@ def _sub_functions(prefix, hs, outputs, init):
     # events: indicators, transitions and the event-time sensitivity (module docstring)
     zero = ca.substitute(hs.dae["zero"], hs.dae["x"], Z)
     zero = ca.substitute(zero, hs.dae["p"], P)
-    fns["zero"] = ca.Function(f"{prefix}_zero", [Z, P], [zero])
     # indicators and their time derivatives ġ = ∇_z g · f (for the in-step crossing checks)
     zero_dot = ca.jtimes(zero, Z, f(Z, P))
     fns["zero_dot"] = ca.Function(f"{prefix}_zero_dot", [Z, P], [zero, zero_dot])
@@ -257,7 +256,7 @@ def _sub_functions(prefix, hs, outputs, init):
 
 
 #: The sub-functions evaluated at every step (``_cheaper`` rewrites them).
-_PER_STEP = ("rhs", "zero", "zero_dot", "zero_ddot")   # (and each configuration's step and jz)
+_PER_STEP = ("rhs", "zero_dot", "zero_ddot")   # (and each configuration's step and jz)
 
 
 def _cheaper(f: ca.Function) -> ca.Function:
@@ -435,7 +434,7 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | No
     nx, nl = len(model.state_names), n_dir
     ny, nd = outputs.size1_out(0), outputs.size1_out(1)
     defs = {
-        "NZ": hs.nz, "NP": hs.np, "NW": nx + nl, "NE": subs["zero"].size1_out(0), "NDYN": 2 * model.nq,
+        "NZ": hs.nz, "NP": hs.np, "NW": nx + nl, "NE": hs.dae["zero"].size1(), "NDYN": 2 * model.nq,
         "NX": nx, "NL": nl, "NPV": model.n_param_vector, "NY": ny, "ND": nd,
         "IDX_CLOCK": hs.index["clock"], "IDX_DONE": hs.index["done"],
         "TOL": repr(float(tol)), "T_MAX": repr(float(t_max)), "MAX_STEPS": MAX_STEPS,
@@ -464,7 +463,6 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | No
         "N_MOV": max(1, len(moving)), "MOV_ROWS": _c_array(moving or [0]),
         "N_CONTACT": sp["n_contact"], "N_LEGS": model.nlegs,
         "MODE_IDX": _c_array([hs.index[f"mode{i}"] for i in range(model.nlegs)]),
-        "RK_B": _c_array(_B),
     })
     for k, f in subs.items():
         defs[f"F_{k.upper()}"] = f.name()

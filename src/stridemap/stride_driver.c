@@ -12,10 +12,10 @@
  *
  * Required defines: NZ NP NW NE NDYN NX NL NPV NY ND IDX_CLOCK IDX_DONE TOL T_MAX MAX_STEPS
  * MAX_EVENTS SZ_ARG SZ_RES SZ_IW SZ_W, the sub-function names F_INIT F_RHS F_STEP F_JZ
- * F_ZERO F_ZERO_DOT F_ZERO_DDOT F_JUMP F_JUMP_JAC F_FINISH F_FINISH_SENS, the driver names
+ * F_ZERO_DOT F_ZERO_DDOT F_JUMP F_JUMP_JAC F_FINISH F_FINISH_SENS, the driver names
  * DRIVER_MAP, DRIVER_JAC and DRIVER_STATS (the
  * counters of one map + Jacobian run), the dense sparsity patterns SP_X SP_U SP_P SP_Y SP_D
- * SP_DYDX SP_DYDU, the DOP853 tableau (its nonzeros RK_NNZ RK_COL RK_VAL, and RK_B RK_NB RK_BCOL RK_BVAL), the
+ * SP_DYDX SP_DYDU, the DOP853 tableau (its nonzeros RK_NNZ RK_COL RK_VAL, and of b RK_NB RK_BCOL RK_BVAL), the
  * rows they can change (N_MOV MOV_ROWS), the sizes NNZ_JZ NNZ_JU of their nonzeros, and the
  * products smap_jz_times and smap_ju_add, unrolled for their sparsity (integrator.py), and the
  * row patterns of the transitions' Jacobians ∂Δ_k/∂z (N_EVENTS JUMP_NNZ JUMP_PTR JUMP_COL).
@@ -96,7 +96,6 @@ static int smap_step(const casadi_real *z, const casadi_real *p, casadi_real s, 
   return smap_call(F_STEP, arg, res, iw, w);
 }
 
-static const casadi_real smap_rk_b[RK_STAGES] = RK_B;
 /* the nonzeros of the tableau, row by row in column order (RK_NNZ of row s, at RK_COL, RK_VAL),
    and of b (RK_NB at RK_BCOL, RK_BVAL) */
 static const int smap_rk_nnz[RK_STAGES] = RK_NNZ, smap_rk_col[RK_STAGES][RK_STAGES] = RK_COL;
@@ -324,14 +323,12 @@ static int smap_bracket(int k, const casadi_real *z, const casadi_real *p, casad
   if (g1 <= 0 && fabs(g0) <= ZERO_START && gd0 > 0) {
     /* started at zero, rising: find a point where it is positive */
     casadi_real s = smap_extremum(g0, h * gd0, g1, h * gd1, 0, &tau) ? tau * h : 0.5 * h;
-    casadi_real s_min = s;
     for (int j = 0; j < 40; ++j, s *= 0.5) {
       if ((rc = smap_probe(k, z, p, s, zt, gt, iw, w, &g, n_evals))) return -rc;
       if (g > 0) {
         *a = s; *ga = g; *b = h; *gb = g1;
         return 1;
       }
-      s_min = s;
     }
     /* never positive down to 2^-39 of the probe, yet <= 0 at the step's end: its hump is below
        the rounding of the indicator (a stance whose compression is below the resolution of the
@@ -340,7 +337,6 @@ static int smap_bracket(int k, const casadi_real *z, const casadi_real *p, casad
        first (2 = located, *b). Taking it for no crossing held such a leg in stance under tension
        until its hip hit the ground; taking it at the start put a re-touch before an apex that
        comes 1e-14 s after the lift-off, half-way up the hump. */
-    (void)s_min;
     *b = (gdd0 < 0 && 2 * gd0 / -gdd0 < h) ? 2 * gd0 / -gdd0 : h;
     return 2;
   }

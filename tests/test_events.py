@@ -86,6 +86,10 @@ def test_jacobians_exact_at_coinciding_events(maps, integrator, case):
     J, s = _exact(P, w)
     for a, b in pairs:
         assert abs(s.event_times[a] - s.event_times[b]) < 1e-12, (a, b, s.event_times)
+    if integrator == "compiled":
+        # each coincidence took the whole transition's Jacobian, with the cascade (the driver
+        # takes the event's alone only where no other event coincides)
+        assert P.integrator_stats(w[:4], w[4:])["cascaded_transitions"] == len(pairs)
     scale = np.maximum(1.0, np.abs(J))
     for side in (+1, -1):
         J_fd = _one_sided(P, w, side)

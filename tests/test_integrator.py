@@ -118,6 +118,8 @@ def test_integrator_stats_count_the_work(scout2, compiled):
         assert 20 <= st["steps"] <= 80 and st["sensitivity_steps"] >= st["steps"]
         assert st["event_search_steps"] <= 6 * st["events"]
         assert st["tangent_evaluations"] == 12 * st["sensitivity_steps"]
+        # no two events coincide: every transition's Jacobian is its event's alone
+        assert st["cascaded_transitions"] == 0
     else:
         assert st["steps"] > 150
 

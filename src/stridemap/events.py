@@ -673,17 +673,27 @@ class HybridSystem:
                   else self._liftoff_checks(before, self._liftoff(new, P, i), P))
         return ca.if_else(flat, lifted, new)
 
-    def apply(self, e, Z, P):
+    def apply(self, e, Z, P, cascade=True):
         """State right after event ``e`` (and any event simultaneous with it): the branch of
-        :attr:`transition` for ``e``."""
-        return self._apply(e, Z, P)
+        :attr:`transition` for ``e``.
 
-    def _apply(self, e, Z, P):
+        With ``cascade=False``, event ``e`` alone: the coinciding events of other legs
+        (``_cascade``) are not applied. Where none coincides, both are the same expression
+        branch by branch (the cascade's conditions are false), so they have the same value
+        and, the conditions being piecewise constant, the same Jacobian; the compiled driver
+        differentiates this one then, a twentieth of the code (Scout II's touchdown: 166
+        against 3124 operations).
+        """
+        return self._apply(e, Z, P, cascade)
+
+    def _apply(self, e, Z, P, cascade=True):
         """State right after event ``e`` (and any event simultaneous with it)."""
         i = e.leg
+        # the coinciding events of other legs, or none (cascade=False)
+        cas = self._cascade if cascade else (lambda Z_, P_, skip, own_turn=True: Z_)
         done, clock = self._s(Z, "done"), self._s(Z, "clock")
         if e.kind == "touchdown":
-            new = self._cascade(self._touchdown(Z, P, i), P, i)
+            new = cas(self._touchdown(Z, P, i), P, i)
             q, qd, modes, toe, _, pv = self._parts(new, P)
             tension = 0
             for j in range(self.model.nlegs):
@@ -699,8 +709,8 @@ class HybridSystem:
             return self._settle_drive(new, P) if self.controller is not None else new
         if e.kind == "liftoff":
             if self.general:  # no apex to reach: the lift-off checks of an apex stride do not apply
-                return self._rearm(self._cascade(self._liftoff(Z, P, i), P, i), P)
-            new = self._liftoff_checks(Z, self._cascade(self._liftoff(Z, P, i), P, i), P)
+                return self._rearm(cas(self._liftoff(Z, P, i), P, i), P)
+            new = self._liftoff_checks(Z, cas(self._liftoff(Z, P, i), P, i), P)
             return self._settle_drive(new, P) if self.controller is not None else new
         new = ca.SX(Z)
         if e.kind == "sweep":  # the torque is removed
@@ -716,7 +726,7 @@ class HybridSystem:
         if e.kind == "rearm":
             return self._arm(Z, P, i)
         if e.kind == "turn":
-            return self._turn(Z, P, i)
+            return self._turn(Z, P, i) if cascade else self._turn_raw(Z, P, i)
         code = {"ground": FAULT_GROUND + (i or 0), "retouch": FAULT_RETOUCH + (i or 0), "pitch": FAULT_PITCH}[e.kind]
         new[self.index["done"]] = 1
         new[self.index["fault"]] = code

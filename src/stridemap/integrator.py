@@ -59,7 +59,7 @@ __all__ = ["tableau", "compile_stride", "MAX_STEPS", "STATS", "RETURN_CODES"]
 
 #: The counters returned by the compiled ``stats`` Function (one map + Jacobian evaluation).
 STATS = ("steps", "rejected", "events", "event_search_steps", "sensitivity_steps", "rhs_evaluations",
-         "tangent_evaluations")
+         "tangent_evaluations", "cascaded_transitions")
 #: Return codes of the compiled drivers (``stride_driver.c``) → what failed.
 RETURN_CODES = {
     1: "more than MAX_STEPS = 200000 steps (a very stiff or heavily damped leg?)",
@@ -217,27 +217,41 @@ def _sub_functions(prefix, hs, outputs, init):
     # the transition of each event and its sensitivity update as separate Functions behind a
     # switch on the event index (codegen: a C switch), so that an event costs its own branch
     # only, not every event's (the transition of events.py is one if_else chain over all)
-    jumps, posts = [], []
+    def at(expr):
+        return ca.substitute(expr, ca.vertcat(hs.dae["x"], hs.dae["p"]), ca.vertcat(Z, P))
+
+    jumps, posts, posts_s = [], [], []
     for n_e, e in enumerate(hs.events):
-        post_e = ca.substitute(hs.apply(e, hs.dae["x"], hs.dae["p"]), ca.vertcat(hs.dae["x"], hs.dae["p"]),
-                               ca.vertcat(Z, P))
-        jumps.append(_dense_outputs(ca.Function(f"{prefix}_jump{n_e}", [Z, P], [post_e])))
+        post_e = at(hs.apply(e, hs.dae["x"], hs.dae["p"]))
+        # event e alone (no coinciding event of another leg): where no other event coincides
+        # the two are equal entry by entry, so `cascaded` = the number of entries that differ
+        # tells the driver which Jacobian to take (a coinciding event always changes a mode)
+        post_s = at(hs.apply(e, hs.dae["x"], hs.dae["p"], cascade=False))
+        cascaded = ca.sum1(post_e != post_s)
+        jumps.append(_dense_outputs(ca.Function(f"{prefix}_jump{n_e}", [Z, P], [post_e, cascaded])))
         posts.append(post_e)
+        posts_s.append(post_s)
     # with the sensitivities: the transition and its Jacobians, ∂Δ/∂z as its nonzeros row by row
     # (padded to the largest count), ∂Δ/∂u, ∇_z g_k and ∂g_k/∂u; the C driver applies them
-    # (smap_jump_tangent: the event-time term and the jump of the tangents)
-    jac_t = [ca.jacobian(post_e, Z).T for post_e in posts]   # column j of the transpose = row j
-    max_nnz = max(1, *(j.nnz() for j in jac_t))
-    jump_jac = []
-    for n_e, (post_e, jt) in enumerate(zip(posts, jac_t)):
-        jv = ca.vertcat(jt.nz[:] if jt.nnz() else ca.SX(0, 1), ca.SX.zeros(max_nnz - jt.nnz(), 1))
-        jp = ca.densify(ca.jacobian(post_e, P)[:, :nw - nx])
-        gz = ca.densify(ca.jacobian(zero[n_e], Z)).T
-        gp = ca.densify(ca.jacobian(zero[n_e], P)[:, :nw - nx]).T
-        jump_jac.append(_dense_outputs(ca.Function(f"{prefix}_jump_jac{n_e}", [Z, P], [post_e, jv, jp, gz, gp])))
-    sparsity["jump"] = jac_t
+    # (smap_jump_tangent: the event-time term and the jump of the tangents). Two sets: of the
+    # whole transition, with the coinciding events (≈ 40 KB of code each for Scout II's
+    # touchdowns and lift-offs, which differentiate the other legs' fields), and of the event
+    # alone (≈ 2 KB), which is all but the pronk's strides need
+    def jump_jacobians(name, ps):
+        jac_t = [ca.jacobian(post_e, Z).T for post_e in ps]   # column j of the transpose = row j
+        max_nnz = max(1, *(j.nnz() for j in jac_t))
+        out = []
+        for n_e, (post_e, jt) in enumerate(zip(ps, jac_t)):
+            jv = ca.vertcat(jt.nz[:] if jt.nnz() else ca.SX(0, 1), ca.SX.zeros(max_nnz - jt.nnz(), 1))
+            jp = ca.densify(ca.jacobian(post_e, P)[:, :nw - nx])
+            gz = ca.densify(ca.jacobian(zero[n_e], Z)).T
+            gp = ca.densify(ca.jacobian(zero[n_e], P)[:, :nw - nx]).T
+            out.append(_dense_outputs(ca.Function(f"{prefix}_{name}{n_e}", [Z, P], [post_e, jv, jp, gz, gp])))
+        return ca.Function.conditional(f"{prefix}_{name}", out, out[0]), jac_t
+
     fns["jump"] = ca.Function.conditional(f"{prefix}_jump", jumps, jumps[0])
-    fns["jump_jac"] = ca.Function.conditional(f"{prefix}_jump_jac", jump_jac, jump_jac[0])
+    fns["jump_jac_alone"], sparsity["jump_alone"] = jump_jacobians("jump_jac_alone", posts_s)
+    fns["jump_jac"], sparsity["jump"] = jump_jacobians("jump_jac", posts)
     fns["init"] = init
     fns["finish"] = ca.Function(f"{prefix}_finish", outputs.sx_in()[:3], outputs.call(outputs.sx_in()[:3])[:2])
     zf, z0, pv = outputs.sx_in()[:3]
@@ -466,13 +480,14 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | No
     })
     for k, f in subs.items():
         defs[f"F_{k.upper()}"] = f.name()
-    jt = sp["jump"]
-    max_nnz = max(1, *(j.nnz() for j in jt))
-    defs.update({
-        "N_EVENTS": len(jt), "JUMP_NNZ": max_nnz,
-        "JUMP_PTR": "{" + ", ".join(_c_array(j.colind()) for j in jt) + "}",
-        "JUMP_COL": "{" + ", ".join(_c_array((j.row() + [0] * max_nnz)[:max_nnz]) for j in jt) + "}",
-    })
+    for key, tag in (("jump", ""), ("jump_alone", "_ALONE")):
+        jt = sp[key]
+        max_nnz = max(1, *(j.nnz() for j in jt))
+        defs.update({
+            "N_EVENTS": len(jt), f"JUMP{tag}_NNZ": max_nnz,
+            f"JUMP{tag}_PTR": "{" + ", ".join(_c_array(j.colind()) for j in jt) + "}",
+            f"JUMP{tag}_COL": "{" + ", ".join(_c_array((j.row() + [0] * max_nnz)[:max_nnz]) for j in jt) + "}",
+        })
     header = "\n".join(f"#define {k} {v}" for k, v in defs.items()) + "\n" + _jacobian_products(jz, ju, moving, defs["NTP"], sp["jz_const"]) + _stage_sums(defs["N_MOV"] * defs["NTP"])
     driver = resources.files("stridemap").joinpath("stride_driver.c").read_text()
     exports = (names[0], names[1], names[0] + "_stats")

@@ -12,13 +12,14 @@
  *
  * Required defines: NZ NP NW NE NDYN NX NL NPV NY ND IDX_CLOCK IDX_DONE TOL T_MAX MAX_STEPS
  * MAX_EVENTS SZ_ARG SZ_RES SZ_IW SZ_W, the sub-function names F_INIT F_RHS F_STEP F_JZ
- * F_ZERO_DOT F_ZERO_DDOT F_JUMP F_JUMP_JAC F_FINISH F_FINISH_SENS, the driver names
+ * F_ZERO_DOT F_ZERO_DDOT F_JUMP F_JUMP_JAC F_JUMP_JAC_ALONE F_FINISH F_FINISH_SENS, the driver names
  * DRIVER_MAP, DRIVER_JAC and DRIVER_STATS (the
  * counters of one map + Jacobian run), the dense sparsity patterns SP_X SP_U SP_P SP_Y SP_D
  * SP_DYDX SP_DYDU, the DOP853 tableau (its nonzeros RK_NNZ RK_COL RK_VAL, and of b RK_NB RK_BCOL RK_BVAL), the
  * rows they can change (N_MOV MOV_ROWS), the sizes NNZ_JZ NNZ_JU of their nonzeros, and the
  * products smap_jz_times and smap_ju_add, unrolled for their sparsity (integrator.py), and the
- * row patterns of the transitions' Jacobians ∂Δ_k/∂z (N_EVENTS JUMP_NNZ JUMP_PTR JUMP_COL).
+ * row patterns of the transitions' Jacobians ∂Δ_k/∂z (N_EVENTS JUMP_NNZ JUMP_PTR JUMP_COL), and
+ * of the events' alone, without coinciding events (JUMP_ALONE_NNZ JUMP_ALONE_PTR JUMP_ALONE_COL).
  *
  * Return codes: 0 ok; 1 too many steps; 2 step size underflow; 3 too many events;
  * 4 event not bracketed; 10 + a sub-function failure.
@@ -28,8 +29,9 @@
 
 #define RK_STAGES 12
 #define LOOKAHEAD 2.0 /* see the step-size cap in smap_drive */
+#define JUMP_W (JUMP_NNZ > JUMP_ALONE_NNZ ? JUMP_NNZ : JUMP_ALONE_NNZ)
 #define OWN_W (7 * NZ + NP + 7 * NE + 2 * NZ * NTP + 2 * NZ * NW + 4 * RK_STAGES * NZ + (RK_STAGES + 2) * N_MOV * NTP \
-               + NNZ_JZ + NNZ_JU + JUMP_NNZ + NZ * NL + NZ + NL)
+               + NNZ_JZ + NNZ_JU + JUMP_W + NZ * NL + NZ + NL)
 /* (S, S1 direction-contiguous, NZ NTP; S0, Sc column-major; Kd RK_STAGES LDK, Vm and acc LDK) */
 
 typedef int (*smap_fn)(const casadi_real **, casadi_real **, casadi_int *, casadi_real *, int);
@@ -195,17 +197,19 @@ static int smap_tangent(casadi_real *S, const casadi_real *Y, const casadi_real 
 }
 
 static const int smap_jump_ptr[N_EVENTS][NZ + 1] = JUMP_PTR, smap_jump_col[N_EVENTS][JUMP_NNZ] = JUMP_COL;
+static const int smap_jump_alone_ptr[N_EVENTS][NZ + 1] = JUMP_ALONE_PTR,
+                 smap_jump_alone_col[N_EVENTS][JUMP_ALONE_NNZ] = JUMP_ALONE_COL;
 
 /* The tangents across event k (the saltation update): with S the tangents at the event state,
    dz = ∂Φ_s/∂s there and the Jacobians of F_JUMP_JAC, the event time moves by
    ds/dw = −(∇_z g·S + ∂g/∂u·P_w)/(∇_z g·dz), S⁻ = S + dz ds/dw, S⁺ = ∂Δ/∂z S⁻ + ∂Δ/∂u P_w
-   (jv: ∂Δ/∂z row by row in the pattern of smap_jump_*[k]; jp: ∂Δ/∂u, NZ x NL; gz: NZ; gp: NL).
+   (jv: ∂Δ/∂z row by row in the pattern ptr, col; jp: ∂Δ/∂u, NZ x NL; gz: NZ; gp: NL).
    S and the result Sp are direction-contiguous; the first nc directions, the other lanes of Sp
    are 0. Sm: NZ of work. */
-static void smap_jump_tangent(int k, int nc, const casadi_real *S, const casadi_real *dz,
-                              const casadi_real *jv, const casadi_real *jp, const casadi_real *gz,
-                              const casadi_real *gp, casadi_real *Sm, casadi_real *Sp) {
-  const int *ptr = smap_jump_ptr[k], *col = smap_jump_col[k];
+static void smap_jump_tangent(const int *ptr, const int *col, int nc, const casadi_real *S,
+                              const casadi_real *dz, const casadi_real *jv, const casadi_real *jp,
+                              const casadi_real *gz, const casadi_real *gp, casadi_real *Sm,
+                              casadi_real *Sp) {
   casadi_real gzd = 0;
   for (int r = 0; r < NZ; ++r) gzd += gz[r] * dz[r];
   memset(Sp, 0, NZ * NTP * sizeof(casadi_real));
@@ -357,8 +361,9 @@ static int smap_bracket(int k, const casadi_real *z, const casadi_real *p, casad
 
 /* stats (optional, NSTATS entries): accepted steps, rejected steps, events, event-search steps,
    sensitivity steps, right-hand-side evaluations (nominal), tangent evaluations (stage Jacobians,
-   each applied to all directions). sens: 0 the map only, 1 also the tangents of (x, u). */
-#define NSTATS 7
+   each applied to all directions), transitions whose Jacobian included coinciding events. sens: 0
+   the map only, 1 also the tangents of (x, u). */
+#define NSTATS 8
 
 static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw, casadi_real *w,
                       int sens, casadi_real *stats) {
@@ -392,7 +397,7 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
   casadi_real *acc = w; w += LDK;
   casadi_real *jzv = w; w += NNZ_JZ;
   casadi_real *juv = w; w += NNZ_JU;
-  casadi_real *jvj = w; w += JUMP_NNZ; /* the Jacobians of a transition */
+  casadi_real *jvj = w; w += JUMP_W; /* the Jacobians of a transition */
   casadi_real *jpj = w; w += NZ * NL;
   casadi_real *gzj = w; w += NZ;
   casadi_real *gpj = w; w += NL;
@@ -400,7 +405,7 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
   casadi_real *t;
   casadi_real h, err;
   int rc, rejected = 0;
-  long n_steps = 0, n_events = 0, n_rejected = 0, n_locate = 0, n_sens = 0;
+  long n_steps = 0, n_events = 0, n_rejected = 0, n_locate = 0, n_sens = 0, n_cascaded = 0;
 
   arg[0] = in[0]; arg[1] = in[1]; arg[2] = in[2];
   res[0] = z0; res[1] = p; res[2] = S0;
@@ -456,20 +461,27 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
       /* the state at the event from the nominal step, so that the map with and without the
          Jacobian follows the same trajectory to the last bit */
       if (smap_step(z, p, sbest, zt, &err, sens ? Yev : 0, sens ? Kev : 0, 0, 0, iw, w)) return 10;
+      /* the state after the transition from F_JUMP in both runs, so that the map with and without
+         the Jacobian is the same to the last bit (F_JUMP_JAC's copy of it is other code, which
+         the compiler may round differently); `cascaded` > 0: another leg's event coincided */
+      casadi_real cascaded;
+      arg[0] = &kk; arg[1] = zt; arg[2] = p; res[0] = z; res[1] = &cascaded;
+      if (smap_call(F_JUMP, arg, res, iw, w)) return 10;
       if (sens) {
         if ((rc = smap_tangent(S, Yev, Kev, p, sbest, dz, Kd, Vm, acc, jzv, juv, iw, w))) return rc;
         ++n_sens;
+        /* the Jacobians of the event alone, unless another event coincided: equal there, and
+           a twentieth of the code of the whole transition's, which differentiates the cascade */
+        int alone = !(cascaded > 0);
+        n_cascaded += !alone;
         arg[0] = &kk; arg[1] = zt; arg[2] = p;
         res[0] = z1; res[1] = jvj; res[2] = jpj; res[3] = gzj; res[4] = gpj; /* (its state: unused) */
-        if (smap_call(F_JUMP_JAC, arg, res, iw, w)) return 10;
-        smap_jump_tangent(kbest, nc, S, dz, jvj, jpj, gzj, gpj, f1, S1);
+        if (smap_call(alone ? F_JUMP_JAC_ALONE : F_JUMP_JAC, arg, res, iw, w)) return 10;
+        smap_jump_tangent(alone ? smap_jump_alone_ptr[kbest] : smap_jump_ptr[kbest],
+                          alone ? smap_jump_alone_col[kbest] : smap_jump_col[kbest], nc, S, dz, jvj, jpj,
+                          gzj, gpj, f1, S1);
         t = S; S = S1; S1 = t;
       }
-      /* the state after the transition from F_JUMP in both runs, so that the map with and without
-         the Jacobian is the same to the last bit (F_JUMP_JAC's copy of it is other code, which
-         the compiler may round differently) */
-      arg[0] = &kk; arg[1] = zt; arg[2] = p; res[0] = z;
-      if (smap_call(F_JUMP, arg, res, iw, w)) return 10;
       rejected = 0;
       arg[0] = z; arg[1] = p; res[0] = g0; res[1] = gd0; res[2] = gdd0;
       if (smap_call(F_ZERO_DDOT, arg, res, iw, w)) return 10;
@@ -501,6 +513,7 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
     stats[0] = n_steps - n_rejected; stats[1] = n_rejected; stats[2] = n_events;
     stats[3] = n_locate; stats[4] = n_sens;
     stats[5] = 2 + (RK_STAGES + 1) * n_nominal; stats[6] = RK_STAGES * n_sens;
+    stats[7] = n_cascaded;
   }
   if (sens) {
     for (int c = 0; c < NW; ++c)
@@ -518,7 +531,7 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
 static const casadi_int smap_sp_x[] = SP_X, smap_sp_u[] = SP_U, smap_sp_p[] = SP_P;
 static const casadi_int smap_sp_y[] = SP_Y, smap_sp_d[] = SP_D;
 static const casadi_int smap_sp_dydx[] = SP_DYDX, smap_sp_dydu[] = SP_DYDU;
-static const casadi_int smap_sp_stats[] = {NSTATS, 1, 0, NSTATS, 0, 1, 2, 3, 4, 5, 6};
+static const casadi_int smap_sp_stats[] = {NSTATS, 1, 0, NSTATS, 0, 1, 2, 3, 4, 5, 6, 7};
 
 #define SMAP_CAT2(a, b) a##b
 #define SMAP_CAT(a, b) SMAP_CAT2(a, b)

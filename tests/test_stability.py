@@ -72,3 +72,28 @@ def test_report_rejects_a_verdict_that_contradicts_its_radius():
 def test_verdict_of_a_family_member_matches_stable(scout2):
     fp = symmetric(scout2, 0.35, 1.0, 90 * DEG)
     assert fp.stability.verdict == "unstable" and fp.stability.stable is False
+
+
+def test_eig_is_numpys_through_lapack():
+    """``_eig`` (LAPACK dgeev through scipy) returns what numpy.linalg.eig / eigvals return: the
+    same eigenvalues to the last bit and the same dtype (real when every eigenvalue is real), and
+    the same unit eigenvectors with the complex pairs unpacked (to rounding: the two LAPACK builds
+    may round the back-transformation differently)."""
+    from stridemap.stability import _eig
+    rng = np.random.default_rng(7)
+    kinds = set()
+    for n in (1, 2, 3, 4, 6):
+        for t in range(200):
+            M = rng.standard_normal((n, n)) * [1e-3, 1.0, 1e3][t % 3]
+            if t % 4 == 0:
+                M = M @ M.T   # real eigenvalues
+            w, v = np.linalg.eig(M)
+            w2, v2 = _eig(M, vectors=True)
+            w3, none = _eig(M, vectors=False)
+            kinds.add(w.dtype.kind)
+            assert none is None
+            assert w2.dtype == w.dtype and v2.dtype == v.dtype and w3.dtype == w.dtype
+            assert np.array_equal(w2, w) and np.array_equal(w3, np.linalg.eigvals(M))
+            np.testing.assert_allclose(v2, v, rtol=0, atol=1e-13)
+            np.testing.assert_allclose(M @ v2, v2 * w2, rtol=0, atol=1e-12 * max(1.0, np.abs(M).max()))
+    assert kinds == {"f", "c"}

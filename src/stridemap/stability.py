@@ -34,6 +34,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
+from scipy.linalg.lapack import dgeev as _geev
 
 __all__ = ["MARGINAL_TOL", "VERDICTS", "StabilityReport", "analyse", "energy_gradient", "verdict"]
 
@@ -111,6 +112,33 @@ def energy_gradient(model, params, x) -> np.ndarray:
     return m.apex_energy(x, np.asarray(m.param_vector(params), float))[1]
 
 
+def _eig(M, vectors: bool):
+    """(eigenvalues, right eigenvectors or None) of the real square ``M``, as ``numpy.linalg.eig``
+    and ``eigvals`` return them (real arrays when every eigenvalue is real; each vector of unit
+    norm, its largest component real).
+
+    The same LAPACK routine, ``dgeev``, through ``scipy.linalg.lapack``: for the 3×3 and 4×4
+    Jacobians of a fixed-point solve, numpy's wrapper costs twice the decomposition. A failed
+    decomposition falls back to numpy, which raises ``LinAlgError``.
+    """
+    wr, wi, _, vr, info = _geev(M, compute_vl=0, compute_vr=int(vectors))
+    if info != 0:
+        return (np.linalg.eig(M) if vectors else (np.linalg.eigvals(M), None))
+    if not wi.any():
+        return wr, (vr if vectors else None)
+    w = wr + 1j * wi
+    if not vectors:
+        return w, None
+    # a complex pair λ, λ̄ (wi > 0 first) is stored as the real and imaginary parts of its vector
+    v = vr.astype(complex)
+    im = v.imag
+    for j in (wi > 0).nonzero()[0].tolist():
+        v[:, j + 1] = vr[:, j]
+        im[:, j] = vr[:, j + 1]
+        im[:, j + 1] = -vr[:, j + 1]
+    return w, v
+
+
 @lru_cache(maxsize=64)
 def _restriction(n: int, k: int):
     """(kept indices, T, Tp) of the restriction that drops coordinate k of n: T = I[keep]
@@ -129,7 +157,7 @@ def analyse(A, grad_energy=None, *, conservative: bool = True) -> StabilityRepor
     with ∇E; if no eigenvalue is that close to 1 (not a converged fixed point), none is removed.
     """
     A = np.asarray(A, float)
-    w, vl = np.linalg.eig(A.T)  # left eigenvectors of A
+    w, vl = _eig(A.T, vectors=True)  # left eigenvectors of A
     order = np.argsort(-np.abs(w))
     w, vl = w[order], vl[:, order]
     unit = None
@@ -137,7 +165,7 @@ def analyse(A, grad_energy=None, *, conservative: bool = True) -> StabilityRepor
     if conservative and grad_energy is not None:
         g = np.asarray(grad_energy, float)
         g = g / np.linalg.norm(g)
-        near_one = [i for i in range(w.size) if abs(w[i] - 1) < 1e-3]
+        near_one = np.flatnonzero(np.abs(w - 1) < 1e-3).tolist()
         if not near_one:
             # not a fixed point of a conservative map (or not converged): nothing to remove
             conservative = False
@@ -150,7 +178,7 @@ def analyse(A, grad_energy=None, *, conservative: bool = True) -> StabilityRepor
         keep, T, Tp = _restriction(A.shape[0], k)
         Tp = Tp.copy()
         Tp[k, :] = -g[keep] / g[k]
-        reduced = np.linalg.eigvals(T @ A @ Tp) if keep else np.array([])
+        reduced = _eig(T @ A @ Tp, vectors=False)[0] if keep else np.array([])
         reduced = reduced[np.argsort(-np.abs(reduced))]
     others = w[np.arange(w.size) != unit] if unit is not None else w
     rho = float(np.abs(others).max()) if others.size else 0.0

@@ -422,8 +422,8 @@ def _dense_sparsity(m, n):
     return "{" + ", ".join(str(v) for v in [m, n, *colind, *rows]) + "}"
 
 
-def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | None = None):
-    """Compile the DOP853 stride drivers of ``hs``; returns ``(stride, stride_jac, stats)``.
+def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | None = None, extra=()):
+    """Compile the DOP853 stride drivers of ``hs``; returns ``(stride, stride_jac, stats, *extra)``.
 
     ``names`` are the two Function names, ``outputs(zf, z0, pv) -> (Y, D, ∂Y/∂zf, ∂Y/∂z0)`` maps
     the final hybrid state to the stride outputs (see :mod:`stridemap.returnmap`). The
@@ -431,6 +431,8 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | No
     ``stride_jac(x, u, p) -> (Y, D, dY/dx, dY/du)``; ``stats(x, u, p)`` runs ``stride_jac`` and
     returns its counters (see :data:`STATS`). ``u`` holds all ``hs.n_inputs`` map inputs;
     dY/du has the columns of the first ``n_dir`` of them (default: the touchdown angles).
+    ``extra``: other Functions of the stride's inputs (e.g. the start-apex check) compiled into
+    the same library, returned compiled in that order (their own names, SX or expanded from MX).
     Raises ``RuntimeError`` without a C compiler.
     """
     model = hs.model
@@ -441,6 +443,9 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | No
     subs, sp = _sub_functions(prefix, hs, outputs, init)
     # the transitions' Jacobians (≈ 40 KB of code each, run once per event) last: compiled at
     # compiled.LIGHT_OPT (-Os), a shorter build, the same bits and speed as -O3 (measured)
+    for f in extra:   # (before the light jump_jac)
+        f = f if f.is_a("SXFunction") else f.expand()
+        subs[f"extra_{f.name()}"] = _dense_outputs(f)
     subs["jump_jac"] = subs.pop("jump_jac")
     fs = list(subs.values())
     for f in fs:  # the driver reads every output as a dense array
@@ -490,7 +495,7 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | No
         })
     header = "\n".join(f"#define {k} {v}" for k, v in defs.items()) + "\n" + _jacobian_products(jz, ju, moving, defs["NTP"], sp["jz_const"]) + _stage_sums(defs["N_MOV"] * defs["NTP"])
     driver = resources.files("stridemap").joinpath("stride_driver.c").read_text()
-    exports = (names[0], names[1], names[0] + "_stats")
+    exports = (names[0], names[1], names[0] + "_stats", *(f.name() for f in extra))
     # -fno-semantic-interposition: calls between the generated functions (casadi_sq, the
     # sub-functions) bind locally and may be inlined, instead of going through the PLT
     lib = _compiled.compile_functions(names[0] + "_dop853", fs, extra_source=header + "\n" + driver,

@@ -431,9 +431,11 @@ def _compiled_hybrid(model: Model, passive: bool):
 @lru_cache(maxsize=None)
 def _compiled_functions(model: Model, tol: float, t_max: float, passive: bool = False):
     """The stride Functions compiled to C: the DOP853 driver of :mod:`stridemap.integrator`."""
-    _, _, stride, jac, _, _, _ = _functions(model, tol, t_max, passive)
+    _, _, stride, jac, start, _, _ = _functions(model, tol, t_max, passive)
     hs, outputs = _compiled_hybrid(model, passive)
-    return _dop853.compile_stride((stride.name(), jac.name()), hs, outputs, tol, t_max)
+    # the start-apex check in the same library: the CasADi VM's evaluation of it was a fifth of
+    # evaluate's time right after other work had filled the caches (22 of 145 µs, Scout II)
+    return _dop853.compile_stride((stride.name(), jac.name()), hs, outputs, tol, t_max, extra=(start,))
 
 
 @lru_cache(maxsize=None)
@@ -629,7 +631,7 @@ class ReturnMap:
         if compiled:
             try:
                 with _BUILD_LOCK:
-                    self._stride, self._jac, self._stats = _compiled_functions(
+                    self._stride, self._jac, self._stats, self._start = _compiled_functions(
                         self.model, self.tol, self.t_max, self.passive)
                 self.compiled = True
             except RuntimeError as exc:

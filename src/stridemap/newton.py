@@ -20,6 +20,7 @@ Example
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -37,14 +38,29 @@ def min_norm_step(J, r, rcond: float = 1e-9):
     ``scipy.linalg.lapack`` for the small matrices of a Newton step (a third of numpy's call
     overhead); a failed decomposition falls back to numpy, which raises ``LinAlgError``.
     """
-    J = np.atleast_2d(np.asarray(J, float))
+    if not (type(J) is np.ndarray and J.ndim == 2 and J.dtype == _FLOAT):
+        J = np.atleast_2d(np.asarray(J, float))
     U, s, Vt, info = _gesdd(J, full_matrices=0)
     if info != 0:
         U, s, Vt = np.linalg.svd(J, full_matrices=False)
-    keep = s > rcond * (s[0] if s.size else 0.0)
-    if keep.all():
+    sl = s.tolist()
+    # the singular values come in decreasing order: all are kept if the smallest is
+    if sl and sl[-1] > rcond * sl[0]:
         return -(Vt.T @ ((U.T @ r) / s))
+    keep = s > rcond * (sl[0] if sl else 0.0)
     return -(Vt[keep].T @ ((U[:, keep].T @ r) / s[keep]))
+
+
+_FLOAT = np.dtype(float)
+
+
+def _max_abs(r) -> float:
+    """max |r_i| of a float array, as ``float(np.abs(r).max())`` (NaN if any entry is NaN)."""
+    if type(r) is np.ndarray and r.ndim == 1 and r.dtype == _FLOAT and r.size:
+        rl = r.tolist()
+        if math.isfinite(sum(rl)):   # (no inf or NaN entry)
+            return max(map(abs, rl))
+    return float(np.abs(r).max())
 
 
 @dataclass
@@ -79,7 +95,7 @@ def gauss_newton(fun, z0, *, tol=1e-12, maxiter=30, rcond=1e-9, max_halvings=12,
         evals += 1
     except (StrideError, ValueError) as exc:
         raise NoConvergenceError(f"the initial guess is not admissible: {exc}", 0, [], z) from exc
-    res = float(np.abs(r).max())
+    res = _max_abs(r)
     hist = [res]
     for it in range(1, maxiter + 1):
         if res <= tol:
@@ -96,7 +112,7 @@ def gauss_newton(fun, z0, *, tol=1e-12, maxiter=30, rcond=1e-9, max_halvings=12,
                 lam *= 0.5
                 continue
             admissible = True
-            rest = float(np.abs(rt).max())
+            rest = _max_abs(rt)
             if rest < res or rest <= tol:
                 break
             lam *= 0.5

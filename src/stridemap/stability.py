@@ -30,6 +30,7 @@ Example
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -158,13 +159,14 @@ def analyse(A, grad_energy=None, *, conservative: bool = True) -> StabilityRepor
     """
     A = np.asarray(A, float)
     w, vl = _eig(A.T, vectors=True)  # left eigenvectors of A
-    order = np.argsort(-np.abs(w))
-    w, vl = w[order], vl[:, order]
+    aw = np.abs(w)
+    order = np.argsort(-aw)
+    w, vl, aw = w[order], vl[:, order], aw[order].tolist()
     unit = None
     reduced = w
     if conservative and grad_energy is not None:
         g = np.asarray(grad_energy, float)
-        g = g / np.linalg.norm(g)
+        g = g / math.sqrt(g.dot(g))   # (np.linalg.norm's arithmetic)
         near_one = np.flatnonzero(np.abs(w - 1) < 1e-3).tolist()
         if not near_one:
             # not a fixed point of a conservative map (or not converged): nothing to remove
@@ -180,8 +182,8 @@ def analyse(A, grad_energy=None, *, conservative: bool = True) -> StabilityRepor
         Tp[k, :] = -g[keep] / g[k]
         reduced = _eig(T @ A @ Tp, vectors=False)[0] if keep else np.array([])
         reduced = reduced[np.argsort(-np.abs(reduced))]
-    others = w[np.arange(w.size) != unit] if unit is not None else w
-    rho = float(np.abs(others).max()) if others.size else 0.0
+    others = aw if unit is None else aw[:unit] + aw[unit + 1:]   # the moduli |λ|, largest first
+    rho = (math.nan if any(m != m for m in others) else max(others)) if others else 0.0
     return StabilityReport(
         eigenvalues=w, unit_index=unit, unit_eigenvalue=None if unit is None else complex(w[unit]),
         eigenvalues_energy_level=np.asarray(reduced), spectral_radius=rho, verdict=verdict(rho))

@@ -178,9 +178,11 @@ def _sub_functions(prefix, hs, outputs, init):
     # one step and one stage-Jacobian Function per contact configuration (which legs are in
     # stance; constant within a step): each holds the forces of its own phase only, so a flight
     # or single-stance step does not compute the other legs' (the driver picks by the modes)
-    steps, jzs = [], []
+    steps, jzs, step_rows = [], [], set()
     for c, ode_c in enumerate(_contact_fields(hs)):
         ode_c = ca.substitute(ode_c, hs.dae["x"][hs.index["done"]], 0)
+        step_rows |= {r for r in ode_c.sparsity().row() if not (ode_c[r].is_constant() and
+                                                               float(ca.evalf(ode_c[r])) == 0.0)}
         f_c = ca.Function("f", [hs.dae["x"], hs.dae["p"]], [ode_c])
         z1, Ys, K = _step_expr(f_c, Z, P, h)
         err = _error_norm(K, Z, z1, h, tol, ndyn)
@@ -266,6 +268,8 @@ def _sub_functions(prefix, hs, outputs, init):
     # e.g. the energies, stay those of the model's own expressions to the last bit)
     fns = {k: _cheaper(f) if k in _PER_STEP else f for k, f in fns.items()}
     sparsity["n_contact"] = len(steps)
+    # the rows whose stage derivatives can be nonzero (in some configuration): the others' are 0
+    sparsity["step_rows"] = sorted(step_rows)
     return fns, sparsity
 
 
@@ -480,6 +484,7 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | No
         # directions + ∂/∂h, padded to a multiple of 4 (one or two vector registers)
         "NTP": -(-(nx + nl + 1) // 4) * 4,
         "N_MOV": max(1, len(moving)), "MOV_ROWS": _c_array(moving or [0]),
+        "N_STEP_ROWS": max(1, len(sp["step_rows"])), "STEP_ROWS": _c_array(sp["step_rows"] or [0]),
         "N_CONTACT": sp["n_contact"], "N_LEGS": model.nlegs,
         "MODE_IDX": _c_array([hs.index[f"mode{i}"] for i in range(model.nlegs)]),
     })

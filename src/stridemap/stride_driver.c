@@ -16,7 +16,7 @@
  * DRIVER_MAP, DRIVER_JAC and DRIVER_STATS (the
  * counters of one map + Jacobian run), the dense sparsity patterns SP_X SP_U SP_P SP_Y SP_D
  * SP_DYDX SP_DYDU, the DOP853 tableau (its nonzeros RK_NNZ RK_COL RK_VAL, and of b RK_NB RK_BCOL RK_BVAL), the
- * rows they can change (N_MOV MOV_ROWS), the sizes NNZ_JZ NNZ_JU of their nonzeros, and the
+ * rows they can change (N_MOV MOV_ROWS), the rows of the field's nonzeros (N_STEP_ROWS STEP_ROWS), the sizes NNZ_JZ NNZ_JU of their nonzeros, and the
  * products smap_jz_times and smap_ju_add, unrolled for their sparsity (integrator.py), and the
  * row patterns of the transitions' Jacobians ∂Δ_k/∂z (N_EVENTS JUMP_NNZ JUMP_PTR JUMP_COL), and
  * of the events' alone, without coinciding events (JUMP_ALONE_NNZ JUMP_ALONE_PTR JUMP_ALONE_COL).
@@ -105,6 +105,9 @@ static const casadi_real smap_rk_val[RK_STAGES][RK_STAGES] = RK_VAL;
 static const int smap_rk_bcol[RK_NB] = RK_BCOL;
 static const casadi_real smap_rk_bval[RK_NB] = RK_BVAL;
 static const int smap_mov_rows[N_MOV] = MOV_ROWS;
+/* the rows whose stage derivatives K_s can be nonzero (the field's nonzeros in any contact
+   configuration; the others' are 0, and so is every sum of them) */
+static const int smap_step_rows[N_STEP_ROWS] = STEP_ROWS;
 /* The tangents S = ∂z/∂w are kept direction-contiguous through the stride: entry (row r,
    direction c) at r NTP + c, NTP >= NW + 1 (the NW directions, a lane for ∂/∂h, zero padding to
    a vector width), so that every product with a stage Jacobian is one vector operation over all
@@ -145,7 +148,8 @@ smap_tangent_body(const int nc, const int with_dz, casadi_real *S, const casadi_
     if (with_dz) { /* lane nc: dY_s/dh = Σ_j a_sj K_j (+ h acc on the moving rows) */
       const int na = smap_rk_nnz[s], *col = smap_rk_col[s];
       const casadi_real *val = smap_rk_val[s];
-      for (int r = 0; r < NZ; ++r) {
+      for (int q = 0; q < N_STEP_ROWS; ++q) { /* (lane nc of the other rows stays 0) */
+        const int r = smap_step_rows[q];
         casadi_real sk = 0;
         for (int i = 0; i < na; ++i) sk += val[i] * K[col[i] * NZ + r];
         S[r * NTP + nc] = sk;
@@ -164,7 +168,9 @@ smap_tangent_body(const int nc, const int with_dz, casadi_real *S, const casadi_
   }
   smap_stage_sum(RK_STAGES, Kd, acc); /* Σ_i b_i Kd_i */
   if (with_dz) {
-    for (int r = 0; r < NZ; ++r) {
+    memset(dzdh, 0, NZ * sizeof(casadi_real));
+    for (int q = 0; q < N_STEP_ROWS; ++q) {
+      const int r = smap_step_rows[q];
       casadi_real sk = 0;
       for (int i = 0; i < RK_NB; ++i) sk += smap_rk_bval[i] * K[smap_rk_bcol[i] * NZ + r];
       dzdh[r] = sk;

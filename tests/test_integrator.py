@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from conftest import DEG, SCOUT2_DOUBLE_STANCE, SCOUT2_MID_FLIGHT, SLIP_STATES
-from stridemap import (ExtraTouchdownError, GroundContactError, LegTensionError, NoApexError,
+from stridemap import (ExtraTouchdownError, GroundContactError, IntegrationError, LegTensionError, NoApexError,
                        NoLiftoffError, NoTouchdownError, PitchOverError, ReturnMap, Scout2Params,
                        SlipParams, StrideError, ToeStubError)
 from stridemap import integrator
@@ -211,3 +211,27 @@ def test_map_with_and_without_jacobian_agree_to_the_last_bit(name):
         assert (full.stride_time, full.x_advance) == (bare.stride_time, bare.x_advance)
         checked += 1
     assert checked >= 4
+
+
+@pytest.mark.skipif(not compiler_available(), reason="no C compiler")
+@pytest.mark.parametrize("name", sorted(available_models()))
+def test_driver_refuses_a_start_apex_that_fails_the_start_checks(name):
+    """The compiled drivers evaluate the start-apex checks first and return START_REFUSED
+    without integrating when one fails (evaluate's fast path then hands the input to the
+    detailed checks, which name what is wrong); at the template's example they integrate."""
+    from stridemap.returnmap import _Call
+    P = ReturnMap(name)
+    x, u = (np.asarray(v, float) for v in P.model.example)
+    uh = np.concatenate([u, np.zeros(P.model.nlegs)])
+    for f in (P._stride, P._jac):
+        call = _Call(f, 2)
+        assert call(x, uh, P._pv)[0].size > 0
+        low = x.copy()
+        low[P.model.state_names.index("y")] = -0.01   # every hip below the ground
+        call.args[0][:] = low
+        call._eval()
+        assert call.buf.ret() == integrator.START_REFUSED
+        with pytest.raises(IntegrationError, match="start-apex checks"):
+            call(low, uh, P._pv)
+    with pytest.raises(ValueError):
+        P.evaluate(low, u)

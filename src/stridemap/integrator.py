@@ -55,7 +55,7 @@ import casadi as ca
 
 from . import compiled as _compiled
 
-__all__ = ["tableau", "compile_stride", "MAX_STEPS", "STATS", "RETURN_CODES"]
+__all__ = ["tableau", "compile_stride", "MAX_STEPS", "STATS", "RETURN_CODES", "START_REFUSED"]
 
 #: The counters returned by the compiled ``stats`` Function (one map + Jacobian evaluation).
 STATS = ("steps", "rejected", "events", "event_search_steps", "sensitivity_steps", "rhs_evaluations",
@@ -67,7 +67,10 @@ RETURN_CODES = {
     3: "more events than the gait table allows (events chattering)",
     4: "an event indicator became non-finite during the event search",
     10: "a generated function returned an error",
+    20: "the start apex fails the start-apex checks (a hip at or below the ground or its touchdown height)",
 }
+#: The drivers' return code for a start apex that fails the start-apex checks (nothing integrated).
+START_REFUSED = 20
 #: Steps (accepted or rejected, event searches excluded) before the stride is abandoned.
 MAX_STEPS = 200000
 
@@ -426,8 +429,9 @@ def _dense_sparsity(m, n):
     return "{" + ", ".join(str(v) for v in [m, n, *colind, *rows]) + "}"
 
 
-def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | None = None, extra=()):
-    """Compile the DOP853 stride drivers of ``hs``; returns ``(stride, stride_jac, stats, *extra)``.
+def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | None = None, start=None):
+    """Compile the DOP853 stride drivers of ``hs``; returns ``(stride, stride_jac, stats)``, and
+    ``start`` compiled after them if given.
 
     ``names`` are the two Function names, ``outputs(zf, z0, pv) -> (Y, D, ∂Y/∂zf, ∂Y/∂z0)`` maps
     the final hybrid state to the stride outputs (see :mod:`stridemap.returnmap`). The
@@ -435,8 +439,9 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | No
     ``stride_jac(x, u, p) -> (Y, D, dY/dx, dY/du)``; ``stats(x, u, p)`` runs ``stride_jac`` and
     returns its counters (see :data:`STATS`). ``u`` holds all ``hs.n_inputs`` map inputs;
     dY/du has the columns of the first ``n_dir`` of them (default: the touchdown angles).
-    ``extra``: other Functions of the stride's inputs (e.g. the start-apex check) compiled into
-    the same library, returned compiled in that order (their own names, SX or expanded from MX).
+    ``start``: the start-apex check ``(x, u, p) -> c`` (SX or MX; see :mod:`stridemap.returnmap`),
+    compiled into the same library; the drivers then evaluate it first and return
+    :data:`START_REFUSED` without integrating unless every entry of c is > 0.
     Raises ``RuntimeError`` without a C compiler.
     """
     model = hs.model
@@ -447,9 +452,8 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | No
     subs, sp = _sub_functions(prefix, hs, outputs, init)
     # the transitions' Jacobians (≈ 40 KB of code each, run once per event) last: compiled at
     # compiled.LIGHT_OPT (-Os), a shorter build, the same bits and speed as -O3 (measured)
-    for f in extra:   # (before the light jump_jac)
-        f = f if f.is_a("SXFunction") else f.expand()
-        subs[f"extra_{f.name()}"] = _dense_outputs(f)
+    if start is not None:   # (before the light jump_jac)
+        subs["start"] = _dense_outputs(start if start.is_a("SXFunction") else start.expand())
     subs["jump_jac"] = subs.pop("jump_jac")
     fs = list(subs.values())
     for f in fs:  # the driver reads every output as a dense array
@@ -490,6 +494,8 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | No
     })
     for k, f in subs.items():
         defs[f"F_{k.upper()}"] = f.name()
+    if start is not None:
+        defs["N_START"] = subs["start"].nnz_out(0)
     for key, tag in (("jump", ""), ("jump_alone", "_ALONE")):
         jt = sp[key]
         max_nnz = max(1, *(j.nnz() for j in jt))
@@ -500,7 +506,7 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | No
         })
     header = "\n".join(f"#define {k} {v}" for k, v in defs.items()) + "\n" + _jacobian_products(jz, ju, moving, defs["NTP"], sp["jz_const"]) + _stage_sums(defs["N_MOV"] * defs["NTP"])
     driver = resources.files("stridemap").joinpath("stride_driver.c").read_text()
-    exports = (names[0], names[1], names[0] + "_stats", *(f.name() for f in extra))
+    exports = (names[0], names[1], names[0] + "_stats", *(() if start is None else (subs["start"].name(),)))
     # -fno-semantic-interposition: calls between the generated functions (casadi_sq, the
     # sub-functions) bind locally and may be inlined, instead of going through the PLT
     lib = _compiled.compile_functions(names[0] + "_dop853", fs, extra_source=header + "\n" + driver,

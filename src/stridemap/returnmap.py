@@ -433,9 +433,10 @@ def _compiled_functions(model: Model, tol: float, t_max: float, passive: bool = 
     """The stride Functions compiled to C: the DOP853 driver of :mod:`stridemap.integrator`."""
     _, _, stride, jac, start, _, _ = _functions(model, tol, t_max, passive)
     hs, outputs = _compiled_hybrid(model, passive)
-    # the start-apex check in the same library: the CasADi VM's evaluation of it was a fifth of
-    # evaluate's time right after other work had filled the caches (22 of 145 µs, Scout II)
-    return _dop853.compile_stride((stride.name(), jac.name()), hs, outputs, tol, t_max, extra=(start,))
+    # the start-apex check in the same library, which the drivers evaluate first: the CasADi VM's
+    # evaluation of it was a fifth of evaluate's time right after other work had filled the
+    # caches (22 of 145 µs, Scout II)
+    return _dop853.compile_stride((stride.name(), jac.name()), hs, outputs, tol, t_max, start=start)
 
 
 @lru_cache(maxsize=None)
@@ -874,16 +875,23 @@ class ReturnMap:
         b.u[:nu] = ua
         b.u[nu:] = 0.0     # flat ground
         b.p[:] = self._pv
-        call_start._eval()
-        if _ret(call_start.buf):
-            return None
-        for c in call_start.flat.tolist():   # touchdown indicators and hip heights
-            if not c > 0:
-                return None
-        self._count()
         call = call_jac if jacobian else call_stride
-        call._eval()
-        rc = _ret(call.buf)
+        if self.compiled:   # the driver checks the start apex first (START_REFUSED: nothing done)
+            call._eval()
+            rc = _ret(call.buf)
+            if rc == _dop853.START_REFUSED:
+                return None
+            self._count()
+        else:
+            call_start._eval()
+            if _ret(call_start.buf):
+                return None
+            for c in call_start.flat.tolist():   # touchdown indicators and hip heights
+                if not c > 0:
+                    return None
+            self._count()
+            call._eval()
+            rc = _ret(call.buf)
         if rc:
             raise call.failure(rc)
         res = call.res

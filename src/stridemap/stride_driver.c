@@ -22,7 +22,9 @@
  * of the events' alone, without coinciding events (JUMP_ALONE_NNZ JUMP_ALONE_PTR JUMP_ALONE_COL).
  *
  * Return codes: 0 ok; 1 too many steps; 2 step size underflow; 3 too many events;
- * 4 event not bracketed; 10 + a sub-function failure.
+ * 4 event not bracketed; 10 + a sub-function failure; 20 the start apex fails the start-apex
+ * checks (with F_START and N_START defined: the N_START values of F_START(x, u, p) must all be
+ * > 0; nothing is integrated otherwise).
  */
 #include <math.h>
 #include <string.h>
@@ -365,6 +367,21 @@ static int smap_bracket(int k, const casadi_real *z, const casadi_real *p, casad
   return 0;
 }
 
+#ifdef F_START
+/* the start-apex checks (touchdown indicators, hip heights; the caller reports which fails):
+   0 if all N_START values of F_START(x, u, p) are > 0, else 20. Not inlined: the driver's own
+   code is compiled as it is without the checks (the same bits). */
+static __attribute__((noinline)) int smap_start_checks(const casadi_real **arg, casadi_int *iw, casadi_real *w) {
+  casadi_real *res[SZ_RES];
+  casadi_real chk[N_START];
+  res[0] = chk;
+  if (smap_call(F_START, arg, res, iw, w)) return 10;
+  for (int i = 0; i < N_START; ++i)
+    if (!(chk[i] > 0)) return 20;
+  return 0;
+}
+#endif
+
 /* stats (optional, NSTATS entries): accepted steps, rejected steps, events, event-search steps,
    sensitivity steps, right-hand-side evaluations (nominal), tangent evaluations (stage Jacobians,
    each applied to all directions), transitions whose Jacobian included coinciding events. sens: 0
@@ -414,6 +431,9 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
   long n_steps = 0, n_events = 0, n_rejected = 0, n_locate = 0, n_sens = 0, n_cascaded = 0;
 
   arg[0] = in[0]; arg[1] = in[1]; arg[2] = in[2];
+#ifdef F_START
+  if ((rc = smap_start_checks(arg, iw, w))) return rc;
+#endif
   res[0] = z0; res[1] = p; res[2] = S0;
   if (smap_call(F_INIT, arg, res, iw, w)) return 10;
   memcpy(z, z0, NZ * sizeof(casadi_real));

@@ -528,7 +528,11 @@ e = x
 for i in range(6):
     e = ca.sin(ca.mtimes(ca.DM([[((3 * r + 5 * c + i) % 7) / 7.0 for c in range(8)] for r in range(8)]), e)) * e
 f = ca.Function("big", [x], [ca.jacobian(e, x)])
-compile_functions(sys.argv[1], [f])
+if sys.argv[2] == "1":
+    compile_functions(sys.argv[1], [f])
+else:   # two translation units, compiled at the same time
+    g = ca.Function("big_light", [x], [ca.jacobian(e * e, x)])
+    compile_functions(sys.argv[1], [f, g], light=("big_light",))
 """
 
 
@@ -546,9 +550,10 @@ def _compiler_processes(marker: str) -> list[int]:
     return found
 
 
-def test_sigkill_during_a_real_compilation_leaves_no_compiler_running(cache):
-    marker = f"realkill{os.getpid()}_"  # in the name of the generated C file
-    child = subprocess.Popen([sys.executable, "-c", BIG_CHILD, marker[:-1]], env=cache.env(),
+@pytest.mark.parametrize("units", [1, 2])
+def test_sigkill_during_a_real_compilation_leaves_no_compiler_running(cache, units):
+    marker = f"realkill{os.getpid()}u{units}_"  # in the name of the generated C file
+    child = subprocess.Popen([sys.executable, "-c", BIG_CHILD, marker[:-1], str(units)], env=cache.env(),
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 120
@@ -589,17 +594,48 @@ def test_an_abandoned_build_of_the_same_entry_is_removed_by_its_rebuild(cache):
 
 
 def test_light_functions_are_compiled_at_the_light_level(cache):
-    """``light`` Functions (the last ones) get ``#pragma GCC optimize(LIGHT_OPT)`` in a
-    push/pop region that ends with the generated code; the library works; a light Function
+    """``light`` Functions (the last ones) are a translation unit of their own, under their own
+    symbol prefix and ``#pragma GCC optimize(LIGHT_OPT)``; the other unit holds the rest and
+    ``extra_source`` and declares the light entry points; the library works; a light Function
     that is not among the last ones is refused."""
     x = ca.SX.sym("x")
     heavy, light = ca.Function("lr_heavy", [x], [ca.sin(x) * x]), ca.Function("lr_light", [x], [x ** 3 + 1])
-    src = compiled._generate("lr_test", [heavy, light], "/* extra */", ("lr_light",))
-    push, pop = src.index("#pragma GCC push_options"), src.index("#pragma GCC pop_options")
-    assert src.index("int lr_heavy_work_bytes(") < push < src.index("int lr_light(") < pop < src.index("/* extra */")
-    assert f'#pragma GCC optimize ("{compiled.LIGHT_OPT}")' in src[push:pop]
+    main, unit = compiled._generate("lr_test", [heavy, light], "/* extra */", ("lr_light",))
+    assert "int lr_heavy(" in main and "CASADI_SYMBOL_EXPORT int lr_light(" not in main
+    assert main.index("int lr_light(") < main.index("/* extra */") and "#pragma GCC" not in main
+    push, pop = unit.index("#pragma GCC push_options"), unit.index("#pragma GCC pop_options")
+    assert push < unit.index("CASADI_SYMBOL_EXPORT int lr_light(") < pop and "lr_heavy" not in unit
+    assert f'#pragma GCC optimize ("{compiled.LIGHT_OPT}")' in unit[push:pop]
+    assert "lr_test_light_" in unit and "lr_test_light_" not in main   # no internal symbol in common
+    assert compiled._generate("lr_test", [heavy], "/* extra */") == [main.split("\n/* the light")[0] + "\n/* extra */\n"]
     with pytest.raises(ValueError, match="last ones"):
         compiled._generate("lr_test", [heavy, light], "", ("lr_heavy",))
     if compiler_available():
         lib = compile_functions("lr_test", [heavy, light], light=("lr_light",))
         assert float(lib["lr_light"](2.0)) == 9.0 and float(lib["lr_heavy"](1.0)) == pytest.approx(math.sin(1.0))
+
+
+#: A compiler that fails on the light unit (``<stem>_1.c``) and compiles everything else.
+LIGHT_FAILS = r"""
+case " $* " in
+  *"_1.c "*) sleep 0.2; echo "lr.c:1:1: error: boom in the light unit" >&2; exit 1 ;;
+esac
+exec gcc "$@"
+"""
+
+
+def test_a_failing_unit_of_a_two_unit_build_is_reported_and_leaves_nothing(cache, monkeypatch):
+    """With ``light`` Functions the two units compile at the same time; one that fails gives the
+    one-line error of the build (its first error line) and leaves no entry and no build directory;
+    the other unit's compiler has finished (no process is left in the cache)."""
+    x = ca.SX.sym("x")
+    heavy, light = ca.Function("lf_heavy", [x], [ca.sin(x) * x]), ca.Function("lf_light", [x], [x ** 3 + 1])
+    monkeypatch.setenv("CC", str(cache.script("light-fails", LIGHT_FAILS)))
+    err, _ = recorded(compile_functions, "lf_test", [heavy, light], light=("lf_light",))
+    assert isinstance(err, RuntimeError) and "boom in the light unit" in str(err) and "\n" not in str(err)
+    assert cache.entries() == [] and list(cache.root.glob("*.build-*")) == []
+    assert _processes_in(cache.root) == []
+    monkeypatch.delenv("CC")
+    _clear_process_caches()
+    lib = compile_functions("lf_test", [heavy, light], light=("lf_light",))
+    assert float(lib["lf_light"](2.0)) == 9.0 and float(lib["lf_heavy"](1.0)) == pytest.approx(math.sin(1.0))

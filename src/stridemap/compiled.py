@@ -224,25 +224,37 @@ os._exit(rc if rc >= 0 else 128 - rc)
 """
 
 
-def _run_compiler(cmd: list[str], build: Path) -> tuple[int, str]:
-    """Run ``cmd`` in ``build`` (also its TMPDIR); returns (exit code, output)."""
-    log_path = build / "compile.log"
+def _run_compilers(cmds: list[list[str]], build: Path) -> list[tuple[int, str]]:
+    """Run the commands ``cmds`` at the same time in ``build`` (also their TMPDIR), each under its
+    own supervisor; returns (exit code, output) of each. If this process is interrupted while
+    they run, every supervisor sees its pipe close and kills its compiler."""
     env = _compiler_env(TMPDIR=str(build))
-    with open(log_path, "wb") as log:
-        if sys.executable:
-            proc = subprocess.Popen([sys.executable, "-I", "-S", "-c", _SUPERVISOR, *cmd], cwd=build,
-                                    stdin=subprocess.PIPE, stdout=log, stderr=log, env=env)
-        else:
-            proc = subprocess.Popen(cmd, cwd=build, stdin=subprocess.DEVNULL, stdout=log, stderr=log,
-                                    env=env, start_new_session=True)
-        try:
-            rc = proc.wait()
-        finally:
+    procs, logs = [], []
+    try:
+        for k, cmd in enumerate(cmds):
+            log_path = build / ("compile.log" if len(cmds) == 1 else f"compile{k}.log")
+            logs.append(log_path)
+            with open(log_path, "wb") as log:
+                if sys.executable:
+                    procs.append(subprocess.Popen([sys.executable, "-I", "-S", "-c", _SUPERVISOR, *cmd], cwd=build,
+                                                  stdin=subprocess.PIPE, stdout=log, stderr=log, env=env))
+                else:
+                    procs.append(subprocess.Popen(cmd, cwd=build, stdin=subprocess.DEVNULL, stdout=log, stderr=log,
+                                                  env=env, start_new_session=True))
+        rcs = [proc.wait() for proc in procs]
+    finally:
+        for proc in procs:
             if proc.stdin is not None:
                 proc.stdin.close()  # on an exception, this tells the supervisor to kill the compiler
+        for proc in procs:
             if proc.poll() is None:
                 proc.wait()
-    return rc, log_path.read_text(errors="replace")
+    return [(rc, path.read_text(errors="replace")) for rc, path in zip(rcs, logs)]
+
+
+def _run_compiler(cmd: list[str], build: Path) -> tuple[int, str]:
+    """Run ``cmd`` in ``build`` (also its TMPDIR); returns (exit code, output)."""
+    return _run_compilers([cmd], build)[0]
 
 
 _FS_TROUBLE = re.compile(r"No space left on device|Disk quota exceeded|Read-only file system|"
@@ -253,38 +265,37 @@ _FS_TROUBLE = re.compile(r"No space left on device|Disk quota exceeded|Read-only
 _CODEGEN_OPTIONS = {"with_header": False}
 
 
-def _generate(name: str, functions, extra_source: str, light: tuple = ()) -> str:
+def _generate(name: str, functions, extra_source: str, light: tuple = ()) -> list[str]:
+    """The C of the library: one translation unit, or with ``light`` Functions (the last ones of
+    ``functions``) two, compiled at the same time: the other Functions with ``extra_source``, and
+    the light ones at :data:`LIGHT_OPT` (``#pragma GCC optimize``), large code that runs a few
+    times per call, where ``-O3`` costs compile time and buys no speed. The second unit is
+    generated under its own prefix (``<name>_light``, no symbol in common); the first declares
+    the light Functions' entry points, which ``extra_source`` may call."""
+    names = [f.name() for f in functions]
+    n_heavy = len(functions) - len(light)
+    if light and names[n_heavy:] != list(light):
+        raise ValueError("the light Functions must be the last ones")
     cg = ca.CodeGenerator(f"{name}.c", dict(_CODEGEN_OPTIONS))
-    for f in functions:
+    for f in functions[:n_heavy]:
         cg.add(f)
-    source = _light_region(cg.dump(), functions, light)
-    return source + "\n" + extra_source + "\n" if extra_source else source
+    main = cg.dump()
+    units = []
+    if light:
+        lg = ca.CodeGenerator(f"{name}_light.c", dict(_CODEGEN_OPTIONS))
+        for f in functions[n_heavy:]:
+            lg.add(f)
+        gcc = "#if defined(__GNUC__) && !defined(__clang__)\n{}\n#endif\n"
+        units.append(gcc.format(f'#pragma GCC push_options\n#pragma GCC optimize ("{LIGHT_OPT}")') + lg.dump()
+                     + "\n" + gcc.format("#pragma GCC pop_options"))
+        main += ("\n/* the light Functions (the other translation unit) */\n"
+                 + "".join(f"int {n}(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, "
+                           f"int mem);\n" for n in light))
+    return [main + "\n" + extra_source + "\n" if extra_source else main, *units]
 
 
 #: Optimisation level of the ``light`` Functions (GCC only; other compilers ignore the pragma).
-LIGHT_OPT = "Os"
-
-
-def _light_region(source: str, functions, light) -> str:
-    """``source`` with the code of the ``light`` Functions (the last ones of ``functions``)
-    compiled at :data:`LIGHT_OPT` (``#pragma GCC optimize``): large code that runs a few times per
-    call, where ``-O3`` costs compile time and buys no speed. The code generator writes each
-    Function after its own helpers, in the order added, so the region runs from the first
-    helper after the last other Function's entry points to the end of the generated code
-    (``extra_source``, appended after it, keeps the flags)."""
-    if not light:
-        return source
-    names = [f.name() for f in functions]
-    if names[len(names) - len(light):] != list(light):
-        raise ValueError("the light Functions must be the last ones")
-    heavy = names[:len(names) - len(light)]
-    start = source.find(f"int {heavy[-1]}_work_bytes(") if heavy else 0
-    start = source.find("\nstatic ", start) if start >= 0 else -1
-    if start < 0:   # another code generator's layout: everything at the caller's flags
-        return source
-    gcc = "#if defined(__GNUC__) && !defined(__clang__)\n{}\n#endif\n"
-    return (source[:start] + "\n" + gcc.format(f'#pragma GCC push_options\n#pragma GCC optimize ("{LIGHT_OPT}")')
-            + source[start:] + "\n" + gcc.format("#pragma GCC pop_options"))
+LIGHT_OPT = "O1"
 
 
 def _code_fingerprint(name: str, functions, extra_source: str) -> str:
@@ -411,27 +422,41 @@ def _clean_stale(root: Path, own_stem: str) -> None:
                 pass
 
 
+def _compile_failure(rc: int, log: str, stem: str, tc: _Toolchain) -> Exception:
+    """The error of a compiler run that exited with ``rc`` (``_CacheUnusable`` for a disk problem)."""
+    lines = [ln for ln in log.splitlines() if ln.strip()]
+    first = next((ln for ln in lines if "error" in ln.lower()), lines[-1] if lines else "")
+    why = f"{Path(tc.argv[0]).name} failed (exit {rc}): {_one_line(first, 200)}"
+    if _FS_TROUBLE.search(log):
+        return _CacheUnusable(why)
+    return RuntimeError(f"compiling {stem} failed: {why}")
+
+
 def _build(root: Path, stem: str, tc: _Toolchain, flags, make_source, key_info: dict) -> None:
-    """Compile ``make_source()`` and publish ``<stem>.so`` and ``<stem>.json`` in ``root`` (lock held)."""
-    source = make_source()
+    """Compile ``make_source()`` (the translation units) and publish ``<stem>.so`` and
+    ``<stem>.json`` in ``root`` (lock held). Several units are compiled at the same time, then linked."""
+    units = make_source()
     build = Path(tempfile.mkdtemp(prefix=stem + _BUILD_MARK, dir=root))
     try:
-        cfile, lib = f"{stem}.c", f"{stem}.so"
-        with open(build / cfile, "w") as fh:
-            fh.write(source)
-        cmd = [*tc.argv, *flags, "-fPIC", "-shared", cfile, "-o", lib, "-lm"]
-        rc, log = _run_compiler(cmd, build)
-        if rc != 0:
-            lines = [ln for ln in log.splitlines() if ln.strip()]
-            first = next((ln for ln in lines if "error" in ln.lower()), lines[-1] if lines else "")
-            why = f"{Path(tc.argv[0]).name} failed (exit {rc}): {_one_line(first, 200)}"
-            if _FS_TROUBLE.search(log):
-                raise _CacheUnusable(why)
-            raise RuntimeError(f"compiling {stem} failed: {why}")
+        lib = f"{stem}.so"
+        cfiles = [f"{stem}.c"] if len(units) == 1 else [f"{stem}_{k}.c" for k in range(len(units))]
+        for cfile, source in zip(cfiles, units):
+            with open(build / cfile, "w") as fh:
+                fh.write(source)
+        if len(units) == 1:
+            steps = [[[*tc.argv, *flags, "-fPIC", "-shared", cfiles[0], "-o", lib, "-lm"]]]
+        else:
+            objs = [c[:-2] + ".o" for c in cfiles]
+            steps = [[[*tc.argv, *flags, "-fPIC", "-c", c, "-o", o] for c, o in zip(cfiles, objs)],
+                     [[*tc.argv, *flags, "-fPIC", "-shared", *objs, "-o", lib, "-lm"]]]
+        for cmds in steps:
+            for rc, log in _run_compilers(cmds, build):
+                if rc != 0:
+                    raise _compile_failure(rc, log, stem, tc)
         with open(build / lib, "rb") as fh:
             data = fh.read()
         meta = {"sha256": hashlib.sha256(data).hexdigest(), "size": len(data), **key_info,
-                "c_source_sha256": hashlib.sha256(source.encode()).hexdigest()}
+                "c_source_sha256": hashlib.sha256("\0".join(units).encode()).hexdigest()}
         with open(build / "manifest.json", "w") as fh:
             json.dump(meta, fh, indent=1)
             fh.flush()
@@ -506,8 +531,9 @@ def compile_functions(name: str, functions, *, flags=("-O3", "-march=native"), e
     extra_source: C appended to the generated file (it may call the generated functions).
     exports: names of the functions to load (default: those of ``functions``), which may be
         external-API functions defined in ``extra_source``.
-    light: names of the last Functions of ``functions`` to compile at :data:`LIGHT_OPT` (code
-        run a few times per call: cheaper to compile, as fast in use).
+    light: names of the last Functions of ``functions`` to compile at :data:`LIGHT_OPT`, as a
+        translation unit of their own compiled at the same time as the rest (code run a few
+        times per call: cheaper to compile; see :func:`_generate`).
 
     Returns a dict name → ``casadi.Function``. See the module docstring for the cache (key,
     checksum, locking, fallbacks). Raises ``RuntimeError`` (one-line message) if no C compiler
@@ -521,11 +547,11 @@ def compile_functions(name: str, functions, *, flags=("-O3", "-march=native"), e
     key_info = {"format": _FORMAT, "casadi": ca.__version__, "compiler": list(tc.argv),
                 "compiler_path": tc.path, "compiler_version": tc.version, "flags": list(flags),
                 "target": _target(tc, flags), "code": _code_fingerprint(name, functions, extra_source)}
-    if light:
-        key_info["light"] = [*light, LIGHT_OPT]
+    if light:   # (compiled as a translation unit of their own)
+        key_info["light"] = [*light, LIGHT_OPT, "unit"]
     source = []
 
-    def make_source() -> str:  # generated only when a build needs it (once)
+    def make_source() -> list[str]:  # generated only when a build needs it (once)
         if not source:
             source.append(_generate(name, functions, extra_source, tuple(light)))
         return source[0]

@@ -450,8 +450,9 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | No
     prefix = "smi_" + hashlib.sha256(key).hexdigest()[:10]
     init = _init_function(prefix, hs, n_dir)
     subs, sp = _sub_functions(prefix, hs, outputs, init)
-    # the transitions' Jacobians (≈ 40 KB of code each, run once per event) last: compiled at
-    # compiled.LIGHT_OPT (-Os), a shorter build, the same bits and speed as -O3 (measured)
+    # the Jacobians of the whole transitions (≈ 40 KB of code each for Scout II, run only where
+    # events coincide) last: a translation unit of their own at compiled.LIGHT_OPT (-O1),
+    # compiled while the rest is: about half the build's time otherwise
     if start is not None:   # (before the light jump_jac)
         subs["start"] = _dense_outputs(start if start.is_a("SXFunction") else start.expand())
     subs["jump_jac"] = subs.pop("jump_jac")

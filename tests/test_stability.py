@@ -97,3 +97,31 @@ def test_eig_is_numpys_through_lapack():
             np.testing.assert_allclose(v2, v, rtol=0, atol=1e-13)
             np.testing.assert_allclose(M @ v2, v2 * w2, rtol=0, atol=1e-12 * max(1.0, np.abs(M).max()))
     assert kinds == {"f", "c"}
+
+
+def test_eig_gives_numpys_bits_and_errors_where_dgeev_alone_would_not(capfd):
+    """Beyond the plain case: the eigenvalues of numpy's eig to the last bit (signed zeros of a
+    singular integer matrix with a complex pair included), also for matrices whose entries
+    dgeev scales (scipy's returns the scaled eigenvalues: [[3e150]] → 1.49e138), and numpy's
+    LinAlgError for NaN, inf, non-square, 0- and 1-dimensional input; analyse the same."""
+    from stridemap.stability import _eig
+    rng = np.random.default_rng(11)
+    for t in range(400):
+        n = int(rng.integers(1, 7))
+        M = rng.standard_normal((n, n))
+        M = np.round(M) if t % 2 else M * [1e150, 1e-300, 1e200, 1e-150][t % 4]
+        for vectors in (True, False):
+            w = np.linalg.eig(M)[0] if vectors else np.linalg.eigvals(M)
+            w2 = _eig(M, vectors)[0]
+            assert w2.dtype == w.dtype and w2.tobytes() == w.tobytes(), (M, w, w2)
+        r = analyse(M)
+        assert r.spectral_radius == float(np.abs(np.linalg.eig(M.T)[0]).max())   # (as analyse took it)
+    assert analyse([[3e150]]).spectral_radius == 3e150
+    for bad in ([[np.nan, 0.0], [0.0, 1.0]], [[np.inf, 0.0], [0.0, 1.0]], np.ones((2, 3)), [1.0, 2.0], 2.0):
+        for vectors in (True, False):
+            with pytest.raises(np.linalg.LinAlgError):
+                _eig(np.asarray(bad, float), vectors)
+        with pytest.raises(np.linalg.LinAlgError):
+            analyse(bad)
+    assert analyse(np.zeros((0, 0))).spectral_radius == 0.0
+    assert "DGEEV" not in capfd.readouterr().err   # (LAPACK's complaint about an empty matrix)

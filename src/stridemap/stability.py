@@ -113,6 +113,11 @@ def energy_gradient(model, params, x) -> np.ndarray:
     return m.apex_energy(x, np.asarray(m.param_vector(params), float))[1]
 
 
+#: The range of max |M_ij| that dgeev does not scale (its smlnum = sqrt(safmin)/eps ≈ 6.7e-139,
+#: bignum = 1/smlnum), with a margin; outside it ``_eig`` takes numpy's eig.
+_GEEV_LO, _GEEV_HI = 1e-130, 1e130
+
+
 def _eig(M, vectors: bool):
     """(eigenvalues, right eigenvectors or None) of the real square ``M``, as ``numpy.linalg.eig``
     and ``eigvals`` return them (real arrays when every eigenvalue is real; each vector of unit
@@ -120,14 +125,23 @@ def _eig(M, vectors: bool):
 
     The same LAPACK routine, ``dgeev``, through ``scipy.linalg.lapack``: for the 3×3 and 4×4
     Jacobians of a fixed-point solve, numpy's wrapper costs twice the decomposition. A failed
-    decomposition falls back to numpy, which raises ``LinAlgError``.
+    decomposition falls back to numpy, which raises ``LinAlgError``; so does anything but a
+    non-empty square matrix with max |M_ij| in [_GEEV_LO, _GEEV_HI] (numpy's checks and
+    errors: ``LinAlgError`` for NaN, inf, a 0-, 1- or 3-dimensional or non-square array, where
+    dgeev returns NaNs or raises ``flapack.error``; outside that range, scipy's dgeev (1.17,
+    its OpenBLAS 0.3.31) returns the eigenvalues of the matrix it scaled into range, not
+    unscaled: [[3e150]] has the eigenvalue 1.49e138 there).
     """
+    if not (M.ndim == 2 and M.shape[0] == M.shape[1] and M.size
+            and _GEEV_LO <= float(np.abs(M).max()) <= _GEEV_HI):   # (False for NaN)
+        return (np.linalg.eig(M) if vectors else (np.linalg.eigvals(M), None))
     wr, wi, _, vr, info = _geev(M, compute_vl=0, compute_vr=int(vectors))
     if info != 0:
         return (np.linalg.eig(M) if vectors else (np.linalg.eigvals(M), None))
     if not wi.any():
         return wr, (vr if vectors else None)
-    w = wr + 1j * wi
+    w = np.empty(wr.size, complex)   # (wr + 1j wi would turn a -0.0 real or imaginary part into +0.0)
+    w.real, w.imag = wr, wi
     if not vectors:
         return w, None
     # a complex pair λ, λ̄ (wi > 0 first) is stored as the real and imaginary parts of its vector

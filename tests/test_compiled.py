@@ -607,7 +607,7 @@ def test_light_functions_are_compiled_at_the_light_level(cache):
     assert push < unit.index("CASADI_SYMBOL_EXPORT int lr_light(") < pop and "lr_heavy" not in unit
     assert f'#pragma GCC optimize ("{compiled.LIGHT_OPT}")' in unit[push:pop]
     assert "lr_test_light_" in unit and "lr_test_light_" not in main   # no internal symbol in common
-    assert compiled._generate("lr_test", [heavy], "/* extra */") == [main.split("\n/* the light")[0] + "\n/* extra */\n"]
+    assert compiled._generate("lr_test", [heavy], "/* extra */") == [main.split("\n/* the Functions of the other")[0] + "\n/* extra */\n"]
     with pytest.raises(ValueError, match="last ones"):
         compiled._generate("lr_test", [heavy, light], "", ("lr_heavy",))
     if compiler_available():
@@ -639,3 +639,27 @@ def test_a_failing_unit_of_a_two_unit_build_is_reported_and_leaves_nothing(cache
     _clear_process_caches()
     lib = compile_functions("lf_test", [heavy, light], light=("lf_light",))
     assert float(lib["lf_light"](2.0)) == 9.0 and float(lib["lf_heavy"](1.0)) == pytest.approx(math.sin(1.0))
+
+
+def test_exact_functions_are_a_unit_without_fused_multiply_adds(cache):
+    """``exact`` Functions are a translation unit of their own under EXACT_PRAGMA (and its own
+    prefix); their compiled values are CasADi's own, bit for bit, where -O3 -march=native fuses
+    a·b + c (x·y + z over random inputs); an exact Function that is light is refused."""
+    x, y, z = ca.SX.sym("x"), ca.SX.sym("y"), ca.SX.sym("z")
+    heavy = ca.Function("ex_heavy", [x, y, z], [x * y + z])
+    exact = ca.Function("ex_exact", [x, y, z], [x * y + z])
+    light = ca.Function("ex_light", [x], [x ** 3 + 1])
+    main, eunit, lunit = compiled._generate("ex_test", [heavy, exact, light], "", ("ex_light",), ("ex_exact",))
+    assert compiled.EXACT_PRAGMA in eunit and "CASADI_SYMBOL_EXPORT int ex_exact(" in eunit
+    assert "CASADI_SYMBOL_EXPORT int ex_exact(" not in main and "int ex_exact(" in main and "ex_test_exact_" in eunit
+    with pytest.raises(ValueError, match="exact"):
+        compiled._generate("ex_test", [heavy, light], "", ("ex_light",), ("ex_light",))
+    if compiler_available():
+        lib = compile_functions("ex_test", [heavy, exact, light], light=("ex_light",), exact=("ex_exact",))
+        rng = np.random.default_rng(1)
+        fused = 0
+        for a, b, c in rng.standard_normal((400, 3)):
+            vm = float(exact(a, b, c))
+            assert float(lib["ex_exact"](a, b, c)) == vm
+            fused += float(lib["ex_heavy"](a, b, c)) != vm
+        assert fused > 0   # (-march=native fuses the heavy one: the pragma is what keeps the exact one)

@@ -235,3 +235,54 @@ def test_driver_refuses_a_start_apex_that_fails_the_start_checks(name):
             call(low, uh, P._pv)
     with pytest.raises(ValueError):
         P.evaluate(low, u)
+
+
+@pytest.mark.skipif(not compiler_available(), reason="no C compiler")
+@pytest.mark.parametrize("name", sorted(available_models()))
+def test_compiled_start_checks_are_casadis_own_values_bit_for_bit(name):
+    """The start-apex check compiled into the stride library (which the drivers evaluate first)
+    has, bit for bit, the values of CasADi's own evaluation of it (the interpreted path's): it
+    is compiled without fused multiply-adds, which -march=native would otherwise let GCC form
+    (Scout II: a third of random inputs differed in the last bit)."""
+    from stridemap.returnmap import _functions
+    P = ReturnMap(name)
+    assert P.compiled
+    interpreted = _functions(P.model, P.tol, P.t_max, P.passive, "erk")[4]
+    rng = np.random.default_rng(0)
+    n_in = P._start.size1_in(1)
+    for _ in range(300):
+        x = rng.uniform(-1, 1, P.nx)
+        x[0] = rng.uniform(0.05, 1.5)
+        if P._theta_index is not None:
+            x[P._theta_index] = rng.uniform(-0.6, 0.6)
+        u = np.zeros(n_in)
+        u[:P.nu] = rng.uniform(-0.6, 0.6, P.nu)
+        a = np.asarray(interpreted(x, u, P._pv), float)
+        b = np.asarray(P._start(x, u, P._pv), float)
+        assert a.tobytes() == b.tobytes(), (x, u, a - b)
+
+
+@pytest.mark.skipif(not compiler_available(), reason="no C compiler")
+@pytest.mark.parametrize("name, x, u", [
+    # the back hip exactly at its touchdown height by CasADi's arithmetic (check 0.0; with a
+    # fused multiply-add 3.3e-18 > 0, and the stride ran into a LegTensionError)
+    ("scout2", [0.43698910803825036, 0.48886102561901923, 0.8473531695154692, -0.3453003733518043],
+     [-0.3123250597654812, 0.32325201803603154]),
+    ("monopod", [1.0870877061022168, -0.47987738208743913, -0.045651048194368826, 0.6662746523662235],
+     [0.056883810698336035]),
+])
+def test_a_start_apex_on_a_checks_boundary_gets_the_interpreted_paths_error(name, x, u):
+    """Compiled and interpreted evaluation refuse the same start apexes: at a start whose
+    touchdown indicator is exactly 0 (a toe stub), both raise ToeStubError, on every path
+    (fast, detailed with a ground, integrator_stats)."""
+    x, u = np.array(x), np.array(u)
+    P, Pi = ReturnMap(name), ReturnMap(name, compiled=False)
+    assert P.compiled and not Pi.compiled
+    for M in (P, Pi):
+        for jacobian in (True, False):
+            with pytest.raises(ToeStubError):
+                M.evaluate(x, u, jacobian=jacobian)
+            with pytest.raises(ToeStubError):
+                M.evaluate(x, u, jacobian=jacobian, ground=np.zeros(P.model.nlegs))
+        with pytest.raises(ToeStubError):
+            M.integrator_stats(x, u)

@@ -265,34 +265,52 @@ _FS_TROUBLE = re.compile(r"No space left on device|Disk quota exceeded|Read-only
 _CODEGEN_OPTIONS = {"with_header": False}
 
 
-def _generate(name: str, functions, extra_source: str, light: tuple = ()) -> list[str]:
-    """The C of the library: one translation unit, or with ``light`` Functions (the last ones of
-    ``functions``) two, compiled at the same time: the other Functions with ``extra_source``, and
-    the light ones at :data:`LIGHT_OPT` (``#pragma GCC optimize``), large code that runs a few
-    times per call, where ``-O3`` costs compile time and buys no speed. The second unit is
-    generated under its own prefix (``<name>_light``, no symbol in common); the first declares
-    the light Functions' entry points, which ``extra_source`` may call."""
+def _generate(name: str, functions, extra_source: str, light: tuple = (), exact: tuple = ()) -> list[str]:
+    """The C of the library: its translation units, compiled at the same time.
+
+    The first holds the Functions and ``extra_source``. With ``light`` Functions (the last ones
+    of ``functions``) a unit of their own compiles them at :data:`LIGHT_OPT` (``#pragma GCC
+    optimize``): large code that runs a few times per call, where ``-O3`` costs compile time and
+    buys no speed. With ``exact`` ones, a unit of their own compiles them with
+    :data:`EXACT_PRAGMA`: every operation rounded on its own, so that their values are, bit for
+    bit, those of CasADi's evaluation of the same Function (e.g. a check whose sign decides
+    between an error and a stride, which the interpreted path evaluates). Each extra unit is
+    generated under its own prefix (``<name>_light``, ``<name>_exact``: no symbol in common);
+    the first declares their entry points, which ``extra_source`` may call.
+    """
     names = [f.name() for f in functions]
     n_heavy = len(functions) - len(light)
     if light and names[n_heavy:] != list(light):
         raise ValueError("the light Functions must be the last ones")
-    cg = ca.CodeGenerator(f"{name}.c", dict(_CODEGEN_OPTIONS))
-    for f in functions[:n_heavy]:
-        cg.add(f)
-    main = cg.dump()
+    if not set(exact) <= set(names[:n_heavy]):
+        raise ValueError("the exact Functions must be among the Functions, and not light")
+    gcc = "#if defined(__GNUC__) && !defined(__clang__)\n{}\n#endif\n"
+
+    def unit(suffix, fns, pragma):
+        cg = ca.CodeGenerator(f"{name}{suffix}.c", dict(_CODEGEN_OPTIONS))
+        for f in fns:
+            cg.add(f)
+        if pragma is None:
+            return cg.dump()
+        return (gcc.format(f"#pragma GCC push_options\n{pragma}") + cg.dump() + "\n"
+                + gcc.format("#pragma GCC pop_options"))
+
+    main = unit("", [f for f in functions[:n_heavy] if f.name() not in exact], None)
     units = []
+    if exact:
+        units.append(unit("_exact", [f for f in functions if f.name() in exact], EXACT_PRAGMA))
     if light:
-        lg = ca.CodeGenerator(f"{name}_light.c", dict(_CODEGEN_OPTIONS))
-        for f in functions[n_heavy:]:
-            lg.add(f)
-        gcc = "#if defined(__GNUC__) && !defined(__clang__)\n{}\n#endif\n"
-        units.append(gcc.format(f'#pragma GCC push_options\n#pragma GCC optimize ("{LIGHT_OPT}")') + lg.dump()
-                     + "\n" + gcc.format("#pragma GCC pop_options"))
-        main += ("\n/* the light Functions (the other translation unit) */\n"
+        units.append(unit("_light", functions[n_heavy:], f'#pragma GCC optimize ("{LIGHT_OPT}")'))
+    if units:
+        main += ("\n/* the Functions of the other translation units */\n"
                  + "".join(f"int {n}(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, "
-                           f"int mem);\n" for n in light))
+                           f"int mem);\n" for n in [*exact, *light]))
     return [main + "\n" + extra_source + "\n" if extra_source else main, *units]
 
+
+#: The pragma of the ``exact`` Functions: every operation rounded on its own, as CasADi's virtual
+#: machine evaluates it (no fused multiply-add, which ``-march=native`` allows GCC to form).
+EXACT_PRAGMA = '#pragma GCC optimize ("fp-contract=off")'
 
 #: Optimisation level of the ``light`` Functions (GCC only; other compilers ignore the pragma).
 LIGHT_OPT = "O1"
@@ -520,7 +538,7 @@ def _private_cache() -> Path:
 
 
 def compile_functions(name: str, functions, *, flags=("-O3", "-march=native"), extra_source: str = "",
-                      exports=None, light=()) -> dict[str, ca.Function]:
+                      exports=None, light=(), exact=()) -> dict[str, ca.Function]:
     """Compile ``functions`` into one cached shared library; return the loaded Functions.
 
     Parameters
@@ -534,6 +552,9 @@ def compile_functions(name: str, functions, *, flags=("-O3", "-march=native"), e
     light: names of the last Functions of ``functions`` to compile at :data:`LIGHT_OPT`, as a
         translation unit of their own compiled at the same time as the rest (code run a few
         times per call: cheaper to compile; see :func:`_generate`).
+    exact: names of Functions (not light) to compile without fused multiply-adds
+        (:data:`EXACT_PRAGMA`, a translation unit of their own): their values those of
+        CasADi's own evaluation, bit for bit.
 
     Returns a dict name → ``casadi.Function``. See the module docstring for the cache (key,
     checksum, locking, fallbacks). Raises ``RuntimeError`` (one-line message) if no C compiler
@@ -549,11 +570,13 @@ def compile_functions(name: str, functions, *, flags=("-O3", "-march=native"), e
                 "target": _target(tc, flags), "code": _code_fingerprint(name, functions, extra_source)}
     if light:   # (compiled as a translation unit of their own)
         key_info["light"] = [*light, LIGHT_OPT, "unit"]
+    if exact:
+        key_info["exact"] = [*exact, EXACT_PRAGMA, "unit"]
     source = []
 
     def make_source() -> list[str]:  # generated only when a build needs it (once)
         if not source:
-            source.append(_generate(name, functions, extra_source, tuple(light)))
+            source.append(_generate(name, functions, extra_source, tuple(light), tuple(exact)))
         return source[0]
 
     key = hashlib.sha256(json.dumps(key_info, sort_keys=True).encode()).hexdigest()[:20]

@@ -440,8 +440,10 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | No
     returns its counters (see :data:`STATS`). ``u`` holds all ``hs.n_inputs`` map inputs;
     dY/du has the columns of the first ``n_dir`` of them (default: the touchdown angles).
     ``start``: the start-apex check ``(x, u, p) -> c`` (SX or MX; see :mod:`stridemap.returnmap`),
-    compiled into the same library; the drivers then evaluate it first and return
-    :data:`START_REFUSED` without integrating unless every entry of c is > 0.
+    compiled into the same library without fused multiply-adds (``compiled.EXACT_PRAGMA``: its
+    values those of CasADi's evaluation of it, bit for bit, so that a start apex on the boundary
+    of the checks is refused or accepted as by the interpreted path); the drivers then evaluate
+    it first and return :data:`START_REFUSED` without integrating unless every entry of c is > 0.
     Raises ``RuntimeError`` without a C compiler.
     """
     model = hs.model
@@ -512,5 +514,6 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | No
     # sub-functions) bind locally and may be inlined, instead of going through the PLT
     lib = _compiled.compile_functions(names[0] + "_dop853", fs, extra_source=header + "\n" + driver,
                                       flags=("-O3", "-march=native", "-fno-semantic-interposition"),
-                                      exports=exports, light=(subs["jump_jac"].name(),))
+                                      exports=exports, light=(subs["jump_jac"].name(),),
+                                      exact=() if start is None else (subs["start"].name(),))
     return tuple(lib[n] for n in exports)

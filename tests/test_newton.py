@@ -48,3 +48,21 @@ def test_gauss_newton_reports_a_non_finite_residual_as_no_convergence():
     f = lambda z: (np.array([np.nan]), np.array([[1.0]]), None)
     with pytest.raises(NoConvergenceError):
         gauss_newton(f, [1.0], maxiter=3)
+
+
+def test_a_non_finite_jacobian_is_refused_at_once():
+    """LAPACK's dgesdd never returns on some matrices with an inf entry (this 4x5 one): the
+    step refuses a non-finite J with the entry named, in a child process with a deadline (a
+    regression would hang, not fail)."""
+    import subprocess
+    import sys
+    code = ("import numpy as np; from stridemap.newton import min_norm_step\n"
+            "J = np.random.default_rng(1).standard_normal((4, 5)); J[0, 3] = np.inf\n"
+            "try:\n    min_norm_step(J, np.ones(4))\nexcept ValueError as e:\n    print(e)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert "must be finite" in out.stdout and "(0, 3)" in out.stdout, (out.stdout, out.stderr)
+    for bad in (np.nan, -np.inf):
+        J = np.eye(3)
+        J[2, 0] = bad
+        with pytest.raises(ValueError, match="must be finite"):
+            min_norm_step(J, np.ones(3))

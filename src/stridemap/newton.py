@@ -40,6 +40,10 @@ def min_norm_step(J, r, rcond: float = 1e-9):
     """
     if not (type(J) is np.ndarray and J.ndim == 2 and J.dtype == _FLOAT):
         J = np.atleast_2d(np.asarray(J, float))
+    if not np.isfinite(J).all():   # (LAPACK's dgesdd may never return on an inf entry)
+        bad = np.argwhere(~np.isfinite(J))[0]
+        raise ValueError(f"the Jacobian of the Newton step must be finite, got {J[tuple(bad)]} at entry "
+                         f"{tuple(int(i) for i in bad)} (an overflow in the residual function?)")
     U, s, Vt, info = _gesdd(J, full_matrices=0)
     if info != 0:
         U, s, Vt = np.linalg.svd(J, full_matrices=False)

@@ -219,7 +219,9 @@ def main(argv=None):
 
     # throughput with 1 and 2 workers (the same sweep; start-up of the cluster excluded)
     nt = max(1, args.cells // 20)
-    spec = parse_spec(SYM.format(nx=20, nt=nt) + "[options]\nchunk_cells = 100\n")
+    # (the engine's default chunks: 256 cells, ≈ 0.7 s of work each since the third pass; 100-cell
+    # chunks, as measured before, are ≈ 0.27 s now, and a chunk's scheduling and write ≈ 35 ms)
+    spec = parse_spec(SYM.format(nx=20, nt=nt))
     res["throughput_cells"] = spec.ncells
     nx, npts = (4, 10) if args.quick else (100, 100)
     fam = parse_spec(FAM.format(nx=nx, npts=npts, step=0.3 if args.quick else 0.105))

@@ -252,11 +252,6 @@ def _run_compilers(cmds: list[list[str]], build: Path) -> list[tuple[int, str]]:
     return [(rc, path.read_text(errors="replace")) for rc, path in zip(rcs, logs)]
 
 
-def _run_compiler(cmd: list[str], build: Path) -> tuple[int, str]:
-    """Run ``cmd`` in ``build`` (also its TMPDIR); returns (exit code, output)."""
-    return _run_compilers([cmd], build)[0]
-
-
 _FS_TROUBLE = re.compile(r"No space left on device|Disk quota exceeded|Read-only file system|"
                          r"Permission denied|error writing to|cannot open output file|final link failed")
 

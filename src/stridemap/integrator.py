@@ -176,8 +176,9 @@ def _sub_functions(prefix, hs, outputs, init):
     # the indicators at the step's end and their time derivatives ∇g(z1) · f(z1), with f(z1) = K[12]
     # (the step's last stage derivative): the driver's crossing checks need them after every step
     F = ca.SX.sym("F", nz)
-    zero_at = ca.substitute(ca.substitute(hs.dae["zero"], hs.dae["x"], Z), hs.dae["p"], P)
-    g_gd = ca.Function("g_gd", [Z, P, F], [zero_at, ca.jtimes(zero_at, Z, F)])
+    # the indicators as functions of (Z, P) (also those of the events below)
+    zero = ca.substitute(ca.substitute(hs.dae["zero"], hs.dae["x"], Z), hs.dae["p"], P)
+    g_gd = ca.Function("g_gd", [Z, P, F], [zero, ca.jtimes(zero, Z, F)])
     # one step and one stage-Jacobian Function per contact configuration (which legs are in
     # stance; constant within a step): each holds the forces of its own phase only, so a flight
     # or single-stance step does not compute the other legs' (the driver picks by the modes)
@@ -212,8 +213,6 @@ def _sub_functions(prefix, hs, outputs, init):
                 # nonzeros of ∂f/∂z that are constants (folded into the C products)
                 "jz_const": {i: float(ca.evalf(jz.nz[i])) for i in range(jz.nnz()) if jz.nz[i].is_constant()}}
     # events: indicators, transitions and the event-time sensitivity (module docstring)
-    zero = ca.substitute(hs.dae["zero"], hs.dae["x"], Z)
-    zero = ca.substitute(zero, hs.dae["p"], P)
     # indicators and their time derivatives ġ = ∇_z g · f (for the in-step crossing checks)
     zero_dot = ca.jtimes(zero, Z, f(Z, P))
     fns["zero_dot"] = ca.Function(f"{prefix}_zero_dot", [Z, P], [zero, zero_dot])

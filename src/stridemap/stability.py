@@ -132,12 +132,15 @@ def _eig(M, vectors: bool):
     its OpenBLAS 0.3.31) returns the eigenvalues of the matrix it scaled into range, not
     unscaled: [[3e150]] has the eigenvalue 1.49e138 there).
     """
+    def numpys():
+        return np.linalg.eig(M) if vectors else (np.linalg.eigvals(M), None)
+
     if not (M.ndim == 2 and M.shape[0] == M.shape[1] and M.size
             and _GEEV_LO <= float(np.abs(M).max()) <= _GEEV_HI):   # (False for NaN)
-        return (np.linalg.eig(M) if vectors else (np.linalg.eigvals(M), None))
+        return numpys()
     wr, wi, _, vr, info = _geev(M, compute_vl=0, compute_vr=int(vectors))
     if info != 0:
-        return (np.linalg.eig(M) if vectors else (np.linalg.eigvals(M), None))
+        return numpys()
     if not wi.any():
         return wr, (vr if vectors else None)
     w = np.empty(wr.size, complex)   # (wr + 1j wi would turn a -0.0 real or imaginary part into +0.0)

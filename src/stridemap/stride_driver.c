@@ -369,14 +369,10 @@ static int smap_bracket(int k, const casadi_real *z, const casadi_real *p, casad
 
 #ifdef F_START
 /* the start-apex checks (touchdown indicators, hip heights; the caller reports which fails):
-   0 if all N_START values of F_START(x, u, p) are > 0, else 20. Not inlined: the driver's own
-   code is compiled as it is without the checks (the same bits). Without fused multiply-adds,
-   as F_START itself (EXACT_PRAGMA, should it be inlined here): its values are CasADi's own, so a
-   start on the boundary of a check is refused exactly where the interpreted path refuses it. */
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC push_options
-#pragma GCC optimize ("fp-contract=off")
-#endif
+   0 if all N_START values of F_START(x, u, p) are > 0, else 20. F_START is compiled in a unit of
+   its own without fused multiply-adds (compiled.EXACT_PRAGMA): its values are CasADi's own, so a
+   start on the boundary of a check is refused exactly where the interpreted path refuses it.
+   Not inlined: the driver's own code is compiled as it is without the checks (the same bits). */
 static __attribute__((noinline)) int smap_start_checks(const casadi_real **arg, casadi_int *iw, casadi_real *w) {
   casadi_real *res[SZ_RES];
   casadi_real chk[N_START];
@@ -386,9 +382,6 @@ static __attribute__((noinline)) int smap_start_checks(const casadi_real **arg, 
     if (!(chk[i] > 0)) return 20;
   return 0;
 }
-#if defined(__GNUC__) && !defined(__clang__)
-#pragma GCC pop_options
-#endif
 #endif
 
 /* stats (optional, NSTATS entries): accepted steps, rejected steps, events, event-search steps,

@@ -22,10 +22,10 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "tests"))
 
-from stridemap.atomic import write_atomic  # noqa: E402
-from stridemap.limitcycle import limit_cycle  # noqa: E402
-from stridemap.robot import ControlledMap  # noqa: E402
-from stridemap.robotconfig import build  # noqa: E402
+from stridemap.util.atomic import write_atomic  # noqa: E402
+from stridemap.robot.limitcycle import limit_cycle  # noqa: E402
+from stridemap.robot.controlled import ControlledMap  # noqa: E402
+from stridemap.robot.config import build  # noqa: E402
 from test_robot_integrators import ROBOT, STRIDES, controller  # noqa: E402
 
 

@@ -56,12 +56,12 @@ import scipy  # noqa: E402
 
 import peer  # noqa: E402
 import stridemap  # noqa: E402
-import stridemap.returnmap as _rm  # noqa: E402
+import stridemap.core.returnmap as _rm  # noqa: E402
 from stridemap import ReturnMap  # noqa: E402
-from stridemap.continuation import symmetric_family  # noqa: E402
+from stridemap.solvers.continuation import symmetric_family  # noqa: E402
 from stridemap.errors import NoConvergenceError  # noqa: E402
-from stridemap.fixedpoint import fixed_touchdown, neutral_angle, symmetric  # noqa: E402
-from stridemap.stability import energy_gradient  # noqa: E402
+from stridemap.solvers.fixedpoint import fixed_touchdown, neutral_angle, symmetric  # noqa: E402
+from stridemap.solvers.stability import energy_gradient  # noqa: E402
 
 DEG = math.pi / 180.0
 FIG310_TOUCHDOWN = (16 * DEG, 12 * DEG)

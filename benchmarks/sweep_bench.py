@@ -36,8 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
-from stridemap import sweep
-from stridemap.sweepspec import parse_spec
+from stridemap.sweeps import engine as sweep
+from stridemap.sweeps.spec import parse_spec
 
 HERE = Path(__file__).resolve().parent
 

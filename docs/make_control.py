@@ -6,7 +6,7 @@ Usage::
     python docs/make_control.py --quick --out /tmp/c.md --figures /tmp/fig   # reduced grids (the test)
     python docs/make_control.py --stores build/basins # keep the basin sweep stores (resumable)
 
-The basins run through the sweep engine (``stridemap.sweep.run_sweep``, task ``basin``): on a
+The basins run through the sweep engine (``stridemap.sweeps.engine.run_sweep``, task ``basin``): on a
 dask LocalCluster of ``--workers`` processes by default, in this process with ``--quick`` (or
 ``--local``). Their specs are written next to the document (``docs/specs/basin_*.toml``).
 
@@ -35,15 +35,15 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 
 from stridemap import ReturnMap  # noqa: E402
-from stridemap.basin import CellResult, summarise  # noqa: E402
-from stridemap.cli import main as cli_main  # noqa: E402
-from stridemap.control import (DeadbeatController, PassiveController, TerrainDeadbeatController,  # noqa: E402
+from stridemap.control.basin import CellResult, summarise  # noqa: E402
+from stridemap.cli.app import main as cli_main  # noqa: E402
+from stridemap.control.laws import (DeadbeatController, PassiveController, TerrainDeadbeatController,  # noqa: E402
                                lqr, place, project_to_energy_level, simulate)
-from stridemap.sweep import basin_spec, open_store, run_sweep  # noqa: E402
-from stridemap.sweepspec import load_spec  # noqa: E402
-from stridemap import terrain  # noqa: E402
-from stridemap.fixedpoint import fixed_touchdown, symmetric  # noqa: E402
-from stridemap.atomic import write_atomic as _write_atomic  # noqa: E402
+from stridemap.sweeps.engine import basin_spec, open_store, run_sweep  # noqa: E402
+from stridemap.sweeps.spec import load_spec  # noqa: E402
+from stridemap.control import terrain  # noqa: E402
+from stridemap.solvers.fixedpoint import fixed_touchdown, symmetric  # noqa: E402
+from stridemap.util.atomic import write_atomic as _write_atomic  # noqa: E402
 
 write_atomic = functools.partial(_write_atomic, parents=True)
 
@@ -184,7 +184,7 @@ def basin_toml(P, f, opts, n, nmax) -> str:
 
 
 def basin_from_store(spec, store):
-    """The :class:`stridemap.basin.Basin` of a finished basin sweep store."""
+    """The :class:`stridemap.control.basin.Basin` of a finished basin sweep store."""
     ds = open_store(store).load()
     if (ds.error_code.values != 0).any():
         raise SystemExit(f"basin sweep {store}: {int((ds.error_code.values != 0).sum())} cells failed: "
@@ -387,8 +387,8 @@ ROBOT_SX = np.array([0.01, 0.02, 0.05, 0.2])
 
 def robot_cycles(R, q):
     """The robot's limit cycles of docs/robot.md: the default stable controller and cycles A, B (homotopy)."""
-    from stridemap.limitcycle import damping_homotopy, limit_cycle
-    from stridemap.robotconfig import build
+    from stridemap.robot.limitcycle import damping_homotopy, limit_cycle
+    from stridemap.robot.config import build
     P = ReturnMap("scout2")
     cfg = build({})
     out = {"default": ("default controller (stable)", limit_cycle(R, cfg.controller, cfg.start))}
@@ -467,20 +467,20 @@ def robot_basin_figure(panels, path: Path):
 
 
 def robot_energy(w, q, figdir, figrel):
-    from stridemap.control import controllability
-    from stridemap.params import Scout2Params
-    from stridemap.robot import ControlledMap
-    from stridemap.stability import energy_gradient
+    from stridemap.control.laws import controllability
+    from stridemap.core.params import Scout2Params
+    from stridemap.robot.controlled import ControlledMap
+    from stridemap.solvers.stability import energy_gradient
     t0 = time.process_time()
     R = ControlledMap(Scout2Params(b=90.0))
     P = ReturnMap("scout2")
     cycles = robot_cycles(R, q)
     tmax = R.drive.max_hip_torque
     w("## Energy control with the robot's hip torques\n")
-    w("The controlled robot of `docs/robot.md` (`stridemap.robot.ControlledMap`: damped legs, b = 90 N s/m per "
+    w("The controlled robot of `docs/robot.md` (`stridemap.robot.controlled.ControlledMap`: damped legs, b = 90 N s/m per "
       "virtual leg, the bounding controller through the Section 2.6 drive) has the input vector "
       "u = (γ_td, T, γ_sweep) per leg and exact A = ∂P/∂x (4 × 4), B = ∂P/∂u (4 × 6). Its energy is not "
-      "conserved, so the designs of `stridemap.control` run on the **full** four states (no energy level; "
+      "conserved, so the designs of `stridemap.control.laws` run on the **full** four states (no energy level; "
       "`lqr(R, x*, u*, Q, R, inputs=...)`, the same functions as above through the stride-map protocol) and all "
       "four closed-loop eigenvalues count. The design inputs are the touchdown angles and/or the sweep torques; "
       "the **sweep limits are held** at their cycle values (−5° hip angle; zero rows of K). Weights: "
@@ -673,7 +673,7 @@ def main(argv=None):
     if q:
         w("**QUICK MODE: reduced grids; the numbers below are not the published document.**\n")
     w("Controllers act once per stride: at each apex n they choose the touchdown angles u_n = κ(x_n) "
-      "(`stridemap.control`), so the closed loop is x_{n+1} = P(x_n, κ(x_n)) with the exact return map. "
+      "(`stridemap.control.laws`), so the closed loop is x_{n+1} = P(x_n, κ(x_n)) with the exact return map. "
       "Linear designs use the exact A = ∂P/∂x, B = ∂P/∂u of Eq. (4.8).\n")
     w("## What holds only for the massless-leg template\n")
     w("Everything here is a property of the passive, conservative, massless-leg template of the thesis "
@@ -723,7 +723,7 @@ def main(argv=None):
       "towards x* (`DeadbeatController`, Gauss-Newton with the exact B; two inputs cannot hit three "
       "coordinates, so it moves to the nearest reachable state each stride).\n")
     c_db = DeadbeatController(fp.state, fp.touchdown)
-    from stridemap.control import PassiveController
+    from stridemap.control.laws import PassiveController
     passive = PassiveController(fp.touchdown)
     for title, corners in (("one state at a time", False), ("all corners (y, θ, θ̇ together)", True)):
         w(f"**{title}**\n")
@@ -769,11 +769,11 @@ def main(argv=None):
            f"on a dask LocalCluster of {args.workers} single-threaded worker processes")
     w(f"Slices θ̇ × y on the fixed point's energy level (ẋ solved from E, θ = θ*), {na} × {na} cells "
       f"(deadbeat {ndb} × {ndb}), at most {nmax} strides, converged = relative error ≤ 1e-6 "
-      "(`stridemap.basin`). Area = fraction of cells with a state on the level that converge; reach = the "
+      "(`stridemap.control.basin`). Area = fraction of cells with a state on the level that converge; reach = the "
       "largest r such that every cell with |Δθ̇/θ̇*| ≤ r and |Δy/y*| ≤ r converges (the half-width of the "
       "largest relative square around x* inside the basin, limited by the grid). Failure classes are the "
       "map's `StrideError`s at the stride where they happened.\n")
-    w(f"Every basin is a sweep of the task `basin` through the sweep engine (`stridemap.sweep`, one "
+    w(f"Every basin is a sweep of the task `basin` through the sweep engine (`stridemap.sweeps.engine`, one "
       f"`basin.run_cell` per cell, outcome / strides / start apex per cell in a resumable zarr store), run "
       f"here {how}. The spec of each is written to `{os.path.relpath(specdir, out.parent)}/`; e.g. "
       f"`stridemap sweep {os.path.relpath(specdir, ROOT)}/basin_fig310_lqr.toml --store fig310_lqr.zarr` "
@@ -833,9 +833,9 @@ def main(argv=None):
     w("- this document and its figures: `make control` (`python docs/make_control.py`)")
     for k in CLI.values():
         w(f"- `{k}`")
-    w("- library: `stridemap.control.lqr / place / DeadbeatController / TerrainDeadbeatController / simulate(..., "
-      "ground=...)`, `stridemap.terrain.step_limit / random_survival / terrain_covariance`, "
-      "`stridemap.basin.BasinSpec / basin / run_cell`, `stridemap.sweep.run_sweep` (task `basin`); on the "
+    w("- library: `stridemap.control.laws.lqr / place / DeadbeatController / TerrainDeadbeatController / simulate(..., "
+      "ground=...)`, `stridemap.control.terrain.step_limit / random_survival / terrain_covariance`, "
+      "`stridemap.control.basin.BasinSpec / basin / run_cell`, `stridemap.sweeps.engine.run_sweep` (task `basin`); on the "
       "controlled robot `lqr / place(ControlledMap(...), x*, u*, Q, R, inputs=...)`, `RobotInputLimits`, "
       "`controllability`\n")
     w(f"Generated in {time.perf_counter() - t_start:.0f} s.\n")

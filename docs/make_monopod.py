@@ -9,7 +9,7 @@ The template is ``examples/templates/monopod.py``, written with the public API o
 (``stridemap.derive``) and registered by the ``stridemap-examples`` package, so every number
 here comes through ``get_model("monopod")`` exactly as a user gets it. The ``stridemap``
 commands quoted are run through the command-line interface and printed as they came.
-Every output is written atomically (``stridemap.atomic.write_atomic``).
+Every output is written atomically (``stridemap.util.atomic.write_atomic``).
 """
 from __future__ import annotations
 
@@ -27,10 +27,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 
 from stridemap import ReturnMap, get_model  # noqa: E402
-from stridemap.atomic import write_atomic as _write_atomic  # noqa: E402
-from stridemap.cli import main as cli_main  # noqa: E402
+from stridemap.util.atomic import write_atomic as _write_atomic  # noqa: E402
+from stridemap.cli.app import main as cli_main  # noqa: E402
 from stridemap.errors import NoConvergenceError, StrideError  # noqa: E402
-from stridemap.fixedpoint import fixed_touchdown, neutral_angle  # noqa: E402
+from stridemap.solvers.fixedpoint import fixed_touchdown, neutral_angle  # noqa: E402
 
 write_atomic = functools.partial(_write_atomic, parents=True)
 

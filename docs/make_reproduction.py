@@ -28,8 +28,8 @@ ROOT = Path(__file__).resolve().parents[1]
 from stridemap import ReturnMap, Scout2Params, SlipParams  # noqa: E402
 from stridemap.thesis import reproduction as R  # noqa: E402
 from stridemap.errors import NoConvergenceError, StrideError  # noqa: E402
-from stridemap.fixedpoint import fixed_touchdown, pronking_guess, symmetric  # noqa: E402
-from stridemap.stability import analyse, energy_gradient  # noqa: E402
+from stridemap.solvers.fixedpoint import fixed_touchdown, pronking_guess, symmetric  # noqa: E402
+from stridemap.solvers.stability import analyse, energy_gradient  # noqa: E402
 
 DEG = R.DEG
 D = 180.0 / math.pi
@@ -184,7 +184,7 @@ def compute(cfg: Cfg, jobs=2, progress=True):
     d["slip_g"] = {}
     for gval in (9.8, 10.0):
         Sg = ReturnMap("slip", SlipParams(g=gval))
-        from stridemap.fixedpoint import neutral_angle
+        from stridemap.solvers.fixedpoint import neutral_angle
         d["slip_g"][gval] = neutral_angle(Sg, 1.0, 7.0, tol=1e-10).touchdown[0]
     # Fig. 3.10 and the stiffness convention
     fp = R.fig310_fixed_point(P)

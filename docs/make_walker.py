@@ -33,11 +33,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 
 from stridemap import ReturnMap, get_model  # noqa: E402
-from stridemap.atomic import write_atomic as _write_atomic  # noqa: E402
-from stridemap.cli import main as cli_main  # noqa: E402
+from stridemap.util.atomic import write_atomic as _write_atomic  # noqa: E402
+from stridemap.cli.app import main as cli_main  # noqa: E402
 from stridemap.errors import StrideError  # noqa: E402
-from stridemap.fixedpoint import fixed_touchdown  # noqa: E402
-from stridemap.newton import NoConvergenceError  # noqa: E402
+from stridemap.solvers.fixedpoint import fixed_touchdown  # noqa: E402
+from stridemap.solvers.newton import NoConvergenceError  # noqa: E402
 
 write_atomic = functools.partial(_write_atomic, parents=True)
 

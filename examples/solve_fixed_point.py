@@ -22,7 +22,7 @@ import sys
 import numpy as np
 
 from stridemap import NoConvergenceError, ReturnMap, StrideError, get_model
-from stridemap.fixedpoint import fixed_touchdown, neutral_angle
+from stridemap.solvers.fixedpoint import fixed_touchdown, neutral_angle
 
 
 def main(argv=None) -> int:

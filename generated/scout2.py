@@ -26,7 +26,7 @@ PHASES = {
     'double_stance': {'cartesian': ('x', 'y', 'theta')},
     'front_stance': {'joint': ('theta', 'phi_f', 'l_f'), 'cartesian': ('x', 'y', 'theta')},
 }
-#: everything the runtime reads about this template (stridemap.model.Model.from_module)
+#: everything the runtime reads about this template (stridemap.core.model.Model.from_module)
 TEMPLATE = {'name': 'scout2',
  'title': 'Scout II bounding template: dynamics of the four phases, leg kinematics and events.',
  'gait': 'bound',

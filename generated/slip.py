@@ -24,7 +24,7 @@ PHASES = {
     'flight': {'cartesian': ('x', 'y')},
     'stance': {'joint': ('l', 'gamma'), 'cartesian': ('x', 'y')},
 }
-#: everything the runtime reads about this template (stridemap.model.Model.from_module)
+#: everything the runtime reads about this template (stridemap.core.model.Model.from_module)
 TEMPLATE = {'name': 'slip',
  'title': 'SLIP template: flight and stance dynamics, leg kinematics and events.',
  'gait': 'slip_hop',

@@ -51,12 +51,12 @@ R_FIG310 = np.eye(2) / (5 * DEG) ** 2
 @pytest.fixture(scope="module")
 def fig310(scout2):
     """The Fig. 3.10 fixed point from the thesis's guess."""
-    from stridemap.fixedpoint import fixed_touchdown
+    from stridemap.solvers.fixedpoint import fixed_touchdown
     return fixed_touchdown(scout2, [16 * DEG, 12 * DEG], [0.38, 0, 1.4, 2.0944])
 
 
 @pytest.fixture(scope="module")
 def ctrl(scout2, fig310):
     """LQR at the Fig. 3.10 point with Q_FIG310, R_FIG310."""
-    from stridemap.control import lqr
+    from stridemap.control.laws import lqr
     return lqr(scout2, fig310.state, fig310.touchdown, Q=Q_FIG310, R=R_FIG310)

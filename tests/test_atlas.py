@@ -1,4 +1,4 @@
-"""stridemap.atlas: stable intervals from exact crossings, checked against independent solves and
+"""stridemap.sweeps.atlas: stable intervals from exact crossings, checked against independent solves and
 against the point verdicts of a dense family; area and onset against closed forms."""
 import math
 
@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from stridemap import ReturnMap
-from stridemap.atlas import Boundary, family_stability, main_branch, onset_speed, stable_area
-from stridemap.boundaries import stability_crossings
-from stridemap.continuation import symmetric_family
-from stridemap.fixedpoint import symmetric
+from stridemap.sweeps.atlas import Boundary, family_stability, main_branch, onset_speed, stable_area
+from stridemap.solvers.boundaries import stability_crossings
+from stridemap.solvers.continuation import symmetric_family
+from stridemap.solvers.fixedpoint import symmetric
 
 DEG = math.pi / 180
 

@@ -4,7 +4,7 @@ import threading
 
 import pytest
 
-from stridemap.atomic import AtomicTextFile, atomic_text_writer, partial_path
+from stridemap.util.atomic import AtomicTextFile, atomic_text_writer, partial_path
 
 
 def test_commit_replaces_and_leaves_no_debris(tmp_path):

@@ -18,13 +18,13 @@ import pytest
 
 from conftest import DEG
 from stridemap import IntegrationError, ReturnMap, Scout2Params, SlipParams, ToeStubError, get_model
-from stridemap.continuation import symmetric_family
-from stridemap.fixedpoint import fixed_touchdown, neutral_angle, pronking_guess, symmetric
-from stridemap.newton import gauss_newton
-from stridemap.stability import energy_gradient
-from stridemap.controller import BoundingController
-from stridemap.drive import DriveParams
-from stridemap.robotconfig import from_toml_text
+from stridemap.solvers.continuation import symmetric_family
+from stridemap.solvers.fixedpoint import fixed_touchdown, neutral_angle, pronking_guess, symmetric
+from stridemap.solvers.newton import gauss_newton
+from stridemap.solvers.stability import energy_gradient
+from stridemap.robot.controller import BoundingController
+from stridemap.robot.drive import DriveParams
+from stridemap.robot.config import from_toml_text
 
 X2 = [0.32, 0.0, 1.42, 143.75 * DEG]      # a valid Scout II apex state (Fig. 3.10)
 U2 = [16 * DEG, 12 * DEG]                 # and touchdown angles
@@ -195,7 +195,7 @@ CORPUS = [
     ("family start 2-D", lambda m: symmetric_family(m.scout2, 0.35, 1.0, start=np.zeros((2, 2))), ValueError,
      r"start must be a 1-D sequence of 4 numbers \(theta, back_touchdown_angle, front_touchdown_angle, thetadot\)"),
     ("family speed nan", lambda m: symmetric_family(m.scout2, 0.35, math.nan), ValueError, "xdot must be finite"),
-    # -- the controlled robot: drive, controller, TOML config (stridemap.robotconfig) ------------------
+    # -- the controlled robot: drive, controller, TOML config (stridemap.robot.config) ------------------
     ("drive negative resistance", lambda m: DriveParams(R_in=-0.1), ValueError, "drive parameter 'R_in' must be >= 0"),
     ("controller sweep limit ahead", lambda m: BoundingController(touchdown=[0.3, 0.3], torque=[10, 10],
                                                                   sweep_limit=[0.4, -0.1]), ValueError,

@@ -1,10 +1,10 @@
-"""stridemap.basin: per-cell outcomes, area and reach, pure cells (process pool = local loop)."""
+"""stridemap.control.basin: per-cell outcomes, area and reach, pure cells (process pool = local loop)."""
 import numpy as np
 import pytest
 
-from stridemap.basin import BasinSpec, basin, grid_cells, run_cell, run_cells, summarise
-from stridemap.control import PassiveController, lqr, simulate
-from stridemap.fixedpoint import fixed_touchdown
+from stridemap.control.basin import BasinSpec, basin, grid_cells, run_cell, run_cells, summarise
+from stridemap.control.laws import PassiveController, lqr, simulate
+from stridemap.solvers.fixedpoint import fixed_touchdown
 
 DEG = np.pi / 180
 

@@ -3,9 +3,9 @@ checked by independent symmetric solves on either side."""
 import numpy as np
 import pytest
 
-from stridemap.boundaries import classify, radius, stability_crossings
-from stridemap.continuation import symmetric_family
-from stridemap.fixedpoint import symmetric
+from stridemap.solvers.boundaries import classify, radius, stability_crossings
+from stridemap.solvers.continuation import symmetric_family
+from stridemap.solvers.fixedpoint import symmetric
 
 
 @pytest.fixture(scope="module")

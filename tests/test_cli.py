@@ -6,7 +6,7 @@ import sys
 
 import pytest
 
-from stridemap.cli import main
+from stridemap.cli.app import main
 
 
 def run(capsys, *argv):
@@ -139,8 +139,8 @@ def test_marginal_verdict_reaches_json_and_text(capsys, monkeypatch, as_json):
     """A radius 1 + 1e-12 is printed as marginal (JSON verdict, stable false; text summary)."""
     import numpy as np
 
-    import stridemap.fixedpoint as fpm
-    from stridemap.stability import analyse
+    import stridemap.solvers.fixedpoint as fpm
+    from stridemap.solvers.stability import analyse
 
     marginal = np.array([[1.0, 0.0], [0.0, -(1 + 1e-12)]])   # energy eigenvalue 1, the other on the circle
     monkeypatch.setattr(fpm, "analyse", lambda A, g, conservative=True: analyse(marginal, [1.0, 0.0]))
@@ -172,7 +172,7 @@ def test_cache_problems_are_one_line_warnings_on_the_command_line(tmp_path):
 
 def test_no_command_lists_every_command(capsys):
     """`stridemap` alone once listed the commands without `simulate`."""
-    from stridemap.cli import build_parser
+    from stridemap.cli.app import build_parser
     assert main([]) == 2
     err = capsys.readouterr().err
     sub = next(a for a in build_parser()._actions if a.__class__.__name__ == "_SubParsersAction")
@@ -182,8 +182,8 @@ def test_no_command_lists_every_command(capsys):
 
 def test_family_csv_columns_come_from_the_model():
     """Scout II keeps the thesis's column names; another two-legged template gets its own."""
-    from stridemap.cli import csv_fields
-    from stridemap.model import get_model
+    from stridemap.cli.app import csv_fields
+    from stridemap.core.model import get_model
     assert csv_fields(get_model("scout2"))[:8] == ["y", "theta", "xdot", "thetadot", "gamma_b_td", "gamma_f_td",
                                                    "gamma_b_lo", "gamma_f_lo"]
     walker = csv_fields(get_model("biped_walk"))
@@ -192,7 +192,7 @@ def test_family_csv_columns_come_from_the_model():
 
 def test_a_list_option_may_start_with_a_minus_sign(capsys):
     """`--state -1,5` reaches the model's own check (argparse alone says "expected one argument")."""
-    from stridemap.cli import main
+    from stridemap.cli.app import main
     assert main(["map", "slip", "--state", "-1,5", "--touchdown-deg", "25"]) == 2
     assert "apex height y must be > 0 m, got -1.0" in capsys.readouterr().err
     assert main(["solve", "scout2", "--touchdown-deg", "16", "12", "--guess", "-0.38,0,1.4,2.0944"]) == 1
@@ -202,6 +202,6 @@ def test_a_list_option_may_start_with_a_minus_sign(capsys):
 @pytest.mark.parametrize("opt,value,msg", [("--pitch-rate-deg-max", "-5", "--pitch-rate-deg-max must be > 0 deg/s"),
                                            ("--max-points", "0", "--max-points must be >= 1")])
 def test_family_limits_are_checked_in_the_options_own_units(opt, value, msg, capsys):
-    from stridemap.cli import main
+    from stridemap.cli.app import main
     assert main(["family", "scout2", "--apex-height", "0.35", "--speed", "1", opt, value]) == 2
     assert msg in capsys.readouterr().err

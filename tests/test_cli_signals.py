@@ -15,9 +15,9 @@ import time
 
 import pytest
 
-from stridemap import cli
-from stridemap.model import get_model
-from stridemap.returnmap import ReturnMap
+from stridemap.cli import app as cli
+from stridemap.core.model import get_model
+from stridemap.core.returnmap import ReturnMap
 
 SOLVE = ["solve", "scout2", "--apex-height", "0.35", "--speed", "3", "--pitch-rate-deg", "120"]
 # the interpreted family at 3 m/s runs ~10 s (117 points) on this machine: long enough to interrupt
@@ -216,7 +216,7 @@ def test_interrupt_inside_casadi_is_exit_130_for_every_command(monkeypatch, caps
 def test_python_keyboard_interrupt_mid_family_keeps_points(monkeypatch, capsys):
     """A KeyboardInterrupt raised in Python code (how a Ctrl-C shows on the compiled path) while
     the 4th point is being finished: the 3 completed points are kept."""
-    import stridemap.continuation as cont
+    import stridemap.solvers.continuation as cont
     real = cont._finish
     calls = {"n": 0}
 

@@ -1,4 +1,4 @@
-"""The compile cache (stridemap.compiled): no state of the cache, the disk or the compiler crashes
+"""The compile cache (stridemap.core.compiled): no state of the cache, the disk or the compiler crashes
 the process (issue 10, item 3).
 
 Entries are corrupted, caches made unusable and compilers replaced by small shell scripts;
@@ -26,15 +26,16 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from stridemap import compiled, returnmap
-from stridemap.compiled import compile_functions, compiler_available
+from stridemap.core import compiled
+from stridemap.core import returnmap
+from stridemap.core.compiled import compile_functions, compiler_available
 
 
 #: A child process compiling one small Function: argv = entry name, constant k[, barrier dir].
 CHILD = r"""
 import os, sys, time
 import casadi as ca
-from stridemap.compiled import compile_functions
+from stridemap.core.compiled import compile_functions
 name, k = sys.argv[1], float(sys.argv[2])
 x = ca.SX.sym("x")
 f = ca.Function("tiny", [x], [ca.sin(x) * ca.exp(x) + k])
@@ -522,7 +523,7 @@ def test_sigkill_during_compilation_leaves_no_orphan_and_later_runs_clean_up(cac
 BIG_CHILD = r"""
 import sys
 import casadi as ca
-from stridemap.compiled import compile_functions
+from stridemap.core.compiled import compile_functions
 x = ca.SX.sym("x", 8)
 e = x
 for i in range(6):

@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from conftest import DEG
-from stridemap.continuation import symmetric_family
+from stridemap.solvers.continuation import symmetric_family
 
 
 @pytest.mark.slow
@@ -52,7 +52,7 @@ def test_stability_events_follow_the_verdict(scout2):
 
 
 def test_interrupt_keeps_the_completed_points(scout2):
-    from stridemap.continuation import FamilyInterrupted
+    from stridemap.solvers.continuation import FamilyInterrupted
     seen = []
 
     def on_point(p):
@@ -70,7 +70,7 @@ def test_interrupt_keeps_the_completed_points(scout2):
 
 def test_casadi_interrupt_is_an_interrupt_and_other_errors_pass(scout2):
     """CasADi reports a Ctrl-C inside its call as RuntimeError('KeyboardInterrupt')."""
-    from stridemap.continuation import FamilyInterrupted
+    from stridemap.solvers.continuation import FamilyInterrupted
 
     def raiser(message):
         def progress(n):

@@ -1,14 +1,14 @@
-"""stridemap.control: LQR against python-control, closed loop against finite differences, deadbeat."""
+"""stridemap.control.laws: LQR against python-control, closed loop against finite differences, deadbeat."""
 import itertools
 
 import control as ct
 import numpy as np
 import pytest
 
-from stridemap.control import (DeadbeatController, InputLimits, LinearController, PassiveController,
+from stridemap.control.laws import (DeadbeatController, InputLimits, LinearController, PassiveController,
                                UnreachableTargetError, deadbeat_input, energy_level, lqr, place,
                                project_to_energy_level, simulate)
-from stridemap.fixedpoint import fixed_touchdown, symmetric
+from stridemap.solvers.fixedpoint import fixed_touchdown, symmetric
 
 from conftest import DEG, Q_FIG310, R_FIG310
 
@@ -209,7 +209,7 @@ def test_bad_inputs(scout2, fig310):
 def test_cli_control_lqr_json(capsys):
     import json
 
-    from stridemap.cli import main
+    from stridemap.cli.app import main
     rc = main(["control", "scout2", "--touchdown-deg", "16", "12", "--guess", "0.38,0,1.4,2.0944", "--json"])
     out = json.loads(capsys.readouterr().out)
     assert rc == 0 and out["energy_level"] and out["coordinates"] == ["theta", "xdot", "thetadot"]
@@ -227,7 +227,7 @@ def test_cli_control_lqr_json(capsys):
     (["--design", "passive", "--poles", "0.1,0.2,0.3"], "not to passive"),
 ])
 def test_cli_control_bad_input(capsys, argv, match):
-    from stridemap.cli import main
+    from stridemap.cli.app import main
     rc = main(["control", "scout2", "--touchdown-deg", "16", "12", "--guess", "0.38,0,1.4,2.0944", *argv])
     assert rc == 2 and match in capsys.readouterr().err
 
@@ -236,8 +236,8 @@ def test_cli_control_step_limits(capsys, scout2, fig310, ctrl):
     """--step-limits K: the terrain module's bisection for the designed controller, in JSON and text."""
     import json
 
-    from stridemap.cli import main
-    from stridemap.terrain import step_limit
+    from stridemap.cli.app import main
+    from stridemap.control.terrain import step_limit
     argv = ["control", "scout2", "--touchdown-deg", "16", "12", "--guess", "0.38,0,1.4,2.0944",
             "--q", ",".join(repr(float(v)) for v in np.diag(Q_FIG310)), "--r", ",".join(repr(float(v)) for v in np.diag(R_FIG310)),
             "--step-limits", "8"]
@@ -272,7 +272,7 @@ def test_cli_control_perturbs_a_state_that_is_zero_at_the_fixed_point(capsys):
     'converged after 0 strides'; now by 0.01 × 0.1 m/s, and the LQR loop converges."""
     import json
 
-    from stridemap.cli import main
+    from stridemap.cli.app import main
     rc = main(["control", "biped_walk", "--touchdown-deg", "21", "--guess", "0.978,1.09,0", "--perturb", "0.01",
                "--json"])
     out = json.loads(capsys.readouterr().out)

@@ -1,4 +1,4 @@
-"""stridemap.control on the controlled robot (ControlledMap): energy control with the hip torques.
+"""stridemap.control.laws on the controlled robot (ControlledMap): energy control with the hip torques.
 
 Independent checks: the LQR gain against python-control's ``dlqr``; the closed-loop eigenvalues
 against central differences of x ↦ P(x, u* − K(x − x*)) on the ControlledMap; the closed loop
@@ -9,11 +9,11 @@ import control as ct
 import numpy as np
 import pytest
 
-from stridemap.control import (InputLimits, LinearController, PassiveController, RobotInputLimits, controllability,
+from stridemap.control.laws import (InputLimits, LinearController, PassiveController, RobotInputLimits, controllability,
                                lqr, map_input_names, place, simulate)
-from stridemap.limitcycle import limit_cycle
-from stridemap.params import Scout2Params
-from stridemap.robot import ControlledMap
+from stridemap.robot.limitcycle import limit_cycle
+from stridemap.core.params import Scout2Params
+from stridemap.robot.controlled import ControlledMap
 
 from conftest import DEG
 

@@ -5,8 +5,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from stridemap.controller import BoundingController, commanded_torque, sweep_indicator
-from stridemap.drive import DriveParams, LegRegime, command_current
+from stridemap.robot.controller import BoundingController, commanded_torque, sweep_indicator
+from stridemap.robot.drive import DriveParams, LegRegime, command_current
 
 TD = tuple(np.deg2rad([16.0, 12.0]))
 SW = tuple(np.deg2rad([-10.0, -14.0]))

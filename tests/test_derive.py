@@ -861,7 +861,7 @@ def test_stridemap_imports_without_sympy():
     code = (
         "import sys\n"
         "sys.modules['sympy'] = None\n"
-        "import stridemap, stridemap.cli, stridemap.fixedpoint, stridemap.model\n"
+        "import stridemap, stridemap.cli.app, stridemap.solvers.fixedpoint, stridemap.core.model\n"
         "assert stridemap.get_model('slip').params_type is stridemap.SlipParams\n"
         "try:\n"
         "    import stridemap.derive\n"

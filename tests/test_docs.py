@@ -7,13 +7,8 @@ import pytest
 
 import stridemap
 
-import stridemap.derive  # noqa: E402  (the derivation layer: sympy, the `derive` extra)
-import stridemap.thesis  # noqa: E402  (the thesis's reproduction and figures)
-
-MODULES = sorted(m.name for m in [*pkgutil.iter_modules(stridemap.__path__, "stridemap."),
-                                  *pkgutil.iter_modules(stridemap.derive.__path__, "stridemap.derive."),
-                                  *pkgutil.iter_modules(stridemap.thesis.__path__, "stridemap.thesis.")]
-                 if not m.name.endswith("__main__"))
+MODULES = sorted(m.name for m in pkgutil.walk_packages(stridemap.__path__, "stridemap.")
+                 if not m.name.endswith("__main__") and not m.name.startswith("stridemap._generated"))
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from stridemap.drive import (DriveParams, LegRegime, battery_voltage, command_current, drive, leg_drive,
+from stridemap.robot.drive import (DriveParams, LegRegime, battery_voltage, command_current, drive, leg_drive,
                              no_load_speed, regime_indicator, regimes_at, stall_torque, torque_speed_slope)
 
 P = DriveParams()
@@ -278,7 +278,7 @@ def test_bad_drive_calls():
 
 def test_flag_form_equals_the_regime_form_in_every_regime():
     """drive_flags (regime as 0/1 symbols, for the hybrid ODE) == drive (LegRegime) everywhere."""
-    from stridemap.drive import drive_flags
+    from stridemap.robot.drive import drive_flags
     T, w = ca.SX.sym("T", 2), ca.SX.sym("w", 2)
     pol, lim, drv = ca.SX.sym("s", 2), ca.SX.sym("l", 2), ca.SX.sym("d", 2)
     out = drive_flags(P, [T[0], T[1]], [w[0], w[1]], [pol[0], pol[1]], [lim[0], lim[1]], [drv[0], drv[1]])

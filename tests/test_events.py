@@ -13,7 +13,7 @@ from scipy.optimize import brentq
 
 from conftest import DEG
 from stridemap import ReturnMap
-from stridemap.fixedpoint import symmetric
+from stridemap.solvers.fixedpoint import symmetric
 
 H = 1e-5  # one-sided second-order differences: truncation ~1e-10, rounding ~1e-7
 
@@ -170,8 +170,8 @@ def test_a_hip_lowest_point_below_the_touchdown_height_is_refused_by_erk():
     """erk sees crossings only at its step ends; a hip that dipped below its touchdown height
     and rose again within one step is caught at the hip's lowest point (turning-point event)
     and refused, since the touchdown time cannot be located (FAULT_GRAZE)."""
-    from stridemap.events import FAULT_GRAZE, FAULT_RETOUCH, HybridSystem
-    from stridemap.model import get_model
+    from stridemap.core.hybrid import FAULT_GRAZE, FAULT_RETOUCH, HybridSystem
+    from stridemap.core.model import get_model
     model = get_model("scout2")
     hs = HybridSystem(model, turning_points=True)
     P = ReturnMap("scout2", compiled=False)

@@ -55,7 +55,7 @@ def test_fig37_simulated_data(quick_figures):
 
 
 def test_family_data_locates_sequence_switch(scout2):
-    from stridemap.continuation import symmetric_family
+    from stridemap.solvers.continuation import symmetric_family
     from stridemap.thesis.reproduction import FamilyData
     fam = symmetric_family(scout2, 0.35, 1.0, thetadot_start=150 * DEG, thetadot_max=190 * DEG, max_points=12,
                            step_max=0.1)

@@ -6,7 +6,7 @@ import pytest
 
 from conftest import DEG
 from stridemap import NoConvergenceError, ReturnMap
-from stridemap.fixedpoint import fixed_touchdown, neutral_angle, pronking_guess, symmetric
+from stridemap.solvers.fixedpoint import fixed_touchdown, neutral_angle, pronking_guess, symmetric
 
 THESIS_GUESS = [0.38, 0.0, 1.4, 120 * DEG]
 
@@ -100,7 +100,7 @@ def test_non_convergence_carries_history(scout2):
 
 
 def test_symmetric_falls_back_to_continuation_and_counts_evaluations(scout2, monkeypatch):
-    import stridemap.fixedpoint as fpm
+    import stridemap.solvers.fixedpoint as fpm
     real, calls = fpm._symmetric, {"n": 0}
 
     def flaky(P, y, xdot, thetadot, guess, tol, maxiter):
@@ -122,7 +122,7 @@ def test_pronk_of_the_map_itself_equals_the_slip_reduction(y, xdot, monkeypatch)
     the Scout II map itself on θ = θ̇ = 0 with both legs at one angle (coinciding touchdowns and
     lift-offs, applied by the event cascade). A template without the SLIP's parameters gets the
     second one, so it must agree."""
-    import stridemap.fixedpoint as fpm
+    import stridemap.solvers.fixedpoint as fpm
     P = ReturnMap("scout2")
     slip = fpm.pronking_guess(P, y, xdot)
     monkeypatch.setattr(fpm, "_SLIP_PRONK_PARAMS", fpm._SLIP_PRONK_PARAMS + ("no_such_parameter",))
@@ -134,7 +134,7 @@ def test_pronk_of_the_map_itself_equals_the_slip_reduction(y, xdot, monkeypatch)
 def test_a_damped_leg_without_torque_has_no_fixed_point_and_says_so():
     """b > 0 with zero hip torques loses ∫ b l̇² dt > 0 every stance: refused before any Newton
     step (was a NoConvergenceError blaming the integration accuracy floor)."""
-    from stridemap.params import Scout2Params, SlipParams
+    from stridemap.core.params import Scout2Params, SlipParams
     P = ReturnMap("slip", SlipParams(b=10.0), compiled=False)
     with pytest.raises(ValueError, match=r"leg damping b = 10 dissipates energy.*no fixed point"):
         neutral_angle(P, 1.0, 5.0)

@@ -16,9 +16,9 @@ import pytest
 
 from stridemap import ReturnMap, get_model
 from stridemap.derive import Section, TemplateError
-from stridemap.events import HybridSystem
-from stridemap.fixedpoint import fixed_touchdown
-from stridemap.gait import Gait, Section as RuntimeSection
+from stridemap.core.hybrid import HybridSystem
+from stridemap.solvers.fixedpoint import fixed_touchdown
+from stridemap.core.gait import Gait, Section as RuntimeSection
 
 DEG = math.pi / 180
 ROOT = Path(__file__).resolve().parents[1]

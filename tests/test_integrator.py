@@ -1,4 +1,4 @@
-"""The compiled DOP853 stride driver (stridemap.integrator + stride_driver.c).
+"""The compiled DOP853 stride driver (stridemap.core.integrator + stride_driver.c).
 
 Independent checks: scipy's DOP853 coefficients, the interpreted CasADi erk path (a
 different integrator with the same hybrid system), energy conservation, and the fault
@@ -12,10 +12,10 @@ from conftest import DEG, SCOUT2_DOUBLE_STANCE, SCOUT2_MID_FLIGHT, SLIP_STATES
 from stridemap import (ExtraTouchdownError, GroundContactError, IntegrationError, LegTensionError, NoApexError,
                        NoLiftoffError, NoTouchdownError, PitchOverError, ReturnMap, Scout2Params,
                        SlipParams, StrideError, ToeStubError)
-from stridemap import integrator
-from stridemap.compiled import compiler_available
-from stridemap.model import available_models
-from stridemap.fixedpoint import fixed_touchdown
+from stridemap.core import integrator
+from stridemap.core.compiled import compiler_available
+from stridemap.core.model import available_models
+from stridemap.solvers.fixedpoint import fixed_touchdown
 
 pytestmark = pytest.mark.skipif(not compiler_available(), reason="the DOP853 driver needs a C compiler")
 
@@ -219,7 +219,7 @@ def test_driver_refuses_a_start_apex_that_fails_the_start_checks(name):
     """The compiled drivers evaluate the start-apex checks first and return START_REFUSED
     without integrating when one fails (evaluate's fast path then hands the input to the
     detailed checks, which name what is wrong); at the template's example they integrate."""
-    from stridemap.returnmap import _Call
+    from stridemap.core.returnmap import _Call
     P = ReturnMap(name)
     x, u = (np.asarray(v, float) for v in P.model.example)
     uh = np.concatenate([u, np.zeros(P.model.nlegs)])
@@ -244,7 +244,7 @@ def test_compiled_start_checks_are_casadis_own_values_bit_for_bit(name):
     has, bit for bit, the values of CasADi's own evaluation of it (the interpreted path's): it
     is compiled without fused multiply-adds, which -march=native would otherwise let GCC form
     (Scout II: a third of random inputs differed in the last bit)."""
-    from stridemap.returnmap import _functions
+    from stridemap.core.returnmap import _functions
     P = ReturnMap(name)
     assert P.compiled
     interpreted = _functions(P.model, P.tol, P.t_max, P.passive, "erk")[4]

@@ -1,5 +1,5 @@
-"""The layout shows the toolkit (issue 11, item 7): the core computes without the thesis and without
-plotting; the thesis's reproduction lives in ``stridemap.thesis``; the examples are a package of their own.
+"""The layout shows the architecture: subpackages on layers, lower layers never importing higher ones;
+the core computes without the thesis and without plotting; the examples are a package of their own.
 """
 from __future__ import annotations
 
@@ -15,10 +15,24 @@ import numpy as np
 import pytest
 
 from stridemap import ReturnMap
-from stridemap.fixedpoint import fixed_touchdown, neutral_angle
+from stridemap.solvers.fixedpoint import fixed_touchdown, neutral_angle
 
 ROOT = Path(__file__).resolve().parent.parent
-CORE = sorted((ROOT / "src" / "stridemap").glob("*.py"))     # the machinery: not thesis/, not derive/
+SRC = ROOT / "src" / "stridemap"
+
+#: The layers, bottom up: a subpackage may import its own layer's shared modules and anything below
+#: it, never a layer above, nor a sibling of its own layer. The thesis is an application on top.
+LAYERS = (
+    {"errors", "util"},
+    {"derive"},
+    {"core"},
+    {"solvers"},
+    {"control", "robot"},
+    {"sweeps"},
+    {"cli"},
+    {"thesis"},
+)
+LAYER = {name: k for k, names in enumerate(LAYERS) for name in names}
 PLOTTING = ("matplotlib", "PIL")
 
 
@@ -30,19 +44,47 @@ def _imports(path: Path):
             yield ("." * node.level) + (node.module or "")
 
 
-def test_core_never_imports_the_thesis():
-    assert len(CORE) > 10
-    offenders = [(f.name, m) for f in CORE for m in _imports(f)
-                 if m.startswith(("stridemap.thesis", ".thesis")) or m in ("stridemap.figures", "stridemap.reproduction")]
+def _subpackage_imports(path: Path):
+    """(imported subpackage, line) of every stridemap import in ``path``, relative ones resolved."""
+    here = list(path.relative_to(SRC.parent).with_suffix("").parts)[:-1]
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = ([] if node.level == 0 else here[: len(here) - node.level + 1])
+            mod = ".".join(base + ([node.module] if node.module else []))
+            names = [mod] if node.module else [f"{mod}.{a.name}" for a in node.names]
+        else:
+            continue
+        for name in names:
+            parts = name.split(".")
+            if parts[0] == "stridemap" and len(parts) > 1:
+                yield parts[1], node.lineno
+
+
+def _subpackage(path: Path) -> str:
+    parts = path.relative_to(SRC).parts
+    return parts[0] if len(parts) > 1 else parts[0].removesuffix(".py")
+
+
+def test_every_subpackage_has_a_layer():
+    subs = {p.name for p in SRC.iterdir() if p.is_dir() and (p / "__init__.py").exists()} | {"errors"}
+    assert subs == set(LAYER)
+
+
+@pytest.mark.parametrize("path", sorted(p for p in SRC.rglob("*.py") if len(p.relative_to(SRC).parts) > 1
+                                        or p.name == "errors.py"), ids=lambda p: p.relative_to(SRC).as_posix())
+def test_lower_layers_never_import_higher_ones(path):
+    own = _subpackage(path)
+    offenders = [f"line {line}: imports stridemap.{sub} (layer {LAYER[sub]}) from layer {LAYER[own]}"
+                 for sub, line in _subpackage_imports(path)
+                 if sub in LAYER and sub != own and LAYER[sub] >= LAYER[own]]
     assert offenders == []
 
 
-def test_thesis_modules_moved_out_of_the_core():
-    assert not (ROOT / "src" / "stridemap" / "figures.py").exists()
-    assert not (ROOT / "src" / "stridemap" / "reproduction.py").exists()
-    import stridemap.thesis.figures as figures
-    import stridemap.thesis.reproduction as reproduction
-    assert figures.R is reproduction
+def test_the_engine_imports_no_controller_drive_or_robot():
+    for f in (SRC / "core").glob("*.py"):
+        assert {sub for sub, _ in _subpackage_imports(f)} <= {"core", "errors", "util", "derive", "_generated"}, f
 
 
 def test_plotting_is_an_optional_extra():
@@ -65,8 +107,8 @@ def test_map_and_solve_never_import_matplotlib():
         "for info in pkgutil.iter_modules(stridemap.__path__, 'stridemap.'):\n"
         "    if not info.ispkg and not info.name.endswith('__main__'):\n"
         "        importlib.import_module(info.name)\n"
-        "from stridemap.fixedpoint import fixed_touchdown\n"
-        "from stridemap.cli import main\n"
+        "from stridemap.solvers.fixedpoint import fixed_touchdown\n"
+        "from stridemap.cli.app import main\n"
         "P = stridemap.ReturnMap('scout2')\n"
         "s = P.evaluate([0.36, 0.01, 2.2, 1.9], np.deg2rad([22, 17]))\n"
         "fp = fixed_touchdown(P, np.deg2rad([16, 12]), [0.38, 0, 1.4, 2.0944])\n"

@@ -3,10 +3,10 @@ import numpy as np
 import pytest
 
 from stridemap.errors import NoConvergenceError
-from stridemap.limitcycle import attract, damping_homotopy, input_family, limit_cycle
-from stridemap.params import SCOUT2_VIRTUAL_DAMPING, Scout2Params
-from stridemap.robot import ControlledMap
-from stridemap.robotconfig import build
+from stridemap.robot.limitcycle import attract, damping_homotopy, input_family, limit_cycle
+from stridemap.core.params import SCOUT2_VIRTUAL_DAMPING, Scout2Params
+from stridemap.robot.controlled import ControlledMap
+from stridemap.robot.config import build
 
 DEG = np.pi / 180
 
@@ -76,7 +76,7 @@ def test_input_family_moves_speed_and_stops_cleanly(robot, cycle):
 @pytest.mark.slow
 def test_damping_homotopy_from_the_template_reaches_a_cycle():
     from stridemap import ReturnMap
-    from stridemap.fixedpoint import fixed_touchdown
+    from stridemap.solvers.fixedpoint import fixed_touchdown
     P = ReturnMap("scout2")
     fp = fixed_touchdown(P, [16 * DEG, 12 * DEG], [0.38, 0.0, 1.4, 120 * DEG])
     R = ControlledMap(Scout2Params(b=20.0))

@@ -21,9 +21,9 @@ from scipy.integrate import solve_ivp
 
 from conftest import ROOT
 from stridemap import ReturnMap, get_model
-from stridemap.cli import main
-from stridemap.fixedpoint import fixed_touchdown, neutral_angle
-from stridemap.stability import analyse
+from stridemap.cli.app import main
+from stridemap.solvers.fixedpoint import fixed_touchdown, neutral_angle
+from stridemap.solvers.stability import analyse
 
 DEG = math.pi / 180
 TEMPLATE = ROOT / "examples" / "templates" / "monopod.py"
@@ -99,7 +99,7 @@ def test_solve_by_name_and_by_path(capsys):
 
 def test_template_docstring_example_runs():
     import doctest
-    from stridemap.model import load_module
+    from stridemap.core.model import load_module
     mod = load_module(TEMPLATE)
     assert doctest.testmod(mod, optionflags=doctest.ELLIPSIS).failed == 0 and mod.template.__doc__
 

@@ -1,11 +1,11 @@
-"""Gauss-Newton with minimum-norm steps (stridemap.newton)."""
+"""Gauss-Newton with minimum-norm steps (stridemap.solvers.newton)."""
 import math
 
 import numpy as np
 import pytest
 
 from stridemap.errors import NoConvergenceError
-from stridemap.newton import _max_abs, gauss_newton, min_norm_step
+from stridemap.solvers.newton import _max_abs, gauss_newton, min_norm_step
 
 
 def test_min_norm_step_is_the_truncated_pseudo_inverse():
@@ -56,7 +56,7 @@ def test_a_non_finite_jacobian_is_refused_at_once():
     regression would hang, not fail)."""
     import subprocess
     import sys
-    code = ("import numpy as np; from stridemap.newton import min_norm_step\n"
+    code = ("import numpy as np; from stridemap.solvers.newton import min_norm_step\n"
             "J = np.random.default_rng(1).standard_normal((4, 5)); J[0, 3] = np.inf\n"
             "try:\n    min_norm_step(J, np.ones(4))\nexcept ValueError as e:\n    print(e)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)

@@ -25,7 +25,7 @@ def test_virtual_leg_damping_and_the_power_of_b_and_tau_in_every_phase():
     import casadi as ca
     import numpy as np
 
-    from stridemap.params import SCOUT2_VIRTUAL_DAMPING, THESIS_DAMPING
+    from stridemap.core.params import SCOUT2_VIRTUAL_DAMPING, THESIS_DAMPING
     assert SCOUT2_VIRTUAL_DAMPING == 2 * THESIS_DAMPING == 90.0
     model = get_model("scout2")
     params = Scout2Params(b=SCOUT2_VIRTUAL_DAMPING, tau_b=3.0, tau_f=-5.0)

@@ -6,7 +6,7 @@ import pytest
 from conftest import DEG, SCOUT2_DOUBLE_STANCE, SCOUT2_MID_FLIGHT, SLIP_STATES
 from stridemap import (GroundContactError, NoApexError, NoLiftoffError, NoTouchdownError, ReturnMap,
                        Scout2Params, SlipParams)
-from stridemap.compiled import compiler_available
+from stridemap.core.compiled import compiler_available
 
 
 def central_fd(P, x, u, h=1e-6):

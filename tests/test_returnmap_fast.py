@@ -15,9 +15,9 @@ import pytest
 
 from conftest import DEG, SCOUT2_DOUBLE_STANCE, SCOUT2_MID_FLIGHT, SLIP_STATES
 from stridemap import ExtraTouchdownError, NoTouchdownError, PitchOverError, ReturnMap, ToeStubError
-from stridemap.fixedpoint import fixed_touchdown, symmetric
-from stridemap.newton import gauss_newton
-from stridemap.stability import energy_gradient
+from stridemap.solvers.fixedpoint import fixed_touchdown, symmetric
+from stridemap.solvers.newton import gauss_newton
+from stridemap.solvers.stability import energy_gradient
 
 X2, U2 = SCOUT2_DOUBLE_STANCE[0]
 

@@ -3,10 +3,10 @@ import numpy as np
 import pytest
 
 from stridemap import ReturnMap
-from stridemap.controller import BoundingController
-from stridemap.drive import DriveParams
-from stridemap.params import SCOUT2_VIRTUAL_DAMPING, Scout2Params
-from stridemap.robot import ControlledMap
+from stridemap.robot.controller import BoundingController
+from stridemap.robot.drive import DriveParams
+from stridemap.core.params import SCOUT2_VIRTUAL_DAMPING, Scout2Params
+from stridemap.robot.controlled import ControlledMap
 
 ROBOT = Scout2Params(b=SCOUT2_VIRTUAL_DAMPING)
 
@@ -132,8 +132,8 @@ def test_drive_flags_along_the_stride_are_the_consistent_regime(robot_map, name)
     the right-hand side is what drive.drive delivers: the regime events are where they should be."""
     import casadi as ca
 
-    from stridemap.drive import drive, regimes_at
-    from stridemap.returnmap import _integrator
+    from stridemap.robot.drive import drive, regimes_at
+    from stridemap.core.returnmap import _integrator
     R = robot_map
     x0, T, td, sw = CASES[name]
     c = controller(T, td, sw)
@@ -172,7 +172,7 @@ def test_drive_flags_along_the_stride_are_the_consistent_regime(robot_map, name)
 
 def test_trajectory_energy_follows_the_hip_and_damper_work(robot_map):
     """E(t) of the sampled stride = E(0) + W_hip(t) - W_damp(t) at every sample, and it ends at the next apex."""
-    from stridemap.robotconfig import build
+    from stridemap.robot.config import build
     cfg = build({})
     tr = robot_map.trajectory(cfg.start, cfg.controller, n=80)
     p = robot_map.params

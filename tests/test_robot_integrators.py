@@ -13,12 +13,12 @@ CVODES's ~1e-9 step-dependent noise needs h = 1e-4 (error ≈ 1e-9/1e-4 = 1e-5),
 import numpy as np
 import pytest
 
-from stridemap.controller import BoundingController
+from stridemap.robot.controller import BoundingController
 from stridemap.errors import IntegrationError
-from stridemap.params import SCOUT2_VIRTUAL_DAMPING, Scout2Params
-from stridemap.returnmap import CVODES_COINCIDENT
-from stridemap.robot import ControlledMap
-from stridemap.robotconfig import build
+from stridemap.core.params import SCOUT2_VIRTUAL_DAMPING, Scout2Params
+from stridemap.core.returnmap import CVODES_COINCIDENT
+from stridemap.robot.controlled import ControlledMap
+from stridemap.robot.config import build
 
 ROBOT = Scout2Params(b=SCOUT2_VIRTUAL_DAMPING)
 
@@ -54,7 +54,7 @@ def cvodes():
 
 @pytest.fixture(scope="module")
 def default_cycle(erk):
-    from stridemap.limitcycle import limit_cycle
+    from stridemap.robot.limitcycle import limit_cycle
     cfg = build({})
     return limit_cycle(erk, cfg.controller, cfg.start)
 
@@ -133,7 +133,7 @@ def test_integrator_choice_is_validated_and_kept():
 
 @pytest.mark.slow
 def test_a_failed_cvodes_event_location_is_a_clear_error(monkeypatch, capfd):
-    import stridemap.returnmap as rm
+    import stridemap.core.returnmap as rm
     monkeypatch.setattr(rm, "CVODES_STEP", 2e-2)   # too coarse a grid: an event falls before CVODES's last step
     R = ControlledMap(ROBOT, integrator="cvodes", tol=0.97e-12)   # its own Functions (not the cached ones)
     x0, T, td, sw = STRIDES["double_stance"]

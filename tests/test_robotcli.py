@@ -6,8 +6,8 @@ import json
 import numpy as np
 import pytest
 
-from stridemap.cli import main
-from stridemap.robotconfig import DEFAULT_START
+from stridemap.cli.app import main
+from stridemap.robot.config import DEFAULT_START
 
 
 def run(capsys, *argv):

@@ -3,9 +3,9 @@ import math
 
 import pytest
 
-from stridemap.drive import DriveParams
-from stridemap.params import Scout2Params
-from stridemap.robotconfig import DEFAULT_CONTROLLER, DEFAULT_START, build, from_toml_text, load
+from stridemap.robot.drive import DriveParams
+from stridemap.core.params import Scout2Params
+from stridemap.robot.config import DEFAULT_CONTROLLER, DEFAULT_START, build, from_toml_text, load
 
 
 def test_defaults():

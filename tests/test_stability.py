@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 from conftest import DEG
-from stridemap.fixedpoint import fixed_touchdown, symmetric
-from stridemap.stability import analyse, energy_gradient
+from stridemap.solvers.fixedpoint import fixed_touchdown, symmetric
+from stridemap.solvers.stability import analyse, energy_gradient
 
 
 def test_energy_level_eigenvalues_are_the_non_unit_ones(scout2):
@@ -46,7 +46,7 @@ def test_no_energy_eigenvalue_removed_when_none_is_near_one():
 ])
 def test_verdict_near_the_unit_circle_is_not_decided_by_rounding(rho, expected):
     """Issue 10: a radius within MARGINAL_TOL of 1 is marginal, not stable or unstable."""
-    from stridemap.stability import MARGINAL_TOL
+    from stridemap.solvers.stability import MARGINAL_TOL
     assert MARGINAL_TOL == 1e-9
     # a conservative 3x3 map: energy eigenvalue 1 (left eigenvector e_0), a rotation of radius rho
     c, s = rho * np.cos(0.7), rho * np.sin(0.7)
@@ -60,11 +60,11 @@ def test_verdict_near_the_unit_circle_is_not_decided_by_rounding(rho, expected):
 
 
 def test_report_rejects_a_verdict_that_contradicts_its_radius():
-    from stridemap.stability import StabilityReport
+    from stridemap.solvers.stability import StabilityReport
     z = np.array([0.5 + 0j])
     with pytest.raises(ValueError, match="verdict"):
         StabilityReport(z, None, None, z, 0.5, "unstable")
-    from stridemap.stability import verdict
+    from stridemap.solvers.stability import verdict
     with pytest.raises(ValueError, match="spectral_radius"):
         verdict(float("nan"))
 
@@ -79,7 +79,7 @@ def test_eig_is_numpys_through_lapack():
     same eigenvalues to the last bit and the same dtype (real when every eigenvalue is real), and
     the same unit eigenvectors with the complex pairs unpacked (to rounding: the two LAPACK builds
     may round the back-transformation differently)."""
-    from stridemap.stability import _eig
+    from stridemap.solvers.stability import _eig
     rng = np.random.default_rng(7)
     kinds = set()
     for n in (1, 2, 3, 4, 6):
@@ -104,7 +104,7 @@ def test_eig_gives_numpys_bits_and_errors_where_dgeev_alone_would_not(capfd):
     singular integer matrix with a complex pair included), also for matrices whose entries
     dgeev scales (scipy's returns the scaled eigenvalues: [[3e150]] → 1.49e138), and numpy's
     LinAlgError for NaN, inf, non-square, 0- and 1-dimensional input; analyse the same."""
-    from stridemap.stability import _eig
+    from stridemap.solvers.stability import _eig
     rng = np.random.default_rng(11)
     for t in range(400):
         n = int(rng.integers(1, 7))

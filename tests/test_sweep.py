@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 
 from stridemap import ReturnMap
-from stridemap.cli import main
+from stridemap.cli.app import main
 from stridemap.errors import ToeStubError
-from stridemap.stability import analyse, energy_gradient
-from stridemap.sweep import (ERROR_CODES, StoreError, chunk_regions, chunk_shape, compute_chunk, open_store,
+from stridemap.solvers.stability import analyse, energy_gradient
+from stridemap.sweeps.engine import (ERROR_CODES, StoreError, chunk_regions, chunk_shape, compute_chunk, open_store,
                              run_sweep, verdict)
-from stridemap.sweepspec import parse_spec
+from stridemap.sweeps.spec import parse_spec
 
 DEG = np.pi / 180
 
@@ -138,7 +138,7 @@ def test_store_of_another_spec_or_not_a_store_is_refused(tmp_path):
 
 
 def test_compute_chunk_reuses_one_returnmap_per_worker():
-    from stridemap import sweep
+    from stridemap.sweeps import engine as sweep
     spec = parse_spec(MAP_SPEC)
     sweep._MAPS.clear()
     compute_chunk(spec, 0)
@@ -165,8 +165,8 @@ def test_cli_rejects_a_bad_spec_with_its_line(tmp_path, capsys):
 
 
 def test_family_cells_store_the_family_and_its_boundaries(tmp_path, scout2):
-    from stridemap.boundaries import stability_crossings
-    from stridemap.continuation import symmetric_family
+    from stridemap.solvers.boundaries import stability_crossings
+    from stridemap.solvers.continuation import symmetric_family
     spec = parse_spec('model = "scout2"\ntask = "family"\n[fixed]\ny = 0.35\n[axes]\nxdot = [3.5]\n'
                       '[options]\nthetadot_max_deg = 300\nmax_points = 40\n')
     out = tmp_path / "f.zarr"
@@ -207,9 +207,9 @@ chunk_cells = 5
 
 def test_basin_through_the_sweep_equals_run_cells_locally(tmp_path, scout2):
     """The basin task stores run_cell's outcome, strides and start apex per cell; resumable."""
-    from stridemap.basin import BasinSpec, grid_cells, run_cells
-    from stridemap.control import lqr
-    from stridemap.fixedpoint import fixed_touchdown
+    from stridemap.control.basin import BasinSpec, grid_cells, run_cells
+    from stridemap.control.laws import lqr
+    from stridemap.solvers.fixedpoint import fixed_touchdown
     spec = parse_spec(BASIN_SPEC)
     out = tmp_path / "b.zarr"
     summary = run_sweep(spec, out, local=True, progress=False)

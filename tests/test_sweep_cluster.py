@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from stridemap import ReturnMap
-from stridemap.fixedpoint import symmetric
-from stridemap.sweep import chunk_regions, open_store, run_sweep
-from stridemap.sweepspec import load_spec
+from stridemap.solvers.fixedpoint import symmetric
+from stridemap.sweeps.engine import chunk_regions, open_store, run_sweep
+from stridemap.sweeps.spec import load_spec
 
 pytestmark = pytest.mark.slow
 

@@ -3,8 +3,8 @@ import math
 
 import pytest
 
-from stridemap.params import Scout2Params
-from stridemap.sweepspec import SpecError, load_spec, parse_spec
+from stridemap.core.params import Scout2Params
+from stridemap.sweeps.spec import SpecError, load_spec, parse_spec
 
 GOOD = """\
 model = "scout2"

@@ -20,11 +20,11 @@ import numpy as np
 import pytest
 
 from stridemap import ReturnMap, get_model
-from stridemap import model as model_mod
-from stridemap.cli import main
-from stridemap.gait import APEX, SCOUT2_BOUND, SLIP_HOP
-from stridemap.model import MODELS
-from stridemap.params import Scout2Params, SlipParams
+from stridemap.core import model as model_mod
+from stridemap.cli.app import main
+from stridemap.core.gait import APEX, SCOUT2_BOUND, SLIP_HOP
+from stridemap.core.model import MODELS
+from stridemap.core.params import Scout2Params, SlipParams
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -331,7 +331,7 @@ def test_templates_guide_runs(tmp_path, monkeypatch, capsys):
 
 def test_template_file_without_sympy_is_one_clear_error(user_dir, tmp_path):
     code = ("import sys; sys.modules['sympy'] = None\n"
-            "from stridemap.cli import main\n"
+            "from stridemap.cli.app import main\n"
             f"code = main(['map', {str(user_dir / 'springy.py')!r}, '--state', '1,5', '--touchdown-deg', '25',"
             " '--no-compile'])\n"
             f"assert main(['map', {str(user_dir / 'gen' / 'springy.py')!r}, '--state', '1,5', '--touchdown-deg',"

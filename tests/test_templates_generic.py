@@ -1,6 +1,6 @@
 """Generic checks of every registered template (issue 11, item 7).
 
-Parametrised by template name over :func:`stridemap.model.available_models` — the built-ins and
+Parametrised by template name over :func:`stridemap.core.model.available_models` — the built-ins and
 every ``stridemap.templates`` entry point, the examples of ``examples/`` included — so a new
 template is covered with no edit here. Each template states a representative point
 ``TEMPLATE["example"]`` (``Template(example=(state, input))``); at that point:
@@ -28,7 +28,7 @@ import numpy as np
 import pytest
 
 from stridemap import ReturnMap
-from stridemap.model import available_models
+from stridemap.core.model import available_models
 
 ROOT = Path(__file__).resolve().parent.parent
 #: (template sources, where their generated modules are committed)

@@ -1,4 +1,4 @@
-"""stridemap.terrain and simulate over rough ground: flat = today's closed loop bit for bit, a step is a
+"""stridemap.control.terrain and simulate over rough ground: flat = today's closed loop bit for bit, a step is a
 translation, the terrain-aware deadbeat uses the stride over the coming ground, bisection brackets,
 random-terrain counts reproducible, the linear covariance from B_ground against the simulation."""
 import itertools
@@ -6,10 +6,10 @@ import itertools
 import numpy as np
 import pytest
 
-from stridemap.control import (DeadbeatController, PassiveController, TerrainDeadbeatController, lqr, place,
+from stridemap.control.laws import (DeadbeatController, PassiveController, TerrainDeadbeatController, lqr, place,
                                project_to_energy_level, simulate)
-from stridemap.fixedpoint import fixed_touchdown
-from stridemap.terrain import (RandomTerrain, random_survival, step_ground, step_limit, step_survival,
+from stridemap.solvers.fixedpoint import fixed_touchdown
+from stridemap.control.terrain import (RandomTerrain, random_survival, step_ground, step_limit, step_survival,
                                terrain_covariance)
 
 from conftest import DEG, Q_FIG310, R_FIG310

@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 
 from stridemap import ReturnMap, get_model
-from stridemap.cli import main
+from stridemap.cli.app import main
 from stridemap.errors import GroundContactError
-from stridemap.fixedpoint import fixed_touchdown
-from stridemap.stability import energy_gradient
+from stridemap.solvers.fixedpoint import fixed_touchdown
+from stridemap.solvers.stability import energy_gradient
 
 ROOT = Path(__file__).resolve().parents[1]
 GENERATED = ROOT / "examples" / "generated" / "biped_walk.py"

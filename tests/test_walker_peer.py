@@ -19,7 +19,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from peer_walker import PeerWalker  # noqa: E402
 
 from stridemap import ReturnMap, get_model  # noqa: E402
-from stridemap.fixedpoint import fixed_touchdown  # noqa: E402
+from stridemap.solvers.fixedpoint import fixed_touchdown  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 GENERATED = ROOT / "examples" / "generated" / "biped_walk.py"

@@ -26,7 +26,7 @@ PHASES = {
     'double_stance': {'cartesian': ('x', 'y')},
     'right_stance': {'joint': ('l_right', 'gamma_right'), 'cartesian': ('x', 'y')},
 }
-#: everything the runtime reads about this template (stridemap.model.Model.from_module)
+#: everything the runtime reads about this template (stridemap.core.model.Model.from_module)
 TEMPLATE = {'name': 'biped_walk',
  'title': 'Bipedal spring-mass walker (Geyer, Seyfarth & Blickhan 2006).',
  'gait': 'walk',

@@ -24,7 +24,7 @@ PHASES = {
     'flight': {'cartesian': ('x', 'y')},
     'stance': {'joint': ('l', 'gamma'), 'cartesian': ('x', 'y')},
 }
-#: everything the runtime reads about this template (stridemap.model.Model.from_module)
+#: everything the runtime reads about this template (stridemap.core.model.Model.from_module)
 TEMPLATE = {'name': 'damped_slip',
  'title': 'Damped SLIP: a point mass on a spring leg with a parallel viscous damper.',
  'gait': 'hop',

@@ -24,7 +24,7 @@ PHASES = {
     'flight': {'cartesian': ('x', 'y', 'theta')},
     'stance': {'joint': ('theta', 'phi', 'l'), 'cartesian': ('x', 'y', 'theta')},
 }
-#: everything the runtime reads about this template (stridemap.model.Model.from_module)
+#: everything the runtime reads about this template (stridemap.core.model.Model.from_module)
 TEMPLATE = {'name': 'monopod',
  'title': 'Monopod template: a pitching torso on one spring leg with the hip offset from the '
           'centre of mass.',

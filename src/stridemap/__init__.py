@@ -9,10 +9,10 @@ True
 """
 from .errors import (ExtraTouchdownError, GroundContactError, IntegrationError, LegTensionError, PitchOverError, NoApexError, NoConvergenceError,
                      NoLiftoffError, NonFiniteStateError, NoTouchdownError, StrideError, ToeStubError)
-from .gait import SCOUT2_BOUND, SLIP_HOP, Gait
-from .model import Model, get_model
-from .params import Scout2Params, SlipParams
-from .returnmap import ReturnMap, Stride, Trajectory
+from .core.gait import SCOUT2_BOUND, SLIP_HOP, Gait
+from .core.model import Model, get_model
+from .core.params import Scout2Params, SlipParams
+from .core.returnmap import ReturnMap, Stride, Trajectory
 
 __all__ = [
     "ReturnMap", "Stride", "Trajectory", "Model", "get_model", "Gait", "SLIP_HOP", "SCOUT2_BOUND",

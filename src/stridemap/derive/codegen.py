@@ -81,7 +81,7 @@ PARAMS = {params!r}
 TOES = {toes!r}
 INPUTS = {inputs!r}
 PHASES = {phases}
-#: everything the runtime reads about this template (stridemap.model.Model.from_module)
+#: everything the runtime reads about this template (stridemap.core.model.Model.from_module)
 TEMPLATE = {template}
 '''
 

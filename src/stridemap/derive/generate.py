@@ -29,7 +29,7 @@ from pathlib import Path
 
 import sympy as sp
 
-from ..atomic import write_atomic
+from ..util.atomic import write_atomic
 from .codegen import HEADER, SUPPORT, Emitter, dump_json, sstr
 from .core import _flattener, t
 from .models import phases

@@ -779,7 +779,7 @@ def animation(d, out, written):
 
 def make_all(d, out: Path):
     """Write every figure of :func:`compute`'s results to ``out``; returns the files written."""
-    from ..params import Scout2Params
+    from ..core.params import Scout2Params
     if "params" not in d:
         d["params"] = Scout2Params()
     dpi = d["cfg"].dpi

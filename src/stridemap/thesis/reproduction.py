@@ -1,8 +1,8 @@
 """Computations behind ``make figures`` and ``docs/reproduction.md`` (issue 5).
 
 Everything here uses the project's public API with one parameter set — the
-defaults of :class:`~stridemap.params.SlipParams` (Table 3.1) and
-:class:`~stridemap.params.Scout2Params` (Table 2.3 with k_b = k_f = 7040 N/m per
+defaults of :class:`~stridemap.core.params.SlipParams` (Table 3.1) and
+:class:`~stridemap.core.params.Scout2Params` (Table 2.3 with k_b = k_f = 7040 N/m per
 virtual leg, passive: no damping, no torque). Nothing is tuned per figure.
 
 Pieces
@@ -22,13 +22,13 @@ Scout II (Sections 3.4, 4.2, 4.3)
     eigenvalue modulus along a family, and the speed where it reaches 1).
 Parallel tasks
     :func:`run_tasks` runs module-level task functions in worker processes
-    (one :class:`~stridemap.returnmap.ReturnMap` per process) with a tqdm bar.
+    (one :class:`~stridemap.core.returnmap.ReturnMap` per process) with a tqdm bar.
 
 Example
 -------
 >>> from stridemap import ReturnMap
 >>> from stridemap.thesis.reproduction import FamilyData
->>> from stridemap.continuation import symmetric_family
+>>> from stridemap.solvers.continuation import symmetric_family
 >>> fam = symmetric_family(ReturnMap("scout2", compiled=False), 0.35, 3.0, thetadot_max=0.5, max_points=3)
 >>> FamilyData.from_family(fam).thetadot.size >= 2
 True
@@ -44,10 +44,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..continuation import symmetric_family
+from ..solvers.continuation import symmetric_family
 from ..errors import NoConvergenceError, StrideError
-from ..fixedpoint import fixed_touchdown, neutral_angle, symmetric
-from ..returnmap import ReturnMap
+from ..solvers.fixedpoint import fixed_touchdown, neutral_angle, symmetric
+from ..core.returnmap import ReturnMap
 
 __all__ = [
     "DEG", "SCAN_GB_DEG", "SCAN_GF_DEG", "FIG310_TOUCHDOWN_DEG", "FIG310_GUESS", "SlipConvergence",
@@ -468,7 +468,7 @@ class FamilyData:
 
 
 def family(P: ReturnMap, y, xdot, thetadot_max_deg=600.0, step_max=0.05, max_points=400) -> FamilyData:
-    """:func:`~stridemap.continuation.symmetric_family` from the pronk, as :class:`FamilyData`."""
+    """:func:`~stridemap.solvers.continuation.symmetric_family` from the pronk, as :class:`FamilyData`."""
     fam = symmetric_family(P, y, xdot, thetadot_max=thetadot_max_deg * DEG, step_max=step_max,
                            max_points=max_points)
     return FamilyData.from_family(fam)
@@ -522,7 +522,7 @@ def scan_symmetric(P: ReturnMap, y, xdot, thetadot, gb_deg=SCAN_GB_DEG, gf_deg=S
     """Search the symmetric fixed points at (y, ẋ, θ̇) over a grid of touchdown angles.
 
     At θ = 0 the residual of Eqs. (4.3)-(4.4), r = (θ', θ̇' − θ̇, γ_b + γ_f^lo, γ_f + γ_b^lo),
-    is evaluated on the grid; Newton's method (:func:`~stridemap.fixedpoint.symmetric`,
+    is evaluated on the grid; Newton's method (:func:`~stridemap.solvers.fixedpoint.symmetric`,
     θ free) starts from every grid point where ‖r‖ is a local minimum below ``threshold``.
     Returns a dict: solutions (list of dicts: gamma_b, gamma_f, theta, label, rho, stable,
     full_residual, energy), grid size, admissible grid points, Newton starts.
@@ -593,7 +593,7 @@ def branch_through(P: ReturnMap, y, xdot, thetadot, guess, thetadot_max_deg=2000
                    max_points=1500):
     """The branch through the symmetric fixed point (θ̇; guess = (θ, γ_b, γ_f)), both directions.
 
-    Pseudo-arclength continuation (:func:`~stridemap.continuation.symmetric_family` started
+    Pseudo-arclength continuation (:func:`~stridemap.solvers.continuation.symmetric_family` started
     at the point), so folds are passed. Returns [towards larger θ̇, towards smaller θ̇] as
     :class:`FamilyData`.
     """

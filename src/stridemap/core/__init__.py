@@ -1,0 +1,22 @@
+"""The engine: templates at run time and the stride-to-stride return map.
+
+One concept per module:
+
+* :mod:`~stridemap.core.model` — the registry of templates (built-in, entry points, files) and
+  :class:`~stridemap.core.model.Model`, the run-time description a generated module carries;
+* :mod:`~stridemap.core.gait` — gaits and Poincaré sections;
+* :mod:`~stridemap.core.params` — parameter sets, frozen dataclasses built from the template;
+* :mod:`~stridemap.core.hybrid` — the hybrid system: contact modes, event indicators, faults;
+* :mod:`~stridemap.core.integrator` and :mod:`~stridemap.core.compiled` — the DOP853 stride
+  integrator and its compiled C form;
+* :mod:`~stridemap.core.returnmap` — :class:`~stridemap.core.returnmap.ReturnMap`, the map
+  P(x, u) with its exact Jacobians A = ∂P/∂x and B = ∂P/∂u.
+
+The engine imports no solver, controller, robot, sweep or command-line code.
+"""
+from .gait import Gait, Section, gait_of
+from .model import Model, available_models, get_model
+from .returnmap import ReturnMap, Stride, Trajectory
+
+__all__ = ["ReturnMap", "Stride", "Trajectory", "Model", "get_model", "available_models", "Gait", "Section",
+           "gait_of"]

@@ -1,0 +1,201 @@
+"""The Scout II bounding controller (thesis Section 1.4; its refs. [55], [57], [78]).
+
+Each leg is controlled on its own, with no body-state feedback:
+
+* **flight**: the leg is servoed to its touchdown angle. The legs are massless, so the leg is
+  simply placed there at touchdown: the absolute touchdown angle γ_td is the map's input, as
+  for the passive template (README, "Conventions").
+* **stance, sweep**: from touchdown the hip sweeps the leg back with a constant commanded
+  torque T >= 0 until the leg reaches the sweep-limit angle γ_sweep;
+* **stance, coast**: then the torque is removed (commanded torque 0) until lift-off.
+
+Sign conventions: angles are measured from the vertical, positive with the toe ahead of the
+hip, so sweeping back makes the angle decrease; the generated equations' hip torque ``tau``
+acts on the hip angle φ (γ = φ + θ, power Π = φ̇ τ), so the commanded torque while sweeping
+is τ_cmd = −T. The sweep limit is measured, as the robot's hip encoder measures it, relative
+to the body: the leg's hip angle φ = γ − θ (``sweep_reference="body"``, default, no body-state
+feedback); ``sweep_reference="ground"`` uses the absolute angle γ instead.
+
+The **sweep-limit indicator** h = φ − γ_sweep (or γ − γ_sweep) is > 0 while the leg is still
+ahead of the limit and crosses zero downwards when the limit is reached: a zero-crossing event
+of the hybrid system, after which the stance is a coast. A leg that touches down already behind
+its sweep limit (h <= 0, possible with the body reference while the body pitches) coasts the
+whole stance.
+
+The commanded torque goes through the drive (:mod:`stridemap.robot.drive`); the hip receives what
+the drive delivers. The controller is validated against its drive: a torque the amplifiers
+cannot reach is refused.
+
+Example
+-------
+>>> import numpy as np
+>>> from stridemap.robot.controller import BoundingController, commanded_torque
+>>> c = BoundingController(touchdown=np.deg2rad([16, 12]), torque=[10.0, 10.0],
+...                        sweep_limit=np.deg2rad([-10, -14]))
+>>> c.input_names
+('back_touchdown_angle', 'front_touchdown_angle', 'back_torque', 'front_torque', 'back_sweep_limit', 'front_sweep_limit')
+>>> commanded_torque(c.torque[0], "sweep"), commanded_torque(c.torque[0], "coast")
+(-10.0, 0.0)
+>>> round(float(c.sweep_indicator(0, np.deg2rad(5.0), np.deg2rad(1.0))), 6)    # phi = 4 deg, limit -10 deg
+0.244346
+>>> BoundingController(touchdown=[0.2], torque=[5.0], sweep_limit=[0.3], legs=("leg",))
+Traceback (most recent call last):
+...
+ValueError: controller 'sweep_limit[0]' = 0.3 rad is ahead of the touchdown angle 0.2 rad of leg 'leg': the leg sweeps back (its angle decreases) from touchdown to the sweep limit, so choose sweep_limit < touchdown
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from ..core.actuation import HipActuation
+from .drive import DriveParams, LegRegime, drive_flags
+from ..util.validation import check_real
+
+__all__ = ["BoundingController", "commanded_torque", "sweep_indicator", "MODES"]
+
+#: The controller's per-leg modes: leg in the air, stance before and after the sweep limit.
+MODES = ("flight", "sweep", "coast")
+
+
+def commanded_torque(torque, mode: str):
+    """The commanded hip torque of one leg [N m] in ``mode`` (float or CasADi symbol ``torque``).
+
+    τ_cmd = −T while sweeping (the leg is pushed back, decreasing φ), 0 in coast and in flight
+    (massless legs: a flight torque does no work on the body).
+    """
+    if mode not in MODES:
+        raise ValueError(f"controller mode must be one of {', '.join(MODES)}; got {mode!r}")
+    return -torque if mode == "sweep" else 0.0 * torque
+
+
+def sweep_indicator(gamma, theta, sweep_limit, reference: str = "body"):
+    """h = (γ − θ) − γ_sweep (``reference="body"``) or γ − γ_sweep (``"ground"``) [rad].
+
+    > 0 while the leg is ahead of its sweep limit; its downward zero crossing is the sweep-limit
+    event. Accepts floats and CasADi symbols.
+    """
+    if reference == "body":
+        return gamma - theta - sweep_limit
+    if reference == "ground":
+        return gamma - sweep_limit
+    raise ValueError(f"sweep_reference must be 'body' or 'ground', got {reference!r}")
+
+
+def _tuple(name, values, n=None):
+    try:
+        vals = tuple(values)
+    except TypeError:
+        raise ValueError(f"controller {name!r} must be a sequence with one value per leg, got {values!r}") from None
+    if n is not None and len(vals) != n:
+        raise ValueError(f"controller {name!r} needs one value per leg ({n}), got {len(vals)}")
+    return tuple(check_real(f"{name}[{k}]", v, what="controller") for k, v in enumerate(vals))
+
+
+@dataclass(frozen=True)
+class BoundingController(HipActuation):
+    """Per-leg touchdown angle, sweep torque and sweep limit, checked against the drive.
+
+    Attributes
+    ----------
+    touchdown: absolute touchdown angle γ_td per leg [rad], |γ_td| < 90° (the map's input)
+    torque: sweep torque T per leg [N m], 0 <= T <= drive.max_hip_torque (commanded τ = −T)
+    sweep_limit: sweep-limit angle per leg [rad], |γ_sweep| < 90°, behind the touchdown angle
+        (γ_sweep < γ_td) wherever T > 0
+    drive: the drive the commands go through (:class:`~stridemap.robot.drive.DriveParams`)
+    sweep_reference: ``"body"`` (hip angle φ = γ − θ, default) or ``"ground"`` (γ)
+    legs: leg names, for messages and input names (Scout II: back, front)
+    """
+
+    touchdown: tuple
+    torque: tuple
+    sweep_limit: tuple
+    drive: DriveParams = field(default_factory=DriveParams)
+    sweep_reference: str = "body"
+    legs: tuple = ("back", "front")
+
+    def __post_init__(self):
+        legs = tuple(str(x) for x in self.legs)
+        if not legs:
+            raise ValueError("controller needs at least one leg")
+        n = len(legs)
+        td = _tuple("touchdown", self.touchdown, n)
+        T = _tuple("torque", self.torque, n)
+        sw = _tuple("sweep_limit", self.sweep_limit, n)
+        if not isinstance(self.drive, DriveParams):
+            raise ValueError(f"controller 'drive' must be a DriveParams, got {type(self.drive).__name__}")
+        if self.sweep_reference not in ("body", "ground"):
+            raise ValueError(f"controller 'sweep_reference' must be 'body' or 'ground', got {self.sweep_reference!r}")
+        tmax = self.drive.max_hip_torque
+        for k, leg in enumerate(legs):
+            for name, v in (("touchdown", td[k]), ("sweep_limit", sw[k])):
+                if not abs(v) < math.pi / 2:
+                    raise ValueError(f"controller '{name}[{k}]' = {v!r} rad of leg {leg!r} must be within (-pi/2, pi/2)")
+            if T[k] < 0:
+                raise ValueError(
+                    f"controller 'torque[{k}]' = {T[k]!r} N m of leg {leg!r} must be >= 0: it is the magnitude of "
+                    "the backward sweep torque (the commanded hip torque is -torque)")
+            if T[k] > tmax:
+                d = self.drive
+                raise ValueError(
+                    f"controller 'torque[{k}]' = {T[k]!r} N m of leg {leg!r} is beyond what the amplifiers can reach: "
+                    f"i_max = {d.i_max:g} A gives at most {tmax:.4g} N m per virtual leg "
+                    f"({d.motors_per_leg} motors, K_T = {d.K_T:g} N m/A, gear {d.gear_ratio:.4g}, efficiency "
+                    f"{d.efficiency:.4g}); lower the torque or change the drive")
+            if T[k] > 0 and not sw[k] < td[k]:
+                raise ValueError(
+                    f"controller 'sweep_limit[{k}]' = {sw[k]!r} rad is ahead of the touchdown angle {td[k]!r} rad of "
+                    f"leg {leg!r}: the leg sweeps back (its angle decreases) from touchdown to the sweep limit, "
+                    "so choose sweep_limit < touchdown")
+        object.__setattr__(self, "legs", legs)
+        object.__setattr__(self, "touchdown", td)
+        object.__setattr__(self, "torque", T)
+        object.__setattr__(self, "sweep_limit", sw)
+
+    def drive_flags(self, torques, speeds, polarity, limited, driving):
+        """The drive's flag form (:func:`stridemap.robot.drive.drive_flags`) through this controller's drive."""
+        return drive_flags(self.drive, torques, speeds, polarity, limited, driving)
+
+    @property
+    def nlegs(self) -> int:
+        return len(self.legs)
+
+    @property
+    def input_names(self) -> tuple[str, ...]:
+        """Names of the map inputs: touchdown angles, then torques, then sweep limits."""
+        return (tuple(f"{leg}_touchdown_angle" for leg in self.legs) + tuple(f"{leg}_torque" for leg in self.legs)
+                + tuple(f"{leg}_sweep_limit" for leg in self.legs))
+
+    def inputs(self) -> tuple[float, ...]:
+        """The controller as one input vector, in :attr:`input_names` order."""
+        return self.touchdown + self.torque + self.sweep_limit
+
+    def with_inputs(self, u) -> "BoundingController":
+        """A copy with the input vector ``u`` (:attr:`input_names` order), validated again."""
+        u = tuple(u)
+        n = self.nlegs
+        if len(u) != 3 * n:
+            raise ValueError(f"controller input vector needs {3 * n} values ({', '.join(self.input_names)}), got {len(u)}")
+        return BoundingController(touchdown=u[:n], torque=u[n:2 * n], sweep_limit=u[2 * n:], drive=self.drive,
+                                  sweep_reference=self.sweep_reference, legs=self.legs)
+
+    def sweep_indicator(self, leg: int, gamma, theta, sweep_limit=None):
+        """h of leg ``leg`` (:func:`sweep_indicator`); ``sweep_limit`` may be a symbol (default: own value)."""
+        lim = self.sweep_limit[leg] if sweep_limit is None else sweep_limit
+        return sweep_indicator(gamma, theta, lim, self.sweep_reference)
+
+    def stance_mode_at_touchdown(self, leg: int, gamma, theta) -> str:
+        """``"sweep"`` if the leg touches down ahead of its sweep limit with a torque, else ``"coast"``."""
+        if self.torque[leg] == 0:
+            return "coast"
+        return "sweep" if self.sweep_indicator(leg, float(gamma), float(theta)) > 0 else "coast"
+
+    def polarity(self, leg: int, mode: str) -> int:
+        """Sign of the commanded torque of ``leg`` in ``mode`` (the drive's :class:`LegRegime` polarity)."""
+        t = commanded_torque(self.torque[leg], mode)
+        return (t > 0) - (t < 0)
+
+    def regime(self, leg: int, mode: str, *, limited=False, driving=True) -> LegRegime:
+        """The drive regime of ``leg`` in controller ``mode``."""
+        s = self.polarity(leg, mode)
+        return LegRegime(s, limited and s != 0, driving)

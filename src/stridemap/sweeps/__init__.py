@@ -1,0 +1,8 @@
+"""Parameter sweeps: a spec (TOML) of axes and a task, run on Dask into a resumable zarr store.
+
+* :mod:`~stridemap.sweeps.spec` — the sweep spec and its validation;
+* :mod:`~stridemap.sweeps.engine` — running a spec into a store, chunk by chunk, resumably;
+* :mod:`~stridemap.sweeps.atlas` — reading stability atlases out of finished stores.
+
+Running a sweep needs the ``sweep`` extra (dask.distributed, xarray, zarr).
+"""

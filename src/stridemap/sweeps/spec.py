@@ -1,0 +1,604 @@
+"""Sweep specifications: a TOML file parsed into a frozen, validated :class:`SweepSpec`.
+
+A spec names a model, fixed parameters, the axes of a grid and the task computed
+in every cell of it (``stridemap sweep SPEC.toml --store OUT.zarr``). Values are SI
+and radians; a name ending in ``_deg`` gives an angle (θ, θ̇, a touchdown angle,
+``thetadot_max``) in degrees and is stored under the name without the suffix.
+
+.. code-block:: toml
+
+    model = "scout2"
+    task = "symmetric"          # symmetric | fixed_touchdown | family | map | basin
+
+    [params]                    # fixed model parameters (the model's dataclass; derived: j = I/(m L^2),
+                                #   k = both leg stiffnesses)
+    k_b = 7040.0
+
+    [fixed]                     # fixed cell inputs of the task
+    y = 0.35
+
+    [axes]                      # the grid: a range {start, stop, num} or a list
+    xdot = { start = 2.0, stop = 4.0, num = 3 }
+    thetadot_deg = [60, 120]
+
+    [options]                   # optional: tol, chunk_cells, maxiter; family: thetadot_max(_deg),
+    chunk_cells = 4             #   max_points, step, step_max; fixed_touchdown: pin
+
+Cell inputs per task (model state names and input names come from the model):
+
+* ``symmetric``: the apex y, ẋ and θ̇ of the symmetric scheme (Eqs. 4.1-4.4);
+* ``fixed_touchdown``: every touchdown angle and every apex state (the Newton guess;
+  ``pin`` = a state name pins that state to the cell's value, Eq. 3.24);
+* ``family``: y, ẋ — one continuation family along θ̇ per cell (Section 4.2);
+* ``map``: every apex state and touchdown angle (one stride, Eq. 3.19);
+* ``basin``: a basin of attraction (:mod:`stridemap.control.basin`): a ``[target]`` table gives the fixed
+  point (every apex state and touchdown angle; with ``solve_target = true``, the default, it is
+  the Newton guess of the fixed-touchdown scheme), ``[axes]`` exactly two apex states (the
+  slice; the other states stay at x*, and with ``energy_level = true``, the default, the state
+  ``solve_for`` — default the forward speed — is solved from the fixed point's energy), no
+  ``[fixed]``. Options: ``controller`` = ``"passive"`` | ``"lqr"`` | ``"place"`` | ``"deadbeat"``,
+  ``q`` and ``r`` (diagonals of the LQR weights; default Bryson's rule of ``control.lqr``),
+  ``poles`` (pole placement), ``max_strides`` (30), ``converge_tol`` (1e-6, relative).
+
+.. code-block:: toml
+
+    model = "scout2"
+    task = "basin"
+    [target]
+    y = 0.38
+    theta = 0.0
+    xdot = 1.4
+    thetadot_deg = 120
+    back_touchdown_angle_deg = 16
+    front_touchdown_angle_deg = 12
+    [axes]
+    thetadot = { start = 1.25, stop = 3.75, num = 41 }
+    y = { start = 0.302, stop = 0.355, num = 41 }
+    [options]
+    controller = "lqr"
+    q = [2500, 400, 25]
+    r = [131.3, 131.3]
+
+Every axis may also run over a model parameter (``k_b``, ``I``, ``L``, …) or a derived
+one of the parameter dataclass (``DERIVED``): ``j`` = I/(m L²), Eq. 4.12, which sets I at the
+cell's m and L, and ``k``, which sets k_b = k_f = k. A bad spec —
+unknown name, empty or repeated axis, a value outside the admissible region (the
+parameter dataclass's validation, y > 0, |θ| < 90°, |θ̇| ≤ 3600°/s, touchdown angles
+in (−90°, 90°)) — raises :class:`SpecError` naming the line of the spec.
+
+Example
+-------
+>>> spec = parse_spec('''
+... model = "scout2"
+... task = "symmetric"
+... [fixed]
+... y = 0.35
+... [axes]
+... xdot = {start = 2.0, stop = 3.0, num = 3}
+... thetadot_deg = [60, 120]
+... ''')
+>>> spec.shape, [a.name for a in spec.axes]
+((3, 2), ['xdot', 'thetadot'])
+>>> parse_spec('model = "scout2"\\ntask = "symmetric"\\n[axes]\\nk_z = [1, 2]\\n')
+Traceback (most recent call last):
+...
+stridemap.sweeps.spec.SpecError: spec line 4: unknown name 'k_z' in [axes]; valid ...
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import re
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..core.model import MODELS, get_model
+
+__all__ = ["SweepSpec", "Axis", "SpecError", "parse_spec", "load_spec", "TASKS", "BASIN_CONTROLLERS"]
+
+#: The tasks a cell can compute.
+TASKS = ("symmetric", "fixed_touchdown", "family", "map", "basin")
+#: Controllers of the basin task (stridemap.control.laws).
+BASIN_CONTROLLERS = ("passive", "lqr", "place", "deadbeat")
+
+#: Options each task accepts, with defaults (SI; None: none / the library default).
+_COMMON_OPTIONS = {"tol": None, "chunk_cells": None, "maxiter": 40}
+_TASK_OPTIONS = {
+    "symmetric": {},
+    "fixed_touchdown": {"pin": None},
+    "family": {"thetadot_max": math.radians(300.0), "max_points": 200, "step": 0.05, "step_max": 0.3,
+               "boundaries": True},
+    "map": {},
+    "basin": {"controller": "passive", "q": None, "r": None, "poles": None, "energy_level": True,
+              "solve_for": None, "max_strides": 30, "converge_tol": 1e-6, "solve_target": True},
+}
+#: Largest |pitch rate| of a cell [rad/s] (as fixedpoint's apex check).
+MAX_PITCH_RATE = math.radians(3600.0)
+
+
+class SpecError(ValueError):
+    """A spec that cannot run; ``line`` is its 1-based line in the TOML text (None if unknown)."""
+
+    def __init__(self, message: str, line: int | None = None, source: str | None = None):
+        self.line = line
+        self.source = source
+        where = " ".join(w for w in (source or "spec", f"line {line}" if line else "") if w)
+        super().__init__(f"{where}: {message}")
+
+
+@dataclass(frozen=True)
+class Axis:
+    """One grid axis: ``name`` (SI name of a parameter or cell input), ``values`` (SI, rad),
+    ``kind`` (``param`` or ``input``), ``line`` (where the spec defines it)."""
+
+    name: str
+    values: tuple
+    kind: str
+    line: int | None = None
+
+    def __post_init__(self):
+        if self.kind not in ("param", "input"):
+            raise ValueError(f"axis kind must be 'param' or 'input', got {self.kind!r}")
+        if len(self.values) == 0:
+            raise ValueError(f"axis {self.name!r} is empty")
+
+    def __len__(self):
+        return len(self.values)
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """A validated sweep: model, task, fixed parameters and inputs, axes and options.
+
+    Attributes
+    ----------
+    model: model name (a key of :data:`stridemap.core.model.MODELS`).
+    task: one of :data:`TASKS`.
+    params: fixed parameter overrides as sorted ``(name, value)`` pairs (SI; ``j`` allowed).
+    fixed: fixed cell inputs, sorted ``(name, value)`` pairs (SI, rad).
+    axes: the grid axes in spec order (the store's dimensions).
+    options: the task options with defaults filled in, sorted ``(name, value)`` pairs.
+    source: the spec's file name (for messages), or None.
+    target: the basin task's fixed point (x*, u*) as sorted ``(name, value)`` pairs (SI, rad);
+    empty for the other tasks.
+    """
+
+    model: str
+    task: str
+    params: tuple
+    fixed: tuple
+    axes: tuple
+    options: tuple
+    source: str | None = None
+    target: tuple = ()
+
+    def __post_init__(self):
+        _validate(self)
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        """Grid shape: the length of every axis, in order."""
+        return tuple(len(a) for a in self.axes)
+
+    @property
+    def ncells(self) -> int:
+        return int(np.prod(self.shape, dtype=np.int64)) if self.axes else 1
+
+    def option(self, name):
+        return dict(self.options)[name]
+
+    def normalized(self) -> dict:
+        """The spec as plain JSON data (SI, resolved defaults): what the store's hash covers."""
+        model = get_model(self.model)
+        base = model.default_params().as_dict()
+        out = {
+            "model": self.model, "task": self.task, "default_params": base,
+            "params": {k: v for k, v in self.params}, "fixed": {k: v for k, v in self.fixed},
+            "axes": [{"name": a.name, "kind": a.kind, "values": list(a.values)} for a in self.axes],
+            "options": {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.options},
+        }
+        if self.task == "basin":   # only the basin task has a target (other tasks' hashes unchanged)
+            out["target"] = {k: v for k, v in self.target}
+        return out
+
+    def digest(self) -> str:
+        """sha256 of :meth:`normalized` (sorted keys, floats by repr)."""
+        text = json.dumps(self.normalized(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()
+
+    def cell_params(self, index):
+        """The parameter dataclass of the cell at grid ``index`` (a tuple of axis positions)."""
+        changes = dict(self.params)
+        for a, i in zip(self.axes, index):
+            if a.kind == "param":
+                changes[a.name] = a.values[i]
+        return _build_params(self.model, changes)
+
+    def cell_inputs(self, index) -> dict:
+        """The task inputs (fixed values and input-axis values) of the cell at ``index``."""
+        out = dict(self.fixed)
+        for a, i in zip(self.axes, index):
+            if a.kind == "input":
+                out[a.name] = a.values[i]
+        return out
+
+
+# -- names ------------------------------------------------------------------------------------
+def task_inputs(model_name: str, task: str) -> tuple[str, ...]:
+    """The cell inputs of ``task`` on a model (all required)."""
+    m = get_model(model_name)
+    states, inputs = m.state_names, m.input_names
+    if task == "basin":
+        return tuple(states)
+    if task in ("symmetric", "family"):
+        need = ("y", "xdot", "thetadot") if task == "symmetric" else ("y", "xdot")
+        if m.pitch_index is None or not {"theta", "thetadot"} <= set(states):
+            raise ValueError(f"task {task!r} needs a model with pitch (theta, thetadot); "
+                             f"{model_name!r} has apex state {states}")
+        return need
+    return tuple(states) + tuple(inputs)
+
+
+def param_names(model_name: str) -> tuple[str, ...]:
+    """The fields of the model's parameter dataclass and its derived parameters (``DERIVED``)."""
+    pt = get_model(model_name).params_type
+    return pt.names() + tuple(n for n in getattr(pt, "DERIVED", {}) if n not in pt.names())
+
+
+def _is_angle(model_name: str, name: str) -> bool:
+    m = get_model(model_name)
+    return name.startswith("theta") or name in m.input_names
+
+
+def _build_params(model_name: str, changes: dict):
+    """Parameter dataclass from overrides; derived parameters (the dataclass's ``DERIVED``, e.g.
+    ``j``: I = j m L², Eq. 4.12, at the final m, L; ``k``: both leg stiffnesses) are applied last."""
+    m = get_model(model_name)
+    changes = dict(changes)
+    names = m.params_type.names()
+    derived = {n: changes.pop(n) for n in list(changes) if n not in names}
+    p = m.default_params().replace(**changes) if changes else m.default_params()
+    if derived:
+        p = p.with_derived(**derived)
+    return p
+
+
+# -- line numbers -------------------------------------------------------------------------------
+_HEADER = re.compile(r"^\s*\[\s*([^\[\]]+?)\s*\]\s*(#.*)?$")
+_KEY = re.compile(r"^\s*([A-Za-z0-9_.\"' -]+?)\s*=")
+
+
+def _key_lines(text: str) -> dict:
+    """Map each key path (tuple) to its 1-based line (tomllib gives none): tables and keys."""
+    lines = {}
+    table = ()
+    for n, line in enumerate(text.splitlines(), 1):
+        h = _HEADER.match(line)
+        if h:
+            table = tuple(p.strip().strip("\"'") for p in h.group(1).split("."))
+            lines.setdefault(table, n)
+            continue
+        k = _KEY.match(line)
+        if k:
+            path = table + tuple(p.strip().strip("\"'") for p in k.group(1).split("."))
+            lines.setdefault(path, n)
+            # inline table keys on the same line: {start = 1, ...}
+            brace = line.find("{")
+            if brace >= 0:
+                for sub in re.findall(r"([A-Za-z0-9_]+)\s*=", line[brace:]):
+                    lines.setdefault(path + (sub,), n)
+    return lines
+
+
+class _Lines:
+    def __init__(self, text, source):
+        self.map = _key_lines(text) if text is not None else {}
+        self.source = source
+
+    def of(self, *path):
+        while path:
+            if path in self.map:
+                return self.map[path]
+            path = path[:-1]
+        return None
+
+    def error(self, msg, *path):
+        return SpecError(msg, self.of(*path), self.source)
+
+
+# -- parsing --------------------------------------------------------------------------------------
+def load_spec(path) -> SweepSpec:
+    """Read and validate a spec file (see the module docstring for the format)."""
+    p = Path(path)
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise SpecError(f"cannot read the spec: {exc.strerror}", None, str(path)) from None
+    return parse_spec(text, source=str(path))
+
+
+def parse_spec(text: str, source: str | None = None) -> SweepSpec:
+    """Parse and validate the TOML text of a spec; :class:`SpecError` with the line on bad input."""
+    L = _Lines(text, source)
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        m = re.search(r"line (\d+)", str(exc))
+        raise SpecError(f"not valid TOML: {exc}", int(m.group(1)) if m else None, source) from None
+    known = {"model", "task", "params", "fixed", "axes", "options", "target"}
+    for k in data:
+        if k not in known:
+            raise L.error(f"unknown key {k!r}; a spec has {', '.join(sorted(known))}", k)
+    for k in ("model", "task"):
+        if k not in data:
+            raise SpecError(f"missing {k} = \"...\" (models: {', '.join(MODELS)}; tasks: {', '.join(TASKS)})",
+                            None, source)
+    model, task = data["model"], data["task"]
+    if model not in MODELS:
+        raise L.error(f"unknown model {model!r}; valid models: {', '.join(MODELS)}", "model")
+    if task not in TASKS:
+        raise L.error(f"unknown task {task!r}; valid tasks: {', '.join(TASKS)}", "task")
+    if "target" in data and task != "basin":
+        raise L.error("[target] belongs to task 'basin' only (the fixed point of the basin)", "target")
+    for k in ("params", "fixed", "axes", "options", "target"):
+        if k in data and not isinstance(data[k], dict):
+            raise L.error(f"{k} must be a table ([{k}])", k)
+    try:
+        inputs = task_inputs(model, task)
+    except ValueError as exc:
+        raise L.error(str(exc), "task") from None
+    pnames = param_names(model)
+
+    def si(section, key, value, *, allow_deg=True):
+        """(SI name, SI value) of a scalar entry; degrees converted."""
+        name = key
+        deg = allow_deg and key.endswith("_deg")
+        if deg:
+            name = key[:-4]
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise L.error(f"{key} must be a number, got {value!r}", section, key)
+        v = float(value)
+        if not math.isfinite(v):
+            raise L.error(f"{key} must be finite, got {v!r}", section, key)
+        return name, (math.radians(v) if deg else v), deg
+
+    def check_name(section, key, name, deg, allowed):
+        if name not in allowed:
+            raise L.error(f"unknown name {key!r} in [{section}]; valid for model {model!r}, task {task!r}: "
+                          f"{', '.join(allowed)} (angles also as NAME_deg)", section, key)
+        if deg and not _is_angle(model, name):
+            raise L.error(f"{key!r}: only angles take the _deg suffix; give {name} in SI units", section, key)
+
+    params = {}
+    for key, value in data.get("params", {}).items():
+        name, v, deg = si("params", key, value)
+        check_name("params", key, name, deg, pnames)
+        params[name] = v
+    fixed = {}
+    for key, value in data.get("fixed", {}).items():
+        name, v, deg = si("fixed", key, value)
+        check_name("fixed", key, name, deg, inputs)
+        fixed[name] = v
+    target = {}
+    if task == "basin":
+        m = get_model(model)
+        tnames = tuple(m.state_names) + tuple(m.input_names)
+        for key, value in data.get("target", {}).items():
+            name, v, deg = si("target", key, value)
+            check_name("target", key, name, deg, tnames)
+            target[name] = v
+    axes = []
+    lines = {}
+    for key, value in data.get("axes", {}).items():
+        deg = key.endswith("_deg")
+        name = key[:-4] if deg else key
+        check_name("axes", key, name, deg, pnames + inputs)
+        if isinstance(value, dict):
+            extra = set(value) - {"start", "stop", "num"}
+            if extra or set(value) != {"start", "stop", "num"}:
+                raise L.error(f"axis {key}: a range is {{start = ..., stop = ..., num = ...}}, got keys "
+                              f"{sorted(value)}", "axes", key)
+            _, a, _ = si("axes", key, value["start"], allow_deg=False)
+            _, b, _ = si("axes", key, value["stop"], allow_deg=False)
+            num = value["num"]
+            if isinstance(num, bool) or not isinstance(num, int):
+                raise L.error(f"axis {key}: num must be an integer, got {num!r}", "axes", key, "num")
+            if num < 1:
+                raise L.error(f"axis {key} is empty (num = {num}); give num >= 1", "axes", key, "num")
+            vals = np.linspace(a, b, num).tolist()
+        elif isinstance(value, list):
+            if not value:
+                raise L.error(f"axis {key} is empty; give at least one value", "axes", key)
+            vals = [si("axes", key, v, allow_deg=False)[1] for v in value]
+        else:
+            raise L.error(f"axis {key} must be a list or a range {{start, stop, num}}, got {value!r}", "axes", key)
+        if deg:
+            vals = [math.radians(v) for v in vals]
+        kind = "param" if name in pnames else "input"
+        if name in params or name in fixed:
+            raise L.error(f"{name} is both fixed and an axis; keep one", "axes", key)
+        if name in lines:
+            raise L.error(f"axis {name} given twice", "axes", key)
+        lines[name] = L.of("axes", key)
+        axes.append(Axis(name, tuple(float(v) for v in vals), kind, lines[name]))
+    opts = dict(_COMMON_OPTIONS)
+    opts.update(_TASK_OPTIONS[task])
+    for key, value in data.get("options", {}).items():
+        deg = key.endswith("_deg")
+        name = key[:-4] if deg else key
+        if name not in opts:
+            raise L.error(f"unknown option {key!r} for task {task!r}; valid: {', '.join(sorted(opts))}",
+                          "options", key)
+        if name == "controller":
+            if value not in BASIN_CONTROLLERS:
+                raise L.error(f"controller must be one of {', '.join(BASIN_CONTROLLERS)}, got {value!r}",
+                              "options", key)
+            opts[name] = value
+        elif name == "solve_for":
+            if value not in get_model(model).state_names:
+                raise L.error(f"solve_for must be one of the apex states {get_model(model).state_names}, "
+                              f"got {value!r}", "options", key)
+            opts[name] = value
+        elif name in ("q", "r", "poles"):
+            if not isinstance(value, list) or not value or not all(
+                    isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value):
+                raise L.error(f"{key} must be a non-empty list of finite numbers, got {value!r}", "options", key)
+            opts[name] = tuple(float(v) for v in value)
+        elif name == "pin":
+            if value not in get_model(model).state_names:
+                raise L.error(f"pin must be one of the apex states {get_model(model).state_names}, got {value!r}",
+                              "options", key)
+            opts[name] = value
+        elif name in ("boundaries", "energy_level", "solve_target"):
+            if not isinstance(value, bool):
+                raise L.error(f"{key} must be true or false, got {value!r}", "options", key)
+            opts[name] = value
+        elif name in ("chunk_cells", "maxiter", "max_points", "max_strides"):
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise L.error(f"{key} must be a positive integer, got {value!r}", "options", key)
+            opts[name] = value
+        else:
+            _, v, _ = si("options", key, value)
+            opts[name] = v
+    spec = SweepSpec.__new__(SweepSpec)   # validated below with the spec's line numbers
+    for f, v in dict(model=model, task=task, params=tuple(sorted(params.items())),
+                     fixed=tuple(sorted(fixed.items())), axes=tuple(axes),
+                     options=tuple(sorted(opts.items())), source=source,
+                     target=tuple(sorted(target.items()))).items():
+        object.__setattr__(spec, f, v)
+    _validate(spec, L)
+    return spec
+
+
+def _validate(spec: SweepSpec, L: _Lines | None = None):
+    """Admissible region: every cell's parameters and inputs (error with the line of the culprit)."""
+    L = L or _Lines(None, spec.source)
+    if spec.model not in MODELS:
+        raise SpecError(f"unknown model {spec.model!r}; valid models: {', '.join(MODELS)}", None, spec.source)
+    if spec.task not in TASKS:
+        raise SpecError(f"unknown task {spec.task!r}; valid tasks: {', '.join(TASKS)}", None, spec.source)
+    inputs = task_inputs(spec.model, spec.task)
+    given = set(dict(spec.fixed)) | {a.name for a in spec.axes if a.kind == "input"}
+    missing = [n for n in inputs if n not in given]
+    if spec.task == "basin":
+        _validate_basin(spec, L)
+        missing = []
+    elif spec.target:
+        raise SpecError("[target] belongs to task 'basin' only", L.of("target"), spec.source)
+    if missing:
+        raise SpecError(f"task {spec.task!r} needs {', '.join(missing)} (in [fixed] or [axes])", None, spec.source)
+    names = [a.name for a in spec.axes]
+    if len(set(names)) != len(names):
+        raise SpecError(f"repeated axis in {names}", None, spec.source)
+    for a in spec.axes:
+        if len(set(a.values)) != len(a.values):
+            raise SpecError(f"axis {a.name} repeats a value: {list(a.values)}", a.line or L.of("axes"), spec.source)
+    # parameters: each axis value with the fixed ones (the constraints are per parameter)
+    fixed_p = dict(spec.params)
+    try:
+        _build_params(spec.model, fixed_p)
+    except ValueError as exc:
+        raise SpecError(f"[params]: {exc}", L.of("params"), spec.source) from None
+    for a in spec.axes:
+        if a.kind != "param":
+            continue
+        for v in a.values:
+            try:
+                _build_params(spec.model, {**fixed_p, a.name: v})
+            except ValueError as exc:
+                raise SpecError(f"axis {a.name} value {v!r} leaves the admissible region: {exc}",
+                                a.line, spec.source) from None
+    fixed_i = dict(spec.fixed)
+    for n, v in fixed_i.items():
+        msg = _input_problem(spec.model, n, v)
+        if msg:
+            raise SpecError(f"[fixed] {msg}", L.of("fixed", n) or L.of("fixed", n + "_deg"), spec.source)
+    for a in spec.axes:
+        if a.kind == "input":
+            for v in a.values:
+                msg = _input_problem(spec.model, a.name, v)
+                if msg:
+                    raise SpecError(f"axis {a.name}: {msg}", a.line, spec.source)
+    if spec.task == "family":
+        if "thetadot" in names:
+            raise SpecError("task 'family' continues along thetadot: thetadot cannot be an axis",
+                            L.of("axes", "thetadot") or L.of("axes", "thetadot_deg"), spec.source)
+        tm = spec.option("thetadot_max")
+        if not 0 < tm <= MAX_PITCH_RATE:
+            raise SpecError(f"thetadot_max must be in (0, 3600] deg/s, got {math.degrees(tm):.4g} deg/s",
+                            L.of("options", "thetadot_max") or L.of("options", "thetadot_max_deg"), spec.source)
+        if not 0 < spec.option("step") <= spec.option("step_max"):
+            raise SpecError("need 0 < step <= step_max", L.of("options"), spec.source)
+    tol = spec.option("tol")
+    if tol is not None and not 1e-15 <= tol <= 1e-3:
+        raise SpecError(f"tol must be in [1e-15, 1e-3], got {tol!r}", L.of("options", "tol"), spec.source)
+    if spec.task == "fixed_touchdown":
+        pin = spec.option("pin")
+        if pin is not None and pin not in get_model(spec.model).state_names:
+            raise SpecError(f"pin must be an apex state, got {pin!r}", L.of("options", "pin"), spec.source)
+
+
+def _validate_basin(spec: SweepSpec, L: _Lines):
+    """The basin task: a complete [target], two apex-state axes, no [fixed], consistent options."""
+    m = get_model(spec.model)
+    need = tuple(m.state_names) + tuple(m.input_names)
+    target = dict(spec.target)
+    missing = [n for n in need if n not in target]
+    if missing:
+        raise SpecError(f"task 'basin' needs the fixed point in [target]: missing {', '.join(missing)} "
+                        f"(every apex state and touchdown angle; angles also as NAME_deg)",
+                        L.of("target") or L.of("task"), spec.source)
+    for n, v in target.items():
+        msg = _input_problem(spec.model, n, v)
+        if msg:
+            raise SpecError(f"[target] {msg}", L.of("target", n) or L.of("target", n + "_deg"), spec.source)
+    if spec.fixed:
+        raise SpecError("task 'basin' takes no [fixed]: the states off the axes stay at the [target] values",
+                        L.of("fixed"), spec.source)
+    if len(spec.axes) != 2 or any(a.kind != "input" for a in spec.axes):
+        raise SpecError(f"task 'basin' needs exactly two axes over apex states ({', '.join(m.state_names)}), "
+                        f"got {[a.name for a in spec.axes]} (parameters go in [params])",
+                        L.of("axes") or L.of("task"), spec.source)
+    opts = dict(spec.options)
+    if opts["controller"] not in BASIN_CONTROLLERS:
+        raise SpecError(f"controller must be one of {', '.join(BASIN_CONTROLLERS)}", L.of("options"), spec.source)
+    sf = opts["solve_for"]
+    if opts["energy_level"]:
+        sf = sf or ("xdot" if "xdot" in m.state_names else m.state_names[0])
+        if sf in {a.name for a in spec.axes}:
+            raise SpecError(f"solve_for ({sf}) is solved from the energy: it cannot be an axis",
+                            L.of("options", "solve_for") or L.of("axes"), spec.source)
+    if opts["controller"] == "place" and opts["poles"] is None:
+        raise SpecError("controller 'place' needs poles = [...] in [options]", L.of("options"), spec.source)
+    if opts["controller"] != "lqr" and (opts["q"] is not None or opts["r"] is not None):
+        raise SpecError("q and r are the LQR weights: only for controller = 'lqr'", L.of("options"), spec.source)
+    if opts["controller"] != "place" and opts["poles"] is not None:
+        raise SpecError("poles are for controller = 'place' only", L.of("options", "poles"), spec.source)
+    if opts["r"] is not None and len(opts["r"]) != m.nlegs:
+        raise SpecError(f"r must have {m.nlegs} values (one per touchdown angle)", L.of("options", "r"), spec.source)
+    if any(v < 0 for v in opts["q"] or ()) or any(v <= 0 for v in opts["r"] or ()):
+        raise SpecError("q must be >= 0 and r > 0", L.of("options"), spec.source)
+    if not 1 <= opts["max_strides"] <= 10000:
+        raise SpecError("max_strides must be in [1, 10000]", L.of("options", "max_strides"), spec.source)
+    if not 0 < opts["converge_tol"] < 1:
+        raise SpecError("converge_tol must be a relative bound in (0, 1)", L.of("options", "converge_tol"),
+                        spec.source)
+
+
+def _input_problem(model_name: str, name: str, v: float) -> str | None:
+    """Why ``name = v`` is outside the admissible region of a cell input, or None."""
+    m = get_model(model_name)
+    deg = math.degrees(v)
+    if name == "y" and not v > 0:
+        return f"apex height y must be > 0 m, got {v!r}"
+    if name == "theta" and not abs(v) < math.pi / 2:
+        return f"pitch angle theta must be within (-90, 90) deg, got {deg:.6g} deg"
+    if name == "thetadot" and not abs(v) <= MAX_PITCH_RATE:
+        return f"pitch rate must be within ±3600 deg/s, got {deg:.6g} deg/s"
+    if name in m.input_names and not abs(v) < math.pi / 2:
+        return f"touchdown angle {name} must be within (-90, 90) deg from the vertical, got {deg:.6g} deg"
+    return None

@@ -1,0 +1,1 @@
+"""Shared utilities of every layer: argument validation and atomic file output."""

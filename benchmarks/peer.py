@@ -413,6 +413,45 @@ def _leg_angle(s, leg, toe, p):
     return float(np.arctan2(toe - hx, hy))
 
 
+def _hip_velocity(s, leg, p):
+    sg, th, w = _SIGN[leg], s[2], s[5]
+    return s[3] - sg * p.L * np.sin(th) * w, s[4] + sg * p.L * np.cos(th) * w
+
+
+#: Time [s] within which another leg's event counts as coinciding with the event that stopped
+#: the integrator, and is applied in the same transition (at its own instant, see
+#: ``_coinciding``).  The root finder locates one of two coinciding events; the other one's
+#: indicator is then zero to rounding, and a restarted integration would not see it cross.
+COINCIDENT_TIME = 1e-10
+
+
+def _touchdown_indicator(s, leg, h_td, p):
+    """Touchdown indicator ``y_hip - l0 cos(gamma_td)`` and its time derivative (it falls)."""
+    return _hip(s, leg, p)[1] - h_td, _hip_velocity(s, leg, p)[1]
+
+
+def _liftoff_indicator(s, leg, toe, p):
+    """Lift-off indicator ``l - l0`` and its time derivative ``ldot`` (it rises)."""
+    hx, hy = _hip(s, leg, p)
+    vx, vy = _hip_velocity(s, leg, p)
+    dx = hx - toe
+    l = np.hypot(dx, hy)
+    return l - p.l0, (dx * vx + hy * vy) / l
+
+
+def _coinciding(g, g_dot, direction):
+    """Time shift to the zero of indicator ``g`` if it is crossing it in ``direction`` (+1 rising,
+    -1 falling) within ``COINCIDENT_TIME`` of now, else None.
+
+    Only the rate decides, never the sign of ``g`` (which is rounding at a coincidence): a leg
+    that has just touched down has ``l = l0`` too but is being compressed (``ldot < 0``), so it
+    does not lift off; a hip rising away from its touchdown height does not touch down.
+    """
+    if not direction * g_dot > 0.0 or abs(g) > COINCIDENT_TIME * abs(g_dot):
+        return None
+    return -g / g_dot
+
+
 def scout2_energy(s, p: Scout2Params, toes=None) -> float:
     """Total energy of state ``s = (x, y, th, xdot, ydot, thdot)``.
 
@@ -478,7 +517,11 @@ def scout2_map(state, touchdown, params=None, rtol=1e-12, atol=1e-12, dense=Fals
     lift-off -> flight once per stride, in whatever order the dynamics gives
     (e.g. back TD, front TD, back LO, front LO, or back TD, back LO, front TD,
     front LO with a mid-stride double flight).  The stride ends at the first
-    downward zero crossing of ydot after both legs have lifted off.
+    downward zero crossing of ydot after both legs have lifted off.  Events of
+    the two legs that coincide (within ``COINCIDENT_TIME``, e.g. both
+    touchdowns and both lift-offs of a pronk) are applied in one transition,
+    each at its own instant, whichever of them the integrator located; they are
+    listed in time order, ties in leg order (back, front).
 
     Returns
     -------
@@ -525,8 +568,7 @@ def scout2_map(state, touchdown, params=None, rtol=1e-12, atol=1e-12, dense=Fals
 
     def touch(leg, t_now, s_now):
         hx, hy = _hip(s_now, leg, p)
-        sg, th, w = _SIGN[leg], s_now[2], s_now[5]
-        vhx, vhy = s_now[3] - sg * p.L * np.sin(th) * w, s_now[4] + sg * p.L * np.cos(th) * w
+        vhx, vhy = _hip_velocity(s_now, leg, p)
         if -vhx * np.sin(gtd[leg]) + vhy * np.cos(gtd[leg]) > 0.0:
             raise LegTensionError(
                 f"{leg} touchdown at t={t_now:.6g} s with the hip moving away from the toe "
@@ -589,21 +631,47 @@ def scout2_map(state, touchdown, params=None, rtol=1e-12, atol=1e-12, dense=Fals
             seq.append("apex")
             times["apex"] = t
             break
-        just_touched = set()
+        # One transition: the events the integrator stopped at, then every other leg's event
+        # that coincides with them (within COINCIDENT_TIME), each applied at its own instant:
+        # the state is carried along the current field to the zero of its indicator first,
+        # s <- s + f(s) delta with delta = -g / gdot (first order; |delta| <= 1e-10 s).  So the
+        # outcome does not depend on which of two coinciding events the root finder reports.
+        # Only a leg that was in stance before the transition can lift off in it, and only while
+        # extending; only a leg in flight before its touchdown, descending, can touch down.
+        n_seq = len(seq)
+        in_stance = {leg for leg in _LEGS if status[leg] == "stance"}
+        moved = set()
         for name in hit:
             leg, kind = name.split("_")
-            if kind == "touchdown":
-                touch(leg, t, s)
-                just_touched.add(leg)
-            else:
-                lift(leg, t, s)
-        # events coincident with the one that stopped the integrator
+            (touch if kind == "touchdown" else lift)(leg, t, s)
+            moved.add(leg)
         for leg in _LEGS:
-            if status[leg] == "flight" and _hip(s, leg, p)[1] - h_td[leg] <= 0.0:
-                touch(leg, t, s)
-            elif (status[leg] == "stance" and leg not in just_touched
-                  and _leg_length(s, leg, toes[leg], p) - p.l0 >= 0.0):
-                lift(leg, t, s)
+            if leg in moved:
+                continue
+            if status[leg] == "flight":
+                delta = _coinciding(*_touchdown_indicator(s, leg, h_td[leg], p), -1)
+                act = touch
+            elif status[leg] == "stance" and leg in in_stance:
+                delta = _coinciding(*_liftoff_indicator(s, leg, toes[leg], p), +1)
+                act = lift
+            else:
+                continue
+            if delta is None:
+                continue
+            s = s + _scout2_rhs(p, dict(toes))(t, s) * delta
+            t = t + delta
+            act(leg, t, s)
+            moved.add(leg)
+        # coinciding events are listed in time order, ties (to rounding) in leg order
+        # (back, front), whichever of them the integrator located
+        step = sorted(seq[n_seq:], key=lambda n: (times[n], _LEGS.index(n.split("_")[0])))
+        for k in range(1, len(step)):
+            j = k
+            while (j > 0 and times[step[j]] - times[step[j - 1]] <= 1e-14 * max(1.0, abs(times[step[j]]))
+                   and _LEGS.index(step[j].split("_")[0]) < _LEGS.index(step[j - 1].split("_")[0])):
+                step[j - 1], step[j] = step[j], step[j - 1]
+                j -= 1
+        seq[n_seq:] = step
         e_now = scout2_energy(s, p, toes)
         max_drift = max(max_drift, abs(e_now - e0) / abs(e0))
 

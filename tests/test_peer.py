@@ -305,3 +305,142 @@ def test_newton_symmetric_internal_branch():
     assert abs(r["theta"]) < 1e-10
     assert max(map(abs, r["fixed_check"])) < 1e-10  # Eq. 4.5 holds too
     assert r["sequence"] == SEQ_DOUBLE_STANCE
+
+
+# ---------------------------------------------------------------------------
+# Coinciding events, against stridemap
+# ---------------------------------------------------------------------------
+
+# theta = thetadot = 0 and equal touchdown angles: the two hips are at the same height to the
+# last bit, so both touchdowns coincide exactly, and with equal stiffnesses (a pronk) both
+# lift-offs too; with kb != kf only the touchdowns coincide.
+COINCIDING = [
+    ((0.33, 0.0, 0.2, 0.0), (d(-30.0), d(-30.0)), None),  # lift-off while descending: no apex
+    ((0.35, 0.0, 1.0, 0.0), (d(10.0), d(10.0)), None),
+    ((0.34, 0.0, 0.5, 0.0), (0.0, 0.0), None),
+    ((0.35, 0.0, 2.0, 0.0), (d(18.0), d(18.0)), None),
+    ((0.35, 0.0, 1.0, 0.0), (d(10.0), d(10.0)), (7040.0, 5000.0)),
+    ((0.35, 0.0, 1.0, 0.0), (d(12.0), d(12.0)), (5000.0, 7040.0)),
+]
+COINCIDING_IDS = ["descending-pronk", "pronk", "pronk-vertical-legs", "fast-pronk",
+                  "stiff-back", "stiff-front"]
+
+
+def _peer_params(k):
+    return None if k is None else {"kb": k[0], "kf": k[1]}
+
+
+def _outcome(call):
+    """("ok", result) or (the error class name, None)."""
+    try:
+        return "ok", call()
+    except Exception as exc:  # a peer.PeerError or a stridemap StrideError
+        return type(exc).__name__, None
+
+
+@pytest.fixture
+def located(monkeypatch):
+    """Run the peer with its event list in either order; returns ``run(reverse, *args)`` and the
+    names of the events the integrator stopped at (``hits``).  solve_ivp reports only the first
+    of two terminal events with the same root, in list order, so reversing the list makes it
+    locate the front leg's event where the back leg's is located otherwise."""
+    orig = peer._integrate
+    hits = []
+
+    def run(reverse, *args, **kw):
+        def integrate(rhs, t0, s0, t_end, events, rtol, atol, dense):
+            sol, hit = orig(rhs, t0, s0, t_end, events[::-1] if reverse else events, rtol, atol, dense)
+            hits.extend(hit)
+            return sol, hit
+        hits.clear()
+        monkeypatch.setattr(peer, "_integrate", integrate)
+        try:
+            return _outcome(lambda: peer.scout2_map(*args, **kw))
+        finally:
+            monkeypatch.setattr(peer, "_integrate", orig)
+
+    return run, hits
+
+
+@pytest.mark.parametrize("x, td, k", COINCIDING, ids=COINCIDING_IDS)
+def test_coinciding_events_whichever_is_located(x, td, k, located):
+    run, hits = located
+    kind, r = run(False, x, td, _peer_params(k))
+    assert hits[0] == "back_touchdown"
+    kind_rev, r_rev = run(True, x, td, _peer_params(k))
+    assert hits[0] == "front_touchdown"
+    assert kind == kind_rev
+    if kind != "ok":
+        return
+    assert r["sequence"] == r_rev["sequence"]
+    assert r["sequence"][:2] == ["back_touchdown", "front_touchdown"]  # ties in leg order
+    np.testing.assert_allclose(r["next"], r_rev["next"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(r["liftoff"], r_rev["liftoff"], rtol=0, atol=1e-12)
+    for name, t in r["event_times"].items():
+        assert abs(r_rev["event_times"][name] - t) < 1e-12, name
+    et = r["event_times"]
+    assert abs(et["back_touchdown"] - et["front_touchdown"]) < 1e-12
+    if k is None:  # the pronk: the lift-offs coincide too, and the pitch stays zero
+        assert abs(et["back_liftoff"] - et["front_liftoff"]) < 1e-12
+        assert abs(r["next"][1]) < 1e-12 and abs(r["next"][3]) < 1e-12
+
+
+@pytest.fixture(scope="module")
+def stridemaps():
+    """stridemap's return maps (compiled DOP853 and the interpreted erk path) by stiffnesses."""
+    from stridemap import ReturnMap, Scout2Params
+    cache = {}
+
+    def get(k, compiled):
+        key = (k, compiled)
+        if key not in cache:
+            params = None if k is None else Scout2Params(k_b=k[0], k_f=k[1])
+            cache[key] = ReturnMap("scout2", params, compiled=compiled)
+        return cache[key]
+
+    return get
+
+
+def _agree(ref_kind, ref, ours_kind, ours):
+    assert ref_kind == ours_kind
+    if ref_kind == "ok":
+        assert tuple(ref["sequence"]) == ours.sequence
+        assert np.max(np.abs(np.asarray(ref["next"]) - ours.next)) < 1e-9
+        assert np.max(np.abs(np.asarray(ref["liftoff"]) - ours.liftoff)) < 1e-9
+        for name, t in ours.event_times.items():
+            assert abs(ref["event_times"][name] - t) < 1e-9, name
+
+
+@pytest.mark.parametrize("compiled", [True, False], ids=["compiled", "erk"])
+@pytest.mark.parametrize("x, td, k", COINCIDING, ids=COINCIDING_IDS)
+def test_coinciding_events_agree_with_stridemap(x, td, k, compiled, stridemaps, located):
+    run, _ = located
+    ours_kind, ours = _outcome(lambda: stridemaps(k, compiled).evaluate(list(x), list(td), jacobian=False))
+    for reverse in (False, True):
+        _agree(*run(reverse, x, td, _peer_params(k)), ours_kind, ours)
+
+
+def test_front_touchdown_at_back_liftoff_agrees_with_stridemap(stridemaps, located):
+    """Front touchdown and back lift-off made to coincide (to rounding) by bisection in the
+    front touchdown angle: the internal-branch sequence switch of docs/peer_findings.md."""
+    from scipy.optimize import brentq
+
+    x, gb = (0.35, 0.0, 1.0, d(164.7625)), d(13.71994)
+
+    def gap(gf):
+        et = peer.scout2_map(x, (gb, gf))["event_times"]
+        return et["front_touchdown"] - et["back_liftoff"]
+
+    assert gap(d(5.8)) < 0 < gap(d(5.9))
+    gf = brentq(gap, d(5.8), d(5.9), xtol=1e-15, rtol=4 * np.finfo(float).eps)
+    assert abs(gap(gf)) < 1e-12
+    run, _ = located
+    for compiled in (True, False):
+        ours = stridemaps(None, compiled).evaluate(list(x), [gb, gf], jacobian=False)
+        for reverse in (False, True):
+            kind, ref = run(reverse, x, (gb, gf))
+            assert kind == "ok"
+            assert np.max(np.abs(np.asarray(ref["next"]) - ours.next)) < 1e-9
+            assert np.max(np.abs(np.asarray(ref["liftoff"]) - ours.liftoff)) < 1e-9
+            for name, t in ours.event_times.items():
+                assert abs(ref["event_times"][name] - t) < 1e-9, name

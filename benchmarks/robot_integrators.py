@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """The controlled robot's map on its two integrators: ``python benchmarks/robot_integrators.py``.
 
-For the strides of ``tests/test_robot_integrators.py`` and the default limit cycle, the median
+For the strides of ``tests/robot/test_robot_integrators.py`` and the default limit cycle, the median
 wall time of one stride (without and with A, B) on CasADi's ``erk`` and on ``cvodes``, their
 ratio, and the largest differences between the two (next apex, A, B relative to max(1, |entry|);
 event times in s). Writes ``benchmarks/robot_integrators.json``. A benchmark, not a test:
@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parent / "tests"))
+sys.path.insert(0, str(HERE.parent / "tests" / "robot"))
 
 from stridemap.util.atomic import write_atomic  # noqa: E402
 from stridemap.robot.limitcycle import limit_cycle  # noqa: E402

@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """stridemap benchmarks (issue 6): stridemap against the thesis's method, in one process.
 
-The yardstick is ``benchmarks/peer.py``: the same passive SLIP / Scout II models
+The yardstick is ``tests/oracles/peer.py``: the same passive SLIP / Scout II models
 integrated with ``scipy.integrate.solve_ivp`` (DOP853, rtol = atol = 1e-12,
 terminal events, restart at every event, numpy right-hand side), Jacobians by
 central finite differences (dx = 1e-6), the same minimum-norm Newton iteration
@@ -49,7 +49,7 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE))
+sys.path.insert(0, str(HERE.parent / "tests" / "oracles"))  # the scipy peer, the independent oracle
 
 import casadi  # noqa: E402
 import scipy  # noqa: E402

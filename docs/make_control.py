@@ -228,7 +228,7 @@ def rough_ground(w, P, fp, f_fast, c_lqr, c_pl, q, figdir, figrel, workers):
     w("## Rough ground\n")
     w("The ground height under each leg at its next touchdown is an input of the map "
       "(`ReturnMap.evaluate(x, u, ground=[h_back, h_front])`, with its exact column B_h = ∂P/∂h; "
-      "`tests/test_ground.py` checks it against finite differences in both integrators, and flat ground "
+      "`tests/core/test_ground.py` checks it against finite differences in both integrators, and flat ground "
       "against the stored maps of before to the last digit). `control.simulate(..., ground=...)` runs the "
       "closed loop over a sequence of heights (one row per stride) or a callable `ground(n, x_n)`; "
       "heights and y share one vertical reference (the old flat ground at 0).\n")
@@ -545,7 +545,7 @@ def robot_energy(w, q, figdir, figrel):
               f"{fmt_eigs(fd_closed_loop_eigs(R, lc))} | {kt:.3g} |")
     w("")
     w("The finite-difference column is the independent check (central differences, h = 1e-6, of "
-      "x ↦ P(x, u* − K(x − x*)) on the ControlledMap; `tests/test_control_robot.py` does the same and checks the "
+      "x ↦ P(x, u* − K(x − x*)) on the ControlledMap; `tests/control/test_laws_robot.py` does the same and checks the "
       "LQR gain against python-control's `dlqr`). The torques alone stabilise both cycles, but more slowly "
       f"(ρ = {designs['default']['tq'][1].spectral_radius:.2f} at the default cycle, "
       f"{designs['B']['tq'][1].spectral_radius:.2f} at cycle B, with the same weights) and with large torque "
@@ -710,7 +710,7 @@ def main(argv=None):
         w(f"| {name} | {how} | {fmt_eigs(c.closed_loop_eigenvalues)} | {c.spectral_radius:.4f} | "
           f"{fmt_eigs(fd_closed_loop_eigs(P, c))} |")
     w("\nThe last column is an independent check: eigenvalues of the central-difference Jacobian "
-      "(h = 1e-6) of x ↦ P(x, u* − K(x − x*)), restricted to the level (`tests/test_control.py` does "
+      "(h = 1e-6) of x ↦ P(x, u* − K(x − x*)), restricted to the level (`tests/control/test_laws.py` does "
       "the same, and checks the LQR gain against python-control's `dlqr`). Gain of the first LQR "
       "[rad per unit of y, θ, ẋ, θ̇]: " + "; ".join("(" + ", ".join(f"{v:.4g}" for v in row) + ")"
                                                  for row in c_lqr.gain) + ".\n")

@@ -258,7 +258,7 @@ def document(fig_rel: str, families: dict, model) -> str:
               "  SLIP's at low speed only, and the pitch is neutral — the offset is what makes the torso an",
               "  unstable mode, below the centre of mass like an inverted pendulum about the hip.", "",
               "## Reproduce", "", "```console", "$ make monopod            # this page and its figure",
-              "$ .venv/bin/python -m pytest -q tests/test_monopod.py", "```", ""]
+              "$ .venv/bin/python -m pytest -q tests/examples/test_monopod.py", "```", ""]
     return "\n".join(lines)
 
 

@@ -427,7 +427,7 @@ def document(d, figs):
       f"({cA.stride.hip_work:.2f} J per stride, all of it taken out again by the dampers, "
       f"{cA.stride.damper_loss:.2f} J; the battery supplies {cA.stride.battery_energy:.2f} J). The energy panel "
       "shows E(t) of the template constant and the robot's E(t) following E0 + W_hip − W_damp (the balance that "
-      "`tests/test_robot.py` checks to 1e-9).")
+      "`tests/robot/test_controlled.py` checks to 1e-9).")
     w("")
     w("## Does damping favour stability?")
     w("")

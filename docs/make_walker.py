@@ -13,7 +13,7 @@ on the symmetric branch: from section states with ẏ = 0 on the energy level, a
 sign change of ẏ at the next section, then Newton with the energy pinned
 (``fixedpoint.fixed_touchdown``). Asymmetric fixed points (ẏ ≠ 0 at vertical) are not searched
 for and not counted in the table or the region (Newton from a symmetric seed can land on one; the
-finer search at a gap of the band reports those it lands on). tests/test_walker_peer.py checks
+finer search at a gap of the band reports those it lands on). tests/oracles/test_walker_peer.py checks
 fixed points of this page with an independent scipy implementation of the model.
 Finite differences appear only as the independent check of A at the fixed points.
 """
@@ -443,7 +443,7 @@ def main(argv=None):
     w(f"* *out-of-phase changes in forward kinetic and gravitational potential energies*: over the step the "
       f"correlation of ½mẋ² with mgy is {corr:.3f} (−1: exactly out of phase);")
     w(f"* *walking and running in one mechanical system*: the same map reports `walking` and `running` strides "
-      f"(tests/test_walker.py evaluates both; on this grid at E = {E_SYS:g} J, {(code == 4).sum()} cells have a "
+      f"(tests/examples/test_walker.py evaluates both; on this grid at E = {E_SYS:g} J, {(code == 4).sum()} cells have a "
       f"stable symmetric running fixed point).")
     w("")
     w("Differences to keep in mind: we search only symmetric fixed points (ẏ = 0 at vertical), so asymmetric "

@@ -1,4 +1,4 @@
-"""Shared fixtures. The scipy peer in benchmarks/peer.py is the independent oracle."""
+"""Shared fixtures. The independent oracles (scipy peers) are in tests/oracles/."""
 import os
 import sys
 from pathlib import Path
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "benchmarks"))
+sys.path.insert(0, str(ROOT / "tests" / "oracles"))  # the independent oracles: peer.py, peer_walker.py
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 from stridemap import ReturnMap  # noqa: E402

@@ -66,7 +66,7 @@ class Model:
     hip_functions: generated hip-position function per leg (None: the hip is the point mass).
     additive_legs: the legs' generalised forces add in the Cartesian equations (M is the same
         constant matrix in every phase, Appendix A Eq. A3), so q̈ of any contact pattern is
-        q̈_flight + Σ_i c_i (q̈_stance,i − q̈_flight); ``tests/test_model.py`` checks this
+        q̈_flight + Σ_i c_i (q̈_stance,i − q̈_flight); ``tests/core/test_model.py`` checks this
         against the generated phase equations. Cheaper than evaluating every phase.
     pitch_index: index of the pitch angle θ in q (None: no pitch); |θ| must stay below 90°.
     t_max: default integration horizon of one stride [s] (a stride without an apex by then fails).

@@ -9,12 +9,12 @@ The hybrid ODE of :mod:`stridemap.core.hybrid` is integrated from one apex to th
   (adaptive Runge-Kutta 5(4)) with CasADi's zero-crossing events;
   ``integrator="cvodes"`` runs SUNDIALS CVODES (BDF) on the same events instead, a check
   that agrees with erk to ≈ 1e-9 in P, A, B (event times resolved to ≈ 1e-10 s;
-  :func:`_cvodes_integrator`, ``tests/test_returnmap.py``).
+  :func:`_cvodes_integrator`, ``tests/core/test_returnmap.py``).
 
 Either way the forward sensitivities are the exact derivatives of the discrete
 solution *including the event times* (the saltation terms), so A and B (Eq. 4.8)
 come from algorithmic differentiation, not from difference quotients. The two agree to
-~1e-12 in P and ~1e-10 in A, B at the default tolerance (``tests/test_integrator.py``).
+~1e-12 in P and ~1e-10 in A, B at the default tolerance (``tests/core/test_integrator.py``).
 
 Example
 -------
@@ -777,7 +777,7 @@ class ReturnMap:
         The common call — x and u float64 arrays or lists/tuples of floats (and ints), flat ground,
         in range — is checked and packaged in a few microseconds (:meth:`_evaluate_fast`); any
         other input goes through the detailed checks. Both give the same stride, bit for bit, and
-        the same error for every bad input (``tests/test_returnmap_fast.py``).
+        the same error for every bad input (``tests/core/test_returnmap_fast.py``).
         """
         if ground is None and self._fast:
             calls = self._calls()

@@ -12,14 +12,14 @@ events and the map's Jacobians are exact. The map input is the controller's vect
 and ``B = ∂P/∂u`` has a column for each: ∂P/∂γ_td, ∂P/∂torque, ∂P/∂sweep-limit. The stride also
 carries the energy flows W_hip = ∫ Σ τ_i φ̇_i dt (hip work on the legs), W_damp = ∫ Σ b l̇_i² dt
 (damper loss) and W_el = ∫ V_b i_b dt (energy drawn at the battery terminals), with
-E_end − E_start = W_hip − W_damp (``tests/test_robot.py`` checks it to 1e-9 relative).
+E_end − E_start = W_hip − W_damp (``tests/robot/test_controlled.py`` checks it to 1e-9 relative).
 
 Two integrators of the same hybrid system, events and forward sensitivities (``integrator=``):
 CasADi's ``erk`` (the default; error control on every state at ``tol``) and SUNDIALS ``cvodes``
 (BDF, steps capped at ``returnmap.CVODES_STEP`` = 0.5 ms so that CasADi can locate each event
 within CVODES's last step). They agree to ≈ 1e-8 — the next apex, the event sequence and times,
 A and all six columns of B — limited by CVODES's event-time resolution (≈ 1e-10 s), and both
-agree with central differences (``tests/test_robot_integrators.py``). The compiled DOP853
+agree with central differences (``tests/robot/test_robot_integrators.py``). The compiled DOP853
 driver is not offered for this system (its generated C takes minutes to compile).
 
 Example
@@ -168,7 +168,7 @@ class ControlledMap:
           ``event_tol``, so at tol = 1e-12 the two agree to ≈ 1e-8, not 1e-12: over 34 random
           strides near the test cases at most 1.2e-8 in the next apex, 4.9e-8 in A and B
           (relative to max(1, |entry|)) and 7.8e-10 s in the event times
-          (``tests/test_robot_integrators.py`` asserts 1e-7 and 1e-8 s). Events of another leg
+          (``tests/robot/test_robot_integrators.py`` asserts 1e-7 and 1e-8 s). Events of another leg
           within ``returnmap.CVODES_CASCADE_TIME`` = 5 ns are applied in one transition and
           events within 0.1 ns are ordered as in the gait table. A failed event location (seen
           where a stride fails anyway) is an :class:`~stridemap.errors.IntegrationError`.

@@ -1,4 +1,4 @@
-"""Tests of the independent scipy peer (benchmarks/peer.py).
+"""Tests of the independent scipy peer (tests/oracles/peer.py).
 
 The peer is the oracle the CasADi return map is compared against, so these
 tests check it against the thesis equations written out a second time (the
@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
+BENCH = Path(__file__).resolve().parent
 sys.path.insert(0, str(BENCH))
 
 import peer  # noqa: E402

@@ -1,4 +1,4 @@
-"""Parameter defaults and the gait table (parameter validation: tests/test_bad_input.py)."""
+"""Parameter defaults and the gait table (parameter validation: tests/cli/test_bad_input.py)."""
 import pytest
 
 from stridemap import SCOUT2_BOUND, Scout2Params, get_model

@@ -5,7 +5,7 @@ A template file outside the repository puts the SLIP's section at vertical leg o
 (midstance) with the leg cycling back to swing after lift-off; the eigenvalues of a periodic
 orbit do not depend on the section, so the midstance map's fixed point must have the apex map's
 eigenvalue and stride time (plus the eigenvalue 0 of the extra coordinate, ẏ, and 1 of energy).
-The built-in apex-to-apex strides are unchanged (tests/test_ground.py holds them to their digits).
+The built-in apex-to-apex strides are unchanged (tests/core/test_ground.py holds them to their digits).
 """
 import math
 import textwrap
@@ -21,7 +21,7 @@ from stridemap.solvers.fixedpoint import fixed_touchdown
 from stridemap.core.gait import Gait, Section as RuntimeSection
 
 DEG = math.pi / 180
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 SLIP_MID = textwrap.dedent('''
     """The SLIP with its Poincare section at vertical leg orientation (midstance)."""

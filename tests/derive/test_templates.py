@@ -26,7 +26,7 @@ from stridemap.core.gait import APEX, SCOUT2_BOUND, SLIP_HOP
 from stridemap.core.model import MODELS
 from stridemap.core.params import Scout2Params, SlipParams
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 SPRINGY = '''\
 """A SLIP whose leg is called "spring", with its own damping parameter c and a softer spring."""

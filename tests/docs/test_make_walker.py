@@ -28,7 +28,7 @@ def test_committed_document_is_a_full_run():
     text = (ROOT / "docs" / "walker.md").read_text()
     assert "make_walker.py`)" in text and "--quick" not in text
     assert "spectral radius without the energy eigenvalue 0.917708: **stable**" in text
-    # the k = 19 kN/m gap of the 0.5-degree grid is resolved by the finer search (tests/test_walker_peer.py)
+    # the k = 19 kN/m gap of the 0.5-degree grid is resolved by the finer search (tests/oracles/test_walker_peer.py)
     assert re.search(r"k = 19 kN/m has no stable cell on the grid .* finds stable symmetric walking for "
                      r"γ_td = 16\.7\d° to 16\.9\d°.* not a hole in the band", text)
     for name in ("region", "stride"):

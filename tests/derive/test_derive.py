@@ -9,7 +9,7 @@
 * joint and Cartesian forms of the same phase give the same motion;
 * power balance: dE/dt = -b sum(ldot^2) + sum(tau phidot) (= 0 for b = tau = 0);
 * the generated casadi functions agree with the JSON dump (parsed by sympy);
-* nothing at run time imports sympy (staleness of generated/: tests/test_templates_generic.py).
+* nothing at run time imports sympy (staleness of generated/: tests/core/test_templates_generic.py).
 """
 from __future__ import annotations
 
@@ -28,7 +28,7 @@ import numpy as np
 import pytest
 import sympy as sp
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 GEN = ROOT / "generated"
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
@@ -888,6 +888,6 @@ def test_every_builtin_template_is_generated():
 def test_generated_support_is_current():
     """generated/_support.py is what `make derive` writes. Staleness of every generated module (the
     built-ins and the examples, derived twice under two hash seeds) is checked per template in
-    tests/test_templates_generic.py."""
+    tests/core/test_templates_generic.py."""
     from stridemap.derive.codegen import SUPPORT
     assert (GEN / "_support.py").read_text() == SUPPORT, "generated/_support.py is stale, run `make derive`"

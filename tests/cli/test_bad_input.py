@@ -7,8 +7,8 @@ may be accepted by silent conversion (issue 10, item 6): a (2, 2) array is not a
 ``True`` is not 1.0, ``"0.35"`` is not 0.35, a complex number is not real.
 
 Errors from the *dynamics* of a valid input (no touchdown, re-touch, pitch-over, ...)
-are stride outcomes and are tested with the return map (``tests/test_returnmap.py``);
-the command line's usage errors are in ``tests/test_cli.py``.
+are stride outcomes and are tested with the return map (``tests/core/test_returnmap.py``);
+the command line's usage errors are in ``tests/cli/test_app.py``.
 """
 import math
 from types import SimpleNamespace

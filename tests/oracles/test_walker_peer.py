@@ -1,6 +1,6 @@
 """The biped walker (examples/templates/biped_walk.py) against an independent implementation.
 
-tests/peer_walker.py integrates the model of Geyer, Seyfarth & Blickhan (2006) with plain
+tests/oracles/peer_walker.py integrates the model of Geyer, Seyfarth & Blickhan (2006) with plain
 scipy DOP853 (rtol = atol = 1e-12) and event functions written from the model's description,
 sharing no code with stridemap. Checked here: the next section state, stride time and sequence
 of walking and running strides (compiled and interpreted), A and B against central differences
@@ -21,7 +21,7 @@ from peer_walker import PeerWalker  # noqa: E402
 from stridemap import ReturnMap, get_model  # noqa: E402
 from stridemap.solvers.fixedpoint import fixed_touchdown  # noqa: E402
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 GENERATED = ROOT / "examples" / "generated" / "biped_walk.py"
 DEG = math.pi / 180
 WALKING = ("right_touchdown", "left_liftoff", "right_vertical")

@@ -18,7 +18,7 @@ from stridemap.errors import GroundContactError
 from stridemap.solvers.fixedpoint import fixed_touchdown
 from stridemap.solvers.stability import energy_gradient
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 GENERATED = ROOT / "examples" / "generated" / "biped_walk.py"
 TEMPLATE = ROOT / "examples" / "templates" / "biped_walk.py"
 DEG = math.pi / 180

@@ -195,7 +195,7 @@ def test_a_model_named_like_the_builtin_is_used_as_given(tmp_path):
     from pathlib import Path
 
     from stridemap import get_model
-    src = Path(__file__).parents[1] / "examples" / "generated" / "monopod.py"
+    src = Path(__file__).resolve().parents[2] / "examples" / "generated" / "monopod.py"
     text = src.read_text().replace("NAME = 'monopod'", "NAME = 'scout2'").replace(
         "TEMPLATE = {'name': 'monopod'", "TEMPLATE = {'name': 'scout2'")
     (tmp_path / "renamed.py").write_text(text)

@@ -3,7 +3,7 @@
 Independent checks: scipy's DOP853 coefficients, the interpreted CasADi erk path (a
 different integrator with the same hybrid system), energy conservation, and the fault
 reports of the erk path. Finite-difference and scipy-peer checks of the compiled map are in
-tests/test_returnmap.py (its fixtures are compiled).
+tests/core/test_returnmap.py (its fixtures are compiled).
 """
 import numpy as np
 import pytest

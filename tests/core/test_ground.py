@@ -8,7 +8,7 @@ import pytest
 from conftest import DEG, SCOUT2_DOUBLE_STANCE, SCOUT2_MID_FLIGHT, SLIP_STATES
 from stridemap import ReturnMap, ToeStubError
 
-REFERENCE = json.loads((Path(__file__).parent / "data" / "flat_ground_reference.json").read_text())
+REFERENCE = json.loads((Path(__file__).resolve().parents[1] / "data" / "flat_ground_reference.json").read_text())
 
 
 @pytest.fixture(scope="module")

@@ -129,7 +129,7 @@ def test_trajectory_is_consistent_with_the_map(slip):
     assert np.max(np.abs(l - tr.leg_length[st, 0])) < 1e-12 and np.all(l < 1.0)
 
 
-# -- stride faults (bad input: tests/test_bad_input.py) -------------------------------------------
+# -- stride faults (bad input: tests/cli/test_bad_input.py) -------------------------------------------
 def test_apex_too_high_gives_no_touchdown(slip):
     with pytest.raises(NoTouchdownError, match="did not touch down"):
         slip.evaluate([100.0, 2.0], [20 * DEG])

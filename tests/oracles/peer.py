@@ -977,7 +977,7 @@ def symmetric_branch(y, xdot, thetadots, guess, params=None, **kw):
 
 
 # ---------------------------------------------------------------------------
-# Findings (docs/peer_findings.md): ``python benchmarks/peer.py``
+# Findings (docs/peer_findings.md): ``python tests/oracles/peer.py``
 # ---------------------------------------------------------------------------
 
 

@@ -30,7 +30,7 @@ import pytest
 from stridemap import ReturnMap
 from stridemap.core.model import available_models
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 #: (template sources, where their generated modules are committed)
 TEMPLATE_DIRS = ((ROOT / "src" / "stridemap" / "derive" / "templates", ROOT / "generated"),
                  (ROOT / "examples" / "templates", ROOT / "examples" / "generated"))

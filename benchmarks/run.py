@@ -440,12 +440,12 @@ def overhead(pt, P, runs):
     for c in (call_stride, call_jac, call_start):
         c(x, u, pv)  # the buffers now hold (x, u, p); evaluate below writes the same values
     fns = {"evaluate(jacobian=False)": lambda: P.evaluate(x, u[:P.nu], jacobian=False),
-           "bare stride FunctionBuffer": call_stride._eval,
+           "bare stride FunctionBuffer": call_stride.run,
            "bare stride Function": lambda: P._stride(x, u, pv),
            "evaluate(jacobian=True)": lambda: P.evaluate(x, u[:P.nu]),
-           "bare stride_jac FunctionBuffer": call_jac._eval,
+           "bare stride_jac FunctionBuffer": call_jac.run,
            "bare stride_jac Function": lambda: P._jac(x, u, pv),
-           "start-apex check FunctionBuffer": call_start._eval,
+           "start-apex check FunctionBuffer": call_start.run,
            "start-apex check Function": lambda: P._start(x, u, pv),
            "_check (input validation)": lambda: P._check(x, u[:P.nu])}
     t = round_robin(fns, runs)
@@ -501,7 +501,7 @@ def newton_overhead(P, runs):
             call_jac.args[0][:] = x
             call_jac.args[1][:] = np.concatenate([uu, flat])
             call_jac.args[2][:] = P._pv
-            call_jac._eval()
+            call_jac.run()
 
     fns = {"total": lambda: fixed_touchdown(P, u, g), "evaluations": replay, "bare_calls": bare,
            "python_alone": lambda: solve_with(lambda x, uu, **kw: strides[key(x, uu, kw)])}

@@ -27,7 +27,7 @@ import numpy as np
 import pytest
 
 from stridemap.core import compiled
-from stridemap.core import returnmap
+from stridemap.core import functions, returnmap
 from stridemap.core.compiled import compile_functions, compiler_available
 
 
@@ -337,7 +337,7 @@ def test_returnmap_falls_back_to_interpreted_when_no_cache_is_usable(cache, monk
     blocker.write_text("")
     monkeypatch.setenv("STRIDEMAP_CACHE", str(blocker))
     _full_disk(monkeypatch, cache.tmp)  # and no room for a private cache
-    returnmap._compiled_functions.cache_clear()  # compile again (later tests get it from the disk cache)
+    functions.compiled_functions.cache_clear()  # compile again (later tests get it from the disk cache)
     P, notes = recorded(returnmap.ReturnMap, "slip")
     assert isinstance(P, returnmap.ReturnMap), repr(P)
     assert P.compiled is False
@@ -345,7 +345,7 @@ def test_returnmap_falls_back_to_interpreted_when_no_cache_is_usable(cache, monk
     assert all("\n" not in n[1] for n in notes) and "interpreted" in notes[1][1]
     s = P.evaluate([1.0, 7.0], [np.deg2rad(26)])
     assert np.all(np.isfinite(s.next))
-    returnmap._compiled_functions.cache_clear()
+    functions.compiled_functions.cache_clear()
 
 
 # --------------------------------------------------------------------------------- CC

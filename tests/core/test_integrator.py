@@ -219,17 +219,17 @@ def test_driver_refuses_a_start_apex_that_fails_the_start_checks(name):
     """The compiled drivers evaluate the start-apex checks first and return START_REFUSED
     without integrating when one fails (evaluate's fast path then hands the input to the
     detailed checks, which name what is wrong); at the template's example they integrate."""
-    from stridemap.core.returnmap import _Call
+    from stridemap.core.calls import BufferedCall
     P = ReturnMap(name)
     x, u = (np.asarray(v, float) for v in P.model.example)
     uh = np.concatenate([u, np.zeros(P.model.nlegs)])
     for f in (P._stride, P._jac):
-        call = _Call(f, 2)
+        call = BufferedCall(f, 2)
         assert call(x, uh, P._pv)[0].size > 0
         low = x.copy()
         low[P.model.state_names.index("y")] = -0.01   # every hip below the ground
         call.args[0][:] = low
-        call._eval()
+        call.run()
         assert call.buf.ret() == integrator.START_REFUSED
         with pytest.raises(IntegrationError, match="start-apex checks"):
             call(low, uh, P._pv)
@@ -244,10 +244,10 @@ def test_compiled_start_checks_are_casadis_own_values_bit_for_bit(name):
     has, bit for bit, the values of CasADi's own evaluation of it (the interpreted path's): it
     is compiled without fused multiply-adds, which -march=native would otherwise let GCC form
     (Scout II: a third of random inputs differed in the last bit)."""
-    from stridemap.core.returnmap import _functions
+    from stridemap.core.functions import stride_functions
     P = ReturnMap(name)
     assert P.compiled
-    interpreted = _functions(P.model, P.tol, P.t_max, P.passive, "erk")[4]
+    interpreted = stride_functions(P.model, P.tol, P.t_max, P.passive, "erk")[4]
     rng = np.random.default_rng(0)
     n_in = P._start.size1_in(1)
     for _ in range(300):

@@ -133,7 +133,7 @@ def test_drive_flags_along_the_stride_are_the_consistent_regime(robot_map, name)
     import casadi as ca
 
     from stridemap.robot.drive import drive, regimes_at
-    from stridemap.core.returnmap import _integrator
+    from stridemap.core.functions import casadi_integrator
     R = robot_map
     x0, T, td, sw = CASES[name]
     c = controller(T, td, sw)
@@ -141,7 +141,7 @@ def test_drive_flags_along_the_stride_are_the_consistent_regime(robot_map, name)
     hs = R.hybrid
     nl = 2
     grid = list(np.linspace(0.0, s.stride_time, 801)[1:-1])
-    F = _integrator("robot_dense", hs, R.tol, grid)
+    F = casadi_integrator("robot_dense", hs, R.tol, grid)
     p = np.concatenate([c.touchdown, np.zeros(nl), c.torque, c.sweep_limit, R._pv])
     Zs = np.asarray(F(x0=hs.initial_vector(x0, R._pv), p=p)["xf"])
     Z, P = ca.SX.sym("z", hs.nz), ca.SX.sym("p", hs.np)

@@ -133,7 +133,7 @@ def test_integrator_choice_is_validated_and_kept():
 
 @pytest.mark.slow
 def test_a_failed_cvodes_event_location_is_a_clear_error(monkeypatch, capfd):
-    import stridemap.core.returnmap as rm
+    import stridemap.core.functions as rm
     monkeypatch.setattr(rm, "CVODES_STEP", 2e-2)   # too coarse a grid: an event falls before CVODES's last step
     R = ControlledMap(ROBOT, integrator="cvodes", tol=0.97e-12)   # its own Functions (not the cached ones)
     x0, T, td, sw = STRIDES["double_stance"]

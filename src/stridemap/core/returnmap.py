@@ -9,7 +9,7 @@ The hybrid ODE of :mod:`stridemap.core.hybrid` is integrated from one apex to th
   (adaptive Runge-Kutta 5(4)) with CasADi's zero-crossing events;
   ``integrator="cvodes"`` runs SUNDIALS CVODES (BDF) on the same events instead, a check
   that agrees with erk to ≈ 1e-9 in P, A, B (event times resolved to ≈ 1e-10 s;
-  :func:`_cvodes_integrator`, ``tests/core/test_returnmap.py``).
+  :func:`~stridemap.core.functions.cvodes_integrator`, ``tests/core/test_returnmap.py``).
 
 Either way the forward sensitivities are the exact derivatives of the discrete
 solution *including the event times* (the saltation terms), so A and B (Eq. 4.8)
@@ -31,484 +31,31 @@ from __future__ import annotations
 
 import contextlib
 import math
-import operator
-import os
-import sys
-import tempfile
 import threading
 import warnings
-from dataclasses import dataclass, field
-from functools import lru_cache
 
 import casadi as ca
 import numpy as np
 
-from . import integrator as _dop853
-from ..errors import (ExtraTouchdownError, GroundContactError, IntegrationError, LegTensionError,
-                     NoApexError, PitchOverError, NoLiftoffError, NonFiniteStateError,
-                     NoTouchdownError, ToeStubError)
-from .hybrid import (FAULT_DESCENDING, FAULT_GRAZE, FAULT_GROUND, FAULT_PITCH, FAULT_RETOUCH,
-                     FAULT_TENSION, HybridSystem)
-from .model import Model, get_model
+from . import integrator as dop853
+from ..errors import IntegrationError, NonFiniteStateError, ToeStubError
+from .calls import BufferedCall, StrideBuffers
+from .capture import captured_stderr, quiet_casadi_event_warning
+from .functions import (BUILD_LOCK, CVODES_COINCIDENT, METHODS, PROBE_LOCK, apex_energy_function,
+                        casadi_integrator, compiled_functions, cvodes_failure, probe_integrator, stride_functions,
+                        terrain_jacobian)
+from .model import get_model
+from .stride import COINCIDENT, Stride, Trajectory, diagnose, ordered_events
 from ..util.validation import check_int, is_real, real_vector
 
-__all__ = ["ReturnMap", "Stride", "Trajectory"]
+__all__ = ["ReturnMap", "Stride", "Trajectory", "DEFAULT_TOL", "METHODS", "CVODES_COINCIDENT"]
 
+#: The default absolute and relative tolerance of the integrators.
 DEFAULT_TOL = 1e-12
-#: Event times closer than this [s] (relative above 1 s) count as one instant when ordering events.
-_COINCIDENT = 1e-14
 _HALF_PI = math.pi / 2
 _FLOAT = np.dtype(float)
-
-
-#: The time of an (event name, time) pair: the sort key of the event order.
-_TIME = operator.itemgetter(1)
 #: ``FunctionBuffer.ret`` without its Python wrapper.
 _ret = ca._casadi.FunctionBuffer_ret
-
-
-@dataclass(frozen=True)
-class Stride:
-    """One evaluated stride (apex n → apex n+1).
-
-    Attributes
-    ----------
-    state, touchdown: the start apex x_n and the touchdown angles u_n [SI, rad].
-    next: the next apex x_{n+1} = P(x_n, u_n), Eq. (3.19).
-    liftoff: lift-off angle of each leg [rad] (Eq. 4.3).
-    x_advance: forward distance travelled [m]; stride_time: time to the next apex [s].
-    event_times: event name → time [s] after the start apex.
-    sequence: the realised event order; label: its name in the gait table (or None).
-    phases: the phases visited.
-    energy_start, energy_end [J]; energy_drift: (E_end − E_start)/E_start.
-    A, B: ∂P/∂x, ∂P/∂u (Eq. 4.8) when requested; dliftoff_dx, dliftoff_du likewise;
-    dtimes_dx/du: Jacobians of [x_advance, stride_time] rows.
-    ground: the ground height under each leg's touchdown [m] when given (None: flat, 0).
-    B_ground: ∂P/∂h, the exact columns of the ground heights, when ``ground`` was given with
-    ``jacobian=True``.
-    event_counts: for a general stride (a section other than the apex, cycling legs), how often
-    each touchdown and lift-off happened (event_times and sequence hold each one's last time;
-    a lift-off angle is 0 for a leg that did not lift off).
-    """
-
-    model: str
-    state: np.ndarray
-    touchdown: np.ndarray
-    next: np.ndarray
-    liftoff: np.ndarray
-    x_advance: float
-    stride_time: float
-    event_times: dict
-    sequence: tuple
-    label: str | None
-    phases: tuple
-    energy_start: float
-    energy_end: float
-    energy_drift: float
-    A: np.ndarray | None = None
-    B: np.ndarray | None = None
-    dliftoff_dx: np.ndarray | None = None
-    dliftoff_du: np.ndarray | None = None
-    dtimes_dx: np.ndarray | None = field(default=None, repr=False)
-    dtimes_du: np.ndarray | None = field(default=None, repr=False)
-    ground: np.ndarray | None = None
-    B_ground: np.ndarray | None = None
-    event_counts: dict | None = None
-
-
-@dataclass(frozen=True)
-class Trajectory:
-    """Dense samples of one stride: time, (q, q̇) rows, per-leg length/angle/contact."""
-
-    t: np.ndarray
-    q: np.ndarray
-    qd: np.ndarray
-    leg_length: np.ndarray
-    leg_angle: np.ndarray
-    contact: np.ndarray
-    toe: np.ndarray
-    stride: Stride
-
-
-class _Layout:
-    """Where the outputs of the stride Function live (continuous block Y, discrete D)."""
-
-    def __init__(self, model: Model):
-        nx, nl = len(model.state_names), model.nlegs
-        self.nx, self.nl = nx, nl
-        k = 0
-        self.next = slice(k, k + nx); k += nx
-        self.x_advance = k; k += 1
-        self.stride_time = k; k += 1
-        self.times = slice(k, k + 2 * nl + 1); k += 2 * nl + 1
-        self.liftoff = slice(k, k + nl); k += nl
-        self.energy = slice(k, k + 2); k += 2
-        self.ny = k
-
-
-_EXPERIMENTAL = "Event support is experimental"
-#: File descriptor 2 is process-wide: one redirection at a time (else a thread restores another's).
-_STDERR_LOCK = threading.RLock()
-#: Building the CasADi Functions of a model (and compiling them) happens once, in one thread.
-_BUILD_LOCK = threading.RLock()
-#: The shared probe integrator of ``integrator_stats``: one call and its ``stats()`` at a time.
-_PROBE_LOCK = threading.Lock()
-
-
-@contextlib.contextmanager
-def _quiet_casadi_event_warning():
-    """Drop CasADi's 'Event support is experimental' notice (printed by C++ on stderr).
-
-    Event support is experimental in casadi 3.8; the project pins the version and
-    guards the known traps with tests, so the notice is noise for users. Any
-    other stderr output is passed through. Redirections are serialised
-    (``_STDERR_LOCK``): fd 2 belongs to the whole process.
-    """
-    with _STDERR_LOCK:
-        with _redirect_stderr():
-            yield
-
-
-@contextlib.contextmanager
-def _redirect_stderr():
-    try:
-        fd = sys.stderr.fileno()
-    except (AttributeError, OSError, ValueError):
-        yield
-        return
-    sys.stderr.flush()
-    saved = os.dup(fd)
-    with tempfile.TemporaryFile(mode="w+b") as tmp:
-        os.dup2(tmp.fileno(), fd)
-        try:
-            yield
-        finally:
-            os.dup2(saved, fd)
-            os.close(saved)
-            tmp.seek(0)
-            rest = [ln for ln in tmp.read().decode(errors="replace").splitlines(True) if _EXPERIMENTAL not in ln]
-            if rest:
-                sys.stderr.write("".join(rest))
-
-
-#: The CasADi integrators of the interpreted path (``method`` of ``_integrator``).
-METHODS = ("erk", "cvodes")
-#: Step cap and output-grid spacing [s] of the ``cvodes`` path (see ``_cvodes_integrator``).
-CVODES_STEP = 5e-4
-#: Event times of the ``cvodes`` path closer than this [s] count as one instant when ordering
-#: events (CVODES resolves event times to ≈ 1e-10 s; coinciding events may come out 1e-12 apart).
-CVODES_COINCIDENT = 1e-10
-#: The ``HybridSystem.coincident_time`` [s] of the ``cvodes`` path: another leg's event within it
-#: is applied in the same transition. Wider than erk's COINCIDENT_TIME because CasADi's CVODES
-#: interface does not advance by less than 1e-9 s, so an event that follows within that is never
-#: reached by integration (its indicator would start the next search at or below zero).
-CVODES_CASCADE_TIME = 5e-9
-
-
-@contextlib.contextmanager
-def _captured_stderr():
-    """Capture fd 2 (serialised with the other redirections); yields a list ``[text, forward]``:
-    after the block ``text`` holds what was written. Unless the block raised or set ``forward``
-    to False (a failure it reports itself), the text without CasADi's experimental-event notice
-    is passed on to stderr."""
-    out = ["", True]
-    with _STDERR_LOCK:
-        try:
-            fd = sys.stderr.fileno()
-        except (AttributeError, OSError, ValueError):
-            yield out
-            return
-        sys.stderr.flush()
-        saved = os.dup(fd)
-        ok = False
-        with tempfile.TemporaryFile(mode="w+b") as tmp:
-            os.dup2(tmp.fileno(), fd)
-            try:
-                yield out
-                ok = True
-            finally:
-                os.dup2(saved, fd)
-                os.close(saved)
-                tmp.seek(0)
-                out[0] = tmp.read().decode(errors="replace")
-    rest = [ln for ln in out[0].splitlines(True) if _EXPERIMENTAL not in ln]
-    if ok and out[1] and rest:
-        sys.stderr.write("".join(rest))
-
-
-def _hybrid_options(method: str) -> dict:
-    """The HybridSystem options an integrator ``method`` needs (the cascade window of cvodes)."""
-    return {"coincident_time": CVODES_CASCADE_TIME} if method == "cvodes" else {}
-
-
-def _cvodes_failure(err: str, exc: Exception) -> IntegrationError:
-    """The IntegrationError of a failed CVODES stride: SUNDIALS's own message from the captured
-    stderr ``err`` (CasADi's dump of the failed call's inputs left out), else the exception's."""
-    lines = [ln.strip() for ln in err.splitlines()
-             if ln.strip() and not ln.startswith((" ", "[", "Function ", "Input ", "Output "))]
-    why = "; ".join(lines[:2]) or str(exc.args[0]).splitlines()[-1][:200]
-    return IntegrationError(f"CVODES failed on this stride ({why}): CasADi locates an event only within "
-                            f"CVODES's last step; integrator='erk' evaluates it")
-
-
-def _integrator(name, hs, tol, grid, nfwd=0, method="erk", raw=False):
-    """CasADi integrator of the hybrid ODE ``hs`` with its zero-crossing events, on ``grid``
-    (the horizon t_max, or a list of output times), ``nfwd`` forward sensitivity directions.
-    ``method``: ``"erk"`` (adaptive explicit Runge-Kutta) or ``"cvodes"`` (SUNDIALS CVODES, BDF;
-    :func:`_cvodes_integrator`; with ``raw`` its gridded integrator itself, whose ``stats()``
-    count the work)."""
-    if method not in METHODS:
-        raise ValueError(f"integrator must be one of {', '.join(map(repr, METHODS))}, got {method!r}")
-    opts = {
-        "transition": hs.transition,
-        "max_event_iter": 50,
-        "event_tol": 1e-14,
-        "abstol": tol,
-        "reltol": tol,
-        "max_events": 4 * len(hs.events),
-        "max_num_steps": 200000,
-    }
-    if nfwd:
-        opts["nfwd"] = nfwd
-    if method == "cvodes":
-        return _cvodes_integrator(name, hs, opts, grid, nfwd, raw)
-    with _quiet_casadi_event_warning():
-        return ca.integrator(name, "erk", hs.dae, 0.0, grid, opts)
-
-
-def _cvodes_integrator(name, hs, opts, grid, nfwd, raw=False):
-    """CVODES (BDF) with CasADi's events, as a Function ``(x0, p) -> xf`` on the given grid.
-
-    CasADi locates an event by stepping back from the end of an ``advance`` to the secant
-    estimate of the crossing, which CVODES can only interpolate within its last internal step
-    (``CV_ILL_INPUT`` otherwise). So the steps are capped at :data:`CVODES_STEP` and the
-    integrator reports on a uniform grid of that spacing (merged with the requested times, of
-    which only those are returned): an ``advance`` then spans about one step. CasADi's CVODES
-    interface does not integrate over less than 1e-9 s, so event times are located to
-    ≈ 1e-10–1e-9 s and the stride agrees with ``erk`` to ≈ 1e-9–1e-8 (not 1e-12) at tol = 1e-12.
-    """
-    ts = [float(grid)] if is_real(grid) else [float(t) for t in grid]
-    n = max(1, math.ceil(ts[-1] / CVODES_STEP - 1e-9))
-    full = np.union1d(np.linspace(0.0, ts[-1], n + 1)[1:], ts)
-    pick = [int(np.searchsorted(full, t)) for t in ts]
-    opts = dict(opts, max_step_size=CVODES_STEP)
-    with _quiet_casadi_event_warning():
-        F = ca.integrator(name + "_grid", "cvodes", hs.dae, 0.0, list(full), opts)
-    if raw:
-        return F
-    x0, p = ca.MX.sym("x0", F.size_in("x0")), ca.MX.sym("p", F.size_in("p"))
-    xf = F(x0=x0, p=p)["xf"]
-    k = 1 + nfwd
-    return ca.Function(name, [x0, p], [ca.horzcat(*[xf[:, j * k:(j + 1) * k] for j in pick])], ["x0", "p"], ["xf"])
-
-
-def _outputs_function(hs):
-    """(zf, z0, pv) -> (Y, D, ∂Y/∂zf, ∂Y/∂z0): the stride outputs from the final hybrid state."""
-    model = hs.model
-    nl, nz, nq = model.nlegs, hs.nz, model.nq
-    I = hs.index
-    # outputs as a function of the final and initial hybrid states
-    zs, z0s, ps = ca.SX.sym("zf", nz), ca.SX.sym("z0", nz), ca.SX.sym("pv", model.n_param_vector)
-    qs, qds = ca.SX.sym("q", nq), ca.SX.sym("qd", nq)
-    efun_sx = ca.Function("energy", [qs, qds, ps],
-                          [model.energy(qs, qds, ca.SX.zeros(nl), (0,) * nl, ps)])
-    times = []
-    for i in range(nl):
-        times += [zs[I[f"t_td{i}"]], zs[I[f"t_lo{i}"]]]
-    ended = zs[I["done"]] == 1
-    times.append(ca.if_else(ca.logic_and(ended, zs[I["fault"]] == 0), zs[I["clock"]], -1))
-    if hs.general:  # the energy in the contact states at the section (stance springs included)
-        sec = model.gait.section
-
-        def energy_at(z, pattern):
-            toe = ca.vertcat(*[z[I[f"toe{i}"]] for i in range(nl)])
-            return model.energy(z[0:nq], z[nq:2 * nq], toe, pattern, ps)
-        energies = (energy_at(z0s, sec.start_pattern(nl)), energy_at(zs, sec.end_pattern(nl)))
-    else:
-        energies = (efun_sx(z0s[0:nq], z0s[nq:2 * nq], ps), efun_sx(zs[0:nq], zs[nq:2 * nq], ps))
-    def state_out(j):   # a toe-offset state (slot >= 2 nq): the end leg's, which becomes the section leg's
-        if j < 2 * nq:
-            return zs[j]
-        e = model.gait.section.end_leg
-        return zs[I[f"toe{e}"]] - model.hip(e, zs[0:nq], ps)[0]
-    Ys = ca.vertcat(*[state_out(j) for j in model.apex_index], zs[0], zs[I["clock"]], *times,
-                    *[zs[I[f"gamma_lo{i}"]] for i in range(nl)], *energies)
-    Ds = ca.vertcat(*[zs[I[f"mode{i}"]] for i in range(nl)], zs[I["done"]], zs[I["fault"]], zs[I["clock"]])
-    if hs.general:  # how often each leg touched down and lifted off
-        Ds = ca.vertcat(Ds, *[zs[I[f"n_{kind}{i}"]] for i in range(nl) for kind in ("td", "lo")])
-    outputs = ca.Function("outputs", [zs, z0s, ps], [Ys, Ds, ca.jacobian(Ys, zs), ca.jacobian(Ys, z0s)])
-    return outputs, efun_sx
-
-
-def _erk_jacobian(name, hs, outputs, tol, t_max, n_dir, method="erk"):
-    """``name(x, u, p) -> (Y, D, dY/dx, dY/du)``: erk (or another ``method`` of
-    :func:`_integrator`) with forward sensitivities along w = (x, u[:n_dir]) in one pass (the
-    integrator's ``nfwd`` option), mapped to dY/dx, dY/du by the chain rule."""
-    model = hs.model
-    nx = len(model.state_names)
-    x, u = ca.MX.sym("x", nx), ca.MX.sym("u", hs.n_inputs)
-    pv = ca.MX.sym("p", model.n_param_vector)
-    z0 = ca.vertcat(*hs.initial_state([x[i] for i in range(nx)], pv, u))
-    p = ca.vertcat(u, pv)
-    w = ca.vertcat(x, u)
-    dz0 = ca.DM(ca.evalf(ca.densify(ca.jacobian(z0, w))))[:, :nx + n_dir]
-    dp = ca.DM(ca.evalf(ca.densify(ca.jacobian(p, w))))[:, :nx + n_dir]
-    Fs = _integrator("stride_ode_fwd", hs, tol, t_max, nfwd=nx + n_dir, method=method)
-    xf = Fs(x0=ca.horzcat(z0, dz0), p=ca.horzcat(p, dp))["xf"]
-    Yj, Dj, dYdzf, dYdz0 = outputs(xf[:, 0], z0, pv)
-    J = ca.mtimes(dYdzf, xf[:, 1:]) + ca.mtimes(dYdz0, dz0)
-    return ca.Function(name, [x, u, pv], [Yj, Dj, ca.densify(J[:, :nx]), ca.densify(J[:, nx:])],
-                       ["x", "u", "p"], ["Y", "D", "dYdx", "dYdu"])
-
-
-@lru_cache(maxsize=None)
-def _functions(model: Model, tol: float, t_max: float, passive: bool = False, method: str = "erk"):
-    """Build (once per process) the interpreted stride Functions of a model (CasADi ``erk``, or
-    the ``method`` of :func:`_integrator`).
-
-    ``stride(x, u, p) -> (Y, D)`` integrates once; ``stride_jac`` integrates the nominal
-    trajectory and its forward sensitivities along the directions of (x, γ_td) in one
-    pass. u holds every map input: the touchdown angles, then the ground height under each
-    leg (0 on flat ground); ``_terrain_jacobian`` differentiates along the heights too.
-    ``passive`` builds the right-hand side with b = τ = 0 substituted (Section 3.4).
-    The hybrid system has turning-point events (``HybridSystem(turning_points=True)``):
-    erk detects a crossing only from a sign change at its step ends, so every indicator
-    that starts at zero (lift-off after touchdown, re-touch after lift-off) is armed only
-    after the turning point that makes it positive, and a hip's lowest point checks that no
-    touchdown height was stepped over.
-    """
-    hs = HybridSystem(model, passive=passive, turning_points=True, **_hybrid_options(method))
-    lay = _Layout(model)
-    nx, nl = lay.nx, lay.nl
-    nq = model.nq
-    x = ca.MX.sym("x", nx)
-    u = ca.MX.sym("u", hs.n_inputs)
-    pv = ca.MX.sym("p", model.n_param_vector)
-    z0 = ca.vertcat(*hs.initial_state([x[i] for i in range(nx)], pv, u))
-    p = ca.vertcat(u, pv)
-    outputs, efun_sx = _outputs_function(hs)
-    qs, ps = ca.SX.sym("q", nq), ca.SX.sym("pv", model.n_param_vector)
-    tag = ("_passive" if passive else "") + ("" if method == "erk" else f"_{method}")
-    F = _integrator("stride_ode", hs, tol, t_max, method=method)
-    Y, D, _, _ = outputs(F(x0=z0, p=p)["xf"], z0, pv)
-    stride = ca.Function(f"{model.tag}_stride{tag}", [x, u, pv], [Y, D], ["x", "u", "p"], ["Y", "D"])
-    jac = _erk_jacobian(f"{model.tag}_stride_jac{tag}", hs, outputs, tol, t_max, hs.n_td, method=method)
-    # start-apex checks: touchdown indicators and hip heights, over the ground under each leg
-    us = ca.SX.sym("u", hs.n_inputs)
-    toes = ca.SX.sym("toe", nl)   # the toes at the start (a section's stance leg has its toe placed)
-    nt = hs.n_td
-    on = [ca.vertcat(qs[0], qs[1] - us[nt + i], qs[2:]) for i in range(nl)]
-    checks = [model.touchdown_indicator(i, on[i], ps, us[hs.td_index[i]]) for i in range(nl)]
-    if hs.general:  # the section's stance leg must be compressed; a cycling swing leg may wait
-        sec = model.gait.section
-        for i in range(nl):
-            if i == sec.leg:
-                checks[i] = model.liftoff_indicator(i, on[i], toes, ps)
-            elif hs.cycle:
-                checks[i] = ca.SX(1)
-    checks += [model.hip(i, on[i], ps)[1] for i in range(nl)]
-    start_q = ca.Function("start_q", [qs, us, ps, toes], [ca.vertcat(*checks)])
-    toe0 = ca.vertcat(*[z0[hs.index[f"toe{i}"]] for i in range(nl)])
-    start = ca.Function(f"{model.tag}_start", [x, u, pv], [start_q(z0[0:nq], u, pv, toe0)])
-    return hs, lay, stride, jac, start, efun_sx, outputs
-
-
-@lru_cache(maxsize=None)
-def _probe_integrator(model: Model, tol: float, t_max: float, passive: bool = False, method: str = "erk"):
-    """The nominal erk (or ``method``) integrator of the stride (built once; for ``integrator_stats``)."""
-    return _integrator("probe", _functions(model, tol, t_max, passive, method)[0], tol, t_max, method=method,
-                       raw=True)
-
-
-@lru_cache(maxsize=None)
-def _compiled_hybrid(model: Model, passive: bool):
-    """The hybrid system and outputs of the compiled driver, which checks in-step crossings
-    itself (cubic Hermite, post-event step cap): no turning-point events."""
-    hs = HybridSystem(model, passive=passive)
-    return hs, _outputs_function(hs)[0]
-
-
-@lru_cache(maxsize=None)
-def _compiled_functions(model: Model, tol: float, t_max: float, passive: bool = False):
-    """The stride Functions compiled to C: the DOP853 driver of :mod:`stridemap.core.integrator`."""
-    _, _, stride, jac, start, _, _ = _functions(model, tol, t_max, passive)
-    hs, outputs = _compiled_hybrid(model, passive)
-    # the start-apex check in the same library, which the drivers evaluate first: the CasADi VM's
-    # evaluation of it was a fifth of evaluate's time right after other work had filled the
-    # caches (22 of 145 µs, Scout II)
-    return _dop853.compile_stride((stride.name(), jac.name()), hs, outputs, tol, t_max, start=start)
-
-
-@lru_cache(maxsize=None)
-def _terrain_jacobian(model: Model, tol: float, t_max: float, passive: bool, compiled: bool, method: str = "erk"):
-    """``stride_jac`` along (x, γ_td, h): with the columns ∂Y/∂h of the ground heights (built
-    on first use, compiled or interpreted on ``method``)."""
-    hs, _, stride, jac, _, _, outputs = _functions(model, tol, t_max, passive, method)
-    n_dir = hs.n_inputs
-    if compiled:
-        hs_c, outputs_c = _compiled_hybrid(model, passive)
-        return _dop853.compile_stride((stride.name() + "_terrain", jac.name() + "_terrain"), hs_c, outputs_c,
-                                      tol, t_max, n_dir=n_dir)[1]
-    return _erk_jacobian(jac.name() + "_terrain", hs, outputs, tol, t_max, n_dir, method=method)
-
-
-@lru_cache(maxsize=None)
-def _apex_energy_function(model: Model) -> ca.Function:
-    """``(x, p) -> (E, ∇E)``: :meth:`Model.apex_energy`'s Function with a dense gradient (the same
-    evaluation, for a FunctionBuffer; a structural zero of ∇E is a stored 0)."""
-    f = model._apex_energy
-    x, p = ca.MX.sym("x", f.sparsity_in(0)), ca.MX.sym("p", f.sparsity_in(1))
-    E, g = f(x, p)
-    return ca.Function(f"{f.name()}_dense", [x, p], [ca.densify(E), ca.densify(g)], ["x", "p"], ["E", "gradE"])
-
-
-class _Call:
-    """Evaluate a CasADi Function on NumPy vectors through a ``casadi.FunctionBuffer``.
-
-    Avoids the DM conversions of the generic call path (≈0.2 ms per stride). Outputs are
-    dense and returned as fresh arrays: the first ``n_vectors`` flat, the others as matrices
-    (column-major). One buffer per instance, holding its own result arrays (slices of one
-    array, ``flat``), work vectors and CasADi memory (``FunctionBuffer`` checks out its own),
-    and its argument arrays (its own, or ``args`` shared with the other buffers of one thread,
-    :class:`_Buffers`): not for concurrent use, so :class:`ReturnMap` keeps one set per thread.
-    """
-
-    def __init__(self, f: ca.Function, n_vectors: int, args=None):
-        self.f = f
-        self.n_vectors = n_vectors  # the first n_vectors outputs are returned flat
-        # ``args``: argument arrays shared with other buffers of the same thread (see _Buffers)
-        self.args = [np.zeros(f.nnz_in(i)) for i in range(f.n_in())] if args is None else args
-        # the results live in one array (one finiteness check covers them all), one slice each
-        sizes = [f.nnz_out(i) for i in range(f.n_out())]
-        self.flat = np.zeros(sum(sizes))
-        ends = np.cumsum([0] + sizes)
-        self.res = [self.flat[a:b] for a, b in zip(ends[:-1], ends[1:])]
-        self.shapes = [f.size_out(i) for i in range(f.n_out())]
-        for i in range(f.n_out()):
-            if f.nnz_out(i) != f.numel_out(i):
-                raise ValueError(f"output {i} of {f.name()} must be dense for a FunctionBuffer")
-        if [a.size for a in self.args] != [f.nnz_in(i) for i in range(f.n_in())]:
-            raise ValueError(f"shared arguments do not fit the inputs of {f.name()}")
-        self.buf, self._eval = f.buffer()
-        for i, a in enumerate(self.args):
-            self.buf.set_arg(i, memoryview(a))
-        for i, r in enumerate(self.res):
-            self.buf.set_res(i, memoryview(r))
-
-    def failure(self, rc: int) -> IntegrationError:
-        """The error of a call that returned ``rc`` != 0."""
-        why = _dop853.RETURN_CODES.get(rc, "e.g. too many steps for a very stiff or heavily damped leg")
-        return IntegrationError(f"CasADi could not evaluate {self.f.name()} (the integrator failed: {why})")
-
-    def __call__(self, *values):
-        for a, v in zip(self.args, values):
-            a[:] = v
-        self._eval()
-        rc = self.buf.ret()
-        if rc:
-            raise self.failure(rc)
-        return [r.copy() if i < self.n_vectors else r.reshape(shape, order="F").copy()
-                for i, (r, shape) in enumerate(zip(self.res, self.shapes))]
 
 
 def _plain_vector(v, n: int):
@@ -528,21 +75,6 @@ def _plain_vector(v, n: int):
         return None
 
 
-class _Buffers(tuple):
-    """One thread's ``(stride, stride_jac, start)`` :class:`_Call` buffers of a :class:`ReturnMap`.
-
-    The three share their argument arrays ``x``, ``u`` (touchdown angles, then the ground
-    heights) and ``p``, so that :meth:`ReturnMap._evaluate_fast` writes a stride's arguments
-    once for the start-apex check and the integration. A tuple, so ``stride, jac, start =
-    P._calls()`` unpacks it as before.
-    """
-
-    def __new__(cls, stride: ca.Function, jac: ca.Function, start: ca.Function):
-        first = _Call(stride, 2)
-        self = super().__new__(cls, (first, _Call(jac, 2, first.args), _Call(start, 1, first.args)))
-        self.x, self.u, self.p = first.args
-        return self
-
 class ReturnMap:
     """Apex-to-apex return map of a model, Eq. (3.17)/(3.19), with exact Jacobians.
 
@@ -557,7 +89,7 @@ class ReturnMap:
     compiled: ``"auto"`` (the compiled DOP853 driver when a C compiler is present, else the
         interpreted erk integrator), ``True`` or ``False``.
     integrator: the interpreted integrator, ``"erk"`` (default) or ``"cvodes"`` (SUNDIALS
-        CVODES with the same events, steps capped at :data:`CVODES_STEP`; agrees with erk to
+        CVODES with the same events, steps capped at :data:`~stridemap.core.functions.CVODES_STEP`; agrees with erk to
         ≈ 1e-9 in P, A, B: a check, ≈ 5–20× slower). ``"cvodes"`` is always interpreted: it
         needs ``compiled`` = ``"auto"`` or ``False``; its evaluations are serialised across
         threads (stderr is captured around each, to report a failure without CasADi's dump).
@@ -623,16 +155,16 @@ class ReturnMap:
         self._method = integrator
         self._pv = np.asarray(self.model.param_vector(self.params), float)
         self.passive = self.model.is_passive(self.params)
-        with _BUILD_LOCK:
-            self.hybrid, self.layout, self._stride_i, self._jac_i, self._start, _, _ = _functions(
+        with BUILD_LOCK:
+            self.hybrid, self.layout, self._stride_i, self._jac_i, self._start, _, _ = stride_functions(
                 self.model, self.tol, self.t_max, self.passive, self._method)
         self._stride, self._jac = self._stride_i, self._jac_i
         self._stats = None
         self.compiled = False
         if compiled:
             try:
-                with _BUILD_LOCK:
-                    self._stride, self._jac, self._stats, self._start = _compiled_functions(
+                with BUILD_LOCK:
+                    self._stride, self._jac, self._stats, self._start = compiled_functions(
                         self.model, self.tol, self.t_max, self.passive)
                 self.compiled = True
             except RuntimeError as exc:
@@ -664,11 +196,11 @@ class ReturnMap:
         return "dop853" if self.compiled else self._method
 
     def _calls(self):
-        """This thread's ``(stride, stride_jac, start)`` :class:`_Call` buffers (made on first use)."""
+        """This thread's ``(stride, stride_jac, start)`` :class:`BufferedCall` buffers (made on first use)."""
         try:
             return self._local.calls
         except AttributeError:
-            calls = self._local.calls = _Buffers(self._stride, self._jac, self._start)
+            calls = self._local.calls = StrideBuffers(self._stride, self._jac, self._start)
             return calls
 
     @property
@@ -781,7 +313,7 @@ class ReturnMap:
         """
         if ground is None and self._fast:
             calls = self._calls()
-            if type(calls) is _Buffers:   # (a benchmark may replace _calls with a locked set)
+            if type(calls) is StrideBuffers:   # (a benchmark may replace _calls with a locked set)
                 stride = self._evaluate_fast(calls, x, u, jacobian)
                 if stride is not None:
                     return stride
@@ -794,7 +326,7 @@ class ReturnMap:
         Jx = Ju = Jh = None
         with contextlib.ExitStack() as stack:
             if self._method == "cvodes":   # a failure: SUNDIALS's message, without CasADi's input dump
-                err = stack.enter_context(_captured_stderr())
+                err = stack.enter_context(captured_stderr())
             try:
                 if jacobian and ground is not None:
                     Y, D, Jx, Jw = terrain(x, uh, self._pv)
@@ -809,7 +341,7 @@ class ReturnMap:
                     raise
                 failed, err[1] = exc, False
         if failed is not None:
-            raise _cvodes_failure(err[0], failed) from None
+            raise cvodes_failure(err[0], failed) from None
         return self._stride_from(x, u, h if ground is not None else None, Y, D, Jx, Ju, Jh)
 
     def _stride_from(self, x, u, h, Y, D, Jx=None, Ju=None, Jh=None) -> Stride:
@@ -817,7 +349,7 @@ class ReturnMap:
         ground heights ``h`` (None: flat), or the specific error of a failed stride."""
         lay = self.layout
         jacobian = Jx is not None
-        events = self._events(Y, CVODES_COINCIDENT if self._method == "cvodes" else _COINCIDENT)
+        events = self._events(Y, CVODES_COINCIDENT if self._method == "cvodes" else COINCIDENT)
         if self.hybrid.general:  # a repeated event keeps its last time: say how often it happened
             counts = self._counts(D)
             events_err = [(n if counts.get(n, 1) <= 1 else f"{n} ({counts[n]} times, last)", t) for n, t in events]
@@ -846,7 +378,7 @@ class ReturnMap:
             label=label, phases=phases,
             energy_start=float(E0), energy_end=float(E1), energy_drift=float((E1 - E0) / E0), **kw)
 
-    def _evaluate_fast(self, b: _Buffers, x, u, jacobian: bool):
+    def _evaluate_fast(self, b: StrideBuffers, x, u, jacobian: bool):
         """:meth:`evaluate` on flat ground for the common case, or None (nothing done) for anything else.
 
         The common case: x and u each a 1-D float64 array or a list/tuple of Python floats of the
@@ -877,20 +409,20 @@ class ReturnMap:
         b.p[:] = self._pv
         call = call_jac if jacobian else call_stride
         if self.compiled:   # the driver checks the start apex first (START_REFUSED: nothing done)
-            call._eval()
+            call.run()
             rc = _ret(call.buf)
-            if rc == _dop853.START_REFUSED:
+            if rc == dop853.START_REFUSED:
                 return None
             self._count()
         else:
-            call_start._eval()
+            call_start.run()
             if _ret(call_start.buf):
                 return None
             for c in call_start.flat.tolist():   # touchdown indicators and hip heights
                 if not c > 0:
                     return None
             self._count()
-            call._eval()
+            call.run()
             rc = _ret(call.buf)
         if rc:
             raise call.failure(rc)
@@ -930,9 +462,9 @@ class ReturnMap:
         try:
             return self._local.terrain
         except AttributeError:
-            with _BUILD_LOCK:
-                f = _terrain_jacobian(self.model, self.tol, self.t_max, self.passive, self.compiled, self._method)
-            call = self._local.terrain = _Call(f, 2)
+            with BUILD_LOCK:
+                f = terrain_jacobian(self.model, self.tol, self.t_max, self.passive, self.compiled, self._method)
+            call = self._local.terrain = BufferedCall(f, 2)
             return call
 
     def _sequence_info(self, seq):
@@ -943,24 +475,9 @@ class ReturnMap:
             info = self._seq_cache.setdefault(seq, (gait.classify(seq), gait.phase_sequence(seq)))
         return info
 
-    def _events(self, Y, window=_COINCIDENT):
+    def _events(self, Y, window=COINCIDENT):
         """(name, time) of the events that happened, in time order, from the outputs Y (array or list)."""
-        names = self._event_names  # the order of the event-time outputs
-        times = Y[self.layout.times]
-        ev = sorted([e for e in zip(names, times if type(times) is list else times.tolist()) if e[1] >= 0],
-                    key=_TIME)
-        # coinciding events (applied in one transition, times equal to rounding) keep the gait
-        # table's order, so that the sequence label does not depend on the last bit
-        order = self._event_order
-        for k in range(1, len(ev)):
-            if ev[k][1] - ev[k - 1][1] > window * max(1.0, ev[k][1]):
-                continue
-            j = k
-            while (j > 0 and ev[j][1] - ev[j - 1][1] <= window * max(1.0, ev[j][1])
-                   and order[ev[j][0]] < order[ev[j - 1][0]]):
-                ev[j - 1], ev[j] = ev[j], ev[j - 1]
-                j -= 1
-        return ev
+        return ordered_events(self._event_names, self._event_order, Y[self.layout.times], window)
 
     def _counts(self, D):
         """Event name → how often it happened in the stride (general strides)."""
@@ -970,47 +487,8 @@ class ReturnMap:
                 for j, kind in enumerate(("touchdown", "liftoff"))}
 
     def _diagnose(self, Y, D, events):
-        nl = self.model.nlegs
-        modes, done, fault, t_fault = D[:nl], D[nl], D[nl + 1], D[nl + 2]
-        if not (np.isfinite(Y).all() and np.isfinite(D).all()):
-            raise NonFiniteStateError("the integration produced a non-finite state", events=events)
-        if fault >= FAULT_RETOUCH:
-            i = int(round(fault)) - FAULT_RETOUCH
-            raise ExtraTouchdownError(f"the {self._leg(i)}leg, held at its lift-off angle, would touch "
-                                      f"the ground again before the apex", time=float(t_fault), events=events)
-        if fault >= FAULT_GROUND:
-            i = int(round(fault)) - FAULT_GROUND
-            raise GroundContactError(f"the {self._leg(i)}hip hit the ground", time=float(t_fault),
-                                     events=events)
-        if fault == FAULT_PITCH:
-            raise PitchOverError("the torso pitched past the vertical (|theta| = 90 deg)",
-                                 time=float(t_fault), events=events)
-        if fault == FAULT_TENSION:
-            raise LegTensionError("at touchdown the hip moves away from the toe (leg would pull); "
-                                  "use a touchdown angle with the toe ahead of the hip",
-                                  time=float(t_fault), events=events)
-        if fault == FAULT_GRAZE:
-            raise IntegrationError(
-                f"the interpreted (erk) integrator stepped over a grazing touchdown (a hip dipped below its "
-                f"touchdown height and rose again within one step, before t = {float(t_fault):.6g} s) and "
-                f"cannot locate it; use the compiled integrator (compiled=True, needs a C compiler), which "
-                f"resolves such dips, or a tighter tol", events=events)
-        if fault == FAULT_DESCENDING:
-            raise NoApexError("the last lift-off happened while descending (ydot < 0): no apex follows",
-                              time=float(t_fault), events=events)
-        if done != 1 and self.hybrid.general:
-            raise NoApexError(f"no {self.model.gait.section.event} (the end of the stride) within t_max = "
-                              f"{self.t_max} s", time=self.t_max, events=events)
-        if done != 1:
-            for i in range(nl):
-                if modes[i] == 0:
-                    raise NoTouchdownError(f"the {self._leg(i)}leg did not touch down within "
-                                           f"t_max = {self.t_max} s", time=self.t_max, events=events)
-            for i in range(nl):
-                if modes[i] == 1:
-                    raise NoLiftoffError(f"the {self._leg(i)}leg did not lift off within "
-                                         f"t_max = {self.t_max} s", time=self.t_max, events=events)
-            raise NoApexError(f"no apex within t_max = {self.t_max} s", time=self.t_max, events=events)
+        """The specific error of a failed stride (:func:`~stridemap.core.stride.diagnose`)."""
+        diagnose(self.model, self.t_max, Y, D, events)
 
     def integrator_stats(self, x, u) -> dict:
         """Work done by the integrator for one map + Jacobian evaluation at (x, u).
@@ -1027,11 +505,11 @@ class ReturnMap:
             except RuntimeError as exc:   # the driver's return code, as evaluate reports it
                 raise IntegrationError(f"the compiled integrator failed at this stride ({exc.args[0].splitlines()[0][:200]}); "
                                        f"evaluate() gives the specific error") from None
-            return {"method": "dop853", **{k: int(v) for k, v in zip(_dop853.STATS, vals)}}
-        with _BUILD_LOCK:
-            F = _probe_integrator(self.model, self.tol, self.t_max, self.passive, self._method)
-        with _PROBE_LOCK:
-            with _quiet_casadi_event_warning():
+            return {"method": "dop853", **{k: int(v) for k, v in zip(dop853.STATS, vals)}}
+        with BUILD_LOCK:
+            F = probe_integrator(self.model, self.tol, self.t_max, self.passive, self._method)
+        with PROBE_LOCK:
+            with quiet_casadi_event_warning():
                 F(x0=self.hybrid.initial_vector(x, self._pv, np.concatenate([u, self._ground(None)])),
                   p=np.concatenate([u, self._ground(None), self._pv]))
             st = F.stats()
@@ -1051,9 +529,9 @@ class ReturnMap:
         try:
             call = self._local.energy
         except AttributeError:
-            with _BUILD_LOCK:
-                f = _apex_energy_function(self.model)
-            call = self._local.energy = _Call(f, 2)
+            with BUILD_LOCK:
+                f = apex_energy_function(self.model)
+            call = self._local.energy = BufferedCall(f, 2)
         E, g = call(x, self._pv)
         return float(E[0]), g
 
@@ -1075,7 +553,7 @@ class ReturnMap:
         x, u = stride.state, stride.touchdown
         hs, model = self.hybrid, self.model
         grid = list(np.linspace(0.0, stride.stride_time, int(n)))
-        F = _integrator("stride_dense", hs, self.tol, grid, method=self._method)
+        F = casadi_integrator("stride_dense", hs, self.tol, grid, method=self._method)
         Zs = np.asarray(F(x0=hs.initial_vector(x, self._pv, np.concatenate([u, self._ground(ground)])),
                           p=np.concatenate([u, self._ground(ground), self._pv]))["xf"])
         nq, nl = model.nq, model.nlegs
@@ -1100,3 +578,4 @@ class ReturnMap:
         toes = np.stack([Zs[hs.index[f"toe{i}"]] for i in range(nl)], axis=1)
         return Trajectory(t=np.array(grid), q=Zs[0:nq].T, qd=Zs[nq:2 * nq].T, leg_length=L,
                           leg_angle=G, contact=contact, toe=toes, stride=stride)
+

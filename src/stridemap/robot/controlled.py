@@ -16,7 +16,7 @@ E_end − E_start = W_hip − W_damp (``tests/robot/test_controlled.py`` checks 
 
 Two integrators of the same hybrid system, events and forward sensitivities (``integrator=``):
 CasADi's ``erk`` (the default; error control on every state at ``tol``) and SUNDIALS ``cvodes``
-(BDF, steps capped at ``returnmap.CVODES_STEP`` = 0.5 ms so that CasADi can locate each event
+(BDF, steps capped at ``functions.CVODES_STEP`` = 0.5 ms so that CasADi can locate each event
 within CVODES's last step). They agree to ≈ 1e-8 — the next apex, the event sequence and times,
 A and all six columns of B — limited by CVODES's event-time resolution (≈ 1e-10 s), and both
 agree with central differences (``tests/robot/test_robot_integrators.py``). The compiled DOP853
@@ -57,8 +57,12 @@ from ..errors import IntegrationError
 from ..core.hybrid import HybridSystem
 from ..core.model import get_model
 from ..core.params import Scout2Params
-from ..core.returnmap import (CVODES_COINCIDENT, DEFAULT_TOL, METHODS, ReturnMap, _Call, _captured_stderr,
-                        _cvodes_failure, _erk_jacobian, _hybrid_options, _integrator, _Layout, _outputs_function)
+from ..core.calls import BufferedCall
+from ..core.capture import captured_stderr
+from ..core.functions import (CVODES_COINCIDENT, METHODS, casadi_integrator, cvodes_failure, hybrid_options,
+                              jacobian_function)
+from ..core.returnmap import DEFAULT_TOL, ReturnMap
+from ..core.stride import OutputLayout, diagnose, ordered_events, stride_outputs
 
 __all__ = ["ControlledMap", "RobotStride"]
 
@@ -107,8 +111,8 @@ class RobotStride:
 
 
 def _robot_outputs(hs):
-    """The return map's outputs (``returnmap._outputs_function``) followed by W_hip, W_damp, W_el."""
-    base, _ = _outputs_function(hs)
+    """The return map's outputs (:func:`~stridemap.core.stride.stride_outputs`) followed by W_hip, W_damp, W_el."""
+    base, _ = stride_outputs(hs)
     zf, z0, pv = base.sx_in()
     Y, D, _, _ = base(zf, z0, pv)
     nl = hs.model.nlegs
@@ -131,16 +135,16 @@ def _functions(model, drive: DriveParams, reference: str, tol: float, t_max: flo
     generated content, so two models of one name never share Functions) on CasADi's ``method``
     (``"erk"`` or ``"cvodes"``), built once per drive."""
     ctrl = _template(model, drive, reference)
-    hs = HybridSystem(model, controller=ctrl, turning_points=True, **_hybrid_options(method))
+    hs = HybridSystem(model, controller=ctrl, turning_points=True, **hybrid_options(method))
     out = _robot_outputs(hs)
     nx = len(model.state_names)
     x, u, pv = ca.MX.sym("x", nx), ca.MX.sym("u", hs.n_inputs), ca.MX.sym("p", model.n_param_vector)
     z0 = ca.vertcat(*hs.initial_state([x[i] for i in range(nx)], pv))
     tag = "" if method == "erk" else f"_{method}"
-    F = _integrator("robot_ode" + tag, hs, tol, t_max, method=method)
+    F = casadi_integrator("robot_ode" + tag, hs, tol, t_max, method=method)
     Y, D, _, _ = out(F(x0=z0, p=ca.vertcat(u, pv))["xf"], z0, pv)
     stride = ca.Function("robot_stride" + tag, [x, u, pv], [Y, D], ["x", "u", "p"], ["Y", "D"])
-    jac = _erk_jacobian("robot_stride_jac" + tag, hs, out, tol, t_max, hs.n_inputs, method=method)
+    jac = jacobian_function("robot_stride_jac" + tag, hs, out, tol, t_max, hs.n_inputs, method=method)
     return hs, stride, jac
 
 
@@ -162,14 +166,14 @@ class ControlledMap:
           (:mod:`stridemap.core.hybrid`), error control on every state at ``tol``;
         * ``"cvodes"``: SUNDIALS CVODES (BDF) on the same hybrid system, an independent second
           integrator for checking the first. CasADi can locate an event only within CVODES's
-          last internal step, so its steps are capped at ``returnmap.CVODES_STEP`` = 0.5 ms and
-          it reports on a grid of that spacing (``returnmap._cvodes_integrator``); ≈ 10–20× slower
+          last internal step, so its steps are capped at ``functions.CVODES_STEP`` = 0.5 ms and
+          it reports on a grid of that spacing (``functions.cvodes_integrator``); ≈ 10–20× slower
           than ``erk`` per stride, 4–6× with A and B (``benchmarks/robot_integrators.py``). CVODES's event times are resolved to ≈ 1e-10 s, not to
           ``event_tol``, so at tol = 1e-12 the two agree to ≈ 1e-8, not 1e-12: over 34 random
           strides near the test cases at most 1.2e-8 in the next apex, 4.9e-8 in A and B
           (relative to max(1, |entry|)) and 7.8e-10 s in the event times
           (``tests/robot/test_robot_integrators.py`` asserts 1e-7 and 1e-8 s). Events of another leg
-          within ``returnmap.CVODES_CASCADE_TIME`` = 5 ns are applied in one transition and
+          within ``functions.CVODES_CASCADE_TIME`` = 5 ns are applied in one transition and
           events within 0.1 ns are ordered as in the gait table. A failed event location (seen
           where a stride fails anyway) is an :class:`~stridemap.errors.IntegrationError`.
     compiled: only ``False`` for now. The controlled system has 32 hybrid states and 12
@@ -209,10 +213,10 @@ class ControlledMap:
         self.integrator = integrator
         fns = _functions(self.model, self.drive, sweep_reference, self.tol, self.t_max, integrator)
         self.hybrid, stride, jac = fns
-        self._call_stride, self._call_jac = _Call(stride, 2), _Call(jac, 2)
+        self._call_stride, self._call_jac = BufferedCall(stride, 2), BufferedCall(jac, 2)
         self._lock = threading.Lock()  # the call buffers are per map: one evaluation at a time
         self._pv = np.asarray(self.model.param_vector(self.params), float)
-        self.layout = _Layout(self.model)
+        self.layout = OutputLayout(self.model)
         self._event_names = self.model.gait.event_names()
         self._event_order = {n: k for k, n in enumerate(self._event_names)}
         self._seq_cache = {}
@@ -281,8 +285,9 @@ class ControlledMap:
         if jacobian:
             Ju = np.concatenate([Jw[:, :nl], Jw[:, 2 * nl:]], axis=1)
         lay = self.layout
-        events = ReturnMap._events(self, Y, *([CVODES_COINCIDENT] if self.integrator == "cvodes" else []))
-        ReturnMap._diagnose(self, Y[:lay.ny], D, events)
+        events = ordered_events(self._event_names, self._event_order, Y[lay.times],
+                                *([CVODES_COINCIDENT] if self.integrator == "cvodes" else []))
+        diagnose(self.model, self.t_max, Y[:lay.ny], D, events)
         seq = tuple(n for n, _ in events)
         label = self.model.gait.classify(seq)
         E0, E1 = Y[lay.energy]
@@ -302,12 +307,12 @@ class ControlledMap:
         """The CVODES stride: a failure is an IntegrationError carrying SUNDIALS's own message
         (CasADi's dump of the failed call's inputs on stderr is dropped; other output passes)."""
         call = self._call_jac if jacobian else self._call_stride
-        with _captured_stderr() as err:
+        with captured_stderr() as err:
             try:
                 return call(x, p_in, self._pv)
             except (IntegrationError, RuntimeError) as exc:
                 failed, err[1] = exc, False
-        raise _cvodes_failure(err[0], failed) from None
+        raise cvodes_failure(err[0], failed) from None
 
     def trajectory(self, x, controller, n: int = 400) -> dict:
         """One stride sampled at ``n`` instants (for plots).
@@ -325,7 +330,7 @@ class ControlledMap:
         hs, model, nl = self.hybrid, self.model, self.nu
         u = np.asarray(c.inputs(), float)
         grid = list(np.linspace(0.0, stride.stride_time, int(n)))
-        F = _integrator("robot_dense", hs, self.tol, grid, method=self.integrator)
+        F = casadi_integrator("robot_dense", hs, self.tol, grid, method=self.integrator)
         p_in = np.concatenate([u[:nl], np.zeros(nl), u[nl:], self._pv])
         Zs = np.asarray(F(x0=hs.initial_vector(stride.state, self._pv), p=p_in)["xf"])
         nq = model.nq

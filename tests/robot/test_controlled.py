@@ -145,7 +145,7 @@ def test_drive_flags_along_the_stride_are_the_consistent_regime(robot_map, name)
     p = np.concatenate([c.touchdown, np.zeros(nl), c.torque, c.sweep_limit, R._pv])
     Zs = np.asarray(F(x0=hs.initial_vector(x0, R._pv), p=p)["xf"])
     Z, P = ca.SX.sym("z", hs.nz), ca.SX.sym("p", hs.np)
-    legs, speed, sweep, dr, _ = hs._robot(Z, P)
+    legs, speed, sweep, dr, _ = hs.robot_terms(Z, P)
     f = ca.Function("f", [Z, P], [ca.vertcat(*speed, *[leg.torque for leg in dr.legs])])
     I = hs.index
     checked = switched = 0

@@ -26,7 +26,7 @@ import numpy as np
 
 from ..errors import (ExtraTouchdownError, GroundContactError, IntegrationError, LegTensionError,
                       NoApexError, NoLiftoffError, NonFiniteStateError, NoTouchdownError, PitchOverError)
-from .hybrid import FAULT_DESCENDING, FAULT_GRAZE, FAULT_GROUND, FAULT_PITCH, FAULT_RETOUCH, FAULT_TENSION
+from .modes import FAULT_DESCENDING, FAULT_GRAZE, FAULT_GROUND, FAULT_PITCH, FAULT_RETOUCH, FAULT_TENSION
 from .model import Model
 
 __all__ = ["Stride", "Trajectory", "OutputLayout", "stride_outputs", "ordered_events", "diagnose", "COINCIDENT"]

@@ -182,3 +182,75 @@ def test_solve_fixed_point_example_script():
     assert f"eigenvalues: {', '.join(f'{abs(v):.6f}' for v in fp.stability.eigenvalues)} (stable)" in out
     drifts = [float(v) for v in re.findall(r"energy change (-?[0-9.]+) %", out)]
     assert len(drifts) == 5 and all(d < -0.5 for d in drifts)  # 25 N s/m dissipates 0.7-0.8 % a stride
+
+
+# -- private names stay in their module ------------------------------------------------------------
+#: Imports of another module's private name that predate this check, in the parts of the package
+#: being reworked in parallel (file, imported module, name): each is to become a public name with
+#: a docstring, and then leaves this list. Any other such import fails the test.
+PRIVATE_IMPORTS_ALLOWED = {
+    ("cli/robot.py", "stridemap.cli.app", "_err"),
+    ("cli/robot.py", "stridemap.cli.app", "_floats"),
+    ("cli/robot.py", "stridemap.cli.app", "_print"),
+    ("derive/generate.py", "stridemap.derive.core", "_flattener"),
+    ("solvers/boundaries.py", "stridemap.solvers.continuation", "_residual_w"),
+    ("solvers/boundaries.py", "stridemap.solvers.fixedpoint", "_finish"),
+    ("solvers/continuation.py", "stridemap.solvers.fixedpoint", "_check_apex"),
+    ("solvers/continuation.py", "stridemap.solvers.fixedpoint", "_finish"),
+    ("solvers/continuation.py", "stridemap.solvers.fixedpoint", "_guess"),
+    ("solvers/continuation.py", "stridemap.solvers.fixedpoint", "_symmetric_rows"),
+}
+
+
+def _private_imports(source: str, package: list):
+    """(imported module, name, line) of every name starting with ``_`` that the module ``source``
+    of the package ``package`` (e.g. ``["stridemap", "core"]``) imports from a stridemap module
+    (relative imports resolved; dunder names, ``__future__`` and the generated modules of
+    ``stridemap._generated`` are not counted). An alias (``import x as _x``) is not a private
+    name: what counts is the name in the module it comes from."""
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.ImportFrom):
+            base = [] if node.level == 0 else package[: len(package) - node.level + 1]
+            mod = ".".join(base + ([node.module] if node.module else []))
+            names = [(mod, a.name) for a in node.names]
+        elif isinstance(node, ast.Import):
+            names = [(a.name.rpartition(".")[0], a.name.rpartition(".")[2]) for a in node.names]
+        else:
+            continue
+        for mod, name in names:
+            if mod.split(".")[0] != "stridemap" or "_generated" in mod.split(".") or name == "_generated":
+                continue
+            if name.startswith("_") and not (name.startswith("__") and name.endswith("__")):
+                yield mod, name, node.lineno
+
+
+def test_no_module_imports_a_private_name_of_another():
+    """What a module shares is public (a name without ``_``, with a docstring); a private name stays
+    in its module. Only the listed existing imports are tolerated, and the list holds no stale entry."""
+    found = {}
+    for p in sorted(SRC.rglob("*.py")):
+        if "_generated" in p.relative_to(SRC).parts:
+            continue
+        package = list(p.relative_to(SRC.parent).with_suffix("").parts)[:-1]
+        for mod, name, line in _private_imports(p.read_text(), package):
+            found[(p.relative_to(SRC).as_posix(), mod, name)] = line
+    new = [f"{f}:{line}: from {mod} import {name}" for (f, mod, name), line in sorted(found.items())
+           if (f, mod, name) not in PRIVATE_IMPORTS_ALLOWED]
+    assert new == [], "private names imported from another module (make them public, with a docstring)"
+    assert sorted(PRIVATE_IMPORTS_ALLOWED - set(found)) == [], "fixed: remove them from PRIVATE_IMPORTS_ALLOWED"
+
+
+def test_the_private_import_check_resolves_relative_imports_and_ignores_aliases():
+    code = ("from __future__ import annotations\n"
+            "from .returnmap import _ret, ReturnMap\n"
+            "from stridemap.core.functions import _x as y\n"
+            "from ..control.laws import _gain\n"
+            "import stridemap.core._hidden\n"
+            "import stridemap.core.calls as _calls\n"
+            "from . import integrator as _dop853\n"
+            "from ..control import __all__ as _all\n"
+            "from stridemap._generated._support import _col\n"
+            "import numpy._core as _np\n")
+    found = sorted((m, n) for m, n, _ in _private_imports(code, ["stridemap", "core"]))
+    assert found == [("stridemap.control.laws", "_gain"), ("stridemap.core", "_hidden"),
+                     ("stridemap.core.functions", "_x"), ("stridemap.core.returnmap", "_ret")]

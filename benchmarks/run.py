@@ -447,7 +447,7 @@ def overhead(pt, P, runs):
            "bare stride_jac Function": lambda: P._jac(x, u, pv),
            "start-apex check FunctionBuffer": call_start.run,
            "start-apex check Function": lambda: P._start(x, u, pv),
-           "_check (input validation)": lambda: P._check(x, u[:P.nu])}
+           "_check (input validation)": lambda: P.check_inputs(x, u[:P.nu])}
     t = round_robin(fns, runs)
     med = {k: v["median_ms"] for k, v in t.items()}
     return {"calls": t,

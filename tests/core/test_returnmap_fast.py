@@ -87,12 +87,12 @@ def test_other_number_types_give_the_same_stride_as_their_float64_values(scout2,
 
 
 def test_common_calls_take_the_fast_path(monkeypatch):
-    """Fails on the code before the fast path: every call went through _check and _stride_from."""
+    """Fails on the code before the fast path: every call went through check_inputs and _stride_from."""
     P = ReturnMap("scout2")
 
     def forbidden(*a, **k):
         raise AssertionError("the detailed path was taken")
-    monkeypatch.setattr(P, "_check", forbidden)
+    monkeypatch.setattr(P, "check_inputs", forbidden)
     monkeypatch.setattr(P, "_stride_from", forbidden)
     for x, u in ((np.array(X2), np.array(U2)), (list(X2), list(U2)), (tuple(X2), tuple(U2))):
         assert P.evaluate(x, u).label == "double_stance"

@@ -254,7 +254,20 @@ class ReturnMap:
                     raise ValueError(f"apex state {n} must be finite, got {v}")
         return x
 
-    def _check(self, x, u, ground=None):
+    def check_inputs(self, x, u, ground=None):
+        """The apex state x and touchdown angles u, validated, as fresh 1-D float arrays.
+
+        Raises ValueError naming the bad argument or entry (a wrong size or type, a non-finite
+        number, y <= 0, |θ| or |γ_td| >= 90°, a hip at or below the ground, a general stride's
+        stance leg not compressed) and :class:`~stridemap.errors.ToeStubError` where a hip
+        starts below its touchdown height over the ground ``ground`` (None: flat): exactly the
+        checks :meth:`evaluate` makes before it integrates.
+
+        >>> import numpy as np
+        >>> from stridemap import ReturnMap
+        >>> ReturnMap("slip", compiled=False).check_inputs([1, 7], 0.5)
+        (array([1., 7.]), array([0.5]))
+        """
         x = self._state(x)
         u = real_vector(f"{self.model.name} touchdown angles u", u, self.nu, labels=self.model.input_names,
                         scalar_ok=True)
@@ -317,7 +330,7 @@ class ReturnMap:
                 stride = self._evaluate_fast(calls, x, u, jacobian)
                 if stride is not None:
                     return stride
-        x, u = self._check(x, u, ground)
+        x, u = self.check_inputs(x, u, ground)
         h = self._ground(ground)
         uh = np.concatenate([u, h])
         self._count()
@@ -498,7 +511,7 @@ class ReturnMap:
         right-hand-side evaluations from the integrator's ``stats()`` (one probe integrator per
         model, shared: its call and ``stats()`` are serialised under a lock).
         """
-        x, u = self._check(x, u)
+        x, u = self.check_inputs(x, u)
         if self._stats is not None:
             try:
                 vals = np.asarray(self._stats(x, np.concatenate([u, self._ground(None)]), self._pv)).ravel()
@@ -538,7 +551,7 @@ class ReturnMap:
     def iterate(self, x, u, n: int):
         """Apply the map ``n`` times at fixed u; returns the list of apex states (n + 1 rows)."""
         n = check_int("n (the number of strides)", n, minimum=0)
-        x, u = self._check(x, u)
+        x, u = self.check_inputs(x, u)
         out = [x]
         for _ in range(n):
             out.append(self(out[-1], u))

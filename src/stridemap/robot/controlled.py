@@ -270,7 +270,7 @@ class ControlledMap:
         """One stride from apex ``x`` under ``controller`` (a BoundingController or its input vector)."""
         c = self.controller(controller)
         nl = self.nu
-        x, _ = self._plain._check(x, np.asarray(c.touchdown))
+        x, _ = self._plain.check_inputs(x, np.asarray(c.touchdown))
         u = np.asarray(c.inputs(), float)
         p_in = np.concatenate([u[:nl], np.zeros(nl), u[nl:]])  # ground heights: flat
         with self._lock:

@@ -6,7 +6,15 @@ One concept per module:
   :class:`~stridemap.core.model.Model`, the run-time description a generated module carries;
 * :mod:`~stridemap.core.gait` — gaits and Poincaré sections;
 * :mod:`~stridemap.core.params` — parameter sets, frozen dataclasses built from the template;
-* :mod:`~stridemap.core.hybrid` — the hybrid system: contact modes, event indicators, faults;
+* :mod:`~stridemap.core.hybrid` — the hybrid system: its state, field, event indicators and
+  transitions, composed of :mod:`~stridemap.core.modes` (leg modes, events, fault codes),
+  :mod:`~stridemap.core.coincidence` (coinciding events), :mod:`~stridemap.core.turning` (the
+  interpreted path's turning points), :mod:`~stridemap.core.sections` (general sections) and
+  :mod:`~stridemap.core.robotmode` (the controlled robot);
+* :mod:`~stridemap.core.functions` — the CasADi Functions of a stride (integrators, Jacobians,
+  compiled), :mod:`~stridemap.core.calls` — calling them through per-thread buffers,
+  :mod:`~stridemap.core.capture` — CasADi's stderr, :mod:`~stridemap.core.stride` —
+  :class:`~stridemap.core.stride.Stride` and the layout of the outputs;
 * :mod:`~stridemap.core.integrator` and :mod:`~stridemap.core.compiled` — the DOP853 stride
   integrator and its compiled C form;
 * :mod:`~stridemap.core.returnmap` — :class:`~stridemap.core.returnmap.ReturnMap`, the map

@@ -433,12 +433,12 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | No
     ``start`` compiled after them if given.
 
     ``names`` are the two Function names, ``outputs(zf, z0, pv) -> (Y, D, ∂Y/∂zf, ∂Y/∂z0)`` maps
-    the final hybrid state to the stride outputs (see :mod:`stridemap.core.returnmap`). The
+    the final hybrid state to the stride outputs (see :mod:`stridemap.core.stride`). The
     Functions have the signature of the interpreted ones: ``stride(x, u, p) -> (Y, D)`` and
     ``stride_jac(x, u, p) -> (Y, D, dY/dx, dY/du)``; ``stats(x, u, p)`` runs ``stride_jac`` and
     returns its counters (see :data:`STATS`). ``u`` holds all ``hs.n_inputs`` map inputs;
     dY/du has the columns of the first ``n_dir`` of them (default: the touchdown angles).
-    ``start``: the start-apex check ``(x, u, p) -> c`` (SX or MX; see :mod:`stridemap.core.returnmap`),
+    ``start``: the start-apex check ``(x, u, p) -> c`` (SX or MX; see :mod:`stridemap.core.functions`),
     compiled into the same library without fused multiply-adds (``compiled.EXACT_PRAGMA``: its
     values those of CasADi's evaluation of it, bit for bit, so that a start apex on the boundary
     of the checks is refused or accepted as by the interpreted path); the drivers then evaluate

@@ -71,6 +71,13 @@ class HybridSystem(CoincidingEvents, TurningPoints, GeneralSections, RobotMode):
     Parameters: the touchdown angles, then the model parameter vector
     (``Model.param_vector``). With ``passive`` the accelerations are built with b = τ = 0
     substituted (the conservative model of Section 3.4), which is cheaper.
+
+    The parts it is composed of (:class:`~stridemap.core.coincidence.CoincidingEvents`,
+    :class:`~stridemap.core.turning.TurningPoints`, :class:`~stridemap.core.sections.GeneralSections`,
+    :class:`~stridemap.core.robotmode.RobotMode`) build their expressions from the helpers
+    defined here: ``_s`` (a state by name), ``_parts`` (q, q̇, modes, toes, touchdown angles and
+    parameter vector of Z, P), ``_on`` (q over the ground under a leg), ``_hip_vy`` (each hip's
+    vertical speed) and the transitions ``_touchdown``, ``_liftoff``, ``_liftoff_checks``.
     """
 
     def __init__(self, model: Model, *, passive: bool = False, turning_points: bool = False, controller=None,
@@ -144,9 +151,11 @@ class HybridSystem(CoincidingEvents, TurningPoints, GeneralSections, RobotMode):
 
     # -- helpers ----------------------------------------------------------------------
     def _s(self, Z, name):
+        """The state ``name`` of the hybrid state Z."""
         return Z[self.index[name]]
 
     def _parts(self, Z, P):
+        """(q, q̇, modes, toes, touchdown angles, parameter vector) of the state Z and parameters P."""
         m, nq, nl = self.model, self.model.nq, self.model.nlegs
         q = Z[0:nq]
         qd = Z[nq:2 * nq]

@@ -37,7 +37,7 @@ ROOT = Path(__file__).resolve().parents[1]
 from stridemap import ReturnMap  # noqa: E402
 from stridemap.control.basin import CellResult, summarise  # noqa: E402
 from stridemap.cli.app import main as cli_main  # noqa: E402
-from stridemap.control.laws import (DeadbeatController, PassiveController, TerrainDeadbeatController,  # noqa: E402
+from stridemap.control import (DeadbeatController, PassiveController, TerrainDeadbeatController,  # noqa: E402
                                lqr, place, project_to_energy_level, simulate)
 from stridemap.sweeps.engine import basin_spec, open_store, run_sweep  # noqa: E402
 from stridemap.sweeps.spec import load_spec  # noqa: E402
@@ -467,7 +467,7 @@ def robot_basin_figure(panels, path: Path):
 
 
 def robot_energy(w, q, figdir, figrel):
-    from stridemap.control.laws import controllability
+    from stridemap.control import controllability
     from stridemap.core.params import Scout2Params
     from stridemap.robot.controlled import ControlledMap
     from stridemap.solvers.stability import energy_gradient
@@ -480,7 +480,7 @@ def robot_energy(w, q, figdir, figrel):
     w("The controlled robot of `docs/robot.md` (`stridemap.robot.controlled.ControlledMap`: damped legs, b = 90 N s/m per "
       "virtual leg, the bounding controller through the Section 2.6 drive) has the input vector "
       "u = (γ_td, T, γ_sweep) per leg and exact A = ∂P/∂x (4 × 4), B = ∂P/∂u (4 × 6). Its energy is not "
-      "conserved, so the designs of `stridemap.control.laws` run on the **full** four states (no energy level; "
+      "conserved, so the designs of `stridemap.control` run on the **full** four states (no energy level; "
       "`lqr(R, x*, u*, Q, R, inputs=...)`, the same functions as above through the stride-map protocol) and all "
       "four closed-loop eigenvalues count. The design inputs are the touchdown angles and/or the sweep torques; "
       "the **sweep limits are held** at their cycle values (−5° hip angle; zero rows of K). Weights: "
@@ -673,7 +673,7 @@ def main(argv=None):
     if q:
         w("**QUICK MODE: reduced grids; the numbers below are not the published document.**\n")
     w("Controllers act once per stride: at each apex n they choose the touchdown angles u_n = κ(x_n) "
-      "(`stridemap.control.laws`), so the closed loop is x_{n+1} = P(x_n, κ(x_n)) with the exact return map. "
+      "(`stridemap.control`), so the closed loop is x_{n+1} = P(x_n, κ(x_n)) with the exact return map. "
       "Linear designs use the exact A = ∂P/∂x, B = ∂P/∂u of Eq. (4.8).\n")
     w("## What holds only for the massless-leg template\n")
     w("Everything here is a property of the passive, conservative, massless-leg template of the thesis "
@@ -723,7 +723,7 @@ def main(argv=None):
       "towards x* (`DeadbeatController`, Gauss-Newton with the exact B; two inputs cannot hit three "
       "coordinates, so it moves to the nearest reachable state each stride).\n")
     c_db = DeadbeatController(fp.state, fp.touchdown)
-    from stridemap.control.laws import PassiveController
+    from stridemap.control import PassiveController
     passive = PassiveController(fp.touchdown)
     for title, corners in (("one state at a time", False), ("all corners (y, θ, θ̇ together)", True)):
         w(f"**{title}**\n")
@@ -833,7 +833,7 @@ def main(argv=None):
     w("- this document and its figures: `make control` (`python docs/make_control.py`)")
     for k in CLI.values():
         w(f"- `{k}`")
-    w("- library: `stridemap.control.laws.lqr / place / DeadbeatController / TerrainDeadbeatController / simulate(..., "
+    w("- library: `stridemap.control.lqr / place / DeadbeatController / TerrainDeadbeatController / simulate(..., "
       "ground=...)`, `stridemap.control.terrain.step_limit / random_survival / terrain_covariance`, "
       "`stridemap.control.basin.BasinSpec / basin / run_cell`, `stridemap.sweeps.engine.run_sweep` (task `basin`); on the "
       "controlled robot `lqr / place(ControlledMap(...), x*, u*, Q, R, inputs=...)`, `RobotInputLimits`, "

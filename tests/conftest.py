@@ -58,5 +58,5 @@ def fig310(scout2):
 @pytest.fixture(scope="module")
 def ctrl(scout2, fig310):
     """LQR at the Fig. 3.10 point with Q_FIG310, R_FIG310."""
-    from stridemap.control.laws import lqr
+    from stridemap.control import lqr
     return lqr(scout2, fig310.state, fig310.touchdown, Q=Q_FIG310, R=R_FIG310)

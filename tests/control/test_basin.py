@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from stridemap.control.basin import BasinSpec, basin, grid_cells, run_cell, run_cells, summarise
-from stridemap.control.laws import PassiveController, lqr, simulate
+from stridemap.control import PassiveController, lqr, simulate
 from stridemap.solvers.fixedpoint import fixed_touchdown
 
 DEG = np.pi / 180

@@ -5,7 +5,7 @@ import control as ct
 import numpy as np
 import pytest
 
-from stridemap.control.laws import (DeadbeatController, InputLimits, LinearController, PassiveController,
+from stridemap.control import (DeadbeatController, InputLimits, LinearController, PassiveController,
                                UnreachableTargetError, deadbeat_input, energy_level, lqr, place,
                                project_to_energy_level, simulate)
 from stridemap.solvers.fixedpoint import fixed_touchdown, symmetric

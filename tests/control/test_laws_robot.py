@@ -9,7 +9,7 @@ import control as ct
 import numpy as np
 import pytest
 
-from stridemap.control.laws import (InputLimits, LinearController, PassiveController, RobotInputLimits, controllability,
+from stridemap.control import (InputLimits, LinearController, PassiveController, RobotInputLimits, controllability,
                                lqr, map_input_names, place, simulate)
 from stridemap.robot.limitcycle import limit_cycle
 from stridemap.core.params import Scout2Params

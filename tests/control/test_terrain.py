@@ -6,7 +6,7 @@ import itertools
 import numpy as np
 import pytest
 
-from stridemap.control.laws import (DeadbeatController, PassiveController, TerrainDeadbeatController, lqr, place,
+from stridemap.control import (DeadbeatController, PassiveController, TerrainDeadbeatController, lqr, place,
                                project_to_energy_level, simulate)
 from stridemap.solvers.fixedpoint import fixed_touchdown
 from stridemap.control.terrain import (RandomTerrain, random_survival, step_ground, step_limit, step_survival,

@@ -208,7 +208,7 @@ chunk_cells = 5
 def test_basin_through_the_sweep_equals_run_cells_locally(tmp_path, scout2):
     """The basin task stores run_cell's outcome, strides and start apex per cell; resumable."""
     from stridemap.control.basin import BasinSpec, grid_cells, run_cells
-    from stridemap.control.laws import lqr
+    from stridemap.control import lqr
     from stridemap.solvers.fixedpoint import fixed_touchdown
     spec = parse_spec(BASIN_SPEC)
     out = tmp_path / "b.zarr"

@@ -510,7 +510,7 @@ CONTROL_EXAMPLE = """examples:
 
 
 def add_control_parser(sub, common):
-    """``stridemap control``: a stride-to-stride controller at a fixed point (stridemap.control.laws)."""
+    """``stridemap control``: a stride-to-stride controller at a fixed point (stridemap.control)."""
     fmt = argparse.RawDescriptionHelpFormatter
     pc = sub.add_parser("control", help="design a stride-to-stride controller at a fixed point and run the "
                         "closed loop", epilog=CONTROL_EXAMPLE, formatter_class=fmt)
@@ -544,7 +544,7 @@ PERTURB_FLOOR = 0.1
 
 def cmd_control(args):
     """Design the controller, report open/closed-loop eigenvalues, run the perturbed closed loop."""
-    from ..control import laws as ctl
+    from .. import control as ctl
     from ..solvers import fixedpoint as fpm
     model = get_model(args.model)
     params = _params(model, args)

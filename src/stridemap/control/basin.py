@@ -42,7 +42,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .laws import PassiveController, project_to_energy_level, simulate
+from .closedloop import simulate
+from .energy import project_to_energy_level
+from .linear import PassiveController
 from ..core.model import get_model
 from ..core.returnmap import DEFAULT_TOL, ReturnMap
 
@@ -100,7 +102,7 @@ class BasinSpec:
         if not (isinstance(self.tol, (int, float)) and 0 < self.tol < 1):
             raise ValueError(f"tol must be a relative bound in (0, 1), got {self.tol!r}")
         if self.controller is not None and not callable(getattr(self.controller, "input", None)):
-            raise ValueError("controller must have an input(P, x) method (see stridemap.control.laws), or be None")
+            raise ValueError("controller must have an input(P, x) method (see stridemap.control.linear), or be None")
 
 
 @dataclass(frozen=True)

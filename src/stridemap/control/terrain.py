@@ -13,7 +13,7 @@ Step of Δ (:func:`step_ground`)
     h_n = (Δ, …, Δ) for every n ≥ 0 (Δ < 0 a step down, Δ > 0 a step up), from the fixed
     point's apex x* (above the old level 0).
 Survives k strides
-    :func:`~stridemap.control.laws.simulate` completes k strides: no
+    :func:`~stridemap.control.closedloop.simulate` completes k strides: no
     :class:`~stridemap.errors.StrideError` (toe stub, pitch-over, no apex, …), no inadmissible
     apex or input, no deadbeat solve that fails. No bound on the state is imposed: on the new
     level the touchdown angles cannot restore the old energy (Eq. 4.11), so a controller can at
@@ -43,7 +43,7 @@ Example
 -------
 >>> import numpy as np
 >>> from stridemap import ReturnMap
->>> from stridemap.control.laws import PassiveController
+>>> from stridemap.control import PassiveController
 >>> P = ReturnMap("slip", compiled=False)
 >>> step_ground(-0.05, 3, P.nu)[:, 0].tolist()
 [-0.05, -0.05, -0.05]
@@ -60,7 +60,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as sla
 
-from .laws import ClosedLoopRun, LinearController, energy_level, simulate
+from .closedloop import ClosedLoopRun, simulate
+from .energy import energy_level
+from .linear import LinearController
 from ..core.returnmap import ReturnMap
 
 __all__ = ["step_ground", "RandomTerrain", "StepLimit", "step_limit", "step_survival",
@@ -155,7 +157,7 @@ def step_limit(P: ReturnMap, controller, x0, strides: int, direction: str, *, st
     -------
     >>> import numpy as np
     >>> from stridemap import ReturnMap
-    >>> from stridemap.control.laws import PassiveController
+    >>> from stridemap.control import PassiveController
     >>> P = ReturnMap("slip", compiled=False)
     >>> lim = step_limit(P, PassiveController(np.deg2rad([28.8678])), [1.0, 7.0], 2, "up",
     ...                  start=0.05, max_height=0.4, resolution=0.05)
@@ -261,7 +263,7 @@ def random_survival(P: ReturnMap, controller, x0, terrain: RandomTerrain, runs: 
     -------
     >>> import numpy as np
     >>> from stridemap import ReturnMap
-    >>> from stridemap.control.laws import PassiveController
+    >>> from stridemap.control import PassiveController
     >>> P = ReturnMap("slip", compiled=False)
     >>> s = random_survival(P, PassiveController(np.deg2rad([28.8678])), [1.0, 7.0], RandomTerrain(0.001), 2, 3)
     >>> s.fraction
@@ -304,7 +306,7 @@ def terrain_covariance(P: ReturnMap, controller: LinearController, sigma: float)
     >>> import numpy as np
     >>> from stridemap import ReturnMap
     >>> from stridemap.solvers.fixedpoint import fixed_touchdown
-    >>> from stridemap.control.laws import lqr
+    >>> from stridemap.control import lqr
     >>> P = ReturnMap("scout2", compiled=False)
     >>> fp = fixed_touchdown(P, np.deg2rad([16, 12]), [0.38, 0, 1.4, 2.0944])
     >>> S = terrain_covariance(P, lqr(P, fp.state, fp.touchdown), 0.001)

@@ -711,6 +711,11 @@ class ReturnMap:
             self.model.check_terrain()
         return g
 
+    def ground_heights(self, ground) -> np.ndarray:
+        """The validated ground height under each leg's touchdown [m]: ``ground`` None (flat: read-only
+        zeros), one height for every leg or one per leg, each finite and in (−l0, l0) (ValueError otherwise)."""
+        return self._ground(ground)
+
     def _state(self, x) -> np.ndarray:
         """x as a fresh 1-D float array of finite numbers (ValueError naming the bad entry)."""
         names = self.model.state_names

@@ -246,7 +246,7 @@ class ControlledMap:
         return self._plain
 
     def __call__(self, x, controller) -> np.ndarray:
-        """P(x, u): the next apex state (no Jacobians; the stride-map protocol of :mod:`stridemap.control.laws`)."""
+        """P(x, u): the next apex state (no Jacobians; the stride-map protocol of :mod:`stridemap.control.protocol`)."""
         return self.evaluate(x, controller, jacobian=False).next
 
     def _leg(self, i):

@@ -264,7 +264,7 @@ def basin_spec(spec: SweepSpec, P=None):
     """The :class:`~stridemap.control.basin.BasinSpec` of a basin sweep: the fixed point of ``[target]``
     (Newton on the fixed-touchdown scheme from it when ``solve_target``), the controller of the
     options designed there, the two axes, the energy level and the convergence settings."""
-    from ..control import laws as control
+    from .. import control
     from ..solvers import fixedpoint
     from ..control.basin import BasinSpec
     from ..core.returnmap import DEFAULT_TOL

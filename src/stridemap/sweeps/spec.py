@@ -102,7 +102,7 @@ __all__ = ["SweepSpec", "Axis", "SpecError", "parse_spec", "load_spec", "TASKS",
 
 #: The tasks a cell can compute.
 TASKS = ("symmetric", "fixed_touchdown", "family", "map", "basin")
-#: Controllers of the basin task (stridemap.control.laws).
+#: Controllers of the basin task (stridemap.control).
 BASIN_CONTROLLERS = ("passive", "lqr", "place", "deadbeat")
 
 #: Options each task accepts, with defaults (SI; None: none / the library default).

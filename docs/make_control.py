@@ -545,7 +545,7 @@ def robot_energy(w, q, figdir, figrel):
               f"{fmt_eigs(fd_closed_loop_eigs(R, lc))} | {kt:.3g} |")
     w("")
     w("The finite-difference column is the independent check (central differences, h = 1e-6, of "
-      "x ↦ P(x, u* − K(x − x*)) on the ControlledMap; `tests/control/test_laws_robot.py` does the same and checks the "
+      "x ↦ P(x, u* − K(x − x*)) on the ControlledMap; `tests/control/test_linear_robot.py` does the same and checks the "
       "LQR gain against python-control's `dlqr`). The torques alone stabilise both cycles, but more slowly "
       f"(ρ = {designs['default']['tq'][1].spectral_radius:.2f} at the default cycle, "
       f"{designs['B']['tq'][1].spectral_radius:.2f} at cycle B, with the same weights) and with large torque "
@@ -710,7 +710,7 @@ def main(argv=None):
         w(f"| {name} | {how} | {fmt_eigs(c.closed_loop_eigenvalues)} | {c.spectral_radius:.4f} | "
           f"{fmt_eigs(fd_closed_loop_eigs(P, c))} |")
     w("\nThe last column is an independent check: eigenvalues of the central-difference Jacobian "
-      "(h = 1e-6) of x ↦ P(x, u* − K(x − x*)), restricted to the level (`tests/control/test_laws.py` does "
+      "(h = 1e-6) of x ↦ P(x, u* − K(x − x*)), restricted to the level (`tests/control/test_linear.py` does "
       "the same, and checks the LQR gain against python-control's `dlqr`). Gain of the first LQR "
       "[rad per unit of y, θ, ẋ, θ̇]: " + "; ".join("(" + ", ".join(f"{v:.4g}" for v in row) + ")"
                                                  for row in c_lqr.gain) + ".\n")

@@ -1,4 +1,4 @@
-"""stridemap.control.laws on the controlled robot (ControlledMap): energy control with the hip torques.
+"""stridemap.control on the controlled robot (ControlledMap): energy control with the hip torques.
 
 Independent checks: the LQR gain against python-control's ``dlqr``; the closed-loop eigenvalues
 against central differences of x ↦ P(x, u* − K(x − x*)) on the ControlledMap; the closed loop
@@ -151,22 +151,3 @@ def test_unstable_cycle_b_converges_from_5_percent_in_each_state_but_y_down(robo
                 assert run.failure == "ExtraTouchdownError" and run.failure_stride == 0
                 continue
             assert run.failure is None and run.converged_at is not None, (i, sg, run.failure, run.message)
-
-
-def test_controllability_hand_example_and_bad_input():
-    # a double integrator driven through its velocity: controllable; the same with B on a decoupled mode: not
-    A = np.array([[1.0, 1.0], [0.0, 1.0]])
-    assert controllability(A, np.array([[0.0], [1.0]])).controllable
-    c = controllability(np.diag([0.5, 2.0]), np.array([[0.0], [1.0]]))
-    assert c.rank == 1 and np.isclose(c.eigenvalues[0], 2.0) and c.pbh[0] > 0.5 and c.pbh[1] < 1e-12
-    with pytest.raises(ValueError, match="state_scale and input_scale"):
-        controllability(A, np.array([[0.0], [1.0]]), state_scale=[1.0, -1.0])
-    with pytest.raises(ValueError, match="finite n x n"):
-        controllability(np.ones((2, 3)), np.ones((2, 1)))
-
-
-def test_passive_controller_still_checks_angles_on_a_return_map(scout2):
-    with pytest.raises(ValueError, match="angles in"):
-        PassiveController([2.0, 0.1]).input(scout2, [0.33, 0.0, 1.4, 2.5])
-    with pytest.raises(ValueError, match="finite"):
-        PassiveController([np.nan, 0.1])

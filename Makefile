@@ -4,7 +4,7 @@ VENV   ?= .venv
 PY      = $(VENV)/bin/python
 STAMP   = $(VENV)/.installed
 
-.PHONY: demo test test-fast derive figures reproduction control studies walker monopod robot bench clean
+.PHONY: demo test test-fast docs derive figures reproduction control studies walker monopod robot bench clean
 
 $(STAMP): pyproject.toml examples/pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -24,6 +24,10 @@ test: $(STAMP)
 test-fast: $(STAMP)
 	$(PY) -m pytest -q -m "not slow"
 
+## the documentation site into build/site (open build/site/index.html); warnings are errors
+docs: $(STAMP)
+	$(VENV)/bin/mkdocs build --strict --site-dir build/site
+
 ## regenerate generated/ from the Lagrangians (sympy), then examples/generated/ from examples/templates/;
 ## byte-identical when nothing changed
 derive: $(STAMP)
@@ -36,20 +40,20 @@ figures: $(STAMP)
 reproduction: $(STAMP)
 	$(PY) docs/make_reproduction.py
 
-## docs/control.md and docs/figures/control/: controllers, closed-loop eigenvalues, basins (issue 14)
+## docs/control.md and docs/figures/control/: controllers, closed-loop eigenvalues, basins, rough ground
 control: $(STAMP)
 	$(PY) docs/make_control.py
 
-## docs/studies.md and docs/figures/studies/: stability atlas, k / j / L studies, pronk vs bound (issue 13);
+## docs/studies.md and docs/figures/studies/: stability atlas, k / j / L studies, pronk vs bound;
 ## sweeps into resumable zarr stores under build/studies (about 15 min of CPU)
 studies: $(STAMP)
 	MPLBACKEND=Agg $(PY) docs/make_studies.py
 
-## docs/walker.md and docs/figures/walker/: the bipedal spring-mass walker (Geyer et al. 2006), issue 11
+## docs/walker.md and docs/figures/walker/: the bipedal spring-mass walker (Geyer et al. 2006)
 walker: $(STAMP)
 	MPLBACKEND=Agg $(PY) docs/make_walker.py
 
-## docs/robot.md and docs/figures/robot/: the controlled Scout II robot vs the template (issue 12; ~3 min of CPU)
+## docs/robot.md and docs/figures/robot/: the controlled Scout II robot vs the template (~3 min of CPU)
 robot: $(STAMP)
 	MPLBACKEND=Agg $(PY) docs/make_robot.py
 
@@ -60,7 +64,7 @@ bench: $(STAMP)
 	$(PY) benchmarks/sweep_bench.py
 	$(PY) benchmarks/robot_integrators.py
 
-## docs/monopod.md and docs/figures/monopod/: the monopod example template (issue 11, item 6; seconds)
+## docs/monopod.md and docs/figures/monopod/: the monopod example template (seconds)
 monopod: $(STAMP)
 	MPLBACKEND=Agg $(PY) docs/make_monopod.py
 

@@ -733,7 +733,7 @@ def main(argv=None):
             r = [simulate(P, c, x0, 40, target=fp.state, tol=1e-8) for c in (passive, c_lqr, c_db)]
             w(f"| {lab} | " + " | ".join(outcome_str(v, fp.state) for v in r) + " |")
         w("")
-    w("The LQR law converges from every single-state 5 % perturbation (the done-when of issue 14) within "
+    w("The LQR law converges from every single-state 5 % perturbation within "
       "about ten strides. At the two corners with y − 5 % and θ − 0.05 rad the hip starts below the "
       "leg length: the clearance limit opens the front leg by about 10°, and the linear law's back angle then "
       "makes the front leg re-touch before the apex (`ExtraTouchdownError`); the deadbeat controller, which "

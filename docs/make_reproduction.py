@@ -318,8 +318,8 @@ def render(d, cfg: Cfg) -> str:
           "Run `make reproduction` for the published document.")
     w("")
     w("Every number below is computed by `docs/make_reproduction.py` (`make reproduction`) with the "
-      "stridemap API and command-line interface; none is typed by hand. The thesis statements are those "
-      "listed in `shared/reference/thesis-results.md` (section, figure or table named there). Figures: "
+      "stridemap API and command-line interface; none is typed by hand. Each thesis statement names its "
+      "section, figure or table. Figures: "
       "`make figures` writes `figures/*.png` with the data behind each as CSV (see the last section).")
     w("")
     w("## One parameter set for the whole document")

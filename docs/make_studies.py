@@ -417,7 +417,7 @@ def build(args) -> str:
           + f" | {kinds_text(r['kinds'])} | {r['folded']} / {r['failed']} | {r['unlocated']} |")
     w("")
     old = old_map_onsets()
-    w("Against the thesis (Section 4.3, Figs. 4.7–4.8; `../shared/reference/thesis-results.md`):\n")
+    w("Against the thesis (Section 4.3, Figs. 4.7–4.8):\n")
     t035 = next((r for r in tab_a if abs(r["value"] - 0.35) < 1e-9), None)
     t032 = next((r for r in tab_a if abs(r["value"] - 0.32) < 1e-9), None)
     w("| claim of the thesis | thesis | ours (this atlas) | agrees? |")

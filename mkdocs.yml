@@ -54,7 +54,12 @@ plugins:
         python:
           paths: [src]
           options:
+            extensions:
+              - docs/griffe_docstrings.py:MarkdownDocstrings   # doctests as code, Sphinx roles as links
             docstring_style: numpy
+            # the parser's warnings about non-numpy "name: text" parameter lists are not errors of
+            # the site; set warnings: true to list them while editing docstrings
+            docstring_options: {warnings: false}
             show_source: false
             show_root_heading: true
             show_root_full_path: true

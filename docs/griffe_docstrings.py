@@ -1,0 +1,143 @@
+"""A griffe extension (mkdocs.yml, mkdocstrings ``extensions:``): the package's docstrings as Markdown.
+
+The docstrings are written for Python's ``help()`` and doctest: numpy-style sections, Sphinx roles
+(``:class:`~stridemap.core.model.Model```), doctest blocks after an ``Example`` heading and units in
+brackets ("a box [lower, upper] [rad]"). Before mkdocstrings renders them, this extension
+
+* renames ``Example`` headings to the numpy ``Examples`` section, so doctests render as code;
+* fences every other doctest block (``>>>`` to the next blank line) as ``pycon`` code;
+* turns Sphinx roles into optional cross-references: a link where the target is documented on
+  the site, the plain name in code where it is not (a private helper, numpy, CasADi);
+* turns other underlined headings (``Schemes``, ``Cache design``) into bold paragraphs, so they do
+  not become headings of the API page;
+* escapes ``] [`` and ``][`` in prose, which Markdown would read as a reference link.
+
+The source files are not changed: only what the site shows.
+"""
+from __future__ import annotations
+
+import re
+
+import griffe
+
+_NUMPY_SECTIONS = {"parameters", "other parameters", "params", "arguments", "args", "deprecated",
+                   "raises", "exceptions", "warns", "warnings", "examples", "returns", "yields",
+                   "receives", "attributes", "functions", "methods", "classes", "modules", "notes",
+                   "see also", "references", "type aliases", "type parameters"}
+_ROLE = re.compile(r":(?:py:)?(?:class|func|meth|mod|data|attr|exc|obj|const|func):`([^`]+)`")
+_FENCE = re.compile(r"^\s*(```|~~~)")
+
+
+def _heading(lines: list[str]) -> list[str]:
+    out, i = [], 0
+    while i < len(lines):
+        a = lines[i]
+        b = lines[i + 1] if i + 1 < len(lines) else ""
+        title = a.strip()
+        if title and re.fullmatch(r"\s*-{3,}\s*", b) and len(b.strip()) == len(title) and not title.startswith(">>>"):
+            indent = a[: len(a) - len(a.lstrip())]
+            if title == "Example":
+                out += [f"{indent}Examples", f"{indent}--------"]
+            elif title.lower() in _NUMPY_SECTIONS:
+                out += [a, b]
+            else:
+                out += [f"{indent}**{title}**", ""]
+            i += 2
+            continue
+        out.append(a)
+        i += 1
+    return out
+
+
+def _fence_doctests(lines: list[str], in_examples_ok: bool = True) -> list[str]:
+    """Fence doctest blocks that are not already in a fence or in a numpy Examples section."""
+    out, i, fenced, section = [], 0, False, ""
+    while i < len(lines):
+        line = lines[i]
+        if _FENCE.match(line):
+            fenced = not fenced
+        nxt = lines[i + 1] if i + 1 < len(lines) else ""
+        if not fenced and line.strip() and re.fullmatch(r"\s*-{3,}\s*", nxt):
+            section = line.strip().lower()
+        if not fenced and section != "examples" and line.lstrip().startswith(">>>"):
+            indent = line[: len(line) - len(line.lstrip())]
+            block = []
+            while i < len(lines) and lines[i].strip():
+                block.append(lines[i][len(indent):] if lines[i].startswith(indent) else lines[i].lstrip())
+                i += 1
+            out += [f"{indent}```pycon", *[indent + b for b in block], f"{indent}```"]
+            continue
+        out.append(line)
+        i += 1
+    return out
+
+
+def _resolve(root: griffe.Module, obj: griffe.Object, target: str) -> str | None:
+    target = target.lstrip(".")
+    prefix = root.path + "."
+    scopes = [target] if target.startswith(prefix) or target == root.path else []
+    scope = obj
+    while scope is not None:
+        scopes.append(f"{scope.path}.{target}")
+        scope = scope.parent
+    for path in scopes:
+        if not path.startswith(prefix) and path != root.path:
+            continue
+        try:
+            found = root[path[len(prefix):]] if path != root.path else root
+            return found.canonical_path if not found.is_alias or found.resolved else found.target_path
+        except Exception:  # noqa: BLE001 - not found or an unresolvable alias: leave it plain
+            continue
+    return None
+
+
+def _roles(root: griffe.Module, obj: griffe.Object, text: str) -> str:
+    def repl(m: re.Match) -> str:
+        raw = m.group(1).strip()
+        explicit = re.fullmatch(r"(.+?)\s*<([^>]+)>", raw)
+        if explicit:
+            title, target = explicit.group(1), explicit.group(2)
+        else:
+            target = raw.lstrip("~")
+            title = target.rsplit(".", 1)[-1] if raw.startswith("~") else target
+        ident = _resolve(root, obj, target) or target.lstrip(".")
+        return f'<autoref identifier="{ident}" optional><code>{title}</code></autoref>'
+    return _ROLE.sub(repl, text)
+
+
+def _escape_brackets(lines: list[str]) -> list[str]:
+    out, fenced = [], False
+    for line in lines:
+        if _FENCE.match(line):
+            fenced = not fenced
+        if fenced or line.lstrip().startswith(">>>"):
+            out.append(line)
+            continue
+        parts = re.split(r"(`+[^`]*`+)", line)            # leave code spans alone
+        out.append("".join(p if p.startswith("`") else re.sub(r"\](\s?)\[", r"]\1\\[", p) for p in parts))
+    return out
+
+
+def markdown_docstring(root: griffe.Module, obj: griffe.Object, text: str) -> str:
+    lines = _heading(text.split("\n"))
+    lines = _fence_doctests(lines)
+    lines = _escape_brackets(lines)
+    return _roles(root, obj, "\n".join(lines))
+
+
+class MarkdownDocstrings(griffe.Extension):
+    """Rewrite every docstring of a loaded package (see the module docstring)."""
+
+    def on_package(self, *, pkg: griffe.Module, **kwargs) -> None:
+        seen = set()
+
+        def walk(obj):
+            if id(obj) in seen or obj.is_alias:
+                return
+            seen.add(id(obj))
+            if obj.docstring is not None:
+                obj.docstring.value = markdown_docstring(pkg, obj, obj.docstring.value)
+            for member in obj.members.values():
+                walk(member)
+
+        walk(pkg)

@@ -27,6 +27,9 @@ theme:
       primary: indigo
       toggle: {icon: material/brightness-7, name: light mode}
 
+extra_css:
+  - stylesheets/extra.css
+
 markdown_extensions:
   - admonition
   - attr_list

@@ -8,6 +8,7 @@ brackets ("a box [lower, upper] [rad]"). Before mkdocstrings renders them, this 
 * fences every other doctest block (``>>>`` to the next blank line) as ``pycon`` code;
 * turns Sphinx roles into optional cross-references: a link where the target is documented on
   the site, the plain name in code where it is not (a private helper, numpy, CasADi);
+* writes ``name: text`` parameter and attribute lists (not numpy's ``name : type``) as lists;
 * turns other underlined headings (``Schemes``, ``Cache design``) into bold paragraphs, so they do
   not become headings of the API page;
 * escapes ``] [`` and ``][`` in prose, which Markdown would read as a reference link.
@@ -28,6 +29,35 @@ _ROLE = re.compile(r":(?:py:)?(?:class|func|meth|mod|data|attr|exc|obj|const|fun
 _FENCE = re.compile(r"^\s*(```|~~~)")
 
 
+_ITEM_SECTIONS = {"parameters", "other parameters", "attributes", "returns", "raises"}
+_COLON_ITEM = re.compile(r"^(\S[^:]{0,120}?):(?:\s+(.*))?$")
+
+
+def _colon_style(lines: list[str], start: int) -> bool:
+    """A section written as ``name: text`` lines rather than numpy's ``name : type``."""
+    first = next((ln.strip() for ln in lines[start:] if ln.strip()), "")
+    return bool(_COLON_ITEM.match(first)) and " : " not in first
+
+
+def _colon_items(lines: list[str], i: int, indent: str, out: list[str]) -> int:
+    """``name: text`` lines as a Markdown list, up to the first blank line; returns the next index."""
+    while i < len(lines) and not lines[i].strip():
+        i += 1
+    while i < len(lines) and lines[i].strip():
+        line = lines[i]
+        body = line[len(indent):] if line.startswith(indent) else line.lstrip()
+        m = _COLON_ITEM.match(body) if not body.startswith(" ") else None
+        if m and "`" not in m.group(1):
+            out.append(f"{indent}- `{m.group(1)}`: {m.group(2) or ''}".rstrip())
+        elif m:
+            out.append(f"{indent}- {body}")
+        else:
+            out.append(f"{indent}  {body.strip()}")
+        i += 1
+    out.append("")
+    return i
+
+
 def _heading(lines: list[str]) -> list[str]:
     out, i = [], 0
     while i < len(lines):
@@ -38,6 +68,10 @@ def _heading(lines: list[str]) -> list[str]:
             indent = a[: len(a) - len(a.lstrip())]
             if title == "Example":
                 out += [f"{indent}Examples", f"{indent}--------"]
+            elif title.lower() in _ITEM_SECTIONS and _colon_style(lines, i + 2):
+                out += [f"{indent}**{title}**", ""]
+                i = _colon_items(lines, i + 2, indent, out)
+                continue
             elif title.lower() in _NUMPY_SECTIONS:
                 out += [a, b]
             else:

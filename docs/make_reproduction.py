@@ -25,7 +25,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 
-from stridemap import ReturnMap, Scout2Params, SlipParams  # noqa: E402
+from stridemap import ReturnMap  # noqa: E402
+from stridemap.core.params import Scout2Params, SlipParams  # noqa: E402
 from stridemap.thesis import reproduction as R  # noqa: E402
 from stridemap.errors import NoConvergenceError, StrideError  # noqa: E402
 from stridemap.solvers.fixedpoint import fixed_touchdown, pronking_guess, symmetric  # noqa: E402

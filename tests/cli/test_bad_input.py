@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 
 from conftest import DEG
-from stridemap import IntegrationError, ReturnMap, Scout2Params, SlipParams, ToeStubError, get_model
+from stridemap import IntegrationError, ReturnMap, ToeStubError, get_model
+from stridemap.core.params import Scout2Params, SlipParams
 from stridemap.solvers.continuation import symmetric_family
 from stridemap.solvers.fixedpoint import fixed_touchdown, neutral_angle, pronking_guess, symmetric
 from stridemap.solvers.newton import gauss_newton

@@ -1,7 +1,9 @@
 """Parameter defaults and the gait table (parameter validation: tests/cli/test_bad_input.py)."""
 import pytest
 
-from stridemap import SCOUT2_BOUND, Scout2Params, get_model
+from stridemap import get_model
+from stridemap.core.gait import SCOUT2_BOUND
+from stridemap.core.params import Scout2Params
 
 
 def test_defaults_and_dimensionless_inertia():

@@ -862,7 +862,7 @@ def test_stridemap_imports_without_sympy():
         "import sys\n"
         "sys.modules['sympy'] = None\n"
         "import stridemap, stridemap.cli.app, stridemap.solvers.fixedpoint, stridemap.core.model\n"
-        "assert stridemap.get_model('slip').params_type is stridemap.SlipParams\n"
+        "assert stridemap.get_model('slip').params_type is stridemap.core.params.SlipParams\n"
         "try:\n"
         "    import stridemap.derive\n"
         "except ImportError as exc:\n"

@@ -388,7 +388,8 @@ def test_coinciding_events_whichever_is_located(x, td, k, located):
 @pytest.fixture(scope="module")
 def stridemaps():
     """stridemap's return maps (compiled DOP853 and the interpreted erk path) by stiffnesses."""
-    from stridemap import ReturnMap, Scout2Params
+    from stridemap import ReturnMap
+    from stridemap.core.params import Scout2Params
     cache = {}
 
     def get(k, compiled):

@@ -9,6 +9,11 @@ file, :func:`partial_path` (``family.csv`` → ``family.partial.csv``), itself w
 atomically. The file gets the permissions an ordinary ``open(path, "w")`` would
 give (those of the file it replaces, or ``0o666`` minus the umask), not ``mkstemp``'s 0600.
 
+What is replaced is what ``open(path, "w")`` would write to (:func:`destination`): a symbolic
+link is followed to its final target, which is replaced atomically while the link stays a link;
+a target that is not a regular file (a device such as ``/dev/null``, a FIFO, a socket) is never
+replaced but written directly, since renaming over it would destroy it; a directory is refused.
+
 Example
 -------
 >>> import os, tempfile
@@ -31,10 +36,38 @@ from __future__ import annotations
 
 import os
 import secrets
+import stat
 from contextlib import contextmanager
 from pathlib import Path
 
-__all__ = ["AtomicTextFile", "atomic_text_writer", "partial_path", "write_atomic"]
+__all__ = ["AtomicTextFile", "atomic_text_writer", "destination", "partial_path", "write_atomic"]
+
+
+def destination(path) -> tuple[Path, bool]:
+    """Where writing ``path`` lands, and whether it must be written in place.
+
+    Returns ``(target, direct)``: ``target`` is ``path`` with every symbolic link followed (a
+    dangling link gives the file it names); ``direct`` is True when ``target`` exists and is not a
+    regular file (a device, a FIFO, a socket), which must be written in place, never replaced.
+    Raises ``IsADirectoryError`` for a directory.
+
+    >>> import os, tempfile
+    >>> d = tempfile.mkdtemp()
+    >>> os.symlink("real.csv", os.path.join(d, "link.csv"))
+    >>> target, direct = destination(os.path.join(d, "link.csv"))
+    >>> target.name, direct
+    ('real.csv', False)
+    >>> destination(os.devnull)
+    (PosixPath('/dev/null'), True)
+    """
+    target = Path(os.path.realpath(path))
+    try:
+        mode = os.stat(target).st_mode
+    except FileNotFoundError:
+        return target, False
+    if stat.S_ISDIR(mode):
+        raise IsADirectoryError(21, "Is a directory", str(path))
+    return target, not stat.S_ISREG(mode)
 
 
 def partial_path(path) -> Path:
@@ -69,8 +102,11 @@ class AtomicTextFile:
     """A text file being written to a temporary name next to ``path``.
 
     Usually through :func:`atomic_text_writer`. ``write`` and ``flush`` act on the temporary
-    file (hidden: ``.NAME.<random>.tmp`` in the same directory); ``commit`` publishes it as
-    ``path``; ``discard`` removes it. After either the object is closed and both do nothing.
+    file (hidden: ``.NAME.<random>.tmp`` in the directory of the link-resolved target, see
+    :func:`destination`); ``commit`` publishes it as that target; ``discard`` removes it. After
+    either the object is closed and both do nothing. A target that is not a regular file (a
+    device, a FIFO) is opened and written directly (``tmp_path`` is None): ``commit`` flushes and
+    closes it, ``discard`` closes it (what was written stays written).
 
     Raises ``OSError`` (from the operating system) when the directory is not writable;
     ``IsADirectoryError`` when ``path`` is a directory.
@@ -78,9 +114,13 @@ class AtomicTextFile:
 
     def __init__(self, path, *, newline: str | None = None, encoding: str = "utf-8"):
         self.path = Path(path)
-        if self.path.is_dir():
-            raise IsADirectoryError(21, "Is a directory", str(self.path))
-        fd, self.tmp_path = _create_temporary(self.path)
+        self.target, direct = destination(self.path)
+        if direct:
+            self.tmp_path = None
+            self._fh = open(self.target, "w", newline=newline, encoding=encoding)
+            self.closed = False
+            return
+        fd, self.tmp_path = _create_temporary(self.target)
         try:
             self._fh = os.fdopen(fd, "w", newline=newline, encoding=encoding)
         except BaseException:
@@ -101,11 +141,17 @@ class AtomicTextFile:
         if self.closed:
             return
         self.closed = True
+        if self.tmp_path is None:       # a device or FIFO: written in place
+            try:
+                self._fh.flush()
+            finally:
+                self._fh.close()
+            return
         try:
             self._fh.flush()
             os.fsync(self._fh.fileno())
             self._fh.close()
-            os.replace(self.tmp_path, self.path)
+            os.replace(self.tmp_path, self.target)
         except BaseException:
             self._remove()
             raise
@@ -115,6 +161,8 @@ class AtomicTextFile:
             self._fh.close()
         except OSError:
             pass
+        if self.tmp_path is None:
+            return
         try:
             os.unlink(self.tmp_path)
         except FileNotFoundError:
@@ -148,7 +196,9 @@ def write_atomic(path, data: bytes | str, *, encoding: str = "utf-8", parents: b
     """Write ``data`` (bytes, or text encoded with ``encoding``) to ``path`` atomically and
     durably: a hidden temporary file next to it, fsync, rename, fsync of the directory (see the
     module docstring); on failure the temporary file is removed and an existing ``path`` is
-    untouched. With ``parents`` missing parent directories are created first. Returns the path.
+    untouched. A symbolic link is followed to its target; a device or FIFO is written directly
+    (:func:`destination`). With ``parents`` missing parent directories are created first.
+    Returns the path.
 
     >>> import os, tempfile
     >>> p = write_atomic(os.path.join(tempfile.mkdtemp(), "x.bin"), b"ab")
@@ -159,13 +209,18 @@ def write_atomic(path, data: bytes | str, *, encoding: str = "utf-8", parents: b
     if parents:
         path.parent.mkdir(parents=True, exist_ok=True)
     raw = data.encode(encoding) if isinstance(data, str) else bytes(data)
-    fd, tmp = _create_temporary(path)
+    target, direct = destination(path)
+    if direct:
+        with open(target, "wb") as fh:
+            fh.write(raw)
+        return path
+    fd, tmp = _create_temporary(target)
     try:
         with os.fdopen(fd, "wb") as fh:
             fh.write(raw)
             fh.flush()
             os.fsync(fh.fileno())
-        os.replace(tmp, path)
+        os.replace(tmp, target)
     except BaseException:
         try:
             os.unlink(tmp)
@@ -173,7 +228,7 @@ def write_atomic(path, data: bytes | str, *, encoding: str = "utf-8", parents: b
             pass
         raise
     # the rename itself survives a crash only once the directory is on disk too
-    dfd = os.open(path.parent, os.O_RDONLY)
+    dfd = os.open(target.parent, os.O_RDONLY)
     try:
         os.fsync(dfd)
     finally:

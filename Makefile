@@ -26,7 +26,7 @@ test-fast: $(STAMP)
 
 ## the documentation site into build/site (open build/site/index.html); warnings are errors
 docs: $(STAMP)
-	$(VENV)/bin/mkdocs build --strict --site-dir build/site
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --site-dir build/site
 
 ## regenerate generated/ from the Lagrangians (sympy), then examples/generated/ from examples/templates/;
 ## byte-identical when nothing changed

@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""stridemap benchmarks (issue 6): stridemap against the thesis's method, in one process.
+"""stridemap benchmarks: stridemap against the thesis's method, in one process.
 
 The yardstick is ``tests/oracles/peer.py``: the same passive SLIP / Scout II models
 integrated with ``scipy.integrate.solve_ivp`` (DOP853, rtol = atol = 1e-12,
@@ -25,7 +25,7 @@ What is measured (``make bench`` runs ``python benchmarks/run.py``, then ``bench
   CasADi call, the Fig. 3.10 Newton solve split into its evaluations (bare C and
   ``evaluate``'s Python) and the solver's Python, integrator steps and RHS calls of
   stridemap and of the peer;
-* one ReturnMap shared by 1, 2 and 4 threads (issue 10): its per-thread buffers
+* one ReturnMap shared by 1, 2 and 4 threads: its per-thread buffers
   against the alternative of one buffer set behind a lock (``--threads-only`` runs
   just this section and writes nothing).
 
@@ -76,8 +76,8 @@ REF_H = (2e-4, 1e-4)  # 4th-order central differences of the reference; the seco
 # touchdown at Fig. 3.10, so the 5th derivative in y is ~1e8 and h^4 truncation reaches 1e-5)
 FAMILY = dict(y=0.35, xdot=1.0, max_points=200, step=0.025, step_max=0.025)
 TARGETS = {"scout2_map_jac_compiled_ms": 0.5, "newton_speedup": 100.0, "family_s": 2.0,
-           # issue 13, item 6: map + A, B against the peer's bare map, and the Newton solve
-           "map_jac_vs_peer_map": 50.0, "newton_speedup_issue13": 250.0}
+           # map + A, B against the peer's bare map, and the Newton solve against the peer's
+           "map_jac_vs_peer_map": 50.0, "newton_speedup_vs_peer": 250.0}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -222,7 +222,7 @@ def errors(ref, P, A=None, B=None) -> dict:
 # ---------------------------------------------------------------------------------------------
 
 def test_points(maps, quick=False) -> list:
-    """The strides of issue 6: SLIP neutral, Fig. 3.10, and 3.5 m/s in each Scout II sequence."""
+    """The benchmark strides: SLIP neutral, Fig. 3.10, and 3.5 m/s in each Scout II sequence."""
     slip, scout = maps["slip"]["default"], maps["scout2"]["default"]
     pts = []
     fp = neutral_angle(slip, 1.0, 7.0)
@@ -263,7 +263,7 @@ def bench_point(pt, maps, runs, variants):
         r["ratio_peer_over"] = t[peer_key]["median_ms"] / r["median_ms"]
         if r["row"] == "map+A,B":
             r["ratio_peer_thesis_A_only_over"] = t[("map+A", "peer FD (thesis)")]["median_ms"] / r["median_ms"]
-            # issue 13: map + A, B against the peer's bare map (no Jacobian), same rounds
+            # map + A, B against the peer's bare map (no Jacobian), same rounds
             r["ratio_peer_map_over"] = t[("map", "peer")]["median_ms"] / r["median_ms"]
         r["n_maps_peer"] = 1 if r["row"] == "map" else 1 + 2 * (len(x) + len(u))
     return rows
@@ -765,7 +765,7 @@ def main(argv=None):
     res = {"machine": machine_info(), "load_average_start": load_average()}
 
     # ReturnMaps: the interpreted and the compiled one at the default tolerance, and the compiled
-    # one at tol 1e-10 (a lever of issue 6, reported next to its accuracy)
+    # one at tol 1e-10 (a lever of speed, reported next to its accuracy)
     maps = {}
     for model in ("slip", "scout2"):
         maps[model] = {"stridemap interpreted": ReturnMap(model, compiled=False)}
@@ -812,7 +812,7 @@ def main(argv=None):
     res["threads"] = bench_threads(maps["scout2"][main_variant], runs, args.quick)
     print(f"threads: {time.perf_counter() - t0:.1f} s", file=sys.stderr)
 
-    # targets of issue 6
+    # the targets
     jac = [r for r in res["timings"] if r["model"] == "scout2" and r["row"] == "map+A,B" and r["impl"] == main_variant]
     worst_jac = max(r["median_ms"] for r in jac)
     nw = res["newton"]["stridemap"].get(main_variant, {})
@@ -845,9 +845,9 @@ def main(argv=None):
     res["targets"][f"same, stridemap called {BATCH} times in a row per round (worst point) [x]"] = dict(
         value=min(batched), target=f">= {TARGETS['map_jac_vs_peer_map']}",
         met=min(batched) >= TARGETS["map_jac_vs_peer_map"])
-    res["targets"]["Fig. 3.10 Newton speed-up peer/stridemap (issue 13)"] = dict(
-        value=nw.get("ratio_peer_over", float("nan")), target=f">= {TARGETS['newton_speedup_issue13']}",
-        met=bool(nw.get("converged")) and nw["ratio_peer_over"] >= TARGETS["newton_speedup_issue13"]
+    res["targets"]["Fig. 3.10 Newton speed-up peer/stridemap, against the peer's FD Newton"] = dict(
+        value=nw.get("ratio_peer_over", float("nan")), target=f">= {TARGETS['newton_speedup_vs_peer']}",
+        met=bool(nw.get("converged")) and nw["ratio_peer_over"] >= TARGETS["newton_speedup_vs_peer"]
         and nw["residual"] <= res["newton"]["peer"]["residual"])
     res["load_average_end"] = load_average()
     res["total_s"] = time.perf_counter() - t_start

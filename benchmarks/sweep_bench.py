@@ -1,5 +1,5 @@
 #!/usr/bin/env python
-"""Sweep throughput and scheduling overhead (issue 13, part 6): ``python benchmarks/sweep_bench.py``.
+"""Sweep throughput and scheduling overhead ``python benchmarks/sweep_bench.py``.
 
 Measures, on this machine:
 
@@ -219,7 +219,7 @@ def main(argv=None):
 
     # throughput with 1 and 2 workers (the same sweep; start-up of the cluster excluded)
     nt = max(1, args.cells // 20)
-    # (the engine's default chunks: 256 cells, ≈ 0.7 s of work each since the third pass; 100-cell
+    # (the engine's default chunks: 256 cells, ≈ 0.7 s of work each; 100-cell
     # chunks, as measured before, are ≈ 0.27 s now, and a chunk's scheduling and write ≈ 35 ms)
     spec = parse_spec(SYM.format(nx=20, nt=nt))
     res["throughput_cells"] = spec.ncells

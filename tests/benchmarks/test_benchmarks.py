@@ -1,7 +1,7 @@
-"""Smoke test of the benchmark script (issue 6): it runs in its tiny mode and writes complete JSON.
+"""Smoke test of the benchmark script: it runs in its tiny mode and writes complete JSON.
 
 Times are never asserted (performance is measured in benchmarks/, not tested); only that every
-section issue 6 asks for is present and that the accuracy columns are sane.
+section is present and that the accuracy columns are sane.
 """
 import json
 import subprocess

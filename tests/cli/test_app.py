@@ -182,7 +182,7 @@ def test_no_command_lists_every_command(capsys):
 
 def test_family_csv_columns_come_from_the_model():
     """Scout II keeps the thesis's column names; another two-legged template gets its own."""
-    from stridemap.cli.app import csv_fields
+    from stridemap.cli.family import csv_fields
     from stridemap.core.model import get_model
     assert csv_fields(get_model("scout2"))[:8] == ["y", "theta", "xdot", "thetadot", "gamma_b_td", "gamma_f_td",
                                                    "gamma_b_lo", "gamma_f_lo"]

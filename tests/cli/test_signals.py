@@ -16,6 +16,7 @@ import time
 import pytest
 
 from stridemap.cli import app as cli
+from stridemap.cli.family import csv_fields
 from stridemap.core.model import get_model
 from stridemap.core.returnmap import ReturnMap
 
@@ -107,11 +108,11 @@ def _wait_for_rows(directory, name, n, proc, timeout=60):
 def _check_partial_csv(path, n):
     with open(path, newline="") as fh:
         rows = list(csv.reader(fh))
-    assert rows[0] == cli.csv_fields(get_model("scout2"))
+    assert rows[0] == csv_fields(get_model("scout2"))
     assert len(rows) == n + 1
-    assert all(len(r) == len(cli.csv_fields(get_model("scout2"))) for r in rows[1:])
+    assert all(len(r) == len(csv_fields(get_model("scout2"))) for r in rows[1:])
     for r in rows[1:]:
-        assert r[cli.csv_fields(get_model("scout2")).index("verdict")] in ("stable", "marginal", "unstable")
+        assert r[csv_fields(get_model("scout2")).index("verdict")] in ("stable", "marginal", "unstable")
         [float(v) for v in r[:10]]
     return rows
 
@@ -139,7 +140,7 @@ def test_sigint_during_family_json_and_csv(spawn, tmp_path):
     assert str(partial) in lines[0] and f"{n} rows" in lines[0]
     rows = _check_partial_csv(partial, n)
     # the partial CSV holds exactly the points the JSON reports
-    thd = [float(r[cli.csv_fields(get_model("scout2")).index("thetadot")]) for r in rows[1:]]
+    thd = [float(r[csv_fields(get_model("scout2")).index("thetadot")]) for r in rows[1:]]
     assert thd == [pt["state"]["thetadot"] for pt in d["points"]]
     assert sorted(f.name for f in tmp_path.iterdir()) == ["fam.csv", "fam.partial.csv"]   # no debris
 

@@ -1,0 +1,164 @@
+"""``stridemap control MODEL ...``: a stride-to-stride controller designed at a fixed point
+(x*, u*) (:mod:`stridemap.control.laws`): the linear law u = u* − K (x − x*) of Eq. 4.8 by LQR or
+pole placement, deadbeat, or the passive open loop u = u*; its closed-loop eigenvalues; a run
+of the closed loop from a perturbed state on the energy level; and with ``--step-limits K`` the
+largest step down and up survived for K strides (:mod:`stridemap.control.terrain`).
+
+The fixed point is the one of ``solve``: fixed touchdown angles (``--touchdown-deg`` with
+``--guess``) or the symmetric scheme (``--apex-height --speed --pitch-rate-deg``).
+
+Example
+-------
+>>> from stridemap.cli.app import main
+>>> main(["control", "slip", "--touchdown-deg", "26", "--guess", "0.93,7.1", "--strides", "2"])  # doctest: +ELLIPSIS
+slip lqr controller at the fixed point ...
+0
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+
+import numpy as np
+
+from ..core.model import get_model
+from .options import model_params, return_map
+from .output import echo
+from .parsing import UsageError, parse_floats, require
+from .report import as_list, state_dict
+
+__all__ = ["add_parser", "cmd_control", "PERTURB_FLOOR"]
+
+CONTROL_EXAMPLE = """examples:
+  stridemap control scout2 --touchdown-deg 16 12 --guess 0.38,0,1.4,2.0944 --design lqr --perturb 0.05
+  stridemap control scout2 --apex-height 0.35 --speed 1 --pitch-rate-deg 120 --design place --poles 0.3,0.2,0.1
+  stridemap control scout2 --touchdown-deg 16 12 --guess 0.38,0,1.4,2.0944 --design deadbeat --json"""
+
+
+def add_parser(sub, common):
+    """Add ``control`` to the subparsers ``sub``; ``common`` adds the model options."""
+    fmt = argparse.RawDescriptionHelpFormatter
+    pc = sub.add_parser("control", help="design a stride-to-stride controller at a fixed point and run the "
+                        "closed loop", epilog=CONTROL_EXAMPLE, formatter_class=fmt)
+    common(pc)
+    pc.add_argument("--touchdown-deg", type=float, nargs="+", help="fixed point at these touchdown angles [deg]")
+    pc.add_argument("--guess", help="initial guess of the fixed point y,theta,xdot,thetadot (SI, rad)")
+    pc.add_argument("--apex-height", type=float, help="symmetric fixed point: apex height y [m]")
+    pc.add_argument("--speed", type=float, help="symmetric fixed point: forward speed xdot [m/s]")
+    pc.add_argument("--pitch-rate-deg", type=float, help="symmetric fixed point: pitch rate [deg/s]")
+    pc.add_argument("--design", choices=("lqr", "place", "deadbeat", "terrain-deadbeat", "passive"), default="lqr",
+                    help="controller (default lqr; terrain-deadbeat: deadbeat told the ground ahead; "
+                         "passive: the open loop u = u*)")
+    pc.add_argument("--q", help="LQR: diagonal of Q on the design coordinates, comma-separated")
+    pc.add_argument("--r", help="LQR: diagonal of R [1/rad^2], comma-separated")
+    pc.add_argument("--poles", help="place: closed-loop poles on the design coordinates, e.g. 0.3,0.2,0.1")
+    pc.add_argument("--limit-deg", type=float, default=80.0, help="touchdown angles limited to ±this [deg]")
+    pc.add_argument("--perturb", type=float, default=0.05,
+                    help="relative perturbation of the last state before the run (of max(|x*|, 0.1) for a "
+                         "state near zero), projected onto the energy level (default 0.05)")
+    pc.add_argument("--strides", type=int, default=30, help="closed-loop strides to run (default 30)")
+    pc.add_argument("--step-limits", type=int, metavar="K",
+                    help="rough ground: the largest step down and up (the level changes by the step at stride 0 "
+                         "and stays) survived for K strides, by bisection to 0.25 mm (stridemap.control.terrain)")
+    pc.set_defaults(func=cmd_control)
+
+
+#: ``control --perturb`` perturbs the last state by a share of max(|x*|, PERTURB_FLOOR): a state
+#: that is zero at the fixed point (a walker's vertical speed) is still perturbed.
+PERTURB_FLOOR = 0.1
+
+
+def cmd_control(args):
+    """Design the controller, report open/closed-loop eigenvalues, run the perturbed closed loop."""
+    from ..control import laws as ctl
+    from ..solvers import fixedpoint as fpm
+    model = get_model(args.model)
+    params = model_params(model, args)
+    if not (0 < args.limit_deg < 90):
+        raise UsageError(f"--limit-deg must be in (0, 90), got {args.limit_deg}")
+    if not (isinstance(args.strides, int) and 0 <= args.strides <= 10000):
+        raise UsageError(f"--strides must be in [0, 10000], got {args.strides}")
+    if not (math.isfinite(args.perturb) and abs(args.perturb) < 0.5):
+        raise UsageError(f"--perturb must be a relative perturbation in (-0.5, 0.5), got {args.perturb}")
+    P = return_map(model, params, args)
+    if args.touchdown_deg:
+        if len(args.touchdown_deg) != P.nu:
+            raise UsageError(f"--touchdown-deg takes {P.nu} angle(s)")
+        guess = parse_floats(args.guess, "--guess") if args.guess else None
+        if guess is None or len(guess) != P.nx:
+            raise UsageError(f"give --guess with {P.nx} numbers ({','.join(model.state_names)}; SI, rad)")
+        fp = fpm.fixed_touchdown(P, [math.radians(v) for v in args.touchdown_deg], guess)
+    else:
+        require(args, "apex_height", "speed", "pitch_rate_deg")
+        fp = fpm.symmetric(P, args.apex_height, args.speed, math.radians(args.pitch_rate_deg))
+    lim = ctl.InputLimits(lower=-math.radians(args.limit_deg), upper=math.radians(args.limit_deg))
+    out = {"model": model.name, "params": params.as_dict(), "design": args.design,
+           "fixed_point": {"state": state_dict(model, fp.state), "touchdown": as_list(fp.touchdown),
+                           "energy": fp.energy, "spectral_radius_passive": fp.stability.spectral_radius}}
+    if args.step_limits is not None and not (1 <= args.step_limits <= 10000):
+        raise UsageError(f"--step-limits must be a number of strides in [1, 10000], got {args.step_limits}")
+    if args.design in ("deadbeat", "terrain-deadbeat", "passive"):
+        if args.q or args.r or args.poles:
+            raise UsageError(f"--q, --r and --poles belong to lqr/place, not to {args.design}")
+        c = (ctl.PassiveController(fp.touchdown) if args.design == "passive" else
+             ctl.DeadbeatController(fp.state, fp.touchdown, limits=lim) if args.design == "deadbeat" else
+             ctl.TerrainDeadbeatController(fp.state, fp.touchdown, limits=lim))
+    else:
+        if args.design == "lqr":
+            if args.poles:
+                raise UsageError("--poles belongs to --design place")
+            Q = np.diag(parse_floats(args.q, "--q")) if args.q else None
+            R = np.diag(parse_floats(args.r, "--r")) if args.r else None
+            c = ctl.lqr(P, fp.state, fp.touchdown, Q, R, limits=lim)
+        else:
+            if not args.poles or args.q or args.r:
+                raise UsageError("--design place needs --poles (and no --q/--r)")
+            c = ctl.place(P, fp.state, fp.touchdown, parse_floats(args.poles, "--poles"), limits=lim)
+        out.update({"coordinates": list(c.coordinates), "energy_level": c.energy_level, "gain": as_list(c.gain),
+                    "open_loop_eigenvalues": [[z.real, z.imag] for z in c.open_loop_eigenvalues],
+                    "closed_loop_eigenvalues": [[z.real, z.imag] for z in c.closed_loop_eigenvalues],
+                    "closed_loop_spectral_radius": c.spectral_radius})
+    x0 = fp.state.copy()
+    k = P.nx - 1
+    scale = max(abs(x0[k]), PERTURB_FLOOR)   # a coordinate zero at x* is perturbed by a share of the floor
+    x0[k] += args.perturb * scale
+    solve = "xdot" if "xdot" in model.state_names and model.state_names[k] != "xdot" else model.state_names[0]
+    x0 = ctl.project_to_energy_level(P, x0, fp.energy, solve)
+    run = ctl.simulate(P, c, x0, args.strides, tol=1e-8)
+    err = np.max(np.abs(run.states - fp.state) / np.maximum(np.abs(fp.state), 0.1), axis=1)
+    out["run"] = {"start": as_list(x0), "strides": len(run.inputs), "converged_at": run.converged_at,
+                  "failure": run.failure, "failure_stride": run.failure_stride, "error": as_list(err)}
+    if args.step_limits is not None:
+        from ..control.terrain import step_limit
+        out["step_limits"] = {}
+        for d in ("down", "up"):
+            sl = step_limit(P, c, fp.state, args.step_limits, d)
+            out["step_limits"][d] = {"strides": sl.strides, "limit": sl.limit, "failed": sl.failed,
+                                     "failure": sl.failure, "failure_stride": sl.failure_stride,
+                                     "settled": as_list(sl.settled), "simulations": sl.simulations}
+    if args.json:
+        echo(json.dumps(out, indent=2))
+    else:
+        deg = math.degrees
+        echo(f"{model.name} {args.design} controller at the fixed point "
+             + ", ".join(f"{n} = {v:.6g}" for n, v in zip(model.state_names, fp.state))
+             + "; touchdown [deg] " + ", ".join(f"{deg(v):.4f}" for v in fp.touchdown))
+        echo(f"  passive spectral radius {fp.stability.spectral_radius:.6f}")
+        if args.design in ("lqr", "place"):
+            where = "on the energy level" if c.energy_level else "in full coordinates"
+            echo(f"  designed {where}, coordinates ({', '.join(c.coordinates)})")
+            echo("  closed-loop eigenvalues: " + ", ".join(f"{z.real:.6f}{z.imag:+.6f}j"
+                                                        for z in c.closed_loop_eigenvalues)
+                 + f"  (radius {c.spectral_radius:.6f})")
+            echo("  gain K [rad per state unit]: " + "; ".join(", ".join(f"{v:.5g}" for v in row) for row in c.gain))
+        tail = (f"converged (relative 1e-8) after {run.converged_at} strides" if run.converged_at is not None else
+                f"failed at stride {run.failure_stride}: {run.failure}" if run.failure else
+                f"not converged after {len(run.inputs)} strides (error {err[-1]:.3g})")
+        floor = f" of {PERTURB_FLOOR:g} (|{model.state_names[k]}*| < {PERTURB_FLOOR:g})" if scale > abs(fp.state[k]) else ""
+        echo(f"  closed loop from {model.state_names[k]} {args.perturb:+.0%}{floor} on the energy level: {tail}")
+        for d, sl in out.get("step_limits", {}).items():
+            then = ("no failure up to the largest step tried" if sl["failed"] is None else
+                    f"{sl['failure']} at stride {sl['failure_stride']} after a step of {1000 * sl['failed']:.2f} mm")
+            echo(f"  largest step {d} survived for {sl['strides']} strides: {1000 * sl['limit']:.2f} mm ({then})")
+    return 0

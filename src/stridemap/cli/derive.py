@@ -1,0 +1,45 @@
+"""``stridemap derive TEMPLATE.py [--name NAME] --out DIR``: derive a template file (its
+Lagrangian, contacts and events; :mod:`stridemap.derive`) into a generated module
+``DIR/<name>.py`` and its equations ``DIR/equations/<name>.json``, which every command then
+takes as MODEL. Needs the ``derive`` extra (sympy); an incomplete or inconsistent template
+(:class:`~stridemap.derive.template.TemplateError`) is one line on stderr and exit status 2.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+
+from .output import echo
+from .parsing import UsageError
+
+__all__ = ["add_parser", "cmd_derive"]
+
+
+def add_parser(sub, common):
+    """Add ``derive`` to the subparsers ``sub`` (it takes no model: ``common`` is not used)."""
+    pd = sub.add_parser("derive", help="derive a template file into a generated module (needs sympy)",
+                        epilog="example:\n  stridemap derive my_slip.py --out gen\n  stridemap map gen/my_slip.py "
+                               "--state 1,5 --touchdown-deg 25", formatter_class=argparse.RawDescriptionHelpFormatter)
+    pd.add_argument("template", help="template file (defines template() returning a stridemap.derive.Template)")
+    pd.add_argument("--name", help="name of the generated model (default: the template's)")
+    pd.add_argument("--out", required=True, metavar="DIR", help="writes DIR/<name>.py and DIR/equations/<name>.json")
+    pd.add_argument("--json", action="store_true", help="print the written paths as JSON")
+    pd.set_defaults(func=cmd_derive, model=None)
+
+
+def cmd_derive(args):
+    """``stridemap derive TEMPLATE.py [--name NAME] --out DIR``: derive a template file."""
+    try:
+        from ..derive import TemplateError, build, load_template
+    except ImportError as exc:
+        raise UsageError(f"stridemap derive needs sympy: pip install 'stridemap[derive]' ({exc})") from None
+    try:
+        tpl = load_template(args.template)
+        py, js = build(tpl, args.out, name=args.name, log=(lambda *a: None) if args.json else print)
+    except TemplateError as exc:
+        raise UsageError(str(exc)) from None
+    if args.json:
+        echo(json.dumps({"name": tpl.name, "module": str(py), "equations": str(js)}, indent=2))
+    else:
+        echo(f"wrote {py} and {js}")
+    return 0

@@ -1,0 +1,65 @@
+"""``stridemap map MODEL --state X --touchdown-deg U...``: one stride of the return map
+x_{k+1} = P(x_k, u_k) with its Jacobians A = ∂P/∂x, B = ∂P/∂u.
+
+The text output names the stride's event sequence, the next state, the lift-off angles and the
+energy drift; ``--json`` adds the event times, the stride time, the forward advance, A and B.
+
+Example
+-------
+>>> from stridemap.cli.app import main
+>>> main(["map", "slip", "--state", "1,7", "--touchdown-deg", "26"])  # doctest: +ELLIPSIS
+slip stride: ...
+0
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+
+from ..core.model import get_model
+from .options import model_params, return_map
+from .output import echo
+from .parsing import parse_floats
+from .report import as_list, degree_list, liftoff_angles
+
+__all__ = ["add_parser", "cmd_map"]
+
+MAP_EXAMPLE = """example:
+  stridemap map scout2 --state 0.36,0.01,2.2,1.9 --touchdown-deg 22 17 --json
+  stridemap map slip --state 1,7 --touchdown-deg 26"""
+
+
+def add_parser(sub, common):
+    """Add ``map`` to the subparsers ``sub``; ``common`` adds the model options."""
+    pm = sub.add_parser("map", help="evaluate one stride of the return map", epilog=MAP_EXAMPLE,
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
+    common(pm)
+    pm.add_argument("--state", required=True, help="apex state, SI/rad: slip y,xdot; scout2 y,theta,xdot,thetadot")
+    pm.add_argument("--touchdown-deg", type=float, nargs="+", required=True,
+                    help="touchdown angle(s) [deg], one per map input (stridemap models lists them)")
+    pm.set_defaults(func=cmd_map)
+
+
+def cmd_map(args):
+    """Evaluate one stride with its Jacobians and print it."""
+    model = get_model(args.model)
+    params = model_params(model, args)
+    x = parse_floats(args.state, "--state")
+    u = [math.radians(v) for v in args.touchdown_deg]
+    P = return_map(model, params, args)
+    s = P.evaluate(x, u, jacobian=True)
+    if args.json:
+        echo(json.dumps({
+            "model": model.name, "params": params.as_dict(), "state": as_list(s.state),
+            "touchdown": as_list(s.touchdown), "next": as_list(s.next), "liftoff": liftoff_angles(model, s),
+            "sequence": list(s.sequence), "sequence_label": s.label, "event_times": s.event_times,
+            "stride_time": s.stride_time, "x_advance": s.x_advance, "energy_drift": s.energy_drift,
+            "A": as_list(s.A), "B": as_list(s.B)}, indent=2))
+    else:
+        echo(f"{model.name} stride: {' -> '.join(s.sequence)} ({s.label}), stride time {s.stride_time:.6f} s")
+        where = f"state at {model.gait.section.event}" if model.general else "apex"
+        echo(f"  next {where}: " + ", ".join(f"{n} = {v:.10g}" for n, v in zip(model.state_names, s.next)))
+        echo("  lift-off [deg]: " + degree_list(liftoff_angles(model, s)))
+        echo(f"  energy drift {s.energy_drift:.2e}")
+    return 0

@@ -1,0 +1,49 @@
+"""``stridemap models [--json]``: every available template (the built-ins and the
+``stridemap.templates`` entry points of installed packages) with its states, inputs, parameters
+(default, unit, interval), schemes, pins and where it came from; a template that cannot be
+loaded is listed with its error.
+
+Example
+-------
+>>> from stridemap.cli.app import main
+>>> main(["models"])  # doctest: +ELLIPSIS
+slip: ...
+0
+"""
+from __future__ import annotations
+
+import json
+
+from .output import echo
+
+__all__ = ["add_parser", "cmd_models"]
+
+
+def add_parser(sub, common):
+    """Add ``models`` to the subparsers ``sub`` (it takes no model: ``common`` is not used)."""
+    pl = sub.add_parser("models", help="list every available template (states, inputs, parameters, source)")
+    pl.add_argument("--json", action="store_true", help="print JSON")
+    pl.set_defaults(func=cmd_models, model=None)
+
+
+def cmd_models(args):
+    """``stridemap models [--json]``: every available template and where it came from."""
+    from ..core.model import available_models
+    errors = []
+    models = available_models(errors)
+    rows = [m.describe() for m in models.values()]
+    if args.json:
+        echo(json.dumps({"models": rows, "errors": [{"name": n, "error": e} for n, e in errors]}, indent=2))
+        return 0
+    for d in rows:
+        echo(f"{d['name']}: {d['title']}")
+        echo(f"  source: {d['source']}")
+        echo(f"  states: {', '.join(d['states'])}   inputs: {', '.join(d['inputs'])}")
+        echo("  params: " + ", ".join(f"{p['name']} = {p['default']:g} {p['unit']} {p['interval']}"
+                                      for p in d["params"]))
+        schemes = ["fixed_touchdown"] + (["neutral"] if d["neutral_angle"] else []) + (
+            ["symmetric"] if d["symmetric_scheme"] else [])
+        echo(f"  schemes: {', '.join(schemes)}   pins: {', '.join(d['pins'])}   t_max: {d['t_max']:g} s")
+    for n, e in errors:
+        echo(f"{n}: could not be loaded ({e})")
+    return 0

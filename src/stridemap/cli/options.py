@@ -1,0 +1,75 @@
+"""The options of every command that takes a MODEL, and what they build: the model's parameters
+and its return map.
+
+MODEL is a registered name (``stridemap models``) or the path of a template file or of a
+generated module. ``--params FILE.toml`` gives overrides as top-level ``NAME = value`` entries
+or in a table named for the model (the model's own table wins); each ``--param NAME=VALUE``
+then overrides the file.
+
+Example
+-------
+>>> import argparse
+>>> from stridemap.core.model import get_model
+>>> p = argparse.ArgumentParser()
+>>> add_model_options(p)
+>>> args = p.parse_args(["slip", "--param", "k=21000"])
+>>> model_params(get_model(args.model), args).k
+21000.0
+"""
+from __future__ import annotations
+
+import tomllib
+
+from .parsing import UsageError, assignments
+
+__all__ = ["add_model_options", "model_params", "return_map"]
+
+
+def add_model_options(p) -> None:
+    """Add MODEL, ``--param``, ``--params``, ``--json`` and ``--no-compile`` to the parser ``p``."""
+    p.add_argument("model", help="a registered model (stridemap models) or the path of a template file "
+                                 "or of a generated module")
+    p.add_argument("--param", action="append", metavar="NAME=VALUE", help="override a model parameter (SI)")
+    p.add_argument("--params", metavar="FILE.toml", help="parameter overrides from a TOML file")
+    p.add_argument("--json", action="store_true", help="print JSON (SI units, radians)")
+    p.add_argument("--no-compile", action="store_true", help="use interpreted CasADi (no C compiler)")
+
+
+def model_params(model, args):
+    """The model's default parameters with the overrides of ``--params`` and ``--param``; a file
+    that cannot be read, an unknown table, a value that is not a number or out of its interval
+    raises :class:`~stridemap.cli.parsing.UsageError`."""
+    p = model.default_params()
+    changes = {}
+    if getattr(args, "params", None):
+        try:
+            with open(args.params, "rb") as fh:
+                data = tomllib.load(fh)
+        except (OSError, tomllib.TOMLDecodeError) as exc:
+            raise UsageError(f"cannot read --params {args.params}: {exc}") from None
+        from ..core.model import MODELS
+        tables = {k for k, v in data.items() if isinstance(v, dict)}
+        unknown = tables - set(MODELS) - {model.name}
+        if unknown:
+            raise UsageError(f"--params {args.params}: unknown table(s) {sorted(unknown)}; "
+                             f"use top-level NAME = value or a [{model.name}] table")
+        flat = {k: v for k, v in data.items() if not isinstance(v, dict)}
+        if tables and model.name not in tables and not flat:
+            raise UsageError(f"--params {args.params} has no [{model.name}] table and no top-level values")
+        changes.update(flat)
+        changes.update(data.get(model.name, {}))   # the model's own table wins
+        for k, v in changes.items():
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise UsageError(f"--params {args.params}: {k} must be a number, got {v!r}")
+    changes.update(assignments(getattr(args, "param", None), "--param", UsageError))
+    try:
+        return p.replace(**changes) if changes else p
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def return_map(model, params, args):
+    """The model's :class:`~stridemap.core.returnmap.ReturnMap` at ``params``: compiled C where a
+    compiler is available, interpreted CasADi with ``--no-compile``."""
+    from ..core.returnmap import ReturnMap
+    return ReturnMap(model, params, compiled=False if args.no_compile else "auto")

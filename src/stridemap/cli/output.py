@@ -1,0 +1,100 @@
+"""What the command line writes, and how it ends under pipes and signals.
+
+Every command prints through :func:`echo`: an error writing stdout becomes an
+:class:`OutputError`, handled once by :func:`stridemap.cli.app.main` (a reader that went away:
+exit status :data:`EXIT_BROKEN_PIPE`, quietly; any other error: one line on stderr and exit
+status 1). Messages go to stderr through :func:`echo_err`, one line each, and never fail.
+
+Example
+-------
+>>> echo("next apex: y = 1")
+next apex: y = 1
+>>> EXIT_INTERRUPTED, EXIT_BROKEN_PIPE
+(130, 141)
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import sys
+import threading
+
+__all__ = ["EXIT_INTERRUPTED", "EXIT_BROKEN_PIPE", "OutputError", "echo", "echo_err", "flush_stdout",
+           "stdout_to_devnull", "sigint_ignored", "one_line_warning"]
+
+#: Exit status after Ctrl-C (128 + SIGINT).
+EXIT_INTERRUPTED = 128 + signal.SIGINT
+#: Exit status when the reader of stdout went away (128 + SIGPIPE).
+EXIT_BROKEN_PIPE = 128 + signal.SIGPIPE
+
+
+class OutputError(Exception):
+    """Writing stdout failed; ``error`` is the OSError (BrokenPipeError: the reader left)."""
+
+    def __init__(self, error: OSError):
+        super().__init__(str(error))
+        self.error = error
+
+
+def echo(text: str = "") -> None:
+    """``print(text)`` to stdout; an OSError becomes an :class:`OutputError` (handled once, in main)."""
+    try:
+        print(text)
+    except OSError as exc:
+        raise OutputError(exc) from None
+
+
+def flush_stdout() -> None:
+    """Flush stdout now, so that an unwritable stdout fails here (an :class:`OutputError`), not at
+    interpreter exit."""
+    try:
+        if sys.stdout is not None:
+            sys.stdout.flush()
+    except OSError as exc:
+        raise OutputError(exc) from None
+
+
+def echo_err(text: str) -> None:
+    """One line on stderr; a stderr nobody reads is not an error."""
+    try:
+        print(text, file=sys.stderr, flush=True)
+    except (OSError, ValueError, AttributeError):
+        pass
+
+
+def stdout_to_devnull() -> None:
+    """Point the stdout file descriptor at /dev/null, so that the interpreter's own flush of
+    what is still buffered (at exit) cannot fail again (the Python docs' SIGPIPE recipe)."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):
+        return                  # not a real file (e.g. captured in-process): nothing at exit
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, fd)
+    finally:
+        os.close(devnull)
+
+
+@contextlib.contextmanager
+def sigint_ignored():
+    """Ignore a second Ctrl-C while the partial results of the first are written (in the main
+    thread; elsewhere signals cannot be set and nothing changes)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+def one_line_warning(message, category, filename, lineno, file=None, line=None):
+    """Warnings on the command line as one line each (no source excerpt): a
+    :func:`warnings.showwarning` replacement."""
+    try:
+        (file or sys.stderr).write(f"warning: {message}\n")
+    except OSError:
+        pass

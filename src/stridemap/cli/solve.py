@@ -1,0 +1,215 @@
+"""``stridemap solve MODEL ...``: a fixed point x* = P(x*, u*) of the return map, its stability,
+and with ``--robot`` the limit cycle of the controlled robot.
+
+The scheme follows from the options and the model's metadata:
+
+* ``--neutral`` (one leg without pitch): the neutral touchdown angle at the apex
+  (:func:`stridemap.solvers.fixedpoint.neutral_angle`);
+* ``--touchdown-deg``: the touchdown angles fixed, the state solved on a pinned member of the
+  family (``--pin``, else the energy of the guess; :func:`~stridemap.solvers.fixedpoint.fixed_touchdown`);
+* ``--apex-height --speed --pitch-rate-deg`` (two legs on a pitching body): the symmetric scheme
+  of Section 4.2 (:func:`~stridemap.solvers.fixedpoint.symmetric`);
+* ``--robot``: Newton on all the states of the controlled map
+  (:func:`stridemap.robot.limitcycle.limit_cycle`; options in :mod:`stridemap.cli.robot`).
+
+Example
+-------
+>>> from stridemap.cli.app import main
+>>> main(["solve", "slip", "--apex-height", "1", "--speed", "7", "--neutral"])  # doctest: +ELLIPSIS
+slip neutral fixed point: converged ...
+0
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+
+from ..core.model import get_model
+from .options import model_params, return_map
+from .output import echo
+from .parsing import UsageError, parse_floats, require
+from .report import degree_list, fixed_point_json, liftoff_angles
+from .robot import add_robot_options, controlled_map, drive_dict, robot_config
+
+__all__ = ["add_parser", "cmd_solve", "cmd_solve_robot"]
+
+SOLVE_EXAMPLE = """examples:
+  stridemap solve slip --apex-height 1 --speed 7 --neutral --json
+  stridemap solve slip --apex-height 1 --speed 7 --touchdown-deg 26 --json
+  stridemap solve scout2 --touchdown-deg 16 12 --guess 0.38,0,1.4,2.0944 --json
+  stridemap solve scout2 --touchdown-deg 16 12 --guess 0.38,0,1.4,2.0944 --pin y=0.33
+  stridemap solve scout2 --apex-height 0.35 --speed 3 --pitch-rate-deg 120 --json"""
+
+
+def add_parser(sub, common):
+    """Add ``solve`` (with the controlled robot's options) to the subparsers ``sub``; ``common``
+    adds the model options."""
+    ps = sub.add_parser("solve", help="find a fixed point", epilog=SOLVE_EXAMPLE,
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
+    common(ps)
+    ps.add_argument("--apex-height", type=float, help="apex height y [m] (at another section: its height y)")
+    ps.add_argument("--speed", type=float, help="forward speed xdot [m/s]")
+    ps.add_argument("--pitch-rate-deg", type=float, help="scout2 symmetric scheme: pitch rate [deg/s]")
+    ps.add_argument("--touchdown-deg", type=float, nargs="+", help="fixed touchdown angle(s) [deg]")
+    ps.add_argument("--neutral", action="store_true", help="slip: the neutral touchdown angle at the apex")
+    ps.add_argument("--guess", help="scout2 initial guess y,theta,xdot,thetadot (SI, rad)")
+    ps.add_argument("--pin", help="family member: energy=J | y=m | xdot=m/s | thetadot=rad/s")
+    ps.add_argument("--robot", action="store_true", help="the controlled robot's limit cycle (controller, drive, "
+                    "damping; --guess is the start apex; see stridemap.cli.robot)")
+    add_robot_options(ps, solve=True)
+    ps.set_defaults(func=cmd_solve)
+
+
+def cmd_solve(args):
+    """Solve for the fixed point of the scheme the options choose and print it."""
+    from ..solvers import fixedpoint as fpm
+    if getattr(args, "robot", False):
+        return cmd_solve_robot(args)
+    model = get_model(args.model)
+    params = model_params(model, args)
+    P = return_map(model, params, args)
+    t0 = time.perf_counter()
+    td = args.touchdown_deg
+    if args.neutral:
+        if not model.has_neutral_angle:
+            raise UsageError(f"--neutral needs a one-legged model without pitch; for {model.name} give "
+                             f"--apex-height, --speed and --pitch-rate-deg, or --touchdown-deg")
+        if td:
+            raise UsageError("--neutral computes the touchdown angle: do not also give --touchdown-deg")
+        require(args, "apex_height", "speed")
+        fp = fpm.neutral_angle(P, args.apex_height, args.speed)
+    elif not model.has_symmetric_scheme:
+        n_in = len(model.input_names)
+        if not td or len(td) != n_in:
+            raise UsageError(f"{model.name}: give {'--neutral, or ' if model.has_neutral_angle else ''}"
+                             f"{n_in} --touchdown-deg angle(s) with --apex-height and --speed")
+        if args.guess:
+            x0 = parse_floats(args.guess, "--guess")
+            if len(x0) != len(model.state_names):
+                raise UsageError(f"--guess takes {len(model.state_names)} numbers: "
+                                 f"{','.join(model.state_names)} (SI, rad)")
+        elif tuple(model.state_names) == ("y", "xdot"):
+            require(args, "apex_height", "speed")
+            x0 = [args.apex_height, args.speed]
+        elif model.general and tuple(model.state_names[:2]) == ("y", "xdot"):
+            # a section other than the apex: the guess is (y, xdot) with every other state 0
+            require(args, "apex_height", "speed")
+            x0 = [args.apex_height, args.speed] + [0.0] * (len(model.state_names) - 2)
+        else:
+            raise UsageError(f"{model.name}: give --guess {','.join(model.state_names)} (SI, rad)")
+        pin = _pin(args) or ("energy", P.energy(x0))
+        fp = fpm.fixed_touchdown(P, [math.radians(v) for v in td], x0, pin=pin)
+    elif td:
+        if len(td) != model.nlegs:
+            raise UsageError(f"{model.name}: --touchdown-deg takes {model.nlegs} angles "
+                             f"({' '.join(model.gait.legs)})")
+        if args.pitch_rate_deg is not None:
+            raise UsageError("--pitch-rate-deg belongs to the symmetric scheme; with --touchdown-deg use --pin")
+        guess = parse_floats(args.guess, "--guess") if args.guess else list(fpm.DEFAULT_SCOUT2_GUESS)
+        if len(guess) != len(model.state_names):
+            raise UsageError(f"--guess takes {len(model.state_names)} numbers: {','.join(model.state_names)} (SI, rad)")
+        fp = fpm.fixed_touchdown(P, [math.radians(v) for v in td], guess, pin=_pin(args))
+    else:
+        require(args, "apex_height", "speed", "pitch_rate_deg")
+        if args.guess:
+            raise UsageError("--guess is for --touchdown-deg; the symmetric scheme starts from the pronking limit")
+        fp = fpm.symmetric(P, args.apex_height, args.speed, math.radians(args.pitch_rate_deg))
+    wall = time.perf_counter() - t0
+    if args.json:
+        out = fixed_point_json(model, fp, wall)
+        out["params"] = params.as_dict()
+        echo(json.dumps(out, indent=2))
+    else:
+        echo(_summary(model, fp))
+    return 0
+
+
+def _pin(args):
+    """``--pin NAME=VALUE`` as (NAME, value), or None."""
+    if not args.pin:
+        return None
+    if "=" not in args.pin:
+        raise UsageError(f"--pin takes NAME=VALUE (energy|y|xdot|thetadot), got {args.pin!r}")
+    k, v = args.pin.split("=", 1)
+    try:
+        return (k.strip(), float(v))
+    except ValueError:
+        raise UsageError(f"--pin value must be a number, got {v!r}") from None
+
+
+def _state_text(model, x) -> str:
+    """``  state: y = ..., theta = ... deg, ...``: pitch angles and rates in degrees."""
+    deg = math.degrees
+    return "  state: " + ", ".join(
+        f"{n} = {deg(v):.6g} deg{'/s' if 'dot' in n else ''}" if n.startswith("theta") else f"{n} = {v:.8g}"
+        for n, v in zip(model.state_names, x))
+
+
+def _eigenvalues_text(st) -> str:
+    return "  eigenvalues of A: " + ", ".join(f"{z.real:.6f}{z.imag:+.6f}j" for z in st.eigenvalues)
+
+
+def _summary(model, fp):
+    deg = math.degrees
+    st = fp.stability
+    parts = [f"{model.name} {fp.scheme} fixed point: converged in {fp.iterations} iterations "
+             f"(residual {fp.residual:.2e}, {fp.evaluations} map evaluations)"]
+    parts.append(_state_text(model, fp.state))
+    parts.append("  touchdown [deg]: " + ", ".join(f"{deg(v):.6f}" for v in fp.touchdown)
+                 + "   lift-off [deg]: " + degree_list(liftoff_angles(model, fp.stride)))
+    parts.append(f"  energy {fp.energy:.6f} J, stride time {fp.stride.stride_time:.6f} s, "
+                 f"sequence: {' -> '.join(fp.stride.sequence)} ({fp.stride.label})")
+    parts.append(_eigenvalues_text(st))
+    parts.append(f"  spectral radius (without the energy eigenvalue) {st.spectral_radius:.6f}: {st.verdict}")
+    return "\n".join(parts)
+
+
+def cmd_solve_robot(args):
+    """``solve --robot``: the controlled robot's limit cycle, its case (isolated, or a member of
+    the conservative family), energy flows, specific resistance and stability."""
+    from ..robot.limitcycle import limit_cycle
+    model = get_model(args.model)
+    for opt in ("apex_height", "speed", "pitch_rate_deg", "pin"):
+        if getattr(args, opt, None) is not None:
+            raise UsageError(f"--{opt.replace('_', '-')} is for the passive schemes; the robot's limit cycle is "
+                             f"isolated: give the controller and --guess")
+    if args.neutral:
+        raise UsageError("--neutral is for the passive SLIP; the robot's limit cycle is isolated")
+    cfg = robot_config(model, args)
+    R = controlled_map(model, cfg)
+    cyc = limit_cycle(R, cfg.controller, cfg.start)
+    s, st = cyc.stride, cyc.stability
+    p = R.params
+    eps = cyc.specific_resistance(p.m, p.g)
+    what = ("isolated fixed point of the dissipative controlled map (Newton on all "
+            f"{len(model.state_names)} states, every eigenvalue counts)" if cyc.case == "isolated" else
+            "member of a family of the conservative map (no damping, no torque: the energy eigenvalue is removed)")
+    if args.json:
+        c = cfg.controller
+        echo(json.dumps({
+            "model": model.name, "case": cyc.case, "converged": True, "params": p.as_dict(),
+            "drive": drive_dict(cfg.drive),
+            "controller": {"inputs": dict(zip(c.input_names, c.inputs())), "sweep_reference": c.sweep_reference},
+            "iterations": cyc.iterations, "residual": cyc.residual, "evaluations": cyc.evaluations,
+            "state": dict(zip(model.state_names, map(float, cyc.state))), "speed": cyc.speed,
+            "stride_time": s.stride_time, "sequence": list(s.sequence), "sequence_label": s.label,
+            "hip_work": s.hip_work, "damper_loss": s.damper_loss, "battery_energy": s.battery_energy,
+            "mechanical_power": cyc.mechanical_power, "electrical_power": cyc.electrical_power,
+            "specific_resistance": eps, "sweep_time": s.sweep_time.tolist(), "limited_time": s.limited_time.tolist(),
+            "eigenvalues": [[float(z.real), float(z.imag)] for z in st.eigenvalues],
+            "spectral_radius": st.spectral_radius, "verdict": st.verdict, "stable": st.stable,
+            "A": s.A.tolist(), "B": s.B.tolist()}, indent=2))
+        return 0
+    echo(f"{model.name} controlled limit cycle: converged in {cyc.iterations} iterations "
+         f"(residual {cyc.residual:.2e}, {cyc.evaluations} map evaluations)")
+    echo(f"  case: {what}")
+    echo(_state_text(model, cyc.state))
+    echo(f"  speed {cyc.speed:.4f} m/s, stride time {s.stride_time:.4f} s, sequence: {' -> '.join(s.sequence)} ({s.label})")
+    echo(f"  per stride: hip work {s.hip_work:.3f} J, damper loss {s.damper_loss:.3f} J, battery {s.battery_energy:.3f} J; "
+         f"power {cyc.mechanical_power:.2f} W mechanical, {cyc.electrical_power:.2f} W electrical; "
+         f"specific resistance {eps:.3f}")
+    echo(_eigenvalues_text(st))
+    echo(f"  spectral radius {st.spectral_radius:.6f}: {st.verdict}")
+    return 0

@@ -1,0 +1,42 @@
+"""``stridemap sweep SPEC.toml --store OUT.zarr``: run, or resume, a parameter sweep
+(:mod:`stridemap.sweeps.spec` for the spec, :mod:`stridemap.sweeps.engine` for the run) on a
+local dask cluster or a running scheduler, into a zarr store; prints the sweep's summary. A store
+that cannot be used for the sweep (another spec, locked, not a sweep store) is one line on stderr
+and exit status 2.
+"""
+from __future__ import annotations
+
+import argparse
+
+from .parsing import UsageError
+
+__all__ = ["add_parser", "cmd_sweep"]
+
+
+def add_parser(sub, common):
+    """Add ``sweep`` to the subparsers ``sub`` (it takes no model: ``common`` is not used)."""
+    pw = sub.add_parser("sweep", help="run or resume a parameter sweep (dask) into a zarr store",
+                        epilog="example:\n  stridemap sweep docs/studies/atlas.toml --store atlas.zarr --workers 2",
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
+    pw.add_argument("spec", help="sweep spec (TOML; see stridemap.sweeps.spec)")
+    pw.add_argument("--store", required=True, metavar="OUT.zarr", help="zarr store (created, or resumed)")
+    pw.add_argument("--scheduler", metavar="ADDRESS", help="use a running dask scheduler (tcp://host:port)")
+    pw.add_argument("--workers", type=int, help="worker processes of the local cluster (default: usable cores)")
+    pw.add_argument("--quiet", action="store_true", help="no progress bar")
+    pw.set_defaults(func=cmd_sweep, model=None)
+
+
+def cmd_sweep(args):
+    """``stridemap sweep SPEC.toml --store OUT.zarr``: a parameter sweep (stridemap.sweeps.engine)."""
+    from ..sweeps.engine import StoreError, run_sweep
+    from ..sweeps.spec import load_spec
+    spec = load_spec(args.spec)
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers must be >= 1, got {args.workers}")
+    try:
+        summary = run_sweep(spec, args.store, scheduler=args.scheduler, workers=args.workers,
+                            progress=not args.quiet)
+    except StoreError as exc:
+        raise UsageError(str(exc)) from None
+    print(summary.text())
+    return 0

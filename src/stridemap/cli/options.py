@@ -61,7 +61,7 @@ def model_params(model, args):
         for k, v in changes.items():
             if isinstance(v, bool) or not isinstance(v, (int, float)):
                 raise UsageError(f"--params {args.params}: {k} must be a number, got {v!r}")
-    changes.update(assignments(getattr(args, "param", None), "--param", UsageError))
+    changes.update(assignments(getattr(args, "param", None), "--param"))
     try:
         return p.replace(**changes) if changes else p
     except ValueError as exc:

@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 
-from .parsing import UsageError, assignments, parse_floats
+from .parsing import assignments, parse_floats
 
 __all__ = ["add_robot_options", "robot_config", "controlled_map", "drive_dict"]
 
@@ -53,10 +53,10 @@ def robot_config(model, args):
     from ..robot.config import build, load
     check_controllable(model)  # before the config's per-leg defaults are checked against it
     ov = {"params": {}, "drive": {}, "controller": {}}
-    ov["params"].update(assignments(getattr(args, "param", None), "--param", UsageError))
+    ov["params"].update(assignments(getattr(args, "param", None), "--param"))
     if args.damping is not None:
         ov["params"]["b"] = args.damping
-    ov["drive"].update(assignments(args.drive, "--drive", UsageError))
+    ov["drive"].update(assignments(args.drive, "--drive"))
     for opt, key in (("touchdown_deg", "touchdown_deg"), ("torque", "torque"), ("sweep_limit_deg", "sweep_limit_deg")):
         v = getattr(args, opt, None)
         if v is not None:

@@ -189,9 +189,6 @@ def test_solve_fixed_point_example_script():
 #: being reworked in parallel (file, imported module, name): each is to become a public name with
 #: a docstring, and then leaves this list. Any other such import fails the test.
 PRIVATE_IMPORTS_ALLOWED = {
-    ("cli/robot.py", "stridemap.cli.app", "_err"),
-    ("cli/robot.py", "stridemap.cli.app", "_floats"),
-    ("cli/robot.py", "stridemap.cli.app", "_print"),
     ("derive/generate.py", "stridemap.derive.core", "_flattener"),
     ("solvers/boundaries.py", "stridemap.solvers.continuation", "_residual_w"),
     ("solvers/boundaries.py", "stridemap.solvers.fixedpoint", "_finish"),

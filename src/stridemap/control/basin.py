@@ -36,7 +36,6 @@ Example
 from __future__ import annotations
 
 import math
-import threading
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
@@ -45,6 +44,7 @@ import numpy as np
 from .laws import PassiveController, project_to_energy_level, simulate
 from ..core.model import get_model
 from ..core.returnmap import DEFAULT_TOL, ReturnMap
+from ..core.mapcache import shared_map
 
 __all__ = ["BasinSpec", "BasinCell", "CellResult", "Basin", "grid_cells", "run_cell", "run_cells", "basin"]
 
@@ -140,17 +140,8 @@ class Basin:
     counts: dict = field(default_factory=dict)
 
 
-_MAPS: dict = {}
-_MAPS_LOCK = threading.Lock()
-
-
 def _map(spec: BasinSpec) -> ReturnMap:
-    key = (spec.model, repr(spec.params), spec.map_tol, spec.compiled)
-    with _MAPS_LOCK:
-        P = _MAPS.get(key)
-        if P is None:
-            P = _MAPS[key] = ReturnMap(spec.model, spec.params, tol=spec.map_tol, compiled=spec.compiled)
-    return P
+    return shared_map(spec.model, spec.params, tol=spec.map_tol, compiled=spec.compiled)
 
 
 def grid_cells(a_values, b_values) -> list[BasinCell]:

@@ -53,7 +53,6 @@ Example
 from __future__ import annotations
 
 import math
-import threading
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
@@ -62,6 +61,7 @@ import scipy.linalg as sla
 
 from .laws import ClosedLoopRun, LinearController, energy_level, simulate
 from ..core.returnmap import ReturnMap
+from ..core.mapcache import shared_map
 
 __all__ = ["step_ground", "RandomTerrain", "StepLimit", "step_limit", "step_survival",
            "RandomSurvival", "random_survival", "terrain_covariance"]
@@ -223,17 +223,9 @@ class RandomSurvival:
         return float(np.mean(self.survived)) if self.survived.size else 0.0
 
 
-_MAPS: dict = {}
-_MAPS_LOCK = threading.Lock()
-
-
 def _map(key) -> ReturnMap:
-    with _MAPS_LOCK:
-        P = _MAPS.get(key)
-        if P is None:
-            model, params, tol, compiled = key
-            P = _MAPS[key] = ReturnMap(model, params, tol=tol, compiled=compiled)
-    return P
+    model, params, tol, compiled = key
+    return shared_map(model, params, tol=tol, compiled=compiled)
 
 
 def _runs(P, controller, x0, terrain, strides, runs):

@@ -48,6 +48,7 @@ from ..solvers.continuation import symmetric_family
 from ..errors import NoConvergenceError, StrideError
 from ..solvers.fixedpoint import fixed_touchdown, neutral_angle, symmetric
 from ..core.returnmap import ReturnMap
+from ..core.mapcache import shared_map
 
 __all__ = [
     "DEG", "SCAN_GB_DEG", "SCAN_GF_DEG", "FIG310_TOUCHDOWN_DEG", "FIG310_GUESS", "SlipConvergence",
@@ -696,13 +697,8 @@ def stability_onset(P: ReturnMap, y, lo, hi, subset=None, xtol=1e-3):
 # ---------------------------------------------------------------------------------------------
 # Parallel tasks: one ReturnMap per worker process
 # ---------------------------------------------------------------------------------------------
-_WORKER_MAPS = {}
-
-
 def _map(name):
-    if name not in _WORKER_MAPS:
-        _WORKER_MAPS[name] = ReturnMap(name)
-    return _WORKER_MAPS[name]
+    return shared_map(name)
 
 
 def _scout2():

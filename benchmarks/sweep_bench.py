@@ -206,7 +206,7 @@ def main(argv=None):
         import zarr
         from concurrent.futures import ThreadPoolExecutor
         g = zarr.open_group(str(out), mode="r+", zarr_format=2)
-        arrays = {k: g[k] for k in sweep._schema(sym)}
+        arrays = {k: g[k] for k in sweep.store_schema(sym)}
         r = sweep.compute_chunk(sym, 0)
         with ThreadPoolExecutor(8) as pool:
             t = time.perf_counter()

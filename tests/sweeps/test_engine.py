@@ -138,12 +138,16 @@ def test_store_of_another_spec_or_not_a_store_is_refused(tmp_path):
 
 
 def test_compute_chunk_reuses_one_returnmap_per_worker():
-    from stridemap.sweeps import engine as sweep
+    from stridemap.core.mapcache import SHARED_MAPS, shared_map
+    from stridemap.core.returnmap import DEFAULT_TOL
     spec = parse_spec(MAP_SPEC)
-    sweep._MAPS.clear()
+    SHARED_MAPS.clear()
     compute_chunk(spec, 0)
     compute_chunk(spec, 1)
-    assert len(sweep._MAPS) == 1
+    assert len(SHARED_MAPS) == 1
+    assert shared_map("scout2", spec.cell_params((0, 0)), tol=DEFAULT_TOL) is shared_map(
+        "scout2", spec.cell_params((1, 2)), tol=DEFAULT_TOL)
+    assert len(SHARED_MAPS) == 1
 
 
 def test_verdict_from_radius_or_the_reports_own():

@@ -6,7 +6,8 @@ its grid and writes an :mod:`xarray` Dataset to a zarr store (zarr format 2):
 * **coordinates** = the spec's axes (SI, rad), plus ``state`` (apex state names),
   ``leg`` and ``eig``; a family task adds ``point`` (points along θ̇) and
   ``crossing`` (stability boundaries located on the family);
-* **variables** per cell: ``apex`` (the apex state), ``touchdown``, ``liftoff`` (rad), ``energy`` [J]
+* **variables** per cell, declared by the task (:mod:`stridemap.sweeps.tasks`, one class per task, whose
+  docstrings give the details): ``apex`` (the apex state), ``touchdown``, ``liftoff`` (rad), ``energy`` [J]
   (Eq. 4.9), ``stride_time`` [s], ``x_advance`` [m], ``sequence`` (the event-sequence
   label), the eigenvalues of A = ∂P/∂x (Eq. 4.8) as ``eig_real``/``eig_imag`` and those of
   the map restricted to the energy level (``level_eig_*``, Eq. 4.10), ``spectral_radius``
@@ -32,7 +33,8 @@ the chunks without a marker; a completed store (``.sweep/complete.json``) is nev
 again; a store made from another spec (``attrs["spec_sha256"]``) is refused.
 
 Each worker process keeps one :class:`~stridemap.core.returnmap.ReturnMap` per
-(model, params, tol) in a module-level cache and reuses it across tasks.
+(model, params, tol) in its map cache (:func:`stridemap.core.mapcache.shared_map`) and reuses it
+across dask tasks.
 
 Example
 -------
@@ -79,23 +81,22 @@ from ..util.atomic import write_atomic
 from ..errors import NoConvergenceError, StrideError
 from ..core.model import get_model
 from .spec import SweepSpec, load_spec
+from .tasks import TASK_TYPES, get_task
+from .tasks.base import MARGINAL_TOL, MSG_LEN, Cell, cell_map
+from .tasks.basin import basin_spec
+from .tasks.records import verdict
 
 __all__ = ["run_sweep", "open_store", "SweepSummary", "StoreError", "chunk_shape", "chunk_regions",
-           "compute_chunk", "verdict", "basin_spec", "ERROR_CODES", "MARGINAL_TOL"]
-
-#: |ρ − 1| at or below this is the "marginal" verdict (the stability module's tolerance).
-MARGINAL_TOL = 1e-9
-#: Characters kept of an error message, a stop reason, a label.
-MSG_LEN, LABEL_LEN = 240, 32
+           "compute_chunk", "store_schema", "verdict", "basin_spec", "error_code", "ERROR_CODES", "MARGINAL_TOL",
+           "DEFAULT_CHUNK_CELLS"]
 #: error_code → exception name (0: no error). Unlisted StrideError subclasses get "StrideError".
 ERROR_CODES = ("", "ValueError", "NoConvergenceError",
                *[n for n in _errors.__all__
                  if isinstance(getattr(_errors, n), type) and issubclass(getattr(_errors, n), StrideError)])
-#: Default cells per chunk (one dask task): a symmetric solve takes ≈ 3 ms, a map ≈ 0.3 ms, so a
-#: chunk is ≈ 0.5-1 s of work against a few ms of scheduling and writing (measured in benchmarks/).
-DEFAULT_CHUNK_CELLS = {"symmetric": 256, "fixed_touchdown": 128, "map": 2048, "family": 1, "basin": 16}
-#: At most this many stability crossings are stored per family.
-MAX_CROSSINGS = 16
+#: Default cells per chunk (one dask task) of the built-in tasks (their ``chunk_cells``): a symmetric
+#: solve takes ≈ 3 ms, a map ≈ 0.3 ms, so a chunk is ≈ 0.5-1 s of work against a few ms of
+#: scheduling and writing (measured in benchmarks/).
+DEFAULT_CHUNK_CELLS = {name: cls.chunk_cells for name, cls in TASK_TYPES.items()}
 STORE_VERSION = 1
 
 
@@ -106,7 +107,7 @@ class StoreError(RuntimeError):
 # -- the grid --------------------------------------------------------------------------------------
 def chunk_shape(spec: SweepSpec) -> tuple[int, ...]:
     """Chunk shape over the axes: the last axes whole, then as much of the next as fits."""
-    target = spec.option("chunk_cells") or DEFAULT_CHUNK_CELLS[spec.task]
+    target = spec.option("chunk_cells") or get_task(spec.task).chunk_cells
     out = []
     size = 1
     for n in reversed(spec.shape):
@@ -125,259 +126,25 @@ def chunk_regions(spec: SweepSpec) -> list[tuple[slice, ...]]:
 
 
 # -- variables ----------------------------------------------------------------------------------------
-def _schema(spec: SweepSpec) -> dict:
-    """name → (extra dims, dtype, fill, attrs) of every data variable of the store."""
-    f8, i4 = np.dtype("f8"), np.dtype("i4")
-    lab, msg = np.dtype(f"<U{LABEL_LEN}"), np.dtype(f"<U{MSG_LEN}")
-    nan = np.nan
-    per = {
-        "apex": (("state",), f8, nan, {"units": "SI (m, rad, m/s, rad/s)",
-                                       "description": "apex state of the fixed point (map: the start apex)"}),
-        "touchdown": (("leg",), f8, nan, {"units": "rad", "description": "touchdown angle per leg"}),
-        "liftoff": (("leg",), f8, nan, {"units": "rad", "description": "lift-off angle per leg (Eq. 4.3)"}),
-        "energy": ((), f8, nan, {"units": "J", "description": "apex energy (Eq. 4.9)"}),
-        "stride_time": ((), f8, nan, {"units": "s"}),
-        "x_advance": ((), f8, nan, {"units": "m"}),
-        "sequence": ((), lab, "", {"description": "event-sequence label of the gait table ('' unnamed)"}),
-        "eig_real": (("eig",), f8, nan, {"description": "eigenvalues of A = dP/dx (Eq. 4.8), real part"}),
-        "eig_imag": (("eig",), f8, nan, {"description": "eigenvalues of A, imaginary part"}),
-        "level_eig_real": (("eig",), f8, nan, {"description": "eigenvalues on the energy level (Eq. 4.10)"}),
-        "level_eig_imag": (("eig",), f8, nan, {"description": "imaginary part of level_eig"}),
-        "spectral_radius": ((), f8, nan, {"description": "largest |eigenvalue| without the energy one"}),
-        "verdict": ((), lab, "", {"description": f"stable | unstable | marginal (|rho - 1| <= {MARGINAL_TOL})"}),
-        "residual": ((), f8, nan, {"description": "max-norm residual of the scheme"}),
-        "full_residual": ((), f8, nan, {"description": "max |P(x) - x|"}),
-        "iterations": ((), i4, -1, {}),
-        "evaluations": ((), i4, -1, {"description": "return-map evaluations"}),
-    }
-    if spec.task == "map":
-        per["next_apex"] = (("state",), f8, nan, {"description": "P(x, u), Eq. (3.19)"})
-        per["energy_drift"] = ((), f8, nan, {"description": "(E_end - E_start) / E_start"})
-    out = {}
-    if spec.task == "basin":
-        out["outcome"] = ((), lab, "", {"description": "converged | survived | no_state | failure class "
-                                                     "(StrideError subclass, InadmissibleState)"})
-        out["strides"] = ((), i4, -1, {"description": "strides to converge / stride of the failure / "
-                                                      "max_strides (survived); 0 for no_state"})
-        out["start"] = (("state",), f8, nan, {"units": "SI (m, rad, m/s, rad/s)",
-                                              "description": "start apex of the cell (on the energy level)"})
-    elif spec.task == "family":
-        for k, (dims, dt, fill, at) in per.items():
-            out[k] = (("point",) + dims, dt, fill, at)
-        out["n_points"] = ((), i4, -1, {"description": "points of the family"})
-        out["stop_reason"] = ((), msg, "", {})
-        out["n_crossings"] = ((), i4, -1, {"description": "stability boundaries found along the family"})
-        out["crossing_thetadot"] = (("crossing",), f8, nan, {"units": "rad/s",
-                                                             "description": "pitch rate where rho = 1"})
-        out["crossing_kind"] = (("crossing",), lab, "", {"description": "fold | flip | neimark_sacker"})
-        out["crossing_eig_real"] = (("crossing",), f8, nan, {"description": "critical eigenvalue, real part"})
-        out["crossing_eig_imag"] = (("crossing",), f8, nan, {"description": "critical eigenvalue, imag part"})
-        out["crossing_apex"] = (("crossing", "state"), f8, nan, {})
-        out["crossing_touchdown"] = (("crossing", "leg"), f8, nan, {"units": "rad"})
-        out["crossing_spectral_radius"] = (("crossing",), f8, nan, {})
-        out["crossing_error"] = (("crossing",), msg, "", {})
-    else:
-        out.update(per)
-    out["error_code"] = ((), np.dtype("i1"), -1, {"description": "0: none; see attrs error_codes"})
-    out["error"] = ((), msg, "", {"description": "error message of a failed cell"})
-    return out
-
-
-def _dim_sizes(spec: SweepSpec) -> dict:
-    m = get_model(spec.model)
-    d = {"state": len(m.state_names), "leg": m.nlegs, "eig": len(m.state_names)}
-    if spec.task == "family":
-        d["point"] = spec.option("max_points")
-        d["crossing"] = MAX_CROSSINGS
-    return d
+def store_schema(spec: SweepSpec) -> dict:
+    """name → :class:`~stridemap.sweeps.tasks.base.StoreVariable` of every data variable of the store
+    (the task's variables, then ``error_code`` and ``error``)."""
+    return get_task(spec.task).store_variables(spec)
 
 
 def _blank(spec: SweepSpec, block: tuple[int, ...]) -> dict:
-    sizes = _dim_sizes(spec)
-    return {k: np.full(block + tuple(sizes[d] for d in dims), fill, dtype=dt)
-            for k, (dims, dt, fill, _) in _schema(spec).items()}
+    sizes = get_task(spec.task).dim_sizes(spec)
+    return {k: np.full(block + tuple(sizes[d] for d in v.dims), v.fill, dtype=v.dtype)
+            for k, v in store_schema(spec).items()}
 
 
 # -- worker side ------------------------------------------------------------------------------------
-#: Per worker process: (model, params, tol) → ReturnMap, built once and reused across tasks.
-_MAPS: dict = {}
-
-
-def _returnmap(model: str, params, tol):
-    key = (model, params, tol)
-    P = _MAPS.get(key)
-    if P is None:
-        from ..core.returnmap import DEFAULT_TOL, ReturnMap
-        P = _MAPS[key] = ReturnMap(model, params, tol=DEFAULT_TOL if tol is None else tol)
-    return P
-
-
-def verdict(report) -> str:
-    """``report.verdict`` if the stability module provides one, else from the spectral radius:
-    ``marginal`` if |ρ − 1| ≤ :data:`MARGINAL_TOL`, ``stable`` if ρ < 1, else ``unstable``."""
-    v = getattr(report, "verdict", None)
-    if v is not None:
-        return str(v)
-    rho = report.spectral_radius
-    if abs(rho - 1.0) <= MARGINAL_TOL:
-        return "marginal"
-    return "stable" if rho < 1.0 else "unstable"
-
-
 def error_code(exc: BaseException) -> int:
     """Index in :data:`ERROR_CODES` of the exception's class (or its nearest listed base)."""
     for cls in type(exc).__mro__:
         if cls.__name__ in ERROR_CODES:
             return ERROR_CODES.index(cls.__name__)
     return ERROR_CODES.index("ValueError")
-
-
-def _put_eigs(out, key_prefix, idx, w):
-    w = np.asarray(w, complex)
-    out[key_prefix + "_real"][idx][: w.size] = w.real
-    out[key_prefix + "_imag"][idx][: w.size] = w.imag
-
-
-def _put_fixed_point(out, idx, fp):
-    out["apex"][idx] = fp.state
-    out["touchdown"][idx] = fp.touchdown
-    out["liftoff"][idx] = fp.liftoff
-    out["energy"][idx] = fp.energy
-    out["stride_time"][idx] = fp.stride.stride_time
-    out["x_advance"][idx] = fp.stride.x_advance
-    out["sequence"][idx] = (fp.stride.label or "")[:LABEL_LEN]
-    _put_eigs(out, "eig", idx, fp.stability.eigenvalues)
-    _put_eigs(out, "level_eig", idx, fp.stability.eigenvalues_energy_level)
-    out["spectral_radius"][idx] = fp.stability.spectral_radius
-    out["verdict"][idx] = verdict(fp.stability)
-    out["residual"][idx] = fp.residual
-    out["full_residual"][idx] = fp.full_residual
-    out["iterations"][idx] = fp.iterations
-    out["evaluations"][idx] = fp.evaluations
-
-
-#: Per worker process: spec digest → (BasinSpec, None) or (None, the exception of its design).
-_BASINS: dict = {}
-
-
-def basin_spec(spec: SweepSpec, P=None):
-    """The :class:`~stridemap.control.basin.BasinSpec` of a basin sweep: the fixed point of ``[target]``
-    (Newton on the fixed-touchdown scheme from it when ``solve_target``), the controller of the
-    options designed there, the two axes, the energy level and the convergence settings."""
-    from ..control import laws as control
-    from ..solvers import fixedpoint
-    from ..control.basin import BasinSpec
-    from ..core.returnmap import DEFAULT_TOL
-    if spec.task != "basin":
-        raise ValueError(f"basin_spec needs a basin spec, got task {spec.task!r}")
-    P = P or _returnmap(spec.model, spec.cell_params(()), spec.option("tol"))
-    m = P.model
-    t = dict(spec.target)
-    x = np.array([t[n] for n in m.state_names])
-    u = np.array([t[n] for n in m.input_names])
-    if spec.option("solve_target"):
-        fp = fixedpoint.fixed_touchdown(P, u, x, maxiter=spec.option("maxiter"))
-        x, u = fp.state, fp.touchdown
-    kind = spec.option("controller")
-    if kind == "passive":
-        c = None
-    elif kind == "lqr":
-        q, r = spec.option("q"), spec.option("r")
-        c = control.lqr(P, x, u, Q=None if q is None else np.diag(q), R=None if r is None else np.diag(r))
-    elif kind == "place":
-        c = control.place(P, x, u, list(spec.option("poles")))
-    else:
-        c = control.DeadbeatController(x, u)
-    energy = P.energy(x) if spec.option("energy_level") else None
-    return BasinSpec(spec.model, P.params, tuple(x), tuple(u), axes=tuple(a.name for a in spec.axes),
-                     controller=c, energy=energy, solve_for=spec.option("solve_for") if energy is not None else None,
-                     max_strides=spec.option("max_strides"), tol=spec.option("converge_tol"),
-                     map_tol=DEFAULT_TOL if spec.option("tol") is None else spec.option("tol"))
-
-
-def _basin_of(spec: SweepSpec, P):
-    key = spec.digest()
-    got = _BASINS.get(key)
-    if got is None:
-        try:
-            got = (basin_spec(spec, P), None)
-        except (StrideError, NoConvergenceError, ValueError) as exc:
-            got = (None, exc)
-        _BASINS[key] = got
-    if got[1] is not None:
-        raise got[1]
-    return got[0]
-
-
-def _cell(spec: SweepSpec, P, inputs: dict, out: dict, idx, index=None):
-    """Compute one cell into ``out[...][idx]`` (raises the cell's error)."""
-    from ..solvers import fixedpoint
-    m = P.model
-    maxiter = spec.option("maxiter")
-    if spec.task == "basin":
-        from ..control.basin import BasinCell, run_cell
-        bs = _basin_of(spec, P)
-        r = run_cell(bs, BasinCell(int(index[0]), int(index[1]), inputs[bs.axes[0]], inputs[bs.axes[1]]))
-        out["outcome"][idx] = r.outcome[:LABEL_LEN]
-        out["strides"][idx] = r.strides
-        if r.start is not None:
-            out["start"][idx] = r.start
-    elif spec.task == "symmetric":
-        fp = fixedpoint.symmetric(P, inputs["y"], inputs["xdot"], inputs["thetadot"], maxiter=maxiter)
-        _put_fixed_point(out, idx, fp)
-    elif spec.task == "fixed_touchdown":
-        x0 = [inputs[n] for n in m.state_names]
-        u = [inputs[n] for n in m.input_names]
-        pin = spec.option("pin")
-        fp = fixedpoint.fixed_touchdown(P, u, x0, pin=None if pin is None else (pin, inputs[pin]),
-                                        maxiter=maxiter)
-        _put_fixed_point(out, idx, fp)
-    elif spec.task == "map":
-        from ..solvers.stability import analyse, energy_gradient
-        x = [inputs[n] for n in m.state_names]
-        u = [inputs[n] for n in m.input_names]
-        s = P.evaluate(x, u, jacobian=True)
-        st = analyse(s.A, energy_gradient(m.name, P.params, s.state), conservative=P.passive)
-        out["apex"][idx] = s.state
-        out["next_apex"][idx] = s.next
-        out["touchdown"][idx] = s.touchdown
-        out["liftoff"][idx] = s.liftoff
-        out["energy"][idx] = s.energy_start
-        out["energy_drift"][idx] = s.energy_drift
-        out["stride_time"][idx] = s.stride_time
-        out["x_advance"][idx] = s.x_advance
-        out["sequence"][idx] = (s.label or "")[:LABEL_LEN]
-        _put_eigs(out, "eig", idx, st.eigenvalues)
-        _put_eigs(out, "level_eig", idx, st.eigenvalues_energy_level)
-        out["spectral_radius"][idx] = st.spectral_radius
-        out["full_residual"][idx] = float(np.max(np.abs(s.next - s.state)))
-        out["iterations"][idx] = 0
-        out["evaluations"][idx] = 1
-    elif spec.task == "family":
-        from ..solvers.continuation import symmetric_family
-        fam = symmetric_family(P, inputs["y"], inputs["xdot"], thetadot_max=spec.option("thetadot_max"),
-                               max_points=spec.option("max_points"), step=spec.option("step"),
-                               step_max=max(spec.option("step"), spec.option("step_max")))
-        for k, fp in enumerate(fam.points):
-            _put_fixed_point(out, idx + (k,), fp)
-        out["n_points"][idx] = len(fam.points)
-        out["stop_reason"][idx] = fam.stop_reason[:MSG_LEN]
-        if spec.option("boundaries"):
-            from ..solvers.boundaries import stability_crossings
-            cr = stability_crossings(P, fam)
-            out["n_crossings"][idx] = len(cr)
-            for k, c in enumerate(cr[:MAX_CROSSINGS]):
-                j = idx + (k,)
-                out["crossing_thetadot"][j] = c.thetadot
-                out["crossing_kind"][j] = c.kind
-                out["crossing_eig_real"][j] = c.eigenvalue.real
-                out["crossing_eig_imag"][j] = c.eigenvalue.imag
-                out["crossing_apex"][j] = c.state
-                out["crossing_touchdown"][j] = c.touchdown
-                out["crossing_spectral_radius"][j] = c.spectral_radius
-                out["crossing_error"][j] = c.error[:MSG_LEN]
-        else:
-            out["n_crossings"][idx] = 0
 
 
 def compute_chunk(spec: SweepSpec, chunk: int) -> dict:
@@ -389,24 +156,24 @@ def compute_chunk(spec: SweepSpec, chunk: int) -> dict:
     """
     region = chunk_regions(spec)[chunk]
     block = tuple(s.stop - s.start for s in region)
+    task = get_task(spec.task)
     out = _blank(spec, block)
     t0 = time.perf_counter()
     failures = 0
     for local in np.ndindex(*block):
         index = tuple(s.start + i for s, i in zip(region, local))
         try:
-            params = spec.cell_params(index)
-            P = _returnmap(spec.model, params, spec.option("tol"))
-            _cell(spec, P, spec.cell_inputs(index), out, local, index)
-            out["error_code"][local] = 0
+            P = cell_map(spec, spec.cell_params(index))
+            record = task.compute(Cell(spec, index, spec.cell_inputs(index), P))
         except (StrideError, NoConvergenceError, ValueError) as exc:
-            # a failed cell is data: drop whatever part of it was filled, keep the error
-            for k, (dims, dt, fill, _) in _schema(spec).items():
-                if k not in ("error_code", "error"):
-                    out[k][local] = fill
+            # a failed cell is data: its variables stay at their fill values, its error is kept
             out["error_code"][local] = error_code(exc)
             out["error"][local] = f"{type(exc).__name__}: {exc}"[:MSG_LEN]
             failures += 1
+        else:
+            for k, v in record.items():
+                out[k][local] = v
+            out["error_code"][local] = 0
     return {"chunk": chunk, "arrays": out, "cells": int(np.prod(block, dtype=np.int64)),
             "failures": failures, "seconds": time.perf_counter() - t0, "pid": os.getpid()}
 
@@ -438,13 +205,13 @@ def _create_store(spec: SweepSpec, store: Path):
     import xarray as xr
     m = get_model(spec.model)
     cs = chunk_shape(spec)
-    sizes = _dim_sizes(spec)
+    sizes = get_task(spec.task).dim_sizes(spec)
     dims0 = tuple(a.name for a in spec.axes)
     data = {}
-    for k, (dims, dt, fill, at) in _schema(spec).items():
-        shape = spec.shape + tuple(sizes[d] for d in dims)
-        chunks = cs + tuple(sizes[d] for d in dims)
-        data[k] = xr.Variable(dims0 + dims, da.full(shape, fill, dtype=dt, chunks=chunks), attrs=at)
+    for k, v in store_schema(spec).items():
+        shape = spec.shape + tuple(sizes[d] for d in v.dims)
+        chunks = cs + tuple(sizes[d] for d in v.dims)
+        data[k] = xr.Variable(dims0 + v.dims, da.full(shape, v.fill, dtype=v.dtype, chunks=chunks), attrs=v.attrs)
     coords = {a.name: xr.Variable((a.name,), np.array(a.values), attrs={
         "units": _units(a.name), "kind": a.kind}) for a in spec.axes}
     coords["state"] = np.array(m.state_names)
@@ -611,7 +378,7 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
         import zarr
         from concurrent.futures import ThreadPoolExecutor
         group = zarr.open_group(str(store), mode="r+", zarr_format=2)
-        arrays = {k: group[k] for k in _schema(spec)}
+        arrays = {k: group[k] for k in store_schema(spec)}
         pool = ThreadPoolExecutor(max_workers=8, thread_name_prefix="stridemap-sweep-write")
         done = _done_chunks(store, n)
         pending = [c for c in range(n) if c not in done]
@@ -678,13 +445,9 @@ def _summarize(spec, store, n, computed, resumed, seconds, group) -> SweepSummar
     codes = np.asarray(group["error_code"][...]).ravel()
     by = {ERROR_CODES[c]: int(k) for c, k in enumerate(np.bincount(codes.clip(0), minlength=len(ERROR_CODES)))
           if c > 0 and k}
-    ver = {}
-    if "verdict" in group and spec.task != "family":
-        vals, counts = np.unique(np.asarray(group["verdict"][...]).ravel(), return_counts=True)
-        ver = {str(v): int(k) for v, k in zip(vals, counts) if v}
-    outc = {}
-    if spec.task == "basin":
-        vals, counts = np.unique(np.asarray(group["outcome"][...]).ravel(), return_counts=True)
-        outc = {str(v): int(k) for v, k in zip(vals, counts) if v}
+    tally = {}
+    for name, var in get_task(spec.task).tallies.items():   # e.g. verdicts: the non-empty values of verdict
+        vals, counts = np.unique(np.asarray(group[var][...]).ravel(), return_counts=True)
+        tally[name] = {str(v): int(k) for v, k in zip(vals, counts) if v}
     return SweepSummary(str(store), spec.ncells, int((codes > 0).sum()), n, computed, resumed, seconds,
-                        False, by, ver, outcomes=outc)
+                        False, by, tally.get("verdicts", {}), outcomes=tally.get("outcomes", {}))

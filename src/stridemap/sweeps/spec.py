@@ -24,7 +24,8 @@ and radians; a name ending in ``_deg`` gives an angle (θ, θ̇, a touchdown ang
     [options]                   # optional: tol, chunk_cells, maxiter; family: thetadot_max(_deg),
     chunk_cells = 4             #   max_points, step, step_max; fixed_touchdown: pin
 
-Cell inputs per task (model state names and input names come from the model):
+Cell inputs per task (model state names and input names come from the model; each task is a
+class of :mod:`stridemap.sweeps.tasks`, which documents it and tells how to add one):
 
 * ``symmetric``: the apex y, ẋ and θ̇ of the symmetric scheme (Eqs. 4.1-4.4);
 * ``fixed_touchdown``: every touchdown angle and every apex state (the Newton guess;
@@ -82,7 +83,7 @@ Example
 >>> parse_spec('model = "scout2"\\ntask = "symmetric"\\n[axes]\\nk_z = [1, 2]\\n')
 Traceback (most recent call last):
 ...
-stridemap.sweeps.spec.SpecError: spec line 4: unknown name 'k_z' in [axes]; valid ...
+stridemap.sweeps.specerror.SpecError: spec line 4: unknown name 'k_z' in [axes]; valid ...
 """
 from __future__ import annotations
 
@@ -97,37 +98,16 @@ from pathlib import Path
 import numpy as np
 
 from ..core.model import MODELS, get_model
+from .specerror import SpecError, SpecLines
+from .tasks import get_task, task_names
+from .tasks.base import MAX_PITCH_RATE, input_problem
+from .tasks.basin import BASIN_CONTROLLERS
 
-__all__ = ["SweepSpec", "Axis", "SpecError", "parse_spec", "load_spec", "TASKS", "BASIN_CONTROLLERS"]
+__all__ = ["SweepSpec", "Axis", "SpecError", "parse_spec", "load_spec", "TASKS", "BASIN_CONTROLLERS",
+           "task_inputs", "param_names", "MAX_PITCH_RATE"]
 
-#: The tasks a cell can compute.
-TASKS = ("symmetric", "fixed_touchdown", "family", "map", "basin")
-#: Controllers of the basin task (stridemap.control.laws).
-BASIN_CONTROLLERS = ("passive", "lqr", "place", "deadbeat")
-
-#: Options each task accepts, with defaults (SI; None: none / the library default).
-_COMMON_OPTIONS = {"tol": None, "chunk_cells": None, "maxiter": 40}
-_TASK_OPTIONS = {
-    "symmetric": {},
-    "fixed_touchdown": {"pin": None},
-    "family": {"thetadot_max": math.radians(300.0), "max_points": 200, "step": 0.05, "step_max": 0.3,
-               "boundaries": True},
-    "map": {},
-    "basin": {"controller": "passive", "q": None, "r": None, "poles": None, "energy_level": True,
-              "solve_for": None, "max_strides": 30, "converge_tol": 1e-6, "solve_target": True},
-}
-#: Largest |pitch rate| of a cell [rad/s] (as fixedpoint's apex check).
-MAX_PITCH_RATE = math.radians(3600.0)
-
-
-class SpecError(ValueError):
-    """A spec that cannot run; ``line`` is its 1-based line in the TOML text (None if unknown)."""
-
-    def __init__(self, message: str, line: int | None = None, source: str | None = None):
-        self.line = line
-        self.source = source
-        where = " ".join(w for w in (source or "spec", f"line {line}" if line else "") if w)
-        super().__init__(f"{where}: {message}")
+#: The built-in tasks a cell can compute (:data:`stridemap.sweeps.tasks.TASK_TYPES` has every registered one).
+TASKS = task_names()
 
 
 @dataclass(frozen=True)
@@ -157,14 +137,14 @@ class SweepSpec:
     Attributes
     ----------
     model: model name (a key of :data:`stridemap.core.model.MODELS`).
-    task: one of :data:`TASKS`.
+    task: a registered task (:data:`stridemap.sweeps.tasks.TASK_TYPES`; built in: :data:`TASKS`).
     params: fixed parameter overrides as sorted ``(name, value)`` pairs (SI; ``j`` allowed).
     fixed: fixed cell inputs, sorted ``(name, value)`` pairs (SI, rad).
     axes: the grid axes in spec order (the store's dimensions).
     options: the task options with defaults filled in, sorted ``(name, value)`` pairs.
     source: the spec's file name (for messages), or None.
-    target: the basin task's fixed point (x*, u*) as sorted ``(name, value)`` pairs (SI, rad);
-    empty for the other tasks.
+    target: the ``[target]`` of a task that takes one (the basin task's fixed point (x*, u*)) as
+    sorted ``(name, value)`` pairs (SI, rad); empty for the other tasks.
     """
 
     model: str
@@ -189,6 +169,7 @@ class SweepSpec:
         return int(np.prod(self.shape, dtype=np.int64)) if self.axes else 1
 
     def option(self, name):
+        """The value of option ``name`` (its default if the spec does not set it)."""
         return dict(self.options)[name]
 
     def normalized(self) -> dict:
@@ -201,7 +182,7 @@ class SweepSpec:
             "axes": [{"name": a.name, "kind": a.kind, "values": list(a.values)} for a in self.axes],
             "options": {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.options},
         }
-        if self.task == "basin":   # only the basin task has a target (other tasks' hashes unchanged)
+        if get_task(self.task).target:   # only a task with a target (the others' hashes unchanged)
             out["target"] = {k: v for k, v in self.target}
         return out
 
@@ -229,18 +210,9 @@ class SweepSpec:
 
 # -- names ------------------------------------------------------------------------------------
 def task_inputs(model_name: str, task: str) -> tuple[str, ...]:
-    """The cell inputs of ``task`` on a model (all required)."""
-    m = get_model(model_name)
-    states, inputs = m.state_names, m.input_names
-    if task == "basin":
-        return tuple(states)
-    if task in ("symmetric", "family"):
-        need = ("y", "xdot", "thetadot") if task == "symmetric" else ("y", "xdot")
-        if m.pitch_index is None or not {"theta", "thetadot"} <= set(states):
-            raise ValueError(f"task {task!r} needs a model with pitch (theta, thetadot); "
-                             f"{model_name!r} has apex state {states}")
-        return need
-    return tuple(states) + tuple(inputs)
+    """The cell inputs of ``task`` on a model (all required; :meth:`SweepTask.inputs
+    <stridemap.sweeps.tasks.base.SweepTask.inputs>`)."""
+    return get_task(task).inputs(model_name)
 
 
 def param_names(model_name: str) -> tuple[str, ...]:
@@ -267,49 +239,6 @@ def _build_params(model_name: str, changes: dict):
     return p
 
 
-# -- line numbers -------------------------------------------------------------------------------
-_HEADER = re.compile(r"^\s*\[\s*([^\[\]]+?)\s*\]\s*(#.*)?$")
-_KEY = re.compile(r"^\s*([A-Za-z0-9_.\"' -]+?)\s*=")
-
-
-def _key_lines(text: str) -> dict:
-    """Map each key path (tuple) to its 1-based line (tomllib gives none): tables and keys."""
-    lines = {}
-    table = ()
-    for n, line in enumerate(text.splitlines(), 1):
-        h = _HEADER.match(line)
-        if h:
-            table = tuple(p.strip().strip("\"'") for p in h.group(1).split("."))
-            lines.setdefault(table, n)
-            continue
-        k = _KEY.match(line)
-        if k:
-            path = table + tuple(p.strip().strip("\"'") for p in k.group(1).split("."))
-            lines.setdefault(path, n)
-            # inline table keys on the same line: {start = 1, ...}
-            brace = line.find("{")
-            if brace >= 0:
-                for sub in re.findall(r"([A-Za-z0-9_]+)\s*=", line[brace:]):
-                    lines.setdefault(path + (sub,), n)
-    return lines
-
-
-class _Lines:
-    def __init__(self, text, source):
-        self.map = _key_lines(text) if text is not None else {}
-        self.source = source
-
-    def of(self, *path):
-        while path:
-            if path in self.map:
-                return self.map[path]
-            path = path[:-1]
-        return None
-
-    def error(self, msg, *path):
-        return SpecError(msg, self.of(*path), self.source)
-
-
 # -- parsing --------------------------------------------------------------------------------------
 def load_spec(path) -> SweepSpec:
     """Read and validate a spec file (see the module docstring for the format)."""
@@ -323,7 +252,7 @@ def load_spec(path) -> SweepSpec:
 
 def parse_spec(text: str, source: str | None = None) -> SweepSpec:
     """Parse and validate the TOML text of a spec; :class:`SpecError` with the line on bad input."""
-    L = _Lines(text, source)
+    L = SpecLines(text, source)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -335,20 +264,22 @@ def parse_spec(text: str, source: str | None = None) -> SweepSpec:
             raise L.error(f"unknown key {k!r}; a spec has {', '.join(sorted(known))}", k)
     for k in ("model", "task"):
         if k not in data:
-            raise SpecError(f"missing {k} = \"...\" (models: {', '.join(MODELS)}; tasks: {', '.join(TASKS)})",
+            raise SpecError(f"missing {k} = \"...\" (models: {', '.join(MODELS)}; tasks: {', '.join(task_names())})",
                             None, source)
     model, task = data["model"], data["task"]
     if model not in MODELS:
         raise L.error(f"unknown model {model!r}; valid models: {', '.join(MODELS)}", "model")
-    if task not in TASKS:
-        raise L.error(f"unknown task {task!r}; valid tasks: {', '.join(TASKS)}", "task")
-    if "target" in data and task != "basin":
-        raise L.error("[target] belongs to task 'basin' only (the fixed point of the basin)", "target")
+    if task not in task_names():
+        raise L.error(f"unknown task {task!r}; valid tasks: {', '.join(task_names())}", "task")
+    T = get_task(task)
+    if "target" in data and not T.target:
+        names, what = _target_tasks()
+        raise L.error(f"[target] belongs to {names} only ({what})", "target")
     for k in ("params", "fixed", "axes", "options", "target"):
         if k in data and not isinstance(data[k], dict):
             raise L.error(f"{k} must be a table ([{k}])", k)
     try:
-        inputs = task_inputs(model, task)
+        inputs = T.inputs(model)
     except ValueError as exc:
         raise L.error(str(exc), "task") from None
     pnames = param_names(model)
@@ -384,9 +315,8 @@ def parse_spec(text: str, source: str | None = None) -> SweepSpec:
         check_name("fixed", key, name, deg, inputs)
         fixed[name] = v
     target = {}
-    if task == "basin":
-        m = get_model(model)
-        tnames = tuple(m.state_names) + tuple(m.input_names)
+    if T.target:
+        tnames = T.target_names(model)
         for key, value in data.get("target", {}).items():
             name, v, deg = si("target", key, value)
             check_name("target", key, name, deg, tnames)
@@ -425,39 +355,34 @@ def parse_spec(text: str, source: str | None = None) -> SweepSpec:
             raise L.error(f"axis {name} given twice", "axes", key)
         lines[name] = L.of("axes", key)
         axes.append(Axis(name, tuple(float(v) for v in vals), kind, lines[name]))
-    opts = dict(_COMMON_OPTIONS)
-    opts.update(_TASK_OPTIONS[task])
+    kinds = T.all_options()
+    opts = {n: o.default for n, o in kinds.items()}
     for key, value in data.get("options", {}).items():
         deg = key.endswith("_deg")
         name = key[:-4] if deg else key
         if name not in opts:
             raise L.error(f"unknown option {key!r} for task {task!r}; valid: {', '.join(sorted(opts))}",
                           "options", key)
-        if name == "controller":
-            if value not in BASIN_CONTROLLERS:
-                raise L.error(f"controller must be one of {', '.join(BASIN_CONTROLLERS)}, got {value!r}",
-                              "options", key)
+        o = kinds[name]
+        if o.kind == "choice":
+            if value not in o.choices:
+                raise L.error(f"{name} must be one of {', '.join(o.choices)}, got {value!r}", "options", key)
             opts[name] = value
-        elif name == "solve_for":
-            if value not in get_model(model).state_names:
-                raise L.error(f"solve_for must be one of the apex states {get_model(model).state_names}, "
-                              f"got {value!r}", "options", key)
+        elif o.kind == "state":
+            states = get_model(model).state_names
+            if value not in states:
+                raise L.error(f"{name} must be one of the apex states {states}, got {value!r}", "options", key)
             opts[name] = value
-        elif name in ("q", "r", "poles"):
+        elif o.kind == "numbers":
             if not isinstance(value, list) or not value or not all(
                     isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value):
                 raise L.error(f"{key} must be a non-empty list of finite numbers, got {value!r}", "options", key)
             opts[name] = tuple(float(v) for v in value)
-        elif name == "pin":
-            if value not in get_model(model).state_names:
-                raise L.error(f"pin must be one of the apex states {get_model(model).state_names}, got {value!r}",
-                              "options", key)
-            opts[name] = value
-        elif name in ("boundaries", "energy_level", "solve_target"):
+        elif o.kind == "flag":
             if not isinstance(value, bool):
                 raise L.error(f"{key} must be true or false, got {value!r}", "options", key)
             opts[name] = value
-        elif name in ("chunk_cells", "maxiter", "max_points", "max_strides"):
+        elif o.kind == "count":
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise L.error(f"{key} must be a positive integer, got {value!r}", "options", key)
             opts[name] = value
@@ -474,23 +399,28 @@ def parse_spec(text: str, source: str | None = None) -> SweepSpec:
     return spec
 
 
-def _validate(spec: SweepSpec, L: _Lines | None = None):
-    """Admissible region: every cell's parameters and inputs (error with the line of the culprit)."""
-    L = L or _Lines(None, spec.source)
+def _target_tasks() -> tuple[str, str]:
+    """The tasks that take a [target] and what it gives, for a message: ("task 'basin'", "the
+    fixed point of the basin")."""
+    tasks = [T for T in (get_task(n) for n in task_names()) if T.target]
+    return " or ".join(f"task {T.name!r}" for T in tasks), "; ".join(T.target for T in tasks)
+
+
+def _validate(spec: SweepSpec, L: SpecLines | None = None):
+    """Admissible region: every cell's parameters and inputs (error with the line of the culprit);
+    the task's own rules (:meth:`SweepTask.check_fields <stridemap.sweeps.tasks.base.SweepTask.check_fields>`
+    before the values, :meth:`SweepTask.check_options <stridemap.sweeps.tasks.base.SweepTask.check_options>`
+    after them)."""
+    L = L or SpecLines(None, spec.source)
     if spec.model not in MODELS:
         raise SpecError(f"unknown model {spec.model!r}; valid models: {', '.join(MODELS)}", None, spec.source)
-    if spec.task not in TASKS:
-        raise SpecError(f"unknown task {spec.task!r}; valid tasks: {', '.join(TASKS)}", None, spec.source)
-    inputs = task_inputs(spec.model, spec.task)
-    given = set(dict(spec.fixed)) | {a.name for a in spec.axes if a.kind == "input"}
-    missing = [n for n in inputs if n not in given]
-    if spec.task == "basin":
-        _validate_basin(spec, L)
-        missing = []
-    elif spec.target:
-        raise SpecError("[target] belongs to task 'basin' only", L.of("target"), spec.source)
-    if missing:
-        raise SpecError(f"task {spec.task!r} needs {', '.join(missing)} (in [fixed] or [axes])", None, spec.source)
+    if spec.task not in task_names():
+        raise SpecError(f"unknown task {spec.task!r}; valid tasks: {', '.join(task_names())}", None, spec.source)
+    T = get_task(spec.task)
+    T.inputs(spec.model)
+    if spec.target and not T.target:
+        raise SpecError(f"[target] belongs to {_target_tasks()[0]} only", L.of("target"), spec.source)
+    T.check_fields(spec, L)
     names = [a.name for a in spec.axes]
     if len(set(names)) != len(names):
         raise SpecError(f"repeated axis in {names}", None, spec.source)
@@ -514,91 +444,13 @@ def _validate(spec: SweepSpec, L: _Lines | None = None):
                                 a.line, spec.source) from None
     fixed_i = dict(spec.fixed)
     for n, v in fixed_i.items():
-        msg = _input_problem(spec.model, n, v)
+        msg = input_problem(spec.model, n, v)
         if msg:
             raise SpecError(f"[fixed] {msg}", L.of("fixed", n) or L.of("fixed", n + "_deg"), spec.source)
     for a in spec.axes:
         if a.kind == "input":
             for v in a.values:
-                msg = _input_problem(spec.model, a.name, v)
+                msg = input_problem(spec.model, a.name, v)
                 if msg:
                     raise SpecError(f"axis {a.name}: {msg}", a.line, spec.source)
-    if spec.task == "family":
-        if "thetadot" in names:
-            raise SpecError("task 'family' continues along thetadot: thetadot cannot be an axis",
-                            L.of("axes", "thetadot") or L.of("axes", "thetadot_deg"), spec.source)
-        tm = spec.option("thetadot_max")
-        if not 0 < tm <= MAX_PITCH_RATE:
-            raise SpecError(f"thetadot_max must be in (0, 3600] deg/s, got {math.degrees(tm):.4g} deg/s",
-                            L.of("options", "thetadot_max") or L.of("options", "thetadot_max_deg"), spec.source)
-        if not 0 < spec.option("step") <= spec.option("step_max"):
-            raise SpecError("need 0 < step <= step_max", L.of("options"), spec.source)
-    tol = spec.option("tol")
-    if tol is not None and not 1e-15 <= tol <= 1e-3:
-        raise SpecError(f"tol must be in [1e-15, 1e-3], got {tol!r}", L.of("options", "tol"), spec.source)
-    if spec.task == "fixed_touchdown":
-        pin = spec.option("pin")
-        if pin is not None and pin not in get_model(spec.model).state_names:
-            raise SpecError(f"pin must be an apex state, got {pin!r}", L.of("options", "pin"), spec.source)
-
-
-def _validate_basin(spec: SweepSpec, L: _Lines):
-    """The basin task: a complete [target], two apex-state axes, no [fixed], consistent options."""
-    m = get_model(spec.model)
-    need = tuple(m.state_names) + tuple(m.input_names)
-    target = dict(spec.target)
-    missing = [n for n in need if n not in target]
-    if missing:
-        raise SpecError(f"task 'basin' needs the fixed point in [target]: missing {', '.join(missing)} "
-                        f"(every apex state and touchdown angle; angles also as NAME_deg)",
-                        L.of("target") or L.of("task"), spec.source)
-    for n, v in target.items():
-        msg = _input_problem(spec.model, n, v)
-        if msg:
-            raise SpecError(f"[target] {msg}", L.of("target", n) or L.of("target", n + "_deg"), spec.source)
-    if spec.fixed:
-        raise SpecError("task 'basin' takes no [fixed]: the states off the axes stay at the [target] values",
-                        L.of("fixed"), spec.source)
-    if len(spec.axes) != 2 or any(a.kind != "input" for a in spec.axes):
-        raise SpecError(f"task 'basin' needs exactly two axes over apex states ({', '.join(m.state_names)}), "
-                        f"got {[a.name for a in spec.axes]} (parameters go in [params])",
-                        L.of("axes") or L.of("task"), spec.source)
-    opts = dict(spec.options)
-    if opts["controller"] not in BASIN_CONTROLLERS:
-        raise SpecError(f"controller must be one of {', '.join(BASIN_CONTROLLERS)}", L.of("options"), spec.source)
-    sf = opts["solve_for"]
-    if opts["energy_level"]:
-        sf = sf or ("xdot" if "xdot" in m.state_names else m.state_names[0])
-        if sf in {a.name for a in spec.axes}:
-            raise SpecError(f"solve_for ({sf}) is solved from the energy: it cannot be an axis",
-                            L.of("options", "solve_for") or L.of("axes"), spec.source)
-    if opts["controller"] == "place" and opts["poles"] is None:
-        raise SpecError("controller 'place' needs poles = [...] in [options]", L.of("options"), spec.source)
-    if opts["controller"] != "lqr" and (opts["q"] is not None or opts["r"] is not None):
-        raise SpecError("q and r are the LQR weights: only for controller = 'lqr'", L.of("options"), spec.source)
-    if opts["controller"] != "place" and opts["poles"] is not None:
-        raise SpecError("poles are for controller = 'place' only", L.of("options", "poles"), spec.source)
-    if opts["r"] is not None and len(opts["r"]) != m.nlegs:
-        raise SpecError(f"r must have {m.nlegs} values (one per touchdown angle)", L.of("options", "r"), spec.source)
-    if any(v < 0 for v in opts["q"] or ()) or any(v <= 0 for v in opts["r"] or ()):
-        raise SpecError("q must be >= 0 and r > 0", L.of("options"), spec.source)
-    if not 1 <= opts["max_strides"] <= 10000:
-        raise SpecError("max_strides must be in [1, 10000]", L.of("options", "max_strides"), spec.source)
-    if not 0 < opts["converge_tol"] < 1:
-        raise SpecError("converge_tol must be a relative bound in (0, 1)", L.of("options", "converge_tol"),
-                        spec.source)
-
-
-def _input_problem(model_name: str, name: str, v: float) -> str | None:
-    """Why ``name = v`` is outside the admissible region of a cell input, or None."""
-    m = get_model(model_name)
-    deg = math.degrees(v)
-    if name == "y" and not v > 0:
-        return f"apex height y must be > 0 m, got {v!r}"
-    if name == "theta" and not abs(v) < math.pi / 2:
-        return f"pitch angle theta must be within (-90, 90) deg, got {deg:.6g} deg"
-    if name == "thetadot" and not abs(v) <= MAX_PITCH_RATE:
-        return f"pitch rate must be within ±3600 deg/s, got {deg:.6g} deg/s"
-    if name in m.input_names and not abs(v) < math.pi / 2:
-        return f"touchdown angle {name} must be within (-90, 90) deg from the vertical, got {deg:.6g} deg"
-    return None
+    T.check_options(spec, L)

@@ -9,6 +9,7 @@ One concept per module:
 * :mod:`~stridemap.core.hybrid` — the hybrid system: contact modes, event indicators, faults;
 * :mod:`~stridemap.core.integrator` and :mod:`~stridemap.core.compiled` — the DOP853 stride
   integrator and its compiled C form;
+* :mod:`~stridemap.core.mapcache` — one ReturnMap per process and setting, shared by workers;
 * :mod:`~stridemap.core.returnmap` — :class:`~stridemap.core.returnmap.ReturnMap`, the map
   P(x, u) with its exact Jacobians A = ∂P/∂x and B = ∂P/∂u.
 

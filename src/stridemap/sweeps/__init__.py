@@ -1,6 +1,8 @@
 """Parameter sweeps: a spec (TOML) of axes and a task, run on Dask into a resumable zarr store.
 
 * :mod:`~stridemap.sweeps.spec` — the sweep spec and its validation;
+* :mod:`~stridemap.sweeps.specerror` — the error of a bad spec and the line it points at;
+* :mod:`~stridemap.sweeps.tasks` — the tasks a cell computes, one class each, and their registry;
 * :mod:`~stridemap.sweeps.engine` — running a spec into a store, chunk by chunk, resumably;
 * :mod:`~stridemap.sweeps.atlas` — reading stability atlases out of finished stores.
 

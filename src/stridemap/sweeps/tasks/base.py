@@ -33,7 +33,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from ...core.mapcache import shared_map
 from ...core.model import get_model
+from ...core.returnmap import DEFAULT_TOL
 from ..specerror import SpecLines
 
 __all__ = ["SweepTask", "Option", "StoreVariable", "Cell", "COMMON_OPTIONS", "ERROR_VARIABLES", "MSG_LEN",
@@ -103,8 +105,6 @@ class Cell:
 def cell_map(spec, params):
     """This process's ReturnMap of a spec at ``params`` (:func:`stridemap.core.mapcache.shared_map`, at
     the spec's ``tol``, default that of ReturnMap)."""
-    from ...core.mapcache import shared_map
-    from ...core.returnmap import DEFAULT_TOL
     tol = spec.option("tol")
     return shared_map(spec.model, params, tol=DEFAULT_TOL if tol is None else tol)
 

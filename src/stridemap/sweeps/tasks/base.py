@@ -128,8 +128,8 @@ def input_problem(model_name: str, name: str, v: float) -> str | None:
 class SweepTask(abc.ABC):
     """A task computed in every cell of a sweep (see the module docstring).
 
-    Class attributes
-    ----------------
+    Attributes
+    ----------
     name: the task's name in a spec (``task = "NAME"``).
     chunk_cells: default cells per chunk (one dask task): ≈ 0.5-1 s of work.
     options: the task's own options, name → :class:`Option` (besides :data:`COMMON_OPTIONS`).

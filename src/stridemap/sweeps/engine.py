@@ -89,6 +89,7 @@ from .tasks.records import verdict
 __all__ = ["run_sweep", "open_store", "SweepSummary", "StoreError", "chunk_shape", "chunk_regions",
            "compute_chunk", "store_schema", "verdict", "basin_spec", "error_code", "ERROR_CODES", "MARGINAL_TOL",
            "DEFAULT_CHUNK_CELLS"]
+
 #: error_code → exception name (0: no error). Unlisted StrideError subclasses get "StrideError".
 ERROR_CODES = ("", "ValueError", "NoConvergenceError",
                *[n for n in _errors.__all__

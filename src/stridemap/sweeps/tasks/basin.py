@@ -5,7 +5,7 @@ with ``solve_target`` (default) it is the Newton guess of the fixed-touchdown sc
 ``[axes]`` exactly two apex states (no ``[fixed]``: the other states stay at x*; with
 ``energy_level`` (default) the state ``solve_for``, default the forward speed, is solved from
 E(x) = E(x*), Eq. 4.9). The controller of ``controller`` (``passive`` | ``lqr`` with the diagonals
-``q``, ``r`` of its weights | ``place`` with ``poles`` | ``deadbeat``; :mod:`stridemap.control.laws`)
+``q``, ``r`` of its weights | ``place`` with ``poles`` | ``deadbeat``; :mod:`stridemap.control`)
 is designed once per worker process and spec (:func:`basin_spec`), and every cell iterates the
 closed loop from its start apex (:func:`stridemap.control.basin.run_cell`, at most ``max_strides``,
 converged at the relative bound ``converge_tol``).
@@ -33,7 +33,7 @@ from .base import LABEL_LEN, Cell, Option, StoreVariable, SweepTask, cell_map, i
 
 __all__ = ["BasinTask", "BASIN_CONTROLLERS", "basin_spec"]
 
-#: Controllers of the basin task (stridemap.control.laws).
+#: Controllers of the basin task (stridemap.control).
 BASIN_CONTROLLERS = ("passive", "lqr", "place", "deadbeat")
 
 #: Per worker process: spec digest → (BasinSpec, None) or (None, the exception of its design).
@@ -47,7 +47,7 @@ def basin_spec(spec, P=None):
 
     ``P``: the return map at the spec's parameters (default this process's,
     :func:`~stridemap.sweeps.tasks.base.cell_map`)."""
-    from ...control import laws as control
+    from ... import control
     from ...control.basin import BasinSpec
     from ...core.returnmap import DEFAULT_TOL
     from ...solvers import fixedpoint

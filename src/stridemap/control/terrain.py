@@ -53,7 +53,6 @@ Example
 from __future__ import annotations
 
 import math
-import threading
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
@@ -64,6 +63,7 @@ from .closedloop import ClosedLoopRun, simulate
 from .energy import energy_level
 from .linear import LinearController
 from ..core.returnmap import ReturnMap
+from ..core.mapcache import shared_map
 
 __all__ = ["step_ground", "RandomTerrain", "StepLimit", "step_limit", "step_survival",
            "RandomSurvival", "random_survival", "terrain_covariance"]
@@ -225,17 +225,9 @@ class RandomSurvival:
         return float(np.mean(self.survived)) if self.survived.size else 0.0
 
 
-_MAPS: dict = {}
-_MAPS_LOCK = threading.Lock()
-
-
 def _map(key) -> ReturnMap:
-    with _MAPS_LOCK:
-        P = _MAPS.get(key)
-        if P is None:
-            model, params, tol, compiled = key
-            P = _MAPS[key] = ReturnMap(model, params, tol=tol, compiled=compiled)
-    return P
+    model, params, tol, compiled = key
+    return shared_map(model, params, tol=tol, compiled=compiled)
 
 
 def _runs(P, controller, x0, terrain, strides, runs):

@@ -17,6 +17,7 @@ One concept per module:
   :class:`~stridemap.core.stride.Stride` and the layout of the outputs;
 * :mod:`~stridemap.core.integrator` and :mod:`~stridemap.core.compiled` — the DOP853 stride
   integrator and its compiled C form;
+* :mod:`~stridemap.core.mapcache` — one ReturnMap per process and setting, shared by workers;
 * :mod:`~stridemap.core.returnmap` — :class:`~stridemap.core.returnmap.ReturnMap`, the map
   P(x, u) with its exact Jacobians A = ∂P/∂x and B = ∂P/∂u.
 

@@ -10,8 +10,8 @@ import pytest
 
 from conftest import DEG, SCOUT2_DOUBLE_STANCE, SCOUT2_MID_FLIGHT, SLIP_STATES
 from stridemap import (ExtraTouchdownError, GroundContactError, IntegrationError, LegTensionError, NoApexError,
-                       NoLiftoffError, NoTouchdownError, PitchOverError, ReturnMap, Scout2Params,
-                       SlipParams, StrideError, ToeStubError)
+                       NoLiftoffError, NoTouchdownError, PitchOverError, ReturnMap, StrideError, ToeStubError)
+from stridemap.core.params import Scout2Params, SlipParams
 from stridemap.core import integrator
 from stridemap.core.compiled import compiler_available
 from stridemap.core.model import available_models

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from conftest import DEG, SCOUT2_DOUBLE_STANCE, SCOUT2_MID_FLIGHT, SLIP_STATES
-from stridemap import (GroundContactError, NoApexError, NoLiftoffError, NoTouchdownError, ReturnMap,
-                       Scout2Params, SlipParams)
+from stridemap import GroundContactError, NoApexError, NoLiftoffError, NoTouchdownError, ReturnMap
+from stridemap.core.params import Scout2Params, SlipParams
 from stridemap.core.compiled import compiler_available
 
 

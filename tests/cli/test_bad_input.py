@@ -3,7 +3,7 @@
 One table, so a reader sees the whole corpus: (call, exception class, message fragment).
 The fragment is a regular expression searched in the message; it names the argument at
 fault (and usually the allowed range), so the user knows what to change. Nothing here
-may be accepted by silent conversion (issue 10, item 6): a (2, 2) array is not a state,
+may be accepted by silent conversion: a (2, 2) array is not a state,
 ``True`` is not 1.0, ``"0.35"`` is not 0.35, a complex number is not real.
 
 Errors from the *dynamics* of a valid input (no touchdown, re-touch, pitch-over, ...)

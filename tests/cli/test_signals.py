@@ -1,4 +1,4 @@
-"""The command line under pipes, full disks, Ctrl-C and failures (issue 10, item 4).
+"""The command line under pipes, full disks, Ctrl-C and failures.
 
 The real CLI runs in subprocesses (``python -m stridemap``); every subprocess is killed and
 reaped at the end of its test. Interrupts of ``map`` and ``solve`` (far too quick to catch

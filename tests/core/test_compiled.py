@@ -1,5 +1,5 @@
 """The compile cache (stridemap.core.compiled): no state of the cache, the disk or the compiler crashes
-the process (issue 10, item 3).
+the process.
 
 Entries are corrupted, caches made unusable and compilers replaced by small shell scripts;
 every check runs against a cache in a temporary directory (``STRIDEMAP_CACHE``), and

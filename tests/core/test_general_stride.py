@@ -1,4 +1,4 @@
-"""General strides (issue 11, item 4): the section as data, legs cycling back to swing, relabelling.
+"""General strides: the section as data, legs cycling back to swing, relabelling.
 
 The independent check of the machinery: the same SLIP gait cut at another Poincaré section.
 A template file outside the repository puts the SLIP's section at vertical leg orientation

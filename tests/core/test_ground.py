@@ -1,4 +1,4 @@
-"""Ground heights under each leg as map inputs (issue 14, part 3): exact ∂P/∂h, flat ground unchanged."""
+"""Ground heights under each leg as map inputs: exact ∂P/∂h, flat ground unchanged."""
 import json
 from pathlib import Path
 
@@ -68,8 +68,8 @@ def test_raised_ground_is_a_translation(maps, model, x, u):
 def test_flat_ground_is_todays_map(maps, compiled):
     """ground=None and ground=0 give the map of before the ground input existed.
 
-    The compiled entries of the reference were recorded again when issue 13 changed the driver's
-    arithmetic (reciprocals for divisions, merged subexpressions, the look-ahead step cap): the
+    The compiled entries of the reference were recorded again when the driver's arithmetic changed
+    (reciprocals for divisions, merged subexpressions, the look-ahead step cap): the
     next apexes moved by up to 4.0e-13 and A by up to 1.2e-11, inside the tol = 1e-12
     integration error. The interpreted entries are those of before the ground input."""
     for key, r in REFERENCE.items():

@@ -1,4 +1,4 @@
-"""Hybrid system: exact Jacobians where events of different legs coincide (issue 10, item 1).
+"""Hybrid system: exact Jacobians where events of different legs coincide.
 
 The legs' events are independent (each touchdown depends on its own hip, each lift-off on its
 own leg length), so the map is smooth across an exact coincidence and A, B, the lift-off and
@@ -97,7 +97,7 @@ def test_jacobians_exact_at_coinciding_events(maps, integrator, case):
 
 
 def test_compiled_and_interpreted_agree_at_front_touchdown_back_liftoff(maps):
-    """Issue 10's example: the compiled map raised a spurious ExtraTouchdownError here."""
+    """A reported case: the compiled map once raised a spurious ExtraTouchdownError here."""
     x = [0.35, 7.825945498496902e-15, 1.0, 2.8889608073876167]
     u = [0.2444239062699843, 0.09558860412576324]
     a, b = maps["compiled"].evaluate(x, u), maps["interpreted"].evaluate(x, u)
@@ -124,7 +124,7 @@ def test_pronk_at_1_9_mps_is_unstable(maps):
     assert not fp.stability.stable
 
 
-# -- events that start and end within one step (issue 10, item 5) ---------------------------
+# -- events that start and end within one step ---------------------------
 SHORT_STANCES = [
     # (model, x, u, error class, the leg's lift-off, upper bound of its time [s])
     ("slip", [np.cos(1e-6) + 1e-12, 5.0], [1e-6], "NoApexError", "liftoff", 2e-6),

@@ -201,7 +201,7 @@ def test_simultaneous_touchdown_of_both_legs(scout2):
     t = s.event_times
     # the second leg's event is applied at its own instant, which equals the first's to the
     # resolution of the event location: each time is located to 1e-15 (1 + t + h) s (stride_driver.c
-    # smap_locate; the lift-off times differ by 1.03e-15 s since the arithmetic of issue 13)
+    # smap_locate; the lift-off times differ by 1.03e-15 s with the driver's reciprocal arithmetic)
     res = lambda a, b: 2e-15 * (1 + max(t[a], t[b]))
     assert abs(t["back_touchdown"] - t["front_touchdown"]) < res("back_touchdown", "front_touchdown")
     assert abs(t["back_liftoff"] - t["front_liftoff"]) < res("back_liftoff", "front_liftoff")

@@ -1,4 +1,4 @@
-"""The fast path of ``ReturnMap.evaluate`` (issue 13, item 6) against its detailed path.
+"""The fast path of ``ReturnMap.evaluate`` against its detailed path.
 
 For the common call (x and u float64 arrays or lists/tuples of floats, flat ground, in range)
 ``evaluate`` skips the generic validation and packages the stride from Python floats. It must

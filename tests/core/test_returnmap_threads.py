@@ -1,4 +1,4 @@
-"""One ReturnMap shared by several threads gives the single-threaded answers, bit for bit (issue 10, item 2).
+"""One ReturnMap shared by several threads gives the single-threaded answers, bit for bit.
 
 Sweep engines (thread pools, Dask workers) share one map between threads. Every stride
 evaluated by four threads at once — at varied states, with and without the Jacobian,

@@ -1,4 +1,4 @@
-"""The monopod example template (examples/templates/monopod.py; issue 11, item 6).
+"""The monopod example template (examples/templates/monopod.py).
 
 A rigid torso on one spring leg whose hip is a distance d below the centre of mass, used only
 through the public API and the registered name ``monopod`` (package ``stridemap-examples``).

@@ -1,4 +1,4 @@
-"""Rough ground for the closed loop: steps, random terrain, survival limits (issue 14, part 3).
+"""Rough ground for the closed loop: steps, random terrain, survival limits.
 
 The ground height h_{n,i} [m] under leg i at the touchdown of stride n is an input of the map
 (``ReturnMap.evaluate(x, u, ground=h)``, exact ∂P/∂h = ``B_ground``). Heights and the apex

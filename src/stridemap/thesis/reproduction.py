@@ -1,4 +1,4 @@
-"""Computations behind ``make figures`` and ``docs/reproduction.md`` (issue 5).
+"""Computations behind ``make figures`` and ``docs/reproduction.md``.
 
 Everything here uses the project's public API with one parameter set — the
 defaults of :class:`~stridemap.core.params.SlipParams` (Table 3.1) and

@@ -24,10 +24,10 @@ test: $(STAMP)
 test-fast: $(STAMP)
 	$(PY) -m pytest -q -m "not slow"
 
-## regenerate generated/ from the Lagrangians (sympy), then examples/generated/ from examples/templates/;
-## byte-identical when nothing changed
+## regenerate generated/ from the built-in template files derive/templates/*.py (sympy), then
+## examples/generated/ from examples/templates/; byte-identical when nothing changed
 derive: $(STAMP)
-	$(PY) -m stridemap.derive --out generated
+	$(PY) -m stridemap.derive --templates derive/templates --out generated
 	for t in examples/templates/*.py; do $(VENV)/bin/stridemap derive $$t --out examples/generated || exit 1; done
 
 figures: $(STAMP)

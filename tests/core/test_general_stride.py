@@ -115,8 +115,9 @@ def test_section_vocabulary_errors():
 
 
 def _template(**kw):
-    from stridemap.derive.templates import slip
-    t = slip.template()
+    from stridemap.derive import load_template
+    from stridemap.derive.models import TEMPLATE_DIR
+    t = load_template(TEMPLATE_DIR / "slip.py")
     args = {f: getattr(t, f) for f in ("name", "title", "reference", "inertial", "origin", "bodies", "cartesian",
                                        "legs", "parameters", "gravity", "sequences", "gait", "t_max")}
     args.update(kw)

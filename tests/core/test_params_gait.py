@@ -25,10 +25,10 @@ def test_virtual_leg_damping_and_the_power_of_b_and_tau_in_every_phase():
     import casadi as ca
     import numpy as np
 
-    from stridemap.core.params import SCOUT2_VIRTUAL_DAMPING, THESIS_DAMPING
-    assert SCOUT2_VIRTUAL_DAMPING == 2 * THESIS_DAMPING == 90.0
     model = get_model("scout2")
-    params = Scout2Params(b=SCOUT2_VIRTUAL_DAMPING, tau_b=3.0, tau_f=-5.0)
+    c = model.constants
+    assert c["virtual_damping"].value == 2 * c["table_damping"].value == 90.0
+    params = Scout2Params(b=c["virtual_damping"].value, tau_b=3.0, tau_f=-5.0)
     pv = model.param_vector(params)
     nq = model.nq
     q, qd, toe = ca.SX.sym("q", nq), ca.SX.sym("qd", nq), ca.SX.sym("toe", 2)
@@ -50,3 +50,29 @@ def test_virtual_leg_damping_and_the_power_of_b_and_tau_in_every_phase():
         a, b = (float(v) for v in f(qv, qdv, toev))
         assert a == pytest.approx(b, rel=1e-12, abs=1e-12)
         assert pattern == (0, 0) or abs(b) > 1e-3
+
+
+def test_the_template_declares_its_constants_and_guess():
+    """Table 2.3's constants and the thesis's Fig. 3.10 guess come from the template (TEMPLATE metadata),
+    not from the machinery; the stiffness default is two physical legs in parallel."""
+    import math
+
+    import numpy as np
+
+    model = get_model("scout2")
+    c = model.constants
+    assert {n: (v.value, v.unit, v.source) for n, v in c.items()} == {
+        "table_stiffness": (3520.0, "N/m", "Table 2.3"), "table_damping": (45.0, "N s/m", "Table 2.3"),
+        "virtual_damping": (90.0, "N s/m", "Table 2.3, Sec. 2.2")}
+    assert Scout2Params().k_b == Scout2Params().k_f == 2 * c["table_stiffness"].value
+    assert np.array_equal(model.guess, [0.38, 0.0, 1.4, math.radians(120.0)])
+    assert get_model("slip").guess is None and get_model("slip").constants == {}
+    assert get_model("slip").pronk is None and model.pronk.template == "slip"
+
+
+def test_deprecated_constant_alias_reads_the_template():
+    import stridemap.core.params as params
+    with pytest.warns(DeprecationWarning, match="constants\\['virtual_damping'\\]"):
+        assert params.SCOUT2_VIRTUAL_DAMPING == get_model("scout2").constants["virtual_damping"].value
+    for gone in ("THESIS_DAMPING", "SCOUT2_TABLE_STIFFNESS"):
+        assert not hasattr(params, gone)

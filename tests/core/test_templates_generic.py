@@ -12,7 +12,7 @@ template is covered with no edit here. Each template states a representative poi
 * energy over one stride at the passive parameters (damping and hip torques zero): conserved,
   both as the integrator's drift and as the energy of the two section states.
 
-Over every template whose source is in the repository (``src/stridemap/derive/templates/*.py`` →
+Over every template whose source is in the repository (``derive/templates/*.py`` →
 ``generated/``, ``examples/templates/*.py`` → ``examples/generated/``): deriving twice, in two
 processes under different hash seeds, gives byte-identical files, and they are the committed
 ones (not stale: rerun ``make derive``).
@@ -32,7 +32,7 @@ from stridemap.core.model import available_models
 
 ROOT = Path(__file__).resolve().parents[2]
 #: (template sources, where their generated modules are committed)
-TEMPLATE_DIRS = ((ROOT / "src" / "stridemap" / "derive" / "templates", ROOT / "generated"),
+TEMPLATE_DIRS = ((ROOT / "derive" / "templates", ROOT / "generated"),
                  (ROOT / "examples" / "templates", ROOT / "examples" / "generated"))
 #: file stem → (template file, generated directory), for every template whose source is in the repository
 SOURCES = {p.stem: (p, gen) for src, gen in TEMPLATE_DIRS for p in sorted(src.glob("*.py")) if p.name != "__init__.py"}

@@ -873,9 +873,9 @@ def test_stridemap_imports_without_sympy():
 
 
 def _builtin_outputs():
-    from stridemap.derive.templates import BUILTIN
+    from stridemap.derive.models import builtin_templates
     from stridemap.derive import load_template
-    names = [load_template(p).name for p in BUILTIN]
+    names = [load_template(p).name for p in builtin_templates()]
     return sorted(["_support.py", *(f"{n}.py" for n in names), *(f"equations/{n}.json" for n in names)])
 
 

@@ -16,11 +16,18 @@ A model builds CasADi expressions of
   ``y_hip − l0 cos γ_td``, lift-off ``l0 − l`` and apex ``ẏ``;
 * the total energy.
 
+What a template declares beyond its equations reaches the runtime the same way: a default
+fixed-point guess (:attr:`Model.guess`), named constants with units and sources
+(:attr:`Model.constants`, :class:`Constant`) and a pronk reduction to another template
+(:attr:`Model.pronk`, :class:`Reduction`).
+
 Example
 -------
 >>> from stridemap.core.model import get_model
 >>> get_model("scout2").state_names
 ('y', 'theta', 'xdot', 'thetadot')
+>>> get_model("scout2").constants["virtual_damping"].value      # Table 2.3: 2 x 45 N s/m
+90.0
 """
 from __future__ import annotations
 
@@ -41,10 +48,50 @@ import numpy as np
 from .gait import Gait, gait_of
 from .params import params_class
 
-__all__ = ["Model", "get_model", "MODELS", "available_models", "load_module"]
+__all__ = ["Model", "Constant", "Reduction", "get_model", "MODELS", "available_models", "load_module"]
 
 #: entry-point group through which installed packages register templates
 ENTRY_POINT_GROUP = "stridemap.templates"
+
+
+@dataclass(frozen=True)
+class Constant:
+    """A named constant a template declares (``stridemap.derive.Constant``, ``TEMPLATE["constants"]``).
+
+    name; value (a float); unit (SI); source: where it is stated (e.g. ``"Table 2.3"``);
+    description.
+    """
+
+    name: str
+    value: float
+    unit: str
+    source: str
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class Reduction:
+    """A template's declared pronk reduction (``stridemap.derive.Reduction``, ``TEMPLATE["pronk"]``).
+
+    On the pronk subspace (pitch and pitch rate zero, every leg at one touchdown angle) the map
+    of the declaring template equals the map of ``template`` (a registered name) at the
+    parameters :meth:`params_of` builds: each of its parameters the value of one parameter of the
+    declaring template, or the sum of several (``params``: name → tuple of names).
+    """
+
+    template: str
+    params: tuple   # ((its parameter, (names of the declaring template's parameters, summed)), ...)
+
+    def params_of(self, params) -> dict:
+        """The reduced template's parameter values from the declaring template's ``params``
+        (a sum is evaluated left to right: ``k_b + k_f``)."""
+        out = {}
+        for name, terms in self.params:
+            v = getattr(params, terms[0])
+            for t in terms[1:]:
+                v = v + getattr(params, t)
+            out[name] = v
+        return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -142,6 +189,41 @@ class Model:
         if ex is None:
             return None
         return np.array(ex["state"], dtype=float), np.array(ex["input"], dtype=float)
+
+    @property
+    def guess(self) -> np.ndarray | None:
+        """The template's declared default initial state of a fixed-touchdown solve
+        (``TEMPLATE["guess"]``, SI units and radians), or None when it declares none.
+
+        >>> y, theta, xdot, thetadot = get_model("scout2").guess      # the thesis's Fig. 3.10 guess
+        >>> float(y), float(xdot), round(float(np.rad2deg(thetadot)), 6)
+        (0.38, 1.4, 120.0)
+        """
+        g = self.metadata.get("guess")
+        return None if g is None else np.array(g, dtype=float)
+
+    @property
+    def constants(self) -> dict:
+        """The template's declared constants by name (:class:`Constant`; empty if it declares none).
+
+        >>> c = get_model("scout2").constants["table_stiffness"]
+        >>> c.value, c.unit, c.source
+        (3520.0, 'N/m', 'Table 2.3')
+        """
+        return {e["name"]: Constant(**e) for e in self.metadata.get("constants", ())}
+
+    @property
+    def pronk(self) -> Reduction | None:
+        """The template's declared pronk reduction (:class:`Reduction`), or None.
+
+        >>> r = get_model("scout2").pronk
+        >>> r.template, r.params_of(get_model("scout2").default_params())["k"]
+        ('slip', 14080.0)
+        """
+        r = self.metadata.get("pronk")
+        if r is None:
+            return None
+        return Reduction(template=r["template"], params=tuple((k, tuple(v)) for k, v in r["params"].items()))
 
     def describe(self) -> dict:
         """What ``stridemap models --json`` prints for this model."""

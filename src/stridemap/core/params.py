@@ -32,16 +32,22 @@ from dataclasses import fields
 
 from ..util.validation import check_real
 
-__all__ = ["SlipParams", "Scout2Params", "SCOUT2_TABLE_STIFFNESS", "THESIS_DAMPING", "SCOUT2_VIRTUAL_DAMPING", "params_class"]
+__all__ = ["SlipParams", "Scout2Params", "params_class"]
 
-#: Table 2.3 "spring constant" [N/m]: the stiffness of one *physical* leg.
-SCOUT2_TABLE_STIFFNESS = 3520.0
-#: Table 2.3 damping constant [N s/m]: the damper of one *physical* leg (used only where
-#: damping is switched on).
-THESIS_DAMPING = 45.0
-#: Damping of one *virtual* leg [N s/m]: two physical legs' dampers in parallel, the same
-#: convention as the stiffness (README, "Stiffness and damping"). Use ``Scout2Params(b=...)``.
-SCOUT2_VIRTUAL_DAMPING = 2 * THESIS_DAMPING
+#: Deprecated names of constants a template now declares (``Model.constants``): name →
+#: (template, constant). Read on access, with a DeprecationWarning.
+DEPRECATED_CONSTANTS = {"SCOUT2_VIRTUAL_DAMPING": ("scout2", "virtual_damping")}
+
+
+def __getattr__(name):
+    if name in DEPRECATED_CONSTANTS:
+        import warnings
+        from .model import get_model
+        template, constant = DEPRECATED_CONSTANTS[name]
+        warnings.warn(f"stridemap.core.params.{name} is deprecated; the template declares it: "
+                      f"get_model({template!r}).constants[{constant!r}].value", DeprecationWarning, stacklevel=2)
+        return get_model(template).constants[constant].value
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 _FIELDS = ("name", "default", "unit", "range", "description")
 

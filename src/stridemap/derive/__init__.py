@@ -2,8 +2,10 @@
 
 Install with ``pip install stridemap[derive]``. A template is written with
 ``sympy.physics.mechanics`` objects and the vocabulary of :mod:`stridemap.derive.template`
-(:class:`Template`, :class:`SpringLeg`, :class:`Parameter`); :func:`build` (``stridemap derive``)
-writes ``<out>/<name>.py`` and ``<out>/equations/<name>.json``. Nothing outside this
+(:class:`Template`, :class:`SpringLeg`, :class:`Parameter`, :class:`Constant`,
+:class:`Reduction`); :func:`build` (``stridemap derive``) writes ``<out>/<name>.py`` and
+``<out>/equations/<name>.json``. The built-in templates are template files of the repository's
+``derive/templates/`` (:mod:`stridemap.derive.models`). Nothing outside this
 subpackage imports sympy.
 """
 try:
@@ -12,9 +14,9 @@ except ImportError as exc:  # pragma: no cover - exercised without the extra
     raise ImportError("stridemap.derive needs sympy: pip install 'stridemap[derive]'") from exc
 
 from .core import DerivationError, Leg, Model, Phase, PhaseEquations
-from .template import Parameter, Section, SpringLeg, Template, TemplateError
+from .template import Constant, Parameter, Reduction, Section, SpringLeg, Template, TemplateError
 
 from .generate import build, load_template  # noqa: E402
 
-__all__ = ["DerivationError", "Leg", "Model", "Phase", "PhaseEquations", "Parameter", "Section", "SpringLeg",
-           "Template", "TemplateError", "build", "load_template"]
+__all__ = ["Constant", "DerivationError", "Leg", "Model", "Phase", "PhaseEquations", "Parameter", "Reduction",
+           "Section", "SpringLeg", "Template", "TemplateError", "build", "load_template"]

@@ -14,8 +14,9 @@ The output is a pure function of the template: everything is printed in a fixed 
 metadata from lists), never in the iteration order of a set or of a hash-ordered dict, so a
 rerun — in any process, under any ``PYTHONHASHSEED`` — gives byte-identical files.
 
-``python -m stridemap.derive --out generated`` (``make derive``) regenerates the
-built-in templates of :mod:`stridemap.derive.templates`.
+``python -m stridemap.derive --templates derive/templates --out generated`` (``make derive``)
+regenerates the built-in templates, the template files of the repository's ``derive/templates/``
+(:func:`stridemap.derive.models.builtin_templates`).
 """
 from __future__ import annotations
 
@@ -32,7 +33,7 @@ import sympy as sp
 from ..util.atomic import write_atomic
 from .codegen import HEADER, SUPPORT, Emitter, dump_json, sstr
 from .core import _flattener, t
-from .models import phases
+from .models import builtin_templates, phases
 from .template import Template, TemplateError
 
 
@@ -260,14 +261,17 @@ def write_support(out) -> None:
 
 
 def main(argv=None):
-    """Regenerate the built-in templates (``make derive``)."""
-    from .templates import BUILTIN
+    """Regenerate the built-in templates (``make derive``): every template file of ``--templates``
+    (default: the repository's ``derive/templates/``) into ``--out``, with the shared helpers."""
     ap = argparse.ArgumentParser(description="regenerate the built-in templates into --out")
+    ap.add_argument("--templates", default=None, type=Path,
+                    help="folder of the built-in template files (default: the repository's derive/templates)")
     ap.add_argument("--out", default="generated", type=Path)
     args = ap.parse_args(argv)
     t0 = time.time()
+    paths = builtin_templates(args.templates)
     write_support(args.out)
-    for path in BUILTIN:
+    for path in paths:
         tpl = load_template(path)
         print(f"deriving {tpl.name}")
         build(tpl, args.out)

@@ -12,7 +12,11 @@ dynamicsymbols) plus three stridemap words:
 * :class:`Parameter` — a parameter symbol with its default, unit and admissible range;
 * the gait: named event sequences, the Poincaré section (:class:`Section`; default the flight
   apex, ẏ = 0), legs that cycle back to swing, a relabelling of the legs at the end of a stride,
-  and the integration horizon of one stride.
+  and the integration horizon of one stride;
+* what the machinery may know of the template beyond its equations, declared rather than
+  special-cased by name: a default fixed-point ``guess``, named :class:`Constant` values with
+  units and sources (e.g. a table's per-leg constants), and a :class:`Reduction` stating that on
+  the pronk subspace the map is another template's (the symmetric solver's starting point).
 
 Everything else is derived by :func:`stridemap.derive.build.build`: the phase of every
 contact pattern (flight, single and multiple stance), the joint-space form of every
@@ -23,8 +27,9 @@ pins the solvers offer. The result is written into the generated module as ``TEM
 
 Example
 -------
->>> from stridemap.derive.templates import slip
->>> t = slip.template()
+>>> from stridemap.derive import load_template
+>>> from stridemap.derive.models import TEMPLATE_DIR
+>>> t = load_template(TEMPLATE_DIR / "slip.py")          # the built-in SLIP's template file
 >>> t.name, [leg.name for leg in t.legs], [p.name for p in t.parameters]
 ('slip', [''], ['m', 'l0', 'k', 'b', 'g'])
 >>> t.phase_patterns()
@@ -40,7 +45,8 @@ from sympy.physics.mechanics import Point, ReferenceFrame
 
 from .core import Leg, Model
 
-__all__ = ["Parameter", "Section", "SpringLeg", "Template", "TemplateError", "RANGES", "SECTION_KINDS"]
+__all__ = ["Constant", "Parameter", "Reduction", "Section", "SpringLeg", "Template", "TemplateError", "RANGES",
+           "SECTION_KINDS"]
 
 #: admissible ranges of a parameter and their interval notation
 RANGES = {"positive": "(0, inf)", "nonnegative": "[0, inf)", "real": "(-inf, inf)"}
@@ -94,6 +100,93 @@ class Parameter:
     def metadata(self) -> dict:
         return {"name": self.name, "default": self.default, "unit": self.unit, "range": self.range,
                 "interval": RANGES[self.range], "description": self.description}
+
+
+@dataclass(frozen=True)
+class Constant:
+    """A named constant the template declares: a value with its unit and where it comes from.
+
+    Not a parameter of the equations: a number users and the machinery may read by name
+    (``Model.constants``), e.g. a published per-leg value from which a parameter's default or a
+    robot's setting is derived.
+
+    name: a Python identifier; value: a finite number; unit: its SI unit; source: where it is
+    stated (a table, an equation, a datasheet); description: what it is.
+
+    Example
+    -------
+    >>> Constant("table_damping", 45, "N s/m", "Table 2.3", "damper of one physical leg").value
+    45.0
+    >>> Constant("table damping", 45, "N s/m", "Table 2.3")
+    Traceback (most recent call last):
+    ...
+    stridemap.derive.template.TemplateError: constant name must be a Python identifier, got 'table damping'
+    """
+
+    name: str
+    value: float
+    unit: str
+    source: str
+    description: str = ""
+
+    def __post_init__(self):
+        if not (isinstance(self.name, str) and self.name.isidentifier()):
+            raise TemplateError(f"constant name must be a Python identifier, got {self.name!r}")
+        try:
+            v = float(self.value)
+        except (TypeError, ValueError):
+            v = math.nan
+        if isinstance(self.value, bool) or not math.isfinite(v):
+            raise TemplateError(f"constant {self.name!r}: value must be a finite number, got {self.value!r}")
+        object.__setattr__(self, "value", v)
+        for what in ("unit", "source", "description"):
+            if not isinstance(getattr(self, what), str):
+                raise TemplateError(f"constant {self.name!r}: {what} must be a string, got {getattr(self, what)!r}")
+
+    def metadata(self) -> dict:
+        return {"name": self.name, "value": self.value, "unit": self.unit, "source": self.source,
+                "description": self.description}
+
+
+@dataclass(frozen=True)
+class Reduction:
+    """A declared relation: on the pronk subspace the template's map is another template's map.
+
+    On the pronk subspace — pitch and pitch rate zero, every leg at the same touchdown angle —
+    the legs of a symmetric pitching template touch down and lift off together and their moments
+    about the centre of mass cancel, so the body moves as the point-mass hopper ``template`` with
+    parameters built from this template's: ``params`` maps each parameter of ``template`` to a
+    parameter name of this one, or to a tuple of names whose values add (two virtual legs in
+    parallel: ``"k": ("k_b", "k_f")``). The symmetric fixed-point solver starts from that
+    hopper's neutral angle (the pronking limit, thesis Sec. 4.1).
+
+    Example
+    -------
+    >>> Reduction("slip", {"m": "m", "k": ("k_b", "k_f")}).params
+    {'m': ('m',), 'k': ('k_b', 'k_f')}
+    """
+
+    template: str
+    params: dict
+
+    def __post_init__(self):
+        if not (isinstance(self.template, str) and self.template.isidentifier()):
+            raise TemplateError(f"reduction template must be a registered template name, got {self.template!r}")
+        if not isinstance(self.params, dict) or not self.params:
+            raise TemplateError(f"reduction params must map the {self.template} parameters to this template's, "
+                                f"got {self.params!r}")
+        out = {}
+        for k, v in self.params.items():
+            names = (v,) if isinstance(v, str) else tuple(v) if isinstance(v, (tuple, list)) else ()
+            if not (isinstance(k, str) and k.isidentifier() and names
+                    and all(isinstance(n, str) and n.isidentifier() for n in names)):
+                raise TemplateError(f"reduction parameter {k!r}: give a parameter name or a tuple of names "
+                                    f"(their sum), got {v!r}")
+            out[k] = names
+        object.__setattr__(self, "params", out)
+
+    def metadata(self) -> dict:
+        return {"template": self.template, "params": dict(self.params)}
 
 
 #: the Poincaré sections a template may name (see :class:`Section`)
@@ -226,6 +319,11 @@ class Template:
         (e.g. a fixed-point guess). Written into ``TEMPLATE["example"]``; the generic tests
         evaluate every registered template there (A, B against finite differences, compiled
         against interpreted, energy over a stride).
+    guess: optional default initial section state of a fixed-touchdown solve (in the order of the
+        derived state names, SI units), e.g. a published guess; ``TEMPLATE["guess"]``.
+    constants: optional :class:`Constant` objects (distinct names); ``TEMPLATE["constants"]``.
+    pronk: optional :class:`Reduction`: the template's map on the pronk subspace is another
+        template's (needs a pitch coordinate and two or more legs); ``TEMPLATE["pronk"]``.
     """
 
     name: str
@@ -249,6 +347,9 @@ class Template:
     cycle: bool = False
     relabel: dict | None = None
     shared_touchdown: bool = False
+    guess: tuple | None = None
+    constants: list = field(default_factory=list)
+    pronk: Reduction | None = None
 
     def __post_init__(self):
         if not (isinstance(self.name, str) and self.name.isidentifier()):
@@ -308,6 +409,40 @@ class Template:
                 raise TemplateError(f"{self.name}: sequence {label!r} must be a tuple ending with {end!r}")
         if self.example is not None:
             self.example = self._checked_example(self.example)
+        if self.guess is not None:
+            self.guess = self._checked_guess(self.guess)
+        self._check_constants(known)
+        if self.pronk is not None:
+            if not isinstance(self.pronk, Reduction):
+                raise TemplateError(f"{self.name}: pronk must be a Reduction, got {self.pronk!r}")
+            if self.pitch is None or len(self.legs) < 2:
+                raise TemplateError(f"{self.name}: a pronk reduction needs a pitch coordinate and two or more legs")
+            for k, names in self.pronk.params.items():
+                for n in names:
+                    if n not in known:
+                        raise TemplateError(f"{self.name}: pronk parameter {k!r} reads {n!r}, which is not one of "
+                                            f"the parameters ({', '.join(pnames)})")
+
+    def _checked_guess(self, guess) -> tuple:
+        names = self.state()[0]
+        what = f"{self.name}: guess must be {len(names)} state values ({', '.join(names)})"
+        try:
+            g = tuple(float(v) for v in guess)
+        except (TypeError, ValueError):
+            raise TemplateError(f"{what}, got {guess!r}") from None
+        if len(g) != len(names) or not all(math.isfinite(v) for v in g):
+            raise TemplateError(f"{what}, got {guess!r}")
+        return g
+
+    def _check_constants(self, params) -> None:
+        if not isinstance(self.constants, (list, tuple)) or not all(isinstance(c, Constant) for c in self.constants):
+            raise TemplateError(f"{self.name}: constants must be a list of Constant, got {self.constants!r}")
+        names = [c.name for c in self.constants]
+        if len(set(names)) != len(names):
+            raise TemplateError(f"{self.name}: constant names must be distinct, got {names}")
+        clash = sorted(set(names) & set(params))
+        if clash:
+            raise TemplateError(f"{self.name}: constants {clash} have the names of parameters; rename them")
 
     def _checked_example(self, example) -> tuple:
         names = self.state()[0]
@@ -474,7 +609,18 @@ class Template:
             "section": self.section.kind,
             "t_max": float(self.t_max),
         } | (self._general_metadata() if self.is_general else {}) | ({} if self.example is None else
-             {"example": {"state": self.example[0], "input": self.example[1]}})
+             {"example": {"state": self.example[0], "input": self.example[1]}}) | self._declared_metadata()
+
+    def _declared_metadata(self) -> dict:
+        """The declared knowledge (written only where the template states it)."""
+        out = {}
+        if self.guess is not None:
+            out["guess"] = self.guess
+        if self.constants:
+            out["constants"] = tuple(c.metadata() for c in self.constants)
+        if self.pronk is not None:
+            out["pronk"] = self.pronk.metadata()
+        return out
 
     def _general_metadata(self) -> dict:
         """The general stride (written only when :attr:`is_general`)."""

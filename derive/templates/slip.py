@@ -12,6 +12,16 @@ from stridemap.derive import Parameter, SpringLeg, Template
 
 
 def template() -> Template:
+    """The SLIP template: a point mass m on one spring leg (l0, k, b), no hip torque.
+
+    Example
+    -------
+    >>> t = template()
+    >>> t.name, [p.name for p in t.parameters], t.phase_patterns()
+    ('slip', ['m', 'l0', 'k', 'b', 'g'], {(0,): 'flight', (1,): 'stance'})
+    >>> t.state()[0]
+    ('y', 'xdot')
+    """
     x, y, l, gamma = dynamicsymbols("x y l gamma")
     m, l0, k, b, g = sp.symbols("m l0 k b g")
     N = ReferenceFrame("N")

@@ -5,20 +5,38 @@ A rigid torso (m, I) with hips at ±L along the body axis (θ > 0 nose up: back 
 legs with stiffnesses k_b, k_f, common damping b and constant hip torques τ_b, τ_f during
 stance. Each hip actuates the leg angle φ relative to the torso; the absolute leg angle is
 γ = φ + θ (Eq. 2.33). Each virtual leg stands for the two physical legs of a pair (§2.2), so
-its stiffness is twice Table 2.3's 3520 N/m (README, "Stiffness").
+its stiffness is twice Table 2.3's 3520 N/m, and the robot's damping twice its 45 N s/m
+(README, "Stiffness and damping"): the constants the template declares.
+
+The template also declares the thesis's Fig. 3.10 fixed-point guess (0.38 m, 0, 1.4 m/s,
+120°/s) and that its pronk (θ = θ̇ = 0, equal touchdown angles: the two legs touch down and
+lift off together, their moments about the centre of mass cancel) is the SLIP of stiffness
+k_b + k_f (thesis Sec. 4.1).
 """
 import math
 
 import sympy as sp
 from sympy.physics.mechanics import Point, ReferenceFrame, RigidBody, dynamicsymbols, inertia
 
-from stridemap.derive import Parameter, SpringLeg, Template
+from stridemap.derive import Constant, Parameter, Reduction, SpringLeg, Template
 
 #: Table 2.3 "spring constant" [N/m]: the stiffness of one *physical* leg.
 TABLE_STIFFNESS = 3520.0
+#: Table 2.3 damping constant [N s/m]: the damper of one *physical* leg.
+TABLE_DAMPING = 45.0
 
 
 def template() -> Template:
+    """The Scout II template: torso (m, I), hips at ∓L, back and front virtual legs (l0, k_b, k_f, b, τ).
+
+    Example
+    -------
+    >>> t = template()
+    >>> t.name, [leg.name for leg in t.legs], t.state()[0]
+    ('scout2', ['back', 'front'], ('y', 'theta', 'xdot', 'thetadot'))
+    >>> {c.name: c.value for c in t.constants}
+    {'table_stiffness': 3520.0, 'table_damping': 45.0, 'virtual_damping': 90.0}
+    """
     x, y, theta, phi_b, l_b, phi_f, l_f = dynamicsymbols("x y theta phi_b l_b phi_f l_f")
     m, I, L, l0, k_b, k_f, b, g, tau_b, tau_f = sp.symbols("m I L l0 k_b k_f b g tau_b tau_f")
     N = ReferenceFrame("N")
@@ -69,4 +87,16 @@ def template() -> Template:
         # a pitching bound (the README's `stridemap map` example): apex (0.36 m, 0.01 rad, 2.2 m/s,
         # 1.9 rad/s), touchdown (22 deg, 17 deg)
         example=((0.36, 0.01, 2.2, 1.9), (math.radians(22.0), math.radians(17.0))),
+        # the thesis's Fig. 3.10 guess of the fixed-touchdown solve (y, theta, xdot, thetadot)
+        guess=(0.38, 0.0, 1.4, math.radians(120.0)),
+        constants=[
+            Constant("table_stiffness", TABLE_STIFFNESS, "N/m", "Table 2.3",
+                     "spring constant of one physical leg (a virtual leg: two in parallel, k_b = k_f = 7040)"),
+            Constant("table_damping", TABLE_DAMPING, "N s/m", "Table 2.3",
+                     "damping constant of one physical leg"),
+            Constant("virtual_damping", 2 * TABLE_DAMPING, "N s/m", "Table 2.3, Sec. 2.2",
+                     "damping of one virtual leg (two physical legs' dampers in parallel): the robot's b"),
+        ],
+        # the pronk is the SLIP with both legs' stiffness (thesis Sec. 4.1)
+        pronk=Reduction("slip", {"m": "m", "l0": "l0", "k": ("k_b", "k_f"), "b": "b", "g": "g"}),
     )

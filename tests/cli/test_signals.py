@@ -217,7 +217,7 @@ def test_python_keyboard_interrupt_mid_family_keeps_points(monkeypatch, capsys):
     """A KeyboardInterrupt raised in Python code (how a Ctrl-C shows on the compiled path) while
     the 4th point is being finished: the 3 completed points are kept."""
     import stridemap.solvers.continuation as cont
-    real = cont._finish
+    real = cont.finish_fixed_point
     calls = {"n": 0}
 
     def finish(*a, **k):
@@ -226,7 +226,7 @@ def test_python_keyboard_interrupt_mid_family_keeps_points(monkeypatch, capsys):
             raise KeyboardInterrupt
         return real(*a, **k)
 
-    monkeypatch.setattr(cont, "_finish", finish)
+    monkeypatch.setattr(cont, "finish_fixed_point", finish)
     code = _main(["family", "scout2", "--apex-height", "0.35", "--speed", "3", "--json"])
     out, err = capsys.readouterr()
     d = json.loads(out)

@@ -118,14 +118,16 @@ def test_symmetric_falls_back_to_continuation_and_counts_evaluations(scout2, mon
 
 @pytest.mark.parametrize("y,xdot", [(0.35, 1.0), (0.35, 3.0), (0.32, 4.0)])
 def test_pronk_of_the_map_itself_equals_the_slip_reduction(y, xdot, monkeypatch):
-    """Two independent pronks: the thesis's SLIP of stiffness k_b + k_f, and the neutral angle of
-    the Scout II map itself on θ = θ̇ = 0 with both legs at one angle (coinciding touchdowns and
-    lift-offs, applied by the event cascade). A template without the SLIP's parameters gets the
-    second one, so it must agree."""
+    """Two independent pronks: the thesis's SLIP of stiffness k_b + k_f (the template's declared
+    pronk reduction), and the neutral angle of the Scout II map itself on θ = θ̇ = 0 with both legs
+    at one angle (coinciding touchdowns and lift-offs, applied by the event cascade). A template
+    that declares no reduction gets the second one, so it must agree."""
     import stridemap.solvers.fixedpoint as fpm
+    from stridemap.core.model import Model
     P = ReturnMap("scout2")
+    assert P.model.pronk.template == "slip"          # the template declares the reduction
     slip = fpm.pronking_guess(P, y, xdot)
-    monkeypatch.setattr(fpm, "_SLIP_PRONK_PARAMS", fpm._SLIP_PRONK_PARAMS + ("no_such_parameter",))
+    monkeypatch.setattr(Model, "pronk", property(lambda self: None))   # a template that declares none
     own = fpm.pronking_guess(P, y, xdot)
     assert own[0] == 0.0 and own[1] == own[2]
     assert abs(own[1] - slip[1]) < 1e-11
@@ -155,3 +157,93 @@ def test_a_speed_that_is_not_forward_is_refused(xdot):
 def test_a_pin_no_gait_can_satisfy_is_refused(pin):
     with pytest.raises(ValueError, match=rf"pin {pin[0]} = .* must be > 0"):
         fixed_touchdown(ReturnMap("slip", compiled=False), 25 * DEG, [1.0, 5.0], pin=pin)
+
+
+# -- the schemes read the state by what each entry is, not by its position ---------------------------
+PERM = (3, 0, 2, 1)   # the permuted model's state is (thetadot, y, xdot, theta)
+
+
+@pytest.fixture(scope="module")
+def permuted():
+    """Scout II with its apex state in another order, (θ̇, y, ẋ, θ): the same generated equations,
+    the state names and their slots in [q; q̇] permuted together (a template file cannot reorder
+    them: its section state is always q without x, then q̇ without ẏ). Interpreted maps of both."""
+    import dataclasses
+
+    from stridemap.core.model import get_model
+    m = get_model("scout2")
+    pm = dataclasses.replace(m, state_names=tuple(m.state_names[k] for k in PERM),
+                             apex_index=tuple(m.apex_index[k] for k in PERM))
+    return ReturnMap(m, compiled=False), ReturnMap(pm, compiled=False)
+
+
+def test_a_permuted_state_is_the_same_map(permuted):
+    P, Q = permuted
+    x, u = np.array([0.35, 0.01, 3.0, 2.0]), np.deg2rad([27.0, 22.0])
+    a, b = P.evaluate(x, u), Q.evaluate(x[list(PERM)], u)
+    assert np.array_equal(b.next, a.next[list(PERM)])
+    assert np.array_equal(b.A, a.A[np.ix_(PERM, PERM)]) and np.array_equal(b.B, a.B[list(PERM)])
+
+
+def test_the_symmetric_scheme_and_its_family_are_not_positional(permuted):
+    from stridemap.solvers.continuation import symmetric_family
+    from stridemap.solvers.fixedpoint import symmetric_layout
+    P, Q = permuted
+    lay = symmetric_layout(Q.model)
+    assert (lay.height, lay.pitch, lay.speed, lay.pitch_rate) == (1, 3, 2, 0)
+    a, b = symmetric(P, 0.35, 3.0, 120 * DEG), symmetric(Q, 0.35, 3.0, 120 * DEG)
+    assert np.array_equal(b.state, a.state[list(PERM)]) and np.array_equal(b.touchdown, a.touchdown)
+    assert b.full_residual < 1e-9
+    pa, pb = pronking_guess(P, 0.35, 2.0), pronking_guess(Q, 0.35, 2.0)
+    assert np.array_equal(pa, pb)
+    fa = symmetric_family(P, 0.35, 3.0, thetadot_max=1.0, max_points=3)
+    fb = symmetric_family(Q, 0.35, 3.0, thetadot_max=1.0, max_points=3)
+    assert len(fa.points) == len(fb.points) == 3
+    assert np.array_equal(fa.thetadot, fb.thetadot)
+    for p, q in zip(fa.points, fb.points):
+        assert np.array_equal(q.state, p.state[list(PERM)]) and np.array_equal(q.touchdown, p.touchdown)
+
+
+def test_fixed_touchdown_is_not_positional(permuted):
+    P, Q = permuted
+    g = np.array(THESIS_GUESS)
+    a = fixed_touchdown(P, [16 * DEG, 12 * DEG], g, pin=("thetadot", 2.45))
+    b = fixed_touchdown(Q, [16 * DEG, 12 * DEG], g[list(PERM)], pin=("thetadot", 2.45))
+    # the same solve up to rounding (the SVD of a permuted A - I rounds otherwise)
+    assert np.max(np.abs(b.state - a.state[list(PERM)])) < 1e-11 and b.full_residual < 1e-11
+
+
+def test_schemes_refuse_a_template_that_lacks_what_they_need(slip):
+    from stridemap.core.model import get_model
+    from stridemap.solvers.continuation import symmetric_family
+    from stridemap.solvers.fixedpoint import neutral_layout, symmetric_layout
+    with pytest.raises(ValueError, match=r"symmetric scheme .* slip has 1 leg\(s\), not two; no pitch coordinate"
+                                         r".*use neutral_angle"):
+        symmetric(slip, 0.35, 2.0, 0.0)
+    for fn in (lambda: symmetric_family(slip, 0.35, 2.0), lambda: pronking_guess(slip, 0.35, 2.0)):
+        with pytest.raises(ValueError, match="symmetric scheme"):
+            fn()
+    biped = get_model("biped_walk")       # two legs, no pitch, a vertical section
+    with pytest.raises(ValueError, match="biped_walk has no pitch coordinate.*; a section other than the flight apex"):
+        symmetric_layout(biped)
+    with pytest.raises(ValueError, match=r"neutral_angle needs one leg, no pitch.*scout2 has 2 leg\(s\).*symmetric"):
+        neutral_layout(get_model("scout2"))
+
+
+def test_the_default_guess_is_the_templates():
+    """fixed_touchdown without a guess starts from the template's declared guess (Scout II: the
+    thesis's Fig. 3.10 guess) or, without one, from its example point."""
+    from stridemap.core.model import get_model
+    from stridemap.solvers.fixedpoint import default_guess
+    assert np.array_equal(default_guess("scout2"), THESIS_GUESS)
+    assert np.array_equal(default_guess(get_model("monopod")), get_model("monopod").example[0])
+    P = ReturnMap("scout2", compiled=False)
+    a = fixed_touchdown(P, [16 * DEG, 12 * DEG])
+    b = fixed_touchdown(P, [16 * DEG, 12 * DEG], THESIS_GUESS)
+    assert np.array_equal(a.state, b.state)
+
+
+def test_deprecated_guess_alias_reads_the_template():
+    import stridemap.solvers.fixedpoint as fpm
+    with pytest.warns(DeprecationWarning, match="default_guess"):
+        assert fpm.DEFAULT_SCOUT2_GUESS == tuple(THESIS_GUESS)

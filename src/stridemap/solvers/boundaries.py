@@ -31,9 +31,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from .continuation import Family, _residual_w
+from .continuation import Family, family_residual
 from ..errors import NoConvergenceError, StrideError
-from .fixedpoint import _finish
+from .fixedpoint import finish_fixed_point, symmetric_layout
 from .newton import gauss_newton
 from ..core.returnmap import ReturnMap
 
@@ -51,7 +51,7 @@ class Crossing:
 
     thetadot [rad/s] (to :data:`THETADOT_TOL`); kind: fold | flip | neimark_sacker (or ""
     when ``error`` says why it could not be located); eigenvalue: the critical λ at the root;
-    state (y, θ, ẋ, θ̇) and touchdown (rad) of the fixed point there; spectral_radius there
+    state (the model's apex state, e.g. (y, θ, ẋ, θ̇)) and touchdown (rad) of the fixed point there; spectral_radius there
     (≈ 1); direction: +1 if the family becomes unstable with increasing index, −1 if stable.
     """
 
@@ -91,20 +91,17 @@ def classify(report) -> tuple[str, complex]:
     return ("fold" if lam.real > 0 else "flip"), lam
 
 
-def _w(fp):
-    return np.array([fp.state[1], *fp.touchdown, fp.state[3]])
-
-
 def stability_crossings(P: ReturnMap, fam: Family, *, tol: float = THETADOT_TOL) -> list[Crossing]:
     """Every crossing of ρ through 1 between consecutive points of ``fam``, located and classified."""
     y, xdot = fam.y, fam.xdot
+    lay = symmetric_layout(P.model)
     out = []
     pts = fam.points
     for i in range(1, len(pts)):
         ra, rb = radius(pts[i - 1].stability) - 1.0, radius(pts[i].stability) - 1.0
         if not (np.sign(ra) * np.sign(rb) < 0):
             continue
-        wa, wb = _w(pts[i - 1]), _w(pts[i])
+        wa, wb = (lay.family_point(p.state, p.touchdown) for p in (pts[i - 1], pts[i]))
         d = wb - wa
         last = {}
 
@@ -113,13 +110,14 @@ def stability_crossings(P: ReturnMap, fam: Family, *, tol: float = THETADOT_TOL)
             z0 = last.get("z", wp)
 
             def fun(z):
-                r, Jz, s = _residual_w(P, y, xdot, z)
+                r, Jz, s = family_residual(P, y, xdot, z)
                 return np.append(r, np.dot(d, z - wp)), np.vstack([Jz, d]), s
 
             res = gauss_newton(fun, z0 if np.linalg.norm(z0 - wp) < np.linalg.norm(d) else wp,
                                tol=1e-11 * max(1.0, abs(xdot), abs(wp[3])), maxiter=12)
             last["z"] = res.z
-            fp = _finish(P, "symmetric", res, np.array([y, res.z[0], xdot, res.z[3]]), res.z[1:3], res.data)
+            x = lay.state(y, res.z[0], xdot, res.z[3])
+            fp = finish_fixed_point(P, "symmetric", res, x, res.z[1:3], res.data)
             return fp
 
         def f(tau):

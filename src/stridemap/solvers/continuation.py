@@ -30,12 +30,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import NoConvergenceError, is_interrupt
-from .fixedpoint import _check_apex, _finish, _guess, _symmetric_rows, pronking_guess, symmetric
+from .fixedpoint import (SymmetricLayout, check_apex, check_guess, finish_fixed_point, pronking_guess, symmetric,
+                         symmetric_layout, symmetric_rows)
 from .newton import gauss_newton
 from ..core.returnmap import ReturnMap
 from ..util.validation import check_int, check_real
 
-__all__ = ["Family", "BranchEvent", "FamilyInterrupted", "symmetric_family"]
+__all__ = ["Family", "BranchEvent", "FamilyInterrupted", "symmetric_family", "family_residual"]
 
 
 @dataclass(frozen=True)
@@ -52,7 +53,9 @@ class Family:
     """A continued family: its points (FixedPoint), the branch events, why it stopped.
 
     ``interrupted`` is True when a Ctrl-C stopped the continuation (see
-    :class:`FamilyInterrupted`); the points are then those completed before it.
+    :class:`FamilyInterrupted`); the points are then those completed before it. ``layout``: where
+    the pitch rate sits in the points' states (:func:`~stridemap.solvers.fixedpoint.symmetric_layout`
+    of the family's model).
     """
 
     y: float
@@ -62,10 +65,13 @@ class Family:
     stop_reason: str = ""
     evaluations: int = 0
     interrupted: bool = False
+    layout: SymmetricLayout | None = None
 
     @property
     def thetadot(self):
-        return np.array([p.state[3] for p in self.points])
+        """The pitch rate θ̇ of each point [rad/s]."""
+        i = 3 if self.layout is None else self.layout.pitch_rate   # a Family made by hand: Eq. 3.19's order
+        return np.array([p.state[i] for p in self.points])
 
     @property
     def touchdown(self):
@@ -91,11 +97,12 @@ class FamilyInterrupted(KeyboardInterrupt):
                          f"y = {family.y} m, xdot = {family.xdot} m/s")
 
 
-def _residual_w(P, y, xdot, w):
-    """Residual and Jacobian of Eqs. (4.3)-(4.4) along w = (θ, γ_b, γ_f, θ̇) (:func:`symmetric_residual`
-    with the derivative with respect to the pitch rate θ̇ as a fourth column)."""
+def family_residual(P, y, xdot, w):
+    """(r, J, stride): the residual of Eqs. (4.3)-(4.4) and its Jacobian along w = (θ, γ_b, γ_f, θ̇)
+    (:func:`~stridemap.solvers.fixedpoint.symmetric_residual` with the derivative with respect to the
+    pitch rate θ̇ as a fourth column), at apex height y and speed ẋ."""
     th, gb, gf, thd = w
-    r, rows, s = _symmetric_rows(P, y, xdot, thd, (th, gb, gf))
+    r, rows, s = symmetric_rows(P, y, xdot, thd, (th, gb, gf))
     return r, np.array(rows), s
 
 
@@ -128,10 +135,8 @@ def symmetric_family(P: ReturnMap, y: float, xdot: float, *, thetadot_start: flo
 
     Raises :class:`FamilyInterrupted` on Ctrl-C, with the points completed so far.
     """
-    if not P.model.has_symmetric_scheme:
-        raise ValueError(f"symmetric families need two legs on a pitching body (Eqs. 4.1-4.4); "
-                         f"{P.model.name} has {P.model.nlegs} leg(s)")
-    a = _check_apex(P, y=y, xdot=xdot)
+    lay = symmetric_layout(P.model)
+    a = check_apex(P, y=y, xdot=xdot)
     y, xdot = a["y"], a["xdot"]
     point_tol = (lambda w: tol) if tol is not None else (lambda w: 1e-11 * max(1.0, abs(xdot), abs(w)))
     thetadot_start = check_real("thetadot_start", thetadot_start, what="")
@@ -146,8 +151,9 @@ def symmetric_family(P: ReturnMap, y: float, xdot: float, *, thetadot_start: flo
         raise ValueError(f"need 0 < step_min <= step <= step_max, got {step_min}, {step}, {step_max}")
     max_points = check_int("max_points", max_points, minimum=1)
     if start is not None:
-        start = _guess("start", start, ("theta",) + P.model.input_names + ("thetadot",))
-    fam = Family(y=float(y), xdot=float(xdot))
+        labels = (lay.names[lay.pitch],) + P.model.input_names + (lay.names[lay.pitch_rate],)
+        start = check_guess("start", start, labels)
+    fam = Family(y=float(y), xdot=float(xdot), layout=lay)
     try:
         if start is None:
             fp = symmetric(P, y, xdot, thetadot_start, pronking_guess(P, y, xdot), tol=point_tol(thetadot_start))
@@ -158,8 +164,8 @@ def symmetric_family(P: ReturnMap, y: float, xdot: float, *, thetadot_start: flo
         fam.points.append(fp)
         if on_point is not None:
             on_point(fp)
-        w = np.array([fp.state[1], *fp.touchdown, fp.state[3]])
-        _, J, _ = _residual_w(P, y, xdot, w)
+        w = lay.family_point(fp.state, fp.touchdown)
+        _, J, _ = family_residual(P, y, xdot, w)
         fam.evaluations += 1
         t = _tangent(J)
         if direction * t[3] < 0:
@@ -170,7 +176,7 @@ def symmetric_family(P: ReturnMap, y: float, xdot: float, *, thetadot_start: flo
             t_now = t
 
             def fun(z):
-                r, Jz, s = _residual_w(P, y, xdot, z)
+                r, Jz, s = family_residual(P, y, xdot, z)
                 return np.append(r, np.dot(t_now, z - wp)), np.vstack([Jz, t_now]), (s, Jz)
 
             try:
@@ -187,7 +193,7 @@ def symmetric_family(P: ReturnMap, y: float, xdot: float, *, thetadot_start: flo
                 fam.stop_reason = f"pitch rate left [0, {np.degrees(thetadot_max):.0f}] deg/s"
                 break
             s, Jn = res.data
-            fpn = _finish(P, "symmetric", res, np.array([y, wn[0], xdot, wn[3]]), wn[1:3], s)
+            fpn = finish_fixed_point(P, "symmetric", res, lay.state(y, wn[0], xdot, wn[3]), wn[1:3], s)
             fam.evaluations += fpn.evaluations - res.evaluations
             tn = _tangent(Jn, t)
             prev = fam.points[-1]

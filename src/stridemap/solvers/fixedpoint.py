@@ -16,6 +16,16 @@ Schemes
 ``neutral`` (SLIP, Section 3.3)
     Given the apex (y, ẋ); the touchdown angle with P(x, γ) = x (symmetric stance).
 
+Each scheme reads the apex quantities it needs from the model by what they are, not by
+position: the height y and the forward speed ẋ are the state entries that are q[1] and q̇[0]
+(the template's Cartesian coordinates start with the centre of mass (x, y)), the pitch θ and
+its rate θ̇ are q[p] and q̇[p] for the pitch index p the template declares
+(:func:`symmetric_layout`, :func:`neutral_layout`); a template that lacks one refuses the
+scheme with a ``ValueError`` saying what is missing. What a template declares also gives the
+starting points: :func:`default_guess` (its declared guess, else its example) and the pronking
+limit of :func:`pronking_guess` (its declared pronk reduction, else its own map on the pronk
+subspace).
+
 Example
 -------
 >>> import numpy as np
@@ -28,6 +38,7 @@ Example
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from dataclasses import dataclass
 
@@ -35,15 +46,134 @@ import numpy as np
 
 from ..errors import NoConvergenceError, StrideError
 from .newton import gauss_newton
-from ..core.params import SlipParams
+from ..core.model import Model, get_model
 from ..core.returnmap import ReturnMap, Stride
 from .stability import StabilityReport, analyse, energy_gradient
 from ..util.validation import check_real, real_vector
 
-__all__ = ["FixedPoint", "fixed_touchdown", "symmetric", "neutral_angle", "pronking_guess"]
+__all__ = ["FixedPoint", "fixed_touchdown", "symmetric", "neutral_angle", "pronking_guess", "default_guess",
+           "SymmetricLayout", "symmetric_layout", "neutral_layout", "symmetric_rows", "symmetric_residual",
+           "finish_fixed_point", "check_apex", "check_guess"]
 
-#: Default Scout II guess (y, θ, ẋ, θ̇) of the fixed-touchdown scheme: the thesis's Fig. 3.10 guess.
-DEFAULT_SCOUT2_GUESS = (0.38, 0.0, 1.4, math.radians(120.0))
+#: Deprecated module names: name → the template whose declared guess (:func:`default_guess`) it was.
+DEPRECATED_GUESSES = {"DEFAULT_SCOUT2_GUESS": "scout2"}
+
+
+def __getattr__(name):
+    if name in DEPRECATED_GUESSES:
+        import warnings
+        warnings.warn(f"stridemap.solvers.fixedpoint.{name} is deprecated; the template declares its guess: "
+                      f"default_guess(get_model({DEPRECATED_GUESSES[name]!r}))", DeprecationWarning, stacklevel=2)
+        return tuple(float(v) for v in default_guess(get_model(DEPRECATED_GUESSES[name])))
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def default_guess(model) -> np.ndarray:
+    """The initial section state of a fixed-touchdown solve when none is given: the template's
+    declared guess (``Template(guess=...)``, :attr:`~stridemap.core.model.Model.guess`), else the
+    state of its representative point (``Template(example=...)``).
+
+    >>> from stridemap.core.model import get_model
+    >>> default_guess(get_model("scout2"))        # the thesis's Fig. 3.10 guess (y, θ, ẋ, θ̇)
+    array([0.38      , 0.        , 1.4       , 2.0943951 ])
+    >>> default_guess(get_model("slip"))          # no guess declared: the example's state
+    array([1., 5.])
+    """
+    model = get_model(model)
+    if model.guess is not None:
+        return model.guess
+    if model.example is not None:
+        return model.example[0]
+    raise ValueError(f"{model.name}: the template declares neither a guess nor an example point; give the "
+                     f"initial state ({', '.join(model.state_names)})")
+
+
+@dataclass(frozen=True)
+class SymmetricLayout:
+    """Where the symmetric scheme's apex quantities sit in a model's state vector x.
+
+    height, pitch, speed, pitch_rate: the indices in x of y, θ, ẋ and θ̇ (Eq. 3.19 orders them
+    (0, 1, 2, 3); another template may order its state otherwise). ``names``: the state names.
+    """
+
+    height: int
+    pitch: int
+    speed: int
+    pitch_rate: int
+    names: tuple
+
+    def state(self, y, theta, xdot, thetadot) -> np.ndarray:
+        """The apex state x with these values (and nothing else: the scheme's state is just these four)."""
+        x = np.empty(4)
+        x[self.height], x[self.pitch], x[self.speed], x[self.pitch_rate] = y, theta, xdot, thetadot
+        return x
+
+    def family_point(self, state, touchdown) -> np.ndarray:
+        """w = (θ, γ_b^td, γ_f^td, θ̇) of a fixed point (the continuation's unknowns)."""
+        return np.array([state[self.pitch], *touchdown, state[self.pitch_rate]])
+
+
+def _state_slot(model: Model, slot: int):
+    """Index in x of the entry that is slot ``slot`` of [q; q̇] (None if the state has none)."""
+    return model.apex_index.index(slot) if slot in model.apex_index else None
+
+
+def symmetric_layout(model) -> SymmetricLayout:
+    """The :class:`SymmetricLayout` of a model, or a ``ValueError`` saying why the symmetric scheme
+    (Eqs. 4.1-4.4) does not apply: it needs two legs, a declared pitch coordinate, the flight-apex
+    section and an apex state of exactly the height, pitch, forward speed and pitch rate.
+
+    >>> from stridemap.core.model import get_model
+    >>> symmetric_layout(get_model("scout2"))
+    SymmetricLayout(height=0, pitch=1, speed=2, pitch_rate=3, names=('y', 'theta', 'xdot', 'thetadot'))
+    """
+    return _symmetric_layout(get_model(model))
+
+
+@functools.lru_cache(maxsize=None)
+def _symmetric_layout(model: Model) -> SymmetricLayout:
+    why = []
+    if model.nlegs != 2:
+        why.append(f"{model.nlegs} leg(s), not two")
+    if model.pitch_index is None:
+        why.append("no pitch coordinate (Template(pitch=...))")
+    if model.general:
+        why.append("a section other than the flight apex")
+    if not why:
+        nq, p = model.nq, model.pitch_index
+        slots = {"height y (q[1])": 1, "pitch (q[pitch])": p, "forward speed (qdot[0])": nq,
+                 "pitch rate (qdot[pitch])": nq + p}
+        missing = [n for n, k in slots.items() if _state_slot(model, k) is None]
+        if missing:
+            why.append(f"no {', no '.join(missing)} in its apex state")
+        elif len(model.state_names) != 4:
+            extra = [n for n, k in zip(model.state_names, model.apex_index) if k not in slots.values()]
+            why.append(f"apex states beyond y, pitch, forward speed and pitch rate ({', '.join(extra)})")
+    if why:
+        hint = "; use neutral_angle" if model.has_neutral_angle else ""
+        raise ValueError(f"the symmetric scheme (Eqs. 4.1-4.4) needs two legs on a pitching body with the apex "
+                         f"state (y, pitch, xdot, pitch rate); {model.name} has {'; '.join(why)}{hint}")
+    nq, p = model.nq, model.pitch_index
+    return SymmetricLayout(height=_state_slot(model, 1), pitch=_state_slot(model, p), speed=_state_slot(model, nq),
+                           pitch_rate=_state_slot(model, nq + p), names=tuple(model.state_names))
+
+
+def neutral_layout(model) -> tuple[int, int]:
+    """(index of y, index of ẋ) in the apex state of a model the neutral-angle scheme (Section 3.3)
+    applies to — one leg, no pitch, the flight apex, apex state exactly (y, ẋ) — else a ``ValueError``.
+
+    >>> from stridemap.core.model import get_model
+    >>> neutral_layout(get_model("slip"))
+    (0, 1)
+    """
+    model = get_model(model)
+    ok = model.has_neutral_angle and len(model.state_names) == 2
+    iy, ix = (_state_slot(model, 1), _state_slot(model, model.nq)) if ok else (None, None)
+    if iy is None or ix is None:
+        raise ValueError(f"neutral_angle needs one leg, no pitch and the apex state (y, xdot); {model.name} has "
+                         f"{model.nlegs} leg(s) and the state ({', '.join(model.state_names)})"
+                         f"{'; use symmetric()' if model.has_symmetric_scheme else ''}")
+    return iy, ix
 
 
 
@@ -79,8 +209,11 @@ def _same(a: np.ndarray, b) -> bool:
     return a.shape == b.shape and bool((a == b).all())
 
 
-def _finish(P: ReturnMap, scheme, res, x, u, stride: Stride | None = None) -> FixedPoint:
-    """Package a converged solve; ``stride`` = the last Newton evaluation at (x, u), if any."""
+def finish_fixed_point(P: ReturnMap, scheme, res, x, u, stride: Stride | None = None) -> FixedPoint:
+    """The :class:`FixedPoint` of a converged solve (``res``: its :class:`~stridemap.solvers.newton.NewtonResult`)
+    at apex state x and touchdown angles u: the stride with A and B at (x, u) (``stride``, the last
+    Newton evaluation, when it was at exactly (x, u); else evaluated once more) and its stability
+    (:func:`~stridemap.solvers.stability.analyse` with the exact energy gradient, Eq. 4.9)."""
     extra = 0
     if stride is None or not (_same(stride.state, x) and _same(stride.touchdown, u)):
         stride = P.evaluate(x, u, jacobian=True)
@@ -118,8 +251,9 @@ def _tol(tol, *scale):
     return REL_TOL * max([1.0] + [abs(float(v)) for v in np.ravel(scale)])
 
 
-def _check_apex(P: ReturnMap, **values):
-    """Finite real apex quantities, y > 0 (clear errors before any map evaluation); returns floats."""
+def check_apex(P: ReturnMap, **values):
+    """The apex quantities a scheme is given, by name (``y``, ``xdot``, ``thetadot``), as floats:
+    finite real numbers, y > 0, ẋ > 0, |θ̇| ≤ 3600°/s (clear errors before any map evaluation)."""
     values = {n: check_real(n, v, what="") for n, v in values.items()}
     if "y" in values and values["y"] <= 0:
         raise ValueError(f"apex height y must be > 0 m, got {values['y']}")
@@ -149,8 +283,9 @@ def _angles(P: ReturnMap, touchdown) -> np.ndarray:
     return real_vector("touchdown", touchdown, P.nu, labels=P.model.input_names, scalar_ok=True)
 
 
-def _guess(name, guess, labels) -> np.ndarray:
-    """A finite initial guess as a 1-D float array (ValueError naming ``name`` and its entries)."""
+def check_guess(name, guess, labels) -> np.ndarray:
+    """A finite initial guess as a 1-D float array of ``len(labels)`` entries (``ValueError`` naming
+    ``name`` and the entry, by its label)."""
     g = real_vector(name, guess, len(labels), labels=labels, scalar_ok=len(labels) == 1)
     for n, v in zip(labels, g):
         if not math.isfinite(v):
@@ -158,17 +293,18 @@ def _guess(name, guess, labels) -> np.ndarray:
     return g
 
 
-def fixed_touchdown(P: ReturnMap, touchdown, guess, *, pin=None, tol=None, maxiter=40) -> FixedPoint:
+def fixed_touchdown(P: ReturnMap, touchdown, guess=None, *, pin=None, tol=None, maxiter=40) -> FixedPoint:
     """Fixed point x = P(x, u) at fixed touchdown angles u (Eq. 3.20, Newton Eq. 3.24).
 
-    ``pin=("energy", E)`` (or ``("y", v)``, ``("xdot", v)``, ``("thetadot", v)``) selects
-    the family member; without a pin the minimum-norm step converges to the
-    member nearest ``guess``. ``tol`` bounds max|P(x) − x| (and the pin residual);
-    default 1e-12 · max(1, |guess|∞).
+    ``guess``: the initial apex state (default: :func:`default_guess`, the template's declared
+    guess or its example). ``pin=("energy", E)`` (or ``("y", v)``, ``("xdot", v)``,
+    ``("thetadot", v)``: any of the model's ``pins``) selects the family member; without a pin the
+    minimum-norm step converges to the member nearest ``guess``. ``tol`` bounds max|P(x) − x|
+    (and the pin residual); default 1e-12 · max(1, |guess|∞).
     """
     _check_energy_balance(P)
     u = _angles(P, touchdown)
-    x0 = _guess("guess", guess, P.model.state_names)
+    x0 = check_guess("guess", default_guess(P.model) if guess is None else guess, P.model.state_names)
     if pin is not None:
         if not (isinstance(pin, tuple) and len(pin) == 2):
             raise ValueError("pin must be a (name, value) pair, e.g. ('energy', 150.0)")
@@ -192,7 +328,7 @@ def fixed_touchdown(P: ReturnMap, touchdown, guess, *, pin=None, tol=None, maxit
         return r, J, s
 
     res = gauss_newton(fun, x0, tol=_tol(tol, x0), maxiter=maxiter)
-    return _finish(P, "fixed_touchdown", res, res.z, u, res.data)
+    return finish_fixed_point(P, "fixed_touchdown", res, res.z, u, res.data)
 
 
 def symmetric(P: ReturnMap, y, xdot, thetadot, guess=None, *, tol=None, maxiter=40) -> FixedPoint:
@@ -201,13 +337,9 @@ def symmetric(P: ReturnMap, y, xdot, thetadot, guess=None, *, tol=None, maxiter=
     ``guess`` = (θ, γ_b^td, γ_f^td); default: the pronking limit (see
     :func:`pronking_guess`), continued in pitch rate if the direct solve fails.
     """
-    if not P.model.has_symmetric_scheme:
-        raise ValueError(f"the symmetric scheme (Eqs. 4.1-4.4) needs two legs on a pitching body; "
-                         f"{P.model.name} has {P.model.nlegs} leg(s)"
-                         f"{'' if P.model.pitch_index is not None else ' and no pitch'}"
-                         f"{'; use neutral_angle' if P.model.has_neutral_angle else ''}")
+    lay = symmetric_layout(P.model)
     _check_energy_balance(P)
-    a = _check_apex(P, y=y, xdot=xdot, thetadot=thetadot)
+    a = check_apex(P, y=y, xdot=xdot, thetadot=thetadot)
     y, xdot, thetadot = a["y"], a["xdot"], a["thetadot"]
     tol = _tol(tol, y, xdot, thetadot)
     if guess is None:
@@ -220,31 +352,40 @@ def symmetric(P: ReturnMap, y, xdot, thetadot, guess=None, *, tol=None, maxiter=
             evals = fp.evaluations
             steps = int(abs(thetadot) / 0.25) + 1
             for w in np.linspace(0.0, thetadot, steps + 1)[1:]:
-                gz = np.array([fp.state[1], *fp.touchdown])
+                gz = np.array([fp.state[lay.pitch], *fp.touchdown])
                 fp = _symmetric(P, y, xdot, w, gz, tol, maxiter)
                 evals += fp.evaluations
             return dataclasses.replace(fp, evaluations=evals)
-    return _symmetric(P, y, xdot, thetadot, _guess("guess", guess, ("theta",) + P.model.input_names), tol, maxiter)
+    labels = (lay.names[lay.pitch],) + P.model.input_names
+    return _symmetric(P, y, xdot, thetadot, check_guess("guess", guess, labels), tol, maxiter)
 
 
 def symmetric_residual(P: ReturnMap, y, xdot, thetadot, z):
     """Residual and Jacobian of Eqs. (4.3)-(4.4) at z = (θ, γ_b, γ_f)."""
-    r, rows, s = _symmetric_rows(P, y, xdot, thetadot, z)
+    r, rows, s = symmetric_rows(P, y, xdot, thetadot, z)
     return r, np.array([row[:3] for row in rows]), s
 
 
-def _symmetric_rows(P: ReturnMap, y, xdot, thetadot, z):
-    """(r, rows, stride) of Eqs. (4.3)-(4.4) at z = (θ, γ_b, γ_f): ``rows`` the Jacobian's rows as
-    lists, along (θ, γ_b, γ_f, θ̇) (the last column for continuation in θ̇)."""
+def symmetric_rows(P: ReturnMap, y, xdot, thetadot, z):
+    """(r, rows, stride) of Eqs. (4.3)-(4.4) at z = (θ, γ_b, γ_f) with y, ẋ, θ̇ given:
+
+        r = (θ' − θ, θ̇' − θ̇, γ_b^td + γ_f^lo, γ_f^td + γ_b^lo),
+
+    ``rows`` the rows of its Jacobian as lists, along (θ, γ_b, γ_f, θ̇) (the last column for
+    continuation in θ̇), from the exact A, B and lift-off Jacobians of the stride. The apex
+    entries are read where :func:`symmetric_layout` places them (legs 0 and 1 are back and
+    front, in the template's leg order)."""
+    lay = symmetric_layout(P.model)
+    i, w = lay.pitch, lay.pitch_rate
     th, gb, gf = z
-    s = P.evaluate(np.array([y, th, xdot, thetadot]), np.array([gb, gf]), jacobian=True)
+    s = P.evaluate(lay.state(y, th, xdot, thetadot), np.array([gb, gf]), jacobian=True)
     nxt, lo = s.next.tolist(), s.liftoff.tolist()
     A, B, Lx, Lu = s.A.tolist(), s.B.tolist(), s.dliftoff_dx.tolist(), s.dliftoff_du.tolist()
-    r = np.array([nxt[1] - th, nxt[3] - thetadot, gb + lo[1], gf + lo[0]])
-    rows = [[A[1][1] - 1, B[1][0], B[1][1], A[1][3]],
-            [A[3][1], B[3][0], B[3][1], A[3][3] - 1],
-            [Lx[1][1], 1 + Lu[1][0], Lu[1][1], Lx[1][3]],
-            [Lx[0][1], Lu[0][0], 1 + Lu[0][1], Lx[0][3]]]
+    r = np.array([nxt[i] - th, nxt[w] - thetadot, gb + lo[1], gf + lo[0]])
+    rows = [[A[i][i] - 1, B[i][0], B[i][1], A[i][w]],
+            [A[w][i], B[w][0], B[w][1], A[w][w] - 1],
+            [Lx[1][i], 1 + Lu[1][0], Lu[1][1], Lx[1][w]],
+            [Lx[0][i], Lu[0][0], 1 + Lu[0][1], Lx[0][w]]]
     return r, rows, s
 
 
@@ -255,7 +396,8 @@ FULL_RESIDUAL_TOL = 1e-8
 def _symmetric(P, y, xdot, thetadot, guess, tol, maxiter):
     res = gauss_newton(lambda z: symmetric_residual(P, y, xdot, thetadot, z), guess, tol=tol, maxiter=maxiter)
     th, gb, gf = res.z
-    fp = _finish(P, "symmetric", res, np.array([y, th, xdot, thetadot]), np.array([gb, gf]), res.data)
+    x = symmetric_layout(P.model).state(y, th, xdot, thetadot)
+    fp = finish_fixed_point(P, "symmetric", res, x, np.array([gb, gf]), res.data)
     if fp.full_residual > max(FULL_RESIDUAL_TOL, 1e3 * tol):
         raise NoConvergenceError(
             f"the symmetric solution is not a fixed point of the full map (Eq. 4.5): "
@@ -263,9 +405,12 @@ def _symmetric(P, y, xdot, thetadot, guess, tol, maxiter):
     return fp
 
 
-def _neutral_slip(P: ReturnMap, y, xdot, tol=None, maxiter=40, guess=None):
-    """SLIP neutral angle: scan for a sign change of ẋ' − ẋ, then Gauss-Newton."""
-    x = np.array([y, xdot], float)
+def _neutral_slip(P: ReturnMap, y, xdot, tol=None, maxiter=40, guess=None, layout=None):
+    """SLIP neutral angle: scan for a sign change of ẋ' − ẋ, then Gauss-Newton (``P``: a map with the
+    apex state (y, ẋ) at ``layout`` = (index of y, index of ẋ), default :func:`neutral_layout`)."""
+    iy, ix = neutral_layout(P.model) if layout is None else layout
+    x = np.empty(2)
+    x[iy], x[ix] = y, xdot
 
     def fun(z):
         s = P.evaluate(x, z, jacobian=True)
@@ -277,7 +422,7 @@ def _neutral_slip(P: ReturnMap, y, xdot, tol=None, maxiter=40, guess=None):
         prev = None
         for gmm in grid:
             try:
-                d = P.evaluate(x, [gmm], jacobian=False).next[1] - xdot
+                d = P.evaluate(x, [gmm], jacobian=False).next[ix] - xdot
             except StrideError:
                 prev = None
                 continue
@@ -294,41 +439,41 @@ def _neutral_slip(P: ReturnMap, y, xdot, tol=None, maxiter=40, guess=None):
 
 def neutral_angle(P: ReturnMap, y, xdot, *, guess=None, tol=None, maxiter=40) -> FixedPoint:
     """SLIP touchdown angle with no transient from apex (y, ẋ): P(x, γ) = x (Section 3.3)."""
-    if not P.model.has_neutral_angle:
-        raise ValueError(f"neutral_angle needs one leg and no pitch; {P.model.name} has {P.model.nlegs} "
-                         f"leg(s){'; use symmetric()' if P.model.has_symmetric_scheme else ''}")
+    iy, ix = neutral_layout(P.model)
     _check_energy_balance(P)
-    a = _check_apex(P, y=y, xdot=xdot)
+    a = check_apex(P, y=y, xdot=xdot)
     y, xdot = a["y"], a["xdot"]
     if guess is not None:
-        guess = _guess("guess", guess, P.model.input_names)
+        guess = check_guess("guess", guess, P.model.input_names)
     res = _neutral_slip(P, y, xdot, tol, maxiter, guess)
-    return _finish(P, "neutral", res, np.array([y, xdot], float), res.z, res.data)
-
-
-#: Parameters through which a two-legged template's pronk reduces to the thesis's SLIP (Sec. 4.1).
-_SLIP_PRONK_PARAMS = ("m", "l0", "k_b", "k_f", "b", "g")
+    x = np.empty(2)
+    x[iy], x[ix] = y, xdot
+    return finish_fixed_point(P, "neutral", res, x, res.z, res.data)
 
 
 def pronking_guess(P: ReturnMap, y, xdot) -> np.ndarray:
-    """(θ, γ_b, γ_f) of the pronking limit θ̇ → 0: both legs act as one SLIP of stiffness k_b + k_f.
+    """(θ, γ_b, γ_f) of the pronking limit θ̇ → 0, a guess for :func:`symmetric` (thesis Sec. 4.1).
 
-    With θ = θ̇ = 0 and equal angles both legs touch down and lift off together
-    and their torques about the centre of mass cancel, so the neutral angle of
-    that SLIP is an exact symmetric fixed point at zero pitch rate. A two-legged
-    pitching template whose parameters are not the thesis's (m, l0, k_b, k_f, b, g) gets
-    the neutral angle of its own map on the pronk subspace instead (θ = θ̇ = 0, one
-    angle for both legs; :func:`_pronk_neutral`), a guess for :func:`symmetric`.
+    With θ = θ̇ = 0 and equal angles both legs touch down and lift off together and their
+    torques about the centre of mass cancel, so the neutral angle of the equivalent point-mass
+    hopper is an exact symmetric fixed point at zero pitch rate. The hopper is the one the
+    template declares (its pronk :class:`~stridemap.core.model.Reduction`: Scout II's is the SLIP
+    of stiffness k_b + k_f), evaluated at the parameters the declaration builds from ``P``'s; a
+    template that declares none gets the neutral angle of its own map on the pronk subspace
+    (θ = θ̇ = 0, one angle for both legs; :func:`_pronk_neutral`).
     """
-    a = _check_apex(P, y=y, xdot=xdot)
+    lay = symmetric_layout(P.model)
+    a = check_apex(P, y=y, xdot=xdot)
     y, xdot = a["y"], a["xdot"]
-    p = P.params
-    if not all(hasattr(p, n) for n in _SLIP_PRONK_PARAMS):
-        g = _pronk_neutral(P, y, xdot)
+    red = P.model.pronk
+    if red is None:
+        g = _pronk_neutral(P, y, xdot, lay)
         return np.array([0.0, g, g])
-    slip = ReturnMap("slip", SlipParams(m=p.m, l0=p.l0, k=p.k_b + p.k_f, b=p.b, g=p.g),
-                     tol=min(P.tol, 1e-12), compiled=P.compiled)
-    g = _neutral_slip(slip, y, xdot).z[0]
+    hopper = get_model(red.template)
+    neutral_layout(hopper)
+    H = ReturnMap(hopper, hopper.params_type(**red.params_of(P.params)), tol=min(P.tol, 1e-12),
+                  compiled=P.compiled)
+    g = _neutral_slip(H, y, xdot).z[0]
     return np.array([0.0, g, g])
 
 
@@ -336,14 +481,14 @@ class _PronkMap:
     """``P`` on the pronk subspace: apex (y, ẋ) with θ = θ̇ = 0 and one touchdown angle for
     both legs; B is the sum of the two angle columns (both legs move together)."""
 
-    def __init__(self, P: ReturnMap):
-        self.P, self.params = P, P.params
+    def __init__(self, P: ReturnMap, lay: SymmetricLayout):
+        self.P, self.params, self.lay = P, P.params, lay
 
     def evaluate(self, x, u, jacobian=True):
         y, xdot = x
         g = float(np.atleast_1d(u)[0])
-        s = self.P.evaluate(np.array([y, 0.0, xdot, 0.0]), np.array([g, g]), jacobian=jacobian)
-        keep = [0, 2]
+        s = self.P.evaluate(self.lay.state(y, 0.0, xdot, 0.0), np.array([g, g]), jacobian=jacobian)
+        keep = [self.lay.height, self.lay.speed]
         B = None if s.B is None else (s.B[keep, 0] + s.B[keep, 1]).reshape(2, 1)
         return dataclasses.replace(s, next=s.next[keep], B=B) if jacobian else _Next(s.next[keep])
 
@@ -353,6 +498,6 @@ class _Next:
     next: np.ndarray
 
 
-def _pronk_neutral(P: ReturnMap, y, xdot) -> float:
+def _pronk_neutral(P: ReturnMap, y, xdot, lay: SymmetricLayout | None = None) -> float:
     """Neutral angle of ``P`` on the pronk subspace (see :class:`_PronkMap`) [rad]."""
-    return float(_neutral_slip(_PronkMap(P), y, xdot).z[0])
+    return float(_neutral_slip(_PronkMap(P, lay or symmetric_layout(P.model)), y, xdot, layout=(0, 1)).z[0])

@@ -33,3 +33,22 @@ def test_params_validated_against_the_model_type():
         from_toml_text("[start]\nextra = 1")
     with pytest.raises(ValueError, match=r"config \[controller\] sweep_reference must be"):
         from_toml_text('[controller]\nsweep_reference = "hip"')
+
+
+def test_the_defaults_are_the_robot_preset():
+    """The configuration's defaults are a named preset of the robot subpackage, and so is the model of
+    ControlledMap; the preset's damping is the Scout II template's declared virtual-leg damping."""
+    import inspect
+
+    from stridemap.core.model import get_model
+    from stridemap.robot.controlled import ControlledMap
+    from stridemap.robot.presets import DEFAULT, SCOUT2, RobotPreset
+    assert DEFAULT is SCOUT2 and DEFAULT_START == SCOUT2.start and DEFAULT_CONTROLLER == SCOUT2.controller
+    assert SCOUT2.damping == get_model(SCOUT2.model).constants["virtual_damping"].value
+    assert len(SCOUT2.start) == len(get_model(SCOUT2.model).state_names)
+    assert inspect.signature(ControlledMap).parameters["model"].default is None
+    other = RobotPreset(model="scout2", touchdown_deg=(20.0, 18.0), torque=(10.0, 11.0), sweep_limit_deg=(0.0, 0.0),
+                        sweep_reference="ground", start=(0.33, 0.0, 1.2, 0.5), damping=45.0)
+    cfg = build({}, preset=other)
+    assert cfg.params == {"b": 45.0} and cfg.start == other.start and cfg.controller.torque == (10.0, 11.0)
+    assert cfg.controller.sweep_reference == "ground"

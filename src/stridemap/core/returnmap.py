@@ -548,7 +548,8 @@ class ReturnMap:
 
     Parameters
     ----------
-    model: ``"slip"`` or ``"scout2"`` (or a :class:`~stridemap.core.model.Model`).
+    model: a registered template name (:func:`~stridemap.core.model.available_models`), the path of a
+        template file or of a generated module, or a :class:`~stridemap.core.model.Model` (required).
     params: parameter dataclass (defaults: Table 3.1 / Table 2.3, see README).
     tol: absolute and relative tolerance of the integrator (default 1e-12; DOP853 controls
         the error of q, q̇ as scipy does, erk that of every state).
@@ -595,7 +596,7 @@ class ReturnMap:
     True
     """
 
-    def __init__(self, model="scout2", params=None, *, tol: float = DEFAULT_TOL,
+    def __init__(self, model, params=None, *, tol: float = DEFAULT_TOL,
                  t_max: float | None = None, compiled="auto", integrator: str = "erk"):
         self.model = get_model(model)   # a Model is used as given; a name or path is looked up
         self.params = self.model.default_params() if params is None else params

@@ -17,8 +17,10 @@ A configuration file (``stridemap simulate MODEL --config FILE.toml``, ``stridem
 
 Every value is validated where it is read: an error names the file, the table and key and
 the parameter's own message (``[drive] R_in: drive parameter 'R_in' must be >= 0, got -0.1``);
-unknown tables or keys are refused. The defaults are a limit cycle of the Scout II model at
-b = 90 N s/m found by :func:`stridemap.robot.limitcycle.damping_homotopy` (docs/robot.md).
+unknown tables or keys are refused. The defaults are those of a robot preset
+(:mod:`stridemap.robot.presets`; :data:`~stridemap.robot.presets.DEFAULT` is the Scout II robot,
+a limit cycle at b = 90 N s/m found by :func:`stridemap.robot.limitcycle.damping_homotopy`,
+docs/robot.md).
 
 Example
 -------
@@ -40,17 +42,18 @@ from dataclasses import dataclass, field
 
 from .controller import BoundingController
 from .drive import DriveParams
+from .presets import DEFAULT, RobotPreset
 
 __all__ = ["RobotConfig", "DEFAULT_CONTROLLER", "DEFAULT_START", "DEFAULT_DAMPING", "load", "from_toml_text",
            "build"]
 
-#: Default controller (degrees, N m): a stable limit cycle at b = 90 N s/m, 1.36 m/s (docs/robot.md).
-DEFAULT_CONTROLLER = {"touchdown_deg": (25.065, 23.728), "torque": (27.0, 29.3), "sweep_limit_deg": (-5.0, -5.0),
-                      "sweep_reference": "body"}
-#: Default start apex (y, θ, ẋ, θ̇) near that cycle [SI, rad].
-DEFAULT_START = (0.3501, 0.02557, 1.4, -0.2003)
-#: Default leg damping of the robot [N s/m per virtual leg] (Table 2.3, README "Stiffness and damping").
-DEFAULT_DAMPING = 90.0
+#: Default controller (degrees, N m): the default preset's (a stable limit cycle, docs/robot.md).
+DEFAULT_CONTROLLER = DEFAULT.controller
+#: Default start apex (y, θ, ẋ, θ̇) near that cycle [SI, rad]: the default preset's.
+DEFAULT_START = DEFAULT.start
+#: Default leg damping of the robot [N s/m per virtual leg]: the default preset's (Table 2.3, README
+#: "Stiffness and damping").
+DEFAULT_DAMPING = DEFAULT.damping
 
 _CONTROLLER_KEYS = ("touchdown_deg", "torque", "sweep_limit_deg", "sweep_reference")
 
@@ -87,8 +90,9 @@ def _pair(src, table, key, v, n):
 
 
 def build(data: dict, *, source: str = "config ", legs=("back", "front"), nstate: int = 4,
-          overrides: dict | None = None, params_type=None) -> RobotConfig:
-    """A :class:`RobotConfig` from parsed TOML ``data`` with command-line ``overrides``.
+          overrides: dict | None = None, params_type=None, preset: RobotPreset = DEFAULT) -> RobotConfig:
+    """A :class:`RobotConfig` from parsed TOML ``data`` with command-line ``overrides``, on the
+    defaults of ``preset`` (:class:`~stridemap.robot.presets.RobotPreset`: damping, controller, start).
 
     ``params_type`` (the model's parameter dataclass), if given, validates ``[params]`` in full;
     the damping ``b`` >= 0 is checked in any case.
@@ -105,7 +109,7 @@ def build(data: dict, *, source: str = "config ", legs=("back", "front"), nstate
         if not isinstance(data[t], dict):
             raise ValueError(f"{src}{t} must be a table ([{t}]), got {data[t]!r}")
     n = len(legs)
-    params = {"b": DEFAULT_DAMPING}
+    params = {"b": preset.damping}
     for k, v in {**data.get("params", {}), **ov.get("params", {})}.items():
         params[k] = _num(src, "params", k, v)
     if params["b"] < 0:
@@ -129,7 +133,7 @@ def build(data: dict, *, source: str = "config ", legs=("back", "front"), nstate
     except (TypeError, ValueError) as exc:
         key = next((k for k in drive_kw if f"'{k}'" in str(exc)), "")
         raise ValueError(f"{_where(src, 'drive', key)}: {exc}") from None
-    ctrl = dict(DEFAULT_CONTROLLER)
+    ctrl = dict(preset.controller)
     file_ctrl = data.get("controller", {})
     for k in file_ctrl:
         if k not in _CONTROLLER_KEYS:
@@ -153,7 +157,7 @@ def build(data: dict, *, source: str = "config ", legs=("back", "front"), nstate
         msg = str(exc)
         key = next((keymap[k] for k in ("sweep_limit", "touchdown", "torque") if f"'{k}[" in msg), "")
         raise ValueError(f"{_where(src, 'controller', key)}: {msg}") from None
-    start = ov.get("start", data.get("start", {}).get("state", DEFAULT_START))
+    start = ov.get("start", data.get("start", {}).get("state", preset.start))
     extra = set(data.get("start", {})) - {"state"}
     if extra:
         raise ValueError(f"{_where(src, 'start', sorted(extra)[0])}: unknown key; [start] has only 'state'")

@@ -53,6 +53,7 @@ import numpy as np
 
 from .controller import BoundingController
 from .drive import DriveParams
+from .presets import DEFAULT as DEFAULT_PRESET
 from ..errors import IntegrationError
 from ..core.hybrid import HybridSystem
 from ..core.model import get_model
@@ -151,7 +152,8 @@ class ControlledMap:
     ----------
     params: :class:`~stridemap.core.params.Scout2Params` (its ``tau_b``, ``tau_f`` must be 0: the hip
         torques come from the controller and drive); ``b`` is the damping per virtual leg
-        (``SCOUT2_VIRTUAL_DAMPING`` = 90 N s/m for the robot).
+        (the template's ``virtual_damping`` = 90 N s/m for the robot).
+    model: the template (default: the default robot preset's, :data:`stridemap.robot.presets.DEFAULT`).
     drive: :class:`~stridemap.robot.drive.DriveParams` (default: Section 2.6 and the stated motor defaults).
     sweep_reference: ``"body"`` or ``"ground"`` (see :mod:`stridemap.robot.controller`).
     tol, t_max: as for :class:`~stridemap.core.returnmap.ReturnMap`. A map may be shared by threads
@@ -180,9 +182,9 @@ class ControlledMap:
     """
 
     def __init__(self, params=None, *, drive: DriveParams | None = None, sweep_reference: str = "body",
-                 model="scout2", tol: float = DEFAULT_TOL, t_max: float | None = None, compiled=False,
+                 model=None, tol: float = DEFAULT_TOL, t_max: float | None = None, compiled=False,
                  integrator: str = "erk"):
-        self.model = get_model(model)
+        self.model = get_model(DEFAULT_PRESET.model if model is None else model)
         self.params = self.model.default_params() if params is None else params
         if not isinstance(self.params, self.model.params_type):
             raise ValueError(f"params must be a {self.model.params_type.__name__}, got {type(self.params).__name__}")

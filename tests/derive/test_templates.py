@@ -342,3 +342,61 @@ def test_template_file_without_sympy_is_one_clear_error(user_dir, tmp_path):
     assert r.returncode == 2, r.stderr
     assert "is a template file; deriving it needs sympy: pip install 'stridemap[derive]'" in r.stderr
     assert r.stderr.count("\n") == 1
+
+
+# -- declared knowledge: guess, constants, pronk reduction -------------------------------------------
+DECLARED = SPRINGY.replace("from stridemap.derive import Parameter, SpringLeg, Template",
+                           "from stridemap.derive import Constant, Parameter, SpringLeg, Template").replace(
+    "t_max=4.0)", 't_max=4.0, guess=(1.0, 6.0), constants=[Constant("leg_mass", 1.5, "kg", "a datasheet", '
+                  '"the mass of the real leg, not modelled")])')
+
+
+def test_declared_guess_and_constants_reach_the_runtime(tmp_path):
+    from stridemap.derive import build, load_template
+    (tmp_path / "springy.py").write_text(DECLARED)
+    tpl = load_template(tmp_path / "springy.py")
+    meta = tpl.metadata()
+    assert meta["guess"] == (1.0, 6.0) and "pronk" not in meta
+    assert meta["constants"] == ({"name": "leg_mass", "value": 1.5, "unit": "kg", "source": "a datasheet",
+                                  "description": "the mass of the real leg, not modelled"},)
+    py, _ = build(tpl, tmp_path / "gen", log=lambda *a: None)
+    m = get_model(py)
+    assert np.array_equal(m.guess, [1.0, 6.0]) and m.pronk is None
+    c = m.constants["leg_mass"]
+    assert (c.value, c.unit, c.source) == (1.5, "kg", "a datasheet")
+    from stridemap.solvers.fixedpoint import default_guess
+    assert np.array_equal(default_guess(m), [1.0, 6.0])
+
+
+@pytest.mark.parametrize("change,message", [
+    ('guess=(1.0, 6.0)', None),
+    ('guess=(1.0, 6.0, 0.0)', "springy: guess must be 2 state values (y, xdot), got (1.0, 6.0, 0.0)"),
+    ('guess=(1.0, float("inf"))', "springy: guess must be 2 state values (y, xdot)"),
+    ('constants=[Constant("k", 1.0, "N/m", "x")]', "constants ['k'] have the names of parameters"),
+    ('constants=[Constant("a", 1.0, "m", "x"), Constant("a", 2.0, "m", "y")]', "constant names must be distinct"),
+    ('constants=[Constant("a", "one", "m", "x")]', "constant 'a': value must be a finite number, got 'one'"),
+    ('constants=[Constant("a", True, "m", "x")]', "constant 'a': value must be a finite number, got True"),
+    ('constants=[("a", 1.0)]', "constants must be a list of Constant"),
+    ('pronk=Reduction("slip", {"k": "k"})', "a pronk reduction needs a pitch coordinate and two or more legs"),
+    ('pronk=Reduction("slip", {"k": 3})', "reduction parameter 'k': give a parameter name or a tuple of names"),
+])
+def test_declared_knowledge_is_validated(tmp_path, change, message):
+    from stridemap.derive import TemplateError, load_template
+    src = SPRINGY.replace("from stridemap.derive import Parameter, SpringLeg, Template",
+                          "from stridemap.derive import Constant, Parameter, Reduction, SpringLeg, Template")
+    (tmp_path / "t.py").write_text(src.replace("t_max=4.0)", f"t_max=4.0, {change})"))
+    if message is None:
+        assert load_template(tmp_path / "t.py").guess == (1.0, 6.0)
+        return
+    with pytest.raises(TemplateError, match=re.escape(message)):
+        load_template(tmp_path / "t.py")
+
+
+def test_a_pronk_reduction_names_parameters_of_the_template():
+    from stridemap.derive import Reduction, TemplateError, load_template
+    from stridemap.derive.models import TEMPLATE_DIR
+    t = load_template(TEMPLATE_DIR / "scout2.py")
+    assert t.pronk == Reduction("slip", {"m": "m", "l0": "l0", "k": ("k_b", "k_f"), "b": "b", "g": "g"})
+    import dataclasses
+    with pytest.raises(TemplateError, match="pronk parameter 'k' reads 'k_c', which is not one of the parameters"):
+        dataclasses.replace(t, pronk=Reduction("slip", {"k": ("k_b", "k_c")}))

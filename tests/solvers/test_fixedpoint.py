@@ -220,13 +220,14 @@ def test_schemes_refuse_a_template_that_lacks_what_they_need(slip):
     with pytest.raises(ValueError, match=r"symmetric scheme .* slip has 1 leg\(s\), not two; no pitch coordinate"
                                          r".*use neutral_angle"):
         symmetric(slip, 0.35, 2.0, 0.0)
-    for fn in (lambda: symmetric_family(slip, 0.35, 2.0), lambda: pronking_guess(slip, 0.35, 2.0)):
-        with pytest.raises(ValueError, match="symmetric scheme"):
-            fn()
+    with pytest.raises(ValueError, match="symmetric families need two legs"):
+        symmetric_family(slip, 0.35, 2.0)
+    with pytest.raises(ValueError, match="symmetric scheme"):
+        pronking_guess(slip, 0.35, 2.0)
     biped = get_model("biped_walk")       # two legs, no pitch, a vertical section
     with pytest.raises(ValueError, match="biped_walk has no pitch coordinate.*; a section other than the flight apex"):
         symmetric_layout(biped)
-    with pytest.raises(ValueError, match=r"neutral_angle needs one leg, no pitch.*scout2 has 2 leg\(s\).*symmetric"):
+    with pytest.raises(ValueError, match=r"neutral_angle needs one leg and no pitch; scout2 has 2 leg\(s\).*symmetric"):
         neutral_layout(get_model("scout2"))
 
 

@@ -135,6 +135,9 @@ def symmetric_family(P: ReturnMap, y: float, xdot: float, *, thetadot_start: flo
 
     Raises :class:`FamilyInterrupted` on Ctrl-C, with the points completed so far.
     """
+    if not P.model.has_symmetric_scheme:
+        raise ValueError(f"symmetric families need two legs on a pitching body (Eqs. 4.1-4.4); "
+                         f"{P.model.name} has {P.model.nlegs} leg(s)")
     lay = symmetric_layout(P.model)
     a = check_apex(P, y=y, xdot=xdot)
     y, xdot = a["y"], a["xdot"]

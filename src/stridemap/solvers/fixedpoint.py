@@ -75,7 +75,7 @@ def default_guess(model) -> np.ndarray:
 
     >>> from stridemap.core.model import get_model
     >>> default_guess(get_model("scout2"))        # the thesis's Fig. 3.10 guess (y, θ, ẋ, θ̇)
-    array([0.38      , 0.        , 1.4       , 2.0943951 ])
+    array([0.38     , 0.       , 1.4      , 2.0943951])
     >>> default_guess(get_model("slip"))          # no guess declared: the example's state
     array([1., 5.])
     """
@@ -151,8 +151,8 @@ def _symmetric_layout(model: Model) -> SymmetricLayout:
             why.append(f"apex states beyond y, pitch, forward speed and pitch rate ({', '.join(extra)})")
     if why:
         hint = "; use neutral_angle" if model.has_neutral_angle else ""
-        raise ValueError(f"the symmetric scheme (Eqs. 4.1-4.4) needs two legs on a pitching body with the apex "
-                         f"state (y, pitch, xdot, pitch rate); {model.name} has {'; '.join(why)}{hint}")
+        raise ValueError(f"the symmetric scheme (Eqs. 4.1-4.4) needs two legs on a pitching body; {model.name} has "
+                         f"{'; '.join(why)} (the scheme's apex state is y, pitch, xdot, pitch rate){hint}")
     nq, p = model.nq, model.pitch_index
     return SymmetricLayout(height=_state_slot(model, 1), pitch=_state_slot(model, p), speed=_state_slot(model, nq),
                            pitch_rate=_state_slot(model, nq + p), names=tuple(model.state_names))
@@ -170,8 +170,8 @@ def neutral_layout(model) -> tuple[int, int]:
     ok = model.has_neutral_angle and len(model.state_names) == 2
     iy, ix = (_state_slot(model, 1), _state_slot(model, model.nq)) if ok else (None, None)
     if iy is None or ix is None:
-        raise ValueError(f"neutral_angle needs one leg, no pitch and the apex state (y, xdot); {model.name} has "
-                         f"{model.nlegs} leg(s) and the state ({', '.join(model.state_names)})"
+        raise ValueError(f"neutral_angle needs one leg and no pitch; {model.name} has {model.nlegs} leg(s) and the "
+                         f"apex state ({', '.join(model.state_names)}), the scheme's is (y, xdot) at the flight apex"
                          f"{'; use symmetric()' if model.has_symmetric_scheme else ''}")
     return iy, ix
 

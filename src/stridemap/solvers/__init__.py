@@ -8,10 +8,10 @@
 * :mod:`~stridemap.solvers.boundaries` — exact fold, flip and Neimark–Sacker boundaries.
 """
 from .continuation import BranchEvent, Family, FamilyInterrupted, symmetric_family
-from .fixedpoint import FixedPoint, fixed_touchdown, neutral_angle, pronking_guess, symmetric
+from .fixedpoint import FixedPoint, default_guess, fixed_touchdown, neutral_angle, pronking_guess, symmetric
 from .newton import NewtonResult, gauss_newton
 from .stability import StabilityReport, analyse, energy_gradient
 
-__all__ = ["FixedPoint", "fixed_touchdown", "symmetric", "neutral_angle", "pronking_guess", "Family",
+__all__ = ["FixedPoint", "fixed_touchdown", "symmetric", "neutral_angle", "pronking_guess", "default_guess", "Family",
            "BranchEvent", "FamilyInterrupted", "symmetric_family", "StabilityReport", "analyse",
            "energy_gradient", "NewtonResult", "gauss_newton"]

@@ -138,12 +138,16 @@ def test_store_of_another_spec_or_not_a_store_is_refused(tmp_path):
 
 
 def test_compute_chunk_reuses_one_returnmap_per_worker():
-    from stridemap.sweeps import engine as sweep
+    from stridemap.core.mapcache import SHARED_MAPS, shared_map
+    from stridemap.core.returnmap import DEFAULT_TOL
     spec = parse_spec(MAP_SPEC)
-    sweep._MAPS.clear()
+    SHARED_MAPS.clear()
     compute_chunk(spec, 0)
     compute_chunk(spec, 1)
-    assert len(sweep._MAPS) == 1
+    assert len(SHARED_MAPS) == 1
+    assert shared_map("scout2", spec.cell_params((0, 0)), tol=DEFAULT_TOL) is shared_map(
+        "scout2", spec.cell_params((1, 2)), tol=DEFAULT_TOL)
+    assert len(SHARED_MAPS) == 1
 
 
 def test_verdict_from_radius_or_the_reports_own():
@@ -208,7 +212,7 @@ chunk_cells = 5
 def test_basin_through_the_sweep_equals_run_cells_locally(tmp_path, scout2):
     """The basin task stores run_cell's outcome, strides and start apex per cell; resumable."""
     from stridemap.control.basin import BasinSpec, grid_cells, run_cells
-    from stridemap.control.laws import lqr
+    from stridemap.control import lqr
     from stridemap.solvers.fixedpoint import fixed_touchdown
     spec = parse_spec(BASIN_SPEC)
     out = tmp_path / "b.zarr"

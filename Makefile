@@ -28,10 +28,10 @@ test-fast: $(STAMP)
 docs: $(STAMP)
 	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --site-dir build/site
 
-## regenerate generated/ from the Lagrangians (sympy), then examples/generated/ from examples/templates/;
-## byte-identical when nothing changed
+## regenerate generated/ from the built-in template files derive/templates/*.py (sympy), then
+## examples/generated/ from examples/templates/; byte-identical when nothing changed
 derive: $(STAMP)
-	$(PY) -m stridemap.derive --out generated
+	$(PY) -m stridemap.derive --templates derive/templates --out generated
 	for t in examples/templates/*.py; do $(VENV)/bin/stridemap derive $$t --out examples/generated || exit 1; done
 
 figures: $(STAMP)

@@ -185,18 +185,9 @@ def test_solve_fixed_point_example_script():
 
 
 # -- private names stay in their module ------------------------------------------------------------
-#: Imports of another module's private name that predate this check, in the parts of the package
-#: being reworked in parallel (file, imported module, name): each is to become a public name with
-#: a docstring, and then leaves this list. Any other such import fails the test.
-PRIVATE_IMPORTS_ALLOWED = {
-    ("derive/generate.py", "stridemap.derive.core", "_flattener"),
-    ("solvers/boundaries.py", "stridemap.solvers.continuation", "_residual_w"),
-    ("solvers/boundaries.py", "stridemap.solvers.fixedpoint", "_finish"),
-    ("solvers/continuation.py", "stridemap.solvers.fixedpoint", "_check_apex"),
-    ("solvers/continuation.py", "stridemap.solvers.fixedpoint", "_finish"),
-    ("solvers/continuation.py", "stridemap.solvers.fixedpoint", "_guess"),
-    ("solvers/continuation.py", "stridemap.solvers.fixedpoint", "_symmetric_rows"),
-}
+#: Imports of another module's private name that are allowed (file, imported module, name): none. A
+#: name one module shares with another is public and has a docstring.
+PRIVATE_IMPORTS_ALLOWED: set = set()
 
 
 def _private_imports(source: str, package: list):

@@ -354,11 +354,11 @@ def _thesis_leg_cartesian(which):
                                           ("front_stance", "joint"), ("front_stance", "cartesian")])
 def test_scout2_lagrangian_dissipation_power_match_thesis(phase, coords):
     """Eqs. 2.17, 2.25, 2.35, 2.39 restricted to the constraint surface."""
-    from stridemap.derive.core import _flattener
+    from stridemap.derive.core import flattener
 
     model = MODELS["scout2"]()
     ph = make_phase(model, phase, coords)
-    flat = _flattener(model.coordinates)
+    flat = flattener(model.coordinates)
     en = {k_: flat(v) for k_, v in ph.energies().items()}
     legs = {"double_flight": (), "back_stance": ("back",), "front_stance": ("front",),
             "double_stance": ("back", "front")}[phase]
@@ -402,7 +402,7 @@ def test_power_and_dissipation_equal_physical_forces(model_name, phase, coords):
     Full Euler-Lagrange equations from LagrangesMethod(forcelist=...) are
     compared with M qdd + V + F_u qd + F_el + G - E tau."""
     from sympy.physics.mechanics import LagrangesMethod, Point, ReferenceFrame
-    from stridemap.derive.core import _flattener, t
+    from stridemap.derive.core import flattener, t
 
     model = MODELS[model_name]()
     ph = make_phase(model, phase, coords)
@@ -427,7 +427,7 @@ def test_power_and_dissipation_equal_physical_forces(model_name, phase, coords):
     lm = LagrangesMethod(en["T"] - en["V_gravity"] - en["V_springs"], ph.independent,
                          forcelist=forces, frame=N)
     eom = lm.form_lagranges_equations()
-    flat = _flattener(model.coordinates)
+    flat = flattener(model.coordinates)
     qdd = [S(c.func.__name__ + "_ddot") for c in ph.independent]
     eom = eom.subs({c.diff(t, 2): a for c, a in zip(ph.independent, qdd)}).applyfunc(flat)
     ours = pe.residual(qdd)

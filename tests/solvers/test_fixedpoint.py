@@ -242,9 +242,3 @@ def test_the_default_guess_is_the_templates():
     a = fixed_touchdown(P, [16 * DEG, 12 * DEG])
     b = fixed_touchdown(P, [16 * DEG, 12 * DEG], THESIS_GUESS)
     assert np.array_equal(a.state, b.state)
-
-
-def test_deprecated_guess_alias_reads_the_template():
-    import stridemap.solvers.fixedpoint as fpm
-    with pytest.warns(DeprecationWarning, match="default_guess"):
-        assert fpm.DEFAULT_SCOUT2_GUESS == tuple(THESIS_GUESS)

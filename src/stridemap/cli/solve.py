@@ -54,7 +54,8 @@ def add_parser(sub, common):
     ps.add_argument("--pitch-rate-deg", type=float, help="scout2 symmetric scheme: pitch rate [deg/s]")
     ps.add_argument("--touchdown-deg", type=float, nargs="+", help="fixed touchdown angle(s) [deg]")
     ps.add_argument("--neutral", action="store_true", help="slip: the neutral touchdown angle at the apex")
-    ps.add_argument("--guess", help="scout2 initial guess y,theta,xdot,thetadot (SI, rad)")
+    ps.add_argument("--guess", help="initial section state, comma-separated in the model's state order (SI, rad; "
+                    "`stridemap models` lists it); default: the template's declared guess or example point")
     ps.add_argument("--pin", help="family member: energy=J | y=m | xdot=m/s | thetadot=rad/s")
     ps.add_argument("--robot", action="store_true", help="the controlled robot's limit cycle (controller, drive, "
                     "damping; --guess is the start apex; see stridemap.cli.robot)")
@@ -107,7 +108,13 @@ def cmd_solve(args):
                              f"({' '.join(model.gait.legs)})")
         if args.pitch_rate_deg is not None:
             raise UsageError("--pitch-rate-deg belongs to the symmetric scheme; with --touchdown-deg use --pin")
-        guess = parse_floats(args.guess, "--guess") if args.guess else list(fpm.DEFAULT_SCOUT2_GUESS)
+        if args.guess:
+            guess = parse_floats(args.guess, "--guess")
+        else:
+            try:
+                guess = list(fpm.default_guess(model))
+            except ValueError as exc:
+                raise UsageError(f"{exc}: --guess {','.join(model.state_names)} (SI, rad)") from None
         if len(guess) != len(model.state_names):
             raise UsageError(f"--guess takes {len(model.state_names)} numbers: {','.join(model.state_names)} (SI, rad)")
         fp = fpm.fixed_touchdown(P, [math.radians(v) for v in td], guess, pin=_pin(args))

@@ -301,7 +301,7 @@ class Phase:
         Q = sp.Matrix([sp.diff(Pi, v) - sp.diff(Delta, v) for v in qdot])
         rest = rest - Q
 
-        flat = _flattener(m.coordinates)
+        flat = flattener(m.coordinates)
         Mq = Mq.applyfunc(flat)
         rest = rest.applyfunc(flat)
         qs = tuple(flat(c) for c in q)
@@ -369,7 +369,7 @@ class Phase:
         return pe
 
 
-def _flattener(coordinates):
+def flattener(coordinates):
     """Map dynamicsymbols q(t), q'(t) to plain Symbols q, q_dot."""
     d1, d0 = {}, {}
     for c in coordinates:

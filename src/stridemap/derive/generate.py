@@ -32,7 +32,7 @@ import sympy as sp
 
 from ..util.atomic import write_atomic
 from .codegen import HEADER, SUPPORT, Emitter, dump_json, sstr
-from .core import _flattener, t
+from .core import flattener, t
 from .models import builtin_templates, phases
 from .template import Template, TemplateError
 
@@ -70,7 +70,7 @@ def phase_function(em, model, ph, pe):
 def kinematics_functions(em, template, model, joint_phases):
     """Hips, legs, touchdown/lift-off/apex events and joint → Cartesian maps; returns the
     generated hip function of each leg (None where the hip is the point (x, y) itself)."""
-    flat = _flattener(model.coordinates)
+    flat = flattener(model.coordinates)
     N, O = model.inertial, model.origin
     q = flat_syms(model.cartesian)
     qd = [sp.Symbol(s.name + "_dot") for s in q]

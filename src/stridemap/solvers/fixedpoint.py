@@ -55,19 +55,6 @@ __all__ = ["FixedPoint", "fixed_touchdown", "symmetric", "neutral_angle", "pronk
            "SymmetricLayout", "symmetric_layout", "neutral_layout", "symmetric_rows", "symmetric_residual",
            "finish_fixed_point", "check_apex", "check_guess"]
 
-#: Deprecated module names: name → the template whose declared guess (:func:`default_guess`) it was.
-DEPRECATED_GUESSES = {"DEFAULT_SCOUT2_GUESS": "scout2"}
-
-
-def __getattr__(name):
-    if name in DEPRECATED_GUESSES:
-        import warnings
-        warnings.warn(f"stridemap.solvers.fixedpoint.{name} is deprecated; the template declares its guess: "
-                      f"default_guess(get_model({DEPRECATED_GUESSES[name]!r}))", DeprecationWarning, stacklevel=2)
-        return tuple(float(v) for v in default_guess(get_model(DEPRECATED_GUESSES[name])))
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
 def default_guess(model) -> np.ndarray:
     """The initial section state of a fixed-touchdown solve when none is given: the template's
     declared guess (``Template(guess=...)``, :attr:`~stridemap.core.model.Model.guess`), else the

@@ -32,12 +32,13 @@ from stridemap.cli.app import main as cli_main  # noqa: E402
 from stridemap.errors import NoConvergenceError, StrideError  # noqa: E402
 from stridemap.solvers.fixedpoint import fixed_touchdown, symmetric  # noqa: E402
 from stridemap.robot.limitcycle import LimitCycle, damping_homotopy, input_family, limit_cycle  # noqa: E402
-from stridemap.core.params import SCOUT2_VIRTUAL_DAMPING, Scout2Params  # noqa: E402
+from stridemap import get_model  # noqa: E402
+from stridemap.core.params import Scout2Params  # noqa: E402
 from stridemap.robot.controlled import ControlledMap  # noqa: E402
 
 write_atomic = functools.partial(_write_atomic, parents=True)
 DEG = math.pi / 180
-B_ROBOT = SCOUT2_VIRTUAL_DAMPING
+B_ROBOT = get_model("scout2").constants["virtual_damping"].value
 SWEEP = -5.0 * DEG                  # sweep limit of both legs (hip angle, body reference)
 FREE = ("back_touchdown_angle", "front_touchdown_angle", "back_torque", "front_torque")
 #: Published (see the document's "Comparison" section for the sources).

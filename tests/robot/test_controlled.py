@@ -5,7 +5,11 @@ import pytest
 from stridemap import ReturnMap
 from stridemap.robot.controller import BoundingController
 from stridemap.robot.drive import DriveParams
-from stridemap.core.params import SCOUT2_VIRTUAL_DAMPING, Scout2Params
+from stridemap import get_model
+from stridemap.core.params import Scout2Params
+
+#: the virtual-leg damper of Scout II [N s/m], declared by its template (two physical legs of Table 2.3)
+SCOUT2_VIRTUAL_DAMPING = get_model("scout2").constants["virtual_damping"].value
 from stridemap.robot.controlled import ControlledMap
 
 ROBOT = Scout2Params(b=SCOUT2_VIRTUAL_DAMPING)

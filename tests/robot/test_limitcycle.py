@@ -4,7 +4,11 @@ import pytest
 
 from stridemap.errors import NoConvergenceError
 from stridemap.robot.limitcycle import attract, damping_homotopy, input_family, limit_cycle
-from stridemap.core.params import SCOUT2_VIRTUAL_DAMPING, Scout2Params
+from stridemap import get_model
+from stridemap.core.params import Scout2Params
+
+#: the virtual-leg damper of Scout II [N s/m], declared by its template (two physical legs of Table 2.3)
+SCOUT2_VIRTUAL_DAMPING = get_model("scout2").constants["virtual_damping"].value
 from stridemap.robot.controlled import ControlledMap
 from stridemap.robot.config import build
 

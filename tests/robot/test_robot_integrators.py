@@ -15,7 +15,11 @@ import pytest
 
 from stridemap.robot.controller import BoundingController
 from stridemap.errors import IntegrationError
-from stridemap.core.params import SCOUT2_VIRTUAL_DAMPING, Scout2Params
+from stridemap import get_model
+from stridemap.core.params import Scout2Params
+
+#: the virtual-leg damper of Scout II [N s/m], declared by its template (two physical legs of Table 2.3)
+SCOUT2_VIRTUAL_DAMPING = get_model("scout2").constants["virtual_damping"].value
 from stridemap.core.returnmap import CVODES_COINCIDENT
 from stridemap.robot.controlled import ControlledMap
 from stridemap.robot.config import build

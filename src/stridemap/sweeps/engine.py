@@ -27,10 +27,14 @@ The grid is cut into chunks (``options.chunk_cells`` cells, default per task so 
 scheduling overhead stays below 5 % of the work, see ``benchmarks/sweep_bench.py``); one
 dask task computes one chunk, which is also one zarr chunk of every variable. The client
 writes a finished chunk's region and *then* a completion marker
-(``OUT.zarr/.sweep/chunk-NNNNNN.json``, written to a temporary file and renamed). Started
-again after a kill at any moment (client or worker), the same command recomputes exactly
-the chunks without a marker; a completed store (``.sweep/complete.json``) is never written
-again; a store made from another spec (``attrs["spec_sha256"]``) is refused.
+(``OUT.zarr/.sweep/chunk-NNNNNN.json``, written to a temporary file and renamed) with the
+chunk's ledger: the size and CRC-32 of every chunk file it wrote (:mod:`stridemap.sweeps.store`).
+Started again after a kill at any moment (client or worker), the same command checks every
+marked chunk against its ledger and recomputes the chunks without a marker and those whose files
+are missing or damaged (their cells are counted in ``SweepSummary.cells_redone``); a completed
+store (``.sweep/complete.json``) whose chunks are intact is never written again; a store made
+from another spec (``attrs["spec_sha256"]``) is refused. :func:`open_store` checks the finished
+chunks before it opens a store and names a damaged array and chunk in a :class:`StoreError`.
 
 Each worker process keeps one :class:`~stridemap.core.returnmap.ReturnMap` per
 (model, params, tol) in its map cache (:func:`stridemap.core.mapcache.shared_map`) and reuses it
@@ -81,6 +85,8 @@ from ..util.atomic import write_atomic
 from ..errors import NoConvergenceError, StrideError
 from ..core.model import get_model
 from .spec import SweepSpec, load_spec
+from .store import (LEDGER_VERSION, StoreError, check_chunk, chunk_ledger, complete_path, marker_path, meta_dir,
+                    read_json, read_layout, verify_store)
 from .tasks import TASK_TYPES, get_task
 from .tasks.base import MARGINAL_TOL, MSG_LEN, Cell, cell_map
 from .tasks.basin import basin_spec
@@ -98,11 +104,8 @@ ERROR_CODES = ("", "ValueError", "NoConvergenceError",
 #: solve takes ≈ 3 ms, a map ≈ 0.3 ms, so a chunk is ≈ 0.5-1 s of work against a few ms of
 #: scheduling and writing (measured in benchmarks/).
 DEFAULT_CHUNK_CELLS = {name: cls.chunk_cells for name, cls in TASK_TYPES.items()}
-STORE_VERSION = 1
-
-
-class StoreError(RuntimeError):
-    """A store that cannot be used for this sweep (another spec, locked, not a sweep store)."""
+#: Store version 2: markers carry a ledger (:mod:`stridemap.sweeps.store`).
+STORE_VERSION = LEDGER_VERSION
 
 
 # -- the grid --------------------------------------------------------------------------------------
@@ -185,14 +188,6 @@ def _atomic_write(path: Path, data: bytes):
     write_atomic(path, data)
 
 
-def _meta_dir(store: Path) -> Path:
-    return store / ".sweep"
-
-
-def _marker(store: Path, chunk: int) -> Path:
-    return _meta_dir(store) / f"chunk-{chunk:06d}.json"
-
-
 def _attrs(spec: SweepSpec) -> dict:
     return {"spec_sha256": spec.digest(), "spec": json.dumps(spec.normalized(), sort_keys=True),
             "model": spec.model, "task": spec.task, "chunk_shape": list(chunk_shape(spec)),
@@ -222,10 +217,10 @@ def _create_store(spec: SweepSpec, store: Path):
     tmp = Path(tempfile.mkdtemp(dir=store.parent, prefix=store.name + ".", suffix=".creating"))
     try:
         ds.to_zarr(tmp, compute=False, consolidated=False, zarr_format=2, mode="w")
-        _meta_dir(tmp).mkdir()
+        meta_dir(tmp).mkdir()
         # an (empty) zarr group, so that zarr sees a known component; the markers live inside it
-        _atomic_write(_meta_dir(tmp) / ".zgroup", b'{"zarr_format": 2}')
-        _atomic_write(_meta_dir(tmp) / "spec.json", json.dumps(spec.normalized(), indent=1).encode())
+        _atomic_write(meta_dir(tmp) / ".zgroup", b'{"zarr_format": 2}')
+        _atomic_write(meta_dir(tmp) / "spec.json", json.dumps(spec.normalized(), indent=1).encode())
         try:
             os.rename(tmp, store)   # atomic; fails if another process created the store meanwhile
         except OSError:
@@ -262,7 +257,7 @@ def _check_store(spec: SweepSpec, store: Path):
 @contextlib.contextmanager
 def _lock(store: Path):
     """An exclusive lock on the store for this process (released by the OS if the process dies)."""
-    path = _meta_dir(store) / "lock"
+    path = meta_dir(store) / "lock"
     fh = open(path, "a")
     try:
         try:
@@ -274,29 +269,50 @@ def _lock(store: Path):
         fh.close()
 
 
-def _write_chunk(store: Path, spec: SweepSpec, result: dict, arrays: dict, pool):
+def _write_chunk(store: Path, spec: SweepSpec, result: dict, arrays: dict, pool, layout):
     """The chunk's region of every variable (in parallel threads: zarr's per-array cost is ≈ 2 ms),
-    then its completion marker."""
+    then its completion marker with the ledger of the files just written."""
     region = chunk_regions(spec)[result["chunk"]]
     list(pool.map(lambda kv: arrays[kv[0]].__setitem__(region, kv[1]), result["arrays"].items()))
     info = {k: result[k] for k in ("chunk", "cells", "failures", "seconds", "pid")}
     info["codes"] = np.bincount(result["arrays"]["error_code"].ravel().clip(0),
                                 minlength=len(ERROR_CODES)).tolist()
-    _atomic_write(_marker(store, result["chunk"]), json.dumps(info).encode())
+    info["ledger"] = chunk_ledger(store, layout, result["chunk"])
+    _atomic_write(marker_path(store, result["chunk"]), json.dumps(info).encode())
 
 
-def _done_chunks(store: Path, n: int) -> dict:
-    out = {}
+def _verified_chunks(store: Path, layout, n: int, complete: bool) -> tuple[dict, list]:
+    """The finished chunks whose files match their ledger (chunk → marker), and the chunks to redo:
+    a marker that is unreadable or whose files are damaged, or, in a complete store, a missing one."""
+    legacy = int((read_json(store / ".zattrs") or {}).get("store_version", 1)) < LEDGER_VERSION
+    done, redo = {}, []
     for c in range(n):
-        p = _marker(store, c)
-        if p.exists():
-            out[c] = json.loads(p.read_text())
-    return out
+        p = marker_path(store, c)
+        info = read_json(p)
+        if info is not None and not check_chunk(store, layout, c, info, legacy=legacy):
+            done[c] = info
+        elif info is not None or p.exists() or complete:
+            redo.append(c)
+    return done, redo
 
 
-def open_store(store):
-    """The store as an :class:`xarray.Dataset` (lazy; ``.load()`` to read it)."""
+def open_store(store, *, verify: bool = True):
+    """The store as an :class:`xarray.Dataset` (lazy; ``.load()`` to read it).
+
+    With ``verify`` (default) every finished chunk of a sweep store is first checked against its
+    ledger (:func:`stridemap.sweeps.store.verify_store`; reads each chunk file once, decompresses
+    nothing): damage raises :class:`StoreError` naming the array and the chunk, instead of an
+    error deep in zarr or silent fill values. Chunks not computed yet read as fill values.
+    """
     import xarray as xr
+    if verify and meta_dir(Path(store)).is_dir():
+        report = verify_store(store)
+        if report.damage:
+            d = report.damage[0]
+            more = f" (and {len(report.damage) - 1} more damaged files)" if len(report.damage) > 1 else ""
+            raise StoreError(f"{store}: damaged sweep store: array {d.array}, {d.line()}{more}; "
+                             f"`stridemap sweep --verify {store}` lists them, running the same sweep again "
+                             f"recomputes them")
     return xr.open_zarr(str(store), consolidated=False, zarr_format=2)
 
 
@@ -318,13 +334,18 @@ class SweepSummary:
     verdicts: dict = field(default_factory=dict)
     cells_computed: int = 0
     outcomes: dict = field(default_factory=dict)
+    #: chunks (and their cells) recomputed because their files were missing or damaged
+    redone_chunks: int = 0
+    cells_redone: int = 0
 
     def text(self) -> str:
         rate = (f", {self.cells_computed / self.seconds:.1f} cells/s" if self.seconds > 0 and self.computed_chunks
                 else "")
         head = (f"sweep {self.store}: already complete, nothing recomputed" if self.already_complete else
                 f"sweep {self.store}: {self.computed_chunks} chunks computed, {self.resumed_chunks} already done, "
-                f"{self.seconds:.1f} s{rate}")
+                f"{self.seconds:.1f} s{rate}"
+                + (f", {self.cells_redone} cells redone ({self.redone_chunks} damaged or missing chunks)"
+                   if self.redone_chunks else ""))
         lines = [head, f"  {self.cells} cells, {self.failures} failed"
                  + (" (" + ", ".join(f"{k}: {v}" for k, v in sorted(self.failures_by_error.items())) + ")"
                     if self.failures_by_error else "")]
@@ -370,9 +391,10 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
         _check_store(spec, store)
     regions = chunk_regions(spec)
     n = len(regions)
-    complete = _meta_dir(store) / "complete.json"
-    if complete.exists():
-        info = json.loads(complete.read_text())
+    complete = complete_path(store)
+    layout = read_layout(store)
+    info = read_json(complete)
+    if info is not None and not _verified_chunks(store, layout, n, True)[1]:
         return SweepSummary(str(store), spec.ncells, info["failures"], n, 0, n, 0.0, True,
                             info["failures_by_error"], info["verdicts"], outcomes=info.get("outcomes", {}))
     with _lock(store):
@@ -381,8 +403,12 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
         group = zarr.open_group(str(store), mode="r+", zarr_format=2)
         arrays = {k: group[k] for k in store_schema(spec)}
         pool = ThreadPoolExecutor(max_workers=8, thread_name_prefix="stridemap-sweep-write")
-        done = _done_chunks(store, n)
+        done, redo = _verified_chunks(store, layout, n, read_json(complete) is not None)
         pending = [c for c in range(n) if c not in done]
+        if pending:     # the store is no longer complete: first its record goes, then the damaged markers
+            complete.unlink(missing_ok=True)
+            for c in redo:
+                marker_path(store, c).unlink(missing_ok=True)
         sizes = [int(np.prod([s.stop - s.start for s in r], dtype=np.int64)) for r in regions]
         bar = None
         if progress:
@@ -394,7 +420,7 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
 
         def finished(result):
             nonlocal failures, computed
-            _write_chunk(store, spec, result, arrays, pool)
+            _write_chunk(store, spec, result, arrays, pool, layout)
             failures += result["failures"]
             computed += 1
             if bar is not None:
@@ -413,6 +439,7 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
                 bar.close()
         summary = _summarize(spec, store, n, computed, n - len(pending), time.perf_counter() - t0, group)
         summary.cells_computed = sum(sizes[c] for c in pending)
+        summary.redone_chunks, summary.cells_redone = len(redo), sum(sizes[c] for c in redo)
         _atomic_write(complete, json.dumps({"failures": summary.failures,
                                             "failures_by_error": summary.failures_by_error,
                                             "verdicts": summary.verdicts,

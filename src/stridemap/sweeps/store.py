@@ -1,0 +1,284 @@
+"""The integrity of a sweep store: a ledger of every finished chunk's files, and its verification.
+
+A sweep store (:mod:`stridemap.sweeps.engine`) is a zarr group (zarr format 2) whose data
+variables are chunked along the sweep's axes, one zarr chunk per sweep chunk, plus a metadata
+group ``OUT.zarr/.sweep/``. When the client has written a sweep chunk's region of every variable
+it writes that chunk's completion marker ``.sweep/chunk-NNNNNN.json`` (atomically: temporary file,
+then rename) holding, besides the chunk's statistics, its **ledger**: for every chunk file the
+chunk wrote (``"energy/3.0"``: array, then zarr chunk key) its size in bytes and the CRC-32 of its
+bytes, as ``[size, crc32]``, or ``null`` for a chunk whose values are all the fill value, which
+zarr does not write at all.
+
+Verification (:func:`verify_store`) compares the ledger with the files: a missing, emptied,
+truncated, changed or unexpected chunk file, a marker that cannot be read, a ledger without an
+entry for one of the chunk's files, and (in a completed store, ``.sweep/complete.json``) a
+missing marker are each a :class:`Damage`, named by sweep chunk, array and chunk key. It reads
+every finished chunk file once (CRC-32 runs at GB/s) and decompresses nothing.
+
+Why a ledger, and not zarr format 3's ``crc32c`` codec: a codec checks the bytes of a chunk that
+is there, but a deleted chunk file reads as the fill value without any error, in both formats;
+the ledger catches both, and keeps the stores in the format existing ones have. A store written
+before the ledger (``attrs["store_version"]`` 1) has markers without one: they are trusted as
+before (read and resumed unchecked), and :func:`verify_store` says it cannot check them
+(:attr:`StoreReport.legacy`).
+
+Example
+-------
+>>> import json, tempfile
+>>> from pathlib import Path
+>>> d = Path(tempfile.mkdtemp())
+>>> (d / "f").write_bytes(b"stride")
+6
+>>> file_record(d / "f"), file_record(d / "g")
+([6, 2183006669], None)
+"""
+from __future__ import annotations
+
+import json
+import math
+import zlib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["StoreError", "Damage", "StoreReport", "ChunkLayout", "META_DIR", "LEDGER_VERSION",
+           "meta_dir", "marker_path", "complete_path", "read_json", "read_layout", "file_record", "chunk_ledger",
+           "check_chunk", "verify_store"]
+
+#: Name of the store's metadata group (markers, the spec, the lock).
+META_DIR = ".sweep"
+#: The first ``attrs["store_version"]`` whose markers carry a ledger.
+LEDGER_VERSION = 2
+
+
+class StoreError(RuntimeError):
+    """A store that cannot be used: another spec, locked, not a sweep store, or damaged (the message
+    names the array and the chunk)."""
+
+
+def meta_dir(store) -> Path:
+    """The store's metadata group ``OUT.zarr/.sweep``."""
+    return Path(store) / META_DIR
+
+
+def marker_path(store, chunk: int) -> Path:
+    """The completion marker (with the ledger) of sweep chunk ``chunk``."""
+    return meta_dir(store) / f"chunk-{chunk:06d}.json"
+
+
+def complete_path(store) -> Path:
+    """The completion record of the whole store, written after its last chunk."""
+    return meta_dir(store) / "complete.json"
+
+
+def read_json(path):
+    """The JSON object in ``path``, or None if it is missing or cannot be read as a JSON object."""
+    try:
+        obj = json.loads(Path(path).read_bytes())
+    except (OSError, ValueError):
+        return None
+    return obj if isinstance(obj, dict) else None
+
+
+@dataclass(frozen=True)
+class ChunkLayout:
+    """Where the files of each sweep chunk are: the data arrays (name, zarr dimension separator,
+    number of dimensions after the axes, which are never cut) and the chunk grid along the axes
+    (chunks per axis; a sweep chunk's id is its C-order index in that grid)."""
+
+    arrays: tuple[tuple[str, str, int], ...]
+    grid: tuple[int, ...]
+
+    @property
+    def chunks(self) -> int:
+        """Number of sweep chunks."""
+        return int(np.prod(self.grid, dtype=np.int64))
+
+    def keys(self, chunk: int) -> tuple[str, ...]:
+        """The store-relative path of every chunk file of sweep chunk ``chunk``, e.g. ``energy/3.0``
+        (zarr format 2: the chunk's grid index joined by the separator; ``0`` for a 0-d chunk).
+
+        >>> ChunkLayout((("energy", ".", 0), ("apex", ".", 1)), (6, 1)).keys(3)
+        ('energy/3.0', 'apex/3.0.0')
+        """
+        index = tuple(int(i) for i in np.unravel_index(chunk, self.grid)) if self.grid else ()
+        return tuple(f"{name}/{sep.join(map(str, index + (0,) * trailing)) or '0'}"
+                     for name, sep, trailing in self.arrays)
+
+
+def read_layout(store) -> ChunkLayout:
+    """The :class:`ChunkLayout` of a sweep store, from its own metadata: the axes are the first
+    ``len(attrs["chunk_shape"])`` dimensions of ``error_code``; the data arrays are the arrays over
+    those axes that are not themselves coordinates. Raises :class:`StoreError` if that metadata
+    cannot be read."""
+    store = Path(store)
+    attrs = read_json(store / ".zattrs")
+    errs = read_json(store / "error_code" / ".zattrs")
+    if attrs is None or errs is None or "chunk_shape" not in attrs:
+        raise StoreError(f"{store}: the sweep metadata (.zattrs, error_code/.zattrs) cannot be read; "
+                         f"it is not a sweep store, or its metadata is damaged: recompute it into a new store")
+    cs = [int(c) for c in attrs["chunk_shape"]]
+    axes = list(errs.get("_ARRAY_DIMENSIONS", []))[:len(cs)]
+    arrays = []
+    grid = None
+    for sub in sorted(p for p in store.iterdir() if p.is_dir() and not p.name.startswith(".")):
+        meta, zattrs = read_json(sub / ".zarray"), read_json(sub / ".zattrs")
+        if meta is None or zattrs is None:
+            continue
+        dims = list(zattrs.get("_ARRAY_DIMENSIONS", []))
+        if dims[:len(axes)] != axes or sub.name in dims:
+            continue    # a coordinate (an axis, state, leg, ...), written with the store, not by a chunk
+        arrays.append((sub.name, meta.get("dimension_separator") or ".", len(dims) - len(axes)))
+        if grid is None:
+            grid = tuple(math.ceil(n / c) for n, c in zip(meta["shape"][:len(cs)], cs))
+    return ChunkLayout(tuple(arrays), grid if grid is not None else tuple(1 for _ in cs))
+
+
+def file_record(path) -> list | None:
+    """``[size, crc32]`` of the file's bytes (zlib's CRC-32), or None if there is no such file."""
+    try:
+        data = Path(path).read_bytes()
+    except FileNotFoundError:
+        return None
+    return [len(data), zlib.crc32(data)]
+
+
+def chunk_ledger(store, layout: ChunkLayout, chunk: int) -> dict:
+    """The ledger of sweep chunk ``chunk`` as it is on disk now: key → :func:`file_record`."""
+    return {k: file_record(Path(store) / k) for k in layout.keys(chunk)}
+
+
+@dataclass(frozen=True)
+class Damage:
+    """One problem of a finished sweep chunk: the chunk id, the file (``array/key``, or the marker's
+    name) and what is wrong with it."""
+
+    chunk: int
+    key: str
+    problem: str
+
+    @property
+    def array(self) -> str:
+        """The array the damaged file belongs to (``.sweep`` for a marker)."""
+        return self.key.split("/", 1)[0]
+
+    def line(self) -> str:
+        """One line: ``chunk 3: energy/3.0: file missing (ledger: 1234 bytes)``."""
+        return f"chunk {self.chunk}: {self.key}: {self.problem}"
+
+
+def _compare(key: str, expected, found) -> str | None:
+    if expected is not None and (not isinstance(expected, list) or len(expected) != 2):
+        return "unreadable ledger entry"
+    if expected == found:
+        return None
+    if expected is None:
+        return f"unexpected file ({found[0]} bytes; the ledger records an all-fill chunk, which has no file)"
+    if found is None:
+        return f"file missing (ledger: {expected[0]} bytes)"
+    if found[0] == 0:
+        return f"file empty (ledger: {expected[0]} bytes)"
+    if found[0] != expected[0]:
+        return f"file has {found[0]} bytes, the ledger {expected[0]} (truncated or overwritten)"
+    return "checksum mismatch (the bytes changed)"
+
+
+def check_chunk(store, layout: ChunkLayout, chunk: int, info: dict, *, legacy: bool = False) -> tuple:
+    """The :class:`Damage` of finished chunk ``chunk`` whose marker holds ``info`` (empty: intact).
+
+    A marker without a ledger is damage, except in a ``legacy`` store (written before ledgers).
+    """
+    ledger = info.get("ledger")
+    if ledger is None and legacy:
+        return ()
+    name = marker_path(store, chunk).name
+    if not isinstance(ledger, dict):
+        return (Damage(chunk, f"{META_DIR}/{name}", "marker has no ledger"),)
+    out = []
+    for key in layout.keys(chunk):
+        if key not in ledger:
+            out.append(Damage(chunk, key, f"no ledger entry in {META_DIR}/{name}"))
+            continue
+        problem = _compare(key, ledger[key], file_record(Path(store) / key))
+        if problem:
+            out.append(Damage(chunk, key, problem))
+    return tuple(out)
+
+
+@dataclass(frozen=True)
+class StoreReport:
+    """What :func:`verify_store` found: chunks in the grid, finished and intact chunks, chunks not
+    computed yet (no marker, in a store that is not complete), the damage (by chunk), whether the
+    store is marked complete and whether it predates ledgers (its markers cannot be checked)."""
+
+    store: str
+    chunks: int
+    intact: tuple[int, ...]
+    pending: tuple[int, ...]
+    damage: tuple[Damage, ...]
+    complete: bool
+    legacy: bool = False
+
+    @property
+    def damaged(self) -> tuple[int, ...]:
+        """The chunks with damage, sorted."""
+        return tuple(sorted({d.chunk for d in self.damage}))
+
+    @property
+    def ok(self) -> bool:
+        """Complete, every chunk checked and intact."""
+        return self.complete and not self.damage and not self.pending and not self.legacy
+
+    def lines(self) -> list[str]:
+        """The report as lines: the verdict first, then one line per damaged file."""
+        s = self.store
+        if self.ok:
+            return [f"{s}: {self.chunks} chunks, all intact"]
+        head = []
+        if self.damage:
+            head.append(f"{s}: {len(self.damaged)} of {self.chunks} chunks damaged or missing; running the "
+                        f"same sweep again (same spec, --store {s}) recomputes them")
+        if self.pending:
+            head.append(f"{s}: {len(self.pending)} of {self.chunks} chunks not computed yet (an interrupted "
+                        f"or running sweep; the same sweep command finishes it)")
+        if self.legacy:
+            head.append(f"{s}: written by an older stridemap without chunk checksums (store version 1): its "
+                        f"chunks cannot be checked; run the sweep into a new --store for a checked store")
+        if not head:
+            head.append(f"{s}: all {self.chunks} chunks intact, but the store is not marked complete; the "
+                        f"same sweep command completes it")
+        return head + [f"{s}: {d.line()}" for d in self.damage]
+
+
+def verify_store(store) -> StoreReport:
+    """Check every finished chunk of a sweep store against its ledger (nothing is computed or written).
+
+    A chunk with a readable marker is checked (:func:`check_chunk`); a chunk with an unreadable
+    marker is damaged; a chunk without a marker is pending, or damaged if the store is complete.
+    Raises :class:`StoreError` if ``store`` is not a sweep store.
+    """
+    store = Path(store)
+    if not meta_dir(store).is_dir():
+        raise StoreError(f"{store} is not a stridemap sweep store (no {META_DIR}/ directory)")
+    layout = read_layout(store)
+    attrs = read_json(store / ".zattrs") or {}
+    legacy = int(attrs.get("store_version", 1)) < LEDGER_VERSION
+    complete = read_json(complete_path(store)) is not None    # an unreadable record: not complete
+    intact, pending, damage = [], [], []
+    for c in range(layout.chunks):
+        path = marker_path(store, c)
+        if not path.exists():
+            if complete:
+                damage.append(Damage(c, f"{META_DIR}/{path.name}", "marker missing in a complete store"))
+            else:
+                pending.append(c)
+            continue
+        info = read_json(path)
+        found = (Damage(c, f"{META_DIR}/{path.name}", "marker unreadable"),) if info is None else \
+            check_chunk(store, layout, c, info, legacy=legacy)
+        if found:
+            damage.extend(found)
+        else:
+            intact.append(c)
+    return StoreReport(str(store), layout.chunks, tuple(intact), tuple(pending), tuple(damage), complete, legacy)

@@ -3,6 +3,12 @@
 local dask cluster or a running scheduler, into a zarr store; prints the sweep's summary. A store
 that cannot be used for the sweep (another spec, locked, not a sweep store) is one line on stderr
 and exit status 2.
+
+``stridemap sweep --verify OUT.zarr`` checks a store without computing anything: every finished
+chunk's files against the ledger in its marker (:mod:`stridemap.sweeps.store`). Exit status 0 and
+``OUT.zarr: N chunks, all intact`` for a complete, intact store; 1 and one line per damaged or
+missing file (chunk, array/chunk key, what is wrong) for a damaged, unfinished or unverifiable
+(older) store; 2 if it is not a sweep store. Running the same sweep again recomputes the damage.
 """
 from __future__ import annotations
 
@@ -10,7 +16,7 @@ import argparse
 
 from .parsing import UsageError
 
-__all__ = ["add_parser", "cmd_sweep"]
+__all__ = ["add_parser", "cmd_sweep", "cmd_verify"]
 
 
 def add_parser(sub, common):
@@ -18,11 +24,14 @@ def add_parser(sub, common):
     pw = sub.add_parser("sweep", help="run or resume a parameter sweep (dask) into a zarr store",
                         epilog="example:\n  stridemap sweep docs/studies/atlas.toml --store atlas.zarr --workers 2",
                         formatter_class=argparse.RawDescriptionHelpFormatter)
-    pw.add_argument("spec", help="sweep spec (TOML; see stridemap.sweeps.spec)")
-    pw.add_argument("--store", required=True, metavar="OUT.zarr", help="zarr store (created, or resumed)")
+    pw.add_argument("spec", nargs="?", help="sweep spec (TOML; see stridemap.sweeps.spec)")
+    pw.add_argument("--store", metavar="OUT.zarr", help="zarr store (created, or resumed; required)")
     pw.add_argument("--scheduler", metavar="ADDRESS", help="use a running dask scheduler (tcp://host:port)")
     pw.add_argument("--workers", type=int, help="worker processes of the local cluster (default: usable cores)")
     pw.add_argument("--quiet", action="store_true", help="no progress bar")
+    pw.add_argument("--verify", metavar="STORE", help="check STORE's finished chunks against their checksums, "
+                    "compute nothing: exit 0 if complete and intact, 1 with one line per damaged or missing "
+                    "chunk file, 2 if not a sweep store (give it alone, without SPEC or --store)")
     pw.set_defaults(func=cmd_sweep, model=None)
 
 
@@ -30,6 +39,13 @@ def cmd_sweep(args):
     """``stridemap sweep SPEC.toml --store OUT.zarr``: a parameter sweep (stridemap.sweeps.engine)."""
     from ..sweeps.engine import StoreError, run_sweep
     from ..sweeps.spec import load_spec
+    if args.verify is not None:
+        return cmd_verify(args)
+    if args.store is None:
+        raise UsageError("--store OUT.zarr is required (the zarr store to create or resume; "
+                         "--verify STORE checks a store)")
+    if args.spec is None:
+        raise UsageError("give the sweep spec: stridemap sweep SPEC.toml --store OUT.zarr")
     spec = load_spec(args.spec)
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers must be >= 1, got {args.workers}")
@@ -40,3 +56,19 @@ def cmd_sweep(args):
         raise UsageError(str(exc)) from None
     print(summary.text())
     return 0
+
+
+def cmd_verify(args):
+    """``stridemap sweep --verify STORE``: check a sweep store's chunks (stridemap.sweeps.store), compute
+    nothing; exit 0 if complete and intact, 1 otherwise, 2 if ``STORE`` is not a sweep store."""
+    from ..sweeps.store import StoreError, verify_store
+    for name, value in (("SPEC", args.spec), ("--store", args.store), ("--scheduler", args.scheduler),
+                        ("--workers", args.workers)):
+        if value is not None:
+            raise UsageError(f"--verify checks a store without computing: give it alone, without {name}")
+    try:
+        report = verify_store(args.verify)
+    except StoreError as exc:
+        raise UsageError(str(exc)) from None
+    print("\n".join(report.lines()))
+    return 0 if report.ok else 1

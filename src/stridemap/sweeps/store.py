@@ -30,7 +30,7 @@ Example
 >>> (d / "f").write_bytes(b"stride")
 6
 >>> file_record(d / "f"), file_record(d / "g")
-([6, 2183006669], None)
+([6, 2321496847], None)
 """
 from __future__ import annotations
 

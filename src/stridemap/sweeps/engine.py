@@ -85,7 +85,7 @@ from ..util.atomic import write_atomic
 from ..errors import NoConvergenceError, StrideError
 from ..core.model import get_model
 from .spec import SweepSpec, load_spec
-from .store import (LEDGER_VERSION, StoreError, check_chunk, chunk_ledger, complete_path, marker_path, meta_dir,
+from .store import (LEDGER_VERSION, StoreError, chunk_ledger, complete_path, marker_path, meta_dir, read_complete,
                     read_json, read_layout, verify_store)
 from .tasks import TASK_TYPES, get_task
 from .tasks.base import MARGINAL_TOL, MSG_LEN, Cell, cell_map
@@ -281,21 +281,6 @@ def _write_chunk(store: Path, spec: SweepSpec, result: dict, arrays: dict, pool,
     _atomic_write(marker_path(store, result["chunk"]), json.dumps(info).encode())
 
 
-def _verified_chunks(store: Path, layout, n: int, complete: bool) -> tuple[dict, list]:
-    """The finished chunks whose files match their ledger (chunk → marker), and the chunks to redo:
-    a marker that is unreadable or whose files are damaged, or, in a complete store, a missing one."""
-    legacy = int((read_json(store / ".zattrs") or {}).get("store_version", 1)) < LEDGER_VERSION
-    done, redo = {}, []
-    for c in range(n):
-        p = marker_path(store, c)
-        info = read_json(p)
-        if info is not None and not check_chunk(store, layout, c, info, legacy=legacy):
-            done[c] = info
-        elif info is not None or p.exists() or complete:
-            redo.append(c)
-    return done, redo
-
-
 def open_store(store, *, verify: bool = True):
     """The store as an :class:`xarray.Dataset` (lazy; ``.load()`` to read it).
 
@@ -393,17 +378,24 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
     n = len(regions)
     complete = complete_path(store)
     layout = read_layout(store)
-    info = read_json(complete)
-    if info is not None and not _verified_chunks(store, layout, n, True)[1]:
+    report = verify_store(store)
+    if report.complete and not report.damage and not report.pending:
+        info = read_complete(store)
         return SweepSummary(str(store), spec.ncells, info["failures"], n, 0, n, 0.0, True,
                             info["failures_by_error"], info["verdicts"], outcomes=info.get("outcomes", {}))
     with _lock(store):
         import zarr
         from concurrent.futures import ThreadPoolExecutor
         group = zarr.open_group(str(store), mode="r+", zarr_format=2)
+        lost = [k for k in store_schema(spec) if k not in group]
+        if lost:
+            raise StoreError(f"{store}: the arrays {', '.join(lost)} are missing (deleted?); the store cannot be "
+                             f"resumed: run the sweep into a new --store")
         arrays = {k: group[k] for k in store_schema(spec)}
         pool = ThreadPoolExecutor(max_workers=8, thread_name_prefix="stridemap-sweep-write")
-        done, redo = _verified_chunks(store, layout, n, read_json(complete) is not None)
+        report = verify_store(store)     # again: now that this process holds the lock
+        done = {c: read_json(marker_path(store, c)) or {} for c in report.intact}
+        redo = list(report.damaged)
         pending = [c for c in range(n) if c not in done]
         if pending:     # the store is no longer complete: first its record goes, then the damaged markers
             complete.unlink(missing_ok=True)
@@ -415,7 +407,7 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
             from tqdm import tqdm
             bar = tqdm(total=spec.ncells, initial=sum(sizes[c] for c in done), unit="cell", desc="sweep",
                        file=file, dynamic_ncols=True, smoothing=0.1)
-        failures = sum(d["failures"] for d in done.values())
+        failures = sum(d["failures"] if isinstance(d.get("failures"), int) else 0 for d in done.values())
         computed = 0
 
         def finished(result):

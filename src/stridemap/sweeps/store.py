@@ -43,7 +43,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["StoreError", "Damage", "StoreReport", "ChunkLayout", "META_DIR", "LEDGER_VERSION",
-           "meta_dir", "marker_path", "complete_path", "read_json", "read_layout", "file_record", "chunk_ledger",
+           "meta_dir", "marker_path", "complete_path", "read_json", "read_complete", "read_layout", "file_record", "chunk_ledger",
            "check_chunk", "verify_store"]
 
 #: Name of the store's metadata group (markers, the spec, the lock).
@@ -79,6 +79,16 @@ def read_json(path):
     except (OSError, ValueError):
         return None
     return obj if isinstance(obj, dict) else None
+
+
+def read_complete(store) -> dict | None:
+    """The store's completion record (``complete.json``: failures, failures by error, verdicts,
+    outcomes), or None if it is missing or not a readable record (the store is then not complete)."""
+    info = read_json(complete_path(store))
+    if info is None or not isinstance(info.get("failures"), int) or not all(
+            isinstance(info.get(k), dict) for k in ("failures_by_error", "verdicts")):
+        return None
+    return info
 
 
 @dataclass(frozen=True)
@@ -264,7 +274,7 @@ def verify_store(store) -> StoreReport:
     layout = read_layout(store)
     attrs = read_json(store / ".zattrs") or {}
     legacy = int(attrs.get("store_version", 1)) < LEDGER_VERSION
-    complete = read_json(complete_path(store)) is not None    # an unreadable record: not complete
+    complete = read_complete(store) is not None    # an unreadable record: not complete
     intact, pending, damage = [], [], []
     for c in range(layout.chunks):
         path = marker_path(store, c)

@@ -85,7 +85,7 @@ from ..util.atomic import write_atomic
 from ..errors import NoConvergenceError, StrideError
 from ..core.model import get_model
 from .spec import SweepSpec, load_spec
-from .store import (LEDGER_VERSION, StoreError, chunk_ledger, complete_path, marker_path, meta_dir, read_complete,
+from .store import (LEDGER_VERSION, StoreError, chunk_ledger, complete_path, marker_path, meta_dir,
                     read_json, read_layout, verify_store)
 from .tasks import TASK_TYPES, get_task
 from .tasks.base import MARGINAL_TOL, MSG_LEN, Cell, cell_map
@@ -380,9 +380,11 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
     layout = read_layout(store)
     report = verify_store(store)
     if report.complete and not report.damage and not report.pending:
-        info = read_complete(store)
-        return SweepSummary(str(store), spec.ncells, info["failures"], n, 0, n, 0.0, True,
-                            info["failures_by_error"], info["verdicts"], outcomes=info.get("outcomes", {}))
+        # the numbers are read from the (verified) data, not from the completion record, which is no checksum
+        import zarr
+        done = _summarize(spec, store, n, 0, n, 0.0, zarr.open_group(str(store), mode="r", zarr_format=2))
+        done.already_complete = True
+        return done
     with _lock(store):
         import zarr
         from concurrent.futures import ThreadPoolExecutor

@@ -206,9 +206,13 @@ def check_chunk(store, layout: ChunkLayout, chunk: int, info: dict, *, legacy: b
     if not isinstance(ledger, dict):
         return (Damage(chunk, f"{META_DIR}/{name}", "marker has no ledger"),)
     out = []
-    for key in layout.keys(chunk):
+    keys = layout.keys(chunk)
+    for key in keys + tuple(sorted(set(ledger) - set(keys))):   # also the files of an array that has gone
         if key not in ledger:
             out.append(Damage(chunk, key, f"no ledger entry in {META_DIR}/{name}"))
+            continue
+        if not isinstance(key, str) or ".." in key.split("/") or key.startswith("/"):
+            out.append(Damage(chunk, str(key), f"ledger entry outside the store in {META_DIR}/{name}"))
             continue
         problem = _compare(key, ledger[key], file_record(Path(store) / key))
         if problem:
@@ -269,6 +273,8 @@ def verify_store(store) -> StoreReport:
     Raises :class:`StoreError` if ``store`` is not a sweep store.
     """
     store = Path(store)
+    if not store.exists():
+        raise StoreError(f"{store} does not exist")
     if not meta_dir(store).is_dir():
         raise StoreError(f"{store} is not a stridemap sweep store (no {META_DIR}/ directory)")
     layout = read_layout(store)

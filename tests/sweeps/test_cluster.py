@@ -16,6 +16,7 @@ from stridemap import ReturnMap
 from stridemap.solvers.fixedpoint import symmetric
 from stridemap.sweeps.engine import chunk_regions, open_store, run_sweep
 from stridemap.sweeps.spec import load_spec
+from stridemap.sweeps.store import verify_store
 
 pytestmark = pytest.mark.slow
 
@@ -148,12 +149,15 @@ def test_client_sigkill_then_restart_equals_uninterrupted(reference, spec_file, 
     assert 3 <= done < n, f"{done} of {n} chunks were done at the kill: the kill came too late"
     assert not (out / ".sweep" / "complete.json").exists()
     before = {p: p.read_bytes() for p in _markers(out)}
+    killed = verify_store(out)
+    assert len(killed.intact) == done and len(killed.pending) == n - done
     res = subprocess.run(_sweep_cmd(spec_file, out, "--workers", "2"), capture_output=True, text=True,
                          timeout=300)
     assert res.returncode == 0, res.stderr
     assert f"{n - done} chunks computed, {done} already done" in res.stdout
     assert all(p.read_bytes() == b for p, b in before.items())     # finished chunks were not redone
     assert open_store(out).load().identical(reference)
+    assert verify_store(out).ok and not killed.damage     # the kill left unfinished chunks, never damage
 
 
 def test_worker_sigkill_then_restart_equals_uninterrupted(reference, external_cluster, spec_file, tmp_path):

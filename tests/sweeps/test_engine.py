@@ -249,3 +249,74 @@ def test_basin_task_design_failure_is_data(tmp_path):
                               'controller = "place"\npoles = [0.3, 0.3, 0.3]\n')
     summary = run_sweep(parse_spec(text), tmp_path / "p.zarr", local=True, progress=False)
     assert summary.failures == 12 and summary.failures_by_error == {"ValueError": 12}
+
+
+def test_markers_carry_a_ledger_of_the_chunk_files(tmp_path):
+    """Every marker lists every chunk file of its chunk with its size and CRC-32 (null: all fill, no file)."""
+    import zlib
+    from stridemap.sweeps.store import read_layout, verify_store
+    spec = parse_spec(MAP_SPEC)
+    out = tmp_path / "m.zarr"
+    run_sweep(spec, out, local=True, progress=False)
+    layout = read_layout(out)
+    assert layout.chunks == len(chunk_regions(spec)) and {a for a, _, _ in layout.arrays} == set(
+        open_store(out).data_vars)
+    for c in range(layout.chunks):
+        ledger = json.loads((out / ".sweep" / f"chunk-{c:06d}.json").read_text())["ledger"]
+        assert set(ledger) == set(layout.keys(c))
+        for key, rec in ledger.items():
+            p = out / key
+            assert (rec is None and not p.exists()) or rec == [p.stat().st_size, zlib.crc32(p.read_bytes())]
+    assert verify_store(out).ok and open_store(out).attrs["store_version"] == 2
+
+
+def test_interrupted_repair_resumes_to_the_uninterrupted_store(tmp_path, monkeypatch):
+    """A complete store with a deleted chunk file and a lost marker; the repair is interrupted after
+    its first chunk (as by a kill); the next run finishes it, equal to the uninterrupted store."""
+    import stridemap.sweeps.engine as engine
+    from stridemap.sweeps.store import verify_store
+    spec = parse_spec(MAP_SPEC)
+    out = tmp_path / "m.zarr"
+    run_sweep(spec, out, local=True, progress=False)
+    ref = open_store(out).load()
+    (out / "energy" / "1.0").unlink()     # chunk 2: y = 0.35, xdot = 2.5, 3.0
+    (out / ".sweep" / "chunk-000000.json").unlink()
+    assert {d.chunk for d in verify_store(out).damage} == {0, 2}
+    real, calls = engine.compute_chunk, []
+
+    def dies_on_second(spec, c):
+        calls.append(c)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real(spec, c)
+    monkeypatch.setattr(engine, "compute_chunk", dies_on_second)
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(spec, out, local=True, progress=False)
+    monkeypatch.undo()
+    assert not (out / ".sweep" / "complete.json").exists()
+    report = verify_store(out)
+    assert not report.ok and len(report.pending) + len(report.damaged) == 1
+    summary = run_sweep(spec, out, local=True, progress=False)
+    assert summary.computed_chunks == 1 and not summary.already_complete
+    assert verify_store(out).ok and open_store(out).load().identical(ref)
+
+
+def test_a_store_without_ledgers_is_read_and_resumed_unchecked(tmp_path):
+    """A store written before ledgers (store version 1): its markers are trusted as before."""
+    from stridemap.sweeps.store import verify_store
+    spec = parse_spec(MAP_SPEC)
+    out = tmp_path / "m.zarr"
+    run_sweep(spec, out, local=True, progress=False)
+    ref = open_store(out).load()
+    attrs = json.loads((out / ".zattrs").read_text())
+    attrs["store_version"] = 1
+    (out / ".zattrs").write_text(json.dumps(attrs))
+    for m in (out / ".sweep").glob("chunk-*.json"):
+        info = json.loads(m.read_text())
+        del info["ledger"]
+        m.write_text(json.dumps(info))
+    report = verify_store(out)
+    assert report.legacy and not report.ok and not report.damage
+    assert "cannot be checked" in report.lines()[0]
+    assert run_sweep(spec, out, local=True, progress=False).already_complete
+    assert open_store(out).load().drop_attrs().identical(ref.drop_attrs())

@@ -7,7 +7,7 @@ message); the library rows are (damage, call, exception, regex). A property-base
 applies random damage and checks that ``--verify`` never calls a store intact whose data differ and
 that a resume always ends with a store equal to the undamaged one.
 
-The search runs ``STRIDEMAP_HYPOTHESIS_EXAMPLES`` examples (default 15, a few seconds); for a longer
+The search runs ``STRIDEMAP_HYPOTHESIS_EXAMPLES`` examples (default 12, about ten seconds); for a longer
 search: ``STRIDEMAP_HYPOTHESIS_EXAMPLES=2000 pytest tests/hostile/test_store_damage.py -k random``.
 """
 from __future__ import annotations
@@ -42,7 +42,7 @@ touchdown_angle_deg = [10, 20, 25, 30, 35]
 [options]
 chunk_cells = 5
 """
-EXAMPLES = int(os.environ.get("STRIDEMAP_HYPOTHESIS_EXAMPLES", "15"))
+EXAMPLES = int(os.environ.get("STRIDEMAP_HYPOTHESIS_EXAMPLES", "12"))
 KEY = "energy/2.0"      # a chunk file of chunk 2 (its cells all have an energy, so the file exists)
 
 
@@ -226,18 +226,35 @@ LIBRARY = [
      r"damaged sweep store: array energy, chunk 2: energy/2\.0: file empty .*stridemap sweep --verify"),
     (delete_chunk, lambda s: open_store(s), StoreError, r"array energy, chunk 2: energy/2\.0: file missing"),
     (garbage_marker, lambda s: open_store(s), StoreError, r"array \.sweep, chunk 2: .*marker unreadable"),
-    (delete_array, lambda s: run_sweep(parse_spec(SPEC), s, local=True, progress=False), StoreError,
-     r"the arrays energy are missing \(deleted\?\); the store cannot be resumed"),
+    (delete_array, lambda s: open_store(s), StoreError, r"array energy, store metadata: energy/\.zarray: file missing"),
+    (lambda s: (older_store(s), delete_array(s)), lambda s: run_sweep(parse_spec(SPEC), s, local=True, progress=False),
+     StoreError, r"the arrays energy are missing \(deleted\?\); the store cannot be resumed"),
 ]
 
 
-@pytest.mark.parametrize("damage, call, exc, pattern", LIBRARY, ids=[r[0].__name__ for r in LIBRARY])
+@pytest.mark.parametrize("damage, call, exc, pattern", LIBRARY,
+                         ids=["empty_chunk", "delete_chunk", "garbage_marker", "delete_array", "older_store_delete_array"])
 def test_library_names_the_damaged_array_and_chunk(finished, tmp_path, damage, call, exc, pattern):
     _, ref, _ = finished
     s = _copy(ref, tmp_path)
     damage(s)
     with pytest.raises(exc, match=pattern):
         call(s)
+
+
+@pytest.mark.parametrize("damage", [delete_array, lambda s: (s / "xdot" / "0").unlink(),
+                                    lambda s: (s / "apex" / ".zarray").write_text("{}"),
+                                    lambda s: (s / ".sweep" / "store.json").unlink()],
+                         ids=["delete_array", "delete_coordinate", "garbage_zarray", "delete_store_ledger"])
+def test_resume_rewrites_damaged_metadata_and_coordinates(finished, tmp_path, damage):
+    _, ref, data = finished
+    s = _copy(ref, tmp_path)
+    damage(s)
+    report = verify_store(s)
+    assert any(d.chunk < 0 for d in report.damage) and "metadata or coordinates are damaged" in "\n".join(
+        report.lines())
+    run_sweep(parse_spec(SPEC), s, local=True, progress=False)
+    assert verify_store(s).ok and open_store(s).load().identical(data)
 
 
 def test_open_store_without_verification_reads_the_undamaged_store(finished):
@@ -267,10 +284,16 @@ def reference_arrays(finished):
 KINDS = ("delete", "empty", "truncate", "flip", "ledger_entry", "garbage_append")
 
 
+def info_ok(b: bytes) -> bool:
+    try:
+        return isinstance(json.loads(b), dict)
+    except ValueError:
+        return False
+
+
 def _damage(s: Path, data) -> None:
     files = sorted(str(p.relative_to(s)) for p in s.rglob("*") if p.is_file()
-                   and not p.name.startswith(".z") and p.name not in ("lock", "spec.json")
-                   and p.parent != s)    # chunk files, markers and the completion record
+                   and p.name != "lock" and p.parent != s)    # all but the root's metadata (which names the spec)
     for _ in range(data.draw(st.integers(1, 2), label="damages")):
         rel = data.draw(st.sampled_from(files), label="file")
         kind = data.draw(st.sampled_from(KINDS), label="kind")
@@ -288,7 +311,7 @@ def _damage(s: Path, data) -> None:
             i = data.draw(st.integers(0, len(b) - 1), label="offset")
             bit = data.draw(st.sampled_from([1, 2, 4, 8, 16, 32, 64, 128]), label="bit")
             p.write_bytes(b[:i] + bytes([b[i] ^ bit]) + b[i + 1:])
-        elif kind == "ledger_entry" and rel.startswith(".sweep/chunk-"):
+        elif kind == "ledger_entry" and rel.startswith(".sweep/chunk-") and info_ok(b):
             info = json.loads(b)
             if info.get("ledger"):
                 info["ledger"].pop(data.draw(st.sampled_from(sorted(info["ledger"])), label="entry"))
@@ -302,7 +325,8 @@ def _damage(s: Path, data) -> None:
 @given(data=st.data())
 def test_random_damage_is_reported_and_repaired(finished, reference_arrays, data):
     """Random damage (1-2 of: delete, empty, truncate, flip a bit, drop a ledger entry, append bytes;
-    on chunk files, markers or the completion record): ``--verify`` reports it, or the data are
+    on any file but the root's ``.zattrs``/``.zgroup`` and the lock: chunk files, coordinates, array
+    metadata, markers, the ledgers, the completion record): ``--verify`` reports it, or the data are
     equal; a resume always ends with a verified store equal to the undamaged one."""
     spec_file, ref, want = finished
     with tempfile.TemporaryDirectory() as root:

@@ -85,8 +85,8 @@ from ..util.atomic import write_atomic
 from ..errors import NoConvergenceError, StrideError
 from ..core.model import get_model
 from .spec import SweepSpec, load_spec
-from .store import (LEDGER_VERSION, StoreError, chunk_ledger, complete_path, marker_path, meta_dir,
-                    read_json, read_layout, verify_store)
+from .store import (LEDGER_VERSION, StoreError, chunk_ledger, complete_path, file_record, marker_path, meta_dir,
+                    read_json, read_layout, store_ledger, store_ledger_path, verify_store)
 from .tasks import TASK_TYPES, get_task
 from .tasks.base import MARGINAL_TOL, MSG_LEN, Cell, cell_map
 from .tasks.basin import basin_spec
@@ -221,6 +221,7 @@ def _create_store(spec: SweepSpec, store: Path):
         # an (empty) zarr group, so that zarr sees a known component; the markers live inside it
         _atomic_write(meta_dir(tmp) / ".zgroup", b'{"zarr_format": 2}')
         _atomic_write(meta_dir(tmp) / "spec.json", json.dumps(spec.normalized(), indent=1).encode())
+        _atomic_write(store_ledger_path(tmp), json.dumps(store_ledger(tmp)).encode())
         try:
             os.rename(tmp, store)   # atomic; fails if another process created the store meanwhile
         except OSError:
@@ -229,6 +230,23 @@ def _create_store(spec: SweepSpec, store: Path):
     finally:
         if tmp.exists():
             shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _repair_store_files(spec: SweepSpec, store: Path):
+    """Rewrite the files made with the store (metadata, coordinates, their ledger) that differ from a
+    fresh store of the same spec (which has the same bytes); chunk files and markers are left alone."""
+    scratch = Path(tempfile.mkdtemp(dir=store.parent, prefix=store.name + ".", suffix=".repair"))
+    try:
+        fresh = scratch / "fresh.zarr"
+        _create_store(spec, fresh)
+        for key, rec in json.loads(store_ledger_path(fresh).read_bytes()).items():
+            if file_record(store / key) != rec:
+                (store / key).parent.mkdir(parents=True, exist_ok=True)
+                _atomic_write(store / key, (fresh / key).read_bytes())
+        if read_json(store_ledger_path(store)) != read_json(store_ledger_path(fresh)):
+            _atomic_write(store_ledger_path(store), store_ledger_path(fresh).read_bytes())
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
 
 
 def _units(name: str) -> str:
@@ -388,6 +406,11 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
     with _lock(store):
         import zarr
         from concurrent.futures import ThreadPoolExecutor
+        report = verify_store(store)     # again: now that this process holds the lock
+        if any(d.chunk < 0 for d in report.damage):     # metadata or coordinates: rewritten as made
+            _repair_store_files(spec, store)
+            layout = read_layout(store)
+            report = verify_store(store)
         group = zarr.open_group(str(store), mode="r+", zarr_format=2)
         lost = [k for k in store_schema(spec) if k not in group]
         if lost:
@@ -395,7 +418,6 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
                              f"resumed: run the sweep into a new --store")
         arrays = {k: group[k] for k in store_schema(spec)}
         pool = ThreadPoolExecutor(max_workers=8, thread_name_prefix="stridemap-sweep-write")
-        report = verify_store(store)     # again: now that this process holds the lock
         done = {c: read_json(marker_path(store, c)) or {} for c in report.intact}
         redo = list(report.damaged)
         pending = [c for c in range(n) if c not in done]

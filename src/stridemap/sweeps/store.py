@@ -9,7 +9,11 @@ chunk wrote (``"energy/3.0"``: array, then zarr chunk key) its size in bytes and
 bytes, as ``[size, crc32]``, or ``null`` for a chunk whose values are all the fill value, which
 zarr does not write at all.
 
-Verification (:func:`verify_store`) compares the ledger with the files: a missing, emptied,
+The files written when the store is made (zarr metadata, the coordinates, ``.sweep/spec.json``)
+have a ledger of their own, ``.sweep/store.json`` (:func:`store_ledger`), written before the new
+store is renamed into place; a resume repairs them from a fresh copy (same spec, same bytes).
+
+Verification (:func:`verify_store`) compares the ledgers with the files: a missing, emptied,
 truncated, changed or unexpected chunk file, a marker that cannot be read, a ledger without an
 entry for one of the chunk's files, and (in a completed store, ``.sweep/complete.json``) a
 missing marker are each a :class:`Damage`, named by sweep chunk, array and chunk key. It reads
@@ -34,8 +38,10 @@ Example
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+from collections import Counter
 import zlib
 from dataclasses import dataclass
 from pathlib import Path
@@ -43,7 +49,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["StoreError", "Damage", "StoreReport", "ChunkLayout", "META_DIR", "LEDGER_VERSION",
-           "meta_dir", "marker_path", "complete_path", "read_json", "read_complete", "read_layout", "file_record", "chunk_ledger",
+           "meta_dir", "marker_path", "complete_path", "store_ledger_path", "store_ledger", "check_store_files", "read_json", "read_complete", "read_layout", "file_record", "chunk_ledger",
            "check_chunk", "verify_store"]
 
 #: Name of the store's metadata group (markers, the spec, the lock).
@@ -65,6 +71,20 @@ def meta_dir(store) -> Path:
 def marker_path(store, chunk: int) -> Path:
     """The completion marker (with the ledger) of sweep chunk ``chunk``."""
     return meta_dir(store) / f"chunk-{chunk:06d}.json"
+
+
+def store_ledger_path(store) -> Path:
+    """The ledger of the files written with the store (metadata, coordinates)."""
+    return meta_dir(store) / "store.json"
+
+
+def store_ledger(store) -> dict:
+    """:func:`file_record` of every file of a just-made store (relative path → record), except its
+    ledgers and its lock: the zarr metadata, the coordinates, ``.sweep/spec.json``."""
+    store = Path(store)
+    skip = {store_ledger_path(store), meta_dir(store) / "lock"}
+    return {str(p.relative_to(store)): file_record(p) for p in sorted(store.rglob("*"))
+            if p.is_file() and p not in skip and not p.name.startswith("chunk-") and p.name != "complete.json"}
 
 
 def complete_path(store) -> Path:
@@ -130,19 +150,22 @@ def read_layout(store) -> ChunkLayout:
                          f"it is not a sweep store, or its metadata is damaged: recompute it into a new store")
     cs = [int(c) for c in attrs["chunk_shape"]]
     axes = list(errs.get("_ARRAY_DIMENSIONS", []))[:len(cs)]
-    arrays = []
-    grid = None
+    arrays, grids = [], []
     for sub in sorted(p for p in store.iterdir() if p.is_dir() and not p.name.startswith(".")):
         meta, zattrs = read_json(sub / ".zarray"), read_json(sub / ".zattrs")
-        if meta is None or zattrs is None:
-            continue
+        if meta is None or zattrs is None or not isinstance(meta.get("shape"), list) or not isinstance(
+                zattrs.get("_ARRAY_DIMENSIONS", []), list):
+            continue    # unreadable metadata: the store's ledger reports it
         dims = list(zattrs.get("_ARRAY_DIMENSIONS", []))
         if dims[:len(axes)] != axes or sub.name in dims:
             continue    # a coordinate (an axis, state, leg, ...), written with the store, not by a chunk
-        arrays.append((sub.name, meta.get("dimension_separator") or ".", len(dims) - len(axes)))
-        if grid is None:
-            grid = tuple(math.ceil(n / c) for n, c in zip(meta["shape"][:len(cs)], cs))
-    return ChunkLayout(tuple(arrays), grid if grid is not None else tuple(1 for _ in cs))
+        sep = meta.get("dimension_separator")
+        arrays.append((sub.name, sep if sep in (".", "/") else ".", len(dims) - len(axes)))
+        with contextlib.suppress(TypeError, ValueError, ZeroDivisionError):
+            grids.append(tuple(math.ceil(int(n) / c) for n, c in zip(meta["shape"][:len(cs)], cs)))
+    # the grid most arrays agree on (one array's damaged metadata does not move it)
+    grid = Counter(grids).most_common(1)[0][0] if grids else tuple(1 for _ in cs)
+    return ChunkLayout(tuple(arrays), grid)
 
 
 def file_record(path) -> list | None:
@@ -174,8 +197,9 @@ class Damage:
         return self.key.split("/", 1)[0]
 
     def line(self) -> str:
-        """One line: ``chunk 3: energy/3.0: file missing (ledger: 1234 bytes)``."""
-        return f"chunk {self.chunk}: {self.key}: {self.problem}"
+        """One line: ``chunk 3: energy/3.0: file missing (ledger: 1234 bytes)``; chunk -1 is the store's
+        own metadata and coordinates: ``store metadata: xdot/0: ...``."""
+        return f"{'store metadata' if self.chunk < 0 else f'chunk {self.chunk}'}: {self.key}: {self.problem}"
 
 
 def _compare(key: str, expected, found) -> str | None:
@@ -220,6 +244,23 @@ def check_chunk(store, layout: ChunkLayout, chunk: int, info: dict, *, legacy: b
     return tuple(out)
 
 
+def check_store_files(store) -> tuple:
+    """The :class:`Damage` (chunk -1) of the files written with the store, against ``.sweep/store.json``."""
+    store = Path(store)
+    ledger = read_json(store_ledger_path(store))
+    if ledger is None:
+        return (Damage(-1, f"{META_DIR}/store.json", "store ledger missing or unreadable"),)
+    out = []
+    for key, expected in sorted(ledger.items()):
+        if ".." in key.split("/") or key.startswith("/"):
+            out.append(Damage(-1, key, "ledger entry outside the store"))
+            continue
+        problem = _compare(key, expected, file_record(store / key))
+        if problem:
+            out.append(Damage(-1, key, problem))
+    return tuple(out)
+
+
 @dataclass(frozen=True)
 class StoreReport:
     """What :func:`verify_store` found: chunks in the grid, finished and intact chunks, chunks not
@@ -236,8 +277,8 @@ class StoreReport:
 
     @property
     def damaged(self) -> tuple[int, ...]:
-        """The chunks with damage, sorted."""
-        return tuple(sorted({d.chunk for d in self.damage}))
+        """The chunks with damage, sorted (without -1, the store's metadata)."""
+        return tuple(sorted({d.chunk for d in self.damage if d.chunk >= 0}))
 
     @property
     def ok(self) -> bool:
@@ -250,9 +291,12 @@ class StoreReport:
         if self.ok:
             return [f"{s}: {self.chunks} chunks, all intact"]
         head = []
-        if self.damage:
+        if self.damaged:
             head.append(f"{s}: {len(self.damaged)} of {self.chunks} chunks damaged or missing; running the "
                         f"same sweep again (same spec, --store {s}) recomputes them")
+        if any(d.chunk < 0 for d in self.damage):
+            head.append(f"{s}: the store's metadata or coordinates are damaged; running the same sweep again "
+                        f"(same spec, --store {s}) rewrites them")
         if self.pending:
             head.append(f"{s}: {len(self.pending)} of {self.chunks} chunks not computed yet (an interrupted "
                         f"or running sweep; the same sweep command finishes it)")
@@ -281,7 +325,8 @@ def verify_store(store) -> StoreReport:
     attrs = read_json(store / ".zattrs") or {}
     legacy = int(attrs.get("store_version", 1)) < LEDGER_VERSION
     complete = read_complete(store) is not None    # an unreadable record: not complete
-    intact, pending, damage = [], [], []
+    intact, pending = [], []
+    damage = [] if legacy else list(check_store_files(store))
     for c in range(layout.chunks):
         path = marker_path(store, c)
         if not path.exists():

@@ -244,8 +244,10 @@ def test_library_names_the_damaged_array_and_chunk(finished, tmp_path, damage, c
 
 @pytest.mark.parametrize("damage", [delete_array, lambda s: (s / "xdot" / "0").unlink(),
                                     lambda s: (s / "apex" / ".zarray").write_text("{}"),
-                                    lambda s: (s / ".sweep" / "store.json").unlink()],
-                         ids=["delete_array", "delete_coordinate", "garbage_zarray", "delete_store_ledger"])
+                                    lambda s: (s / ".sweep" / "store.json").unlink(),
+                                    lambda s: (s / "error_code" / ".zattrs").write_bytes(b"")],
+                         ids=["delete_array", "delete_coordinate", "garbage_zarray", "delete_store_ledger",
+                              "empty_zattrs"])
 def test_resume_rewrites_damaged_metadata_and_coordinates(finished, tmp_path, damage):
     _, ref, data = finished
     s = _copy(ref, tmp_path)

@@ -139,31 +139,35 @@ class ChunkLayout:
 
 def read_layout(store) -> ChunkLayout:
     """The :class:`ChunkLayout` of a sweep store, from its own metadata: the axes are the first
-    ``len(attrs["chunk_shape"])`` dimensions of ``error_code``; the data arrays are the arrays over
-    those axes that are not themselves coordinates. Raises :class:`StoreError` if that metadata
-    cannot be read."""
+    ``len(attrs["chunk_shape"])`` dimensions most data arrays share; the data arrays are the arrays over
+    those axes that are not themselves coordinates (an array with unreadable metadata is left out: the
+    store's ledger reports it). Raises :class:`StoreError` if the root's attributes cannot be read."""
     store = Path(store)
     attrs = read_json(store / ".zattrs")
-    errs = read_json(store / "error_code" / ".zattrs")
-    if attrs is None or errs is None or "chunk_shape" not in attrs:
-        raise StoreError(f"{store}: the sweep metadata (.zattrs, error_code/.zattrs) cannot be read; "
-                         f"it is not a sweep store, or its metadata is damaged: recompute it into a new store")
-    cs = [int(c) for c in attrs["chunk_shape"]]
-    axes = list(errs.get("_ARRAY_DIMENSIONS", []))[:len(cs)]
-    arrays, grids = [], []
+    try:
+        cs = [int(c) for c in attrs["chunk_shape"]]
+    except (TypeError, KeyError, ValueError):
+        raise StoreError(f"{store}: the sweep metadata (.zattrs) cannot be read; it is not a sweep store, or "
+                         f"its metadata is damaged: recompute it into a new store") from None
+    found = []
     for sub in sorted(p for p in store.iterdir() if p.is_dir() and not p.name.startswith(".")):
         meta, zattrs = read_json(sub / ".zarray"), read_json(sub / ".zattrs")
-        if meta is None or zattrs is None or not isinstance(meta.get("shape"), list) or not isinstance(
-                zattrs.get("_ARRAY_DIMENSIONS", []), list):
-            continue    # unreadable metadata: the store's ledger reports it
-        dims = list(zattrs.get("_ARRAY_DIMENSIONS", []))
-        if dims[:len(axes)] != axes or sub.name in dims:
-            continue    # a coordinate (an axis, state, leg, ...), written with the store, not by a chunk
+        dims = (zattrs or {}).get("_ARRAY_DIMENSIONS")
+        if meta is None or not isinstance(meta.get("shape"), list) or not isinstance(dims, list) \
+                or len(dims) < len(cs) or sub.name in dims:
+            continue    # unreadable, or a coordinate (an axis, state, leg, ...) written with the store
+        found.append((sub.name, meta, [str(d) for d in dims]))
+    # the axes and the grid most arrays agree on (one array's damaged metadata moves neither)
+    axes = Counter(tuple(d[:len(cs)]) for _, _, d in found).most_common(1)
+    axes = list(axes[0][0]) if axes else []
+    arrays, grids = [], []
+    for name, meta, dims in found:
+        if dims[:len(cs)] != axes:
+            continue
         sep = meta.get("dimension_separator")
-        arrays.append((sub.name, sep if sep in (".", "/") else ".", len(dims) - len(axes)))
+        arrays.append((name, sep if sep in (".", "/") else ".", len(dims) - len(axes)))
         with contextlib.suppress(TypeError, ValueError, ZeroDivisionError):
             grids.append(tuple(math.ceil(int(n) / c) for n, c in zip(meta["shape"][:len(cs)], cs)))
-    # the grid most arrays agree on (one array's damaged metadata does not move it)
     grid = Counter(grids).most_common(1)[0][0] if grids else tuple(1 for _ in cs)
     return ChunkLayout(tuple(arrays), grid)
 

@@ -287,15 +287,16 @@ def _lock(store: Path):
         fh.close()
 
 
-def _write_chunk(store: Path, spec: SweepSpec, result: dict, arrays: dict, pool, layout):
+def _write_chunk(store: Path, spec: SweepSpec, result: dict, arrays: dict, pool, layout=None):
     """The chunk's region of every variable (in parallel threads: zarr's per-array cost is ≈ 2 ms),
-    then its completion marker with the ledger of the files just written."""
+    then its completion marker with the ledger of the files just written (``layout``: the store's
+    :class:`~stridemap.sweeps.store.ChunkLayout`, read from the store if not given)."""
     region = chunk_regions(spec)[result["chunk"]]
     list(pool.map(lambda kv: arrays[kv[0]].__setitem__(region, kv[1]), result["arrays"].items()))
     info = {k: result[k] for k in ("chunk", "cells", "failures", "seconds", "pid")}
     info["codes"] = np.bincount(result["arrays"]["error_code"].ravel().clip(0),
                                 minlength=len(ERROR_CODES)).tolist()
-    info["ledger"] = chunk_ledger(store, layout, result["chunk"])
+    info["ledger"] = chunk_ledger(store, layout or read_layout(store), result["chunk"])
     _atomic_write(marker_path(store, result["chunk"]), json.dumps(info).encode())
 
 

@@ -213,7 +213,8 @@ def _reordered_variant(tmp_path):
     assert text != SPRINGY
     (tmp_path / "variant.py").write_text(text)
     from stridemap.derive import build, load_template
-    py, _ = build(load_template(tmp_path / "variant.py"), tmp_path / "gen", name="slip", log=lambda *a: None)
+    py, _ = build(load_template(tmp_path / "variant.py"), tmp_path / "gen", name="slip", log=lambda *a: None,
+                  force=True)                      # a built-in's name: only with force
     assert get_model(py).generated.PARAMS == ("k", "m", "l0", "c", "g")
     return py
 

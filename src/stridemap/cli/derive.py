@@ -2,7 +2,9 @@
 Lagrangian, contacts and events; :mod:`stridemap.derive`) into a generated module
 ``DIR/<name>.py`` and its equations ``DIR/equations/<name>.json``, which every command then
 takes as MODEL. Needs the ``derive`` extra (sympy); an incomplete or inconsistent template
-(:class:`~stridemap.derive.template.TemplateError`) is one line on stderr and exit status 2.
+(:class:`~stridemap.derive.template.TemplateError`, naming the template line) is one line on
+stderr and exit status 2. It never overwrites a file it did not write, a built-in's module, nor
+takes a built-in's name (:mod:`stridemap.derive.output`) unless given ``--force``.
 """
 from __future__ import annotations
 
@@ -23,6 +25,9 @@ def add_parser(sub, common):
     pd.add_argument("template", help="template file (defines template() returning a stridemap.derive.Template)")
     pd.add_argument("--name", help="name of the generated model (default: the template's)")
     pd.add_argument("--out", required=True, metavar="DIR", help="writes DIR/<name>.py and DIR/equations/<name>.json")
+    pd.add_argument("--force", action="store_true",
+                    help="write even over a file derive did not write (or wrote for another template), into the "
+                         "built-in package, or under a built-in's name")
     pd.add_argument("--json", action="store_true", help="print the written paths as JSON")
     pd.set_defaults(func=cmd_derive, model=None)
 
@@ -35,9 +40,13 @@ def cmd_derive(args):
         raise UsageError(f"stridemap derive needs sympy: pip install 'stridemap[derive]' ({exc})") from None
     try:
         tpl = load_template(args.template)
-        py, js = build(tpl, args.out, name=args.name, log=(lambda *a: None) if args.json else print)
+        py, js = build(tpl, args.out, name=args.name, log=(lambda *a: None) if args.json else print,
+                       force=args.force)
     except TemplateError as exc:
         raise UsageError(str(exc)) from None
+    except OSError as exc:     # a folder that cannot be created or written
+        raise UsageError(f"cannot write the derived module into --out {args.out}: "
+                         f"{exc.strerror or exc} ({exc.filename or args.out})") from None
     if args.json:
         echo(json.dumps({"name": tpl.name, "module": str(py), "equations": str(js)}, indent=2))
     else:

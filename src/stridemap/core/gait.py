@@ -22,6 +22,8 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Mapping
 
+from ..util.sequence import sequence_problem
+
 __all__ = ["Gait", "Section", "SLIP_HOP", "SCOUT2_BOUND", "APEX", "gait_of"]
 
 APEX = "apex"
@@ -98,16 +100,14 @@ class Gait:
                 raise ValueError(f"contact pattern {pattern} does not match legs {self.legs}")
         if len(self.phases) != 2 ** n:
             raise ValueError(f"gait {self.name!r} must name a phase for all {2 ** n} contact patterns")
-        names = set(self.event_names())
         if self.relabel is not None and sorted(self.relabel) != list(range(n)):
             raise ValueError(f"relabel {self.relabel} must be a permutation of the legs 0..{n - 1}")
-        for label, seq in self.sequences.items():
-            if not self.general:
-                if set(seq) != names or len(seq) != len(names) or seq[-1] != APEX:
-                    raise ValueError(f"sequence {label!r} must contain each event once and end with apex")
-            elif not set(seq) <= names or seq[-1] != self.section.event:
-                raise ValueError(f"sequence {label!r} must be made of the events {sorted(names)} and end with "
-                                 f"{self.section.event!r}")
+        for label, seq in self.sequences.items():   # the rule the derive vocabulary checks too
+            problem = sequence_problem(label, seq, self.legs, section_event=self.section.event,
+                                       start=self.section.start_pattern(n), end=self.section.end_pattern(n),
+                                       cycle=self.cycle, complete=not self.general)
+            if problem:
+                raise ValueError(problem)
 
     @property
     def general(self) -> bool:

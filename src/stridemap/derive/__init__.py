@@ -4,7 +4,8 @@ Install with ``pip install stridemap[derive]``. A template is written with
 ``sympy.physics.mechanics`` objects and the vocabulary of :mod:`stridemap.derive.template`
 (:class:`Template`, :class:`SpringLeg`, :class:`Parameter`, :class:`Constant`,
 :class:`Reduction`); :func:`build` (``stridemap derive``) writes ``<out>/<name>.py`` and
-``<out>/equations/<name>.json``. The built-in templates are template files of the repository's
+``<out>/equations/<name>.json``, never over a file it did not write nor under a built-in's name
+(:class:`OverwriteError`, :mod:`stridemap.derive.output`). The built-in templates are template files of the repository's
 ``derive/templates/`` (:mod:`stridemap.derive.models`). Nothing outside this
 subpackage imports sympy.
 """
@@ -17,6 +18,7 @@ from .core import DerivationError, Leg, Model, Phase, PhaseEquations
 from .template import Constant, Parameter, Reduction, Section, SpringLeg, Template, TemplateError
 
 from .generate import build, load_template  # noqa: E402
+from .output import OverwriteError  # noqa: E402
 
 __all__ = ["Constant", "DerivationError", "Leg", "Model", "Phase", "PhaseEquations", "Parameter", "Reduction",
-           "Section", "SpringLeg", "Template", "TemplateError", "build", "load_template"]
+           "OverwriteError", "Section", "SpringLeg", "Template", "TemplateError", "build", "load_template"]

@@ -34,6 +34,7 @@ from ..util.atomic import write_atomic
 from .codegen import HEADER, SUPPORT, Emitter, dump_json, sstr
 from .core import flattener, t
 from .models import builtin_templates, phases
+from .output import check_output
 from .template import Template, TemplateError
 
 
@@ -157,18 +158,22 @@ def _literal(obj) -> str:
     return pprint.pformat(obj, width=100, sort_dicts=False)
 
 
-def build(template: Template, out, *, name: str | None = None, log=print) -> tuple[Path, Path]:
+def build(template: Template, out, *, name: str | None = None, log=print, force: bool = False) -> tuple[Path, Path]:
     """Derive ``template`` and write ``out/<name>.py`` and ``out/equations/<name>.json``.
 
     Returns the two paths. Files are written to a temporary name and renamed, so an
-    interrupted build leaves any previous output intact.
+    interrupted build leaves any previous output intact. Before deriving, the output is checked
+    (:func:`stridemap.derive.output.check_output`): no built-in's name or package unless the
+    template is the built-in's own file, no file that derive did not write for this name;
+    ``force=True`` writes anyway.
     """
     if name is not None:
         if not (isinstance(name, str) and name.isidentifier()):
             raise TemplateError(f"--name must be a Python identifier, got {name!r}")
-        template.name = name
-    name = template.name
+    name = template.name if name is None else name
     out = Path(out)
+    py, js = check_output(template, out, name, force=force)
+    template.name = name
     model = template.model()
     em = Emitter()
     data = {}
@@ -208,7 +213,6 @@ def build(template: Template, out, *, name: str | None = None, log=print) -> tup
     reg = "REGISTRY = {\n" + "".join(
         f"    ({p!r}, {c!r}): {p}_{c},\n" for p, cs in phase_table.items() for c in cs) + "}"
     (out / "equations").mkdir(parents=True, exist_ok=True)
-    py, js = out / f"{name}.py", out / "equations" / f"{name}.json"
     _write(py, em.render(header, reg))
     _write(js, dump_json(data))
     return py, js
@@ -222,8 +226,14 @@ def load_template(path) -> Template:
     """The :class:`Template` of a template file: its ``template()`` function (called once) or
     its module-level ``TEMPLATE``."""
     path = Path(path)
+    if path.is_dir():
+        raise TemplateError(f"{path} is a folder; give a template file (a .py file defining template())")
     if not path.is_file():
         raise TemplateError(f"template file {str(path)!r} does not exist")
+    if path.suffix != ".py":
+        what = f"a {path.suffix} file" if path.suffix else "a file without a suffix"
+        raise TemplateError(f"{path} is not a template file ({what}): a template file is a .py file defining "
+                            f"template() returning a stridemap.derive.Template")
     digest = hashlib.sha256(path.read_bytes()).hexdigest()[:12]
     modname = f"_stridemap_template_{path.stem}_{digest}"
     spec = importlib.util.spec_from_file_location(modname, path)
@@ -232,8 +242,10 @@ def load_template(path) -> Template:
     try:
         spec.loader.exec_module(mod)
         tpl = mod.template() if callable(getattr(mod, "template", None)) else getattr(mod, "TEMPLATE", None)
-    except TemplateError:
-        raise
+    except TemplateError as exc:   # a vocabulary object refused: name the line of the file
+        if getattr(exc, "located", False):
+            raise
+        raise TemplateError(f"{path}{_user_line(exc, path)}: {exc}", located=True) from None
     except SyntaxError as exc:
         raise TemplateError(f"{path}:{exc.lineno}: syntax error: {exc.msg}") from exc
     except Exception as exc:   # the user's file failed: say where, without a traceback

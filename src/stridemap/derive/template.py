@@ -43,7 +43,9 @@ from dataclasses import dataclass, field
 import sympy as sp
 from sympy.physics.mechanics import Point, ReferenceFrame
 
+from ..util.sequence import sequence_problem
 from .core import Leg, Model
+from .site import caller_site
 
 __all__ = ["Constant", "Parameter", "Reduction", "Section", "SpringLeg", "Template", "TemplateError", "RANGES",
            "SECTION_KINDS"]
@@ -53,7 +55,16 @@ RANGES = {"positive": "(0, inf)", "nonnegative": "[0, inf)", "real": "(-inf, inf
 
 
 class TemplateError(ValueError):
-    """A template is incomplete or inconsistent (the message says what to change)."""
+    """A template is incomplete or inconsistent (the message says what to change).
+
+    ``located``: the message starts with the ``file:line`` of the template where the offending
+    object is written (set by :meth:`Template.validate`; :func:`~stridemap.derive.load_template`
+    adds the line of the template file to the others).
+    """
+
+    def __init__(self, message: str, *, located: bool = False):
+        super().__init__(message)
+        self.located = located
 
 
 def _symbol_name(s) -> str:
@@ -352,6 +363,40 @@ class Template:
     pronk: Reduction | None = None
 
     def __post_init__(self):
+        #: where the template is written (:class:`~stridemap.derive.site.Site`: the file and line of
+        #: the ``Template(...)`` call), or None
+        self.site = caller_site()
+        self.validate()
+
+    def location(self, keyword: str | None = None, key=None) -> str:
+        """``file:line`` of the template's ``Template(...)`` call, of its keyword argument ``keyword``
+        (of the entry ``key`` of a dict-valued one) where it is written out; ``<template>`` unknown."""
+        return "<template>" if self.site is None else self.site.locate(keyword, key)
+
+    def error(self, message: str, keyword: str | None = None, key=None) -> TemplateError:
+        """A :class:`TemplateError` of one line: the location of ``keyword`` (:meth:`location`), the
+        template's name, then ``message``."""
+        return TemplateError(f"{self.location(keyword, key)}: {self.name}: {message}", located=True)
+
+    def validate(self) -> None:
+        """Check the template (run on construction); a problem is a :class:`TemplateError` of one line
+        that starts with the template line where it is written (:meth:`location`).
+
+        Besides the fields' own checks: every named event sequence is one the runtime gait can run
+        (:func:`stridemap.util.sequence.sequence_problem`, the rule the runtime's
+        :class:`~stridemap.core.gait.Gait` applies: the section event last and once, only known
+        events, each leg touching down from swing and lifting off from stance, every leg's touchdown
+        and lift-off once in an apex-to-apex stride); and no combination the runtime cannot build
+        (``cycle``, ``relabel`` or ``shared_touchdown`` need a stance-leg section).
+        """
+        try:
+            self._validate()
+        except TemplateError as exc:
+            if exc.located:
+                raise
+            raise TemplateError(f"{self.location()}: {exc}", located=True) from None
+
+    def _validate(self):
         if not (isinstance(self.name, str) and self.name.isidentifier()):
             raise TemplateError(f"template name must be a Python identifier, got {self.name!r}")
         if self.params_class is None:
@@ -403,10 +448,9 @@ class Template:
                     or sorted(self.relabel.values()) != sorted(names)):
                 raise TemplateError(f"{self.name}: relabel must map every leg name to a leg name, one to one "
                                     f"(legs {names}), got {self.relabel!r}")
-        end = self.section_event
-        for label, seq in self.sequences.items():
-            if not isinstance(seq, (tuple, list)) or not seq or seq[-1] != end:
-                raise TemplateError(f"{self.name}: sequence {label!r} must be a tuple ending with {end!r}")
+        self._check_combination()
+        self._check_phase_names()
+        self._check_sequences()
         if self.example is not None:
             self.example = self._checked_example(self.example)
         if self.guess is not None:
@@ -422,6 +466,50 @@ class Template:
                     if n not in known:
                         raise TemplateError(f"{self.name}: pronk parameter {k!r} reads {n!r}, which is not one of "
                                             f"the parameters ({', '.join(pnames)})")
+
+    def _check_combination(self) -> None:
+        """Refuse what the runtime gait cannot build: the general stride (legs cycling back to swing,
+        a relabelling, one shared touchdown angle) starts and ends at a stance leg's section."""
+        if self.section.kind != "apex":
+            return
+        for what, on in (("cycle", self.cycle), ("relabel", self.relabel is not None),
+                         ("shared_touchdown", self.shared_touchdown)):
+            if on:
+                raise self.error(f"{what} with the flight-apex section is not supported (the flight apex names "
+                                 f"no leg; {what} needs a stance-leg section): give section=Section('vertical', "
+                                 f"leg=NAME) or Section('stance_apex', leg=NAME), or drop {what}", what)
+
+    def _check_phase_names(self) -> None:
+        if not isinstance(self.phase_names, dict):
+            raise self.error(f"phase_names must be a dict contact pattern -> phase name, got {self.phase_names!r}",
+                             "phase_names")
+        patterns = self.patterns()
+        for pattern, name in self.phase_names.items():
+            if not isinstance(pattern, (tuple, list)) or tuple(pattern) not in patterns:
+                raise self.error(f"phase_names: {pattern!r} is not a contact pattern of the legs "
+                                 f"{[leg.name for leg in self.legs]} (one 0/1 flag per leg)", "phase_names")
+            if not (isinstance(name, str) and name.isidentifier()):
+                raise self.error(f"phase_names: the phase of {pattern!r} must be a Python identifier, got {name!r}",
+                                 "phase_names")
+        names = [self.phase_name(p) for p in patterns]
+        if len(set(names)) != len(names):
+            raise self.error(f"phase names must be distinct, got {names}", "phase_names")
+
+    def _check_sequences(self) -> None:
+        if not isinstance(self.sequences, dict):
+            raise self.error(f"sequences must be a dict label -> tuple of event names, got {self.sequences!r}",
+                             "sequences")
+        legs = [leg.name for leg in self.legs]
+        start = tuple(int(n == self.section.leg) for n in legs) if self.section.leg is not None else None
+        end = tuple(int(n == self.end_leg) for n in legs) if self.end_leg is not None else None
+        general = self.section.kind != "apex" or self.cycle or self.relabel is not None
+        for label, seq in self.sequences.items():
+            if not isinstance(label, str):
+                raise self.error(f"a sequence label must be a string, got {label!r}", "sequences")
+            problem = sequence_problem(label, seq, legs, section_event=self.section_event, start=start, end=end,
+                                       cycle=self.cycle, complete=not general)
+            if problem:
+                raise self.error(problem, "sequences", label)
 
     def _checked_guess(self, guess) -> tuple:
         names = self.state()[0]

@@ -1,7 +1,8 @@
 """``stridemap models [--json]``: every available template (the built-ins and the
 ``stridemap.templates`` entry points of installed packages) with its states, inputs, parameters
 (default, unit, interval), schemes, pins and where it came from; a template that cannot be
-loaded is listed with its error.
+loaded is listed with its error, one that would shadow a built-in's name (refused: the name means
+the built-in) with its source.
 
 Example
 -------
@@ -28,12 +29,15 @@ def add_parser(sub, common):
 
 def cmd_models(args):
     """``stridemap models [--json]``: every available template and where it came from."""
-    from ..core.model import available_models
+    from ..core.model import available_models, shadowing
     errors = []
     models = available_models(errors)
     rows = [m.describe() for m in models.values()]
+    shadows = shadowing(models)
     if args.json:
-        echo(json.dumps({"models": rows, "errors": [{"name": n, "error": e} for n, e in errors]}, indent=2))
+        echo(json.dumps({"models": rows, "errors": [{"name": n, "error": e} for n, e in errors],
+                         "shadowed": [{"name": s.name, "source": s.source, "reason": s.reason} for s in shadows]},
+                        indent=2))
         return 0
     for d in rows:
         echo(f"{d['name']}: {d['title']}")
@@ -46,4 +50,6 @@ def cmd_models(args):
         echo(f"  schemes: {', '.join(schemes)}   pins: {', '.join(d['pins'])}   t_max: {d['t_max']:g} s")
     for n, e in errors:
         echo(f"{n}: could not be loaded ({e})")
+    for s in shadows:
+        echo(f"{s.name}: shadowing refused ({s.source}): {s.reason}")
     return 0

@@ -48,7 +48,8 @@ import numpy as np
 from .gait import Gait, gait_of
 from .params import params_class
 
-__all__ = ["Model", "Constant", "Reduction", "get_model", "MODELS", "available_models", "load_module"]
+__all__ = ["Model", "Constant", "Reduction", "get_model", "MODELS", "available_models", "load_module", "Shadow",
+           "shadowing"]
 
 #: entry-point group through which installed packages register templates
 ENTRY_POINT_GROUP = "stridemap.templates"
@@ -566,6 +567,40 @@ def available_models(errors: list | None = None) -> dict:
                 raise
             errors.append((name, f"{type(exc).__name__}: {exc}"))
     return out
+
+
+@dataclass(frozen=True)
+class Shadow:
+    """A template found at run time under a built-in's name, which the registry does not use under it.
+
+    name: the built-in name it takes; source: where it comes from (``entry point pkg.module``);
+    reason: what happens instead and what to change.
+    """
+
+    name: str
+    source: str
+    reason: str
+
+
+def shadowing(models: dict | None = None) -> tuple[Shadow, ...]:
+    """The templates that would shadow a built-in, which the registry refuses (a built-in name always
+    means the built-in: :func:`get_model` returns it): an installed package's entry point registered
+    under a built-in's name (never loaded), and a model of ``models`` (default: none; e.g. the dict
+    :func:`available_models` returns) whose generated module calls itself like a built-in but is
+    not it (it stays available under its registered name and by path). ``stridemap models`` lists them.
+
+    >>> shadowing()
+    ()
+    """
+    out = [Shadow(name, f"entry point {ep.value}", f"an entry point may not take the built-in name {name!r}; "
+                  f"the built-in is used (rename the entry point)")
+           for name, ep in sorted(_entry_points().items()) if name in MODELS]
+    for key, m in (models or {}).items():
+        if m.name in MODELS and m is not MODELS[m.name] and key != m.name:
+            out.append(Shadow(m.name, m.source, f"registered as {key!r}, its generated module is named like the "
+                                                f"built-in {m.name!r}; {m.name!r} is the built-in (derive it again "
+                                                f"under another --name)"))
+    return tuple(out)
 
 
 def _looks_like_path(name: str) -> bool:

@@ -1,1 +1,2 @@
-"""Shared utilities of every layer: argument validation and atomic file output."""
+"""Shared utilities of every layer: argument validation, the event sequences a stride can run, and atomic
+file output."""

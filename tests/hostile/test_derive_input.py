@@ -383,3 +383,24 @@ def test_property_examples_include_both_outcomes(biped):
     assert "is incomplete: right_liftoff is missing" in str(exc.value)
     assert _runs_walk(("right_touchdown", "left_liftoff", "right_vertical"))
     assert _runs_walk(("left_liftoff", "right_touchdown", "left_touchdown", "left_liftoff", "right_vertical"))
+
+
+def test_an_entry_point_whose_module_is_named_like_a_builtin_is_listed_as_shadowing(monkeypatch, capsys, tmp_path):
+    """Registered as `hopper`, its generated module calls itself `slip`: `slip` stays the built-in, the module
+    stays usable as `hopper`, and `stridemap models` lists the clash with the module's source."""
+    edited = tmp_path / "hopper_module.py"
+    edited.write_text((ROOT / "generated" / "slip.py").read_text() + "# another module, same name\n")
+    module = model_mod.load_module(edited)
+
+    class _Loads(_EntryPoint):
+        def load(self):
+            return module
+
+    monkeypatch.setattr(model_mod, "_entry_points", lambda: {"hopper": _Loads("hopper", "other_pkg.hopper")})
+    assert model_mod.get_model("slip") is model_mod.MODELS["slip"]
+    assert model_mod.get_model("hopper").name == "slip" and model_mod.get_model("hopper") is not model_mod.MODELS["slip"]
+    code, out, err = _run(["models"], capsys)
+    assert code == 0 and "Traceback" not in err
+    assert ("slip: shadowing refused (entry point other_pkg.hopper): registered as 'hopper', its generated module is "
+            "named like the built-in 'slip'; 'slip' is the built-in (derive it again under another --name)"
+            ) in out.splitlines()

@@ -5,6 +5,14 @@ Install with ``pip install stridemap[derive]``. A template is written with
 (:class:`Template`, :class:`SpringLeg`, :class:`Parameter`); :func:`build` (``stridemap derive``)
 writes ``<out>/<name>.py`` and ``<out>/equations/<name>.json``. Nothing outside this
 subpackage imports sympy.
+
+Example
+-------
+>>> from stridemap.derive import SpringLeg, Template
+>>> from stridemap.derive.templates.slip import template
+>>> t = template()                         # the built-in SLIP template, written with this vocabulary
+>>> isinstance(t, Template), all(isinstance(leg, SpringLeg) for leg in t.legs), t.gait
+(True, True, 'slip_hop')
 """
 try:
     import sympy  # noqa: F401

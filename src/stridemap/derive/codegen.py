@@ -4,6 +4,16 @@ The generated modules import only ``casadi``; every function takes casadi
 symbols (SX or MX, or DM for plain numbers) and returns casadi expressions.
 Code is produced with ``sympy.cse`` and a small casadi printer, so it stays
 readable in a diff and does not depend on casadi's serialisation format.
+
+Example
+-------
+>>> import sympy as sp
+>>> from stridemap.derive.codegen import pycode, sstr
+>>> x, l = sp.symbols("x l")
+>>> pycode(sp.sin(x) ** 2 + 1 / sp.sqrt(l))          # casadi code
+'1/ca.sqrt(l) + ca.sin(x)**2'
+>>> sstr(x * l ** 2 / 2 + sp.cos(x))                 # the JSON form, read back by sympy
+'l**2*x/2 + cos(x)'
 """
 from __future__ import annotations
 

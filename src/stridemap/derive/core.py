@@ -19,6 +19,23 @@ that are on the ground and a set of independent coordinates; it then
 
 Everything symbolic lives here; the output is plain sympy expressions in the
 "flat" symbols of :mod:`derive.symbols` (``x``, ``x_dot``, ...).
+
+Example
+-------
+SLIP stance in the leg's joint coordinates (l, γ): the toe pins the mass at
+x = x_toe − l sin γ, y = l cos γ (Eq. 2.5), and Eq. (2.3) has M = diag(m, m l²):
+
+>>> from stridemap.derive.models import MODELS, phase
+>>> ph = phase(MODELS["slip"](), "stance", "joint")      # a Phase of the SLIP Model
+>>> ph.parametrisation
+{x(t): x_toe - l(t)*sin(gamma(t)), y(t): l(t)*cos(gamma(t))}
+>>> pe = ph.derive()
+>>> pe.q, pe.M, pe.F_el.T, pe.G.T
+((l, gamma), Matrix([
+[m,      0],
+[0, l**2*m]]), Matrix([[k*(l - l0), 0]]), Matrix([[g*m*cos(gamma), -g*l*m*sin(gamma)]]))
+>>> pe.energy
+g*l*m*cos(gamma) + k*(l - l0)**2/2 + m*(gamma_dot**2*l**2 + l_dot**2)/2
 """
 from __future__ import annotations
 

@@ -16,6 +16,21 @@ rerun — in any process, under any ``PYTHONHASHSEED`` — gives byte-identical 
 
 ``python -m stridemap.derive --out generated`` (``make derive``) regenerates the
 built-in templates of :mod:`stridemap.derive.templates`.
+
+Example
+-------
+>>> import tempfile
+>>> from pathlib import Path
+>>> from stridemap.derive.generate import build, load_template
+>>> from stridemap.derive.templates import BUILTIN
+>>> [load_template(p).name for p in BUILTIN]
+['scout2', 'slip']
+>>> out = Path(tempfile.mkdtemp())
+>>> module, equations = build(load_template(BUILTIN[1]), out, log=lambda *a: None)
+>>> module.relative_to(out).as_posix(), equations.relative_to(out).as_posix()
+('slip.py', 'equations/slip.json')
+>>> module.read_bytes() == (Path(BUILTIN[1]).parents[4] / "generated" / "slip.py").read_bytes()   # as committed
+True
 """
 from __future__ import annotations
 

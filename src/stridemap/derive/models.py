@@ -3,6 +3,18 @@
 ``MODELS[name]()`` is the :class:`~stridemap.derive.core.Model` of the built-in template
 ``name`` (:mod:`stridemap.derive.templates`); its ``phase_table`` lists every (phase,
 coordinate set) the template's contact patterns give (:meth:`Template.model`).
+
+Example
+-------
+>>> from stridemap.derive.models import MODELS, phase
+>>> sorted(MODELS), sorted(MODELS["slip"]().phase_table)
+(['scout2', 'slip'], [('flight', 'cartesian'), ('stance', 'cartesian'), ('stance', 'joint')])
+>>> phase(MODELS["slip"](), "stance", "joint").independent
+[l(t), gamma(t)]
+>>> phase(MODELS["slip"](), "hop", "joint")
+Traceback (most recent call last):
+...
+ValueError: unknown phase 'hop'/'joint' of slip; valid: flight/cartesian, stance/joint, stance/cartesian
 """
 from __future__ import annotations
 

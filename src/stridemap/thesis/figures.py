@@ -23,6 +23,16 @@ Figures (thesis numbering; ``figN_M_*.png`` + ``.csv``):
 
 Every family plot marks where the event sequence changes (◆). Parameters: the package
 defaults (one set for everything, see :mod:`stridemap.thesis.reproduction`).
+
+Example
+-------
+``--quick`` computes the same figures on shorter loops (:class:`Config`):
+
+>>> from stridemap.thesis.figures import Config
+>>> Config().slip_speeds, Config(quick=True).slip_speeds           # Fig. 3.7 initial speeds [m/s]
+((5.0, 5.5, 6.0, 6.5, 7.0), (5.0, 7.0))
+>>> Config(quick=True).map_speeds, Config(quick=True).map_heights   # the stability map's grid
+((1.0, 3.0, 3.5), (0.35, 0.32))
 """
 from __future__ import annotations
 

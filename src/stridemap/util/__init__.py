@@ -1,1 +1,9 @@
-"""Shared utilities of every layer: argument validation and atomic file output."""
+"""Shared utilities of every layer: argument validation and atomic file output.
+
+Example
+-------
+>>> from stridemap.util.atomic import partial_path
+>>> from stridemap.util.validation import check_real
+>>> check_real("k", 20000), partial_path("family.csv").name
+(20000.0, 'family.partial.csv')
+"""

@@ -2,6 +2,12 @@
 
 Each module defines ``template()`` returning a fresh :class:`~stridemap.derive.template.Template`;
 ``make derive`` writes every one of them into ``generated/`` (:data:`BUILTIN`).
+
+Example
+-------
+>>> from stridemap.derive.templates import BUILTIN
+>>> [p.name for p in BUILTIN]
+['scout2.py', 'slip.py']
 """
 from pathlib import Path
 

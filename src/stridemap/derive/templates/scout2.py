@@ -6,6 +6,17 @@ legs with stiffnesses k_b, k_f, common damping b and constant hip torques τ_b, 
 stance. Each hip actuates the leg angle φ relative to the torso; the absolute leg angle is
 γ = φ + θ (Eq. 2.33). Each virtual leg stands for the two physical legs of a pair (§2.2), so
 its stiffness is twice Table 2.3's 3520 N/m (README, "Stiffness").
+
+Example
+-------
+>>> from stridemap.derive.templates.scout2 import template
+>>> t = template()
+>>> [leg.name for leg in t.legs], [p.name for p in t.parameters]
+(['back', 'front'], ['m', 'I', 'L', 'l0', 'k_b', 'k_f', 'b', 'g', 'tau_b', 'tau_f'])
+>>> {p.name: p.default for p in t.parameters if p.name in ("k_b", "k_f")}    # 2 x 3520 N/m
+{'k_b': 7040.0, 'k_f': 7040.0}
+>>> t.phase_patterns()
+{(0, 0): 'double_flight', (1, 0): 'back_stance', (1, 1): 'double_stance', (0, 1): 'front_stance'}
 """
 import math
 

@@ -2,6 +2,12 @@
 
 The leg has rest length l0 and stiffness k and is pinned at the toe x_toe during stance;
 leg damping Δ = ½ b l̇² is a parameter (b = 0 is the thesis model); the leg is not actuated.
+
+Example
+-------
+>>> from stridemap.derive.templates.slip import template
+>>> {p.name: p.default for p in template().parameters}        # Table 3.1
+{'m': 80.0, 'l0': 1.0, 'k': 20000.0, 'b': 0.0, 'g': 9.81}
 """
 import math
 

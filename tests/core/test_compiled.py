@@ -492,13 +492,14 @@ def test_sigkill_during_compilation_leaves_no_orphan_and_later_runs_clean_up(cac
         assert all(_alive(p) for p in compiler_pids)
         child.send_signal(signal.SIGKILL)
         child.wait()
-        deadline = time.monotonic() + 10
+        # the compiler sleeps 300 s: gone within 60 s (a bound a loaded machine keeps) means it was killed
+        deadline = time.monotonic() + 60
         while any(_alive(p) for p in compiler_pids) and time.monotonic() < deadline:
             time.sleep(0.05)
         assert not any(_alive(p) for p in compiler_pids), "the compiler outlived the killed process"
         builds = [p for p in cache.root.iterdir() if ".build-" in p.name] if cache.root.exists() else []
         assert len(builds) == 1, builds  # the build directory lives in the cache, recognisably named
-        deadline = time.monotonic() + 10
+        deadline = time.monotonic() + 60
         while _processes_in(builds[0]) and time.monotonic() < deadline:
             time.sleep(0.05)
         assert _processes_in(builds[0]) == []
@@ -565,10 +566,16 @@ def test_sigkill_during_a_real_compilation_leaves_no_compiler_running(cache, uni
         time.sleep(0.2)  # well inside cc1 (a full compile takes seconds)
         child.send_signal(signal.SIGKILL)
         child.wait()
-        deadline = time.monotonic() + 1.0
+        # Wait for the compilers to go (up to 60 s: a bound that holds on a loaded machine), then
+        # check that they were killed rather than left to finish: no library was linked, and not
+        # every translation unit became an object file.
+        deadline = time.monotonic() + 60
         while _compiler_processes(marker) and time.monotonic() < deadline:
             time.sleep(0.02)
         assert _compiler_processes(marker) == [], "a compiler outlived the killed process"
+        made = sorted(p.name for p in cache.root.rglob("*") if p.suffix in (".so", ".o"))
+        assert not any(n.endswith(".so") for n in made) and len(made) < units, (
+            f"the compilation finished instead of being killed: {made}")
     finally:
         if child.poll() is None:
             child.kill()

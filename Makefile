@@ -17,12 +17,14 @@ $(STAMP): pyproject.toml examples/pyproject.toml
 demo: $(STAMP)
 	$(VENV)/bin/stridemap solve scout2 --touchdown-deg 16 12 --guess 0.38,0,1.4,2.0944
 
-## the whole test suite, slow tests included (this is what CI runs)
+## the whole test suite, slow tests included (this is what CI runs), on one pytest-xdist worker per core;
+## modules with module-scoped fixtures stay on one worker (tests/conftest.py). `make test XDIST=` runs it serially
+XDIST ?= -n auto --dist loadgroup --no-loadscope-reorder
 test: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q $(XDIST)
 
 test-fast: $(STAMP)
-	$(PY) -m pytest -q -m "not slow"
+	$(PY) -m pytest -q $(XDIST) -m "not slow"
 
 ## regenerate generated/ from the Lagrangians (sympy), then examples/generated/ from examples/templates/;
 ## byte-identical when nothing changed

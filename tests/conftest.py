@@ -1,4 +1,13 @@
-"""Shared fixtures. The independent oracles (scipy peers) are in tests/oracles/."""
+"""Shared fixtures, and how the suite is split between pytest-xdist workers.
+
+The independent oracles (scipy peers) are in tests/oracles/.
+
+``make test`` runs the suite on pytest-xdist workers (``-n auto --dist loadgroup``). A module
+with a module-scoped fixture (a map, a fixed point, a cluster, a directory of figures) runs on
+one worker, so each such fixture is built once, as in a serial run; the tests of every other
+module are spread one by one. On the workers, the modules that hold slow tests are handed
+out first (whole, in their own order), so that the long ones do not come last.
+"""
 import os
 import sys
 from pathlib import Path
@@ -60,3 +69,25 @@ def ctrl(scout2, fig310):
     """LQR at the Fig. 3.10 point with Q_FIG310, R_FIG310."""
     from stridemap.control.laws import lqr
     return lqr(scout2, fig310.state, fig310.touchdown, Q=Q_FIG310, R=R_FIG310)
+
+
+def _module_scoped(item) -> bool:
+    """Whether the test uses a module-scoped fixture (its own module's or this file's)."""
+    info = getattr(item, "_fixtureinfo", None)
+    return info is not None and any(defs and defs[-1].scope == "module" for defs in info.name2fixturedefs.values())
+
+
+def _test_file(item) -> str:
+    return item.nodeid.split("::", 1)[0]
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_collection_modifyitems(config, items):
+    """Keep modules with module-scoped fixtures on one xdist worker; on the workers, slow modules first."""
+    grouped = {_test_file(item) for item in items if _module_scoped(item)}
+    for item in items:
+        if _test_file(item) in grouped:
+            item.add_marker(pytest.mark.xdist_group(_test_file(item)))
+    if hasattr(config, "workerinput"):      # an xdist worker: every worker sorts alike (a stable sort)
+        slow = {_test_file(item) for item in items if item.get_closest_marker("slow")}
+        items.sort(key=lambda item: _test_file(item) not in slow)

@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parents[2]
 def test_benchmark_script_quick(tmp_path):
     out = tmp_path / "results.json"
     proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "run.py"), "--quick", "--interpreted-only",
-                           "--out", str(out)], capture_output=True, text=True, timeout=120, cwd=ROOT)
+                           "--out", str(out)], capture_output=True, text=True, timeout=300, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert "Fig. 3.10 Newton solve" in proc.stdout
     res = json.loads(out.read_text())

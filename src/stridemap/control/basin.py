@@ -36,15 +36,17 @@ Example
 from __future__ import annotations
 
 import math
-import threading
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from .laws import PassiveController, project_to_energy_level, simulate
+from .closedloop import simulate
+from .energy import project_to_energy_level
+from .linear import PassiveController
 from ..core.model import get_model
 from ..core.returnmap import DEFAULT_TOL, ReturnMap
+from ..core.mapcache import shared_map
 
 __all__ = ["BasinSpec", "BasinCell", "CellResult", "Basin", "grid_cells", "run_cell", "run_cells", "basin"]
 
@@ -100,7 +102,7 @@ class BasinSpec:
         if not (isinstance(self.tol, (int, float)) and 0 < self.tol < 1):
             raise ValueError(f"tol must be a relative bound in (0, 1), got {self.tol!r}")
         if self.controller is not None and not callable(getattr(self.controller, "input", None)):
-            raise ValueError("controller must have an input(P, x) method (see stridemap.control.laws), or be None")
+            raise ValueError("controller must have an input(P, x) method (see stridemap.control.linear), or be None")
 
 
 @dataclass(frozen=True)
@@ -140,17 +142,8 @@ class Basin:
     counts: dict = field(default_factory=dict)
 
 
-_MAPS: dict = {}
-_MAPS_LOCK = threading.Lock()
-
-
 def _map(spec: BasinSpec) -> ReturnMap:
-    key = (spec.model, repr(spec.params), spec.map_tol, spec.compiled)
-    with _MAPS_LOCK:
-        P = _MAPS.get(key)
-        if P is None:
-            P = _MAPS[key] = ReturnMap(spec.model, spec.params, tol=spec.map_tol, compiled=spec.compiled)
-    return P
+    return shared_map(spec.model, spec.params, tol=spec.map_tol, compiled=spec.compiled)
 
 
 def grid_cells(a_values, b_values) -> list[BasinCell]:

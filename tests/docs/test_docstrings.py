@@ -18,6 +18,8 @@ MODULES = ["stridemap"] + sorted(m.name for m in pkgutil.walk_packages(stridemap
 #: list when it gets its example (the test fails for a listed module that has one).
 WITHOUT_EXAMPLES = frozenset({
     "stridemap.cli",              # cli/__init__.py
+    "stridemap.cli.derive",
+    "stridemap.cli.sweep",
     "stridemap.control",          # control/__init__.py
     "stridemap.core",             # core/__init__.py
     "stridemap.core.actuation",

@@ -1,4 +1,4 @@
-"""General strides (issue 11, item 4): the section as data, legs cycling back to swing, relabelling.
+"""General strides: the section as data, legs cycling back to swing, relabelling.
 
 The independent check of the machinery: the same SLIP gait cut at another Poincaré section.
 A template file outside the repository puts the SLIP's section at vertical leg orientation
@@ -115,8 +115,9 @@ def test_section_vocabulary_errors():
 
 
 def _template(**kw):
-    from stridemap.derive.templates import slip
-    t = slip.template()
+    from stridemap.derive import load_template
+    from stridemap.derive.models import TEMPLATE_DIR
+    t = load_template(TEMPLATE_DIR / "slip.py")
     args = {f: getattr(t, f) for f in ("name", "title", "reference", "inertial", "origin", "bodies", "cartesian",
                                        "legs", "parameters", "gravity", "sequences", "gait", "t_max")}
     args.update(kw)

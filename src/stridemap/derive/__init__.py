@@ -2,15 +2,17 @@
 
 Install with ``pip install stridemap[derive]``. A template is written with
 ``sympy.physics.mechanics`` objects and the vocabulary of :mod:`stridemap.derive.template`
-(:class:`Template`, :class:`SpringLeg`, :class:`Parameter`); :func:`build` (``stridemap derive``)
-writes ``<out>/<name>.py`` and ``<out>/equations/<name>.json``. Nothing outside this
+(:class:`Template`, :class:`SpringLeg`, :class:`Parameter`, :class:`Constant`,
+:class:`Reduction`); :func:`build` (``stridemap derive``) writes ``<out>/<name>.py`` and
+``<out>/equations/<name>.json``. The built-in templates are template files of the repository's
+``derive/templates/`` (:mod:`stridemap.derive.models`). Nothing outside this
 subpackage imports sympy.
 
 Example
 -------
->>> from stridemap.derive import SpringLeg, Template
->>> from stridemap.derive.templates.slip import template
->>> t = template()                         # the built-in SLIP template, written with this vocabulary
+>>> from stridemap.derive import SpringLeg, Template, load_template
+>>> from stridemap.derive.models import TEMPLATE_DIR
+>>> t = load_template(TEMPLATE_DIR / "slip.py")     # the built-in SLIP template, written with this vocabulary
 >>> isinstance(t, Template), all(isinstance(leg, SpringLeg) for leg in t.legs), t.gait
 (True, True, 'slip_hop')
 """
@@ -20,9 +22,9 @@ except ImportError as exc:  # pragma: no cover - exercised without the extra
     raise ImportError("stridemap.derive needs sympy: pip install 'stridemap[derive]'") from exc
 
 from .core import DerivationError, Leg, Model, Phase, PhaseEquations
-from .template import Parameter, Section, SpringLeg, Template, TemplateError
+from .template import Constant, Parameter, Reduction, Section, SpringLeg, Template, TemplateError
 
 from .generate import build, load_template  # noqa: E402
 
-__all__ = ["DerivationError", "Leg", "Model", "Phase", "PhaseEquations", "Parameter", "Section", "SpringLeg",
-           "Template", "TemplateError", "build", "load_template"]
+__all__ = ["Constant", "DerivationError", "Leg", "Model", "Phase", "PhaseEquations", "Parameter", "Reduction",
+           "Section", "SpringLeg", "Template", "TemplateError", "build", "load_template"]

@@ -14,22 +14,23 @@ The output is a pure function of the template: everything is printed in a fixed 
 metadata from lists), never in the iteration order of a set or of a hash-ordered dict, so a
 rerun — in any process, under any ``PYTHONHASHSEED`` — gives byte-identical files.
 
-``python -m stridemap.derive --out generated`` (``make derive``) regenerates the
-built-in templates of :mod:`stridemap.derive.templates`.
+``python -m stridemap.derive --templates derive/templates --out generated`` (``make derive``)
+regenerates the built-in templates, the template files of the repository's ``derive/templates/``
+(:func:`stridemap.derive.models.builtin_templates`).
 
 Example
 -------
 >>> import tempfile
 >>> from pathlib import Path
 >>> from stridemap.derive.generate import build, load_template
->>> from stridemap.derive.templates import BUILTIN
->>> [load_template(p).name for p in BUILTIN]
+>>> from stridemap.derive.models import TEMPLATE_DIR, builtin_templates
+>>> [load_template(p).name for p in builtin_templates()]
 ['scout2', 'slip']
 >>> out = Path(tempfile.mkdtemp())
->>> module, equations = build(load_template(BUILTIN[1]), out, log=lambda *a: None)
+>>> module, equations = build(load_template(TEMPLATE_DIR / "slip.py"), out, log=lambda *a: None)
 >>> module.relative_to(out).as_posix(), equations.relative_to(out).as_posix()
 ('slip.py', 'equations/slip.json')
->>> module.read_bytes() == (Path(BUILTIN[1]).parents[4] / "generated" / "slip.py").read_bytes()   # as committed
+>>> module.read_bytes() == (TEMPLATE_DIR.parents[1] / "generated" / "slip.py").read_bytes()   # as committed
 True
 """
 from __future__ import annotations
@@ -47,7 +48,7 @@ import sympy as sp
 from ..util.atomic import write_atomic
 from .codegen import HEADER, SUPPORT, Emitter, dump_json, sstr
 from .core import _flattener, t
-from .models import phases
+from .models import builtin_templates, phases
 from .template import Template, TemplateError
 
 
@@ -275,14 +276,17 @@ def write_support(out) -> None:
 
 
 def main(argv=None):
-    """Regenerate the built-in templates (``make derive``)."""
-    from .templates import BUILTIN
+    """Regenerate the built-in templates (``make derive``): every template file of ``--templates``
+    (default: the repository's ``derive/templates/``) into ``--out``, with the shared helpers."""
     ap = argparse.ArgumentParser(description="regenerate the built-in templates into --out")
+    ap.add_argument("--templates", default=None, type=Path,
+                    help="folder of the built-in template files (default: the repository's derive/templates)")
     ap.add_argument("--out", default="generated", type=Path)
     args = ap.parse_args(argv)
     t0 = time.time()
+    paths = builtin_templates(args.templates)
     write_support(args.out)
-    for path in BUILTIN:
+    for path in paths:
         tpl = load_template(path)
         print(f"deriving {tpl.name}")
         build(tpl, args.out)

@@ -2,12 +2,6 @@
 
 The leg has rest length l0 and stiffness k and is pinned at the toe x_toe during stance;
 leg damping Δ = ½ b l̇² is a parameter (b = 0 is the thesis model); the leg is not actuated.
-
-Example
--------
->>> from stridemap.derive.templates.slip import template
->>> {p.name: p.default for p in template().parameters}        # Table 3.1
-{'m': 80.0, 'l0': 1.0, 'k': 20000.0, 'b': 0.0, 'g': 9.81}
 """
 import math
 
@@ -18,6 +12,16 @@ from stridemap.derive import Parameter, SpringLeg, Template
 
 
 def template() -> Template:
+    """The SLIP template: a point mass m on one spring leg (l0, k, b), no hip torque.
+
+    Example
+    -------
+    >>> t = template()
+    >>> t.name, [p.name for p in t.parameters], t.phase_patterns()
+    ('slip', ['m', 'l0', 'k', 'b', 'g'], {(0,): 'flight', (1,): 'stance'})
+    >>> t.state()[0]
+    ('y', 'xdot')
+    """
     x, y, l, gamma = dynamicsymbols("x y l gamma")
     m, l0, k, b, g = sp.symbols("m l0 k b g")
     N = ReferenceFrame("N")

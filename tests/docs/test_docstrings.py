@@ -17,14 +17,8 @@ MODULES = ["stridemap"] + sorted(m.name for m in pkgutil.walk_packages(stridemap
 #: Modules that have no example yet. They are being rewritten elsewhere; each one leaves this
 #: list when it gets its example (the test fails for a listed module that has one).
 WITHOUT_EXAMPLES = frozenset({
-    "stridemap.cli",              # cli/__init__.py
     "stridemap.cli.derive",
     "stridemap.cli.sweep",
-    "stridemap.control",          # control/__init__.py
-    "stridemap.core",             # core/__init__.py
-    "stridemap.core.actuation",
-    "stridemap.solvers",          # solvers/__init__.py
-    "stridemap.sweeps",           # sweeps/__init__.py
 })
 
 

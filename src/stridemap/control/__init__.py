@@ -15,6 +15,12 @@ alike. By concept:
 * :mod:`~stridemap.control.closedloop` — the closed loop x_{n+1} = P(x_n, κ(x_n)), on rough ground too;
 * :mod:`~stridemap.control.basin` and :mod:`~stridemap.control.terrain` — basins of attraction
   and survival on rough ground.
+
+Example
+-------
+>>> from stridemap.control import lqr, place, simulate
+>>> lqr.__module__, place.__module__, simulate.__module__
+('stridemap.control.linear', 'stridemap.control.linear', 'stridemap.control.closedloop')
 """
 from .protocol import (HALF_PI, LinearisedStride, StrideMap, as_map_input, as_state, as_touchdown,
                        design_input_indices, map_input_names, parameter_vector)

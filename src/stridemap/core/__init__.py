@@ -21,6 +21,17 @@ One concept per module:
 * :mod:`~stridemap.core.returnmap` — :class:`~stridemap.core.returnmap.ReturnMap`, the map
   P(x, u) with its exact Jacobians A = ∂P/∂x and B = ∂P/∂u.
 
+Example
+-------
+>>> import numpy as np
+>>> from stridemap.core import ReturnMap, available_models
+>>> {"slip", "scout2"} <= set(available_models())
+True
+>>> P = ReturnMap("slip", compiled=False)
+>>> s = P.evaluate([1.0, 7.0], np.deg2rad([28.0]))        # one stride from the apex (y, ẋ)
+>>> s.sequence
+('touchdown', 'liftoff', 'apex')
+
 The engine imports no solver, controller, robot, sweep or command-line code.
 """
 from .gait import Gait, Section, gait_of

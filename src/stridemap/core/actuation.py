@@ -4,6 +4,17 @@ The engine (:mod:`~stridemap.core.hybrid`) never imports a controller or a drive
 that drives the hips implements :class:`HipActuation`; the hybrid system calls only these
 methods, on floats or CasADi symbols alike. The bounding controller of Section 1.4 with the
 Section 2.6 drive (:class:`stridemap.robot.controller.BoundingController`) is one implementation.
+
+Example
+-------
+>>> import math
+>>> from stridemap.core.actuation import HipActuation
+>>> from stridemap.robot import BoundingController
+>>> c = BoundingController(touchdown=(0.3, 0.2), torque=(5.0, 5.0), sweep_limit=(-0.2, -0.3))
+>>> isinstance(c, HipActuation), c.nlegs
+(True, 2)
+>>> round(c.sweep_indicator(0, 0.1, 0.0), 12)        # γ − θ − γ_sweep, ahead of the limit
+0.3
 """
 from __future__ import annotations
 

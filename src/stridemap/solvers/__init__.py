@@ -6,6 +6,18 @@
 * :mod:`~stridemap.solvers.continuation` — families of symmetric fixed points (Chapter 4);
 * :mod:`~stridemap.solvers.stability` — eigenvalues of A and the stability verdict;
 * :mod:`~stridemap.solvers.boundaries` — exact fold, flip and Neimark–Sacker boundaries.
+
+Example
+-------
+The neutral touchdown angle of the SLIP at the apex (y, ẋ) = (1 m, 7 m/s), Section 3.3 (the
+thesis prints 28.75°):
+
+>>> import numpy as np
+>>> from stridemap import ReturnMap
+>>> from stridemap.solvers import neutral_angle
+>>> fp = neutral_angle(ReturnMap("slip", compiled=False), 1.0, 7.0)
+>>> round(float(np.degrees(fp.touchdown[0])), 2)
+28.87
 """
 from .continuation import BranchEvent, Family, FamilyInterrupted, symmetric_family
 from .fixedpoint import FixedPoint, default_guess, fixed_touchdown, neutral_angle, pronking_guess, symmetric

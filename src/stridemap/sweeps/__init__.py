@@ -7,4 +7,19 @@
 * :mod:`~stridemap.sweeps.atlas` — reading stability atlases out of finished stores.
 
 Running a sweep needs the ``sweep`` extra (dask.distributed, xarray, zarr).
+
+Example
+-------
+>>> from stridemap.sweeps.spec import parse_spec
+>>> spec = parse_spec('''
+... model = "slip"
+... task = "map"
+... [fixed]
+... y = 1.0
+... touchdown_angle_deg = 28
+... [axes]
+... xdot = {start = 5.0, stop = 7.0, num = 3}
+... ''')
+>>> spec.task, spec.shape
+('map', (3,))
 """

@@ -178,8 +178,8 @@ class ReturnMap:
         self._event_order = {n: k for k, n in enumerate(self._event_names)}
         self._flat = np.zeros(self.model.nlegs)
         self._flat.flags.writeable = False
-        self._theta_index = (self.model.state_names.index("theta")
-                             if self.model.pitch_index is not None else None)
+        pitch = self.model.pitch_state        # the apex state that is the pitch angle (by the model)
+        self._theta_index = None if pitch is None else self.model.state_names.index(pitch)
         self._seq_cache = {}
         # the fast path of evaluate (flat ground, an apex section, CasADi's erk or the compiled driver)
         self._fast = self._method == "erk" and not self.hybrid.general

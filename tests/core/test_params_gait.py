@@ -72,9 +72,10 @@ def test_the_template_declares_its_constants_and_guess():
     assert get_model("slip").pronk is None and model.pronk.template == "slip"
 
 
-def test_deprecated_constant_alias_reads_the_template():
+def test_the_scout2_constants_live_in_the_template_only():
     import stridemap.core.params as params
-    with pytest.warns(DeprecationWarning, match="constants\\['virtual_damping'\\]"):
-        assert params.SCOUT2_VIRTUAL_DAMPING == get_model("scout2").constants["virtual_damping"].value
-    for gone in ("THESIS_DAMPING", "SCOUT2_TABLE_STIFFNESS"):
+    for gone in ("THESIS_DAMPING", "SCOUT2_TABLE_STIFFNESS", "SCOUT2_VIRTUAL_DAMPING"):
         assert not hasattr(params, gone)
+    c = get_model("scout2").constants
+    assert c["virtual_damping"].value == 2 * c["table_damping"].value == 90.0    # two physical legs
+    assert get_model("scout2").default_params().k_b == 2 * c["table_stiffness"].value

@@ -34,21 +34,6 @@ from ..util.validation import check_real
 
 __all__ = ["SlipParams", "Scout2Params", "params_class"]
 
-#: Deprecated names of constants a template now declares (``Model.constants``): name →
-#: (template, constant). Read on access, with a DeprecationWarning.
-DEPRECATED_CONSTANTS = {"SCOUT2_VIRTUAL_DAMPING": ("scout2", "virtual_damping")}
-
-
-def __getattr__(name):
-    if name in DEPRECATED_CONSTANTS:
-        import warnings
-        from .model import get_model
-        template, constant = DEPRECATED_CONSTANTS[name]
-        warnings.warn(f"stridemap.core.params.{name} is deprecated; the template declares it: "
-                      f"get_model({template!r}).constants[{constant!r}].value", DeprecationWarning, stacklevel=2)
-        return get_model(template).constants[constant].value
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
 _FIELDS = ("name", "default", "unit", "range", "description")
 
 

@@ -8,6 +8,14 @@ Install with ``pip install stridemap[derive]``. A template is written with
 (:class:`OverwriteError`, :mod:`stridemap.derive.output`). The built-in templates are template files of the repository's
 ``derive/templates/`` (:mod:`stridemap.derive.models`). Nothing outside this
 subpackage imports sympy.
+
+Example
+-------
+>>> from stridemap.derive import SpringLeg, Template, load_template
+>>> from stridemap.derive.models import TEMPLATE_DIR
+>>> t = load_template(TEMPLATE_DIR / "slip.py")     # the built-in SLIP template, written with this vocabulary
+>>> isinstance(t, Template), all(isinstance(leg, SpringLeg) for leg in t.legs), t.gait
+(True, True, 'slip_hop')
 """
 try:
     import sympy  # noqa: F401

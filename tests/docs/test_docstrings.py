@@ -17,7 +17,6 @@ MODULES = ["stridemap"] + sorted(m.name for m in pkgutil.walk_packages(stridemap
 #: Modules that have no example yet. They are being rewritten elsewhere; each one leaves this
 #: list when it gets its example (the test fails for a listed module that has one).
 WITHOUT_EXAMPLES = frozenset({
-    "stridemap.cli.derive",
     "stridemap.cli.sweep",
 })
 

@@ -5,6 +5,12 @@ takes as MODEL. Needs the ``derive`` extra (sympy); an incomplete or inconsisten
 (:class:`~stridemap.derive.template.TemplateError`, naming the template line) is one line on
 stderr and exit status 2. It never overwrites a file it did not write, a built-in's module, nor
 takes a built-in's name (:mod:`stridemap.derive.output`) unless given ``--force``.
+
+Example
+-------
+>>> from stridemap.cli.app import main
+>>> main(["derive", "no_such_template.py", "--out", "gen"])     # one line on stderr: does not exist
+2
 """
 from __future__ import annotations
 

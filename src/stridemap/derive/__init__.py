@@ -25,7 +25,8 @@ except ImportError as exc:  # pragma: no cover - exercised without the extra
 from .core import DerivationError, Leg, Model, Phase, PhaseEquations
 from .template import Constant, Parameter, Reduction, Section, SpringLeg, Template, TemplateError
 
-from .generate import build, load_template  # noqa: E402
+from .generate import build  # noqa: E402
+from .loading import load_template  # noqa: E402
 from .output import OverwriteError  # noqa: E402
 
 __all__ = ["Constant", "DerivationError", "Leg", "Model", "Phase", "PhaseEquations", "Parameter", "Reduction",

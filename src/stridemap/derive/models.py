@@ -67,7 +67,7 @@ def phases(model: Model) -> list:
 def _builtin(path):
     # loaded on call: a template file imports stridemap.derive itself
     def make():
-        from .generate import load_template
+        from .loading import load_template
         return load_template(path).model()
     return make
 

@@ -58,7 +58,8 @@ def test_config_file_and_options_override(tmp_path, capsys):
 
 @pytest.mark.parametrize("argv,fragment", [
     (["--drive", "R_in=-1"], r"\[drive\] R_in: drive parameter 'R_in' must be >= 0"),
-    (["--sweep-limit-deg", "30", "-5"], r"\[controller\] sweep_limit_deg: controller 'sweep_limit\[0\]'"),
+    (["--sweep-limit-deg", "30", "-5"], r"--sweep-limit-deg 30 of leg back is not behind its touchdown angle "
+                                         r"25.065 deg \(the default; --touchdown-deg sets it\)"),
     (["--torque", "100", "10"], r"'torque\[0\]' = 100.0 N m of leg 'back' is beyond what the amplifiers"),
     (["--damping", "-3"], r"damping 'b' must be >= 0"),
     (["--drive", "K_X=1"], r"K_X: unknown drive parameter"),
@@ -113,4 +114,5 @@ def test_a_model_the_robot_cannot_drive_is_named_first(capsys, command):
     hip torques and no pitch."""
     code, _, err = run(capsys, command[0], "slip", *command[1:])
     assert code == 2
-    assert "model 'slip' has no hip torque per leg and body pitch" in err and "touchdown_deg" not in err
+    assert "slip has no hip torques and no pitching body: the bounding controller needs one hip torque" in err
+    assert "touchdown_deg" not in err and "()" not in err

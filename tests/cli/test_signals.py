@@ -23,7 +23,7 @@ from stridemap.core.returnmap import ReturnMap
 SOLVE = ["solve", "scout2", "--apex-height", "0.35", "--speed", "3", "--pitch-rate-deg", "120"]
 # the interpreted family at 3 m/s runs ~10 s (117 points) on this machine: long enough to interrupt
 LONG_FAMILY = ["family", "scout2", "--apex-height", "0.35", "--speed", "3", "--max-points", "1000",
-               "--pitch-rate-deg-max", "100000", "--no-compile"]
+               "--pitch-rate-deg-max", "3600", "--no-compile"]
 
 
 def _default_sigint():

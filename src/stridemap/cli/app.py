@@ -18,7 +18,9 @@ Pipes and signals, for every command:
 * stdout closed by its reader (``stridemap ... | head -n 0``): the command ends
   quietly with exit status 141 (128 + SIGPIPE, what the shell reports for a
   program killed by SIGPIPE, so ``set -o pipefail`` sees it); any other error
-  writing stdout (e.g. a full disk) is one line on stderr and exit status 1.
+  writing stdout (e.g. a full disk) is one line on stderr and exit status 1, and so is a
+  stdout that is closed before the command starts (``stridemap models >&-``): that is found
+  before any work is done.
 * Ctrl-C (SIGINT): one line on stderr and exit status 130 (128 + SIGINT). With
   ``--json`` stdout still gets valid JSON: ``{"converged": false,
   "interrupted": true, ...}`` for ``map`` and ``solve``, and for ``family`` the
@@ -48,8 +50,8 @@ from ..core.model import get_model
 from . import control, derive, family, models, simulate, solve, sweep
 from . import map as map_command
 from .options import add_model_options
-from .output import (EXIT_BROKEN_PIPE, EXIT_INTERRUPTED, OutputError, echo, echo_err, flush_stdout,
-                     one_line_warning, sigint_ignored, stdout_to_devnull)
+from .output import (EXIT_BROKEN_PIPE, EXIT_INTERRUPTED, OutputError, check_stdout, echo, echo_err,
+                     flush_stdout, one_line_warning, sigint_ignored, stdout_to_devnull)
 from .parsing import CommandParser, UsageError, join_negative_lists
 
 __all__ = ["main", "build_parser", "COMMANDS", "EXIT_INTERRUPTED", "EXIT_BROKEN_PIPE"]
@@ -84,6 +86,7 @@ def main(argv=None) -> int:
 
 def _main(argv, want_json) -> int:
     try:
+        check_stdout()               # no stdout at all: say so before computing anything
         code = _dispatch(argv, want_json)
         flush_stdout()               # an unwritable stdout fails here, not at interpreter exit
         return code

@@ -23,10 +23,11 @@ import math
 import numpy as np
 
 from ..core.model import get_model
-from .options import model_params, return_map
+from .options import model_params, return_map, touchdown_radians
 from .output import echo
-from .parsing import UsageError, parse_floats, require
+from .parsing import Number, UsageError, parse_floats, require, stride_count
 from .report import as_list, state_dict
+from .scheme import check_scheme_options
 
 __all__ = ["add_parser", "cmd_control", "PERTURB_FLOOR"]
 
@@ -42,22 +43,24 @@ def add_parser(sub, common):
     pc = sub.add_parser("control", help="design a stride-to-stride controller at a fixed point and run the "
                         "closed loop", epilog=CONTROL_EXAMPLE, formatter_class=fmt)
     common(pc)
-    pc.add_argument("--touchdown-deg", type=float, nargs="+", help="fixed point at these touchdown angles [deg]")
-    pc.add_argument("--guess", help="initial guess of the fixed point y,theta,xdot,thetadot (SI, rad)")
-    pc.add_argument("--apex-height", type=float, help="symmetric fixed point: apex height y [m]")
-    pc.add_argument("--speed", type=float, help="symmetric fixed point: forward speed xdot [m/s]")
-    pc.add_argument("--pitch-rate-deg", type=float, help="symmetric fixed point: pitch rate [deg/s]")
+    pc.add_argument("--touchdown-deg", type=Number("deg"), nargs="+", help="fixed point at these touchdown angles [deg]")
+    pc.add_argument("--guess", help="initial guess of the fixed point, comma-separated in the model's state order "
+                                    "(SI, rad; stridemap models lists it)")
+    pc.add_argument("--apex-height", type=Number("m"), help="symmetric fixed point: apex height y [m]")
+    pc.add_argument("--speed", type=Number("m/s"), help="symmetric fixed point: forward speed xdot [m/s]")
+    pc.add_argument("--pitch-rate-deg", type=Number("deg/s"), help="symmetric fixed point: pitch rate [deg/s]")
     pc.add_argument("--design", choices=("lqr", "place", "deadbeat", "terrain-deadbeat", "passive"), default="lqr",
                     help="controller (default lqr; terrain-deadbeat: deadbeat told the ground ahead; "
                          "passive: the open loop u = u*)")
     pc.add_argument("--q", help="LQR: diagonal of Q on the design coordinates, comma-separated")
     pc.add_argument("--r", help="LQR: diagonal of R [1/rad^2], comma-separated")
     pc.add_argument("--poles", help="place: closed-loop poles on the design coordinates, e.g. 0.3,0.2,0.1")
-    pc.add_argument("--limit-deg", type=float, default=80.0, help="touchdown angles limited to ±this [deg]")
-    pc.add_argument("--perturb", type=float, default=0.05,
+    pc.add_argument("--limit-deg", type=Number("deg"), default=80.0, help="touchdown angles limited to ±this [deg]")
+    pc.add_argument("--perturb", type=Number(), default=0.05,
                     help="relative perturbation of the last state before the run (of max(|x*|, 0.1) for a "
                          "state near zero), projected onto the energy level (default 0.05)")
-    pc.add_argument("--strides", type=int, default=30, help="closed-loop strides to run (default 30)")
+    pc.add_argument("--strides", type=int, default=30,
+                    help="closed-loop strides to run (default 30; at most 10000 unless $STRIDEMAP_MAX_STRIDES allows more)")
     pc.add_argument("--step-limits", type=int, metavar="K",
                     help="rough ground: the largest step down and up (the level changes by the step at stride 0 "
                          "and stays) survived for K strides, by bisection to 0.25 mm (stridemap.control.terrain)")
@@ -74,21 +77,24 @@ def cmd_control(args):
     from .. import control as ctl
     from ..solvers import fixedpoint as fpm
     model = get_model(args.model)
+    check_scheme_options(args, model)
     params = model_params(model, args)
     if not (0 < args.limit_deg < 90):
-        raise UsageError(f"--limit-deg must be in (0, 90), got {args.limit_deg}")
-    if not (isinstance(args.strides, int) and 0 <= args.strides <= 10000):
-        raise UsageError(f"--strides must be in [0, 10000], got {args.strides}")
+        raise UsageError(f"--limit-deg must be in (0, 90) deg, got {args.limit_deg:g}")
+    stride_count(args.strides, "--strides", lower=0)
     if not (math.isfinite(args.perturb) and abs(args.perturb) < 0.5):
         raise UsageError(f"--perturb must be a relative perturbation in (-0.5, 0.5), got {args.perturb}")
+    if args.step_limits is not None:
+        stride_count(args.step_limits, "--step-limits")
     P = return_map(model, params, args)
     if args.touchdown_deg:
         if len(args.touchdown_deg) != P.nu:
-            raise UsageError(f"--touchdown-deg takes {P.nu} angle(s)")
+            raise UsageError(f"--touchdown-deg takes {P.nu} angle(s) ({', '.join(model.input_names)}), "
+                             f"got {len(args.touchdown_deg)}")
         guess = parse_floats(args.guess, "--guess") if args.guess else None
         if guess is None or len(guess) != P.nx:
             raise UsageError(f"give --guess with {P.nx} numbers ({','.join(model.state_names)}; SI, rad)")
-        fp = fpm.fixed_touchdown(P, [math.radians(v) for v in args.touchdown_deg], guess)
+        fp = fpm.fixed_touchdown(P, touchdown_radians(model, args.touchdown_deg), guess)
     else:
         require(args, "apex_height", "speed", "pitch_rate_deg")
         fp = fpm.symmetric(P, args.apex_height, args.speed, math.radians(args.pitch_rate_deg))
@@ -96,8 +102,6 @@ def cmd_control(args):
     out = {"model": model.name, "params": params.as_dict(), "design": args.design,
            "fixed_point": {"state": state_dict(model, fp.state), "touchdown": as_list(fp.touchdown),
                            "energy": fp.energy, "spectral_radius_passive": fp.stability.spectral_radius}}
-    if args.step_limits is not None and not (1 <= args.step_limits <= 10000):
-        raise UsageError(f"--step-limits must be a number of strides in [1, 10000], got {args.step_limits}")
     if args.design in ("deadbeat", "terrain-deadbeat", "passive"):
         if args.q or args.r or args.poles:
             raise UsageError(f"--q, --r and --poles belong to lqr/place, not to {args.design}")

@@ -25,9 +25,10 @@ import sys
 import time
 
 from ..core.model import get_model
+from ..solvers.fixedpoint import MAX_PITCH_RATE
 from .options import model_params, return_map
 from .output import EXIT_INTERRUPTED, echo, echo_err, sigint_ignored
-from .parsing import UsageError, require
+from .parsing import Number, UsageError, require
 from .report import fixed_point_json
 
 __all__ = ["add_parser", "cmd_family", "csv_fields"]
@@ -41,9 +42,10 @@ def add_parser(sub, common):
     pf = sub.add_parser("family", help="continue the symmetric fixed-point family in pitch rate",
                         epilog=FAMILY_EXAMPLE, formatter_class=argparse.RawDescriptionHelpFormatter)
     common(pf)
-    pf.add_argument("--apex-height", type=float, help="apex height y [m]")
-    pf.add_argument("--speed", type=float, help="forward speed xdot [m/s]")
-    pf.add_argument("--pitch-rate-deg-max", type=float, default=300.0, help="largest pitch rate [deg/s]")
+    pf.add_argument("--apex-height", type=Number("m"), help="apex height y [m]")
+    pf.add_argument("--speed", type=Number("m/s"), help="forward speed xdot [m/s]")
+    pf.add_argument("--pitch-rate-deg-max", type=Number("deg/s"), default=300.0,
+                    help="largest pitch rate [deg/s], in (0, 3600] (default 300)")
     pf.add_argument("--max-points", type=int, default=200, help="at most this many points")
     pf.add_argument("--csv", metavar="FILE", help="write one row per point")
     pf.set_defaults(func=cmd_family)
@@ -79,6 +81,12 @@ def cmd_family(args):
         raise UsageError(f"family needs the symmetric scheme (two legs on a pitching body, Section 4.2); "
                          f"{model.name} has {model.nlegs} leg(s)")
     require(args, "apex_height", "speed")
+    top = math.degrees(MAX_PITCH_RATE)
+    if not (0 < args.pitch_rate_deg_max <= top):
+        raise UsageError(f"--pitch-rate-deg-max must be > 0 deg/s and at most {top:g} deg/s (as solve and the "
+                         f"sweep specs), got {args.pitch_rate_deg_max:g}")
+    if args.max_points < 1:
+        raise UsageError(f"--max-points must be >= 1, got {args.max_points}")
     params = model_params(model, args)
     P = return_map(model, params, args)
     out = None
@@ -99,10 +107,6 @@ def cmd_family(args):
     if not args.json and sys.stderr.isatty():
         from tqdm import tqdm
         bar = tqdm(total=args.max_points, desc="family", unit="pt", file=sys.stderr)
-    if not (args.pitch_rate_deg_max > 0):
-        raise UsageError(f"--pitch-rate-deg-max must be > 0 deg/s, got {args.pitch_rate_deg_max:g}")
-    if args.max_points < 1:
-        raise UsageError(f"--max-points must be >= 1, got {args.max_points}")
     t0 = time.perf_counter()
     try:
         fam = symmetric_family(P, args.apex_height, args.speed,

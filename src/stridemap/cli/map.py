@@ -15,12 +15,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 
 from ..core.model import get_model
-from .options import model_params, return_map
+from .options import model_params, return_map, state_vector, touchdown_radians
 from .output import echo
-from .parsing import parse_floats
+from .parsing import Number
 from .report import as_list, degree_list, liftoff_angles
 
 __all__ = ["add_parser", "cmd_map"]
@@ -35,8 +34,9 @@ def add_parser(sub, common):
     pm = sub.add_parser("map", help="evaluate one stride of the return map", epilog=MAP_EXAMPLE,
                         formatter_class=argparse.RawDescriptionHelpFormatter)
     common(pm)
-    pm.add_argument("--state", required=True, help="apex state, SI/rad: slip y,xdot; scout2 y,theta,xdot,thetadot")
-    pm.add_argument("--touchdown-deg", type=float, nargs="+", required=True,
+    pm.add_argument("--state", required=True, help="the section state (the apex for most models), comma-separated "
+                                                   "in the model's state order (SI, rad; stridemap models lists it)")
+    pm.add_argument("--touchdown-deg", type=Number("deg"), nargs="+", required=True,
                     help="touchdown angle(s) [deg], one per map input (stridemap models lists them)")
     pm.set_defaults(func=cmd_map)
 
@@ -45,8 +45,8 @@ def cmd_map(args):
     """Evaluate one stride with its Jacobians and print it."""
     model = get_model(args.model)
     params = model_params(model, args)
-    x = parse_floats(args.state, "--state")
-    u = [math.radians(v) for v in args.touchdown_deg]
+    x = state_vector(model, args.state, "--state")
+    u = touchdown_radians(model, args.touchdown_deg)
     P = return_map(model, params, args)
     s = P.evaluate(x, u, jacobian=True)
     if args.json:

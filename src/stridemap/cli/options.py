@@ -18,11 +18,12 @@ Example
 """
 from __future__ import annotations
 
+import math
 import tomllib
 
-from .parsing import UsageError, assignments
+from .parsing import UsageError, assignments, parse_floats
 
-__all__ = ["add_model_options", "model_params", "return_map"]
+__all__ = ["add_model_options", "model_params", "return_map", "touchdown_radians", "state_vector"]
 
 
 def add_model_options(p) -> None:
@@ -73,3 +74,31 @@ def return_map(model, params, args):
     compiler is available, interpreted CasADi with ``--no-compile``."""
     from ..core.returnmap import ReturnMap
     return ReturnMap(model, params, compiled=False if args.no_compile else "auto")
+
+
+def touchdown_radians(model, degrees, option: str = "--touchdown-deg") -> list[float]:
+    """The touchdown angles of ``option`` [deg] in radians: one per map input of ``model``, each
+    within (-90, 90) deg from the vertical; else :class:`~stridemap.cli.parsing.UsageError` naming
+    the option, the input and the range in degrees.
+
+    >>> from stridemap.core.model import get_model
+    >>> [round(v, 6) for v in touchdown_radians(get_model("slip"), [26.0])]
+    [0.453786]
+    """
+    names = list(model.input_names)
+    if len(degrees) != len(names):
+        raise UsageError(f"{option} takes {len(names)} angle(s) ({', '.join(names)}), got {len(degrees)}")
+    for n, v in zip(names, degrees):
+        if not abs(v) < 90:
+            raise UsageError(f"{option} {n} must be within (-90, 90) deg from the vertical, got {v:g}")
+    return [math.radians(v) for v in degrees]
+
+
+def state_vector(model, text: str, option: str) -> list[float]:
+    """The comma-separated state of ``option`` (SI, rad) with one number per state of ``model``;
+    else :class:`~stridemap.cli.parsing.UsageError` naming the option and the state names."""
+    x = parse_floats(text, option)
+    if len(x) != len(model.state_names):
+        raise UsageError(f"{option} takes {len(model.state_names)} numbers: {','.join(model.state_names)} "
+                         f"(SI, rad), got {len(x)}")
+    return x

@@ -3,7 +3,10 @@
 Every command prints through :func:`echo`: an error writing stdout becomes an
 :class:`OutputError`, handled once by :func:`stridemap.cli.app.main` (a reader that went away:
 exit status :data:`EXIT_BROKEN_PIPE`, quietly; any other error: one line on stderr and exit
-status 1). Messages go to stderr through :func:`echo_err`, one line each, and never fail.
+status 1). Messages go to stderr through :func:`echo_err`, one line each, and never fail. A stdout
+that is missing or closed before the command starts (``stridemap models >&-``: Python then sets
+``sys.stdout`` to None, and ``print`` would write nothing without an error) is found by
+:func:`check_stdout` before any work, and is the same one line and exit status 1.
 
 Example
 -------
@@ -15,12 +18,13 @@ next apex: y = 1
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import signal
 import sys
 import threading
 
-__all__ = ["EXIT_INTERRUPTED", "EXIT_BROKEN_PIPE", "OutputError", "echo", "echo_err", "flush_stdout",
+__all__ = ["EXIT_INTERRUPTED", "EXIT_BROKEN_PIPE", "OutputError", "check_stdout", "echo", "echo_err", "flush_stdout",
            "stdout_to_devnull", "sigint_ignored", "one_line_warning"]
 
 #: Exit status after Ctrl-C (128 + SIGINT).
@@ -37,19 +41,45 @@ class OutputError(Exception):
         self.error = error
 
 
+def _closed() -> OutputError:
+    return OutputError(OSError(errno.EBADF, "stdout is closed"))
+
+
+def check_stdout() -> None:
+    """Raise an :class:`OutputError` if there is no stdout to write to: ``sys.stdout`` is None (file
+    descriptor 1 was closed when Python started), closed, or a file whose descriptor is closed.
+    A stream without a descriptor (captured in-process) is fine."""
+    out = sys.stdout
+    if out is None or getattr(out, "closed", False):
+        raise _closed()
+    try:
+        fd = out.fileno()
+    except (AttributeError, OSError, ValueError):
+        return
+    try:
+        os.fstat(fd)
+    except OSError:
+        raise _closed() from None
+
+
 def echo(text: str = "") -> None:
-    """``print(text)`` to stdout; an OSError becomes an :class:`OutputError` (handled once, in main)."""
+    """``print(text)`` to stdout; an OSError, or a missing or closed stdout, becomes an
+    :class:`OutputError` (handled once, in main)."""
+    if sys.stdout is None:
+        raise _closed()
     try:
         print(text)
     except OSError as exc:
         raise OutputError(exc) from None
+    except ValueError:               # "I/O operation on closed file"
+        raise _closed() from None
 
 
 def flush_stdout() -> None:
     """Flush stdout now, so that an unwritable stdout fails here (an :class:`OutputError`), not at
     interpreter exit."""
     try:
-        if sys.stdout is not None:
+        if sys.stdout is not None and not sys.stdout.closed:
             sys.stdout.flush()
     except OSError as exc:
         raise OutputError(exc) from None

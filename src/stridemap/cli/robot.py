@@ -26,36 +26,99 @@ from __future__ import annotations
 
 import dataclasses
 
-from .parsing import assignments, parse_floats
+from .parsing import Number, UsageError, assignments, option_name, parse_floats
 
-__all__ = ["add_robot_options", "robot_config", "controlled_map", "drive_dict"]
+__all__ = ["add_robot_options", "check_robot_model", "robot_config", "controlled_map", "drive_dict"]
 
 
 def add_robot_options(p, *, solve: bool = False):
     """Controller, drive and damping options (shared by ``simulate`` and ``solve --robot``)."""
     g = p.add_argument_group("controlled robot (stridemap.robot.config)")
     g.add_argument("--config", metavar="FILE.toml", help="controller, drive, params and start apex from TOML")
-    g.add_argument("--torque", type=float, nargs="+", metavar="NM", help="sweep torque per leg [N m]")
-    g.add_argument("--sweep-limit-deg", type=float, nargs="+", help="sweep-limit hip angle per leg [deg]")
+    g.add_argument("--torque", type=Number("N m"), nargs="+", metavar="NM", help="sweep torque per leg [N m]")
+    g.add_argument("--sweep-limit-deg", type=Number("deg"), nargs="+", help="sweep-limit hip angle per leg [deg]")
     g.add_argument("--sweep-reference", choices=("body", "ground"), help="sweep limit on the hip (body) or absolute angle")
     g.add_argument("--drive", action="append", metavar="NAME=VALUE", help="a stridemap.robot.drive.DriveParams field (SI)")
-    g.add_argument("--damping", type=float, metavar="B", help="leg damping per virtual leg [N s/m] (default 90)")
+    g.add_argument("--damping", type=Number("N s/m"), metavar="B",
+                   help="leg damping b per virtual leg [N s/m] (default: the robot preset's); the same as --param b=B")
     if not solve:
-        g.add_argument("--touchdown-deg", type=float, nargs="+", help="touchdown angle per leg [deg]")
-        g.add_argument("--state", help="start apex y,theta,xdot,thetadot (SI, rad)")
+        g.add_argument("--touchdown-deg", type=Number("deg"), nargs="+", help="touchdown angle per leg [deg]")
+        g.add_argument("--state", help="start apex, comma-separated in the model's state order (SI, rad; "
+                                       "stridemap models lists it)")
+
+
+def check_robot_model(model) -> None:
+    """Raise :class:`~stridemap.cli.parsing.UsageError`, in words, unless ``model`` has what the
+    bounding controller drives: one hip torque per leg and a pitching body."""
+    from ..core.hybrid import check_controllable
+    torques = len(model.generated.INPUTS)
+    missing = []
+    if torques == 0:
+        missing.append("no hip torques")
+    elif torques != model.nlegs:
+        missing.append(f"{torques} hip torque(s) for {model.nlegs} leg(s)")
+    if model.pitch_index is None:
+        missing.append("no pitching body")
+    if missing:
+        raise UsageError(f"{model.name} has {' and '.join(missing)}: the bounding controller needs one hip torque "
+                         f"per leg and a pitching body (stridemap models lists each model's inputs)")
+    check_controllable(model)
+
+
+def _check_controller_options(model, args) -> None:
+    """The controller options of the command line, per leg and in degrees, before the configuration
+    (which names its own keys) sees them."""
+    legs = [n or "leg" for n in model.gait.legs]
+    for dest, unit in (("touchdown_deg", "deg"), ("torque", "N m"), ("sweep_limit_deg", "deg")):
+        v = getattr(args, dest, None)
+        if v is None:
+            continue
+        if len(v) != len(legs):
+            raise UsageError(f"{option_name(dest)} takes {len(legs)} value(s), one per leg ({' '.join(legs)}), "
+                             f"got {len(v)}")
+        for leg, x in zip(legs, v):
+            if unit == "deg" and not abs(x) < 90:
+                raise UsageError(f"{option_name(dest)} of leg {leg} must be within (-90, 90) deg from the vertical, "
+                                 f"got {x:g}")
+            if unit == "N m" and x < 0:
+                raise UsageError(f"--torque of leg {leg} must be >= 0 N m (the magnitude of the backward sweep "
+                                 f"torque), got {x:g}")
+    if args.config is None and (getattr(args, "touchdown_deg", None) or args.sweep_limit_deg):
+        from ..robot.presets import DEFAULT
+        ctrl = DEFAULT.controller
+        td = getattr(args, "touchdown_deg", None) or ctrl["touchdown_deg"]
+        sw = args.sweep_limit_deg or ctrl["sweep_limit_deg"]
+        torque = args.torque or ctrl["torque"]
+        for leg, a, b, t in zip(legs, td, sw, torque):
+            if t > 0 and not b < a:
+                given = getattr(args, "touchdown_deg", None)
+                raise UsageError(f"--sweep-limit-deg {b:g} of leg {leg} is not behind its touchdown angle {a:g} deg"
+                                 f"{'' if given else ' (the default; --touchdown-deg sets it)'}: the leg sweeps back "
+                                 f"from touchdown to the sweep limit, so choose a sweep limit below the touchdown "
+                                 f"angle")
 
 
 def robot_config(model, args):
     """The :class:`~stridemap.robot.config.RobotConfig` of the options: ``--config`` (or the
     defaults) overridden by ``--param``, ``--damping``, ``--drive``, the controller options and the
-    start apex (``--state``, or ``--guess`` of ``solve --robot``)."""
-    from ..core.hybrid import check_controllable
+    start apex (``--state``, or ``--guess`` of ``solve --robot``).
+
+    ``--damping B`` and ``--param b=...`` both set the damping and are refused together;
+    ``--params FILE`` is not read by the controlled robot (its parameters are the ``[params]``
+    table of ``--config``) and is refused."""
     from ..robot.config import build, load
-    check_controllable(model)  # before the config's per-leg defaults are checked against it
+    check_robot_model(model)  # before the config's per-leg defaults are checked against it
+    if getattr(args, "params", None):
+        raise UsageError(f"--params {args.params} is not read by the controlled robot: put the parameters in the "
+                         f"[params] table of --config FILE.toml, or give --param NAME=VALUE")
     ov = {"params": {}, "drive": {}, "controller": {}}
     ov["params"].update(assignments(getattr(args, "param", None), "--param"))
     if args.damping is not None:
+        if "b" in ov["params"]:
+            raise UsageError(f"--param b={ov['params']['b']:g} and --damping {args.damping:g} both set the leg "
+                             f"damping b: give one of them")
         ov["params"]["b"] = args.damping
+    _check_controller_options(model, args)
     ov["drive"].update(assignments(args.drive, "--drive"))
     for opt, key in (("touchdown_deg", "touchdown_deg"), ("torque", "torque"), ("sweep_limit_deg", "sweep_limit_deg")):
         v = getattr(args, opt, None)
@@ -65,7 +128,11 @@ def robot_config(model, args):
         ov["controller"]["sweep_reference"] = args.sweep_reference
     state = getattr(args, "state", None) or getattr(args, "guess", None)
     if state:
-        ov["start"] = parse_floats(state, "--state" if getattr(args, "state", None) else "--guess")
+        what = "--state" if getattr(args, "state", None) else "--guess"
+        ov["start"] = parse_floats(state, what)
+        if len(ov["start"]) != len(model.state_names):
+            raise UsageError(f"{what} takes {len(model.state_names)} numbers: {','.join(model.state_names)} "
+                             f"(SI, rad), got {len(ov['start'])}")
     legs = tuple(n or "leg" for n in model.gait.legs)
     src = "command-line options "
     if args.config:

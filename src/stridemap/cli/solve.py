@@ -27,11 +27,12 @@ import math
 import time
 
 from ..core.model import get_model
-from .options import model_params, return_map
+from .options import model_params, return_map, touchdown_radians
 from .output import echo
-from .parsing import UsageError, parse_floats, require
+from .parsing import Number, UsageError, parse_floats, parse_number, require
 from .report import degree_list, fixed_point_json, liftoff_angles
 from .robot import add_robot_options, controlled_map, drive_dict, robot_config
+from .scheme import check_scheme_options
 
 __all__ = ["add_parser", "cmd_solve", "cmd_solve_robot"]
 
@@ -49,11 +50,13 @@ def add_parser(sub, common):
     ps = sub.add_parser("solve", help="find a fixed point", epilog=SOLVE_EXAMPLE,
                         formatter_class=argparse.RawDescriptionHelpFormatter)
     common(ps)
-    ps.add_argument("--apex-height", type=float, help="apex height y [m] (at another section: its height y)")
-    ps.add_argument("--speed", type=float, help="forward speed xdot [m/s]")
-    ps.add_argument("--pitch-rate-deg", type=float, help="scout2 symmetric scheme: pitch rate [deg/s]")
-    ps.add_argument("--touchdown-deg", type=float, nargs="+", help="fixed touchdown angle(s) [deg]")
-    ps.add_argument("--neutral", action="store_true", help="slip: the neutral touchdown angle at the apex")
+    ps.add_argument("--apex-height", type=Number("m"), help="apex height y [m] (at another section: its height y)")
+    ps.add_argument("--speed", type=Number("m/s"), help="forward speed xdot [m/s]")
+    ps.add_argument("--pitch-rate-deg", type=Number("deg/s"),
+                    help="symmetric scheme (two legs on a pitching body): pitch rate [deg/s], within ±3600")
+    ps.add_argument("--touchdown-deg", type=Number("deg"), nargs="+", help="fixed touchdown angle(s) [deg]")
+    ps.add_argument("--neutral", action="store_true",
+                    help="one leg without pitch: the neutral touchdown angle at the apex")
     ps.add_argument("--guess", help="initial section state, comma-separated in the model's state order (SI, rad; "
                     "`stridemap models` lists it); default: the template's declared guess or example point")
     ps.add_argument("--pin", help="family member: energy=J | y=m | xdot=m/s | thetadot=rad/s")
@@ -69,6 +72,7 @@ def cmd_solve(args):
     if getattr(args, "robot", False):
         return cmd_solve_robot(args)
     model = get_model(args.model)
+    check_scheme_options(args, model, target_as_guess=True)
     params = model_params(model, args)
     P = return_map(model, params, args)
     t0 = time.perf_counter()
@@ -101,7 +105,7 @@ def cmd_solve(args):
         else:
             raise UsageError(f"{model.name}: give --guess {','.join(model.state_names)} (SI, rad)")
         pin = _pin(args) or ("energy", P.energy(x0))
-        fp = fpm.fixed_touchdown(P, [math.radians(v) for v in td], x0, pin=pin)
+        fp = fpm.fixed_touchdown(P, touchdown_radians(model, td), x0, pin=pin)
     elif td:
         if len(td) != model.nlegs:
             raise UsageError(f"{model.name}: --touchdown-deg takes {model.nlegs} angles "
@@ -117,7 +121,7 @@ def cmd_solve(args):
                 raise UsageError(f"{exc}: --guess {','.join(model.state_names)} (SI, rad)") from None
         if len(guess) != len(model.state_names):
             raise UsageError(f"--guess takes {len(model.state_names)} numbers: {','.join(model.state_names)} (SI, rad)")
-        fp = fpm.fixed_touchdown(P, [math.radians(v) for v in td], guess, pin=_pin(args))
+        fp = fpm.fixed_touchdown(P, touchdown_radians(model, td), guess, pin=_pin(args))
     else:
         require(args, "apex_height", "speed", "pitch_rate_deg")
         if args.guess:
@@ -140,10 +144,7 @@ def _pin(args):
     if "=" not in args.pin:
         raise UsageError(f"--pin takes NAME=VALUE (energy|y|xdot|thetadot), got {args.pin!r}")
     k, v = args.pin.split("=", 1)
-    try:
-        return (k.strip(), float(v))
-    except ValueError:
-        raise UsageError(f"--pin value must be a number, got {v!r}") from None
+    return (k.strip(), parse_number(v, f"--pin {k.strip()}:"))
 
 
 def _state_text(model, x) -> str:
@@ -180,10 +181,12 @@ def cmd_solve_robot(args):
     model = get_model(args.model)
     for opt in ("apex_height", "speed", "pitch_rate_deg", "pin"):
         if getattr(args, opt, None) is not None:
-            raise UsageError(f"--{opt.replace('_', '-')} is for the passive schemes; the robot's limit cycle is "
-                             f"isolated: give the controller and --guess")
+            raise UsageError(f"--robot and --{opt.replace('_', '-')} cannot be given together: --{opt.replace('_', '-')} "
+                             f"is for the passive schemes; the robot's limit cycle is isolated: give the controller "
+                             f"and --guess")
     if args.neutral:
-        raise UsageError("--neutral is for the passive SLIP; the robot's limit cycle is isolated")
+        raise UsageError("--robot and --neutral cannot be given together: --neutral is for a passive model with "
+                         "one leg; the robot's limit cycle is isolated")
     cfg = robot_config(model, args)
     R = controlled_map(model, cfg)
     cyc = limit_cycle(R, cfg.controller, cfg.start)

@@ -537,8 +537,21 @@ def _entry_points() -> dict:
     return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
 
 
+def _entry_point_origin(ep) -> str:
+    """``entry point NAME = VALUE of distribution DIST VERSION`` (the distribution when known), for
+    messages about an entry point of the ``stridemap.templates`` group."""
+    dist = getattr(ep, "dist", None)
+    meta = getattr(dist, "metadata", None)
+    name = meta["Name"] if meta is not None and meta["Name"] else None
+    of = f" of distribution {name} {dist.version}" if name else " (distribution unknown)"
+    return f"entry point {ep.name} = {ep.value}{of}"
+
+
 def _from_entry_point(ep) -> Model:
-    obj = ep.load()
+    try:
+        obj = ep.load()
+    except Exception as exc:  # a missing module, an import that raises, a missing attribute
+        raise ValueError(f"{_entry_point_origin(ep)} cannot be loaded: {type(exc).__name__}: {exc}") from exc
     source = f"entry point {ep.value}"
     if isinstance(obj, (str, os.PathLike)):
         return _from_path(Path(obj), source)
@@ -564,7 +577,7 @@ def available_models(errors: list | None = None) -> dict:
         except Exception as exc:  # a broken third-party package must not hide the others
             if errors is None:
                 raise
-            errors.append((name, f"{type(exc).__name__}: {exc}"))
+            errors.append((name, str(exc) if type(exc) is ValueError else f"{type(exc).__name__}: {exc}"))
     return out
 
 
@@ -582,6 +595,9 @@ def get_model(name) -> Model:
     if isinstance(name, str):
         if name in MODELS:
             return MODELS[name]
+        if os.path.isdir(name):
+            raise ValueError(f"model {name!r} is a directory; give a template file or a generated module "
+                             f"(a .py file) in it, or a registered name (stridemap models)")
         if _looks_like_path(name):
             path = Path(name)
             if not path.is_file():

@@ -51,8 +51,8 @@ from ..core.returnmap import ReturnMap, Stride
 from .stability import StabilityReport, analyse, energy_gradient
 from ..util.validation import check_real, real_vector
 
-__all__ = ["FixedPoint", "fixed_touchdown", "symmetric", "neutral_angle", "pronking_guess", "default_guess",
-           "SymmetricLayout", "symmetric_layout", "neutral_layout", "symmetric_rows", "symmetric_residual",
+__all__ = ["FixedPoint", "MAX_PITCH_RATE", "fixed_touchdown", "symmetric", "neutral_angle", "pronking_guess",
+           "default_guess", "SymmetricLayout", "symmetric_layout", "neutral_layout", "symmetric_rows", "symmetric_residual",
            "finish_fixed_point", "check_apex", "check_guess"]
 
 def default_guess(model) -> np.ndarray:
@@ -227,6 +227,10 @@ def _pin_row(P: ReturnMap, pin, x):
     return x[k] - value, e
 
 
+#: Largest |pitch rate| θ̇ a scheme, a family and a sweep cell take [rad/s] (3600°/s, ten turns a
+#: second: far beyond any bounding gait); ``solve``, ``family`` and the sweep specs share it.
+MAX_PITCH_RATE = math.radians(3600.0)
+
 #: Default residual bound: 1e-12 relative to the size of the apex state (absolute below 1).
 REL_TOL = 1e-12
 
@@ -247,8 +251,8 @@ def check_apex(P: ReturnMap, **values):
     if "xdot" in values and values["xdot"] <= 0:
         raise ValueError(f"forward speed xdot must be > 0 m/s (the legs are placed ahead in the direction of "
                          f"travel, +x), got {values['xdot']}")
-    if "thetadot" in values and abs(values["thetadot"]) > math.radians(3600):
-        raise ValueError(f"pitch rate must be within ±3600 deg/s, got {math.degrees(values['thetadot']):.4g} deg/s")
+    if "thetadot" in values and abs(values["thetadot"]) > MAX_PITCH_RATE:
+        raise ValueError(f"pitch rate must be within ±{math.degrees(MAX_PITCH_RATE):g} deg/s, got {math.degrees(values['thetadot']):.4g} deg/s")
     return values
 
 

@@ -36,6 +36,7 @@ import numpy as np
 from ...core.mapcache import shared_map
 from ...core.model import get_model
 from ...core.returnmap import DEFAULT_TOL
+from ...solvers.fixedpoint import MAX_PITCH_RATE
 from ..specerror import SpecLines
 
 __all__ = ["SweepTask", "Option", "StoreVariable", "Cell", "COMMON_OPTIONS", "ERROR_VARIABLES", "MSG_LEN",
@@ -45,8 +46,6 @@ __all__ = ["SweepTask", "Option", "StoreVariable", "Cell", "COMMON_OPTIONS", "ER
 MSG_LEN, LABEL_LEN = 240, 32
 #: |ρ − 1| at or below this is the "marginal" verdict (the stability module's tolerance).
 MARGINAL_TOL = 1e-9
-#: Largest |pitch rate| of a cell [rad/s] (as fixedpoint's apex check).
-MAX_PITCH_RATE = math.radians(3600.0)
 
 #: Kinds of an option value: ``number`` (a finite float; ``NAME_deg`` in degrees), ``count`` (an
 #: integer ≥ 1), ``flag`` (true / false), ``numbers`` (a non-empty list of finite numbers),

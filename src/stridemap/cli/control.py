@@ -5,7 +5,13 @@ of the closed loop from a perturbed state on the energy level; and with ``--step
 largest step down and up survived for K strides (:mod:`stridemap.control.terrain`).
 
 The fixed point is the one of ``solve``: fixed touchdown angles (``--touchdown-deg`` with
-``--guess``) or the symmetric scheme (``--apex-height --speed --pitch-rate-deg``).
+``--guess``) or the symmetric scheme (``--apex-height --speed --pitch-rate-deg``); giving both is
+refused, naming both, as in ``solve`` (:mod:`stridemap.cli.scheme`). ``--strides`` and
+``--step-limits`` are at most :data:`~stridemap.cli.parsing.MAX_STRIDES` unless
+``$STRIDEMAP_MAX_STRIDES`` raises the bound. Ctrl-C during the closed-loop run or the step limits
+keeps what was computed: the fixed point and the controller (and the run, if it was done) are
+printed (``--json``: with ``"interrupted": true``), stderr says what did not complete, and the exit
+status is :data:`~stridemap.cli.output.EXIT_INTERRUPTED`.
 
 Example
 -------
@@ -23,8 +29,9 @@ import math
 import numpy as np
 
 from ..core.model import get_model
+from ..errors import is_interrupt
 from .options import model_params, return_map, touchdown_radians
-from .output import echo
+from .output import EXIT_INTERRUPTED, echo, echo_err, sigint_ignored
 from .parsing import Number, UsageError, parse_floats, require, stride_count
 from .report import as_list, state_dict
 from .scheme import check_scheme_options
@@ -86,6 +93,11 @@ def cmd_control(args):
         raise UsageError(f"--perturb must be a relative perturbation in (-0.5, 0.5), got {args.perturb}")
     if args.step_limits is not None:
         stride_count(args.step_limits, "--step-limits")
+    for opt in ("guess", "q", "r", "poles"):     # every option is checked before the map is built
+        if getattr(args, opt):
+            parse_floats(getattr(args, opt), f"--{opt}")
+    if args.touchdown_deg:
+        touchdown_radians(model, args.touchdown_deg)
     P = return_map(model, params, args)
     if args.touchdown_deg:
         if len(args.touchdown_deg) != P.nu:
@@ -129,40 +141,58 @@ def cmd_control(args):
     x0[k] += args.perturb * scale
     solve = "xdot" if "xdot" in model.state_names and model.state_names[k] != "xdot" else model.state_names[0]
     x0 = ctl.project_to_energy_level(P, x0, fp.energy, solve)
-    run = ctl.simulate(P, c, x0, args.strides, tol=1e-8)
-    err = np.max(np.abs(run.states - fp.state) / np.maximum(np.abs(fp.state), 0.1), axis=1)
-    out["run"] = {"start": as_list(x0), "strides": len(run.inputs), "converged_at": run.converged_at,
-                  "failure": run.failure, "failure_stride": run.failure_stride, "error": as_list(err)}
-    if args.step_limits is not None:
-        from ..control.terrain import step_limit
-        out["step_limits"] = {}
-        for d in ("down", "up"):
-            sl = step_limit(P, c, fp.state, args.step_limits, d)
-            out["step_limits"][d] = {"strides": sl.strides, "limit": sl.limit, "failed": sl.failed,
-                                     "failure": sl.failure, "failure_stride": sl.failure_stride,
-                                     "settled": as_list(sl.settled), "simulations": sl.simulations}
+    run = err = None
+    try:
+        run = ctl.simulate(P, c, x0, args.strides, tol=1e-8)
+        err = np.max(np.abs(run.states - fp.state) / np.maximum(np.abs(fp.state), 0.1), axis=1)
+        out["run"] = {"start": as_list(x0), "strides": len(run.inputs), "converged_at": run.converged_at,
+                      "failure": run.failure, "failure_stride": run.failure_stride, "error": as_list(err)}
+        if args.step_limits is not None:
+            from ..control.terrain import step_limit
+            out["step_limits"] = {}
+            for d in ("down", "up"):
+                sl = step_limit(P, c, fp.state, args.step_limits, d)
+                out["step_limits"][d] = {"strides": sl.strides, "limit": sl.limit, "failed": sl.failed,
+                                         "failure": sl.failure, "failure_stride": sl.failure_stride,
+                                         "settled": as_list(sl.settled), "simulations": sl.simulations}
+    except BaseException as exc:
+        if not is_interrupt(exc):
+            raise
+        with sigint_ignored():   # keep what was computed: the fixed point, the controller, the run if done
+            stage = "the closed-loop run" if run is None else "the step limits"
+            echo_err(f"interrupted: {stage} did not complete; the fixed point and the controller"
+                     f"{' and the run' if run is not None else ''} are printed")
+            out["interrupted"] = True
+            _control_output(model, args, fp, c, out, run, err, k, scale)
+        return EXIT_INTERRUPTED
+    _control_output(model, args, fp, c, out, run, err, k, scale)
+    return 0
+
+
+def _control_output(model, args, fp, c, out, run, err, k, scale):
     if args.json:
         echo(json.dumps(out, indent=2))
-    else:
-        deg = math.degrees
-        echo(f"{model.name} {args.design} controller at the fixed point "
-             + ", ".join(f"{n} = {v:.6g}" for n, v in zip(model.state_names, fp.state))
-             + "; touchdown [deg] " + ", ".join(f"{deg(v):.4f}" for v in fp.touchdown))
-        echo(f"  passive spectral radius {fp.stability.spectral_radius:.6f}")
-        if args.design in ("lqr", "place"):
-            where = "on the energy level" if c.energy_level else "in full coordinates"
-            echo(f"  designed {where}, coordinates ({', '.join(c.coordinates)})")
-            echo("  closed-loop eigenvalues: " + ", ".join(f"{z.real:.6f}{z.imag:+.6f}j"
-                                                        for z in c.closed_loop_eigenvalues)
-                 + f"  (radius {c.spectral_radius:.6f})")
-            echo("  gain K [rad per state unit]: " + "; ".join(", ".join(f"{v:.5g}" for v in row) for row in c.gain))
-        tail = (f"converged (relative 1e-8) after {run.converged_at} strides" if run.converged_at is not None else
-                f"failed at stride {run.failure_stride}: {run.failure}" if run.failure else
-                f"not converged after {len(run.inputs)} strides (error {err[-1]:.3g})")
-        floor = f" of {PERTURB_FLOOR:g} (|{model.state_names[k]}*| < {PERTURB_FLOOR:g})" if scale > abs(fp.state[k]) else ""
-        echo(f"  closed loop from {model.state_names[k]} {args.perturb:+.0%}{floor} on the energy level: {tail}")
-        for d, sl in out.get("step_limits", {}).items():
-            then = ("no failure up to the largest step tried" if sl["failed"] is None else
-                    f"{sl['failure']} at stride {sl['failure_stride']} after a step of {1000 * sl['failed']:.2f} mm")
-            echo(f"  largest step {d} survived for {sl['strides']} strides: {1000 * sl['limit']:.2f} mm ({then})")
-    return 0
+        return
+    deg = math.degrees
+    echo(f"{model.name} {args.design} controller at the fixed point "
+         + ", ".join(f"{n} = {v:.6g}" for n, v in zip(model.state_names, fp.state))
+         + "; touchdown [deg] " + ", ".join(f"{deg(v):.4f}" for v in fp.touchdown))
+    echo(f"  passive spectral radius {fp.stability.spectral_radius:.6f}")
+    if args.design in ("lqr", "place"):
+        where = "on the energy level" if c.energy_level else "in full coordinates"
+        echo(f"  designed {where}, coordinates ({', '.join(c.coordinates)})")
+        echo("  closed-loop eigenvalues: " + ", ".join(f"{z.real:.6f}{z.imag:+.6f}j"
+                                                    for z in c.closed_loop_eigenvalues)
+             + f"  (radius {c.spectral_radius:.6f})")
+        echo("  gain K [rad per state unit]: " + "; ".join(", ".join(f"{v:.5g}" for v in row) for row in c.gain))
+    if run is None:
+        return
+    tail = (f"converged (relative 1e-8) after {run.converged_at} strides" if run.converged_at is not None else
+            f"failed at stride {run.failure_stride}: {run.failure}" if run.failure else
+            f"not converged after {len(run.inputs)} strides (error {err[-1]:.3g})")
+    floor = f" of {PERTURB_FLOOR:g} (|{model.state_names[k]}*| < {PERTURB_FLOOR:g})" if scale > abs(fp.state[k]) else ""
+    echo(f"  closed loop from {model.state_names[k]} {args.perturb:+.0%}{floor} on the energy level: {tail}")
+    for d, sl in out.get("step_limits", {}).items():
+        then = ("no failure up to the largest step tried" if sl["failed"] is None else
+                f"{sl['failure']} at stride {sl['failure_stride']} after a step of {1000 * sl['failed']:.2f} mm")
+        echo(f"  largest step {d} survived for {sl['strides']} strides: {1000 * sl['limit']:.2f} mm ({then})")

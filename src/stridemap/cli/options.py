@@ -86,11 +86,19 @@ def touchdown_radians(model, degrees, option: str = "--touchdown-deg") -> list[f
     [0.453786]
     """
     names = list(model.input_names)
+    legs = [n or "leg" for n in model.gait.legs]
+    if len(names) == len(legs):      # one angle per leg: the legs by name
+        what = "one per leg" if len(legs) > 1 else "one"
+        labels = [f" of leg {leg}" for leg in legs] if len(legs) > 1 else [""]
+        listed = f" ({what}: {' '.join(legs)})" if len(legs) > 1 else ""
+    else:                            # inputs shared by several legs
+        labels = [f" {n}" for n in names] if len(names) > 1 else [""]
+        listed = f" ({', '.join(names)})" if len(names) > 1 else ""
     if len(degrees) != len(names):
-        raise UsageError(f"{option} takes {len(names)} angle(s) ({', '.join(names)}), got {len(degrees)}")
-    for n, v in zip(names, degrees):
+        raise UsageError(f"{option} takes {len(names)} angle(s){listed}, got {len(degrees)}")
+    for label, v in zip(labels, degrees):
         if not abs(v) < 90:
-            raise UsageError(f"{option} {n} must be within (-90, 90) deg from the vertical, got {v:g}")
+            raise UsageError(f"{option}{label} must be within (-90, 90) deg from the vertical, got {v:g}")
     return [math.radians(v) for v in degrees]
 
 

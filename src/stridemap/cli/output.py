@@ -62,13 +62,13 @@ def check_stdout() -> None:
         raise _closed() from None
 
 
-def echo(text: str = "") -> None:
-    """``print(text)`` to stdout; an OSError, or a missing or closed stdout, becomes an
-    :class:`OutputError` (handled once, in main)."""
+def echo(text: str = "", *, flush: bool = False) -> None:
+    """``print(text)`` to stdout (``flush``: at once, for output that streams); an OSError, or a
+    missing or closed stdout, becomes an :class:`OutputError` (handled once, in main)."""
     if sys.stdout is None:
         raise _closed()
     try:
-        print(text)
+        print(text, flush=flush)
     except OSError as exc:
         raise OutputError(exc) from None
     except ValueError:               # "I/O operation on closed file"

@@ -103,7 +103,7 @@ class _Table:
             return f"{math.degrees(v):{w}.4f}" if n in self.angular else f"{v:{w}.5f}"
         echo(f"{r['stride']:3d}" + "".join(cell(n, r[n], w) for n, w in zip(self.names, self.widths))
              + f" {r['speed']:7.4f} {r['hip_work']:8.3f} {r['damper_loss']:8.3f} {r['battery_energy']:8.3f}"
-             f"  {r['sequence']}")
+             f"  {r['sequence']}", flush=True)
 
 
 class _Csv:
@@ -117,7 +117,7 @@ class _Csv:
         buf = io.StringIO()
         csv.DictWriter(buf, fieldnames=self.names, lineterminator="\n").writerow(
             {k: (f"{v:.12g}" if isinstance(v, float) else v) for k, v in r.items()})
-        echo(buf.getvalue().rstrip("\n"))
+        echo(buf.getvalue().rstrip("\n"), flush=True)
 
 
 def _progress_bar(args, total):

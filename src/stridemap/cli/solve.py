@@ -59,7 +59,8 @@ def add_parser(sub, common):
                     help="one leg without pitch: the neutral touchdown angle at the apex")
     ps.add_argument("--guess", help="initial section state, comma-separated in the model's state order (SI, rad; "
                     "`stridemap models` lists it); default: the template's declared guess or example point")
-    ps.add_argument("--pin", help="family member: energy=J | y=m | xdot=m/s | thetadot=rad/s")
+    ps.add_argument("--pin", metavar="NAME=VALUE", help="family member: energy=J or a state of the model's pins "
+                    "(SI, rad; stridemap models lists them)")
     ps.add_argument("--robot", action="store_true", help="the controlled robot's limit cycle (controller, drive, "
                     "damping; --guess is the start apex; see stridemap.cli.robot)")
     add_robot_options(ps, solve=True)
@@ -72,11 +73,16 @@ def cmd_solve(args):
     if getattr(args, "robot", False):
         return cmd_solve_robot(args)
     model = get_model(args.model)
+    td = args.touchdown_deg
     check_scheme_options(args, model, target_as_guess=True)
     params = model_params(model, args)
+    if args.guess:               # every option is checked before the map is built (and compiled)
+        parse_floats(args.guess, "--guess")
+    if td:
+        touchdown_radians(model, td)
+    _pin(args)
     P = return_map(model, params, args)
     t0 = time.perf_counter()
-    td = args.touchdown_deg
     if args.neutral:
         if not model.has_neutral_angle:
             raise UsageError(f"--neutral needs a one-legged model without pitch; for {model.name} give "
@@ -142,7 +148,8 @@ def _pin(args):
     if not args.pin:
         return None
     if "=" not in args.pin:
-        raise UsageError(f"--pin takes NAME=VALUE (energy|y|xdot|thetadot), got {args.pin!r}")
+        raise UsageError(f"--pin takes NAME=VALUE (energy, or a state the model pins: stridemap models lists "
+                         f"them), got {args.pin!r}")
     k, v = args.pin.split("=", 1)
     return (k.strip(), parse_number(v, f"--pin {k.strip()}:"))
 

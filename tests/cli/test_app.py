@@ -12,6 +12,9 @@ from stridemap.cli.app import main
 def run(capsys, *argv):
     code = main(list(argv))
     out, err = capsys.readouterr()
+    # in-process the command's filter of CasADi's experimental-event notice (stridemap.core.capture,
+    # on fd 2) does not see pytest's captured stderr: drop the notice here
+    err = "".join(ln for ln in err.splitlines(True) if "Event support is experimental" not in ln)
     return code, out, err
 
 

@@ -137,6 +137,13 @@ ROWS = [
      r"--robot and --apex-height cannot be given together"),
     ("solve robot and neutral", ["solve", "scout2", "--robot", "--neutral"], 2,
      r"--robot and --neutral cannot be given together"),
+    ("solve damping without robot", ["solve", "scout2", "--touchdown-deg", "16", "12", "--damping", "70"], 2,
+     r"^error: --damping belongs to the controlled robot: give it with --robot"),
+    ("solve torque without robot", ["solve", "scout2", *SYMMETRIC, "--torque", "20", "20"], 2,
+     r"--torque belongs to the controlled robot"),
+    ("control passive with limit", ["control", "slip", "--touchdown-deg", "26", "--guess", "0.93,7.1",
+                                    "--design", "passive", "--limit-deg", "30"], 2,
+     r"--limit-deg and --design passive cannot be given together"),
     ("simulate json and csv", ["simulate", "scout2", "--strides", "1", "--json", "--csv"], 2,
      r"--json and --csv cannot be given together"),
     # -- bounds -------------------------------------------------------------------------------------

@@ -36,7 +36,10 @@ from .parsing import Number, UsageError, parse_floats, require, stride_count
 from .report import as_list, state_dict
 from .scheme import check_scheme_options
 
-__all__ = ["add_parser", "cmd_control", "PERTURB_FLOOR"]
+__all__ = ["add_parser", "cmd_control", "PERTURB_FLOOR", "LIMIT_DEG"]
+
+#: ``control --limit-deg`` default: the controller's touchdown angles stay within ±80°.
+LIMIT_DEG = 80.0
 
 CONTROL_EXAMPLE = """examples:
   stridemap control scout2 --touchdown-deg 16 12 --guess 0.38,0,1.4,2.0944 --design lqr --perturb 0.05
@@ -62,7 +65,8 @@ def add_parser(sub, common):
     pc.add_argument("--q", help="LQR: diagonal of Q on the design coordinates, comma-separated")
     pc.add_argument("--r", help="LQR: diagonal of R [1/rad^2], comma-separated")
     pc.add_argument("--poles", help="place: closed-loop poles on the design coordinates, e.g. 0.3,0.2,0.1")
-    pc.add_argument("--limit-deg", type=Number("deg"), default=80.0, help="touchdown angles limited to ±this [deg]")
+    pc.add_argument("--limit-deg", type=Number("deg"),
+                    help=f"touchdown angles limited to ±this [deg] (default {LIMIT_DEG:g}; not with --design passive)")
     pc.add_argument("--perturb", type=Number(), default=0.05,
                     help="relative perturbation of the last state before the run (of max(|x*|, 0.1) for a "
                          "state near zero), projected onto the energy level (default 0.05)")
@@ -86,8 +90,12 @@ def cmd_control(args):
     model = get_model(args.model)
     check_scheme_options(args, model)
     params = model_params(model, args)
-    if not (0 < args.limit_deg < 90):
-        raise UsageError(f"--limit-deg must be in (0, 90) deg, got {args.limit_deg:g}")
+    if args.limit_deg is not None and args.design == "passive":
+        raise UsageError("--limit-deg and --design passive cannot be given together: the passive open loop "
+                         "u = u* has no limits to apply")
+    limit_deg = LIMIT_DEG if args.limit_deg is None else args.limit_deg
+    if not (0 < limit_deg < 90):
+        raise UsageError(f"--limit-deg must be in (0, 90) deg, got {limit_deg:g}")
     stride_count(args.strides, "--strides", lower=0)
     if not (math.isfinite(args.perturb) and abs(args.perturb) < 0.5):
         raise UsageError(f"--perturb must be a relative perturbation in (-0.5, 0.5), got {args.perturb}")
@@ -98,6 +106,8 @@ def cmd_control(args):
             parse_floats(getattr(args, opt), f"--{opt}")
     if args.touchdown_deg:
         touchdown_radians(model, args.touchdown_deg)
+    else:
+        require(args, "apex_height", "speed", "pitch_rate_deg")
     P = return_map(model, params, args)
     if args.touchdown_deg:
         if len(args.touchdown_deg) != P.nu:
@@ -110,7 +120,7 @@ def cmd_control(args):
     else:
         require(args, "apex_height", "speed", "pitch_rate_deg")
         fp = fpm.symmetric(P, args.apex_height, args.speed, math.radians(args.pitch_rate_deg))
-    lim = ctl.InputLimits(lower=-math.radians(args.limit_deg), upper=math.radians(args.limit_deg))
+    lim = ctl.InputLimits(lower=-math.radians(limit_deg), upper=math.radians(limit_deg))
     out = {"model": model.name, "params": params.as_dict(), "design": args.design,
            "fixed_point": {"state": state_dict(model, fp.state), "touchdown": as_list(fp.touchdown),
                            "energy": fp.energy, "spectral_radius_passive": fp.stability.spectral_radius}}

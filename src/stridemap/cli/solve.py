@@ -29,12 +29,15 @@ import time
 from ..core.model import get_model
 from .options import model_params, return_map, touchdown_radians
 from .output import echo
-from .parsing import Number, UsageError, parse_floats, parse_number, require
+from .parsing import Number, UsageError, option_name, parse_floats, parse_number, require
 from .report import degree_list, fixed_point_json, liftoff_angles
 from .robot import add_robot_options, controlled_map, drive_dict, robot_config
 from .scheme import check_scheme_options
 
-__all__ = ["add_parser", "cmd_solve", "cmd_solve_robot"]
+__all__ = ["add_parser", "cmd_solve", "cmd_solve_robot", "ROBOT_OPTIONS"]
+
+#: The options (argparse dests) of ``solve`` read only with ``--robot``; without it they are refused.
+ROBOT_OPTIONS = ("config", "torque", "sweep_limit_deg", "sweep_reference", "drive", "damping")
 
 SOLVE_EXAMPLE = """examples:
   stridemap solve slip --apex-height 1 --speed 7 --neutral --json
@@ -72,11 +75,22 @@ def cmd_solve(args):
     from ..solvers import fixedpoint as fpm
     if getattr(args, "robot", False):
         return cmd_solve_robot(args)
+    for opt in ROBOT_OPTIONS:
+        if getattr(args, opt, None) is not None:
+            raise UsageError(f"{option_name(opt)} belongs to the controlled robot: give it with --robot "
+                             f"(the passive fixed point has no controller, drive or config)")
     model = get_model(args.model)
     td = args.touchdown_deg
     check_scheme_options(args, model, target_as_guess=True)
     params = model_params(model, args)
-    if args.guess:               # every option is checked before the map is built (and compiled)
+    if args.neutral:             # every option is checked before the map is built (and compiled)
+        if not model.has_neutral_angle:
+            raise UsageError(f"--neutral needs a one-legged model without pitch; for {model.name} give "
+                             f"--apex-height, --speed and --pitch-rate-deg, or --touchdown-deg")
+        require(args, "apex_height", "speed")
+    elif model.has_symmetric_scheme and not td:
+        require(args, "apex_height", "speed", "pitch_rate_deg")
+    if args.guess:
         parse_floats(args.guess, "--guess")
     if td:
         touchdown_radians(model, td)

@@ -423,3 +423,21 @@ def test_hypothesis_map_state_exit_status_and_one_line(capsys, text):
     assert "Traceback" not in err
     if code:
         assert len(err.strip().splitlines()) == 1, err
+
+
+def test_simulate_progress_bar_only_on_a_terminal_stderr(capsys, monkeypatch):
+    """The tqdm bar goes to a terminal stderr (here a fake one) while --json holds the rows back;
+    never to a stderr that is a file or pipe."""
+    import io
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    tty = Tty()
+    monkeypatch.setattr(sys, "stderr", tty)
+    code = cli.main(["simulate", "scout2", "--strides", "2", "--json"])
+    assert code == 0 and "simulate: 100%" in tty.getvalue() and "2/2" in tty.getvalue()
+    monkeypatch.undo()
+    code, out, err = _run(capsys, ["simulate", "scout2", "--strides", "2", "--csv"])
+    assert code == 0 and err == ""

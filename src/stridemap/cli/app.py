@@ -21,10 +21,19 @@ Pipes and signals, for every command:
   writing stdout (e.g. a full disk) is one line on stderr and exit status 1, and so is a
   stdout that is closed before the command starts (``stridemap models >&-``): that is found
   before any work is done.
-* Ctrl-C (SIGINT): one line on stderr and exit status 130 (128 + SIGINT). With
-  ``--json`` stdout still gets valid JSON: ``{"converged": false,
-  "interrupted": true, ...}`` for ``map`` and ``solve``, and for ``family`` the
-  points completed so far with ``"interrupted": true``.
+* Ctrl-C (SIGINT): one line on stderr and exit status 130 (128 + SIGINT). What was
+  computed is kept: ``simulate`` has printed each stride as it came (``--json``: the strides
+  completed, with ``"interrupted": true``), ``family`` prints the points completed so far and
+  ``control`` its fixed point and controller (``--json``: with ``"interrupted": true``); ``map``
+  and ``solve``, which keep nothing partial, print ``{"converged": false, "interrupted": true,
+  ...}`` with ``--json``.
+
+Bad input, for every command: an empty item in a number list (``1,,7``), a number too large
+for a float (``1e400``), ``nan`` or ``inf`` is refused naming the option and its unit
+(:mod:`stridemap.cli.parsing`); two options of which one would override or be ignored for the
+other are refused naming both (:mod:`stridemap.cli.scheme`, :mod:`stridemap.cli.robot`); a run
+of strides is bounded (:data:`~stridemap.cli.parsing.MAX_STRIDES`, raised by
+``$STRIDEMAP_MAX_STRIDES``).
 * ``family --csv FILE`` writes to a hidden temporary file next to FILE and renames
   it over FILE only when the family is complete (:mod:`stridemap.util.atomic`): a run
   that fails leaves an existing FILE untouched; an interrupted one also leaves

@@ -17,6 +17,21 @@ rerun — in any process, under any ``PYTHONHASHSEED`` — gives byte-identical 
 ``python -m stridemap.derive --templates derive/templates --out generated`` (``make derive``)
 regenerates the built-in templates, the template files of the repository's ``derive/templates/``
 (:func:`stridemap.derive.models.builtin_templates`).
+
+Example
+-------
+>>> import tempfile
+>>> from pathlib import Path
+>>> from stridemap.derive.generate import build, load_template
+>>> from stridemap.derive.models import TEMPLATE_DIR, builtin_templates
+>>> [load_template(p).name for p in builtin_templates()]
+['scout2', 'slip']
+>>> out = Path(tempfile.mkdtemp())
+>>> module, equations = build(load_template(TEMPLATE_DIR / "slip.py"), out, log=lambda *a: None)
+>>> module.relative_to(out).as_posix(), equations.relative_to(out).as_posix()
+('slip.py', 'equations/slip.json')
+>>> module.read_bytes() == (TEMPLATE_DIR.parents[1] / "generated" / "slip.py").read_bytes()   # as committed
+True
 """
 from __future__ import annotations
 

@@ -48,7 +48,8 @@ import numpy as np
 from .gait import Gait, gait_of
 from .params import params_class
 
-__all__ = ["Model", "Constant", "Reduction", "get_model", "MODELS", "available_models", "load_module"]
+__all__ = ["Model", "Constant", "Reduction", "get_model", "MODELS", "available_models", "load_module", "Shadow",
+           "shadowing"]
 
 #: entry-point group through which installed packages register templates
 ENTRY_POINT_GROUP = "stridemap.templates"
@@ -537,8 +538,21 @@ def _entry_points() -> dict:
     return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
 
 
+def _entry_point_origin(ep) -> str:
+    """``entry point NAME = VALUE of distribution DIST VERSION`` (the distribution when known), for
+    messages about an entry point of the ``stridemap.templates`` group."""
+    dist = getattr(ep, "dist", None)
+    meta = getattr(dist, "metadata", None)
+    name = meta["Name"] if meta is not None and meta["Name"] else None
+    of = f" of distribution {name} {dist.version}" if name else " (distribution unknown)"
+    return f"entry point {ep.name} = {ep.value}{of}"
+
+
 def _from_entry_point(ep) -> Model:
-    obj = ep.load()
+    try:
+        obj = ep.load()
+    except Exception as exc:  # a missing module, an import that raises, a missing attribute
+        raise ValueError(f"{_entry_point_origin(ep)} cannot be loaded: {type(exc).__name__}: {exc}") from exc
     source = f"entry point {ep.value}"
     if isinstance(obj, (str, os.PathLike)):
         return _from_path(Path(obj), source)
@@ -564,8 +578,42 @@ def available_models(errors: list | None = None) -> dict:
         except Exception as exc:  # a broken third-party package must not hide the others
             if errors is None:
                 raise
-            errors.append((name, f"{type(exc).__name__}: {exc}"))
+            errors.append((name, str(exc) if type(exc) is ValueError else f"{type(exc).__name__}: {exc}"))
     return out
+
+
+@dataclass(frozen=True)
+class Shadow:
+    """A template found at run time under a built-in's name, which the registry does not use under it.
+
+    name: the built-in name it takes; source: where it comes from (``entry point pkg.module``);
+    reason: what happens instead and what to change.
+    """
+
+    name: str
+    source: str
+    reason: str
+
+
+def shadowing(models: dict | None = None) -> tuple[Shadow, ...]:
+    """The templates that would shadow a built-in, which the registry refuses (a built-in name always
+    means the built-in: :func:`get_model` returns it): an installed package's entry point registered
+    under a built-in's name (never loaded), and a model of ``models`` (default: none; e.g. the dict
+    :func:`available_models` returns) whose generated module calls itself like a built-in but is
+    not it (it stays available under its registered name and by path). ``stridemap models`` lists them.
+
+    >>> shadowing()
+    ()
+    """
+    out = [Shadow(name, f"entry point {ep.value}", f"an entry point may not take the built-in name {name!r}; "
+                  f"the built-in is used (rename the entry point)")
+           for name, ep in sorted(_entry_points().items()) if name in MODELS]
+    for key, m in (models or {}).items():
+        if m.name in MODELS and m is not MODELS[m.name] and key != m.name:
+            out.append(Shadow(m.name, m.source, f"registered as {key!r}, its generated module is named like the "
+                                                f"built-in {m.name!r}; {m.name!r} is the built-in (derive it again "
+                                                f"under another --name)"))
+    return tuple(out)
 
 
 def _looks_like_path(name: str) -> bool:
@@ -582,6 +630,9 @@ def get_model(name) -> Model:
     if isinstance(name, str):
         if name in MODELS:
             return MODELS[name]
+        if os.path.isdir(name):
+            raise ValueError(f"model {name!r} is a directory; give a template file or a generated module "
+                             f"(a .py file) in it, or a registered name (stridemap models)")
         if _looks_like_path(name):
             path = Path(name)
             if not path.is_file():

@@ -17,14 +17,27 @@ rerun — in any process, under any ``PYTHONHASHSEED`` — gives byte-identical 
 ``python -m stridemap.derive --templates derive/templates --out generated`` (``make derive``)
 regenerates the built-in templates, the template files of the repository's ``derive/templates/``
 (:func:`stridemap.derive.models.builtin_templates`).
+
+Example
+-------
+>>> import tempfile
+>>> from pathlib import Path
+>>> from stridemap.derive.generate import build
+>>> from stridemap.derive.loading import load_template
+>>> from stridemap.derive.models import TEMPLATE_DIR, builtin_templates
+>>> [load_template(p).name for p in builtin_templates()]
+['scout2', 'slip']
+>>> out = Path(tempfile.mkdtemp())
+>>> module, equations = build(load_template(TEMPLATE_DIR / "slip.py"), out, log=lambda *a: None)
+>>> module.relative_to(out).as_posix(), equations.relative_to(out).as_posix()
+('slip.py', 'equations/slip.json')
+>>> module.read_bytes() == (TEMPLATE_DIR.parents[1] / "generated" / "slip.py").read_bytes()   # as committed
+True
 """
 from __future__ import annotations
 
 import argparse
-import importlib.util
-import hashlib
 import pprint
-import sys
 import time
 from pathlib import Path
 
@@ -34,6 +47,8 @@ from ..util.atomic import write_atomic
 from .codegen import HEADER, SUPPORT, Emitter, dump_json, sstr
 from .core import flattener, t
 from .models import builtin_templates, phases
+from .loading import load_template
+from .output import check_output
 from .template import Template, TemplateError
 
 
@@ -157,18 +172,22 @@ def _literal(obj) -> str:
     return pprint.pformat(obj, width=100, sort_dicts=False)
 
 
-def build(template: Template, out, *, name: str | None = None, log=print) -> tuple[Path, Path]:
+def build(template: Template, out, *, name: str | None = None, log=print, force: bool = False) -> tuple[Path, Path]:
     """Derive ``template`` and write ``out/<name>.py`` and ``out/equations/<name>.json``.
 
     Returns the two paths. Files are written to a temporary name and renamed, so an
-    interrupted build leaves any previous output intact.
+    interrupted build leaves any previous output intact. Before deriving, the output is checked
+    (:func:`stridemap.derive.output.check_output`): no built-in's name or package unless the
+    template is the built-in's own file, no file that derive did not write for this name;
+    ``force=True`` writes anyway.
     """
     if name is not None:
         if not (isinstance(name, str) and name.isidentifier()):
             raise TemplateError(f"--name must be a Python identifier, got {name!r}")
-        template.name = name
-    name = template.name
+    name = template.name if name is None else name
     out = Path(out)
+    py, js = check_output(template, out, name, force=force)
+    template.name = name
     model = template.model()
     em = Emitter()
     data = {}
@@ -208,7 +227,6 @@ def build(template: Template, out, *, name: str | None = None, log=print) -> tup
     reg = "REGISTRY = {\n" + "".join(
         f"    ({p!r}, {c!r}): {p}_{c},\n" for p, cs in phase_table.items() for c in cs) + "}"
     (out / "equations").mkdir(parents=True, exist_ok=True)
-    py, js = out / f"{name}.py", out / "equations" / f"{name}.json"
     _write(py, em.render(header, reg))
     _write(js, dump_json(data))
     return py, js
@@ -216,42 +234,6 @@ def build(template: Template, out, *, name: str | None = None, log=print) -> tup
 
 def _write(path: Path, text: str) -> None:
     write_atomic(path, text)
-
-
-def load_template(path) -> Template:
-    """The :class:`Template` of a template file: its ``template()`` function (called once) or
-    its module-level ``TEMPLATE``."""
-    path = Path(path)
-    if not path.is_file():
-        raise TemplateError(f"template file {str(path)!r} does not exist")
-    digest = hashlib.sha256(path.read_bytes()).hexdigest()[:12]
-    modname = f"_stridemap_template_{path.stem}_{digest}"
-    spec = importlib.util.spec_from_file_location(modname, path)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[modname] = mod
-    try:
-        spec.loader.exec_module(mod)
-        tpl = mod.template() if callable(getattr(mod, "template", None)) else getattr(mod, "TEMPLATE", None)
-    except TemplateError:
-        raise
-    except SyntaxError as exc:
-        raise TemplateError(f"{path}:{exc.lineno}: syntax error: {exc.msg}") from exc
-    except Exception as exc:   # the user's file failed: say where, without a traceback
-        raise TemplateError(f"{path}{_user_line(exc, path)}: the template file raised "
-                            f"{type(exc).__name__}: {exc}") from exc
-    finally:
-        sys.modules.pop(modname, None)
-    if not isinstance(tpl, Template):
-        raise TemplateError(f"{path}: a template file defines template() returning a "
-                            f"stridemap.derive.Template (or a module-level TEMPLATE); found none")
-    return tpl
-
-
-def _user_line(exc, path) -> str:
-    """``:LINE`` of the innermost traceback frame of ``exc`` in the file ``path`` (or "")."""
-    import traceback
-    frames = [f for f in traceback.extract_tb(exc.__traceback__) if Path(f.filename).resolve() == path.resolve()]
-    return f":{frames[-1].lineno}" if frames else ""
 
 
 def write_support(out) -> None:

@@ -116,3 +116,29 @@ def test_a_model_the_robot_cannot_drive_is_named_first(capsys, command):
     assert code == 2
     assert "slip has no hip torques and no pitching body: the bounding controller needs one hip torque" in err
     assert "touchdown_deg" not in err and "()" not in err
+
+
+def test_the_documented_simulate_examples_run(capsys, monkeypatch):
+    """Every example of `stridemap simulate --help` (also in docs/robot-guide.md) runs all its strides."""
+    import shlex
+    from pathlib import Path
+    from stridemap.cli.simulate import SIMULATE_EXAMPLE
+    root = Path(__file__).resolve().parents[2]
+    monkeypatch.chdir(root)                       # examples/robot.toml is named relative to the checkout
+    guide = (root / "docs" / "robot-guide.md").read_text()
+    lines = [ln.strip() for ln in SIMULATE_EXAMPLE.splitlines()[1:] if ln.strip()]
+    assert len(lines) >= 3
+    for line in lines:
+        argv = shlex.split(line)[1:]
+        if "--strides" in argv and "--json" not in argv and "--csv" not in argv:
+            continue                               # the plain table: covered by the json/csv examples
+        code = main(argv)
+        out = capsys.readouterr()
+        assert code == 0, (line, out.err)
+        n = int(argv[argv.index("--strides") + 1])
+        if "--json" in argv:
+            assert len(json.loads(out.out)["strides"]) == n
+        else:
+            assert len(out.out.strip().splitlines()) == n + 1          # header + one row per stride
+        if "simulate scout2 --strides 20" in line:
+            assert line in guide

@@ -40,8 +40,8 @@ __all__ = ["add_parser", "cmd_simulate", "stride_fields"]
 
 SIMULATE_EXAMPLE = """examples:
   stridemap simulate scout2 --strides 10
-  stridemap simulate scout2 --strides 20 --torque 25 28 --damping 45 --json
-  stridemap simulate scout2 --strides 5 --config robot.toml --drive R_in=0.3 --csv"""
+  stridemap simulate scout2 --strides 20 --torque 28 30 --json
+  stridemap simulate scout2 --strides 20 --config examples/robot.toml --csv"""
 
 
 def add_parser(sub, common):

@@ -4,4 +4,4 @@ Everything else about the build is in pyproject.toml.
 """
 from setuptools import find_packages, setup
 
-setup(packages=[*find_packages("src"), "stridemap._generated"])
+setup(packages=[*find_packages("src"), "stridemap._generated", "stridemap._generated.equations"])

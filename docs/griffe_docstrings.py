@@ -152,8 +152,23 @@ def _escape_brackets(lines: list[str]) -> list[str]:
     return out
 
 
+def _join_summary(lines: list[str]) -> list[str]:
+    """The first paragraph on one line: Markdown renders it the same, and the API summary tables,
+    which show a docstring's first line, then show the whole first sentence."""
+    i = 0
+    while i < len(lines) and not lines[i].strip():
+        i += 1
+    j = i
+    while (j < len(lines) and lines[j].strip() and not re.fullmatch(r"\s*-{3,}\s*", lines[j])
+           and not lines[j].lstrip().startswith((">>>", "```", "- ", "* ", "|"))):
+        j += 1
+    if j - i < 2 or (j < len(lines) and re.fullmatch(r"\s*-{3,}\s*", lines[j])):
+        return lines
+    return lines[:i] + [" ".join(ln.strip() for ln in lines[i:j])] + lines[j:]
+
+
 def markdown_docstring(root: griffe.Module, obj: griffe.Object, text: str) -> str:
-    lines = _heading(text.split("\n"))
+    lines = _heading(_join_summary(text.split("\n")))
     lines = _fence_doctests(lines)
     lines = _escape_brackets(lines)
     return _roles(root, obj, "\n".join(lines))

@@ -10,7 +10,7 @@ The public vocabulary, by what a user does:
   :class:`StabilityReport`, :func:`stability_crossings`;
 * **control** — :func:`lqr`, :func:`place`, :class:`LinearController`, :class:`PassiveController`,
   :class:`DeadbeatController`, :func:`deadbeat_input`, :class:`InputLimits`,
-  :func:`controllability`, :func:`energy_level`, :func:`simulate` (the closed loop);
+  :func:`controllability`, :func:`energy_level` (the closed loop: :func:`stridemap.control.simulate`);
 * **the controlled robot** — :class:`BoundingController`, :class:`DriveParams`,
   :class:`ControlledMap`, :func:`limit_cycle`;
 * **errors** — :class:`StrideError` and its subclasses (what went wrong in a stride, and when),
@@ -50,7 +50,7 @@ _LAZY = {
     **dict.fromkeys(("analyse", "StabilityReport"), "stridemap.solvers.stability"),
     "stability_crossings": "stridemap.solvers.boundaries",
     **dict.fromkeys(("lqr", "place", "LinearController", "PassiveController", "DeadbeatController",
-                     "deadbeat_input", "InputLimits", "controllability", "energy_level", "simulate"),
+                     "deadbeat_input", "InputLimits", "controllability", "energy_level"),
                     "stridemap.control"),
     **dict.fromkeys(("BoundingController", "DriveParams", "ControlledMap", "limit_cycle"), "stridemap.robot"),
 }
@@ -75,7 +75,7 @@ __version__ = "0.1.0"
 
 if TYPE_CHECKING:  # what static tools (and the API reference) see of the names imported on first use
     from .control import (DeadbeatController, InputLimits, LinearController, PassiveController,
-                          controllability, deadbeat_input, energy_level, lqr, place, simulate)
+                          controllability, deadbeat_input, energy_level, lqr, place)
     from .robot import BoundingController, ControlledMap, DriveParams, limit_cycle
     from .solvers.boundaries import stability_crossings
     from .solvers.continuation import Family, symmetric_family

@@ -208,3 +208,11 @@ def test_family_limits_are_checked_in_the_options_own_units(opt, value, msg, cap
     from stridemap.cli.app import main
     assert main(["family", "scout2", "--apex-height", "0.35", "--speed", "1", opt, value]) == 2
     assert msg in capsys.readouterr().err
+
+
+def test_version(capsys):
+    import stridemap
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0
+    assert capsys.readouterr().out.strip() == f"stridemap {stridemap.__version__}"

@@ -247,3 +247,9 @@ def test_integrator_option_keeps_the_default_and_is_validated():
         ReturnMap("slip", integrator="dopri")
     with pytest.raises(ValueError, match="integrator='cvodes' is interpreted: use compiled=False"):
         ReturnMap("slip", integrator="cvodes", compiled=True)
+
+
+def test_pickling_a_map_says_what_to_do_instead(slip):
+    import pickle
+    with pytest.raises(TypeError, match="cannot be pickled.*shared_map"):
+        pickle.dumps(slip)

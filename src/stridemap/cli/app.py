@@ -72,8 +72,10 @@ COMMANDS = (map_command, solve, family, control, simulate, models, derive, sweep
 
 def build_parser():
     """The ``stridemap`` parser: one subparser per module of :data:`COMMANDS`."""
+    from .. import __version__
     ap = CommandParser(prog="stridemap", description="Exact return maps, fixed points and stability of "
                        "legged-locomotion templates (SLIP, Scout II bounding).")
+    ap.add_argument("--version", action="version", version=f"stridemap {__version__}")
     sub = ap.add_subparsers(dest="command", parser_class=CommandParser)
     for command in COMMANDS:
         command.add_parser(sub, add_model_options)

@@ -43,7 +43,7 @@ def cmd_derive(args):
     try:
         from ..derive import TemplateError, build, load_template
     except ImportError as exc:
-        raise UsageError(f"stridemap derive needs sympy: pip install 'stridemap[derive]' ({exc})") from None
+        raise UsageError(str(exc)) from None
     try:
         tpl = load_template(args.template)
         py, js = build(tpl, args.out, name=args.name, log=(lambda *a: None) if args.json else print,

@@ -128,6 +128,11 @@ class ReturnMap:
     True
     """
 
+    def __reduce__(self):
+        raise TypeError("a ReturnMap cannot be pickled (it holds CasADi functions, per-thread buffers and its "
+                        "generated model module): build one per process, e.g. with "
+                        "stridemap.core.mapcache.shared_map(model, params)")
+
     def __init__(self, model, params=None, *, tol: float = DEFAULT_TOL,
                  t_max: float | None = None, compiled="auto", integrator: str = "erk"):
         self.model = get_model(model)   # a Model is used as given; a name or path is looked up

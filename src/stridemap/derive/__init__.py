@@ -20,7 +20,8 @@ Example
 try:
     import sympy  # noqa: F401
 except ImportError as exc:  # pragma: no cover - exercised without the extra
-    raise ImportError("stridemap.derive needs sympy: pip install 'stridemap[derive]'") from exc
+    raise ImportError("stridemap derive needs sympy: install the derive extra (pip install -e '.[derive]' in a "
+                      "checkout, pip install 'stridemap[derive]' otherwise)") from exc
 
 from .core import DerivationError, Leg, Model, Phase, PhaseEquations
 from .template import Constant, Parameter, Reduction, Section, SpringLeg, Template, TemplateError

@@ -65,11 +65,14 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import json
+import logging
 import math
 import os
 import shutil
+import signal
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -80,6 +83,7 @@ from .. import errors as _errors
 from ..util.atomic import write_atomic
 from ..errors import NoConvergenceError, StrideError
 from ..core.model import get_model
+from .limits import check_workers
 from .spec import SweepSpec, load_spec
 from .tasks import TASK_TYPES, get_task
 from .tasks.base import MARGINAL_TOL, MSG_LEN, Cell, cell_map
@@ -107,15 +111,9 @@ class StoreError(RuntimeError):
 
 # -- the grid --------------------------------------------------------------------------------------
 def chunk_shape(spec: SweepSpec) -> tuple[int, ...]:
-    """Chunk shape over the axes: the last axes whole, then as much of the next as fits."""
-    target = spec.option("chunk_cells") or get_task(spec.task).chunk_cells
-    out = []
-    size = 1
-    for n in reversed(spec.shape):
-        c = max(1, min(n, target // size))
-        out.append(c)
-        size *= c
-    return tuple(reversed(out))
+    """Chunk shape over the axes: the last axes whole, then as much of the next as fits
+    (:attr:`SweepSpec.chunk_shape <stridemap.sweeps.spec.SweepSpec.chunk_shape>`)."""
+    return spec.chunk_shape
 
 
 def chunk_regions(spec: SweepSpec) -> list[tuple[slice, ...]]:
@@ -221,7 +219,7 @@ def _create_store(spec: SweepSpec, store: Path):
     store.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=store.parent, prefix=store.name + ".", suffix=".creating"))
     try:
-        ds.to_zarr(tmp, compute=False, consolidated=False, zarr_format=2, mode="w")
+        ds.to_zarr(tmp, compute=False, consolidated=True, zarr_format=2, mode="w")   # xr.open_zarr: no warning
         _meta_dir(tmp).mkdir()
         # an (empty) zarr group, so that zarr sees a known component; the markers live inside it
         _atomic_write(_meta_dir(tmp) / ".zgroup", b'{"zarr_format": 2}')
@@ -285,12 +283,20 @@ def _write_chunk(store: Path, spec: SweepSpec, result: dict, arrays: dict, pool)
     _atomic_write(_marker(store, result["chunk"]), json.dumps(info).encode())
 
 
+def _read_json(path: Path, remedy: str):
+    """The JSON of a file of ``.sweep/``; a StoreError naming the file (and ``remedy``) if it is unreadable."""
+    try:
+        return json.loads(path.read_text())
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise StoreError(f"{path} is not valid JSON ({exc}); {remedy}") from None
+
+
 def _done_chunks(store: Path, n: int) -> dict:
     out = {}
     for c in range(n):
         p = _marker(store, c)
         if p.exists():
-            out[c] = json.loads(p.read_text())
+            out[c] = _read_json(p, f"remove it to compute chunk {c} again")
     return out
 
 
@@ -349,9 +355,17 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
     store: the zarr directory (created if missing; resumed if made by the same spec).
     scheduler: address of a running dask scheduler (``tcp://host:port``), used unchanged.
     workers: worker processes of the default LocalCluster (default: the usable cores,
-        ``len(os.sched_getaffinity(0))``), one thread each; the cluster is closed at the end.
+        ``len(os.sched_getaffinity(0))``; at most the spec's ``[limits] max_workers``,
+        :class:`~stridemap.sweeps.limits.Limits`), one thread each; the cluster is closed at the end.
     local: compute in this process without dask (small sweeps, doctests).
-    progress: show a tqdm bar (cells, failures, ETA) on ``file`` (default stderr).
+    progress: show a tqdm bar (cells, failures, ETA) on ``file`` (default stderr); none if that
+        stream is closed (e.g. ``2>&-``).
+
+    The bounds are checked before anything is made: the spec's resources when it is parsed
+    (:func:`stridemap.sweeps.limits.check_resources`), ``workers`` here. The local cluster's worker
+    processes ignore SIGINT: a Ctrl-C reaches only this process, whose KeyboardInterrupt closes the
+    cluster quietly (dask's log messages of the shutdown are silenced) and propagates; the chunks
+    finished before it keep their markers, so the same call resumes the store.
     """
     if not isinstance(spec, SweepSpec):
         spec = load_spec(spec)
@@ -361,7 +375,11 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
                          "the one at that address: give one of them")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise ValueError(f"workers must be a positive integer, got {workers!r}")
+    if scheduler is None and not local:
+        check_workers(workers, spec.limits)
+    _open_standard_streams()
     file = sys.stderr if file is None else file
+    progress = progress and _writable(file)
     t0 = time.perf_counter()
     if store.exists():
         _check_store(spec, store)
@@ -372,7 +390,7 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
     n = len(regions)
     complete = _meta_dir(store) / "complete.json"
     if complete.exists():
-        info = json.loads(complete.read_text())
+        info = _read_json(complete, "remove it to count the finished store again")
         return SweepSummary(str(store), spec.ncells, info["failures"], n, 0, n, 0.0, True,
                             info["failures_by_error"], info["verdicts"], outcomes=info.get("outcomes", {}))
     with _lock(store):
@@ -420,23 +438,104 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
     return summary
 
 
+def _open_standard_streams():
+    """Open /dev/null on a closed stdin, stdout or stderr file descriptor (``2>&-``), before any
+    file of the store is opened: else the next file opened would get that number, and the worker
+    processes, which inherit it as their stderr, would write their messages into it."""
+    for fd in (0, 1, 2):
+        try:
+            os.fstat(fd)
+        except OSError:
+            got = os.open(os.devnull, os.O_RDWR)      # the lowest free descriptor: ``fd``
+            if got != fd:
+                os.dup2(got, fd)
+                os.close(got)
+
+
+def _writable(file) -> bool:
+    """Whether ``file`` is an open stream (not None, not closed)."""
+    return file is not None and not getattr(file, "closed", False) and hasattr(file, "write")
+
+
+@contextlib.contextmanager
+def _sigint_ignored():
+    """SIGINT ignored meanwhile (in the main thread; elsewhere nothing changes). Processes started
+    meanwhile inherit the ignored SIGINT."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+#: The loggers of a dask cluster, silenced while an interrupted or failed sweep closes it.
+DASK_LOGGERS = ("distributed", "tornado", "asyncio")
+
+
+@contextlib.contextmanager
+def _quiet_loggers(names=DASK_LOGGERS):
+    """The loggers ``names`` (and their children) disabled meanwhile; restored afterwards."""
+    saved = {n: logging.getLogger(n).disabled for n in names}
+    children = [lg for n, lg in logging.Logger.manager.loggerDict.items()
+                if isinstance(lg, logging.Logger) and n.split(".")[0] in names]
+    saved_children = {lg: lg.disabled for lg in children}
+    for n in names:
+        logging.getLogger(n).disabled = True
+    for lg in children:
+        lg.disabled = True
+    try:
+        yield
+    finally:
+        for n, d in saved.items():
+            logging.getLogger(n).disabled = d
+        for lg, d in saved_children.items():
+            lg.disabled = d
+
+
 def _run_dask(spec, pending, finished, scheduler, workers):
     from distributed import Client, LocalCluster, as_completed
-    cluster = None
+    cluster = client = None
     try:
         if scheduler is None:
-            cluster = LocalCluster(n_workers=workers or _default_workers(), threads_per_worker=1,
-                                   processes=True, dashboard_address=None, host="127.0.0.1")
+            with _sigint_ignored():      # the workers ignore Ctrl-C: only the client handles it
+                cluster = LocalCluster(n_workers=workers or _default_workers(), threads_per_worker=1,
+                                       processes=True, dashboard_address=None, host="127.0.0.1",
+                                       # no dashboard; the scheduler's HTTP routes on a free port
+                                       scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
             client = Client(cluster)
         else:
             client = Client(scheduler)
-        with client:
-            key = spec.digest()[:16]
-            futures = [client.submit(compute_chunk, spec, c, key=f"stridemap-sweep-{key}-{c}")
-                       for c in pending]
-            for fut in as_completed(futures):
-                finished(fut.result())
-                fut.release()
+        key = spec.digest()[:16]
+        futures = [client.submit(compute_chunk, spec, c, key=f"stridemap-sweep-{key}-{c}")
+                   for c in pending]
+        for fut in as_completed(futures):
+            finished(fut.result())
+            fut.release()
+    except BaseException:
+        # interrupted (or failed): close the cluster without dask's messages about it, here and
+        # (a local cluster's, on our stderr) in the workers
+        with _quiet_loggers(), _sigint_ignored():
+            if cluster is not None and client is not None:
+                with contextlib.suppress(Exception):
+                    client.run(_silence_logging)
+            _close(client, cluster)
+        raise
+    _close(client, cluster)
+
+
+def _silence_logging():
+    """Disable logging in this process (run on the workers of an interrupted local cluster)."""
+    logging.disable(logging.CRITICAL)
+
+
+def _close(client, cluster):
+    """Close the client, then the local cluster (None: nothing to close)."""
+    try:
+        if client is not None:
+            client.close()
     finally:
         if cluster is not None:
             cluster.close()

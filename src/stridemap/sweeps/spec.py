@@ -98,13 +98,14 @@ from pathlib import Path
 import numpy as np
 
 from ..core.model import MODELS, get_model
+from .limits import Limits, check_resources, parse_limits
 from .specerror import SpecError, SpecLines
 from .tasks import get_task, task_names
 from .tasks.base import MAX_PITCH_RATE, input_problem
 from .tasks.basin import BASIN_CONTROLLERS
 
 __all__ = ["SweepSpec", "Axis", "SpecError", "parse_spec", "load_spec", "TASKS", "BASIN_CONTROLLERS",
-           "task_inputs", "param_names", "MAX_PITCH_RATE"]
+           "task_inputs", "param_names", "param_writes", "MAX_PITCH_RATE", "Limits"]
 
 #: The built-in tasks a cell can compute (:data:`stridemap.sweeps.tasks.TASK_TYPES` has every registered one).
 TASKS = task_names()
@@ -145,6 +146,8 @@ class SweepSpec:
     source: the spec's file name (for messages), or None.
     target: the ``[target]`` of a task that takes one (the basin task's fixed point (x*, u*)) as
     sorted ``(name, value)`` pairs (SI, rad); empty for the other tasks.
+    limits: the bounds of the sweep (:class:`~stridemap.sweeps.limits.Limits`, the ``[limits]``
+    table); not part of :meth:`normalized` nor of the hash.
     """
 
     model: str
@@ -155,6 +158,7 @@ class SweepSpec:
     options: tuple
     source: str | None = None
     target: tuple = ()
+    limits: Limits = Limits()
 
     def __post_init__(self):
         _validate(self)
@@ -167,6 +171,19 @@ class SweepSpec:
     @property
     def ncells(self) -> int:
         return int(np.prod(self.shape, dtype=np.int64)) if self.axes else 1
+
+    @property
+    def chunk_shape(self) -> tuple[int, ...]:
+        """Chunk shape over the axes (``chunk_cells`` cells, default the task's): the last axes
+        whole, then as much of the next as fits."""
+        target = self.option("chunk_cells") or get_task(self.task).chunk_cells
+        out = []
+        size = 1
+        for n in reversed(self.shape):
+            c = max(1, min(n, target // size))
+            out.append(c)
+            size *= c
+        return tuple(reversed(out))
 
     def option(self, name):
         """The value of option ``name`` (its default if the spec does not set it)."""
@@ -258,7 +275,7 @@ def parse_spec(text: str, source: str | None = None) -> SweepSpec:
     except tomllib.TOMLDecodeError as exc:
         m = re.search(r"line (\d+)", str(exc))
         raise SpecError(f"not valid TOML: {exc}", int(m.group(1)) if m else None, source) from None
-    known = {"model", "task", "params", "fixed", "axes", "options", "target"}
+    known = {"model", "task", "params", "fixed", "axes", "options", "target", "limits"}
     for k in data:
         if k not in known:
             raise L.error(f"unknown key {k!r}; a spec has {', '.join(sorted(known))}", k)
@@ -275,9 +292,10 @@ def parse_spec(text: str, source: str | None = None) -> SweepSpec:
     if "target" in data and not T.target:
         names, what = _target_tasks()
         raise L.error(f"[target] belongs to {names} only ({what})", "target")
-    for k in ("params", "fixed", "axes", "options", "target"):
+    for k in ("params", "fixed", "axes", "options", "target", "limits"):
         if k in data and not isinstance(data[k], dict):
             raise L.error(f"{k} must be a table ([{k}])", k)
+    limits = parse_limits(data.get("limits"), L)
     try:
         inputs = T.inputs(model)
     except ValueError as exc:
@@ -323,6 +341,7 @@ def parse_spec(text: str, source: str | None = None) -> SweepSpec:
             target[name] = v
     axes = []
     lines = {}
+    cells = 1           # the grid so far: refused before the values of a too large axis are made
     for key, value in data.get("axes", {}).items():
         deg = key.endswith("_deg")
         name = key[:-4] if deg else key
@@ -339,6 +358,10 @@ def parse_spec(text: str, source: str | None = None) -> SweepSpec:
                 raise L.error(f"axis {key}: num must be an integer, got {num!r}", "axes", key, "num")
             if num < 1:
                 raise L.error(f"axis {key} is empty (num = {num}); give num >= 1", "axes", key, "num")
+            _check_cells(L, key, num, cells, limits)
+            if not math.isfinite(b - a):
+                raise L.error(f"axis {key}: stop - start overflows ({a!r} to {b!r}); give a finite range",
+                              "axes", key)
             vals = np.linspace(a, b, num).tolist()
         elif isinstance(value, list):
             if not value:
@@ -346,6 +369,8 @@ def parse_spec(text: str, source: str | None = None) -> SweepSpec:
             vals = [si("axes", key, v, allow_deg=False)[1] for v in value]
         else:
             raise L.error(f"axis {key} must be a list or a range {{start, stop, num}}, got {value!r}", "axes", key)
+        _check_cells(L, key, len(vals), cells, limits)
+        cells *= len(vals)
         if deg:
             vals = [math.radians(v) for v in vals]
         kind = "param" if name in pnames else "input"
@@ -393,10 +418,63 @@ def parse_spec(text: str, source: str | None = None) -> SweepSpec:
     for f, v in dict(model=model, task=task, params=tuple(sorted(params.items())),
                      fixed=tuple(sorted(fixed.items())), axes=tuple(axes),
                      options=tuple(sorted(opts.items())), source=source,
-                     target=tuple(sorted(target.items()))).items():
+                     target=tuple(sorted(target.items())), limits=limits).items():
         object.__setattr__(spec, f, v)
     _validate(spec, L)
     return spec
+
+
+def _check_cells(L: SpecLines, key: str, num: int, cells: int, limits: Limits):
+    """SpecError if an axis of ``num`` values on a grid of ``cells`` so far exceeds ``max_cells``."""
+    if num > limits.max_cells:
+        raise L.error(f"axis {key} has {num} values: more than the {limits.max_cells} cells a sweep may have; "
+                      f"raise the bound with [limits] max_cells = ... in the spec", "axes", key)
+    if cells * num > limits.max_cells:
+        raise L.error(f"with axis {key} ({num} values) the grid has {cells * num} cells: more than the "
+                      f"{limits.max_cells} a sweep may have; raise the bound with [limits] max_cells = ... "
+                      f"in the spec", "axes", key)
+
+
+def param_writes(model_name: str, name: str, values=()) -> tuple[str, ...]:
+    """The fields of the model's parameter dataclass that setting parameter ``name`` writes: itself
+    for a field; for a derived parameter (``DERIVED``, e.g. ``k`` → ``k_b``, ``k_f``; ``j`` → ``I``)
+    the fields that :meth:`with_derived` changes, found by applying it at ``values`` (SI; default 1.0)
+    and at twice and half of them.
+
+    >>> param_writes("scout2", "k"), param_writes("scout2", "j", [0.5]), param_writes("scout2", "m")
+    (('k_b', 'k_f'), ('I',), ('m',))
+    """
+    m = get_model(model_name)
+    names = m.params_type.names()
+    if name in names:
+        return (name,)
+    p0 = m.default_params()
+    made = [p0]
+    for v in list(values or (1.0,))[:3]:
+        for x in (v, 2.0 * v, 0.5 * v) if v else (1.0, 2.0):
+            try:
+                made.append(p0.with_derived(**{name: x}))
+            except ValueError:
+                pass
+    return tuple(f for f in names if len({getattr(p, f) for p in made}) > 1)
+
+
+def _check_conflicts(spec: SweepSpec, L: SpecLines):
+    """SpecError if two of the ``[params]`` keys and parameter axes set the same field (directly or
+    through a derived parameter): the later one would silently override the other."""
+    derived = getattr(get_model(spec.model).params_type, "DERIVED", {})
+    sources = [(f"[params] {n}", n, [v], L.of("params", n)) for n, v in spec.params]
+    sources += [(f"axis {a.name}", a.name, list(a.values), a.line) for a in spec.axes if a.kind == "param"]
+    seen = []
+    for what, name, values, line in sources:
+        writes = set(param_writes(spec.model, name, values))
+        for what0, name0, writes0 in seen:
+            both = sorted(writes & writes0)
+            if both:
+                how = "; ".join(f"{n} sets {derived[n]}" for n in (name0, name) if n in derived)
+                raise L.at(f"{what0} and {what} both set {', '.join(both)}" + (f" ({how})" if how else "")
+                           + f": keep one of them", line or L.of("axes"))
+        seen.append((what, name, writes))
 
 
 def _target_tasks() -> tuple[str, str]:
@@ -427,6 +505,7 @@ def _validate(spec: SweepSpec, L: SpecLines | None = None):
     for a in spec.axes:
         if len(set(a.values)) != len(a.values):
             raise SpecError(f"axis {a.name} repeats a value: {list(a.values)}", a.line or L.of("axes"), spec.source)
+    _check_conflicts(spec, L)
     # parameters: each axis value with the fixed ones (the constraints are per parameter)
     fixed_p = dict(spec.params)
     try:
@@ -454,3 +533,4 @@ def _validate(spec: SweepSpec, L: SpecLines | None = None):
                 if msg:
                     raise SpecError(f"axis {a.name}: {msg}", a.line, spec.source)
     T.check_options(spec, L)
+    check_resources(spec, L)

@@ -25,10 +25,12 @@ from .base import MAX_PITCH_RATE, MSG_LEN, Cell, LABEL_LEN, Option, StoreVariabl
 from .fixedpoints import pitch_inputs
 from .records import FIXED_POINT_VARIABLES, fixed_point_record
 
-__all__ = ["FamilyTask", "MAX_CROSSINGS"]
+__all__ = ["FamilyTask", "MAX_CROSSINGS", "STEP_MIN"]
 
 #: At most this many stability crossings are stored per family.
 MAX_CROSSINGS = 16
+#: The continuation's smallest step (``step_min`` of symmetric_family): a family stops below it.
+STEP_MIN = 1e-4
 
 
 class FamilyTask(SweepTask):
@@ -44,7 +46,8 @@ class FamilyTask(SweepTask):
 
     def check_options(self, spec, where):
         """θ̇ is the continuation parameter (no axis); 0 < thetadot_max ≤ 3600°/s; 0 < step ≤ step_max;
-        then the common rules."""
+        max_points and step within the spec's limits (``[limits] max_points``, ``min_step``,
+        :class:`~stridemap.sweeps.limits.Limits`); then the common rules."""
         if "thetadot" in [a.name for a in spec.axes]:
             raise where.at("task 'family' continues along thetadot: thetadot cannot be an axis",
                            where.of("axes", "thetadot") or where.of("axes", "thetadot_deg"))
@@ -52,8 +55,19 @@ class FamilyTask(SweepTask):
         if not 0 < tm <= MAX_PITCH_RATE:
             raise where.at(f"thetadot_max must be in (0, 3600] deg/s, got {math.degrees(tm):.4g} deg/s",
                            where.of("options", "thetadot_max") or where.of("options", "thetadot_max_deg"))
-        if not 0 < spec.option("step") <= spec.option("step_max"):
-            raise where.at("need 0 < step <= step_max", where.of("options"))
+        step, step_max = spec.option("step"), spec.option("step_max")
+        if not 0 < step <= step_max:
+            raise where.at(f"need 0 < step <= step_max, got step = {step!r}, step_max = {step_max!r}",
+                           where.of("options", "step") or where.of("options", "step_max") or where.of("options"))
+        limits = spec.limits
+        if spec.option("max_points") > limits.max_points:
+            raise where.at(f"max_points = {spec.option('max_points')} is more than the {limits.max_points} points "
+                           f"a family may have; raise the bound with [limits] max_points = ... in the spec",
+                           where.of("options", "max_points"))
+        if step < limits.min_step:
+            raise where.at(f"step = {step!r} is below the smallest step {limits.min_step!r}; give a larger step, "
+                           f"or lower the bound with [limits] min_step = ... in the spec",
+                           where.of("options", "step"))
         super().check_options(spec, where)
 
     def variables(self, spec):
@@ -84,6 +98,7 @@ class FamilyTask(SweepTask):
         spec, P, i = cell.spec, cell.map, cell.inputs
         fam = symmetric_family(P, i["y"], i["xdot"], thetadot_max=spec.option("thetadot_max"),
                                max_points=spec.option("max_points"), step=spec.option("step"),
+                               step_min=min(STEP_MIN, spec.option("step")),
                                step_max=max(spec.option("step"), spec.option("step_max")))
         rec = self.empty_record(spec)
         n = len(P.model.state_names)

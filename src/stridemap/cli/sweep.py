@@ -1,8 +1,13 @@
 """``stridemap sweep SPEC.toml --store OUT.zarr``: run, or resume, a parameter sweep
 (:mod:`stridemap.sweeps.spec` for the spec, :mod:`stridemap.sweeps.engine` for the run) on a
 local dask cluster or a running scheduler, into a zarr store; prints the sweep's summary. A store
-that cannot be used for the sweep (another spec, locked, not a sweep store) is one line on stderr
-and exit status 2.
+that cannot be used for the sweep (another spec, locked, not a sweep store, an unreadable file of
+its ``.sweep/``), a spec beyond its bounds (:mod:`stridemap.sweeps.limits`: cells, store and worker
+bytes, ``--workers``, a family's points and step; raised in the spec's ``[limits]``) or
+``--workers`` with ``--scheduler`` is one line on stderr and exit status 2, before any store is
+made or any cluster started. Ctrl-C is one line (``interrupted``) and exit status 130; the chunks
+finished before it are kept and the same command resumes the store. With stderr closed (``2>&-``)
+the sweep runs without a progress bar.
 """
 from __future__ import annotations
 
@@ -21,7 +26,9 @@ def add_parser(sub, common):
     pw.add_argument("spec", help="sweep spec (TOML; see stridemap.sweeps.spec)")
     pw.add_argument("--store", required=True, metavar="OUT.zarr", help="zarr store (created, or resumed)")
     pw.add_argument("--scheduler", metavar="ADDRESS", help="use a running dask scheduler (tcp://host:port)")
-    pw.add_argument("--workers", type=int, help="worker processes of the local cluster (default: usable cores)")
+    from ..sweeps.limits import WORKERS_PER_CPU
+    pw.add_argument("--workers", type=int, help=f"worker processes of the local cluster (default: usable cores; "
+                    f"at most {WORKERS_PER_CPU} per CPU unless the spec's [limits] max_workers says otherwise)")
     pw.add_argument("--quiet", action="store_true", help="no progress bar")
     pw.set_defaults(func=cmd_sweep, model=None)
 

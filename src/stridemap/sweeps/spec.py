@@ -24,6 +24,9 @@ and radians; a name ending in ``_deg`` gives an angle (θ, θ̇, a touchdown ang
     [options]                   # optional: tol, chunk_cells, maxiter; family: thetadot_max(_deg),
     chunk_cells = 4             #   max_points, step, step_max; fixed_touchdown: pin
 
+    [limits]                    # optional: the bounds of the sweep (stridemap.sweeps.limits), e.g.
+    max_cells = 2_000_000       #   max_store_bytes, max_worker_bytes, max_workers, max_points, min_step
+
 Cell inputs per task (model state names and input names come from the model; each task is a
 class of :mod:`stridemap.sweeps.tasks`, which documents it and tells how to add one):
 
@@ -62,7 +65,11 @@ class of :mod:`stridemap.sweeps.tasks`, which documents it and tells how to add 
 
 Every axis may also run over a model parameter (``k_b``, ``I``, ``L``, …) or a derived
 one of the parameter dataclass (``DERIVED``): ``j`` = I/(m L²), Eq. 4.12, which sets I at the
-cell's m and L, and ``k``, which sets k_b = k_f = k. A bad spec —
+cell's m and L, and ``k``, which sets k_b = k_f = k. Two of the ``[params]`` keys and parameter
+axes that set the same field (``[params] k_b`` and an axis ``k``; ``[params] j`` and an axis ``I``)
+are refused, naming both (:func:`param_writes`). The grid, the store and a worker's chunk are held
+to the bounds of :mod:`stridemap.sweeps.limits` (raised in ``[limits]``), checked before any
+value of an axis is made. A bad spec —
 unknown name, empty or repeated axis, a value outside the admissible region (the
 parameter dataclass's validation, y > 0, |θ| < 90°, |θ̇| ≤ 3600°/s, touchdown angles
 in (−90°, 90°)) — raises :class:`SpecError` naming the line of the spec.

@@ -12,6 +12,14 @@ Example
 -------
 >>> [p.name for p in builtin_templates()]
 ['scout2.py', 'slip.py']
+>>> sorted(MODELS), sorted(MODELS["slip"]().phase_table)
+(['scout2', 'slip'], [('flight', 'cartesian'), ('stance', 'cartesian'), ('stance', 'joint')])
+>>> phase(MODELS["slip"](), "stance", "joint").independent
+[l(t), gamma(t)]
+>>> phase(MODELS["slip"](), "hop", "joint")
+Traceback (most recent call last):
+...
+ValueError: unknown phase 'hop'/'joint' of slip; valid: flight/cartesian, stance/joint, stance/cartesian
 """
 from __future__ import annotations
 

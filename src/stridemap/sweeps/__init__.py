@@ -5,6 +5,7 @@
 * :mod:`~stridemap.sweeps.limits` — the bounds of a sweep and the resources it needs, known from its spec;
 * :mod:`~stridemap.sweeps.tasks` — the tasks a cell computes, one class each, and their registry;
 * :mod:`~stridemap.sweeps.engine` — running a spec into a store, chunk by chunk, resumably;
+* :mod:`~stridemap.sweeps.cluster` — the chunks on a dask cluster, and stopping it quietly;
 * :mod:`~stridemap.sweeps.atlas` — reading stability atlases out of finished stores.
 
 Running a sweep needs the ``sweep`` extra (dask.distributed, xarray, zarr).

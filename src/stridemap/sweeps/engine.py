@@ -65,14 +65,11 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import json
-import logging
 import math
 import os
 import shutil
-import signal
 import sys
 import tempfile
-import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -83,6 +80,7 @@ from .. import errors as _errors
 from ..util.atomic import write_atomic
 from ..errors import NoConvergenceError, StrideError
 from ..core.model import get_model
+from .cluster import run_chunks
 from .limits import check_workers
 from .spec import SweepSpec, load_spec
 from .tasks import TASK_TYPES, get_task
@@ -424,7 +422,8 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
                 for c in pending:
                     finished(compute_chunk(spec, c))
             elif pending:
-                _run_dask(spec, pending, finished, scheduler, workers)
+                run_chunks(compute_chunk, spec, pending, finished, scheduler=scheduler,
+                           workers=workers or _default_workers())
         finally:
             pool.shutdown()
             if bar is not None:
@@ -455,90 +454,6 @@ def _open_standard_streams():
 def _writable(file) -> bool:
     """Whether ``file`` is an open stream (not None, not closed)."""
     return file is not None and not getattr(file, "closed", False) and hasattr(file, "write")
-
-
-@contextlib.contextmanager
-def _sigint_ignored():
-    """SIGINT ignored meanwhile (in the main thread; elsewhere nothing changes). Processes started
-    meanwhile inherit the ignored SIGINT."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, old)
-
-
-#: The loggers of a dask cluster, silenced while an interrupted or failed sweep closes it.
-DASK_LOGGERS = ("distributed", "tornado", "asyncio")
-
-
-@contextlib.contextmanager
-def _quiet_loggers(names=DASK_LOGGERS):
-    """The loggers ``names`` (and their children) disabled meanwhile; restored afterwards."""
-    saved = {n: logging.getLogger(n).disabled for n in names}
-    children = [lg for n, lg in logging.Logger.manager.loggerDict.items()
-                if isinstance(lg, logging.Logger) and n.split(".")[0] in names]
-    saved_children = {lg: lg.disabled for lg in children}
-    for n in names:
-        logging.getLogger(n).disabled = True
-    for lg in children:
-        lg.disabled = True
-    try:
-        yield
-    finally:
-        for n, d in saved.items():
-            logging.getLogger(n).disabled = d
-        for lg, d in saved_children.items():
-            lg.disabled = d
-
-
-def _run_dask(spec, pending, finished, scheduler, workers):
-    from distributed import Client, LocalCluster, as_completed
-    cluster = client = None
-    try:
-        if scheduler is None:
-            with _sigint_ignored():      # the workers ignore Ctrl-C: only the client handles it
-                cluster = LocalCluster(n_workers=workers or _default_workers(), threads_per_worker=1,
-                                       processes=True, dashboard_address=None, host="127.0.0.1",
-                                       # no dashboard; the scheduler's HTTP routes on a free port
-                                       scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
-            client = Client(cluster)
-        else:
-            client = Client(scheduler)
-        key = spec.digest()[:16]
-        futures = [client.submit(compute_chunk, spec, c, key=f"stridemap-sweep-{key}-{c}")
-                   for c in pending]
-        for fut in as_completed(futures):
-            finished(fut.result())
-            fut.release()
-    except BaseException:
-        # interrupted (or failed): close the cluster without dask's messages about it, here and
-        # (a local cluster's, on our stderr) in the workers
-        with _quiet_loggers(), _sigint_ignored():
-            if cluster is not None and client is not None:
-                with contextlib.suppress(Exception):
-                    client.run(_silence_logging)
-            _close(client, cluster)
-        raise
-    _close(client, cluster)
-
-
-def _silence_logging():
-    """Disable logging in this process (run on the workers of an interrupted local cluster)."""
-    logging.disable(logging.CRITICAL)
-
-
-def _close(client, cluster):
-    """Close the client, then the local cluster (None: nothing to close)."""
-    try:
-        if client is not None:
-            client.close()
-    finally:
-        if cluster is not None:
-            cluster.close()
 
 
 def _summarize(spec, store, n, computed, resumed, seconds, group) -> SweepSummary:

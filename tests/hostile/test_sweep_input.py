@@ -134,20 +134,22 @@ def _finished_store(tmp_path):
     return spec, store
 
 
-@pytest.mark.parametrize("name, remedy", [("chunk-000000.json", "remove it to compute chunk 0 again"),
-                                          ("complete.json", "remove it to count the finished store again")])
-def test_a_corrupt_file_of_the_store_is_named(tmp_path, name, remedy):
+@pytest.mark.parametrize("name", ["chunk-000000.json", "complete.json"])
+def test_a_corrupt_file_of_the_store_is_named_and_resumed(tmp_path, name):
+    """An unreadable marker or completion record: ``--verify`` names the file (exit 1), and the same
+    sweep recomputes what it no longer vouches for (no JSON error, no traceback)."""
     spec, store = _finished_store(tmp_path)
-    if name != "complete.json":
-        (store / ".sweep" / "complete.json").unlink()
     (store / ".sweep" / name).write_text("")
-    code, out, err = _run(["sweep", str(spec), "--store", str(store), "--quiet"])
-    assert code == 2 and "Traceback" not in err
-    assert err.splitlines() == [f"error: {store}/.sweep/{name} is not valid JSON (Expecting value: line 1 column 1 "
-                                f"(char 0)); {remedy}"]
-    (store / ".sweep" / name).unlink()           # what the message says to do: then it resumes
+    code, out, err = _run(["sweep", "--verify", str(store)])
+    assert code == 1 and "Traceback" not in err
+    if name != "complete.json":
+        assert re.search(rf"{re.escape(str(store))}: chunk 0: \.sweep/{name}: .*", out), out
+    else:
+        assert "not marked complete" in out, out
     summary = run_sweep(parse_spec(SMALL), store, local=True, progress=False)
     assert (summary.computed_chunks, summary.cells, summary.failures) == (name != "complete.json", 3, 0)
+    code, out, err = _run(["sweep", "--verify", str(store)])
+    assert code == 0 and out.strip() == f"{store}: 1 chunks, all intact"
 
 
 def test_raising_a_limit_accepts_and_keeps_the_hash():

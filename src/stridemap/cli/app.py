@@ -18,11 +18,22 @@ Pipes and signals, for every command:
 * stdout closed by its reader (``stridemap ... | head -n 0``): the command ends
   quietly with exit status 141 (128 + SIGPIPE, what the shell reports for a
   program killed by SIGPIPE, so ``set -o pipefail`` sees it); any other error
-  writing stdout (e.g. a full disk) is one line on stderr and exit status 1.
-* Ctrl-C (SIGINT): one line on stderr and exit status 130 (128 + SIGINT). With
-  ``--json`` stdout still gets valid JSON: ``{"converged": false,
-  "interrupted": true, ...}`` for ``map`` and ``solve``, and for ``family`` the
-  points completed so far with ``"interrupted": true``.
+  writing stdout (e.g. a full disk) is one line on stderr and exit status 1, and so is a
+  stdout that is closed before the command starts (``stridemap models >&-``): that is found
+  before any work is done.
+* Ctrl-C (SIGINT): one line on stderr and exit status 130 (128 + SIGINT). What was
+  computed is kept: ``simulate`` has printed each stride as it came (``--json``: the strides
+  completed, with ``"interrupted": true``), ``family`` prints the points completed so far and
+  ``control`` its fixed point and controller (``--json``: with ``"interrupted": true``); ``map``
+  and ``solve``, which keep nothing partial, print ``{"converged": false, "interrupted": true,
+  ...}`` with ``--json``.
+
+Bad input, for every command: an empty item in a number list (``1,,7``), a number too large
+for a float (``1e400``), ``nan`` or ``inf`` is refused naming the option and its unit
+(:mod:`stridemap.cli.parsing`); two options of which one would override or be ignored for the
+other are refused naming both (:mod:`stridemap.cli.scheme`, :mod:`stridemap.cli.robot`); a run
+of strides is bounded (:data:`~stridemap.cli.parsing.MAX_STRIDES`, raised by
+``$STRIDEMAP_MAX_STRIDES``).
 * ``family --csv FILE`` writes to a hidden temporary file next to FILE and renames
   it over FILE only when the family is complete (:mod:`stridemap.util.atomic`): a run
   that fails leaves an existing FILE untouched; an interrupted one also leaves
@@ -48,8 +59,8 @@ from ..core.model import get_model
 from . import control, derive, family, models, simulate, solve, sweep
 from . import map as map_command
 from .options import add_model_options
-from .output import (EXIT_BROKEN_PIPE, EXIT_INTERRUPTED, OutputError, echo, echo_err, flush_stdout,
-                     one_line_warning, sigint_ignored, stdout_to_devnull)
+from .output import (EXIT_BROKEN_PIPE, EXIT_INTERRUPTED, OutputError, check_stdout, echo, echo_err,
+                     flush_stdout, one_line_warning, sigint_ignored, stdout_to_devnull)
 from .parsing import CommandParser, UsageError, join_negative_lists
 
 __all__ = ["main", "build_parser", "COMMANDS", "EXIT_INTERRUPTED", "EXIT_BROKEN_PIPE"]
@@ -84,6 +95,7 @@ def main(argv=None) -> int:
 
 def _main(argv, want_json) -> int:
     try:
+        check_stdout()               # no stdout at all: say so before computing anything
         code = _dispatch(argv, want_json)
         flush_stdout()               # an unwritable stdout fails here, not at interpreter exit
         return code

@@ -1,12 +1,12 @@
 """``stridemap sweep SPEC.toml --store OUT.zarr``: run, or resume, a parameter sweep
 (:mod:`stridemap.sweeps.spec` for the spec, :mod:`stridemap.sweeps.engine` for the run) on a
 local dask cluster or a running scheduler, into a zarr store; prints the sweep's summary. A store
-that cannot be used for the sweep (another spec, locked, not a sweep store), a spec beyond its bounds (:mod:`stridemap.sweeps.limits`: cells, store and worker
-bytes, ``--workers``, a family's points and step; raised in the spec's ``[limits]``) or
-``--workers`` with ``--scheduler`` is one line on stderr and exit status 2, before any store is
-made or any cluster started. Ctrl-C is one line (``interrupted``) and exit status 130; the chunks
-finished before it are kept and the same command resumes the store. With stderr closed (``2>&-``)
-the sweep runs without a progress bar.
+that cannot be used for the sweep (another spec, locked, not a sweep store), a spec beyond its
+bounds (:mod:`stridemap.sweeps.limits`: cells, store and worker bytes, ``--workers``, a family's
+points and step; raised in the spec's ``[limits]``) or ``--workers`` with ``--scheduler`` is one
+line on stderr and exit status 2, before any store is made or any cluster started. Ctrl-C is one
+line (``interrupted``) and exit status 130; the chunks finished before it are kept and the same
+command resumes the store. With stderr closed (``2>&-``) the sweep runs without a progress bar.
 
 ``stridemap sweep --verify OUT.zarr`` checks a store without computing anything: every finished
 chunk's files against the ledger in its marker (:mod:`stridemap.sweeps.store`). Exit status 0 and

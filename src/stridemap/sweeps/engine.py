@@ -212,7 +212,9 @@ def _create_store(spec: SweepSpec, store: Path):
     store.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=store.parent, prefix=store.name + ".", suffix=".creating"))
     try:
-        ds.to_zarr(tmp, compute=False, consolidated=True, zarr_format=2, mode="w")   # xr.open_zarr: no warning
+        # consolidated metadata (.zmetadata), so that xr.open_zarr opens the store without a warning; the
+        # engine itself reads the arrays' own metadata (use_consolidated=False), which the ledger checks
+        ds.to_zarr(tmp, compute=False, consolidated=True, zarr_format=2, mode="w")
         meta_dir(tmp).mkdir()
         # an (empty) zarr group, so that zarr sees a known component; the markers live inside it
         _atomic_write(meta_dir(tmp) / ".zgroup", b'{"zarr_format": 2}')
@@ -254,7 +256,7 @@ def _units(name: str) -> str:
 def _check_store(spec: SweepSpec, store: Path):
     import zarr
     try:
-        g = zarr.open_group(str(store), mode="r", zarr_format=2)
+        g = zarr.open_group(str(store), mode="r", zarr_format=2, use_consolidated=False)
         digest = g.attrs.get("spec_sha256")
     except Exception as exc:  # noqa: BLE001 - any failure to read means: not our store
         raise StoreError(f"{store} exists but is not a stridemap sweep store ({type(exc).__name__}: {exc}); "
@@ -409,7 +411,8 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
     if report.complete and not report.damage and not report.pending:
         # the numbers are read from the (verified) data, not from the completion record, which is no checksum
         import zarr
-        done = _summarize(spec, store, n, 0, n, 0.0, zarr.open_group(str(store), mode="r", zarr_format=2))
+        done = _summarize(spec, store, n, 0, n, 0.0,
+                          zarr.open_group(str(store), mode="r", zarr_format=2, use_consolidated=False))
         done.already_complete = True
         return done
     with _lock(store):
@@ -420,7 +423,7 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
             _repair_store_files(spec, store)
             layout = read_layout(store)
             report = verify_store(store)
-        group = zarr.open_group(str(store), mode="r+", zarr_format=2)
+        group = zarr.open_group(str(store), mode="r+", zarr_format=2, use_consolidated=False)
         lost = [k for k in store_schema(spec) if k not in group]
         if lost:
             raise StoreError(f"{store}: the arrays {', '.join(lost)} are missing (deleted?); the store cannot be "

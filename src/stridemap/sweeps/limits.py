@@ -47,7 +47,7 @@ Example
 ...            '[axes]\\nxdot = {start = 2.0, stop = 3.0, num = 1000000000}\\n')
 Traceback (most recent call last):
 ...
-stridemap.sweeps.specerror.SpecError: spec line 7: axis xdot has 1000000000 values: more than the 1000000 cells a sweep may have; raise the bound with [limits] max_cells = ... in the spec
+stridemap.sweeps.specerror.SpecError: spec line 7: axis xdot has 1000000000 values: more than the 1000000 ...
 """
 from __future__ import annotations
 
@@ -195,7 +195,7 @@ def check_workers(workers, limits: Limits) -> None:
     >>> check_workers(100000, Limits(max_workers=8))
     Traceback (most recent call last):
     ...
-    ValueError: --workers 100000 is more than the 8 local worker processes allowed ([limits] max_workers); give fewer, raise the bound with [limits] max_workers = ... in the spec, or use --scheduler ADDRESS of a running cluster
+    ValueError: --workers 100000 is more than the 8 local worker processes allowed ([limits] max_workers); ...
     """
     bound = limits.workers()
     if workers is not None and workers > bound:

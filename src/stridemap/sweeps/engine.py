@@ -84,6 +84,8 @@ from .. import errors as _errors
 from ..util.atomic import write_atomic
 from ..errors import NoConvergenceError, StrideError
 from ..core.model import get_model
+from .cluster import run_chunks
+from .limits import check_workers
 from .spec import SweepSpec, load_spec
 from .store import (LEDGER_VERSION, StoreError, chunk_ledger, complete_path, file_record, marker_path, meta_dir,
                     read_json, read_layout, store_ledger, store_ledger_path, verify_store)
@@ -110,15 +112,9 @@ STORE_VERSION = LEDGER_VERSION
 
 # -- the grid --------------------------------------------------------------------------------------
 def chunk_shape(spec: SweepSpec) -> tuple[int, ...]:
-    """Chunk shape over the axes: the last axes whole, then as much of the next as fits."""
-    target = spec.option("chunk_cells") or get_task(spec.task).chunk_cells
-    out = []
-    size = 1
-    for n in reversed(spec.shape):
-        c = max(1, min(n, target // size))
-        out.append(c)
-        size *= c
-    return tuple(reversed(out))
+    """Chunk shape over the axes: the last axes whole, then as much of the next as fits
+    (:attr:`SweepSpec.chunk_shape <stridemap.sweeps.spec.SweepSpec.chunk_shape>`)."""
+    return spec.chunk_shape
 
 
 def chunk_regions(spec: SweepSpec) -> list[tuple[slice, ...]]:
@@ -216,7 +212,9 @@ def _create_store(spec: SweepSpec, store: Path):
     store.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=store.parent, prefix=store.name + ".", suffix=".creating"))
     try:
-        ds.to_zarr(tmp, compute=False, consolidated=False, zarr_format=2, mode="w")
+        # consolidated metadata (.zmetadata), so that xr.open_zarr opens the store without a warning; the
+        # engine itself reads the arrays' own metadata (use_consolidated=False), which the ledger checks
+        ds.to_zarr(tmp, compute=False, consolidated=True, zarr_format=2, mode="w")
         meta_dir(tmp).mkdir()
         # an (empty) zarr group, so that zarr sees a known component; the markers live inside it
         _atomic_write(meta_dir(tmp) / ".zgroup", b'{"zarr_format": 2}')
@@ -258,7 +256,7 @@ def _units(name: str) -> str:
 def _check_store(spec: SweepSpec, store: Path):
     import zarr
     try:
-        g = zarr.open_group(str(store), mode="r", zarr_format=2)
+        g = zarr.open_group(str(store), mode="r", zarr_format=2, use_consolidated=False)
         digest = g.attrs.get("spec_sha256")
     except Exception as exc:  # noqa: BLE001 - any failure to read means: not our store
         raise StoreError(f"{store} exists but is not a stridemap sweep store ({type(exc).__name__}: {exc}); "
@@ -374,9 +372,17 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
     store: the zarr directory (created if missing; resumed if made by the same spec).
     scheduler: address of a running dask scheduler (``tcp://host:port``), used unchanged.
     workers: worker processes of the default LocalCluster (default: the usable cores,
-        ``len(os.sched_getaffinity(0))``), one thread each; the cluster is closed at the end.
+        ``len(os.sched_getaffinity(0))``; at most the spec's ``[limits] max_workers``,
+        :class:`~stridemap.sweeps.limits.Limits`), one thread each; the cluster is closed at the end.
     local: compute in this process without dask (small sweeps, doctests).
-    progress: show a tqdm bar (cells, failures, ETA) on ``file`` (default stderr).
+    progress: show a tqdm bar (cells, failures, ETA) on ``file`` (default stderr); none if that
+        stream is closed (e.g. ``2>&-``).
+
+    The bounds are checked before anything is made: the spec's resources when it is parsed
+    (:func:`stridemap.sweeps.limits.check_resources`), ``workers`` here. The local cluster's worker
+    processes ignore SIGINT: a Ctrl-C reaches only this process, whose KeyboardInterrupt closes the
+    cluster quietly (dask's log messages of the shutdown are silenced) and propagates; the chunks
+    finished before it keep their markers, so the same call resumes the store.
     """
     if not isinstance(spec, SweepSpec):
         spec = load_spec(spec)
@@ -386,7 +392,11 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
                          "the one at that address: give one of them")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
         raise ValueError(f"workers must be a positive integer, got {workers!r}")
+    if scheduler is None and not local:
+        check_workers(workers, spec.limits)
+    _open_standard_streams()
     file = sys.stderr if file is None else file
+    progress = progress and _writable(file)
     t0 = time.perf_counter()
     if store.exists():
         _check_store(spec, store)
@@ -401,7 +411,8 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
     if report.complete and not report.damage and not report.pending:
         # the numbers are read from the (verified) data, not from the completion record, which is no checksum
         import zarr
-        done = _summarize(spec, store, n, 0, n, 0.0, zarr.open_group(str(store), mode="r", zarr_format=2))
+        done = _summarize(spec, store, n, 0, n, 0.0,
+                          zarr.open_group(str(store), mode="r", zarr_format=2, use_consolidated=False))
         done.already_complete = True
         return done
     with _lock(store):
@@ -412,7 +423,7 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
             _repair_store_files(spec, store)
             layout = read_layout(store)
             report = verify_store(store)
-        group = zarr.open_group(str(store), mode="r+", zarr_format=2)
+        group = zarr.open_group(str(store), mode="r+", zarr_format=2, use_consolidated=False)
         lost = [k for k in store_schema(spec) if k not in group]
         if lost:
             raise StoreError(f"{store}: the arrays {', '.join(lost)} are missing (deleted?); the store cannot be "
@@ -449,7 +460,8 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
                 for c in pending:
                     finished(compute_chunk(spec, c))
             elif pending:
-                _run_dask(spec, pending, finished, scheduler, workers)
+                run_chunks(compute_chunk, spec, pending, finished, scheduler=scheduler,
+                           workers=workers or _default_workers())
         finally:
             pool.shutdown()
             if bar is not None:
@@ -464,26 +476,23 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
     return summary
 
 
-def _run_dask(spec, pending, finished, scheduler, workers):
-    from distributed import Client, LocalCluster, as_completed
-    cluster = None
-    try:
-        if scheduler is None:
-            cluster = LocalCluster(n_workers=workers or _default_workers(), threads_per_worker=1,
-                                   processes=True, dashboard_address=None, host="127.0.0.1")
-            client = Client(cluster)
-        else:
-            client = Client(scheduler)
-        with client:
-            key = spec.digest()[:16]
-            futures = [client.submit(compute_chunk, spec, c, key=f"stridemap-sweep-{key}-{c}")
-                       for c in pending]
-            for fut in as_completed(futures):
-                finished(fut.result())
-                fut.release()
-    finally:
-        if cluster is not None:
-            cluster.close()
+def _open_standard_streams():
+    """Open /dev/null on a closed stdin, stdout or stderr file descriptor (``2>&-``), before any
+    file of the store is opened: else the next file opened would get that number, and the worker
+    processes, which inherit it as their stderr, would write their messages into it."""
+    for fd in (0, 1, 2):
+        try:
+            os.fstat(fd)
+        except OSError:
+            got = os.open(os.devnull, os.O_RDWR)      # the lowest free descriptor: ``fd``
+            if got != fd:
+                os.dup2(got, fd)
+                os.close(got)
+
+
+def _writable(file) -> bool:
+    """Whether ``file`` is an open stream (not None, not closed)."""
+    return file is not None and not getattr(file, "closed", False) and hasattr(file, "write")
 
 
 def _summarize(spec, store, n, computed, resumed, seconds, group) -> SweepSummary:

@@ -100,6 +100,7 @@ nav:
       - Architecture: architecture.md
       - Performance: performance.md
       - Known limits: limitations.md
+      - Limits and failure behaviour: failures.md
   - Generated reports:
       - Reproduction of the thesis: reproduction.md
       - Control: control.md

@@ -180,7 +180,7 @@ def test_cli_errors_are_one_line(capsys):
     code, _, err = _run(capsys, "map", "biped_walk", "--state", "0.97,1.116,0", "--touchdown-deg", "21", "20")
     assert code == 2 and "--touchdown-deg takes 1 angle(s), got 2" in err and len(err.strip().splitlines()) == 1
     code, _, err = _run(capsys, "solve", "biped_walk", "--touchdown-deg", "21", "20", "--guess", "0.97,1.1,0")
-    assert code == 2 and "1 --touchdown-deg angle" in err
+    assert code == 2 and "--touchdown-deg takes 1 angle(s), got 2" in err
     code, _, err = _run(capsys, "solve", "biped_walk", "--neutral", "--apex-height", "1", "--speed", "1")
     assert code == 2 and "--neutral needs a one-legged model" in err
 

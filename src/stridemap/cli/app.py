@@ -59,8 +59,9 @@ from ..core.model import get_model
 from . import control, derive, family, models, simulate, solve, sweep
 from . import map as map_command
 from .options import add_model_options
+from ..util.signals import sigint_ignored
 from .output import (EXIT_BROKEN_PIPE, EXIT_INTERRUPTED, OutputError, check_stdout, echo, echo_err,
-                     flush_stdout, one_line_warning, sigint_ignored, stdout_to_devnull)
+                     flush_stdout, one_line_warning, stdout_to_devnull)
 from .parsing import CommandParser, UsageError, join_negative_lists
 
 __all__ = ["main", "build_parser", "COMMANDS", "EXIT_INTERRUPTED", "EXIT_BROKEN_PIPE"]

@@ -31,7 +31,8 @@ import numpy as np
 from ..core.model import get_model
 from ..errors import is_interrupt
 from .options import model_params, return_map, touchdown_radians
-from .output import EXIT_INTERRUPTED, echo, echo_err, sigint_ignored
+from ..util.signals import sigint_ignored
+from .output import EXIT_INTERRUPTED, echo, echo_err
 from .parsing import Number, UsageError, parse_floats, require, stride_count
 from .report import as_list, state_dict
 from .scheme import check_scheme_options

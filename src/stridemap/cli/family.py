@@ -27,7 +27,8 @@ import time
 from ..core.model import get_model
 from ..solvers.fixedpoint import MAX_PITCH_RATE
 from .options import model_params, return_map
-from .output import EXIT_INTERRUPTED, echo, echo_err, sigint_ignored
+from ..util.signals import sigint_ignored
+from .output import EXIT_INTERRUPTED, echo, echo_err
 from .parsing import Number, UsageError, require
 from .report import fixed_point_json
 

@@ -17,15 +17,13 @@ next apex: y = 1
 """
 from __future__ import annotations
 
-import contextlib
 import errno
 import os
 import signal
 import sys
-import threading
 
 __all__ = ["EXIT_INTERRUPTED", "EXIT_BROKEN_PIPE", "OutputError", "check_stdout", "echo", "echo_err", "flush_stdout",
-           "stdout_to_devnull", "sigint_ignored", "one_line_warning"]
+           "stdout_to_devnull", "one_line_warning"]
 
 #: Exit status after Ctrl-C (128 + SIGINT).
 EXIT_INTERRUPTED = 128 + signal.SIGINT
@@ -105,20 +103,6 @@ def stdout_to_devnull() -> None:
         os.dup2(devnull, fd)
     finally:
         os.close(devnull)
-
-
-@contextlib.contextmanager
-def sigint_ignored():
-    """Ignore a second Ctrl-C while the partial results of the first are written (in the main
-    thread; elsewhere signals cannot be set and nothing changes)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, old)
 
 
 def one_line_warning(message, category, filename, lineno, file=None, line=None):

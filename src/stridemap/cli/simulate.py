@@ -32,7 +32,8 @@ import sys
 import numpy as np
 
 from ..errors import is_interrupt
-from .output import EXIT_INTERRUPTED, echo, echo_err, sigint_ignored
+from ..util.signals import sigint_ignored
+from .output import EXIT_INTERRUPTED, echo, echo_err
 from .parsing import refuse_together, stride_count
 from .robot import add_robot_options, controlled_map, drive_dict, robot_config
 

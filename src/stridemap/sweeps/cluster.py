@@ -22,28 +22,14 @@ from __future__ import annotations
 
 import contextlib
 import logging
-import signal
-import threading
 
-__all__ = ["run_chunks", "sigint_ignored", "quiet_loggers", "silence_logging", "close_cluster", "DASK_LOGGERS"]
+from ..util.signals import sigint_ignored
+
+__all__ = ["run_chunks", "quiet_loggers", "silence_logging", "close_cluster", "DASK_LOGGERS"]
 
 
 #: The loggers of a dask cluster, silenced while an interrupted or failed sweep closes it.
 DASK_LOGGERS = ("distributed", "tornado", "asyncio")
-
-
-@contextlib.contextmanager
-def sigint_ignored():
-    """SIGINT ignored meanwhile (in the main thread; elsewhere nothing changes). Processes started
-    meanwhile inherit the ignored SIGINT."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, old)
 
 
 @contextlib.contextmanager

@@ -14,11 +14,8 @@ import stridemap
 MODULES = ["stridemap"] + sorted(m.name for m in pkgutil.walk_packages(stridemap.__path__, "stridemap.")
                                  if not m.name.endswith("__main__") and not m.name.startswith("stridemap._generated"))
 
-#: Modules that have no example yet. They are being rewritten elsewhere; each one leaves this
-#: list when it gets its example (the test fails for a listed module that has one).
-WITHOUT_EXAMPLES = frozenset({
-    "stridemap.cli.sweep",
-})
+#: Modules allowed to have no runnable example: none (the test fails for a listed module that has one).
+WITHOUT_EXAMPLES: frozenset = frozenset()
 
 
 def test_the_list_of_modules_without_examples_names_real_modules():

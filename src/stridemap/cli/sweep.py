@@ -13,6 +13,20 @@ chunk's files against the ledger in its marker (:mod:`stridemap.sweeps.store`). 
 ``OUT.zarr: N chunks, all intact`` for a complete, intact store; 1 and one line per damaged or
 missing file (chunk, array/chunk key, what is wrong) for a damaged, unfinished or unverifiable
 (older) store; 2 if it is not a sweep store. Running the same sweep again recomputes the damage.
+
+Example
+-------
+A spec that names an unknown parameter is refused in one line, before any store is made:
+
+>>> import os, tempfile
+>>> from stridemap.cli import main
+>>> d = tempfile.mkdtemp()
+>>> spec = os.path.join(d, "bad.toml")
+>>> _ = open(spec, "w").write('model = "slip"\\ntask = "map"\\n[axes]\\nk_z = [1, 2]\\n')
+>>> main(["sweep", spec, "--store", os.path.join(d, "out.zarr")])   # doctest: +ELLIPSIS
+2
+>>> os.path.exists(os.path.join(d, "out.zarr"))
+False
 """
 from __future__ import annotations
 
@@ -26,7 +40,8 @@ __all__ = ["add_parser", "cmd_sweep", "cmd_verify"]
 def add_parser(sub, common):
     """Add ``sweep`` to the subparsers ``sub`` (it takes no model: ``common`` is not used)."""
     pw = sub.add_parser("sweep", help="run or resume a parameter sweep (dask) into a zarr store",
-                        epilog="example:\n  stridemap sweep docs/studies/atlas.toml --store atlas.zarr --workers 2",
+                        epilog="examples:\n  stridemap sweep examples/specs/slip_speeds.toml --store slip_speeds.zarr\n"
+                               "  stridemap sweep docs/studies/atlas.toml --store atlas.zarr --workers 2   # minutes",
                         formatter_class=argparse.RawDescriptionHelpFormatter)
     pw.add_argument("spec", nargs="?", help="sweep spec (TOML; see stridemap.sweeps.spec)")
     pw.add_argument("--store", metavar="OUT.zarr", help="zarr store (created, or resumed; required)")

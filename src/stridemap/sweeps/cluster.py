@@ -75,7 +75,10 @@ def run_chunks(compute, spec, chunks, finished, *, scheduler: str | None = None,
         else:
             client = Client(scheduler)
         key = spec.digest()[:16]
-        futures = [client.submit(compute, spec, c, key=f"stridemap-sweep-{key}-{c}") for c in chunks]
+        # the spec (with the generated module of a model that is not built in) goes to every worker
+        # once, not with every task
+        shared = client.scatter(spec, broadcast=True, hash=False)
+        futures = [client.submit(compute, shared, c, key=f"stridemap-sweep-{key}-{c}") for c in chunks]
         for fut in as_completed(futures):
             finished(fut.result())
             fut.release()

@@ -86,6 +86,7 @@ from ..errors import NoConvergenceError, StrideError
 from ..core.model import get_model
 from .cluster import run_chunks
 from .limits import check_workers
+from .model import check_model_content, model_record
 from .spec import SweepSpec, load_spec
 from .store import (LEDGER_VERSION, StoreError, chunk_ledger, complete_path, file_record, marker_path, meta_dir,
                     read_json, read_layout, store_ledger, store_ledger_path, verify_store)
@@ -94,7 +95,7 @@ from .tasks.base import MARGINAL_TOL, MSG_LEN, Cell, cell_map
 from .tasks.basin import basin_spec
 from .tasks.records import verdict
 
-__all__ = ["run_sweep", "open_store", "SweepSummary", "StoreError", "chunk_shape", "chunk_regions",
+__all__ = ["run_sweep", "runs_in_process", "IN_PROCESS_CHUNKS", "open_store", "SweepSummary", "StoreError", "chunk_shape", "chunk_regions",
            "compute_chunk", "store_schema", "verdict", "basin_spec", "error_code", "ERROR_CODES", "MARGINAL_TOL",
            "DEFAULT_CHUNK_CELLS"]
 
@@ -160,10 +161,17 @@ def compute_chunk(spec: SweepSpec, chunk: int) -> dict:
     out = _blank(spec, block)
     t0 = time.perf_counter()
     failures = 0
+    # the cells of a chunk share their parameters along the input axes: one parameter dataclass and
+    # one map lookup per distinct parameter-axis position (the same objects a lookup per cell gives)
+    param_axes = [k for k, a in enumerate(spec.axes) if a.kind == "param"]
+    maps = {}
     for local in np.ndindex(*block):
         index = tuple(s.start + i for s, i in zip(region, local))
         try:
-            P = cell_map(spec, spec.cell_params(index))
+            pkey = tuple(index[k] for k in param_axes)
+            P = maps.get(pkey)
+            if P is None:
+                P = maps[pkey] = cell_map(spec, spec.cell_params(index))
             record = task.compute(Cell(spec, index, spec.cell_inputs(index), P))
         except (StrideError, NoConvergenceError, ValueError) as exc:
             # a failed cell is data: its variables stay at their fill values, its error is kept
@@ -186,7 +194,7 @@ def _atomic_write(path: Path, data: bytes):
 
 def _attrs(spec: SweepSpec) -> dict:
     return {"spec_sha256": spec.digest(), "spec": json.dumps(spec.normalized(), sort_keys=True),
-            "model": spec.model, "task": spec.task, "chunk_shape": list(chunk_shape(spec)),
+            **model_record(spec.model), "task": spec.task, "chunk_shape": list(chunk_shape(spec)),
             "error_codes": json.dumps(dict(enumerate(ERROR_CODES))), "store_version": STORE_VERSION,
             "stridemap_sweep": "written by stridemap.sweeps.engine.run_sweep; chunks with a marker in .sweep/ are final"}
 
@@ -263,6 +271,9 @@ def _check_store(spec: SweepSpec, store: Path):
                          f"choose another --store or remove it") from None
     if digest is None:
         raise StoreError(f"{store} is a zarr store without a sweep spec hash; choose another --store")
+    other_model = check_model_content(dict(g.attrs), spec.model)
+    if other_model:
+        raise StoreError(f"{store} {other_model}")
     if digest != spec.digest():
         raise StoreError(
             f"{store} was made from another spec (spec hash {digest[:12]}…, this spec {spec.digest()[:12]}…); "
@@ -362,6 +373,32 @@ def _default_workers() -> int:
     return len(os.sched_getaffinity(0))
 
 
+#: A sweep of at most this many chunks of its task's default size (:data:`DEFAULT_CHUNK_CELLS`, each
+#: ≈ 0.5-1 s of work) runs in this process unless ``workers`` or ``scheduler`` says otherwise: starting
+#: a LocalCluster (≈ 1-2 s, and each worker loads its model's compiled code) would cost more than the
+#: second core saves (measured in ``benchmarks/sweep_speed.py``).
+IN_PROCESS_CHUNKS = 4
+
+
+def runs_in_process(spec: SweepSpec, *, workers: int | None = None, scheduler: str | None = None) -> bool:
+    """Whether :func:`run_sweep` computes ``spec`` in this process, without dask: without a
+    ``scheduler``, for ``workers=1`` (one worker process: this one), and by default (``workers`` None)
+    on a machine with one usable core or for a sweep of at most :data:`IN_PROCESS_CHUNKS` default chunks.
+
+    >>> from stridemap.sweeps.spec import parse_spec
+    >>> small = parse_spec('model = "slip"\ntask = "map"\n[fixed]\ny = 1.0\ntouchdown_angle_deg = 26\n'
+    ...                    '[axes]\nxdot = [4.0, 5.0]\n')
+    >>> runs_in_process(small), runs_in_process(small, workers=2), runs_in_process(small, workers=1)
+    (True, False, True)
+    """
+    if scheduler is not None:
+        return False
+    if workers is not None:
+        return workers == 1
+    default = get_task(spec.task).chunk_cells
+    return _default_workers() == 1 or spec.ncells <= IN_PROCESS_CHUNKS * default
+
+
 def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None = None,
               local: bool = False, progress: bool = True, file=None) -> SweepSummary:
     """Run (or resume) a sweep into the zarr store ``store``; return a :class:`SweepSummary`.
@@ -371,14 +408,16 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
     spec: a :class:`~stridemap.sweeps.spec.SweepSpec`, or the path of a spec file.
     store: the zarr directory (created if missing; resumed if made by the same spec).
     scheduler: address of a running dask scheduler (``tcp://host:port``), used unchanged.
-    workers: worker processes of the default LocalCluster (default: the usable cores,
-        ``len(os.sched_getaffinity(0))``; at most the spec's ``[limits] max_workers``,
-        :class:`~stridemap.sweeps.limits.Limits`), one thread each; the cluster is closed at the end.
-    local: compute in this process without dask (small sweeps, doctests).
+    workers: worker processes (default: the usable cores, ``len(os.sched_getaffinity(0))``; at most
+        the spec's ``[limits] max_workers``, :class:`~stridemap.sweeps.limits.Limits`): more than one
+        is a LocalCluster of single-threaded processes, closed at the end; one is this process, without
+        a cluster (:func:`runs_in_process`); by default a small sweep also runs in this process.
+    local: compute in this process without dask, whatever its size (doctests, tests).
     progress: show a tqdm bar (cells, failures, ETA) on ``file`` (default stderr); none if that
         stream is closed (e.g. ``2>&-``).
 
-    The bounds are checked before anything is made: the spec's resources when it is parsed
+    The store, its resume and its results are the same, bit for bit, in this process and on any
+    cluster. The bounds are checked before anything is made: the spec's resources when it is parsed
     (:func:`stridemap.sweeps.limits.check_resources`), ``workers`` here. The local cluster's worker
     processes ignore SIGINT: a Ctrl-C reaches only this process, whose KeyboardInterrupt closes the
     cluster quietly (dask's log messages of the shutdown are silenced) and propagates; the chunks
@@ -456,7 +495,7 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
                 bar.set_postfix(failures=failures, refresh=False)
 
         try:
-            if pending and local:
+            if pending and (local or runs_in_process(spec, workers=workers, scheduler=scheduler)):
                 for c in pending:
                     finished(compute_chunk(spec, c))
             elif pending:

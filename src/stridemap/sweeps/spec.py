@@ -105,6 +105,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.model import MODELS, get_model
+from .model import is_builtin, local_model, resolve_model, shipped_model
 from .limits import Limits, check_resources, parse_limits
 from .specerror import SpecError, SpecLines
 from .tasks import get_task, task_names
@@ -144,7 +145,8 @@ class SweepSpec:
 
     Attributes
     ----------
-    model: model name (a key of :data:`stridemap.core.model.MODELS`).
+    model: a registered model name, or the absolute path of a template file or of a generated
+        module (:mod:`stridemap.sweeps.model`; a relative path in a spec file is relative to its directory).
     task: a registered task (:data:`stridemap.sweeps.tasks.TASK_TYPES`; built in: :data:`TASKS`).
     params: fixed parameter overrides as sorted ``(name, value)`` pairs (SI; ``j`` allowed).
     fixed: fixed cell inputs, sorted ``(name, value)`` pairs (SI, rad).
@@ -201,14 +203,21 @@ class SweepSpec:
         model = get_model(self.model)
         base = model.default_params().as_dict()
         out = {
-            "model": self.model, "task": self.task, "default_params": base,
+            "model": self.model if is_builtin(self.model) else model.name, "task": self.task, "default_params": base,
             "params": {k: v for k, v in self.params}, "fixed": {k: v for k, v in self.fixed},
             "axes": [{"name": a.name, "kind": a.kind, "values": list(a.values)} for a in self.axes],
             "options": {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.options},
         }
         if get_task(self.task).target:   # only a task with a target (the others' hashes unchanged)
             out["target"] = {k: v for k, v in self.target}
+        if not is_builtin(self.model):   # another model: by name and content (stridemap.sweeps.model)
+            out["model_sha256"] = model.digest
         return out
+
+    def __reduce__(self):
+        # pickled for a dask worker: a model other than a built-in travels with its generated module
+        fields = {f: getattr(self, f) for f in self.__dataclass_fields__}
+        return _unpickle_spec, (fields, shipped_model(self.model))
 
     def digest(self) -> str:
         """sha256 of :meth:`normalized` (sorted keys, floats by repr)."""
@@ -230,6 +239,16 @@ class SweepSpec:
             if a.kind == "input":
                 out[a.name] = a.values[i]
         return out
+
+
+def _unpickle_spec(fields: dict, shipped) -> "SweepSpec":
+    """A pickled :class:`SweepSpec` in this process: its model named as this process resolves it to the
+    same content (:func:`stridemap.sweeps.model.local_model`); not validated again."""
+    fields = dict(fields, model=local_model(fields["model"], shipped))
+    spec = SweepSpec.__new__(SweepSpec)
+    for f, v in fields.items():
+        object.__setattr__(spec, f, v)
+    return spec
 
 
 # -- names ------------------------------------------------------------------------------------
@@ -291,8 +310,10 @@ def parse_spec(text: str, source: str | None = None) -> SweepSpec:
             raise SpecError(f"missing {k} = \"...\" (models: {', '.join(MODELS)}; tasks: {', '.join(task_names())})",
                             None, source)
     model, task = data["model"], data["task"]
-    if model not in MODELS:
-        raise L.error(f"unknown model {model!r}; valid models: {', '.join(MODELS)}", "model")
+    try:
+        model = resolve_model(model, source)     # a name, or a path relative to the spec's directory
+    except ValueError as exc:
+        raise L.error(str(exc), "model") from None
     if task not in task_names():
         raise L.error(f"unknown task {task!r}; valid tasks: {', '.join(task_names())}", "task")
     T = get_task(task)
@@ -497,8 +518,10 @@ def _validate(spec: SweepSpec, L: SpecLines | None = None):
     before the values, :meth:`SweepTask.check_options <stridemap.sweeps.tasks.base.SweepTask.check_options>`
     after them)."""
     L = L or SpecLines(None, spec.source)
-    if spec.model not in MODELS:
-        raise SpecError(f"unknown model {spec.model!r}; valid models: {', '.join(MODELS)}", None, spec.source)
+    try:
+        get_model(spec.model)
+    except ValueError as exc:
+        raise SpecError(str(exc), None, spec.source) from None
     if spec.task not in task_names():
         raise SpecError(f"unknown task {spec.task!r}; valid tasks: {', '.join(task_names())}", None, spec.source)
     T = get_task(spec.task)

@@ -46,7 +46,7 @@ class MapTask(SweepTask):
         x = [i[n] for n in m.state_names]
         u = [i[n] for n in m.input_names]
         s = P.evaluate(x, u, jacobian=True)
-        st = analyse(s.A, energy_gradient(m.name, P.params, s.state), conservative=P.passive)
+        st = analyse(s.A, energy_gradient(m, P.params, s.state), conservative=P.passive)
         n = len(m.state_names)
         rec = {
             "apex": s.state,

@@ -496,8 +496,7 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
 
         try:
             if pending and (local or runs_in_process(spec, workers=workers, scheduler=scheduler)):
-                for c in pending:
-                    finished(compute_chunk(spec, c))
+                _compute_here(spec, pending, finished)
             elif pending:
                 run_chunks(compute_chunk, spec, pending, finished, scheduler=scheduler,
                            workers=workers or _default_workers())
@@ -513,6 +512,24 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
                                             "verdicts": summary.verdicts,
                                             "outcomes": summary.outcomes}).encode())
     return summary
+
+
+def _compute_here(spec: SweepSpec, chunks, finished):
+    """Compute ``chunks`` in this process, in order; each result is passed to ``finished`` (which writes
+    it) in one writer thread while the next chunk is computed, in the order of ``chunks``. On an error
+    or an interrupt the chunks already computed are still written (their markers kept), then it raises."""
+    from concurrent.futures import ThreadPoolExecutor
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="stridemap-sweep-finish") as writer:
+        last = None
+        try:
+            for c in chunks:
+                result = compute_chunk(spec, c)
+                if last is not None:
+                    last.result()       # one chunk in writing at a time (and its error raised here)
+                last = writer.submit(finished, result)
+        finally:
+            if last is not None:
+                last.result()
 
 
 def _open_standard_streams():

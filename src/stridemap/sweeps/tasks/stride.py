@@ -40,13 +40,15 @@ class MapTask(SweepTask):
         return out
 
     def compute(self, cell: Cell) -> dict:
-        from ...solvers.stability import analyse, energy_gradient
+        from ...solvers.stability import analyse
         P, i = cell.map, cell.inputs
         m = P.model
         x = [i[n] for n in m.state_names]
         u = [i[n] for n in m.input_names]
         s = P.evaluate(x, u, jacobian=True)
-        st = analyse(s.A, energy_gradient(m, P.params, s.state), conservative=P.passive)
+        # ∇E at the apex: the floats of stability.energy_gradient(m, P.params, s.state), through the
+        # map's buffered call (as the fixed-point solvers take it), without its argument checks
+        st = analyse(s.A, P._apex_energy(np.asarray(s.state, float))[1], conservative=P.passive)
         n = len(m.state_names)
         rec = {
             "apex": s.state,

@@ -1,6 +1,9 @@
 """``stridemap sweep SPEC.toml --store OUT.zarr``: run, or resume, a parameter sweep
-(:mod:`stridemap.sweeps.spec` for the spec, :mod:`stridemap.sweeps.engine` for the run) on a
-local dask cluster or a running scheduler, into a zarr store; prints the sweep's summary. A store
+(:mod:`stridemap.sweeps.spec` for the spec, :mod:`stridemap.sweeps.engine` for the run) in this
+process (a small sweep, or ``--workers 1``), on a local dask cluster or on a running scheduler,
+into a zarr store; prints the sweep's summary. The spec's model is any MODEL of the other commands:
+a registered name or the path of a template file or of a generated module, relative to the spec's
+directory (:mod:`stridemap.sweeps.model`); the workers get its generated module with the spec. A store
 that cannot be used for the sweep (another spec, locked, not a sweep store), a spec beyond its
 bounds (:mod:`stridemap.sweeps.limits`: cells, store and worker bytes, ``--workers``, a family's
 points and step; raised in the spec's ``[limits]``) or ``--workers`` with ``--scheduler`` is one
@@ -47,8 +50,10 @@ def add_parser(sub, common):
     pw.add_argument("--store", metavar="OUT.zarr", help="zarr store (created, or resumed; required)")
     pw.add_argument("--scheduler", metavar="ADDRESS", help="use a running dask scheduler (tcp://host:port)")
     from ..sweeps.limits import WORKERS_PER_CPU
-    pw.add_argument("--workers", type=int, help=f"worker processes of the local cluster (default: usable cores; "
-                    f"at most {WORKERS_PER_CPU} per CPU unless the spec's [limits] max_workers says otherwise)")
+    pw.add_argument("--workers", type=int, help=f"worker processes (default: usable cores; a small sweep, and "
+                    f"--workers 1, run in this process without a cluster; more than one is a local dask "
+                    f"cluster, at most {WORKERS_PER_CPU} per CPU unless the spec's [limits] max_workers says "
+                    f"otherwise)")
     pw.add_argument("--quiet", action="store_true", help="no progress bar")
     pw.add_argument("--verify", metavar="STORE", help="check STORE's finished chunks against their checksums, "
                     "compute nothing: exit 0 if complete and intact, 1 with one line per damaged or missing "

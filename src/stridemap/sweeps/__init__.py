@@ -1,6 +1,7 @@
 """Parameter sweeps: a spec (TOML) of axes and a task, run on Dask into a resumable zarr store.
 
 * :mod:`~stridemap.sweeps.spec` — the sweep spec and its validation;
+* :mod:`~stridemap.sweeps.model` — the model of a spec (a name or a path), its content hash, its shipping to workers;
 * :mod:`~stridemap.sweeps.specerror` — the error of a bad spec and the line it points at;
 * :mod:`~stridemap.sweeps.limits` — the bounds of a sweep and the resources it needs, known from its spec;
 * :mod:`~stridemap.sweeps.tasks` — the tasks a cell computes, one class each, and their registry;

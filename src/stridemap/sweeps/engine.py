@@ -38,7 +38,19 @@ chunks before it opens a store and names a damaged array and chunk in a :class:`
 
 Each worker process keeps one :class:`~stridemap.core.returnmap.ReturnMap` per
 (model, params, tol) in its map cache (:func:`stridemap.core.mapcache.shared_map`) and reuses it
-across dask tasks.
+across dask tasks; a chunk looks it up once per position along the parameter axes. The spec goes to
+every worker once (``client.scatter``), with the generated module of a model that is not built in
+(:mod:`stridemap.sweeps.model`); the store records the model's name and content hash
+(``attrs["model"]``, ``attrs["model_sha256"]``) and is resumed only with the same model content.
+
+Where: a small sweep (at most :data:`IN_PROCESS_CHUNKS` chunks of its task's default size) and
+``workers=1`` run in this process, without dask, a writer thread writing each chunk while the next
+is computed (:func:`runs_in_process`); otherwise a LocalCluster of ``workers`` processes or the
+cluster at ``scheduler``. The store is the same, bit for bit, either way (only the markers'
+timings and process ids differ), and so are its resume and its verification. The consolidated
+metadata (``.zmetadata``) is written with the store and never changes afterwards (chunks change no
+metadata), and the store's ledger restores it on a resume: ``xr.open_zarr`` opens a store without
+a warning.
 
 Example
 -------
@@ -386,8 +398,8 @@ def runs_in_process(spec: SweepSpec, *, workers: int | None = None, scheduler: s
     on a machine with one usable core or for a sweep of at most :data:`IN_PROCESS_CHUNKS` default chunks.
 
     >>> from stridemap.sweeps.spec import parse_spec
-    >>> small = parse_spec('model = "slip"\ntask = "map"\n[fixed]\ny = 1.0\ntouchdown_angle_deg = 26\n'
-    ...                    '[axes]\nxdot = [4.0, 5.0]\n')
+    >>> small = parse_spec('model = "slip"\\ntask = "map"\\n[fixed]\\ny = 1.0\\ntouchdown_angle_deg = 26\\n'
+    ...                    '[axes]\\nxdot = [4.0, 5.0]\\n')
     >>> runs_in_process(small), runs_in_process(small, workers=2), runs_in_process(small, workers=1)
     (True, False, True)
     """

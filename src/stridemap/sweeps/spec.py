@@ -1,7 +1,9 @@
 """Sweep specifications: a TOML file parsed into a frozen, validated :class:`SweepSpec`.
 
 A spec names a model, fixed parameters, the axes of a grid and the task computed
-in every cell of it (``stridemap sweep SPEC.toml --store OUT.zarr``). Values are SI
+in every cell of it (``stridemap sweep SPEC.toml --store OUT.zarr``). The model is a registered
+name (built in or an entry point) or the path of a template file or of a generated module,
+relative to the spec file's directory (:mod:`stridemap.sweeps.model`). Values are SI
 and radians; a name ending in ``_deg`` gives an angle (θ, θ̇, a touchdown angle,
 ``thetadot_max``) in degrees and is stored under the name without the suffix.
 

@@ -17,12 +17,20 @@ Example
 """
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from .base import LABEL_LEN, Cell, StoreVariable, SweepTask
 from .records import FIXED_POINT_VARIABLES, eig_record
 
 __all__ = ["MapTask"]
+
+
+@lru_cache(maxsize=32)
+def _names(model) -> tuple:
+    """(state names, input names) of a model (Model.input_names is computed on every access)."""
+    return tuple(model.state_names), tuple(model.input_names)
 
 
 class MapTask(SweepTask):
@@ -43,8 +51,9 @@ class MapTask(SweepTask):
         from ...solvers.stability import analyse
         P, i = cell.map, cell.inputs
         m = P.model
-        x = [i[n] for n in m.state_names]
-        u = [i[n] for n in m.input_names]
+        states, inputs = _names(m)
+        x = [i[n] for n in states]
+        u = [i[n] for n in inputs]
         s = P.evaluate(x, u, jacobian=True)
         # ∇E at the apex: the floats of stability.energy_gradient(m, P.params, s.state), through the
         # map's buffered call (as the fixed-point solvers take it), without its argument checks

@@ -152,7 +152,7 @@ def document(fig_rel: str, families: dict, model) -> str:
              "[`examples/templates/monopod.py`](../examples/templates/monopod.py): a rigid torso of mass m and",
              "pitch inertia I on one massless spring leg whose hip sits a distance d below the centre of mass",
              "along the torso's axis (d < 0: above it) — the layout of the ARL Monopod (thesis Sec. 1.3,",
-             "Fig. 1.5) reduced to a template. The hip is passive, so the leg force acts along the leg",
+             "Fig. 1.5) reduced to a template. Its hip torque τ is 0 throughout this report: the hip is passive, so the leg force acts along the leg",
              "through the hip, and the moment of that force about the centre of mass (zero when d = 0) is\n",
              "all that pitches the torso;",
              "with d = 0 the torso's translation is exactly the SLIP of thesis Sec. 2.4. The vocabulary",

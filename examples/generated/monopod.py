@@ -19,7 +19,7 @@ from stridemap._generated._support import _col, _kind, _mat
 NAME = 'monopod'
 PARAMS = ('m', 'I', 'd', 'l0', 'k', 'b', 'g')
 TOES = ('x_toe',)
-INPUTS = ()
+INPUTS = ('tau',)
 PHASES = {
     'flight': {'cartesian': ('x', 'y', 'theta')},
     'stance': {'joint': ('theta', 'phi', 'l'), 'cartesian': ('x', 'y', 'theta')},
@@ -76,7 +76,12 @@ TEMPLATE = {'name': 'monopod',
              'range': 'positive',
              'interval': '(0, inf)',
              'description': 'gravitational acceleration'}),
- 'torques': (),
+ 'torques': ({'name': 'tau',
+              'default': 0.0,
+              'unit': 'N m',
+              'range': 'real',
+              'interval': '(-inf, inf)',
+              'description': 'constant hip torque during stance (0: passive)'},),
  'params_class': 'MonopodParams',
  'damping': ('b',),
  'phases': {(0,): 'flight', (1,): 'stance'},
@@ -109,9 +114,9 @@ def flight_cartesian(q, qd, toe, p, tau):
     F_u = _mat(kind, [[0, 0, 0], [0, 0, 0], [0, 0, 0]], 3)
     F_el = _col(kind, [0, 0, 0])
     G = _col(kind, [0, c0, 0])
-    E = _mat(kind, [[]] * 3, 0)
+    E = _mat(kind, [[0], [0], [0]], 1)
     energy = (I*theta_dot**2 + m*x_dot**2 + m*y_dot**2)/2 + c0*y
-    rhs = - V - F_u @ qd - F_el - G
+    rhs = E @ tau - V - F_u @ qd - F_el - G
     qdd = ca.vertcat(rhs[0] / (m), rhs[1] / (m), rhs[2] / (I))
     return {"M": M, "V": V, "F_u": F_u, "F_el": F_el, "G": G, "E": E, "qdd": qdd, "energy": energy}
 
@@ -163,9 +168,9 @@ def stance_joint(q, qd, toe, p, tau):
     F_u = _mat(kind, [[0, 0, 0], [0, 0, 0], [0, 0, b]], 3)
     F_el = _col(kind, [0, 0, c17*k])
     G = _col(kind, [-c20*(c19 + d*ca.sin(theta)), -c19*c20, c20*c21])
-    E = _mat(kind, [[]] * 3, 0)
+    E = _mat(kind, [[0], [1], [0]], 1)
     energy = I*c22 + c0*c22 + c1*c11 + c1*c22 + c11*c4 + c20*(c21*l + d*ca.cos(theta)) + c1*c13/2 + k*c17**2/2 + m*l_dot**2/2 + c16*c2*m + c7*l_dot*theta_dot
-    rhs = - V - F_u @ qd - F_el - G
+    rhs = E @ tau - V - F_u @ qd - F_el - G
     qdd = ca.solve(M, rhs)
     return {"M": M, "V": V, "F_u": F_u, "F_el": F_el, "G": G, "E": E, "qdd": qdd, "energy": energy}
 
@@ -193,29 +198,33 @@ def stance_cartesian(q, qd, toe, p, tau):
     c0 = ca.sin(theta)
     c1 = x - x_toe + c0*d
     c2 = ca.cos(theta)
-    c3 = y - c2*d
-    c4 = c3**2
-    c5 = -c1
-    c6 = c4 + c5**2
-    c7 = b/c6
-    c8 = c1*c7
-    c9 = c3*c8
-    c10 = c0*c3 - c2*c5
-    c11 = c10*d
-    c12 = c11*c8
-    c13 = c11*c3*c7
-    c14 = ca.sqrt(c6)
-    c15 = c14 - l0
-    c16 = c15*k/c14
-    c17 = g*m
+    c3 = c2*d
+    c4 = y - c3
+    c5 = c4**2
+    c6 = -c1
+    c7 = c5 + c6**2
+    c8 = 1/c7
+    c9 = b*c8
+    c10 = c4*c8
+    c11 = b*c10
+    c12 = c1*c11
+    c13 = c1*c8
+    c14 = c0*c4 - c2*c6
+    c15 = c14*d
+    c16 = b*c13*c15
+    c17 = c11*c15
+    c18 = ca.sqrt(c7)
+    c19 = c18 - l0
+    c20 = c19*k/c18
+    c21 = g*m
     M = _mat(kind, [[m, 0, 0], [0, m, 0], [0, 0, I]], 3)
     V = _col(kind, [0, 0, 0])
-    F_u = _mat(kind, [[c7*c1**2, c9, c12], [c9, c4*c7, c13], [c12, c13, c7*c10**2*d**2]], 3)
-    F_el = _col(kind, [c1*c16, c16*c3, c11*c16])
-    G = _col(kind, [0, c17, 0])
-    E = _mat(kind, [[]] * 3, 0)
-    energy = (I*theta_dot**2 + m*x_dot**2 + m*y_dot**2)/2 + c17*y + k*c15**2/2
-    rhs = - V - F_u @ qd - F_el - G
+    F_u = _mat(kind, [[c9*c1**2, c12, c16], [c12, c5*c9, c17], [c16, c17, c9*c14**2*d**2]], 3)
+    F_el = _col(kind, [c1*c20, c20*c4, c15*c20])
+    G = _col(kind, [0, c21, 0])
+    E = _mat(kind, [[-c10], [c13], [-1 - c10*c3 + c0*c1*c8*d]], 1)
+    energy = (I*theta_dot**2 + m*x_dot**2 + m*y_dot**2)/2 + c21*y + k*c19**2/2
+    rhs = E @ tau - V - F_u @ qd - F_el - G
     qdd = ca.vertcat(rhs[0] / (m), rhs[1] / (m), rhs[2] / (I))
     return {"M": M, "V": V, "F_u": F_u, "F_el": F_el, "G": G, "E": E, "qdd": qdd, "energy": energy}
 

@@ -64,7 +64,7 @@ def test_registered_by_name_through_the_examples_package(model):
     assert model.pitch_state == "theta" and model.nlegs == 1
     # capabilities, not names: one leg on a pitching body has neither the neutral nor the symmetric scheme
     assert not model.has_neutral_angle and not model.has_symmetric_scheme
-    assert str(model.params_type()) == "MonopodParams(m=80.0, I=7.2, d=0.1, l0=1.0, k=20000.0, b=0.0, g=9.81)"
+    assert str(model.params_type()) == "MonopodParams(m=80.0, I=7.2, d=0.1, l0=1.0, k=20000.0, b=0.0, g=9.81, tau=0.0)"
     with pytest.raises(ValueError, match="'I'"):
         model.params_type(I=-1.0)
 
@@ -73,7 +73,7 @@ def test_models_lists_the_monopod(capsys):
     d = {m["name"]: m for m in _json(capsys, ["models", "--json"])["models"]}
     m = d["monopod"]
     assert m["source"] == "entry point stridemap_examples.monopod"
-    assert [p["name"] for p in m["params"]] == ["m", "I", "d", "l0", "k", "b", "g"]
+    assert [p["name"] for p in m["params"]] == ["m", "I", "d", "l0", "k", "b", "g", "tau"]
     assert m["neutral_angle"] is False and m["symmetric_scheme"] is False
 
 

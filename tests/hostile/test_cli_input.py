@@ -170,7 +170,7 @@ ROWS = [
      r"^error: slip has no hip torques and no pitching body: the bounding controller needs one hip torque per "
      r"leg and a pitching body"),
     ("simulate monopod", ["simulate", "monopod", "--strides", "1"], 2,
-     r"^error: monopod has no hip torques: the bounding controller needs"),
+     r"^error: command-line options \[controller\] touchdown_deg must be a list of 1 numbers \(one per leg\)"),
     ("solve robot slip", ["solve", "slip", "--robot"], 2, r"slip has no hip torques and no pitching body"),
 ]
 

@@ -194,8 +194,8 @@ def test_trajectory_energy_follows_the_hip_and_damper_work(robot_map):
 
 
 def test_a_model_named_like_the_builtin_is_used_as_given(tmp_path):
-    """A one-legged model called ``scout2`` (the generated monopod renamed) is refused as itself,
-    not built as the built-in scout2 (the robot's Functions were once cached by model name)."""
+    """A one-legged model called ``scout2`` (the generated monopod renamed) is built as itself,
+    not as the built-in scout2 (the robot's Functions were once cached by model name)."""
     from pathlib import Path
 
     from stridemap import get_model
@@ -205,5 +205,4 @@ def test_a_model_named_like_the_builtin_is_used_as_given(tmp_path):
     (tmp_path / "renamed.py").write_text(text)
     variant = get_model(tmp_path / "renamed.py")
     assert variant.name == "scout2" and variant is not get_model("scout2") and variant.nlegs == 1
-    with pytest.raises(ValueError, match="no hip torque per leg"):
-        ControlledMap(model=variant)
+    assert ControlledMap(model=variant).input_names == ("leg_touchdown_angle", "leg_torque", "leg_sweep_limit")

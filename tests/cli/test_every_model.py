@@ -103,17 +103,25 @@ def test_control(model, capsys):
     assert out.startswith(f"{m.name} lqr controller at the fixed point")
 
 
-def _robot(m) -> bool:
-    """A hip torque per leg on a pitching body: what the controlled robot needs."""
+def _torques(m) -> bool:
+    """A hip torque per leg on a pitching body: what the bounding controller needs."""
     return len(m.generated.INPUTS) == m.nlegs and m.pitch_index is not None
+
+
+def _robot(m) -> bool:
+    """What ``simulate`` runs with its default controller: a two-legged body with hip torques."""
+    return _torques(m) and m.nlegs == 2
 
 
 def test_simulate(model, capsys):
     name, m = model
     if _robot(m):
-        pytest.skip("the controlled robot runs in tests/cli/test_robot_cli.py (slow)")
+        pytest.skip("the controlled robot runs in test_simulate_the_robot (slow)")
     rc, out, err = _run(capsys, ["simulate", name, "--strides", "2"])
-    _refused_in_one_line(rc, err, f"{m.name} has no hip torques", "the bounding controller needs")
+    if _torques(m):     # e.g. one leg: the default controller's two touchdown angles do not fit
+        _refused_in_one_line(rc, err)
+    else:
+        _refused_in_one_line(rc, err, f"{m.name} has no ", "the bounding controller needs one hip torque per leg")
 
 
 @pytest.mark.slow

@@ -59,11 +59,12 @@ walker: $(STAMP)
 robot: $(STAMP)
 	MPLBACKEND=Agg $(PY) docs/make_robot.py
 
-## benchmarks against the scipy peer (benchmarks/run.py), sweep throughput (benchmarks/sweep_bench.py),
+## benchmarks against the scipy peer (benchmarks/run.py), sweep throughput (benchmarks/sweep_bench.py, sweep_speed.py),
 ## then the controlled robot's two integrators (benchmarks/robot_integrators.py)
 bench: $(STAMP)
 	$(PY) benchmarks/run.py
 	$(PY) benchmarks/sweep_bench.py
+	$(PY) benchmarks/sweep_speed.py
 	$(PY) benchmarks/robot_integrators.py
 
 ## docs/monopod.md and docs/figures/monopod/: the monopod example template (seconds)

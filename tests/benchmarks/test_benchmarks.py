@@ -69,3 +69,15 @@ def test_robot_integrators_benchmark_quick(tmp_path):
     for r in rows:
         assert r["same_sequence"] and max(r["next"], r["A"], r["B"]) < 1e-7
         assert min(r["erk_ms"], r["cvodes_ms"], r["erk_jac_ms"], r["cvodes_jac_ms"]) > 0
+
+
+def test_sweep_speed_script_quick(tmp_path):
+    """benchmarks/sweep_speed.py (part of `make bench`) runs in its tiny mode and writes every section."""
+    out = tmp_path / "speed.json"
+    proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "sweep_speed.py"), "--quick", "--out", str(out)],
+                          capture_output=True, text=True, timeout=600, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    res = json.loads(out.read_text())
+    for key in ("loop", "loop_process", "task_loop", "command_workers_1", "command_default", "command_one_cell",
+                "chunk", "big_workers_1", "big_workers_2", "command_over_loop", "big_speedup_2_over_1"):
+        assert key in res, key

@@ -260,7 +260,8 @@ _FS_TROUBLE = re.compile(r"No space left on device|Disk quota exceeded|Read-only
 _CODEGEN_OPTIONS = {"with_header": False}
 
 
-def _generate(name: str, functions, extra_source: str, light: tuple = (), exact: tuple = ()) -> list[str]:
+def _generate(name: str, functions, extra_source: str, light: tuple = (), exact: tuple = (),
+              lightest: tuple = ()) -> list[str]:
     """The C of the library: its translation units, compiled at the same time.
 
     The first holds the Functions and ``extra_source``. With ``light`` Functions (the last ones
@@ -271,12 +272,16 @@ def _generate(name: str, functions, extra_source: str, light: tuple = (), exact:
     bit, those of CasADi's evaluation of the same Function (e.g. a check whose sign decides
     between an error and a stride, which the interpreted path evaluates). Each extra unit is
     generated under its own prefix (``<name>_light``, ``<name>_exact``: no symbol in common);
-    the first declares their entry points, which ``extra_source`` may call.
+    the first declares their entry points, which ``extra_source`` may call. ``lightest`` ones (the
+    very last of ``functions``, after the light ones) get a unit of their own at
+    :data:`LIGHTEST_OPT` (``<name>_lightest``): very large code that runs rarely.
     """
     names = [f.name() for f in functions]
-    n_heavy = len(functions) - len(light)
-    if light and names[n_heavy:] != list(light):
+    n_heavy = len(functions) - len(light) - len(lightest)
+    if light and names[n_heavy:n_heavy + len(light)] != list(light):
         raise ValueError("the light Functions must be the last ones")
+    if lightest and names[len(names) - len(lightest):] != list(lightest):
+        raise ValueError("the lightest Functions must be the last ones")
     if not set(exact) <= set(names[:n_heavy]):
         raise ValueError("the exact Functions must be among the Functions, and not light")
     gcc = "#if defined(__GNUC__) && !defined(__clang__)\n{}\n#endif\n"
@@ -295,11 +300,14 @@ def _generate(name: str, functions, extra_source: str, light: tuple = (), exact:
     if exact:
         units.append(unit("_exact", [f for f in functions if f.name() in exact], EXACT_PRAGMA))
     if light:
-        units.append(unit("_light", functions[n_heavy:], f'#pragma GCC optimize ("{LIGHT_OPT}")'))
+        units.append(unit("_light", functions[n_heavy:n_heavy + len(light)], f'#pragma GCC optimize ("{LIGHT_OPT}")'))
+    if lightest:
+        units.append(unit("_lightest", functions[len(names) - len(lightest):],
+                          f'#pragma GCC optimize ("{LIGHTEST_OPT}")'))
     if units:
         main += ("\n/* the Functions of the other translation units */\n"
                  + "".join(f"int {n}(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, "
-                           f"int mem);\n" for n in [*exact, *light]))
+                           f"int mem);\n" for n in [*exact, *light, *lightest]))
     return [main + "\n" + extra_source + "\n" if extra_source else main, *units]
 
 
@@ -309,6 +317,11 @@ EXACT_PRAGMA = '#pragma GCC optimize ("fp-contract=off")'
 
 #: Optimisation level of the ``light`` Functions (GCC only; other compilers ignore the pragma).
 LIGHT_OPT = "O1"
+
+#: Optimisation level of the ``lightest`` Functions (GCC only): code run at most a few times per
+#: call whose size makes even -O1 slow to compile (the controlled robot's whole-transition
+#: Jacobians, 1.4 MB of C: 22 s at -O1, 6 s at -O0 on a loaded 2-core machine).
+LIGHTEST_OPT = "O0"
 
 
 def _code_fingerprint(name: str, functions, extra_source: str) -> str:
@@ -533,7 +546,7 @@ def _private_cache() -> Path:
 
 
 def compile_functions(name: str, functions, *, flags=("-O3", "-march=native"), extra_source: str = "",
-                      exports=None, light=(), exact=()) -> dict[str, ca.Function]:
+                      exports=None, light=(), exact=(), lightest=()) -> dict[str, ca.Function]:
     """Compile ``functions`` into one cached shared library; return the loaded Functions.
 
     Parameters
@@ -550,6 +563,8 @@ def compile_functions(name: str, functions, *, flags=("-O3", "-march=native"), e
     exact: names of Functions (not light) to compile without fused multiply-adds
         (:data:`EXACT_PRAGMA`, a translation unit of their own): their values those of
         CasADi's own evaluation, bit for bit.
+    lightest: names of the very last Functions (after the light ones) to compile at
+        :data:`LIGHTEST_OPT`, in a translation unit of their own.
 
     Returns a dict name → ``casadi.Function``. See the module docstring for the cache (key,
     checksum, locking, fallbacks). Raises ``RuntimeError`` (one-line message) if no C compiler
@@ -567,11 +582,13 @@ def compile_functions(name: str, functions, *, flags=("-O3", "-march=native"), e
         key_info["light"] = [*light, LIGHT_OPT, "unit"]
     if exact:
         key_info["exact"] = [*exact, EXACT_PRAGMA, "unit"]
+    if lightest:
+        key_info["lightest"] = [*lightest, LIGHTEST_OPT, "unit"]
     source = []
 
     def make_source() -> list[str]:  # generated only when a build needs it (once)
         if not source:
-            source.append(_generate(name, functions, extra_source, tuple(light), tuple(exact)))
+            source.append(_generate(name, functions, extra_source, tuple(light), tuple(exact), tuple(lightest)))
         return source[0]
 
     key = hashlib.sha256(json.dumps(key_info, sort_keys=True).encode()).hexdigest()[:20]

@@ -182,13 +182,40 @@ class HybridSystem(CoincidingEvents, TurningPoints, GeneralSections, RobotMode):
         """``dae["ode"]`` for the states whose legs in stance (``mode == 1``) are exactly
         ``legs_in_stance`` (one 0/1 flag per leg), with the flags as constants: the forces of the
         other phases are not in the expression. Within one step the modes are constant, so the
-        compiled driver integrates each step with the field of its contact configuration. None
-        for a controlled robot, whose field reads the modes in other ways (its drive states)."""
-        if self.controller is not None:
-            return None
-        pv = self._parts(self.dae["x"], self.dae["p"])[5]
-        pv_dyn = self.model.passive_vector(pv) if self.passive else pv
-        return self._mechanics(self.dae["x"], self.dae["p"], [ca.SX(float(f)) for f in legs_in_stance], pv_dyn)
+        compiled driver integrates each step with the field of its contact configuration.
+
+        With a controller the drive's regime flags (``sweep``, ``vlim``, ``drv`` of each leg) stay
+        symbolic entries of the state: they are constant between events too, and the drive is
+        linear in them (:meth:`~stridemap.core.actuation.HipActuation.drive_flags`), so one field
+        per contact configuration serves every combination of regimes; the energy flows
+        (W_hip, W_damp, W_el, the times sweeping and voltage-limited) are in it as in ``dae["ode"]``.
+        """
+        Z, P = self.dae["x"], self.dae["p"]
+        pv = self._parts(Z, P)[5]
+        contact = [ca.SX(float(f)) for f in legs_in_stance]
+        if self.controller is None:
+            pv_dyn = self.model.passive_vector(pv) if self.passive else pv
+            return self._mechanics(Z, P, contact, pv_dyn)
+        terms, pv_dyn = self._driven_parameters(Z, P, pv)
+        ode = self._mechanics(Z, P, contact, pv_dyn)
+        self._energy_flows(ode, Z, pv, [f == 1 for f in contact], 1 - self._s(Z, "done"), terms)
+        fixed = self.constant_in_contact(legs_in_stance)
+        if not fixed:
+            return ode
+        return ca.substitute(ode, ca.vertcat(*[Z[k] for k in fixed]), ca.vertcat(*[ca.SX(v) for v in fixed.values()]))
+
+    def constant_in_contact(self, legs_in_stance) -> dict:
+        """The states whose value is known in a contact configuration, ``{index: value}``: with a
+        controller, the regime flags of each leg out of stance (``sweep`` 0, ``vlim`` 0, ``drv`` 1:
+        what the start apex and every lift-off set, and what the drive settles to for a leg without
+        a command), so that its drive terms drop out of :meth:`ode_in_contact`; none otherwise."""
+        if self.controller is None:
+            return {}
+        out = {}
+        for i, f in enumerate(legs_in_stance):
+            if not f:
+                out.update({self.index[f"sweep{i}"]: 0.0, self.index[f"vlim{i}"]: 0.0, self.index[f"drv{i}"]: 1.0})
+        return out
 
     def _on(self, q, P, i):
         """q relative to the ground under leg i (its height h_i = P[nl + i] taken off y = q[1]):

@@ -155,8 +155,10 @@ def _dense_outputs(f):
     return ca.Function(f.name(), ins, [ca.densify(o) for o in f.call(ins)], f.name_in(), f.name_out())
 
 
-def _sub_functions(prefix, hs, outputs, init):
-    """The SX Functions the C driver calls (all arithmetic of the integration)."""
+def _sub_functions(prefix, hs, outputs, init, dirs):
+    """The SX Functions the C driver calls (all arithmetic of the integration); ``dirs``: the
+    indices in u of the differentiated inputs."""
+    cols = _input_columns(dirs)
     nz, np_, nw = hs.nz, hs.np, init.size2_out(2)
     ndyn = 2 * hs.model.nq
     Z, P, h, tol = ca.SX.sym("z", nz), ca.SX.sym("p", np_), ca.SX.sym("h"), ca.SX.sym("tol")
@@ -164,15 +166,12 @@ def _sub_functions(prefix, hs, outputs, init):
     # the driver stops at `done`, so the right-hand side is built with done = 0 (no freezing)
     ode = ca.substitute(hs.dae["ode"], hs.dae["x"][hs.index["done"]], 0)
     f = ca.Function("f", [hs.dae["x"], hs.dae["p"]], [ode])
-    # P_w = dp/dw with p = (u, pv), u the map inputs, and w = (x, the first n_dir inputs)
+    # w = (x, the inputs u[dirs]), with p = (u, pv), u the map inputs
     nx = len(hs.model.state_names)
-    Pw = ca.DM(np_, nw)
-    for i in range(nw - nx):
-        Pw[i, nx + i] = 1
     # the stage Jacobians: ∂f/∂z and the columns ∂f/∂u of the differentiated inputs, as their
     # nonzeros; the C driver applies them to the tangents (the variational stages) itself
     jz = ca.jacobian(ode, hs.dae["x"])
-    ju = ca.jacobian(ode, hs.dae["p"])[:, :nw - nx]
+    ju = cols(ca.jacobian(ode, hs.dae["p"]))
     # the indicators at the step's end and their time derivatives ∇g(z1) · f(z1), with f(z1) = K[12]
     # (the step's last stage derivative): the driver's crossing checks need them after every step
     F = ca.SX.sym("F", nz)
@@ -183,21 +182,27 @@ def _sub_functions(prefix, hs, outputs, init):
     # stance; constant within a step): each holds the forces of its own phase only, so a flight
     # or single-stance step does not compute the other legs' (the driver picks by the modes)
     steps, jzs, step_rows = [], [], set()
-    for c, ode_c in enumerate(_contact_fields(hs)):
+    fields = _contact_fields(hs)
+    for c, ode_c in enumerate(fields):
         ode_c = ca.substitute(ode_c, hs.dae["x"][hs.index["done"]], 0)
+        # the indicators with the states known in this configuration (a controlled leg's flags
+        # out of stance, HybridSystem.constant_in_contact) fixed: its regime indicators drop out
+        fixed = hs.constant_in_contact([(c >> i) & 1 for i in range(hs.model.nlegs)]) if len(fields) > 1 else {}
+        g_gd_c = g_gd if not fixed else ca.Function("g_gd", [Z, P, F], ca.substitute(
+            list(g_gd(Z, P, F)), [ca.vertcat(*[Z[k] for k in fixed])], [ca.vertcat(*[ca.SX(v) for v in fixed.values()])]))
         step_rows |= {r for r in ode_c.sparsity().row() if not (ode_c[r].is_constant() and
                                                                float(ca.evalf(ode_c[r])) == 0.0)}
         f_c = ca.Function("f", [hs.dae["x"], hs.dae["p"]], [ode_c])
         z1, Ys, K = _step_expr(f_c, Z, P, h)
         err = _error_norm(K, Z, z1, h, tol, ndyn)
-        g1, gd1 = g_gd(z1, P, K[12])
+        g1, gd1 = g_gd_c(z1, P, K[12])
         # the step also returns its stage states and stage derivatives, which the sensitivity
         # pass of an accepted step reuses instead of recomputing them
         steps.append(_cheaper(_dense_outputs(ca.Function(f"{prefix}_step{c}", [Z, P, h, tol],
                                           [z1, err, ca.horzcat(*Ys), ca.horzcat(*K[:12]), g1, gd1]))))
         # on the pattern of the full field's Jacobian (the configuration's is a subset: its field
         # is the full one with the contact flags fixed, which removes dependencies only)
-        jz_c, ju_c = ca.jacobian(ode_c, hs.dae["x"]), ca.jacobian(ode_c, hs.dae["p"])[:, :nw - nx]
+        jz_c, ju_c = ca.jacobian(ode_c, hs.dae["x"]), cols(ca.jacobian(ode_c, hs.dae["p"]))
         if not (jz_c.sparsity().is_subset(jz.sparsity()) and ju_c.sparsity().is_subset(ju.sparsity())):
             raise RuntimeError(f"{hs.model.name}: the field of contact configuration {c} depends on states "
                                f"the full field does not (HybridSystem.ode_in_contact is inconsistent)")
@@ -247,9 +252,9 @@ def _sub_functions(prefix, hs, outputs, init):
         out = []
         for n_e, (post_e, jt) in enumerate(zip(ps, jac_t)):
             jv = ca.vertcat(jt.nz[:] if jt.nnz() else ca.SX(0, 1), ca.SX.zeros(max_nnz - jt.nnz(), 1))
-            jp = ca.densify(ca.jacobian(post_e, P)[:, :nw - nx])
+            jp = ca.densify(cols(ca.jacobian(post_e, P)))
             gz = ca.densify(ca.jacobian(zero[n_e], Z)).T
-            gp = ca.densify(ca.jacobian(zero[n_e], P)[:, :nw - nx]).T
+            gp = ca.densify(cols(ca.jacobian(zero[n_e], P))).T
             out.append(_dense_outputs(ca.Function(f"{prefix}_{name}{n_e}", [Z, P], [post_e, jv, jp, gz, gp])))
         return ca.Function.conditional(f"{prefix}_{name}", out, out[0]), jac_t
 
@@ -409,16 +414,27 @@ def _c_array(values) -> str:
     return "{" + ", ".join(repr(float(v)) if isinstance(v, float) else str(int(v)) for v in values) + "}"
 
 
-def _init_function(prefix, hs, n_dir):
+def _input_columns(dirs):
+    """The columns ``dirs`` (indices in u) of a Jacobian ∂·/∂p with p = (u, pv): a slice where
+    they are the first inputs in order (the passive maps' touchdown angles), else a selection."""
+    dirs = list(dirs)
+    if dirs == list(range(len(dirs))):
+        return lambda m: m[:, :len(dirs)]
+    return lambda m: m[:, dirs]
+
+
+def _init_function(prefix, hs, dirs):
     """(x, u, pv) -> (z0, p, S0 = ∂z0/∂w): the hybrid state at the start apex.
 
-    u holds all map inputs (``hs.n_inputs``: touchdown angles, ground heights); the
-    sensitivities are taken along w = (x, u[:n_dir])."""
+    u holds all map inputs (``hs.n_inputs``: touchdown angles, ground heights, and a controller's
+    inputs); the sensitivities are taken along w = (x, u[dirs])."""
     model = hs.model
     nx = len(model.state_names)
     x, u, pv = ca.SX.sym("x", nx), ca.SX.sym("u", hs.n_inputs), ca.SX.sym("pv", model.n_param_vector)
     z0 = ca.vertcat(*hs.initial_state([x[i] for i in range(nx)], pv, u))
-    S0 = ca.densify(ca.jacobian(z0, ca.vertcat(x, u[:n_dir])))
+    dirs = list(dirs)
+    w_u = u[:len(dirs)] if dirs == list(range(len(dirs))) else ca.vertcat(*[u[i] for i in dirs])
+    S0 = ca.densify(ca.jacobian(z0, ca.vertcat(x, w_u)))
     return ca.Function(f"{prefix}_init", [x, u, pv], [z0, ca.vertcat(u, pv), S0])
 
 
@@ -428,7 +444,8 @@ def _dense_sparsity(m, n):
     return "{" + ", ".join(str(v) for v in [m, n, *colind, *rows]) + "}"
 
 
-def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | None = None, start=None):
+def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | None = None, start=None,
+                   inputs=None, light_events: bool = False):
     """Compile the DOP853 stride drivers of ``hs``; returns ``(stride, stride_jac, stats)``, and
     ``start`` compiled after them if given.
 
@@ -437,30 +454,47 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | No
     Functions have the signature of the interpreted ones: ``stride(x, u, p) -> (Y, D)`` and
     ``stride_jac(x, u, p) -> (Y, D, dY/dx, dY/du)``; ``stats(x, u, p)`` runs ``stride_jac`` and
     returns its counters (see :data:`STATS`). ``u`` holds all ``hs.n_inputs`` map inputs;
-    dY/du has the columns of the first ``n_dir`` of them (default: the touchdown angles).
+    dY/du has the columns of the first ``n_dir`` of them (default: the touchdown angles), or with
+    ``inputs`` (a sequence of indices in u, instead of ``n_dir``) of those inputs, in that order
+    (a controlled robot: its touchdown angles, torques and sweep limits, not its ground heights).
     ``start``: the start-apex check ``(x, u, p) -> c`` (SX or MX; see :mod:`stridemap.core.functions`),
     compiled into the same library without fused multiply-adds (``compiled.EXACT_PRAGMA``: its
     values those of CasADi's evaluation of it, bit for bit, so that a start apex on the boundary
     of the checks is refused or accepted as by the interpreted path); the drivers then evaluate
     it first and return :data:`START_REFUSED` without integrating unless every entry of c is > 0.
+    ``light_events``: compile the per-event Functions (the transitions and their Jacobians of the
+    event alone) at ``compiled.LIGHT_OPT`` and the whole transitions' Jacobians at
+    ``compiled.LIGHTEST_OPT``, each in a translation unit of its own: for a hybrid system whose
+    transitions are most of its code (the controlled robot: its drive settles at every touchdown,
+    lift-off and sweep limit), which run a few times per stride, against the steps' hundreds.
     Raises ``RuntimeError`` without a C compiler.
     """
     model = hs.model
-    n_dir = hs.n_td if n_dir is None else n_dir
+    if inputs is not None and n_dir is not None:
+        raise ValueError("compile_stride takes n_dir or inputs, not both")
+    dirs = list(range(hs.n_td if n_dir is None else n_dir)) if inputs is None else [int(i) for i in inputs]
+    if not all(0 <= i < hs.n_inputs for i in dirs) or len(set(dirs)) != len(dirs):
+        raise ValueError(f"inputs must be distinct indices in [0, {hs.n_inputs}), got {dirs}")
     key = f"{names[0]}_{tol!r}_{t_max!r}".encode()
     prefix = "smi_" + hashlib.sha256(key).hexdigest()[:10]
-    init = _init_function(prefix, hs, n_dir)
-    subs, sp = _sub_functions(prefix, hs, outputs, init)
+    init = _init_function(prefix, hs, dirs)
+    subs, sp = _sub_functions(prefix, hs, outputs, init, dirs)
     # the Jacobians of the whole transitions (≈ 40 KB of code each for Scout II, run only where
     # events coincide) last: a translation unit of their own at compiled.LIGHT_OPT (-O1),
     # compiled while the rest is: about half the build's time otherwise
     if start is not None:   # (before the light jump_jac)
         subs["start"] = _dense_outputs(start if start.is_a("SXFunction") else start.expand())
-    subs["jump_jac"] = subs.pop("jump_jac")
+    if light_events:
+        light = ("jump", "jump_jac_alone")
+        for k in (*light, "jump_jac"):
+            subs[k] = subs.pop(k)
+    else:
+        light = ()
+        subs["jump_jac"] = subs.pop("jump_jac")
     fs = list(subs.values())
     for f in fs:  # the driver reads every output as a dense array
         assert all(f.nnz_out(i) == f.numel_out(i) for i in range(f.n_out())), f.name()
-    nx, nl = len(model.state_names), n_dir
+    nx, nl = len(model.state_names), len(dirs)
     ny, nd = outputs.size1_out(0), outputs.size1_out(1)
     defs = {
         "NZ": hs.nz, "NP": hs.np, "NW": nx + nl, "NE": hs.dae["zero"].size1(), "NDYN": 2 * model.nq,
@@ -513,6 +547,8 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | No
     # sub-functions) bind locally and may be inlined, instead of going through the PLT
     lib = _compiled.compile_functions(names[0] + "_dop853", fs, extra_source=header + "\n" + driver,
                                       flags=("-O3", "-march=native", "-fno-semantic-interposition"),
-                                      exports=exports, light=(subs["jump_jac"].name(),),
-                                      exact=() if start is None else (subs["start"].name(),))
+                                      exports=exports, exact=() if start is None else (subs["start"].name(),),
+                                      **(dict(light=tuple(subs[k].name() for k in light),
+                                              lightest=(subs["jump_jac"].name(),)) if light_events
+                                         else dict(light=(subs["jump_jac"].name(),))))
     return tuple(lib[n] for n in exports)

@@ -44,7 +44,9 @@ True
 """
 from __future__ import annotations
 
+import hashlib
 import threading
+import warnings
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -58,14 +60,16 @@ from ..errors import IntegrationError
 from ..core.hybrid import HybridSystem
 from ..core.model import get_model
 from ..core.params import Scout2Params
+from ..core import integrator as dop853
 from ..core.calls import BufferedCall
+from ..core.compiled import compiler_available
 from ..core.capture import captured_stderr
 from ..core.functions import (CVODES_COINCIDENT, METHODS, casadi_integrator, cvodes_failure, hybrid_options,
                               jacobian_function)
 from ..core.returnmap import DEFAULT_TOL, ReturnMap
 from ..core.stride import OutputLayout, diagnose, ordered_events, stride_outputs
 
-__all__ = ["ControlledMap", "RobotStride"]
+__all__ = ["ControlledMap", "RobotStride", "sensitivity_inputs"]
 
 
 @dataclass(frozen=True)
@@ -149,6 +153,32 @@ def _functions(model, drive: DriveParams, reference: str, tol: float, t_max: flo
     return hs, stride, jac
 
 
+def sensitivity_inputs(nlegs: int) -> list[int]:
+    """The indices in the hybrid system's inputs (γ_td, ground height, torque, sweep limit per leg)
+    of the controller inputs the map is differentiated along: touchdown angles, torques, sweep limits.
+
+    >>> sensitivity_inputs(2)
+    [0, 1, 4, 5, 6, 7]
+    """
+    return list(range(nlegs)) + list(range(2 * nlegs, 4 * nlegs))
+
+
+@lru_cache(maxsize=None)
+def _compiled_functions(model, drive: DriveParams, reference: str, tol: float, t_max: float):
+    """(stride, stride_jac, stats) of the controlled ``model`` on the compiled DOP853 driver
+    (:func:`stridemap.core.integrator.compile_stride`), built (or loaded from the compile cache)
+    once per drive. The hybrid system has no turning-point events (the driver checks in-step
+    crossings itself); dY/du has the columns of :func:`sensitivity_inputs`. RuntimeError
+    without a C compiler."""
+    ctrl = _template(model, drive, reference)
+    hs = HybridSystem(model, controller=ctrl)
+    out = _robot_outputs(hs)
+    tag = hashlib.sha256(repr((drive, reference)).encode()).hexdigest()[:8]
+    names = (f"{model.tag}_robot_{tag}", f"{model.tag}_robot_jac_{tag}")
+    return dop853.compile_stride(names, hs, out, tol, t_max, inputs=sensitivity_inputs(model.nlegs),
+                                 light_events=True)
+
+
 class ControlledMap:
     """Apex-to-apex map of the robot under the bounding controller, with exact A and B.
 
@@ -206,15 +236,31 @@ class ControlledMap:
             raise ValueError(f"tol must be in [1e-15, 1e-3], got {tol!r}")
         self.tol = float(tol)
         self.t_max = float(self.model.t_max if t_max is None else t_max)
-        if compiled is not False:
-            raise ValueError(f"compiled={compiled!r}: the controlled robot's map runs on the interpreted "
-                             f"integrator only (its generated C takes minutes to compile); use compiled=False")
-        self.compiled = False
+        if isinstance(compiled, np.bool_):
+            compiled = bool(compiled)
+        if not (compiled is True or compiled is False or (isinstance(compiled, str) and compiled == "auto")):
+            raise ValueError(f"compiled must be 'auto', True or False, got {compiled!r}")
         if not (isinstance(integrator, str) and integrator in METHODS):
             raise ValueError(f"integrator must be one of {', '.join(map(repr, METHODS))}, got {integrator!r}")
+        if integrator != "erk":
+            if compiled is True:
+                raise ValueError(f"integrator={integrator!r} is interpreted: use compiled=False (or 'auto'), "
+                                 f"not compiled=True")
+            compiled = False
         self.integrator = integrator
-        fns = _functions(self.model, self.drive, sweep_reference, self.tol, self.t_max, integrator)
-        self.hybrid, stride, jac = fns
+        self.hybrid, stride, jac = _functions(self.model, self.drive, sweep_reference, self.tol, self.t_max,
+                                              integrator)
+        self.compiled = False
+        if compiled:
+            try:
+                if not compiler_available():
+                    raise RuntimeError("no C compiler found (set CC or install gcc) for compiled evaluation")
+                stride, jac, _ = _compiled_functions(self.model, self.drive, sweep_reference, self.tol, self.t_max)
+                self.compiled = True
+            except RuntimeError as exc:
+                if compiled is True:
+                    raise
+                warnings.warn(f"compiled evaluation unavailable, using interpreted CasADi: {exc}")
         self._call_stride, self._call_jac = BufferedCall(stride, 2), BufferedCall(jac, 2)
         self._lock = threading.Lock()  # the call buffers are per map: one evaluation at a time
         self._pv = np.asarray(self.model.param_vector(self.params), float)
@@ -228,7 +274,8 @@ class ControlledMap:
     def with_damping(self, b: float) -> "ControlledMap":
         """The same robot (drive, sweep reference, tolerances) with leg damping ``b`` [N s/m] per virtual leg."""
         return ControlledMap(self.params.replace(b=b), drive=self.drive, sweep_reference=self.sweep_reference,
-                             model=self.model, tol=self.tol, t_max=self.t_max, integrator=self.integrator)
+                             model=self.model, tol=self.tol, t_max=self.t_max, integrator=self.integrator,
+                             compiled=self.compiled)
 
     @property
     def nu(self) -> int:
@@ -284,8 +331,8 @@ class ControlledMap:
             else:
                 Y, D = self._call_stride(x, p_in, self._pv)
 
-        if jacobian:
-            Ju = np.concatenate([Jw[:, :nl], Jw[:, 2 * nl:]], axis=1)
+        if jacobian:   # (the compiled driver differentiates along the controller inputs only)
+            Ju = Jw if self.compiled else np.concatenate([Jw[:, :nl], Jw[:, 2 * nl:]], axis=1)
         lay = self.layout
         events = ordered_events(self._event_names, self._event_order, Y[lay.times],
                                 *([CVODES_COINCIDENT] if self.integrator == "cvodes" else []))

@@ -51,7 +51,7 @@ def main(argv=None):
     ap.add_argument("--out", type=Path, default=HERE / "robot_integrators.json")
     args = ap.parse_args(argv)
     runs = args.runs or (1 if args.quick else 7)
-    erk, cv = ControlledMap(ROBOT), ControlledMap(ROBOT, integrator="cvodes")
+    erk, cv = ControlledMap(ROBOT, compiled=False), ControlledMap(ROBOT, integrator="cvodes")
     cfg = build({})
     cyc = limit_cycle(erk, cfg.controller, cfg.start)
     points = {name: (x0, controller(T, td, sw)) for name, (x0, T, td, sw) in STRIDES.items()}

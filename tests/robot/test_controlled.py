@@ -81,12 +81,6 @@ def test_A_and_B_with_controller_columns_match_finite_differences(robot_map, nam
         assert np.abs(s.B[:, 4:6]).max() > 1e-3
 
 
-def test_compiled_robot_map_is_refused_clearly():
-    """The DOP853 driver of the controlled system is not offered yet (minutes of compilation)."""
-    with pytest.raises(ValueError, match="interpreted integrator only"):
-        ControlledMap(ROBOT, compiled=True)
-
-
 def test_ideal_drive_equals_the_constant_torque_template():
     """An ideal drive (lossless, a battery that never limits) delivers exactly the commanded -T; with
     the sweep limit never reached that is the template with constant stance torques tau = -T."""

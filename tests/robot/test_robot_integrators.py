@@ -48,7 +48,7 @@ def rel(a, b):
 
 @pytest.fixture(scope="module")
 def erk():
-    return ControlledMap(ROBOT)
+    return ControlledMap(ROBOT, compiled=False)
 
 
 @pytest.fixture(scope="module")

@@ -14,13 +14,21 @@ carries the energy flows W_hip = ∫ Σ τ_i φ̇_i dt (hip work on the legs), W
 (damper loss) and W_el = ∫ V_b i_b dt (energy drawn at the battery terminals), with
 E_end − E_start = W_hip − W_damp (``tests/robot/test_controlled.py`` checks it to 1e-9 relative).
 
-Two integrators of the same hybrid system, events and forward sensitivities (``integrator=``):
-CasADi's ``erk`` (the default; error control on every state at ``tol``) and SUNDIALS ``cvodes``
-(BDF, steps capped at ``functions.CVODES_STEP`` = 0.5 ms so that CasADi can locate each event
-within CVODES's last step). They agree to ≈ 1e-8 — the next apex, the event sequence and times,
-A and all six columns of B — limited by CVODES's event-time resolution (≈ 1e-10 s), and both
-agree with central differences (``tests/robot/test_robot_integrators.py``). The compiled DOP853
-driver is not offered for this system (its generated C takes minutes to compile).
+By default (``compiled="auto"``) the map runs on the compiled DOP853 driver of
+:mod:`stridemap.core.integrator`, as the template's :class:`~stridemap.core.returnmap.ReturnMap`
+does: one step Function per contact configuration, in which the drive's regime flags are entries
+of the state (the drive is linear in them), so the code does not grow with the combinations of
+regimes; the sensitivities are carried along the six controller inputs only. Its library builds
+once (cached on disk), and a stride with A and B costs about half a millisecond of CPU, a few
+hundred times less than the interpreted path (``benchmarks/robot_compiled.py``). Compiled and
+interpreted agree to ≈ 1e-11 (next apex, A, B, event times, energy flows) on every event sequence
+(``tests/robot/test_robot_compiled.py``). Without a C compiler, or with ``compiled=False``, one of
+two CasADi integrators of the same hybrid system, events and forward sensitivities runs
+(``integrator=``): ``erk`` (the default; error control on every state at ``tol``) and SUNDIALS
+``cvodes`` (BDF, steps capped at ``functions.CVODES_STEP`` = 0.5 ms so that CasADi can locate each
+event within CVODES's last step). They agree to ≈ 1e-8 — the next apex, the event sequence and
+times, A and all six columns of B — limited by CVODES's event-time resolution (≈ 1e-10 s), and
+both agree with central differences (``tests/robot/test_robot_integrators.py``).
 
 Example
 -------
@@ -208,15 +216,19 @@ class ControlledMap:
           within ``functions.CVODES_CASCADE_TIME`` = 5 ns are applied in one transition and
           events within 0.1 ns are ordered as in the gait table. A failed event location (seen
           where a stride fails anyway) is an :class:`~stridemap.errors.IntegrationError`.
-    compiled: only ``False`` for now. The controlled system has 32 hybrid states and 12
-        sensitivity directions; the DOP853 driver's generated C for it is ≈ 5 MB and took
-        ≈ 400 s to compile at -O3 on the 2-core development machine, too long for a first run
-        (and for CI), so ``True`` and ``"auto"`` are refused until the driver carries
-        sensitivities of the moving states only.
+    compiled: ``"auto"`` (default: the compiled DOP853 driver when a C compiler is present, else
+        the interpreted ``integrator``, with a warning), ``True`` (the compiled driver or a
+        RuntimeError) or ``False`` (interpreted). Only the ``erk`` integrator has a compiled
+        counterpart: with ``integrator="cvodes"`` the map is interpreted (``compiled=True`` is
+        refused). The compiled driver integrates the hybrid system without turning-point events
+        (it checks in-step crossings itself) and differentiates along the controller inputs
+        (:func:`sensitivity_inputs`); its library is built on first use (≈ 2.5 MB of C in three
+        translation units compiled at the same time; the coinciding events' whole-transition
+        Jacobians, 1.4 MB of it, at -O0) and cached on disk (:mod:`stridemap.core.compiled`). ``trajectory`` samples the stride on ``erk``.
     """
 
     def __init__(self, params=None, *, drive: DriveParams | None = None, sweep_reference: str = "body",
-                 model=None, tol: float = DEFAULT_TOL, t_max: float | None = None, compiled=False,
+                 model=None, tol: float = DEFAULT_TOL, t_max: float | None = None, compiled="auto",
                  integrator: str = "erk"):
         self.model = get_model(DEFAULT_PRESET.model if model is None else model)
         self.params = self.model.default_params() if params is None else params

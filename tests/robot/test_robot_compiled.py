@@ -1,0 +1,193 @@
+"""The controlled robot's map on the compiled DOP853 driver against the interpreted ``erk`` path.
+
+Both integrate the same hybrid ODE at tol = 1e-12 (the compiled one without turning-point
+events: the driver checks in-step crossings itself), so they agree to the integration error: the
+next apex, A, B (all six controller columns), the event times and the energy flows, measured to
+≤ 1e-10 here; asserted 1e-9 (relative to max(1, |entry|)). The compiled A and B agree with central
+differences of the compiled map, and its power balance E_end − E_start = W_hip − W_damp holds to
+1e-9 relative on every event sequence.
+"""
+import warnings
+
+import numpy as np
+import pytest
+
+from stridemap import get_model
+from stridemap.core.compiled import compiler_available
+from stridemap.core.params import Scout2Params
+from stridemap.robot import controlled as controlled_module
+from stridemap.robot.controlled import ControlledMap, sensitivity_inputs
+from stridemap.robot.controller import BoundingController
+from stridemap.robot.presets import SCOUT2
+
+pytestmark = pytest.mark.skipif(not compiler_available(), reason="no C compiler")
+
+VIRTUAL_DAMPING = get_model("scout2").constants["virtual_damping"].value
+
+# (start apex, sweep torque [N m], touchdown [deg], sweep limit [deg], sweep reference) -> its sequence
+CASES = {
+    # both legs touch down at one instant (θ = θ̇ = 0, equal angles): coinciding events
+    "back_first_back_last": ([0.33, 0, 1.0, 0.0], 3.0, (18, 18), (0, 0), "body"),
+    "front_first": ([0.33, 0, 1.0, 0.0], 8.0, (24, 18), (-10, -10), "body"),
+    "double_stance": ([0.33, 0, 1.0, 1.5], 15.0, (24, 10), (0, 0), "body"),
+    "front_first_back_last": ([0.4, 0, 1.0, 0.0], 3.0, (24, 10), (0, 0), "body"),
+    "mid_flight": ([0.4, 0, 2.0, 3.0], 3.0, (24, 18), (0, 0), "body"),
+    # voltage-limited sweeps, with a current-mode -> voltage-limited switch of the front leg
+    "double_stance_saturated": ([0.36, 0, 2.0, 0.0], 25.0, (18, 24), (0, 0), "body"),
+    # the back leg's sweep limit is passed at its touchdown: that stance gets no torque
+    "double_stance_limit_passed": ([0.33, 0, 1.0, 1.5], 15.0, (24, 10), (20, 4), "body"),
+    "mid_flight_limit_passed": ([0.4, 0, 2.0, 3.0], 3.0, (24, 18), (10, 0), "body"),
+    # the sweep limit measured from the vertical
+    "front_first_ground": ([0.33, 0, 1.0, 0.0], 8.0, (24, 18), (-10, -10), "ground"),
+    "double_stance_ground": ([0.33, 0, 1.0, 1.5], 15.0, (24, 10), (0, 0), "ground"),
+}
+FAST = ("double_stance", "double_stance_saturated", "back_first_back_last")
+
+
+def rel(a, b):
+    """max |a − b| relative to max(1, |b|)."""
+    return np.abs(np.asarray(a) - np.asarray(b)).max() / max(1.0, np.abs(b).max())
+
+
+_MAPS = {}
+
+
+def robot(b, reference, compiled):
+    key = (b, reference, compiled)
+    if key not in _MAPS:
+        _MAPS[key] = ControlledMap(Scout2Params(b=b), sweep_reference=reference, compiled=compiled)
+    return _MAPS[key]
+
+
+def controller(T, td, sw, reference):
+    return BoundingController(touchdown=np.deg2rad(td), torque=[T, T], sweep_limit=np.deg2rad(sw),
+                              sweep_reference=reference)
+
+
+def _agree(c, i):
+    assert c.sequence == i.sequence and c.label == i.label
+    assert max(abs(c.event_times[k] - i.event_times[k]) for k in c.event_times) < 1e-9
+    assert rel(c.next, i.next) < 1e-9, rel(c.next, i.next)
+    assert c.A.shape == (4, 4) and c.B.shape == (4, 6)
+    assert rel(c.A, i.A) < 1e-9, rel(c.A, i.A)
+    assert rel(c.B, i.B) < 1e-9, rel(c.B, i.B)     # touchdown, torque and sweep-limit columns
+    for n in ("hip_work", "damper_loss", "battery_energy", "energy_start", "energy_end"):
+        assert abs(getattr(c, n) - getattr(i, n)) <= 1e-9 * max(1.0, abs(getattr(i, n))), n
+    assert np.abs(c.sweep_time - i.sweep_time).max() < 1e-9
+    assert np.abs(c.limited_time - i.limited_time).max() < 1e-9
+
+
+def _balance(s):
+    assert abs(s.energy_end - s.energy_start - (s.hip_work - s.damper_loss)) <= 1e-9 * s.energy_start
+
+
+def _case(name, b):
+    x0, T, td, sw, ref = CASES[name]
+    c = controller(T, td, sw, ref)
+    return robot(b, ref, True).evaluate(x0, c), robot(b, ref, False).evaluate(x0, c)
+
+
+@pytest.mark.parametrize("name", FAST)
+def test_compiled_agrees_with_interpreted(name):
+    sc, si = _case(name, VIRTUAL_DAMPING)
+    assert si.label == name.replace("_saturated", "")
+    _agree(sc, si)
+    _balance(sc)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("b", [0.0, VIRTUAL_DAMPING])
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_compiled_agrees_with_interpreted_on_every_sequence(name, b):
+    sc, si = _case(name, b)
+    if b == VIRTUAL_DAMPING:   # the sequence the case is named for (at b = 0 some strides are others)
+        assert si.label == name.split("_saturated")[0].split("_limit")[0].split("_ground")[0]
+    _agree(sc, si)
+    _balance(sc)
+    if "limit_passed" in name:   # the back stance had no torque (nor the front one at b = 0 from the first)
+        assert sc.sweep_time[0] == 0 and (sc.sweep_time[1] > 0 or b == 0)
+    if name.endswith("saturated"):
+        assert 0 < sc.limited_time[1] < sc.sweep_time[1] - 1e-3
+
+
+def test_compiled_at_the_default_cycle():
+    """The default robot (presets.DEFAULT) at its limit cycle: the compiled map agrees, and is that cycle."""
+    u = np.concatenate([np.deg2rad(SCOUT2.touchdown_deg), SCOUT2.torque, np.deg2rad(SCOUT2.sweep_limit_deg)])
+    x = np.asarray(SCOUT2.start)
+    sc = robot(SCOUT2.damping, "body", True).evaluate(x, u)
+    si = robot(SCOUT2.damping, "body", False).evaluate(x, u)
+    _agree(sc, si)
+    _balance(sc)
+    assert rel(sc.next, x) < 1e-3
+
+
+def _fd(R, x0, u, h=1e-6):
+    x0, u = np.asarray(x0, float), np.asarray(u, float)
+    cols = []
+    for k in range(x0.size + u.size):
+        d = np.zeros(x0.size + u.size)
+        d[k] = h
+        f = lambda s: R.evaluate(x0 + s * d[:x0.size], u + s * d[x0.size:], jacobian=False).next
+        cols.append((f(1) - f(-1)) / (2 * h))
+    J = np.array(cols).T
+    return J[:, :x0.size], J[:, x0.size:]
+
+
+@pytest.mark.parametrize("name", ["double_stance", "double_stance_saturated", "mid_flight_limit_passed",
+                                  "front_first_ground"])
+def test_compiled_A_and_B_match_central_differences(name):
+    x0, T, td, sw, ref = CASES[name]
+    R = robot(VIRTUAL_DAMPING, ref, True)
+    c = controller(T, td, sw, ref)
+    s = R.evaluate(x0, c)
+    A_fd, B_fd = _fd(R, x0, c.inputs())
+    assert np.allclose(s.A, A_fd, rtol=1e-6, atol=1e-6)
+    assert np.allclose(s.B, B_fd, rtol=1e-6, atol=1e-6)
+    assert np.abs(s.B[:, 2:4]).max() > 1e-4     # the torque columns are not zero
+
+
+def test_compiled_with_and_without_the_jacobian_give_the_same_stride():
+    x0, T, td, sw, ref = CASES["double_stance_saturated"]
+    R = robot(VIRTUAL_DAMPING, ref, True)
+    c = controller(T, td, sw, ref)
+    a, b = R.evaluate(x0, c), R.evaluate(x0, c, jacobian=False)
+    assert np.array_equal(a.next, b.next) and a.event_times == b.event_times
+    assert a.battery_energy == b.battery_energy and b.A is None
+
+
+def test_compiled_choice_is_validated_and_kept(monkeypatch):
+    R = robot(VIRTUAL_DAMPING, "body", True)
+    assert R.compiled is True and R.with_damping(10.0).compiled is True
+    assert ControlledMap(Scout2Params(b=0.0), compiled=False).compiled is False
+    with pytest.raises(ValueError, match="compiled must be 'auto', True or False"):
+        ControlledMap(Scout2Params(b=0.0), compiled="yes")
+    with pytest.raises(ValueError, match="integrator='cvodes' is interpreted"):
+        ControlledMap(Scout2Params(b=0.0), compiled=True, integrator="cvodes")
+    assert ControlledMap(Scout2Params(b=0.0), compiled="auto", integrator="cvodes").compiled is False
+    # without a compiler: "auto" falls back to the interpreted map with a warning, True raises
+    monkeypatch.setattr(controlled_module, "compiler_available", lambda: False)
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        assert ControlledMap(Scout2Params(b=0.0), compiled="auto").compiled is False
+    assert any("compiled evaluation unavailable" in str(x.message) for x in w)
+    with pytest.raises(RuntimeError, match="no C compiler"):
+        ControlledMap(Scout2Params(b=0.0), compiled=True)
+
+
+def test_sensitivity_inputs_are_the_controller_inputs():
+    """The driver differentiates along (γ_td, T, γ_sweep), not along the ground heights."""
+    assert sensitivity_inputs(2) == [0, 1, 4, 5, 6, 7]
+    R = robot(VIRTUAL_DAMPING, "body", True)
+    assert len(sensitivity_inputs(R.nu)) == len(R.input_names)
+
+
+def test_coinciding_touchdowns_take_the_whole_transition():
+    """θ = θ̇ = 0 with equal angles: both legs touch down at one instant (a cascaded transition)."""
+    from stridemap.core.integrator import STATS
+    x0, T, td, sw, ref = CASES["back_first_back_last"]
+    R = robot(VIRTUAL_DAMPING, ref, True)
+    c = controller(T, td, sw, ref)
+    _, _, stats = controlled_module._compiled_functions(R.model, R.drive, ref, R.tol, R.t_max)
+    u = np.asarray(c.inputs())
+    st = dict(zip(STATS, np.asarray(stats(x0, np.concatenate([u[:2], [0, 0], u[2:]]), R._pv)).ravel()))
+    assert st["cascaded_transitions"] >= 1

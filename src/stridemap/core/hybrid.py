@@ -208,7 +208,12 @@ class HybridSystem(CoincidingEvents, TurningPoints, GeneralSections, RobotMode):
         """The states whose value is known in a contact configuration, ``{index: value}``: with a
         controller, the regime flags of each leg out of stance (``sweep`` 0, ``vlim`` 0, ``drv`` 1:
         what the start apex and every lift-off set, and what the drive settles to for a leg without
-        a command), so that its drive terms drop out of :meth:`ode_in_contact`; none otherwise."""
+        a command), so that its drive terms drop out of :meth:`ode_in_contact`; none otherwise.
+
+        >>> from stridemap.core.model import get_model
+        >>> HybridSystem(get_model("scout2")).constant_in_contact([1, 0])
+        {}
+        """
         if self.controller is None:
             return {}
         out = {}

@@ -68,7 +68,7 @@ def _agree(c, i):
     assert c.sequence == i.sequence and c.label == i.label
     assert max(abs(c.event_times[k] - i.event_times[k]) for k in c.event_times) < 1e-9
     assert rel(c.next, i.next) < 1e-9, rel(c.next, i.next)
-    assert c.A.shape == (4, 4) and c.B.shape == (4, 6)
+    assert c.A.shape == i.A.shape and c.B.shape == i.B.shape == (c.next.size, 3 * c.sweep_time.size)
     assert rel(c.A, i.A) < 1e-9, rel(c.A, i.A)
     assert rel(c.B, i.B) < 1e-9, rel(c.B, i.B)     # touchdown, torque and sweep-limit columns
     for n in ("hip_work", "damper_loss", "battery_energy", "energy_start", "energy_end"):
@@ -191,3 +191,15 @@ def test_coinciding_touchdowns_take_the_whole_transition():
     u = np.asarray(c.inputs())
     st = dict(zip(STATS, np.asarray(stats(x0, np.concatenate([u[:2], [0, 0], u[2:]]), R._pv)).ravel()))
     assert st["cascaded_transitions"] >= 1
+
+
+def test_a_one_legged_template_runs_compiled():
+    """The monopod (one leg with a hip torque) under the controller: compiled agrees with erk."""
+    m = get_model("monopod")
+    x, u = m.example
+    Rc, Ri = ControlledMap(model=m, compiled=True), ControlledMap(model=m, compiled=False)
+    c = [float(u[0]), 2.0, -0.1]
+    sc, si = Rc.evaluate(x, c), Ri.evaluate(x, c)
+    assert sc.B.shape == (4, 3) and sc.sweep_time[0] > 0
+    _agree(sc, si)
+    _balance(sc)

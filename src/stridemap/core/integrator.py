@@ -37,6 +37,15 @@ short C loops: the generated code holds each Jacobian once, not once per directi
 event comes first, stop at the apex or at ``t_max`` — and those loops, and exposes the stride
 as a CasADi external Function, so it is called like any other compiled Function.
 
+A controlled system (a :class:`~stridemap.core.hybrid.HybridSystem` with a controller, e.g. the
+robot of :mod:`stridemap.robot.controlled`) runs on the same driver: its drive's regime flags are
+entries of the state, constant between events, and the drive is linear in them, so one step
+Function per contact configuration serves every combination of regimes
+(:meth:`~stridemap.core.hybrid.HybridSystem.ode_in_contact`; a leg's flags out of stance are
+constants there). Its sensitivities are taken along the inputs it names (``compile_stride(...,
+inputs=)``: touchdown angles, torques and sweep limits, not the ground heights), and its
+per-event Functions, most of its code, are compiled lighter (``light_events``).
+
 Example
 -------
 >>> import numpy as np
@@ -55,7 +64,7 @@ import casadi as ca
 
 from . import compiled as _compiled
 
-__all__ = ["tableau", "compile_stride", "MAX_STEPS", "STATS", "RETURN_CODES", "START_REFUSED"]
+__all__ = ["tableau", "compile_stride", "tangent_rows", "MAX_STEPS", "STATS", "RETURN_CODES", "START_REFUSED"]
 
 #: The counters returned by the compiled ``stats`` Function (one map + Jacobian evaluation).
 STATS = ("steps", "rejected", "events", "event_search_steps", "sensitivity_steps", "rhs_evaluations",
@@ -155,9 +164,41 @@ def _dense_outputs(f):
     return ca.Function(f.name(), ins, [ca.densify(o) for o in f.call(ins)], f.name_in(), f.name_out())
 
 
-def _sub_functions(prefix, hs, outputs, init, dirs):
+def tangent_rows(hs, init, Z, P, cols, posts, field_rows) -> set:
+    """The rows of the hybrid state whose tangents ∂z/∂w can be nonzero during a stride.
+
+    Those of S0 (the start apex), the rows ``field_rows`` the steps can change (those of ∂f/∂z,
+    ∂f/∂u and of the field itself, which enters the event-time terms), and, to a fixed point, every
+    row a transition in ``posts`` makes depend on one of them or on the inputs (``cols``: the
+    columns ∂/∂u of the differentiated inputs). The other rows (the leg modes, the drive's regime
+    flags, done and fault: piecewise constant) have zero tangents throughout, so the transitions'
+    Jacobians need no columns for them.
+    """
+    nz = hs.nz
+    S0 = init.call(init.sx_in())[2]
+    rows = {r for r in range(nz) if any(not S0[r, c].is_zero() for c in range(S0.size2()))} | set(field_rows)
+    def entries(m):   # (row, column) of the entries of m that are not the constant 0
+        jr, jc = m.sparsity().get_triplet()
+        return [(r, c) for k, (r, c) in enumerate(zip(jr, jc)) if not m.nz[k].is_zero()]
+
+    deps = []
+    for post in posts:
+        deps.append((entries(ca.jacobian(post, Z)), {r for r, _ in entries(cols(ca.jacobian(post, P)))}))
+    changed = True
+    while changed:
+        changed = False
+        for pairs, from_inputs in deps:
+            new = {r for r, c in pairs if c in rows} | from_inputs
+            if not new <= rows:
+                rows |= new
+                changed = True
+    return rows
+
+
+def _sub_functions(prefix, hs, outputs, init, dirs, prune=False):
     """The SX Functions the C driver calls (all arithmetic of the integration); ``dirs``: the
-    indices in u of the differentiated inputs."""
+    indices in u of the differentiated inputs; with ``prune`` the transitions' Jacobians have
+    the columns of :func:`tangent_rows` only."""
     cols = _input_columns(dirs)
     nz, np_, nw = hs.nz, hs.np, init.size2_out(2)
     ndyn = 2 * hs.model.nq
@@ -248,6 +289,8 @@ def _sub_functions(prefix, hs, outputs, init, dirs):
     # alone (≈ 2 KB), which is all but the pronk's strides need
     def jump_jacobians(name, ps):
         jac_t = [ca.jacobian(post_e, Z).T for post_e in ps]   # column j of the transpose = row j
+        if keep is not None:   # ∂Δ/∂z on the columns whose tangents can be nonzero only
+            jac_t = [ca.project(jt, jt.sparsity().intersect(keep)) for jt in jac_t]
         max_nnz = max(1, *(j.nnz() for j in jac_t))
         out = []
         for n_e, (post_e, jt) in enumerate(zip(ps, jac_t)):
@@ -259,6 +302,12 @@ def _sub_functions(prefix, hs, outputs, init, dirs):
         return ca.Function.conditional(f"{prefix}_{name}", out, out[0]), jac_t
 
     fns["jump"] = ca.Function.conditional(f"{prefix}_jump", jumps, jumps[0])
+    keep = None
+    if prune:   # the rows of the transposed Jacobians (columns of ∂Δ/∂z) of the tangent rows
+        rows = tangent_rows(hs, init, Z, P, cols, posts + posts_s, set(jz.row()) | set(ju.row()) | step_rows)
+        keep = ca.Sparsity.triplet(nz, nz, [r for r in sorted(rows) for _ in range(nz)],
+                                   [c for _ in sorted(rows) for c in range(nz)])
+        sparsity["tangent_rows"] = sorted(rows)
     fns["jump_jac_alone"], sparsity["jump_alone"] = jump_jacobians("jump_jac_alone", posts_s)
     fns["jump_jac"], sparsity["jump"] = jump_jacobians("jump_jac", posts)
     fns["init"] = init
@@ -466,7 +515,10 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | No
     event alone) at ``compiled.LIGHT_OPT`` and the whole transitions' Jacobians at
     ``compiled.LIGHTEST_OPT``, each in a translation unit of its own: for a hybrid system whose
     transitions are most of its code (the controlled robot: its drive settles at every touchdown,
-    lift-off and sweep limit), which run a few times per stride, against the steps' hundreds.
+    lift-off and sweep limit), which run a few times per stride, against the steps' hundreds; and
+    differentiate the transitions along the states whose tangents can be nonzero only
+    (:func:`tangent_rows`: not along the leg modes and the drive's regime flags), which cuts the
+    robot's whole-transition Jacobians by a quarter.
     Raises ``RuntimeError`` without a C compiler.
     """
     model = hs.model
@@ -478,7 +530,7 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | No
     key = f"{names[0]}_{tol!r}_{t_max!r}".encode()
     prefix = "smi_" + hashlib.sha256(key).hexdigest()[:10]
     init = _init_function(prefix, hs, dirs)
-    subs, sp = _sub_functions(prefix, hs, outputs, init, dirs)
+    subs, sp = _sub_functions(prefix, hs, outputs, init, dirs, prune=light_events)
     # the Jacobians of the whole transitions (≈ 40 KB of code each for Scout II, run only where
     # events coincide) last: a translation unit of their own at compiled.LIGHT_OPT (-O1),
     # compiled while the rest is: about half the build's time otherwise

@@ -60,11 +60,13 @@ robot: $(STAMP)
 	MPLBACKEND=Agg $(PY) docs/make_robot.py
 
 ## benchmarks against the scipy peer (benchmarks/run.py), sweep throughput (benchmarks/sweep_bench.py),
-## then the controlled robot's two integrators (benchmarks/robot_integrators.py)
+## then the controlled robot's two integrators (benchmarks/robot_integrators.py) and its compiled map
+## (benchmarks/robot_compiled.py)
 bench: $(STAMP)
 	$(PY) benchmarks/run.py
 	$(PY) benchmarks/sweep_bench.py
 	$(PY) benchmarks/robot_integrators.py
+	$(PY) benchmarks/robot_compiled.py
 
 ## docs/monopod.md and docs/figures/monopod/: the monopod example template (seconds)
 monopod: $(STAMP)

@@ -88,7 +88,7 @@ def code_sizes(R) -> dict:
     hs = HybridSystem(R.model, controller=_template(R.model, R.drive, R.sweep_reference))
     dirs = sensitivity_inputs(R.nu)
     init = dop853._init_function("bench", hs, dirs)
-    subs, _ = dop853._sub_functions("bench", hs, _robot_outputs(hs), init, dirs)
+    subs, _ = dop853._sub_functions("bench", hs, _robot_outputs(hs), init, dirs, prune=True)
     out = {}
     for k, f in subs.items():
         cg = ca.CodeGenerator("bench.c", {"with_header": False})

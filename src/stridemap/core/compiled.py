@@ -320,7 +320,7 @@ LIGHT_OPT = "O1"
 
 #: Optimisation level of the ``lightest`` Functions (GCC only): code run at most a few times per
 #: call whose size makes even -O1 slow to compile (the controlled robot's whole-transition
-#: Jacobians, 1.4 MB of C: 22 s at -O1, 6 s at -O0 on a loaded 2-core machine).
+#: Jacobians, 1.1 MB of C, which -O0 compiles in about a third of the time -O1 takes).
 LIGHTEST_OPT = "O0"
 
 

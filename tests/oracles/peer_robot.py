@@ -291,9 +291,13 @@ def energy(body: PeerBody, q, qd, stance: dict) -> float:
 
 
 # -- one stride ---------------------------------------------------------------------------------------
-def stride(body: PeerBody, dr: PeerDrive, ctrl: PeerController, x0, *, rtol=1e-12, atol=1e-12,
+def stride(body: PeerBody, dr: PeerDrive | None, ctrl: PeerController, x0, *, rtol=1e-12, atol=1e-12,
            t_max=4.0) -> PeerStride:
     """One apex-to-apex stride from x0 (see :class:`PeerBody`) under ``ctrl`` (see the module docstring).
+
+    ``dr=None``: an ideal torque source instead of the drive (the hip receives τ_cmd = −T while
+    sweeping, no battery): a template's own constant hip torque τ = −T for the whole stance when
+    the sweep limit is out of reach.
 
     Every regime of a leg that keeps sweeping through another leg's touchdown, sweep limit or
     lift-off and that the afresh decision there changes is listed in ``redecided``.
@@ -332,6 +336,8 @@ def stride(body: PeerBody, dr: PeerDrive, ctrl: PeerController, x0, *, rtol=1e-1
     def drive_state(q, qd):
         """(commands, speeds, V_b, hip torques, battery power) in the fixed regime set."""
         cmd, sp = cmd_of(), speeds(q, qd)
+        if dr is None:                         # an ideal torque source: the hip receives the command
+            return cmd, sp, 0.0, cmd, 0.0
         V_b = battery_voltage(dr, cmd, sp, regimes)
         tau = [0.0] * nl
         i_b = dr.i_aux
@@ -361,6 +367,8 @@ def stride(body: PeerBody, dr: PeerDrive, ctrl: PeerController, x0, *, rtol=1e-1
 
     def redecide(q, qd):
         nonlocal regimes
+        if dr is None:
+            return
         cmd, sp = cmd_of(), speeds(q, qd)
         new = decide_regimes(dr, cmd, sp, [j for j in range(nl) if sweeping[j]])
         for j in set(new) & set(regimes):
@@ -401,6 +409,7 @@ def stride(body: PeerBody, dr: PeerDrive, ctrl: PeerController, x0, *, rtol=1e-1
                     ("liftoff", j))
                 if sweeping[j]:
                     add(lambda tt, zz, j=j: sweep_h(j, zz[:3]), -1, ("sweep", j))
+                if sweeping[j] and dr is not None:
                     r = regimes[j]
 
                     def g_fun(tt, zz, j=j, r=r):
@@ -422,10 +431,9 @@ def stride(body: PeerBody, dr: PeerDrive, ctrl: PeerController, x0, *, rtol=1e-1
         t_e, i_e = min(hits)
         z_e = sol.y_events[i_e][0]
         dt = t_e - t
-        for j, r in regimes.items():
-            sweep_time[j] += dt
-            if r.limited:
-                limited_time[j] += dt
+        for j in range(nl):
+            sweep_time[j] += dt if sweeping[j] else 0.0
+            limited_time[j] += dt if j in regimes and regimes[j].limited else 0.0
         t, z = t_e, z_e.copy()
         kind, j = kinds[i_e]
         q, qd = z[:3], z[3:6]
@@ -441,7 +449,7 @@ def stride(body: PeerBody, dr: PeerDrive, ctrl: PeerController, x0, *, rtol=1e-1
             h, _ = hip(leg, q)
             toe[j] = h[0] + leg.l0 * math.sin(ctrl.touchdown[j])
             mode[j] = "stance"
-            sweeping[j] = ctrl.torque[j] > 0 and sweep_h(j, q) > 0
+            sweeping[j] = (ctrl.torque[j] > 0 or (dr is None and ctrl.torque[j] != 0)) and sweep_h(j, q) > 0
             name = leg.event("touchdown")
             redecide(q, qd)
         elif kind == "liftoff":

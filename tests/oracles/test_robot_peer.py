@@ -12,7 +12,9 @@ voltage-limited and back-driven sweeps (and their switches), a leg without torqu
 sweep limit is already passed at touchdown, an auxiliary battery load, another drive, the event
 sequences double_stance, front_first, back_first_back_last and mid_flight, the monopod with a hip
 torque, and the strides both refuse. Each convention of docs/robot-guide.md ("Conventions of the
-controlled robot") has a test here that fails if either implementation drops it.
+controlled robot") has a test here that fails if either implementation drops it. Last, the constant
+hip torque τ that the monopod and the damped SLIP declare (their template parameter, no drive)
+against the peer's ideal torque source.
 """
 import math
 import re
@@ -103,8 +105,8 @@ def both(model, b, drive, reference, x, td, torque, sweep):
     """(engine stride, peer stride) of one configuration (angles in degrees)."""
     u = np.r_[np.deg2rad(td), torque, np.deg2rad(sweep)]
     s = engine(model, b, drive, reference).evaluate(x, u, jacobian=False)
-    ctrl = peer.PeerController(tuple(np.deg2rad(td)), tuple(float(t) for t in torque), tuple(np.deg2rad(sweep)),
-                               reference)
+    ctrl = peer.PeerController(tuple(np.deg2rad(td)), tuple(float(t) for t in torque),
+                               tuple(np.deg2rad(sweep)), reference)
     p = peer.stride(peer_body(model, b), peer.PeerDrive().replace(**drive), ctrl, x)
     return s, p
 
@@ -139,7 +141,8 @@ def test_the_configurations_cover_what_they_claim():
     """Every drive regime, switch and sequence named in the module docstring occurs (in the peer)."""
     seen, labels = set(), set()
     for name, (model, b, drive, ref, x, td, torque, sweep, label) in CASES.items():
-        ctrl = peer.PeerController(tuple(np.deg2rad(td)), tuple(map(float, torque)), tuple(np.deg2rad(sweep)), ref)
+        ctrl = peer.PeerController(tuple(np.deg2rad(td)), tuple(map(float, torque)),
+                                   tuple(np.deg2rad(sweep)), ref)
         p = peer.stride(peer_body(model, b), peer.PeerDrive().replace(**drive), ctrl, x)
         seen |= {e.split("_", 1)[-1] if "_" in e else e for _, e in p.events}
         labels.add(label)
@@ -147,7 +150,8 @@ def test_the_configurations_cover_what_they_claim():
             seen.add("redecided")
     assert {"limited", "current_mode", "back_driven", "driving", "sweep_limit", "redecided"} <= seen
     assert {"double_stance", "front_first", "back_first_back_last", "mid_flight", "hop"} <= labels
-    assert {c[1] for c in CASES.values()} >= {0.0, 45.0, 90.0} and {c[3] for c in CASES.values()} == {"body", "ground"}
+    assert {c[1] for c in CASES.values()} >= {0.0, 45.0, 90.0}
+    assert {c[3] for c in CASES.values()} == {"body", "ground"}
 
 
 # -- the conventions (docs/robot-guide.md, "Conventions of the controlled robot") ------------------------
@@ -166,7 +170,8 @@ def test_battery_energy_is_at_the_terminals_with_the_auxiliary_load_for_the_whol
     assert s1.battery_energy - s0.battery_energy > 0.9 * (d.V_nom - d.R_in * i_aux) * i_aux * s1.stride_time
 
 
-@pytest.mark.parametrize("name", ["regime-at-touchdown", pytest.param("regime-at-sweep-limit", marks=pytest.mark.slow)])
+@pytest.mark.parametrize("name", ["regime-at-touchdown",
+                                  pytest.param("regime-at-sweep-limit", marks=pytest.mark.slow)])
 def test_the_drive_regime_is_decided_afresh_when_another_leg_changes_the_current(name):
     """At the other leg's touchdown (sweep limit) the sweeping leg's regime jumps: the battery sags
     (recovers), so its indicator changes sign at the event, not by a zero crossing."""
@@ -208,3 +213,27 @@ def test_both_refuse_the_same_strides(name):
     assert abs(t_engine - t_peer) < 2e-6                 # the engine's message has 6 digits
     if leg is not None:
         assert f"the {leg} leg" in str(info.value) and repr(leg) in str(mine.value)
+
+
+# -- the example templates' own hip torque (no drive) ----------------------------------------------------
+#: model: (peer body, apex, touchdown [deg], the template's damping parameter)
+TEMPLATES = {
+    "damped_slip": (peer.damped_slip_body(c=253.0), [1.1, 6.0], 27.0, {"c": 253.0}),
+    "monopod": (peer.monopod_body(b=100.0), [1.1, 0.0, 4.5, 0.07], 22.0, {"b": 100.0}),
+}
+
+
+@pytest.mark.parametrize("tau", [0.0, -40.0, 25.0])
+@pytest.mark.parametrize("model", TEMPLATES)
+def test_a_templates_constant_hip_torque_is_the_peers_ideal_torque(model, tau):
+    """The hip torque τ the monopod (on φ = γ − θ) and the damped SLIP (on γ) declare, held for the
+    whole stance, against the peer's ideal torque source τ = −T with an unreachable sweep limit."""
+    from stridemap import ReturnMap
+    body, x, td, damping = TEMPLATES[model]
+    m = get_model(model)
+    s = ReturnMap(m, m.params_type(tau=tau, **damping), compiled=False).evaluate(x, [td * DEG])
+    p = peer.stride(body, None, peer.PeerController((td * DEG,), (-tau,), (-89 * DEG,)), x)
+    np.testing.assert_allclose(s.next, p.next, rtol=0, atol=TOL)
+    assert abs(s.stride_time - p.stride_time) <= TOL and s.sequence == p.label_sequence
+    assert energy_close(s.energy_end - s.energy_start, p.hip_work - p.damper_loss)
+    assert (p.hip_work == 0.0) == (tau == 0.0)

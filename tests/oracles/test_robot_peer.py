@@ -64,12 +64,15 @@ CASES = {
     "auxiliary-load": ("scout2", 90.0, {"i_aux": 0.5}, "body", DEFAULT_APEX, *DEFAULT_CTRL, "front_first"),
     "weak-battery": ("scout2", 45.0, {"R_in": 0.4, "V_nom": 22.0}, "ground", [0.35, 0.0, 1.3, 0.0], [24, 22],
                      [25, 25], [-8, -8], "front_first"),
-    # the back leg becomes voltage-limited at once when the front touches down (the battery sags)
+    # the front leg becomes voltage-limited at once when the back touches down (the battery sags)
     "regime-at-touchdown": ("scout2", 90.0, {}, "body", [0.34, 0.0, 1.2, 0.0], [22, 20], [40, 40], [-5, -5],
                             "front_first"),
-    # ... and returns to current mode when the front's sweep ends
+    # the back leg returns to current mode at once when the front reaches its sweep limit ...
     "regime-at-sweep-limit": ("scout2", 90.0, {}, "body", [0.34, 0.0, 1.2, -0.3], [25, 23], [30, 30],
                               [-5, -5], "front_first"),
+    # ... and when the front lifts off still sweeping
+    "regime-at-liftoff": ("scout2", 90.0, {}, "body", [0.35, 0.0, 1.3, 0.0], [24, 22], [25, 25], [-8, -8],
+                          "front_first"),
     "fig310-pitching": ("scout2", 0.0, {}, "body", [0.3283, 0.0, 1.411, 143.57 * DEG], [16, 12], [5, 5],
                         [-10, -10], "double_stance"),
     "mid-flight": ("scout2", 45.0, {}, "body", [0.35, 0.0, 1.2, 3.0], [20, 20], [10, 10], [-5, -5],
@@ -83,6 +86,9 @@ REFUSED = {
                      "back"),
     "retouch-front": ("scout2", 45.0, [0.35, 0.0, 1.2, -3.0], [20, 20], [10, 10], [-5, -5],
                       "ExtraTouchdownError", "front"),
+    # the back hip descends as the back leg lifts off: the held leg is at the ground at once
+    "retouch-at-liftoff": ("scout2", 45.0, [0.33, 0.0, 2.0, 2.0], [14, 10], [10, 10], [-5, -5],
+                           "ExtraTouchdownError", "back"),
     "no-apex": ("scout2", 45.0, [0.35, 0.0, 1.2, 4.0], [20, 20], [10, 10], [-5, -5], "NoApexError", None),
 }
 _MAPS = {}
@@ -170,11 +176,11 @@ def test_battery_energy_is_at_the_terminals_with_the_auxiliary_load_for_the_whol
     assert s1.battery_energy - s0.battery_energy > 0.9 * (d.V_nom - d.R_in * i_aux) * i_aux * s1.stride_time
 
 
-@pytest.mark.parametrize("name", ["regime-at-touchdown",
-                                  pytest.param("regime-at-sweep-limit", marks=pytest.mark.slow)])
+@pytest.mark.parametrize("name", ["regime-at-touchdown", *(pytest.param(n, marks=pytest.mark.slow)
+                                                           for n in ("regime-at-sweep-limit", "regime-at-liftoff"))])
 def test_the_drive_regime_is_decided_afresh_when_another_leg_changes_the_current(name):
-    """At the other leg's touchdown (sweep limit) the sweeping leg's regime jumps: the battery sags
-    (recovers), so its indicator changes sign at the event, not by a zero crossing."""
+    """At the other leg's touchdown (sweep limit, lift-off) the sweeping leg's regime jumps: the
+    battery sags (recovers), so its indicator changes sign at the event, not by a zero crossing."""
     model, b, drive, ref, x, td, torque, sweep, _ = CASES[name]
     s, p = both(model, b, drive, ref, x, td, torque, sweep)
     assert p.redecided, "the configuration no longer exercises the rule"

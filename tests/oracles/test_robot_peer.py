@@ -5,7 +5,8 @@ legs, the bounding controller, the Section 2.6 drive) with plain scipy DOP853 at
 rtol = atol = 1e-12, every contact, sweep-limit and drive switch an event; it shares no code with
 stridemap. Checked on every configuration: the next apex, the stride time and advance, the event
 sequence and times, the lift-off angles, the hip work, the damper loss, the battery energy and the
-time each leg swept and was voltage-limited, to 1e-9 (energies relative to max(1 J, |W|)).
+time each leg swept and was voltage-limited, to 1e-9 (energies relative to max(1 J, |W|)); and
+on four of them the map's exact A and B against central differences of the peer.
 
 The configurations cover damping 0, 45 and 90 N s/m, both sweep references, current-mode,
 voltage-limited and back-driven sweeps (and their switches), a leg without torque, a stance whose
@@ -54,7 +55,8 @@ CASES = {
     # voltage-limited from touchdown, back-driven and driving again (docs/robot-guide.md, 2 m/s)
     "2ms-limited": ("scout2", 90.0, {}, "body", [0.36, 0.0, 2.0, 0.0], [18, 18], [40, 40], [-10, -10],
                     "double_stance"),
-    "2ms-back-driven": ("scout2", 45.0, {}, "body", [0.36, 0.0, 2.0, 0.0], [18, 18], [3, 3], [-15, -15],
+    # (pitched a little: at θ = 0 with equal touchdown angles both legs touch down at once, a kink of P)
+    "2ms-back-driven": ("scout2", 45.0, {}, "body", [0.36, 0.02, 2.0, 0.0], [18, 18], [3, 3], [-15, -15],
                         "double_stance"),
     # the back leg touches down behind its sweep limit (hip angle 25.065° − θ < 24.9°): no torque
     "passed-at-touchdown": ("scout2", 90.0, {}, "body", DEFAULT_APEX, [25.065, 23.728], [27.0, 29.3],
@@ -158,6 +160,27 @@ def test_the_configurations_cover_what_they_claim():
     assert {"double_stance", "front_first", "back_first_back_last", "mid_flight", "hop"} <= labels
     assert {c[1] for c in CASES.values()} >= {0.0, 45.0, 90.0}
     assert {c[3] for c in CASES.values()} == {"body", "ground"}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["default-cycle", "2ms-back-driven", "regime-at-touchdown", "monopod"])
+def test_exact_jacobians_agree_with_central_differences_of_the_peer(name):
+    """A = ∂P/∂x and B = ∂P/∂u (touchdown angles, torques, sweep limits) of the map against central
+    differences (h = 1e-5) of the peer; the event sequence stays put, so the error is O(h²)."""
+    model, b, drive, ref, x, td, torque, sweep, _ = CASES[name]
+    u = np.r_[np.deg2rad(td), torque, np.deg2rad(sweep)]
+    s = engine(model, b, drive, ref).evaluate(x, u)
+    nl = len(td)
+
+    def P(x, u):
+        ctrl = peer.PeerController(tuple(u[:nl]), tuple(u[nl:2 * nl]), tuple(u[2 * nl:]), ref)
+        return peer.stride(peer_body(model, b), peer.PeerDrive().replace(**drive), ctrl, x).next
+
+    h, x = 1e-5, np.asarray(x, dtype=float)
+    A = np.column_stack([(P(x + h * e, u) - P(x - h * e, u)) / (2 * h) for e in np.eye(len(x))])
+    B = np.column_stack([(P(x, u + h * e) - P(x, u - h * e)) / (2 * h) for e in np.eye(len(u))])
+    assert np.abs((A - s.A) / np.maximum(1.0, np.abs(s.A))).max() < 1e-6
+    assert np.abs((B - s.B) / np.maximum(1.0, np.abs(s.B))).max() < 1e-6
 
 
 # -- the conventions (docs/robot-guide.md, "Conventions of the controlled robot") ------------------------

@@ -224,7 +224,9 @@ class ControlledMap:
         (it checks in-step crossings itself) and differentiates along the controller inputs
         (:func:`sensitivity_inputs`); its library is built on first use (≈ 2.1 MB of C in three
         translation units compiled at the same time; the coinciding events' whole-transition
-        Jacobians, 1.1 MB of it, at -O0) and cached on disk (:mod:`stridemap.core.compiled`). ``trajectory`` samples the stride on ``erk``.
+        Jacobians, 1.1 MB of it, at -O0) and cached on disk (:mod:`stridemap.core.compiled`),
+        one library per drive and sweep reference (the drive's constants are compiled in; the
+        damping ``b`` is a parameter: :meth:`with_damping` reuses the library). ``trajectory`` samples the stride on ``erk``.
     """
 
     def __init__(self, params=None, *, drive: DriveParams | None = None, sweep_reference: str = "body",

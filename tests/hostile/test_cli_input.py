@@ -15,6 +15,7 @@ import os
 import re
 import signal
 import subprocess
+import threading
 import sys
 import time
 
@@ -303,7 +304,13 @@ def test_simulate_ctrl_c_keeps_the_streamed_rows():
         lines = [p.stdout.readline() for _ in range(4)]        # the header and three rows, as computed
         assert lines[0].startswith("stride,") and lines[3].startswith("3,"), lines
         p.send_signal(signal.SIGINT)
-        rest, err = p.communicate(timeout=60)
+        # read through the text readers (communicate would read the pipes only, and lose the rows
+        # readline has already buffered: the compiled robot streams several rows per read)
+        watchdog = threading.Timer(60, p.kill)
+        watchdog.start()
+        rest, err = p.stdout.read(), p.stderr.read()
+        p.wait(timeout=60)
+        watchdog.cancel()
     finally:
         if p.poll() is None:
             p.kill()

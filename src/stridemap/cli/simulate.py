@@ -27,7 +27,9 @@ import csv
 import io
 import json
 import math
+import signal
 import sys
+import threading
 
 import numpy as np
 
@@ -66,6 +68,27 @@ def stride_fields(model) -> list[str]:
     return (["stride", *model.state_names, "speed", "stride_time", "x_advance", "sequence", "energy_start",
              "energy_end", "hip_work", "damper_loss", "battery_energy"]
             + [f"{leg}_{k}" for leg in legs for k in ("sweep_time", "limited_time", "liftoff")])
+
+
+def _emit(out, rows, row):
+    """Print ``row`` (if ``out``) and count it in ``rows`` as one step for Ctrl-C: a SIGINT that
+    arrives in between is raised after both (in the main thread), so that every row counted is
+    printed and every row printed is counted."""
+    if threading.current_thread() is not threading.main_thread() or not callable(signal.getsignal(signal.SIGINT)):
+        if out is not None:
+            out.row(row)
+        rows.append(row)
+        return
+    hit = []
+    previous = signal.signal(signal.SIGINT, lambda *_: hit.append(True))
+    try:
+        if out is not None:
+            out.row(row)
+        rows.append(row)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if hit:
+        raise KeyboardInterrupt
 
 
 def _stride_row(k, model, s):
@@ -156,9 +179,7 @@ def cmd_simulate(args):
                 out = _Csv(model) if args.csv else _Table(model, R, c)
             if bar is None and k == 1:
                 bar = _progress_bar(args, args.strides)
-            rows.append(_stride_row(k, model, s))
-            if out is not None:
-                out.row(rows[-1])
+            _emit(out, rows, _stride_row(k, model, s))
             if bar is not None:
                 bar.update(1)
             x = s.next

@@ -7,7 +7,7 @@ Usage::
 
 Every number in the document is computed here: the passive template's fixed points with the
 compiled map, the robot's limit cycles with :class:`stridemap.robot.controlled.ControlledMap`
-(interpreted CasADi, damping b = 90 N s/m per virtual leg, the default drive
+(compiled, damping b = 90 N s/m per virtual leg, the default drive
 :class:`stridemap.robot.drive.DriveParams`), reached by :func:`stridemap.robot.limitcycle.damping_homotopy`
 and continued by :func:`stridemap.robot.limitcycle.input_family`. Outputs are written atomically.
 """
@@ -329,7 +329,7 @@ def document(d, figs):
       f"η = {drv.efficiency:.4f}; motor constants K_T = K_ω = {drv.K_T} and R_A = {drv.R_A} Ω are *not* from "
       "the thesis, see `DriveParams`), and the bounding controller of Section 1.4 (touchdown angle, constant sweep "
       f"torque until a sweep limit of {math.degrees(SWEEP):.0f}° hip angle, then no torque). The robot's map is "
-      "`stridemap.robot.controlled.ControlledMap` (interpreted CasADi, exact A and B).")
+      "`stridemap.robot.controlled.ControlledMap` (the compiled DOP853 driver, exact A and B).")
     w("")
     w("## How the limit cycles are found")
     w("")

@@ -3,7 +3,9 @@
 All numbers on the command line are SI units, angles in degrees only where a
 flag ends in ``-deg``; JSON output is SI and radians throughout. Bad input is one
 line on stderr and exit status 2; a stride or solve that fails is exit status 1
-(``--json`` then also prints ``{"converged": false, "error": ...}``).
+(``--json`` then also prints ``{"schema_version": ..., "command": ..., "converged": false, "error":
+{"class": ..., "message": ...}}``). Every ``--json`` object is of one JSON Schema, shipped in the
+package (:data:`~stridemap.cli.output.SCHEMA_FILE`, documented in docs/cli.md).
 
 MODEL, for every command that takes one, is a registered name (``stridemap models`` lists
 them: the built-ins and the ``stridemap.templates`` entry points of installed packages) or
@@ -25,8 +27,8 @@ Pipes and signals, for every command:
   computed is kept: ``simulate`` has printed each stride as it came (``--json``: the strides
   completed, with ``"interrupted": true``), ``family`` prints the points completed so far and
   ``control`` its fixed point and controller (``--json``: with ``"interrupted": true``); ``map``
-  and ``solve``, which keep nothing partial, print ``{"converged": false, "interrupted": true,
-  ...}`` with ``--json``.
+  and ``solve``, which keep nothing partial, print ``{..., "converged": false, "interrupted": true,
+  "error": {"class": "KeyboardInterrupt", ...}}`` with ``--json``.
 
 Bad input, for every command: an empty item in a number list (``1,,7``), a number too large
 for a float (``1e400``), ``nan`` or ``inf`` is refused naming the option and its unit
@@ -51,7 +53,6 @@ slip neutral fixed point: converged ...
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 
 from ..errors import NoConvergenceError, StrideError, is_interrupt
@@ -60,11 +61,11 @@ from . import control, derive, family, models, simulate, solve, sweep
 from . import map as map_command
 from .options import add_model_options
 from ..util.signals import sigint_ignored
-from .output import (EXIT_BROKEN_PIPE, EXIT_INTERRUPTED, OutputError, check_stdout, echo, echo_err,
-                     flush_stdout, one_line_warning, stdout_to_devnull)
+from .output import (EXIT_BROKEN_PIPE, EXIT_INTERRUPTED, OutputError, check_stdout, echo_err, echo_json,
+                     error_json, flush_stdout, one_line_warning, stdout_to_devnull)
 from .parsing import CommandParser, UsageError, join_negative_lists
 
-__all__ = ["main", "build_parser", "COMMANDS", "EXIT_INTERRUPTED", "EXIT_BROKEN_PIPE"]
+__all__ = ["main", "build_parser", "command_of", "COMMANDS", "EXIT_INTERRUPTED", "EXIT_BROKEN_PIPE"]
 
 #: The command modules, in the order ``stridemap --help`` lists them; each has
 #: ``add_parser(sub, common)``, which adds its subparser with the command as its ``func``.
@@ -121,25 +122,37 @@ def _dispatch(argv, want_json) -> int:
             get_model(args.model)
         return args.func(args)
     except (UsageError, ValueError) as exc:
-        return _fail(f"error: {exc}", want_json, 2)
+        return _fail(exc, f"error: {exc}", argv, want_json, 2)
     except (StrideError, NoConvergenceError) as exc:
-        return _fail(f"error: {type(exc).__name__}: {exc}", want_json, 1)
+        return _fail(exc, f"error: {type(exc).__name__}: {exc}", argv, want_json, 1)
     except OSError as exc:           # an output file that cannot be written, a full disk
-        return _fail(f"error: {exc}", want_json, 1)
+        return _fail(exc, f"error: {exc}", argv, want_json, 1)
     except BaseException as exc:
         if not is_interrupt(exc):
             raise
         with sigint_ignored():
             echo_err("interrupted")
             if want_json:
-                echo(json.dumps({"converged": False, "interrupted": True, "error": "interrupted"}))
+                echo_json(command_of(argv), {"converged": False, "interrupted": True,
+                                             "error": {"class": "KeyboardInterrupt", "message": "interrupted"}})
         return EXIT_INTERRUPTED
 
 
-def _fail(msg, want_json, code):
+def command_of(argv) -> str | None:
+    """The command named on the command line ``argv`` (its first word, if that is a command), or None.
+
+    >>> command_of(["solve", "slip", "--neutral"]), command_of(["--version"])
+    ('solve', None)
+    """
+    names = {c.__name__.rsplit(".", 1)[-1] for c in COMMANDS}
+    first = next((a for a in argv if not a.startswith("-")), None)
+    return first if first in names else None
+
+
+def _fail(exc, msg, argv, want_json, code):
     echo_err(msg)
     if want_json:
-        echo(json.dumps({"converged": False, "error": msg}))
+        echo_json(command_of(argv), {"converged": False, "error": error_json(exc)})
     return code
 
 

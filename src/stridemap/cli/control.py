@@ -23,7 +23,6 @@ slip lqr controller at the fixed point ...
 from __future__ import annotations
 
 import argparse
-import json
 import math
 
 import numpy as np
@@ -32,9 +31,9 @@ from ..core.model import get_model
 from ..errors import is_interrupt
 from .options import model_params, return_map, touchdown_radians
 from ..util.signals import sigint_ignored
-from .output import EXIT_INTERRUPTED, echo, echo_err
+from .output import EXIT_INTERRUPTED, echo, echo_err, echo_json
 from .parsing import Number, UsageError, parse_floats, require, stride_count
-from .report import as_list, state_dict
+from .report import as_list, eigenvalue_pairs, input_dict, state_dict
 from .scheme import check_scheme_options
 
 __all__ = ["add_parser", "cmd_control", "PERTURB_FLOOR", "LIMIT_DEG"]
@@ -123,7 +122,7 @@ def cmd_control(args):
         fp = fpm.symmetric(P, args.apex_height, args.speed, math.radians(args.pitch_rate_deg))
     lim = ctl.InputLimits(lower=-math.radians(limit_deg), upper=math.radians(limit_deg))
     out = {"model": model.name, "params": params.as_dict(), "design": args.design,
-           "fixed_point": {"state": state_dict(model, fp.state), "touchdown": as_list(fp.touchdown),
+           "fixed_point": {"state": state_dict(model, fp.state), "touchdown": input_dict(model, fp.touchdown),
                            "energy": fp.energy, "spectral_radius_passive": fp.stability.spectral_radius}}
     if args.design in ("deadbeat", "terrain-deadbeat", "passive"):
         if args.q or args.r or args.poles:
@@ -143,8 +142,8 @@ def cmd_control(args):
                 raise UsageError("--design place needs --poles (and no --q/--r)")
             c = ctl.place(P, fp.state, fp.touchdown, parse_floats(args.poles, "--poles"), limits=lim)
         out.update({"coordinates": list(c.coordinates), "energy_level": c.energy_level, "gain": as_list(c.gain),
-                    "open_loop_eigenvalues": [[z.real, z.imag] for z in c.open_loop_eigenvalues],
-                    "closed_loop_eigenvalues": [[z.real, z.imag] for z in c.closed_loop_eigenvalues],
+                    "open_loop_eigenvalues": eigenvalue_pairs(c.open_loop_eigenvalues),
+                    "closed_loop_eigenvalues": eigenvalue_pairs(c.closed_loop_eigenvalues),
                     "closed_loop_spectral_radius": c.spectral_radius})
     x0 = fp.state.copy()
     k = P.nx - 1
@@ -156,7 +155,7 @@ def cmd_control(args):
     try:
         run = ctl.simulate(P, c, x0, args.strides, tol=1e-8)
         err = np.max(np.abs(run.states - fp.state) / np.maximum(np.abs(fp.state), 0.1), axis=1)
-        out["run"] = {"start": as_list(x0), "strides": len(run.inputs), "converged_at": run.converged_at,
+        out["run"] = {"start": state_dict(model, x0), "strides": len(run.inputs), "converged_at": run.converged_at,
                       "failure": run.failure, "failure_stride": run.failure_stride, "error": as_list(err)}
         if args.step_limits is not None:
             from ..control.terrain import step_limit
@@ -165,7 +164,7 @@ def cmd_control(args):
                 sl = step_limit(P, c, fp.state, args.step_limits, d)
                 out["step_limits"][d] = {"strides": sl.strides, "limit": sl.limit, "failed": sl.failed,
                                          "failure": sl.failure, "failure_stride": sl.failure_stride,
-                                         "settled": as_list(sl.settled), "simulations": sl.simulations}
+                                         "settled": state_dict(model, sl.settled), "simulations": sl.simulations}
     except BaseException as exc:
         if not is_interrupt(exc):
             raise
@@ -182,7 +181,7 @@ def cmd_control(args):
 
 def _control_output(model, args, fp, c, out, run, err, k, scale):
     if args.json:
-        echo(json.dumps(out, indent=2))
+        echo_json("control", out)
         return
     deg = math.degrees
     echo(f"{model.name} {args.design} controller at the fixed point "

@@ -15,9 +15,8 @@ Example
 from __future__ import annotations
 
 import argparse
-import json
 
-from .output import echo
+from .output import echo, echo_json
 from .parsing import UsageError
 
 __all__ = ["add_parser", "cmd_derive"]
@@ -54,7 +53,7 @@ def cmd_derive(args):
         raise UsageError(f"cannot write the derived module into --out {args.out}: "
                          f"{exc.strerror or exc} ({exc.filename or args.out})") from None
     if args.json:
-        echo(json.dumps({"name": tpl.name, "module": str(py), "equations": str(js)}, indent=2))
+        echo_json("derive", {"name": tpl.name, "module": str(py), "equations": str(js)})
     else:
         echo(f"wrote {py} and {js}")
     return 0

@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import csv
 import io
-import json
 import math
 import os
 import sys
@@ -28,7 +27,7 @@ from ..core.model import get_model
 from ..solvers.fixedpoint import MAX_PITCH_RATE
 from .options import model_params, return_map
 from ..util.signals import sigint_ignored
-from .output import EXIT_INTERRUPTED, echo, echo_err
+from .output import EXIT_INTERRUPTED, echo, echo_err, echo_json
 from .parsing import Number, UsageError, require
 from .report import fixed_point_json
 
@@ -160,12 +159,12 @@ def _family_output(model, params, args, fam, wall):
             d = fixed_point_json(model, p)
             del d["params"]      # given once, at the top
             pts.append(d)
-        echo(json.dumps({
+        echo_json("family", {
             "model": model.name, "params": params.as_dict(), "apex_height": fam.y, "speed": fam.xdot,
             "interrupted": fam.interrupted, "stop_reason": fam.stop_reason, "evaluations": fam.evaluations,
             "wall_time": wall, "n_points": len(pts),
             "events": [{"index": e.index, "kind": e.kind, "detail": e.detail} for e in fam.events],
-            "points": pts}, indent=2))
+            "points": pts})
         return
     head = f"{model.name} family at y = {args.apex_height} m, xdot = {args.speed} m/s: {len(fam.points)} points"
     if fam.points:

@@ -2,7 +2,9 @@
 x_{k+1} = P(x_k, u_k) with its Jacobians A = ∂P/∂x, B = ∂P/∂u.
 
 The text output names the stride's event sequence, the next state, the lift-off angles and the
-energy drift; ``--json`` adds the event times, the stride time, the forward advance, A and B.
+mechanical energy [J] of the start and of the next section state (the apex for most models) with
+its relative drift; ``--json`` (the schema of :mod:`stridemap.cli.output`) adds the event times, the
+stride time, the forward advance, A and B.
 
 Example
 -------
@@ -14,19 +16,20 @@ slip stride: ...
 from __future__ import annotations
 
 import argparse
-import json
 
 from ..core.model import get_model
 from .options import model_params, return_map, state_vector, touchdown_radians
-from .output import echo
+from .output import echo, echo_json
 from .parsing import Number
-from .report import as_list, degree_list, liftoff_angles
+from .report import as_list, degree_list, input_dict, leg_dict, liftoff_angles, state_dict
 
 __all__ = ["add_parser", "cmd_map"]
 
-MAP_EXAMPLE = """example:
+MAP_EXAMPLE = """examples:
+  stridemap map slip --state 1,7 --touchdown-deg 26
   stridemap map scout2 --state 0.36,0.01,2.2,1.9 --touchdown-deg 22 17 --json
-  stridemap map slip --state 1,7 --touchdown-deg 26"""
+  stridemap map biped_walk --state 0.97,1.116,0 --touchdown-deg 21
+  stridemap map examples/templates/monopod.py --state 1.1,0,5,0 --touchdown-deg 25   # a template file"""
 
 
 def add_parser(sub, common):
@@ -50,16 +53,18 @@ def cmd_map(args):
     P = return_map(model, params, args)
     s = P.evaluate(x, u, jacobian=True)
     if args.json:
-        echo(json.dumps({
-            "model": model.name, "params": params.as_dict(), "state": as_list(s.state),
-            "touchdown": as_list(s.touchdown), "next": as_list(s.next), "liftoff": liftoff_angles(model, s),
+        echo_json("map", {
+            "model": model.name, "params": params.as_dict(), "state": state_dict(model, s.state),
+            "touchdown": input_dict(model, s.touchdown), "next": state_dict(model, s.next),
+            "liftoff": leg_dict(model, liftoff_angles(model, s)),
             "sequence": list(s.sequence), "sequence_label": s.label, "event_times": s.event_times,
-            "stride_time": s.stride_time, "x_advance": s.x_advance, "energy_drift": s.energy_drift,
-            "A": as_list(s.A), "B": as_list(s.B)}, indent=2))
+            "stride_time": s.stride_time, "x_advance": s.x_advance, "energy": s.energy_start,
+            "energy_next": s.energy_end, "energy_drift": s.energy_drift,
+            "A": as_list(s.A), "B": as_list(s.B)})
     else:
         echo(f"{model.name} stride: {' -> '.join(s.sequence)} ({s.label}), stride time {s.stride_time:.6f} s")
         where = f"state at {model.gait.section.event}" if model.general else "apex"
         echo(f"  next {where}: " + ", ".join(f"{n} = {v:.10g}" for n, v in zip(model.state_names, s.next)))
         echo("  lift-off [deg]: " + degree_list(liftoff_angles(model, s)))
-        echo(f"  energy drift {s.energy_drift:.2e}")
+        echo(f"  energy: start {s.energy_start:.6f} J, next {s.energy_end:.6f} J, drift {s.energy_drift:.2e}")
     return 0

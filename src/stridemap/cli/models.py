@@ -13,11 +13,11 @@ slip: ...
 """
 from __future__ import annotations
 
-import json
+import re
 
-from .output import echo
+from .output import echo, echo_json
 
-__all__ = ["add_parser", "cmd_models"]
+__all__ = ["add_parser", "cmd_models", "load_error"]
 
 
 def add_parser(sub, common):
@@ -25,6 +25,19 @@ def add_parser(sub, common):
     pl = sub.add_parser("models", help="list every available template (states, inputs, parameters, source)")
     pl.add_argument("--json", action="store_true", help="print JSON")
     pl.set_defaults(func=cmd_models, model=None)
+
+
+def load_error(text: str) -> dict:
+    """The load error of a template as JSON ``{"class", "message"}``: :func:`stridemap.core.model.available_models`
+    gives ``"Class: message"``, or the message alone for a ``ValueError``.
+
+    >>> load_error("ImportError: no module named foo")
+    {'class': 'ImportError', 'message': 'no module named foo'}
+    >>> load_error("model 'x' has no TEMPLATE")
+    {'class': 'ValueError', 'message': "model 'x' has no TEMPLATE"}
+    """
+    m = re.fullmatch(r"([A-Z]\w*(?:Error|Exception|Warning)): (.*)", text, re.DOTALL)
+    return {"class": m.group(1), "message": m.group(2)} if m else {"class": "ValueError", "message": text}
 
 
 def cmd_models(args):
@@ -35,9 +48,8 @@ def cmd_models(args):
     rows = [m.describe() for m in models.values()]
     shadows = shadowing(models)
     if args.json:
-        echo(json.dumps({"models": rows, "errors": [{"name": n, "error": e} for n, e in errors],
-                         "shadowed": [{"name": s.name, "source": s.source, "reason": s.reason} for s in shadows]},
-                        indent=2))
+        echo_json("models", {"models": rows, "errors": [{"name": n, "error": load_error(e)} for n, e in errors],
+                             "shadowed": [{"name": s.name, "source": s.source, "reason": s.reason} for s in shadows]})
         return 0
     for d in rows:
         echo(f"{d['name']}: {d['title']}")

@@ -3,7 +3,10 @@
 Every command prints through :func:`echo`: an error writing stdout becomes an
 :class:`OutputError`, handled once by :func:`stridemap.cli.app.main` (a reader that went away:
 exit status :data:`EXIT_BROKEN_PIPE`, quietly; any other error: one line on stderr and exit
-status 1). Messages go to stderr through :func:`echo_err`, one line each, and never fail. A stdout
+status 1). ``--json`` output is one object of the schema :data:`SCHEMA_VERSION` (the JSON Schema
+file :data:`SCHEMA_FILE`, shipped in the package): :func:`json_document` adds the version and the
+command to a command's fields, :func:`error_json` is an error as ``{"class", "message"}``.
+Messages go to stderr through :func:`echo_err`, one line each, and never fail. A stdout
 that is missing or closed before the command starts (``stridemap models >&-``: Python then sets
 ``sys.stdout`` to None, and ``print`` would write nothing without an error) is found by
 :func:`check_stdout` before any work, and is the same one line and exit status 1.
@@ -14,21 +17,57 @@ Example
 next apex: y = 1
 >>> EXIT_INTERRUPTED, EXIT_BROKEN_PIPE
 (130, 141)
+>>> json_document("derive", {"name": "my_slip"})
+{'schema_version': 'stridemap/1', 'command': 'derive', 'name': 'my_slip'}
+>>> error_json(ValueError("--speed must be a number [m/s]"))
+{'class': 'ValueError', 'message': '--speed must be a number [m/s]'}
 """
 from __future__ import annotations
 
 import errno
+import json
 import os
 import signal
 import sys
+from pathlib import Path
 
 __all__ = ["EXIT_INTERRUPTED", "EXIT_BROKEN_PIPE", "OutputError", "check_stdout", "echo", "echo_err", "flush_stdout",
-           "stdout_to_devnull", "one_line_warning"]
+           "stdout_to_devnull", "one_line_warning", "SCHEMA_VERSION", "SCHEMA_FILE", "json_document", "error_json",
+           "echo_json", "load_schema"]
 
 #: Exit status after Ctrl-C (128 + SIGINT).
 EXIT_INTERRUPTED = 128 + signal.SIGINT
 #: Exit status when the reader of stdout went away (128 + SIGPIPE).
 EXIT_BROKEN_PIPE = 128 + signal.SIGPIPE
+
+
+#: The version of the JSON output of every command (the ``schema_version`` field of each object).
+SCHEMA_VERSION = "stridemap/1"
+#: The JSON Schema (draft 2020-12) of every command's ``--json`` output, shipped in the package.
+SCHEMA_FILE = Path(__file__).with_name("schema") / "stridemap-1.json"
+
+
+def json_document(command: str | None, fields: dict) -> dict:
+    """One ``--json`` object: ``schema_version`` (:data:`SCHEMA_VERSION`) and ``command`` (None
+    when the command line named none), then ``fields``."""
+    return {"schema_version": SCHEMA_VERSION, "command": command, **fields}
+
+
+def error_json(exc: BaseException, message: str | None = None) -> dict:
+    """An error as JSON: ``{"class": <the exception's class name>, "message": <its one line>}``
+    (``message`` instead of ``str(exc)`` when given)."""
+    return {"class": type(exc).__name__, "message": str(exc) if message is None else message}
+
+
+def echo_json(command: str, fields: dict) -> None:
+    """Print :func:`json_document` of ``command`` and ``fields`` (indented, through :func:`echo`)."""
+    echo(json.dumps(json_document(command, fields), indent=2))
+
+
+def load_schema() -> dict:
+    """The JSON Schema of :data:`SCHEMA_FILE` as a dict."""
+    with open(SCHEMA_FILE, encoding="utf-8") as fh:
+        return json.load(fh)
 
 
 class OutputError(Exception):

@@ -1,6 +1,12 @@
 """Strides and fixed points as the commands print them: JSON values (SI units, radians) and the
 angle lists of the text output (degrees).
 
+The shapes of the JSON schema (:data:`~stridemap.cli.output.SCHEMA_VERSION`) are made here, one
+function each: a state is {state name: value} (:func:`state_dict`), the map inputs are {input
+name: value} with the model's input names (:func:`input_dict`), a per-leg quantity is {leg name:
+value} (:func:`leg_dict`; an unnamed single leg is ``leg``), eigenvalues are [re, im] pairs
+(:func:`eigenvalue_pairs`), a matrix is a list of rows (:func:`as_list`).
+
 Example
 -------
 >>> import math
@@ -8,6 +14,13 @@ Example
 '16.000000, —'
 >>> as_list([[1, 2], [3, 4]])
 [[1.0, 2.0], [3.0, 4.0]]
+>>> eigenvalue_pairs([0.5 + 0.25j, 1])
+[[0.5, 0.25], [1.0, 0.0]]
+>>> from stridemap.core.model import get_model
+>>> input_dict(get_model("scout2"), [0.28, 0.21])
+{'back_touchdown_angle': 0.28, 'front_touchdown_angle': 0.21}
+>>> leg_dict(get_model("slip"), [-0.45])
+{'leg': -0.45}
 """
 from __future__ import annotations
 
@@ -15,7 +28,8 @@ import math
 
 import numpy as np
 
-__all__ = ["as_list", "state_dict", "liftoff_angles", "degree_list", "fixed_point_json"]
+__all__ = ["as_list", "state_dict", "input_dict", "leg_names", "leg_dict", "eigenvalue_pairs", "liftoff_angles",
+           "degree_list", "fixed_point_json"]
 
 
 def as_list(a) -> list:
@@ -28,12 +42,25 @@ def state_dict(model, x) -> dict:
     return {n: float(v) for n, v in zip(model.state_names, x)}
 
 
-def _angles(model, u):
-    """Angles keyed by leg name (``angle`` for an unnamed single leg); inputs shared by several
-    legs are keyed by the input's name."""
-    if len(u) != model.nlegs:
-        return {n: float(v) for n, v in zip(model.input_names, u)}
-    return {(leg or "angle"): float(v) for leg, v in zip(model.gait.legs, u)}
+def input_dict(model, u) -> dict:
+    """The map inputs ``u`` (touchdown angles [rad]) keyed by the model's input names
+    (``stridemap models`` lists them)."""
+    return {n: float(v) for n, v in zip(model.input_names, u)}
+
+
+def leg_names(model) -> list[str]:
+    """The model's leg names, ``leg`` for an unnamed single leg: the keys of :func:`leg_dict`."""
+    return [n or "leg" for n in model.gait.legs]
+
+
+def leg_dict(model, values) -> dict:
+    """One value per leg keyed by :func:`leg_names` (a float, or None where the leg has none)."""
+    return {leg: None if v is None else float(v) for leg, v in zip(leg_names(model), values)}
+
+
+def eigenvalue_pairs(values) -> list:
+    """Complex numbers as [re, im] pairs of floats."""
+    return [[float(complex(z).real), float(complex(z).imag)] for z in values]
 
 
 def liftoff_angles(model, stride) -> list:
@@ -50,7 +77,8 @@ def degree_list(values) -> str:
 
 
 def fixed_point_json(model, fp, wall=None) -> dict:
-    """A fixed point as JSON: state, touchdown and lift-off angles by leg, energy, the stride's
+    """A fixed point as JSON: the state by name, the touchdown angles by input name, the lift-off
+    angles by leg, the energy of the start and of the next section state [J], the stride's
     sequence and event times, the eigenvalues of A (all, and on the energy level), the spectral
     radius and verdict, A and B; ``params`` is None (the caller gives it); ``wall_time`` when
     ``wall`` is given."""
@@ -59,13 +87,13 @@ def fixed_point_json(model, fp, wall=None) -> dict:
         "model": model.name, "params": None, "scheme": fp.scheme, "converged": True,
         "iterations": fp.iterations, "residual": fp.residual, "full_residual": fp.full_residual,
         "evaluations": fp.evaluations,
-        "state": state_dict(model, fp.state), "touchdown": _angles(model, fp.touchdown),
-        "liftoff": {(leg or "angle"): v for leg, v in zip(model.gait.legs, liftoff_angles(model, fp.stride))},
-        "energy": fp.energy, "stride_time": fp.stride.stride_time,
+        "state": state_dict(model, fp.state), "touchdown": input_dict(model, fp.touchdown),
+        "liftoff": leg_dict(model, liftoff_angles(model, fp.stride)),
+        "energy": fp.energy, "energy_next": fp.stride.energy_end, "stride_time": fp.stride.stride_time,
         "x_advance": fp.stride.x_advance, "sequence": list(fp.stride.sequence), "sequence_label": fp.stride.label,
         "event_times": fp.stride.event_times,
-        "eigenvalues": [[float(z.real), float(z.imag)] for z in st.eigenvalues],
-        "eigenvalues_energy_level": [[float(z.real), float(z.imag)] for z in st.eigenvalues_energy_level],
+        "eigenvalues": eigenvalue_pairs(st.eigenvalues),
+        "eigenvalues_energy_level": eigenvalue_pairs(st.eigenvalues_energy_level),
         "spectral_radius": st.spectral_radius, "stable": st.stable, "verdict": st.verdict,
         "A": as_list(fp.stride.A), "B": as_list(fp.stride.B),
     }

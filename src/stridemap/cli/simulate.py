@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import csv
 import io
-import json
 import math
 import sys
 
@@ -33,8 +32,9 @@ import numpy as np
 
 from ..errors import is_interrupt
 from ..util.signals import sigint_ignored
-from .output import EXIT_INTERRUPTED, echo, echo_err
+from .output import EXIT_INTERRUPTED, echo, echo_err, echo_json, error_json
 from .parsing import refuse_together, stride_count
+from .report import leg_names
 from .robot import add_robot_options, controlled_map, drive_dict, robot_config
 
 __all__ = ["add_parser", "cmd_simulate", "stride_fields"]
@@ -81,6 +81,18 @@ def _stride_row(k, model, s):
         row[f"{leg}_limited_time"] = float(s.limited_time[i])
         row[f"{leg}_liftoff"] = float(s.liftoff[i])
     return row
+
+
+def _json_stride(model, row) -> dict:
+    """A stride row (:func:`stride_fields`) in the JSON schema's shapes: the state by name, each
+    leg's sweep time, voltage-limited time and lift-off angle by leg."""
+    legs = leg_names(model)
+    out = {"stride": row["stride"], "state": {n: row[n] for n in model.state_names}}
+    out.update({k: row[k] for k in ("speed", "stride_time", "x_advance", "sequence", "energy_start", "energy_end",
+                                    "hip_work", "damper_loss", "battery_energy")})
+    for k in ("sweep_time", "limited_time", "liftoff"):
+        out[k] = {leg: row[f"{leg}_{k}"] for leg in legs}
+    return out
 
 
 class _Table:
@@ -144,13 +156,14 @@ def cmd_simulate(args):
     R = controlled_map(model, cfg)
     c = cfg.controller
     x = np.asarray(cfg.start, float)
-    rows, error, interrupted, out, bar = [], None, False, None, None
+    rows, error, error_obj, interrupted, out, bar = [], None, None, False, None, None
     try:
         for k in range(1, args.strides + 1):
             try:
                 s = R.evaluate(x, c, jacobian=False)
             except StrideError as exc:
                 error = f"stride {k}: {type(exc).__name__}: {exc}"
+                error_obj = {**error_json(exc), "stride": k}
                 break
             if out is None and not args.json:      # the header once the start is known to be valid
                 out = _Csv(model) if args.csv else _Table(model, R, c)
@@ -172,11 +185,13 @@ def cmd_simulate(args):
         if out is None and not args.json and not interrupted:
             out = _Csv(model) if args.csv else _Table(model, R, c)      # the first stride failed
         if args.json:
-            echo(json.dumps({
+            echo_json("simulate", {
                 "model": model.name, "params": R.params.as_dict(), "drive": drive_dict(cfg.drive),
-                "controller": {"inputs": dict(zip(c.input_names, c.inputs())), "sweep_reference": c.sweep_reference},
-                "start": dict(zip(model.state_names, cfg.start)), "strides": rows, "completed": len(rows),
-                "error": error, **({"interrupted": True} if interrupted else {})}, indent=2))
+                "controller": {"inputs": dict(zip(c.input_names, map(float, c.inputs()))),
+                               "sweep_reference": c.sweep_reference},
+                "start": {n: float(v) for n, v in zip(model.state_names, cfg.start)},
+                "strides": [_json_stride(model, r) for r in rows], "completed": len(rows),
+                "error": error_obj, **({"interrupted": True} if interrupted else {})})
         if interrupted:
             n = len(rows)
             echo_err(f"interrupted: {n} of {args.strides} stride{'s' if args.strides != 1 else ''} completed"

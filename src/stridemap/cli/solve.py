@@ -22,15 +22,14 @@ slip neutral fixed point: converged ...
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import time
 
 from ..core.model import get_model
 from .options import model_params, return_map, touchdown_radians
-from .output import echo
+from .output import echo, echo_json
 from .parsing import Number, UsageError, option_name, parse_floats, parse_number, require
-from .report import degree_list, fixed_point_json, liftoff_angles
+from .report import degree_list, eigenvalue_pairs, fixed_point_json, leg_dict, liftoff_angles, state_dict
 from .robot import add_robot_options, controlled_map, drive_dict, robot_config
 from .scheme import check_scheme_options
 
@@ -151,7 +150,7 @@ def cmd_solve(args):
     if args.json:
         out = fixed_point_json(model, fp, wall)
         out["params"] = params.as_dict()
-        echo(json.dumps(out, indent=2))
+        echo_json("solve", out)
     else:
         echo(_summary(model, fp))
     return 0
@@ -219,19 +218,22 @@ def cmd_solve_robot(args):
             "member of a family of the conservative map (no damping, no torque: the energy eigenvalue is removed)")
     if args.json:
         c = cfg.controller
-        echo(json.dumps({
+        echo_json("solve", {
             "model": model.name, "case": cyc.case, "converged": True, "params": p.as_dict(),
             "drive": drive_dict(cfg.drive),
-            "controller": {"inputs": dict(zip(c.input_names, c.inputs())), "sweep_reference": c.sweep_reference},
+            "controller": {"inputs": dict(zip(c.input_names, map(float, c.inputs()))),
+                           "sweep_reference": c.sweep_reference},
             "iterations": cyc.iterations, "residual": cyc.residual, "evaluations": cyc.evaluations,
-            "state": dict(zip(model.state_names, map(float, cyc.state))), "speed": cyc.speed,
+            "state": state_dict(model, cyc.state), "speed": cyc.speed,
+            "energy": s.energy_start, "energy_next": s.energy_end,
             "stride_time": s.stride_time, "sequence": list(s.sequence), "sequence_label": s.label,
             "hip_work": s.hip_work, "damper_loss": s.damper_loss, "battery_energy": s.battery_energy,
             "mechanical_power": cyc.mechanical_power, "electrical_power": cyc.electrical_power,
-            "specific_resistance": eps, "sweep_time": s.sweep_time.tolist(), "limited_time": s.limited_time.tolist(),
-            "eigenvalues": [[float(z.real), float(z.imag)] for z in st.eigenvalues],
+            "specific_resistance": eps, "sweep_time": leg_dict(model, s.sweep_time),
+            "limited_time": leg_dict(model, s.limited_time),
+            "eigenvalues": eigenvalue_pairs(st.eigenvalues),
             "spectral_radius": st.spectral_radius, "verdict": st.verdict, "stable": st.stable,
-            "A": s.A.tolist(), "B": s.B.tolist()}, indent=2))
+            "A": s.A.tolist(), "B": s.B.tolist()})
         return 0
     echo(f"{model.name} controlled limit cycle: converged in {cyc.iterations} iterations "
          f"(residual {cyc.residual:.2e}, {cyc.evaluations} map evaluations)")

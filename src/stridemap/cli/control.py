@@ -156,7 +156,7 @@ def cmd_control(args):
         run = ctl.simulate(P, c, x0, args.strides, tol=1e-8)
         err = np.max(np.abs(run.states - fp.state) / np.maximum(np.abs(fp.state), 0.1), axis=1)
         out["run"] = {"start": state_dict(model, x0), "strides": len(run.inputs), "converged_at": run.converged_at,
-                      "failure": run.failure, "failure_stride": run.failure_stride, "error": as_list(err)}
+                      "failure": run.failure, "failure_stride": run.failure_stride, "relative_error": as_list(err)}
         if args.step_limits is not None:
             from ..control.terrain import step_limit
             out["step_limits"] = {}

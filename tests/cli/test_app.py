@@ -23,7 +23,7 @@ def test_solve_slip_neutral_json(capsys):
     assert code == 0, err
     d = json.loads(out)
     assert d["scheme"] == "neutral" and d["converged"]
-    assert math.degrees(d["touchdown"]["angle"]) == pytest.approx(28.8678, abs=1e-3)
+    assert math.degrees(d["touchdown"]["touchdown_angle"]) == pytest.approx(28.8678, abs=1e-3)
     for key in ("model", "params", "iterations", "residual", "state", "liftoff", "energy", "stride_time",
                 "sequence", "eigenvalues", "eigenvalues_energy_level", "spectral_radius", "stable", "verdict", "A", "B"):
         assert key in d
@@ -93,7 +93,8 @@ def test_bad_input_is_one_clear_line(capsys, argv, msg):
     code, out, err = run(capsys, *argv, "--json")
     assert code == 2
     assert msg in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
-    assert json.loads(out) == {"converged": False, "error": err.strip()}
+    assert json.loads(out) == {"schema_version": "stridemap/1", "command": argv[0], "converged": False,
+                               "error": {"class": json.loads(out)["error"]["class"], "message": err.strip()[len("error: "):]}}
 
 
 def test_stride_failure_exit_code(capsys):

@@ -54,5 +54,5 @@ def test_cli_control_perturbs_a_state_that_is_zero_at_the_fixed_point(capsys):
                "--json"])
     out = json.loads(capsys.readouterr().out)
     assert rc == 0 and abs(out["fixed_point"]["state"]["ydot"]) < 1e-9
-    np.testing.assert_allclose(out["run"]["start"][2], 1e-3, rtol=1e-6)
+    np.testing.assert_allclose(out["run"]["start"]["ydot"], 1e-3, rtol=1e-6)
     assert out["run"]["failure"] is None and out["run"]["converged_at"] > 0

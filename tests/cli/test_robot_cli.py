@@ -28,7 +28,7 @@ def test_simulate_json_strides_and_energy_flows(capsys):
         assert r["energy_end"] - r["energy_start"] == pytest.approx(r["hip_work"] - r["damper_loss"], abs=1e-8)
         assert r["battery_energy"] > r["hip_work"] > 0 and r["sequence"]
     # near the default limit cycle the apex hardly moves
-    assert abs(d["strides"][-1]["xdot"] - DEFAULT_START[2]) < 1e-3
+    assert abs(d["strides"][-1]["state"]["xdot"] - DEFAULT_START[2]) < 1e-3
 
 
 def test_simulate_csv_matches_json(capsys):
@@ -39,8 +39,9 @@ def test_simulate_csv_matches_json(capsys):
     ref = json.loads(js)["strides"]
     assert len(rows) == 2
     for r, q in zip(rows, ref):
+        flat = {**q["state"], **q, "back_limited_time": q["limited_time"]["back"]}
         for k in ("y", "theta", "xdot", "thetadot", "hip_work", "battery_energy", "back_limited_time"):
-            assert float(r[k]) == pytest.approx(q[k], rel=1e-10, abs=1e-12)
+            assert float(r[k]) == pytest.approx(flat[k], rel=1e-10, abs=1e-12)
 
 
 def test_config_file_and_options_override(tmp_path, capsys):
@@ -86,7 +87,8 @@ def test_simulate_reports_a_fall_with_exit_1(capsys):
     code, out, err = run(capsys, "simulate", "scout2", "--strides", "5", "--json", "--state", "0.33,0,1.0,0",
                          "--touchdown-deg", "14", "10", "--torque", "10", "10")
     d = json.loads(out)
-    assert code == 1 and d["completed"] < 5 and "Error" in d["error"] and "error: stride" in err
+    assert code == 1 and d["completed"] < 5 and "error: stride" in err
+    assert d["error"]["class"].endswith("Error") and d["error"]["stride"] == d["completed"] + 1
 
 
 def test_solve_robot_says_which_case(capsys):

@@ -117,7 +117,8 @@ def test_derive_is_byte_identical_under_another_hash_seed(user_dir, tmp_path):
     r = subprocess.run([sys.executable, "-m", "stridemap", "derive", str(user_dir / "springy.py"), "--out",
                         str(tmp_path), "--json"], capture_output=True, text=True, env=env)
     assert r.returncode == 0, r.stderr
-    assert json.loads(r.stdout) == {"name": "springy", "module": str(tmp_path / "springy.py"),
+    assert json.loads(r.stdout) == {"schema_version": "stridemap/1", "command": "derive", "name": "springy",
+                                    "module": str(tmp_path / "springy.py"),
                                     "equations": str(tmp_path / "equations" / "springy.json")}
     for rel in ("springy.py", "equations/springy.json"):
         assert (tmp_path / rel).read_bytes() == (user_dir / "gen" / rel).read_bytes(), rel
@@ -187,7 +188,8 @@ def test_map_of_a_template_file_equals_the_builtin_slip(user_dir, capsys, monkey
     assert mine["model"] == "springy" and mine["sequence"] == ["spring_touchdown", "spring_liftoff", "apex"]
     assert mine["sequence_label"] == "hop"
     for key in ("next", "A", "B", "liftoff", "stride_time"):
-        np.testing.assert_allclose(mine[key], ref[key], rtol=1e-12, atol=1e-12, err_msg=key)
+        a, b = ((list(d[key].values()) if isinstance(d[key], dict) else d[key]) for d in (mine, ref))
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12, err_msg=key)
     damped = _json(capsys, ["map", str(user_dir / "gen" / "springy.py"), *common, "--param", "c=10"])
     ref_damped = _json(capsys, ["map", "slip", *common, "--param", "k=15000", "--param", "b=10"])
     np.testing.assert_allclose(damped["A"], ref_damped["A"], rtol=1e-12, atol=1e-12)
@@ -200,7 +202,7 @@ def test_solve_of_a_template_file_equals_the_builtin_slip(user_dir, capsys):
         mine = _json(capsys, ["solve", path, "--apex-height", "1", "--speed", "5", "--json", "--no-compile", *extra])
         ref = _json(capsys, ["solve", "slip", "--apex-height", "1", "--speed", "5", "--json", "--no-compile",
                              "--param", "k=15000", *extra])
-        assert mine["converged"] and mine["touchdown"].keys() == {"spring"}
+        assert mine["converged"] and mine["touchdown"].keys() == {"spring_touchdown_angle"}
         np.testing.assert_allclose(list(mine["state"].values()), list(ref["state"].values()), rtol=1e-10)
         np.testing.assert_allclose(mine["spectral_radius"], ref["spectral_radius"], rtol=1e-9)
 

@@ -82,7 +82,7 @@ def test_map_by_name_by_template_path_and_by_generated_path_agree(capsys):
     ref = _json(capsys, ["map", "monopod", *common])
     for path in (TEMPLATE, GENERATED / "monopod.py"):
         got = _json(capsys, ["map", str(path), *common])
-        np.testing.assert_allclose(got["next"], ref["next"], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(list(got["next"].values()), list(ref["next"].values()), rtol=0, atol=1e-12)
         np.testing.assert_allclose(got["A"], ref["A"], rtol=0, atol=1e-10)
     assert ref["sequence"] == ["touchdown", "liftoff", "apex"] and ref["sequence_label"] == "hop"
     assert np.shape(ref["A"]) == (4, 4) and np.shape(ref["B"]) == (4, 1)

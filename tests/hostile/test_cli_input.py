@@ -204,7 +204,9 @@ def test_hostile_input_with_json_is_valid_json(capsys, monkeypatch, argv, code, 
     monkeypatch.chdir(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
     got, out, err = _run(capsys, [*argv, "--json"])
     assert got == code and re.search(regex, err)
-    assert json.loads(out) == {"converged": False, "error": err.strip()}
+    d = json.loads(out)
+    assert d == {"schema_version": "stridemap/1", "command": argv[0], "converged": False,
+                 "error": {"class": d["error"]["class"], "message": err.strip()[len("error: "):]}}
 
 
 def test_one_pitch_rate_bound_everywhere():

@@ -374,11 +374,11 @@ def render(d, cfg: Cfg) -> str:
     w("## SLIP (Section 3.3)")
     w("")
     cn = d["cli"]["neutral"][0]
-    g_neutral = cn["touchdown"]["angle"] * D
+    g_neutral = cn["touchdown"]["touchdown_angle"] * D
     w("### Neutral touchdown angle at (ẋ, y) = (7 m/s, 1 m)")
     w("")
     w(f"* **Thesis:** 28.75°.")
-    w(f"* **stridemap:** **{g_neutral:.6f}°** (lift-off {cn['liftoff']['angle'] * D:.6f}°, next apex "
+    w(f"* **stridemap:** **{g_neutral:.6f}°** (lift-off {cn['liftoff']['leg'] * D:.6f}°, next apex "
       f"({cn['state']['y']:.10f} m, {cn['state']['xdot']:.10f} m/s), residual {cn['residual']:.1e}).")
     w(f"* **Command:** `{CLI['neutral']}`")
     x2875 = d["slip_2875"]
@@ -512,8 +512,9 @@ def render(d, cfg: Cfg) -> str:
       f"{sum(fd.n for fd in d['dense'].values())} family members of this document |θ| ≤ {fam_th:.1e} rad; "
       f"Eq. (4.5) (y' = y, ẋ' = ẋ) holds to {fam_res:.1e} although only Eqs. (4.3)–(4.4) are solved.")
     cs = d["cli"]["sym3"][0]
-    w(f"* **Symmetric scheme example:** `{CLI['sym3']}` gives γ^td = ({cs['touchdown']['back'] * D:.6f}°, "
-      f"{cs['touchdown']['front'] * D:.6f}°), θ = {cs['state']['theta']:.1e} rad, lift-off "
+    td = cs["touchdown"]
+    w(f"* **Symmetric scheme example:** `{CLI['sym3']}` gives γ^td = ({td['back_touchdown_angle'] * D:.6f}°, "
+      f"{td['front_touchdown_angle'] * D:.6f}°), θ = {cs['state']['theta']:.1e} rad, lift-off "
       f"({cs['liftoff']['back'] * D:.6f}°, {cs['liftoff']['front'] * D:.6f}°), full-map residual "
       f"‖P(x, u) − x‖∞ = {cs['full_residual']:.1e}, energy {cs['energy']:.4f} J, sequence "
       f"{cs['sequence_label']}, spectral radius {cs['spectral_radius']:.4f} "
@@ -618,8 +619,8 @@ def summary_table(d, cfg):
     c310 = d["cli"]["fig310"][0]
     xs = d["slip_iter"]
     rows = [
-        ["SLIP neutral angle (7 m/s, 1 m)", "28.75°", f"{cn['touchdown']['angle'] * D:.4f}°",
-         f"differs by {cn['touchdown']['angle'] * D - 28.75:+.3f}°: the thesis's 0.25° grid"],
+        ["SLIP neutral angle (7 m/s, 1 m)", "28.75°", f"{cn['touchdown']['touchdown_angle'] * D:.4f}°",
+         f"differs by {cn['touchdown']['touchdown_angle'] * D - 28.75:+.3f}°: the thesis's 0.25° grid"],
         ["SLIP convergence at 26°", "≈ 7.1 m/s", f"{xs[-1][1]:.4f} m/s", "agrees"],
     ]
     for v0, th in ((5.0, (21.0, 23.75)), (7.0, (25.75, 30.0))):

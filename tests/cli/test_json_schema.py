@@ -164,7 +164,8 @@ def test_failure_is_an_error_object(capsys, argv, cls, status):
     assert code == status
     assert d["converged"] is False and d["error"]["class"] == cls
     assert d["command"] == (argv[0] if argv[0] != "no-such-command" else None)
-    assert len(err.strip().splitlines()) == 1 and d["error"]["message"] in err
+    ours = [line for line in err.splitlines() if not line.startswith("CasADi - ")]   # (CasADi's own notices)
+    assert len(ours) == 1 and d["error"]["message"] in ours[0]
 
 
 def test_interrupted_map_is_an_error_object(capsys, monkeypatch):

@@ -63,7 +63,7 @@ from .options import add_model_options
 from ..util.signals import sigint_ignored
 from .output import (EXIT_BROKEN_PIPE, EXIT_INTERRUPTED, OutputError, check_stdout, echo_err, echo_json,
                      error_json, flush_stdout, one_line_warning, stdout_to_devnull)
-from .parsing import CommandParser, UsageError, join_negative_lists
+from .parsing import CommandParser, UsageError, join_negative_lists, touchdown_option_words
 
 __all__ = ["main", "build_parser", "command_of", "COMMANDS", "EXIT_INTERRUPTED", "EXIT_BROKEN_PIPE"]
 
@@ -76,7 +76,8 @@ def build_parser():
     """The ``stridemap`` parser: one subparser per module of :data:`COMMANDS`."""
     from .. import __version__
     ap = CommandParser(prog="stridemap", description="Exact return maps, fixed points and stability of "
-                       "legged-locomotion templates (SLIP, Scout II bounding).")
+                       "legged-locomotion templates: the built-ins (SLIP, Scout II bounding), registered ones "
+                       "(stridemap models) and template files given by path.")
     ap.add_argument("--version", action="version", version=f"stridemap {__version__}")
     sub = ap.add_subparsers(dest="command", parser_class=CommandParser)
     for command in COMMANDS:
@@ -112,6 +113,7 @@ def _main(argv, want_json) -> int:
 
 
 def _dispatch(argv, want_json) -> int:
+    args = None
     try:
         parser = build_parser()
         args = parser.parse_args(argv)
@@ -124,7 +126,8 @@ def _dispatch(argv, want_json) -> int:
     except (UsageError, ValueError) as exc:
         return _fail(exc, f"error: {exc}", argv, want_json, 2)
     except (StrideError, NoConvergenceError) as exc:
-        return _fail(exc, f"error: {type(exc).__name__}: {exc}", argv, want_json, 1)
+        text = _option_words(str(exc), args)
+        return _fail(exc, f"error: {type(exc).__name__}: {text}", argv, want_json, 1, text)
     except OSError as exc:           # an output file that cannot be written, a full disk
         return _fail(exc, f"error: {exc}", argv, want_json, 1)
     except BaseException as exc:
@@ -149,10 +152,21 @@ def command_of(argv) -> str | None:
     return first if first in names else None
 
 
-def _fail(exc, msg, argv, want_json, code):
+def _option_words(text, args):
+    """``text`` with the model's touchdown inputs named by their option (:func:`touchdown_option_words`)."""
+    name = getattr(args, "model", None)
+    if name is None or not hasattr(args, "touchdown_deg"):
+        return text
+    try:
+        return touchdown_option_words(text, get_model(name))
+    except ValueError:
+        return text
+
+
+def _fail(exc, msg, argv, want_json, code, text=None):
     echo_err(msg)
     if want_json:
-        echo_json(command_of(argv), {"converged": False, "error": error_json(exc)})
+        echo_json(command_of(argv), {"converged": False, "error": error_json(exc, text)})
     return code
 
 

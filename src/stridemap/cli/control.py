@@ -29,7 +29,7 @@ import numpy as np
 
 from ..core.model import get_model
 from ..errors import is_interrupt
-from .options import model_params, return_map, touchdown_radians
+from .options import MAX_PITCH_RATE_DEG, model_params, return_map, touchdown_radians
 from ..util.signals import sigint_ignored
 from .output import EXIT_INTERRUPTED, echo, echo_err, echo_json
 from .parsing import Number, UsageError, parse_floats, require, stride_count
@@ -44,7 +44,10 @@ LIMIT_DEG = 80.0
 CONTROL_EXAMPLE = """examples:
   stridemap control scout2 --touchdown-deg 16 12 --guess 0.38,0,1.4,2.0944 --design lqr --perturb 0.05
   stridemap control scout2 --apex-height 0.35 --speed 1 --pitch-rate-deg 120 --design place --poles 0.3,0.2,0.1
-  stridemap control scout2 --touchdown-deg 16 12 --guess 0.38,0,1.4,2.0944 --design deadbeat --json"""
+  stridemap control scout2 --touchdown-deg 16 12 --guess 0.38,0,1.4,2.0944 --design deadbeat --json
+  stridemap control biped_walk --touchdown-deg 21 --guess 0.978,1.09,0 --perturb 0.01
+  stridemap control examples/templates/damped_slip.py --touchdown-deg 26 --guess 0.93,7.1 --design deadbeat
+  (MODEL: a registered name, stridemap models lists them, or the path of a template file)"""
 
 
 def add_parser(sub, common):
@@ -56,9 +59,10 @@ def add_parser(sub, common):
     pc.add_argument("--touchdown-deg", type=Number("deg"), nargs="+", help="fixed point at these touchdown angles [deg]")
     pc.add_argument("--guess", help="initial guess of the fixed point, comma-separated in the model's state order "
                                     "(SI, rad; stridemap models lists it)")
-    pc.add_argument("--apex-height", type=Number("m"), help="symmetric fixed point: apex height y [m]")
-    pc.add_argument("--speed", type=Number("m/s"), help="symmetric fixed point: forward speed xdot [m/s]")
-    pc.add_argument("--pitch-rate-deg", type=Number("deg/s"), help="symmetric fixed point: pitch rate [deg/s]")
+    pc.add_argument("--apex-height", type=Number("m", positive=True), help="symmetric fixed point: apex height y [m]")
+    pc.add_argument("--speed", type=Number("m/s", positive=True), help="symmetric fixed point: forward speed xdot [m/s]")
+    pc.add_argument("--pitch-rate-deg", type=Number("deg/s", within=MAX_PITCH_RATE_DEG),
+                    help="symmetric fixed point: pitch rate [deg/s], within ±3600")
     pc.add_argument("--design", choices=("lqr", "place", "deadbeat", "terrain-deadbeat", "passive"), default="lqr",
                     help="controller (default lqr; terrain-deadbeat: deadbeat told the ground ahead; "
                          "passive: the open loop u = u*)")
@@ -101,6 +105,10 @@ def cmd_control(args):
         raise UsageError(f"--perturb must be a relative perturbation in (-0.5, 0.5), got {args.perturb}")
     if args.step_limits is not None:
         stride_count(args.step_limits, "--step-limits")
+        from ..control.terrain import rough_ground_refusal
+        why = rough_ground_refusal(model)
+        if why is not None:
+            raise UsageError(f"--step-limits: {why}")
     for opt in ("guess", "q", "r", "poles"):     # every option is checked before the map is built
         if getattr(args, opt):
             parse_floats(getattr(args, opt), f"--{opt}")

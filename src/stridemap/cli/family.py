@@ -34,7 +34,9 @@ from .report import fixed_point_json
 __all__ = ["add_parser", "cmd_family", "csv_fields"]
 
 FAMILY_EXAMPLE = """example:
-  stridemap family scout2 --apex-height 0.35 --speed 1 --pitch-rate-deg-max 300 --csv family.csv"""
+  stridemap family scout2 --apex-height 0.35 --speed 1 --pitch-rate-deg-max 300 --csv family.csv
+  (MODEL: any model with the symmetric scheme, two legs on a pitching body: a registered name or the path of
+  a template file; stridemap models lists the schemes)"""
 
 
 def add_parser(sub, common):
@@ -42,8 +44,8 @@ def add_parser(sub, common):
     pf = sub.add_parser("family", help="continue the symmetric fixed-point family in pitch rate",
                         epilog=FAMILY_EXAMPLE, formatter_class=argparse.RawDescriptionHelpFormatter)
     common(pf)
-    pf.add_argument("--apex-height", type=Number("m"), help="apex height y [m]")
-    pf.add_argument("--speed", type=Number("m/s"), help="forward speed xdot [m/s]")
+    pf.add_argument("--apex-height", type=Number("m", positive=True), help="apex height y [m]")
+    pf.add_argument("--speed", type=Number("m/s", positive=True), help="forward speed xdot [m/s]")
     pf.add_argument("--pitch-rate-deg-max", type=Number("deg/s"), default=300.0,
                     help="largest pitch rate [deg/s], in (0, 3600] (default 300)")
     pf.add_argument("--max-points", type=int, default=200, help="at most this many points")

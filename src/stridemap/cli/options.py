@@ -21,9 +21,15 @@ from __future__ import annotations
 import math
 import tomllib
 
+from ..solvers.fixedpoint import MAX_PITCH_RATE
 from .parsing import UsageError, assignments, parse_floats
 
-__all__ = ["add_model_options", "model_params", "return_map", "touchdown_radians", "state_vector"]
+__all__ = ["add_model_options", "model_params", "return_map", "touchdown_radians", "state_vector",
+           "MAX_PITCH_RATE_DEG"]
+
+#: The largest pitch rate of the symmetric scheme [deg/s] (``--pitch-rate-deg``): the solvers' bound
+#: :data:`stridemap.solvers.fixedpoint.MAX_PITCH_RATE` in degrees.
+MAX_PITCH_RATE_DEG = math.degrees(MAX_PITCH_RATE)
 
 
 def add_model_options(p) -> None:

@@ -33,6 +33,7 @@ import re
 import sys
 
 __all__ = ["UsageError", "CommandParser", "parse_number", "Number", "parse_floats", "assignments", "require",
+           "touchdown_option_words",
            "option_name", "refuse_together", "MAX_STRIDES", "MAX_STRIDES_ENV", "max_strides", "stride_count",
            "LIST_OPTIONS", "join_negative_lists"]
 
@@ -76,22 +77,36 @@ def parse_number(text: str, what: str, unit: str = "") -> float:
 
 
 class Number:
-    """An argparse ``type``: a finite number in ``unit`` (:func:`parse_number`); argparse names
-    the option in its message (``argument --speed: ...``).
+    """An argparse ``type``: a finite number in ``unit`` (:func:`parse_number`); ``positive``: > 0;
+    ``within``: |value| <= within (in ``unit``). argparse names the option in its message
+    (``argument --speed: must be > 0 m/s, got -3``), so an error names the option and its unit,
+    never the library's name of the quantity.
 
     >>> Number("m/s")("1.5")
     1.5
+    >>> Number("m/s", positive=True)("-3")
+    Traceback (most recent call last):
+    ...
+    argparse.ArgumentTypeError: must be > 0 m/s, got -3
     """
 
-    def __init__(self, unit: str = ""):
+    def __init__(self, unit: str = "", *, positive: bool = False, within: float | None = None):
         self.unit = unit
+        self.positive = positive
+        self.within = within
         self.__name__ = "number"
 
     def __call__(self, text: str) -> float:
         try:
-            return parse_number(text, "", self.unit)
+            v = parse_number(text, "", self.unit)
         except UsageError as exc:
             raise argparse.ArgumentTypeError(str(exc).lstrip()) from None
+        u = f" {self.unit}" if self.unit else ""
+        if self.positive and not v > 0:
+            raise argparse.ArgumentTypeError(f"must be > 0{u}, got {v:g}")
+        if self.within is not None and not abs(v) <= self.within:
+            raise argparse.ArgumentTypeError(f"must be within ±{self.within:g}{u}, got {v:g}")
+        return v
 
     def __repr__(self):
         return f"Number({self.unit!r})"
@@ -133,6 +148,20 @@ def assignments(items, option: str, error=UsageError) -> dict:
         except UsageError as exc:
             raise error(str(exc).replace(": must be a number", ": value must be a number")) from None
     return out
+
+
+def touchdown_option_words(message: str, model) -> str:
+    """A library message in the words of the command line: a map input named as ``|name|`` (the
+    library's key of a touchdown angle, e.g. the toe-stub advice "increase |touchdown_angle|") is
+    followed by the option that sets it and its unit.
+
+    >>> from stridemap.core.model import get_model
+    >>> touchdown_option_words("raise the apex height or increase |touchdown_angle|", get_model("slip"))
+    'raise the apex height or increase |touchdown_angle| (--touchdown-deg, in deg)'
+    """
+    for name in model.input_names:
+        message = message.replace(f"|{name}|", f"|{name}| (--touchdown-deg, in deg)")
+    return message
 
 
 def require(args, *names) -> None:

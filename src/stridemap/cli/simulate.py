@@ -42,7 +42,9 @@ __all__ = ["add_parser", "cmd_simulate", "stride_fields"]
 SIMULATE_EXAMPLE = """examples:
   stridemap simulate scout2 --strides 10
   stridemap simulate scout2 --strides 20 --torque 28 30 --json
-  stridemap simulate scout2 --strides 20 --config examples/robot.toml --csv"""
+  stridemap simulate scout2 --strides 20 --config examples/robot.toml --csv
+  (MODEL: any model with one hip torque per leg and a pitching body: a registered name or the path of a
+  template file; stridemap models lists the inputs)"""
 
 
 def add_parser(sub, common):

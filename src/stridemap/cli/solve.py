@@ -26,7 +26,7 @@ import math
 import time
 
 from ..core.model import get_model
-from .options import model_params, return_map, touchdown_radians
+from .options import MAX_PITCH_RATE_DEG, model_params, return_map, touchdown_radians
 from .output import echo, echo_json
 from .parsing import Number, UsageError, option_name, parse_floats, parse_number, require
 from .report import degree_list, eigenvalue_pairs, fixed_point_json, leg_dict, liftoff_angles, state_dict
@@ -43,7 +43,10 @@ SOLVE_EXAMPLE = """examples:
   stridemap solve slip --apex-height 1 --speed 7 --touchdown-deg 26 --json
   stridemap solve scout2 --touchdown-deg 16 12 --guess 0.38,0,1.4,2.0944 --json
   stridemap solve scout2 --touchdown-deg 16 12 --guess 0.38,0,1.4,2.0944 --pin y=0.33
-  stridemap solve scout2 --apex-height 0.35 --speed 3 --pitch-rate-deg 120 --json"""
+  stridemap solve scout2 --apex-height 0.35 --speed 3 --pitch-rate-deg 120 --json
+  stridemap solve biped_walk --touchdown-deg 20 --guess 0.976,1.11,0 --pin energy=820 --param k=15000
+  stridemap solve examples/templates/monopod.py --touchdown-deg 22 --guess 1.1,0,4.5,0.07 --pin y=1.1
+  (MODEL: a registered name, stridemap models lists them, or the path of a template file)"""
 
 
 def add_parser(sub, common):
@@ -52,9 +55,10 @@ def add_parser(sub, common):
     ps = sub.add_parser("solve", help="find a fixed point", epilog=SOLVE_EXAMPLE,
                         formatter_class=argparse.RawDescriptionHelpFormatter)
     common(ps)
-    ps.add_argument("--apex-height", type=Number("m"), help="apex height y [m] (at another section: its height y)")
-    ps.add_argument("--speed", type=Number("m/s"), help="forward speed xdot [m/s]")
-    ps.add_argument("--pitch-rate-deg", type=Number("deg/s"),
+    ps.add_argument("--apex-height", type=Number("m", positive=True),
+                    help="apex height y [m] (at another section: its height y)")
+    ps.add_argument("--speed", type=Number("m/s", positive=True), help="forward speed xdot [m/s]")
+    ps.add_argument("--pitch-rate-deg", type=Number("deg/s", within=MAX_PITCH_RATE_DEG),
                     help="symmetric scheme (two legs on a pitching body): pitch rate [deg/s], within ±3600")
     ps.add_argument("--touchdown-deg", type=Number("deg"), nargs="+", help="fixed touchdown angle(s) [deg]")
     ps.add_argument("--neutral", action="store_true",

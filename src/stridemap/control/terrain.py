@@ -8,6 +8,12 @@ template conserves its energy E (Eq. 4.9) over any terrain; what a step changes 
 
 Definitions
 -----------
+Models with rough ground (:func:`rough_ground_refusal`)
+    A stride starts at the flight apex and each leg touches down once, at its own touchdown
+    angle, onto the ground height under it: the heights h_n are one per leg and per stride. A
+    walker (``biped_walk``) is refused, with that reason: its legs share one touchdown angle and
+    its stride starts at a section in stance (the vertical leg), with a toe already on the ground
+    whose height a step would move under the leg mid-stance; no step of its level is defined.
 Step of Δ (:func:`step_ground`)
     The terrain level changes by Δ under both legs at stride 0 and stays there:
     h_n = (Δ, …, Δ) for every n ≥ 0 (Δ < 0 a step down, Δ > 0 a step up), from the fixed
@@ -65,8 +71,38 @@ from .linear import LinearController
 from ..core.returnmap import ReturnMap
 from ..core.mapcache import shared_map
 
-__all__ = ["step_ground", "RandomTerrain", "StepLimit", "step_limit", "step_survival",
-           "RandomSurvival", "random_survival", "terrain_covariance"]
+__all__ = ["rough_ground_refusal", "check_rough_ground", "step_ground", "RandomTerrain", "StepLimit", "step_limit",
+           "step_survival", "RandomSurvival", "random_survival", "terrain_covariance"]
+
+
+def rough_ground_refusal(model) -> str | None:
+    """Why steps and random terrain are not defined for ``model`` (one line), or None where they are:
+    a model whose stride starts at the flight apex with one touchdown angle per leg (see the
+    module docstring).
+
+    >>> from stridemap.core.model import get_model
+    >>> rough_ground_refusal(get_model("scout2")) is None
+    True
+    """
+    why = []
+    if len(model.input_names) != model.nlegs:
+        why.append(f"its {model.nlegs} legs share {len(model.input_names)} touchdown angle(s)")
+    if model.general:
+        why.append(f"its stride starts at the section {model.gait.section.event}, not at the flight apex, with a "
+                   f"toe already on the ground that a step would move mid-stance")
+    if not why:
+        return None
+    return (f"rough ground (a step or random terrain) is not defined for {model.name}: {' and '.join(why)}; it is "
+            f"defined for a stride from the flight apex in which every leg touches down at its own touchdown angle "
+            f"onto its own ground height")
+
+
+def check_rough_ground(P) -> None:
+    """Raise ValueError with :func:`rough_ground_refusal` of ``P``'s model where rough ground is not
+    defined for it."""
+    why = rough_ground_refusal(P.model)
+    if why is not None:
+        raise ValueError(why)
 
 
 def _check_strides(strides):
@@ -141,6 +177,7 @@ class StepLimit:
 
 def step_survival(P: ReturnMap, controller, x0, strides: int, delta: float) -> ClosedLoopRun:
     """The closed loop over a step of ``delta`` (see the module docstring) for ``strides``."""
+    check_rough_ground(P)
     k = _check_strides(strides)
     return simulate(P, controller, x0, k, ground=step_ground(delta, k, P.nu))
 
@@ -164,6 +201,7 @@ def step_limit(P: ReturnMap, controller, x0, strides: int, direction: str, *, st
     >>> lim.failure is not None and lim.limit < lim.failed
     True
     """
+    check_rough_ground(P)
     k = _check_strides(strides)
     if direction not in ("down", "up"):
         raise ValueError(f"direction must be 'down' or 'up', got {direction!r}")
@@ -261,6 +299,7 @@ def random_survival(P: ReturnMap, controller, x0, terrain: RandomTerrain, runs: 
     >>> s.fraction
     1.0
     """
+    check_rough_ground(P)
     if not isinstance(terrain, RandomTerrain):
         raise ValueError("terrain must be a RandomTerrain")
     if isinstance(runs, bool) or not isinstance(runs, (int, np.integer)) or runs < 1:
@@ -305,6 +344,7 @@ def terrain_covariance(P: ReturnMap, controller: LinearController, sigma: float)
     >>> S.shape, bool(np.all(np.diag(S) > 0))
     ((4, 4), True)
     """
+    check_rough_ground(P)
     if not isinstance(controller, LinearController):
         raise ValueError("terrain_covariance needs a LinearController (lqr or place)")
     if isinstance(sigma, bool) or not isinstance(sigma, (int, float)) or not (0 <= sigma < 0.3):

@@ -28,7 +28,36 @@ from scipy.linalg.lapack import dgesdd as _gesdd
 
 from ..errors import NoConvergenceError, StrideError
 
-__all__ = ["gauss_newton", "NewtonResult", "min_norm_step"]
+__all__ = ["gauss_newton", "NewtonResult", "min_norm_step", "stall_advice", "FLOOR_PER_TOL", "NEAR_FLOOR"]
+
+#: The accuracy floor of a residual, per unit of ``tol`` when the caller does not give it: the
+#: callers set ``tol`` at the integrator tolerance, and a return map's residual floor is about 1e2
+#: times that.
+FLOOR_PER_TOL = 1e2
+#: A residual that stalls within this factor of the accuracy floor is reported as the floor.
+NEAR_FLOOR = 10.0
+
+
+def stall_advice(residual: float, tol: float, floor: float | None = None) -> str:
+    """What to do about a Newton iteration that stopped at ``residual`` > ``tol``.
+
+    Near the accuracy floor (``residual`` ≤ :data:`NEAR_FLOOR` × ``floor``; ``floor`` defaults to
+    :data:`FLOOR_PER_TOL` × ``tol``) the integration cannot resolve the residual any better: loosen
+    ``tol`` or tighten the integrator. Far above it the iteration is stuck away from any solution:
+    there is likely none near the guess.
+
+    >>> stall_advice(3e-11, 1e-12)
+    'this is the integration accuracy floor (about 1e-10): loosen tol or tighten the ReturnMap tolerance'
+    >>> stall_advice(2.6e-2, 1e-12)     # doctest: +ELLIPSIS
+    'this is far above the integration accuracy floor (about 1e-10): likely no solution near the guess; try...'
+    """
+    floor = FLOOR_PER_TOL * tol if floor is None else float(floor)
+    if residual <= NEAR_FLOOR * floor:
+        return (f"this is the integration accuracy floor (about {floor:.2g}): loosen tol or tighten the "
+                f"ReturnMap tolerance")
+    return (f"this is far above the integration accuracy floor (about {floor:.2g}): likely no solution near the "
+            f"guess; try another guess, a scan of the energy level for every fixed point (solve --scan), or another "
+            f"branch of the family")
 
 
 def min_norm_step(J, r, rcond: float = 1e-9):
@@ -77,13 +106,17 @@ class NewtonResult:
     evaluations: int = 0
 
 
-def gauss_newton(fun, z0, *, tol=1e-12, maxiter=30, rcond=1e-9, max_halvings=12, scale=None):
+def gauss_newton(fun, z0, *, tol=1e-12, maxiter=30, rcond=1e-9, max_halvings=12, scale=None, floor=None):
     """Solve ``fun(z) -> (r, J, data)`` = 0 from ``z0``.
 
     ``tol`` bounds the max-norm of the residual. ``scale`` (optional) divides the
     unknowns before the least-squares step, making the minimum-norm choice
-    unit-aware. Returns a :class:`NewtonResult`; raises
-    :class:`~stridemap.errors.NoConvergenceError` with the residual history.
+    unit-aware. ``floor`` is the residual the evaluation of ``fun`` can reach (its accuracy
+    floor: for a return map about 1e2 × the integrator tolerance; default
+    :data:`FLOOR_PER_TOL` × ``tol``, the callers' ``tol`` being set at the integrator tolerance).
+    Returns a :class:`NewtonResult`; raises :class:`~stridemap.errors.NoConvergenceError` with
+    the residual history, whose message (:func:`stall_advice`) blames the accuracy floor only
+    when the residual stalled near it.
     """
     if not (isinstance(tol, (int, float)) and not isinstance(tol, bool) and 0 < tol < 1):
         raise ValueError(f"tol must be a residual bound in (0, 1), got {tol!r}")
@@ -124,12 +157,11 @@ def gauss_newton(fun, z0, *, tol=1e-12, maxiter=30, rcond=1e-9, max_halvings=12,
             if not admissible:
                 raise NoConvergenceError(f"every damped step left the admissible region: {last_exc}",
                                          it, hist, z)
-            raise NoConvergenceError(
-                f"the residual stalled at {res:.3g} > tol {tol:g}: no damped step reduces it "
-                f"(below about 1e2 x the integrator tolerance this is the integration accuracy "
-                f"floor; loosen tol or tighten the ReturnMap tolerance)", it, hist, z)
+            raise NoConvergenceError(f"the residual stalled at {res:.3g} > tol {tol:g}: no damped step "
+                                     f"reduces it; {stall_advice(res, tol, floor)}", it, hist, z)
         z, r, J, data, res = zt, rt, Jt, dt, rest
         hist.append(res)
     if res <= tol:
         return NewtonResult(z, res, maxiter, hist, data, evals)
-    raise NoConvergenceError(f"residual {res:.3g} > tol {tol:g} after {maxiter} iterations", maxiter, hist, z)
+    raise NoConvergenceError(f"residual {res:.3g} > tol {tol:g} after {maxiter} iterations; "
+                             f"{stall_advice(res, tol, floor)}", maxiter, hist, z)

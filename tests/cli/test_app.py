@@ -84,10 +84,11 @@ def test_family_csv(capsys, tmp_path):
     (["map", "scout2", "--state", "0.3,x,1,1", "--touchdown-deg", "16", "12"], "comma-separated"),
     (["solve", "scout2", "--touchdown-deg", "16", "12", "--param", "m=-1"], "'m' must be > 0"),
     (["solve", "scout2", "--apex-height", "0.35"], "missing --speed, --pitch-rate-deg"),
-    (["family", "scout2", "--apex-height", "-0.35", "--speed", "1"], "apex height y must be > 0"),
+    (["family", "scout2", "--apex-height", "-0.35", "--speed", "1"], "argument --apex-height: must be > 0 m"),
     (["family", "scout2", "--apex-height", "0.35", "--speed", "1", "--pitch-rate-deg-max", "-5"],
      "--pitch-rate-deg-max must be > 0 deg/s"),
-    (["solve", "scout2", "--apex-height", "0.35", "--speed", "3", "--pitch-rate-deg", "1e12"], "pitch rate"),
+    (["solve", "scout2", "--apex-height", "0.35", "--speed", "3", "--pitch-rate-deg", "1e12"],
+     "argument --pitch-rate-deg: must be within ±3600 deg/s"),
 ])
 def test_bad_input_is_one_clear_line(capsys, argv, msg):
     code, out, err = run(capsys, *argv, "--json")

@@ -160,7 +160,7 @@ ROWS = [
     ("family pitch rate 3601", ["family", "scout2", "--apex-height", "0.35", "--speed", "1",
                                 "--pitch-rate-deg-max", "3601"], 2, r"at most 3600 deg/s"),
     ("solve pitch rate 4000", ["solve", "scout2", "--apex-height", "0.35", "--speed", "1",
-                               "--pitch-rate-deg", "4000"], 2, r"pitch rate must be within ±3600 deg/s"),
+                               "--pitch-rate-deg", "4000"], 2, r"argument --pitch-rate-deg: must be within ±3600 deg/s"),
     # -- messages -----------------------------------------------------------------------------------
     ("model is a directory", ["map", "src", "--state", "1,7", "--touchdown-deg", "26"], 2,
      r"^error: model 'src' is a directory; give a template file or a generated module"),

@@ -42,9 +42,7 @@ __all__ = ["add_parser", "cmd_simulate", "stride_fields"]
 SIMULATE_EXAMPLE = """examples:
   stridemap simulate scout2 --strides 10
   stridemap simulate scout2 --strides 20 --torque 28 30 --json
-  stridemap simulate scout2 --strides 20 --config examples/robot.toml --csv
-  (MODEL: any model with one hip torque per leg and a pitching body: a registered name or the path of a
-  template file; stridemap models lists the inputs)"""
+  stridemap simulate scout2 --strides 20 --config examples/robot.toml --csv"""
 
 
 def add_parser(sub, common):
@@ -61,7 +59,7 @@ def add_parser(sub, common):
 
 
 def stride_fields(model) -> list[str]:
-    """The columns of a stride row (``--csv``, the ``strides`` of ``--json``): ``stride``, the
+    """The columns of a stride row (``--csv``; ``--json`` nests the same values by state and leg): ``stride``, the
     model's state names, the stride's summary and energy flows, then each leg's sweep time,
     voltage-limited time and lift-off angle."""
     legs = [n or "leg" for n in model.gait.legs]

@@ -185,3 +185,14 @@ def test_the_schema_refuses_the_old_shapes(capsys):
         assert not VALIDATOR.is_valid(bad)
     assert not VALIDATOR.is_valid({"schema_version": SCHEMA_VERSION, "command": "map", "converged": False,
                                    "error": "error: a string"})
+
+
+def test_interrupted_control_keeps_its_fixed_point_in_the_schema(capsys, monkeypatch):
+    import stridemap.control as ctl
+
+    def interrupt(*a, **k):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(ctl, "simulate", interrupt)
+    code, d, err = run_json(capsys, "control", "slip", "--touchdown-deg", "26", "--guess", "0.93,7.1")
+    assert code == 130 and d["interrupted"] is True and "run" not in d
+    assert list(d["fixed_point"]["state"]) == ["y", "xdot"]

@@ -161,7 +161,7 @@ ROWS = [
     ("family pitch rate 3601", ["family", "scout2", "--apex-height", "0.35", "--speed", "1",
                                 "--pitch-rate-deg-max", "3601"], 2, r"at most 3600 deg/s"),
     ("solve pitch rate 4000", ["solve", "scout2", "--apex-height", "0.35", "--speed", "1",
-                               "--pitch-rate-deg", "4000"], 2, r"pitch rate must be within ±3600 deg/s"),
+                               "--pitch-rate-deg", "4000"], 2, r"argument --pitch-rate-deg: must be within ±3600 deg/s"),
     # -- messages -----------------------------------------------------------------------------------
     ("model is a directory", ["map", "src", "--state", "1,7", "--touchdown-deg", "26"], 2,
      r"^error: model 'src' is a directory; give a template file or a generated module"),
@@ -205,7 +205,9 @@ def test_hostile_input_with_json_is_valid_json(capsys, monkeypatch, argv, code, 
     monkeypatch.chdir(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
     got, out, err = _run(capsys, [*argv, "--json"])
     assert got == code and re.search(regex, err)
-    assert json.loads(out) == {"converged": False, "error": err.strip()}
+    d = json.loads(out)
+    assert d == {"schema_version": "stridemap/1", "command": argv[0], "converged": False,
+                 "error": {"class": d["error"]["class"], "message": err.strip()[len("error: "):]}}
 
 
 def test_one_pitch_rate_bound_everywhere():

@@ -23,18 +23,17 @@ slip lqr controller at the fixed point ...
 from __future__ import annotations
 
 import argparse
-import json
 import math
 
 import numpy as np
 
 from ..core.model import get_model
 from ..errors import is_interrupt
-from .options import model_params, return_map, touchdown_radians
+from .options import MAX_PITCH_RATE_DEG, model_params, return_map, touchdown_radians
 from ..util.signals import sigint_ignored
-from .output import EXIT_INTERRUPTED, echo, echo_err
+from .output import EXIT_INTERRUPTED, echo, echo_err, echo_json
 from .parsing import Number, UsageError, parse_floats, require, stride_count
-from .report import as_list, state_dict
+from .report import as_list, eigenvalue_pairs, input_dict, state_dict
 from .scheme import check_scheme_options
 
 __all__ = ["add_parser", "cmd_control", "PERTURB_FLOOR", "LIMIT_DEG"]
@@ -45,7 +44,10 @@ LIMIT_DEG = 80.0
 CONTROL_EXAMPLE = """examples:
   stridemap control scout2 --touchdown-deg 16 12 --guess 0.38,0,1.4,2.0944 --design lqr --perturb 0.05
   stridemap control scout2 --apex-height 0.35 --speed 1 --pitch-rate-deg 120 --design place --poles 0.3,0.2,0.1
-  stridemap control scout2 --touchdown-deg 16 12 --guess 0.38,0,1.4,2.0944 --design deadbeat --json"""
+  stridemap control scout2 --touchdown-deg 16 12 --guess 0.38,0,1.4,2.0944 --design deadbeat --json
+  stridemap control biped_walk --touchdown-deg 21 --guess 0.978,1.09,0 --perturb 0.01
+  stridemap control examples/templates/damped_slip.py --touchdown-deg 26 --guess 0.93,7.1 --design deadbeat
+  (MODEL: a registered name, stridemap models lists them, or the path of a template file)"""
 
 
 def add_parser(sub, common):
@@ -57,9 +59,10 @@ def add_parser(sub, common):
     pc.add_argument("--touchdown-deg", type=Number("deg"), nargs="+", help="fixed point at these touchdown angles [deg]")
     pc.add_argument("--guess", help="initial guess of the fixed point, comma-separated in the model's state order "
                                     "(SI, rad; stridemap models lists it)")
-    pc.add_argument("--apex-height", type=Number("m"), help="symmetric fixed point: apex height y [m]")
-    pc.add_argument("--speed", type=Number("m/s"), help="symmetric fixed point: forward speed xdot [m/s]")
-    pc.add_argument("--pitch-rate-deg", type=Number("deg/s"), help="symmetric fixed point: pitch rate [deg/s]")
+    pc.add_argument("--apex-height", type=Number("m", positive=True), help="symmetric fixed point: apex height y [m]")
+    pc.add_argument("--speed", type=Number("m/s", positive=True), help="symmetric fixed point: forward speed xdot [m/s]")
+    pc.add_argument("--pitch-rate-deg", type=Number("deg/s", within=MAX_PITCH_RATE_DEG),
+                    help="symmetric fixed point: pitch rate [deg/s], within ±3600")
     pc.add_argument("--design", choices=("lqr", "place", "deadbeat", "terrain-deadbeat", "passive"), default="lqr",
                     help="controller (default lqr; terrain-deadbeat: deadbeat told the ground ahead; "
                          "passive: the open loop u = u*)")
@@ -102,6 +105,10 @@ def cmd_control(args):
         raise UsageError(f"--perturb must be a relative perturbation in (-0.5, 0.5), got {args.perturb}")
     if args.step_limits is not None:
         stride_count(args.step_limits, "--step-limits")
+        from ..control.terrain import rough_ground_refusal
+        why = rough_ground_refusal(model)
+        if why is not None:
+            raise UsageError(f"--step-limits: {why}")
     for opt in ("guess", "q", "r", "poles"):     # every option is checked before the map is built
         if getattr(args, opt):
             parse_floats(getattr(args, opt), f"--{opt}")
@@ -123,7 +130,7 @@ def cmd_control(args):
         fp = fpm.symmetric(P, args.apex_height, args.speed, math.radians(args.pitch_rate_deg))
     lim = ctl.InputLimits(lower=-math.radians(limit_deg), upper=math.radians(limit_deg))
     out = {"model": model.name, "params": params.as_dict(), "design": args.design,
-           "fixed_point": {"state": state_dict(model, fp.state), "touchdown": as_list(fp.touchdown),
+           "fixed_point": {"state": state_dict(model, fp.state), "touchdown": input_dict(model, fp.touchdown),
                            "energy": fp.energy, "spectral_radius_passive": fp.stability.spectral_radius}}
     if args.design in ("deadbeat", "terrain-deadbeat", "passive"):
         if args.q or args.r or args.poles:
@@ -143,8 +150,8 @@ def cmd_control(args):
                 raise UsageError("--design place needs --poles (and no --q/--r)")
             c = ctl.place(P, fp.state, fp.touchdown, parse_floats(args.poles, "--poles"), limits=lim)
         out.update({"coordinates": list(c.coordinates), "energy_level": c.energy_level, "gain": as_list(c.gain),
-                    "open_loop_eigenvalues": [[z.real, z.imag] for z in c.open_loop_eigenvalues],
-                    "closed_loop_eigenvalues": [[z.real, z.imag] for z in c.closed_loop_eigenvalues],
+                    "open_loop_eigenvalues": eigenvalue_pairs(c.open_loop_eigenvalues),
+                    "closed_loop_eigenvalues": eigenvalue_pairs(c.closed_loop_eigenvalues),
                     "closed_loop_spectral_radius": c.spectral_radius})
     x0 = fp.state.copy()
     k = P.nx - 1
@@ -156,8 +163,8 @@ def cmd_control(args):
     try:
         run = ctl.simulate(P, c, x0, args.strides, tol=1e-8)
         err = np.max(np.abs(run.states - fp.state) / np.maximum(np.abs(fp.state), 0.1), axis=1)
-        out["run"] = {"start": as_list(x0), "strides": len(run.inputs), "converged_at": run.converged_at,
-                      "failure": run.failure, "failure_stride": run.failure_stride, "error": as_list(err)}
+        out["run"] = {"start": state_dict(model, x0), "strides": len(run.inputs), "converged_at": run.converged_at,
+                      "failure": run.failure, "failure_stride": run.failure_stride, "relative_error": as_list(err)}
         if args.step_limits is not None:
             from ..control.terrain import step_limit
             out["step_limits"] = {}
@@ -165,7 +172,7 @@ def cmd_control(args):
                 sl = step_limit(P, c, fp.state, args.step_limits, d)
                 out["step_limits"][d] = {"strides": sl.strides, "limit": sl.limit, "failed": sl.failed,
                                          "failure": sl.failure, "failure_stride": sl.failure_stride,
-                                         "settled": as_list(sl.settled), "simulations": sl.simulations}
+                                         "settled": state_dict(model, sl.settled), "simulations": sl.simulations}
     except BaseException as exc:
         if not is_interrupt(exc):
             raise
@@ -182,7 +189,7 @@ def cmd_control(args):
 
 def _control_output(model, args, fp, c, out, run, err, k, scale):
     if args.json:
-        echo(json.dumps(out, indent=2))
+        echo_json("control", out)
         return
     deg = math.degrees
     echo(f"{model.name} {args.design} controller at the fixed point "

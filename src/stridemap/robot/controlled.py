@@ -19,8 +19,8 @@ By default (``compiled="auto"``) the map runs on the compiled DOP853 driver of
 does: one step Function per contact configuration, in which the drive's regime flags are entries
 of the state (the drive is linear in them), so the code does not grow with the combinations of
 regimes; the sensitivities are carried along the six controller inputs only. Its library builds
-once (cached on disk), and a stride with A and B costs about half a millisecond of CPU, a few
-hundred times less than the interpreted path (``benchmarks/robot_compiled.py``). Compiled and
+once (≈ 10 s, cached on disk), and a stride with A and B takes about 0.4 ms, some 400 times less
+than on the interpreted path (``benchmarks/robot_compiled.py``). Compiled and
 interpreted agree to ≈ 1e-11 (next apex, A, B, event times, energy flows) on every event sequence
 (``tests/robot/test_robot_compiled.py``). Without a C compiler, or with ``compiled=False``, one of
 two CasADi integrators of the same hybrid system, events and forward sensitivities runs

@@ -53,7 +53,8 @@ from ..util.validation import check_real, real_vector
 
 __all__ = ["FixedPoint", "MAX_PITCH_RATE", "fixed_touchdown", "symmetric", "neutral_angle", "pronking_guess",
            "default_guess", "SymmetricLayout", "symmetric_layout", "neutral_layout", "symmetric_rows", "symmetric_residual",
-           "finish_fixed_point", "check_apex", "check_guess"]
+           "finish_fixed_point", "check_apex", "check_guess", "check_pin", "check_energy_balance", "state_slot",
+           "NoFixedPointError"]
 
 def default_guess(model) -> np.ndarray:
     """The initial section state of a fixed-touchdown solve when none is given: the template's
@@ -100,8 +101,14 @@ class SymmetricLayout:
         return np.array([state[self.pitch], *touchdown, state[self.pitch_rate]])
 
 
-def _state_slot(model: Model, slot: int):
-    """Index in x of the entry that is slot ``slot`` of [q; q̇] (None if the state has none)."""
+def state_slot(model: Model, slot: int):
+    """Index in x of the entry that is slot ``slot`` of [q; q̇] (None if the state has none): slot 1
+    is the height y, slot ``model.nq`` the forward speed ẋ.
+
+    >>> from stridemap.core.model import get_model
+    >>> state_slot(get_model("scout2"), 1), state_slot(get_model("scout2"), get_model("scout2").nq)
+    (0, 2)
+    """
     return model.apex_index.index(slot) if slot in model.apex_index else None
 
 
@@ -130,7 +137,7 @@ def _symmetric_layout(model: Model) -> SymmetricLayout:
         nq, p = model.nq, model.pitch_index
         slots = {"height y (q[1])": 1, "pitch (q[pitch])": p, "forward speed (qdot[0])": nq,
                  "pitch rate (qdot[pitch])": nq + p}
-        missing = [n for n, k in slots.items() if _state_slot(model, k) is None]
+        missing = [n for n, k in slots.items() if state_slot(model, k) is None]
         if missing:
             why.append(f"no {', no '.join(missing)} in its apex state")
         elif len(model.state_names) != 4:
@@ -141,8 +148,8 @@ def _symmetric_layout(model: Model) -> SymmetricLayout:
         raise ValueError(f"the symmetric scheme (Eqs. 4.1-4.4) needs two legs on a pitching body; {model.name} has "
                          f"{'; '.join(why)} (the scheme's apex state is y, pitch, xdot, pitch rate){hint}")
     nq, p = model.nq, model.pitch_index
-    return SymmetricLayout(height=_state_slot(model, 1), pitch=_state_slot(model, p), speed=_state_slot(model, nq),
-                           pitch_rate=_state_slot(model, nq + p), names=tuple(model.state_names))
+    return SymmetricLayout(height=state_slot(model, 1), pitch=state_slot(model, p), speed=state_slot(model, nq),
+                           pitch_rate=state_slot(model, nq + p), names=tuple(model.state_names))
 
 
 def neutral_layout(model) -> tuple[int, int]:
@@ -155,13 +162,24 @@ def neutral_layout(model) -> tuple[int, int]:
     """
     model = get_model(model)
     ok = model.has_neutral_angle and len(model.state_names) == 2
-    iy, ix = (_state_slot(model, 1), _state_slot(model, model.nq)) if ok else (None, None)
+    iy, ix = (state_slot(model, 1), state_slot(model, model.nq)) if ok else (None, None)
     if iy is None or ix is None:
         raise ValueError(f"neutral_angle needs one leg and no pitch; {model.name} has {model.nlegs} leg(s) and the "
                          f"apex state ({', '.join(model.state_names)}), the scheme's is (y, xdot) at the flight apex"
                          f"{'; use symmetric()' if model.has_symmetric_scheme else ''}")
     return iy, ix
 
+
+
+@dataclass
+class NoFixedPointError(NoConvergenceError):
+    """A search that found no fixed point at all (a scan of a level, :mod:`stridemap.solvers.scan`):
+    unlike a Newton that did not converge from its guess, there is none to converge to in the
+    region searched. A :class:`~stridemap.errors.NoConvergenceError`, so callers that catch that
+    catch this too; its message is the ``reason``."""
+
+    def __post_init__(self):
+        RuntimeError.__init__(self, f"no fixed point: {self.reason}")
 
 
 @dataclass(frozen=True)
@@ -256,8 +274,8 @@ def check_apex(P: ReturnMap, **values):
     return values
 
 
-def _check_energy_balance(P: ReturnMap) -> None:
-    """A damped leg with no hip torque loses energy at every stance (W_damp = ∫ b l̇² dt > 0) and
+def check_energy_balance(P: ReturnMap) -> None:
+    """ValueError if the map has no fixed point because it only loses energy. A damped leg with no hip torque loses energy at every stance (W_damp = ∫ b l̇² dt > 0) and
     nothing puts it back, so no periodic gait exists: refuse before any Newton step stalls."""
     m, p = P.model, P.params
     damped = {n: getattr(p, n) for n in m.damping if getattr(p, n) != 0}
@@ -284,6 +302,25 @@ def check_guess(name, guess, labels) -> np.ndarray:
     return g
 
 
+def check_pin(P: ReturnMap, pin) -> tuple:
+    """A pin as ``(name, float value)``: ``name`` one of the model's ``pins`` (``energy`` or a state),
+    the value finite, and > 0 for the energy, y and ẋ (ValueError saying why otherwise).
+
+    >>> from stridemap import ReturnMap
+    >>> check_pin(ReturnMap("slip", compiled=False), ("energy", 1200))
+    ('energy', 1200.0)
+    """
+    if not (isinstance(pin, tuple) and len(pin) == 2):
+        raise ValueError("pin must be a (name, value) pair, e.g. ('energy', 150.0)")
+    if pin[0] not in P.model.pins:
+        raise ValueError(f"unknown pin {pin[0]!r} for {P.model.name}; valid: {', '.join(P.model.pins)}")
+    pin = (pin[0], check_real(f"pin {pin[0]!r} value", pin[1], what=""))
+    if pin[0] in ("energy", "y", "xdot") and pin[1] <= 0:
+        unit = {"energy": "J (kinetic plus potential above the ground)", "y": "m", "xdot": "m/s"}[pin[0]]
+        raise ValueError(f"pin {pin[0]} = {pin[1]:g} cannot hold at a gait: it must be > 0 {unit}")
+    return pin
+
+
 def fixed_touchdown(P: ReturnMap, touchdown, guess=None, *, pin=None, tol=None, maxiter=40) -> FixedPoint:
     """Fixed point x = P(x, u) at fixed touchdown angles u (Eq. 3.20, Newton Eq. 3.24).
 
@@ -293,18 +330,11 @@ def fixed_touchdown(P: ReturnMap, touchdown, guess=None, *, pin=None, tol=None, 
     minimum-norm step converges to the member nearest ``guess``. ``tol`` bounds max|P(x) − x|
     (and the pin residual); default 1e-12 · max(1, |guess|∞).
     """
-    _check_energy_balance(P)
+    check_energy_balance(P)
     u = _angles(P, touchdown)
     x0 = check_guess("guess", default_guess(P.model) if guess is None else guess, P.model.state_names)
     if pin is not None:
-        if not (isinstance(pin, tuple) and len(pin) == 2):
-            raise ValueError("pin must be a (name, value) pair, e.g. ('energy', 150.0)")
-        if pin[0] not in P.model.pins:
-            raise ValueError(f"unknown pin {pin[0]!r} for {P.model.name}; valid: {', '.join(P.model.pins)}")
-        pin = (pin[0], check_real(f"pin {pin[0]!r} value", pin[1], what=""))
-        if pin[0] in ("energy", "y", "xdot") and pin[1] <= 0:
-            unit = {"energy": "J (kinetic plus potential above the ground)", "y": "m", "xdot": "m/s"}[pin[0]]
-            raise ValueError(f"pin {pin[0]} = {pin[1]:g} cannot hold at a gait: it must be > 0 {unit}")
+        pin = check_pin(P, pin)
 
     eye = np.eye(P.nx)
 
@@ -329,7 +359,7 @@ def symmetric(P: ReturnMap, y, xdot, thetadot, guess=None, *, tol=None, maxiter=
     :func:`pronking_guess`), continued in pitch rate if the direct solve fails.
     """
     lay = symmetric_layout(P.model)
-    _check_energy_balance(P)
+    check_energy_balance(P)
     a = check_apex(P, y=y, xdot=xdot, thetadot=thetadot)
     y, xdot, thetadot = a["y"], a["xdot"], a["thetadot"]
     tol = _tol(tol, y, xdot, thetadot)
@@ -431,7 +461,7 @@ def _neutral_slip(P: ReturnMap, y, xdot, tol=None, maxiter=40, guess=None, layou
 def neutral_angle(P: ReturnMap, y, xdot, *, guess=None, tol=None, maxiter=40) -> FixedPoint:
     """SLIP touchdown angle with no transient from apex (y, ẋ): P(x, γ) = x (Section 3.3)."""
     iy, ix = neutral_layout(P.model)
-    _check_energy_balance(P)
+    check_energy_balance(P)
     a = check_apex(P, y=y, xdot=xdot)
     y, xdot = a["y"], a["xdot"]
     if guess is not None:

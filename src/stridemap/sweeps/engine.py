@@ -93,10 +93,11 @@ from .tasks import TASK_TYPES, get_task
 from .tasks.base import MARGINAL_TOL, MSG_LEN, Cell, cell_map
 from .tasks.basin import basin_spec
 from .tasks.records import verdict
+from .continuation import RETRY_STATUSES, CellPlan, repair_seeds
 
 __all__ = ["run_sweep", "open_store", "SweepSummary", "StoreError", "chunk_shape", "chunk_regions",
            "compute_chunk", "store_schema", "verdict", "basin_spec", "error_code", "ERROR_CODES", "MARGINAL_TOL",
-           "DEFAULT_CHUNK_CELLS"]
+           "DEFAULT_CHUNK_CELLS", "repair_pass"]
 
 #: error_code → exception name (0: no error). Unlisted StrideError subclasses get "StrideError".
 ERROR_CODES = ("", "ValueError", "NoConvergenceError",
@@ -147,35 +148,105 @@ def error_code(exc: BaseException) -> int:
     return ERROR_CODES.index("ValueError")
 
 
-def compute_chunk(spec: SweepSpec, chunk: int) -> dict:
+def compute_chunk(spec: SweepSpec, chunk: int, seeds: dict | None = None, previous: dict | None = None) -> dict:
     """Compute chunk ``chunk`` (an index into :func:`chunk_regions`): its arrays and statistics.
 
     Runs on a dask worker (or anywhere). Returns ``{"chunk", "arrays", "cells", "failures",
     "seconds", "pid"}``; a cell's StrideError / NoConvergenceError / ValueError is recorded in
-    its ``error_code`` and ``error``, never raised.
+    its ``error_code``, ``error`` and the task's failure record, never raised. A task that
+    continues from solved neighbours (:mod:`stridemap.sweeps.continuation`) gets the cells solved
+    before it and ``seeds`` (grid index → record of solved cells outside the chunk); with
+    ``previous`` (the chunk's arrays from the store: the repair pass) only its retryable failed
+    cells are computed again.
     """
     region = chunk_regions(spec)[chunk]
     block = tuple(s.stop - s.start for s in region)
     task = get_task(spec.task)
-    out = _blank(spec, block)
+    out = _blank(spec, block) if previous is None else {k: np.array(v) for k, v in previous.items()}
+    blank = _blank(spec, (1,) * len(block))
     t0 = time.perf_counter()
-    failures = 0
-    for local in np.ndindex(*block):
-        index = tuple(s.start + i for s, i in zip(region, local))
+    cells = [tuple(s.start + i for s, i in zip(region, local)) for local in np.ndindex(*block)]
+    continues = task.continues(spec)
+    if previous is None:
+        plan = CellPlan(cells, dict(seeds or {}))
+    else:        # the repair pass: the chunk's solved cells are guesses, its retryable failed ones tried
+        solved, retry = dict(seeds or {}), []
+        again = (out["error_code"] > 0) & _retry_mask(task, out)
+        for index in cells:
+            local = tuple(i - s.start for s, i in zip(region, index))
+            if out["error_code"][local] == 0:
+                solved[index] = {k: out[k][local] for k in task.seed_variables}
+            elif again[local]:
+                retry.append(index)
+        plan = CellPlan([], solved, retry)
+    for index in (plan if continues or previous is not None else cells):
+        local = tuple(i - s.start for s, i in zip(region, index))
         try:
             P = cell_map(spec, spec.cell_params(index))
-            record = task.compute(Cell(spec, index, spec.cell_inputs(index), P))
+            record = task.compute(Cell(spec, index, spec.cell_inputs(index), P, plan.solved if continues else {}))
         except (StrideError, NoConvergenceError, ValueError) as exc:
             # a failed cell is data: its variables stay at their fill values, its error is kept
             out["error_code"][local] = error_code(exc)
             out["error"][local] = f"{type(exc).__name__}: {exc}"[:MSG_LEN]
-            failures += 1
+            for k, v in task.failure_record(exc).items():
+                out[k][local] = v
+            if continues:
+                plan.failed(index, task.retryable(exc))
         else:
+            for k, v in blank.items():      # a cell tried again: nothing of its failure is left
+                out[k][local] = v[(0,) * len(block)]
             for k, v in record.items():
                 out[k][local] = v
             out["error_code"][local] = 0
+            if continues:
+                plan.done(index, record)
+    failures = int((out["error_code"] > 0).sum())
     return {"chunk": chunk, "arrays": out, "cells": int(np.prod(block, dtype=np.int64)),
             "failures": failures, "seconds": time.perf_counter() - t0, "pid": os.getpid()}
+
+
+def _retry_mask(task, arrays) -> np.ndarray:
+    """Cells of ``arrays`` whose failure is worth another try (their ``status`` in
+    :data:`~stridemap.sweeps.continuation.RETRY_STATUSES`; a task without a status: every
+    NoConvergenceError)."""
+    if "status" in arrays:
+        return np.isin(arrays["status"], RETRY_STATUSES)
+    return arrays["error_code"] == ERROR_CODES.index("NoConvergenceError")
+
+
+def repair_pass(spec: SweepSpec, arrays: dict, finished) -> int:
+    """The repair pass of a continuing task's store (:mod:`stridemap.sweeps.continuation`), in this
+    process: in rounds, every chunk with a retryable failed cell next to a cell solved in another
+    chunk (in the first round any solved cell, then those solved in the round before) is computed
+    again from those cells (:func:`compute_chunk` with ``seeds`` and ``previous``) and handed to
+    ``finished`` (which writes it); until a round solves no cell. Returns the cells it solved."""
+    task = get_task(spec.task)
+    if not task.continues(spec) or not spec.axes:
+        return 0
+    regions = chunk_regions(spec)
+    fresh, gained = None, 0
+    while True:
+        codes = np.asarray(arrays["error_code"][...])
+        solved = codes == 0
+        retry = (codes > 0) & _retry_mask(task, {k: np.asarray(arrays[k][...]) for k in ("status", "error_code")
+                                                 if k in arrays})
+        todo = repair_seeds(regions, solved, retry, fresh)
+        if not todo:
+            return gained
+        now = np.zeros_like(solved)
+        for c, seed_cells in todo.items():
+            region = regions[c]
+            seeds = {j: {k: np.asarray(arrays[k][j]) for k in task.seed_variables} for j in seed_cells}
+            previous = {k: np.asarray(arrays[k][region]) for k in store_schema(spec)}
+            result = compute_chunk(spec, c, seeds=seeds, previous=previous)
+            newly = (result["arrays"]["error_code"] == 0) & (previous["error_code"] != 0)
+            if newly.any():
+                now[region] |= newly
+                finished(result)
+        if not now.any():
+            return gained
+        gained += int(now.sum())
+        fresh = now
 
 
 # -- the store ----------------------------------------------------------------------------------------
@@ -339,6 +410,9 @@ class SweepSummary:
     #: chunks (and their cells) recomputed because their files were missing or damaged
     redone_chunks: int = 0
     cells_redone: int = 0
+    #: fixed-point tasks: cells by status, and the failed cells the repair pass solved
+    statuses: dict = field(default_factory=dict)
+    cells_repaired: int = 0
 
     def text(self) -> str:
         rate = (f", {self.cells_computed / self.seconds:.1f} cells/s" if self.seconds > 0 and self.computed_chunks
@@ -355,6 +429,9 @@ class SweepSummary:
             lines.append("  verdicts: " + ", ".join(f"{k}: {v}" for k, v in sorted(self.verdicts.items())))
         if self.outcomes:
             lines.append("  outcomes: " + ", ".join(f"{k}: {v}" for k, v in sorted(self.outcomes.items())))
+        if self.statuses:
+            lines.append("  statuses: " + ", ".join(f"{k}: {v}" for k, v in sorted(self.statuses.items()))
+                         + (f" ({self.cells_repaired} solved by the repair pass)" if self.cells_repaired else ""))
         return "\n".join(lines)
 
 
@@ -462,6 +539,11 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
             elif pending:
                 run_chunks(compute_chunk, spec, pending, finished, scheduler=scheduler,
                            workers=workers or _default_workers())
+            def rewrite(result):        # a repaired chunk: its marker counts both computations' time
+                result["seconds"] += (read_json(marker_path(store, result["chunk"])) or {}).get("seconds", 0.0)
+                _write_chunk(store, spec, result, arrays, pool, layout)
+
+            repaired = repair_pass(spec, arrays, rewrite)
         finally:
             pool.shutdown()
             if bar is not None:
@@ -469,6 +551,7 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
         summary = _summarize(spec, store, n, computed, n - len(pending), time.perf_counter() - t0, group)
         summary.cells_computed = sum(sizes[c] for c in pending)
         summary.redone_chunks, summary.cells_redone = len(redo), sum(sizes[c] for c in redo)
+        summary.cells_repaired = repaired
         _atomic_write(complete, json.dumps({"failures": summary.failures,
                                             "failures_by_error": summary.failures_by_error,
                                             "verdicts": summary.verdicts,
@@ -504,4 +587,5 @@ def _summarize(spec, store, n, computed, resumed, seconds, group) -> SweepSummar
         vals, counts = np.unique(np.asarray(group[var][...]).ravel(), return_counts=True)
         tally[name] = {str(v): int(k) for v, k in zip(vals, counts) if v}
     return SweepSummary(str(store), spec.ncells, int((codes > 0).sum()), n, computed, resumed, seconds,
-                        False, by, tally.get("verdicts", {}), outcomes=tally.get("outcomes", {}))
+                        False, by, tally.get("verdicts", {}), outcomes=tally.get("outcomes", {}),
+                        statuses=tally.get("statuses", {}))

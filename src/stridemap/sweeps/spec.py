@@ -22,7 +22,8 @@ and radians; a name ending in ``_deg`` gives an angle (θ, θ̇, a touchdown ang
     thetadot_deg = [60, 120]
 
     [options]                   # optional: tol, chunk_cells, maxiter; family: thetadot_max(_deg),
-    chunk_cells = 4             #   max_points, step, step_max; fixed_touchdown: pin
+    chunk_cells = 4             #   max_points, step, step_max; fixed_touchdown: pin, scan_points;
+                                #   symmetric, fixed_touchdown, family: guess
 
     [limits]                    # optional: the bounds of the sweep (stridemap.sweeps.limits), e.g.
     max_cells = 2_000_000       #   max_store_bytes, max_worker_bytes, max_workers, max_points, min_step
@@ -32,7 +33,9 @@ class of :mod:`stridemap.sweeps.tasks`, which documents it and tells how to add 
 
 * ``symmetric``: the apex y, ẋ and θ̇ of the symmetric scheme (Eqs. 4.1-4.4);
 * ``fixed_touchdown``: every touchdown angle and every apex state (the Newton guess;
-  ``pin`` = a state name pins that state to the cell's value, Eq. 3.24);
+  ``pin`` = a state name pins that state to the cell's value, ``pin = "energy"`` the energy of the
+  cell's apex state, ``pin = {energy = 1200.0}`` a value, Eq. 3.24; ``guess`` = ``"continue"`` |
+  ``"scan"`` | ``"fixed"``, :mod:`stridemap.sweeps.continuation`);
 * ``family``: y, ẋ — one continuation family along θ̇ per cell (Section 4.2);
 * ``map``: every apex state and touchdown angle (one stride, Eq. 3.19);
 * ``basin``: a basin of attraction (:mod:`stridemap.control.basin`): a ``[target]`` table gives the fixed
@@ -108,7 +111,7 @@ from ..core.model import MODELS, get_model
 from .limits import Limits, check_resources, parse_limits
 from .specerror import SpecError, SpecLines
 from .tasks import get_task, task_names
-from .tasks.base import MAX_PITCH_RATE, input_problem
+from .tasks.base import MAX_PITCH_RATE, input_problem, parse_pin
 from .tasks.basin import BASIN_CONTROLLERS
 
 __all__ = ["SweepSpec", "Axis", "SpecError", "parse_spec", "load_spec", "TASKS", "BASIN_CONTROLLERS",
@@ -400,6 +403,11 @@ def parse_spec(text: str, source: str | None = None) -> SweepSpec:
             if value not in o.choices:
                 raise L.error(f"{name} must be one of {', '.join(o.choices)}, got {value!r}", "options", key)
             opts[name] = value
+        elif o.kind == "pin":
+            try:
+                opts[name] = parse_pin(model, value)
+            except ValueError as exc:
+                raise L.error(str(exc), "options", key) from None
         elif o.kind == "state":
             states = get_model(model).state_names
             if value not in states:

@@ -13,7 +13,12 @@ A task declares
 * its **computation**: :meth:`SweepTask.compute` of a :class:`Cell` returns the cell's record,
   variable name → value of the variable's per-cell shape; variables left out keep their fill
   value. A cell that fails raises (StrideError, NoConvergenceError, ValueError): the engine stores
-  the error, and every variable of the cell stays at its fill value.
+  the error and the task's :meth:`SweepTask.failure_record` of it (a fixed-point task's
+  ``status``); every other variable of the cell stays at its fill value;
+* its **guesses** (:mod:`stridemap.sweeps.continuation`): whether its cells continue from solved
+  neighbours (:meth:`SweepTask.continues`; the solved records reach :meth:`SweepTask.compute` in
+  :attr:`Cell.solved`), which failures are tried again (:meth:`SweepTask.retryable`), and which
+  variables of a stored cell make its guess (:attr:`SweepTask.seed_variables`).
 
 Example
 -------
@@ -40,7 +45,7 @@ from ...solvers.fixedpoint import MAX_PITCH_RATE
 from ..specerror import SpecLines
 
 __all__ = ["SweepTask", "Option", "StoreVariable", "Cell", "COMMON_OPTIONS", "ERROR_VARIABLES", "MSG_LEN",
-           "LABEL_LEN", "MARGINAL_TOL", "MAX_PITCH_RATE", "input_problem", "cell_map"]
+           "LABEL_LEN", "MARGINAL_TOL", "MAX_PITCH_RATE", "input_problem", "cell_map", "parse_pin"]
 
 #: Characters kept of an error message, a stop reason, a label.
 MSG_LEN, LABEL_LEN = 240, 32
@@ -49,8 +54,9 @@ MARGINAL_TOL = 1e-9
 
 #: Kinds of an option value: ``number`` (a finite float; ``NAME_deg`` in degrees), ``count`` (an
 #: integer ≥ 1), ``flag`` (true / false), ``numbers`` (a non-empty list of finite numbers),
-#: ``state`` (an apex state name of the model), ``choice`` (one of :attr:`Option.choices`).
-OPTION_KINDS = ("number", "count", "flag", "numbers", "state", "choice")
+#: ``state`` (an apex state name of the model), ``choice`` (one of :attr:`Option.choices`), ``pin``
+#: (a pin of the model, :func:`parse_pin`).
+OPTION_KINDS = ("number", "count", "flag", "numbers", "state", "choice", "pin")
 
 
 @dataclass(frozen=True)
@@ -92,13 +98,44 @@ ERROR_VARIABLES = {
 @dataclass(frozen=True)
 class Cell:
     """One cell of a sweep: the ``spec``, its grid ``index`` (one position per axis), its ``inputs``
-    (fixed values and input-axis values, SI / rad) and ``map``, this process's return map at the
-    cell's parameters (:func:`cell_map`)."""
+    (fixed values and input-axis values, SI / rad), ``map``, this process's return map at the
+    cell's parameters (:func:`cell_map`), and ``solved``: grid index → record of the cells solved
+    before it that a task continuing from neighbours may start from (empty otherwise;
+    :mod:`stridemap.sweeps.continuation`)."""
 
     spec: Any
     index: tuple
     inputs: dict
     map: Any
+    solved: dict = field(default_factory=dict)
+
+
+def parse_pin(model_name: str, value):
+    """The value of a ``pin`` option, checked: None; a name — ``"energy"`` (the energy of the cell's
+    apex state) or an apex state (that state at the cell's value) — or a table of one pin and its
+    value, ``{energy = 1200.0}`` [J] or ``{y = 1.0}`` (SI; ``NAME_deg`` in degrees), returned as a
+    ``(name, value)`` pair in SI. ValueError saying what a pin may be otherwise.
+
+    >>> parse_pin("slip", "energy"), parse_pin("slip", {"energy": 1200}), parse_pin("slip", "y")
+    ('energy', ('energy', 1200.0), 'y')
+    """
+    m = get_model(model_name)
+    names = ("energy",) + tuple(n for n in m.state_names)
+    what = (f"pin must be one of the apex states {tuple(m.state_names)} or \"energy\" (the value from the "
+            f"cell), or one pin with its value, e.g. {{energy = 1200.0}} (pins of {m.name}: {', '.join(m.pins)})")
+    if value is None or (isinstance(value, str) and value in names):
+        return value
+    if isinstance(value, dict) and len(value) == 1:
+        (key, v), = value.items()
+        name = key[:-4] if key.endswith("_deg") else key
+        if name in m.pins and not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v):
+            if key.endswith("_deg") and not name.startswith("theta"):
+                raise ValueError(f"pin {key}: only angles take the _deg suffix; give {name} in SI units")
+            v = math.radians(v) if key.endswith("_deg") else float(v)
+            if name in ("energy", "y", "xdot") and v <= 0:
+                raise ValueError(f"pin {name} = {v:g} cannot hold at a gait: it must be > 0")
+            return (name, v)
+    raise ValueError(f"{what}; got {value!r}")
 
 
 def cell_map(spec, params):
@@ -202,3 +239,20 @@ class SweepTask(abc.ABC):
     def compute(self, cell: Cell) -> dict:
         """The record of ``cell``: variable name → value of its per-cell shape (the rest stays at
         the fill value); raises the cell's StrideError / NoConvergenceError / ValueError."""
+
+    def failure_record(self, exc: BaseException) -> dict:
+        """The variables a failed cell stores besides its error (default: none)."""
+        return {}
+
+    # -- guesses (stridemap.sweeps.continuation) -----------------------------------------------------
+    #: The variables of a solved cell that a neighbour's guess is made of (read from the store by
+    #: the repair pass); empty: the task does not continue.
+    seed_variables: ClassVar[tuple] = ()
+
+    def continues(self, spec) -> bool:
+        """Whether the cells of ``spec`` start from solved neighbours (default: no)."""
+        return False
+
+    def retryable(self, exc: BaseException) -> bool:
+        """Whether a cell that failed with ``exc`` may succeed from another guess (default: no)."""
+        return False

@@ -8,6 +8,11 @@ fixed-point record along a ``point`` dimension (NaN after the last), ``n_points`
 where ρ crosses 1 (fold, flip, Neimark-Sacker; :func:`stridemap.solvers.boundaries.stability_crossings`),
 at most :data:`MAX_CROSSINGS` along a ``crossing`` dimension.
 
+Option ``guess`` (:mod:`stridemap.sweeps.continuation`): a family starts at the pronking limit,
+an exact start (the neutral angle of the pronk), so with ``continue`` (the default) a family
+whose first point does not converge from it starts again from the first point of the nearest
+solved cell's family; ``fixed``: the pronking limit alone, as earlier versions did.
+
 Example
 -------
 >>> from stridemap.sweeps.tasks import get_task
@@ -21,9 +26,11 @@ import math
 
 import numpy as np
 
+from ...errors import NoConvergenceError, StrideError
+from ..continuation import RETRY_STATUSES, nearest_solved
 from .base import MAX_PITCH_RATE, MSG_LEN, Cell, LABEL_LEN, Option, StoreVariable, SweepTask
 from .fixedpoints import pitch_inputs
-from .records import FIXED_POINT_VARIABLES, fixed_point_record
+from .records import FIXED_POINT_VARIABLES, fixed_point_record, status_of
 
 __all__ = ["FamilyTask", "MAX_CROSSINGS", "STEP_MIN"]
 
@@ -39,7 +46,15 @@ class FamilyTask(SweepTask):
     name = "family"
     chunk_cells = 1
     options = {"thetadot_max": Option(math.radians(300.0)), "max_points": Option(200, "count"),
-               "step": Option(0.05), "step_max": Option(0.3), "boundaries": Option(True, "flag")}
+               "step": Option(0.05), "step_max": Option(0.3), "boundaries": Option(True, "flag"),
+               "guess": Option("continue", "choice", ("continue", "fixed"))}
+    seed_variables = ("apex", "touchdown")
+
+    def continues(self, spec):
+        return spec.option("guess") == "continue"
+
+    def retryable(self, exc):
+        return status_of(exc) in RETRY_STATUSES
 
     def inputs(self, model_name):
         return pitch_inputs(model_name, self.name, ("y", "xdot"))
@@ -96,10 +111,20 @@ class FamilyTask(SweepTask):
     def compute(self, cell: Cell) -> dict:
         from ...solvers.continuation import symmetric_family
         spec, P, i = cell.spec, cell.map, cell.inputs
-        fam = symmetric_family(P, i["y"], i["xdot"], thetadot_max=spec.option("thetadot_max"),
-                               max_points=spec.option("max_points"), step=spec.option("step"),
-                               step_min=min(STEP_MIN, spec.option("step")),
-                               step_max=max(spec.option("step"), spec.option("step_max")))
+        kw = dict(thetadot_max=spec.option("thetadot_max"), max_points=spec.option("max_points"),
+                  step=spec.option("step"), step_min=min(STEP_MIN, spec.option("step")),
+                  step_max=max(spec.option("step"), spec.option("step_max")))
+        try:
+            fam = symmetric_family(P, i["y"], i["xdot"], **kw)
+        except (NoConvergenceError, StrideError):
+            near = nearest_solved(cell.index, cell.solved) if self.continues(spec) else None
+            if near is None:
+                raise
+            from ...solvers.fixedpoint import symmetric_layout
+            lay = symmetric_layout(P.model)
+            apex, td = np.asarray(near["apex"]), np.asarray(near["touchdown"])
+            apex, td = (apex[0], td[0]) if apex.ndim == 2 else (apex, td)     # the family's first point
+            fam = symmetric_family(P, i["y"], i["xdot"], start=lay.family_point(apex, td), **kw)
         rec = self.empty_record(spec)
         n = len(P.model.state_names)
         for k, fp in enumerate(fam.points):

@@ -4,7 +4,12 @@ A fixed point x* = P(x*, u*) of a scheme is stored as its apex state, touchdown 
 angles, the energy E(x*) (Eq. 4.9), the stride's time and advance, its event-sequence label, the
 eigenvalues of A = ∂P/∂x (Eq. 4.8) and those of the map restricted to the energy level
 (Eq. 4.10), the spectral radius ρ without the energy eigenvalue (Eq. 4.11) and its verdict, and the
-solve's residuals and counts (:data:`FIXED_POINT_VARIABLES`, :func:`fixed_point_record`).
+solve's residuals and counts (:data:`FIXED_POINT_VARIABLES`, :func:`fixed_point_record`). A cell
+of a fixed-point task also stores its ``status`` (:data:`STATUS_VARIABLES`, :func:`status_of`):
+``solved``, or why not — ``newton_failed`` (no guess converged: a fixed point may exist),
+``no_fixed_point`` (a scan of the level found none), ``stride_failed``, ``invalid``
+(:data:`stridemap.sweeps.continuation.STATUSES`) — and ``n_fixed_points``, how many fixed points
+a scan found on the cell's level (−1: no scan).
 
 Example
 -------
@@ -13,14 +18,21 @@ Example
 ('stable', 'marginal')
 >>> eig_record("eig", [0.5 + 0.25j], 2)["eig_imag"].tolist()
 [0.25, nan]
+>>> from stridemap.solvers.fixedpoint import NoFixedPointError
+>>> status_of(NoFixedPointError("none on the level")), status_of(ValueError("y < 0"))
+('no_fixed_point', 'invalid')
 """
 from __future__ import annotations
 
 import numpy as np
 
+from ...errors import NoConvergenceError, StrideError
+from ...solvers.fixedpoint import NoFixedPointError
+from ..continuation import STATUSES
 from .base import LABEL_LEN, MARGINAL_TOL, StoreVariable
 
-__all__ = ["FIXED_POINT_VARIABLES", "fixed_point_record", "eig_record", "verdict"]
+__all__ = ["FIXED_POINT_VARIABLES", "STATUS_VARIABLES", "fixed_point_record", "eig_record", "verdict",
+           "status_of"]
 
 _F8, _I4, _LAB = np.dtype("f8"), np.dtype("i4"), np.dtype(f"<U{LABEL_LEN}")
 _NAN = np.nan
@@ -46,6 +58,26 @@ FIXED_POINT_VARIABLES = {
     "iterations": StoreVariable((), _I4, -1, {}),
     "evaluations": StoreVariable((), _I4, -1, {"description": "return-map evaluations"}),
 }
+
+
+#: The status of a fixed-point cell and the fixed points its scan found.
+STATUS_VARIABLES = {
+    "status": StoreVariable((), _LAB, "", {"description": "; ".join(f"{k}: {v}" for k, v in STATUSES.items())}),
+    "n_fixed_points": StoreVariable((), _I4, -1, {"description": "fixed points a scan found on the cell's level "
+                                                                 "(-1: no scan)"}),
+}
+
+
+def status_of(exc: BaseException) -> str:
+    """The ``status`` of a cell that failed with ``exc``: ``no_fixed_point`` (a scan found none),
+    ``newton_failed``, ``stride_failed`` or ``invalid`` (a ValueError)."""
+    if isinstance(exc, NoFixedPointError):
+        return "no_fixed_point"
+    if isinstance(exc, NoConvergenceError):
+        return "newton_failed"
+    if isinstance(exc, StrideError):
+        return "stride_failed"
+    return "invalid"
 
 
 def verdict(report) -> str:

@@ -9,6 +9,8 @@ The scheme follows from the options and the model's metadata:
   family (``--pin``, else the energy of the guess; :func:`~stridemap.solvers.fixedpoint.fixed_touchdown`);
 * ``--apex-height --speed --pitch-rate-deg`` (two legs on a pitching body): the symmetric scheme
   of Section 4.2 (:func:`~stridemap.solvers.fixedpoint.symmetric`);
+* ``--scan`` with ``--touchdown-deg``: every fixed point on the pinned level (``--pin``, else the
+  energy of the guess), each with its stability (:func:`stridemap.solvers.scan.scan_level`);
 * ``--robot``: Newton on all the states of the controlled map
   (:func:`stridemap.robot.limitcycle.limit_cycle`; options in :mod:`stridemap.cli.robot`).
 
@@ -44,7 +46,8 @@ SOLVE_EXAMPLE = """examples:
   stridemap solve slip --apex-height 1 --speed 7 --touchdown-deg 26 --json
   stridemap solve scout2 --touchdown-deg 16 12 --guess 0.38,0,1.4,2.0944 --json
   stridemap solve scout2 --touchdown-deg 16 12 --guess 0.38,0,1.4,2.0944 --pin y=0.33
-  stridemap solve scout2 --apex-height 0.35 --speed 3 --pitch-rate-deg 120 --json"""
+  stridemap solve scout2 --apex-height 0.35 --speed 3 --pitch-rate-deg 120 --json
+  stridemap solve slip --touchdown-deg 22 --pin energy=1784.8 --scan      # every fixed point on the level"""
 
 
 def add_parser(sub, common):
@@ -64,6 +67,8 @@ def add_parser(sub, common):
                     "`stridemap models` lists it); default: the template's declared guess or example point")
     ps.add_argument("--pin", metavar="NAME=VALUE", help="family member: energy=J or a state of the model's pins "
                     "(SI, rad; stridemap models lists them)")
+    ps.add_argument("--scan", action="store_true", help="with --touchdown-deg: every fixed point on the pinned level "
+                    "(--pin, else the energy of the guess), each with its stability (stridemap.solvers.scan)")
     ps.add_argument("--robot", action="store_true", help="the controlled robot's limit cycle (controller, drive, "
                     "damping; --guess is the start apex; see stridemap.cli.robot)")
     add_robot_options(ps, solve=True)
@@ -95,8 +100,13 @@ def cmd_solve(args):
     if td:
         touchdown_radians(model, td)
     _pin(args)
+    if getattr(args, "scan", False) and (args.neutral or not td):
+        raise UsageError("--scan lists the fixed points at fixed touchdown angles: give --touchdown-deg "
+                         "(and --pin energy=J, or a guess whose energy is the level)")
     P = return_map(model, params, args)
     t0 = time.perf_counter()
+    if getattr(args, "scan", False):
+        return _solve_scan(args, model, params, P, td, t0)
     if args.neutral:
         if not model.has_neutral_angle:
             raise UsageError(f"--neutral needs a one-legged model without pitch; for {model.name} give "
@@ -154,6 +164,57 @@ def cmd_solve(args):
         echo(json.dumps(out, indent=2))
     else:
         echo(_summary(model, fp))
+    return 0
+
+
+def _scan_guess(args, model):
+    """The state a scan's line runs through: ``--guess``, else (``--apex-height``, ``--speed``) for a
+    (y, ẋ) state, else the template's default guess."""
+    from ..solvers import fixedpoint as fpm
+    n = len(model.state_names)
+    if args.guess:
+        x0 = parse_floats(args.guess, "--guess")
+        if len(x0) != n:
+            raise UsageError(f"--guess takes {n} numbers: {','.join(model.state_names)} (SI, rad)")
+        return x0
+    if tuple(model.state_names[:2]) == ("y", "xdot") and args.apex_height is not None and args.speed is not None:
+        return [args.apex_height, args.speed] + [0.0] * (n - 2)
+    try:
+        return list(fpm.default_guess(model))
+    except ValueError as exc:
+        raise UsageError(f"{exc}: --guess {','.join(model.state_names)} (SI, rad)") from None
+
+
+def _solve_scan(args, model, params, P, td, t0):
+    """``solve --scan``: every fixed point :func:`stridemap.solvers.scan.scan_level` finds on the level."""
+    from ..solvers.scan import scan_level
+    if len(td) != len(model.input_names):
+        raise UsageError(f"{model.name}: --touchdown-deg takes {len(model.input_names)} angle(s)")
+    x0 = _scan_guess(args, model)
+    pin = _pin(args) or ("energy", P.energy(x0))
+    sc = scan_level(P, touchdown_radians(model, td), pin, x0)
+    wall = time.perf_counter() - t0
+    if args.json:
+        points = []
+        for fp in sc.points:
+            one = fixed_point_json(model, fp)
+            one.pop("params", None)
+            points.append(one)
+        echo(json.dumps({"model": model.name, "params": params.as_dict(), "scheme": "scan",
+                         "pin": {pin[0]: pin[1]}, "touchdown": dict(zip(model.input_names, map(math.radians, td))),
+                         "coordinate": sc.coordinate, "bounds": list(sc.bounds), "samples": int(sc.samples.size),
+                         "brackets": [list(b) for b in sc.brackets], "failed_brackets": sc.failed,
+                         "count": len(sc.points), "fixed_points": points, "evaluations": sc.evaluations,
+                         "wall_time": wall}, indent=2))
+        return 0
+    echo(f"{model.name} scan {sc.describe()}")
+    for k, fp in enumerate(sc.points, 1):
+        st = fp.stability
+        echo(f"  [{k}] {_state_text(model, fp.state)[9:]}; touchdown [deg] "
+             + ", ".join(f"{math.degrees(v):.6f}" for v in fp.touchdown)
+             + f"; energy {fp.energy:.6f} J; {fp.stride.label}; spectral radius {st.spectral_radius:.6f}: {st.verdict}")
+    if sc.failed:
+        echo(f"  ({sc.failed} bracket(s) where Newton did not converge)")
     return 0
 
 

@@ -42,7 +42,7 @@ Example
 ... ''')
 >>> r = estimate(spec)
 >>> r.cells, r.bytes_per_cell, r.store_bytes
-(200, 1465, 293000)
+(200, 1533, 306600)
 >>> parse_spec('model = "scout2"\\ntask = "symmetric"\\n[fixed]\\ny = 0.35\\nthetadot = 1.0\\n'
 ...            '[axes]\\nxdot = {start = 2.0, stop = 3.0, num = 1000000000}\\n')
 Traceback (most recent call last):

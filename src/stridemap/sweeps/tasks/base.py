@@ -114,7 +114,7 @@ def parse_pin(model_name: str, value):
     """The value of a ``pin`` option, checked: None; a name — ``"energy"`` (the energy of the cell's
     apex state) or an apex state (that state at the cell's value) — or a table of one pin and its
     value, ``{energy = 1200.0}`` [J] or ``{y = 1.0}`` (SI; ``NAME_deg`` in degrees), returned as a
-    ``(name, value)`` pair in SI. ValueError saying what a pin may be otherwise.
+    ``(name, value)`` pair in SI (such a pair is taken too). ValueError saying what a pin may be otherwise.
 
     >>> parse_pin("slip", "energy"), parse_pin("slip", {"energy": 1200}), parse_pin("slip", "y")
     ('energy', ('energy', 1200.0), 'y')
@@ -125,6 +125,8 @@ def parse_pin(model_name: str, value):
             f"cell), or one pin with its value, e.g. {{energy = 1200.0}} (pins of {m.name}: {', '.join(m.pins)})")
     if value is None or (isinstance(value, str) and value in names):
         return value
+    if isinstance(value, (tuple, list)) and len(value) == 2 and isinstance(value[0], str):
+        value = {value[0]: value[1]}          # a parsed pin (name, value), e.g. from SweepSpec.options
     if isinstance(value, dict) and len(value) == 1:
         (key, v), = value.items()
         name = key[:-4] if key.endswith("_deg") else key

@@ -62,7 +62,8 @@ FIXED_POINT_VARIABLES = {
 
 #: The status of a fixed-point cell and the fixed points its scan found.
 STATUS_VARIABLES = {
-    "status": StoreVariable((), _LAB, "", {"description": "; ".join(f"{k}: {v}" for k, v in STATUSES.items())}),
+    "status": StoreVariable((), np.dtype("<U16"), "", {"description": "; ".join(f"{k}: {v}"
+                                                                              for k, v in STATUSES.items())}),
     "n_fixed_points": StoreVariable((), _I4, -1, {"description": "fixed points a scan found on the cell's level "
                                                                  "(-1: no scan)"}),
 }

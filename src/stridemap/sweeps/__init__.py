@@ -4,7 +4,7 @@
 * :mod:`~stridemap.sweeps.specerror` — the error of a bad spec and the line it points at;
 * :mod:`~stridemap.sweeps.limits` — the bounds of a sweep and the resources it needs, known from its spec;
 * :mod:`~stridemap.sweeps.tasks` — the tasks a cell computes, one class each, and their registry;
-* :mod:`~stridemap.sweeps.continuation` — where a fixed-point cell's Newton starts (solved neighbours,
+* :mod:`~stridemap.sweeps.guesses` — where a fixed-point cell's Newton starts (solved neighbours,
   the repair pass, scans);
 * :mod:`~stridemap.sweeps.engine` — running a spec into a store, chunk by chunk, resumably;
 * :mod:`~stridemap.sweeps.cluster` — the chunks on a dask cluster, and stopping it quietly;

@@ -93,7 +93,7 @@ from .tasks import TASK_TYPES, get_task
 from .tasks.base import MARGINAL_TOL, MSG_LEN, Cell, cell_map
 from .tasks.basin import basin_spec
 from .tasks.records import verdict
-from .continuation import RETRY_STATUSES, CellPlan, repair_seeds
+from .guesses import RETRY_STATUSES, CellPlan, repair_seeds
 
 __all__ = ["run_sweep", "open_store", "SweepSummary", "StoreError", "chunk_shape", "chunk_regions",
            "compute_chunk", "store_schema", "verdict", "basin_spec", "error_code", "ERROR_CODES", "MARGINAL_TOL",
@@ -154,7 +154,7 @@ def compute_chunk(spec: SweepSpec, chunk: int, seeds: dict | None = None, previo
     Runs on a dask worker (or anywhere). Returns ``{"chunk", "arrays", "cells", "failures",
     "seconds", "pid"}``; a cell's StrideError / NoConvergenceError / ValueError is recorded in
     its ``error_code``, ``error`` and the task's failure record, never raised. A task that
-    continues from solved neighbours (:mod:`stridemap.sweeps.continuation`) gets the cells solved
+    continues from solved neighbours (:mod:`stridemap.sweeps.guesses`) gets the cells solved
     before it and ``seeds`` (grid index → record of solved cells outside the chunk); with
     ``previous`` (the chunk's arrays from the store: the repair pass) only its retryable failed
     cells are computed again.
@@ -207,7 +207,7 @@ def compute_chunk(spec: SweepSpec, chunk: int, seeds: dict | None = None, previo
 
 def _retry_mask(task, arrays) -> np.ndarray:
     """Cells of ``arrays`` whose failure is worth another try (their ``status`` in
-    :data:`~stridemap.sweeps.continuation.RETRY_STATUSES`; a task without a status: every
+    :data:`~stridemap.sweeps.guesses.RETRY_STATUSES`; a task without a status: every
     NoConvergenceError)."""
     if "status" in arrays:
         return np.isin(arrays["status"], RETRY_STATUSES)
@@ -215,7 +215,7 @@ def _retry_mask(task, arrays) -> np.ndarray:
 
 
 def repair_pass(spec: SweepSpec, arrays: dict, finished) -> int:
-    """The repair pass of a continuing task's store (:mod:`stridemap.sweeps.continuation`), in this
+    """The repair pass of a continuing task's store (:mod:`stridemap.sweeps.guesses`), in this
     process: in rounds, every chunk with a retryable failed cell next to a cell solved in another
     chunk (in the first round any solved cell, then those solved in the round before) is computed
     again from those cells (:func:`compute_chunk` with ``seeds`` and ``previous``) and handed to

@@ -35,7 +35,7 @@ class of :mod:`stridemap.sweeps.tasks`, which documents it and tells how to add 
 * ``fixed_touchdown``: every touchdown angle and every apex state (the Newton guess;
   ``pin`` = a state name pins that state to the cell's value, ``pin = "energy"`` the energy of the
   cell's apex state, ``pin = {energy = 1200.0}`` a value, Eq. 3.24; ``guess`` = ``"continue"`` |
-  ``"scan"`` | ``"fixed"``, :mod:`stridemap.sweeps.continuation`);
+  ``"scan"`` | ``"fixed"``, :mod:`stridemap.sweeps.guesses`);
 * ``family``: y, ẋ — one continuation family along θ̇ per cell (Section 4.2);
 * ``map``: every apex state and touchdown angle (one stride, Eq. 3.19);
 * ``basin``: a basin of attraction (:mod:`stridemap.control.basin`): a ``[target]`` table gives the fixed

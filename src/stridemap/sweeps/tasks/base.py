@@ -15,7 +15,7 @@ A task declares
   value. A cell that fails raises (StrideError, NoConvergenceError, ValueError): the engine stores
   the error and the task's :meth:`SweepTask.failure_record` of it (a fixed-point task's
   ``status``); every other variable of the cell stays at its fill value;
-* its **guesses** (:mod:`stridemap.sweeps.continuation`): whether its cells continue from solved
+* its **guesses** (:mod:`stridemap.sweeps.guesses`): whether its cells continue from solved
   neighbours (:meth:`SweepTask.continues`; the solved records reach :meth:`SweepTask.compute` in
   :attr:`Cell.solved`), which failures are tried again (:meth:`SweepTask.retryable`), and which
   variables of a stored cell make its guess (:attr:`SweepTask.seed_variables`).
@@ -101,7 +101,7 @@ class Cell:
     (fixed values and input-axis values, SI / rad), ``map``, this process's return map at the
     cell's parameters (:func:`cell_map`), and ``solved``: grid index → record of the cells solved
     before it that a task continuing from neighbours may start from (empty otherwise;
-    :mod:`stridemap.sweeps.continuation`)."""
+    :mod:`stridemap.sweeps.guesses`)."""
 
     spec: Any
     index: tuple
@@ -246,7 +246,7 @@ class SweepTask(abc.ABC):
         """The variables a failed cell stores besides its error (default: none)."""
         return {}
 
-    # -- guesses (stridemap.sweeps.continuation) -----------------------------------------------------
+    # -- guesses (stridemap.sweeps.guesses) -----------------------------------------------------
     #: The variables of a solved cell that a neighbour's guess is made of (read from the store by
     #: the repair pass); empty: the task does not continue.
     seed_variables: ClassVar[tuple] = ()

@@ -8,7 +8,7 @@ fixed-point record along a ``point`` dimension (NaN after the last), ``n_points`
 where ρ crosses 1 (fold, flip, Neimark-Sacker; :func:`stridemap.solvers.boundaries.stability_crossings`),
 at most :data:`MAX_CROSSINGS` along a ``crossing`` dimension.
 
-Option ``guess`` (:mod:`stridemap.sweeps.continuation`): a family starts at the pronking limit,
+Option ``guess`` (:mod:`stridemap.sweeps.guesses`): a family starts at the pronking limit,
 an exact start (the neutral angle of the pronk), so with ``continue`` (the default) a family
 whose first point does not converge from it starts again from the first point of the nearest
 solved cell's family; ``fixed``: the pronking limit alone, as earlier versions did.
@@ -27,7 +27,7 @@ import math
 import numpy as np
 
 from ...errors import NoConvergenceError, StrideError
-from ..continuation import RETRY_STATUSES, nearest_solved
+from ..guesses import RETRY_STATUSES, nearest_solved
 from .base import MAX_PITCH_RATE, MSG_LEN, Cell, LABEL_LEN, Option, StoreVariable, SweepTask
 from .fixedpoints import pitch_inputs
 from .records import FIXED_POINT_VARIABLES, fixed_point_record, status_of

@@ -9,7 +9,7 @@
   ``{energy = 1200.0}`` (or ``{xdot = 5.0}``) that value in every cell; without a pin the member
   is the one nearest the guess.
 
-Option ``guess`` (:mod:`stridemap.sweeps.continuation`):
+Option ``guess`` (:mod:`stridemap.sweeps.guesses`):
 
 * ``continue`` (default) — ``fixed_touchdown``: with a pin, Newton from the fixed point of the
   nearest solved cell, then from the cell's apex state (without a pin the cell's apex state picks
@@ -42,7 +42,7 @@ import numpy as np
 
 from ...core.model import get_model
 from ...errors import NoConvergenceError, StrideError
-from ..continuation import GUESSES, RETRY_STATUSES, nearest_solved
+from ..guesses import GUESSES, RETRY_STATUSES, nearest_solved
 from .base import Cell, Option, SweepTask, parse_pin
 from .records import FIXED_POINT_VARIABLES, STATUS_VARIABLES, fixed_point_record, status_of
 

@@ -8,7 +8,7 @@ solve's residuals and counts (:data:`FIXED_POINT_VARIABLES`, :func:`fixed_point_
 of a fixed-point task also stores its ``status`` (:data:`STATUS_VARIABLES`, :func:`status_of`):
 ``solved``, or why not — ``newton_failed`` (no guess converged: a fixed point may exist),
 ``no_fixed_point`` (a scan of the level found none), ``stride_failed``, ``invalid``
-(:data:`stridemap.sweeps.continuation.STATUSES`) — and ``n_fixed_points``, how many fixed points
+(:data:`stridemap.sweeps.guesses.STATUSES`) — and ``n_fixed_points``, how many fixed points
 a scan found on the cell's level (−1: no scan).
 
 Example
@@ -28,7 +28,7 @@ import numpy as np
 
 from ...errors import NoConvergenceError, StrideError
 from ...solvers.fixedpoint import NoFixedPointError
-from ..continuation import STATUSES
+from ..guesses import STATUSES
 from .base import LABEL_LEN, MARGINAL_TOL, StoreVariable
 
 __all__ = ["FIXED_POINT_VARIABLES", "STATUS_VARIABLES", "fixed_point_record", "eig_record", "verdict",

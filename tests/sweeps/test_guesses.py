@@ -7,7 +7,7 @@ import pytest
 from stridemap import ReturnMap
 from stridemap.errors import NoConvergenceError, StrideError
 from stridemap.solvers.fixedpoint import fixed_touchdown
-from stridemap.sweeps.continuation import CellPlan, nearest_solved, neighbours, repair_seeds
+from stridemap.sweeps.guesses import CellPlan, nearest_solved, neighbours, repair_seeds
 from stridemap.sweeps.engine import compute_chunk, open_store, run_sweep, store_schema
 from stridemap.sweeps.spec import SpecError, parse_spec
 from stridemap.sweeps.tasks import TASK_TYPES, register_task

@@ -167,3 +167,21 @@ def test_pinned_speed_sweep_fails_only_where_no_fixed_point_exists(tmp_path):
                 assert ds.full_residual.values[i, j] < 1e-9
             else:
                 assert not dense_has_fixed_point(P, float(a)), (k, math.degrees(a))
+
+
+@pytest.mark.slow
+def test_continue_solves_cells_the_fixed_guess_misses(tmp_path):
+    """Scout II's touchdown angles at the energy of the Fig. 3.10 apex (the numbers of docs/sweeps.md):
+    the continuation solves every cell the fixed guess solves, and more."""
+    text = ('model = "scout2"\ntask = "fixed_touchdown"\n[fixed]\ny = 0.38\ntheta = 0.0\nxdot = 1.4\n'
+            'thetadot_deg = 120\n[axes]\nback_touchdown_angle_deg = {start = 10, stop = 22, num = 7}\n'
+            'front_touchdown_angle_deg = {start = 6, stop = 18, num = 7}\n[options]\npin = "energy"\n'
+            'chunk_cells = 49\n')
+    s = {g: run_sweep(parse_spec(text + f'guess = "{g}"\n'), tmp_path / f"{g}.zarr", local=True, progress=False)
+         for g in ("fixed", "continue")}
+    assert s["fixed"].statuses == {"newton_failed": 23, "solved": 26}
+    assert s["continue"].statuses == {"newton_failed": 2, "no_fixed_point": 12, "solved": 35}
+    a, b = (open_store(tmp_path / f"{g}.zarr").load() for g in ("fixed", "continue"))
+    both = (a.status.values == "solved") & (b.status.values == "solved")
+    assert (both == (a.status.values == "solved")).all()
+    assert np.abs(a.energy.values[both] - b.energy.values[both]).max() < 1e-9

@@ -6,14 +6,16 @@ folds), so the fixed point of a neighbouring cell is a good guess. The option ``
 fixed-point tasks (:mod:`stridemap.sweeps.tasks.fixedpoints`, :mod:`~stridemap.sweeps.tasks.family`)
 chooses:
 
-* ``continue`` (the default): start from the fixed point of the *nearest solved cell* — nearest in
-  grid steps, |i − j|₁ over the axes, ties to the first in C order — among the cells solved so far
-  in the chunk; a cell with none starts from its own guess. The cells of a chunk are solved in C
-  order (each cell after the first has a grid neighbour before it), then failed cells are tried
-  again while a neighbour of theirs has been solved since their last try (:class:`CellPlan`).
-  After every chunk is done, a **repair pass** tries the failed cells that have a solved neighbour
-  in *another* chunk of the store, from it, in rounds until no cell is gained (:func:`repair_seeds`);
-  it runs on resume too, so an interrupted repair is finished by the same command;
+* ``continue`` (the default): a cell may start from the fixed point of the *nearest solved cell* —
+  nearest in grid steps, |i − j|₁ over the axes, ties to the first in C order — among the cells
+  solved so far in the chunk (each task says in which order it tries that guess and its own; a
+  cell with no solved cell yet has only its own). The cells of a chunk are solved in C order (each
+  cell after the first has a grid neighbour before it), then failed cells are tried again while a
+  neighbour of theirs has been solved since their last try (:class:`CellPlan`). After every
+  chunk is done, a **repair pass** (:func:`stridemap.sweeps.engine.repair_pass`) tries the failed
+  cells that have a solved neighbour in *another* chunk of the store, from it, in rounds until no
+  cell is gained (:func:`repair_seeds`); it runs on resume too, so an interrupted repair is
+  finished by the same command;
 * ``scan`` (``fixed_touchdown``): every fixed point on the cell's pinned level
   (:func:`stridemap.solvers.scan.scan_level`), the one nearest the cell's guess kept;
 * ``fixed``: every cell from its own guess (the cell's apex state, or the scheme's default):
@@ -51,7 +53,8 @@ GUESSES = ("continue", "scan", "fixed")
 STATUSES = {
     "solved": "a fixed point was found",
     "newton_failed": "Newton did not converge from any guess tried (a fixed point may exist)",
-    "no_fixed_point": "a scan of the cell's level found no fixed point on it",
+    "no_fixed_point": "a scan of the cell's level found no fixed point (two-state section: none on the level "
+                      "in the scanned range; more states: none from the scan's line)",
     "stride_failed": "a stride of the guess left the gait (StrideError) and no other guess converged",
     "invalid": "the cell's input is outside the model's admissible region (ValueError)",
 }
@@ -65,8 +68,8 @@ def nearest_solved(index, solved: dict):
     (the L1 distance; ties to the smallest index), or None if ``solved`` is empty."""
     if not solved:
         return None
-    i = np.asarray(index)
-    best = min(solved, key=lambda j: (int(np.abs(np.asarray(j) - i).sum()), tuple(j)))
+    index = tuple(int(a) for a in index)
+    best = min(solved, key=lambda j: (sum(abs(int(a) - b) for a, b in zip(j, index)), tuple(j)))
     return solved[best]
 
 

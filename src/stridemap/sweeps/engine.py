@@ -193,8 +193,9 @@ def compute_chunk(spec: SweepSpec, chunk: int, seeds: dict | None = None, previo
             if continues:
                 plan.failed(index, task.retryable(exc))
         else:
-            for k, v in blank.items():      # a cell tried again: nothing of its failure is left
-                out[k][local] = v[(0,) * len(block)]
+            if out["error_code"][local] > 0:    # a cell tried again: nothing of its failure is left
+                for k, v in blank.items():
+                    out[k][local] = v[(0,) * len(block)]
             for k, v in record.items():
                 out[k][local] = v
             out["error_code"][local] = 0

@@ -93,11 +93,11 @@ from .tasks import TASK_TYPES, get_task
 from .tasks.base import MARGINAL_TOL, MSG_LEN, Cell, cell_map
 from .tasks.basin import basin_spec
 from .tasks.records import verdict
-from .guesses import RETRY_STATUSES, CellPlan, repair_seeds
+from .guesses import chunk_plan, repair_pass
 
 __all__ = ["run_sweep", "open_store", "SweepSummary", "StoreError", "chunk_shape", "chunk_regions",
            "compute_chunk", "store_schema", "verdict", "basin_spec", "error_code", "ERROR_CODES", "MARGINAL_TOL",
-           "DEFAULT_CHUNK_CELLS", "repair_pass"]
+           "DEFAULT_CHUNK_CELLS"]
 
 #: error_code → exception name (0: no error). Unlisted StrideError subclasses get "StrideError".
 ERROR_CODES = ("", "ValueError", "NoConvergenceError",
@@ -167,18 +167,7 @@ def compute_chunk(spec: SweepSpec, chunk: int, seeds: dict | None = None, previo
     t0 = time.perf_counter()
     cells = [tuple(s.start + i for s, i in zip(region, local)) for local in np.ndindex(*block)]
     continues = task.continues(spec)
-    if previous is None:
-        plan = CellPlan(cells, dict(seeds or {}))
-    else:        # the repair pass: the chunk's solved cells are guesses, its retryable failed ones tried
-        solved, retry = dict(seeds or {}), []
-        again = (out["error_code"] > 0) & _retry_mask(task, out)
-        for index in cells:
-            local = tuple(i - s.start for s, i in zip(region, index))
-            if out["error_code"][local] == 0:
-                solved[index] = {k: out[k][local] for k in task.seed_variables}
-            elif again[local]:
-                retry.append(index)
-        plan = CellPlan([], solved, retry)
+    plan = chunk_plan(task, cells, region, out, seeds, previous is not None)
     for index in (plan if continues or previous is not None else cells):
         local = tuple(i - s.start for s, i in zip(region, index))
         try:
@@ -204,50 +193,6 @@ def compute_chunk(spec: SweepSpec, chunk: int, seeds: dict | None = None, previo
     failures = int((out["error_code"] > 0).sum())
     return {"chunk": chunk, "arrays": out, "cells": int(np.prod(block, dtype=np.int64)),
             "failures": failures, "seconds": time.perf_counter() - t0, "pid": os.getpid()}
-
-
-def _retry_mask(task, arrays) -> np.ndarray:
-    """Cells of ``arrays`` whose failure is worth another try (their ``status`` in
-    :data:`~stridemap.sweeps.guesses.RETRY_STATUSES`; a task without a status: every
-    NoConvergenceError)."""
-    if "status" in arrays:
-        return np.isin(arrays["status"], RETRY_STATUSES)
-    return arrays["error_code"] == ERROR_CODES.index("NoConvergenceError")
-
-
-def repair_pass(spec: SweepSpec, arrays: dict, finished) -> int:
-    """The repair pass of a continuing task's store (:mod:`stridemap.sweeps.guesses`), in this
-    process: in rounds, every chunk with a retryable failed cell next to a cell solved in another
-    chunk (in the first round any solved cell, then those solved in the round before) is computed
-    again from those cells (:func:`compute_chunk` with ``seeds`` and ``previous``) and handed to
-    ``finished`` (which writes it); until a round solves no cell. Returns the cells it solved."""
-    task = get_task(spec.task)
-    if not task.continues(spec) or not spec.axes:
-        return 0
-    regions = chunk_regions(spec)
-    fresh, gained = None, 0
-    while True:
-        codes = np.asarray(arrays["error_code"][...])
-        solved = codes == 0
-        retry = (codes > 0) & _retry_mask(task, {k: np.asarray(arrays[k][...]) for k in ("status", "error_code")
-                                                 if k in arrays})
-        todo = repair_seeds(regions, solved, retry, fresh)
-        if not todo:
-            return gained
-        now = np.zeros_like(solved)
-        for c, seed_cells in todo.items():
-            region = regions[c]
-            seeds = {j: {k: np.asarray(arrays[k][j]) for k in task.seed_variables} for j in seed_cells}
-            previous = {k: np.asarray(arrays[k][region]) for k in store_schema(spec)}
-            result = compute_chunk(spec, c, seeds=seeds, previous=previous)
-            newly = (result["arrays"]["error_code"] == 0) & (previous["error_code"] != 0)
-            if newly.any():
-                now[region] |= newly
-                finished(result)
-        if not now.any():
-            return gained
-        gained += int(now.sum())
-        fresh = now
 
 
 # -- the store ----------------------------------------------------------------------------------------
@@ -544,7 +489,7 @@ def run_sweep(spec, store, *, scheduler: str | None = None, workers: int | None 
                 result["seconds"] += (read_json(marker_path(store, result["chunk"])) or {}).get("seconds", 0.0)
                 _write_chunk(store, spec, result, arrays, pool, layout)
 
-            repaired = repair_pass(spec, arrays, rewrite)
+            repaired = repair_pass(spec, get_task(spec.task), regions, arrays, compute_chunk, rewrite)
         finally:
             pool.shutdown()
             if bar is not None:

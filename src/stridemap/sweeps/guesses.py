@@ -12,7 +12,7 @@ chooses:
   cell with no solved cell yet has only its own). The cells of a chunk are solved in C order (each
   cell after the first has a grid neighbour before it), then failed cells are tried again while a
   neighbour of theirs has been solved since their last try (:class:`CellPlan`). After every
-  chunk is done, a **repair pass** (:func:`stridemap.sweeps.engine.repair_pass`) tries the failed
+  chunk is done, a **repair pass** (:func:`repair_pass`) tries the failed
   cells that have a solved neighbour in *another* chunk of the store, from it, in rounds until no
   cell is gained (:func:`repair_seeds`); it runs on resume too, so an interrupted repair is
   finished by the same command;
@@ -44,7 +44,8 @@ from itertools import product
 
 import numpy as np
 
-__all__ = ["GUESSES", "RETRY_STATUSES", "STATUSES", "CellPlan", "nearest_solved", "neighbours", "repair_seeds"]
+__all__ = ["GUESSES", "RETRY_STATUSES", "STATUSES", "CellPlan", "nearest_solved", "neighbours", "repair_seeds",
+           "chunk_plan", "repair_pass"]
 
 #: The guess strategies of the fixed-point tasks (module docstring).
 GUESSES = ("continue", "scan", "fixed")
@@ -162,3 +163,56 @@ def repair_seeds(regions, solved: np.ndarray, retry: np.ndarray, fresh: np.ndarr
         if seeds:
             out[c] = sorted(seeds)
     return out
+
+
+def chunk_plan(task, cells, region, arrays: dict, seeds: dict | None, repair: bool) -> CellPlan:
+    """The :class:`CellPlan` of a chunk: its ``cells`` (grid indices, C order) with ``seeds`` (grid
+    index → record of solved cells outside it) as solved; with ``repair`` (``arrays`` are the
+    chunk's arrays from the store) its solved cells are guesses too and only its failed cells that
+    :meth:`~stridemap.sweeps.tasks.base.SweepTask.retry_mask` marks are tried."""
+    if not repair:
+        return CellPlan(cells, dict(seeds or {}))
+    solved, retry = dict(seeds or {}), []
+    again = task.retry_mask(arrays)
+    for index in cells:
+        local = tuple(i - s.start for s, i in zip(region, index))
+        if arrays["error_code"][local] == 0:
+            solved[index] = {k: arrays[k][local] for k in task.seed_variables}
+        elif again[local]:
+            retry.append(index)
+    return CellPlan([], solved, retry)
+
+
+def repair_pass(spec, task, regions, arrays, compute, finished) -> int:
+    """The repair pass of the store of a continuing ``task`` (module docstring), in this process:
+    in rounds, every chunk (``regions``: their regions) with a retryable failed cell next to a cell
+    solved in another chunk (in the first round any solved cell, then those solved in the round
+    before) is computed again from those cells, ``compute(spec, chunk, seeds=..., previous=...)``
+    (the engine's ``compute_chunk``), and handed to ``finished`` (which writes it), until a round
+    solves no cell. ``arrays``: the store's arrays by name. Returns the cells it solved."""
+    if not task.continues(spec) or not spec.axes:
+        return 0
+    names = tuple(task.store_variables(spec))
+    fresh, gained = None, 0
+    while True:
+        codes = np.asarray(arrays["error_code"][...])
+        solved = codes == 0
+        retry = task.retry_mask({k: np.asarray(arrays[k][...]) for k in ("status", "error_code", "error")
+                                 if k in arrays})
+        todo = repair_seeds(regions, solved, retry, fresh)
+        if not todo:
+            return gained
+        now = np.zeros_like(solved)
+        for c, seed_cells in todo.items():
+            region = regions[c]
+            seeds = {j: {k: np.asarray(arrays[k][j]) for k in task.seed_variables} for j in seed_cells}
+            previous = {k: np.asarray(arrays[k][region]) for k in names}
+            result = compute(spec, c, seeds=seeds, previous=previous)
+            newly = (result["arrays"]["error_code"] == 0) & (previous["error_code"] != 0)
+            if newly.any():
+                now[region] |= newly
+                finished(result)
+        if not now.any():
+            return gained
+        gained += int(now.sum())
+        fresh = now

@@ -258,3 +258,10 @@ class SweepTask(abc.ABC):
     def retryable(self, exc: BaseException) -> bool:
         """Whether a cell that failed with ``exc`` may succeed from another guess (default: no)."""
         return False
+
+    def retry_mask(self, arrays: dict) -> np.ndarray:
+        """The stored cells (``arrays``: ``error_code``, ``error`` and, if the task has it, ``status``)
+        whose failure another guess may mend, as :meth:`retryable` says of the exception (default:
+        every failure but an invalid input, a ValueError)."""
+        err = np.asarray(arrays["error"])
+        return (np.asarray(arrays["error_code"]) > 0) & ~np.char.startswith(err, "ValueError")

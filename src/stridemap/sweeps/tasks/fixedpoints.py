@@ -79,6 +79,9 @@ class FixedPointTask(SweepTask):
     def retryable(self, exc):
         return status_of(exc) in RETRY_STATUSES
 
+    def retry_mask(self, arrays):
+        return np.isin(np.asarray(arrays["status"]), RETRY_STATUSES)
+
     @staticmethod
     def solved_record(fp, n: int, **extra) -> dict:
         """The record of a solved cell: its fixed point, ``status`` = solved, ``extra`` variables."""

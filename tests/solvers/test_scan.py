@@ -6,7 +6,7 @@ import pytest
 
 from stridemap import ReturnMap
 from stridemap.errors import StrideError
-from stridemap.solvers.fixedpoint import NoFixedPointError, check_pin
+from stridemap.solvers.fixedpoint import NoFixedPointError, check_pin, fixed_touchdown
 from stridemap.solvers.scan import level_line, scan_level
 
 
@@ -80,3 +80,14 @@ def test_no_fixed_point_error_is_a_no_convergence_error():
     from stridemap.errors import NoConvergenceError
     exc = NoFixedPointError("none on the level")
     assert isinstance(exc, NoConvergenceError) and str(exc) == "no fixed point: none on the level"
+
+
+def test_scan_at_a_section_other_than_the_apex():
+    """The walker's section (vertical stance leg, state y, xdot, ydot): the line keeps ydot at the
+    guess; where the section state is inadmissible (the stance leg not compressed) f is undefined."""
+    W = ReturnMap("biped_walk")
+    u = [math.radians(21.0)]
+    sc = scan_level(W, u, ("energy", W.energy([0.97, 1.116, 0.0])), [0.97, 1.116, 0.0])
+    direct = fixed_touchdown(W, u, [0.97, 1.116, 0.0], pin=("energy", W.energy([0.97, 1.116, 0.0])))
+    assert len(sc.points) == 1 and np.abs(sc.points[0].state - direct.state).max() < 1e-9
+    assert np.isnan(sc.values).any()

@@ -167,11 +167,15 @@ def level_line(P: ReturnMap, pin, guess, coordinate: str | None = None):
     return coordinate, names[v], x_of, hi
 
 
+class _Undefined(Exception):
+    """f is undefined at a point inside a bracket (the stride failed there)."""
+
+
 def _reversed(P, x, u, k) -> bool:
     """Whether the stride from x reverses the sign of state k (the speed solved from the energy)."""
     try:
         return bool(np.sign(P.evaluate(x, u, jacobian=False).next[k]) * np.sign(x[k]) < 0)
-    except StrideError:
+    except (StrideError, ValueError):
         return False
 
 
@@ -231,7 +235,7 @@ def scan_level(P: ReturnMap, touchdown, pin, guess=None, *, coordinate: str | No
         evals += 1
         try:
             return float(P.evaluate(x, u, jacobian=False).next[c] - sk)
-        except StrideError:
+        except (StrideError, ValueError):     # the stride fails, or x is no admissible section state
             return math.nan
 
     s = list(np.linspace(lo, hi, num))
@@ -251,7 +255,7 @@ def scan_level(P: ReturnMap, touchdown, pin, guess=None, *, coordinate: str | No
                     b = mid
             s.insert(k + 1, a)
             f.insert(k + 1, fa)
-    s, f = np.array(s), np.array(f)
+    s, f = np.array(s), np.array(f)     # NaN: the stride failed, or the level has no admissible state there
     brackets = tuple((float(s[k]), float(s[k + 1])) for k in range(s.size - 1)
                      if np.isfinite(f[k]) and np.isfinite(f[k + 1]) and np.sign(f[k]) * np.sign(f[k + 1]) < 0)
     points, failed = [], 0
@@ -265,11 +269,11 @@ def scan_level(P: ReturnMap, touchdown, pin, guess=None, *, coordinate: str | No
             def g(z):
                 v = f_of(z)
                 if not math.isfinite(v):
-                    raise StrideError("the stride failed inside the bracket")
+                    raise _Undefined
                 return v
             root = brentq(g, a, b, xtol=1e-13 * max(1.0, abs(b)), rtol=4 * np.finfo(float).eps, maxiter=100)
-        except (StrideError, ValueError, RuntimeError):
-            pass
+        except (_Undefined, RuntimeError):
+            pass        # f undefined inside the bracket, or Brent did not converge: the secant point
         start = x_of(root)
         if start is None:
             start = x_of(a)
@@ -277,7 +281,7 @@ def scan_level(P: ReturnMap, touchdown, pin, guess=None, *, coordinate: str | No
             continue        # x_c' = x_c with the forward speed reversed: a stride back, no fixed point
         try:
             fp = fixed_touchdown(P, u, start, pin=pin, tol=tol, maxiter=maxiter)
-        except (NoConvergenceError, StrideError):
+        except (NoConvergenceError, StrideError, ValueError):
             failed += 1
             continue
         evals += fp.evaluations

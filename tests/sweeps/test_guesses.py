@@ -185,3 +185,30 @@ def test_continue_solves_cells_the_fixed_guess_misses(tmp_path):
     both = (a.status.values == "solved") & (b.status.values == "solved")
     assert (both == (a.status.values == "solved")).all()
     assert np.abs(a.energy.values[both] - b.energy.values[both]).max() < 1e-9
+
+
+def test_symmetric_and_family_fall_back_on_the_nearest_solved_cell(monkeypatch):
+    """Where the scheme's own start fails (here: made to fail for the second cell), a continuing cell
+    starts from its solved neighbour and reaches the same fixed point; with guess = "fixed" it fails."""
+    from stridemap.solvers import continuation, fixedpoint
+    sym, fam = fixedpoint.symmetric, continuation.symmetric_family
+
+    def own_start_fails(f, key):
+        def wrapped(P, y, xdot, *a, **kw):
+            if xdot == 3.0 and kw.get(key) is None and not a[1:]:
+                raise NoConvergenceError("made to fail", 1, [1.0], None)
+            return f(P, y, xdot, *a, **kw)
+        return wrapped
+    sym_text = ('model = "scout2"\ntask = "symmetric"\n[fixed]\ny = 0.35\nthetadot_deg = 60\n'
+                '[axes]\nxdot = [2.9, 3.0]\n[options]\n')
+    fam_text = ('model = "scout2"\ntask = "family"\n[fixed]\ny = 0.35\n[axes]\nxdot = [2.9, 3.0]\n'
+                '[options]\nmax_points = 4\nchunk_cells = 2\n')
+    ref = {t: compute_chunk(parse_spec(t), 0)["arrays"] for t in (sym_text, fam_text)}
+    monkeypatch.setattr(fixedpoint, "symmetric", own_start_fails(sym, "guess"))
+    monkeypatch.setattr(continuation, "symmetric_family", own_start_fails(fam, "start"))
+    for text in (sym_text, fam_text):
+        out = compute_chunk(parse_spec(text), 0)["arrays"]
+        assert out["error_code"].tolist() == [0, 0]
+        assert np.abs(out["apex"][1] - ref[text]["apex"][1])[..., :1].max() < 1e-9
+        fixed = compute_chunk(parse_spec(text + 'guess = "fixed"\n'), 0)["arrays"]
+        assert fixed["error_code"].tolist()[1] > 0

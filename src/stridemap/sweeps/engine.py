@@ -129,7 +129,19 @@ def chunk_regions(spec: SweepSpec) -> list[tuple[slice, ...]]:
 # -- variables ----------------------------------------------------------------------------------------
 def store_schema(spec: SweepSpec) -> dict:
     """name → :class:`~stridemap.sweeps.tasks.base.StoreVariable` of every data variable of the store
-    (the task's variables, then ``error_code`` and ``error``)."""
+    (the task's variables, then ``error_code`` and ``error``). A fixed-point cell's ``status`` says
+    why it failed (its ``description`` lists them: :data:`stridemap.sweeps.guesses.STATUSES`).
+
+    >>> from stridemap.sweeps.spec import parse_spec
+    >>> spec = parse_spec('model = "slip"\\ntask = "fixed_touchdown"\\n[fixed]\\ny = 1.0\\nxdot = 5.0\\n'
+    ...                   'touchdown_angle_deg = 22\\n')
+    >>> print(store_schema(spec)["status"].attrs["description"].replace("; ", "\\n"))  # doctest: +ELLIPSIS
+    solved: a fixed point was found
+    newton_failed: Newton did not converge from any guess tried (a fixed point may exist)
+    no_fixed_point: a scan of the cell's level found no fixed point ...
+    stride_failed: ...
+    invalid: ...
+    """
     return get_task(spec.task).store_variables(spec)
 
 

@@ -212,3 +212,28 @@ def test_symmetric_and_family_fall_back_on_the_nearest_solved_cell(monkeypatch):
         assert np.abs(out["apex"][1] - ref[text]["apex"][1])[..., :1].max() < 1e-9
         fixed = compute_chunk(parse_spec(text + 'guess = "fixed"\n'), 0)["arrays"]
         assert fixed["error_code"].tolist()[1] > 0
+
+
+PINNED = ('model = "slip"\ntask = "fixed_touchdown"\n[fixed]\ny = 1.0\nxdot = 5.0\n[axes]\n'
+          'k = [10000.0, 20000.0, 30000.0]\ntouchdown_angle_deg = { start = 14.0, stop = 34.0, num = 6 }\n'
+          '[options]\npin = {xdot = 5.0}\nchunk_cells = 6\n')
+
+
+@pytest.mark.slow
+def test_stridemap_sweep_end_to_end_on_a_cluster(tmp_path):
+    """The command on a two-worker LocalCluster: the statuses in the summary and the store; a resume
+    of the finished store recomputes nothing."""
+    import subprocess
+    import sys
+    spec = tmp_path / "pinned.toml"
+    spec.write_text(PINNED)
+    cmd = [sys.executable, "-m", "stridemap", "sweep", str(spec), "--store", str(tmp_path / "p.zarr"), "--workers", "2"]
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-2000:]
+    ds = open_store(tmp_path / "p.zarr").load()
+    solved = int((ds.status.values == "solved").sum())
+    assert f"statuses: no_fixed_point: {18 - solved}, solved: {solved}" in p.stdout + p.stderr
+    assert set(ds.status.values.ravel()) == {"solved", "no_fixed_point"} and solved > 0
+    assert (ds.apex.values[..., 1][ds.status.values == "solved"] == pytest.approx(5.0, abs=1e-10))
+    p2 = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert p2.returncode == 0 and "already complete" in p2.stdout + p2.stderr

@@ -143,14 +143,21 @@ def dense_has_fixed_point(P, angle, xdot=5.0, n=400):
 
 
 @pytest.mark.slow
-def test_pinned_speed_sweep_fails_only_where_no_fixed_point_exists(tmp_path):
-    """55 cells of the SLIP at a pinned speed of 5 m/s over angle × stiffness (Seyfarth et al. 2002):
-    every failed cell is a scan's no_fixed_point, confirmed by a dense scan here; the solved ones are
-    fixed points at 5 m/s."""
-    text = ('model = "slip"\ntask = "fixed_touchdown"\n[fixed]\ny = 1.0\nxdot = 5.0\n[axes]\n'
+@pytest.mark.parametrize("model", ["slip", "biped_run"])
+def test_pinned_speed_sweep_fails_only_where_no_fixed_point_exists(tmp_path, model):
+    """55 cells at a pinned speed of 5 m/s over angle × stiffness (Seyfarth et al. 2002), of the SLIP
+    and of the bipedal runner at the apex (where the installed examples register it and sweeps take
+    it): every failed cell is a scan's no_fixed_point, confirmed by a dense scan here; the solved
+    ones are fixed points at 5 m/s."""
+    text = (f'model = "{model}"\ntask = "fixed_touchdown"\n[fixed]\ny = 1.0\nxdot = 5.0\n[axes]\n'
             'k = [10000.0, 15000.0, 20000.0, 25000.0, 30000.0]\n'
             'touchdown_angle_deg = { start = 14.0, stop = 34.0, num = 11 }\n[options]\npin = "xdot"\nchunk_cells = 11\n')
-    spec = parse_spec(text)
+    try:
+        spec = parse_spec(text)
+    except SpecError as exc:
+        if model == "slip":
+            raise
+        pytest.skip(f"{model} cannot be swept here: {exc}")
     s = run_sweep(spec, tmp_path / "pin.zarr", local=True, progress=False)
     ds = open_store(tmp_path / "pin.zarr").load()
     fixed = run_sweep(parse_spec(text + 'guess = "fixed"\n'), tmp_path / "fixed.zarr", local=True, progress=False)
@@ -160,7 +167,7 @@ def test_pinned_speed_sweep_fails_only_where_no_fixed_point_exists(tmp_path):
     status = ds.status.values
     assert set(status.ravel()) <= {"solved", "no_fixed_point"}
     for i, k in enumerate(ds.k.values):
-        P = ReturnMap("slip", params=ReturnMap("slip").params.replace(k=float(k)))
+        P = ReturnMap(model, params=ReturnMap(model).params.replace(k=float(k)))
         for j, a in enumerate(ds.touchdown_angle.values):
             if status[i, j] == "solved":
                 assert ds.apex.values[i, j, 1] == pytest.approx(5.0, abs=1e-10)

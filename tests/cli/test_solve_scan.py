@@ -1,6 +1,8 @@
 """``stridemap solve MODEL --touchdown-deg ... --pin energy=... --scan``: every fixed point on the level."""
 import json
 
+import pytest
+
 from stridemap.cli.app import main
 
 
@@ -33,3 +35,16 @@ def test_scan_without_a_fixed_point_and_refusals(capsys):
     assert code == 0 and "0 fixed point(s)" in out
     code, _, err = run(capsys, "solve", "slip", "--speed", "5", "--scan")
     assert code == 2 and "--scan lists the fixed points at fixed touchdown angles" in err
+
+
+def test_scan_json_follows_the_schema(capsys):
+    """Where the package ships the JSON Schema of --json output, the scan's object is valid in it."""
+    from stridemap.cli import output
+    if not hasattr(output, "load_schema"):
+        pytest.skip("this version ships no JSON schema")
+    jsonschema = pytest.importorskip("jsonschema")
+    for argv in (["--pin", "energy=1784.8"], ["--apex-height", "1", "--speed", "5"]):
+        for deg in ("22", "26"):
+            code, out, _ = run(capsys, "solve", "slip", "--touchdown-deg", deg, *argv, "--scan", "--json")
+            assert code == 0
+            jsonschema.Draft202012Validator(output.load_schema()).validate(json.loads(out))

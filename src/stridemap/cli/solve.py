@@ -24,15 +24,14 @@ slip neutral fixed point: converged ...
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import time
 
 from ..core.model import get_model
-from .options import model_params, return_map, touchdown_radians
-from .output import echo
+from .options import MAX_PITCH_RATE_DEG, model_params, return_map, touchdown_radians
+from .output import echo, echo_json
 from .parsing import Number, UsageError, option_name, parse_floats, parse_number, require
-from .report import degree_list, fixed_point_json, liftoff_angles
+from .report import degree_list, eigenvalue_pairs, fixed_point_json, leg_dict, liftoff_angles, state_dict
 from .robot import add_robot_options, controlled_map, drive_dict, robot_config
 from .scheme import check_scheme_options
 
@@ -47,7 +46,10 @@ SOLVE_EXAMPLE = """examples:
   stridemap solve scout2 --touchdown-deg 16 12 --guess 0.38,0,1.4,2.0944 --json
   stridemap solve scout2 --touchdown-deg 16 12 --guess 0.38,0,1.4,2.0944 --pin y=0.33
   stridemap solve scout2 --apex-height 0.35 --speed 3 --pitch-rate-deg 120 --json
-  stridemap solve slip --touchdown-deg 22 --pin energy=1784.8 --scan      # every fixed point on the level"""
+  stridemap solve biped_walk --touchdown-deg 20 --guess 0.976,1.11,0 --pin energy=820 --param k=15000
+  stridemap solve examples/templates/monopod.py --touchdown-deg 22 --guess 1.1,0,4.5,0.07 --pin y=1.1
+  stridemap solve slip --touchdown-deg 22 --pin energy=1784.8 --scan      # every fixed point on the level
+  (MODEL: a registered name, stridemap models lists them, or the path of a template file)"""
 
 
 def add_parser(sub, common):
@@ -56,9 +58,10 @@ def add_parser(sub, common):
     ps = sub.add_parser("solve", help="find a fixed point", epilog=SOLVE_EXAMPLE,
                         formatter_class=argparse.RawDescriptionHelpFormatter)
     common(ps)
-    ps.add_argument("--apex-height", type=Number("m"), help="apex height y [m] (at another section: its height y)")
-    ps.add_argument("--speed", type=Number("m/s"), help="forward speed xdot [m/s]")
-    ps.add_argument("--pitch-rate-deg", type=Number("deg/s"),
+    ps.add_argument("--apex-height", type=Number("m", positive=True),
+                    help="apex height y [m] (at another section: its height y)")
+    ps.add_argument("--speed", type=Number("m/s", positive=True), help="forward speed xdot [m/s]")
+    ps.add_argument("--pitch-rate-deg", type=Number("deg/s", within=MAX_PITCH_RATE_DEG),
                     help="symmetric scheme (two legs on a pitching body): pitch rate [deg/s], within ±3600")
     ps.add_argument("--touchdown-deg", type=Number("deg"), nargs="+", help="fixed touchdown angle(s) [deg]")
     ps.add_argument("--neutral", action="store_true",
@@ -161,7 +164,7 @@ def cmd_solve(args):
     if args.json:
         out = fixed_point_json(model, fp, wall)
         out["params"] = params.as_dict()
-        echo(json.dumps(out, indent=2))
+        echo_json("solve", out)
     else:
         echo(_summary(model, fp))
     return 0
@@ -200,12 +203,12 @@ def _solve_scan(args, model, params, P, td, t0):
             one = fixed_point_json(model, fp)
             one.pop("params", None)
             points.append(one)
-        echo(json.dumps({"model": model.name, "params": params.as_dict(), "scheme": "scan",
-                         "pin": {pin[0]: pin[1]}, "touchdown": dict(zip(model.input_names, map(math.radians, td))),
-                         "coordinate": sc.coordinate, "bounds": list(sc.bounds), "samples": int(sc.samples.size),
-                         "brackets": [list(b) for b in sc.brackets], "failed_brackets": sc.failed,
-                         "count": len(sc.points), "fixed_points": points, "evaluations": sc.evaluations,
-                         "wall_time": wall}, indent=2))
+        echo_json("solve", {"model": model.name, "params": params.as_dict(), "scheme": "scan",
+                            "pin": {pin[0]: pin[1]}, "touchdown": dict(zip(model.input_names, map(math.radians, td))),
+                            "coordinate": sc.coordinate, "bounds": list(sc.bounds), "samples": int(sc.samples.size),
+                            "brackets": [list(b) for b in sc.brackets], "failed_brackets": sc.failed,
+                            "count": len(sc.points), "fixed_points": points, "evaluations": sc.evaluations,
+                            "wall_time": wall})
         return 0
     echo(f"{model.name} scan {sc.describe()}")
     for k, fp in enumerate(sc.points, 1):
@@ -280,19 +283,22 @@ def cmd_solve_robot(args):
             "member of a family of the conservative map (no damping, no torque: the energy eigenvalue is removed)")
     if args.json:
         c = cfg.controller
-        echo(json.dumps({
+        echo_json("solve", {
             "model": model.name, "case": cyc.case, "converged": True, "params": p.as_dict(),
             "drive": drive_dict(cfg.drive),
-            "controller": {"inputs": dict(zip(c.input_names, c.inputs())), "sweep_reference": c.sweep_reference},
+            "controller": {"inputs": dict(zip(c.input_names, map(float, c.inputs()))),
+                           "sweep_reference": c.sweep_reference},
             "iterations": cyc.iterations, "residual": cyc.residual, "evaluations": cyc.evaluations,
-            "state": dict(zip(model.state_names, map(float, cyc.state))), "speed": cyc.speed,
+            "state": state_dict(model, cyc.state), "speed": cyc.speed,
+            "energy": s.energy_start, "energy_next": s.energy_end,
             "stride_time": s.stride_time, "sequence": list(s.sequence), "sequence_label": s.label,
             "hip_work": s.hip_work, "damper_loss": s.damper_loss, "battery_energy": s.battery_energy,
             "mechanical_power": cyc.mechanical_power, "electrical_power": cyc.electrical_power,
-            "specific_resistance": eps, "sweep_time": s.sweep_time.tolist(), "limited_time": s.limited_time.tolist(),
-            "eigenvalues": [[float(z.real), float(z.imag)] for z in st.eigenvalues],
+            "specific_resistance": eps, "sweep_time": leg_dict(model, s.sweep_time),
+            "limited_time": leg_dict(model, s.limited_time),
+            "eigenvalues": eigenvalue_pairs(st.eigenvalues),
             "spectral_radius": st.spectral_radius, "verdict": st.verdict, "stable": st.stable,
-            "A": s.A.tolist(), "B": s.B.tolist()}, indent=2))
+            "A": s.A.tolist(), "B": s.B.tolist()})
         return 0
     echo(f"{model.name} controlled limit cycle: converged in {cyc.iterations} iterations "
          f"(residual {cyc.residual:.2e}, {cyc.evaluations} map evaluations)")

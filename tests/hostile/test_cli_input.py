@@ -15,6 +15,7 @@ import os
 import re
 import signal
 import subprocess
+import threading
 import sys
 import time
 
@@ -160,7 +161,7 @@ ROWS = [
     ("family pitch rate 3601", ["family", "scout2", "--apex-height", "0.35", "--speed", "1",
                                 "--pitch-rate-deg-max", "3601"], 2, r"at most 3600 deg/s"),
     ("solve pitch rate 4000", ["solve", "scout2", "--apex-height", "0.35", "--speed", "1",
-                               "--pitch-rate-deg", "4000"], 2, r"pitch rate must be within ±3600 deg/s"),
+                               "--pitch-rate-deg", "4000"], 2, r"argument --pitch-rate-deg: must be within ±3600 deg/s"),
     # -- messages -----------------------------------------------------------------------------------
     ("model is a directory", ["map", "src", "--state", "1,7", "--touchdown-deg", "26"], 2,
      r"^error: model 'src' is a directory; give a template file or a generated module"),
@@ -204,7 +205,9 @@ def test_hostile_input_with_json_is_valid_json(capsys, monkeypatch, argv, code, 
     monkeypatch.chdir(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
     got, out, err = _run(capsys, [*argv, "--json"])
     assert got == code and re.search(regex, err)
-    assert json.loads(out) == {"converged": False, "error": err.strip()}
+    d = json.loads(out)
+    assert d == {"schema_version": "stridemap/1", "command": argv[0], "converged": False,
+                 "error": {"class": d["error"]["class"], "message": err.strip()[len("error: "):]}}
 
 
 def test_one_pitch_rate_bound_everywhere():
@@ -303,7 +306,13 @@ def test_simulate_ctrl_c_keeps_the_streamed_rows():
         lines = [p.stdout.readline() for _ in range(4)]        # the header and three rows, as computed
         assert lines[0].startswith("stride,") and lines[3].startswith("3,"), lines
         p.send_signal(signal.SIGINT)
-        rest, err = p.communicate(timeout=60)
+        # read through the text readers (communicate would read the pipes only, and lose the rows
+        # readline has already buffered: the compiled robot streams several rows per read)
+        watchdog = threading.Timer(60, p.kill)
+        watchdog.start()
+        rest, err = p.stdout.read(), p.stderr.read()
+        p.wait(timeout=60)
+        watchdog.cancel()
     finally:
         if p.poll() is None:
             p.kill()

@@ -120,18 +120,15 @@ CASES = [
     ("sequence-not-a-tuple", ["derive", "{tmp}/t.py", "--out", "{tmp}/o"], _hop('"touchdown liftoff apex"'), 2,
      rf"t\.py:{SEQ}: damped_slip: sequence 'hop' must be a tuple of event names ending with 'apex'"),
     ("cycle-with-apex", ["derive", "{tmp}/t.py", "--out", "{tmp}/o"], _damped("t_max=4.0,", "t_max=4.0, cycle=True,"),
-     2, rf"t\.py:{T_MAX}: damped_slip: cycle with the flight-apex section is not supported \(the flight apex names "
-        rf"no leg; cycle needs a stance-leg section\): give section=Section\('vertical', leg=NAME\) or "
-        rf"Section\('stance_apex', leg=NAME\), or drop cycle$"),
+     2, rf"t\.py:{T_MAX}: damped_slip: cycle with the flight-apex section needs the leg that steps next: give "
+        rf"section=Section\('apex', next_leg=NAME\) \(one stride is that leg's step\), or a stance-leg section "
+        rf"\(Section\('vertical', leg=NAME\)\), or drop cycle$"),
     ("relabel-with-apex", ["derive", "{tmp}/t.py", "--out", "{tmp}/o"],
      _damped("t_max=4.0,", 't_max=4.0, relabel={"": ""},'), 2,
-     rf"t\.py:{T_MAX}: damped_slip: relabel with the flight-apex section is not supported"),
-    ("shared-touchdown-with-apex", ["derive", "{tmp}/t.py", "--out", "{tmp}/o"],
-     _damped("t_max=4.0,", "t_max=4.0, shared_touchdown=True,"), 2,
-     rf"t\.py:{T_MAX}: damped_slip: shared_touchdown with the flight-apex section is not supported"),
+     rf"t\.py:{T_MAX}: damped_slip: relabel with the flight-apex section needs the leg that steps next"),
     ("biped-relabel-without-its-section", ["derive", "{tmp}/t.py", "--out", "{tmp}/o"],
      {"t.py": _variant(BIPED, 'section=Section("vertical", leg="left"),', "")}, 2,
-     r"t\.py:\d+: biped_walk: (cycle|relabel|shared_touchdown) with the flight-apex section is not supported"),
+     r"t\.py:\d+: biped_walk: (cycle|relabel) with the flight-apex section needs the leg that steps next"),
     ("biped-ends-in-double-stance", ["derive", "{tmp}/t.py", "--out", "{tmp}/o"],
      {"t.py": _variant(BIPED, '"walking": ("right_touchdown", "left_liftoff", "right_vertical")',
                        '"walking": ("right_touchdown", "right_vertical")')}, 2,

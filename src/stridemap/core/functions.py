@@ -206,7 +206,7 @@ def stride_functions(model: Model, tol: float, t_max: float, passive: bool = Fal
         for i in range(nl):
             if i == sec.leg:
                 checks[i] = model.liftoff_indicator(i, on[i], toes, ps)
-            elif hs.cycle:
+            elif hs.cycle and i != sec.next_leg:
                 checks[i] = ca.SX(1)
     checks += [model.hip(i, on[i], ps)[1] for i in range(nl)]
     start_q = ca.Function("start_q", [qs, us, ps, toes], [ca.vertcat(*checks)])

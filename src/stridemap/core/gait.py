@@ -40,23 +40,35 @@ class Section:
     end_leg: the leg whose section event ends the stride (``leg`` mapped back through the
         gait's relabelling).
     event: the name of the event that ends the stride (``apex``, ``right_vertical``).
+    next_leg: at an apex, the leg that steps next (index), or None (every leg steps: the
+        apex-to-apex stride). The other legs lifted off before the section: they start waiting
+        (mode 2) and the stride ends at the first apex after ``next_leg`` has lifted off.
+    end_next_leg: the leg that steps next at the end of the stride (``next_leg`` mapped back
+        through the relabelling: the other leg of a biped).
 
     Example
     -------
     >>> Section().kind, Section().event
     ('apex', 'apex')
+    >>> Section("apex", next_leg=1, end_next_leg=0).start_pattern(2)
+    (0, 0)
     """
 
     kind: str = "apex"
     leg: int | None = None
     end_leg: int | None = None
     event: str = APEX
+    next_leg: int | None = None
+    end_next_leg: int | None = None
 
     def __post_init__(self):
         if self.kind not in ("apex", "vertical", "stance_apex"):
             raise ValueError(f"section kind must be 'apex', 'vertical' or 'stance_apex', got {self.kind!r}")
         if (self.kind != "apex") != (self.leg is not None and self.end_leg is not None):
             raise ValueError(f"a {self.kind!r} section needs its stance leg and end leg (and an apex has none)")
+        if (self.next_leg is None) != (self.end_next_leg is None) or (self.kind != "apex" and self.next_leg is not None):
+            raise ValueError("only an apex section names the leg that steps next, with the one that steps next at "
+                             "its end (next_leg, end_next_leg)")
 
     def start_pattern(self, nlegs: int) -> tuple[int, ...]:
         """Contact pattern at the start of a stride (1: stance)."""
@@ -65,6 +77,10 @@ class Section:
     def end_pattern(self, nlegs: int) -> tuple[int, ...]:
         """Contact pattern at the end of a stride, before the relabelling."""
         return tuple(int(i == self.end_leg) for i in range(nlegs))
+
+    def waiting(self, leg: int) -> bool:
+        """Leg ``leg`` starts the stride lifted off, waiting (an apex with a ``next_leg`` other than it)."""
+        return self.next_leg is not None and leg != self.next_leg
 
 
 @dataclass(frozen=True)
@@ -105,7 +121,7 @@ class Gait:
         for label, seq in self.sequences.items():   # the rule the derive vocabulary checks too
             problem = sequence_problem(label, seq, self.legs, section_event=self.section.event,
                                        start=self.section.start_pattern(n), end=self.section.end_pattern(n),
-                                       cycle=self.cycle, complete=not self.general)
+                                       cycle=self.cycle, complete=not self.general, next_leg=self.section.next_leg)
             if problem:
                 raise ValueError(problem)
 
@@ -160,8 +176,12 @@ def gait_of(meta: dict) -> Gait:
     """The gait of a template's metadata (``TEMPLATE`` of a generated module)."""
     legs = tuple(meta["legs"])
     sec = meta.get("section", "apex")
+
+    def index(key):   # a leg of the section by name (None where the section names none)
+        return None if sec.get(key) is None else legs.index(sec[key])
     section = Section() if isinstance(sec, str) else Section(
-        kind=sec["kind"], leg=legs.index(sec["leg"]), end_leg=legs.index(sec["end_leg"]), event=sec["event"])
+        kind=sec["kind"], leg=index("leg"), end_leg=index("end_leg"), event=sec["event"],
+        next_leg=index("next_leg"), end_next_leg=index("end_next_leg"))
     relabel = meta.get("relabel")
     return Gait(name=meta["gait"], legs=legs, phases=dict(meta["phases"]),
                 sequences={k: tuple(v) for k, v in meta["sequences"].items()}, section=section,

@@ -269,8 +269,8 @@ class HybridSystem(CoincidingEvents, TurningPoints, GeneralSections, RobotMode):
                 zero.append(self._turn_indicator(Z, P, i, q, qd, toe, pv, modes, done, one))
             elif e.kind == "apex":
                 zero.append(ca.if_else(ca.logic_and(all_off, done == 0), qd[1], one))
-            elif e.kind == "section":  # the end leg alone in stance, its toe passing below its hip
-                g = qd[1] if self.section.kind == "stance_apex" else toe[i] - model.hip(i, q, pv)[0]
+            elif e.kind == "section":  # the end leg alone in stance, its toe passing below its hip (an apex: ẏ)
+                g = toe[i] - model.hip(i, q, pv)[0] if self.section.kind == "vertical" else qd[1]
                 zero.append(ca.if_else(ca.logic_and(self._end_contact(modes), done == 0), g, one))
             elif e.kind == "rearm":  # a waiting cycling leg whose hip rises above its touchdown height
                 g = model.touchdown_indicator(i, self._on(q, P, i), pv, gam[i])

@@ -7,9 +7,14 @@ event, which replaces the apex:
 
 * vertical orientation of the end leg:   x_toe,e − x_hip,e   (with the end leg alone in stance)
 * apex of the end leg's single stance:   ẏ                   (with the end leg alone in stance)
+* flight apex after the step of leg n:   ẏ                   (no leg in stance, leg n lifted off)
 
 where the end leg is the section leg mapped back through the relabelling (a biped ends at the
-other leg's vertical and swaps). With ``cycle`` a leg returns to swing after its lift-off: it
+other leg's vertical and swaps). At a flight apex that names the leg n stepping next
+(``Section.next_leg``: a runner's stride is one step) leg n starts in swing at its touchdown
+angle and every other leg starts *waiting* (mode 2, lifted off before the section, t_lo = −1);
+the stride ends at the first apex with leg n lifted off (mode 2), so the start apex, where ẏ is
+zero too, does not end it. With ``cycle`` a leg returns to swing after its lift-off: it
 waits (mode 2) until it is *armed* (mode 0, held at its touchdown angle) — in the transition if
 its hip is more than ``ARM_HEIGHT`` above its touchdown height and no other leg is waiting to
 touch down, else at its re-arm event
@@ -50,10 +55,13 @@ class GeneralSections:
     :class:`~stridemap.core.hybrid.HybridSystem`; see the module docstring)."""
 
     def _end_contact(self, modes):
-        """The contact pattern at the end of a general stride: the end leg alone in stance."""
+        """The contact state at the end of a general stride: the end leg alone in stance (no leg in
+        stance at a flight apex, and the leg that stepped, ``next_leg``, lifted off)."""
         out = 1
         for j, md in enumerate(modes):
             out = ca.logic_and(out, (md == 1) if j == self.section.end_leg else (md != 1))
+            if j == self.section.next_leg:
+                out = ca.logic_and(out, md == 2)
         return out
 
     def _may_arm(self, Z, modes, i):
@@ -93,7 +101,8 @@ class GeneralSections:
         """The contact state at the section: the section's stance leg in stance (mode 1, its toe
         where the section puts it, its lift-off armed: it is compressed), every other leg in swing
         at its touchdown angle — armed (mode 0) if its hip is above its touchdown height, else, for
-        a cycling leg, waiting (mode 2) to be armed when it rises above it."""
+        a cycling leg, waiting (mode 2) to be armed when it rises above it. At a flight apex with a
+        ``next_leg`` that leg is armed and the others wait (they lifted off before the section)."""
         m, nq, nl = self.model, self.model.nq, self.model.nlegs
         P = ca.vertcat(u, pv)
         q, qd = ca.vertcat(*z[0:nq]), ca.vertcat(*z[nq:2 * nq])
@@ -104,6 +113,11 @@ class GeneralSections:
             z[self.index[f"toe{i}"]] = toes[i]
             if i == self.section.leg:
                 z[self.index[f"mode{i}"]] = 1
+                continue
+            if self.section.next_leg is not None:
+                z[self.index[f"mode{i}"]] = 2 if self.section.waiting(i) else 0
+                if self.turning_points:
+                    z[self.index[f"rising{i}"]] = ca.if_else(self._hip_vy[i](q, qd, pv) > 0, 1, 0)
                 continue
             g = m.touchdown_indicator(i, self._on(q, P, i), pv, P[self.td_index[i]])
             z[self.index[f"mode{i}"]] = ca.if_else(g > 0, 0, 2) if self.cycle else 0

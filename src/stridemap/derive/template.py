@@ -215,6 +215,12 @@ class Section:
         ``"stance_apex"`` — the apex of the single stance on ``leg`` (ẏ falls through zero, the
         highest point, with ``leg`` the only leg in stance).
     leg: the stance leg at the section (``"vertical"``, ``"stance_apex"``), by name.
+    next_leg: at the flight apex, the leg that steps next, by name (a runner: one stride is one
+        step of ``next_leg``, then the template's ``relabel`` names the other leg the next one).
+        The other legs lifted off before the section and wait; with ``cycle`` they swing forward
+        again once ``next_leg`` has touched down. The stride ends at the first apex after
+        ``next_leg`` has lifted off. Needs ``cycle=True`` and a ``relabel`` that moves
+        ``next_leg``; None (the default): every leg steps once, apex to apex.
 
     The contact state at the section follows from it: at ``"vertical"`` the leg ``leg`` is in
     stance with its toe at x_toe = x_hip and every other leg is in swing, held at its touchdown
@@ -226,7 +232,9 @@ class Section:
     Example
     -------
     >>> Section("vertical", leg="left")
-    Section(kind='vertical', leg='left')
+    Section(kind='vertical', leg='left', next_leg=None)
+    >>> Section("apex", next_leg="right")
+    Section(kind='apex', leg=None, next_leg='right')
     >>> Section("sideways", leg="left")
     Traceback (most recent call last):
     ...
@@ -235,14 +243,21 @@ class Section:
 
     kind: str = "apex"
     leg: str | None = None
+    next_leg: str | None = None
 
     def __post_init__(self):
         if self.kind not in SECTION_KINDS:
             raise TemplateError(f"section kind must be one of {', '.join(SECTION_KINDS)}, got {self.kind!r}")
         if self.kind == "apex" and self.leg is not None:
-            raise TemplateError("the flight-apex section has no leg (all legs are lifted off)")
+            raise TemplateError("the flight-apex section has no leg in stance (all legs are lifted off); name the leg "
+                                "that steps next with Section('apex', next_leg=NAME)")
         if self.kind != "apex" and not isinstance(self.leg, str):
             raise TemplateError(f"a {self.kind!r} section names its stance leg: Section({self.kind!r}, leg=NAME)")
+        if self.kind != "apex" and self.next_leg is not None:
+            raise TemplateError(f"next_leg is for the flight apex; a {self.kind!r} section names its stance leg "
+                                f"(leg=NAME), and the swing legs step next")
+        if self.next_leg is not None and not isinstance(self.next_leg, str):
+            raise TemplateError(f"next_leg must be a leg name, got {self.next_leg!r}")
 
 
 @dataclass
@@ -386,8 +401,9 @@ class Template:
         (:func:`stridemap.util.sequence.sequence_problem`, the rule the runtime's
         :class:`~stridemap.core.gait.Gait` applies: the section event last and once, only known
         events, each leg touching down from swing and lifting off from stance, every leg's touchdown
-        and lift-off once in an apex-to-apex stride); and no combination the runtime cannot build
-        (``cycle``, ``relabel`` or ``shared_touchdown`` need a stance-leg section).
+        and lift-off once in an apex-to-apex stride, the next leg's touchdown first at an apex that
+        names it); and no combination the runtime cannot build (at the flight apex ``cycle`` and
+        ``relabel`` need ``Section("apex", next_leg=NAME)``, which needs both).
         """
         try:
             self._validate()
@@ -443,6 +459,8 @@ class Template:
                                 f"{list(self.cartesian[2:])}")
         if self.section.leg is not None and self.section.leg not in names:
             raise TemplateError(f"{self.name}: section leg {self.section.leg!r} is not one of the legs {names}")
+        if self.section.next_leg is not None and self.section.next_leg not in names:
+            raise self.error(f"section next_leg {self.section.next_leg!r} is not one of the legs {names}", "section")
         if self.relabel is not None:
             if (not isinstance(self.relabel, dict) or sorted(self.relabel) != sorted(names)
                     or sorted(self.relabel.values()) != sorted(names)):
@@ -468,16 +486,30 @@ class Template:
                                             f"the parameters ({', '.join(pnames)})")
 
     def _check_combination(self) -> None:
-        """Refuse what the runtime gait cannot build: the general stride (legs cycling back to swing,
-        a relabelling, one shared touchdown angle) starts and ends at a stance leg's section."""
-        if self.section.kind != "apex":
+        """Refuse what the runtime gait cannot build. At the flight apex, legs cycling back to swing
+        and a relabelling need the leg that steps next (``Section("apex", next_leg=NAME)``), and
+        that needs both: ``cycle`` (the other legs, lifted off before the section, swing forward
+        again) and a ``relabel`` that moves it (else the same leg would step every stride)."""
+        sec = self.section
+        if sec.kind != "apex":
             return
-        for what, on in (("cycle", self.cycle), ("relabel", self.relabel is not None),
-                         ("shared_touchdown", self.shared_touchdown)):
-            if on:
-                raise self.error(f"{what} with the flight-apex section is not supported (the flight apex names "
-                                 f"no leg; {what} needs a stance-leg section): give section=Section('vertical', "
-                                 f"leg=NAME) or Section('stance_apex', leg=NAME), or drop {what}", what)
+        if sec.next_leg is None:
+            for what, on in (("cycle", self.cycle), ("relabel", self.relabel is not None)):
+                if on:
+                    raise self.error(f"{what} with the flight-apex section needs the leg that steps next: give "
+                                     f"section=Section('apex', next_leg=NAME) (one stride is that leg's step), or a "
+                                     f"stance-leg section (Section('vertical', leg=NAME)), or drop {what}", what)
+            return
+        if not self.cycle:
+            raise self.error(f"Section('apex', next_leg={sec.next_leg!r}) needs cycle=True: the other legs lifted "
+                             f"off before the section and swing forward to their touchdown angle again (without "
+                             f"cycle a leg waits at its lift-off angle, which the apex state does not hold)",
+                             "section")
+        if self.relabel is None or self.relabel[sec.next_leg] == sec.next_leg:
+            raise self.error(f"Section('apex', next_leg={sec.next_leg!r}) needs a relabel that moves "
+                             f"{sec.next_leg!r} (e.g. relabel={{'left': 'right', 'right': 'left'}}): otherwise the "
+                             f"{sec.next_leg} leg steps every stride and the others never",
+                             "relabel" if self.relabel is not None else "section")
 
     def _check_phase_names(self) -> None:
         if not isinstance(self.phase_names, dict):
@@ -507,7 +539,9 @@ class Template:
             if not isinstance(label, str):
                 raise self.error(f"a sequence label must be a string, got {label!r}", "sequences")
             problem = sequence_problem(label, seq, legs, section_event=self.section_event, start=start, end=end,
-                                       cycle=self.cycle, complete=not general)
+                                       cycle=self.cycle, complete=not general,
+                                       next_leg=None if self.section.next_leg is None else
+                                       legs.index(self.section.next_leg))
             if problem:
                 raise self.error(problem, "sequences", label)
 
@@ -559,6 +593,14 @@ class Template:
     def end_leg(self) -> str | None:
         """The leg whose section event ends the stride: the section leg mapped back through relabel."""
         leg = self.section.leg
+        if leg is None or self.relabel is None:
+            return leg
+        return next(a for a, b in self.relabel.items() if b == leg)
+
+    @property
+    def end_next_leg(self) -> str | None:
+        """The leg that steps next at the end of the stride: ``next_leg`` mapped back through relabel."""
+        leg = self.section.next_leg
         if leg is None or self.relabel is None:
             return leg
         return next(a for a, b in self.relabel.items() if b == leg)
@@ -714,9 +756,11 @@ class Template:
         """The general stride (written only when :attr:`is_general`)."""
         names = [leg.name for leg in self.legs]
         out = {"section": {"kind": self.section.kind, "leg": self.section.leg, "event": self.section_event,
-                           "end_leg": self.end_leg},
+                           "end_leg": self.end_leg}
+               | ({} if self.section.next_leg is None else
+                  {"next_leg": self.section.next_leg, "end_next_leg": self.end_next_leg}),
                "cycle": self.cycle,
-               "relabel": tuple(names.index((self.relabel or {}).get(n, n)) for n in names)}
+               "relabel": None if self.relabel is None else tuple(names.index(self.relabel[n]) for n in names)}
         if self.shared_touchdown:
             out["input_names"] = ("touchdown_angle",)
             out["touchdown_inputs"] = (0,) * len(names)

@@ -12,7 +12,10 @@ A sequence can be run when, replaying it from the contact state at the section,
 * at the section event the contact state is the section's (every leg lifted off at the flight
   apex, only the section's stance leg in stance at a stance-leg section);
 * a *complete* stride (the apex-to-apex stride: flight-apex section, no cycling, no relabelling)
-  has each leg's touchdown and lift-off exactly once.
+  has each leg's touchdown and lift-off exactly once;
+* a stride from a flight apex that names the leg stepping next (``next_leg``: one step of a
+  runner) has that leg's touchdown, and it comes first: the other legs lifted off before the
+  section and wait (with ``cycle`` they are armed again only once the next leg has touched down).
 
 :func:`sequence_problem` says what is wrong with a sequence (or None); the derive vocabulary
 (:class:`stridemap.derive.Template`) and the runtime gait (:class:`stridemap.core.gait.Gait`)
@@ -51,7 +54,7 @@ def stride_events(legs, section_event: str = "apex") -> tuple[str, ...]:
 
 
 def sequence_problem(label, seq, legs, *, section_event: str = "apex", start=None, end=None, cycle: bool = False,
-                     complete: bool = True) -> str | None:
+                     complete: bool = True, next_leg: int | None = None) -> str | None:
     """What keeps the event sequence ``seq`` (named ``label``) from being run, in one line; None if nothing.
 
     Parameters
@@ -64,6 +67,17 @@ def sequence_problem(label, seq, legs, *, section_event: str = "apex", start=Non
         the one required at its end, before any relabelling (default: every leg in flight).
     cycle: a leg returns to swing after its lift-off and may touch down again.
     complete: every leg's touchdown and lift-off exactly once (the apex-to-apex stride).
+    next_leg: at a flight apex, the index of the leg that steps next (the others lifted off before
+        the section): its touchdown must come, and come before any other leg's; None: every leg in
+        swing at the start may touch down.
+
+    Example
+    -------
+    >>> run = ("left", "right")
+    >>> sequence_problem("step", ("right_touchdown", "right_liftoff", "apex"), run, cycle=True, complete=False,
+    ...                  next_leg=1)
+    >>> sequence_problem("step", ("apex",), run, cycle=True, complete=False, next_leg=1)
+    "sequence 'step' is incomplete: right_touchdown is missing (the stride is a step of the right leg, next_leg: its touchdown and lift-off, then 'apex')"
     """
     legs = tuple(legs)
     n = len(legs)
@@ -84,9 +98,15 @@ def sequence_problem(label, seq, legs, *, section_event: str = "apex", start=Non
         return f"sequence {label!r}: {section_event!r} ends the stride, so it comes once, last; got {seq!r}"
     which = {event_name(leg, kind): (i, kind) for i, leg in enumerate(legs) for kind in ("touchdown", "liftoff")}
     contact, lifted = list(start), [False] * n
+    stepped = next_leg is None
     for ev in seq[:-1]:
         i, kind = which[ev]
         if kind == "touchdown":
+            if not stepped and i != next_leg:
+                nxt = event_name(legs[next_leg], "touchdown")
+                return (f"sequence {label!r}: {ev!r} before {nxt!r}: the stride is a step of the {legs[next_leg]} leg "
+                        f"(next_leg); the other legs lifted off before the section and wait for it")
+            stepped = True
             if contact[i]:
                 return (f"sequence {label!r}: {ev!r} while that leg is in stance (its "
                         f"{event_name(legs[i], 'liftoff')!r} must come first)")
@@ -105,6 +125,10 @@ def sequence_problem(label, seq, legs, *, section_event: str = "apex", start=Non
             return (f"sequence {label!r} is incomplete: {', '.join(missing)} {'is' if len(missing) == 1 else 'are'} "
                     f"missing (an apex-to-apex stride has each leg's touchdown and lift-off once, then "
                     f"{section_event!r})")
+    if not stepped:
+        nxt = event_name(legs[next_leg], "touchdown")
+        return (f"sequence {label!r} is incomplete: {nxt} is missing (the stride is a step of the {legs[next_leg]} "
+                f"leg, next_leg: its touchdown and lift-off, then {section_event!r})")
     if tuple(contact) != end:
         def stance(pattern):
             on = [legs[i] or "the leg" for i, c in enumerate(pattern) if c]

@@ -85,6 +85,7 @@ TEMPLATE = {'name': 'biped_run',
  'cycle': True,
  'relabel': (1, 0),
  'touchdown_inputs': (0, 0),
+ 'example': {'state': (1.0, 5.0), 'input': (0.3839724354387525,)},
  'hip_functions': (None, None),
  'additive_legs': True}
 

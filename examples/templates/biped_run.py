@@ -49,4 +49,7 @@ def template() -> Template:
         cycle=True,
         relabel={"left": "right", "right": "left"},
         shared_touchdown=True,
+        # a running step at 22 deg (alpha0 = 68 deg) from the apex (y, xdot) = (1 m, 5 m/s), the energy
+        # of the comparison with Seyfarth et al. in docs/runner.md
+        example=((1.0, 5.0), (math.radians(22.0),)),
     )

@@ -4,7 +4,7 @@ VENV   ?= .venv
 PY      = $(VENV)/bin/python
 STAMP   = $(VENV)/.installed
 
-.PHONY: demo test test-fast docs derive figures reproduction control studies walker monopod robot bench clean
+.PHONY: demo test test-fast docs derive figures reproduction control studies walker runner monopod robot bench clean
 
 $(STAMP): pyproject.toml examples/pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -54,6 +54,11 @@ studies: $(STAMP)
 ## docs/walker.md and docs/figures/walker/: the bipedal spring-mass walker (Geyer et al. 2006)
 walker: $(STAMP)
 	MPLBACKEND=Agg $(PY) docs/make_walker.py
+
+## docs/runner.md and docs/figures/runner/: the bipedal spring-mass runner, the stable window at 5 m/s
+## against Seyfarth et al. (2002) (~10 min of CPU)
+runner: $(STAMP)
+	MPLBACKEND=Agg $(PY) docs/make_runner.py
 
 ## docs/robot.md and docs/figures/robot/: the controlled Scout II robot vs the template (~3 min of CPU)
 robot: $(STAMP)

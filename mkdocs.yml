@@ -106,6 +106,7 @@ nav:
       - Control: control.md
       - Stability atlas and studies: studies.md
       - The walker: walker.md
+      - The runner: runner.md
       - The monopod: monopod.md
       - The controlled robot: robot.md
       - Peer findings: peer_findings.md

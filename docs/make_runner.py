@@ -46,7 +46,8 @@ MODEL = ROOT / "examples" / "generated" / "biped_run.py"
 TEMPLATE = ROOT / "examples" / "templates" / "biped_run.py"
 V_REF = 5.0            # Seyfarth et al. (2002): the running speed of their stable window [m/s]
 Y_REF = 1.0            # the apex height that, with V_REF, sets their system energy [m]
-SPEEDS = (3.0, 4.0, 5.0, 6.0, 7.0)   # the speed study (energy-pinned, coarse grid)
+SPEEDS = (3.0, 3.5, 4.0, 5.0, 6.0, 7.0)   # the speed study (energy-pinned, coarse grid)
+K_FINE = 20000.0       # the stiffness of the finer search in the angle of attack [N/m]
 
 
 def apex_speed(P, y, E):
@@ -172,11 +173,15 @@ def main(argv=None):
     if args.quick:
         alphas, ks = np.arange(64.0, 76.1, 3.0), np.arange(10000.0, 40001.0, 10000.0)
         alphas_s, ks_s, speeds = alphas, ks, (4.0, 6.0)
+        alphas_f = np.arange(66.0, 70.01, 1.0)
     else:
-        alphas, ks = np.arange(60.0, 80.01, 0.5), np.arange(5000.0, 50001.0, 1500.0)
-        alphas_s, ks_s, speeds = np.arange(60.0, 80.01, 1.0), np.arange(5000.0, 50001.0, 3000.0), SPEEDS
+        alphas, ks = np.arange(50.0, 80.01, 0.5), np.arange(2000.0, 60001.0, 1000.0)
+        alphas_s, ks_s, speeds = np.arange(50.0, 80.01, 1.0), np.arange(2000.0, 60001.0, 4000.0), SPEEDS
+        alphas_f = np.arange(64.0, 72.001, 0.1)
     code_e, rho_e, stable_e, n_e = region(model, alphas, ks, E=E_ref)
     code_v, rho_v, stable_v, n_v = region(model, alphas, ks, speed=V_REF)
+    code_f = region(model, alphas_f, [K_FINE], E=E_ref)[0][0]
+    fine = alphas_f[code_f == 2]
     t_region = time.perf_counter() - t0
 
     # the runner is the one-legged SLIP's map: each stable fixed point is the SLIP's, with its eigenvalues
@@ -274,7 +279,7 @@ def main(argv=None):
         "## The stable region at 5 m/s",
         "",
         f"Grid: α0 from {alphas[0]:.0f}° to {alphas[-1]:.0f}° in steps of {alphas[1] - alphas[0]:.1f}°, k from "
-        f"{ks[0] / 1000:.0f} to {ks[-1] / 1000:.0f} kN/m in steps of {(ks[1] - ks[0]) / 1000:.0f} kN/m "
+        f"{ks[0] / 1000:.0f} to {ks[-1] / 1000:.0f} kN/m in steps of {(ks[1] - ks[0]) / 1000:g} kN/m "
         f"({len(alphas) * len(ks)} cells, two pins, {n_e + n_v} map evaluations, {t_region:.0f} s).",
         "A cell is *stable running* if one of its running fixed points has spectral radius < 1 (the",
         "eigenvalue of A other than the energy eigenvalue 1; on the energy level the map is the",
@@ -297,17 +302,26 @@ def main(argv=None):
         "",
         "The stable stiffness range at each angle of attack (energy pinned):",
         "",
-        "| α0 [deg] | γ_td [deg] | k_min [kN/m] | k_max [kN/m] | smallest spectral radius |",
-        "|---:|---:|---:|---:|---:|",
+        "| α0 [deg] | γ_td [deg] | k_min [kN/m] | k_max [kN/m] | smallest spectral radius | largest leg force "
+        "[body weights] at k_min, middle, k_max |",
+        "|---:|---:|---:|---:|---:|---|",
     ]
+    by_angle = {}
+    for al, k, f in forces:
+        by_angle.setdefault(al, []).append(f / (p.m * p.g))
     for b, al in enumerate(alphas):
         bd = band(code_e, ks, b)
         if bd is None or (not args.quick and round(al * 2) % 2):   # whole degrees in the table
             continue
         note = f" ({bd[2]} gap{'s' if bd[2] > 1 else ''})" if bd[2] else ""
-        lines.append(f"| {al:.1f} | {90 - al:.1f} | {bd[0] / 1000:.0f} | {bd[1] / 1000:.0f}{note} | "
-                     f"{np.nanmin(np.where(code_e[:, b] == 2, rho_e[:, b], np.nan)):.4f} |")
+        lines.append(f"| {al:.1f} | {90 - al:.1f} | {bd[0] / 1000:g} | {bd[1] / 1000:g}{note} | "
+                     f"{np.nanmin(np.where(code_e[:, b] == 2, rho_e[:, b], np.nan)):.4f} | "
+                     f"{', '.join(f'{v:.2f}' for v in by_angle[al])} |")
     lines += [
+        "",
+        f"At k = {K_FINE / 1000:g} kN/m, in steps of {alphas_f[1] - alphas_f[0]:.1f}° (energy pinned): "
+        + ("no stable angle." if fine.size == 0 else
+           f"stable for α0 = {fine[0]:.1f}° to {fine[-1]:.1f}° ({fine.size} of {alphas_f.size} angles)."),
         "",
         f"The largest leg force over the stance of the stable fixed points (at each angle's k_min, middle and"
         f" k_max, {len(forces)} fixed points): {np.nanmin(F):.0f} N to {np.nanmax(F):.0f} N, i.e. "
@@ -324,14 +338,14 @@ def main(argv=None):
     for v, E_v, n_st, n_all, rng in speed_rows:
         lines.append(f"| {v:g} | {E_v:.1f} | {n_st} | {n_all} | "
                      f"{'—' if rng is None else f'{rng[0]:.0f} to {rng[1]:.0f}'} |")
-    lines += comparison(alphas, ks, code_e, F, forces, speed_rows, p.m * p.g)
+    lines += comparison(alphas, ks, code_e, F, by_angle, speed_rows, fine)
     lines += ["", f"(Computed in {wall:.0f} s of wall time.)", ""]
     write_atomic(args.out, "\n".join(lines).encode())
     print(f"wrote {rel(str(args.out))} and {rel(str(args.figures))}/ in {wall:.0f} s")
     return 0 if code_s == code_m == 0 else 1
 
 
-def comparison(alphas, ks, code, F, forces, speed_rows, weight):
+def comparison(alphas, ks, code, F, by_angle, speed_rows, fine):
     """The comparison with the source: what its reachable text says, what this run gives, why they may differ."""
     cols = [b for b in range(len(alphas)) if band(code, ks, b) is not None]
     if cols:
@@ -340,11 +354,9 @@ def comparison(alphas, ks, code, F, forces, speed_rows, weight):
         shift = (f"at α0 = {alphas[b0]:.1f}° stable for k = {k0[0] / 1000:.1f}–{k0[1] / 1000:.1f} kN/m, at "
                  f"α0 = {alphas[b1]:.1f}° for k = {k1[0] / 1000:.1f}–{k1[1] / 1000:.1f} kN/m; no stable cell outside "
                  f"α0 = {alphas[b0]:.1f}°–{alphas[b1]:.1f}°")
-        at68 = next((band(code, ks, b) for b in cols if abs(alphas[b] - 68.0) < 1e-9), None)
-        ours68 = "no stable cell" if at68 is None else f"k = {at68[0] / 1000:.1f}–{at68[1] / 1000:.1f} kN/m"
-        window = f"α0 = {alphas[b0]:.1f}° to {alphas[b1]:.1f}°"
     else:
-        shift, ours68, window = "no stable cell on the grid", "no stable cell", "none"
+        shift = "no stable cell on the grid"
+    window = "no stable angle" if fine.size == 0 else f"α0 = {fine[0]:.1f}° to {fine[-1]:.1f}°"
     counts = [(v, n) for v, _, n, _, _ in speed_rows]
     none_at = [v for v, n in counts if n == 0]
     some_at = [v for v, n in counts if n > 0]
@@ -356,11 +368,16 @@ def comparison(alphas, ks, code, F, forces, speed_rows, weight):
         minimum = "stable cells at " + (", ".join(f"{v:g}" for v in some_at) or "no speed") + " m/s"
     grows = all(n1 <= n2 for (_, n1), (_, n2) in zip(counts, counts[1:]))
     trend = ", ".join(f"{n} at {v:g} m/s" for v, n in counts)
-    kf = [f[1] for f in forces]
-    force = ("no stable fixed point" if not forces else
-             f"{np.nanmin(F) / weight:.2f} to {np.nanmax(F) / weight:.2f} body weights (±"
-             f"{50 * (np.nanmax(F) - np.nanmin(F)) / np.nanmean(F):.0f}% about their mean) while k ranges "
-             f"{min(kf) / 1000:.1f}–{max(kf) / 1000:.1f} kN/m ({max(kf) / min(kf):.1f}-fold)")
+    def spread(values):
+        v = np.asarray(values)
+        return (f"{v.min():.2f} to {v.max():.2f} body weights (±{50 * (v.max() - v.min()) / v.mean():.0f}% about "
+                f"their mean, {v.size} angles)")
+    full = [f for f in by_angle.values() if len(f) == 3]
+    if full:
+        force = (f"at the middle of the stable k range {spread([f[1] for f in full])}; at its soft edge "
+                 f"{spread([f[0] for f in full])}; at its stiff edge {spread([f[2] for f in full])}")
+    else:
+        force = "too few stable cells per angle to say"
     return [
         "",
         "## Compared with Seyfarth, Geyer, Günther & Blickhan (2002)",
@@ -373,23 +390,25 @@ def comparison(alphas, ks, code, F, forces, speed_rows, weight):
         "| the source | we get | why it may differ |",
         "|---|---|---|",
         "| \"for certain angles of attack, the system becomes self-stabilized if the leg stiffness was properly "
-        f"adjusted\" | at 5 m/s (energy pinned) {shift} | the grid's steps bound the edges |",
+        f"adjusted\" | at 5 m/s (energy pinned) {shift} | the grid's steps bound the edges; where the band "
+        "meets the grid's border it goes on beyond it |",
         f"| \"a minimum running speed was exceeded\" | {minimum} | the speed table's grid is coarse; the "
         "threshold is not located more finely |",
         "| \"running techniques fulfilling a stable movement pattern are characterized by an almost constant maximum "
-        f"leg force\" | the largest leg force of the stable fixed points sampled: {force} | three fixed points per "
-        "angle, not the whole band |",
+        f"leg force\" | the largest leg force over the stance, at the angles whose stable k range spans three grid "
+        f"rows: {force} | the band is narrow: its edges are a grid step apart |",
         "| \"with increasing speed, the leg adjustment becomes less critical\" | stable cells: "
         f"{trend} ({'growing with the speed' if grows else 'not monotonic in the speed'}) | a coarse grid |",
         "",
-        "Remembered from the paper's figures, *not* checked against its text (marked as such): at 5 m/s",
-        "stable running for angles of attack of roughly 67° to 72°, and at α0 = 68° for a stiffness range",
-        "of the order of 15–30 kN/m, the window narrowing toward a smallest speed of about 3 m/s. This run",
-        f"gives the window {window} and at α0 = 68° {ours68} (energy pinned). Where the two differ the",
-        "remembered values are the weaker evidence. The paper fixes the energy by the initial apex height",
-        "and speed of a simulated run (as the energy pin here does, at y = 1 m) and judges stability by",
-        "the slope of the apex-height map (the eigenvalue used here); the speed pin is the other reading",
-        "of \"at 5 m/s\" and gives the shifted region of the right-hand panel.",
+        "Remembered from the paper's figures, *not* checked against its text (marked as such): the stable",
+        "region in the (α0, k) plane is a narrow band, flatter angles with softer legs; at k = 20 kN/m and",
+        "5 m/s it is a window of a few degrees around α0 ≈ 68°; stable running needs about 3 m/s or more.",
+        f"This run: the band of the table above; at k = {K_FINE / 1000:g} kN/m the window {window}; the "
+        "speed table for the minimum speed. Where the two differ the remembered values are the weaker",
+        "evidence. The paper fixes the energy by the initial apex height and speed of a simulated run (as",
+        "the energy pin here does, at y = 1 m) and judges stability by the slope of the apex-height map",
+        "(the eigenvalue used here); the speed pin is the other reading of \"at 5 m/s\" and gives the",
+        "region of the right-hand panel (its summary above).",
     ]
 
 

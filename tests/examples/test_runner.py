@@ -110,3 +110,18 @@ def test_generated_module_is_current_and_byte_identical(tmp_path):
     assert (tmp_path / "biped_run.py").read_bytes() == GENERATED.read_bytes()
     assert ((tmp_path / "equations" / "biped_run.json").read_bytes()
             == (GENERATED.parent / "equations" / "biped_run.json").read_bytes())
+
+
+def test_a_section_after_a_touchdown_has_a_zero_eigenvalue():
+    """docs/templates.md: the walker's running step (flight, then the touchdown of the leg whose vertical
+    ends it) factors through the touchdown state, so det A = 0; its walking step (double support) and the
+    runner's apex have no such zero."""
+    walker = get_model(ROOT / "examples" / "generated" / "biped_walk.py")
+    P = ReturnMap(walker, walker.params_type(k=20000.0))
+    run = fixed_touchdown(P, [24 * DEG], [0.86, 5.0, 0.0])
+    assert run.stride.label == "running"
+    ev = np.sort(np.abs(np.linalg.eigvals(run.stride.A)))
+    assert ev[0] < 1e-12 and abs(ev[2] - 1) < 1e-8 and abs(ev[1] - (np.trace(run.stride.A) - 1)) < 1e-9
+    P = ReturnMap(walker, walker.params_type(k=15000.0))
+    walk = fixed_touchdown(P, [20 * DEG], [0.976, 1.11, 0.0], pin=("energy", 820.0))
+    assert walk.stride.label == "walking" and np.abs(np.linalg.eigvals(walk.stride.A)).min() > 0.5

@@ -125,7 +125,8 @@ def _symmetric_layout(model: Model) -> SymmetricLayout:
     if model.pitch_index is None:
         why.append("no pitch coordinate (Template(pitch=...))")
     if model.general:
-        why.append("a section other than the flight apex")
+        why.append("a section other than the flight apex" if model.gait.section.kind != "apex"
+                   else "a stride of one leg's step (the apex with next_leg)")
     if not why:
         nq, p = model.nq, model.pitch_index
         slots = {"height y (q[1])": 1, "pitch (q[pitch])": p, "forward speed (qdot[0])": nq,

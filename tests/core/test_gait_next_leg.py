@@ -66,3 +66,27 @@ def test_the_metadata_gives_the_gait_and_the_start_state():
     assert modes == [2, 0]                         # the left leg waits, the right one is armed
     assert [z[hs.index[f"t_lo{i}"]] for i in range(2)] == [-1, -1]
     assert np.allclose(z[:4], [0, 1.0, 5.0, 0])
+
+
+def test_shared_touchdown_at_the_apex_runs_both_legs_as_one(tmp_path):
+    """The runner's template cut at the flight apex with no next leg, cycling or relabelling and one
+    shared angle (the combination derive once accepted and the runtime could not read: the section
+    names no leg): both legs at the one hip touch down and lift off together, the SLIP with 2 k."""
+    from stridemap import ReturnMap
+    from stridemap.derive import build, load_template
+    src = (ROOT / "examples" / "templates" / "biped_run.py").read_text()
+    src = (src.replace('name="biped_run"', 'name="biped_pronk"')
+              .replace('section=Section("apex", next_leg="right"),', 'section="apex",')
+              .replace("cycle=True,", "").replace('relabel={"left": "right", "right": "left"},', "")
+              .replace('sequences={"running": ("right_touchdown", "right_liftoff", "apex")},',
+                       'sequences={"pronk": ("left_touchdown", "right_touchdown", "left_liftoff", "right_liftoff", '
+                       '"apex")},'))
+    (tmp_path / "biped_pronk.py").write_text(src)
+    build(load_template(tmp_path / "biped_pronk.py"), tmp_path / "out", log=lambda *a: None)
+    model = get_model(tmp_path / "out" / "biped_pronk.py")
+    assert not model.gait.general and model.gait.section == Section() and model.touchdown_inputs == (0, 0)
+    slip = get_model("slip")
+    x, u = [1.0, 5.0], [20 * math.pi / 180]
+    s = ReturnMap(model, model.params_type(k=10000.0)).evaluate(x, u)
+    r = ReturnMap(slip, slip.params_type(k=20000.0, m=80.0, l0=1.0)).evaluate(x, u)
+    assert np.abs(s.next - r.next).max() < 1e-12 and np.abs(s.A - r.A).max() < 1e-8 and s.B.shape == (2, 1)

@@ -23,7 +23,7 @@ def test_solve_slip_neutral_json(capsys):
     assert code == 0, err
     d = json.loads(out)
     assert d["scheme"] == "neutral" and d["converged"]
-    assert math.degrees(d["touchdown"]["angle"]) == pytest.approx(28.8678, abs=1e-3)
+    assert math.degrees(d["touchdown"]["touchdown_angle"]) == pytest.approx(28.8678, abs=1e-3)
     for key in ("model", "params", "iterations", "residual", "state", "liftoff", "energy", "stride_time",
                 "sequence", "eigenvalues", "eigenvalues_energy_level", "spectral_radius", "stable", "verdict", "A", "B"):
         assert key in d
@@ -84,16 +84,18 @@ def test_family_csv(capsys, tmp_path):
     (["map", "scout2", "--state", "0.3,x,1,1", "--touchdown-deg", "16", "12"], "comma-separated"),
     (["solve", "scout2", "--touchdown-deg", "16", "12", "--param", "m=-1"], "'m' must be > 0"),
     (["solve", "scout2", "--apex-height", "0.35"], "missing --speed, --pitch-rate-deg"),
-    (["family", "scout2", "--apex-height", "-0.35", "--speed", "1"], "apex height y must be > 0"),
+    (["family", "scout2", "--apex-height", "-0.35", "--speed", "1"], "argument --apex-height: must be > 0 m"),
     (["family", "scout2", "--apex-height", "0.35", "--speed", "1", "--pitch-rate-deg-max", "-5"],
      "--pitch-rate-deg-max must be > 0 deg/s"),
-    (["solve", "scout2", "--apex-height", "0.35", "--speed", "3", "--pitch-rate-deg", "1e12"], "pitch rate"),
+    (["solve", "scout2", "--apex-height", "0.35", "--speed", "3", "--pitch-rate-deg", "1e12"],
+     "argument --pitch-rate-deg: must be within ±3600 deg/s"),
 ])
 def test_bad_input_is_one_clear_line(capsys, argv, msg):
     code, out, err = run(capsys, *argv, "--json")
     assert code == 2
     assert msg in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
-    assert json.loads(out) == {"converged": False, "error": err.strip()}
+    assert json.loads(out) == {"schema_version": "stridemap/1", "command": argv[0], "converged": False,
+                               "error": {"class": json.loads(out)["error"]["class"], "message": err.strip()[len("error: "):]}}
 
 
 def test_stride_failure_exit_code(capsys):

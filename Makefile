@@ -56,7 +56,7 @@ walker: $(STAMP)
 	MPLBACKEND=Agg $(PY) docs/make_walker.py
 
 ## docs/runner.md and docs/figures/runner/: the bipedal spring-mass runner, the stable window at 5 m/s
-## against Seyfarth et al. (2002) (~10 min of CPU)
+## against Seyfarth et al. (2002) (about a minute of CPU)
 runner: $(STAMP)
 	MPLBACKEND=Agg $(PY) docs/make_runner.py
 

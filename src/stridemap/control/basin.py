@@ -20,8 +20,10 @@ the largest half-width r (relative to |x*| on each axis) such that every cell wi
 converges — how far the basin reaches.
 
 :func:`run_cell` is a pure function of (spec, cell): picklable inputs, no shared state except a
-per-process cache of return maps, so any engine (a process pool here, a sweep engine later)
-can run a list of cells.
+per-process cache of return maps, so any engine (a process pool here, the sweep engine's
+``basin`` and ``robot_basin`` tasks) can run a list of cells. With ``stride_map`` the basin is one of
+another stride map, e.g. of a limit cycle of the controlled robot (no energy level: the states
+off the axes stay at x*).
 
 Example
 -------
@@ -60,6 +62,11 @@ class BasinSpec:
     passive gait u = u*); axes: the two varied state names; energy [J]: put the slice on this
     energy level by solving ``solve_for`` (None: the other states stay at x*); max_strides;
     tol: convergence bound on ‖(x_n − x*)/s‖∞; map_tol, compiled: the ReturnMap settings.
+    stride_map: another stride map than the model's ReturnMap — a picklable callable returning it
+    in the worker process (e.g. the controlled robot's,
+    :class:`stridemap.sweeps.tasks.robotmap.RobotMapSpec`); ``input`` is then that map's input
+    vector (for the robot the controller vector of its limit cycle), ``energy`` must be None (a
+    forced, damped map has no energy level) and ``map_tol``, ``compiled`` are the callable's own.
     """
 
     model: str
@@ -74,6 +81,7 @@ class BasinSpec:
     tol: float = 1e-6
     map_tol: float = DEFAULT_TOL
     compiled: object = "auto"
+    stride_map: object = None
 
     def __post_init__(self):
         m = get_model(self.model)
@@ -82,7 +90,12 @@ class BasinSpec:
         u = tuple(float(v) for v in np.asarray(self.input, float).reshape(-1))
         if len(x) != len(names) or not all(map(math.isfinite, x)):
             raise ValueError(f"state must be {len(names)} finite values ({', '.join(names)}), got {self.state}")
-        if len(u) != m.nlegs or not all(math.isfinite(v) and abs(v) < math.pi / 2 for v in u):
+        if self.stride_map is not None:
+            if not callable(self.stride_map) or self.energy is not None:
+                raise ValueError("stride_map must be a callable returning the stride map, and energy None with it")
+            if not (u and all(map(math.isfinite, u))):
+                raise ValueError(f"input must be the map's finite input vector, got {self.input}")
+        elif len(u) != m.nlegs or not all(math.isfinite(v) and abs(v) < math.pi / 2 for v in u):
             raise ValueError(f"input must be {m.nlegs} angles in (-90°, 90°) [rad], got {self.input}")
         object.__setattr__(self, "state", x)
         object.__setattr__(self, "input", u)
@@ -142,7 +155,9 @@ class Basin:
     counts: dict = field(default_factory=dict)
 
 
-def _map(spec: BasinSpec) -> ReturnMap:
+def _map(spec: BasinSpec):
+    if spec.stride_map is not None:
+        return spec.stride_map()
     return shared_map(spec.model, spec.params, tol=spec.map_tol, compiled=spec.compiled)
 
 

@@ -245,9 +245,10 @@ def param_names(model_name: str) -> tuple[str, ...]:
     return pt.names() + tuple(n for n in getattr(pt, "DERIVED", {}) if n not in pt.names())
 
 
-def _is_angle(model_name: str, name: str) -> bool:
+def _is_angle(model_name: str, name: str, task: str | None = None) -> bool:
     m = get_model(model_name)
-    return name.startswith("theta") or name in m.input_names
+    extra = getattr(get_task(task), "angle_inputs", None) if task else None   # e.g. the robot's sweep limits
+    return name.startswith("theta") or name in m.input_names or bool(extra and name in extra(model_name))
 
 
 def _build_params(model_name: str, changes: dict):
@@ -326,7 +327,7 @@ def parse_spec(text: str, source: str | None = None) -> SweepSpec:
         if name not in allowed:
             raise L.error(f"unknown name {key!r} in [{section}]; valid for model {model!r}, task {task!r}: "
                           f"{', '.join(allowed)} (angles also as NAME_deg)", section, key)
-        if deg and not _is_angle(model, name):
+        if deg and not _is_angle(model, name, task):
             raise L.error(f"{key!r}: only angles take the _deg suffix; give {name} in SI units", section, key)
 
     params = {}

@@ -9,6 +9,9 @@ by name: they look it up here (:func:`get_task`) and ask it.
 * :mod:`~stridemap.sweeps.tasks.family` — ``family``;
 * :mod:`~stridemap.sweeps.tasks.stride` — ``map``;
 * :mod:`~stridemap.sweeps.tasks.basin` — ``basin``;
+* :mod:`~stridemap.sweeps.tasks.robot` — ``robot_cycle`` (limit cycles of the controlled robot);
+* :mod:`~stridemap.sweeps.tasks.robot_basin` — ``robot_basin`` (their basins);
+* :mod:`~stridemap.sweeps.tasks.robotmap` — the robot's map factory they share;
 * :mod:`~stridemap.sweeps.tasks.records` — the fixed-point record they share.
 
 A new task is a new subclass and a registry entry (:func:`register_task`; on a dask cluster the
@@ -44,12 +47,15 @@ from .basin import BasinTask
 from .family import FamilyTask
 from .fixedpoints import FixedTouchdownTask, SymmetricTask
 from .stride import MapTask
+from .robot import RobotCycleTask
+from .robot_basin import RobotBasinTask
 
 __all__ = ["TASK_TYPES", "get_task", "register_task", "task_names", "SweepTask"]
 
 #: The registry: task name → its :class:`~stridemap.sweeps.tasks.base.SweepTask` subclass.
 TASK_TYPES: dict[str, type[SweepTask]] = {
-    cls.name: cls for cls in (SymmetricTask, FixedTouchdownTask, FamilyTask, MapTask, BasinTask)}
+    cls.name: cls for cls in (SymmetricTask, FixedTouchdownTask, FamilyTask, MapTask, BasinTask, RobotCycleTask,
+                                   RobotBasinTask)}
 
 
 def register_task(cls: type[SweepTask]) -> type[SweepTask]:

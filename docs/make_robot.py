@@ -41,6 +41,14 @@ DEG = math.pi / 180
 B_ROBOT = get_model("scout2").constants["virtual_damping"].value
 SWEEP = -5.0 * DEG                  # sweep limit of both legs (hip angle, body reference)
 FREE = ("back_touchdown_angle", "front_touchdown_angle", "back_torque", "front_torque")
+#: The atlases through the sweep engine (task ``robot_cycle``): ATLAS_N values on each axis. Kept small
+#: for the interpreted map (about a second of CPU per cell); grow it with the compiled map.
+ATLAS_N = 5
+ATLAS_B = (40.0, 120.0)             # leg damping b [N s/m per virtual leg]
+ATLAS_TORQUE = (-4.0, 12.0)         # offset of both sweep torques from the default controller's [N m]
+ATLAS_TOUCHDOWN = (-1.5, 0.5)       # offset of both touchdown angles from the default controller's [deg]
+#: The battery voltages of the saturation sweep (from the default 24.4 V down) [V].
+SATURATION_V_NOM = (24.4, 23.8, 23.2, 22.6, 22.0)
 #: Published (see the document's "Comparison" section for the sources).
 PUB_TOP_SPEED = 1.3
 PUB_SPEEDS_THESIS = (0.9, 1.2)
@@ -65,7 +73,7 @@ def _row(c: LimitCycle, p):
             "W_el": s.battery_energy, "eig": c.stability.eigenvalues}
 
 
-def compute(quick=False, log=print):
+def compute(quick=False, log=print, stores=None, local=False):
     t0 = time.process_time()
     P = ReturnMap("scout2")
     R = ControlledMap(Scout2Params(b=B_ROBOT))
@@ -135,7 +143,59 @@ def compute(quick=False, log=print):
         cli_main(["simulate", "scout2", "--strides", "4"])
     out["cli_simulate"] = buf.getvalue().rstrip()
     out["cpu"] = time.process_time() - t0
+    out["atlas"] = atlases(quick=quick, log=log, stores=stores, local=local)
+    out["template_family"] = template_family(P, cd)
     return out
+
+
+def atlas_specs(quick=False) -> dict:
+    """The TOML text of the sweeps of the atlas section (task ``robot_cycle``): damping × torque,
+    damping × touchdown angle and the battery voltage, each from the default controller."""
+    n = 3 if quick else ATLAS_N
+    head = ('model = "scout2"\ntask = "robot_cycle"\n\n[fixed]\nback_sweep_limit_deg = -5.0\n'
+            'front_sweep_limit_deg = -5.0\n\n[axes]\n')
+    b = f"b = {{ start = {ATLAS_B[1]}, stop = {ATLAS_B[0]}, num = {n} }}\n"
+    return {
+        "torque": head + b + f"torque_offset = {{ start = {ATLAS_TORQUE[0]}, stop = {ATLAS_TORQUE[1]}, num = {n} }}\n"
+        + f"\n[options]\nchunk_cells = {n * ((n + 1) // 2)}\n",
+        "touchdown": head + b + f"touchdown_angle_offset_deg = {{ start = {ATLAS_TOUCHDOWN[1]}, "
+        f"stop = {ATLAS_TOUCHDOWN[0]}, num = {n} }}\n\n[options]\nchunk_cells = {n * ((n + 1) // 2)}\n",
+        "voltage": head + f"V_nom = {list(SATURATION_V_NOM[:3] if quick else SATURATION_V_NOM)}\n",
+    }
+
+
+def atlases(quick=False, log=print, stores=None, local=False) -> dict:
+    """Run the atlas sweeps (:func:`atlas_specs`) through the sweep engine, on a LocalCluster of two
+    workers (``local``: in this process) into zarr stores under ``stores`` (default: a temporary
+    directory; a kept store resumes). Returns name → (spec text, Dataset, summary, wall seconds)."""
+    import tempfile
+    from stridemap.sweeps.engine import open_store, run_sweep
+    from stridemap.sweeps.spec import parse_spec
+    out = {}
+    with contextlib.ExitStack() as stack:
+        root = Path(stores) if stores else Path(stack.enter_context(tempfile.TemporaryDirectory()))
+        root.mkdir(parents=True, exist_ok=True)
+        for name, text in atlas_specs(quick).items():
+            t1 = time.perf_counter()
+            spec = parse_spec(text, source=f"robot_{name}.toml")
+            summary = run_sweep(spec, root / f"robot_{name}.zarr", local=local, workers=None if local else 2,
+                                progress=False)
+            ds = open_store(root / f"robot_{name}.zarr").load()
+            out[name] = (text, ds, summary, time.perf_counter() - t1)
+            log(f"atlas {name}: {spec.ncells} cells, {dict(summary.outcomes)} ({out[name][3]:.0f} s wall)")
+    return out
+
+
+def template_family(P, cd):
+    """The template's (passive, undamped) symmetric family at the apex height and speed of the default
+    robot cycle: its smallest spectral radius (energy eigenvalue removed) over the pitch rate."""
+    from stridemap.solvers.continuation import symmetric_family
+    fam = symmetric_family(P, float(cd.state[0]), float(cd.state[2]), thetadot_max=math.radians(300.0))
+    rho = [fp.stability.spectral_radius for fp in fam.points]
+    k = int(np.argmin(rho))
+    return {"y": float(cd.state[0]), "xdot": float(cd.state[2]), "n": len(rho), "rho_min": float(rho[k]),
+            "thetadot_at_min": float(fam.points[k].state[3]),
+            "thetadot_max": float(max(fp.state[3] for fp in fam.points))}
 
 
 # ---------------------------------------------------------------- figures
@@ -277,6 +337,84 @@ def _saturation_figure(d, figdir, written):
     return _save(fig, figdir, "robot_saturation.png", written)
 
 
+def _atlas_axes(ds):
+    """(b values, offset name, offset values in display units, unit) of an atlas store."""
+    off = [n for n in ds.sizes if n.endswith("_offset")][0]
+    vals = ds[off].values / (DEG if "touchdown" in off else 1.0)
+    return ds["b"].values, off, vals, ("deg" if "touchdown" in off else "N m")
+
+
+def _atlas_figure(d, figdir, written):
+    plt = _plt()
+    from matplotlib.colors import TwoSlopeNorm
+    panels = (("spectral_radius", "spectral radius ρ of A", "{:.2f}"), ("speed", "average speed [m/s]", "{:.2f}"),
+              ("apex_y", "apex height y [m]", "{:.3f}"), ("sr_el", "specific resistance ε_el", "{:.2f}"),
+              ("limited", "voltage-limited share of the sweep, back / front", "{:.0%}"))
+    fig, axes = plt.subplots(2, len(panels), figsize=(4.1 * len(panels), 8.2))
+    for row, key, title in ((0, "torque", "Δ torque, both legs [N m]"), (1, "touchdown", "Δ touchdown angle, both legs [deg]")):
+        ds = d["atlas"][key][1]
+        bs, off, vals, unit = _atlas_axes(ds)
+        ok = ds.status.values == "converged"
+        for col, (var, ttl, fmt) in enumerate(panels):
+            ax = axes[row, col]
+            if var == "apex_y":
+                z = ds.apex.values[..., 0]
+            elif var == "limited":
+                z = ds.limited_share.values.mean(axis=-1)
+            else:
+                z = ds[var].values
+            z = np.where(ok, z, np.nan)
+            kw = dict(cmap="RdYlGn_r", norm=TwoSlopeNorm(vmin=0.4, vcenter=1.0, vmax=4.0)) if var == "spectral_radius" \
+                else dict(cmap="viridis")
+            im = ax.pcolormesh(np.arange(len(vals) + 1) - 0.5, np.arange(len(bs) + 1) - 0.5, z, shading="flat", **kw)
+            fig.colorbar(im, ax=ax, fraction=0.046, pad=0.03)
+            for i in range(len(bs)):
+                for j in range(len(vals)):
+                    if not ok[i, j]:
+                        ax.text(j, i, ds.status.values[i, j].replace("_", "\n"), ha="center", va="center", fontsize=6)
+                        continue
+                    if var == "limited":
+                        lb, lf = ds.limited_share.values[i, j]
+                        txt = f"{lb:.0%}\n{lf:.0%}"
+                    else:
+                        txt = fmt.format(z[i, j])
+                    bold = ds.verdict.values[i, j] == "stable"
+                    ax.text(j, i, txt, ha="center", va="center", fontsize=7, fontweight="bold" if bold else "normal",
+                            color="k")
+            ax.set_xticks(range(len(vals)), [f"{v:+.1f}" for v in vals], fontsize=7)
+            ax.set_yticks(range(len(bs)), [f"{v:.0f}" for v in bs], fontsize=7)
+            ax.set_xlabel(title, fontsize=8)
+            ax.set_ylabel("leg damping b [N s/m]", fontsize=8)
+            ax.set_title(ttl + ("" if row else ""), fontsize=9)
+    fig.suptitle("The controlled robot's limit cycles over damping and torque (top) and damping and touchdown "
+                 "angle (bottom), from the default controller; bold: stable", fontsize=10)
+    fig.tight_layout(rect=(0, 0, 1, 0.96))
+    return _save(fig, figdir, "robot_atlas.png", written)
+
+
+def _voltage_figure(d, figdir, written):
+    plt = _plt()
+    ds = d["atlas"]["voltage"][1]
+    v = ds.V_nom.values
+    ok = ds.status.values == "converged"
+    fig, ax = plt.subplots(1, 3, figsize=(13, 3.8))
+    ax[0].plot(v[ok], ds.spectral_radius.values[ok], "o-")
+    ax[0].axhline(1.0, color="k", lw=0.8)
+    ax[1].plot(v[ok], ds.speed.values[ok], "o-")
+    for i, (leg, m) in enumerate((("back", "o-"), ("front", "s--"))):
+        ax[2].plot(v[ok], 100 * ds.limited_share.values[ok, i], m, label=leg)
+    for x in v[~ok]:
+        for a in ax:
+            a.axvline(x, color="0.6", ls=":", lw=1)
+    for a, t in zip(ax, ("spectral radius of A", "average speed [m/s]", "voltage-limited share of the sweep [%]")):
+        a.set_title(t)
+        a.set_xlabel("battery voltage V_nom [V] (dotted: no cycle found)")
+        a.grid(alpha=0.3)
+    ax[2].legend(fontsize=8)
+    fig.tight_layout()
+    return _save(fig, figdir, "robot_voltage.png", written)
+
+
 # ---------------------------------------------------------------- document
 def _f(v, n=3):
     return f"{v:.{n}f}"
@@ -304,6 +442,121 @@ def _family_table(d, kind, scale, unit):
     return "\n".join(lines), ends
 
 
+def _atlas_table(ds):
+    bs, off, vals, unit = _atlas_axes(ds)
+    lines = [f"| b [N s/m] \\ Δ [{unit}] | " + " | ".join(f"{v:+.2f}" for v in vals) + " |",
+             "|---|" + "---|" * len(vals)]
+    for i, b in enumerate(bs):
+        cells = []
+        for j in range(len(vals)):
+            if ds.status.values[i, j] != "converged":
+                cells.append(ds.status.values[i, j].replace("_", " "))
+                continue
+            txt = f"{ds.spectral_radius.values[i, j]:.2f} ({ds.speed.values[i, j]:.2f})"
+            cells.append(f"**{txt}**" if ds.verdict.values[i, j] == "stable" else txt)
+        lines.append(f"| {b:.0f} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def _atlas_section(d, figs, w):
+    A = d["atlas"]
+    tf = d["template_family"]
+    drv = d["drive"]
+    p = d["params"]
+    w("## The atlas: damping × torque and damping × touchdown angle, through the sweep engine")
+    w("")
+    w(f"![atlas](figures/robot/{figs['atlas']})")
+    w("")
+    n_all = sum(a[1].status.size for a in A.values())
+    wall = sum(a[3] for a in A.values())
+    w("Each cell is a limit cycle of the robot (task `robot_cycle` of `stridemap.sweeps.tasks.robot`: Newton on "
+      "the apex state with the exact A at the cell's fixed controller), its controller the default one with "
+      "both sweep torques or both touchdown angles moved by the same Δ, and the leg damping b from "
+      f"{ATLAS_B[1]:g} down to {ATLAS_B[0]:g} N s/m ({ATLAS_N} × {ATLAS_N} cells each; `ATLAS_N` in the script). "
+      "The guess of every cell is its solved neighbour's cycle along the grid (secant along an axis), the first "
+      "cell of a chunk is reached from the default cycle in steps of the setting. The sweeps ran through "
+      f"`stridemap.sweeps.engine.run_sweep` on a local cluster of two workers ({n_all} cells, {wall:.0f} s of wall "
+      "time with the interpreted map); their specs are in `docs/specs/robot_*.toml` and run as "
+      "`stridemap sweep docs/specs/robot_torque.toml --store robot_torque.zarr`. In each cell: ρ (speed [m/s]); "
+      "bold = stable; \"newton failed\" = Newton at the cell did not converge, \"no limit cycle\" = no stride "
+      "from any guess survived or the branch from the default cycle stopped short.")
+    w("")
+    for key, what in (("torque", "Δ = both sweep torques minus the default's (27, 29.3 N m)"),
+                      ("touchdown", "Δ = both touchdown angles minus the default's (25.065°, 23.728°)")):
+        ds = A[key][1]
+        w(f"{what}; statuses: " + ", ".join(f"{k} {v}" for k, v in sorted(A[key][2].outcomes.items())) + ".")
+        w("")
+        w(_atlas_table(ds))
+        w("")
+    conv = [(k, A[k][1]) for k in ("torque", "touchdown")]
+    st_speed = np.concatenate([ds.speed.values[ds.verdict.values == "stable"] for _, ds in conv])
+    all_speed = np.concatenate([ds.speed.values[ds.status.values == "converged"] for _, ds in conv])
+    st_y = np.concatenate([ds.apex.values[..., 0][ds.verdict.values == "stable"] for _, ds in conv])
+    st_eps = np.concatenate([ds.sr_el.values[ds.verdict.values == "stable"] for _, ds in conv])
+    st_b = np.concatenate([ds.b.values[np.any(ds.verdict.values == "stable", axis=1)] for _, ds in conv])
+    n_st, n_cv = st_speed.size, all_speed.size
+    in_pub = int(np.sum((st_speed >= PUB_SPEEDS_THESIS[0]) & (st_speed <= PUB_TOP_SPEED)))
+    rng = lambda a, f="{:.2f}": (f"{f.format(a.min())}–{f.format(a.max())}" if a.size else "none")
+    w(f"**Where the robot is stable.** {n_st} of the {n_cv} cycles found are stable: speeds {rng(st_speed)} m/s "
+      f"(all cycles {rng(all_speed)} m/s), apex heights {rng(st_y, '{:.3f}')} m, ε_el = {rng(st_eps)}, at dampings "
+      f"b = {rng(st_b, '{:.0f}')} N s/m. {in_pub} of the {n_st} stable cycles lie in the published 0.9–1.3 m/s "
+      "of Scout II's bounding, the others just above it (the model's stable speeds sit at the top of the published "
+      "range, where the sweeps are voltage-limited). The template at the same apex height and speed has no stable "
+      f"bound at all: its symmetric family at y = {tf['y']:.4f} m, ẋ = {tf['xdot']:.4f} m/s ({tf['n']} fixed points, "
+      f"θ̇ up to {math.degrees(tf['thetadot_max']):.0f}°/s) has its smallest spectral radius {tf['rho_min']:.3f} "
+      f"(energy eigenvalue removed) at θ̇ = {math.degrees(tf['thetadot_at_min']):.0f}°/s, and its passive "
+      "stability begins only above about 2.8–3.5 m/s (the stability atlas of [the studies report](studies.md)). "
+      "The robot's stable region is thus entirely outside the template's: it is made by the damper, the torque "
+      "and the drive, not inherited from the passive dynamics.")
+    w("")
+    # damping: stable share per b row
+    ds = A["torque"][1]
+    rows = []
+    for i, b in enumerate(ds.b.values):
+        okr = ds.status.values[i] == "converged"
+        rho = ds.spectral_radius.values[i][okr]
+        rows.append((b, int(np.sum(ds.verdict.values[i] == "stable")), int(okr.sum()),
+                     float(rho.min()) if rho.size else float("nan")))
+    w("**What damping does.** Along b at every torque of the first atlas (stable cycles / cycles found, smallest ρ): "
+      + "; ".join(f"b = {b:.0f}: {ns}/{nc}, {r:.2f}" for b, ns, nc, r in rows)
+      + ". At fixed controller more damping lowers ρ, the same trend as the damping family at the default "
+      "controller above; a larger torque moves the stable region to lower damping only a little, because the "
+      "drive, voltage-limited, delivers about the same torque whatever the command.")
+    w("")
+    lim = np.concatenate([ds.limited_share.values.mean(axis=-1)[ds.status.values == "converged"] for _, ds in conv])
+    rho = np.concatenate([ds.spectral_radius.values[ds.status.values == "converged"] for _, ds in conv])
+    lim_st = np.concatenate([ds.limited_share.values.mean(axis=-1)[ds.verdict.values == "stable"] for _, ds in conv])
+    dv = A["voltage"][1]
+    okv = dv.status.values == "converged"
+    w(f"**What motor saturation does.** Every stable cycle of the atlases has voltage-limited sweeps (mean share "
+      f"of the two legs' sweeps {rng(lim_st, '{:.0%}')}); over all cycles found the share is {rng(lim, '{:.0%}')}. "
+      "Lowering the battery voltage V_nom at the default controller and damping (a lower no-load hip speed, so "
+      "more of the sweep at the torque–speed limit):")
+    w("")
+    w(f"![voltage](figures/robot/{figs['voltage']})")
+    w("")
+    w("| V_nom [V] | status | speed [m/s] | ρ | verdict | limited b / f [% of sweep] | ε_el |")
+    w("|---|---|---|---|---|---|---|")
+    for k, v in enumerate(dv.V_nom.values):
+        if not okv[k]:
+            w(f"| {v:.1f} | {dv.status.values[k]} | | | | | |")
+            continue
+        lb, lf = dv.limited_share.values[k]
+        w(f"| {v:.1f} | converged | {dv.speed.values[k]:.4f} | {dv.spectral_radius.values[k]:.3f} | "
+          f"{dv.verdict.values[k]} | {100 * lb:.0f} / {100 * lf:.0f} | {dv.sr_el.values[k]:.3f} |")
+    w("")
+    from stridemap.robot.drive import command_current
+    i_cmd = [abs(float(command_current(drv, -t))) for t in (27.0, 29.3)]
+    w(f"The current limit i_max does not enter the cycle: it only bounds the command. The default torques "
+      f"27 and 29.3 N m ask for {i_cmd[0]:.2f} and {i_cmd[1]:.2f} A per motor, so any i_max above "
+      f"{max(i_cmd):.2f} A gives the same cycle bit for bit and a lower one refuses the controller "
+      f"(i_max = {drv.i_max:g} A reaches {drv.max_hip_torque:.1f} N m). Saturation in this model is the voltage "
+      "limit, and it stabilises: in the voltage-limited regime the motor torque falls with the hip speed, a "
+      "velocity feedback of the drive that a current-mode sweep (cycle B above, 0 % limited, ρ ≈ 3) lacks; too "
+      "little voltage, though, leaves too little torque at the hip speed of the cycle and the cycle is lost.")
+    w("")
+
+
 def document(d, figs):
     p, drv = d["params"], d["drive"]
     hA, hB = d["homotopy"]["A"], d["homotopy"]["B"]
@@ -321,8 +574,9 @@ def document(d, figs):
     w = L.append
     w("# The controlled Scout II robot: damping, drive and the bounding controller")
     w("")
+    atlas_wall = sum(a[3] for a in d["atlas"].values())
     w("Generated by `make robot` (`docs/make_robot.py`); every number below is computed by that script "
-      f"({d['cpu']:.0f} s of CPU). Model: the Scout II template of the thesis (Table 2.3, k = 7040 N/m per virtual "
+      f"({d['cpu']:.0f} s of CPU, then {atlas_wall:.0f} s of wall time for the atlas sweeps). Model: the Scout II template of the thesis (Table 2.3, k = 7040 N/m per virtual "
       f"leg) with leg damping b = {p.b:g} N s/m per virtual leg (Table 2.3's 45 N s/m per physical leg, docs/conventions.md), "
       "the Section 2.6 drive with the defaults of `stridemap.robot.drive.DriveParams` "
       f"(V_nom = {drv.V_nom} V, R_in = {drv.R_in} Ω, i_max = {drv.i_max} A, gear {drv.gear_ratio:.2f}, "
@@ -477,6 +731,7 @@ def document(d, figs):
       "voltage-limited sweeps, where the motor torque falls with the hip speed — a velocity feedback built "
       "into the drive.")
     w("")
+    _atlas_section(d, figs, w)
     w("## Comparison with the published experiments")
     w("")
     w(f"* **Speed.** Scout II bounds at up to {PUB_TOP_SPEED} m/s (Poulakakis, Smith & Buehler, IJRR 24(4), 2005, "
@@ -534,20 +789,31 @@ def main(argv=None):
     ap.add_argument("--out", default=str(ROOT / "docs" / "robot.md"))
     ap.add_argument("--figures", default=str(ROOT / "docs" / "figures" / "robot"))
     ap.add_argument("--quick", action="store_true", help="reduced families (for a test)")
+    ap.add_argument("--stores", help="directory for the atlas sweep stores (kept, resumable; default: temporary)")
+    ap.add_argument("--specs", help="directory for the atlas sweep specs (default: specs/ next to --out)")
+    ap.add_argument("--local", action="store_true", help="atlas sweeps in this process, not on a LocalCluster")
     a = ap.parse_args(argv)
-    d = compute(quick=a.quick, log=lambda m: print(m, file=sys.stderr, flush=True))
+    t_wall = time.perf_counter()
+    d = compute(quick=a.quick, log=lambda m: print(m, file=sys.stderr, flush=True), stores=a.stores, local=a.local)
     figdir = Path(a.figures)
     written = []
     figs = {"torque": _family_figure(d, "torque", "Δ torque on both legs [N m]", 1.0, figdir, written),
             "touchdown": _family_figure(d, "touchdown", "Δ touchdown angle on both legs [deg]", 1 / DEG, figdir,
                                         written),
             "damping": _damping_figure(d, figdir, written), "side": _side_figure(d, figdir, written),
-            "saturation": _saturation_figure(d, figdir, written)}
+            "saturation": _saturation_figure(d, figdir, written), "atlas": _atlas_figure(d, figdir, written),
+            "voltage": _voltage_figure(d, figdir, written)}
+    specdir = Path(a.specs) if a.specs else Path(a.out).resolve().parent / "specs"
+    for name, (text, *_rest) in d["atlas"].items():
+        head = (f"# The controlled robot's {name} atlas of docs/robot.md (written by docs/make_robot.py):\n"
+                f"#   stridemap sweep docs/specs/robot_{name}.toml --store robot_{name}.zarr\n")
+        write_atomic(specdir / f"robot_{name}.toml", (head + text).encode())
     text = document(d, figs)
     if Path(a.figures).resolve() != (ROOT / "docs" / "figures" / "robot").resolve():
         text = text.replace("figures/robot/", str(figdir) + "/")
     write_atomic(Path(a.out), text)
-    print(f"wrote {a.out} and {len(written)} figures ({d['cpu']:.0f} s CPU)", file=sys.stderr)
+    print(f"wrote {a.out} and {len(written)} figures ({d['cpu']:.0f} s CPU before the atlases, "
+          f"{time.perf_counter() - t_wall:.0f} s wall in all)", file=sys.stderr)
     return 0
 
 

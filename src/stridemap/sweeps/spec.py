@@ -35,6 +35,9 @@ class of :mod:`stridemap.sweeps.tasks`, which documents it and tells how to add 
   ``pin`` = a state name pins that state to the cell's value, Eq. 3.24);
 * ``family``: y, ẋ — one continuation family along θ̇ per cell (Section 4.2);
 * ``map``: every apex state and touchdown angle (one stride, Eq. 3.19);
+* ``robot_cycle``, ``robot_basin``: the controlled robot's limit cycles and their basins
+  (:mod:`stridemap.sweeps.tasks.robot`, :mod:`stridemap.sweeps.tasks.robot_basin`); controller inputs
+  and drive fields are cell inputs, sweep limits also as ``NAME_deg``;
 * ``basin``: a basin of attraction (:mod:`stridemap.control.basin`): a ``[target]`` table gives the fixed
   point (every apex state and touchdown angle; with ``solve_target = true``, the default, it is
   the Newton guess of the fixed-touchdown scheme), ``[axes]`` exactly two apex states (the

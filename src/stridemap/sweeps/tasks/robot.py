@@ -26,11 +26,12 @@ share of the sweep, the event-sequence label, the residual and the Newton counts
 **Continuation across the grid.** The guess of a cell comes from solved cells of its own chunk
 (option ``guess = "neighbour"``, the default): the cells of a chunk are computed in C order, so the
 previous cell along each axis (last axis first) has been tried; a solved one gives its apex state
-as the guess, extrapolated along the axis (secant) when the cell before it is solved too. A cell
-with no solved neighbour — the first of a chunk, or one whose neighbours failed — is reached from
-the *seed*, the default preset's limit cycle (:func:`~stridemap.sweeps.tasks.robotmap.seed_cycle`):
-its setting (controller, damping, drive) is moved to the cell's in steps (``seed_steps``, halved on
-failure down to 1/64 of the way), Newton at each from the secant prediction of the last two. Only
+as the guess, extrapolated along the axis (secant) when the cell before it is solved too, then
+the plain neighbour. A cell with no solved neighbour — the first of a chunk, or one whose
+neighbours all failed — is reached from the *seed*, the default preset's limit cycle
+(:func:`~stridemap.sweeps.tasks.robotmap.seed_cycle`): its setting (controller, damping, drive) is
+moved to the cell's in steps (``seed_steps``, halved on failure down to :data:`MIN_SEED_STEP` of the
+way), Newton at each from the secant prediction of the last two. Only
 cells of the same chunk are used, so a chunk's results do not depend on which worker computed which
 other chunk, nor on a resume. ``guess = "fixed"`` is the baseline: every cell from the preset's start
 apex directly, no continuation. ``guess_from`` records what gave the cell's cycle (``seed`` |
@@ -61,17 +62,20 @@ from ...core.model import get_model
 from ...errors import NoConvergenceError, StrideError
 from .base import LABEL_LEN, Cell, Option, StoreVariable, SweepTask
 from .records import eig_record, verdict
-from .robotmap import DRIVE_NAMES, PRESET, RobotMapSpec, preset_inputs, robot_map, seed_cycle
+from ...robot.presets import DEFAULT as PRESET
+from .robotmap import DRIVE_NAMES, RobotMapSpec, preset_inputs, robot_map, seed_cycle
 
-__all__ = ["RobotCycleTask", "CONTROLLER_KINDS", "STATUSES", "controller_names", "robot_setting",
-           "RobotSetting", "MIN_SEED_STEP"]
+__all__ = ["RobotCycleTask", "CONTROLLER_KINDS", "STATUSES", "controller_names", "robot_angle_names", "robot_setting",
+           "RobotSetting", "MIN_SEED_STEP", "SEED_MAXITER"]
 
 #: The controller's inputs per leg (``<leg>_<kind>``) and for both legs (``<kind>``, ``<kind>_offset``).
 CONTROLLER_KINDS = ("touchdown_angle", "torque", "sweep_limit")
 #: The statuses of a cell (see the module docstring).
 STATUSES = ("converged", "newton_failed", "no_limit_cycle")
 #: The smallest step of the path from the seed, as a fraction of the way.
-MIN_SEED_STEP = 1.0 / 64.0
+MIN_SEED_STEP = 1.0 / 16.0
+#: Newton iterations at the intermediate settings of the path from the seed (at most the spec's maxiter).
+SEED_MAXITER = 12
 
 _ANGLE_KINDS = ("touchdown_angle", "sweep_limit")
 
@@ -156,7 +160,9 @@ class _Attempts:
         self.tries = 0
 
     def note(self, exc):
-        if isinstance(exc, NoConvergenceError):
+        """Keep a failure: a Newton that ran (NoConvergenceError with a residual) or another one (the
+        guess's own stride failed: NoConvergenceError without iterations, StrideError, ValueError)."""
+        if isinstance(exc, NoConvergenceError) and exc.residuals:
             last = exc.residuals[-1] if exc.residuals else math.inf
             best = self.newton.residuals[-1] if self.newton is not None and self.newton.residuals else math.inf
             if self.newton is None or last < best:
@@ -191,13 +197,14 @@ def _from_seed(setting: RobotSetting, steps: int, maxiter: int, att: _Attempts):
             guess = pts[-1][1]
         att.tries += 1
         try:
-            c = _newton(setting if tn == 1.0 else start.at(v0 + tn * (v1 - v0)), guess, maxiter)
+            c = (_newton(setting, guess, maxiter) if tn == 1.0 else
+                 _newton(start.at(v0 + tn * (v1 - v0)), guess, min(maxiter, SEED_MAXITER)))
         except (NoConvergenceError, StrideError, ValueError) as exc:
-            if tn == 1.0 and isinstance(exc, NoConvergenceError):
+            if tn == 1.0:
                 att.note(exc)
             dt /= 2
             if dt < MIN_SEED_STEP:
-                if tn != 1.0 or not isinstance(exc, NoConvergenceError):
+                if tn != 1.0:
                     att.other = exc
                 return None
             continue
@@ -324,7 +331,7 @@ class RobotCycleTask(SweepTask):
                 break
             except (NoConvergenceError, StrideError, ValueError) as exc:
                 att.note(exc)
-        if cycle is None and spec.option("guess") == "neighbour":
+        if cycle is None and not tries:
             cycle = _from_seed(setting, spec.option("seed_steps"), maxiter, att)
             source = "seed"
         rec = {"attempts": att.tries, "damping": float(setting.map_spec.params.b)}

@@ -35,7 +35,8 @@ from ...core.model import get_model
 from ...errors import NoConvergenceError, StrideError
 from .base import LABEL_LEN, Cell, Option, StoreVariable, SweepTask
 from .robot import controller_names, robot_angle_names, robot_setting
-from .robotmap import DRIVE_NAMES, PRESET, robot_map
+from ...robot.presets import DEFAULT as PRESET
+from .robotmap import DRIVE_NAMES, robot_map
 
 __all__ = ["RobotBasinTask", "robot_basin_spec", "LQR_INPUTS", "DEFAULT_SCALES"]
 

@@ -175,15 +175,29 @@ def atlases(quick=False, log=print, stores=None, local=False) -> dict:
     with contextlib.ExitStack() as stack:
         root = Path(stores) if stores else Path(stack.enter_context(tempfile.TemporaryDirectory()))
         root.mkdir(parents=True, exist_ok=True)
+        address = None
+        if not local:      # one cluster for the three sweeps: its workers keep their maps and seed cycle
+            from distributed import LocalCluster
+            from stridemap.sweeps.cluster import quiet_loggers
+            from stridemap.util.signals import sigint_ignored
+            with sigint_ignored():
+                cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+                                       host="127.0.0.1", scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
+            stack.callback(_close_quietly, cluster, quiet_loggers)
+            address = cluster.scheduler_address
         for name, text in atlas_specs(quick).items():
             t1 = time.perf_counter()
             spec = parse_spec(text, source=f"robot_{name}.toml")
-            summary = run_sweep(spec, root / f"robot_{name}.zarr", local=local, workers=None if local else 2,
-                                progress=False)
+            summary = run_sweep(spec, root / f"robot_{name}.zarr", local=local, scheduler=address, progress=False)
             ds = open_store(root / f"robot_{name}.zarr").load()
             out[name] = (text, ds, summary, time.perf_counter() - t1)
             log(f"atlas {name}: {spec.ncells} cells, {dict(summary.outcomes)} ({out[name][3]:.0f} s wall)")
     return out
+
+
+def _close_quietly(cluster, quiet_loggers):
+    with quiet_loggers():
+        cluster.close()
 
 
 def template_family(P, cd):
@@ -354,6 +368,8 @@ def _atlas_figure(d, figdir, written):
     for row, key, title in ((0, "torque", "Δ torque, both legs [N m]"), (1, "touchdown", "Δ touchdown angle, both legs [deg]")):
         ds = d["atlas"][key][1]
         bs, off, vals, unit = _atlas_axes(ds)
+        ds = ds.isel({off: np.argsort(vals), "b": np.argsort(bs)})     # increasing to the right and up
+        bs, off, vals, unit = _atlas_axes(ds)
         ok = ds.status.values == "converged"
         for col, (var, ttl, fmt) in enumerate(panels):
             ax = axes[row, col]
@@ -379,8 +395,9 @@ def _atlas_figure(d, figdir, written):
                     else:
                         txt = fmt.format(z[i, j])
                     bold = ds.verdict.values[i, j] == "stable"
+                    r, g, bl, _ = im.cmap(im.norm(z[i, j]))
                     ax.text(j, i, txt, ha="center", va="center", fontsize=7, fontweight="bold" if bold else "normal",
-                            color="k")
+                            color="k" if 0.299 * r + 0.587 * g + 0.114 * bl > 0.5 else "w")
             ax.set_xticks(range(len(vals)), [f"{v:+.1f}" for v in vals], fontsize=7)
             ax.set_yticks(range(len(bs)), [f"{v:.0f}" for v in bs], fontsize=7)
             ax.set_xlabel(title, fontsize=8)
@@ -472,7 +489,8 @@ def _atlas_section(d, figs, w):
     w("Each cell is a limit cycle of the robot (task `robot_cycle` of `stridemap.sweeps.tasks.robot`: Newton on "
       "the apex state with the exact A at the cell's fixed controller), its controller the default one with "
       "both sweep torques or both touchdown angles moved by the same Δ, and the leg damping b from "
-      f"{ATLAS_B[1]:g} down to {ATLAS_B[0]:g} N s/m ({ATLAS_N} × {ATLAS_N} cells each; `ATLAS_N` in the script). "
+      f"{ATLAS_B[1]:g} down to {ATLAS_B[0]:g} N s/m ({' × '.join(map(str, A['torque'][1].status.shape))} cells "
+      "each; `ATLAS_N` in the script). "
       "The guess of every cell is its solved neighbour's cycle along the grid (secant along an axis), the first "
       "cell of a chunk is reached from the default cycle in steps of the setting. The sweeps ran through "
       f"`stridemap.sweeps.engine.run_sweep` on a local cluster of two workers ({n_all} cells, {wall:.0f} s of wall "
@@ -500,14 +518,15 @@ def _atlas_section(d, figs, w):
     w(f"**Where the robot is stable.** {n_st} of the {n_cv} cycles found are stable: speeds {rng(st_speed)} m/s "
       f"(all cycles {rng(all_speed)} m/s), apex heights {rng(st_y, '{:.3f}')} m, ε_el = {rng(st_eps)}, at dampings "
       f"b = {rng(st_b, '{:.0f}')} N s/m. {in_pub} of the {n_st} stable cycles lie in the published 0.9–1.3 m/s "
-      "of Scout II's bounding, the others just above it (the model's stable speeds sit at the top of the published "
-      "range, where the sweeps are voltage-limited). The template at the same apex height and speed has no stable "
-      f"bound at all: its symmetric family at y = {tf['y']:.4f} m, ẋ = {tf['xdot']:.4f} m/s ({tf['n']} fixed points, "
+      f"of Scout II's bounding, {int(np.sum(st_speed > PUB_TOP_SPEED))} are faster (up to {(st_speed.max() if n_st else math.nan):.2f} m/s) "
+      f"and {int(np.sum(st_speed < PUB_SPEEDS_THESIS[0]))} slower: the model's stable speeds sit at the top of the "
+      "published range and a little above it. The template at the same apex height and speed has "
+      + ("no stable bound" if tf["rho_min"] > 1 else "stable bounds") + f": its symmetric family at y = {tf['y']:.4f} m, ẋ = {tf['xdot']:.4f} m/s ({tf['n']} fixed points, "
       f"θ̇ up to {math.degrees(tf['thetadot_max']):.0f}°/s) has its smallest spectral radius {tf['rho_min']:.3f} "
       f"(energy eigenvalue removed) at θ̇ = {math.degrees(tf['thetadot_at_min']):.0f}°/s, and its passive "
       "stability begins only above about 2.8–3.5 m/s (the stability atlas of [the studies report](studies.md)). "
-      "The robot's stable region is thus entirely outside the template's: it is made by the damper, the torque "
-      "and the drive, not inherited from the passive dynamics.")
+      + ("The robot's stable region thus lies outside the template's: it is made by the damper, the torque "
+         "and the drive, not inherited from the passive dynamics." if tf["rho_min"] > 1 else ""))
     w("")
     # damping: stable share per b row
     ds = A["torque"][1]
@@ -517,11 +536,17 @@ def _atlas_section(d, figs, w):
         rho = ds.spectral_radius.values[i][okr]
         rows.append((b, int(np.sum(ds.verdict.values[i] == "stable")), int(okr.sum()),
                      float(rho.min()) if rho.size else float("nan")))
-    w("**What damping does.** Along b at every torque of the first atlas (stable cycles / cycles found, smallest ρ): "
+    bs_, off_, vals_, unit_ = _atlas_axes(ds)
+    low = []
+    for j, v in enumerate(vals_):
+        stab = ds.verdict.values[:, j] == "stable"
+        low.append(f"Δ = {v:+.1f} N m: " + (f"b ≥ {bs_[stab].min():.0f}" if stab.any() else "none"))
+    mono = all(rows[k][3] <= rows[k + 1][3] for k in range(len(rows) - 1) if math.isfinite(rows[k + 1][3]))
+    w("**What damping does.** Per damping of the first atlas (stable cycles / cycles found, smallest ρ): "
       + "; ".join(f"b = {b:.0f}: {ns}/{nc}, {r:.2f}" for b, ns, nc, r in rows)
-      + ". At fixed controller more damping lowers ρ, the same trend as the damping family at the default "
-      "controller above; a larger torque moves the stable region to lower damping only a little, because the "
-      "drive, voltage-limited, delivers about the same torque whatever the command.")
+      + (". The smallest ρ grows as b falls: " if mono else ". The smallest ρ does not fall monotonically with b: ")
+      + "at a fixed controller damping stabilises the robot's cycles, as along the damping family of the default "
+      "controller above. The stable cycles per torque offset: " + "; ".join(low) + ".")
     w("")
     lim = np.concatenate([ds.limited_share.values.mean(axis=-1)[ds.status.values == "converged"] for _, ds in conv])
     rho = np.concatenate([ds.spectral_radius.values[ds.status.values == "converged"] for _, ds in conv])
@@ -547,13 +572,21 @@ def _atlas_section(d, figs, w):
     w("")
     from stridemap.robot.drive import command_current
     i_cmd = [abs(float(command_current(drv, -t))) for t in (27.0, 29.3)]
-    w(f"The current limit i_max does not enter the cycle: it only bounds the command. The default torques "
-      f"27 and 29.3 N m ask for {i_cmd[0]:.2f} and {i_cmd[1]:.2f} A per motor, so any i_max above "
-      f"{max(i_cmd):.2f} A gives the same cycle bit for bit and a lower one refuses the controller "
-      f"(i_max = {drv.i_max:g} A reaches {drv.max_hip_torque:.1f} N m). Saturation in this model is the voltage "
-      "limit, and it stabilises: in the voltage-limited regime the motor torque falls with the hip speed, a "
-      "velocity feedback of the drive that a current-mode sweep (cycle B above, 0 % limited, ρ ≈ 3) lacks; too "
-      "little voltage, though, leaves too little torque at the hip speed of the cycle and the cycle is lost.")
+    vs = dv.V_nom.values
+    st_v = vs[dv.verdict.values == "stable"]
+    lost = vs[~okv]
+    w(f"The current limit i_max does not enter the cycle: in the drive model it only bounds the command "
+      f"(`stridemap.robot.drive.command_current`). The default torques 27 and 29.3 N m ask for {i_cmd[0]:.2f} and "
+      f"{i_cmd[1]:.2f} A per motor, so any i_max above {max(i_cmd):.2f} A gives the same cycle and a lower one "
+      f"refuses the controller (i_max = {drv.i_max:g} A reaches {drv.max_hip_torque:.1f} N m). Saturation in this "
+      "model is the voltage limit. It is needed but not enough: every stable cycle found is voltage-limited for "
+      "most of its sweeps (the motor torque then falls with the hip speed, a velocity feedback of the drive that "
+      "the current-mode cycle B above lacks, ρ = 3.4), but so are the unstable fast cycles, and *more* "
+      "saturation from a lower battery voltage destabilises: "
+      + (f"the default cycle stays stable down to V_nom = {st_v.min():.1f} V" if st_v.size else "no cycle is stable")
+      + (f" and is lost at {', '.join(f'{v:.1f}' for v in lost)} V (no cycle found)" if lost.size else "")
+      + ". A lower voltage leaves less torque at the cycle's hip speed, and the limited share grows only a "
+      "little.")
     w("")
 
 

@@ -41,6 +41,7 @@ def test_the_setting_of_a_cell_is_the_preset_with_the_cell_s_changes():
     assert robot_map(st.map_spec) is robot_map(RobotMapSpec.of(b=PRESET.damping, drive={"i_max": 10.0}))
 
 
+@pytest.mark.slow
 def test_a_sweep_resumes_after_an_interruption_and_records_statuses(tmp_path, monkeypatch):
     """Two chunks from the preset's start apex (b = 90: the preset's cycle; b = 150: Newton fails); the
     run is interrupted after the first; the same call finishes only the second; a third changes nothing."""
@@ -86,6 +87,7 @@ def test_no_limit_cycle_is_not_a_failed_newton():
     assert a["error_code"].tolist() != [0] and "torque" in a["error"][0] and a["status"].tolist() == [""]
 
 
+@pytest.mark.slow
 def test_continuation_solves_a_cell_that_fails_from_the_fixed_guess():
     """b = 50, 45, 40 N s/m with at most 5 Newton iterations: the b = 40 cycle is found from its solved
     neighbours (secant along b), not from the preset's start apex; the cycles found both ways agree."""

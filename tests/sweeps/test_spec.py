@@ -150,7 +150,7 @@ def test_basin_spec_and_its_errors():
     ]:
         with pytest.raises(SpecError, match=match):
             parse_spec(BASIN.replace(*edit))
-    with pytest.raises(SpecError, match="\\[target\\] belongs to task 'basin' only"):
+    with pytest.raises(SpecError, match="\\[target\\] belongs to task 'basin' or task 'robot_basin' only"):
         parse_spec(GOOD + "[target]\ny = 0.3\n")
 
 def test_derived_stiffness_axis_sets_both_legs_and_rejects_bad_values():

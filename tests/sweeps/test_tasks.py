@@ -99,7 +99,7 @@ def test_a_new_task_gets_the_spec_errors(step_task):
         parse_spec(SLIP + '[options]\npin = "y"\n')
     with pytest.raises(SpecError, match="task 'step_height' needs touchdown_angle"):
         parse_spec(SLIP.replace("touchdown_angle_deg = 25\n", ""))
-    with pytest.raises(SpecError, match=r"\[target\] belongs to task 'basin' only"):
+    with pytest.raises(SpecError, match=r"\[target\] belongs to task 'basin' or task 'robot_basin' only"):
         parse_spec(SLIP + "[target]\ny = 1.0\n")
 
 

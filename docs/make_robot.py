@@ -47,6 +47,9 @@ ATLAS_N = 5
 ATLAS_B = (40.0, 120.0)             # leg damping b [N s/m per virtual leg]
 ATLAS_TORQUE = (-4.0, 12.0)         # offset of both sweep torques from the default controller's [N m]
 ATLAS_TOUCHDOWN = (-1.5, 0.5)       # offset of both touchdown angles from the default controller's [deg]
+#: The atlases' map: False the interpreted ControlledMap; True the compiled one (option ``compiled`` of the
+#: ``robot_cycle`` task, ``ControlledMap(compiled="auto")``) once the robot's compiled driver is there.
+ATLAS_COMPILED = False
 #: The battery voltages of the saturation sweep (from the default 24.4 V down) [V].
 SATURATION_V_NOM = (24.4, 23.8, 23.2, 22.6, 22.0)
 #: Published (see the document's "Comparison" section for the sources).
@@ -155,12 +158,14 @@ def atlas_specs(quick=False) -> dict:
     head = ('model = "scout2"\ntask = "robot_cycle"\n\n[fixed]\nback_sweep_limit_deg = -5.0\n'
             'front_sweep_limit_deg = -5.0\n\n[axes]\n')
     b = f"b = {{ start = {ATLAS_B[1]}, stop = {ATLAS_B[0]}, num = {n} }}\n"
+    opts = "compiled = true\n" if ATLAS_COMPILED else ""
     return {
         "torque": head + b + f"torque_offset = {{ start = {ATLAS_TORQUE[0]}, stop = {ATLAS_TORQUE[1]}, num = {n} }}\n"
-        + f"\n[options]\nchunk_cells = {n * ((n + 1) // 2)}\n",
+        + f"\n[options]\nchunk_cells = {n * ((n + 1) // 2)}\n" + opts,
         "touchdown": head + b + f"touchdown_angle_offset_deg = {{ start = {ATLAS_TOUCHDOWN[1]}, "
-        f"stop = {ATLAS_TOUCHDOWN[0]}, num = {n} }}\n\n[options]\nchunk_cells = {n * ((n + 1) // 2)}\n",
-        "voltage": head + f"V_nom = {list(SATURATION_V_NOM[:3] if quick else SATURATION_V_NOM)}\n",
+        f"stop = {ATLAS_TOUCHDOWN[0]}, num = {n} }}\n\n[options]\nchunk_cells = {n * ((n + 1) // 2)}\n" + opts,
+        "voltage": head + f"V_nom = {list(SATURATION_V_NOM[:3] if quick else SATURATION_V_NOM)}\n"
+        + ("\n[options]\n" + opts if opts else ""),
     }
 
 

@@ -542,16 +542,25 @@ def _atlas_section(d, figs, w):
         rows.append((b, int(np.sum(ds.verdict.values[i] == "stable")), int(okr.sum()),
                      float(rho.min()) if rho.size else float("nan")))
     bs_, off_, vals_, unit_ = _atlas_axes(ds)
-    low = []
+    low, lowest = [], []
     for j, v in enumerate(vals_):
         stab = ds.verdict.values[:, j] == "stable"
         low.append(f"Δ = {v:+.1f} N m: " + (f"b ≥ {bs_[stab].min():.0f}" if stab.any() else "none"))
+        lowest.append(bs_[stab].min() if stab.any() else math.inf)
+    order = np.argsort(vals_)
+    less = all(lowest[order[k]] >= lowest[order[k + 1]] for k in range(len(order) - 1))
     mono = all(rows[k][3] <= rows[k + 1][3] for k in range(len(rows) - 1) if math.isfinite(rows[k + 1][3]))
-    w("**What damping does.** Per damping of the first atlas (stable cycles / cycles found, smallest ρ): "
-      + "; ".join(f"b = {b:.0f}: {ns}/{nc}, {r:.2f}" for b, ns, nc, r in rows)
-      + (". The smallest ρ grows as b falls: " if mono else ". The smallest ρ does not fall monotonically with b: ")
-      + "at a fixed controller damping stabilises the robot's cycles, as along the damping family of the default "
-      "controller above. The stable cycles per torque offset: " + "; ".join(low) + ".")
+    fewer = all(rows[k][1] >= rows[k + 1][1] for k in range(len(rows) - 1))
+    w("**What damping does.** Per damping of the first atlas, from the highest (stable cycles / cycles found, "
+      "smallest ρ): " + "; ".join(f"b = {b:.0f}: {ns}/{nc}, {r:.2f}" for b, ns, nc, r in rows) + ". "
+      + ("The number of stable cycles falls with the damping" if fewer else
+         "The number of stable cycles does not fall monotonically with the damping")
+      + (" and so does the smallest ρ grow" if mono else ", while the smallest ρ is not monotonic in b")
+      + f"; at b = {rows[-1][0]:.0f} N s/m {'none' if rows[-1][1] == 0 else rows[-1][1]} of the cycles found "
+      "is stable. At a fixed controller damping thus stabilises the robot's cycles overall, as along the damping "
+      "family of the default controller above" + ("; more torque lowers the damping needed" if less else "")
+      + ". The lowest damping "
+      "with a stable cycle per torque offset: " + "; ".join(low) + ".")
     w("")
     lim = np.concatenate([ds.limited_share.values.mean(axis=-1)[ds.status.values == "converged"] for _, ds in conv])
     rho = np.concatenate([ds.spectral_radius.values[ds.status.values == "converged"] for _, ds in conv])
@@ -560,8 +569,8 @@ def _atlas_section(d, figs, w):
     okv = dv.status.values == "converged"
     w(f"**What motor saturation does.** Every stable cycle of the atlases has voltage-limited sweeps (mean share "
       f"of the two legs' sweeps {rng(lim_st, '{:.0%}')}); over all cycles found the share is {rng(lim, '{:.0%}')}. "
-      "Lowering the battery voltage V_nom at the default controller and damping (a lower no-load hip speed, so "
-      "more of the sweep at the torque–speed limit):")
+      "Lowering the battery voltage V_nom at the default controller and damping (a lower torque–speed limit: the "
+      "no-load hip speed falls with V_nom):")
     w("")
     w(f"![voltage](figures/robot/{figs['voltage']})")
     w("")
@@ -579,19 +588,21 @@ def _atlas_section(d, figs, w):
     i_cmd = [abs(float(command_current(drv, -t))) for t in (27.0, 29.3)]
     vs = dv.V_nom.values
     st_v = vs[dv.verdict.values == "stable"]
-    lost = vs[~okv]
+    lost = [(v, st) for v, st in zip(vs, dv.status.values) if st != "converged"]
+    lim_b = dv.limited_share.values[okv, 0]
     w(f"The current limit i_max does not enter the cycle: in the drive model it only bounds the command "
       f"(`stridemap.robot.drive.command_current`). The default torques 27 and 29.3 N m ask for {i_cmd[0]:.2f} and "
       f"{i_cmd[1]:.2f} A per motor, so any i_max above {max(i_cmd):.2f} A gives the same cycle and a lower one "
       f"refuses the controller (i_max = {drv.i_max:g} A reaches {drv.max_hip_torque:.1f} N m). Saturation in this "
       "model is the voltage limit. It is needed but not enough: every stable cycle found is voltage-limited for "
       "most of its sweeps (the motor torque then falls with the hip speed, a velocity feedback of the drive that "
-      "the current-mode cycle B above lacks, ρ = 3.4), but so are the unstable fast cycles, and *more* "
-      "saturation from a lower battery voltage destabilises: "
-      + (f"the default cycle stays stable down to V_nom = {st_v.min():.1f} V" if st_v.size else "no cycle is stable")
-      + (f" and is lost at {', '.join(f'{v:.1f}' for v in lost)} V (no cycle found)" if lost.size else "")
-      + ". A lower voltage leaves less torque at the cycle's hip speed, and the limited share grows only a "
-      "little.")
+      f"the current-mode cycle B above lacks, ρ = {_rho(d['homotopy']['B']['cycle']):.1f}), but so are the unstable "
+      "fast cycles, and a lower torque–speed limit from a lower battery voltage destabilises: "
+      + (f"the default controller's cycle stays stable down to V_nom = {st_v.min():.1f} V" if st_v.size
+         else "no cycle is stable")
+      + ("; " + ", ".join(f"at {v:.1f} V: {st.replace('_', ' ')}" for v, st in lost) if lost else "")
+      + f". The back leg's limited share stays within {rng(lim_b, '{:.0%}')} of its sweep: what changes is the "
+      "torque the limit leaves at the cycle's hip speed, not how long the leg is at the limit.")
     w("")
 
 

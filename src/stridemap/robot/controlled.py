@@ -14,13 +14,21 @@ carries the energy flows W_hip = ∫ Σ τ_i φ̇_i dt (hip work on the legs), W
 (damper loss) and W_el = ∫ V_b i_b dt (energy drawn at the battery terminals), with
 E_end − E_start = W_hip − W_damp (``tests/robot/test_controlled.py`` checks it to 1e-9 relative).
 
-Two integrators of the same hybrid system, events and forward sensitivities (``integrator=``):
-CasADi's ``erk`` (the default; error control on every state at ``tol``) and SUNDIALS ``cvodes``
-(BDF, steps capped at ``functions.CVODES_STEP`` = 0.5 ms so that CasADi can locate each event
-within CVODES's last step). They agree to ≈ 1e-8 — the next apex, the event sequence and times,
-A and all six columns of B — limited by CVODES's event-time resolution (≈ 1e-10 s), and both
-agree with central differences (``tests/robot/test_robot_integrators.py``). The compiled DOP853
-driver is not offered for this system (its generated C takes minutes to compile).
+By default (``compiled="auto"``) the map runs on the compiled DOP853 driver of
+:mod:`stridemap.core.integrator`, as the template's :class:`~stridemap.core.returnmap.ReturnMap`
+does: one step Function per contact configuration, in which the drive's regime flags are entries
+of the state (the drive is linear in them), so the code does not grow with the combinations of
+regimes; the sensitivities are carried along the six controller inputs only. Its library builds
+once (≈ 10 s, cached on disk), and a stride with A and B takes about 0.4 ms, some 400 times less
+than on the interpreted path (``benchmarks/robot_compiled.py``). Compiled and
+interpreted agree to ≈ 1e-11 (next apex, A, B, event times, energy flows) on every event sequence
+(``tests/robot/test_robot_compiled.py``). Without a C compiler, or with ``compiled=False``, one of
+two CasADi integrators of the same hybrid system, events and forward sensitivities runs
+(``integrator=``): ``erk`` (the default; error control on every state at ``tol``) and SUNDIALS
+``cvodes`` (BDF, steps capped at ``functions.CVODES_STEP`` = 0.5 ms so that CasADi can locate each
+event within CVODES's last step). They agree to ≈ 1e-8 — the next apex, the event sequence and
+times, A and all six columns of B — limited by CVODES's event-time resolution (≈ 1e-10 s), and
+both agree with central differences (``tests/robot/test_robot_integrators.py``).
 
 Example
 -------
@@ -44,7 +52,9 @@ True
 """
 from __future__ import annotations
 
+import hashlib
 import threading
+import warnings
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -58,14 +68,16 @@ from ..errors import IntegrationError
 from ..core.hybrid import HybridSystem
 from ..core.model import get_model
 from ..core.params import Scout2Params
+from ..core import integrator as dop853
 from ..core.calls import BufferedCall
+from ..core.compiled import compiler_available
 from ..core.capture import captured_stderr
 from ..core.functions import (CVODES_COINCIDENT, METHODS, casadi_integrator, cvodes_failure, hybrid_options,
                               jacobian_function)
 from ..core.returnmap import DEFAULT_TOL, ReturnMap
 from ..core.stride import OutputLayout, diagnose, ordered_events, stride_outputs
 
-__all__ = ["ControlledMap", "RobotStride"]
+__all__ = ["ControlledMap", "RobotStride", "sensitivity_inputs"]
 
 
 @dataclass(frozen=True)
@@ -149,6 +161,32 @@ def _functions(model, drive: DriveParams, reference: str, tol: float, t_max: flo
     return hs, stride, jac
 
 
+def sensitivity_inputs(nlegs: int) -> list[int]:
+    """The indices in the hybrid system's inputs (γ_td, ground height, torque, sweep limit per leg)
+    of the controller inputs the map is differentiated along: touchdown angles, torques, sweep limits.
+
+    >>> sensitivity_inputs(2)
+    [0, 1, 4, 5, 6, 7]
+    """
+    return list(range(nlegs)) + list(range(2 * nlegs, 4 * nlegs))
+
+
+@lru_cache(maxsize=None)
+def _compiled_functions(model, drive: DriveParams, reference: str, tol: float, t_max: float):
+    """(stride, stride_jac, stats) of the controlled ``model`` on the compiled DOP853 driver
+    (:func:`stridemap.core.integrator.compile_stride`), built (or loaded from the compile cache)
+    once per drive. The hybrid system has no turning-point events (the driver checks in-step
+    crossings itself); dY/du has the columns of :func:`sensitivity_inputs`. RuntimeError
+    without a C compiler."""
+    ctrl = _template(model, drive, reference)
+    hs = HybridSystem(model, controller=ctrl)
+    out = _robot_outputs(hs)
+    tag = hashlib.sha256(repr((drive, reference)).encode()).hexdigest()[:8]
+    names = (f"{model.tag}_robot_{tag}", f"{model.tag}_robot_jac_{tag}")
+    return dop853.compile_stride(names, hs, out, tol, t_max, inputs=sensitivity_inputs(model.nlegs),
+                                 light_events=True)
+
+
 class ControlledMap:
     """Apex-to-apex map of the robot under the bounding controller, with exact A and B.
 
@@ -178,15 +216,21 @@ class ControlledMap:
           within ``functions.CVODES_CASCADE_TIME`` = 5 ns are applied in one transition and
           events within 0.1 ns are ordered as in the gait table. A failed event location (seen
           where a stride fails anyway) is an :class:`~stridemap.errors.IntegrationError`.
-    compiled: only ``False`` for now. The controlled system has 32 hybrid states and 12
-        sensitivity directions; the DOP853 driver's generated C for it is ≈ 5 MB and took
-        ≈ 400 s to compile at -O3 on the 2-core development machine, too long for a first run
-        (and for CI), so ``True`` and ``"auto"`` are refused until the driver carries
-        sensitivities of the moving states only.
+    compiled: ``"auto"`` (default: the compiled DOP853 driver when a C compiler is present, else
+        the interpreted ``integrator``, with a warning), ``True`` (the compiled driver or a
+        RuntimeError) or ``False`` (interpreted). Only the ``erk`` integrator has a compiled
+        counterpart: with ``integrator="cvodes"`` the map is interpreted (``compiled=True`` is
+        refused). The compiled driver integrates the hybrid system without turning-point events
+        (it checks in-step crossings itself) and differentiates along the controller inputs
+        (:func:`sensitivity_inputs`); its library is built on first use (≈ 2.1 MB of C in three
+        translation units compiled at the same time; the coinciding events' whole-transition
+        Jacobians, 1.1 MB of it, at -O0) and cached on disk (:mod:`stridemap.core.compiled`),
+        one library per drive and sweep reference (the drive's constants are compiled in; the
+        damping ``b`` is a parameter: :meth:`with_damping` reuses the library). ``trajectory`` samples the stride on ``erk``.
     """
 
     def __init__(self, params=None, *, drive: DriveParams | None = None, sweep_reference: str = "body",
-                 model=None, tol: float = DEFAULT_TOL, t_max: float | None = None, compiled=False,
+                 model=None, tol: float = DEFAULT_TOL, t_max: float | None = None, compiled="auto",
                  integrator: str = "erk"):
         self.model = get_model(DEFAULT_PRESET.model if model is None else model)
         self.params = self.model.default_params() if params is None else params
@@ -206,15 +250,31 @@ class ControlledMap:
             raise ValueError(f"tol must be in [1e-15, 1e-3], got {tol!r}")
         self.tol = float(tol)
         self.t_max = float(self.model.t_max if t_max is None else t_max)
-        if compiled is not False:
-            raise ValueError(f"compiled={compiled!r}: the controlled robot's map runs on the interpreted "
-                             f"integrator only (its generated C takes minutes to compile); use compiled=False")
-        self.compiled = False
+        if isinstance(compiled, np.bool_):
+            compiled = bool(compiled)
+        if not (compiled is True or compiled is False or (isinstance(compiled, str) and compiled == "auto")):
+            raise ValueError(f"compiled must be 'auto', True or False, got {compiled!r}")
         if not (isinstance(integrator, str) and integrator in METHODS):
             raise ValueError(f"integrator must be one of {', '.join(map(repr, METHODS))}, got {integrator!r}")
+        if integrator != "erk":
+            if compiled is True:
+                raise ValueError(f"integrator={integrator!r} is interpreted: use compiled=False (or 'auto'), "
+                                 f"not compiled=True")
+            compiled = False
         self.integrator = integrator
-        fns = _functions(self.model, self.drive, sweep_reference, self.tol, self.t_max, integrator)
-        self.hybrid, stride, jac = fns
+        self.hybrid, stride, jac = _functions(self.model, self.drive, sweep_reference, self.tol, self.t_max,
+                                              integrator)
+        self.compiled = False
+        if compiled:
+            try:
+                if not compiler_available():
+                    raise RuntimeError("no C compiler found (set CC or install gcc) for compiled evaluation")
+                stride, jac, _ = _compiled_functions(self.model, self.drive, sweep_reference, self.tol, self.t_max)
+                self.compiled = True
+            except RuntimeError as exc:
+                if compiled is True:
+                    raise
+                warnings.warn(f"compiled evaluation unavailable, using interpreted CasADi: {exc}")
         self._call_stride, self._call_jac = BufferedCall(stride, 2), BufferedCall(jac, 2)
         self._lock = threading.Lock()  # the call buffers are per map: one evaluation at a time
         self._pv = np.asarray(self.model.param_vector(self.params), float)
@@ -228,7 +288,8 @@ class ControlledMap:
     def with_damping(self, b: float) -> "ControlledMap":
         """The same robot (drive, sweep reference, tolerances) with leg damping ``b`` [N s/m] per virtual leg."""
         return ControlledMap(self.params.replace(b=b), drive=self.drive, sweep_reference=self.sweep_reference,
-                             model=self.model, tol=self.tol, t_max=self.t_max, integrator=self.integrator)
+                             model=self.model, tol=self.tol, t_max=self.t_max, integrator=self.integrator,
+                             compiled=self.compiled)
 
     @property
     def nu(self) -> int:
@@ -284,8 +345,8 @@ class ControlledMap:
             else:
                 Y, D = self._call_stride(x, p_in, self._pv)
 
-        if jacobian:
-            Ju = np.concatenate([Jw[:, :nl], Jw[:, 2 * nl:]], axis=1)
+        if jacobian:   # (the compiled driver differentiates along the controller inputs only)
+            Ju = Jw if self.compiled else np.concatenate([Jw[:, :nl], Jw[:, 2 * nl:]], axis=1)
         lay = self.layout
         events = ordered_events(self._event_names, self._event_order, Y[lay.times],
                                 *([CVODES_COINCIDENT] if self.integrator == "cvodes" else []))

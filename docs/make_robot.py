@@ -41,15 +41,17 @@ DEG = math.pi / 180
 B_ROBOT = get_model("scout2").constants["virtual_damping"].value
 SWEEP = -5.0 * DEG                  # sweep limit of both legs (hip angle, body reference)
 FREE = ("back_touchdown_angle", "front_touchdown_angle", "back_torque", "front_torque")
-#: The atlases through the sweep engine (task ``robot_cycle``): ATLAS_N values on each axis. Kept small
-#: for the interpreted map (about a second of CPU per cell); grow it with the compiled map.
-ATLAS_N = 5
+#: The atlases through the sweep engine (task ``robot_cycle``): ATLAS_N values on each axis (5 with the
+#: interpreted map, about a second of CPU per cell; the compiled map takes well under a millisecond per
+#: stride, so the cost is the workers' start and their maps).
+ATLAS_N = 11
 ATLAS_B = (40.0, 120.0)             # leg damping b [N s/m per virtual leg]
 ATLAS_TORQUE = (-4.0, 12.0)         # offset of both sweep torques from the default controller's [N m]
 ATLAS_TOUCHDOWN = (-1.5, 0.5)       # offset of both touchdown angles from the default controller's [deg]
-#: The atlases' map: False the interpreted ControlledMap; True the compiled one (option ``compiled`` of the
-#: ``robot_cycle`` task, ``ControlledMap(compiled="auto")``) once the robot's compiled driver is there.
-ATLAS_COMPILED = False
+#: The atlases' map: True the compiled ControlledMap (option ``compiled`` of the ``robot_cycle`` task,
+#: ``ControlledMap(compiled="auto")``), False the interpreted one. The battery-voltage sweep stays
+#: interpreted: each drive is a library of its own (≈ 10 s to build), five of them for five cells.
+ATLAS_COMPILED = True
 #: The battery voltages of the saturation sweep (from the default 24.4 V down) [V].
 SATURATION_V_NOM = (24.4, 23.8, 23.2, 22.6, 22.0)
 #: Published (see the document's "Comparison" section for the sources).
@@ -164,8 +166,7 @@ def atlas_specs(quick=False) -> dict:
         + f"\n[options]\nchunk_cells = {n * ((n + 1) // 2)}\n" + opts,
         "touchdown": head + b + f"touchdown_angle_offset_deg = {{ start = {ATLAS_TOUCHDOWN[1]}, "
         f"stop = {ATLAS_TOUCHDOWN[0]}, num = {n} }}\n\n[options]\nchunk_cells = {n * ((n + 1) // 2)}\n" + opts,
-        "voltage": head + f"V_nom = {list(SATURATION_V_NOM[:3] if quick else SATURATION_V_NOM)}\n"
-        + ("\n[options]\n" + opts if opts else ""),
+        "voltage": head + f"V_nom = {list(SATURATION_V_NOM[:3] if quick else SATURATION_V_NOM)}\n",
     }
 
 
@@ -370,12 +371,14 @@ def _atlas_figure(d, figdir, written):
               ("apex_y", "apex height y [m]", "{:.3f}"), ("sr_el", "specific resistance ε_el", "{:.2f}"),
               ("limited", "voltage-limited share of the sweep, back / front", "{:.0%}"))
     fig, axes = plt.subplots(2, len(panels), figsize=(4.1 * len(panels), 8.2))
-    for row, key, title in ((0, "torque", "Δ torque, both legs [N m]"), (1, "touchdown", "Δ touchdown angle, both legs [deg]")):
+    for row, key, title in ((0, "torque", "Δ torque, both legs [N m]"),
+                            (1, "touchdown", "Δ touchdown angle, both legs [deg]")):
         ds = d["atlas"][key][1]
         bs, off, vals, unit = _atlas_axes(ds)
         ds = ds.isel({off: np.argsort(vals), "b": np.argsort(bs)})     # increasing to the right and up
         bs, off, vals, unit = _atlas_axes(ds)
         ok = ds.status.values == "converged"
+        annotate = max(len(bs), len(vals)) <= 6      # numbers in the cells of a small grid only
         for col, (var, ttl, fmt) in enumerate(panels):
             ax = axes[row, col]
             if var == "apex_y":
@@ -389,8 +392,15 @@ def _atlas_figure(d, figdir, written):
                 else dict(cmap="viridis")
             im = ax.pcolormesh(np.arange(len(vals) + 1) - 0.5, np.arange(len(bs) + 1) - 0.5, z, shading="flat", **kw)
             fig.colorbar(im, ax=ax, fraction=0.046, pad=0.03)
+            rho = np.where(ok, ds.spectral_radius.values, np.nan)
+            if np.nanmin(rho) < 1.0 < np.nanmax(rho):
+                ax.contour(np.arange(len(vals)), np.arange(len(bs)), rho, levels=[1.0], colors="k", linewidths=1.5)
             for i in range(len(bs)):
                 for j in range(len(vals)):
+                    if not ok[i, j] and not annotate:
+                        ax.plot(j, i, "kx", ms=5)
+                    if not annotate:
+                        continue
                     if not ok[i, j]:
                         ax.text(j, i, ds.status.values[i, j].replace("_", "\n"), ha="center", va="center", fontsize=6)
                         continue
@@ -403,13 +413,16 @@ def _atlas_figure(d, figdir, written):
                     r, g, bl, _ = im.cmap(im.norm(z[i, j]))
                     ax.text(j, i, txt, ha="center", va="center", fontsize=7, fontweight="bold" if bold else "normal",
                             color="k" if 0.299 * r + 0.587 * g + 0.114 * bl > 0.5 else "w")
-            ax.set_xticks(range(len(vals)), [f"{v:+.1f}" for v in vals], fontsize=7)
+            ax.set_xticks(range(len(vals)), [f"{v:+.1f}" for v in vals], fontsize=7,
+                          rotation=0 if annotate else 60)
             ax.set_yticks(range(len(bs)), [f"{v:.0f}" for v in bs], fontsize=7)
             ax.set_xlabel(title, fontsize=8)
             ax.set_ylabel("leg damping b [N s/m]", fontsize=8)
-            ax.set_title(ttl + ("" if row else ""), fontsize=9)
+            ax.set_title(ttl if annotate or var != "limited" else "voltage-limited share of the sweep, legs' mean",
+                         fontsize=9)
     fig.suptitle("The controlled robot's limit cycles over damping and torque (top) and damping and touchdown "
-                 "angle (bottom), from the default controller; bold: stable", fontsize=10)
+                 "angle (bottom), from the default controller; black line: ρ = 1, "
+                 + ("bold: stable" if annotate else "×: no cycle (newton failed / no limit cycle)"), fontsize=10)
     fig.tight_layout(rect=(0, 0, 1, 0.96))
     return _save(fig, figdir, "robot_atlas.png", written)
 
@@ -499,7 +512,9 @@ def _atlas_section(d, figs, w):
       "The guess of every cell is its solved neighbour's cycle along the grid (secant along an axis), the first "
       "cell of a chunk is reached from the default cycle in steps of the setting. The sweeps ran through "
       f"`stridemap.sweeps.engine.run_sweep` on a local cluster of two workers ({n_all} cells, {wall:.0f} s of wall "
-      "time with the interpreted map); their specs are in `docs/specs/robot_*.toml` and run as "
+      + ("time; the two atlases on the compiled map, option `compiled = true`, the voltage sweep on the interpreted "
+         "one" if ATLAS_COMPILED else "time with the interpreted map")
+      + "); their specs are in `docs/specs/robot_*.toml` and run as "
       "`stridemap sweep docs/specs/robot_torque.toml --store robot_torque.zarr`. In each cell: ρ (speed [m/s]); "
       "bold = stable; \"newton failed\" = Newton at the cell did not converge, \"no limit cycle\" = no stride "
       "from any guess survived or the branch from the default cycle stopped short.")
@@ -523,10 +538,12 @@ def _atlas_section(d, figs, w):
     w(f"**Where the robot is stable.** {n_st} of the {n_cv} cycles found are stable: speeds {rng(st_speed)} m/s "
       f"(all cycles {rng(all_speed)} m/s), apex heights {rng(st_y, '{:.3f}')} m, ε_el = {rng(st_eps)}, at dampings "
       f"b = {rng(st_b, '{:.0f}')} N s/m. {in_pub} of the {n_st} stable cycles lie in the published 0.9–1.3 m/s "
-      f"of Scout II's bounding, {int(np.sum(st_speed > PUB_TOP_SPEED))} are faster (up to {(st_speed.max() if n_st else math.nan):.2f} m/s) "
+      f"of Scout II's bounding, {int(np.sum(st_speed > PUB_TOP_SPEED))} are faster "
+      f"(up to {(st_speed.max() if n_st else math.nan):.2f} m/s) "
       f"and {int(np.sum(st_speed < PUB_SPEEDS_THESIS[0]))} slower: the model's stable speeds sit at the top of the "
       "published range and a little above it. The template at the same apex height and speed has "
-      + ("no stable bound" if tf["rho_min"] > 1 else "stable bounds") + f": its symmetric family at y = {tf['y']:.4f} m, ẋ = {tf['xdot']:.4f} m/s ({tf['n']} fixed points, "
+      + ("no stable bound" if tf["rho_min"] > 1 else "stable bounds")
+      + f": its symmetric family at y = {tf['y']:.4f} m, ẋ = {tf['xdot']:.4f} m/s ({tf['n']} fixed points, "
       f"θ̇ up to {math.degrees(tf['thetadot_max']):.0f}°/s) has its smallest spectral radius {tf['rho_min']:.3f} "
       f"(energy eigenvalue removed) at θ̇ = {math.degrees(tf['thetadot_at_min']):.0f}°/s, and its passive "
       "stability begins only above about 2.8–3.5 m/s (the stability atlas of [the studies report](studies.md)). "
@@ -553,9 +570,8 @@ def _atlas_section(d, figs, w):
     fewer = all(rows[k][1] >= rows[k + 1][1] for k in range(len(rows) - 1))
     w("**What damping does.** Per damping of the first atlas, from the highest (stable cycles / cycles found, "
       "smallest ρ): " + "; ".join(f"b = {b:.0f}: {ns}/{nc}, {r:.2f}" for b, ns, nc, r in rows) + ". "
-      + ("The number of stable cycles falls with the damping" if fewer else
-         "The number of stable cycles does not fall monotonically with the damping")
-      + (" and so does the smallest ρ grow" if mono else ", while the smallest ρ is not monotonic in b")
+      + "As b falls, the number of stable cycles " + ("falls" if fewer else "falls overall (not monotonically)")
+      + " and the smallest ρ " + ("rises" if mono else "is not monotonic in b")
       + f"; at b = {rows[-1][0]:.0f} N s/m {'none' if rows[-1][1] == 0 else rows[-1][1]} of the cycles found "
       "is stable. At a fixed controller damping thus stabilises the robot's cycles overall, as along the damping "
       "family of the default controller above" + ("; more torque lowers the damping needed" if less else "")
@@ -595,7 +611,8 @@ def _atlas_section(d, figs, w):
       f"{i_cmd[1]:.2f} A per motor, so any i_max above {max(i_cmd):.2f} A gives the same cycle and a lower one "
       f"refuses the controller (i_max = {drv.i_max:g} A reaches {drv.max_hip_torque:.1f} N m). Saturation in this "
       "model is the voltage limit. It is needed but not enough: every stable cycle found is voltage-limited for "
-      "most of its sweeps (the motor torque then falls with the hip speed, a velocity feedback of the drive that "
+      + ("most of its sweeps" if lim_st.size and lim_st.min() > 0.5 else "part of its sweeps")
+      + " (the motor torque then falls with the hip speed, a velocity feedback of the drive that "
       f"the current-mode cycle B above lacks, ρ = {_rho(d['homotopy']['B']['cycle']):.1f}), but so are the unstable "
       "fast cycles, and a lower torque–speed limit from a lower battery voltage destabilises: "
       + (f"the default controller's cycle stays stable down to V_nom = {st_v.min():.1f} V" if st_v.size

@@ -31,12 +31,12 @@ from ...core.model import get_model
 from ...errors import NoConvergenceError, StrideError
 from .base import LABEL_LEN, Cell, Option, StoreVariable, SweepTask, cell_map, input_problem
 
-__all__ = ["BasinTask", "BASIN_CONTROLLERS", "basin_spec"]
+__all__ = ["BasinTask", "BASIN_CONTROLLERS", "basin_spec", "designed_once"]
 
 #: Controllers of the basin task (stridemap.control).
 BASIN_CONTROLLERS = ("passive", "lqr", "place", "deadbeat")
 
-#: Per worker process: spec digest → (BasinSpec, None) or (None, the exception of its design).
+#: Per worker process: (design, spec digest) → (BasinSpec, None) or (None, the exception of its design).
 _BASINS: dict = {}
 
 
@@ -78,14 +78,25 @@ def basin_spec(spec, P=None):
                      map_tol=DEFAULT_TOL if spec.option("tol") is None else spec.option("tol"))
 
 
-def _basin_of(spec, P):
-    """This process's :func:`basin_spec` of ``spec`` (made once; a failed design raises its error
-    in every cell)."""
-    key = spec.digest()
+def designed_once(spec, design, *args):
+    """This process's ``design(spec, *args)`` (a :class:`~stridemap.control.basin.BasinSpec`), made once per
+    spec digest and design (the arguments ``args`` follow from the spec): a design that failed raises its error again in every cell, without
+    being repeated.
+
+    >>> calls = []
+    >>> class Spec:
+    ...     def digest(self): return "d"
+    >>> def design(spec):
+    ...     calls.append(1)
+    ...     return "basin"
+    >>> designed_once(Spec(), design), designed_once(Spec(), design), len(calls)
+    ('basin', 'basin', 1)
+    """
+    key = (design, spec.digest())
     got = _BASINS.get(key)
     if got is None:
         try:
-            got = (basin_spec(spec, P), None)
+            got = (design(spec, *args), None)
         except (StrideError, NoConvergenceError, ValueError) as exc:
             got = (None, exc)
         _BASINS[key] = got
@@ -174,7 +185,7 @@ class BasinTask(SweepTask):
 
     def compute(self, cell: Cell) -> dict:
         from ...control.basin import BasinCell, run_cell
-        bs = _basin_of(cell.spec, cell.map)
+        bs = designed_once(cell.spec, basin_spec, cell.map)
         i = cell.inputs
         r = run_cell(bs, BasinCell(int(cell.index[0]), int(cell.index[1]), i[bs.axes[0]], i[bs.axes[1]]))
         rec = {"outcome": r.outcome[:LABEL_LEN], "strides": r.strides}

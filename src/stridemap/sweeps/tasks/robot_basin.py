@@ -32,8 +32,8 @@ import math
 import numpy as np
 
 from ...core.model import get_model
-from ...errors import NoConvergenceError, StrideError
-from .base import LABEL_LEN, Cell, Option, StoreVariable, SweepTask
+from .basin import designed_once
+from .base import LABEL_LEN, Cell, Option, SweepTask
 from .robot import controller_names, robot_angle_names, robot_setting
 from ...robot.presets import DEFAULT as PRESET
 from .robotmap import DRIVE_NAMES, robot_map
@@ -44,8 +44,6 @@ __all__ = ["RobotBasinTask", "robot_basin_spec", "LQR_INPUTS", "DEFAULT_SCALES"]
 LQR_INPUTS = {"touchdown": ("touchdown_angle",), "torque": ("torque",), "both": ("touchdown_angle", "torque")}
 #: Bryson's-rule scales of the default LQR weights: per apex state (y, θ, ẋ, θ̇) and per input kind.
 DEFAULT_SCALES = {"state": (0.01, 0.02, 0.05, 0.2), "touchdown_angle": math.radians(5.0), "torque": 5.0}
-
-_BASINS: dict = {}
 
 
 def robot_basin_spec(spec):
@@ -80,20 +78,6 @@ def robot_basin_spec(spec):
     return BasinSpec(spec.model, setting.map_spec.params, tuple(x), tuple(u), axes=tuple(a.name for a in spec.axes),
                      controller=ctrl, max_strides=spec.option("max_strides"), tol=spec.option("converge_tol"),
                      stride_map=setting.map_spec)
-
-
-def _basin_of(spec):
-    key = spec.digest()
-    got = _BASINS.get(key)
-    if got is None:
-        try:
-            got = (robot_basin_spec(spec), None)
-        except (StrideError, NoConvergenceError, ValueError) as exc:
-            got = (None, exc)
-        _BASINS[key] = got
-    if got[1] is not None:
-        raise got[1]
-    return got[0]
 
 
 class RobotBasinTask(SweepTask):
@@ -153,7 +137,7 @@ class RobotBasinTask(SweepTask):
 
     def compute(self, cell: Cell) -> dict:
         from ...control.basin import BasinCell, run_cell
-        bs = _basin_of(cell.spec)
+        bs = designed_once(cell.spec, robot_basin_spec)
         i = cell.inputs
         r = run_cell(bs, BasinCell(int(cell.index[0]), int(cell.index[1]), i[bs.axes[0]], i[bs.axes[1]]))
         rec = {"outcome": r.outcome[:LABEL_LEN], "strides": r.strides}

@@ -146,18 +146,12 @@ def dense_has_fixed_point(P, angle, xdot=5.0, n=400):
 @pytest.mark.parametrize("model", ["slip", "biped_run"])
 def test_pinned_speed_sweep_fails_only_where_no_fixed_point_exists(tmp_path, model):
     """55 cells at a pinned speed of 5 m/s over angle × stiffness (Seyfarth et al. 2002), of the SLIP
-    and of the bipedal runner at the apex (where the installed examples register it and sweeps take
-    it): every failed cell is a scan's no_fixed_point, confirmed by a dense scan here; the solved
-    ones are fixed points at 5 m/s."""
+    and of the bipedal runner at the apex: every failed cell is a scan's no_fixed_point, confirmed by
+    a dense scan here; the solved ones are fixed points at 5 m/s."""
     text = (f'model = "{model}"\ntask = "fixed_touchdown"\n[fixed]\ny = 1.0\nxdot = 5.0\n[axes]\n'
             'k = [10000.0, 15000.0, 20000.0, 25000.0, 30000.0]\n'
             'touchdown_angle_deg = { start = 14.0, stop = 34.0, num = 11 }\n[options]\npin = "xdot"\nchunk_cells = 11\n')
-    try:
-        spec = parse_spec(text)
-    except SpecError as exc:
-        if model == "slip":
-            raise
-        pytest.skip(f"{model} cannot be swept here: {exc}")
+    spec = parse_spec(text)     # (biped_run: registered by the examples package, which make test installs)
     s = run_sweep(spec, tmp_path / "pin.zarr", local=True, progress=False)
     ds = open_store(tmp_path / "pin.zarr").load()
     fixed = run_sweep(parse_spec(text + 'guess = "fixed"\n'), tmp_path / "fixed.zarr", local=True, progress=False)

@@ -41,7 +41,7 @@ def test_the_schema_is_valid_and_shipped_in_the_package():
 
 def test_every_command_with_json_is_in_the_schema():
     from stridemap.cli.app import COMMANDS
-    with_json = {c.__name__.rsplit(".", 1)[-1] for c in COMMANDS} - {"sweep"}   # sweep writes a store, no --json
+    with_json = {c.__name__.rsplit(".", 1)[-1] for c in COMMANDS}
     assert set(SCHEMA["$defs"]["command"]["enum"]) == with_json
 
 
@@ -147,6 +147,20 @@ def test_derive(capsys, tmp_path):
     assert Path(d["module"]).is_file() and Path(d["equations"]).is_file() and d["name"] == "my_slip"
 
 
+def test_sweep_and_its_verify_report(capsys, tmp_path):
+    spec = tmp_path / "two.toml"
+    spec.write_text('model = "slip"\ntask = "map"\n[fixed]\ny = 1.0\nxdot = 7.0\n[axes]\n'
+                    'touchdown_angle_deg = [24.0, 26.0]\n')
+    store = tmp_path / "two.zarr"
+    code, d, err = run_json(capsys, "sweep", str(spec), "--store", str(store), "--quiet")
+    assert code == 0, err
+    assert d["cells"] == 2 and d["failures"] == 0 and d["store"] == str(store) and not d["already_complete"]
+    code, d, err = run_json(capsys, "sweep", str(spec), "--store", str(store), "--quiet")
+    assert code == 0 and d["already_complete"] and d["computed_chunks"] == 0
+    code, d, err = run_json(capsys, "sweep", "--verify", str(store))
+    assert code == 0 and d["ok"] and d["damage"] == [] and d["intact"] == d["chunks"]
+
+
 # -- failures, for every command ---------------------------------------------------------------------
 @pytest.mark.parametrize("argv,cls,status", [
     (["map", "slip", "--state", "1,7", "--touchdown-deg", "89.9"], "GroundContactError", 1),
@@ -157,6 +171,7 @@ def test_derive(capsys, tmp_path):
     (["control", "slip", "--touchdown-deg", "26"], "UsageError", 2),
     (["simulate", "slip", "--strides", "2"], "UsageError", 2),
     (["derive", "no_such_template.py", "--out", "gen"], "UsageError", 2),
+    (["sweep", "no_such_spec.toml", "--store", "out.zarr"], "SpecError", 2),
     (["no-such-command"], "UsageError", 2),
 ])
 def test_failure_is_an_error_object(capsys, argv, cls, status):

@@ -35,9 +35,10 @@ from __future__ import annotations
 
 import argparse
 
+from .output import echo_json
 from .parsing import UsageError
 
-__all__ = ["add_parser", "cmd_sweep", "cmd_verify"]
+__all__ = ["add_parser", "cmd_sweep", "cmd_verify", "summary_json", "report_json"]
 
 
 def add_parser(sub, common):
@@ -55,6 +56,8 @@ def add_parser(sub, common):
                     f"cluster, at most {WORKERS_PER_CPU} per CPU unless the spec's [limits] max_workers says "
                     f"otherwise)")
     pw.add_argument("--quiet", action="store_true", help="no progress bar")
+    pw.add_argument("--json", action="store_true", help="print the summary (or the --verify report) as JSON "
+                    "(schema stridemap/1, docs/cli.md)")
     pw.add_argument("--verify", metavar="STORE", help="check STORE's finished chunks against their checksums, "
                     "compute nothing: exit 0 if complete and intact, 1 with one line per damaged or missing "
                     "chunk file, 2 if not a sweep store (give it alone, without SPEC or --store)")
@@ -80,8 +83,33 @@ def cmd_sweep(args):
                             progress=not args.quiet)
     except StoreError as exc:
         raise UsageError(str(exc)) from None
-    print(summary.text())
+    if args.json:
+        echo_json("sweep", summary_json(summary))
+    else:
+        print(summary.text())
     return 0
+
+
+def summary_json(summary) -> dict:
+    """The fields of a :class:`~stridemap.sweeps.engine.SweepSummary` in the ``sweep`` object of the
+    JSON schema (counts by name as {name: count})."""
+    fields = ("store", "already_complete", "cells", "failures", "failures_by_error", "chunks", "computed_chunks",
+              "resumed_chunks", "redone_chunks", "cells_computed", "cells_redone", "seconds", "verdicts",
+              "outcomes", "statuses", "cells_repaired")
+    out = {}
+    for name in fields:
+        value = getattr(summary, name)
+        out[name] = {str(k): int(v) for k, v in value.items()} if isinstance(value, dict) else value
+    out["store"] = str(out["store"])
+    return out
+
+
+def report_json(report) -> dict:
+    """A :class:`~stridemap.sweeps.store.StoreReport` as the ``sweep_verify`` object of the JSON schema."""
+    return {"store": str(report.store), "ok": bool(report.ok), "complete": bool(report.complete),
+            "legacy": bool(report.legacy), "chunks": int(report.chunks), "intact": len(report.intact),
+            "pending": [int(c) for c in report.pending],
+            "damage": [{"chunk": int(d.chunk), "key": str(d.key), "problem": str(d.problem)} for d in report.damage]}
 
 
 def cmd_verify(args):
@@ -96,5 +124,8 @@ def cmd_verify(args):
         report = verify_store(args.verify)
     except StoreError as exc:
         raise UsageError(str(exc)) from None
-    print("\n".join(report.lines()))
+    if args.json:
+        echo_json("sweep", report_json(report))
+    else:
+        print("\n".join(report.lines()))
     return 0 if report.ok else 1

@@ -46,7 +46,7 @@ from ..util.validation import is_real
 __all__ = ["METHODS", "CVODES_STEP", "CVODES_COINCIDENT", "CVODES_CASCADE_TIME", "BUILD_LOCK", "PROBE_LOCK",
            "hybrid_options", "cvodes_failure", "casadi_integrator", "cvodes_integrator", "jacobian_function",
            "stride_functions", "probe_integrator", "compiled_hybrid", "compiled_functions", "terrain_jacobian",
-           "apex_energy_function"]
+           "apex_energy_function", "start_function", "actuated_outputs", "actuated_functions"]
 
 #: Building the CasADi Functions of a model (and compiling them) happens once, in one thread.
 BUILD_LOCK = threading.RLock()
@@ -181,21 +181,29 @@ def stride_functions(model: Model, tol: float, t_max: float, passive: bool = Fal
     """
     hs = HybridSystem(model, passive=passive, turning_points=True, **hybrid_options(method))
     lay = OutputLayout(model)
-    nx, nl = lay.nx, lay.nl
-    nq = model.nq
+    nx = lay.nx
     x = ca.MX.sym("x", nx)
     u = ca.MX.sym("u", hs.n_inputs)
     pv = ca.MX.sym("p", model.n_param_vector)
     z0 = ca.vertcat(*hs.initial_state([x[i] for i in range(nx)], pv, u))
     p = ca.vertcat(u, pv)
     outputs, efun_sx = stride_outputs(hs)
-    qs, ps = ca.SX.sym("q", nq), ca.SX.sym("pv", model.n_param_vector)
     tag = ("_passive" if passive else "") + ("" if method == "erk" else f"_{method}")
     F = casadi_integrator("stride_ode", hs, tol, t_max, method=method)
     Y, D, _, _ = outputs(F(x0=z0, p=p)["xf"], z0, pv)
     stride = ca.Function(f"{model.tag}_stride{tag}", [x, u, pv], [Y, D], ["x", "u", "p"], ["Y", "D"])
     jac = jacobian_function(f"{model.tag}_stride_jac{tag}", hs, outputs, tol, t_max, hs.n_td, method=method)
-    # start-apex checks: touchdown indicators and hip heights, over the ground under each leg
+    start = start_function(f"{model.tag}_start", hs, x, u, pv, z0)
+    return hs, lay, stride, jac, start, efun_sx, outputs
+
+
+def start_function(name, hs, x, u, pv, z0):
+    """``name(x, u, p)``: the start-apex checks of ``hs`` at the initial hybrid state ``z0`` (MX
+    of the symbols x, u, p): touchdown indicators, then hip heights over the ground under each
+    leg (all positive for a stride that can start)."""
+    model = hs.model
+    nl, nq = model.nlegs, model.nq
+    qs, ps = ca.SX.sym("q", nq), ca.SX.sym("pv", model.n_param_vector)
     us = ca.SX.sym("u", hs.n_inputs)
     toes = ca.SX.sym("toe", nl)   # the toes at the start (a section's stance leg has its toe placed)
     nt = hs.n_td
@@ -211,8 +219,52 @@ def stride_functions(model: Model, tol: float, t_max: float, passive: bool = Fal
     checks += [model.hip(i, on[i], ps)[1] for i in range(nl)]
     start_q = ca.Function("start_q", [qs, us, ps, toes], [ca.vertcat(*checks)])
     toe0 = ca.vertcat(*[z0[hs.index[f"toe{i}"]] for i in range(nl)])
-    start = ca.Function(f"{model.tag}_start", [x, u, pv], [start_q(z0[0:nq], u, pv, toe0)])
-    return hs, lay, stride, jac, start, efun_sx, outputs
+    return ca.Function(name, [x, u, pv], [start_q(z0[0:nq], u, pv, toe0)])
+
+
+def actuated_outputs(hs):
+    """The outputs of :func:`~stridemap.core.stride.stride_outputs` with, after Y's rows, the final
+    values of the actuated system's integrated quantities (``hs.flow_states``: hip work, damper
+    loss, then the actuation's flows)."""
+    base, _ = stride_outputs(hs)
+    zf, z0, pv = base.sx_in()
+    Y, D, _, _ = base(zf, z0, pv)
+    Yr = ca.vertcat(Y, *[zf[hs.index[n]] for n in hs.flow_states])
+    return ca.Function("outputs", [zf, z0, pv], [Yr, D, ca.jacobian(Yr, zf), ca.jacobian(Yr, z0)])
+
+
+_ACTUATED = {}
+
+
+def actuated_functions(model: Model, actuation, tol: float, t_max: float, method: str = "erk"):
+    """Build (once per process and actuation :attr:`~stridemap.core.actuation.Actuation.key`) the
+    interpreted stride Functions of ``model`` driven by ``actuation``.
+
+    As :func:`stride_functions`, with u every input of the actuated hybrid system (its touchdown
+    angles, the ground heights, its other inputs: ``HybridSystem.input_position``), the Jacobian
+    along all of them, and Y extended by :func:`actuated_outputs`. Returns ``(hs, layout, stride,
+    stride_jac, start, outputs)``.
+    """
+    cache_key = (model, actuation.key, tol, t_max, method)
+    with BUILD_LOCK:
+        got = _ACTUATED.get(cache_key)
+        if got is not None:
+            return got
+        hs = HybridSystem(model, actuation=actuation, turning_points=True, **hybrid_options(method))
+        lay = OutputLayout(model)
+        out = actuated_outputs(hs)
+        nx = len(model.state_names)
+        x, u, pv = ca.MX.sym("x", nx), ca.MX.sym("u", hs.n_inputs), ca.MX.sym("p", model.n_param_vector)
+        z0 = ca.vertcat(*hs.initial_state([x[i] for i in range(nx)], pv))
+        tag = "" if method == "erk" else f"_{method}"
+        F = casadi_integrator("actuated_ode" + tag, hs, tol, t_max, method=method)
+        Y, D, _, _ = out(F(x0=z0, p=ca.vertcat(u, pv))["xf"], z0, pv)
+        stride = ca.Function(f"{model.tag}_actuated_stride{tag}", [x, u, pv], [Y, D], ["x", "u", "p"], ["Y", "D"])
+        jac = jacobian_function(f"{model.tag}_actuated_stride_jac{tag}", hs, out, tol, t_max, hs.n_inputs,
+                                method=method)
+        start = start_function(f"{model.tag}_actuated_start", hs, x, u, pv, z0)
+        got = _ACTUATED[cache_key] = (hs, lay, stride, jac, start, out)
+        return got
 
 
 @lru_cache(maxsize=None)

@@ -25,8 +25,9 @@ its own module:
   (``turning_points``), which arm the indicators that start at zero;
 * :mod:`stridemap.core.sections`: general strides (``Model.general``: a section other than the
   apex, legs that cycle back to swing), whose section event replaces the apex;
-* :mod:`stridemap.core.robotmode`: the controlled robot (``controller``), its hip torques from a
-  drive whose regimes are switched by events.
+* :mod:`stridemap.core.actuated`: an actuated stride (``actuation``,
+  :class:`~stridemap.core.actuation.Actuation`): hip torques from the actuation, its discrete
+  regimes switched by its own events, its integrated quantities.
 
 An inactive indicator is held at +1. Transitions switch the leg mode, place the
 toe at touchdown (x_toe = x_hip + l0 sin γ^td), and record event times and
@@ -54,15 +55,15 @@ from .gait import APEX
 from .model import Model
 from .modes import (FAULT_DESCENDING, FAULT_GRAZE, FAULT_GROUND, FAULT_NONE, FAULT_PITCH, FAULT_RETOUCH,
                     FAULT_TENSION, EventSpec, all_lifted)
-from .robotmode import RobotMode, check_controllable
+from .actuated import Actuated, check_actuated, leg_damping
 from .sections import GeneralSections
 from .turning import SIMULTANEOUS_TOL, TurningPoints
 
-__all__ = ["EventSpec", "HybridSystem", "check_controllable", "FAULT_NONE", "FAULT_DESCENDING", "FAULT_TENSION", "FAULT_PITCH",
+__all__ = ["EventSpec", "HybridSystem", "check_actuated", "FAULT_NONE", "FAULT_DESCENDING", "FAULT_TENSION", "FAULT_PITCH",
            "FAULT_GROUND", "FAULT_RETOUCH", "FAULT_GRAZE", "SIMULTANEOUS_TOL", "COINCIDENT_TIME"]
 
 
-class HybridSystem(CoincidingEvents, TurningPoints, GeneralSections, RobotMode):
+class HybridSystem(CoincidingEvents, TurningPoints, GeneralSections, Actuated):
     """Hybrid ODE of one apex-to-apex stride of ``model``.
 
     State layout (``self.index``): q, q̇ (Cartesian), per leg mode, toe x,
@@ -74,14 +75,14 @@ class HybridSystem(CoincidingEvents, TurningPoints, GeneralSections, RobotMode):
 
     The parts it is composed of (:class:`~stridemap.core.coincidence.CoincidingEvents`,
     :class:`~stridemap.core.turning.TurningPoints`, :class:`~stridemap.core.sections.GeneralSections`,
-    :class:`~stridemap.core.robotmode.RobotMode`) build their expressions from the helpers
+    :class:`~stridemap.core.actuated.Actuated`) build their expressions from the helpers
     defined here: ``_s`` (a state by name), ``_parts`` (q, q̇, modes, toes, touchdown angles and
     parameter vector of Z, P), ``_on`` (q over the ground under a leg), ``_hip_vy`` (each hip's
     vertical speed) and the transitions ``_touchdown``, ``_liftoff``, ``_liftoff_checks``.
     """
 
-    def __init__(self, model: Model, *, passive: bool = False, turning_points: bool = False, controller=None,
-                 coincident_time: float = COINCIDENT_TIME):
+    def __init__(self, model: Model, *, passive: bool = False, turning_points: bool = False, actuation=None,
+                 coincident_time: float = COINCIDENT_TIME, controller=None):
         if not (0 < coincident_time <= 1e-6):
             raise ValueError(f"coincident_time must be in (0, 1e-6] s, got {coincident_time!r}")
         #: [s] the window of ``_cascade`` (COINCIDENT_TIME; wider for an integrator that locates
@@ -90,7 +91,12 @@ class HybridSystem(CoincidingEvents, TurningPoints, GeneralSections, RobotMode):
         self.model = model
         self.passive = passive
         self.turning_points = turning_points
-        self.controller = controller
+        if controller is not None:   # the argument's former name
+            if actuation is not None:
+                raise ValueError("give actuation= or controller= (its former name), not both")
+            actuation = controller
+        #: the :class:`~stridemap.core.actuation.Actuation` driving the hips (None: the template's own τ)
+        self.actuation = self.controller = actuation
         nq, nl = model.nq, model.nlegs
         gait = model.gait
         #: a general stride (:mod:`stridemap.core.sections`): another section,
@@ -101,10 +107,14 @@ class HybridSystem(CoincidingEvents, TurningPoints, GeneralSections, RobotMode):
         #: per leg, the index in p of its touchdown angle; the ground heights follow the angles
         self.td_index = model.touchdown_inputs
         self.n_td = len(model.input_names)
-        if controller is not None:
-            if self.general:
-                raise ValueError(f"model {model.name!r}: the bounding controller needs the apex-to-apex stride")
-            self._check_controller(controller)
+        if actuation is not None:
+            self._check_actuation(actuation)
+            #: per leg the name of its damping parameter; per actuation input its index in p
+            self.leg_damping = leg_damping(model)
+            self.input_position = self._actuated_inputs(actuation)
+            self.td_index = tuple(self.input_position[k] for k in actuation.touchdown_inputs)
+            self.n_td = len(actuation.touchdown_inputs)
+            leg_states, system_states = self._actuated_layout(actuation)
         names = [f"q{i}" for i in range(nq)] + [f"qd{i}" for i in range(nq)]
         for i in range(nl):
             names += [f"mode{i}", f"toe{i}", f"t_td{i}", f"t_lo{i}", f"gamma_lo{i}"]
@@ -112,11 +122,12 @@ class HybridSystem(CoincidingEvents, TurningPoints, GeneralSections, RobotMode):
                 names += [f"n_td{i}", f"n_lo{i}"]
             if turning_points:
                 names.append(f"rising{i}")
-            if controller is not None:  # controller mode and drive regime flags (constant between events)
-                names += [f"sweep{i}", f"vlim{i}", f"drv{i}"]
-        if controller is not None:  # energy flows: hip work, damper loss, battery energy; time
-            # each leg spends sweeping and voltage-limited
-            names += ["W_hip", "W_damp", "W_el"] + [f"t_sweep{i}" for i in range(nl)] + [f"t_vlim{i}" for i in range(nl)]
+            if actuation is not None:  # the actuation's flags (constant between events)
+                names += leg_states[i]
+        #: the states of the integrated quantities of an actuated system (hip work, damper loss, the
+        #: actuation's flows; none without an actuation)
+        self.flow_states = tuple(system_states) if actuation is not None else ()
+        names += self.flow_states
         # the clock stops when the stride ends, so its final value is the apex (or fault) time
         names += ["clock", "done", "fault"]
         self.state_names = tuple(names)
@@ -124,8 +135,9 @@ class HybridSystem(CoincidingEvents, TurningPoints, GeneralSections, RobotMode):
         self.nz = len(names)
         #: the map inputs in p: each leg's touchdown angle, then the ground height under each
         #: leg's next touchdown (0 on flat ground); the model parameter vector follows
-        #: with a controller, each leg's sweep torque and sweep limit follow (controller inputs)
-        self.n_inputs = 4 * nl if controller is not None else self.n_td + nl
+        #: with an actuation, its other inputs follow (:attr:`Actuation.input_names` order)
+        self.n_inputs = (self.n_td + nl if actuation is None
+                         else len(actuation.input_names) + nl)
         self.np = self.n_inputs + model.n_param_vector
         ev = []
         for i in range(nl):
@@ -143,8 +155,8 @@ class HybridSystem(CoincidingEvents, TurningPoints, GeneralSections, RobotMode):
             ev.append(EventSpec("pitch", "pitch", None))
         if turning_points:
             ev += [EventSpec(model.gait.event_name(i, "turn"), "turn", i) for i in range(nl)]
-        if controller is not None:
-            for kind in ("sweep", "regime", "flow"):
+        if actuation is not None:
+            for kind in actuation.event_kinds:
                 ev += [EventSpec(model.gait.event_name(i, kind), kind, i) for i in range(nl)]
         self.events = tuple(ev)
         self._build()
@@ -214,8 +226,9 @@ class HybridSystem(CoincidingEvents, TurningPoints, GeneralSections, RobotMode):
         for i in range(self.model.nlegs):
             for n in ("t_td", "t_lo"):
                 z[self.index[f"{n}{i}"]] = -1
-            if self.controller is not None:
-                z[self.index[f"drv{i}"]] = 1
+            if self.actuation is not None:
+                for name, value in self.actuation.initial_flags.items():
+                    z[self.index[f"{name}{i}"]] = value
         if self.turning_points:  # the direction each hip moves in at the start apex
             if pv is None:
                 raise ValueError("initial_state of a HybridSystem with turning points needs the "
@@ -244,11 +257,11 @@ class HybridSystem(CoincidingEvents, TurningPoints, GeneralSections, RobotMode):
         live = 1 - done
         contact = [md == 1 for md in modes]
         pv_dyn = model.passive_vector(pv) if self.passive else pv
-        if self.controller is not None:
-            # the hip torques are what the drive delivers (the parameters' constant tau are replaced)
+        if self.actuation is not None:
+            # the hip torques are the actuation's (the parameters' constant tau are replaced)
             terms, pv_dyn = self._driven_parameters(Z, P, pv)
         ode = self._mechanics(Z, P, contact, pv_dyn)
-        if self.controller is not None:   # the energy flows and the times sweeping, voltage-limited
+        if self.actuation is not None:   # hip work, damper loss, the actuation's quantities
             self._energy_flows(ode, Z, pv, contact, live, terms)
         one = ca.SX(1)
         all_off = all_lifted(modes)
@@ -281,10 +294,10 @@ class HybridSystem(CoincidingEvents, TurningPoints, GeneralSections, RobotMode):
                 g_lo = self._s(Z, f"gamma_lo{i}")
                 g = model.hip(i, self._on(q, P, i), pv)[1] - l0 * ca.cos(g_lo)
                 zero.append(ca.if_else(ca.logic_and(modes[i] == 2, done == 0), g, one))
-            elif e.kind in ("sweep", "regime", "flow"):   # the controller's events
-                zero.append(self._robot_indicator(e, Z, modes, done, one, terms))
-            else:  # pitch
+            elif e.kind == "pitch":
                 zero.append(ca.if_else(done == 0, ca.cos(q[model.pitch_index]), one))
+            else:   # the actuation's events
+                zero.append(self._actuation_indicator(e, Z, P, terms))
         self.dae = {"x": Z, "p": P, "ode": ode, "zero": ca.vertcat(*zero)}
         # the field and the raw touchdown / lift-off indicators with their time derivatives ġ = ∇g·f,
         # for the event-time shift of coinciding events (_cascade)
@@ -328,10 +341,8 @@ class HybridSystem(CoincidingEvents, TurningPoints, GeneralSections, RobotMode):
             new[self.index[f"n_td{i}"]] = self._s(Z, f"n_td{i}") + 1
         if self.turning_points:  # the leg starts compressing (LegTension otherwise)
             new[self.index[f"rising{i}"]] = 1
-        if self.controller is not None:  # sweep if a torque is commanded and the leg is ahead of its limit
-            nl = self.model.nlegs
-            h = self._kinematics(new, P)[2][i]
-            new[self.index[f"sweep{i}"]] = ca.if_else(ca.logic_and(P[2 * nl + i] > 0, h > 0), 1, 0)
+        if self.actuation is not None:  # the actuation's flags at touchdown
+            new = self._actuation_touchdown(new, P, i)
         return new
 
     def _liftoff(self, Z, P, i):
@@ -345,10 +356,8 @@ class HybridSystem(CoincidingEvents, TurningPoints, GeneralSections, RobotMode):
         new[self.index[f"gamma_lo{i}"]] = g_now
         if self.turning_points:  # the hip rises after lift-off (an immediate re-touch otherwise)
             new[self.index[f"rising{i}"]] = 1
-        if self.controller is not None:  # no torque after lift-off: the amplifier is off
-            new[self.index[f"sweep{i}"]] = 0
-            new[self.index[f"vlim{i}"]] = 0
-            new[self.index[f"drv{i}"]] = 1
+        if self.actuation is not None:  # the actuation's flags at lift-off
+            new = self._actuation_liftoff(new, P, i)
         return new
 
     def apply(self, e, Z, P, cascade=True):
@@ -384,20 +393,15 @@ class HybridSystem(CoincidingEvents, TurningPoints, GeneralSections, RobotMode):
             new[self.index["done"]] = ca.if_else(tension, 1, self._s(new, "done"))
             if self.cycle:
                 new = self._rearm(new, P)
-            return self._settle_drive(new, P) if self.controller is not None else new
+            return self._settle(new, P) if self.actuation is not None else new
         if e.kind == "liftoff":
             if self.general:  # no apex to reach: the lift-off checks of an apex stride do not apply
                 return self._rearm(cas(self._liftoff(Z, P, i), P, i), P)
             new = self._liftoff_checks(Z, cas(self._liftoff(Z, P, i), P, i), P)
-            return self._settle_drive(new, P) if self.controller is not None else new
+            return self._settle(new, P) if self.actuation is not None else new
+        if self.actuation is not None and e.kind in self.actuation.event_kinds:
+            return self._actuation_event(e, Z, P)
         new = ca.SX(Z)
-        if e.kind == "sweep":  # the torque is removed
-            new[self.index[f"sweep{i}"]] = 0
-            return self._settle_drive(new, P)
-        if e.kind in ("regime", "flow"):
-            flag = self.index[(f"vlim{i}" if e.kind == "regime" else f"drv{i}")]
-            new[flag] = 1 - Z[flag]
-            return new
         if e.kind in ("apex", "section"):
             new[self.index["done"]] = 1
             return new

@@ -41,7 +41,9 @@ from . import integrator as dop853
 from ..errors import IntegrationError, NonFiniteStateError, ToeStubError
 from .calls import BufferedCall, StrideBuffers
 from .capture import captured_stderr, quiet_casadi_event_warning
-from .functions import (BUILD_LOCK, CVODES_COINCIDENT, METHODS, PROBE_LOCK, apex_energy_function,
+from .actuated import check_actuated
+from .actuation import DAMPER_LOSS, HIP_WORK
+from .functions import (BUILD_LOCK, CVODES_COINCIDENT, METHODS, PROBE_LOCK, actuated_functions, apex_energy_function,
                         casadi_integrator, compiled_functions, cvodes_failure, probe_integrator, stride_functions,
                         terrain_jacobian)
 from .model import get_model
@@ -97,6 +99,15 @@ class ReturnMap:
 
     State x and input u are in the thesis order: SLIP x = (y, ẋ), u = (γ_td,);
     Scout II x = (y, θ, ẋ, θ̇) (Eq. 3.19), u = (γ_b^td, γ_f^td). SI units, radians.
+    actuation: an :class:`~stridemap.core.actuation.Actuation` driving the hips (None: the
+        template's own constant τ). The map's inputs u are then the actuation's
+        (:attr:`input_names`: e.g. touchdown angle, torque and sweep limit per leg), B has a
+        column for each, and every stride carries its integrated quantities (``Stride.flows``:
+        the hip work W_hip = ∫ Σ τ_i φ̇_i dt and the damper loss W_damp = ∫ Σ b_i l̇_i² dt, with
+        E_end − E_start = W_hip − W_damp, and the actuation's own, e.g. the battery energy).
+        The template's legs must each declare a hip torque (refused by name otherwise) and the
+        parameters' constant torques must be 0. Actuated maps run interpreted (``compiled``
+        ``"auto"`` gives the interpreted map; ``True`` is refused).
     Each is a 1-D sequence of real numbers (a single number is accepted for a model with
     one input); anything else — a 2-D array, ``bool``, strings, complex — is a
     ``ValueError`` naming the argument, never a silent conversion.
@@ -133,13 +144,25 @@ class ReturnMap:
                         "generated model module): build one per process, e.g. with "
                         "stridemap.core.mapcache.shared_map(model, params)")
 
-    def __init__(self, model, params=None, *, tol: float = DEFAULT_TOL,
+    def __init__(self, model, params=None, *, actuation=None, tol: float = DEFAULT_TOL,
                  t_max: float | None = None, compiled="auto", integrator: str = "erk"):
         self.model = get_model(model)   # a Model is used as given; a name or path is looked up
         self.params = self.model.default_params() if params is None else params
         if not isinstance(self.params, self.model.params_type):
             raise ValueError(f"params for {self.model.name!r} must be a "
                              f"{self.model.params_type.__name__}, got {type(self.params).__name__}")
+        #: the :class:`~stridemap.core.actuation.Actuation` driving the hips (None: passive or the template's τ)
+        self.actuation = actuation
+        if actuation is not None:
+            check_actuated(self.model, actuation)
+            for n in self.model.generated.INPUTS:
+                if getattr(self.params, n) != 0:
+                    raise ValueError(f"parameter {n!r} = {getattr(self.params, n)} must be 0 for an actuated map: "
+                                     f"the hip torques come from {actuation.name}")
+            if compiled is True:
+                raise ValueError("an actuated map runs on the interpreted integrator: use compiled=False "
+                                 "(or 'auto')")
+            compiled = False
         if not (is_real(tol) and 1e-15 <= tol <= 1e-3):
             raise ValueError(f"tol must be a number in [1e-15, 1e-3], got {tol!r}")
         self.tol = float(tol)
@@ -160,10 +183,14 @@ class ReturnMap:
             compiled = False
         self._method = integrator
         self._pv = np.asarray(self.model.param_vector(self.params), float)
-        self.passive = self.model.is_passive(self.params)
+        self.passive = self.model.is_passive(self.params) and actuation is None
         with BUILD_LOCK:
-            self.hybrid, self.layout, self._stride_i, self._jac_i, self._start, _, _ = stride_functions(
-                self.model, self.tol, self.t_max, self.passive, self._method)
+            if actuation is None:
+                self.hybrid, self.layout, self._stride_i, self._jac_i, self._start, _, _ = stride_functions(
+                    self.model, self.tol, self.t_max, self.passive, self._method)
+            else:
+                self.hybrid, self.layout, self._stride_i, self._jac_i, self._start, _ = actuated_functions(
+                    self.model, actuation, self.tol, self.t_max, self._method)
         self._stride, self._jac = self._stride_i, self._jac_i
         self._stats = None
         self.compiled = False
@@ -187,7 +214,12 @@ class ReturnMap:
         self._theta_index = None if pitch is None else self.model.state_names.index(pitch)
         self._seq_cache = {}
         # the fast path of evaluate (flat ground, an apex section, CasADi's erk or the compiled driver)
-        self._fast = self._method == "erk" and not self.hybrid.general
+        self._fast = self._method == "erk" and not self.hybrid.general and actuation is None
+        hs = self.hybrid
+        #: the positions in p of the inputs u, and of the ground heights
+        self._u_position = (np.arange(hs.n_td) if actuation is None else np.asarray(hs.input_position))
+        self._h_position = np.arange(hs.n_td, hs.n_td + self.model.nlegs)
+        self._flow_rows = self._flow_layout()
         self._fast_sizes = (self.layout.nx, self.nu, self._theta_index, self.model.nlegs)
         lay = self.layout   # the rows [x_advance, stride_time] of dtimes_dx/du (adjacent: a slice)
         self._time_rows = (slice(lay.x_advance, lay.x_advance + 2) if lay.stride_time == lay.x_advance + 1
@@ -230,8 +262,35 @@ class ReturnMap:
 
     @property
     def nu(self) -> int:
-        """Number of map inputs (touchdown angles: one per leg, or one shared)."""
-        return self.hybrid.n_td
+        """Number of map inputs (touchdown angles: one per leg, or one shared; an actuated map: the
+        actuation's inputs)."""
+        return self.hybrid.n_td if self.actuation is None else len(self.actuation.input_names)
+
+    @property
+    def input_names(self) -> tuple[str, ...]:
+        """Names of the map inputs u (the columns of B)."""
+        return self.model.input_names if self.actuation is None else tuple(self.actuation.input_names)
+
+    def _flow_layout(self):
+        """(name on the stride, row or rows of Y) of each integrated quantity of an actuated map."""
+        if self.actuation is None:
+            return ()
+        k, nl = self.layout.ny, self.model.nlegs
+        rows = [("hip_work", k), ("damper_loss", k + 1)]
+        k += 2
+        for f in self.actuation.flows:
+            rows.append((f.name, slice(k, k + nl) if f.per_leg else k))
+            k += nl if f.per_leg else 1
+        return tuple(rows)
+
+    def _p_inputs(self, u, h):
+        """The map inputs of p (touchdown angles, ground heights, an actuation's other inputs) of u, h."""
+        if self.actuation is None:
+            return np.concatenate([u, h])
+        p = np.empty(self.hybrid.n_inputs)
+        p[self._u_position] = u
+        p[self._h_position] = h
+        return p
 
     def _ground(self, ground):
         """The ground height under each leg [m] (zeros for flat ground), validated."""
@@ -280,10 +339,16 @@ class ReturnMap:
         (array([1., 7.]), array([0.5]))
         """
         x = self._state(x)
-        u = real_vector(f"{self.model.name} touchdown angles u", u, self.nu, labels=self.model.input_names,
-                        scalar_ok=True)
-        if not (np.isfinite(u).all() and (np.abs(u) < math.pi / 2).all()):
-            for n, v in zip(self.model.input_names, u):
+        if self.actuation is None:
+            u = real_vector(f"{self.model.name} touchdown angles u", u, self.nu, labels=self.model.input_names,
+                            scalar_ok=True)
+            td, td_names = u, self.model.input_names
+        else:
+            u = self.actuation.check_inputs(u)
+            k = list(self.actuation.touchdown_inputs)
+            td, td_names = u[k], [self.actuation.input_names[i] for i in k]
+        if not (np.isfinite(td).all() and (np.abs(td) < math.pi / 2).all()):
+            for n, v in zip(td_names, td):
                 if not math.isfinite(v) or abs(v) >= math.pi / 2:
                     raise ValueError(f"{n} must be a finite angle in (-90°, 90°) from the vertical, "
                                      f"got {math.degrees(v) if math.isfinite(v) else v}°")
@@ -292,7 +357,7 @@ class ReturnMap:
         k = self._theta_index
         if k is not None and abs(x[k]) >= math.pi / 2:
             raise ValueError(f"pitch angle theta must be within (-pi/2, pi/2) rad, got {x[k]}")
-        chk = self._calls()[2](x, np.concatenate([u, self._ground(ground)]), self._pv)[0]
+        chk = self._calls()[2](x, self._p_inputs(u, self._ground(ground)), self._pv)[0]
         if (chk > 0).all():
             return x, u
         nl = self.model.nlegs
@@ -310,7 +375,7 @@ class ReturnMap:
                 raise ToeStubError(
                     f"toe stub: the {self._leg(i)}hip starts {abs(chk[i]):.4g} m below its touchdown height "
                     f"(l0 cos(gamma_td) above the ground under it) at the apex; raise the apex height or increase "
-                    f"|{self.model.input_names[self.hybrid.td_index[i]]}|", time=0.0)
+                    f"|{self.input_names[self._u_position.tolist().index(self.hybrid.td_index[i])]}|", time=0.0)
         return x, u
 
     def _leg(self, i):
@@ -343,16 +408,20 @@ class ReturnMap:
                     return stride
         x, u = self.check_inputs(x, u, ground)
         h = self._ground(ground)
-        uh = np.concatenate([u, h])
+        uh = self._p_inputs(u, h)
         self._count()
         call_stride, call_jac, _ = self._calls()
-        terrain = self._terrain_call() if jacobian and ground is not None else None   # built outside the capture
+        # built outside the capture (an actuated map's Jacobian has the ground columns already)
+        terrain = self._terrain_call() if jacobian and ground is not None and self.actuation is None else None
         Jx = Ju = Jh = None
         with contextlib.ExitStack() as stack:
             if self._method == "cvodes":   # a failure: SUNDIALS's message, without CasADi's input dump
                 err = stack.enter_context(captured_stderr())
             try:
-                if jacobian and ground is not None:
+                if jacobian and self.actuation is not None:
+                    Y, D, Jx, Jw = call_jac(x, uh, self._pv)
+                    Ju, Jh = Jw[:, self._u_position], Jw[:, self._h_position]
+                elif jacobian and ground is not None:
                     Y, D, Jx, Jw = terrain(x, uh, self._pv)
                     Ju, Jh = Jw[:, :self.nu], Jw[:, self.nu:]
                 elif jacobian:
@@ -379,7 +448,7 @@ class ReturnMap:
             events_err = [(n if counts.get(n, 1) <= 1 else f"{n} ({counts[n]} times, last)", t) for n, t in events]
         else:
             events_err = events
-        self._diagnose(Y, D, events_err)
+        self._diagnose(Y[:lay.ny] if self.actuation is not None else Y, D, events_err)
         if jacobian and not (np.isfinite(Jx).all() and np.isfinite(Ju).all()):
             raise NonFiniteStateError("the Jacobian of the stride is not finite", events=events)
         seq = tuple(n for n, _ in events)
@@ -395,8 +464,13 @@ class ReturnMap:
             kw["ground"] = h
         if self.hybrid.general:
             kw["event_counts"] = self._counts(D)
+        td = u
+        if self.actuation is not None:
+            kw["inputs"] = u
+            td = u[list(self.actuation.touchdown_inputs)]
+            kw["flows"] = {n: (Y[r].copy() if isinstance(r, slice) else float(Y[r])) for n, r in self._flow_rows}
         return Stride(
-            model=self.model.name, state=x, touchdown=u, next=Y[lay.next].copy(),
+            model=self.model.name, state=x, touchdown=td, next=Y[lay.next].copy(),
             liftoff=Y[lay.liftoff].copy(), x_advance=float(Y[lay.x_advance]),
             stride_time=float(Y[lay.stride_time]), event_times=dict(events), sequence=seq,
             label=label, phases=phases,
@@ -478,7 +552,7 @@ class ReturnMap:
             x_advance=Yl[lay.x_advance], stride_time=Yl[lay.stride_time], event_times=dict(ev), sequence=seq,
             label=label, phases=phases, energy_start=E0, energy_end=E1, energy_drift=(E1 - E0) / E0,
             A=A, B=B, dliftoff_dx=dlx, dliftoff_du=dlu, dtimes_dx=dtx, dtimes_du=dtu,
-            ground=None, B_ground=None, event_counts=None)
+            ground=None, B_ground=None, event_counts=None, inputs=None, flows=None)
         return s
 
     def _terrain_call(self):
@@ -531,11 +605,16 @@ class ReturnMap:
                                        f"evaluate() gives the specific error") from None
             return {"method": "dop853", **{k: int(v) for k, v in zip(dop853.STATS, vals)}}
         with BUILD_LOCK:
-            F = probe_integrator(self.model, self.tol, self.t_max, self.passive, self._method)
+            if self.actuation is None:
+                F = probe_integrator(self.model, self.tol, self.t_max, self.passive, self._method)
+            else:
+                F = getattr(self, "_probe", None) or casadi_integrator("probe", self.hybrid, self.tol, self.t_max,
+                                                                       method=self._method, raw=True)
+                self._probe = F
+        pin = self._p_inputs(u, self._ground(None))
         with PROBE_LOCK:
             with quiet_casadi_event_warning():
-                F(x0=self.hybrid.initial_vector(x, self._pv, np.concatenate([u, self._ground(None)])),
-                  p=np.concatenate([u, self._ground(None), self._pv]))
+                F(x0=self.hybrid.initial_vector(x, self._pv, pin), p=np.concatenate([pin, self._pv]))
             st = F.stats()
         if self._method == "cvodes":
             return {"method": "cvodes", "steps": int(st["nsteps"]), "rejected": int(st["netfails"]),
@@ -570,16 +649,17 @@ class ReturnMap:
 
     # -- dense output ------------------------------------------------------------------------
     def trajectory(self, x, u, n: int = 400, *, ground=None) -> Trajectory:
-        """States, leg lengths, angles and contacts sampled over one stride (for plots)."""
+        """States, leg lengths, angles and contacts sampled over one stride (for plots); an actuated
+        map's trajectory also has its flags and integrated quantities (``Trajectory.states``)."""
         if not (isinstance(n, (int, np.integer)) and 2 <= n <= 100000):
             raise ValueError(f"trajectory needs 2 <= n <= 100000 samples, got {n!r}")
         stride = self.evaluate(x, u, jacobian=False, ground=ground)
-        x, u = stride.state, stride.touchdown
+        x, u = stride.state, stride.touchdown if self.actuation is None else stride.inputs
         hs, model = self.hybrid, self.model
         grid = list(np.linspace(0.0, stride.stride_time, int(n)))
         F = casadi_integrator("stride_dense", hs, self.tol, grid, method=self._method)
-        Zs = np.asarray(F(x0=hs.initial_vector(x, self._pv, np.concatenate([u, self._ground(ground)])),
-                          p=np.concatenate([u, self._ground(ground), self._pv]))["xf"])
+        pin = self._p_inputs(u, self._ground(ground))
+        Zs = np.asarray(F(x0=hs.initial_vector(x, self._pv, pin), p=np.concatenate([pin, self._pv]))["xf"])
         nq, nl = model.nq, model.nlegs
         z = ca.SX.sym("z", hs.nz)
         pv = ca.SX.sym("p", model.n_param_vector)
@@ -593,13 +673,21 @@ class ReturnMap:
         modes = np.stack([Zs[hs.index[f"mode{i}"]] for i in range(nl)], axis=1)
         contact = modes == 1
         l0 = self.params.l0
+        td = stride.touchdown
         # legs in flight are at rest length, at the touchdown angle before and lift-off angle after
         for i in range(nl):
             L[~contact[:, i], i] = l0
-            G[modes[:, i] == 0, i] = u[hs.td_index[i]]
+            G[modes[:, i] == 0, i] = td[i] if self.actuation is not None else u[hs.td_index[i]]
             # a waiting cycling leg has swung forward to its touchdown angle
             G[modes[:, i] == 2, i] = u[hs.td_index[i]] if hs.cycle else stride.liftoff[i]
         toes = np.stack([Zs[hs.index[f"toe{i}"]] for i in range(nl)], axis=1)
+        states = None
+        if self.actuation is not None:   # the flags (per leg, booleans) and the integrated quantities
+            states = {name: np.stack([Zs[hs.index[f"{name}{i}"]] for i in range(nl)], axis=1) > 0.5
+                      for name in self.actuation.flags}
+            states[HIP_WORK], states[DAMPER_LOSS] = Zs[hs.index[HIP_WORK]].copy(), Zs[hs.index[DAMPER_LOSS]].copy()
+            for f in self.actuation.flows:
+                states[f.state] = (np.stack([Zs[hs.index[f"{f.state}{i}"]] for i in range(nl)], axis=1)
+                                   if f.per_leg else Zs[hs.index[f.state]].copy())
         return Trajectory(t=np.array(grid), q=Zs[0:nq].T, qd=Zs[nq:2 * nq].T, leg_length=L,
-                          leg_angle=G, contact=contact, toe=toes, stride=stride)
-
+                          leg_angle=G, contact=contact, toe=toes, stride=stride, states=states)

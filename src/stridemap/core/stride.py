@@ -59,6 +59,13 @@ class Stride:
     event_counts: for a general stride (a section other than the apex, cycling legs), how often
     each touchdown and lift-off happened (event_times and sequence hold each one's last time;
     a lift-off angle is 0 for a leg that did not lift off).
+    inputs: of an actuated map, its whole input vector u (``touchdown`` holds its touchdown angles;
+        B = ∂P/∂u has a column per input).
+    flows: of an actuated map, its integrated quantities over the stride, name → value (per leg: an
+        array): ``hip_work`` W_hip = ∫ Σ τ_i φ̇_i dt and ``damper_loss`` W_damp = ∫ Σ b_i l̇_i² dt
+        [J], with E_end − E_start = W_hip − W_damp, then the actuation's own
+        (:attr:`~stridemap.core.actuation.Actuation.flows`, e.g. ``battery_energy``). Each is also
+        an attribute: ``stride.hip_work``.
     """
 
     model: str
@@ -84,11 +91,28 @@ class Stride:
     ground: np.ndarray | None = None
     B_ground: np.ndarray | None = None
     event_counts: dict | None = None
+    inputs: np.ndarray | None = None
+    flows: dict | None = None
+
+    def __getattr__(self, name):
+        flows = self.__dict__.get("flows")   # (only called for a name that is not a field)
+        if flows is not None and name in flows:
+            return flows[name]
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}"
+                             + ("" if flows is None else f" (its flows: {', '.join(flows)})"))
+
+    @property
+    def speed(self) -> float:
+        """Average forward speed x_advance / stride_time [m/s]."""
+        return self.x_advance / self.stride_time
 
 
 @dataclass(frozen=True)
 class Trajectory:
-    """Dense samples of one stride: time, (q, q̇) rows, per-leg length/angle/contact."""
+    """Dense samples of one stride: time, (q, q̇) rows, per-leg length/angle/contact; of an
+    actuated map also ``states``: each flag of the actuation (per leg, booleans, samples × legs)
+    and each integrated quantity accumulated from the start (by its state name: ``W_hip``,
+    ``W_damp`` and the actuation's), None otherwise."""
 
     t: np.ndarray
     q: np.ndarray
@@ -98,6 +122,7 @@ class Trajectory:
     contact: np.ndarray
     toe: np.ndarray
     stride: Stride
+    states: dict | None = None
 
 
 class OutputLayout:

@@ -1,7 +1,12 @@
 """The controlled robot's return map: bounding controller + drive + damped legs.
 
-The hybrid ODE is :class:`~stridemap.core.hybrid.HybridSystem` with a
-:class:`~stridemap.robot.controller.BoundingController`: each leg's stance is a *sweep* (commanded
+:class:`ControlledMap` is the engine's one :class:`~stridemap.core.returnmap.ReturnMap` with the
+:class:`~stridemap.robot.controller.BoundingController` as its actuation
+(``ReturnMap(model, params, actuation=controller)``), plus the robot's conveniences: a
+constructor from the drive and the sweep reference, a controller (or its input vector) as the
+input, :meth:`~ControlledMap.with_damping`, :attr:`~ControlledMap.template_map`. Its strides are
+:class:`RobotStride` (a :class:`~stridemap.core.stride.Stride` with the drive and the damping).
+Each leg's stance is a *sweep* (commanded
 torque −T through the drive of :mod:`stridemap.robot.drive`) until its sweep-limit event, then a
 *coast* (no torque). The drive's regime (current mode / voltage-limited, driving / back-driven)
 is a discrete state switched by zero-crossing events, so the right-hand side is smooth between
@@ -11,7 +16,8 @@ events and the map's Jacobians are exact. The map input is the controller's vect
 
 and ``B = ∂P/∂u`` has a column for each: ∂P/∂γ_td, ∂P/∂torque, ∂P/∂sweep-limit. The stride also
 carries the energy flows W_hip = ∫ Σ τ_i φ̇_i dt (hip work on the legs), W_damp = ∫ Σ b l̇_i² dt
-(damper loss) and W_el = ∫ V_b i_b dt (energy drawn at the battery terminals), with
+(damper loss; b the damping each leg declares) and W_el = ∫ V_b i_b dt (energy drawn at the
+battery terminals, rule 1 of :class:`~stridemap.robot.controller.BoundingController`), with
 E_end − E_start = W_hip − W_damp (``tests/robot/test_controlled.py`` checks it to 1e-9 relative).
 
 Two integrators of the same hybrid system, events and forward sensitivities (``integrator=``):
@@ -44,82 +50,70 @@ True
 """
 from __future__ import annotations
 
-import threading
-from dataclasses import dataclass
-from functools import lru_cache
+from dataclasses import dataclass, fields
+from functools import cached_property
 
-import casadi as ca
 import numpy as np
 
 from .controller import BoundingController
 from .drive import DriveParams
 from .presets import DEFAULT as DEFAULT_PRESET
-from ..errors import IntegrationError
-from ..core.hybrid import HybridSystem
+from ..core.actuated import leg_damping
+from ..core.functions import METHODS
 from ..core.model import get_model
-from ..core.params import Scout2Params
-from ..core.calls import BufferedCall
-from ..core.capture import captured_stderr
-from ..core.functions import (CVODES_COINCIDENT, METHODS, casadi_integrator, cvodes_failure, hybrid_options,
-                              jacobian_function)
 from ..core.returnmap import DEFAULT_TOL, ReturnMap
-from ..core.stride import OutputLayout, diagnose, ordered_events, stride_outputs
+from ..core.stride import Stride
 
 __all__ = ["ControlledMap", "RobotStride"]
 
 
 @dataclass(frozen=True)
-class RobotStride:
-    """One stride of the controlled robot.
+class RobotStride(Stride):
+    """One stride of the controlled robot: a :class:`~stridemap.core.stride.Stride` of the actuated
+    map, with the drive and the damping it used.
 
     Attributes
     ----------
     state: start apex x_n; inputs: the controller vector u_n (``input_names`` order)
-    next: next apex x_{n+1}; liftoff: lift-off angles [rad]
+    next: next apex x_{n+1}; liftoff: lift-off angles [rad]; touchdown: the touchdown angles
     x_advance [m], stride_time [s], event_times (touchdown / lift-off / apex), sequence, label
     energy_start, energy_end [J]
-    hip_work, damper_loss, battery_energy [J]: W_hip, W_damp, W_el over the stride
+    hip_work, damper_loss, battery_energy [J]: W_hip, W_damp, W_el over the stride (``flows``)
     sweep_time, limited_time: per leg, the time [s] spent sweeping and voltage-limited
     drive, damping: the drive constants and the leg damping b [N s/m] the stride used
     A = ∂P/∂x, B = ∂P/∂u (columns: touchdown angles, torques, sweep limits) when requested
     """
 
-    state: np.ndarray
-    inputs: np.ndarray
-    next: np.ndarray
-    liftoff: np.ndarray
-    x_advance: float
-    stride_time: float
-    event_times: dict
-    sequence: tuple
-    label: str | None
-    energy_start: float
-    energy_end: float
-    hip_work: float
-    damper_loss: float
-    battery_energy: float
-    sweep_time: np.ndarray
-    limited_time: np.ndarray
-    drive: DriveParams
-    damping: float
-    A: np.ndarray | None = None
-    B: np.ndarray | None = None
+    drive: DriveParams | None = None
+    damping: float | tuple | None = None
 
     @property
-    def speed(self) -> float:
-        """Average forward speed x_advance / stride_time [m/s]."""
-        return self.x_advance / self.stride_time
+    def hip_work(self) -> float:
+        """W_hip = ∫ Σ τ_i φ̇_i dt over the stride [J]."""
+        return self.flows["hip_work"]
+
+    @property
+    def damper_loss(self) -> float:
+        """W_damp = ∫ Σ b_i l̇_i² dt over the stride [J]."""
+        return self.flows["damper_loss"]
+
+    @property
+    def battery_energy(self) -> float:
+        """W_el = ∫ V_b i_b dt at the battery terminals over the whole stride [J]."""
+        return self.flows["battery_energy"]
+
+    @property
+    def sweep_time(self) -> np.ndarray:
+        """Per leg, the time spent sweeping [s]."""
+        return self.flows["sweep_time"]
+
+    @property
+    def limited_time(self) -> np.ndarray:
+        """Per leg, the time the drive is voltage-limited [s]."""
+        return self.flows["limited_time"]
 
 
-def _robot_outputs(hs):
-    """The return map's outputs (:func:`~stridemap.core.stride.stride_outputs`) followed by W_hip, W_damp, W_el."""
-    base, _ = stride_outputs(hs)
-    zf, z0, pv = base.sx_in()
-    Y, D, _, _ = base(zf, z0, pv)
-    nl = hs.model.nlegs
-    extra = ["W_hip", "W_damp", "W_el"] + [f"t_sweep{i}" for i in range(nl)] + [f"t_vlim{i}" for i in range(nl)]
-    Yr = ca.vertcat(Y, *[zf[hs.index[n]] for n in extra])
-    return ca.Function("outputs", [zf, z0, pv], [Yr, D, ca.jacobian(Yr, zf), ca.jacobian(Yr, z0)])
+_STRIDE_FIELDS = tuple(f.name for f in fields(Stride))
 
 
 def _template(m, drive, reference):
@@ -129,39 +123,24 @@ def _template(m, drive, reference):
                               sweep_reference=reference, legs=legs)
 
 
-@lru_cache(maxsize=None)
-def _functions(model, drive: DriveParams, reference: str, tol: float, t_max: float,
-               method: str = "erk"):
-    """(hybrid system, stride, stride_jac) of the controlled ``model`` (a Model: one object per
-    generated content, so two models of one name never share Functions) on CasADi's ``method``
-    (``"erk"`` or ``"cvodes"``), built once per drive."""
-    ctrl = _template(model, drive, reference)
-    hs = HybridSystem(model, controller=ctrl, turning_points=True, **hybrid_options(method))
-    out = _robot_outputs(hs)
-    nx = len(model.state_names)
-    x, u, pv = ca.MX.sym("x", nx), ca.MX.sym("u", hs.n_inputs), ca.MX.sym("p", model.n_param_vector)
-    z0 = ca.vertcat(*hs.initial_state([x[i] for i in range(nx)], pv))
-    tag = "" if method == "erk" else f"_{method}"
-    F = casadi_integrator("robot_ode" + tag, hs, tol, t_max, method=method)
-    Y, D, _, _ = out(F(x0=z0, p=ca.vertcat(u, pv))["xf"], z0, pv)
-    stride = ca.Function("robot_stride" + tag, [x, u, pv], [Y, D], ["x", "u", "p"], ["Y", "D"])
-    jac = jacobian_function("robot_stride_jac" + tag, hs, out, tol, t_max, hs.n_inputs, method=method)
-    return hs, stride, jac
-
-
-class ControlledMap:
-    """Apex-to-apex map of the robot under the bounding controller, with exact A and B.
+class ControlledMap(ReturnMap):
+    """Apex-to-apex map of the robot under the bounding controller, with exact A and B: the
+    :class:`~stridemap.core.returnmap.ReturnMap` of ``model`` actuated by a
+    :class:`~stridemap.robot.controller.BoundingController` of this drive and sweep reference.
 
     Parameters
     ----------
-    params: :class:`~stridemap.core.params.Scout2Params` (its ``tau_b``, ``tau_f`` must be 0: the hip
-        torques come from the controller and drive); ``b`` is the damping per virtual leg
-        (the template's ``virtual_damping`` = 90 N s/m for the robot).
-    model: the template (default: the default robot preset's, :data:`stridemap.robot.presets.DEFAULT`).
+    params: the model's parameters (default: its defaults; Scout II:
+        :class:`~stridemap.core.params.Scout2Params`). Its hip torques (``tau_b``, ``tau_f``) must
+        be 0: the hip torques come from the controller and drive. The damping is each leg's
+        declared damping parameter (Scout II: ``b`` per virtual leg, the template's
+        ``virtual_damping`` = 90 N s/m for the robot).
+    model: the template (default: the default robot preset's, :data:`stridemap.robot.presets.DEFAULT`):
+        any template whose legs each declare a hip torque (refused by name otherwise).
     drive: :class:`~stridemap.robot.drive.DriveParams` (default: Section 2.6 and the stated motor defaults).
     sweep_reference: ``"body"`` or ``"ground"`` (see :mod:`stridemap.robot.controller`).
     tol, t_max: as for :class:`~stridemap.core.returnmap.ReturnMap`. A map may be shared by threads
-        (its evaluations are serialised).
+        (each thread evaluates through its own buffers, as the passive map does).
     integrator: the CasADi integrator of the hybrid ODE, events and forward sensitivities:
 
         * ``"erk"`` (default): adaptive explicit Runge-Kutta with turning-point-armed events
@@ -188,76 +167,56 @@ class ControlledMap:
     def __init__(self, params=None, *, drive: DriveParams | None = None, sweep_reference: str = "body",
                  model=None, tol: float = DEFAULT_TOL, t_max: float | None = None, compiled=False,
                  integrator: str = "erk"):
-        self.model = get_model(DEFAULT_PRESET.model if model is None else model)
-        self.params = self.model.default_params() if params is None else params
-        if not isinstance(self.params, self.model.params_type):
-            raise ValueError(f"params must be a {self.model.params_type.__name__}, got {type(self.params).__name__}")
-        for n in self.model.generated.INPUTS:
-            if getattr(self.params, n) != 0:
-                raise ValueError(f"parameter {n!r} = {getattr(self.params, n)} must be 0 for the controlled robot: "
+        model = get_model(DEFAULT_PRESET.model if model is None else model)
+        params = model.default_params() if params is None else params
+        if not isinstance(params, model.params_type):
+            raise ValueError(f"params must be a {model.params_type.__name__}, got {type(params).__name__}")
+        for n in model.generated.INPUTS:
+            if getattr(params, n) != 0:
+                raise ValueError(f"parameter {n!r} = {getattr(params, n)} must be 0 for the controlled robot: "
                                  f"the hip torques come from the controller through the drive")
-        self.drive = DriveParams() if drive is None else drive
-        if not isinstance(self.drive, DriveParams):
-            raise ValueError(f"drive must be a DriveParams, got {type(self.drive).__name__}")
+        drive = DriveParams() if drive is None else drive
+        if not isinstance(drive, DriveParams):
+            raise ValueError(f"drive must be a DriveParams, got {type(drive).__name__}")
         if sweep_reference not in ("body", "ground"):
             raise ValueError(f"sweep_reference must be 'body' or 'ground', got {sweep_reference!r}")
-        self.sweep_reference = sweep_reference
         if not (isinstance(tol, (int, float)) and 1e-15 <= tol <= 1e-3):
             raise ValueError(f"tol must be in [1e-15, 1e-3], got {tol!r}")
-        self.tol = float(tol)
-        self.t_max = float(self.model.t_max if t_max is None else t_max)
         if compiled is not False:
             raise ValueError(f"compiled={compiled!r}: the controlled robot's map runs on the interpreted "
                              f"integrator only (its generated C takes minutes to compile); use compiled=False")
-        self.compiled = False
         if not (isinstance(integrator, str) and integrator in METHODS):
             raise ValueError(f"integrator must be one of {', '.join(map(repr, METHODS))}, got {integrator!r}")
-        self.integrator = integrator
-        fns = _functions(self.model, self.drive, sweep_reference, self.tol, self.t_max, integrator)
-        self.hybrid, stride, jac = fns
-        self._call_stride, self._call_jac = BufferedCall(stride, 2), BufferedCall(jac, 2)
-        self._lock = threading.Lock()  # the call buffers are per map: one evaluation at a time
-        self._pv = np.asarray(self.model.param_vector(self.params), float)
-        self.layout = OutputLayout(self.model)
-        self._event_names = self.model.gait.event_names()
-        self._event_order = {n: k for k, n in enumerate(self._event_names)}
-        self._seq_cache = {}
-        self._plain = ReturnMap(self.model, self.params.replace(b=0.0), tol=self.tol, t_max=self.t_max,
-                                compiled=False)
+        #: the drive constants and the sweep reference of the controller
+        self.drive, self.sweep_reference = drive, sweep_reference
+        super().__init__(model, params, actuation=_template(model, drive, sweep_reference), tol=tol, t_max=t_max,
+                         compiled=False, integrator=integrator)
+        self._dampers = tuple(dict.fromkeys(leg_damping(self.model)))
+
+    @property
+    def damping(self):
+        """The leg damping [N s/m]: the value of the legs' damping parameter (a tuple, one per
+        parameter, where the legs declare several)."""
+        vals = tuple(float(getattr(self.params, n)) for n in self._dampers)
+        return vals[0] if len(vals) == 1 else vals
 
     def with_damping(self, b: float) -> "ControlledMap":
-        """The same robot (drive, sweep reference, tolerances) with leg damping ``b`` [N s/m] per virtual leg."""
-        return ControlledMap(self.params.replace(b=b), drive=self.drive, sweep_reference=self.sweep_reference,
-                             model=self.model, tol=self.tol, t_max=self.t_max, integrator=self.integrator)
+        """The same robot (drive, sweep reference, tolerances) with every leg's damping ``b`` [N s/m]."""
+        return ControlledMap(self.params.replace(**{n: b for n in self._dampers}), drive=self.drive,
+                             sweep_reference=self.sweep_reference, model=self.model, tol=self.tol, t_max=self.t_max,
+                             integrator=self.integrator)
 
     @property
     def nu(self) -> int:
         """Number of legs (each has a touchdown angle, a torque and a sweep limit; ``input_names``)."""
         return self.model.nlegs
 
-    @property
-    def nx(self) -> int:
-        """Number of apex states."""
-        return len(self.model.state_names)
-
-    @property
-    def input_names(self) -> tuple:
-        """Names of the map's inputs u (touchdown angles, torques, sweep limits: 3 per leg)."""
-        return _template(self.model, self.drive, self.sweep_reference).input_names
-
-    @property
+    @cached_property
     def template_map(self) -> ReturnMap:
-        """The template's :class:`~stridemap.core.returnmap.ReturnMap` with the same parameters and b = 0
-        (interpreted): the apex geometry (touchdown indicators) and energy of the same model."""
-        return self._plain
-
-    def __call__(self, x, controller) -> np.ndarray:
-        """P(x, u): the next apex state (no Jacobians; the stride-map protocol of :mod:`stridemap.control.protocol`)."""
-        return self.evaluate(x, controller, jacobian=False).next
-
-    def _leg(self, i):
-        name = self.model.gait.legs[i]
-        return f"{name} " if name else ""
+        """The template's :class:`~stridemap.core.returnmap.ReturnMap` with the same parameters and no
+        damping (interpreted): the apex geometry (touchdown indicators) and energy of the same model."""
+        return ReturnMap(self.model, self.params.replace(**{n: 0.0 for n in self._dampers}), tol=self.tol,
+                         t_max=self.t_max, compiled=False)
 
     def controller(self, inputs) -> BoundingController:
         """The (validated) controller of an input vector or controller."""
@@ -265,93 +224,27 @@ class ControlledMap:
             if inputs.drive != self.drive or inputs.sweep_reference != self.sweep_reference:
                 raise ValueError("the controller's drive and sweep_reference must be those of the map")
             return inputs
-        return _template(self.model, self.drive, self.sweep_reference).with_inputs(
-            [float(v) for v in np.asarray(inputs, float).ravel()])
+        return self.actuation.with_inputs([float(v) for v in np.asarray(inputs, float).ravel()])
 
-    def evaluate(self, x, controller, *, jacobian: bool = True) -> RobotStride:
-        """One stride from apex ``x`` under ``controller`` (a BoundingController or its input vector)."""
+    def evaluate(self, x, controller, *, jacobian: bool = True, ground=None) -> RobotStride:
+        """One stride from apex ``x`` under ``controller`` (a BoundingController or its input vector),
+        on flat ground or the ground heights ``ground`` (as :meth:`ReturnMap.evaluate`)."""
         c = self.controller(controller)
-        nl = self.nu
-        x, _ = self._plain.check_inputs(x, np.asarray(c.touchdown))
-        u = np.asarray(c.inputs(), float)
-        p_in = np.concatenate([u[:nl], np.zeros(nl), u[nl:]])  # ground heights: flat
-        with self._lock:
-            if self.integrator == "cvodes":
-                Y, D, *J = self._cvodes_call(x, p_in, jacobian)
-                Jx, Jw = J if jacobian else (None, None)
-            elif jacobian:
-                Y, D, Jx, Jw = self._call_jac(x, p_in, self._pv)
-            else:
-                Y, D = self._call_stride(x, p_in, self._pv)
+        s = super().evaluate(x, np.asarray(c.inputs(), float), jacobian=jacobian, ground=ground)
+        return RobotStride(**{n: getattr(s, n) for n in _STRIDE_FIELDS}, drive=self.drive, damping=self.damping)
 
-        if jacobian:
-            Ju = np.concatenate([Jw[:, :nl], Jw[:, 2 * nl:]], axis=1)
-        lay = self.layout
-        events = ordered_events(self._event_names, self._event_order, Y[lay.times],
-                                *([CVODES_COINCIDENT] if self.integrator == "cvodes" else []))
-        diagnose(self.model, self.t_max, Y[:lay.ny], D, events)
-        seq = tuple(n for n, _ in events)
-        label = self.model.gait.classify(seq)
-        E0, E1 = Y[lay.energy]
-        W = Y[lay.ny:lay.ny + 3]
-        ts = Y[lay.ny + 3:lay.ny + 3 + 2 * nl]
-        kw = {}
-        if jacobian:
-            kw = dict(A=Jx[lay.next], B=Ju[lay.next])
-        return RobotStride(state=x, inputs=u, next=Y[lay.next].copy(), liftoff=Y[lay.liftoff].copy(),
-                           x_advance=float(Y[lay.x_advance]), stride_time=float(Y[lay.stride_time]),
-                           event_times=dict(events), sequence=seq, label=label, energy_start=float(E0),
-                           energy_end=float(E1), hip_work=float(W[0]), damper_loss=float(W[1]),
-                           battery_energy=float(W[2]), sweep_time=ts[:nl].copy(), limited_time=ts[nl:].copy(),
-                           drive=self.drive, damping=float(self.params.b), **kw)
-
-    def _cvodes_call(self, x, p_in, jacobian):
-        """The CVODES stride: a failure is an IntegrationError carrying SUNDIALS's own message
-        (CasADi's dump of the failed call's inputs on stderr is dropped; other output passes)."""
-        call = self._call_jac if jacobian else self._call_stride
-        with captured_stderr() as err:
-            try:
-                return call(x, p_in, self._pv)
-            except (IntegrationError, RuntimeError) as exc:
-                failed, err[1] = exc, False
-        raise cvodes_failure(err[0], failed) from None
-
-    def trajectory(self, x, controller, n: int = 400) -> dict:
+    def trajectory(self, x, controller, n: int = 400, *, ground=None) -> dict:
         """One stride sampled at ``n`` instants (for plots).
 
         Returns a dict of arrays: ``t`` [s]; ``q``, ``qd`` (Cartesian coordinates and rates, rows);
         ``leg_angle`` [rad] and ``leg_length`` [m] per leg (flight legs at rest length, at the
         touchdown angle before and the lift-off angle after their stance); ``contact``, ``sweeping``,
         ``limited`` per leg (booleans); ``W_hip``, ``W_damp``, ``W_el`` [J] accumulated from the apex;
-        and ``stride``, the :class:`RobotStride`.
+        and ``stride``, the :class:`RobotStride` (:meth:`ReturnMap.trajectory` gives the same samples
+        as a :class:`~stridemap.core.stride.Trajectory`).
         """
-        if not (isinstance(n, (int, np.integer)) and 2 <= n <= 100000):
-            raise ValueError(f"trajectory needs 2 <= n <= 100000 samples, got {n!r}")
-        c = self.controller(controller)
-        stride = self.evaluate(x, c, jacobian=False)
-        hs, model, nl = self.hybrid, self.model, self.nu
-        u = np.asarray(c.inputs(), float)
-        grid = list(np.linspace(0.0, stride.stride_time, int(n)))
-        F = casadi_integrator("robot_dense", hs, self.tol, grid, method=self.integrator)
-        p_in = np.concatenate([u[:nl], np.zeros(nl), u[nl:], self._pv])
-        Zs = np.asarray(F(x0=hs.initial_vector(stride.state, self._pv), p=p_in)["xf"])
-        nq = model.nq
-        z = ca.SX.sym("z", hs.nz)
-        pv = ca.SX.sym("p", model.n_param_vector)
-        toe = ca.vertcat(*[z[hs.index[f"toe{i}"]] for i in range(nl)])
-        legs = [model.leg(i, z[0:nq], z[nq:2 * nq], toe, pv) for i in range(nl)]
-        kin = ca.Function("kin", [z, pv], [ca.vertcat(*[lg[0] for lg in legs]), ca.vertcat(*[lg[1] for lg in legs])])
-        L, G = kin.map(Zs.shape[1])(Zs, self._pv)
-        L, G = np.asarray(L).T, np.asarray(G).T
-        modes = np.stack([Zs[hs.index[f"mode{i}"]] for i in range(nl)], axis=1)
-        contact = modes == 1
-        for i in range(nl):
-            L[~contact[:, i], i] = self.params.l0
-            G[modes[:, i] == 0, i] = u[i]
-            G[modes[:, i] == 2, i] = stride.liftoff[i]
-        row = lambda name: Zs[hs.index[name]].copy()
-        return {"t": np.array(grid), "q": Zs[0:nq].T.copy(), "qd": Zs[nq:2 * nq].T.copy(), "leg_angle": G,
-                "leg_length": L, "contact": contact,
-                "sweeping": np.stack([row(f"sweep{i}") for i in range(nl)], axis=1) > 0.5,
-                "limited": np.stack([row(f"vlim{i}") for i in range(nl)], axis=1) > 0.5,
-                "W_hip": row("W_hip"), "W_damp": row("W_damp"), "W_el": row("W_el"), "stride": stride}
+        tr = super().trajectory(x, self.controller(controller), n, ground=ground)
+        st = tr.states
+        return {"t": tr.t, "q": tr.q.copy(), "qd": tr.qd.copy(), "leg_angle": tr.leg_angle, "leg_length": tr.leg_length,
+                "contact": tr.contact, "sweeping": st["sweep"], "limited": st["vlim"],
+                "W_hip": st["W_hip"], "W_damp": st["W_damp"], "W_el": st["W_el"], "stride": tr.stride}

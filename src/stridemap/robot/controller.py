@@ -48,7 +48,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from ..core.actuation import HipActuation
+import itertools
+
+import casadi as ca
+import numpy as np
+
+from ..core.actuation import Actuation, ActuationField, Flow
 from .drive import DriveParams, LegRegime, drive_flags
 from ..util.validation import check_real
 
@@ -93,8 +98,47 @@ def _tuple(name, values, n=None):
 
 
 @dataclass(frozen=True)
-class BoundingController(HipActuation):
-    """Per-leg touchdown angle, sweep torque and sweep limit, checked against the drive.
+class BoundingController(Actuation):
+    """Per-leg touchdown angle, sweep torque and sweep limit, checked against the drive: an
+    :class:`~stridemap.core.actuation.Actuation` of any template whose legs declare a hip torque.
+
+    As an actuation (``ReturnMap(model, params, actuation=c)``; the controlled robot's
+    :class:`~stridemap.robot.controlled.ControlledMap` is that map) it has
+
+    * inputs (:attr:`input_names`): every leg's touchdown angle, then every leg's torque T, then
+      every leg's sweep limit γ_sweep;
+    * per leg the flags ``sweep`` (the leg is sweeping: commanded torque −T), ``vlim`` (its drive
+      is voltage-limited) and ``drv`` (power flows from the motor to the hip), and the events
+      ``sweep`` (the sweep-limit indicator h falls through zero: the torque is removed),
+      ``regime`` (the drive's regime indicator ±g falls through zero: current mode ↔
+      voltage-limited) and ``flow`` (the power-flow indicator changes sign: driving ↔
+      back-driven), armed only while the leg sweeps;
+    * the flows ``battery_energy`` (state ``W_el``, [J]), and per leg ``sweep_time``
+      (``t_sweep``) and ``limited_time`` (``t_vlim``) [s], besides the engine's hip work and damper
+      loss.
+
+    It follows four rules, which a second implementation must follow too:
+
+    1. **Battery energy** is W_el = ∫ V_b i_b dt at the battery terminals, over the whole stride
+       (flight included), with the auxiliary load i_aux drawn all the time: i_b = i_aux +
+       Σ n i_s of the sweeping legs (a leg that does not sweep draws nothing).
+    2. **The regime is decided afresh** whenever the commands change: right after every
+       touchdown, sweep-limit event and lift-off (and the events coinciding with them), every
+       sweeping leg's drive is put in the regime its indicators select at that state
+       (:meth:`settle`: the regime sets tried with fewer voltage-limited legs first, the first
+       consistent one taken; driving where the power-flow indicator is >= 0), not kept from
+       before: one leg starting or ending its sweep changes the battery voltage the others see.
+    3. **No torque in a stance whose sweep limit is passed at touchdown**: a leg that touches
+       down with T = 0, or with h <= 0 (behind its sweep limit, possible with the body
+       reference while the body pitches), coasts the whole stance (:meth:`on_touchdown`).
+    4. **Re-touch**: after lift-off the leg is held at its lift-off angle until the apex
+       (Section 4.2); a lifted-off leg whose hip comes down to l0 cos γ_lo above the ground, or
+       that lifts off while its hip descends, ends the stride with an
+       :class:`~stridemap.errors.ExtraTouchdownError` (the engine's rule, as for the passive
+       map). At lift-off the amplifier is switched off: sweep = vlim = 0, drv = 1.
+
+    A template without pitch has θ = 0: its hip angle is the absolute leg angle, so both sweep
+    references give the same map.
 
     Attributes
     ----------
@@ -152,6 +196,133 @@ class BoundingController(HipActuation):
         object.__setattr__(self, "torque", T)
         object.__setattr__(self, "sweep_limit", sw)
 
+    name = "the bounding controller"
+
+    # -- the Actuation interface ----------------------------------------------------------
+    @property
+    def key(self):
+        """What the hybrid system depends on: the drive, the sweep reference and the legs (not
+        the input values)."""
+        return (type(self).__name__, self.drive, self.sweep_reference, self.legs)
+
+    @property
+    def touchdown_inputs(self) -> tuple[int, ...]:
+        """The touchdown angles are the first :attr:`nlegs` inputs."""
+        return tuple(range(self.nlegs))
+
+    @property
+    def flags(self) -> tuple[str, ...]:
+        """Per leg: sweeping, voltage-limited, driving (0/1)."""
+        return ("sweep", "vlim", "drv")
+
+    @property
+    def initial_flags(self) -> dict:
+        """At the start apex no leg sweeps; the (idle) drives count as driving."""
+        return {"drv": 1}
+
+    @property
+    def event_kinds(self) -> tuple[str, ...]:
+        """The sweep limit, the drive's regime switch and its power-flow switch, per leg."""
+        return ("sweep", "regime", "flow")
+
+    @property
+    def flows(self) -> tuple:
+        """Battery energy; each leg's time sweeping and voltage-limited."""
+        return (Flow("battery_energy", "W_el", "J", False, "energy drawn at the battery terminals, ∫ V_b i_b dt"),
+                Flow("sweep_time", "t_sweep", "s", True, "time the leg spends sweeping"),
+                Flow("limited_time", "t_vlim", "s", True, "time the leg's drive is voltage-limited"))
+
+    def check_inputs(self, u) -> np.ndarray:
+        """The input vector ``u`` validated as a controller (:meth:`with_inputs`), as floats."""
+        return np.asarray(self.with_inputs([float(v) for v in np.asarray(u, float).ravel()]).inputs(), float)
+
+    def _drive(self, s, sweep, vlim=None, drv=None):
+        """The drive (flag form) at the actuated state ``s`` with the sweep flags ``sweep`` and the
+        state's ``vlim``/``drv`` flags (or those given)."""
+        nl = self.nlegs
+        cmd = [-s.input(nl + i) * sweep[i] for i in range(nl)]
+        vlim = [s.flag("vlim", i) for i in range(nl)] if vlim is None else vlim
+        drv = [s.flag("drv", i) for i in range(nl)] if drv is None else drv
+        return self.drive_flags(cmd, s.hip_speed, [-sw for sw in sweep], vlim, drv)
+
+    def _h(self, s, i):
+        """The sweep-limit indicator of leg i at ``s``, with the map's sweep-limit input."""
+        return self.sweep_indicator(i, s.legs[i][1], s.theta, s.input(2 * self.nlegs + i))
+
+    def field(self, s) -> ActuationField:
+        """The hip torques the drive delivers for the commanded −T of the sweeping legs; the rates
+        V_b i_b of the battery energy and the flags of the sweeping and limited times."""
+        nl = self.nlegs
+        sweep = [s.flag("sweep", i) for i in range(nl)]
+        dr = self._drive(s, sweep)
+        h = [self._h(s, i) for i in range(nl)]
+        return ActuationField(torques=tuple(dr.legs[i].torque for i in range(nl)),
+                              rates={"W_el": dr.battery_power, "t_sweep": sweep,
+                                     "t_vlim": [s.flag("vlim", i) for i in range(nl)]},
+                              terms=(sweep, dr, h))
+
+    def indicator(self, kind, leg, s, field):
+        """The sweep limit h (armed while sweeping in stance), the regime ±g and the power flow
+        (armed while sweeping); +1 elsewhere and once the stride is done."""
+        sweep, dr, h = field.terms
+        i, one, done = leg, ca.SX(1), s.done
+        if kind == "sweep":  # the sweep limit: h = φ − γ_sweep falls through zero
+            on = ca.logic_and(ca.logic_and(s.modes[i] == 1, sweep[i] == 1), done == 0)
+            return ca.if_else(on, h[i], one)
+        if kind == "regime":  # current mode ↔ voltage-limited: ±g falls through zero
+            g = dr.legs[i].regime_indicator
+            vl = s.flag("vlim", i)
+            return ca.if_else(ca.logic_and(sweep[i] == 1, done == 0), ca.if_else(vl == 1, -g, g), one)
+        # flow: driving ↔ back-driven: ±(power-flow indicator) falls through zero
+        g = dr.legs[i].power_flow_indicator
+        dv = s.flag("drv", i)
+        return ca.if_else(ca.logic_and(sweep[i] == 1, done == 0), ca.if_else(dv == 1, g, -g), one)
+
+    def on_event(self, kind, leg, s) -> dict:
+        """Sweep limit: the torque is removed and the drives settle (rule 2); regime and flow: the
+        leg's flag toggles."""
+        i = leg
+        if kind == "sweep":
+            up = {("sweep", i): 0}
+            return {**up, **self.settle(s.updated(up))}
+        name = "vlim" if kind == "regime" else "drv"
+        return {(name, i): 1 - s.flag(name, i)}
+
+    def on_touchdown(self, leg, s) -> dict:
+        """The leg sweeps if a torque is commanded and it is ahead of its sweep limit (rule 3)."""
+        h = self._h(s, leg)
+        return {("sweep", leg): ca.if_else(ca.logic_and(s.input(self.nlegs + leg) > 0, h > 0), 1, 0)}
+
+    def on_liftoff(self, leg, s) -> dict:
+        """No torque after lift-off: the amplifier is off (rule 4)."""
+        return {("sweep", leg): 0, ("vlim", leg): 0, ("drv", leg): 1}
+
+    def settle(self, s) -> dict:
+        """Drive flags consistent with the state (rule 2): after a change of the commands every
+        sweeping leg is put in the regime its indicator selects. The regime sets are tried with
+        fewer voltage-limited legs first (as :func:`~stridemap.robot.drive.regimes_at`); the
+        battery equation has one solution, so the first consistent set is the regime."""
+        nl = self.nlegs
+        sweep = [s.flag("sweep", i) for i in range(nl)]
+        ones = [1] * nl
+        sets = [c for n in range(nl + 1) for c in itertools.combinations(range(nl), n)]
+        choice = [ca.SX(0) for _ in range(nl)]
+        for chosen in reversed(sets):
+            vl = [sweep[i] * (1 if i in chosen else 0) for i in range(nl)]
+            dr = self._drive(s, sweep, vl, ones)
+            ok = 1
+            for i in range(nl):
+                g = dr.legs[i].regime_indicator
+                ok = ca.logic_and(ok, ca.logic_or(sweep[i] == 0, g <= 0 if i in chosen else g >= 0))
+            choice = [ca.if_else(ok, vl[i], choice[i]) for i in range(nl)]
+        dr = self._drive(s, sweep, choice, ones)
+        out = {}
+        for i in range(nl):
+            out[("vlim", i)] = choice[i]
+            out[("drv", i)] = ca.if_else(dr.legs[i].power_flow_indicator >= 0, 1, 0)
+        return out
+
+    # -- the controller -------------------------------------------------------------------
     def drive_flags(self, torques, speeds, polarity, limited, driving):
         """The drive's flag form (:func:`stridemap.robot.drive.drive_flags`) through this controller's drive."""
         return drive_flags(self.drive, torques, speeds, polarity, limited, driving)

@@ -101,7 +101,7 @@ class LimitCycle:
 
 def _case(R: ControlledMap, u) -> str:
     nl = R.nu
-    passive = R.params.b == 0 and not np.any(np.asarray(u, float)[nl:2 * nl])
+    passive = R.damping == 0 and not np.any(np.asarray(u, float)[nl:2 * nl])
     return "family" if passive else "isolated"
 
 
@@ -134,7 +134,7 @@ def limit_cycle(R: ControlledMap, controller, guess, *, tol: float = 1e-10, maxi
         s = R.evaluate(res.z, c)
     return LimitCycle(case=case, state=s.state.copy(), inputs=u, residual=res.residual, iterations=res.iterations,
                       evaluations=res.evaluations, history=res.history, stride=s, stability=_report(R, s, case),
-                      damping=float(R.params.b))
+                      damping=float(R.damping))
 
 
 def attract(R: ControlledMap, controller, x0, *, strides: int = 60, switch_tol: float = 1e-4, tol: float = 1e-10):
@@ -177,7 +177,7 @@ _INPUT_SCALE = {"touchdown_angle": 0.03, "torque": 1.0, "sweep_limit": 0.03}
 
 def damping_homotopy(R: ControlledMap, start_state, start_inputs, *, free, pin=("xdot", None),
                      step: float = 2.0, min_step: float = 0.05, tol: float = 1e-10, on_step=None) -> LimitCycle:
-    """Limit cycle of ``R`` (damping b = ``R.params.b``) reached from a passive fixed point.
+    """Limit cycle of ``R`` (damping b = ``R.damping``) reached from a passive fixed point.
 
     Parameters
     ----------
@@ -206,7 +206,7 @@ def damping_homotopy(R: ControlledMap, start_state, start_inputs, *, free, pin=(
     scale = np.r_[[_STATE_SCALE.get(n, 0.1) for n in names],
                   [next(v for k, v in _INPUT_SCALE.items() if in_names[i].endswith(k)) for i in idx]]
     torque_pos = [j for j, i in enumerate(idx) if nl <= i < 2 * nl]
-    target = float(R.params.b)
+    target = float(R.damping)
     b, db, prev, cycle = 0.0, float(step), None, None
     while b < target:
         bt = min(target, b + db)

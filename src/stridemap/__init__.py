@@ -4,7 +4,8 @@ The public vocabulary, by what a user does:
 
 * **models** — :func:`get_model`, :func:`available_models`, :class:`Model`;
 * **the engine** — :class:`ReturnMap` (the stride-to-stride map P(x, u) on a Poincaré section,
-  with exact A = ∂P/∂x and B = ∂P/∂u), :class:`Stride`, :class:`Trajectory`, :class:`Gait`;
+  with exact A = ∂P/∂x and B = ∂P/∂u; ``actuation=`` an :class:`Actuation` driving the hips,
+  e.g. :class:`StanceTorque`), :class:`Stride`, :class:`Trajectory`, :class:`Gait`;
 * **solvers** — :func:`fixed_touchdown`, :func:`symmetric`, :func:`neutral_angle`,
   :class:`FixedPoint`, :func:`symmetric_family`, :class:`Family`, :func:`analyse`,
   :class:`StabilityReport`, :func:`stability_crossings`;
@@ -12,7 +13,8 @@ The public vocabulary, by what a user does:
   :class:`DeadbeatController`, :func:`deadbeat_input`, :class:`InputLimits`,
   :func:`controllability`, :func:`energy_level` (the closed loop: :func:`stridemap.control.simulate`);
 * **the controlled robot** — :class:`BoundingController`, :class:`DriveParams`,
-  :class:`ControlledMap`, :func:`limit_cycle`;
+  :class:`ControlledMap` (the ReturnMap actuated by the bounding controller), :class:`RobotStride`,
+  :func:`limit_cycle`;
 * **errors** — :class:`StrideError` and its subclasses (what went wrong in a stride, and when),
   :class:`NoConvergenceError`.
 
@@ -52,7 +54,9 @@ _LAZY = {
     **dict.fromkeys(("lqr", "place", "LinearController", "PassiveController", "DeadbeatController",
                      "deadbeat_input", "InputLimits", "controllability", "energy_level"),
                     "stridemap.control"),
-    **dict.fromkeys(("BoundingController", "DriveParams", "ControlledMap", "limit_cycle"), "stridemap.robot"),
+    **dict.fromkeys(("BoundingController", "DriveParams", "ControlledMap", "RobotStride", "limit_cycle"),
+                    "stridemap.robot"),
+    **dict.fromkeys(("Actuation", "StanceTorque"), "stridemap.core.actuation"),
 }
 
 #: Former top-level names of the thesis's two built-in templates → where they live now.
@@ -76,7 +80,8 @@ __version__ = "0.1.0"
 if TYPE_CHECKING:  # what static tools (and the API reference) see of the names imported on first use
     from .control import (DeadbeatController, InputLimits, LinearController, PassiveController,
                           controllability, deadbeat_input, energy_level, lqr, place)
-    from .robot import BoundingController, ControlledMap, DriveParams, limit_cycle
+    from .core.actuation import Actuation, StanceTorque
+    from .robot import BoundingController, ControlledMap, DriveParams, RobotStride, limit_cycle
     from .solvers.boundaries import stability_crossings
     from .solvers.continuation import Family, symmetric_family
     from .solvers.fixedpoint import FixedPoint, fixed_touchdown, neutral_angle, symmetric

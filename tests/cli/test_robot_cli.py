@@ -114,7 +114,7 @@ def test_a_model_the_robot_cannot_drive_is_named_first(capsys, command):
     hip torques and no pitch."""
     code, _, err = run(capsys, command[0], "slip", *command[1:])
     assert code == 2
-    assert "slip has no hip torques and no pitching body: the bounding controller needs one hip torque" in err
+    assert "model 'slip': leg 'leg' declares no hip torque; the bounding controller needs one per leg" in err
     assert "touchdown_deg" not in err and "()" not in err
 
 

@@ -167,11 +167,10 @@ ROWS = [
     ("model is a directory/", ["solve", "src/", "--apex-height", "1", "--speed", "7", "--neutral"], 2,
      r"model 'src/' is a directory"),
     ("simulate slip", ["simulate", "slip", "--strides", "1"], 2,
-     r"^error: slip has no hip torques and no pitching body: the bounding controller needs one hip torque per "
-     r"leg and a pitching body"),
+     r"^error: model 'slip': leg 'leg' declares no hip torque; the bounding controller needs one per leg"),
     ("simulate monopod", ["simulate", "monopod", "--strides", "1"], 2,
-     r"^error: monopod has no hip torques: the bounding controller needs"),
-    ("solve robot slip", ["solve", "slip", "--robot"], 2, r"slip has no hip torques and no pitching body"),
+     r"^error: model 'monopod': leg 'leg' declares no hip torque; the bounding controller needs"),
+    ("solve robot slip", ["solve", "slip", "--robot"], 2, r"model 'slip': leg 'leg' declares no hip torque"),
 ]
 
 

@@ -149,8 +149,9 @@ def test_drive_flags_along_the_stride_are_the_consistent_regime(robot_map, name)
     p = np.concatenate([c.touchdown, np.zeros(nl), c.torque, c.sweep_limit, R._pv])
     Zs = np.asarray(F(x0=hs.initial_vector(x0, R._pv), p=p)["xf"])
     Z, P = ca.SX.sym("z", hs.nz), ca.SX.sym("p", hs.np)
-    legs, speed, sweep, dr, _ = hs.robot_terms(Z, P)
-    f = ca.Function("f", [Z, P], [ca.vertcat(*speed, *[leg.torque for leg in dr.legs])])
+    st = hs.actuated_state(Z, P)
+    fld = hs.actuation.field(st)
+    f = ca.Function("f", [Z, P], [ca.vertcat(*st.hip_speed, *fld.torques)])
     I = hs.index
     checked = switched = 0
     for z in Zs.T:
@@ -205,5 +206,5 @@ def test_a_model_named_like_the_builtin_is_used_as_given(tmp_path):
     (tmp_path / "renamed.py").write_text(text)
     variant = get_model(tmp_path / "renamed.py")
     assert variant.name == "scout2" and variant is not get_model("scout2") and variant.nlegs == 1
-    with pytest.raises(ValueError, match="no hip torque per leg"):
+    with pytest.raises(ValueError, match="model 'scout2': leg 'leg' declares no hip torque"):
         ControlledMap(model=variant)

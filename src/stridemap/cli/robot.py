@@ -48,21 +48,18 @@ def add_robot_options(p, *, solve: bool = False):
 
 
 def check_robot_model(model) -> None:
-    """Raise :class:`~stridemap.cli.parsing.UsageError`, in words, unless ``model`` has what the
-    bounding controller drives: one hip torque per leg and a pitching body."""
-    from ..core.hybrid import check_controllable
-    torques = len(model.generated.INPUTS)
-    missing = []
-    if torques == 0:
-        missing.append("no hip torques")
-    elif torques != model.nlegs:
-        missing.append(f"{torques} hip torque(s) for {model.nlegs} leg(s)")
-    if model.pitch_index is None:
-        missing.append("no pitching body")
-    if missing:
-        raise UsageError(f"{model.name} has {' and '.join(missing)}: the bounding controller needs one hip torque "
-                         f"per leg and a pitching body (stridemap models lists each model's inputs)")
-    check_controllable(model)
+    """Raise :class:`~stridemap.cli.parsing.UsageError`, in words, unless the bounding controller
+    can drive ``model``: a hip torque declared by every leg
+    (:func:`~stridemap.core.actuated.check_actuated`). A template without pitch has θ = 0."""
+    from ..core.actuated import check_actuated
+    from ..robot.controller import BoundingController
+    legs = tuple(n or "leg" for n in model.gait.legs)
+    n = len(legs)
+    try:
+        check_actuated(model, BoundingController(touchdown=(0.1,) * n, torque=(0.0,) * n, sweep_limit=(0.0,) * n,
+                                                 legs=legs))
+    except ValueError as exc:
+        raise UsageError(f"{exc} (stridemap models lists each model's inputs)") from None
 
 
 def _check_controller_options(model, args) -> None:

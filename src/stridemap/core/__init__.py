@@ -10,7 +10,8 @@ One concept per module:
   transitions, composed of :mod:`~stridemap.core.modes` (leg modes, events, fault codes),
   :mod:`~stridemap.core.coincidence` (coinciding events), :mod:`~stridemap.core.turning` (the
   interpreted path's turning points), :mod:`~stridemap.core.sections` (general sections) and
-  :mod:`~stridemap.core.robotmode` (the controlled robot);
+  :mod:`~stridemap.core.actuated` (an actuated stride: hip torques from an
+  :class:`~stridemap.core.actuation.Actuation`, the interface of :mod:`~stridemap.core.actuation`);
 * :mod:`~stridemap.core.functions` — the CasADi Functions of a stride (integrators, Jacobians,
   compiled), :mod:`~stridemap.core.calls` — calling them through per-thread buffers,
   :mod:`~stridemap.core.capture` — CasADi's stderr, :mod:`~stridemap.core.stride` —

@@ -82,7 +82,7 @@ def check_actuated(model, actuation: Actuation) -> None:
     leg per driven leg, a hip torque declared by every leg (``SpringLeg(torque=...)``, the
     generated ``INPUTS`` in leg order), an apex-to-apex stride and one damping parameter per leg."""
     if not isinstance(actuation, Actuation):
-        raise ValueError(f"actuation must be an Actuation (e.g. a BoundingController), got {type(actuation).__name__}")
+        raise ValueError(f"actuation must be a stridemap.core.actuation.Actuation, got {type(actuation).__name__}")
     m, who = model, actuation.name
     if actuation.nlegs != m.nlegs:
         raise ValueError(f"{who} drives {actuation.nlegs} leg(s); model {m.name!r} has {m.nlegs}")

@@ -38,7 +38,7 @@ Example
 ('back_touchdown_angle', 'front_touchdown_angle', 'back_torque', 'front_torque')
 >>> s = R.evaluate([0.33, 0.0, 1.0, 1.5], [*np.deg2rad([24, 10]), -3.0, -3.0])
 >>> s.B.shape, round(s.hip_work, 4)
-((4, 4), 0.7404)
+((4, 4), 0.7903)
 >>> abs(s.energy_end - s.energy_start - (s.hip_work - s.damper_loss)) < 1e-9 * s.energy_start
 True
 """

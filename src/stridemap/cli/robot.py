@@ -40,7 +40,8 @@ def add_robot_options(p, *, solve: bool = False):
     g.add_argument("--sweep-reference", choices=("body", "ground"), help="sweep limit on the hip (body) or absolute angle")
     g.add_argument("--drive", action="append", metavar="NAME=VALUE", help="a stridemap.robot.drive.DriveParams field (SI)")
     g.add_argument("--damping", type=Number("N s/m"), metavar="B",
-                   help="leg damping b per virtual leg [N s/m] (default: the robot preset's); the same as --param b=B")
+                   help="leg damping per virtual leg [N s/m], every leg's declared damping parameter (Scout II: b; "
+                        "default: the robot preset's); the same as --param b=B")
     if not solve:
         g.add_argument("--touchdown-deg", type=Number("deg"), nargs="+", help="touchdown angle per leg [deg]")
         g.add_argument("--state", help="start apex, comma-separated in the model's state order (SI, rad; "
@@ -110,11 +111,13 @@ def robot_config(model, args):
                          f"[params] table of --config FILE.toml, or give --param NAME=VALUE")
     ov = {"params": {}, "drive": {}, "controller": {}}
     ov["params"].update(assignments(getattr(args, "param", None), "--param"))
-    if args.damping is not None:
-        if "b" in ov["params"]:
-            raise UsageError(f"--param b={ov['params']['b']:g} and --damping {args.damping:g} both set the leg "
-                             f"damping b: give one of them")
-        ov["params"]["b"] = args.damping
+    if args.damping is not None:   # every leg's declared damping parameter (Scout II: b)
+        from ..core.actuated import leg_damping
+        for n in dict.fromkeys(leg_damping(model)):
+            if n in ov["params"]:
+                raise UsageError(f"--param {n}={ov['params'][n]:g} and --damping {args.damping:g} both set the leg "
+                                 f"damping {n}: give one of them")
+            ov["params"][n] = args.damping
     _check_controller_options(model, args)
     ov["drive"].update(assignments(args.drive, "--drive"))
     for opt, key in (("touchdown_deg", "touchdown_deg"), ("torque", "torque"), ("sweep_limit_deg", "sweep_limit_deg")):

@@ -23,7 +23,7 @@ Example
 ('stridemap.control.linear', 'stridemap.control.linear', 'stridemap.control.closedloop')
 """
 from .protocol import (HALF_PI, LinearisedStride, StrideMap, as_map_input, as_state, as_touchdown,
-                       design_input_indices, map_input_names, parameter_vector)
+                       design_input_indices, map_input_names, parameter_vector, touchdown_map)
 from .limits import InputLimits, RobotInputLimits, check_limits, default_limits
 from .controllability import Controllability, controllability, sorted_by_modulus
 from .energy import EnergyLevel, energy_and_gradient, energy_level, project_to_energy_level
@@ -33,7 +33,7 @@ from .deadbeat import (START_OFFSETS, DeadbeatController, DeadbeatResult, Terrai
 from .closedloop import ClosedLoopRun, simulate
 
 __all__ = [
-    "StrideMap", "LinearisedStride", "HALF_PI", "map_input_names", "parameter_vector", "as_state",
+    "StrideMap", "LinearisedStride", "HALF_PI", "touchdown_map", "map_input_names", "parameter_vector", "as_state",
     "as_touchdown", "as_map_input", "design_input_indices", "InputLimits", "RobotInputLimits",
     "default_limits", "check_limits", "Controllability", "controllability", "sorted_by_modulus",
     "EnergyLevel", "energy_level", "project_to_energy_level", "energy_and_gradient", "LinearController",

@@ -29,7 +29,7 @@ import numpy as np
 
 from ..core.returnmap import ReturnMap
 from ..errors import NoConvergenceError, StrideError
-from .protocol import StrideMap, as_state, map_input_names
+from .protocol import StrideMap, as_state, map_input_names, touchdown_map
 
 __all__ = ["ClosedLoopRun", "simulate"]
 
@@ -125,7 +125,7 @@ def simulate(P: StrideMap, controller, x0, strides: int, *, target=None, tol: fl
     x = as_state(P, x0, "x0")
     if not (isinstance(strides, (int, np.integer)) and strides >= 0):
         raise ValueError(f"strides must be a non-negative integer, got {strides!r}")
-    if ground is not None and not isinstance(P, ReturnMap):
+    if ground is not None and not touchdown_map(P):
         raise ValueError(f"ground: {type(P).__name__} has no terrain input; rough ground needs a ReturnMap")
     terrain = _ground_source(P, ground, int(strides))
     aware = terrain is not None and callable(getattr(controller, "input_on_ground", None))

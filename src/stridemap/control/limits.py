@@ -37,7 +37,7 @@ import casadi as ca
 import numpy as np
 
 from ..core.returnmap import ReturnMap
-from .protocol import HALF_PI, map_input_names, parameter_vector
+from .protocol import HALF_PI, map_input_names, parameter_vector, touchdown_map
 
 __all__ = ["InputLimits", "RobotInputLimits", "default_limits", "check_limits"]
 
@@ -235,7 +235,7 @@ class RobotInputLimits:
 def default_limits(P):
     """The limits a law uses when none are given: :class:`InputLimits` for a
     :class:`~stridemap.core.returnmap.ReturnMap`, :class:`RobotInputLimits` for any other map."""
-    return InputLimits() if isinstance(P, ReturnMap) else RobotInputLimits()
+    return InputLimits() if touchdown_map(P) else RobotInputLimits()
 
 
 def check_limits(limits):

@@ -68,7 +68,7 @@ from ..core.returnmap import ReturnMap
 from .controllability import sorted_by_modulus
 from .energy import energy_level
 from .limits import InputLimits, check_limits, default_limits
-from .protocol import StrideMap, as_map_input, as_state, design_input_indices, map_input_names
+from .protocol import StrideMap, as_map_input, as_state, design_input_indices, map_input_names, touchdown_map
 
 __all__ = ["LinearController", "lqr", "place", "PassiveController", "STABILITY_MARGIN", "check_weight_matrix"]
 
@@ -228,7 +228,7 @@ def lqr(P: StrideMap, state, touchdown, Q=None, R=None, *, limits: InputLimits |
         zs = T @ x
         Q = np.diag(1.0 / (0.05 * np.maximum(np.abs(zs), 0.5)) ** 2)
     if R is None:
-        if not isinstance(P, ReturnMap):
+        if not touchdown_map(P):
             raise ValueError(f"give R ({nu} x {nu}) for the inputs {', '.join(_names(P, idx) or map_input_names(P))}: "
                              f"the default R = I/(5 deg)^2 is for touchdown angles only")
         R = np.eye(nu) / math.radians(5.0) ** 2

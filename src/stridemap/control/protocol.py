@@ -33,7 +33,7 @@ import numpy as np
 
 from ..core.returnmap import ReturnMap
 
-__all__ = ["StrideMap", "LinearisedStride", "HALF_PI", "map_input_names", "parameter_vector", "as_state",
+__all__ = ["StrideMap", "LinearisedStride", "HALF_PI", "touchdown_map", "map_input_names", "parameter_vector", "as_state",
            "as_touchdown", "as_map_input", "design_input_indices"]
 
 #: π/2 [rad]: touchdown angles (leg angles from the vertical) lie strictly inside (−π/2, π/2).
@@ -78,6 +78,17 @@ class StrideMap(Protocol):
 
     def __call__(self, x, u) -> np.ndarray:
         """The next apex P(x, u)."""
+
+
+def touchdown_map(P) -> bool:
+    """Whether ``P`` is a :class:`~stridemap.core.returnmap.ReturnMap` whose inputs are the touchdown
+    angles alone (not actuated: ``P.actuation`` is None).
+
+    >>> from stridemap import ReturnMap
+    >>> touchdown_map(ReturnMap("slip", compiled=False)), touchdown_map(object())
+    (True, False)
+    """
+    return isinstance(P, ReturnMap) and P.actuation is None
 
 
 def map_input_names(P) -> tuple:
@@ -140,7 +151,7 @@ def as_touchdown(P, u, what="input") -> np.ndarray:
 def as_map_input(P, u, what="input") -> np.ndarray:
     """u as the map's input vector: a :class:`~stridemap.core.returnmap.ReturnMap`'s touchdown
     angles (:func:`as_touchdown`), else finite values, one per input of :func:`map_input_names`."""
-    if isinstance(P, ReturnMap):
+    if touchdown_map(P):
         return as_touchdown(P, u, what)
     names = map_input_names(P)
     u = np.asarray(u, dtype=float)

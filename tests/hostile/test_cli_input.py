@@ -169,7 +169,7 @@ ROWS = [
     ("simulate slip", ["simulate", "slip", "--strides", "1"], 2,
      r"^error: model 'slip': leg 'leg' declares no hip torque; the bounding controller needs one per leg"),
     ("simulate monopod", ["simulate", "monopod", "--strides", "1"], 2,
-     r"^error: model 'monopod': leg 'leg' declares no hip torque; the bounding controller needs"),
+     r"^error: command-line options \[controller\] touchdown_deg must be a list of 1 numbers \(one per leg\)"),
     ("solve robot slip", ["solve", "slip", "--robot"], 2, r"model 'slip': leg 'leg' declares no hip torque"),
 ]
 

@@ -1,6 +1,7 @@
 """Templates that can take an actuation, for the generic tests of actuated maps: every registered
-template whose legs each declare a hip torque, and two written here (the example monopod and
-damped SLIP with a hip torque added), each at a start apex and a touchdown angle per leg."""
+template whose legs each declare a hip torque (Scout II, the example monopod and damped SLIP),
+or else the examples with a hip torque added here; each at a start apex and a touchdown angle
+per leg."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -59,11 +60,13 @@ POINTS = {
 
 
 def actuated_models(folder: Path) -> list:
-    """Every registered template that can take an actuation, and the two of :func:`write_templates`."""
-    models = [get_model(n) for n in available_models()]
-    models = [m for m in models if capable(m)]
+    """Every registered template that can take an actuation, and those of :func:`write_templates`
+    whose registered example (the monopod, the damped SLIP) cannot."""
+    models = [m for m in (get_model(n) for n in available_models()) if capable(m)]
     names = {m.name for m in models}
-    models += [m for m in (get_model(p) for p in write_templates(folder)) if m.name not in names]
+    if not {"monopod", "damped_slip"} <= names:
+        models += [m for m in (get_model(p) for p in write_templates(folder))
+                   if m.name.removesuffix("_hip") not in names]
     return models
 
 

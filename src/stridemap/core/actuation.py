@@ -134,6 +134,13 @@ class Actuation(ABC):
         return {}
 
     @property
+    def idle_flags(self) -> dict:
+        """Flag name → its value for a leg out of stance (before its touchdown, after its lift-off):
+        what the compiled driver may substitute in a contact configuration's field. Default: the
+        :attr:`initial_flags` (0 where not given)."""
+        return {n: self.initial_flags.get(n, 0) for n in self.flags}
+
+    @property
     def event_kinds(self) -> tuple[str, ...]:
         """The kinds of the actuation's own per-leg events (the event of leg i and kind k is
         named by the gait, ``gait.event_name(i, k)``)."""

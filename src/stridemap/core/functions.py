@@ -28,6 +28,7 @@ Example
 """
 from __future__ import annotations
 
+import hashlib
 import math
 import threading
 from functools import lru_cache
@@ -46,7 +47,8 @@ from ..util.validation import is_real
 __all__ = ["METHODS", "CVODES_STEP", "CVODES_COINCIDENT", "CVODES_CASCADE_TIME", "BUILD_LOCK", "PROBE_LOCK",
            "hybrid_options", "cvodes_failure", "casadi_integrator", "cvodes_integrator", "jacobian_function",
            "stride_functions", "probe_integrator", "compiled_hybrid", "compiled_functions", "terrain_jacobian",
-           "apex_energy_function", "start_function", "actuated_outputs", "actuated_functions"]
+           "apex_energy_function", "start_function", "actuated_outputs", "actuated_functions",
+           "compiled_actuated_functions"]
 
 #: Building the CasADi Functions of a model (and compiling them) happens once, in one thread.
 BUILD_LOCK = threading.RLock()
@@ -295,6 +297,28 @@ def compiled_functions(model: Model, tol: float, t_max: float, passive: bool = F
     # evaluation of it was a fifth of evaluate's time right after other work had filled the
     # caches (22 of 145 µs, Scout II)
     return dop853.compile_stride((stride.name(), jac.name()), hs, outputs, tol, t_max, start=start)
+
+
+_ACTUATED_COMPILED = {}
+
+
+def compiled_actuated_functions(model: Model, actuation, tol: float, t_max: float):
+    """``(stride, stride_jac, stats)`` of ``model`` driven by ``actuation`` on the compiled DOP853
+    driver (:func:`stridemap.core.integrator.compile_stride`), built (or loaded from the compile
+    cache) once per process and actuation key. The hybrid system has no turning-point events (the
+    driver checks in-step crossings itself); dY/du has a column per actuation input, in
+    :attr:`~stridemap.core.actuation.Actuation.input_names` order (not the ground heights).
+    Raises RuntimeError without a C compiler."""
+    cache_key = (model, actuation.key, tol, t_max)
+    with BUILD_LOCK:
+        got = _ACTUATED_COMPILED.get(cache_key)
+        if got is None:
+            hs = HybridSystem(model, actuation=actuation)
+            tag = hashlib.sha256(repr(actuation.key).encode()).hexdigest()[:8]
+            names = (f"{model.tag}_actuated_{tag}", f"{model.tag}_actuated_jac_{tag}")
+            got = _ACTUATED_COMPILED[cache_key] = dop853.compile_stride(
+                names, hs, actuated_outputs(hs), tol, t_max, inputs=list(hs.input_position), light_events=True)
+        return got
 
 
 @lru_cache(maxsize=None)

@@ -43,9 +43,10 @@ from .calls import BufferedCall, StrideBuffers
 from .capture import captured_stderr, quiet_casadi_event_warning
 from .actuated import check_actuated
 from .actuation import DAMPER_LOSS, HIP_WORK
+from .compiled import compiler_available
 from .functions import (BUILD_LOCK, CVODES_COINCIDENT, METHODS, PROBE_LOCK, actuated_functions, apex_energy_function,
-                        casadi_integrator, compiled_functions, cvodes_failure, probe_integrator, stride_functions,
-                        terrain_jacobian)
+                        casadi_integrator, compiled_actuated_functions, compiled_functions, cvodes_failure,
+                        probe_integrator, stride_functions, terrain_jacobian)
 from .model import get_model
 from .stride import COINCIDENT, Stride, Trajectory, diagnose, ordered_events
 from ..util.validation import check_int, is_real, real_vector
@@ -197,8 +198,14 @@ class ReturnMap:
         if compiled:
             try:
                 with BUILD_LOCK:
-                    self._stride, self._jac, self._stats, self._start = compiled_functions(
-                        self.model, self.tol, self.t_max, self.passive)
+                    if actuation is None:
+                        self._stride, self._jac, self._stats, self._start = compiled_functions(
+                            self.model, self.tol, self.t_max, self.passive)
+                    else:   # (the start-apex check stays the interpreted one)
+                        if not compiler_available():
+                            raise RuntimeError("no C compiler found (set CC or install gcc) for compiled evaluation")
+                        self._stride, self._jac, self._stats = compiled_actuated_functions(
+                            self.model, actuation, self.tol, self.t_max)
                 self.compiled = True
             except RuntimeError as exc:
                 if compiled is True:
@@ -418,8 +425,10 @@ class ReturnMap:
             if self._method == "cvodes":   # a failure: SUNDIALS's message, without CasADi's input dump
                 err = stack.enter_context(captured_stderr())
             try:
-                if jacobian and self.actuation is not None:
-                    Y, D, Jx, Jw = call_jac(x, uh, self._pv)
+                if jacobian and self.actuation is not None and self.compiled and ground is None:
+                    Y, D, Jx, Ju = call_jac(x, uh, self._pv)   # (the driver's columns: the inputs u)
+                elif jacobian and self.actuation is not None:   # every column of p's inputs
+                    Y, D, Jx, Jw = (self._interpreted_jac() if self.compiled else call_jac)(x, uh, self._pv)
                     Ju, Jh = Jw[:, self._u_position], Jw[:, self._h_position]
                 elif jacobian and ground is not None:
                     Y, D, Jx, Jw = terrain(x, uh, self._pv)
@@ -555,6 +564,15 @@ class ReturnMap:
             ground=None, B_ground=None, event_counts=None, inputs=None, flows=None)
         return s
 
+    def _interpreted_jac(self):
+        """This thread's call of the interpreted Jacobian (an actuated compiled map on uneven ground:
+        the driver differentiates along the inputs u only)."""
+        try:
+            return self._local.interpreted_jac
+        except AttributeError:
+            call = self._local.interpreted_jac = BufferedCall(self._jac_i, 2)
+            return call
+
     def _terrain_call(self):
         """This thread's Jacobian call along (x, γ_td, h) (the Function is built on first use)."""
         try:
@@ -599,7 +617,7 @@ class ReturnMap:
         x, u = self.check_inputs(x, u)
         if self._stats is not None:
             try:
-                vals = np.asarray(self._stats(x, np.concatenate([u, self._ground(None)]), self._pv)).ravel()
+                vals = np.asarray(self._stats(x, self._p_inputs(u, self._ground(None)), self._pv)).ravel()
             except RuntimeError as exc:   # the driver's return code, as evaluate reports it
                 raise IntegrationError(f"the compiled integrator failed at this stride ({exc.args[0].splitlines()[0][:200]}); "
                                        f"evaluate() gives the specific error") from None

@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import csv
 import io
-import json
 import math
 import os
 import sys
@@ -28,14 +27,16 @@ from ..core.model import get_model
 from ..solvers.fixedpoint import MAX_PITCH_RATE
 from .options import model_params, return_map
 from ..util.signals import sigint_ignored
-from .output import EXIT_INTERRUPTED, echo, echo_err
+from .output import EXIT_INTERRUPTED, echo, echo_err, echo_json
 from .parsing import Number, UsageError, require
 from .report import fixed_point_json
 
 __all__ = ["add_parser", "cmd_family", "csv_fields"]
 
 FAMILY_EXAMPLE = """example:
-  stridemap family scout2 --apex-height 0.35 --speed 1 --pitch-rate-deg-max 300 --csv family.csv"""
+  stridemap family scout2 --apex-height 0.35 --speed 1 --pitch-rate-deg-max 300 --csv family.csv
+  (MODEL: any model with the symmetric scheme, two legs on a pitching body: a registered name or the path of
+  a template file; stridemap models lists the schemes)"""
 
 
 def add_parser(sub, common):
@@ -43,8 +44,8 @@ def add_parser(sub, common):
     pf = sub.add_parser("family", help="continue the symmetric fixed-point family in pitch rate",
                         epilog=FAMILY_EXAMPLE, formatter_class=argparse.RawDescriptionHelpFormatter)
     common(pf)
-    pf.add_argument("--apex-height", type=Number("m"), help="apex height y [m]")
-    pf.add_argument("--speed", type=Number("m/s"), help="forward speed xdot [m/s]")
+    pf.add_argument("--apex-height", type=Number("m", positive=True), help="apex height y [m]")
+    pf.add_argument("--speed", type=Number("m/s", positive=True), help="forward speed xdot [m/s]")
     pf.add_argument("--pitch-rate-deg-max", type=Number("deg/s"), default=300.0,
                     help="largest pitch rate [deg/s], in (0, 3600] (default 300)")
     pf.add_argument("--max-points", type=int, default=200, help="at most this many points")
@@ -160,12 +161,12 @@ def _family_output(model, params, args, fam, wall):
             d = fixed_point_json(model, p)
             del d["params"]      # given once, at the top
             pts.append(d)
-        echo(json.dumps({
+        echo_json("family", {
             "model": model.name, "params": params.as_dict(), "apex_height": fam.y, "speed": fam.xdot,
             "interrupted": fam.interrupted, "stop_reason": fam.stop_reason, "evaluations": fam.evaluations,
             "wall_time": wall, "n_points": len(pts),
             "events": [{"index": e.index, "kind": e.kind, "detail": e.detail} for e in fam.events],
-            "points": pts}, indent=2))
+            "points": pts})
         return
     head = f"{model.name} family at y = {args.apex_height} m, xdot = {args.speed} m/s: {len(fam.points)} points"
     if fam.points:

@@ -4,7 +4,7 @@ VENV   ?= .venv
 PY      = $(VENV)/bin/python
 STAMP   = $(VENV)/.installed
 
-.PHONY: demo test test-fast docs derive figures reproduction control studies walker monopod robot bench clean
+.PHONY: demo test test-fast docs derive figures reproduction control studies walker runner monopod robot bench clean
 
 $(STAMP): pyproject.toml examples/pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -55,16 +55,23 @@ studies: $(STAMP)
 walker: $(STAMP)
 	MPLBACKEND=Agg $(PY) docs/make_walker.py
 
+## docs/runner.md and docs/figures/runner/: the bipedal spring-mass runner, the stable window at 5 m/s
+## against Seyfarth et al. (2002) (about a minute of CPU)
+runner: $(STAMP)
+	MPLBACKEND=Agg $(PY) docs/make_runner.py
+
 ## docs/robot.md and docs/figures/robot/: the controlled Scout II robot vs the template (~3 min of CPU)
 robot: $(STAMP)
 	MPLBACKEND=Agg $(PY) docs/make_robot.py
 
 ## benchmarks against the scipy peer (benchmarks/run.py), sweep throughput (benchmarks/sweep_bench.py),
-## then the controlled robot's two integrators (benchmarks/robot_integrators.py)
+## then the controlled robot's two integrators (benchmarks/robot_integrators.py) and its compiled map
+## (benchmarks/robot_compiled.py)
 bench: $(STAMP)
 	$(PY) benchmarks/run.py
 	$(PY) benchmarks/sweep_bench.py
 	$(PY) benchmarks/robot_integrators.py
+	$(PY) benchmarks/robot_compiled.py
 
 ## docs/monopod.md and docs/figures/monopod/: the monopod example template (seconds)
 monopod: $(STAMP)

@@ -74,8 +74,8 @@ def test_a_template_without_hip_torques_is_refused_by_name():
     with pytest.raises(ValueError, match="parameter 'tau_b' = 2.0 must be 0 for an actuated map"):
         ReturnMap("scout2", get_model("scout2").default_params().replace(tau_b=2.0),
                   actuation=StanceTorque(("back", "front")))
-    with pytest.raises(ValueError, match="interpreted integrator"):
-        ReturnMap("scout2", actuation=StanceTorque(("back", "front")), compiled=True)
+    with pytest.raises(ValueError, match="compiled must be 'auto', True or False"):
+        ReturnMap("scout2", actuation=StanceTorque(("back", "front")), compiled="yes")
 
 
 def test_the_former_argument_name_is_kept():

@@ -36,7 +36,8 @@ def cases(m):
 
 def robot(m, reference="body"):
     _, _, b = at.point(m)
-    return ControlledMap(m.default_params().replace(**{n: b for n in m.damping}), model=m, sweep_reference=reference)
+    return ControlledMap(m.default_params().replace(**{n: b for n in m.damping}), model=m, sweep_reference=reference,
+                         compiled=False)
 
 
 def same_flows(a, b) -> bool:
@@ -102,3 +103,27 @@ def test_a_template_without_hip_torque_is_refused_by_name():
     with pytest.raises(ValueError, match="the bounding controller drives 1 leg"):
         ReturnMap("scout2", actuation=c)
     assert get_model("slip").generated.INPUTS == ()
+
+
+@pytest.mark.slow
+def test_compiled_and_interpreted_agree_on_every_template(models):
+    """The compiled DOP853 driver runs every actuated template: next apex, A, B and the flows agree
+    with the interpreted erk map to 1e-9 (relative to max(1, |entry|))."""
+    from stridemap.core.compiled import compiler_available
+    if not compiler_available():
+        pytest.skip("no C compiler")
+    for m in models:
+        if m.name == "scout2":   # (tests/robot/test_robot_compiled.py)
+            continue
+        R = robot(m)
+        C = ControlledMap(R.params, model=m, compiled=True)
+        assert C.compiled and ReturnMap.integrator.fget(C) == "dop853"
+        for x, u in cases(m):
+            a, b = R.evaluate(x, u), C.evaluate(x, u)
+            assert a.sequence == b.sequence
+            for f in ("next", "A", "B"):
+                assert np.abs(getattr(a, f) - getattr(b, f)).max() < 1e-9 * max(1.0, np.abs(getattr(a, f)).max()), (m.name, f)
+            for k in a.flows:
+                assert np.allclose(a.flows[k], b.flows[k], rtol=1e-9, atol=1e-12), (m.name, k)
+            balance = b.energy_end - b.energy_start - (b.hip_work - b.damper_loss)
+            assert abs(balance) < 1e-9 * abs(b.energy_start)

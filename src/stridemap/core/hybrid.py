@@ -194,13 +194,48 @@ class HybridSystem(CoincidingEvents, TurningPoints, GeneralSections, Actuated):
         """``dae["ode"]`` for the states whose legs in stance (``mode == 1``) are exactly
         ``legs_in_stance`` (one 0/1 flag per leg), with the flags as constants: the forces of the
         other phases are not in the expression. Within one step the modes are constant, so the
-        compiled driver integrates each step with the field of its contact configuration. None
-        for a controlled robot, whose field reads the modes in other ways (its drive states)."""
-        if self.controller is not None:
-            return None
-        pv = self._parts(self.dae["x"], self.dae["p"])[5]
-        pv_dyn = self.model.passive_vector(pv) if self.passive else pv
-        return self._mechanics(self.dae["x"], self.dae["p"], [ca.SX(float(f)) for f in legs_in_stance], pv_dyn)
+        compiled driver integrates each step with the field of its contact configuration.
+
+        With an actuation its flags (:attr:`~stridemap.core.actuation.Actuation.flags`) stay
+        symbolic entries of the state: they are constant between events too (the bounding
+        controller's drive is linear in them), so one field per contact configuration serves every
+        combination of regimes; the integrated quantities (hip work, damper loss, the actuation's
+        flows) are in it as in ``dae["ode"]``.
+        """
+        Z, P = self.dae["x"], self.dae["p"]
+        pv = self._parts(Z, P)[5]
+        contact = [ca.SX(float(f)) for f in legs_in_stance]
+        if self.actuation is None:
+            pv_dyn = self.model.passive_vector(pv) if self.passive else pv
+            return self._mechanics(Z, P, contact, pv_dyn)
+        terms, pv_dyn = self._driven_parameters(Z, P, pv)
+        ode = self._mechanics(Z, P, contact, pv_dyn)
+        self._energy_flows(ode, Z, pv, [f == 1 for f in contact], 1 - self._s(Z, "done"), terms)
+        fixed = self.constant_in_contact(legs_in_stance)
+        if not fixed:
+            return ode
+        return ca.substitute(ode, ca.vertcat(*[Z[k] for k in fixed]), ca.vertcat(*[ca.SX(v) for v in fixed.values()]))
+
+    def constant_in_contact(self, legs_in_stance) -> dict:
+        """The states whose value is known in a contact configuration, ``{index: value}``: with an
+        actuation, the flags of each leg out of stance (its
+        :attr:`~stridemap.core.actuation.Actuation.idle_flags`: what the start apex and every
+        lift-off set, and what the actuation settles to for a leg without a command; the bounding
+        controller's no sweep, not limited, driving), so that its terms drop out of
+        :meth:`ode_in_contact`; none otherwise.
+
+        >>> from stridemap.core.model import get_model
+        >>> HybridSystem(get_model("scout2")).constant_in_contact([1, 0])
+        {}
+        """
+        if self.actuation is None:
+            return {}
+        idle = self.actuation.idle_flags
+        out = {}
+        for i, f in enumerate(legs_in_stance):
+            if not f:
+                out.update({self.index[f"{n}{i}"]: float(v) for n, v in idle.items()})
+        return out
 
     def _on(self, q, P, i):
         """q relative to the ground under leg i (its height h_i = P[nl + i] taken off y = q[1]):
@@ -282,8 +317,8 @@ class HybridSystem(CoincidingEvents, TurningPoints, GeneralSections, Actuated):
                 zero.append(self._turn_indicator(Z, P, i, q, qd, toe, pv, modes, done, one))
             elif e.kind == "apex":
                 zero.append(ca.if_else(ca.logic_and(all_off, done == 0), qd[1], one))
-            elif e.kind == "section":  # the end leg alone in stance, its toe passing below its hip
-                g = qd[1] if self.section.kind == "stance_apex" else toe[i] - model.hip(i, q, pv)[0]
+            elif e.kind == "section":  # the end leg alone in stance, its toe passing below its hip (an apex: ẏ)
+                g = toe[i] - model.hip(i, q, pv)[0] if self.section.kind == "vertical" else qd[1]
                 zero.append(ca.if_else(ca.logic_and(self._end_contact(modes), done == 0), g, one))
             elif e.kind == "rearm":  # a waiting cycling leg whose hip rises above its touchdown height
                 g = model.touchdown_indicator(i, self._on(q, P, i), pv, gam[i])

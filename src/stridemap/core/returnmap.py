@@ -107,8 +107,9 @@ class ReturnMap:
         the hip work W_hip = ∫ Σ τ_i φ̇_i dt and the damper loss W_damp = ∫ Σ b_i l̇_i² dt, with
         E_end − E_start = W_hip − W_damp, and the actuation's own, e.g. the battery energy).
         The template's legs must each declare a hip torque (refused by name otherwise) and the
-        parameters' constant torques must be 0. Actuated maps run interpreted (``compiled``
-        ``"auto"`` gives the interpreted map; ``True`` is refused).
+        parameters' constant torques must be 0. Compiled, the driver differentiates along the
+        actuation's inputs (the regime flags entries of the state, one step Function per contact
+        configuration: :func:`~stridemap.core.functions.compiled_actuated_functions`).
     Each is a 1-D sequence of real numbers (a single number is accepted for a model with
     one input); anything else — a 2-D array, ``bool``, strings, complex — is a
     ``ValueError`` naming the argument, never a silent conversion.
@@ -160,10 +161,6 @@ class ReturnMap:
                 if getattr(self.params, n) != 0:
                     raise ValueError(f"parameter {n!r} = {getattr(self.params, n)} must be 0 for an actuated map: "
                                      f"the hip torques come from {actuation.name}")
-            if compiled is True:
-                raise ValueError("an actuated map runs on the interpreted integrator: use compiled=False "
-                                 "(or 'auto')")
-            compiled = False
         if not (is_real(tol) and 1e-15 <= tol <= 1e-3):
             raise ValueError(f"tol must be a number in [1e-15, 1e-3], got {tol!r}")
         self.tol = float(tol)

@@ -20,13 +20,21 @@ carries the energy flows W_hip = ∫ Σ τ_i φ̇_i dt (hip work on the legs), W
 battery terminals, rule 1 of :class:`~stridemap.robot.controller.BoundingController`), with
 E_end − E_start = W_hip − W_damp (``tests/robot/test_controlled.py`` checks it to 1e-9 relative).
 
-Two integrators of the same hybrid system, events and forward sensitivities (``integrator=``):
-CasADi's ``erk`` (the default; error control on every state at ``tol``) and SUNDIALS ``cvodes``
-(BDF, steps capped at ``functions.CVODES_STEP`` = 0.5 ms so that CasADi can locate each event
-within CVODES's last step). They agree to ≈ 1e-8 — the next apex, the event sequence and times,
-A and all six columns of B — limited by CVODES's event-time resolution (≈ 1e-10 s), and both
-agree with central differences (``tests/robot/test_robot_integrators.py``). The compiled DOP853
-driver is not offered for this system (its generated C takes minutes to compile).
+By default (``compiled="auto"``) the map runs on the compiled DOP853 driver of
+:mod:`stridemap.core.integrator`, as the template's :class:`~stridemap.core.returnmap.ReturnMap`
+does: one step Function per contact configuration, in which the drive's regime flags are entries
+of the state (the drive is linear in them), so the code does not grow with the combinations of
+regimes; the sensitivities are carried along the six controller inputs only. Its library builds
+once (≈ 10 s, cached on disk), and a stride with A and B takes about 0.4 ms, some 400 times less
+than on the interpreted path (``benchmarks/robot_compiled.py``). Compiled and
+interpreted agree to ≈ 1e-11 (next apex, A, B, event times, energy flows) on every event sequence
+(``tests/robot/test_robot_compiled.py``). Without a C compiler, or with ``compiled=False``, one of
+two CasADi integrators of the same hybrid system, events and forward sensitivities runs
+(``integrator=``): ``erk`` (the default; error control on every state at ``tol``) and SUNDIALS
+``cvodes`` (BDF, steps capped at ``functions.CVODES_STEP`` = 0.5 ms so that CasADi can locate each
+event within CVODES's last step). They agree to ≈ 1e-8 — the next apex, the event sequence and
+times, A and all six columns of B — limited by CVODES's event-time resolution (≈ 1e-10 s), and
+both agree with central differences (``tests/robot/test_robot_integrators.py``).
 
 Example
 -------
@@ -64,7 +72,7 @@ from ..core.model import get_model
 from ..core.returnmap import DEFAULT_TOL, ReturnMap
 from ..core.stride import Stride
 
-__all__ = ["ControlledMap", "RobotStride"]
+__all__ = ["ControlledMap", "RobotStride", "sensitivity_inputs"]
 
 
 @dataclass(frozen=True)
@@ -116,6 +124,17 @@ class RobotStride(Stride):
 _STRIDE_FIELDS = tuple(f.name for f in fields(Stride))
 
 
+def sensitivity_inputs(nlegs: int) -> list[int]:
+    """The indices in the hybrid system's inputs (γ_td, ground height, torque, sweep limit per leg)
+    of the controller inputs the compiled map is differentiated along: touchdown angles, torques,
+    sweep limits (``HybridSystem.input_position`` of the bounding controller).
+
+    >>> sensitivity_inputs(2)
+    [0, 1, 4, 5, 6, 7]
+    """
+    return list(range(nlegs)) + list(range(2 * nlegs, 4 * nlegs))
+
+
 def _template(m, drive, reference):
     legs = tuple(n or "leg" for n in m.gait.legs)
     n = len(legs)
@@ -157,15 +176,22 @@ class ControlledMap(ReturnMap):
           within ``functions.CVODES_CASCADE_TIME`` = 5 ns are applied in one transition and
           events within 0.1 ns are ordered as in the gait table. A failed event location (seen
           where a stride fails anyway) is an :class:`~stridemap.errors.IntegrationError`.
-    compiled: only ``False`` for now. The controlled system has 32 hybrid states and 12
-        sensitivity directions; the DOP853 driver's generated C for it is ≈ 5 MB and took
-        ≈ 400 s to compile at -O3 on the 2-core development machine, too long for a first run
-        (and for CI), so ``True`` and ``"auto"`` are refused until the driver carries
-        sensitivities of the moving states only.
+    compiled: ``"auto"`` (default: the compiled DOP853 driver when a C compiler is present, else
+        the interpreted ``integrator``, with a warning), ``True`` (the compiled driver or a
+        RuntimeError) or ``False`` (interpreted), as for the ReturnMap. Only the ``erk``
+        integrator has a compiled counterpart: with ``integrator="cvodes"`` the map is interpreted
+        (``compiled=True`` is refused). The compiled driver integrates the hybrid system without
+        turning-point events (it checks in-step crossings itself) and differentiates along the
+        controller inputs (:func:`sensitivity_inputs`); its library is built on first use (≈ 2.1 MB
+        of C in three translation units compiled at the same time; the coinciding events'
+        whole-transition Jacobians, 1.1 MB of it, at -O0) and cached on disk
+        (:mod:`stridemap.core.compiled`), one library per drive and sweep reference (the drive's
+        constants are compiled in; the damping is a parameter: :meth:`with_damping` reuses the
+        library). ``trajectory`` samples the stride on ``erk``.
     """
 
     def __init__(self, params=None, *, drive: DriveParams | None = None, sweep_reference: str = "body",
-                 model=None, tol: float = DEFAULT_TOL, t_max: float | None = None, compiled=False,
+                 model=None, tol: float = DEFAULT_TOL, t_max: float | None = None, compiled="auto",
                  integrator: str = "erk"):
         model = get_model(DEFAULT_PRESET.model if model is None else model)
         params = model.default_params() if params is None else params
@@ -182,15 +208,12 @@ class ControlledMap(ReturnMap):
             raise ValueError(f"sweep_reference must be 'body' or 'ground', got {sweep_reference!r}")
         if not (isinstance(tol, (int, float)) and 1e-15 <= tol <= 1e-3):
             raise ValueError(f"tol must be in [1e-15, 1e-3], got {tol!r}")
-        if compiled is not False:
-            raise ValueError(f"compiled={compiled!r}: the controlled robot's map runs on the interpreted "
-                             f"integrator only (its generated C takes minutes to compile); use compiled=False")
         if not (isinstance(integrator, str) and integrator in METHODS):
             raise ValueError(f"integrator must be one of {', '.join(map(repr, METHODS))}, got {integrator!r}")
         #: the drive constants and the sweep reference of the controller
         self.drive, self.sweep_reference = drive, sweep_reference
         super().__init__(model, params, actuation=_template(model, drive, sweep_reference), tol=tol, t_max=t_max,
-                         compiled=False, integrator=integrator)
+                         compiled=compiled, integrator=integrator)
         self._dampers = tuple(dict.fromkeys(leg_damping(self.model)))
 
     @property
@@ -204,7 +227,13 @@ class ControlledMap(ReturnMap):
         """The same robot (drive, sweep reference, tolerances) with every leg's damping ``b`` [N s/m]."""
         return ControlledMap(self.params.replace(**{n: b for n in self._dampers}), drive=self.drive,
                              sweep_reference=self.sweep_reference, model=self.model, tol=self.tol, t_max=self.t_max,
-                             integrator=self.integrator)
+                             integrator=self._method, compiled=self.compiled)
+
+    @property
+    def integrator(self) -> str:
+        """The interpreted integrator chosen, ``"erk"`` or ``"cvodes"`` (:attr:`compiled` says whether the
+        compiled driver evaluates the map; :attr:`ReturnMap.integrator` says ``"dop853"`` then)."""
+        return self._method
 
     @property
     def nu(self) -> int:

@@ -11,7 +11,10 @@ From the hybrid system of :mod:`stridemap.core.hybrid` (Section 3.4.1, Eqs. 3.15
   model; :func:`compiled_functions` the same compiled to C (the DOP853 driver of
   :mod:`stridemap.core.integrator`); :func:`terrain_jacobian` the Jacobian along the ground
   heights too; :func:`probe_integrator` the nominal integrator whose ``stats()`` count the work;
-  :func:`apex_energy_function` the apex energy with its gradient.
+  :func:`apex_energy_function` the apex energy with its gradient;
+* :func:`actuated_functions` and :func:`compiled_actuated_functions`: the same for a model driven
+  by an :class:`~stridemap.core.actuation.Actuation` (its inputs, the integrated quantities
+  appended to Y by :func:`actuated_outputs`), interpreted and on the compiled driver.
 
 Each builder is memoised (``functools.lru_cache``): a model's Functions are built, and compiled,
 once per process, under :data:`BUILD_LOCK`. They are built in a fixed order (the compiled

@@ -127,3 +127,17 @@ def test_compiled_and_interpreted_agree_on_every_template(models):
                 assert np.allclose(a.flows[k], b.flows[k], rtol=1e-9, atol=1e-12), (m.name, k)
             balance = b.energy_end - b.energy_start - (b.hip_work - b.damper_loss)
             assert abs(balance) < 1e-9 * abs(b.energy_start)
+
+
+def test_a_controlled_map_is_shared_by_threads_bit_for_bit():
+    """Each thread evaluates through its own buffers (no lock): the same strides as one thread."""
+    from concurrent.futures import ThreadPoolExecutor
+    m = get_model("scout2")
+    R = robot(m)
+    x, u = cases(m)[0]
+    us = [u + np.r_[0, 0, dT, dT, 0, 0] for dT in (0.0, 1.0, 2.0, 3.0)]
+    one = [R.evaluate(x, v) for v in us]
+    with ThreadPoolExecutor(4) as pool:
+        many = list(pool.map(lambda v: R.evaluate(x, v), us))
+    for a, b in zip(one, many):
+        assert np.array_equal(a.next, b.next) and np.array_equal(a.B, b.B) and same_flows(a.flows, b.flows)

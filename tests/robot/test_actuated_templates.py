@@ -135,7 +135,7 @@ def test_a_controlled_map_is_shared_by_threads_bit_for_bit():
     m = get_model("scout2")
     R = robot(m)
     x, u = cases(m)[0]
-    us = [u + np.r_[0, 0, dT, dT, 0, 0] for dT in (0.0, 1.0, 2.0, 3.0)]
+    us = [u + np.r_[0, 0, dT, dT, 0, 0] for dT in (0.0, -0.5, -1.0, 0.5)]
     one = [R.evaluate(x, v) for v in us]
     with ThreadPoolExecutor(4) as pool:
         many = list(pool.map(lambda v: R.evaluate(x, v), us))

@@ -1,7 +1,9 @@
 """Sweep specifications: a TOML file parsed into a frozen, validated :class:`SweepSpec`.
 
 A spec names a model, fixed parameters, the axes of a grid and the task computed
-in every cell of it (``stridemap sweep SPEC.toml --store OUT.zarr``). Values are SI
+in every cell of it (``stridemap sweep SPEC.toml --store OUT.zarr``). The model is a registered
+name (built in or an entry point) or the path of a template file or of a generated module,
+relative to the spec file's directory (:mod:`stridemap.sweeps.model`). Values are SI
 and radians; a name ending in ``_deg`` gives an angle (θ, θ̇, a touchdown angle,
 ``thetadot_max``) in degrees and is stored under the name without the suffix.
 
@@ -38,6 +40,9 @@ class of :mod:`stridemap.sweeps.tasks`, which documents it and tells how to add 
   ``"scan"`` | ``"fixed"``, :mod:`stridemap.sweeps.guesses`);
 * ``family``: y, ẋ — one continuation family along θ̇ per cell (Section 4.2);
 * ``map``: every apex state and touchdown angle (one stride, Eq. 3.19);
+* ``robot_cycle``, ``robot_basin``: the controlled robot's limit cycles and their basins
+  (:mod:`stridemap.sweeps.tasks.robot`, :mod:`stridemap.sweeps.tasks.robot_basin`); controller inputs
+  and drive fields are cell inputs, sweep limits also as ``NAME_deg``;
 * ``basin``: a basin of attraction (:mod:`stridemap.control.basin`): a ``[target]`` table gives the fixed
   point (every apex state and touchdown angle; with ``solve_target = true``, the default, it is
   the Newton guess of the fixed-touchdown scheme), ``[axes]`` exactly two apex states (the
@@ -108,6 +113,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.model import MODELS, get_model
+from .model import is_builtin, local_model, resolve_model, shipped_model
 from .limits import Limits, check_resources, parse_limits
 from .specerror import SpecError, SpecLines
 from .tasks import get_task, task_names
@@ -147,7 +153,8 @@ class SweepSpec:
 
     Attributes
     ----------
-    model: model name (a key of :data:`stridemap.core.model.MODELS`).
+    model: a registered model name, or the absolute path of a template file or of a generated
+        module (:mod:`stridemap.sweeps.model`; a relative path in a spec file is relative to its directory).
     task: a registered task (:data:`stridemap.sweeps.tasks.TASK_TYPES`; built in: :data:`TASKS`).
     params: fixed parameter overrides as sorted ``(name, value)`` pairs (SI; ``j`` allowed).
     fixed: fixed cell inputs, sorted ``(name, value)`` pairs (SI, rad).
@@ -204,14 +211,21 @@ class SweepSpec:
         model = get_model(self.model)
         base = model.default_params().as_dict()
         out = {
-            "model": self.model, "task": self.task, "default_params": base,
+            "model": self.model if is_builtin(self.model) else model.name, "task": self.task, "default_params": base,
             "params": {k: v for k, v in self.params}, "fixed": {k: v for k, v in self.fixed},
             "axes": [{"name": a.name, "kind": a.kind, "values": list(a.values)} for a in self.axes],
             "options": {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.options},
         }
         if get_task(self.task).target:   # only a task with a target (the others' hashes unchanged)
             out["target"] = {k: v for k, v in self.target}
+        if not is_builtin(self.model):   # another model: by name and content (stridemap.sweeps.model)
+            out["model_sha256"] = model.digest
         return out
+
+    def __reduce__(self):
+        # pickled for a dask worker: a model other than a built-in travels with its generated module
+        fields = {f: getattr(self, f) for f in self.__dataclass_fields__}
+        return _unpickle_spec, (fields, shipped_model(self.model))
 
     def digest(self) -> str:
         """sha256 of :meth:`normalized` (sorted keys, floats by repr)."""
@@ -235,6 +249,16 @@ class SweepSpec:
         return out
 
 
+def _unpickle_spec(fields: dict, shipped) -> "SweepSpec":
+    """A pickled :class:`SweepSpec` in this process: its model named as this process resolves it to the
+    same content (:func:`stridemap.sweeps.model.local_model`); not validated again."""
+    fields = dict(fields, model=local_model(fields["model"], shipped))
+    spec = SweepSpec.__new__(SweepSpec)
+    for f, v in fields.items():
+        object.__setattr__(spec, f, v)
+    return spec
+
+
 # -- names ------------------------------------------------------------------------------------
 def task_inputs(model_name: str, task: str) -> tuple[str, ...]:
     """The cell inputs of ``task`` on a model (all required; :meth:`SweepTask.inputs
@@ -248,9 +272,10 @@ def param_names(model_name: str) -> tuple[str, ...]:
     return pt.names() + tuple(n for n in getattr(pt, "DERIVED", {}) if n not in pt.names())
 
 
-def _is_angle(model_name: str, name: str) -> bool:
+def _is_angle(model_name: str, name: str, task: str | None = None) -> bool:
     m = get_model(model_name)
-    return name.startswith("theta") or name in m.input_names
+    extra = getattr(get_task(task), "angle_inputs", None) if task else None   # e.g. the robot's sweep limits
+    return name.startswith("theta") or name in m.input_names or bool(extra and name in extra(model_name))
 
 
 def _build_params(model_name: str, changes: dict):
@@ -294,8 +319,10 @@ def parse_spec(text: str, source: str | None = None) -> SweepSpec:
             raise SpecError(f"missing {k} = \"...\" (models: {', '.join(MODELS)}; tasks: {', '.join(task_names())})",
                             None, source)
     model, task = data["model"], data["task"]
-    if model not in MODELS:
-        raise L.error(f"unknown model {model!r}; valid models: {', '.join(MODELS)}", "model")
+    try:
+        model = resolve_model(model, source)     # a name, or a path relative to the spec's directory
+    except ValueError as exc:
+        raise L.error(str(exc), "model") from None
     if task not in task_names():
         raise L.error(f"unknown task {task!r}; valid tasks: {', '.join(task_names())}", "task")
     T = get_task(task)
@@ -329,7 +356,7 @@ def parse_spec(text: str, source: str | None = None) -> SweepSpec:
         if name not in allowed:
             raise L.error(f"unknown name {key!r} in [{section}]; valid for model {model!r}, task {task!r}: "
                           f"{', '.join(allowed)} (angles also as NAME_deg)", section, key)
-        if deg and not _is_angle(model, name):
+        if deg and not _is_angle(model, name, task):
             raise L.error(f"{key!r}: only angles take the _deg suffix; give {name} in SI units", section, key)
 
     params = {}
@@ -505,8 +532,10 @@ def _validate(spec: SweepSpec, L: SpecLines | None = None):
     before the values, :meth:`SweepTask.check_options <stridemap.sweeps.tasks.base.SweepTask.check_options>`
     after them)."""
     L = L or SpecLines(None, spec.source)
-    if spec.model not in MODELS:
-        raise SpecError(f"unknown model {spec.model!r}; valid models: {', '.join(MODELS)}", None, spec.source)
+    try:
+        get_model(spec.model)
+    except ValueError as exc:
+        raise SpecError(str(exc), None, spec.source) from None
     if spec.task not in task_names():
         raise SpecError(f"unknown task {spec.task!r}; valid tasks: {', '.join(task_names())}", None, spec.source)
     T = get_task(spec.task)

@@ -26,7 +26,10 @@ CasADi symbols:
   actuation's own :attr:`~Actuation.flows` (:class:`Flow`: name, state, unit, per leg or not).
 
 Flags and flows are named states of the hybrid system: a per-leg name ``n`` is the state
-``f"{n}{i}"`` of leg i. An update of the flags is a dict ``{(name, leg): value}``.
+``f"{n}{i}"`` of leg i. An update of the flags is a dict ``{(name, leg): value}``. The compiled
+DOP853 driver runs an actuated map as it runs a passive one: one step Function per contact
+configuration, the flags symbolic entries of the state, a leg out of stance at its
+:attr:`~Actuation.idle_flags` (:func:`~stridemap.core.functions.compiled_actuated_functions`).
 
 Example
 -------

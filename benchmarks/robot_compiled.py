@@ -84,11 +84,11 @@ def code_sizes(R) -> dict:
     import casadi as ca
     from stridemap.core import integrator as dop853
     from stridemap.core.hybrid import HybridSystem
-    from stridemap.robot.controlled import _robot_outputs, _template, sensitivity_inputs
-    hs = HybridSystem(R.model, controller=_template(R.model, R.drive, R.sweep_reference))
-    dirs = sensitivity_inputs(R.nu)
+    from stridemap.core.functions import actuated_outputs
+    hs = HybridSystem(R.model, actuation=R.actuation)
+    dirs = list(hs.input_position)
     init = dop853._init_function("bench", hs, dirs)
-    subs, _ = dop853._sub_functions("bench", hs, _robot_outputs(hs), init, dirs, prune=True)
+    subs, _ = dop853._sub_functions("bench", hs, actuated_outputs(hs), init, dirs, prune=True)
     out = {}
     for k, f in subs.items():
         cg = ca.CodeGenerator("bench.c", {"with_header": False})

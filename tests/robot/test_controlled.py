@@ -143,8 +143,9 @@ def test_drive_flags_along_the_stride_are_the_consistent_regime(robot_map, name)
     p = np.concatenate([c.touchdown, np.zeros(nl), c.torque, c.sweep_limit, R._pv])
     Zs = np.asarray(F(x0=hs.initial_vector(x0, R._pv), p=p)["xf"])
     Z, P = ca.SX.sym("z", hs.nz), ca.SX.sym("p", hs.np)
-    legs, speed, sweep, dr, _ = hs.robot_terms(Z, P)
-    f = ca.Function("f", [Z, P], [ca.vertcat(*speed, *[leg.torque for leg in dr.legs])])
+    st = hs.actuated_state(Z, P)
+    fld = hs.actuation.field(st)
+    f = ca.Function("f", [Z, P], [ca.vertcat(*st.hip_speed, *fld.torques)])
     I = hs.index
     checked = switched = 0
     for z in Zs.T:

@@ -15,7 +15,7 @@ import pytest
 from stridemap import get_model
 from stridemap.core.compiled import compiler_available
 from stridemap.core.params import Scout2Params
-from stridemap.robot import controlled as controlled_module
+from stridemap.core import returnmap as returnmap_module
 from stridemap.robot.controlled import ControlledMap, sensitivity_inputs
 from stridemap.robot.controller import BoundingController
 from stridemap.robot.presets import SCOUT2
@@ -165,7 +165,7 @@ def test_compiled_choice_is_validated_and_kept(monkeypatch):
         ControlledMap(Scout2Params(b=0.0), compiled=True, integrator="cvodes")
     assert ControlledMap(Scout2Params(b=0.0), compiled="auto", integrator="cvodes").compiled is False
     # without a compiler: "auto" falls back to the interpreted map with a warning, True raises
-    monkeypatch.setattr(controlled_module, "compiler_available", lambda: False)
+    monkeypatch.setattr(returnmap_module, "compiler_available", lambda: False)
     with warnings.catch_warnings(record=True) as w:
         warnings.simplefilter("always")
         assert ControlledMap(Scout2Params(b=0.0), compiled="auto").compiled is False
@@ -187,7 +187,8 @@ def test_coinciding_touchdowns_take_the_whole_transition():
     x0, T, td, sw, ref = CASES["back_first_back_last"]
     R = robot(VIRTUAL_DAMPING, ref, True)
     c = controller(T, td, sw, ref)
-    _, _, stats = controlled_module._compiled_functions(R.model, R.drive, ref, R.tol, R.t_max)
+    from stridemap.core.functions import compiled_actuated_functions
+    _, _, stats = compiled_actuated_functions(R.model, R.actuation, R.tol, R.t_max)
     u = np.asarray(c.inputs())
     st = dict(zip(STATS, np.asarray(stats(x0, np.concatenate([u[:2], [0, 0], u[2:]]), R._pv)).ravel()))
     assert st["cascaded_transitions"] >= 1

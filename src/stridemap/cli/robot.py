@@ -40,7 +40,8 @@ def add_robot_options(p, *, solve: bool = False):
     g.add_argument("--sweep-reference", choices=("body", "ground"), help="sweep limit on the hip (body) or absolute angle")
     g.add_argument("--drive", action="append", metavar="NAME=VALUE", help="a stridemap.robot.drive.DriveParams field (SI)")
     g.add_argument("--damping", type=Number("N s/m"), metavar="B",
-                   help="leg damping b per virtual leg [N s/m] (default: the robot preset's); the same as --param b=B")
+                   help="leg damping per virtual leg [N s/m], every leg's declared damping parameter (Scout II: b; "
+                        "default: the robot preset's); the same as --param b=B")
     if not solve:
         g.add_argument("--touchdown-deg", type=Number("deg"), nargs="+", help="touchdown angle per leg [deg]")
         g.add_argument("--state", help="start apex, comma-separated in the model's state order (SI, rad; "
@@ -48,21 +49,18 @@ def add_robot_options(p, *, solve: bool = False):
 
 
 def check_robot_model(model) -> None:
-    """Raise :class:`~stridemap.cli.parsing.UsageError`, in words, unless ``model`` has what the
-    bounding controller drives: one hip torque per leg and a pitching body."""
-    from ..core.hybrid import check_controllable
-    torques = len(model.generated.INPUTS)
-    missing = []
-    if torques == 0:
-        missing.append("no hip torques")
-    elif torques != model.nlegs:
-        missing.append(f"{torques} hip torque(s) for {model.nlegs} leg(s)")
-    if model.pitch_index is None:
-        missing.append("no pitching body")
-    if missing:
-        raise UsageError(f"{model.name} has {' and '.join(missing)}: the bounding controller needs one hip torque "
-                         f"per leg and a pitching body (stridemap models lists each model's inputs)")
-    check_controllable(model)
+    """Raise :class:`~stridemap.cli.parsing.UsageError`, in words, unless the bounding controller
+    can drive ``model``: a hip torque declared by every leg
+    (:func:`~stridemap.core.actuated.check_actuated`). A template without pitch has θ = 0."""
+    from ..core.actuated import check_actuated
+    from ..robot.controller import BoundingController
+    legs = tuple(n or "leg" for n in model.gait.legs)
+    n = len(legs)
+    try:
+        check_actuated(model, BoundingController(touchdown=(0.1,) * n, torque=(0.0,) * n, sweep_limit=(0.0,) * n,
+                                                 legs=legs))
+    except ValueError as exc:
+        raise UsageError(f"{exc} (stridemap models lists each model's inputs)") from None
 
 
 def _check_controller_options(model, args) -> None:
@@ -113,11 +111,13 @@ def robot_config(model, args):
                          f"[params] table of --config FILE.toml, or give --param NAME=VALUE")
     ov = {"params": {}, "drive": {}, "controller": {}}
     ov["params"].update(assignments(getattr(args, "param", None), "--param"))
-    if args.damping is not None:
-        if "b" in ov["params"]:
-            raise UsageError(f"--param b={ov['params']['b']:g} and --damping {args.damping:g} both set the leg "
-                             f"damping b: give one of them")
-        ov["params"]["b"] = args.damping
+    if args.damping is not None:   # every leg's declared damping parameter (Scout II: b)
+        from ..core.actuated import leg_damping
+        for n in dict.fromkeys(leg_damping(model)):
+            if n in ov["params"]:
+                raise UsageError(f"--param {n}={ov['params'][n]:g} and --damping {args.damping:g} both set the leg "
+                                 f"damping {n}: give one of them")
+            ov["params"][n] = args.damping
     _check_controller_options(model, args)
     ov["drive"].update(assignments(args.drive, "--drive"))
     for opt, key in (("touchdown_deg", "touchdown_deg"), ("torque", "torque"), ("sweep_limit_deg", "sweep_limit_deg")):

@@ -15,6 +15,7 @@ import pytest
 from stridemap.cli import main
 from stridemap.core.model import available_models, get_model
 from stridemap.core.returnmap import ReturnMap
+from stridemap.robot.presets import DEFAULT as PRESET
 
 ROOT = Path(__file__).resolve().parents[2]
 #: a template file, derived on the fly (a copy of the example monopod's)
@@ -104,32 +105,34 @@ def test_control(model, capsys):
 
 
 def _torques(m) -> bool:
-    """A hip torque per leg on a pitching body: what the bounding controller needs."""
-    return len(m.generated.INPUTS) == m.nlegs and m.pitch_index is not None
+    """A hip torque declared by every leg: what the bounding controller needs."""
+    return len(m.generated.INPUTS) == m.nlegs
 
 
 def _robot(m) -> bool:
-    """What ``simulate`` runs with its default controller: a two-legged body with hip torques."""
-    return _torques(m) and m.nlegs == 2
-
-
-def test_simulate(model, capsys):
-    name, m = model
-    if _robot(m):
-        pytest.skip("the controlled robot runs in test_simulate_the_robot (slow)")
-    rc, out, err = _run(capsys, ["simulate", name, "--strides", "2"])
-    if _torques(m):     # e.g. one leg: the default controller's two touchdown angles do not fit
-        _refused_in_one_line(rc, err)
-    else:
-        _refused_in_one_line(rc, err, f"{m.name} has no ", "the bounding controller needs one hip torque per leg")
+    """What ``simulate`` runs with no options: the template the robot preset is for."""
+    return m.name == PRESET.model
 
 
 @pytest.mark.slow
-def test_simulate_the_robot(model, capsys):
+def test_simulate(model, capsys):
+    """With no options the preset's robot runs; a template whose legs declare hip torques is told what
+    to give (the preset's defaults are not its) and runs once given the controller and the start apex;
+    one without hip torques is refused by name."""
     name, m = model
-    if not _robot(m):
-        pytest.skip("refused: see test_simulate")
     rc, out, err = _run(capsys, ["simulate", name, "--strides", "2"])
+    if _robot(m):
+        assert rc == 0, err
+        assert out.startswith(f"{m.name} controlled: ")
+        return
+    if not _torques(m):
+        _refused_in_one_line(rc, err, f"model {m.name!r}: leg ", "declares no hip torque")
+        return
+    _refused_in_one_line(rc, err, "is required: the robot preset's defaults are for", "--touchdown-deg")
+    state, td = _args(name, m)
+    n = m.nlegs
+    rc, out, err = _run(capsys, ["simulate", name, "--strides", "1", "--state", state, "--touchdown-deg", *td,
+                                 "--torque", *["2"] * n, "--sweep-limit-deg", *["0"] * n])
     assert rc == 0, err
     assert out.startswith(f"{m.name} controlled: ")
 

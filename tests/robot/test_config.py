@@ -52,3 +52,15 @@ def test_the_defaults_are_the_robot_preset():
     cfg = build({}, preset=other)
     assert cfg.params == {"b": 45.0} and cfg.start == other.start and cfg.controller.torque == (10.0, 11.0)
     assert cfg.controller.sweep_reference == "ground"
+
+
+def test_without_a_preset_the_controller_and_start_must_be_given():
+    """A model no robot preset is for takes none of its defaults (not its damping either)."""
+    kw = dict(legs=("leg",), nstate=2, preset=None)
+    with pytest.raises(ValueError, match=r"\[controller\] touchdown_deg is required: the robot preset's defaults"):
+        build({}, **kw)
+    ctrl = {"touchdown_deg": [25.0], "torque": [2.0], "sweep_limit_deg": [0.0]}
+    with pytest.raises(ValueError, match=r"\[start\] state is required"):
+        build({"controller": ctrl}, **kw)
+    cfg = build({"controller": ctrl, "start": {"state": [1.0, 5.0]}}, **kw)
+    assert cfg.params == {} and cfg.start == (1.0, 5.0) and cfg.controller.torque == (2.0,)

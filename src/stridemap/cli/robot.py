@@ -28,7 +28,7 @@ import dataclasses
 
 from .parsing import Number, UsageError, assignments, option_name, parse_floats
 
-__all__ = ["add_robot_options", "check_robot_model", "robot_config", "controlled_map", "drive_dict"]
+__all__ = ["add_robot_options", "check_robot_model", "robot_preset", "robot_config", "controlled_map", "drive_dict"]
 
 
 def add_robot_options(p, *, solve: bool = False):
@@ -82,8 +82,8 @@ def _check_controller_options(model, args) -> None:
                 raise UsageError(f"--torque of leg {leg} must be >= 0 N m (the magnitude of the backward sweep "
                                  f"torque), got {x:g}")
     if args.config is None and (getattr(args, "touchdown_deg", None) or args.sweep_limit_deg):
-        from ..robot.presets import DEFAULT
-        ctrl = DEFAULT.controller
+        preset = robot_preset(model)
+        ctrl = {"touchdown_deg": (), "sweep_limit_deg": (), "torque": ()} if preset is None else preset.controller
         td = getattr(args, "touchdown_deg", None) or ctrl["touchdown_deg"]
         sw = args.sweep_limit_deg or ctrl["sweep_limit_deg"]
         torque = args.torque or ctrl["torque"]
@@ -94,6 +94,13 @@ def _check_controller_options(model, args) -> None:
                                  f"{'' if given else ' (the default; --touchdown-deg sets it)'}: the leg sweeps back "
                                  f"from touchdown to the sweep limit, so choose a sweep limit below the touchdown "
                                  f"angle")
+
+
+def robot_preset(model):
+    """The robot preset whose defaults apply to ``model`` (:data:`stridemap.robot.presets.DEFAULT` for
+    the template it is built on), or None: a model no preset is for takes no defaults."""
+    from ..robot.presets import DEFAULT
+    return DEFAULT if model.name == DEFAULT.model else None
 
 
 def robot_config(model, args):
@@ -135,11 +142,12 @@ def robot_config(model, args):
                              f"(SI, rad), got {len(ov['start'])}")
     legs = tuple(n or "leg" for n in model.gait.legs)
     src = "command-line options "
+    preset = robot_preset(model)
     if args.config:
         return load(args.config, legs=legs, nstate=len(model.state_names), overrides=ov,
-                    params_type=model.params_type)
+                    params_type=model.params_type, preset=preset)
     return build({}, source=src, legs=legs, nstate=len(model.state_names), overrides=ov,
-                 params_type=model.params_type)
+                 params_type=model.params_type, preset=preset)
 
 
 def controlled_map(model, cfg):

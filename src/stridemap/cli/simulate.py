@@ -127,7 +127,10 @@ class _Table:
         self.angular = {model.pitch_state, f"{model.pitch_state}dot"}     # printed in degrees
         labels = [n + ("[deg/s]" if n.endswith("dot") else "[deg]") if n in self.angular else n for n in self.names]
         self.widths = [max(10, len(lab) + 1) for lab in labels]
-        echo(f"{model.name} controlled: b = {R.damping:g} N s/m, touchdown [deg] "
+        from ..core.actuated import leg_damping
+        dampers = tuple(dict.fromkeys(leg_damping(model)))      # the legs' declared damping parameter(s)
+        damping = ", ".join(f"{n} = {getattr(R.params, n):g}" for n in dampers)
+        echo(f"{model.name} controlled: {damping} N s/m, touchdown [deg] "
              + ", ".join(f"{deg(v):.3f}" for v in c.touchdown) + ", torque [N m] "
              + ", ".join(f"{v:g}" for v in c.torque) + ", sweep limit [deg] "
              + ", ".join(f"{deg(v):.3f}" for v in c.sweep_limit) + f" ({c.sweep_reference})")

@@ -90,9 +90,11 @@ def _pair(src, table, key, v, n):
 
 
 def build(data: dict, *, source: str = "config ", legs=("back", "front"), nstate: int = 4,
-          overrides: dict | None = None, params_type=None, preset: RobotPreset = DEFAULT) -> RobotConfig:
+          overrides: dict | None = None, params_type=None, preset: RobotPreset | None = DEFAULT) -> RobotConfig:
     """A :class:`RobotConfig` from parsed TOML ``data`` with command-line ``overrides``, on the
     defaults of ``preset`` (:class:`~stridemap.robot.presets.RobotPreset`: damping, controller, start).
+    With ``preset=None`` (a model no preset is for) there are no defaults: the controller's
+    touchdown angles, torques and sweep limits and the start apex must be given.
 
     ``params_type`` (the model's parameter dataclass), if given, validates ``[params]`` in full;
     the damping ``b`` >= 0 is checked in any case.
@@ -109,10 +111,10 @@ def build(data: dict, *, source: str = "config ", legs=("back", "front"), nstate
         if not isinstance(data[t], dict):
             raise ValueError(f"{src}{t} must be a table ([{t}]), got {data[t]!r}")
     n = len(legs)
-    params = {"b": preset.damping}
+    params = {} if preset is None else {"b": preset.damping}
     for k, v in {**data.get("params", {}), **ov.get("params", {})}.items():
         params[k] = _num(src, "params", k, v)
-    if params["b"] < 0:
+    if params.get("b", 0.0) < 0:
         raise ValueError(f"{_where(src, 'params', 'b')}: damping 'b' must be >= 0 N s/m per virtual leg, "
                          f"got {params['b']}")
     if params_type is not None:
@@ -133,7 +135,7 @@ def build(data: dict, *, source: str = "config ", legs=("back", "front"), nstate
     except (TypeError, ValueError) as exc:
         key = next((k for k in drive_kw if f"'{k}'" in str(exc)), "")
         raise ValueError(f"{_where(src, 'drive', key)}: {exc}") from None
-    ctrl = dict(preset.controller)
+    ctrl = {"sweep_reference": "body"} if preset is None else dict(preset.controller)
     file_ctrl = data.get("controller", {})
     for k in file_ctrl:
         if k not in _CONTROLLER_KEYS:
@@ -142,6 +144,10 @@ def build(data: dict, *, source: str = "config ", legs=("back", "front"), nstate
     ctrl.update(ov.get("controller", {}))
     vals = {}
     for k in ("touchdown_deg", "torque", "sweep_limit_deg"):
+        if k not in ctrl:
+            raise ValueError(f"{_where(src, 'controller', k)} is required: the robot preset's defaults are for "
+                             f"{DEFAULT.model!r} only (give [controller] {k} in the configuration file, or "
+                             f"--{k.replace('_', '-')} on the command line)")
         v = ctrl[k]
         vals[k] = _pair(src, "controller", k, list(v), n)
     ref = ctrl["sweep_reference"]
@@ -157,7 +163,11 @@ def build(data: dict, *, source: str = "config ", legs=("back", "front"), nstate
         msg = str(exc)
         key = next((keymap[k] for k in ("sweep_limit", "touchdown", "torque") if f"'{k}[" in msg), "")
         raise ValueError(f"{_where(src, 'controller', key)}: {msg}") from None
-    start = ov.get("start", data.get("start", {}).get("state", preset.start))
+    start = ov.get("start", data.get("start", {}).get("state", None if preset is None else preset.start))
+    if start is None:
+        raise ValueError(f"{_where(src, 'start', 'state')} is required: the robot preset's defaults are for "
+                         f"{DEFAULT.model!r} only (give [start] state in the configuration file, or --state on "
+                         f"the command line)")
     extra = set(data.get("start", {})) - {"state"}
     if extra:
         raise ValueError(f"{_where(src, 'start', sorted(extra)[0])}: unknown key; [start] has only 'state'")

@@ -212,7 +212,7 @@ def test_solves_are_the_same_through_the_fast_path(scout2, detailed):
 def test_apex_energy_through_the_buffer_is_the_models(scout2, slip, name, x):
     P = {"scout2": scout2, "slip": slip}[name]
     x = np.array(x)
-    E, g = P._apex_energy(x)
+    E, g = P.energy_and_gradient(x)
     E0, g0 = P.model.apex_energy(x, P._pv)
     assert E.hex() == E0.hex() and E.hex() == P.energy(x).hex()
     assert g.tobytes() == g0.tobytes() == energy_gradient(P.model, P.params, x).tobytes()

@@ -341,7 +341,7 @@ def terrain_jacobian(model: Model, tol: float, t_max: float, passive: bool, comp
 def apex_energy_function(model: Model) -> ca.Function:
     """``(x, p) -> (E, ∇E)``: :meth:`Model.apex_energy`'s Function with a dense gradient (the same
     evaluation, for a FunctionBuffer; a structural zero of ∇E is a stored 0)."""
-    f = model._apex_energy
+    f = model.apex_energy_casadi
     x, p = ca.MX.sym("x", f.sparsity_in(0)), ca.MX.sym("p", f.sparsity_in(1))
     E, g = f(x, p)
     return ca.Function(f"{f.name()}_dense", [x, p], [ca.densify(E), ca.densify(g)], ["x", "p"], ["E", "gradE"])

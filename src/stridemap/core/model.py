@@ -310,7 +310,8 @@ class Model:
         return self.nlegs == 2 and self.pitch_index is not None
 
     @cached_property
-    def _apex_energy(self):
+    def apex_energy_casadi(self) -> ca.Function:
+        """The CasADi Function ``(x, p) -> (E, ∇E)`` of :meth:`apex_energy` (SX, built once per model)."""
         nx, nl, nq = len(self.state_names), self.nlegs, self.nq
         x, pv = ca.SX.sym("x", nx), ca.SX.sym("p", self.n_param_vector)
         z = ca.vertcat(*self.apex_to_qqd([x[i] for i in range(nx)]))
@@ -325,7 +326,7 @@ class Model:
         """(E, ∇E) at an apex state x [SI] with parameter vector ``pv``: E of Eq. (4.9) and its
         exact gradient (CasADi), e.g. (m g, 0, m ẋ, I θ̇) for Scout II. At another section (a
         stance leg's vertical orientation) E includes the stance springs' energy."""
-        E, g = self._apex_energy(x, pv)
+        E, g = self.apex_energy_casadi(x, pv)
         return float(E), np.asarray(g, float).ravel()
 
     def default_params(self):

@@ -641,9 +641,11 @@ class ReturnMap:
         """Total energy at an apex state [J], E = ½mẋ² + ½Iθ̇² + mgy (Eq. 4.9)."""
         return self.model.apex_energy(self._state(x), self._pv)[0]
 
-    def _apex_energy(self, x: np.ndarray):
-        """(E, ∇E) at an apex state x (a 1-D float array, not checked): :meth:`Model.apex_energy`
-        with this map's parameters, the same floats, through this thread's FunctionBuffer."""
+    def energy_and_gradient(self, x: np.ndarray):
+        """(E [J], ∇E) at an apex state x (a 1-D float array, **not checked**: for solvers and sweep
+        tasks that evaluate it per iterate or per cell): :meth:`Model.apex_energy` with this map's
+        parameters, the same floats as ``energy(x)`` and
+        :func:`~stridemap.solvers.stability.energy_gradient`, through this thread's buffered call."""
         try:
             call = self._local.energy
         except AttributeError:

@@ -224,7 +224,7 @@ def finish_fixed_point(P: ReturnMap, scheme, res, x, u, stride: Stride | None = 
     if stride is None or not (_same(stride.state, x) and _same(stride.touchdown, u)):
         stride = P.evaluate(x, u, jacobian=True)
         extra = 1
-    g = P._apex_energy(stride.state)[1]   # = energy_gradient(P.model, P.params, stride.state)
+    g = P.energy_and_gradient(stride.state)[1]   # = energy_gradient(P.model, P.params, stride.state)
     st = analyse(stride.A, g, conservative=P.passive)
     return FixedPoint(
         model=P.model.name, scheme=scheme, state=stride.state, touchdown=stride.touchdown,
@@ -238,7 +238,7 @@ def _pin_row(P: ReturnMap, pin, x):
     name, value = pin
     names = P.model.state_names
     if name == "energy":
-        E, g = P._apex_energy(x)   # = P.energy(x), energy_gradient(P.model, P.params, x)
+        E, g = P.energy_and_gradient(x)   # = P.energy(x), energy_gradient(P.model, P.params, x)
         return E - value, g
     k = names.index(name)
     e = np.zeros(len(names))

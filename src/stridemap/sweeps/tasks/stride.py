@@ -57,7 +57,7 @@ class MapTask(SweepTask):
         s = P.evaluate(x, u, jacobian=True)
         # ∇E at the apex: the floats of stability.energy_gradient(m, P.params, s.state), through the
         # map's buffered call (as the fixed-point solvers take it), without its argument checks
-        st = analyse(s.A, P._apex_energy(np.asarray(s.state, float))[1], conservative=P.passive)
+        st = analyse(s.A, P.energy_and_gradient(np.asarray(s.state, float))[1], conservative=P.passive)
         n = len(m.state_names)
         rec = {
             "apex": s.state,

@@ -30,6 +30,21 @@ API_PAGES = {                       # page -> names its reference must document
 }
 
 
+def test_every_module_is_in_the_api_reference():
+    """Each module of the package has its ``::: stridemap.<module>`` entry on an API page (the
+    ``__main__`` entry points and the generated modules aside)."""
+    entries = {line[4:].strip() for page in (ROOT / "docs" / "api").glob("*.md")
+               for line in page.read_text().splitlines() if line.startswith("::: ")}
+    src = ROOT / "src"
+    modules = set()
+    for f in (src / "stridemap").rglob("*.py"):
+        parts = f.relative_to(src).with_suffix("").parts
+        if "_generated" in parts or parts[-1] == "__main__":
+            continue
+        modules.add(".".join(parts[:-1] if parts[-1] == "__init__" else parts))
+    assert sorted(modules - entries) == []
+
+
 @pytest.mark.slow
 def test_site_builds_strict_with_the_api_reference(tmp_path):
     pytest.importorskip("mkdocs")

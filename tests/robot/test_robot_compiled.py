@@ -204,3 +204,21 @@ def test_a_one_legged_template_runs_compiled():
     assert sc.B.shape == (4, 3) and sc.sweep_time[0] > 0
     _agree(sc, si)
     _balance(sc)
+
+
+@pytest.mark.xfail(strict=True, reason="known disagreement: at tol = 1e-12 the compiled actuated driver reports "
+                   "the front lift-off at 0.2369 s, where the interpreted erk and CVODES paths (and the compiled "
+                   "one at tol = 1e-10) find it at 0.2526 s, with the front leg still 15 mm compressed at 0.2369 s")
+def test_compiled_and_interpreted_agree_at_a_stride_of_the_lqr_basin():
+    """A stride of the robot's LQR basin (docs/control.md: the default cycle, LQR on angles and
+    torques, the cell at y −2 %, θ̇ + 1.5 rad/s, its fourth stride): the compiled map must agree with
+    the interpreted one. It does not yet; when it does, this test passes and must lose its xfail."""
+    from stridemap.core.params import Scout2Params
+    x = [0.35669410731573353, 0.09542784166641843, 1.2110422738498692, 0.7933396429208798]
+    u = [0.641321300656236, 0.28739575469874223, 24.687456872867642, 27.50144014786393, -0.08726646259971647,
+         -0.08726646259971647]   # (exactly: the disagreement vanishes with u rounded to 8 digits)
+    si = ControlledMap(Scout2Params(b=90.0), compiled=False).evaluate(x, u, jacobian=False)
+    sc = ControlledMap(Scout2Params(b=90.0), compiled=True).evaluate(x, u, jacobian=False)
+    assert si.event_times["front_liftoff"] == pytest.approx(0.25263008, abs=1e-7)
+    assert sc.event_times["front_liftoff"] == pytest.approx(si.event_times["front_liftoff"], abs=1e-9)
+    assert np.abs(sc.next - si.next).max() < 1e-9

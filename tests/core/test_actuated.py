@@ -63,6 +63,14 @@ def test_the_engine_imports_no_robot():
                 assert not any("robot" in a.name for a in node.names), path
 
 
+def test_an_actuation_with_events_but_no_event_methods_is_refused_before_building():
+    class HalfDone(StanceTorque):
+        event_kinds = ("kick",)
+    with pytest.raises(ValueError, match=r"declares events \('kick',\) but does not define indicator\(\) and "
+                                         r"on_event\(\)"):
+        ReturnMap("scout2", actuation=HalfDone(("back", "front")), compiled=False)
+
+
 def test_a_template_without_hip_torques_is_refused_by_name():
     with pytest.raises(ValueError, match="^model 'slip': leg 'leg' declares no hip torque; the stance torque "
                                          "needs one per leg$"):

@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from .actuation import DAMPER_LOSS, HIP_WORK, Actuation
+from .actuation import DAMPER_LOSS, HIP_WORK, Actuation, missing_event_methods
 
 __all__ = ["Actuated", "ActuatedState", "check_actuated", "leg_damping", "ENGINE_EVENTS"]
 
@@ -98,6 +98,11 @@ def check_actuated(model, actuation: Actuation) -> None:
     leg_damping(m)
     if len(actuation.touchdown_inputs) != m.nlegs:
         raise ValueError(f"{who} names {len(actuation.touchdown_inputs)} touchdown input(s) for {m.nlegs} legs")
+    missing = missing_event_methods(actuation)
+    if missing:
+        raise ValueError(f"{who} ({type(actuation).__name__}) declares events {tuple(actuation.event_kinds)} but "
+                         f"does not define {' and '.join(m + '()' for m in missing)}: an actuation with events "
+                         f"defines indicator() and on_event()")
     clash = [k for k in actuation.event_kinds if k in ENGINE_EVENTS]
     if clash:
         raise ValueError(f"{who}: event kind(s) {clash} are the engine's own; name them otherwise")

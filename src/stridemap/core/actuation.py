@@ -52,7 +52,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Actuation", "ActuationField", "Flow", "StanceTorque", "HipActuation", "HIP_WORK", "DAMPER_LOSS"]
+__all__ = ["Actuation", "ActuationField", "Flow", "StanceTorque", "HipActuation", "HIP_WORK", "DAMPER_LOSS",
+           "missing_event_methods"]
 
 #: The state of the hip work W_hip = ∫ Σ τ_i φ̇_i dt [J] of every actuated map (engine-integrated).
 HIP_WORK = "W_hip"
@@ -173,12 +174,15 @@ class Actuation(ABC):
 
     def indicator(self, kind: str, leg: int, s, field: ActuationField):
         """The indicator of the event (``kind``, ``leg``) at ``s`` (its positive → negative zero
-        crossing is the event; +1 where it is not armed, and once ``s.done``)."""
-        raise NotImplementedError(f"{type(self).__name__} declares event {kind!r} but no indicator")
+        crossing is the event; +1 where it is not armed, and once ``s.done``). An actuation with
+        :attr:`event_kinds` overrides it (:func:`missing_event_methods`; the engine refuses one that
+        does not before it builds anything)."""
+        raise TypeError(_without_events(self, "indicator"))
 
     def on_event(self, kind: str, leg: int, s) -> dict:
-        """The flag updates ``{(name, leg): value}`` of the event (``kind``, ``leg``) at ``s``."""
-        raise NotImplementedError(f"{type(self).__name__} declares event {kind!r} but no transition")
+        """The flag updates ``{(name, leg): value}`` of the event (``kind``, ``leg``) at ``s`` (overridden
+        with :meth:`indicator` by an actuation with :attr:`event_kinds`)."""
+        raise TypeError(_without_events(self, "on_event"))
 
     def on_touchdown(self, leg: int, s) -> dict:
         """The flag updates at the touchdown of ``leg`` (``s``: the state right after it)."""
@@ -192,6 +196,23 @@ class Actuation(ABC):
         """The flag updates that make every flag consistent with ``s``, called by the engine
         after each touchdown and lift-off (and their coinciding events) have been applied."""
         return {}
+
+
+def missing_event_methods(actuation: Actuation) -> tuple[str, ...]:
+    """The event methods (``indicator``, ``on_event``) that ``actuation`` declares events for
+    (:attr:`~Actuation.event_kinds`) but does not define: empty for a complete actuation.
+
+    >>> missing_event_methods(StanceTorque())
+    ()
+    """
+    if not actuation.event_kinds:
+        return ()
+    return tuple(n for n in ("indicator", "on_event") if getattr(type(actuation), n) is getattr(Actuation, n))
+
+
+def _without_events(actuation: Actuation, method: str) -> str:
+    return (f"{type(actuation).__name__} declares events {tuple(actuation.event_kinds)} but does not define "
+            f"{method}(): an actuation with events defines indicator() and on_event()")
 
 
 class StanceTorque(Actuation):

@@ -56,12 +56,25 @@ class MapCache:
         """The map of the setting, built with ``ReturnMap(model, params, tol=tol, compiled=compiled)``
         the first time (``tol`` None: the ReturnMap default); the constructor's errors propagate
         and nothing is cached."""
-        key = self.key(model, params, tol, compiled)
+        kw = {} if tol is None else {"tol": tol}
+        return self.get_or_build(self.key(model, params, tol, compiled),
+                                 lambda: ReturnMap(model, params, compiled=compiled, **kw))
+
+    def get_or_build(self, key, build):
+        """The map cached under the hashable ``key``, made by ``build()`` the first time (under the
+        cache's lock: two threads asking for one key get one object). For maps that :meth:`get` does
+        not describe, e.g. a controlled robot's (``key`` then names the kind of map as well as its
+        setting); ``build``'s errors propagate and nothing is cached.
+
+        >>> c = MapCache()
+        >>> P = c.get_or_build(("plain", "slip"), lambda: ReturnMap("slip", compiled=False))
+        >>> c.get_or_build(("plain", "slip"), lambda: None) is P, len(c)
+        (True, 1)
+        """
         with self._lock:
             P = self._maps.get(key)
             if P is None:
-                kw = {} if tol is None else {"tol": tol}
-                P = self._maps[key] = ReturnMap(model, params, compiled=compiled, **kw)
+                P = self._maps[key] = build()
         return P
 
     def clear(self):

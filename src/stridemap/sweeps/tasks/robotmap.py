@@ -24,11 +24,11 @@ True
 from __future__ import annotations
 
 import dataclasses
-import threading
 from dataclasses import dataclass
 
 import numpy as np
 
+from ...core.mapcache import SHARED_MAPS
 from ...core.model import get_model
 from ...core.returnmap import DEFAULT_TOL
 from ...robot.drive import DriveParams
@@ -81,21 +81,16 @@ class RobotMapSpec:
         return robot_map(self)
 
 
-_MAPS: dict = {}
 _SEEDS: dict = {}
-_LOCK = threading.Lock()
 
 
 def robot_map(spec: RobotMapSpec):
     """This process's :class:`~stridemap.robot.controlled.ControlledMap` of ``spec``, built on first use
     (the only place a robot sweep builds one)."""
     from ...robot.controlled import ControlledMap
-    with _LOCK:
-        R = _MAPS.get(spec)
-        if R is None:
-            R = _MAPS[spec] = ControlledMap(spec.params, drive=spec.drive, sweep_reference=spec.sweep_reference,
-                                            model=spec.model, tol=spec.tol, compiled=spec.compiled)
-    return R
+    return SHARED_MAPS.get_or_build(("robot", spec), lambda: ControlledMap(
+        spec.params, drive=spec.drive, sweep_reference=spec.sweep_reference, model=spec.model, tol=spec.tol,
+        compiled=spec.compiled))
 
 
 def preset_inputs(R) -> np.ndarray:

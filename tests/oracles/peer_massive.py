@@ -39,9 +39,11 @@ With the bodies' angular rates ``theta_dot = w_t . q_dot`` and ``gamma_dot = w_g
     M q_dd + h = Q,
     M = m J_C^T J_C + mu J_u^T J_u + mf J_f^T J_f + I w_t w_t^T + (Iu + If) w_g w_g^T,
     h = mu J_u^T c_u + mf J_f^T c_f                       (c_C = 0: the torso's centre is (x, y)),
-    Q = -(m + mu + mf) g e_y-terms (= -dV_g/dq) + (k (l0 - l) - b l_dot) e_l + tau e_phi,
+    Q = sum_i m_i J_i^T (0, -g) + (k (l0 - l) - b l_dot) e_l + tau e_phi,
 
-``Tk = q_dot^T M q_dot / 2`` and ``V = g (m y + mu Pu_y + mf Pf_y) + k (l0 - l)^2 / 2``.
+the sums over the torso's centre C, the upper leg's Pu and the lower leg's Pf (the gravity
+term is ``-dV_g/dq``); ``Tk = q_dot^T M q_dot / 2`` and
+``V = g (m y + mu Pu_y + mf Pf_y) + k (l0 - l)^2 / 2``.
 
 Modes: ``L`` (the stop holds ``l = l0``: ``l_dd = 0`` and the other four rows of ``M q_dd = Q - h``
 are solved), ``S`` (toe pinned: the KKT system ``[[M, -J_T^T], [J_T, 0]] [q_dd; lam] =
@@ -103,6 +105,7 @@ __all__ = [
     "DEFAULTS",
     "SECTION",
     "EXAMPLE",
+    "EXAMPLE_CLEAR",
     "params_with",
     "scaled",
     "points",
@@ -134,8 +137,14 @@ DEFAULTS: dict[str, float] = {
 #: Names of the section state, in order.
 SECTION = ("y", "theta", "phi", "xdot", "thetadot", "phidot")
 
-#: The spec's example point: (section state, gamma_ref).
+#: The spec's example point: (section state, gamma_ref). Its stride ends in a re-touch: the hip
+#: is l0 above the ground at the apex, and the servo swings the locked leg forward through the
+#: vertical soon after the stop, the toe reaching 2.6 cm below the ground.
 EXAMPLE = (np.array([1.1, 0.0, math.radians(22.0), 4.5, 0.07, -0.07]), math.radians(22.0))
+
+#: The example point with the apex at y = 1.3 m: the toe clears the ground and the stride
+#: reaches the next apex.
+EXAMPLE_CLEAR = (np.array([1.3, 0.0, math.radians(22.0), 4.5, 0.07, -0.07]), math.radians(22.0))
 
 T_MAX = 4.0
 

@@ -29,8 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import peer_massive as pm  # noqa: E402
 
 S_SPEC, GAMMA = pm.EXAMPLE
-S_CLEAR = S_SPEC.copy()
-S_CLEAR[0] = 1.3
+S_CLEAR, _ = pm.EXAMPLE_CLEAR
 
 VARIANTS = {"passive": {}, "torque": {"tau_st": 5.0}, "damped": {"b": 50.0},
             "damped-torque": {"b": 50.0, "tau_st": -5.0}}
@@ -186,6 +185,36 @@ def test_clearing_point_sequence_and_section():
     r = pm.stride(S_CLEAR, GAMMA, {"b": 50.0})
     assert [n for n, _ in r["events"]] == ["touchdown", "liftoff", "stop", "apex"]
     assert r["mode_sequence"] == ["L", "S", "F", "L"]
+
+
+@pytest.mark.parametrize("s, params, fault, names", [
+    ([100.0, 0.0, GAMMA, 4.5, 0.0, 0.0], {}, "t_max", ["t_max"]),
+    # a free leg spinning backwards: the toe hits the ground moving so that the stop would open
+    ([1.3, 0.0, GAMMA, 0.0, 0.0, -10.0], {"kp": 0.0, "kd": 0.0}, "stop at touchdown",
+     ["touchdown", "stop at touchdown"]),
+    # ... and spinning slower: the torso falls to the ground before the toe comes round
+    ([1.3, 0.0, GAMMA, 4.5, 0.0, -5.0], {"kp": 0.0, "kd": 0.0}, "torso on the ground", ["ground"]),
+])
+def test_faults_end_the_stride(s, params, fault, names):
+    r = pm.stride(s, GAMMA, params)
+    assert r["fault"] == fault and r["next"] is None
+    assert [n for n, _ in r["events"]] == names
+    lhs, rhs = _balance(r)
+    assert abs(lhs - rhs) <= 1e-9 * abs(r["E_start"])
+
+
+def test_clearing_point_regression():
+    """The peer's own numbers at the clearing point (handed to the engine's comparison); a guard on edits."""
+    r = pm.stride(S_CLEAR, GAMMA)
+    np.testing.assert_allclose(r["next"], [1.243615584912536, -0.06621202054231123, 0.47546123193559414,
+                                           4.593208707811465, 0.02582813591378211, -0.6451867443590776],
+                               rtol=0, atol=1e-10)
+    assert r["gamma_td"] == pytest.approx(0.38397202601531444, abs=1e-12)
+    assert r["losses"]["touchdown"] == pytest.approx(6.082198926502997, rel=1e-9)
+    assert r["losses"]["stop"] == pytest.approx(3.6929189687016333, rel=1e-8)
+    assert r["W_hip"] == pytest.approx(-2.484777392953017, rel=1e-8)
+    assert [t for _, t in r["events"]] == pytest.approx(
+        [0.23584466332469115, 0.41839537293408563, 0.6357743373319155], abs=1e-10)
 
 
 # ---------------------------------------------------------------------------

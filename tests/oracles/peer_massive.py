@@ -698,3 +698,16 @@ def massless_stride(s, gamma_ref, params=None, rtol=1e-12, atol=1e-12):
         raise RuntimeError(f"massless stride: {name}")
     return {"next": np.array([z[1], z[2], z[3], z[5]]), "events": events, "x_toe": x_toe,
             "x_end": float(z[0])}
+
+
+if __name__ == "__main__":                                     # pragma: no cover
+    # print the peer's results at the spec's example point and at the clearing point
+    for label, (s0, g0) in (("example", EXAMPLE), ("clearing", EXAMPLE_CLEAR)):
+        res = stride(s0, g0)
+        print(f"== {label}: s = {[float(v) for v in s0]}, gamma_ref = {g0!r}")
+        for key in ("next", "events", "gamma_td", "losses", "W_hip", "W_damp", "E_start", "E_end",
+                    "fault"):
+            val = res[key]
+            if isinstance(val, np.ndarray):
+                val = [float(v) for v in val]
+            print(f"  {key}: {val!r}")

@@ -268,6 +268,19 @@ def test_impacts_on_random_states_lose_energy_and_conserve():
                                    atol=1e-12)
 
 
+def test_impacts_match_the_null_space_projection():
+    """The KKT solutions equal ``q_dot+ = Z (Z^T M Z)^-1 Z^T M q_dot-`` with ``Z`` spanning ker(constraint)."""
+    from scipy.linalg import null_space
+
+    for q, qd, _, _ in _random_states(10, seed=4):
+        M = pm.mass_matrix(q)
+        for G, impact in ((pm.toe_jacobian(q), pm.impact_touchdown),
+                          (np.array([[0.0, 0.0, 0.0, 0.0, 1.0]]), pm.impact_stop)):
+            Z = null_space(G)
+            ref = Z @ np.linalg.solve(Z.T @ M @ Z, Z.T @ M @ qd)
+            np.testing.assert_allclose(impact(q, qd)[0], ref, rtol=0, atol=1e-11)
+
+
 # ---------------------------------------------------------------------------
 # A second integrator
 # ---------------------------------------------------------------------------

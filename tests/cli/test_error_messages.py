@@ -97,3 +97,28 @@ def test_help_examples_are_not_only_the_builtins(capsys, command):
         main([command, "--help"])
     out = capsys.readouterr().out
     assert "examples/templates/" in out and "biped_walk" in out
+
+
+_MISTAKES = {    # a one-line change of a correct template file, and what the message must name
+    "gravity=m": (("gravity=g,", "gravity=m,"), "not linear in m"),
+    "damping=k": (("damping=c)", "damping=k)"), "damping force not linear"),
+    "angle=x": (("angle=gamma,", "angle=x,"), "constraint 0 is not satisfied"),
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mistake", sorted(_MISTAKES))
+def test_a_template_that_fails_its_derivation_checks_is_one_line_naming_the_file(capsys, tmp_path, mistake):
+    pytest.importorskip("sympy")
+    from pathlib import Path
+    base = (Path(__file__).parents[1] / "data" / "templates" / "named_leg_slip.py").read_text()
+    (old, new), words = _MISTAKES[mistake]
+    assert old in base
+    path = tmp_path / "my_slip.py"
+    path.write_text(base.replace(old, new))
+    code = main(["derive", str(path), "--out", str(tmp_path / "gen"), "--json"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "Traceback" not in err and len(err.splitlines()) == 1, err
+    assert str(path) in err and "cannot derive the template" in err and words in err, err
+    code, err = one_line(capsys, "map", str(path), "--state", "1,5", "--touchdown-deg", "25")
+    assert code == 2 and words in err

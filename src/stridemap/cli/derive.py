@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 
+from ..core.model import underivable
 from .output import echo, echo_json
 from .parsing import UsageError
 
@@ -40,7 +41,7 @@ def add_parser(sub, common):
 def cmd_derive(args):
     """``stridemap derive TEMPLATE.py [--name NAME] --out DIR``: derive a template file."""
     try:
-        from ..derive import TemplateError, build, load_template
+        from ..derive import DerivationError, TemplateError, build, load_template
     except ImportError as exc:
         raise UsageError(str(exc)) from None
     try:
@@ -49,6 +50,8 @@ def cmd_derive(args):
                        force=args.force)
     except TemplateError as exc:
         raise UsageError(str(exc)) from None
+    except DerivationError as exc:
+        raise UsageError(underivable(args.template, exc)) from None
     except OSError as exc:     # a folder that cannot be created or written
         raise UsageError(f"cannot write the derived module into --out {args.out}: "
                          f"{exc.strerror or exc} ({exc.filename or args.out})") from None

@@ -508,6 +508,22 @@ def _cache_dir() -> Path:
     return Path(os.environ.get("STRIDEMAP_CACHE") or Path.home() / ".cache" / "stridemap") / "templates"
 
 
+def underivable(path, exc) -> str:
+    """The one-line message for a template file whose derivation failed a consistency check.
+
+    ``exc`` is the :class:`~stridemap.derive.DerivationError` (its text names the template and
+    phase); the message adds the file and what usually causes it: a parameter used in two roles
+    (gravity, stiffness or damping given the symbol of another quantity) or a leg whose angle or
+    length is one of the bodies' coordinates.
+
+    >>> underivable("my_slip.py", RuntimeError("my_slip/stance: equations not linear in m")).split(". ")[0]
+    'my_slip.py: cannot derive the template: my_slip/stance: equations not linear in m'
+    """
+    return (f"{path}: cannot derive the template: {exc}. Check that gravity, each leg's stiffness and "
+            f"damping are distinct parameter symbols meaning what they say, and that each leg's angle "
+            f"and length are its own symbols, not coordinates of a body")
+
+
 def _from_path(path: Path, source: str | None = None) -> Model:
     """A model from a generated module or a template file (derived once into the cache)."""
     text = path.read_text(errors="replace")
@@ -522,13 +538,16 @@ def _from_path(path: Path, source: str | None = None) -> Model:
     with _LOCK:
         if not done.exists():
             try:
-                from ..derive import build, load_template
+                from ..derive import DerivationError, build, load_template
             except ImportError as exc:
                 raise ValueError(f"{path} is a template file; deriving it needs sympy: "
                                  f"pip install 'stridemap[derive]' (or derive it elsewhere with "
                                  f"`stridemap derive` and pass the generated module)") from exc
             tpl = load_template(path)
-            build(tpl, out, log=lambda *a: None)
+            try:
+                build(tpl, out, log=lambda *a: None)
+            except DerivationError as exc:
+                raise ValueError(underivable(path, exc)) from None
             done.write_text(tpl.name + "\n")
         name = done.read_text().strip()
     return _register(load_module(out / f"{name}.py"), source)

@@ -200,7 +200,7 @@ def test_a_list_option_may_start_with_a_minus_sign(capsys):
     from stridemap.cli.app import main
     assert main(["map", "slip", "--state", "-1,5", "--touchdown-deg", "25"]) == 2
     assert "apex height y must be > 0 m, got -1.0" in capsys.readouterr().err
-    assert main(["solve", "scout2", "--touchdown-deg", "16", "12", "--guess", "-0.38,0,1.4,2.0944"]) == 1
+    assert main(["solve", "scout2", "--touchdown-deg", "16", "12", "--guess", "-0.38,0,1.4,2.0944"]) == 2   # bad input, refused before the solver starts
     assert "apex height y must be > 0 m, got -0.38" in capsys.readouterr().err
 
 

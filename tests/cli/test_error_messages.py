@@ -122,3 +122,17 @@ def test_a_template_that_fails_its_derivation_checks_is_one_line_naming_the_file
     assert str(path) in err and "cannot derive the template" in err and words in err, err
     code, err = one_line(capsys, "map", str(path), "--state", "1,5", "--touchdown-deg", "25")
     assert code == 2 and words in err
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["solve", "slip", "--pin", "y=1", "--pin", "xdot=5", "--touchdown-deg", "22", "--guess", "1,5"],
+     "--pin given 2 times (y=1, xdot=5)"),
+    (["solve", "scout2", "--robot", "--scan"], "--robot and --scan cannot be given together"),
+    (["map", "slip", "--state", "1,5", "--touchdown-deg", "25", "--param", "k=1000", "--param", "k=20000"],
+     "--param k given twice (k=1000 and k=20000)"),
+    (["solve", "scout2", "--touchdown-deg", "16", "12", "--guess=-0.38,0,1.4,2"],
+     "--guess -0.38,0,1.4,2: apex height y must be > 0 m"),
+])
+def test_conflicting_or_inadmissible_options_are_refused_as_bad_input(capsys, argv, words):
+    code, err = one_line(capsys, *argv)
+    assert code == 2 and words in err, err

@@ -143,6 +143,9 @@ def assignments(items, option: str, error=UsageError) -> dict:
         if "=" not in item:
             raise error(f"{option} takes NAME=VALUE, got {item!r}")
         k, v = item.split("=", 1)
+        if k.strip() in out:
+            raise error(f"{option} {k.strip()} given twice ({k.strip()}={out[k.strip()]:g} and {item.strip()}): "
+                        f"give each name once")
         try:
             out[k.strip()] = parse_number(v, f"{option} {k.strip()}:")
         except UsageError as exc:

@@ -68,8 +68,9 @@ def add_parser(sub, common):
                     help="one leg without pitch: the neutral touchdown angle at the apex")
     ps.add_argument("--guess", help="initial section state, comma-separated in the model's state order (SI, rad; "
                     "`stridemap models` lists it); default: the template's declared guess or example point")
-    ps.add_argument("--pin", metavar="NAME=VALUE", help="family member: energy=J or a state of the model's pins "
-                    "(SI, rad; stridemap models lists them)")
+    ps.add_argument("--pin", metavar="NAME=VALUE", action="append",
+                    help="family member: energy=J or a state of the model's pins (SI, rad; stridemap models lists "
+                    "them); one --pin only")
     ps.add_argument("--scan", action="store_true", help="with --touchdown-deg: every fixed point on the pinned level "
                     "(--pin, else the energy of the guess), each with its stability (stridemap.solvers.scan)")
     ps.add_argument("--robot", action="store_true", help="the controlled robot's limit cycle (controller, drive, "
@@ -107,6 +108,7 @@ def cmd_solve(args):
         raise UsageError("--scan lists the fixed points at fixed touchdown angles: give --touchdown-deg "
                          "(and --pin energy=J, or a guess whose energy is the level)")
     P = return_map(model, params, args)
+    _check_guess(args, model, P, td)
     t0 = time.perf_counter()
     if getattr(args, "scan", False):
         return _solve_scan(args, model, params, P, td, t0)
@@ -221,14 +223,32 @@ def _solve_scan(args, model, params, P, td, t0):
     return 0
 
 
+def _check_guess(args, model, P, td) -> None:
+    """A ``--guess`` the map cannot start from (y <= 0, a pitch or angle past 90 deg, a hip under the
+    ground) is bad input (exit 2), refused before the solver starts."""
+    if not (args.guess and td):
+        return
+    x0 = parse_floats(args.guess, "--guess")
+    if len(x0) != len(model.state_names) or len(td) != len(model.input_names):
+        return                   # the scheme's own checks name the expected counts
+    try:
+        P.check_inputs(x0, touchdown_radians(model, td))
+    except ValueError as exc:
+        raise UsageError(f"--guess {args.guess}: {exc}") from None
+
+
 def _pin(args):
     """``--pin NAME=VALUE`` as (NAME, value), or None."""
     if not args.pin:
         return None
-    if "=" not in args.pin:
+    if len(args.pin) > 1:
+        raise UsageError(f"--pin given {len(args.pin)} times ({', '.join(args.pin)}): a member of the family is "
+                         f"pinned by one quantity; give one --pin")
+    pin = args.pin[0]
+    if "=" not in pin:
         raise UsageError(f"--pin takes NAME=VALUE (energy, or a state the model pins: stridemap models lists "
-                         f"them), got {args.pin!r}")
-    k, v = args.pin.split("=", 1)
+                         f"them), got {pin!r}")
+    k, v = pin.split("=", 1)
     return (k.strip(), parse_number(v, f"--pin {k.strip()}:"))
 
 
@@ -269,6 +289,9 @@ def cmd_solve_robot(args):
             raise UsageError(f"--robot and --{opt.replace('_', '-')} cannot be given together: --{opt.replace('_', '-')} "
                              f"is for the passive schemes; the robot's limit cycle is isolated: give the controller "
                              f"and --guess")
+    if getattr(args, "scan", False):
+        raise UsageError("--robot and --scan cannot be given together: --scan lists the fixed points of a passive "
+                         "level; the robot's limit cycle is isolated (solve it from --guess)")
     if args.neutral:
         raise UsageError("--robot and --neutral cannot be given together: --neutral is for a passive model with "
                          "one leg; the robot's limit cycle is isolated")

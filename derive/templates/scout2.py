@@ -6,7 +6,7 @@ legs with stiffnesses k_b, k_f, common damping b and constant hip torques τ_b, 
 stance. Each hip actuates the leg angle φ relative to the torso; the absolute leg angle is
 γ = φ + θ (Eq. 2.33). Each virtual leg stands for the two physical legs of a pair (§2.2), so
 its stiffness is twice Table 2.3's 3520 N/m, and the robot's damping twice its 45 N s/m
-(README, "Stiffness and damping"): the constants the template declares.
+(docs/conventions.md, "Stiffness and damping"): the constants the template declares.
 
 The template also declares the thesis's Fig. 3.10 fixed-point guess (0.38 m, 0, 1.4 m/s,
 120°/s) and that its pronk (θ = θ̇ = 0, equal touchdown angles: the two legs touch down and

@@ -176,7 +176,7 @@ Scout2Params = _builtin("scout2", """Scout II bounding template (Table 2.3, Sect
 
 Each *virtual* leg stands for the two physical legs of a pair (Section 2.2), so its
 stiffness is twice Table 2.3's per-leg spring constant: ``k_b = k_f = 2 * 3520 = 7040`` N/m
-by default (see README, "Stiffness and damping"). ``j`` is the dimensionless pitch inertia
+by default (docs/conventions.md, "Stiffness and damping"). ``j`` is the dimensionless pitch inertia
 I / (m L^2) of Eq. (4.12).""", {
     "j": property(_j),
     "with_derived": _with_derived,

@@ -85,7 +85,17 @@ class ReturnMap:
     ----------
     model: a registered template name (:func:`~stridemap.core.model.available_models`), the path of a
         template file or of a generated module, or a :class:`~stridemap.core.model.Model` (required).
-    params: parameter dataclass (defaults: Table 3.1 / Table 2.3, see README).
+    params: parameter dataclass (defaults: Table 3.1 / Table 2.3; docs/conventions.md).
+    actuation: an :class:`~stridemap.core.actuation.Actuation` driving the hips (None: the
+        template's own constant τ). The map's inputs u are then the actuation's
+        (:attr:`input_names`: e.g. touchdown angle, torque and sweep limit per leg), B has a
+        column for each, and every stride carries its integrated quantities (``Stride.flows``:
+        the hip work W_hip = ∫ Σ τ_i φ̇_i dt and the damper loss W_damp = ∫ Σ b_i l̇_i² dt, with
+        E_end − E_start = W_hip − W_damp, and the actuation's own, e.g. the battery energy).
+        The template's legs must each declare a hip torque (refused by name otherwise) and the
+        parameters' constant torques must be 0. Compiled, the driver differentiates along the
+        actuation's inputs (the regime flags entries of the state, one step Function per contact
+        configuration: :func:`~stridemap.core.functions.compiled_actuated_functions`).
     tol: absolute and relative tolerance of the integrator (default 1e-12; DOP853 controls
         the error of q, q̇ as scipy does, erk that of every state).
     t_max: integration horizon [s]; a stride that has not reached its apex by
@@ -100,16 +110,6 @@ class ReturnMap:
 
     State x and input u are in the thesis order: SLIP x = (y, ẋ), u = (γ_td,);
     Scout II x = (y, θ, ẋ, θ̇) (Eq. 3.19), u = (γ_b^td, γ_f^td). SI units, radians.
-    actuation: an :class:`~stridemap.core.actuation.Actuation` driving the hips (None: the
-        template's own constant τ). The map's inputs u are then the actuation's
-        (:attr:`input_names`: e.g. touchdown angle, torque and sweep limit per leg), B has a
-        column for each, and every stride carries its integrated quantities (``Stride.flows``:
-        the hip work W_hip = ∫ Σ τ_i φ̇_i dt and the damper loss W_damp = ∫ Σ b_i l̇_i² dt, with
-        E_end − E_start = W_hip − W_damp, and the actuation's own, e.g. the battery energy).
-        The template's legs must each declare a hip torque (refused by name otherwise) and the
-        parameters' constant torques must be 0. Compiled, the driver differentiates along the
-        actuation's inputs (the regime flags entries of the state, one step Function per contact
-        configuration: :func:`~stridemap.core.functions.compiled_actuated_functions`).
     Each is a 1-D sequence of real numbers (a single number is accepted for a model with
     one input); anything else — a 2-D array, ``bool``, strings, complex — is a
     ``ValueError`` naming the argument, never a silent conversion.

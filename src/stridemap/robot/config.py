@@ -51,7 +51,7 @@ __all__ = ["RobotConfig", "DEFAULT_CONTROLLER", "DEFAULT_START", "DEFAULT_DAMPIN
 DEFAULT_CONTROLLER = DEFAULT.controller
 #: Default start apex (y, θ, ẋ, θ̇) near that cycle [SI, rad]: the default preset's.
 DEFAULT_START = DEFAULT.start
-#: Default leg damping of the robot [N s/m per virtual leg]: the default preset's (Table 2.3, README
+#: Default leg damping of the robot [N s/m per virtual leg]: the default preset's (Table 2.3, docs/conventions.md,
 #: "Stiffness and damping").
 DEFAULT_DAMPING = DEFAULT.damping
 

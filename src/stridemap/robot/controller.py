@@ -4,7 +4,7 @@ Each leg is controlled on its own, with no body-state feedback:
 
 * **flight**: the leg is servoed to its touchdown angle. The legs are massless, so the leg is
   simply placed there at touchdown: the absolute touchdown angle γ_td is the map's input, as
-  for the passive template (README, "Conventions").
+  for the passive template (docs/conventions.md, "States, inputs and angles").
 * **stance, sweep**: from touchdown the hip sweeps the leg back with a constant commanded
   torque T >= 0 until the leg reaches the sweep-limit angle γ_sweep;
 * **stance, coast**: then the torque is removed (commanded torque 0) until lift-off.

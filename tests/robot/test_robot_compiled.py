@@ -206,19 +206,69 @@ def test_a_one_legged_template_runs_compiled():
     _balance(sc)
 
 
-@pytest.mark.xfail(strict=True, reason="known disagreement: at tol = 1e-12 the compiled actuated driver reports "
-                   "the front lift-off at 0.2369 s, where the interpreted erk and CVODES paths (and the compiled "
-                   "one at tol = 1e-10) find it at 0.2526 s, with the front leg still 15 mm compressed at 0.2369 s")
+LQR_STRIDE = ([0.35669410731573353, 0.09542784166641843, 1.2110422738498692, 0.7933396429208798],
+              [0.641321300656236, 0.28739575469874223, 24.687456872867642, 27.50144014786393, -0.08726646259971647,
+               -0.08726646259971647])
+
+
 def test_compiled_and_interpreted_agree_at_a_stride_of_the_lqr_basin():
     """A stride of the robot's LQR basin (docs/control.md: the default cycle, LQR on angles and
-    torques, the cell at y −2 %, θ̇ + 1.5 rad/s, its fourth stride): the compiled map must agree with
-    the interpreted one. It does not yet; when it does, this test passes and must lose its xfail."""
-    from stridemap.core.params import Scout2Params
-    x = [0.35669410731573353, 0.09542784166641843, 1.2110422738498692, 0.7933396429208798]
-    u = [0.641321300656236, 0.28739575469874223, 24.687456872867642, 27.50144014786393, -0.08726646259971647,
-         -0.08726646259971647]   # (exactly: the disagreement vanishes with u rounded to 8 digits)
-    si = ControlledMap(Scout2Params(b=90.0), compiled=False).evaluate(x, u, jacobian=False)
-    sc = ControlledMap(Scout2Params(b=90.0), compiled=True).evaluate(x, u, jacobian=False)
+    torques, the cell at y −2 %, θ̇ + 1.5 rad/s, its fourth stride). Just after the front touchdown
+    the front drive's power-flow event switches it from back-driven to driving at a hip speed of 0,
+    where the driving regime sends the hip speed straight back: the event is taken once (the
+    driver once applied it again a femtosecond later, from the rounding residue of its own
+    transition, and left the leg back-driven, which ended its stance 16 ms early)."""
+    x, u = LQR_STRIDE
+    si = robot(90.0, "body", False).evaluate(x, u)
+    sc = robot(90.0, "body", True).evaluate(x, u)
     assert si.event_times["front_liftoff"] == pytest.approx(0.25263008, abs=1e-7)
-    assert sc.event_times["front_liftoff"] == pytest.approx(si.event_times["front_liftoff"], abs=1e-9)
-    assert np.abs(sc.next - si.next).max() < 1e-9
+    _agree(sc, si)
+    _balance(sc)
+
+
+@pytest.fixture(scope="module")
+def lqr_basin():
+    """The default cycle and its LQR on angles + torques (docs/control.md's robot basin)."""
+    from stridemap.control import lqr
+    from stridemap.robot.config import build
+    from stridemap.robot.limitcycle import limit_cycle
+    R = robot(90.0, "body", True)
+    cfg = build({})
+    cyc = limit_cycle(R, cfg.controller, cfg.start)
+    Q = np.diag(1 / np.array([0.01, 0.02, 0.05, 0.2]) ** 2)
+    Rw = np.diag([1 / np.deg2rad(5) ** 2] * 2 + [1 / 5.0 ** 2] * 2)
+    c = lqr(R, cyc.state, cyc.inputs, Q=Q, R=Rw, inputs=("back_touchdown_angle", "front_touchdown_angle",
+                                                        "back_torque", "front_torque"))
+    return cyc, c
+
+
+# cells (y index, θ̇ index) of the 11 × 11 slice: where the stall at ω = 0 decides the outcome (the
+# first four; the compiled driver once converged there, the interpreted paths fail), and two that converge
+BASIN_CELLS = [(4, 10), (6, 9), (9, 9), (10, 10), (4, 9), (0, 0)]
+
+
+@pytest.mark.parametrize("cell", BASIN_CELLS[:3])
+def test_compiled_and_interpreted_agree_on_every_stride_of_basin_cells(lqr_basin, cell):
+    """The closed loop of the LQR basin from a cell's start: the compiled run and every one of its
+    strides on the interpreted path agree to 1e-8 (next apex, event times), and so do the outcomes."""
+    from stridemap.control import simulate
+    cyc, c = lqr_basin
+    i, j = cell
+    x0 = cyc.state.copy()
+    x0[0], x0[3] = cyc.state[0] * np.linspace(0.9, 1.1, 11)[i], cyc.state[3] + np.linspace(-1.5, 1.5, 11)[j]
+    Rc, Ri = robot(90.0, "body", True), robot(90.0, "body", False)
+    runs = [simulate(R, c, x0, 30, target=cyc.state, tol=1e-6, stop_when_converged=True) for R in (Rc, Ri)]
+    assert (runs[0].converged_at, runs[0].failure, runs[0].strides) == (runs[1].converged_at, runs[1].failure,
+                                                                        runs[1].strides)
+    for k in range(runs[0].strides):
+        sc = Rc.evaluate(runs[0].states[k], runs[0].inputs[k], jacobian=False)
+        si = Ri.evaluate(runs[0].states[k], runs[0].inputs[k], jacobian=False)
+        assert sc.sequence == si.sequence, k
+        assert max(abs(sc.event_times[e] - si.event_times[e]) for e in si.event_times) < 1e-8, k
+        assert np.abs(sc.next - si.next).max() < 1e-8, k
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("cell", BASIN_CELLS[3:])
+def test_compiled_and_interpreted_agree_on_every_stride_of_more_basin_cells(lqr_basin, cell):
+    test_compiled_and_interpreted_agree_on_every_stride_of_basin_cells(lqr_basin, cell)

@@ -367,6 +367,25 @@ static int smap_bracket(int k, const casadi_real *z, const casadi_real *p, casad
   return 0;
 }
 
+/* Is the indicator (g0, gd0) of the event just applied, at the state its own transition left
+   (time now), still at that event's zero? A regime or power-flow event toggles its leg's flag and
+   its indicator becomes the negated one (±g), whose zero was located on the crossed side
+   (-1e-15 <= g <= 0, or within the closed bracket), so the transition leaves it at the residue
+   >= 0. Where the new regime drives it straight down again (the robot's hip at ω = 0, where the
+   drive's efficiency changes side: a stall the drive model has no regime for), the sign checks
+   took that residue for a crossing and applied the same event again a femtosecond later,
+   toggling the flag back; the indicator was then exactly 0 and falling, which no check takes for
+   a crossing, and the leg kept, for the rest of its stance, the regime its indicator
+   contradicts. As on the interpreted paths (a crossing that starts within rounding of zero after
+   a restart is not detected there; coinciding events of other legs are the transitions' own, see
+   core.coincidence), an event does not cross again from its own transition: it is taken once,
+   and its indicator counts as 0 for the next step. At its zero: within ZERO_START, or its zero
+   (linear prediction) within 1e-12 s (a steep indicator, whose bracket closes at a larger
+   residue). */
+static int smap_reapplied(casadi_real g0, casadi_real gd0, casadi_real now) {
+  return g0 > 0 && gd0 < 0 && (g0 <= ZERO_START || g0 <= -gd0 * 1e-12 * (1 + fabs(now)));
+}
+
 #ifdef F_START
 /* the start-apex checks (touchdown indicators, hip heights; the caller reports which fails):
    0 if all N_START values of F_START(x, u, p) are > 0, else 20. F_START is compiled in a unit of
@@ -430,6 +449,7 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
   casadi_real *t;
   casadi_real h, err;
   int rc, rejected = 0;
+  int applied = -1; /* the event whose transition the current step starts from (-1: none) */
   long n_steps = 0, n_events = 0, n_rejected = 0, n_locate = 0, n_sens = 0, n_cascaded = 0;
 
   arg[0] = in[0]; arg[1] = in[1]; arg[2] = in[2];
@@ -452,6 +472,8 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
     casadi_real now = z[IDX_CLOCK];
     if (T_MAX - now <= 10 * 2.220446049250313e-16 * fmax(1.0, fabs(now))) break;
     if (h > T_MAX - now) h = T_MAX - now;
+    /* the event just applied does not cross again from its own transition (see smap_reapplied) */
+    if (applied >= 0 && smap_reapplied(g0[applied], gd0[applied], now)) g0[applied] = 0;
     /* look-ahead cap: no step ends more than LOOKAHEAD times beyond the linear prediction of the
        crossing of an indicator that is positive and falling. In a ballistic flight the error
        estimate vanishes and the step grows tenfold per step, to a fifth of a second or more, and
@@ -511,6 +533,7 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
         t = S; S = S1; S1 = t;
       }
       rejected = 0;
+      applied = kbest;
       arg[0] = z; arg[1] = p; res[0] = g0; res[1] = gd0; res[2] = gdd0;
       if (smap_call(F_ZERO_DDOT, arg, res, iw, w)) return 10;
       if (++n_events > MAX_EVENTS) return 3;
@@ -528,6 +551,7 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
       ++n_sens;
     }
     t = z; z = z1; z1 = t;
+    applied = -1;
     t = g0; g0 = g1; g1 = t;
     t = gd0; gd0 = gd1; gd1 = t;
     memset(gdd0, 0, NE * sizeof(casadi_real));

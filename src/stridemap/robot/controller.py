@@ -117,7 +117,7 @@ class BoundingController(Actuation):
       (``t_sweep``) and ``limited_time`` (``t_vlim``) [s], besides the engine's hip work and damper
       loss.
 
-    It follows four rules, which a second implementation must follow too:
+    It follows five rules, which a second implementation must follow too:
 
     1. **Battery energy** is W_el = ∫ V_b i_b dt at the battery terminals, over the whole stride
        (flight included), with the auxiliary load i_aux drawn all the time: i_b = i_aux +
@@ -136,6 +136,10 @@ class BoundingController(Actuation):
        that lifts off while its hip descends, ends the stride with an
        :class:`~stridemap.errors.ExtraTouchdownError` (the engine's rule, as for the passive
        map). At lift-off the amplifier is switched off: sweep = vlim = 0, drv = 1.
+    5. **A switch is taken once**: where a regime or power-flow switch puts the leg in a regime
+       that sends its indicator straight back (a hip at φ̇ = 0 whose torque, η or 1/η times the
+       motor's, pushes it back to the other side either way: a stall the drive model has no regime
+       for), the leg stays in the new regime until that indicator crosses zero from above again.
 
     A template without pitch has θ = 0: its hip angle is the absolute leg angle, so both sweep
     references give the same map.

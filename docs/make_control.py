@@ -425,22 +425,43 @@ def _saturated(R, c, run):
     return n
 
 
-def robot_basin(R, cyc, c, ys, thds, nmax):
-    """Outcome per cell of the θ̇ × y slice (θ, ẋ at x*): 'converged' (strides) / 'survived' / failure class."""
-    out = np.empty((len(ys), len(thds)), dtype=object)
-    steps = np.zeros((len(ys), len(thds)), int)
-    for i, y in enumerate(ys):
-        for j, thd in enumerate(thds):
-            x0 = cyc.state.copy()
-            x0[0], x0[3] = y, thd
-            run = simulate(R, c, x0, nmax, target=cyc.state, tol=1e-6, stop_when_converged=True)
-            if run.converged_at is not None:
-                out[i, j], steps[i, j] = "converged", run.converged_at
-            elif run.failure:
-                out[i, j], steps[i, j] = run.failure, run.failure_stride
-            else:
-                out[i, j], steps[i, j] = "survived", run.strides
-    return out, steps
+#: The robot basins' designs as options of the ``robot_basin`` sweep task (its LQR weights given as
+#: the ones the document states: ROBOT_Q, ROBOT_R_TD per angle, ROBOT_R_T per torque).
+ROBOT_BASIN_OPTIONS = {
+    "fixed": {"controller": "fixed"},
+    "td": {"controller": "lqr", "lqr_inputs": "touchdown", "q": np.diag(ROBOT_Q).tolist(), "r": [ROBOT_R_TD] * 2},
+    "both": {"controller": "lqr", "lqr_inputs": "both", "q": np.diag(ROBOT_Q).tolist(),
+             "r": [ROBOT_R_TD] * 2 + [ROBOT_R_T] * 2},
+}
+
+
+def robot_basin_toml(R, cyc, opts, ys, thds, nmax) -> str:
+    """The sweep spec (task ``robot_basin``, compiled map) of one robot basin: y × θ̇ around the cycle
+    ``cyc`` (its apex and controller as the target, taken as x* without a new Newton solve)."""
+    m = R.model
+    L = [f'model = "{m.name}"', 'task = "robot_basin"', "", "[params]", f"b = {float(R.params.b)!r}", "",
+         "[target]   # the limit cycle: its apex (x*) and its controller"]
+    L += [f"{k} = {float(v)!r}" for k, v in zip(m.state_names, cyc.state)]
+    L += [f"{k} = {float(v)!r}" for k, v in zip(R.input_names, cyc.inputs)]
+    L += ["", "[axes]", "y = [" + ", ".join(repr(float(v)) for v in ys) + "]",
+          "thetadot = [" + ", ".join(repr(float(v)) for v in thds) + "]", "", "[options]"]
+    for k, v in opts.items():
+        L.append(f'{k} = "{v}"' if isinstance(v, str) else f"{k} = [{', '.join(repr(float(z)) for z in v)}]")
+    L += [f"max_strides = {nmax}", "converge_tol = 1e-6", "solve_target = false", "compiled = true", ""]
+    return "\n".join(L)
+
+
+def robot_basin(R, cyc, dk, ys, thds, nmax, spec_path, store, local, workers):
+    """Outcome per cell of the y × θ̇ slice (θ, ẋ at x*): 'converged' (strides) / 'survived' / failure
+    class, through the sweep engine (task ``robot_basin``, its spec written to ``spec_path``)."""
+    write_atomic(spec_path, robot_basin_toml(R, cyc, ROBOT_BASIN_OPTIONS[dk], ys, thds, nmax))
+    spec = load_spec(spec_path)
+    run_sweep(spec, store, local=local, workers=None if local else workers, progress=False)
+    ds = open_store(store).load()
+    if (ds.error_code.values != 0).any():
+        raise SystemExit(f"robot basin sweep {store}: {int((ds.error_code.values != 0).sum())} cells failed: "
+                         f"{ds.error.values.ravel()[0]}")
+    return ds.outcome.values.astype(str).astype(object), ds.strides.values
 
 
 def robot_basin_figure(panels, path: Path):
@@ -466,7 +487,7 @@ def robot_basin_figure(panels, path: Path):
     _png(fig, path)
 
 
-def robot_energy(w, q, figdir, figrel):
+def robot_energy(w, q, figdir, figrel, sweeps):
     from stridemap.control import controllability
     from stridemap.core.params import Scout2Params
     from stridemap.robot.controlled import ControlledMap
@@ -591,7 +612,7 @@ def robot_energy(w, q, figdir, figrel):
       "stride's back leg re-touches the ground before the apex with every law (the passive gait's failure "
       "too): the state is outside what one stride of these inputs can save."
       + _minus10(designs, runs, order, dE10))
-    _robot_tail(w, R, q, cycles, designs, figdir, figrel, t0)
+    _robot_tail(w, R, q, cycles, designs, figdir, figrel, t0, sweeps)
 
 
 def _minus10(designs, runs, order, dE10):
@@ -606,29 +627,39 @@ def _minus10(designs, runs, order, dE10):
             "design is limited on the robot: in the size of the energy error it takes, not in its rank.\n")
 
 
-def _robot_tail(w, R, q, cycles, designs, figdir, figrel, t0):
+def _robot_tail(w, R, q, cycles, designs, figdir, figrel, t0, sweeps):
+    """The robot basins (through the sweep engine, ``sweeps``: local, workers, specdir, stores) and the
+    section's closing text."""
     # basins
     na, nmax = (5, 10) if q else (11, 30)
     w(f"### Basins (θ̇ × y, θ and ẋ at x*; {na} × {na} cells, at most {nmax} strides)\n")
-    w("Each cell's start is iterated with `control.simulate` on the ControlledMap (a plain loop: the basin "
-      "sweep engine builds ReturnMaps); converged = relative error ≤ 1e-6. Area = the fraction of cells that "
-      "converge. y within ±10 % of y*, θ̇ within ±1.5 rad/s of θ̇*.\n")
-    w("| cycle | controller | area | outcomes | CPU [s] |")
+    specrel = os.path.relpath(sweeps["specdir"], ROOT)
+    w("Each basin is a sweep of the task `robot_basin` through the sweep engine (`stridemap.sweeps.engine`, on the "
+      "compiled ControlledMap, as the template's basins above: each cell's start iterated with `control.simulate`, "
+      f"outcome / strides / start apex per cell in a resumable zarr store); its spec is written to `{specrel}/`, "
+      f"e.g. `stridemap sweep {specrel}/robot_basin_default_both.toml --store robot_basin.zarr`. Converged = "
+      "relative error ≤ 1e-6. Area = the fraction of cells that converge. y within ±10 % of y*, θ̇ within "
+      "±1.5 rad/s of θ̇*. Time = wall-clock time of the sweep (the workers' start and their maps included).\n")
+    w("| cycle | controller | area | outcomes | time [s] |")
     w("|---|---|---|---|---|")
     panels, areas = [], {}
+    stores = Path(sweeps["stores"]) if sweeps["stores"] else Path(tempfile.mkdtemp(prefix="control-robot-basins-"))
     for key, dks in (("B", ("fixed", "td", "both")), ("default", ("fixed", "both"))):
         title, c = cycles[key]
         ys = c.state[0] * np.linspace(0.9, 1.1, na)
         thds = c.state[3] + np.linspace(-1.5, 1.5, na)
         for dk in dks:
-            t1 = time.process_time()
-            name, lc = designs[key][dk]
-            o, _ = robot_basin(R, c, lc, ys, thds, nmax)
+            t1 = time.perf_counter()
+            name = designs[key][dk][0]
+            o, _ = robot_basin(R, c, dk, ys, thds, nmax, sweeps["specdir"] / f"robot_basin_{key}_{dk}.toml",
+                               stores / f"robot_basin_{key}_{dk}.zarr", sweeps["local"], sweeps["workers"])
             vals, cnt = np.unique(o.astype(str), return_counts=True)
             area = areas[(key, dk)] = float(np.mean(o == "converged"))
             w(f"| {title} | {name} | {area:.1%} | " + ", ".join(f"{v} {n}" for v, n in zip(vals, cnt)) +
-              f" | {time.process_time() - t1:.1f} |")
+              f" | {time.perf_counter() - t1:.1f} |")
             panels.append((f"{title}\n{name}", o, ys, thds, c.state))
+    if not sweeps["stores"]:
+        shutil.rmtree(stores, ignore_errors=True)
     w("")
     robot_basin_figure(panels, figdir / "robot_basins.png")
     w(f"![robot basins]({figrel}/robot_basins.png)\n")
@@ -827,7 +858,8 @@ def main(argv=None):
       f"{nmax} strides.\n")
 
     rough_ground(w, P, fp, f_fast, c_lqr, c_pl, q, figdir, figrel, args.workers)
-    robot_energy(w, q, figdir, figrel)
+    robot_energy(w, q, figdir, figrel, {"local": local, "workers": args.workers, "specdir": specdir,
+                                         "stores": args.stores})
 
     w("## Commands\n")
     w("- this document and its figures: `make control` (`python docs/make_control.py`)")

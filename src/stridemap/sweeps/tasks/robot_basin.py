@@ -88,7 +88,7 @@ class RobotBasinTask(SweepTask):
     options = {"controller": Option("fixed", "choice", ("fixed", "lqr")),
                "lqr_inputs": Option("both", "choice", tuple(LQR_INPUTS)), "q": Option(None, "numbers"),
                "r": Option(None, "numbers"), "max_strides": Option(30, "count"), "converge_tol": Option(1e-6),
-               "solve_target": Option(True, "flag"), "compiled": Option(False, "flag")}
+               "solve_target": Option(True, "flag"), "compiled": Option(True, "flag")}
     target = "the robot and the guess of its limit cycle"
     tallies = {"outcomes": "outcome"}
 

@@ -7,8 +7,9 @@ on the interpreted ``erk`` path (their ratio), the passive Scout II template's c
 at its example point (the scale of the machine at the time), and the differences between the
 compiled and interpreted strides (next apex, A, B relative to max(1, |entry|); event times [s]).
 Then the cold build of the robot's library: ``ControlledMap(compiled=True)`` in a fresh process
-with an empty compile cache (wall and CPU time, its children's compilers included), and the size
-of the generated C per sub-function. Writes ``benchmarks/robot_compiled.json``.
+with an empty compile cache (wall and CPU time, its children's compilers included), then a map of
+another drive in that process (the drive's constants are runtime parameters: the same library, no
+build), and the size of the generated C per sub-function. Writes ``benchmarks/robot_compiled.json``.
 
 Times are wall-clock medians and CPU-time medians (``time.process_time``): on a machine shared
 with other work the CPU times and the ratios are the comparable numbers, and the load average
@@ -47,12 +48,18 @@ import json, os, resource, sys, time
 t0, c0 = time.perf_counter(), time.process_time()
 from stridemap.core.params import Scout2Params
 from stridemap.robot.controlled import ControlledMap
+from stridemap.robot.drive import DriveParams
 t1 = time.perf_counter()
 R = ControlledMap(Scout2Params(b=float(sys.argv[1])), compiled=True)
 t2, c2 = time.perf_counter(), time.process_time()
 ch = resource.getrusage(resource.RUSAGE_CHILDREN)
+R2 = ControlledMap(Scout2Params(b=float(sys.argv[1])), drive=DriveParams(V_nom=22.0, R_in=0.2), compiled=True)
+t3 = time.perf_counter()
+ch2 = resource.getrusage(resource.RUSAGE_CHILDREN)
 print(json.dumps({"import_s": t1 - t0, "build_s": t2 - t1, "python_cpu_s": c2 - c0,
-                  "compiler_cpu_s": ch.ru_utime + ch.ru_stime, "compiled": R.compiled}))
+                  "compiler_cpu_s": ch.ru_utime + ch.ru_stime, "compiled": R.compiled,
+                  "other_drive_s": t3 - t2, "other_drive_compiler_cpu_s": ch2.ru_utime + ch2.ru_stime
+                  - ch.ru_utime - ch.ru_stime, "other_drive_compiled": R2.compiled}))
 """
 
 
@@ -106,7 +113,9 @@ def cold_build(b: float) -> dict:
                              check=True)
         out = json.loads(res.stdout.strip().splitlines()[-1])
         out["load_average"] = [round(load0, 2), round(os.getloadavg()[0], 2)]
-        out["library_kb"] = round(sum(p.stat().st_size for p in Path(cache).glob("*.so")) / 1e3, 1)
+        libs = list(Path(cache).glob("*.so"))
+        out["libraries"] = len(libs)
+        out["library_kb"] = round(sum(p.stat().st_size for p in libs) / 1e3, 1)
         return out
 
 
@@ -136,6 +145,9 @@ def main(argv=None):
     t["compiled_map"] = batch_medians(lambda: Rc.evaluate(x, c, jacobian=False), runs, 20)
     t["compiled_map_AB"] = batch_medians(lambda: Rc.evaluate(x, c), runs, 20)
     t["template_compiled_map_AB"] = batch_medians(lambda: P.evaluate(xp, up), runs, 20)
+    # another drive on the same library (its constants are runtime parameters)
+    Ro = ControlledMap(params, drive=Rc.drive.replace(V_nom=22.0, R_in=0.2), compiled=True)
+    t["compiled_map_AB_other_drive"] = batch_medians(lambda: Ro.evaluate(x, c), runs, 20)
     t["interpreted_map"] = medians(lambda: Ri.evaluate(x, c, jacobian=False), max(3, runs // 3))
     t["interpreted_map_AB"] = medians(lambda: Ri.evaluate(x, c), max(3, runs // 4))
     times = {k: {"wall_ms": round(w, 4), "cpu_ms": round(cp, 4)} for k, (w, cp) in t.items()}
@@ -159,7 +171,8 @@ def main(argv=None):
         result["cold_build"] = cold_build(DEFAULT.damping)
         cb = result["cold_build"]
         print(f"  cold build {cb['build_s']:.1f} s wall (Python {cb['python_cpu_s']:.1f} s CPU, compilers "
-              f"{cb['compiler_cpu_s']:.1f} s CPU, load {cb['load_average']}), library {cb['library_kb']} KB")
+              f"{cb['compiler_cpu_s']:.1f} s CPU, load {cb['load_average']}), library {cb['library_kb']} KB; "
+              f"another drive {cb['other_drive_s']:.2f} s ({cb['libraries']} library in the cache)")
         print("  generated C [KB]: " + ", ".join(f"{k} {v}" for k, v in result["code_kb"].items()))
     write_atomic(args.out, json.dumps(result, indent=1) + "\n")
 

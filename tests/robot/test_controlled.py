@@ -140,7 +140,7 @@ def test_drive_flags_along_the_stride_are_the_consistent_regime(robot_map, name)
     nl = 2
     grid = list(np.linspace(0.0, s.stride_time, 801)[1:-1])
     F = casadi_integrator("robot_dense", hs, R.tol, grid)
-    p = np.concatenate([c.touchdown, np.zeros(nl), c.torque, c.sweep_limit, R._pv])
+    p = np.concatenate([c.touchdown, np.zeros(nl), c.torque, c.sweep_limit, c.parameter_values, R._pv])
     Zs = np.asarray(F(x0=hs.initial_vector(x0, R._pv), p=p)["xf"])
     Z, P = ca.SX.sym("z", hs.nz), ca.SX.sym("p", hs.np)
     st = hs.actuated_state(Z, P)

@@ -183,15 +183,10 @@ def test_sensitivity_inputs_are_the_controller_inputs():
 
 def test_coinciding_touchdowns_take_the_whole_transition():
     """θ = θ̇ = 0 with equal angles: both legs touch down at one instant (a cascaded transition)."""
-    from stridemap.core.integrator import STATS
     x0, T, td, sw, ref = CASES["back_first_back_last"]
     R = robot(VIRTUAL_DAMPING, ref, True)
     c = controller(T, td, sw, ref)
-    from stridemap.core.functions import compiled_actuated_functions
-    _, _, stats = compiled_actuated_functions(R.model, R.actuation, R.tol, R.t_max)
-    u = np.asarray(c.inputs())
-    st = dict(zip(STATS, np.asarray(stats(x0, np.concatenate([u[:2], [0, 0], u[2:]]), R._pv)).ravel()))
-    assert st["cascaded_transitions"] >= 1
+    assert R.integrator_stats(x0, c.inputs())["cascaded_transitions"] >= 1
 
 
 def test_a_one_legged_template_runs_compiled():

@@ -14,7 +14,8 @@ states and events,
   leg's stance (b_i: the damping parameter leg i declares, :func:`leg_damping`), then the
   actuation's own :attr:`Actuation.flows`; all frozen once the stride is done;
 * the map inputs: the actuation's touchdown angles, then the ground height under each leg, then
-  the actuation's other inputs (:attr:`Actuation.input_names` order), then the model parameters.
+  the actuation's other inputs (:attr:`Actuation.input_names` order), then its runtime constants
+  (:attr:`Actuation.parameter_names`, not differentiated), then the model parameters.
 
 The hip angle is φ_i = γ_i − θ and its rate φ̇_i = γ̇_i − θ̇ (θ = 0 for a template without
 pitch, whose hip angle is the absolute leg angle).
@@ -142,6 +143,10 @@ class ActuatedState:
         """The actuation's input ``k`` (its index in :attr:`Actuation.input_names`)."""
         return self.P[self._hs.input_position[k]]
 
+    def parameter(self, name: str):
+        """The actuation's runtime constant ``name`` (:attr:`Actuation.parameter_names`)."""
+        return self.P[self._hs.parameter_position[name]]
+
     def damping(self, leg: int):
         """The damping b_i [N s/m] of leg ``leg``."""
         return self._hs.model.param(self._pv, self._hs.leg_damping[leg])
@@ -184,6 +189,12 @@ class Actuated:
             if i not in pos:
                 pos[i], k = k, k + 1
         return tuple(pos[i] for i in range(len(actuation.input_names)))
+
+    def _actuated_parameters(self, actuation):
+        """Per runtime constant of the actuation (:attr:`Actuation.parameter_names`), its index in P:
+        after the map inputs (touchdown angles, ground heights, the actuation's other inputs)."""
+        k = len(actuation.input_names) + self.model.nlegs
+        return {n: k + j for j, n in enumerate(actuation.parameter_names)}
 
     def actuated_state(self, Z, P) -> ActuatedState:
         """The :class:`ActuatedState` of (Z, P)."""

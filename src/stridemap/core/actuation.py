@@ -20,6 +20,10 @@ CasADi symbols:
   event, :meth:`~Actuation.on_event` what it does to the flags), and by the engine's touchdown
   and lift-off (:meth:`~Actuation.on_touchdown`, :meth:`~Actuation.on_liftoff`, then
   :meth:`~Actuation.settle` to make every flag consistent with the new state).
+* **runtime constants**: :attr:`~Actuation.parameter_names` (e.g. the constants of a drive) are
+  entries of the map's parameter vector, read with :meth:`ActuatedState.parameter`; their values
+  (:attr:`~Actuation.parameter_values`) are not part of the :attr:`~Actuation.key`, so one set of
+  Functions (one compiled library) serves every value.
 * **integrated quantities**: besides the hip work W_hip = ∫ Σ τ_i φ̇_i dt and the damper loss
   W_damp = ∫ Σ b_i l̇_i² dt (over each leg's stance, b_i the damping the leg declares), which the
   engine integrates for every actuated map (so that E_end − E_start = W_hip − W_damp), the
@@ -153,6 +157,20 @@ class Actuation(ABC):
     @property
     def flows(self) -> tuple[Flow, ...]:
         """The actuation's own integrated quantities (besides hip work and damper loss)."""
+        return ()
+
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        """The actuation's runtime constants (e.g. a drive's): entries of the map's parameter vector
+        after its inputs, read with :meth:`ActuatedState.parameter`, whose values
+        (:attr:`parameter_values`) are not compiled in, so maps whose actuations differ in them
+        only share one set of Functions (and one compiled library). Not inputs: no columns of B.
+        Default: none."""
+        return ()
+
+    @property
+    def parameter_values(self) -> tuple[float, ...]:
+        """The values of :attr:`parameter_names` for this actuation (floats, in that order)."""
         return ()
 
     @property

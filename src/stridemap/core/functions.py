@@ -265,8 +265,8 @@ def actuated_functions(model: Model, actuation, tol: float, t_max: float, method
         F = casadi_integrator("actuated_ode" + tag, hs, tol, t_max, method=method)
         Y, D, _, _ = out(F(x0=z0, p=ca.vertcat(u, pv))["xf"], z0, pv)
         stride = ca.Function(f"{model.tag}_actuated_stride{tag}", [x, u, pv], [Y, D], ["x", "u", "p"], ["Y", "D"])
-        jac = jacobian_function(f"{model.tag}_actuated_stride_jac{tag}", hs, out, tol, t_max, hs.n_inputs,
-                                method=method)
+        jac = jacobian_function(f"{model.tag}_actuated_stride_jac{tag}", hs, out, tol, t_max,
+                                hs.n_inputs - len(actuation.parameter_names), method=method)
         start = start_function(f"{model.tag}_actuated_start", hs, x, u, pv, z0)
         got = _ACTUATED[cache_key] = (hs, lay, stride, jac, start, out)
         return got

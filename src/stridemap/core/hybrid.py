@@ -112,6 +112,7 @@ class HybridSystem(CoincidingEvents, TurningPoints, GeneralSections, Actuated):
             #: per leg the name of its damping parameter; per actuation input its index in p
             self.leg_damping = leg_damping(model)
             self.input_position = self._actuated_inputs(actuation)
+            self.parameter_position = self._actuated_parameters(actuation)
             self.td_index = tuple(self.input_position[k] for k in actuation.touchdown_inputs)
             self.n_td = len(actuation.touchdown_inputs)
             leg_states, system_states = self._actuated_layout(actuation)
@@ -137,7 +138,7 @@ class HybridSystem(CoincidingEvents, TurningPoints, GeneralSections, Actuated):
         #: leg's next touchdown (0 on flat ground); the model parameter vector follows
         #: with an actuation, its other inputs follow (:attr:`Actuation.input_names` order)
         self.n_inputs = (self.n_td + nl if actuation is None
-                         else len(actuation.input_names) + nl)
+                         else len(actuation.input_names) + nl + len(actuation.parameter_names))
         self.np = self.n_inputs + model.n_param_vector
         ev = []
         for i in range(nl):

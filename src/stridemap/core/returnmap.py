@@ -223,6 +223,8 @@ class ReturnMap:
         #: the positions in p of the inputs u, and of the ground heights
         self._u_position = (np.arange(hs.n_td) if actuation is None else np.asarray(hs.input_position))
         self._h_position = np.arange(hs.n_td, hs.n_td + self.model.nlegs)
+        self._a_position = np.asarray(list(hs.parameter_position.values()) if actuation is not None else [], int)
+        self._a_values = np.asarray(actuation.parameter_values if actuation is not None else [], float)
         self._flow_rows = self._flow_layout()
         self._fast_sizes = (self.layout.nx, self.nu, self._theta_index, self.model.nlegs)
         lay = self.layout   # the rows [x_advance, stride_time] of dtimes_dx/du (adjacent: a slice)
@@ -294,6 +296,7 @@ class ReturnMap:
         p = np.empty(self.hybrid.n_inputs)
         p[self._u_position] = u
         p[self._h_position] = h
+        p[self._a_position] = self._a_values   # the actuation's runtime constants
         return p
 
     def _ground(self, ground):

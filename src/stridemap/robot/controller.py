@@ -54,7 +54,7 @@ import casadi as ca
 import numpy as np
 
 from ..core.actuation import Actuation, ActuationField, Flow
-from .drive import DriveParams, LegRegime, drive_flags
+from .drive import DriveCoefficients, DriveParams, LegRegime, drive_flags
 from ..util.validation import check_real
 
 __all__ = ["BoundingController", "commanded_torque", "sweep_indicator", "MODES"]
@@ -172,6 +172,9 @@ class BoundingController(Actuation):
         sw = _tuple("sweep_limit", self.sweep_limit, n)
         if not isinstance(self.drive, DriveParams):
             raise ValueError(f"controller 'drive' must be a DriveParams, got {type(self.drive).__name__}")
+        if n * self.drive.motors_per_leg > self.drive.n_motors:
+            raise ValueError(f"{n} legs × {self.drive.motors_per_leg} motors per leg exceed the {self.drive.n_motors} "
+                             "motors on the battery (drive parameter 'n_motors')")
         if self.sweep_reference not in ("body", "ground"):
             raise ValueError(f"controller 'sweep_reference' must be 'body' or 'ground', got {self.sweep_reference!r}")
         tmax = self.drive.max_hip_torque
@@ -205,9 +208,20 @@ class BoundingController(Actuation):
     # -- the Actuation interface ----------------------------------------------------------
     @property
     def key(self):
-        """What the hybrid system depends on: the drive, the sweep reference and the legs (not
-        the input values)."""
-        return (type(self).__name__, self.drive, self.sweep_reference, self.legs)
+        """What the hybrid system depends on: the sweep reference and the legs (not the input
+        values, nor the drive: its constants are runtime parameters, :attr:`parameter_names`)."""
+        return (type(self).__name__, self.sweep_reference, self.legs)
+
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        """The drive's constants as the map's runtime parameters: ``drive_<name>`` for each
+        :class:`~stridemap.robot.drive.DriveCoefficients` (so one compiled library serves every drive)."""
+        return tuple(f"drive_{n}" for n in DriveCoefficients.names())
+
+    @property
+    def parameter_values(self) -> tuple[float, ...]:
+        """The coefficients of this controller's drive (:meth:`DriveCoefficients.of`)."""
+        return DriveCoefficients.of(self.drive).values()
 
     @property
     def touchdown_inputs(self) -> tuple[int, ...]:
@@ -247,7 +261,8 @@ class BoundingController(Actuation):
         cmd = [-s.input(nl + i) * sweep[i] for i in range(nl)]
         vlim = [s.flag("vlim", i) for i in range(nl)] if vlim is None else vlim
         drv = [s.flag("drv", i) for i in range(nl)] if drv is None else drv
-        return self.drive_flags(cmd, s.hip_speed, [-sw for sw in sweep], vlim, drv)
+        coef = DriveCoefficients.symbolic(lambda n: s.parameter(f"drive_{n}"))
+        return drive_flags(coef, cmd, s.hip_speed, [-sw for sw in sweep], vlim, drv)
 
     def _h(self, s, i):
         """The sweep-limit indicator of leg i at ``s``, with the map's sweep-limit input."""

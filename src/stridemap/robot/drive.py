@@ -85,7 +85,7 @@ from ..util.validation import check_real
 
 __all__ = [
     "DriveParams", "LegRegime", "LegDrive", "DriveOutput", "command_current", "battery_voltage",
-    "leg_drive", "drive", "drive_flags", "regimes_at", "regime_indicator", "power_flow_indicator",
+    "leg_drive", "drive", "drive_flags", "DriveCoefficients", "regimes_at", "regime_indicator", "power_flow_indicator",
     "no_load_speed", "stall_torque", "torque_speed_slope",
 ]
 
@@ -408,7 +408,80 @@ def drive(p: DriveParams, torques, speeds, regimes) -> DriveOutput:
 
 
 
-def drive_flags(p: DriveParams, torques, speeds, polarity, limited, driving) -> DriveOutput:
+@dataclass(frozen=True)
+class DriveCoefficients:
+    """The constants of the drive's flag form (:func:`drive_flags`): floats, or CasADi symbols where
+    the drive is a runtime parameter of a map (one compiled library serves every drive).
+
+    Each is the product or quotient of :class:`DriveParams` fields that :func:`drive_flags` uses as
+    one number (:meth:`of` computes it, in that order of operations), so a map with the
+    coefficients as parameters evaluates the same floating-point operations as one with the
+    numbers folded in:
+
+    * ``n`` = motors per leg, ``N`` = gear ratio, ``eta`` = η; ``V_nom``, ``R_in``, ``R_A``,
+      ``K_omega``, ``i_aux`` as in :class:`DriveParams`;
+    * ``k_cmd`` = n η N K_T (commanded hip torque per motor current, the divisor of i_cmd);
+    * ``v_free`` = V_nom − R_in i_aux (the battery voltage without the motors' current);
+    * ``k_emf`` = R_in K_ω / R_A (the battery sag per unit back EMF of a voltage-limited motor);
+    * ``k_torque`` = n N K_T (hip torque per motor current before the efficiency);
+    * ``k_regime`` = n η N K_T / R_A (the regime indicator's scale);
+    * ``k_copper`` = n R_A (copper loss per squared current);
+    * ``k_sag`` = R_in n (the battery sag per motor current of a leg), ``k_emf_n`` = k_emf n, and
+      ``k_bemf`` = K_ω N (back EMF per hip speed): products that CasADi folds into one constant
+      where the drive's numbers are compiled in (c₁ (c₂ x) → (c₁ c₂) x), so that the map with the
+      coefficients as parameters computes what the map with the numbers did, to the last bit.
+
+    Example
+    -------
+    >>> c = DriveCoefficients.of(DriveParams())
+    >>> round(c.k_cmd, 4), c.v_free, DriveCoefficients.names()[:3]
+    (5.1897, 24.4, ('n', 'N', 'eta'))
+    """
+
+    n: object
+    N: object
+    eta: object
+    V_nom: object
+    R_in: object
+    R_A: object
+    K_omega: object
+    i_aux: object
+    k_cmd: object
+    v_free: object
+    k_emf: object
+    k_torque: object
+    k_regime: object
+    k_copper: object
+    k_sag: object
+    k_emf_n: object
+    k_bemf: object
+
+    @classmethod
+    def names(cls) -> tuple[str, ...]:
+        """The coefficients' names, in :meth:`values` order."""
+        return tuple(f.name for f in fields(cls))
+
+    @classmethod
+    def of(cls, p: DriveParams) -> "DriveCoefficients":
+        """The coefficients of the drive ``p`` (floats)."""
+        n, N, eta = p.motors_per_leg, p.gear_ratio, p.efficiency
+        return cls(n=n, N=N, eta=eta, V_nom=p.V_nom, R_in=p.R_in, R_A=p.R_A, K_omega=p.K_omega, i_aux=p.i_aux,
+                   k_cmd=p.motors_per_leg * p.efficiency * p.gear_ratio * p.K_T,
+                   v_free=p.V_nom - p.R_in * p.i_aux, k_emf=p.R_in * p.K_omega / p.R_A,
+                   k_torque=n * N * p.K_T, k_regime=n * eta * N * p.K_T / p.R_A, k_copper=n * p.R_A,
+                   k_sag=p.R_in * n, k_emf_n=p.R_in * p.K_omega / p.R_A * n, k_bemf=p.K_omega * N)
+
+    @classmethod
+    def symbolic(cls, value) -> "DriveCoefficients":
+        """The coefficients as the symbols ``value(name)`` (e.g. a map's parameters)."""
+        return cls(**{n: value(n) for n in cls.names()})
+
+    def values(self) -> tuple:
+        """The coefficients in :meth:`names` order (floats for :meth:`of`)."""
+        return tuple(float(getattr(self, n)) for n in self.names())
+
+
+def drive_flags(p, torques, speeds, polarity, limited, driving) -> DriveOutput:
     """:func:`drive` with the regime given as 0/1 *flags* that may be CasADi symbols.
 
     In a hybrid ODE the regime is a discrete state (changed only by transitions), so the drive
@@ -421,36 +494,43 @@ def drive_flags(p: DriveParams, torques, speeds, polarity, limited, driving) -> 
     which equals :func:`drive` at every numeric regime (tested) and is smooth in the continuous
     arguments for fixed flags. Indicators: g as in :func:`regime_indicator` (for s = 0 it is
     (n η N K_T / R_A) V_b > 0), flow = (1 − ℓ) s φ̇ + ℓ s i (0 for s = 0: the caller masks it).
+    ``p``: a :class:`DriveParams`, or its :class:`DriveCoefficients` (floats or symbols: the drive
+    as parameters of a map).
     """
-    n, N, eta = p.motors_per_leg, p.gear_ratio, p.efficiency
+    if isinstance(p, DriveParams):
+        if len(torques) * p.motors_per_leg > p.n_motors:
+            raise ValueError(f"{len(torques)} legs × {p.motors_per_leg} motors per leg exceed the {p.n_motors} motors "
+                             "on the battery (drive parameter 'n_motors')")
+        for t in torques:   # (a commanded torque beyond the amplifiers' reach is refused)
+            command_current(p, t)
+        p = DriveCoefficients.of(p)
+    n, N, eta = p.n, p.N, p.eta
     if not (len(torques) == len(speeds) == len(polarity) == len(limited) == len(driving)):
         raise ValueError("drive_flags needs one torque, speed, polarity, limited and driving flag per leg")
-    if len(torques) * n > p.n_motors:
-        raise ValueError(f"{len(torques)} legs × {n} motors per leg exceed the {p.n_motors} motors on the "
-                         "battery (drive parameter 'n_motors')")
-    cmds = [command_current(p, t) for t in torques]
-    num = p.V_nom - p.R_in * p.i_aux
+    cmds = [t / p.k_cmd for t in torques]
+    num = p.v_free
     den = 1
     for i_c, w, s, lim in zip(cmds, speeds, polarity, limited):
-        num = num - p.R_in * (1 - lim) * n * s * i_c + p.R_in * p.K_omega / p.R_A * lim * n * s * (N * w)
-        den = den + p.R_in * lim * n / p.R_A
+        num = num - p.k_sag * (1 - lim) * s * i_c + p.k_emf_n * lim * s * (N * w)
+        den = den + p.k_sag * lim / p.R_A
     V_b = num / den
     legs = []
     i_b = p.i_aux
     for t, i_c, w, s, lim, d in zip(torques, cmds, speeds, polarity, limited, driving):
         omega = N * w
-        i = (1 - lim) * i_c + lim * (s * V_b - p.K_omega * omega) / p.R_A
-        v_m = (1 - lim) * (p.R_A * i_c + p.K_omega * omega) + lim * s * V_b
+        i = (1 - lim) * i_c + lim * (s * V_b - p.k_bemf * w) / p.R_A
+        v_m = (1 - lim) * (p.R_A * i_c + p.k_bemf * w) + lim * s * V_b
         i_s = s * i
-        torque = n * N * p.K_T * i * (d * eta + (1 - d) / eta)
-        g = n * eta * N * p.K_T / p.R_A * (V_b - s * p.K_omega * omega) - s * t
+        torque = p.k_torque * i * (d * eta + (1 - d) / eta)
+        g = p.k_regime * (V_b - s * p.K_omega * omega) - s * t
         flow = (1 - lim) * s * w + lim * i_s
         legs.append(LegDrive(torque=torque, current=i, supply_current=i_s, motor_voltage=v_m,
                              regime_indicator=g, power_flow_indicator=flow, mechanical_power=torque * w,
-                             electrical_power=n * V_b * i_s, copper_loss=n * p.R_A * i * i))
+                             electrical_power=n * V_b * i_s, copper_loss=p.k_copper * i * i))
         i_b = i_b + n * i_s
     return DriveOutput(legs=tuple(legs), battery_voltage=V_b, battery_current=i_b,
                        battery_power=V_b * i_b, source_power=p.V_nom * i_b)
+
 
 def regimes_at(p: DriveParams, torques, speeds) -> tuple[LegRegime, ...]:
     """The consistent regime of every leg at numeric commands and speeds.

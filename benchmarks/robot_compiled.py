@@ -58,8 +58,8 @@ t3 = time.perf_counter()
 ch2 = resource.getrusage(resource.RUSAGE_CHILDREN)
 print(json.dumps({"import_s": t1 - t0, "build_s": t2 - t1, "python_cpu_s": c2 - c0,
                   "compiler_cpu_s": ch.ru_utime + ch.ru_stime, "compiled": R.compiled,
-                  "other_drive_s": t3 - t2, "other_drive_compiler_cpu_s": ch2.ru_utime + ch2.ru_stime
-                  - ch.ru_utime - ch.ru_stime, "other_drive_compiled": R2.compiled}))
+                  "other_drive_s": t3 - t2, "other_drive_compiler_cpu_s": round(ch2.ru_utime + ch2.ru_stime
+                  - ch.ru_utime - ch.ru_stime, 3), "other_drive_compiled": R2.compiled}))
 """
 
 

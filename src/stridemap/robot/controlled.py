@@ -25,8 +25,9 @@ By default (``compiled="auto"``) the map runs on the compiled DOP853 driver of
 does: one step Function per contact configuration, in which the drive's regime flags are entries
 of the state (the drive is linear in them), so the code does not grow with the combinations of
 regimes; the sensitivities are carried along the six controller inputs only. Its library builds
-once (≈ 10 s, cached on disk), and a stride with A and B takes about 0.4 ms, some 400 times less
-than on the interpreted path (``benchmarks/robot_compiled.py``). Compiled and
+once for every drive (≈ 6–10 s, cached on disk: the drive's constants are parameters), and a
+stride with A and B takes about 0.3 ms, some 350 times less than on the interpreted path
+(``benchmarks/robot_compiled.py``). Compiled and
 interpreted agree to ≈ 1e-11 (next apex, A, B, event times, energy flows) on every event sequence
 (``tests/robot/test_robot_compiled.py``). Without a C compiler, or with ``compiled=False``, one of
 two CasADi integrators of the same hybrid system, events and forward sensitivities runs
@@ -185,9 +186,11 @@ class ControlledMap(ReturnMap):
         controller inputs (:func:`sensitivity_inputs`); its library is built on first use (≈ 2.1 MB
         of C in three translation units compiled at the same time; the coinciding events'
         whole-transition Jacobians, 1.1 MB of it, at -O0) and cached on disk
-        (:mod:`stridemap.core.compiled`), one library per drive and sweep reference (the drive's
-        constants are compiled in; the damping is a parameter: :meth:`with_damping` reuses the
-        library). ``trajectory`` samples the stride on ``erk``.
+        (:mod:`stridemap.core.compiled`), one library per sweep reference: the drive's constants
+        are runtime parameters of the compiled functions
+        (:class:`~stridemap.robot.drive.DriveCoefficients`, the controller's
+        ``parameter_names``), as the damping is, so a map of another drive or damping
+        (:meth:`with_damping`) reuses the library. ``trajectory`` samples the stride on ``erk``.
     """
 
     def __init__(self, params=None, *, drive: DriveParams | None = None, sweep_reference: str = "body",

@@ -267,3 +267,46 @@ def test_compiled_and_interpreted_agree_on_every_stride_of_basin_cells(lqr_basin
 @pytest.mark.parametrize("cell", BASIN_CELLS[3:])
 def test_compiled_and_interpreted_agree_on_every_stride_of_more_basin_cells(lqr_basin, cell):
     test_compiled_and_interpreted_agree_on_every_stride_of_basin_cells(lqr_basin, cell)
+
+
+def test_parameter_sensitivities_match_central_differences():
+    """∂P/∂b and ∂P/∂(drive constants) of the compiled map (the tangents along the damping and the
+    drive's coefficients, chained to the drive's fields) against central differences of maps of
+    the neighbouring damping and drives (the same library: the drive is a runtime parameter)."""
+    x0, T, td, sw, ref = CASES["double_stance_saturated"]
+    R = robot(VIRTUAL_DAMPING, ref, True)
+    c = controller(T, td, sw, ref)
+    names = ("b", "V_nom", "R_in", "K_T", "planetary_efficiency", "K_omega")
+    d = R.parameter_sensitivities(x0, c, names)
+    u = c.inputs()
+    fd = {"b": (R.with_damping(VIRTUAL_DAMPING + 1e-5).evaluate(x0, u, jacobian=False).next
+                - R.with_damping(VIRTUAL_DAMPING - 1e-5).evaluate(x0, u, jacobian=False).next) / 2e-5}
+    for n in names[1:]:
+        v = getattr(R.drive, n)
+        h = 1e-6 * max(1.0, abs(v))
+        f = [ControlledMap(R.params, drive=R.drive.replace(**{n: v + s * h}), sweep_reference=ref)
+             .evaluate(x0, u, jacobian=False).next for s in (1, -1)]
+        fd[n] = (f[0] - f[1]) / (2 * h)
+    for n in names:
+        assert np.allclose(d[n], fd[n], rtol=1e-6, atol=1e-7), n
+        assert np.abs(d[n]).max() > 1e-4, n   # the voltage-limited sweeps feel every constant
+    with pytest.raises(ValueError, match="unknown parameter"):
+        R.parameter_sensitivities(x0, c, ("k",))
+
+
+def test_one_library_serves_every_drive():
+    """Maps of different drives share the compiled functions (the drive's coefficients are runtime
+    parameters) and still give each drive's own stride."""
+    from stridemap.core.functions import compiled_actuated_functions
+    from stridemap.robot.drive import DriveParams
+    a = ControlledMap(Scout2Params(b=90.0), compiled=True)
+    b = ControlledMap(Scout2Params(b=90.0), drive=DriveParams(V_nom=22.0), compiled=True)
+    assert a.actuation.key == b.actuation.key
+    assert (compiled_actuated_functions(a.model, a.actuation, a.tol, a.t_max)
+            is compiled_actuated_functions(b.model, b.actuation, b.tol, b.t_max))
+    x0, T, td, sw, ref = CASES["double_stance_saturated"]
+    c = controller(T, td, sw, ref)
+    sa, sb = a.evaluate(x0, c.inputs()), b.evaluate(x0, c.inputs())
+    si = ControlledMap(Scout2Params(b=90.0), drive=DriveParams(V_nom=22.0), compiled=False).evaluate(x0, c.inputs())
+    assert np.abs(sa.next - sb.next).max() > 1e-4
+    _agree(sb, si)

@@ -51,7 +51,7 @@ __all__ = ["METHODS", "CVODES_STEP", "CVODES_COINCIDENT", "CVODES_CASCADE_TIME",
            "hybrid_options", "cvodes_failure", "casadi_integrator", "cvodes_integrator", "jacobian_function",
            "stride_functions", "probe_integrator", "compiled_hybrid", "compiled_functions", "terrain_jacobian",
            "apex_energy_function", "start_function", "actuated_outputs", "actuated_functions",
-           "compiled_actuated_functions"]
+           "compiled_actuated_functions", "compiled_actuated_parameter_jacobian"]
 
 #: Building the CasADi Functions of a model (and compiling them) happens once, in one thread.
 BUILD_LOCK = threading.RLock()
@@ -321,6 +321,40 @@ def compiled_actuated_functions(model: Model, actuation, tol: float, t_max: floa
             names = (f"{model.tag}_actuated_{tag}", f"{model.tag}_actuated_jac_{tag}")
             got = _ACTUATED_COMPILED[cache_key] = dop853.compile_stride(
                 names, hs, actuated_outputs(hs), tol, t_max, inputs=list(hs.input_position), light_events=True)
+        return got
+
+
+_ACTUATED_PARAMETERS = {}
+
+
+def compiled_actuated_parameter_jacobian(model: Model, actuation, tol: float, t_max: float, parameters):
+    """``stride_jac(x, u, p) -> (Y, D, dY/dx, dY/dw)`` of ``model`` driven by ``actuation`` on the
+    compiled DOP853 driver, with the columns of dY/dw along the actuation's inputs (as
+    :func:`compiled_actuated_functions`) and then along each of ``parameters``: names of model
+    parameters (e.g. a leg's damping ``b``) or of the actuation's runtime constants
+    (:attr:`~stridemap.core.actuation.Actuation.parameter_names`). Exact as the inputs' columns are
+    (the variational equation along the parameter, the event-time terms). A library of its own,
+    built (or loaded from the compile cache) once per process, actuation key and parameters."""
+    parameters = tuple(parameters)
+    cache_key = (model, actuation.key, tol, t_max, parameters)
+    with BUILD_LOCK:
+        got = _ACTUATED_PARAMETERS.get(cache_key)
+        if got is None:
+            hs = HybridSystem(model, actuation=actuation)
+            names = model.generated.PARAMS
+            pos = []
+            for n in parameters:
+                if n in hs.parameter_position:
+                    pos.append(hs.parameter_position[n])
+                elif n in names:
+                    pos.append(hs.n_inputs + names.index(n))
+                else:
+                    raise ValueError(f"{n!r} is neither a parameter of model {model.name!r} ({', '.join(names)}) "
+                                     f"nor a runtime constant of {actuation.name}")
+            tag = hashlib.sha256(repr((actuation.key, parameters)).encode()).hexdigest()[:8]
+            fn = (f"{model.tag}_actuated_p_{tag}", f"{model.tag}_actuated_p_jac_{tag}")
+            got = _ACTUATED_PARAMETERS[cache_key] = dop853.compile_stride(
+                fn, hs, actuated_outputs(hs), tol, t_max, inputs=list(hs.input_position) + pos, light_events=True)[1]
         return got
 
 

@@ -476,13 +476,15 @@ def _init_function(prefix, hs, dirs):
     """(x, u, pv) -> (z0, p, S0 = ∂z0/∂w): the hybrid state at the start apex.
 
     u holds all map inputs (``hs.n_inputs``: touchdown angles, ground heights, and a controller's
-    inputs); the sensitivities are taken along w = (x, u[dirs])."""
+    inputs); the sensitivities are taken along w = (x, p[dirs]), p = (u, pv): inputs, and model
+    parameters at indices from ``hs.n_inputs`` on."""
     model = hs.model
     nx = len(model.state_names)
     x, u, pv = ca.SX.sym("x", nx), ca.SX.sym("u", hs.n_inputs), ca.SX.sym("pv", model.n_param_vector)
     z0 = ca.vertcat(*hs.initial_state([x[i] for i in range(nx)], pv, u))
     dirs = list(dirs)
-    w_u = u[:len(dirs)] if dirs == list(range(len(dirs))) else ca.vertcat(*[u[i] for i in dirs])
+    up = ca.vertcat(u, pv)
+    w_u = up[:len(dirs)] if dirs == list(range(len(dirs))) else ca.vertcat(*[up[i] for i in dirs])
     S0 = ca.densify(ca.jacobian(z0, ca.vertcat(x, w_u)))
     return ca.Function(f"{prefix}_init", [x, u, pv], [z0, ca.vertcat(u, pv), S0])
 
@@ -505,7 +507,9 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | No
     returns its counters (see :data:`STATS`). ``u`` holds all ``hs.n_inputs`` map inputs;
     dY/du has the columns of the first ``n_dir`` of them (default: the touchdown angles), or with
     ``inputs`` (a sequence of indices in u, instead of ``n_dir``) of those inputs, in that order
-    (a controlled robot: its touchdown angles, torques and sweep limits, not its ground heights).
+    (a controlled robot: its touchdown angles, torques and sweep limits, not its ground heights);
+    an index i >= ``hs.n_inputs`` is the model parameter pv[i − n_inputs] (e.g. a damping; the
+    outputs must not depend on it but through the final state).
     ``start``: the start-apex check ``(x, u, p) -> c`` (SX or MX; see :mod:`stridemap.core.functions`),
     compiled into the same library without fused multiply-adds (``compiled.EXACT_PRAGMA``: its
     values those of CasADi's evaluation of it, bit for bit, so that a start apex on the boundary
@@ -525,8 +529,14 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | No
     if inputs is not None and n_dir is not None:
         raise ValueError("compile_stride takes n_dir or inputs, not both")
     dirs = list(range(hs.n_td if n_dir is None else n_dir)) if inputs is None else [int(i) for i in inputs]
-    if not all(0 <= i < hs.n_inputs for i in dirs) or len(set(dirs)) != len(dirs):
-        raise ValueError(f"inputs must be distinct indices in [0, {hs.n_inputs}), got {dirs}")
+    if not all(0 <= i < hs.np for i in dirs) or len(set(dirs)) != len(dirs):
+        raise ValueError(f"inputs must be distinct indices in [0, {hs.np}), got {dirs}")
+    if any(i >= hs.n_inputs for i in dirs):   # along a model parameter: Y may depend on it through z only
+        pv = outputs.sx_in()[2]
+        direct = ca.jacobian(outputs.call(outputs.sx_in()[:3])[0], pv)
+        k = [i - hs.n_inputs for i in dirs if i >= hs.n_inputs]
+        if any(not direct[:, j].is_zero() for j in k):
+            raise ValueError(f"the stride outputs depend on model parameter(s) {k} directly: no tangent along them")
     key = f"{names[0]}_{tol!r}_{t_max!r}".encode()
     prefix = "smi_" + hashlib.sha256(key).hexdigest()[:10]
     init = _init_function(prefix, hs, dirs)

@@ -265,6 +265,56 @@ class ControlledMap(ReturnMap):
         s = super().evaluate(x, np.asarray(c.inputs(), float), jacobian=jacobian, ground=ground)
         return RobotStride(**{n: getattr(s, n) for n in _STRIDE_FIELDS}, drive=self.drive, damping=self.damping)
 
+    def parameter_sensitivities(self, x, controller, names=None) -> dict:
+        """The exact ∂P/∂θ of the next apex along parameters θ of the robot: the legs' damping
+        (e.g. ``"b"``) and the drive's constants (fields of :class:`~stridemap.robot.drive.DriveParams`).
+
+        The compiled driver carries the tangents along the damping and along the drive's
+        coefficients (:class:`~stridemap.robot.drive.DriveCoefficients`, runtime parameters of the
+        map) as it does along the controller inputs — the variational equation and the event-time
+        terms — and a drive field's column is the chain rule through the coefficients,
+        ∂P/∂θ = Σ_k ∂P/∂c_k ∂c_k/∂θ (:meth:`DriveCoefficients.jacobian`; an integer field such as
+        ``motors_per_leg`` is differentiated as a real). ``names``: default the damping and every
+        drive field. Returns ``{name: ∂x_{n+1}/∂θ}`` (arrays over the apex states). Compiled maps
+        only (a library of its own, built once, about as long as the map's).
+
+        >>> import numpy as np
+        >>> from stridemap.core.params import Scout2Params
+        >>> R = ControlledMap(Scout2Params(b=90.0))
+        >>> d = R.parameter_sensitivities([0.33, 0.0, 1.0, 1.5], [*np.deg2rad([24, 10]), 15.0, 15.0, 0.0, 0.0],
+        ...                               names=("b", "V_nom")) if R.compiled else {"b": np.zeros(4)}
+        >>> d["b"].shape
+        (4,)
+        """
+        from ..core.functions import compiled_actuated_parameter_jacobian
+        from .drive import DriveCoefficients
+        if not self.compiled:
+            raise ValueError("parameter_sensitivities needs the compiled map (compiled=True or 'auto' with a C compiler)")
+        fields = DriveParams.names()
+        names = (*self._dampers, *fields) if names is None else tuple(names)
+        bad = [n for n in names if n not in self._dampers and n not in fields]
+        if bad:
+            raise ValueError(f"unknown parameter(s) {bad}: the legs' damping ({', '.join(self._dampers)}) or drive "
+                             f"fields ({', '.join(fields)})")
+        c = self.controller(controller)
+        self.evaluate(x, c, jacobian=False)   # (a failing stride raises its own error here)
+        params = (*self._dampers, *self.actuation.parameter_names)
+        jac = compiled_actuated_parameter_jacobian(self.model, self.actuation, self.tol, self.t_max, params)
+        u = np.asarray(c.inputs(), float)
+        _, _, _, Jw = jac(np.asarray(x, float), self._p_inputs(u, self._flat), self._pv)
+        Jw = np.asarray(Jw)[self.layout.next]
+        nu, nd = len(u), len(self._dampers)
+        out = {}
+        dcoef = None
+        for n in names:
+            if n in self._dampers:
+                out[n] = Jw[:, nu + self._dampers.index(n)].copy()
+            else:
+                if dcoef is None:
+                    dcoef = DriveCoefficients.jacobian(self.drive)
+                out[n] = Jw[:, nu + nd:] @ dcoef[:, fields.index(n)]
+        return out
+
     def trajectory(self, x, controller, n: int = 400, *, ground=None) -> dict:
         """One stride sampled at ``n`` instants (for plots).
 

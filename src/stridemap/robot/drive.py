@@ -463,13 +463,27 @@ class DriveCoefficients:
 
     @classmethod
     def of(cls, p: DriveParams) -> "DriveCoefficients":
-        """The coefficients of the drive ``p`` (floats)."""
+        """The coefficients of the drive ``p`` (floats; any object with its fields and derived
+        quantities: symbols for :meth:`jacobian`)."""
         n, N, eta = p.motors_per_leg, p.gear_ratio, p.efficiency
         return cls(n=n, N=N, eta=eta, V_nom=p.V_nom, R_in=p.R_in, R_A=p.R_A, K_omega=p.K_omega, i_aux=p.i_aux,
                    k_cmd=p.motors_per_leg * p.efficiency * p.gear_ratio * p.K_T,
                    v_free=p.V_nom - p.R_in * p.i_aux, k_emf=p.R_in * p.K_omega / p.R_A,
                    k_torque=n * N * p.K_T, k_regime=n * eta * N * p.K_T / p.R_A, k_copper=n * p.R_A,
                    k_sag=p.R_in * n, k_emf_n=p.R_in * p.K_omega / p.R_A * n, k_bemf=p.K_omega * N)
+
+    @classmethod
+    def jacobian(cls, p: DriveParams) -> np.ndarray:
+        """∂(coefficients)/∂(drive fields) at ``p``: one row per coefficient (:meth:`names`), one
+        column per :class:`DriveParams` field (:meth:`DriveParams.names`; the integer fields are
+        differentiated as reals). Exact (CasADi's derivative of :meth:`of`)."""
+        import casadi as ca
+        names = DriveParams.names()
+        sym = ca.SX.sym("d", len(names))
+        ns = _FieldView(dict(zip(names, [sym[k] for k in range(len(names))])))
+        c = cls.of(ns)
+        J = ca.Function("dcoef", [sym], [ca.jacobian(ca.vertcat(*[getattr(c, n) for n in cls.names()]), sym)])
+        return np.asarray(J([float(getattr(p, n)) for n in names]))
 
     @classmethod
     def symbolic(cls, value) -> "DriveCoefficients":
@@ -479,6 +493,16 @@ class DriveCoefficients:
     def values(self) -> tuple:
         """The coefficients in :meth:`names` order (floats for :meth:`of`)."""
         return tuple(float(getattr(self, n)) for n in self.names())
+
+
+class _FieldView:
+    """The fields of a drive as symbols, with the derived quantities of :class:`DriveParams`."""
+
+    def __init__(self, values: dict):
+        self.__dict__.update(values)
+
+    gear_ratio = DriveParams.gear_ratio
+    efficiency = DriveParams.efficiency
 
 
 def drive_flags(p, torques, speeds, polarity, limited, driving) -> DriveOutput:

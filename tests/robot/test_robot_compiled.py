@@ -183,15 +183,10 @@ def test_sensitivity_inputs_are_the_controller_inputs():
 
 def test_coinciding_touchdowns_take_the_whole_transition():
     """θ = θ̇ = 0 with equal angles: both legs touch down at one instant (a cascaded transition)."""
-    from stridemap.core.integrator import STATS
     x0, T, td, sw, ref = CASES["back_first_back_last"]
     R = robot(VIRTUAL_DAMPING, ref, True)
     c = controller(T, td, sw, ref)
-    from stridemap.core.functions import compiled_actuated_functions
-    _, _, stats = compiled_actuated_functions(R.model, R.actuation, R.tol, R.t_max)
-    u = np.asarray(c.inputs())
-    st = dict(zip(STATS, np.asarray(stats(x0, np.concatenate([u[:2], [0, 0], u[2:]]), R._pv)).ravel()))
-    assert st["cascaded_transitions"] >= 1
+    assert R.integrator_stats(x0, c.inputs())["cascaded_transitions"] >= 1
 
 
 def test_a_one_legged_template_runs_compiled():
@@ -206,19 +201,112 @@ def test_a_one_legged_template_runs_compiled():
     _balance(sc)
 
 
-@pytest.mark.xfail(strict=True, reason="known disagreement: at tol = 1e-12 the compiled actuated driver reports "
-                   "the front lift-off at 0.2369 s, where the interpreted erk and CVODES paths (and the compiled "
-                   "one at tol = 1e-10) find it at 0.2526 s, with the front leg still 15 mm compressed at 0.2369 s")
+LQR_STRIDE = ([0.35669410731573353, 0.09542784166641843, 1.2110422738498692, 0.7933396429208798],
+              [0.641321300656236, 0.28739575469874223, 24.687456872867642, 27.50144014786393, -0.08726646259971647,
+               -0.08726646259971647])
+
+
 def test_compiled_and_interpreted_agree_at_a_stride_of_the_lqr_basin():
     """A stride of the robot's LQR basin (docs/control.md: the default cycle, LQR on angles and
-    torques, the cell at y −2 %, θ̇ + 1.5 rad/s, its fourth stride): the compiled map must agree with
-    the interpreted one. It does not yet; when it does, this test passes and must lose its xfail."""
-    from stridemap.core.params import Scout2Params
-    x = [0.35669410731573353, 0.09542784166641843, 1.2110422738498692, 0.7933396429208798]
-    u = [0.641321300656236, 0.28739575469874223, 24.687456872867642, 27.50144014786393, -0.08726646259971647,
-         -0.08726646259971647]   # (exactly: the disagreement vanishes with u rounded to 8 digits)
-    si = ControlledMap(Scout2Params(b=90.0), compiled=False).evaluate(x, u, jacobian=False)
-    sc = ControlledMap(Scout2Params(b=90.0), compiled=True).evaluate(x, u, jacobian=False)
+    torques, the cell at y −2 %, θ̇ + 1.5 rad/s, its fourth stride). Just after the front touchdown
+    the front drive's power-flow event switches it from back-driven to driving at a hip speed of 0,
+    where the driving regime sends the hip speed straight back: the event is taken once (the
+    driver once applied it again a femtosecond later, from the rounding residue of its own
+    transition, and left the leg back-driven, which ended its stance 16 ms early)."""
+    x, u = LQR_STRIDE
+    si = robot(90.0, "body", False).evaluate(x, u)
+    sc = robot(90.0, "body", True).evaluate(x, u)
     assert si.event_times["front_liftoff"] == pytest.approx(0.25263008, abs=1e-7)
-    assert sc.event_times["front_liftoff"] == pytest.approx(si.event_times["front_liftoff"], abs=1e-9)
-    assert np.abs(sc.next - si.next).max() < 1e-9
+    _agree(sc, si)
+    _balance(sc)
+
+
+@pytest.fixture(scope="module")
+def lqr_basin():
+    """The default cycle and its LQR on angles + torques (docs/control.md's robot basin)."""
+    from stridemap.control import lqr
+    from stridemap.robot.config import build
+    from stridemap.robot.limitcycle import limit_cycle
+    R = robot(90.0, "body", True)
+    cfg = build({})
+    cyc = limit_cycle(R, cfg.controller, cfg.start)
+    Q = np.diag(1 / np.array([0.01, 0.02, 0.05, 0.2]) ** 2)
+    Rw = np.diag([1 / np.deg2rad(5) ** 2] * 2 + [1 / 5.0 ** 2] * 2)
+    c = lqr(R, cyc.state, cyc.inputs, Q=Q, R=Rw, inputs=("back_touchdown_angle", "front_touchdown_angle",
+                                                        "back_torque", "front_torque"))
+    return cyc, c
+
+
+# cells (y index, θ̇ index) of the 11 × 11 slice: where the stall at ω = 0 decides the outcome (the
+# first four; the compiled driver once converged there, the interpreted paths fail), and two that converge
+BASIN_CELLS = [(4, 10), (6, 9), (9, 9), (10, 10), (4, 9), (0, 0)]
+
+
+@pytest.mark.parametrize("cell", BASIN_CELLS[:3])
+def test_compiled_and_interpreted_agree_on_every_stride_of_basin_cells(lqr_basin, cell):
+    """The closed loop of the LQR basin from a cell's start: the compiled run and every one of its
+    strides on the interpreted path agree to 1e-8 (next apex, event times), and so do the outcomes."""
+    from stridemap.control import simulate
+    cyc, c = lqr_basin
+    i, j = cell
+    x0 = cyc.state.copy()
+    x0[0], x0[3] = cyc.state[0] * np.linspace(0.9, 1.1, 11)[i], cyc.state[3] + np.linspace(-1.5, 1.5, 11)[j]
+    Rc, Ri = robot(90.0, "body", True), robot(90.0, "body", False)
+    runs = [simulate(R, c, x0, 30, target=cyc.state, tol=1e-6, stop_when_converged=True) for R in (Rc, Ri)]
+    assert (runs[0].converged_at, runs[0].failure, runs[0].strides) == (runs[1].converged_at, runs[1].failure,
+                                                                        runs[1].strides)
+    for k in range(runs[0].strides):
+        sc = Rc.evaluate(runs[0].states[k], runs[0].inputs[k], jacobian=False)
+        si = Ri.evaluate(runs[0].states[k], runs[0].inputs[k], jacobian=False)
+        assert sc.sequence == si.sequence, k
+        assert max(abs(sc.event_times[e] - si.event_times[e]) for e in si.event_times) < 1e-8, k
+        assert np.abs(sc.next - si.next).max() < 1e-8, k
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("cell", BASIN_CELLS[3:])
+def test_compiled_and_interpreted_agree_on_every_stride_of_more_basin_cells(lqr_basin, cell):
+    test_compiled_and_interpreted_agree_on_every_stride_of_basin_cells(lqr_basin, cell)
+
+
+def test_parameter_sensitivities_match_central_differences():
+    """∂P/∂b and ∂P/∂(drive constants) of the compiled map (the tangents along the damping and the
+    drive's coefficients, chained to the drive's fields) against central differences of maps of
+    the neighbouring damping and drives (the same library: the drive is a runtime parameter)."""
+    x0, T, td, sw, ref = CASES["double_stance_saturated"]
+    R = robot(VIRTUAL_DAMPING, ref, True)
+    c = controller(T, td, sw, ref)
+    names = ("b", "V_nom", "R_in", "K_T", "planetary_efficiency", "K_omega")
+    d = R.parameter_sensitivities(x0, c, names)
+    u = c.inputs()
+    fd = {"b": (R.with_damping(VIRTUAL_DAMPING + 1e-5).evaluate(x0, u, jacobian=False).next
+                - R.with_damping(VIRTUAL_DAMPING - 1e-5).evaluate(x0, u, jacobian=False).next) / 2e-5}
+    for n in names[1:]:
+        v = getattr(R.drive, n)
+        h = 1e-6 * max(1.0, abs(v))
+        f = [ControlledMap(R.params, drive=R.drive.replace(**{n: v + s * h}), sweep_reference=ref)
+             .evaluate(x0, u, jacobian=False).next for s in (1, -1)]
+        fd[n] = (f[0] - f[1]) / (2 * h)
+    for n in names:
+        assert np.allclose(d[n], fd[n], rtol=1e-6, atol=1e-7), n
+        assert np.abs(d[n]).max() > 1e-4, n   # the voltage-limited sweeps feel every constant
+    with pytest.raises(ValueError, match="unknown parameter"):
+        R.parameter_sensitivities(x0, c, ("k",))
+
+
+def test_one_library_serves_every_drive():
+    """Maps of different drives share the compiled functions (the drive's coefficients are runtime
+    parameters) and still give each drive's own stride."""
+    from stridemap.core.functions import compiled_actuated_functions
+    from stridemap.robot.drive import DriveParams
+    a = ControlledMap(Scout2Params(b=90.0), compiled=True)
+    b = ControlledMap(Scout2Params(b=90.0), drive=DriveParams(V_nom=22.0), compiled=True)
+    assert a.actuation.key == b.actuation.key
+    assert (compiled_actuated_functions(a.model, a.actuation, a.tol, a.t_max)
+            is compiled_actuated_functions(b.model, b.actuation, b.tol, b.t_max))
+    x0, T, td, sw, ref = CASES["double_stance_saturated"]
+    c = controller(T, td, sw, ref)
+    sa, sb = a.evaluate(x0, c.inputs()), b.evaluate(x0, c.inputs())
+    si = ControlledMap(Scout2Params(b=90.0), drive=DriveParams(V_nom=22.0), compiled=False).evaluate(x0, c.inputs())
+    assert np.abs(sa.next - sb.next).max() > 1e-4
+    _agree(sb, si)

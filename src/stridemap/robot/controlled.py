@@ -25,8 +25,9 @@ By default (``compiled="auto"``) the map runs on the compiled DOP853 driver of
 does: one step Function per contact configuration, in which the drive's regime flags are entries
 of the state (the drive is linear in them), so the code does not grow with the combinations of
 regimes; the sensitivities are carried along the six controller inputs only. Its library builds
-once (≈ 10 s, cached on disk), and a stride with A and B takes about 0.4 ms, some 400 times less
-than on the interpreted path (``benchmarks/robot_compiled.py``). Compiled and
+once for every drive (≈ 6–10 s, cached on disk: the drive's constants are parameters), and a
+stride with A and B takes about 0.3 ms, some 350 times less than on the interpreted path
+(``benchmarks/robot_compiled.py``). Compiled and
 interpreted agree to ≈ 1e-11 (next apex, A, B, event times, energy flows) on every event sequence
 (``tests/robot/test_robot_compiled.py``). Without a C compiler, or with ``compiled=False``, one of
 two CasADi integrators of the same hybrid system, events and forward sensitivities runs
@@ -185,9 +186,11 @@ class ControlledMap(ReturnMap):
         controller inputs (:func:`sensitivity_inputs`); its library is built on first use (≈ 2.1 MB
         of C in three translation units compiled at the same time; the coinciding events'
         whole-transition Jacobians, 1.1 MB of it, at -O0) and cached on disk
-        (:mod:`stridemap.core.compiled`), one library per drive and sweep reference (the drive's
-        constants are compiled in; the damping is a parameter: :meth:`with_damping` reuses the
-        library). ``trajectory`` samples the stride on ``erk``.
+        (:mod:`stridemap.core.compiled`), one library per sweep reference: the drive's constants
+        are runtime parameters of the compiled functions
+        (:class:`~stridemap.robot.drive.DriveCoefficients`, the controller's
+        ``parameter_names``), as the damping is, so a map of another drive or damping
+        (:meth:`with_damping`) reuses the library. ``trajectory`` samples the stride on ``erk``.
     """
 
     def __init__(self, params=None, *, drive: DriveParams | None = None, sweep_reference: str = "body",
@@ -261,6 +264,56 @@ class ControlledMap(ReturnMap):
         c = self.controller(controller)
         s = super().evaluate(x, np.asarray(c.inputs(), float), jacobian=jacobian, ground=ground)
         return RobotStride(**{n: getattr(s, n) for n in _STRIDE_FIELDS}, drive=self.drive, damping=self.damping)
+
+    def parameter_sensitivities(self, x, controller, names=None) -> dict:
+        """The exact ∂P/∂θ of the next apex along parameters θ of the robot: the legs' damping
+        (e.g. ``"b"``) and the drive's constants (fields of :class:`~stridemap.robot.drive.DriveParams`).
+
+        The compiled driver carries the tangents along the damping and along the drive's
+        coefficients (:class:`~stridemap.robot.drive.DriveCoefficients`, runtime parameters of the
+        map) as it does along the controller inputs — the variational equation and the event-time
+        terms — and a drive field's column is the chain rule through the coefficients,
+        ∂P/∂θ = Σ_k ∂P/∂c_k ∂c_k/∂θ (:meth:`DriveCoefficients.jacobian`; an integer field such as
+        ``motors_per_leg`` is differentiated as a real). ``names``: default the damping and every
+        drive field. Returns ``{name: ∂x_{n+1}/∂θ}`` (arrays over the apex states). Compiled maps
+        only (a library of its own, built once, about as long as the map's).
+
+        >>> import numpy as np
+        >>> from stridemap.core.params import Scout2Params
+        >>> R = ControlledMap(Scout2Params(b=90.0))
+        >>> d = R.parameter_sensitivities([0.33, 0.0, 1.0, 1.5], [*np.deg2rad([24, 10]), 15.0, 15.0, 0.0, 0.0],
+        ...                               names=("b", "V_nom")) if R.compiled else {"b": np.zeros(4)}
+        >>> d["b"].shape
+        (4,)
+        """
+        from ..core.functions import compiled_actuated_parameter_jacobian
+        from .drive import DriveCoefficients
+        if not self.compiled:
+            raise ValueError("parameter_sensitivities needs the compiled map (compiled=True or 'auto' with a C compiler)")
+        fields = DriveParams.names()
+        names = (*self._dampers, *fields) if names is None else tuple(names)
+        bad = [n for n in names if n not in self._dampers and n not in fields]
+        if bad:
+            raise ValueError(f"unknown parameter(s) {bad}: the legs' damping ({', '.join(self._dampers)}) or drive "
+                             f"fields ({', '.join(fields)})")
+        c = self.controller(controller)
+        self.evaluate(x, c, jacobian=False)   # (a failing stride raises its own error here)
+        params = (*self._dampers, *self.actuation.parameter_names)
+        jac = compiled_actuated_parameter_jacobian(self.model, self.actuation, self.tol, self.t_max, params)
+        u = np.asarray(c.inputs(), float)
+        _, _, _, Jw = jac(np.asarray(x, float), self._p_inputs(u, self._flat), self._pv)
+        Jw = np.asarray(Jw)[self.layout.next]
+        nu, nd = len(u), len(self._dampers)
+        out = {}
+        dcoef = None
+        for n in names:
+            if n in self._dampers:
+                out[n] = Jw[:, nu + self._dampers.index(n)].copy()
+            else:
+                if dcoef is None:
+                    dcoef = DriveCoefficients.jacobian(self.drive)
+                out[n] = Jw[:, nu + nd:] @ dcoef[:, fields.index(n)]
+        return out
 
     def trajectory(self, x, controller, n: int = 400, *, ground=None) -> dict:
         """One stride sampled at ``n`` instants (for plots).

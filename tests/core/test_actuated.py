@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from stridemap import ReturnMap, get_model
-from stridemap.core.actuated import check_actuated, leg_damping
+from stridemap.core.actuated import check_actuated, leg_damping, leg_torque
 from stridemap.core.actuation import Actuation, StanceTorque
 from stridemap.core.hybrid import HybridSystem
 
@@ -211,3 +211,15 @@ def test_the_compiled_driver_runs_an_actuated_map(name):
     g = Rc.evaluate(x, u, ground=[0.01] * m.nlegs)
     assert g.B_ground.shape == (x.size, m.nlegs) and np.isfinite(g.B_ground).all()
     assert Rc.integrator_stats(x, u)["method"] == "dop853"
+
+
+@pytest.mark.parametrize("name", sorted(__import__("stridemap").available_models()))
+def test_every_template_records_each_legs_own_damping_and_torque(name):
+    """The generated metadata names, per leg, the damping and torque parameters its declaration
+    gives; the torques are the template's torque parameters, one per leg or none."""
+    m = get_model(name)
+    assert "leg_damping" in m.metadata and "leg_torque" in m.metadata
+    assert len(leg_damping(m)) == m.nlegs and set(leg_damping(m)) == set(m.damping)
+    torques = leg_torque(m)
+    assert len(torques) == m.nlegs
+    assert sorted(t for t in torques if t is not None) == sorted(m.generated.INPUTS)

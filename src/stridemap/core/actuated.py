@@ -43,7 +43,7 @@ import casadi as ca
 
 from .actuation import DAMPER_LOSS, HIP_WORK, Actuation, missing_event_methods
 
-__all__ = ["Actuated", "ActuatedState", "check_actuated", "leg_damping", "ENGINE_EVENTS"]
+__all__ = ["Actuated", "ActuatedState", "check_actuated", "leg_damping", "leg_torque", "ENGINE_EVENTS"]
 
 #: Event kinds of the engine: an actuation's events must be called otherwise.
 ENGINE_EVENTS = ("touchdown", "liftoff", "apex", "section", "ground", "retouch", "rearm", "turn", "pitch")
@@ -78,6 +78,24 @@ def leg_damping(model) -> tuple[str, ...]:
                      f"which leg declares which (derive the template again to record each leg's damping)")
 
 
+def leg_torque(model) -> tuple:
+    """Per leg, the name of the hip-torque parameter τ_i its declaration names
+    (``SpringLeg(torque=...)``), or None for a leg that declares none.
+
+    Read from the generated metadata (``TEMPLATE["leg_torque"]``); a module derived before it was
+    recorded falls back on the torque parameters (``generated.INPUTS``) in leg order, one per leg.
+
+    >>> from stridemap import get_model
+    >>> leg_torque(get_model("scout2")), leg_torque(get_model("slip"))
+    (('tau_b', 'tau_f'), (None,))
+    """
+    per_leg = model.metadata.get("leg_torque")
+    if per_leg is not None:
+        return tuple(per_leg)
+    torques = tuple(model.generated.INPUTS)
+    return torques if len(torques) == model.nlegs else (None,) * model.nlegs
+
+
 def check_actuated(model, actuation: Actuation) -> None:
     """Raise a ValueError, naming what is missing, unless ``actuation`` can drive ``model``: one
     leg per driven leg, a hip torque declared by every leg (``SpringLeg(torque=...)``, the
@@ -88,8 +106,9 @@ def check_actuated(model, actuation: Actuation) -> None:
     if actuation.nlegs != m.nlegs:
         raise ValueError(f"{who} drives {actuation.nlegs} leg(s); model {m.name!r} has {m.nlegs}")
     torques = tuple(m.generated.INPUTS)
-    if not torques:
-        raise ValueError(f"model {m.name!r}: leg {_leg_name(m, 0)!r} declares no hip torque; {who} needs one per leg")
+    bare = [_leg_name(m, i) for i, t in enumerate(leg_torque(m)) if t is None]
+    if bare and len(torques) in (0, m.nlegs):
+        raise ValueError(f"model {m.name!r}: leg {bare[0]!r} declares no hip torque; {who} needs one per leg")
     if len(torques) != m.nlegs:
         raise ValueError(f"model {m.name!r} declares {len(torques)} hip torque(s) {torques} for {m.nlegs} legs "
                          f"({', '.join(_leg_name(m, i) for i in range(m.nlegs))}); {who} needs one per leg")
@@ -216,7 +235,8 @@ class Actuated:
             raise ValueError(f"{self.controller.name} gave {len(fld.torques)} hip torque(s) for "
                              f"{self.model.nlegs} legs")
         p_only, _ = self.model.split_param_vector(pv)
-        return (s, fld), ca.vertcat(p_only, *fld.torques)
+        by_name = dict(zip(leg_torque(self.model), fld.torques))     # each leg's torque to its parameter
+        return (s, fld), ca.vertcat(p_only, *(by_name[n] for n in self.model.generated.INPUTS))
 
     def _energy_flows(self, ode, Z, pv, contact, live, terms):
         """Set in ``ode`` the rates of the hip work, the damper loss and the actuation's flows

@@ -729,6 +729,9 @@ class Template:
             "torques": tuple(p.metadata() for p in self.parameters if p.name in taus),
             "params_class": self.params_class,
             "damping": tuple(dict.fromkeys(leg.damping.name for leg in self.legs)),
+            # per leg, in leg order, the parameters its declaration names (the actuated map reads these)
+            "leg_damping": tuple(leg.damping.name for leg in self.legs),
+            "leg_torque": tuple(None if leg.torque is None else leg.torque.name for leg in self.legs),
             "phases": self.phase_patterns(),
             "sequences": {k: tuple(v) for k, v in self.sequences.items()},
             "pitch_index": None if self.pitch is None else list(self.cartesian).index(self.pitch),

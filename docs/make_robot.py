@@ -49,8 +49,8 @@ ATLAS_B = (40.0, 120.0)             # leg damping b [N s/m per virtual leg]
 ATLAS_TORQUE = (-4.0, 12.0)         # offset of both sweep torques from the default controller's [N m]
 ATLAS_TOUCHDOWN = (-1.5, 0.5)       # offset of both touchdown angles from the default controller's [deg]
 #: The atlases' map: True the compiled ControlledMap (option ``compiled`` of the ``robot_cycle`` task,
-#: ``ControlledMap(compiled="auto")``), False the interpreted one. The battery-voltage sweep stays
-#: interpreted: each drive is a library of its own (≈ 10 s to build), five of them for five cells.
+#: its default; ``ControlledMap(compiled="auto")``), False the interpreted one. The battery-voltage
+#: sweep runs on it too: the drive's constants are parameters of the one library.
 ATLAS_COMPILED = True
 #: The battery voltages of the saturation sweep (from the default 24.4 V down) [V].
 SATURATION_V_NOM = (24.4, 23.8, 23.2, 22.6, 22.0)
@@ -166,7 +166,8 @@ def atlas_specs(quick=False) -> dict:
         + f"\n[options]\nchunk_cells = {n * ((n + 1) // 2)}\n" + opts,
         "touchdown": head + b + f"touchdown_angle_offset_deg = {{ start = {ATLAS_TOUCHDOWN[1]}, "
         f"stop = {ATLAS_TOUCHDOWN[0]}, num = {n} }}\n\n[options]\nchunk_cells = {n * ((n + 1) // 2)}\n" + opts,
-        "voltage": head + f"V_nom = {list(SATURATION_V_NOM[:3] if quick else SATURATION_V_NOM)}\n",
+        "voltage": head + f"V_nom = {list(SATURATION_V_NOM[:3] if quick else SATURATION_V_NOM)}\n"
+        + ("\n[options]\n" + opts if opts else ""),
     }
 
 
@@ -512,8 +513,7 @@ def _atlas_section(d, figs, w):
       "The guess of every cell is its solved neighbour's cycle along the grid (secant along an axis), the first "
       "cell of a chunk is reached from the default cycle in steps of the setting. The sweeps ran through "
       f"`stridemap.sweeps.engine.run_sweep` on a local cluster of two workers ({n_all} cells, {wall:.0f} s of wall "
-      + ("time; the two atlases on the compiled map, option `compiled = true`, the voltage sweep on the interpreted "
-         "one" if ATLAS_COMPILED else "time with the interpreted map")
+      + ("time on the compiled map, option `compiled = true`" if ATLAS_COMPILED else "time with the interpreted map")
       + "); their specs are in `docs/specs/robot_*.toml` and run as "
       "`stridemap sweep docs/specs/robot_torque.toml --store robot_torque.zarr`. In each cell: ρ (speed [m/s]); "
       "bold = stable; \"newton failed\" = Newton at the cell did not converge, \"no limit cycle\" = no stride "

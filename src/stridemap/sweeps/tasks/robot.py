@@ -220,7 +220,7 @@ class RobotCycleTask(SweepTask):
     name = "robot_cycle"
     chunk_cells = 16
     options = {"guess": Option("neighbour", "choice", ("neighbour", "fixed")), "seed_steps": Option(4, "count"),
-               "compiled": Option(False, "flag")}
+               "compiled": Option(True, "flag")}
     tallies = {"verdicts": "verdict", "outcomes": "status"}
 
     def inputs(self, model_name):

@@ -177,6 +177,7 @@ class ControlledMap(ReturnMap):
           within ``functions.CVODES_CASCADE_TIME`` = 5 ns are applied in one transition and
           events within 0.1 ns are ordered as in the gait table. A failed event location (seen
           where a stride fails anyway) is an :class:`~stridemap.errors.IntegrationError`.
+
     compiled: ``"auto"`` (default: the compiled DOP853 driver when a C compiler is present, else
         the interpreted ``integrator``, with a warning), ``True`` (the compiled driver or a
         RuntimeError) or ``False`` (interpreted), as for the ReturnMap. Only the ``erk``

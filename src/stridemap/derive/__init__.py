@@ -25,10 +25,12 @@ except ImportError as exc:  # pragma: no cover - exercised without the extra
 
 from .core import DerivationError, Leg, Model, Phase, PhaseEquations
 from .template import Constant, Parameter, Reduction, Section, SpringLeg, Template, TemplateError
+from .massiveleg import MassiveLeg, MassiveTemplate, SetPoint
 
 from .generate import build  # noqa: E402
 from .loading import load_template  # noqa: E402
 from .output import OverwriteError  # noqa: E402
 
-__all__ = ["Constant", "DerivationError", "Leg", "Model", "Phase", "PhaseEquations", "Parameter", "Reduction",
+__all__ = ["Constant", "DerivationError", "Leg", "MassiveLeg", "MassiveTemplate", "Model", "Phase", "PhaseEquations",
+           "Parameter", "Reduction", "SetPoint",
            "OverwriteError", "Section", "SpringLeg", "Template", "TemplateError", "build", "load_template"]

@@ -49,6 +49,7 @@ from .core import flattener, t
 from .models import builtin_templates, phases
 from .loading import load_template
 from .output import check_output
+from .massiveleg import MassiveTemplate
 from .template import Template, TemplateError
 
 
@@ -181,6 +182,9 @@ def build(template: Template, out, *, name: str | None = None, log=print, force:
     template is the built-in's own file, no file that derive did not write for this name;
     ``force=True`` writes anyway.
     """
+    if isinstance(template, MassiveTemplate):   # legs with mass: their own generator
+        from .massivegen import build_massive
+        return build_massive(template, out, name=name, log=log, force=force)
     if name is not None:
         if not (isinstance(name, str) and name.isidentifier()):
             raise TemplateError(f"--name must be a Python identifier, got {name!r}")

@@ -25,6 +25,7 @@ import sys
 from pathlib import Path
 
 from .template import Template, TemplateError
+from .massiveleg import MassiveTemplate
 
 __all__ = ["load_template", "generated_name", "GENERATED_MARK"]
 
@@ -84,7 +85,7 @@ def load_template(path) -> Template:
                             f"{type(exc).__name__}: {exc}") from exc
     finally:
         sys.modules.pop(modname, None)
-    if not isinstance(tpl, Template):
+    if not isinstance(tpl, (Template, MassiveTemplate)):
         raise TemplateError(f"{path}: a template file defines template() returning a "
                             f"stridemap.derive.Template (or a module-level TEMPLATE); found none")
     return tpl

@@ -136,7 +136,7 @@ TEMPLATE = {'name': 'massive_hopper',
              'description': 'constant hip torque in stance'}),
  'pitch_index': 2,
  't_max': 4.0,
- 'example': {'state': (1.1, 0.0, 0.3839724354387525, 4.5, 0.07, -0.07),
+ 'example': {'state': (1.3, 0.0, 0.3839724354387525, 4.5, 0.0, 0.0),
              'input': (0.3839724354387525,)}}
 
 

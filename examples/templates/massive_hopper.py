@@ -90,6 +90,8 @@ def template() -> MassiveTemplate:
         gravity=g,
         pitch=theta,
         t_max=4.0,
-        # near the massless monopod's 22 deg fixed point, the leg at rest at the setpoint
-        example=((1.1, 0.0, math.radians(22.0), 4.5, 0.07, -0.07), (math.radians(22.0),)),
+        # the leg at rest at its setpoint, 0.2 m above the massless monopod's 22 deg fixed point
+        # (from 1.1 m the servo swings the leg through the vertical while the hip is below l0: the
+        # toe strikes the ground before the apex, a re-touch)
+        example=((1.3, 0.0, math.radians(22.0), 4.5, 0.0, 0.0), (math.radians(22.0),)),
     )

@@ -494,7 +494,7 @@ def _dense_sparsity(m, n):
 
 
 def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | None = None, start=None,
-                   inputs=None, light_events: bool = False):
+                   inputs=None, light_events: bool = False, max_step: float | None = None):
     """Compile the DOP853 stride drivers of ``hs``; returns ``(stride, stride_jac, stats)``, and
     ``start`` compiled after them if given.
 
@@ -519,6 +519,9 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | No
     differentiate the transitions along the states whose tangents can be nonzero only
     (:func:`tangent_rows`: not along the leg modes and the drive's regime flags), which cuts the
     robot's whole-transition Jacobians by a quarter.
+    ``max_step``: a cap on the step size [s] (None: none). The error control sees the states, not
+    their tangents: where the nominal trajectory rests in a fast mode the tangents excite (a leg
+    servo at its setpoint), steps sized for the states alone would not resolve the tangents.
     Raises ``RuntimeError`` without a C compiler.
     """
     model = hs.model
@@ -580,6 +583,8 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | No
         "N_CONTACT": sp["n_contact"], "N_LEGS": model.nlegs,
         "MODE_IDX": _c_array([hs.index[f"mode{i}"] for i in range(model.nlegs)]),
     })
+    if max_step is not None:
+        defs["MAX_STEP_SIZE"] = repr(float(max_step))
     for k, f in subs.items():
         defs[f"F_{k.upper()}"] = f.name()
     if start is not None:

@@ -452,6 +452,9 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
     casadi_real now = z[IDX_CLOCK];
     if (T_MAX - now <= 10 * 2.220446049250313e-16 * fmax(1.0, fabs(now))) break;
     if (h > T_MAX - now) h = T_MAX - now;
+#ifdef MAX_STEP_SIZE /* a cap on the step (compile_stride(max_step=)): the tangents' fast modes */
+    if (h > MAX_STEP_SIZE) h = MAX_STEP_SIZE;
+#endif
     /* look-ahead cap: no step ends more than LOOKAHEAD times beyond the linear prediction of the
        crossing of an indicator that is positive and falling. In a ballistic flight the error
        estimate vanishes and the step grows tenfold per step, to a fifth of a second or more, and

@@ -1,0 +1,91 @@
+"""Constrained accelerations, plastic impacts and the saltation matrix of an event with a jump.
+
+For a mechanical system M(q) q̈ + h(q, q̇) = Q_τ + J(q)ᵀ λ whose constraints J(q) q̇ = 0 hold
+(a toe pinned to the ground: J = ∂T/∂q; a leg at its stop: J = s_l = e_lᵀ), the
+accelerations and constraint forces solve the KKT system
+
+    [M  −Jᵀ] [q̈]   [Q_τ − h ]
+    [J   0 ] [λ] = [ −J̇ q̇  ]                                   (:func:`constrained_accelerations`)
+
+and a plastic impact that makes the constraints hold (the velocities of the constrained points
+jump to zero, the other constraints released) solves
+
+    [M  −Jᵀ] [q̇⁺]   [M q̇⁻]
+    [J   0 ] [Λ ] = [  0  ],       ΔT = ½ q̇⁻ᵀ M q̇⁻ − ½ q̇⁺ᵀ M q̇⁺ ≥ 0   (:func:`plastic_impact`).
+
+Both are solved with ``casadi.solve`` on the symbolic matrices: exact and differentiable, so the
+jump map Δ and its Jacobian ∂Δ/∂z enter the sensitivities of a stride like any transition. A
+double touchdown is one impact with the rows of both toes stacked in J.
+
+The saltation matrix of an event at h(z) = 0 with the jump z⁺ = Δ(z⁻),
+
+    Ξ = ∂Δ/∂z + (f⁺ − ∂Δ/∂z f⁻) ∇hᵀ / (∇h · f⁻)                     (:func:`saltation_matrix`),
+
+maps a perturbation of the state just before the event (at a fixed time) to one just after it.
+The stride integrators of stridemap (:mod:`stridemap.core.integrator`, CasADi's event
+sensitivities) apply the same terms in another order: they carry the tangent to the event
+instant (S⁻ = S + f⁻ dt*/dw, with dt*/dw = −∇h·S / ∇h·f⁻), jump it (S⁺ = ∂Δ/∂z S⁻) and integrate
+on from the event, whose time is then a function of w; with an autonomous field, the later
+states (and the apex that ends the stride) get the same derivatives as through Ξ.
+
+Example
+-------
+>>> import casadi as ca, numpy as np
+>>> M = ca.DM([[2.0, 0.0], [0.0, 1.0]])
+>>> J = ca.DM([[1.0, 0.0]])                    # the first coordinate stops
+>>> qd_plus, Lam = plastic_impact(M, J, ca.DM([3.0, 4.0]))
+>>> np.asarray(qd_plus).ravel().tolist(), float(Lam), float(kinetic_loss(M, ca.DM([3.0, 4.0]), qd_plus))
+([0.0, 4.0], -6.0, 9.0)
+"""
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+__all__ = ["kkt_matrix", "constrained_accelerations", "plastic_impact", "kinetic_energy", "kinetic_loss",
+           "saltation_matrix"]
+
+
+def kkt_matrix(M, J):
+    """[[M, −Jᵀ], [J, 0]] (n + m square) of the mass matrix M (n × n) and constraint rows J (m × n)."""
+    m = J.shape[0]
+    return ca.vertcat(ca.horzcat(M, -J.T), ca.horzcat(J, ca.DM.zeros(m, m) if isinstance(J, ca.DM) else
+                                                       type(J).zeros(m, m)))
+
+
+def constrained_accelerations(M, rhs, J=None, bias=None):
+    """(q̈, λ) of M q̈ = rhs + Jᵀ λ with J q̈ + ``bias`` = 0 (``bias`` = J̇ q̇); J None: no constraint
+    (λ empty)."""
+    if J is None or J.shape[0] == 0:
+        return ca.solve(M, rhs), type(M).zeros(0, 1)
+    n, m = M.shape[0], J.shape[0]
+    sol = ca.solve(kkt_matrix(M, J), ca.vertcat(rhs, -bias))
+    return sol[:n], sol[n:n + m]
+
+
+def plastic_impact(M, J, qd_minus):
+    """(q̇⁺, Λ): the velocities after the plastic impact that makes J q̇⁺ = 0, and its impulse."""
+    n, m = M.shape[0], J.shape[0]
+    zeros = ca.DM.zeros(m, 1) if isinstance(M, ca.DM) else type(M).zeros(m, 1)
+    sol = ca.solve(kkt_matrix(M, J), ca.vertcat(ca.mtimes(M, qd_minus), zeros))
+    return sol[:n], sol[n:n + m]
+
+
+def kinetic_energy(M, qd):
+    """½ q̇ᵀ M q̇."""
+    return 0.5 * ca.dot(qd, ca.mtimes(M, qd))
+
+
+def kinetic_loss(M, qd_minus, qd_plus):
+    """The kinetic energy an impact dissipates, T(q̇⁻) − T(q̇⁺) (≥ 0 for a plastic impact)."""
+    return kinetic_energy(M, qd_minus) - kinetic_energy(M, qd_plus)
+
+
+def saltation_matrix(D_delta, f_minus, f_plus, grad_h) -> np.ndarray:
+    """Ξ = ∂Δ/∂z + (f⁺ − ∂Δ/∂z f⁻) ∇hᵀ / (∇h · f⁻) (numeric arrays; module docstring).
+
+    >>> saltation_matrix(np.eye(1), np.array([-1.0]), np.array([-1.0]), np.array([1.0]))
+    array([[1.]])
+    """
+    D, fm, fp, g = (np.asarray(a, float) for a in (D_delta, f_minus, f_plus, grad_h))
+    return D + np.outer(fp - D @ fm, g) / float(g @ fm)

@@ -1,0 +1,169 @@
+"""The massive-leg hopper's return map: its stride, the impacts, exact A and B through them, the energy
+balance with impact losses, compiled against interpreted, and the massless limit."""
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+import pytest
+
+from stridemap import ReturnMap
+from stridemap.core.compiled import compiler_available
+from stridemap.core.impacts import kinetic_loss, plastic_impact, saltation_matrix
+from stridemap.core.massive import MassiveSystem, massive_model
+from stridemap.core.massivemap import MassiveMap
+from stridemap.errors import StrideError
+
+G22 = np.radians(22.0)
+X = np.array([1.3, 0.0, G22, 4.5, 0.0, 0.0])       # the template's example: the leg at rest at its setpoint
+U = np.array([G22])
+#: a start whose leg swings (γ ≠ γ_ref, γ̇ ≠ 0) and whose torso pitches
+X_SWING = np.array([1.35, 0.03, np.radians(18.0), 4.0, 0.2, -0.5])
+LEG = dict(mu=1.0, Iu=0.02, mf=0.5, If=0.01, kp=300.0, kd=15.0)
+
+needs_cc = pytest.mark.skipif(not compiler_available(), reason="no C compiler")
+
+
+@pytest.fixture(scope="module")
+def interpreted():
+    return MassiveMap("massive_hopper", compiled=False)
+
+
+@pytest.fixture(scope="module")
+def compiled():
+    if not compiler_available():
+        pytest.skip("no C compiler")
+    return MassiveMap("massive_hopper", compiled=True)
+
+
+def central(P, x, u, h=1e-6):
+    """∂P/∂x, ∂P/∂u by central differences."""
+    nx, nu = len(x), len(u)
+    J = np.zeros((nx, nx + nu))
+    for j in range(nx + nu):
+        e = np.zeros(nx + nu)
+        e[j] = h
+        J[:, j] = (P(x + e[:nx], u + e[nx:]) - P(x - e[:nx], u - e[nx:])) / (2 * h)
+    return J[:, :nx], J[:, nx:]
+
+
+def test_the_model_reads_the_generated_module():
+    m = massive_model("massive_hopper")
+    assert m.coordinates == ("x", "y", "theta", "phi", "l")
+    assert m.state_names == ("y", "theta", "phi", "xdot", "thetadot", "phidot")
+    assert m.input_names == ("gamma_ref",)
+    assert m.param_names[:7] == ("m", "I", "d", "l0", "k", "b", "g")
+    np.testing.assert_array_equal(m.example[0], X)
+    assert [e.name for e in MassiveSystem(m).events] == ["touchdown", "stop", "liftoff", "stop", "apex", "ground",
+                                                          "retouch"]
+
+
+def test_the_example_stride(interpreted):
+    s = interpreted.evaluate(X, U)
+    assert s.sequence == ("touchdown", "stop", "apex")
+    # the leg falls with the body at its setpoint: it touches down at γ_ref
+    assert s.gamma_td == pytest.approx(G22, abs=1e-12)
+    assert s.impact_losses["touchdown"] > 0 and s.impact_losses["stop"] > 0
+    assert 0 < s.event_times["touchdown"] < s.event_times["stop"] < s.event_times["apex"] == s.stride_time
+    assert s.next[0] > 1.0 and s.next[3] > 4.0
+    assert s.damper_loss == 0.0           # b = 0
+
+
+def test_the_spec_example_point_retouches(interpreted):
+    """From 1.1 m the servo swings the leg through the vertical while the hip is below l0."""
+    x = np.array([1.1, 0.0, G22, 4.5, 0.07, -0.07])
+    with pytest.raises(StrideError, match="touched the ground again"):
+        interpreted.evaluate(x, U, jacobian=False)
+
+
+@pytest.mark.parametrize("params", [{}, {"b": 1.0}, {"tau_st": -5.0}, {"b": 1.0, "tau_st": 5.0}],
+                         ids=["passive", "damped", "stance_torque", "all"])
+def test_energy_balance_with_impact_losses(params):
+    """E_end − E_start = W_hip − W_damp − ΔE_td − ΔE_stop to 1e-9 of E (with b = 1 N s/m the stride
+    from X lifts off before the stop: the free-flight branch and its stop impact)."""
+    P = MassiveMap("massive_hopper", params, compiled=compiler_available())
+    for x in (X, X_SWING):
+        s = P.evaluate(x, U, jacobian=False)
+        assert abs(s.energy_residual) < 1e-9 * s.energy_start, (x, s.energy_residual)
+        assert min(s.impact_losses.values()) > 0
+        if params.get("b"):
+            assert s.damper_loss > 0
+
+
+@needs_cc
+@pytest.mark.parametrize("x", [X, X_SWING], ids=["at_rest", "swinging"])
+def test_compiled_A_B_agree_with_central_differences(compiled, x):
+    s = compiled.evaluate(x, U)
+    A, B = central(compiled, x, U)
+    assert np.abs(s.A - A).max() < 1e-6 * np.abs(A).max()
+    assert np.abs(s.B - B).max() < 1e-6 * np.abs(B).max()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("x", [X, X_SWING], ids=["at_rest", "swinging"])
+def test_interpreted_A_B_agree_with_central_differences(interpreted, x):
+    s = interpreted.evaluate(x, U)
+    A, B = central(interpreted, x, U)
+    assert np.abs(s.A - A).max() < 1e-6 * np.abs(A).max()
+    assert np.abs(s.B - B).max() < 1e-6 * np.abs(B).max()
+
+
+@needs_cc
+@pytest.mark.parametrize("x", [X, X_SWING], ids=["at_rest", "swinging"])
+def test_compiled_agrees_with_interpreted(compiled, interpreted, x):
+    a, b = compiled.evaluate(x, U), interpreted.evaluate(x, U)
+    assert a.sequence == b.sequence
+    np.testing.assert_allclose(a.next, b.next, rtol=0, atol=1e-9 * np.abs(b.next).max())
+    for k, v in b.outputs.items():
+        assert abs(a.outputs[k] - v) <= 1e-9 * max(1.0, abs(v)), k
+    for M_a, M_b in ((a.A, b.A), (a.B, b.B)):
+        assert np.abs(M_a - M_b).max() < 1e-9 * np.abs(M_b).max() * 10
+
+
+def test_the_impacts_make_the_constraints_hold_and_lose_energy():
+    m = massive_model("massive_hopper")
+    pv = ca.DM(m.defaults)
+    q = ca.DM([0.3, 0.93, 0.05, 0.3, 1.0])
+    qd = ca.DM([4.3, -1.1, 0.2, -0.6, 0.0])
+    M = m.mass_matrix(q, pv)
+    J = m.toe_jacobian(0, q, pv)
+    qp, Lam = plastic_impact(M, J, qd)
+    assert float(ca.norm_inf(ca.mtimes(J, qp))) < 1e-13                       # the toe stops
+    np.testing.assert_allclose(np.asarray(ca.mtimes(M, qp - qd)), np.asarray(ca.mtimes(J.T, Lam)), atol=1e-12)
+    assert float(kinetic_loss(M, qd, qp)) > 0
+    # the stop: an impulse on l only, so M q̇ is conserved in the rows of x, y, θ, φ (linear momentum too)
+    qd2 = ca.vertcat(qp[:4], 0.8)
+    s_l = ca.DM([[0, 0, 0, 0, 1]])
+    qp2, _ = plastic_impact(M, s_l, qd2)
+    assert abs(float(qp2[4])) < 1e-14
+    np.testing.assert_allclose(np.asarray(ca.mtimes(M, qp2))[:4], np.asarray(ca.mtimes(M, qd2))[:4], rtol=1e-13,
+                               atol=1e-12)
+    assert float(kinetic_loss(M, qd2, qp2)) > 0
+
+
+def test_a_double_touchdown_is_one_impact_with_both_toes():
+    """Two contacts in one impact: both rows blocks in J, both velocities zero after it."""
+    M = ca.DM(np.diag([2.0, 1.0, 3.0]))
+    J = ca.DM([[1.0, 0.0, 0.0], [0.0, 1.0, -1.0]])
+    qp, Lam = plastic_impact(M, J, ca.DM([1.0, -2.0, 0.5]))
+    assert float(ca.norm_inf(ca.mtimes(J, qp))) < 1e-15 and Lam.numel() == 2
+    assert float(kinetic_loss(M, ca.DM([1.0, -2.0, 0.5]), qp)) > 0
+
+
+def test_saltation_matrix_of_a_bouncing_ball():
+    """z = (y, v), f = (v, −g), h = y, Δ(y, v) = (y, −e v): Ξ's known closed form."""
+    g, e, v = 9.81, 0.5, -3.0
+    D = np.diag([1.0, -e])
+    fm, fp = np.array([v, -g]), np.array([-e * v, -g])
+    Xi = saltation_matrix(D, fm, fp, np.array([1.0, 0.0]))
+    np.testing.assert_allclose(Xi, [[-e, 0.0], [-g * (1 + e) / v, -e]], rtol=1e-15)
+
+
+@pytest.mark.parametrize("eps", [1e-2, 1e-3])
+def test_the_massless_limit_is_the_monopod(eps):
+    """Leg masses, inertias and servo gains → 0: the torso's next apex → the massless monopod's,
+    linearly in eps, with the impact losses."""
+    mono = ReturnMap("monopod").evaluate([1.3, 0.0, 4.5, 0.0], [G22])
+    P = MassiveMap("massive_hopper", {k: v * eps for k, v in LEG.items()}, compiled=compiler_available())
+    s = P.evaluate(X, U, jacobian=False)
+    diff = np.abs(s.next[[0, 1, 3, 4]] - mono.next).max()
+    assert diff < 0.2 * eps and s.impact_loss < 11 * eps

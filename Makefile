@@ -4,7 +4,7 @@ VENV   ?= .venv
 PY      = $(VENV)/bin/python
 STAMP   = $(VENV)/.installed
 
-.PHONY: demo test test-fast docs derive figures reproduction control studies walker runner monopod robot bench clean
+.PHONY: demo test test-fast docs derive figures reproduction control studies walker runner monopod massive robot bench clean
 
 $(STAMP): pyproject.toml examples/pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -77,6 +77,10 @@ bench: $(STAMP)
 ## docs/monopod.md and docs/figures/monopod/: the monopod example template (seconds)
 monopod: $(STAMP)
 	MPLBACKEND=Agg $(PY) docs/make_monopod.py
+
+## docs/massive.md and docs/figures/massive/: the hopper whose leg has mass (impacts, the massless limit; seconds)
+massive: $(STAMP)
+	MPLBACKEND=Agg $(PY) docs/make_massive.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info src/*.egg-info .pytest_cache

@@ -108,6 +108,7 @@ nav:
       - The walker: walker.md
       - The runner: runner.md
       - The monopod: monopod.md
+      - A leg with mass: massive.md
       - The controlled robot: robot.md
       - Peer findings: peer_findings.md
       - Thesis errata: errata.md

@@ -43,7 +43,7 @@ import casadi as ca
 import numpy as np
 
 __all__ = ["kkt_matrix", "constrained_accelerations", "plastic_impact", "kinetic_energy", "kinetic_loss",
-           "saltation_matrix"]
+           "saltation_matrix", "ldl_solve", "pinned_accelerations"]
 
 
 def kkt_matrix(M, J):
@@ -61,6 +61,64 @@ def constrained_accelerations(M, rhs, J=None, bias=None):
     n, m = M.shape[0], J.shape[0]
     sol = ca.solve(kkt_matrix(M, J), ca.vertcat(rhs, -bias))
     return sol[:n], sol[n:n + m]
+
+
+def ldl_solve(M, B):
+    """M⁻¹ B for a symmetric positive definite M, by M = L D Lᵀ without pivoting (no square roots).
+
+    The same solution as ``casadi.solve`` in exact arithmetic, a much shorter expression on
+    symbolic M (structural zeros, e.g. the constant translational block of a mass matrix, are
+    skipped); stable without pivoting for a positive definite M.
+
+    >>> import casadi as ca
+    >>> np.asarray(ldl_solve(ca.DM([[4.0, 2.0], [2.0, 3.0]]), ca.DM([2.0, 1.0]))).ravel().tolist()
+    [0.5, 0.0]
+    """
+    n = M.shape[0]
+    L = [[None] * n for _ in range(n)]
+    D = [None] * n
+    for j in range(n):
+        d = M[j, j]
+        for k in range(j):
+            d = d - L[j][k] * L[j][k] * D[k]
+        D[j] = d
+        for i in range(j + 1, n):
+            v = M[i, j]
+            for k in range(j):
+                v = v - L[i][k] * L[j][k] * D[k]
+            L[i][j] = v / d
+    cols = []
+    for c in range(B.shape[1]):
+        y = [None] * n
+        for i in range(n):
+            v = B[i, c]
+            for k in range(i):
+                v = v - L[i][k] * y[k]
+            y[i] = v
+        x = [None] * n
+        for i in reversed(range(n)):
+            v = y[i] / D[i]
+            for k in range(i + 1, n):
+                v = v - L[k][i] * x[k]
+            x[i] = v
+        cols.append(ca.vertcat(*x))
+    return ca.horzcat(*cols)
+
+
+def pinned_accelerations(M, rhs, J, bias):
+    """(q̈, λ) of M q̈ = rhs + Jᵀ λ, J q̈ + bias = 0, for a point pinned whose Jacobian is
+    J = [I | J_r] (the body's x, y first): in the coordinates q_r of the rest, q̇ = N q̇_r with
+    N = [−J_r; I], so Nᵀ M N q̈_r = Nᵀ (rhs + M [bias; 0]) (the constraint force drops out,
+    J N = 0), q̈ = N q̈_r − [bias; 0] and λ = (M q̈ − rhs)[0:2]. The same solution as the KKT
+    system of :func:`constrained_accelerations`, with one small positive definite solve."""
+    n, m = M.shape[0], J.shape[0]
+    Jr = J[:, m:]
+    N = ca.vertcat(-Jr, type(M).eye(n - m))
+    shift = ca.vertcat(bias, type(M).zeros(n - m, 1))
+    qdd_r = ldl_solve(ca.mtimes([N.T, M, N]), ca.mtimes(N.T, rhs + ca.mtimes(M, shift)))
+    qdd = ca.mtimes(N, qdd_r) - shift
+    lam = (ca.mtimes(M, qdd) - rhs)[:m]
+    return qdd, lam
 
 
 def plastic_impact(M, J, qd_minus):

@@ -13,10 +13,13 @@ entry points, e.g. the examples' ``massive_hopper``) or by the path of a generat
 integrate it. The leg's mode is a state, constant between events:
 
 * 0 ``L`` locked flight before touchdown, 3 ``L`` locked flight after the stop: the stop holds
-  l = l0 (l̇ = 0): the rows of q̈ but l's solve M_rr q̈_r = (E τ_fl − h)_r, q̈_l = 0;
-* 1 ``S`` stance: the toe pinned where it touched down, q̈ and λ = (λ_x, λ_y) from the KKT
-  system with J_T (J_T q̈ + J̇_T q̇ = 0), τ = the stance law;
-* 2 ``F`` free flight after a lift-off with l < l0: M q̈ = E τ_fl − h.
+  l = l0 (l̇ = 0): the rows of q̈ but l's solve M_rr q̈_r = (E τ_fl − h)_r, q̈_l = 0
+  (:func:`~stridemap.core.impacts.ldl_solve`);
+* 1 ``S`` stance: the toe pinned where it touched down, q̈ and λ = (λ_x, λ_y) of the KKT
+  system with J_T (J_T q̈ + J̇_T q̇ = 0), solved in the coordinates other than x, y
+  (:func:`~stridemap.core.impacts.pinned_accelerations`), τ = the stance law;
+* 2 ``F`` free flight after a lift-off with l < l0: M q̈ = E τ_fl − h (from the factors of
+  M_rr by its Schur complement).
 
 Events (zero-crossings + → −; an inactive indicator is held at +1):
 
@@ -56,7 +59,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from .impacts import constrained_accelerations, kinetic_energy, plastic_impact
+from .impacts import kinetic_energy, ldl_solve, pinned_accelerations, plastic_impact
 from .model import load_module
 from .modes import FAULT_GROUND, FAULT_RETOUCH, EventSpec
 
@@ -216,6 +219,11 @@ class MassiveSystem:
         if model.nlegs != 1:
             raise NotImplementedError(f"{model.name}: the stride engine integrates one massive leg "
                                       f"(the template has {model.nlegs})")
+        qs, ps = ca.SX.sym("q", model.nq), ca.SX.sym("p", model.n_param_vector)
+        Jxy = model.toe_jacobian(0, qs, ps)[:, :2]
+        if not all(Jxy[i, j].is_constant() and float(ca.evalf(Jxy[i, j])) == (i == j) for i in range(2) for j in range(2)):
+            raise NotImplementedError(f"{model.name}: the stance dynamics need a toe that the body's x, y translate "
+                                      f"(its Jacobian [I | J_r])")
         self.model = model
         self.passive = False
         self.general = False
@@ -260,14 +268,20 @@ class MassiveSystem:
         e_a = self._unit(a)
         tau_f, tau_s = m.torque(0, "flight", q, qd, pv, u), m.torque(0, "stance", q, qd, pv, u)
         rhs_f = tau_f * e_a - h
+        # locked flight: the rows r ≠ l, M_rr q̈_r = b_r; free flight from the same factors by the
+        # Schur complement of M_rr: q̈_l = (b_l − M_lr M_rr⁻¹ b_r) / (M_ll − M_lr M_rr⁻¹ M_rl),
+        # q̈_r = M_rr⁻¹ b_r − M_rr⁻¹ M_rl q̈_l
         rest = [k for k in range(m.nq) if k != li]
-        qdd_r = ca.solve(M[rest, rest], rhs_f[rest])
-        qdd_locked = ca.SX.zeros(m.nq)
+        W = ldl_solve(M[rest, rest], ca.horzcat(rhs_f[rest], M[rest, li]))
+        a_locked, w_l = W[:, 0], W[:, 1]
+        a_l = (rhs_f[li] - ca.dot(M[li, rest].T, a_locked)) / (M[li, li] - ca.dot(M[li, rest].T, w_l))
+        qdd_locked, qdd_free = ca.SX.zeros(m.nq), ca.SX.zeros(m.nq)
         for k, r in enumerate(rest):
-            qdd_locked[r] = qdd_r[k]
-        qdd_free = ca.solve(M, rhs_f)
-        qdd_stance, lam = constrained_accelerations(M, tau_s * e_a - h, m.toe_jacobian(0, q, pv),
-                                                    m.toe_bias(0, q, qd, pv))
+            qdd_locked[r] = a_locked[k]
+            qdd_free[r] = a_locked[k] - w_l[k] * a_l
+        qdd_free[li] = a_l
+        # stance: the toe pinned (its Jacobian is [I | J_r]: the body's x, y translate the toe)
+        qdd_stance, lam = pinned_accelerations(M, tau_s * e_a - h, m.toe_jacobian(0, q, pv), m.toe_bias(0, q, qd, pv))
         return {"locked": (qdd_locked, tau_f), "free": (qdd_free, tau_f), "stance": (qdd_stance, tau_s)}, lam[1]
 
     def _field(self, Z, P, qdd, tau):

@@ -196,6 +196,9 @@ def main(argv=None):
       f"while the tangents, which excite the servo, need it resolved; the steps are capped at "
       f"{MAX_STEP['dop853'] * 1e3:g} ms (DOP853) and {MAX_STEP['erk'] * 1e3:g} ms (erk) "
       f"(`MassiveMap(max_step=)`).\n")
+    w("`benchmarks/massive_compiled.py` times the compiled map + A, B against the massless monopod's in one "
+      "run (`benchmarks/massive_compiled.json`): the hopper's servo and leg dynamics take about three times "
+      "the monopod's steps, each about three times its work (the 5 × 5 mass matrix against a ballistic flight).\n")
     peer = peer_module()
     if peer is not None:
         w("## Against the independent scipy implementation\n")
@@ -219,7 +222,7 @@ def main(argv=None):
     w(f"With a stance torque tau_st = {FP_PARAMS['tau_st']:g} N m (its work in stance feeds the impact losses) and "
       f"γ_ref = {FP_GAMMA / DEG:g}°, Newton with the exact A converges in {its} iterations from "
       f"({', '.join(f'{v:g}' for v in FP_GUESS)}) to the fixed point\n")
-    w(f"x* = ({', '.join(f'{v:.9f}' for v in xs)}),  |P(x*) − x*| = {np.abs(sf.next - xs).max():.1e},\n")
+    w(f"x* = ({', '.join(f'{v:.9f}' for v in xs)}),  |P(x*) − x*| {'<' if np.abs(sf.next - xs).max() < 1e-12 else '≥'} 1e-12,\n")
     w(f"with ΔE_touchdown = {sf.impact_losses['touchdown']:.6f} J, ΔE_stop = {sf.impact_losses['stop']:.6f} J, "
       f"W_hip = {sf.hip_work:.6f} J, a stride of {sf.stride_time:.6f} s and {sf.x_advance:.6f} m. "
       f"The eigenvalues of A:\n")

@@ -210,7 +210,7 @@ def massive_model(name_or_path) -> MassiveModel:
 class MassiveSystem:
     """The hybrid ODE of one apex-to-apex stride of a massive-leg ``model`` (module docstring).
 
-    State (``index``): q, q̇, then per leg ``mode``, ``toe`` (x_toe), ``t_td``, ``gamma_td``,
+    State (``index``): q, q̇, then per leg ``mode``, ``stance`` (1 in stance, else 0), ``toe`` (x_toe), ``t_td``, ``gamma_td``,
     ``t_stop``, ``t_lo``, ``dE_td``, ``dE_stop``; then ``W_hip``, ``W_damp``, ``clock``, ``done``,
     ``fault``. Parameters P = (u, pv): the setpoints, then the parameter vector.
     """
@@ -231,7 +231,7 @@ class MassiveSystem:
         self.actuation = None
         nq = model.nq
         names = [f"q{i}" for i in range(nq)] + [f"qd{i}" for i in range(nq)]
-        names += ["mode0", "toe0", "t_td0", "gamma_td0", "t_stop0", "t_lo0", "dE_td0", "dE_stop0"]
+        names += ["mode0", "stance0", "toe0", "t_td0", "gamma_td0", "t_stop0", "t_lo0", "dE_td0", "dE_stop0"]
         names += ["W_hip", "W_damp", "clock", "done", "fault"]
         self.state_names = tuple(names)
         self.index = {n: k for k, n in enumerate(names)}
@@ -310,8 +310,18 @@ class MassiveSystem:
         return self._field(Z, P, qdd, tau)
 
     def constant_in_contact(self, legs_in_stance) -> dict:
-        """No state is known in a contact configuration beyond the mode (none: {})."""
-        return {}
+        """The states known in a contact configuration: ``stance0`` (1 in stance, else 0) and, in
+        stance, the mode (1); the compiled driver substitutes them, so that a flight step does not
+        evaluate the stance's contact force (the lift-off indicator) and a stance step none of
+        the flight indicators.
+
+        >>> hs = MassiveSystem(massive_model("massive_hopper"))
+        >>> hs.constant_in_contact([0]), hs.constant_in_contact([1])
+        ({11: 0.0}, {11: 1.0, 10: 1.0})
+        """
+        if legs_in_stance[0]:
+            return {self.index["stance0"]: 1.0, self.index["mode0"]: 1.0}
+        return {self.index["stance0"]: 0.0}
 
     def initial_state(self, x, pv=None, u=None):
         """The hybrid state at the section state ``x``: mode 0, l = l0, event times −1."""
@@ -348,8 +358,9 @@ class MassiveSystem:
                 zero.append(ca.if_else(ca.logic_and(mode == 0, live), toe_y, one))
             elif e.kind == "stop":
                 zero.append(ca.if_else(ca.logic_and(mode == 1, live), l0 - q[li], one))
-            elif e.kind == "liftoff":
-                zero.append(ca.if_else(ca.logic_and(mode == 1, live), lam_y, one))
+            elif e.kind == "liftoff":   # (written with the stance flag, so that it drops out of flight steps)
+                on = self._s(Z, "stance0")
+                zero.append(ca.if_else(live, on * lam_y + (1 - on), one))
             elif e.kind == "stop_free":
                 zero.append(ca.if_else(ca.logic_and(mode == 2, live), l0 - q[li], one))
             elif e.kind == "apex":
@@ -379,6 +390,7 @@ class MassiveSystem:
         new[li] = l0                           # on the stop (the event's l, to the event tolerance)
         new[nq:2 * nq] = qd_plus
         new[self.index["mode0"]] = 3
+        new[self.index["stance0"]] = 0
         new[self.index["t_stop0"]] = self._s(Z, "clock")
         new[self.index["dE_stop0"]] = kinetic_energy(M, qd) - kinetic_energy(M, qd_plus)
         if check_toe:
@@ -399,6 +411,7 @@ class MassiveSystem:
             qd_plus, _ = plastic_impact(M, J, qd)
             new[nq:2 * nq] = qd_plus
             new[self.index["mode0"]] = 1
+            new[self.index["stance0"]] = 1
             new[self.index["toe0"]] = m.toe(0, q, pv)[0]
             new[self.index["t_td0"]] = self._s(Z, "clock")
             new[self.index["gamma_td0"]] = m.leg_angle(0, q, qd, pv)[0]
@@ -413,6 +426,7 @@ class MassiveSystem:
             return self._stop_impact(Z, P, new, check_toe=False)
         if e.kind == "liftoff":
             new[self.index["mode0"]] = 2
+            new[self.index["stance0"]] = 0
             new[self.index["t_lo0"]] = self._s(Z, "clock")
             return new
         new[self.index["done"]] = 1

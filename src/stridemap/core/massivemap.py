@@ -47,7 +47,7 @@ DEFAULT_TOL = 1e-12
 #: the states only; at the apex the flight servo rests at its setpoint, so the states alone would
 #: let the steps grow over the servo's period (≈ 0.24 s at the defaults) while the tangents, which
 #: excite it, need it resolved (A's error vs central differences: 4e-4 and 8e-2 uncapped)
-MAX_STEP = {"dop853": 0.01, "erk": 0.004}
+MAX_STEP = {"dop853": 0.02, "erk": 0.004}
 #: the continuous outputs after the next section state, in order
 Y_NAMES = ("x_advance", "stride_time", "gamma_td", "t_touchdown", "t_stop", "t_liftoff",
            "impact_loss_touchdown", "impact_loss_stop", "hip_work", "damper_loss", "energy_start", "energy_end",

@@ -424,4 +424,24 @@ def stance_torque(q, qd, p, u):
     return tau
 
 
+def plastic_impact(M, J, qd):
+    """(qd+, Lambda) of the plastic impact M (qd+ - qd) = J^T Lambda, J qd+ = 0 (the KKT system)."""
+    n, m = M.shape[0], J.shape[0]
+    kind = _kind(M, J, qd)
+    K = ca.vertcat(ca.horzcat(M, -J.T), ca.horzcat(J, kind(m, m)))
+    sol = ca.solve(K, ca.vertcat(ca.mtimes(M, qd), kind(m, 1)))
+    return sol[:n], sol[n:]
+
+
+def impact_touchdown(q, qd, p):
+    """Touchdown of the hopper's leg: its toe's velocity jumps to zero, its stop released."""
+    return plastic_impact(mass_matrix(q, p), toe_jacobian(q, p), qd)
+
+
+def impact_stop(q, qd, p):
+    """The stop of the hopper's leg: its length rate jumps to zero (a plastic impact on the prismatic
+    joint), its toe released."""
+    return plastic_impact(mass_matrix(q, p), _kind(q, qd, p)([[0, 0, 0, 0, 1]]), qd)
+
+
 LEGS = ('',)

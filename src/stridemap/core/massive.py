@@ -24,9 +24,10 @@ integrate it. The leg's mode is a state, constant between events:
 Events (zero-crossings + → −; an inactive indicator is held at +1):
 
 * touchdown (mode 0): the toe height T_y. Plastic impact at the toe, the stop released
-  (:func:`~stridemap.core.impacts.plastic_impact` with J = J_T); records x_toe, the touchdown
+  (the generated ``impact_touchdown``: the KKT system with J = J_T); records x_toe, the touchdown
   angle γ_td (a result), the loss ΔE_td. Fault :data:`FAULT_STOP_AT_TOUCHDOWN` if l̇⁺ > 0.
-* stop (mode 1): l0 − l. Plastic impact on the prismatic joint (J = s_l), the toe released;
+* stop (mode 1): l0 − l. Plastic impact on the prismatic joint (the generated ``impact_stop``:
+  J = s_l), the toe released;
   loss ΔE_stop; mode 3. Fault :data:`FAULT_TOE_STAYS` if the toe's vertical velocity after it
   is ≤ 0.
 * lift-off (mode 1): λ_y; no jump; mode 2. Then the stop (mode 2): the same stop impact, mode 3.
@@ -41,8 +42,9 @@ Jacobians through the impacts: each transition Δ (with the impact's KKT solve) 
 expression, so its derivative ∂Δ/∂z is exact, and the integrators apply the event-time terms
 (see :mod:`stridemap.core.impacts` for how they make up the saltation matrix).
 
-The engine integrates one massive leg; the derivation (and :func:`plastic_impact` with stacked
-rows, the double touchdown) is for any number of legs.
+The engine integrates one massive leg; the derivation, the generated impact maps (with several
+legs also ``impact_touchdown_all``, a double touchdown as one impact) and
+:func:`~stridemap.core.impacts.plastic_impact` (stacked rows) are for any number.
 
 Example
 -------
@@ -59,7 +61,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from .impacts import kinetic_energy, ldl_solve, pinned_accelerations, plastic_impact
+from .impacts import kinetic_energy, ldl_solve, pinned_accelerations
 from .model import load_module
 from .modes import FAULT_GROUND, FAULT_RETOUCH, EventSpec
 
@@ -165,6 +167,11 @@ class MassiveModel:
     def torque(self, i, phase, q, qd, pv, u):
         """The hip torque of leg i in ``phase`` (``"flight"`` or ``"stance"``)."""
         return getattr(self.module, f"{phase}_torque{self.legs[i]['suffix']}")(q, qd, pv, u)
+
+    def impact(self, kind, i, q, qd, pv):
+        """(q̇⁺, Λ) of the generated impact map ``kind`` of leg i: ``"touchdown"`` (the toe stops,
+        the stop released) or ``"stop"`` (the length rate stops, the toe released)."""
+        return getattr(self.module, f"impact_{kind}{self.legs[i]['suffix']}")(q, qd, pv)
 
     def section_to_qqd(self, x, pv):
         """[q; q̇] at a section state x: x = 0, l = l0 and ẏ = l̇ = 0."""
@@ -385,7 +392,7 @@ class MassiveSystem:
         q, qd, u, pv = self._parts(Z, P)
         li, nq = m.length_index[0], m.nq
         M = m.mass_matrix(q, pv)
-        qd_plus, _ = plastic_impact(M, self._unit(li).T, qd)
+        qd_plus, _ = m.impact("stop", 0, q, qd, pv)
         l0 = m.param(pv, m.legs[0]["rest_length"])
         new[li] = l0                           # on the stop (the event's l, to the event tolerance)
         new[nq:2 * nq] = qd_plus
@@ -407,8 +414,8 @@ class MassiveSystem:
         nq, li = m.nq, m.length_index[0]
         new = ca.SX(Z)
         if e.kind == "touchdown":
-            M, J = m.mass_matrix(q, pv), m.toe_jacobian(0, q, pv)
-            qd_plus, _ = plastic_impact(M, J, qd)
+            M = m.mass_matrix(q, pv)
+            qd_plus, _ = m.impact("touchdown", 0, q, qd, pv)
             new[nq:2 * nq] = qd_plus
             new[self.index["mode0"]] = 1
             new[self.index["stance0"]] = 1

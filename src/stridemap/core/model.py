@@ -151,6 +151,9 @@ class Model:
         if not isinstance(meta, dict):
             raise ValueError(f"{getattr(module, '__file__', module)} is not a generated stridemap module "
                              f"(no TEMPLATE metadata); derive it again with `stridemap derive`")
+        if meta.get("kind") == "massive":
+            raise ValueError(f"{meta['name']} is a template with massive legs: its return map is "
+                             f"stridemap.core.massivemap.MassiveMap({meta['name']!r})")
         return cls(name=meta["name"], gait=gait_of(meta), params_type=params_class(meta),
                    state_names=tuple(meta["state_names"]), apex_index=tuple(meta["apex_index"]),
                    leg_suffix=tuple(meta["leg_suffix"]), hip_functions=tuple(meta["hip_functions"]),

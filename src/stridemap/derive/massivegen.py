@@ -6,8 +6,11 @@
 * ``DIR/<name>.py`` — a module that imports only casadi (and the shared helpers): the mass
   matrix ``mass_matrix(q, p)``, the bias ``bias(q, qd, p)`` (M q̈ + h = E τ + J_cᵀ λ), the
   energies, and per leg (suffix ``_<name>``, none for an unnamed leg) ``toe``, ``toe_jacobian``,
-  ``toe_bias`` (J̇ q̇), ``leg_angle`` (γ, γ̇) and the torque laws ``flight_torque``,
-  ``stance_torque``; ``TEMPLATE`` with ``"kind": "massive"`` holds the coordinates, the
+  ``toe_bias`` (J̇ q̇), ``leg_angle`` (γ, γ̇), the torque laws ``flight_torque``,
+  ``stance_torque`` and the impact maps ``impact_touchdown`` (the toe stops, the stop released) and
+  ``impact_stop`` (the length rate stops, the toe released), each ``(q, qd, p) -> (qd+, Lambda)``
+  by the KKT system of the plastic impact (``casadi.solve``); with several legs also
+  ``impact_touchdown_all`` (a double touchdown: one impact, the toes' rows stacked); ``TEMPLATE`` with ``"kind": "massive"`` holds the coordinates, the
   legs' coordinate indices, the section state, parameters and setpoints;
 * ``DIR/equations/<name>.json`` — the same expressions as sympy strings.
 
@@ -77,6 +80,39 @@ def _mat_json(m) -> list:
     return [[sstr(m[i, j]) for j in range(m.cols)] for i in range(m.rows)]
 
 
+_KKT = '''def plastic_impact(M, J, qd):
+    """(qd+, Lambda) of the plastic impact M (qd+ - qd) = J^T Lambda, J qd+ = 0 (the KKT system)."""
+    n, m = M.shape[0], J.shape[0]
+    kind = _kind(M, J, qd)
+    K = ca.vertcat(ca.horzcat(M, -J.T), ca.horzcat(J, kind(m, m)))
+    sol = ca.solve(K, ca.vertcat(ca.mtimes(M, qd), kind(m, 1)))
+    return sol[:n], sol[n:]'''
+
+
+def _impact_functions(template, eq) -> str:
+    """The impact maps of the legs: per leg the touchdown (its toe stops, its stop released) and
+    the stop (its length rate stops, its toe released); with several legs the touchdown of all at
+    once (one impact, the toes' rows stacked)."""
+    n = len(eq.q)
+    parts = [_KKT]
+    for j, leg in enumerate(template.legs):
+        sfx, li = leg.suffix, eq.length_index[j]
+        row = ", ".join("1" if i == li else "0" for i in range(n))
+        parts.append(f'''def impact_touchdown{sfx}(q, qd, p):
+    """Touchdown of {leg.label}: its toe's velocity jumps to zero, its stop released."""
+    return plastic_impact(mass_matrix(q, p), toe_jacobian{sfx}(q, p), qd)''')
+        parts.append(f'''def impact_stop{sfx}(q, qd, p):
+    """The stop of {leg.label}: its length rate jumps to zero (a plastic impact on the prismatic
+    joint), its toe released."""
+    return plastic_impact(mass_matrix(q, p), _kind(q, qd, p)([[{row}]]), qd)''')
+    if len(template.legs) > 1:
+        rows = ", ".join(f"toe_jacobian{leg.suffix}(q, p)" for leg in template.legs)
+        parts.append(f'''def impact_touchdown_all(q, qd, p):
+    """Every leg touching down at once (one impact, the toes' rows stacked)."""
+    return plastic_impact(mass_matrix(q, p), ca.vertcat({rows}), qd)''')
+    return "\n\n\n".join(parts)
+
+
 def build_massive(template: MassiveTemplate, out, *, name: str | None = None, log=print,
                   force: bool = False) -> tuple[Path, Path]:
     """Derive ``template`` and write ``out/<name>.py`` and ``out/equations/<name>.json`` (the
@@ -130,6 +166,7 @@ def build_massive(template: MassiveTemplate, out, *, name: str | None = None, lo
         data["legs"].append({"toe": [sstr(e) for e in eq.toe[j]], "toe_jacobian": _mat_json(eq.toe_jacobian[j]),
                              "toe_bias": [sstr(e) for e in eq.toe_bias[j]],
                              "flight_torque": sstr(eq.flight_torque[j]), "stance_torque": sstr(eq.stance_torque[j])})
+    em.parts.append(_impact_functions(template, eq))
     names, index = template.state()
     meta = {
         "name": name, "kind": "massive", "title": template.title, "gait": template.gait,

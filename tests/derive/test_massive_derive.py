@@ -112,3 +112,51 @@ def test_the_vocabulary_refuses_what_it_cannot_derive():
 def test_the_section_state_drops_x_the_leg_length_and_their_rates():
     t = load_template(TEMPLATE)
     assert t.state() == (("y", "theta", "phi", "xdot", "thetadot", "phidot"), (1, 2, 3, 5, 7, 8))
+
+
+def _two_legs():
+    """A torso (m, I) with two massive legs at its centre of mass ± L along its axis."""
+    x, y, th, pb, lb, pf, lf = dynamicsymbols("x y theta phi_b l_b phi_f l_f")
+    tt = dynamicsymbols._t
+    m, I, L, l0, k, b, g, mu, Iu, ru, mf, If, cf, kp, kd = sp.symbols("m I L l0 k b g mu Iu ru mf If cf kp kd")
+    g_ref = sp.Symbol("gamma_ref")
+    from sympy.physics.mechanics import RigidBody, inertia
+    N, O = ReferenceFrame("N"), Point("O")
+    B = N.orientnew("B", "Axis", [th, N.z])
+    C = O.locatenew("C", x * N.x + y * N.y)
+    C.set_vel(N, C.pos_from(O).dt(N))
+    torso = RigidBody("torso", C, B, m, (inertia(B, 0, 0, I), C))
+    legs = []
+    for name, sign, phi, l in (("back", -1, pb, lb), ("front", 1, pf, lf)):
+        gam = th + phi
+        legs.append(MassiveLeg(name, hip=C.locatenew(f"hip_{name}", sign * L * B.x), length=l, angle=phi, gamma=gam,
+                               upper_mass=mu, upper_inertia=Iu, upper_com=ru, lower_mass=mf, lower_inertia=If,
+                               lower_com=cf, stiffness=k, damping=b, rest_length=l0,
+                               flight_torque=kp * (g_ref - gam) - kd * gam.diff(tt)))
+    syms = (m, I, L, l0, k, b, g, mu, Iu, ru, mf, If, cf, kp, kd)
+    vals = (19.0, 1.1, 0.28, 0.32, 7000.0, 0.0, 9.81, 0.97, 0.01, 0.1, 0.3, 0.005, 0.05, 30.0, 2.0)
+    return MassiveTemplate(name="two_massive_legs", title="two massive legs", reference="a test", inertial=N, origin=O,
+                           bodies=[torso], coordinates=[x, y, th, pb, lb, pf, lf], legs=legs,
+                           parameters=[Parameter(s, v, "", "real") for s, v in zip(syms, vals)],
+                           setpoints=[SetPoint(g_ref, "rad")], gravity=g, pitch=th)
+
+
+@pytest.mark.slow
+def test_a_double_touchdown_is_one_generated_impact(tmp_path):
+    """Two legs: the generated module has both legs' maps and the touchdown of both at once, after
+    which both toes are at rest."""
+    from stridemap.core.model import load_module
+    t = _two_legs()
+    assert t.state()[0] == ("y", "theta", "phi_b", "phi_f", "xdot", "thetadot", "phi_bdot", "phi_fdot")
+    py, _ = build(t, tmp_path, log=lambda *a: None)
+    mod = load_module(py)
+    p = ca.DM([pp.default for pp in t.parameters])
+    q = ca.DM([0.0, 0.3, 0.02, 0.1, 0.32, -0.05, 0.32])
+    qd = ca.DM([1.5, -0.8, 0.3, 0.2, 0.0, -0.4, 0.0])
+    qp, Lam = mod.impact_touchdown_all(q, qd, p)
+    J = ca.vertcat(mod.toe_jacobian_back(q, p), mod.toe_jacobian_front(q, p))
+    assert Lam.numel() == 4 and float(ca.norm_inf(ca.mtimes(J, qp))) < 1e-12
+    for sfx in ("_back", "_front"):
+        qs, _ = getattr(mod, f"impact_stop{sfx}")(q, qd, p)
+        assert callable(getattr(mod, f"impact_touchdown{sfx}"))
+        assert float(ca.norm_inf(qs - qd)) < 1e-12            # the length rates are 0 already: no jump

@@ -27,7 +27,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from importlib.metadata import entry_points
+
 from stridemap import ReturnMap
+from stridemap.core.massive import ENTRY_POINT_GROUP as MASSIVE_GROUP
 from stridemap.core.model import available_models
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -82,7 +85,8 @@ def test_every_template_of_the_repository_is_registered():
     """A template in the repository that is not registered would escape every test below
     (the examples are registered by `pip install -e ./examples`, part of the Makefile's set-up)."""
     names = set(SOURCES)                       # template files are named after their template
-    missing = sorted(names - set(NAMES))
+    massive = {ep.name for ep in entry_points(group=MASSIVE_GROUP)}   # legs with mass: MassiveMap's own
+    missing = sorted(names - set(NAMES) - massive)
     assert missing == [], f"not registered: {missing}; install the examples: pip install -e ./examples"
     assert {"slip", "scout2", "damped_slip"} <= names
 

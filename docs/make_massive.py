@@ -256,7 +256,8 @@ def main(argv=None):
         P(np.array([1.1, 0.0, G_REF, 4.5, 0.07, -0.07]), [G_REF])
         fail = "reaches the apex"
     except StrideError as exc:
-        fail = "faults: " + str(exc).split("fails: ")[-1].split(" (events so far")[0]
+        fail = (f"faults at t = {exc.time:.4f} s after " + ", ".join(n for n, _ in exc.events) + ": "
+                + str(exc).split("fails: ")[-1].split(" at t=")[0])
     w(f"* From the apex at 1.1 m (the massless monopod's fixed point, x = (1.1, 0, 22°, 4.5, 0.07, −0.07)) the "
       f"stride {fail}. The hip is at most l0 above the ground there, and the servo swings the locked leg "
       f"forward through the vertical soon after the stop: the toe strikes the ground before the apex. A "
@@ -265,7 +266,8 @@ def main(argv=None):
         MassiveMap("massive_hopper", {"b": 20.0})(X, [G_REF])
         damp = "reaches the apex"
     except StrideError as exc:
-        damp = "faults: " + str(exc).split("fails: ")[-1].split(" (events so far")[0]
+        damp = (f"faults at t = {exc.time:.4f} s after " + ", ".join(n for n, _ in exc.events) + ": "
+                + str(exc).split("fails: ")[-1].split(" at t=")[0])
     w(f"* With a damper of b = 20 N s/m the stride {damp}. The damper resists the extension, so the "
       f"normal force falls to zero before the lower leg reaches the stop; the lift-off releases the "
       f"toe's tangential force too (the model has no sliding phase), and the compressed spring drives the "

@@ -202,12 +202,15 @@ class MassiveMap:
             raise IntegrationError(f"{self.model.name}: the stride integration failed: {exc}") from exc
         Y, D = (np.asarray(o, float).ravel() for o in out[:2])
         mode, done, fault, ok = D
-        if not ok:
-            why = FAULT_NAMES.get(int(fault), f"fault {int(fault)}") if fault else f"no apex within t_max = {self.t_max} s"
-            raise StrideError(f"{self.model.name}: the stride from x = {x.tolist()}, u = {u.tolist()} fails: {why}")
         nx = self.nx
         o = dict(zip(Y_NAMES, Y[nx:].tolist()))
-        times = {"touchdown": o["t_touchdown"], "stop": o["t_stop"], "liftoff": o["t_liftoff"], "apex": o["stride_time"]}
+        times = {"touchdown": o["t_touchdown"], "stop": o["t_stop"], "liftoff": o["t_liftoff"]}
+        if not ok:
+            why = FAULT_NAMES.get(int(fault), f"fault {int(fault)}") if fault else f"no apex within t_max = {self.t_max} s"
+            seen = sorted(((n, t) for n, t in times.items() if t >= 0), key=lambda e: e[1])
+            raise StrideError(f"{self.model.name}: the stride from x = {x.tolist()}, u = {u.tolist()} fails: {why}",
+                              time=o["stride_time"], events=seen)
+        times["apex"] = o["stride_time"]
         seq = tuple(n for n, t in sorted(times.items(), key=lambda kv: kv[1]) if t >= 0)
         A = B = J = None
         if jacobian:

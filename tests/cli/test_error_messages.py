@@ -97,3 +97,42 @@ def test_help_examples_are_not_only_the_builtins(capsys, command):
         main([command, "--help"])
     out = capsys.readouterr().out
     assert "examples/templates/" in out and "biped_walk" in out
+
+
+_MISTAKES = {    # a one-line change of a correct template file, and what the message must name
+    "gravity=m": (("gravity=g,", "gravity=m,"), "not linear in m"),
+    "damping=k": (("damping=c)", "damping=k)"), "damping force not linear"),
+    "angle=x": (("angle=gamma,", "angle=x,"), "constraint 0 is not satisfied"),
+}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mistake", sorted(_MISTAKES))
+def test_a_template_that_fails_its_derivation_checks_is_one_line_naming_the_file(capsys, tmp_path, mistake):
+    pytest.importorskip("sympy")
+    from pathlib import Path
+    base = (Path(__file__).parents[1] / "data" / "templates" / "named_leg_slip.py").read_text()
+    (old, new), words = _MISTAKES[mistake]
+    assert old in base
+    path = tmp_path / "my_slip.py"
+    path.write_text(base.replace(old, new))
+    code = main(["derive", str(path), "--out", str(tmp_path / "gen"), "--json"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "Traceback" not in err and len(err.splitlines()) == 1, err
+    assert str(path) in err and "cannot derive the template" in err and words in err, err
+    code, err = one_line(capsys, "map", str(path), "--state", "1,5", "--touchdown-deg", "25")
+    assert code == 2 and words in err
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["solve", "slip", "--pin", "y=1", "--pin", "xdot=5", "--touchdown-deg", "22", "--guess", "1,5"],
+     "--pin given 2 times (y=1, xdot=5)"),
+    (["solve", "scout2", "--robot", "--scan"], "--robot and --scan cannot be given together"),
+    (["map", "slip", "--state", "1,5", "--touchdown-deg", "25", "--param", "k=1000", "--param", "k=20000"],
+     "--param k given twice (k=1000 and k=20000)"),
+    (["solve", "scout2", "--touchdown-deg", "16", "12", "--guess=-0.38,0,1.4,2"],
+     "--guess -0.38,0,1.4,2: apex height y must be > 0 m"),
+])
+def test_conflicting_or_inadmissible_options_are_refused_as_bad_input(capsys, argv, words):
+    code, err = one_line(capsys, *argv)
+    assert code == 2 and words in err, err

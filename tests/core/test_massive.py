@@ -9,7 +9,9 @@ import pytest
 from stridemap import ReturnMap
 from stridemap.core.compiled import compiler_available
 from stridemap.core.impacts import kinetic_loss, plastic_impact, saltation_matrix
-from stridemap.core.massive import MassiveSystem, massive_model
+from importlib.metadata import entry_points
+
+from stridemap.core.massive import ENTRY_POINT_GROUP, MassiveSystem, massive_model
 from stridemap.core.massivemap import MassiveMap
 from stridemap.errors import StrideError
 
@@ -21,6 +23,8 @@ X_SWING = np.array([1.35, 0.03, np.radians(18.0), 4.0, 0.2, -0.5])
 LEG = dict(mu=1.0, Iu=0.02, mf=0.5, If=0.01, kp=300.0, kd=15.0)
 
 needs_cc = pytest.mark.skipif(not compiler_available(), reason="no C compiler")
+#: every registered template with massive legs (the generic checks below run at each one's example)
+MASSIVE = sorted(ep.name for ep in entry_points(group=ENTRY_POINT_GROUP))
 
 
 @pytest.fixture(scope="module")
@@ -167,3 +171,31 @@ def test_the_massless_limit_is_the_monopod(eps):
     s = P.evaluate(X, U, jacobian=False)
     diff = np.abs(s.next[[0, 1, 3, 4]] - mono.next).max()
     assert diff < 0.2 * eps and s.impact_loss < 11 * eps
+
+
+# -- generic: every registered template with massive legs, at its example point ------------------------
+def test_the_examples_template_is_registered():
+    assert "massive_hopper" in MASSIVE
+
+
+@pytest.mark.parametrize("name", MASSIVE)
+def test_generic_energy_balance_and_jacobians_at_the_example(name):
+    P = MassiveMap(name, compiled=compiler_available())
+    x, u = P.model.example
+    s = P.evaluate(x, u)
+    assert abs(s.energy_residual) < 1e-9 * abs(s.energy_start)
+    A, B = central(P, x, u)
+    assert np.abs(s.A - A).max() < 1e-6 * np.abs(A).max()
+    assert np.abs(s.B - B).max() < 1e-6 * np.abs(B).max()
+
+
+@needs_cc
+@pytest.mark.slow
+@pytest.mark.parametrize("name", MASSIVE)
+def test_generic_compiled_agrees_with_interpreted_at_the_example(name):
+    a, b = MassiveMap(name, compiled=True), MassiveMap(name, compiled=False)
+    x, u = a.model.example
+    sa, sb = a.evaluate(x, u), b.evaluate(x, u)
+    assert sa.sequence == sb.sequence
+    assert np.abs(sa.next - sb.next).max() < 1e-9 * np.abs(sb.next).max()
+    assert np.abs(sa.A - sb.A).max() < 1e-8 * np.abs(sb.A).max()

@@ -472,6 +472,9 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
     casadi_real now = z[IDX_CLOCK];
     if (T_MAX - now <= 10 * 2.220446049250313e-16 * fmax(1.0, fabs(now))) break;
     if (h > T_MAX - now) h = T_MAX - now;
+#ifdef MAX_STEP_SIZE /* a cap on the step (compile_stride(max_step=)): the tangents' fast modes */
+    if (h > MAX_STEP_SIZE) h = MAX_STEP_SIZE;
+#endif
     /* the event just applied does not cross again from its own transition (see smap_reapplied) */
     if (applied >= 0 && smap_reapplied(g0[applied], gd0[applied], now)) g0[applied] = 0;
     /* look-ahead cap: no step ends more than LOOKAHEAD times beyond the linear prediction of the

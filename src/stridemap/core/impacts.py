@@ -43,7 +43,7 @@ import casadi as ca
 import numpy as np
 
 __all__ = ["kkt_matrix", "constrained_accelerations", "plastic_impact", "kinetic_energy", "kinetic_loss",
-           "saltation_matrix", "ldl_solve", "pinned_accelerations"]
+           "saltation_matrix", "ldl_solve", "pinned_accelerations", "schur_accelerations", "schur_impact"]
 
 
 def kkt_matrix(M, J):
@@ -119,6 +119,45 @@ def pinned_accelerations(M, rhs, J, bias):
     qdd = ca.mtimes(N, qdd_r) - shift
     lam = (ca.mtimes(M, qdd) - rhs)[:m]
     return qdd, lam
+
+
+def schur_accelerations(M, rhs, J, bias):
+    """(q̈, λ) of M q̈ = rhs + Jᵀ λ, J q̈ + bias = 0, by the Schur complement of M (positive
+    definite; J of full row rank, any rows: several toes, a toe's vertical row alone):
+
+        W = M⁻¹ [rhs | Jᵀ],   (J M⁻¹ Jᵀ) λ = −bias − J M⁻¹ rhs,   q̈ = M⁻¹ rhs + M⁻¹ Jᵀ λ,
+
+    two small positive definite solves (:func:`ldl_solve`); the same solution as the KKT system
+    of :func:`constrained_accelerations`. J with no rows: q̈ = M⁻¹ rhs, λ empty.
+
+    >>> import casadi as ca
+    >>> qdd, lam = schur_accelerations(ca.DM([[2.0, 0.0], [0.0, 1.0]]), ca.DM([2.0, -1.0]),
+    ...                                ca.DM([[0.0, 1.0]]), ca.DM([0.0]))
+    >>> np.asarray(qdd).ravel().tolist(), float(lam)
+    ([1.0, 0.0], 1.0)
+    """
+    if J is None or J.shape[0] == 0:
+        return ldl_solve(M, rhs), type(M).zeros(0, 1)
+    m = J.shape[0]
+    W = ldl_solve(M, ca.horzcat(rhs, J.T))
+    a0, WJ = W[:, 0], W[:, 1:]
+    lam = ldl_solve(ca.mtimes(J, WJ), -bias - ca.mtimes(J, a0))
+    return a0 + ca.mtimes(WJ, lam), lam[:m]
+
+
+def schur_impact(M, J, qd_minus):
+    """(q̇⁺, Λ) of the plastic impact M (q̇⁺ − q̇⁻) = Jᵀ Λ, J q̇⁺ = 0 by the Schur complement:
+    Λ = −(J M⁻¹ Jᵀ)⁻¹ J q̇⁻, q̇⁺ = q̇⁻ + M⁻¹ Jᵀ Λ (the solution of :func:`plastic_impact`, with
+    two small positive definite solves instead of the KKT system's).
+
+    >>> import casadi as ca
+    >>> qd_plus, Lam = schur_impact(ca.DM([[2.0, 0.0], [0.0, 1.0]]), ca.DM([[1.0, 0.0]]), ca.DM([3.0, 4.0]))
+    >>> np.asarray(qd_plus).ravel().tolist(), float(Lam)
+    ([0.0, 4.0], -6.0)
+    """
+    WJ = ldl_solve(M, J.T)
+    Lam = -ldl_solve(ca.mtimes(J, WJ), ca.mtimes(J, qd_minus))
+    return qd_minus + ca.mtimes(WJ, Lam), Lam
 
 
 def plastic_impact(M, J, qd_minus):

@@ -61,7 +61,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from .impacts import kinetic_energy, ldl_solve, pinned_accelerations
+from .coincidence import COINCIDENT_TIME
+from .impacts import kinetic_energy, ldl_solve, pinned_accelerations, schur_accelerations, schur_impact
 from .model import load_module
 from .modes import FAULT_GROUND, FAULT_RETOUCH, EventSpec
 
@@ -71,7 +72,7 @@ __all__ = ["MassiveModel", "MassiveSystem", "massive_model", "ENTRY_POINT_GROUP"
 #: entry-point group through which installed packages register templates with massive legs
 ENTRY_POINT_GROUP = "stridemap.massive_templates"
 #: The leg's modes (the state ``mode0``).
-MODE_NAMES = {0: "locked flight", 1: "stance", 2: "free flight", 3: "locked flight after the stop"}
+MODE_NAMES = {0: "locked flight", 1: "stance", 2: "free flight", 3: "locked flight after the stop", 4: "sliding"}
 #: At touchdown the impact leaves the lower leg extending (l̇⁺ > 0): the stop would hold it.
 FAULT_STOP_AT_TOUCHDOWN = -10
 #: After the stop impact the toe's vertical velocity is ≤ 0: the toe stays on the ground.
@@ -84,7 +85,8 @@ RETOUCH_DEPTH = 1e-9
 FAULT_NAMES = {FAULT_STOP_AT_TOUCHDOWN: "stop at touchdown (the impact leaves the lower leg extending)",
                FAULT_TOE_STAYS: "the toe stays on the ground after the stop impact",
                FAULT_GROUND: "the torso's centre of mass reached the ground",
-               FAULT_RETOUCH: "the toe touched the ground again before the apex"}
+               FAULT_RETOUCH: "the toe touched the ground again before the apex"} | {
+    FAULT_RETOUCH + i: f"the toe of leg {i} touched the ground again before the apex" for i in range(1, 8)}
 
 _LOCK = threading.RLock()
 
@@ -217,28 +219,37 @@ def massive_model(name_or_path) -> MassiveModel:
 class MassiveSystem:
     """The hybrid ODE of one apex-to-apex stride of a massive-leg ``model`` (module docstring).
 
-    State (``index``): q, q̇, then per leg ``mode``, ``stance`` (1 in stance, else 0), ``toe`` (x_toe), ``t_td``, ``gamma_td``,
-    ``t_stop``, ``t_lo``, ``dE_td``, ``dE_stop``; then ``W_hip``, ``W_damp``, ``clock``, ``done``,
-    ``fault``. Parameters P = (u, pv): the setpoints, then the parameter vector.
+    State (``index``): q, q̇, then per leg i ``mode<i>``, ``stance<i>`` (1 in stance, else 0),
+    ``toe<i>`` (x_toe), ``t_td<i>``, ``gamma_td<i>``, ``t_stop<i>``, ``t_lo<i>``, ``dE_td<i>``,
+    ``dE_stop<i>`` (and ``t_slip<i>`` where the template's lift-off slides); then ``W_hip``,
+    ``W_damp``, ``clock``, ``done``, ``fault``. Parameters P = (u, pv): the setpoints, then the
+    parameter vector.
     """
 
     def __init__(self, model: MassiveModel):
-        if model.nlegs != 1:
-            raise NotImplementedError(f"{model.name}: the stride engine integrates one massive leg "
-                                      f"(the template has {model.nlegs})")
         qs, ps = ca.SX.sym("q", model.nq), ca.SX.sym("p", model.n_param_vector)
-        Jxy = model.toe_jacobian(0, qs, ps)[:, :2]
-        if not all(Jxy[i, j].is_constant() and float(ca.evalf(Jxy[i, j])) == (i == j) for i in range(2) for j in range(2)):
-            raise NotImplementedError(f"{model.name}: the stance dynamics need a toe that the body's x, y translate "
-                                      f"(its Jacobian [I | J_r])")
+        for i in range(model.nlegs):
+            Jxy = model.toe_jacobian(i, qs, ps)[:, :2]
+            if not all(Jxy[r, c].is_constant() and float(ca.evalf(Jxy[r, c])) == (r == c)
+                       for r in range(2) for c in range(2)):
+                raise NotImplementedError(f"{model.name}: the stance dynamics need toes that the body's x, y "
+                                          f"translate (their Jacobians [I | J_r])")
         self.model = model
         self.passive = False
         self.general = False
         self.cycle = False
         self.actuation = None
-        nq = model.nq
+        #: the template's lift-off: ``"release"`` or ``"slide"`` (:class:`~stridemap.derive.MassiveTemplate`)
+        self.liftoff = model.meta.get("liftoff", "release")
+        self.slide = self.liftoff == "slide"
+        #: one leg that does not slide: the hopper's formulation (locked and free flight from one
+        #: factorisation, the stance by the toe's null space, the generated impact maps)
+        self.single = model.nlegs == 1 and not self.slide
+        nq, nl = model.nq, model.nlegs
         names = [f"q{i}" for i in range(nq)] + [f"qd{i}" for i in range(nq)]
-        names += ["mode0", "stance0", "toe0", "t_td0", "gamma_td0", "t_stop0", "t_lo0", "dE_td0", "dE_stop0"]
+        for i in range(nl):
+            names += [f"mode{i}", f"stance{i}", f"toe{i}", f"t_td{i}", f"gamma_td{i}", f"t_stop{i}", f"t_lo{i}",
+                      f"dE_td{i}", f"dE_stop{i}"] + ([f"t_slip{i}"] if self.slide else [])
         names += ["W_hip", "W_damp", "clock", "done", "fault"]
         self.state_names = tuple(names)
         self.index = {n: k for k, n in enumerate(names)}
@@ -247,10 +258,17 @@ class MassiveSystem:
         self.td_index = tuple(range(self.n_td))
         self.np = self.n_inputs + model.n_param_vector
         self.flow_states = ("W_hip", "W_damp")
-        self.events = (EventSpec("touchdown", "touchdown", 0), EventSpec("stop", "stop", 0),
-                       EventSpec("liftoff", "liftoff", 0), EventSpec("stop", "stop_free", 0),
-                       EventSpec("apex", "apex", None), EventSpec("ground", "ground", None),
-                       EventSpec("retouch", "retouch", 0))
+        events = []
+        for i in range(nl):
+            sfx = model.legs[i]["suffix"]
+            events += [EventSpec(f"touchdown{sfx}", "touchdown", i), EventSpec(f"stop{sfx}", "stop", i),
+                       EventSpec(f"{'slip' if self.slide else 'liftoff'}{sfx}", "liftoff", i),
+                       EventSpec(f"stop{sfx}", "stop_free", i)]
+            if self.slide:
+                events.append(EventSpec(f"liftoff{sfx}", "slide_liftoff", i))
+        events += [EventSpec("apex", "apex", None), EventSpec("ground", "ground", None)]
+        events += [EventSpec(f"retouch{model.legs[i]['suffix']}", "retouch", i) for i in range(nl)]
+        self.events = tuple(events)
         self._build()
 
     # -- helpers ------------------------------------------------------------------------
@@ -267,7 +285,7 @@ class MassiveSystem:
         return e
 
     def _dynamics(self, Z, P):
-        """{mode kind: (q̈, τ)} and λ_y of the stance: the fields of the three constraint sets."""
+        """{mode kind: (q̈, τ)} and λ_y of the stance: the fields of the three constraint sets (one leg)."""
         m = self.model
         q, qd, u, pv = self._parts(Z, P)
         M, h = m.mass_matrix(q, pv), m.bias(q, qd, pv)
@@ -291,23 +309,158 @@ class MassiveSystem:
         qdd_stance, lam = pinned_accelerations(M, tau_s * e_a - h, m.toe_jacobian(0, q, pv), m.toe_bias(0, q, qd, pv))
         return {"locked": (qdd_locked, tau_f), "free": (qdd_free, tau_f), "stance": (qdd_stance, tau_s)}, lam[1]
 
-    def _field(self, Z, P, qdd, tau):
+    # -- several legs (or a sliding toe): the constraint set of each combination of leg kinds ----
+    @property
+    def kinds(self) -> tuple:
+        """The constraint kinds a leg can be in: ``locked`` (modes 0, 3), ``stance`` (1), ``free``
+        (2) and, where the template's lift-off slides, ``slide`` (4)."""
+        return ("stance", "free", "slide", "locked") if self.slide else ("stance", "free", "locked")
+
+    def _kind_is(self, Z, i, kind):
+        mode = self._s(Z, f"mode{i}")
+        return {"stance": mode == 1, "free": mode == 2, "slide": mode == 4}.get(kind)
+
+    def _select(self, Z, value, legs, fixed=None):
+        """value(kinds) selected by the modes of ``legs`` (the other legs' kinds given in ``fixed``):
+        nested if_else on each leg's mode, the last kind (locked) the default."""
+        fixed = dict(fixed or {})
+        legs = list(legs)
+        if not legs:
+            return value(tuple(fixed[i] for i in range(self.model.nlegs)))
+        i, rest = legs[0], legs[1:]
+        out = self._select(Z, value, rest, fixed | {i: self.kinds[-1]})
+        for kind in reversed(self.kinds[:-1]):
+            out = ca.if_else(self._kind_is(Z, i, kind), self._select(Z, value, rest, fixed | {i: kind}), out)
+        return out
+
+    def _rows(self, kinds, q, pv):
+        """The constraint rows of a combination of leg kinds (toe rows of the legs in stance, the
+        toe's vertical row of a sliding leg, the stop row of a locked leg) and their biases J̇ q̇
+        as a function of q̇."""
+        m = self.model
+        rows = []
+        for i, kind in enumerate(kinds):
+            if kind == "stance":
+                rows.append(("toe", i, slice(0, 2)))
+            elif kind == "slide":
+                rows.append(("toe", i, slice(1, 2)))
+            elif kind == "locked":
+                rows.append(("stop", i, None))
+        return rows
+
+    def _constraints(self, kinds, q, qd, pv):
+        """(J, J̇ q̇) of a combination of leg kinds (None where no leg is constrained)."""
+        m = self.model
+        J, c = [], []
+        for what, i, sl in self._rows(kinds, q, pv):
+            if what == "toe":
+                J.append(m.toe_jacobian(i, q, pv)[sl, :])
+                c.append(m.toe_bias(i, q, qd, pv)[sl])
+            else:
+                J.append(self._unit(m.length_index[i]).T)
+                c.append(ca.SX(0))
+        if not J:
+            return None, None
+        return ca.vertcat(*J), ca.vertcat(*c)
+
+    def _accelerations(self, kinds, Z, P):
+        """(q̈, [τ_i], [λ_y,i]) with the legs in ``kinds``: the locked legs' lengths eliminated
+        (q̈_l = 0), the toes' rows by the Schur complement of the remaining mass matrix
+        (:func:`~stridemap.core.impacts.schur_accelerations`); λ_y,i the normal force of a leg on
+        the ground (0 for the others)."""
+        m = self.model
+        q, qd, u, pv = self._parts(Z, P)
+        M, h = m.mass_matrix(q, pv), m.bias(q, qd, pv)
+        taus = [m.torque(i, "stance" if k == "stance" else "flight", q, qd, pv, u) for i, k in enumerate(kinds)]
+        rhs = -h
+        for i, tau in enumerate(taus):
+            rhs = rhs + tau * self._unit(m.angle_index[i])
+        locked = {m.length_index[i] for i, k in enumerate(kinds) if k == "locked"}
+        rest = [k for k in range(m.nq) if k not in locked]
+        J, c = [], []
+        own = []   # (leg, row of λ) of the normal forces
+        for i, kind in enumerate(kinds):
+            if kind in ("stance", "slide"):
+                Ji, ci = m.toe_jacobian(i, q, pv), m.toe_bias(i, q, qd, pv)
+                if kind == "stance":
+                    J.append(Ji[:, rest])
+                    c.append(ci)
+                    own.append((i, sum(r.shape[0] for r in J) - 1))
+                else:
+                    J.append(Ji[1, rest])
+                    c.append(ci[1])
+                    own.append((i, sum(r.shape[0] for r in J) - 1))
+        qdd_r, lam = schur_accelerations(M[rest, rest], rhs[rest], ca.vertcat(*J) if J else None,
+                                         ca.vertcat(*c) if c else None)
+        qdd = ca.SX.zeros(m.nq)
+        for k, r in enumerate(rest):
+            qdd[r] = qdd_r[k]
+        lam_y = [ca.SX(0)] * m.nlegs
+        for i, row in own:
+            lam_y[i] = lam[row]
+        return qdd, taus, lam_y
+
+    def _combos(self, Z, P):
+        """{kinds: (q̈, [τ_i], [λ_y,i])} of every combination of leg kinds (cached on Z, P)."""
+        key = (id(Z), id(P))
+        cache = self.__dict__.setdefault("_combo_cache", {})
+        if key not in cache:
+            from itertools import product
+            cache[key] = (Z, P, {kinds: self._accelerations(kinds, Z, P)
+                                 for kinds in product(self.kinds, repeat=self.model.nlegs)})
+        return cache[key][2]
+
+    def _field(self, Z, P, qdd, taus):
         m = self.model
         q, qd, u, pv = self._parts(Z, P)
         live = 1 - self._s(Z, "done")
         ode = ca.SX.zeros(self.nz)
         ode[0:m.nq] = live * qd
         ode[m.nq:2 * m.nq] = live * qdd
-        a, li = m.angle_index[0], m.length_index[0]
-        ode[self.index["W_hip"]] = live * tau * qd[a]
-        ode[self.index["W_damp"]] = live * m.param(pv, m.legs[0]["damping"]) * qd[li] ** 2
+        taus = taus if isinstance(taus, (list, tuple)) else [taus]
+        hip = taus[0] * qd[m.angle_index[0]]
+        damp = m.param(pv, m.legs[0]["damping"]) * qd[m.length_index[0]] ** 2
+        for i in range(1, m.nlegs):
+            hip = hip + taus[i] * qd[m.angle_index[i]]
+            damp = damp + m.param(pv, m.legs[i]["damping"]) * qd[m.length_index[i]] ** 2
+        ode[self.index["W_hip"]] = live * hip
+        ode[self.index["W_damp"]] = live * damp
         ode[self.index["clock"]] = live
         return ode
 
+    def _general_field(self, Z, P, fixed):
+        """The field with the legs in ``fixed`` (leg → kind) given, the others by their modes."""
+        combos = self._combos(Z, P)
+        free_legs = [i for i in range(self.model.nlegs) if i not in fixed]
+        sel = lambda f: self._select(Z, f, free_legs, fixed)   # noqa: E731
+        qdd = sel(lambda k: combos[k][0])
+        taus = [sel(lambda k, i=i: combos[k][1][i]) for i in range(self.model.nlegs)]
+        return self._field(Z, P, qdd, taus)
+
     def ode_in_contact(self, legs_in_stance):
-        """The field where the leg is in stance (``[1]``) or not (``[0]``: locked or free flight,
-        by the mode): the compiled driver integrates each step with its configuration's field."""
+        """The field where the legs flagged in ``legs_in_stance`` are in stance and the others not
+        (locked, free flight or sliding, by their modes): the compiled driver integrates each step
+        with its configuration's field."""
         Z, P = self.dae["x"], self.dae["p"]
+        if not self.single:
+            stance = {i: "stance" for i, f in enumerate(legs_in_stance) if f}
+            fixed = dict(stance)
+            flight = [i for i in range(self.model.nlegs) if i not in stance]
+            # a leg out of stance is locked, free or sliding: select over those kinds only
+            combos = self._combos(Z, P)
+            kinds = [k for k in self.kinds if k != "stance"]
+
+            def sel(f, legs, fx):
+                if not legs:
+                    return f(tuple(fx[i] for i in range(self.model.nlegs)))
+                i, rest = legs[0], legs[1:]
+                out = sel(f, rest, fx | {i: kinds[-1]})
+                for kind in reversed(kinds[:-1]):
+                    out = ca.if_else(self._kind_is(Z, i, kind), sel(f, rest, fx | {i: kind}), out)
+                return out
+            qdd = sel(lambda k: combos[k][0], flight, fixed)
+            taus = [sel(lambda k, i=i: combos[k][1][i], flight, fixed) for i in range(self.model.nlegs)]
+            return self._field(Z, P, qdd, taus)
         dyn, _ = self._dynamics(Z, P)
         if legs_in_stance[0]:
             return self._field(Z, P, *dyn["stance"])
@@ -317,7 +470,7 @@ class MassiveSystem:
         return self._field(Z, P, qdd, tau)
 
     def constant_in_contact(self, legs_in_stance) -> dict:
-        """The states known in a contact configuration: ``stance0`` (1 in stance, else 0) and, in
+        """The states known in a contact configuration: ``stance<i>`` (1 in stance, else 0) and, in
         stance, the mode (1); the compiled driver substitutes them, so that a flight step does not
         evaluate the stance's contact force (the lift-off indicator) and a stance step none of
         the flight indicators.
@@ -326,56 +479,92 @@ class MassiveSystem:
         >>> hs.constant_in_contact([0]), hs.constant_in_contact([1])
         ({11: 0.0}, {11: 1.0, 10: 1.0})
         """
-        if legs_in_stance[0]:
-            return {self.index["stance0"]: 1.0, self.index["mode0"]: 1.0}
-        return {self.index["stance0"]: 0.0}
+        out = {}
+        for i, f in enumerate(legs_in_stance):
+            if f:
+                out[self.index[f"stance{i}"]] = 1.0
+                out[self.index[f"mode{i}"]] = 1.0
+            else:
+                out[self.index[f"stance{i}"]] = 0.0
+        return out
 
     def initial_state(self, x, pv=None, u=None):
-        """The hybrid state at the section state ``x``: mode 0, l = l0, event times −1."""
+        """The hybrid state at the section state ``x``: every leg in mode 0, l = l0, event times −1."""
         if pv is None:
             raise ValueError("initial_state of a MassiveSystem needs the parameter vector pv")
         z = [0] * self.nz
         for k, v in enumerate(self.model.section_to_qqd(x, pv)):
             z[k] = v
-        for n in ("t_td0", "t_stop0", "t_lo0"):
-            z[self.index[n]] = -1
+        for i in range(self.model.nlegs):
+            for n in ("t_td", "t_stop", "t_lo") + (("t_slip",) if self.slide else ()):
+                z[self.index[f"{n}{i}"]] = -1
         return z
 
     def initial_vector(self, x, pv, u=None) -> np.ndarray:
         return np.asarray(ca.evalf(ca.vertcat(*self.initial_state([float(v) for v in x], ca.DM(pv)))),
                           float).ravel()
 
+    def _normal_forces(self, Z, P):
+        """Per leg (λ_y in stance, λ_y of the sliding contact): the normal forces the lift-off
+        indicators read, selected by the other legs' modes."""
+        nl = self.model.nlegs
+        if self.single:
+            return [self._dynamics(Z, P)[1]], [None]
+        combos = self._combos(Z, P)
+        st, sl = [], []
+        for i in range(nl):
+            others = [j for j in range(nl) if j != i]
+            st.append(self._select(Z, lambda k, i=i: combos[k][2][i], others, {i: "stance"}))
+            sl.append(self._select(Z, lambda k, i=i: combos[k][2][i], others, {i: "slide"}) if self.slide else None)
+        return st, sl
+
     def _build(self):
         m = self.model
         Z, P = ca.SX.sym("z", self.nz), ca.SX.sym("p", self.np)
         q, qd, u, pv = self._parts(Z, P)
-        done, mode = self._s(Z, "done"), self._s(Z, "mode0")
-        dyn, lam_y = self._dynamics(Z, P)
-        qdd = ca.if_else(mode == 1, dyn["stance"][0], ca.if_else(mode == 2, dyn["free"][0], dyn["locked"][0]))
-        tau = ca.if_else(mode == 1, dyn["stance"][1], ca.if_else(mode == 2, dyn["free"][1], dyn["locked"][1]))
-        ode = self._field(Z, P, qdd, tau)
+        done = self._s(Z, "done")
+        if self.single:
+            mode = self._s(Z, "mode0")
+            dyn, lam_y = self._dynamics(Z, P)
+            qdd = ca.if_else(mode == 1, dyn["stance"][0], ca.if_else(mode == 2, dyn["free"][0], dyn["locked"][0]))
+            tau = ca.if_else(mode == 1, dyn["stance"][1], ca.if_else(mode == 2, dyn["free"][1], dyn["locked"][1]))
+            ode = self._field(Z, P, qdd, tau)
+            lam_st, lam_sl = [lam_y], [None]
+        else:
+            ode = self._general_field(Z, P, {})
+            lam_st, lam_sl = self._normal_forces(Z, P)
         one = ca.SX(1)
-        li = m.length_index[0]
-        l0 = m.param(pv, m.legs[0]["rest_length"])
-        toe_y = m.toe(0, q, pv)[1]
         zero = []
         for e in self.events:
             live = done == 0
+            i = e.leg
+            if i is not None:
+                mode = self._s(Z, f"mode{i}")
+                li = m.length_index[i]
+                l0 = m.param(pv, m.legs[i]["rest_length"])
+                toe_y = m.toe(i, q, pv)[1]
             if e.kind == "touchdown":
                 zero.append(ca.if_else(ca.logic_and(mode == 0, live), toe_y, one))
             elif e.kind == "stop":
                 zero.append(ca.if_else(ca.logic_and(mode == 1, live), l0 - q[li], one))
             elif e.kind == "liftoff":   # (written with the stance flag, so that it drops out of flight steps)
-                on = self._s(Z, "stance0")
-                zero.append(ca.if_else(live, on * lam_y + (1 - on), one))
+                on = self._s(Z, f"stance{i}")
+                zero.append(ca.if_else(live, on * lam_st[i] + (1 - on), one))
             elif e.kind == "stop_free":
-                zero.append(ca.if_else(ca.logic_and(mode == 2, live), l0 - q[li], one))
+                moving = mode == 2 if not self.slide else ca.logic_or(mode == 2, mode == 4)
+                zero.append(ca.if_else(ca.logic_and(moving, live), l0 - q[li], one))
+            elif e.kind == "slide_liftoff":
+                zero.append(ca.if_else(ca.logic_and(mode == 4, live), lam_sl[i], one))
             elif e.kind == "apex":
-                zero.append(ca.if_else(ca.logic_and(mode == 3, live), qd[1], one))
+                armed = self._s(Z, "mode0") == 3
+                for j in range(1, m.nlegs):
+                    armed = ca.logic_and(armed, self._s(Z, f"mode{j}") == 3)
+                zero.append(ca.if_else(ca.logic_and(armed, live), qd[1], one))
             elif e.kind == "ground":
                 zero.append(ca.if_else(live, q[1], one))
             elif e.kind == "retouch":
-                zero.append(ca.if_else(ca.logic_and(mode >= 2, live), toe_y + RETOUCH_DEPTH, one))
+                lifted = mode >= 2 if not self.slide else ca.logic_or(mode == 2, mode == 3)
+                zero.append(ca.if_else(ca.logic_and(lifted, live), toe_y + RETOUCH_DEPTH, one))
         self.dae = {"x": Z, "p": P, "ode": ode, "zero": ca.vertcat(*zero)}
         k = ca.SX.sym("index")
         t = ca.SX.sym("t")
@@ -387,59 +576,136 @@ class MassiveSystem:
                                       ca.event_in(), ca.event_out())
 
     # -- transitions ------------------------------------------------------------------------
-    def _stop_impact(self, Z, P, new, check_toe):
+    def _impact(self, Z, P, leg, kind):
+        """q̇⁺ of the impact of ``leg`` that puts it in ``kind`` (``stance``: touchdown; ``locked``:
+        the stop), the other legs' constraints (a toe in stance or sliding, a leg at its stop)
+        holding through it: the plastic impact with the rows of the constraint set after the event
+        (:func:`~stridemap.core.impacts.schur_impact`), selected by the other legs' modes."""
         m = self.model
         q, qd, u, pv = self._parts(Z, P)
-        li, nq = m.length_index[0], m.nq
+        if self.single:
+            return m.impact("touchdown" if kind == "stance" else "stop", leg, q, qd, pv)[0]
         M = m.mass_matrix(q, pv)
-        qd_plus, _ = m.impact("stop", 0, q, qd, pv)
-        l0 = m.param(pv, m.legs[0]["rest_length"])
+
+        def after(kinds):
+            J, _ = self._constraints(kinds, q, qd, pv)
+            return schur_impact(M, J, qd)[0]
+        return self._select(Z, after, [j for j in range(m.nlegs) if j != leg], {leg: kind})
+
+    def _stop_impact(self, Z, P, new, leg, check_toe):
+        m = self.model
+        q, qd, u, pv = self._parts(Z, P)
+        li, nq = m.length_index[leg], m.nq
+        M = m.mass_matrix(q, pv)
+        qd_plus = self._impact(Z, P, leg, "locked")
+        l0 = m.param(pv, m.legs[leg]["rest_length"])
         new[li] = l0                           # on the stop (the event's l, to the event tolerance)
         new[nq:2 * nq] = qd_plus
-        new[self.index["mode0"]] = 3
-        new[self.index["stance0"]] = 0
-        new[self.index["t_stop0"]] = self._s(Z, "clock")
-        new[self.index["dE_stop0"]] = kinetic_energy(M, qd) - kinetic_energy(M, qd_plus)
-        if check_toe:
-            vy = ca.mtimes(m.toe_jacobian(0, q, pv), qd_plus)[1]
+        new[self.index[f"mode{leg}"]] = 3
+        new[self.index[f"stance{leg}"]] = 0
+        new[self.index[f"t_stop{leg}"]] = self._s(Z, "clock")
+        new[self.index[f"dE_stop{leg}"]] = kinetic_energy(M, qd) - kinetic_energy(M, qd_plus)
+        if check_toe is not None:
+            vy = ca.mtimes(m.toe_jacobian(leg, q, pv), qd_plus)[1]
             stays = vy <= 0
+            if check_toe is not True:   # (a sliding toe: only where the leg slid)
+                stays = ca.logic_and(check_toe, stays)
             new[self.index["fault"]] = ca.if_else(stays, FAULT_TOE_STAYS, self._s(Z, "fault"))
             new[self.index["done"]] = ca.if_else(stays, 1, self._s(Z, "done"))
+            if self.slide:   # the toe leaves the ground at the stop: the lift-off time of a slide
+                t_lo = self.index[f"t_lo{leg}"]
+                new[t_lo] = ca.if_else(self._s(Z, f"mode{leg}") == 4, self._s(Z, "clock"), new[t_lo])
         return new
 
-    def apply(self, e, Z, P, cascade=True):
-        """The state right after event ``e`` (its jump map Δ; no events coincide with one leg)."""
+    def _touch(self, Z, P, new, leg, qd_plus):
+        """The per-leg records of a touchdown of ``leg`` (mode, toe, time, angle)."""
         m = self.model
         q, qd, u, pv = self._parts(Z, P)
-        nq, li = m.nq, m.length_index[0]
+        new[self.index[f"mode{leg}"]] = 1
+        new[self.index[f"stance{leg}"]] = 1
+        new[self.index[f"toe{leg}"]] = m.toe(leg, q, pv)[0]
+        new[self.index[f"t_td{leg}"]] = self._s(Z, "clock")
+        new[self.index[f"gamma_td{leg}"]] = m.leg_angle(leg, q, qd, pv)[0]
+        return new
+
+    def _coinciding_touchdowns(self, Z, P, leg):
+        """1 where every other leg is in mode 0 with its toe's height within
+        :data:`~stridemap.core.coincidence.COINCIDENT_TIME` of zero, falling: a double touchdown."""
+        m = self.model
+        q, qd, u, pv = self._parts(Z, P)
+        out = 1
+        for j in range(m.nlegs):
+            if j == leg:
+                continue
+            g = m.toe(j, q, pv)[1]
+            gd = ca.mtimes(m.toe_jacobian(j, q, pv), qd)[1]
+            near = ca.logic_and(gd < 0, ca.fabs(g) <= COINCIDENT_TIME * ca.fabs(gd))
+            out = ca.logic_and(out, ca.logic_and(self._s(Z, f"mode{j}") == 0, near))
+        return out
+
+    def _touchdown(self, Z, P, leg, cascade):
+        m = self.model
+        q, qd, u, pv = self._parts(Z, P)
+        nq = m.nq
         new = ca.SX(Z)
-        if e.kind == "touchdown":
-            M = m.mass_matrix(q, pv)
-            qd_plus, _ = m.impact("touchdown", 0, q, qd, pv)
-            new[nq:2 * nq] = qd_plus
-            new[self.index["mode0"]] = 1
-            new[self.index["stance0"]] = 1
-            new[self.index["toe0"]] = m.toe(0, q, pv)[0]
-            new[self.index["t_td0"]] = self._s(Z, "clock")
-            new[self.index["gamma_td0"]] = m.leg_angle(0, q, qd, pv)[0]
-            new[self.index["dE_td0"]] = kinetic_energy(M, qd) - kinetic_energy(M, qd_plus)
-            bad = qd_plus[li] > 0
-            new[self.index["fault"]] = ca.if_else(bad, FAULT_STOP_AT_TOUCHDOWN, self._s(Z, "fault"))
-            new[self.index["done"]] = ca.if_else(bad, 1, self._s(Z, "done"))
+        M = m.mass_matrix(q, pv)
+        qd_plus = self._impact(Z, P, leg, "stance")
+        new[nq:2 * nq] = qd_plus
+        new = self._touch(Z, P, new, leg, qd_plus)
+        new[self.index[f"dE_td{leg}"]] = kinetic_energy(M, qd) - kinetic_energy(M, qd_plus)
+        bad = qd_plus[m.length_index[leg]] > 0
+        new[self.index["fault"]] = ca.if_else(bad, FAULT_STOP_AT_TOUCHDOWN, self._s(Z, "fault"))
+        new[self.index["done"]] = ca.if_else(bad, 1, self._s(Z, "done"))
+        if not cascade or m.nlegs == 1:
             return new
+        # a double touchdown: one impact with both toes (the generated impact_touchdown_all); its
+        # loss is recorded at the leg located first
+        both = ca.SX(Z)
+        qd_all = m.module.impact_touchdown_all(q, qd, pv)[0]
+        both[nq:2 * nq] = qd_all
+        bad = 0
+        for j in range(m.nlegs):
+            both = self._touch(Z, P, both, j, qd_all)
+            bad = ca.logic_or(bad, qd_all[m.length_index[j]] > 0)
+        both[self.index[f"dE_td{leg}"]] = kinetic_energy(M, qd) - kinetic_energy(M, qd_all)
+        both[self.index["fault"]] = ca.if_else(bad, FAULT_STOP_AT_TOUCHDOWN, self._s(Z, "fault"))
+        both[self.index["done"]] = ca.if_else(bad, 1, self._s(Z, "done"))
+        return ca.if_else(self._coinciding_touchdowns(Z, P, leg), both, new)
+
+    def apply(self, e, Z, P, cascade=True):
+        """The state right after event ``e`` (its jump map Δ). With several legs and ``cascade``,
+        a touchdown with the other legs' toes at the ground at the same instant is the double
+        touchdown, one impact with every toe."""
+        m = self.model
+        new = ca.SX(Z)
+        i = e.leg
+        if e.kind == "touchdown":
+            return self._touchdown(Z, P, i, cascade)
         if e.kind == "stop":
-            return self._stop_impact(Z, P, new, check_toe=True)
+            return self._stop_impact(Z, P, new, i, check_toe=True)
         if e.kind == "stop_free":
-            return self._stop_impact(Z, P, new, check_toe=False)
+            return self._stop_impact(Z, P, new, i, check_toe=(self._s(Z, f"mode{i}") == 4) if self.slide else None)
         if e.kind == "liftoff":
-            new[self.index["mode0"]] = 2
-            new[self.index["stance0"]] = 0
-            new[self.index["t_lo0"]] = self._s(Z, "clock")
+            new[self.index[f"stance{i}"]] = 0
+            if self.slide:
+                # the tangential force released first: the toe slides where the sliding contact's
+                # normal force holds it down, else it leaves the ground
+                _, lam_sl = self._normal_forces(Z, P)
+                slides = lam_sl[i] > 0
+                new[self.index[f"mode{i}"]] = ca.if_else(slides, 4, 2)
+                new[self.index[f"t_slip{i}"]] = self._s(Z, "clock")
+                new[self.index[f"t_lo{i}"]] = ca.if_else(slides, -1, self._s(Z, "clock"))
+            else:
+                new[self.index[f"mode{i}"]] = 2
+                new[self.index[f"t_lo{i}"]] = self._s(Z, "clock")
+            return new
+        if e.kind == "slide_liftoff":
+            new[self.index[f"mode{i}"]] = 2
+            new[self.index[f"t_lo{i}"]] = self._s(Z, "clock")
             return new
         new[self.index["done"]] = 1
         if e.kind == "ground":
             new[self.index["fault"]] = FAULT_GROUND
         elif e.kind == "retouch":
-            new[self.index["fault"]] = FAULT_RETOUCH
+            new[self.index["fault"]] = FAULT_RETOUCH + i
         return new
-

@@ -39,7 +39,7 @@ from .functions import BUILD_LOCK
 from .massive import FAULT_NAMES, MassiveModel, MassiveSystem, massive_model
 
 __all__ = ["MassiveMap", "MassiveStride", "massive_outputs", "erk_integrator", "Y_NAMES", "DEFAULT_TOL",
-           "MAX_STEP"]
+           "MAX_STEP", "LEG_OUTPUTS", "output_names"]
 
 #: the integration tolerance (rtol = atol) of both paths
 DEFAULT_TOL = 1e-12
@@ -59,7 +59,9 @@ class MassiveStride:
     """One stride of a massive-leg template (section → section).
 
     state, inputs: the start x and the setpoints u; next: P(x, u); A, B: ∂P/∂x, ∂P/∂u (None without
-    ``jacobian``); x_advance [m], stride_time [s]; gamma_td: the leg angle at touchdown [rad];
+    ``jacobian``); x_advance [m], stride_time [s]; gamma_td: the leg angle at touchdown [rad]
+    (with several legs a tuple, in leg order); event names and impact losses carry the legs' suffixes
+    (``touchdown_back``) with several legs;
     event_times: event name → time [s]; sequence: the events in order; impact_losses: event →
     kinetic energy lost [J] (``touchdown``, ``stop``); hip_work W_hip = ∫ τ φ̇ dt, damper_loss
     W_damp = ∫ b l̇² dt [J]; energy_start, energy_end [J]; outputs: every continuous output
@@ -96,17 +98,40 @@ class MassiveStride:
         return (self.energy_end - self.energy_start) - (self.hip_work - self.damper_loss - self.impact_loss)
 
 
+#: the per-leg outputs of a template with several legs (each name with the leg's suffix) and the
+#: states they read
+LEG_OUTPUTS = (("gamma_td", "gamma_td"), ("t_touchdown", "t_td"), ("t_stop", "t_stop"), ("t_liftoff", "t_lo"),
+               ("impact_loss_touchdown", "dE_td"), ("impact_loss_stop", "dE_stop"), ("x_toe", "toe"))
+
+
+def output_names(model: MassiveModel) -> tuple:
+    """The continuous outputs after the next section state: :data:`Y_NAMES` with one leg; with
+    several, ``x_advance``, ``stride_time``, per leg :data:`LEG_OUTPUTS` (``gamma_td_back``, ...),
+    then ``hip_work``, ``damper_loss``, ``energy_start``, ``energy_end``."""
+    if model.nlegs == 1:
+        return Y_NAMES
+    names = ["x_advance", "stride_time"]
+    for leg in model.legs:
+        names += [f"{n}{leg['suffix']}" for n, _ in LEG_OUTPUTS]
+    return tuple(names + ["hip_work", "damper_loss", "energy_start", "energy_end"])
+
+
 def massive_outputs(hs: MassiveSystem) -> ca.Function:
-    """``(zf, z0, pv) -> (Y, D, ∂Y/∂zf, ∂Y/∂z0)``: Y = the next section state, then :data:`Y_NAMES`;
-    D = (mode, done, fault) of the final hybrid state."""
+    """``(zf, z0, pv) -> (Y, D, ∂Y/∂zf, ∂Y/∂z0)``: Y = the next section state, then
+    :func:`output_names`; D = (mode, done, fault) of the final hybrid state."""
     m, I, nq = hs.model, hs.index, hs.model.nq
     zf, z0, pv = ca.SX.sym("zf", hs.nz), ca.SX.sym("z0", hs.nz), ca.SX.sym("pv", m.n_param_vector)
     nxt = [zf[i] for i in m.section_index]
     ok = ca.logic_and(zf[I["done"]] == 1, zf[I["fault"]] == 0)
     E = m.energy_function
-    Y = ca.vertcat(*nxt, zf[0], zf[I["clock"]], zf[I["gamma_td0"]], zf[I["t_td0"]], zf[I["t_stop0"]],
-                   zf[I["t_lo0"]], zf[I["dE_td0"]], zf[I["dE_stop0"]], zf[I["W_hip"]], zf[I["W_damp"]],
-                   E(z0[0:nq], z0[nq:2 * nq], pv), E(zf[0:nq], zf[nq:2 * nq], pv), zf[I["toe0"]])
+    if m.nlegs == 1:
+        Y = ca.vertcat(*nxt, zf[0], zf[I["clock"]], zf[I["gamma_td0"]], zf[I["t_td0"]], zf[I["t_stop0"]],
+                       zf[I["t_lo0"]], zf[I["dE_td0"]], zf[I["dE_stop0"]], zf[I["W_hip"]], zf[I["W_damp"]],
+                       E(z0[0:nq], z0[nq:2 * nq], pv), E(zf[0:nq], zf[nq:2 * nq], pv), zf[I["toe0"]])
+    else:
+        legs = [zf[I[f"{st}{i}"]] for i in range(m.nlegs) for _, st in LEG_OUTPUTS]
+        Y = ca.vertcat(*nxt, zf[0], zf[I["clock"]], *legs, zf[I["W_hip"]], zf[I["W_damp"]],
+                       E(z0[0:nq], z0[nq:2 * nq], pv), E(zf[0:nq], zf[nq:2 * nq], pv))
     D = ca.vertcat(zf[I["mode0"]], zf[I["done"]], zf[I["fault"]], ca.if_else(ok, 1, 0))
     return ca.Function("massive_outputs", [zf, z0, pv], [Y, D, ca.jacobian(Y, zf), ca.jacobian(Y, z0)])
 
@@ -203,8 +228,9 @@ class MassiveMap:
         Y, D = (np.asarray(o, float).ravel() for o in out[:2])
         mode, done, fault, ok = D
         nx = self.nx
-        o = dict(zip(Y_NAMES, Y[nx:].tolist()))
-        times = {"touchdown": o["t_touchdown"], "stop": o["t_stop"], "liftoff": o["t_liftoff"]}
+        o = dict(zip(output_names(self.model), Y[nx:].tolist()))
+        sfx = [leg["suffix"] for leg in self.model.legs]
+        times = {f"{n}{s}": o[f"t_{n}{s}"] for s in sfx for n in ("touchdown", "stop", "liftoff")}
         if not ok:
             why = FAULT_NAMES.get(int(fault), f"fault {int(fault)}") if fault else f"no apex within t_max = {self.t_max} s"
             seen = sorted(((n, t) for n, t in times.items() if t >= 0), key=lambda e: e[1])
@@ -218,9 +244,10 @@ class MassiveMap:
             A, B, J = dx[:nx], du[:nx], np.hstack([dx, du])
         return MassiveStride(
             model=self.model.name, state=x, inputs=u, next=Y[:nx].copy(), x_advance=o["x_advance"],
-            stride_time=o["stride_time"], gamma_td=o["gamma_td"],
+            stride_time=o["stride_time"],
+            gamma_td=o["gamma_td"] if len(sfx) == 1 else tuple(o[f"gamma_td{s}"] for s in sfx),
             event_times={n: times[n] for n in seq}, sequence=seq,
-            impact_losses={"touchdown": o["impact_loss_touchdown"], "stop": o["impact_loss_stop"]},
+            impact_losses={f"{n}{s}": o[f"impact_loss_{n}{s}"] for s in sfx for n in ("touchdown", "stop")},
             hip_work=o["hip_work"], damper_loss=o["damper_loss"], energy_start=o["energy_start"],
             energy_end=o["energy_end"], A=A, B=B, outputs=o, J_outputs=J)
 

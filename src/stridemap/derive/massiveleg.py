@@ -169,6 +169,11 @@ class MassiveTemplate:
     gravity: the Symbol of g (along −y on every body); pitch: the torso's pitch coordinate or None.
     t_max: the horizon of one stride [s]; example: ((section state), (inputs)) of a stride that
         runs, for the documentation and tests.
+    liftoff: what ends a stance whose normal force λ_y falls to zero before the stop:
+        ``"release"`` (the toe leaves the ground, both its forces released: free flight) or
+        ``"slide"`` (the toe's tangential force is released first: it slides on the ground, the
+        normal force of the sliding contact holding it down, until that force falls to zero too
+        (free flight) or the lower leg reaches its stop; :mod:`stridemap.core.massive`).
 
     The Poincaré section is the flight apex with the legs locked at the stop: the section state
     is q without x and without the leg lengths (l = l0), then q̇ without ẏ (= 0 at the apex) and
@@ -190,6 +195,7 @@ class MassiveTemplate:
     t_max: float = 4.0
     example: tuple | None = None
     gait: str = "hop"
+    liftoff: str = "release"
     kind: str = field(default="massive", init=False)
     #: where the template was written (none: the output checks name the template file by its name)
     site: object = field(default=None, init=False)
@@ -197,6 +203,8 @@ class MassiveTemplate:
     def __post_init__(self):
         if not (isinstance(self.name, str) and self.name.isidentifier()):
             raise TemplateError(f"template name must be a Python identifier, got {self.name!r}")
+        if self.liftoff not in ("release", "slide"):
+            raise TemplateError(f"{self.name}: liftoff must be 'release' or 'slide', got {self.liftoff!r}")
         if not self.legs or not all(isinstance(leg, MassiveLeg) for leg in self.legs):
             raise TemplateError(f"{self.name}: a MassiveTemplate needs one MassiveLeg at least")
         if not all(isinstance(p, Parameter) for p in self.parameters):

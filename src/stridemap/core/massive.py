@@ -249,7 +249,7 @@ class MassiveSystem:
         names = [f"q{i}" for i in range(nq)] + [f"qd{i}" for i in range(nq)]
         for i in range(nl):
             names += [f"mode{i}", f"stance{i}", f"toe{i}", f"t_td{i}", f"gamma_td{i}", f"t_stop{i}", f"t_lo{i}",
-                      f"dE_td{i}", f"dE_stop{i}"] + ([f"t_slip{i}"] if self.slide else [])
+                      f"dE_td{i}", f"dE_stop{i}"] + ([f"t_slip{i}", f"held{i}"] if self.slide else [])
         names += ["W_hip", "W_damp", "clock", "done", "fault"]
         self.state_names = tuple(names)
         self.index = {n: k for k, n in enumerate(names)}
@@ -371,7 +371,10 @@ class MassiveSystem:
         m = self.model
         q, qd, u, pv = self._parts(Z, P)
         M, h = m.mass_matrix(q, pv), m.bias(q, qd, pv)
-        taus = [m.torque(i, "stance" if k == "stance" else "flight", q, qd, pv, u) for i, k in enumerate(kinds)]
+        # a sliding toe is still on the ground: the hip keeps its stance law until the toe leaves
+        # the ground (the stop or the sliding contact's lift-off)
+        taus = [m.torque(i, "stance" if k in ("stance", "slide") else "flight", q, qd, pv, u)
+                for i, k in enumerate(kinds)]
         rhs = -h
         for i, tau in enumerate(taus):
             rhs = rhs + tau * self._unit(m.angle_index[i])
@@ -518,6 +521,15 @@ class MassiveSystem:
             sl.append(self._select(Z, lambda k, i=i: combos[k][2][i], others, {i: "slide"}) if self.slide else None)
         return st, sl
 
+    def free_toe_acceleration(self, Z, P, leg):
+        """The vertical acceleration of the toe of ``leg`` were it released (free flight, the other
+        legs as their modes are): ÿ_T = (J_T q̈_free + J̇_T q̇)_y."""
+        m = self.model
+        q, qd, u, pv = self._parts(Z, P)
+        combos = self._combos(Z, P)
+        qdd = self._select(Z, lambda k: combos[k][0], [j for j in range(m.nlegs) if j != leg], {leg: "free"})
+        return (ca.mtimes(m.toe_jacobian(leg, q, pv), qdd) + m.toe_bias(leg, q, qd, pv))[1]
+
     def _build(self):
         m = self.model
         Z, P = ca.SX.sym("z", self.nz), ca.SX.sym("p", self.np)
@@ -549,12 +561,15 @@ class MassiveSystem:
                 zero.append(ca.if_else(ca.logic_and(mode == 1, live), l0 - q[li], one))
             elif e.kind == "liftoff":   # (written with the stance flag, so that it drops out of flight steps)
                 on = self._s(Z, f"stance{i}")
+                if self.slide:   # (a held toe's lift-off is disarmed until the stop)
+                    on = on * (1 - self._s(Z, f"held{i}"))
                 zero.append(ca.if_else(live, on * lam_st[i] + (1 - on), one))
             elif e.kind == "stop_free":
                 moving = mode == 2 if not self.slide else ca.logic_or(mode == 2, mode == 4)
                 zero.append(ca.if_else(ca.logic_and(moving, live), l0 - q[li], one))
             elif e.kind == "slide_liftoff":
-                zero.append(ca.if_else(ca.logic_and(mode == 4, live), lam_sl[i], one))
+                armed = ca.logic_and(mode == 4, self._s(Z, f"held{i}") == 0)
+                zero.append(ca.if_else(ca.logic_and(armed, live), lam_sl[i], one))
             elif e.kind == "apex":
                 armed = self._s(Z, "mode0") == 3
                 for j in range(1, m.nlegs):
@@ -603,6 +618,8 @@ class MassiveSystem:
         new[nq:2 * nq] = qd_plus
         new[self.index[f"mode{leg}"]] = 3
         new[self.index[f"stance{leg}"]] = 0
+        if self.slide:
+            new[self.index[f"held{leg}"]] = 0
         new[self.index[f"t_stop{leg}"]] = self._s(Z, "clock")
         new[self.index[f"dE_stop{leg}"]] = kinetic_energy(M, qd) - kinetic_energy(M, qd_plus)
         if check_toe is not None:
@@ -612,9 +629,6 @@ class MassiveSystem:
                 stays = ca.logic_and(check_toe, stays)
             new[self.index["fault"]] = ca.if_else(stays, FAULT_TOE_STAYS, self._s(Z, "fault"))
             new[self.index["done"]] = ca.if_else(stays, 1, self._s(Z, "done"))
-            if self.slide:   # the toe leaves the ground at the stop: the lift-off time of a slide
-                t_lo = self.index[f"t_lo{leg}"]
-                new[t_lo] = ca.if_else(self._s(Z, f"mode{leg}") == 4, self._s(Z, "clock"), new[t_lo])
         return new
 
     def _touch(self, Z, P, new, leg, qd_plus):
@@ -688,20 +702,28 @@ class MassiveSystem:
         if e.kind == "liftoff":
             new[self.index[f"stance{i}"]] = 0
             if self.slide:
-                # the tangential force released first: the toe slides where the sliding contact's
-                # normal force holds it down, else it leaves the ground
+                # the toe leaves the ground where its free acceleration agrees (upward); else the
+                # tangential force is released first and the toe slides where the sliding
+                # contact's normal force holds it down; else the toe is held until the stop
                 _, lam_sl = self._normal_forces(Z, P)
-                slides = lam_sl[i] > 0
-                new[self.index[f"mode{i}"]] = ca.if_else(slides, 4, 2)
-                new[self.index[f"t_slip{i}"]] = self._s(Z, "clock")
-                new[self.index[f"t_lo{i}"]] = ca.if_else(slides, -1, self._s(Z, "clock"))
+                leaves = self.free_toe_acceleration(Z, P, i) >= 0
+                slides = ca.logic_and(ca.logic_not(leaves), lam_sl[i] > 0)
+                new[self.index[f"mode{i}"]] = ca.if_else(leaves, 2, ca.if_else(slides, 4, 1))
+                new[self.index[f"stance{i}"]] = ca.if_else(ca.logic_or(leaves, slides), 0, 1)
+                new[self.index[f"held{i}"]] = ca.if_else(ca.logic_or(leaves, slides), 0, 1)
+                new[self.index[f"t_slip{i}"]] = ca.if_else(leaves, -1, self._s(Z, "clock"))
+                new[self.index[f"t_lo{i}"]] = ca.if_else(leaves, self._s(Z, "clock"), -1)
             else:
                 new[self.index[f"mode{i}"]] = 2
                 new[self.index[f"t_lo{i}"]] = self._s(Z, "clock")
             return new
         if e.kind == "slide_liftoff":
-            new[self.index[f"mode{i}"]] = 2
-            new[self.index[f"t_lo{i}"]] = self._s(Z, "clock")
+            # the sliding toe leaves the ground where its free acceleration agrees, else it is
+            # held on the ground (still sliding) until the stop
+            leaves = self.free_toe_acceleration(Z, P, i) >= 0
+            new[self.index[f"mode{i}"]] = ca.if_else(leaves, 2, 4)
+            new[self.index[f"held{i}"]] = ca.if_else(leaves, 0, 1)
+            new[self.index[f"t_lo{i}"]] = ca.if_else(leaves, self._s(Z, "clock"), -1)
             return new
         new[self.index["done"]] = 1
         if e.kind == "ground":

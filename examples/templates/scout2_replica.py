@@ -11,7 +11,8 @@ Coordinates q = (x, y, θ, φ_b, l_b, φ_f, l_f): φ is a hip angle relative to 
 length hip to toe. In flight a PD servo on each hip holds the leg's absolute angle,
 τ = kp (γ_ref − γ) − kd γ̇, with the setpoints (γ_ref_b, γ_ref_f) the map's inputs (the
 touchdown angles are results); in stance the hip torques are the constants tau_b, tau_f (the
-stand-in for the bounding controller's sweep, as in the massless template). The section is the
+stand-in for the bounding controller's sweep, as in the massless template; default −12 N m,
+pushing the legs back). The section is the
 flight apex with both legs at their stops: (y, θ, φ_b, φ_f, ẋ, θ̇, φ̇_b, φ̇_f).
 
 Conventions (docs/replica.md):
@@ -39,7 +40,12 @@ Conventions (docs/replica.md):
   force, so the template's lift-off slides (``liftoff="slide"``): the tangential force is released
   first and the toe slides on the ground, held down by the compressed spring, until the lower leg
   reaches its stop (the stop impact lifts the toe) or the normal force of the sliding contact falls
-  to zero (the toe leaves the ground).
+  to zero (the toe leaves the ground). The toe leaves the ground at once only where its free
+  acceleration is upward; where neither leaving nor sliding is consistent, it is held on the
+  ground until the stop.
+* **Swing.** A leg that reached its stop holds its absolute angle while the other leg is on the
+  ground and swings to its setpoint once both are in the air (``swing="in_flight"``): swung at
+  once, the toe strikes the ground while the other leg's stance keeps the hips low.
 """
 import math
 
@@ -134,8 +140,8 @@ def template() -> MassiveTemplate:
             Parameter(cf, CF, "m", "real", "lower leg centre of mass: distance from the toe"),
             Parameter(kp, 40.0, "N m/rad", "nonnegative", "flight servo stiffness on the absolute leg angle"),
             Parameter(kd, 2.0, "N m s/rad", "nonnegative", "flight servo damping"),
-            Parameter(tau_b, 0.0, "N m", "real", "constant back hip torque in stance"),
-            Parameter(tau_f, 0.0, "N m", "real", "constant front hip torque in stance"),
+            Parameter(tau_b, -12.0, "N m", "real", "constant back hip torque in stance (pushes the leg back)"),
+            Parameter(tau_f, -12.0, "N m", "real", "constant front hip torque in stance (pushes the leg back)"),
         ],
         setpoints=[SetPoint(gref_b, "rad", "the back flight servo's absolute leg angle"),
                    SetPoint(gref_f, "rad", "the front flight servo's absolute leg angle")],
@@ -144,7 +150,8 @@ def template() -> MassiveTemplate:
         t_max=2.0,
         gait="bound",
         liftoff="slide",
-        # the massless template's pitching bound with the legs at rest at their setpoints
-        example=((0.36, 0.01, math.radians(22.0) - 0.01, math.radians(17.0) - 0.01, 2.2, 1.9, -1.9, -1.9),
+        swing="in_flight",
+        # a bounding stride that runs: the legs at their setpoints, turning with the torso
+        example=((0.36, 0.0, math.radians(22.0), math.radians(17.0), 1.4, 0.5, -0.5, -0.5),
                  (math.radians(22.0), math.radians(17.0))),
     )

@@ -242,14 +242,17 @@ class MassiveSystem:
         #: the template's lift-off: ``"release"`` or ``"slide"`` (:class:`~stridemap.derive.MassiveTemplate`)
         self.liftoff = model.meta.get("liftoff", "release")
         self.slide = self.liftoff == "slide"
+        #: when a leg swings to its setpoint after its stop: ``"at_stop"`` or ``"in_flight"``
+        self.swing = model.meta.get("swing", "at_stop")
         #: one leg that does not slide: the hopper's formulation (locked and free flight from one
         #: factorisation, the stance by the toe's null space, the generated impact maps)
-        self.single = model.nlegs == 1 and not self.slide
+        self.single = model.nlegs == 1 and not self.slide and self.swing == "at_stop"
         nq, nl = model.nq, model.nlegs
         names = [f"q{i}" for i in range(nq)] + [f"qd{i}" for i in range(nq)]
         for i in range(nl):
             names += [f"mode{i}", f"stance{i}", f"toe{i}", f"t_td{i}", f"gamma_td{i}", f"t_stop{i}", f"t_lo{i}",
-                      f"dE_td{i}", f"dE_stop{i}"] + ([f"t_slip{i}", f"held{i}"] if self.slide else [])
+                      f"dE_td{i}", f"dE_stop{i}"] + ([f"t_slip{i}", f"held{i}"] if self.slide else []) + (
+                [f"gamma_stop{i}"] if self.swing == "in_flight" else [])
         names += ["W_hip", "W_damp", "clock", "done", "fault"]
         self.state_names = tuple(names)
         self.index = {n: k for k, n in enumerate(names)}
@@ -375,6 +378,12 @@ class MassiveSystem:
         # the ground (the stop or the sliding contact's lift-off)
         taus = [m.torque(i, "stance" if k in ("stance", "slide") else "flight", q, qd, pv, u)
                 for i, k in enumerate(kinds)]
+        if self.swing == "in_flight" and any(k in ("stance", "slide") for k in kinds):
+            # a leg after its stop holds its angle at the stop while another leg is on the ground
+            for i, k in enumerate(kinds):
+                if k == "locked":
+                    hold = self._hold_inputs(Z, u, i)
+                    taus[i] = ca.if_else(self._s(Z, f"mode{i}") == 3, m.torque(i, "flight", q, qd, pv, hold), taus[i])
         rhs = -h
         for i, tau in enumerate(taus):
             rhs = rhs + tau * self._unit(m.angle_index[i])
@@ -402,6 +411,24 @@ class MassiveSystem:
         for i, row in own:
             lam_y[i] = lam[row]
         return qdd, taus, lam_y
+
+    def setpoint_index(self, leg) -> int:
+        """The index in u of the setpoint that the flight law of ``leg`` reads (the one it depends
+        on; a law that reads none or several cannot be held)."""
+        m = self.model
+        q, qd = ca.SX.sym("q", m.nq), ca.SX.sym("qd", m.nq)
+        pv, u = ca.SX.sym("pv", m.n_param_vector), ca.SX.sym("u", self.n_inputs)
+        tau = m.torque(leg, "flight", q, qd, pv, u)
+        k = [j for j in range(self.n_inputs) if ca.depends_on(tau, u[j])]
+        if len(k) != 1:
+            raise ValueError(f"{m.name}: the flight law of leg {leg} reads {len(k)} setpoints; swing='in_flight' "
+                             f"needs one per leg")
+        return k[0]
+
+    def _hold_inputs(self, Z, u, leg):
+        """The setpoints with that of ``leg`` replaced by its angle at the stop."""
+        k = self.setpoint_index(leg)
+        return ca.vertcat(*[self._s(Z, f"gamma_stop{leg}") if j == k else u[j] for j in range(self.n_inputs)])
 
     def _combos(self, Z, P):
         """{kinds: (q̈, [τ_i], [λ_y,i])} of every combination of leg kinds (cached on Z, P)."""
@@ -620,6 +647,8 @@ class MassiveSystem:
         new[self.index[f"stance{leg}"]] = 0
         if self.slide:
             new[self.index[f"held{leg}"]] = 0
+        if self.swing == "in_flight":
+            new[self.index[f"gamma_stop{leg}"]] = m.leg_angle(leg, q, qd, pv)[0]
         new[self.index[f"t_stop{leg}"]] = self._s(Z, "clock")
         new[self.index[f"dE_stop{leg}"]] = kinetic_energy(M, qd) - kinetic_energy(M, qd_plus)
         if check_toe is not None:

@@ -178,7 +178,8 @@ def build_massive(template: MassiveTemplate, out, *, name: str | None = None, lo
         "params": tuple(p.metadata() for p in template.parameters),
         "pitch_index": None if template.pitch is None else list(template.coordinates).index(template.pitch),
         "t_max": float(template.t_max),
-    } | ({} if template.liftoff == "release" else {"liftoff": template.liftoff}) | ({} if template.example is None else {"example": {"state": template.example[0],
+    } | ({} if template.liftoff == "release" else {"liftoff": template.liftoff}) | (
+        {} if template.swing == "at_stop" else {"swing": template.swing}) | ({} if template.example is None else {"example": {"state": template.example[0],
                                                           "input": template.example[1]}})
     header = MASSIVE_HEADER.format(title=template.title, ref=template.reference, name=name,
                                    coords=template.coordinate_names(), params=tuple(s.name for s in params),

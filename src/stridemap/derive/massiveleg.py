@@ -174,6 +174,10 @@ class MassiveTemplate:
         ``"slide"`` (the toe's tangential force is released first: it slides on the ground, the
         normal force of the sliding contact holding it down, until that force falls to zero too
         (free flight) or the lower leg reaches its stop; :mod:`stridemap.core.massive`).
+    swing: when a leg's flight law turns to its setpoint after the stop: ``"at_stop"`` (at once)
+        or ``"in_flight"`` (once no leg is on the ground: until then the law holds the leg at its
+        absolute angle at the stop, its setpoint replaced by that angle, so that a leg does not
+        swing through the vertical while another leg's stance keeps the hips low).
 
     The Poincaré section is the flight apex with the legs locked at the stop: the section state
     is q without x and without the leg lengths (l = l0), then q̇ without ẏ (= 0 at the apex) and
@@ -196,6 +200,7 @@ class MassiveTemplate:
     example: tuple | None = None
     gait: str = "hop"
     liftoff: str = "release"
+    swing: str = "at_stop"
     kind: str = field(default="massive", init=False)
     #: where the template was written (none: the output checks name the template file by its name)
     site: object = field(default=None, init=False)
@@ -203,6 +208,8 @@ class MassiveTemplate:
     def __post_init__(self):
         if not (isinstance(self.name, str) and self.name.isidentifier()):
             raise TemplateError(f"template name must be a Python identifier, got {self.name!r}")
+        if self.swing not in ("at_stop", "in_flight"):
+            raise TemplateError(f"{self.name}: swing must be 'at_stop' or 'in_flight', got {self.swing!r}")
         if self.liftoff not in ("release", "slide"):
             raise TemplateError(f"{self.name}: liftoff must be 'release' or 'slide', got {self.liftoff!r}")
         if not self.legs or not all(isinstance(leg, MassiveLeg) for leg in self.legs):

@@ -4,7 +4,7 @@ VENV   ?= .venv
 PY      = $(VENV)/bin/python
 STAMP   = $(VENV)/.installed
 
-.PHONY: demo test test-fast docs derive figures reproduction control studies walker runner monopod massive robot bench clean
+.PHONY: demo test test-fast docs derive figures reproduction control studies walker runner monopod massive replica robot bench clean
 
 $(STAMP): pyproject.toml examples/pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -81,6 +81,10 @@ monopod: $(STAMP)
 ## docs/massive.md and docs/figures/massive/: the hopper whose leg has mass (impacts, the massless limit; seconds)
 massive: $(STAMP)
 	MPLBACKEND=Agg $(PY) docs/make_massive.py
+
+## docs/replica.md: the Scout II Working Model replica, bounding on legs with mass (a minute or two)
+replica: $(STAMP)
+	MPLBACKEND=Agg $(PY) docs/make_replica.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info src/*.egg-info .pytest_cache

@@ -109,6 +109,7 @@ nav:
       - The runner: runner.md
       - The monopod: monopod.md
       - A leg with mass: massive.md
+      - The Scout II replica, legs with mass: replica.md
       - The controlled robot: robot.md
       - Peer findings: peer_findings.md
       - Thesis errata: errata.md

@@ -3,8 +3,9 @@
 :class:`MassiveModel` reads a generated module of a
 :class:`~stridemap.derive.massiveleg.MassiveTemplate` (``TEMPLATE["kind"] == "massive"``): the
 mass matrix M(q), the bias h(q, q̇), the toe, its Jacobian J_T and J̇_T q̇, the leg angle and the
-hip-torque laws. :func:`massive_model` finds one by name (the ``stridemap.massive_templates``
-entry points, e.g. the examples' ``massive_hopper``) or by the path of a generated module.
+hip-torque laws. :func:`massive_model` finds one by name (the one registry,
+:func:`~stridemap.core.model.get_model`: e.g. the examples' ``massive_hopper``) or by the path of
+a generated module.
 
 :class:`MassiveSystem` is the stride apex → apex as one hybrid ODE, in the interface of
 :class:`~stridemap.core.hybrid.HybridSystem` that the integrators read (``dae``, ``transition``,
@@ -54,22 +55,18 @@ Example
 """
 from __future__ import annotations
 
-import threading
-from functools import cached_property, lru_cache
-from pathlib import Path
+from functools import cached_property
 
 import casadi as ca
 import numpy as np
 
 from .impacts import kinetic_energy, ldl_solve, pinned_accelerations
-from .model import load_module
+from .model import get_model
 from .modes import FAULT_GROUND, FAULT_RETOUCH, EventSpec
 
-__all__ = ["MassiveModel", "MassiveSystem", "massive_model", "ENTRY_POINT_GROUP", "MODE_NAMES",
+__all__ = ["MassiveModel", "MassiveSystem", "massive_model", "MODE_NAMES",
            "FAULT_STOP_AT_TOUCHDOWN", "FAULT_TOE_STAYS", "RETOUCH_DEPTH", "FAULT_NAMES"]
 
-#: entry-point group through which installed packages register templates with massive legs
-ENTRY_POINT_GROUP = "stridemap.massive_templates"
 #: The leg's modes (the state ``mode0``).
 MODE_NAMES = {0: "locked flight", 1: "stance", 2: "free flight", 3: "locked flight after the stop"}
 #: At touchdown the impact leaves the lower leg extending (l̇⁺ > 0): the stop would hold it.
@@ -86,7 +83,6 @@ FAULT_NAMES = {FAULT_STOP_AT_TOUCHDOWN: "stop at touchdown (the impact leaves th
                FAULT_GROUND: "the torso's centre of mass reached the ground",
                FAULT_RETOUCH: "the toe touched the ground again before the apex"}
 
-_LOCK = threading.RLock()
 
 
 class MassiveModel:
@@ -189,29 +185,15 @@ class MassiveModel:
         return ca.Function(f"{self.name}_energy", [q, qd, p], [self.energies(q, qd, p)[2]])
 
 
-def _entry_points() -> dict:
-    from importlib.metadata import entry_points
-    return {ep.name: ep for ep in entry_points(group=ENTRY_POINT_GROUP)}
-
-
-@lru_cache(maxsize=None)
-def _by_name(name: str) -> MassiveModel:
-    eps = _entry_points()
-    if name not in eps:
-        raise ValueError(f"unknown template with massive legs {name!r}; registered: {', '.join(sorted(eps)) or 'none'}")
-    return MassiveModel(eps[name].load())
-
-
 def massive_model(name_or_path) -> MassiveModel:
-    """The :class:`MassiveModel` registered as ``name`` (entry points :data:`ENTRY_POINT_GROUP`),
-    or of the generated module at a path."""
+    """The :class:`MassiveModel` of a template with massive legs: a registered name or path (as
+    :func:`~stridemap.core.model.get_model` takes it) or a :class:`~stridemap.core.model.Model`."""
     if isinstance(name_or_path, MassiveModel):
         return name_or_path
-    s = str(name_or_path)
-    with _LOCK:
-        if s.endswith(".py") or "/" in s:
-            return MassiveModel(load_module(Path(s)))
-        return _by_name(s)
+    model = get_model(name_or_path)
+    if not model.massive:
+        raise ValueError(f"{model.name!r} is not a template with massive legs")
+    return model.massive_model
 
 
 class MassiveSystem:

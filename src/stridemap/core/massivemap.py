@@ -1,31 +1,40 @@
 """The return map of a template with massive legs, with exact Jacobians through the impacts.
 
-:class:`MassiveMap` is P(x, u) of a :class:`~stridemap.core.massive.MassiveModel`: the section
-state x at one apex (q without x and the leg length, q̇ without ẏ and l̇) and the setpoints u
-(the flight servo's γ_ref) → the next apex, with A = ∂P/∂x and B = ∂P/∂u exact (the jump maps'
-derivatives and the event-time terms included, :mod:`stridemap.core.impacts`). It integrates
-the hybrid ODE of :class:`~stridemap.core.massive.MassiveSystem` on the compiled DOP853 driver
+:class:`MassiveMap` is the :class:`~stridemap.core.returnmap.ReturnMap` of a model whose legs have
+mass (:attr:`Model.kind <stridemap.core.model.Model.kind>` ``"massive"``): ``ReturnMap(model)``
+builds one for such a model, so solvers, sweeps and commands take it like any other map. It is
+P(x, u): the section state x at one apex (q without x and the leg length, q̇ without ẏ and l̇)
+and the setpoints u (the flight servo's γ_ref) → the next apex, with A = ∂P/∂x and B = ∂P/∂u
+exact (the jump maps' derivatives and the event-time terms included,
+:mod:`stridemap.core.impacts`). It integrates the hybrid ODE of
+:class:`~stridemap.core.massive.MassiveSystem` on the compiled DOP853 driver
 (:func:`stridemap.core.integrator.compile_stride`, the default where a C compiler is available)
 or with CasADi's ``erk`` and its event sensitivities (``compiled=False``), the same two paths as
-:class:`~stridemap.core.returnmap.ReturnMap`. Each stride (:class:`MassiveStride`) reports its
-events and times, the touchdown angle (a result), the kinetic energy lost at each impact, the
-hip work and the damper loss, and the energies at its ends:
-E_end − E_start = W_hip − W_damp − ΔE_td − ΔE_stop.
+the massless maps. Each stride is a :class:`~stridemap.core.stride.Stride`: its events and times,
+``inputs`` the setpoints, ``touchdown`` the leg angle at touchdown (a result), and in
+``flows`` the kinetic energy lost at each impact (``impact_loss_touchdown``,
+``impact_loss_stop``), the hip work and the damper loss, with
+E_end − E_start = W_hip − W_damp − ΔE_td − ΔE_stop (:attr:`Stride.energy_residual
+<stridemap.core.stride.Stride.energy_residual>`).
 
 Example
 -------
 >>> import numpy as np
->>> P = MassiveMap("massive_hopper", compiled=False)
+>>> from stridemap import ReturnMap
+>>> P = ReturnMap("massive_hopper", compiled=False)
+>>> type(P).__name__, P.input_names
+('MassiveMap', ('gamma_ref',))
 >>> x, u = P.model.example
 >>> s = P.evaluate(x, u)
->>> s.sequence
-('touchdown', 'stop', 'apex')
->>> bool(abs(s.energy_end - s.energy_start - (s.hip_work - s.damper_loss - s.impact_loss)) < 1e-8 * s.energy_start)
+>>> s.sequence, sorted(s.flows)
+(('touchdown', 'stop', 'apex'), ['damper_loss', 'hip_work', 'impact_loss_stop', 'impact_loss_touchdown'])
+>>> bool(abs(s.energy_residual) < 1e-8 * s.energy_start)
 True
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+import threading
 from functools import lru_cache
 
 import casadi as ca
@@ -36,10 +45,13 @@ from ..errors import IntegrationError, StrideError
 from .compiled import compiler_available
 from .capture import quiet_casadi_event_warning
 from .functions import BUILD_LOCK
-from .massive import FAULT_NAMES, MassiveModel, MassiveSystem, massive_model
+from .massive import FAULT_NAMES, MODE_NAMES, MassiveModel, MassiveSystem
+from .returnmap import ReturnMap
+from .stride import Stride
+from ..util.validation import is_real, real_vector
 
 __all__ = ["MassiveMap", "MassiveStride", "massive_outputs", "erk_integrator", "Y_NAMES", "DEFAULT_TOL",
-           "MAX_STEP"]
+           "MAX_STEP", "IMPACT_EVENTS"]
 
 #: the integration tolerance (rtol = atol) of both paths
 DEFAULT_TOL = 1e-12
@@ -54,46 +66,12 @@ Y_NAMES = ("x_advance", "stride_time", "gamma_td", "t_touchdown", "t_stop", "t_l
            "x_toe")
 
 
-@dataclass(frozen=True)
-class MassiveStride:
-    """One stride of a massive-leg template (section → section).
+#: The impacts of a stride, each with its flow ``impact_loss_<event>`` (the kinetic energy it takes [J]).
+IMPACT_EVENTS = ("touchdown", "stop")
 
-    state, inputs: the start x and the setpoints u; next: P(x, u); A, B: ∂P/∂x, ∂P/∂u (None without
-    ``jacobian``); x_advance [m], stride_time [s]; gamma_td: the leg angle at touchdown [rad];
-    event_times: event name → time [s]; sequence: the events in order; impact_losses: event →
-    kinetic energy lost [J] (``touchdown``, ``stop``); hip_work W_hip = ∫ τ φ̇ dt, damper_loss
-    W_damp = ∫ b l̇² dt [J]; energy_start, energy_end [J]; outputs: every continuous output
-    (:data:`Y_NAMES`) by name, and J_outputs its Jacobian along (x, u) (rows in that order).
-    """
-
-    model: str
-    state: np.ndarray
-    inputs: np.ndarray
-    next: np.ndarray
-    x_advance: float
-    stride_time: float
-    gamma_td: float
-    event_times: dict
-    sequence: tuple
-    impact_losses: dict
-    hip_work: float
-    damper_loss: float
-    energy_start: float
-    energy_end: float
-    A: np.ndarray | None = None
-    B: np.ndarray | None = None
-    outputs: dict = field(default_factory=dict, repr=False)
-    J_outputs: np.ndarray | None = field(default=None, repr=False)
-
-    @property
-    def impact_loss(self) -> float:
-        """The kinetic energy lost at all impacts of the stride [J]."""
-        return float(sum(self.impact_losses.values()))
-
-    @property
-    def energy_residual(self) -> float:
-        """(E_end − E_start) − (W_hip − W_damp − impact losses) [J]: zero but for the integration error."""
-        return (self.energy_end - self.energy_start) - (self.hip_work - self.damper_loss - self.impact_loss)
+#: A stride of a massive-leg template is a :class:`~stridemap.core.stride.Stride` like every other
+#: (kept under this name for code written before the one stride type).
+MassiveStride = Stride
 
 
 def massive_outputs(hs: MassiveSystem) -> ca.Function:
@@ -153,28 +131,71 @@ def _functions(model: MassiveModel, tol: float, t_max: float, compiled: bool, ma
         return hs, stride, jac, None
 
 
-class MassiveMap:
-    """The return map P(x, u) of a massive-leg template (module docstring).
+class MassiveMap(ReturnMap):
+    """The return map P(x, u) of a massive-leg template (module docstring): what
+    :class:`~stridemap.core.returnmap.ReturnMap` builds for a model of kind ``"massive"``.
 
-    model: a :class:`~stridemap.core.massive.MassiveModel`, its registered name or the path of its
-        generated module; params: parameter overrides, name → value; tol: the integration
-        tolerance; t_max: the horizon [s] (default the template's); compiled: the compiled DOP853
-        driver (None: where a C compiler is available) or CasADi's ``erk``; max_step: the step cap
-        [s] (default :data:`MAX_STEP` of the path).
+    Parameters
+    ----------
+    model: a massive-leg template: its registered name, the path of its template file or generated
+        module, or its :class:`~stridemap.core.model.Model`.
+    params: the model's parameter dataclass (``model.params_type``; default its defaults).
+    actuation: not available for massive legs (their hips are driven by the template's servo and
+        stance laws); anything but None is refused.
+    tol: the integration tolerance (rtol = atol) of both paths (default 1e-12).
+    t_max: the horizon [s] (default the template's).
+    compiled: ``"auto"`` (the compiled DOP853 driver where a C compiler is available, else
+        CasADi's ``erk``), ``True`` or ``False``.
+    integrator: ``"erk"`` (CVODES is not available with impacts).
+    max_step: the step cap [s] (default :data:`MAX_STEP` of the path).
+
+    The state x is the template's section state (``model.state_names``), u its setpoints
+    (:attr:`input_names`), in SI units and radians.
     """
 
-    def __init__(self, model, params=None, *, tol: float = DEFAULT_TOL, t_max: float | None = None,
-                 compiled: bool | None = None, max_step: float | None = None):
-        self.model = massive_model(model)
-        self.params = dict(params or {})
-        self.p = self.model.param_vector(self.params)
+    def __init__(self, model, params=None, *, actuation=None, tol: float = DEFAULT_TOL, t_max: float | None = None,
+                 compiled="auto", integrator: str = "erk", max_step: float | None = None):
+        from .model import get_model
+        self.model = get_model(model)
+        if not self.model.massive:
+            raise ValueError(f"model {self.model.name!r} has massless legs: use ReturnMap({self.model.name!r})")
+        self.massive_model: MassiveModel = self.model.massive_model
+        self.params = self.model.default_params() if params is None else params
+        if not isinstance(self.params, self.model.params_type):
+            raise ValueError(f"params for {self.model.name!r} must be a "
+                             f"{self.model.params_type.__name__}, got {type(self.params).__name__}")
+        if actuation is not None:
+            raise ValueError(f"model {self.model.name!r}: an actuation needs massless legs; the hips of a template "
+                             f"with massive legs follow its own flight servo and stance laws")
+        if not (is_real(tol) and 1e-15 <= tol <= 1e-3):
+            raise ValueError(f"tol must be a number in [1e-15, 1e-3], got {tol!r}")
+        if integrator != "erk":
+            raise ValueError(f"model {self.model.name!r}: the integrator of a template with massive legs is 'erk' "
+                             f"or the compiled DOP853 driver, got integrator={integrator!r}")
+        if compiled is None or (isinstance(compiled, str) and compiled == "auto"):
+            compiled = compiler_available()
+        if isinstance(compiled, np.bool_):
+            compiled = bool(compiled)
+        if compiled is not True and compiled is not False:
+            raise ValueError(f"compiled must be 'auto', True or False, got {compiled!r}")
+        self.actuation = None
+        self.passive = False
         self.tol = float(tol)
         self.t_max = self.model.t_max if t_max is None else float(t_max)
-        self.compiled = compiler_available() if compiled is None else bool(compiled)
+        if not 0 < self.t_max < 1e3:
+            raise ValueError(f"t_max must be a positive time in seconds below 1000, got {t_max!r}")
+        self.compiled = compiled
         #: [s] the step cap (default :data:`MAX_STEP` of the path)
         self.max_step = MAX_STEP["dop853" if self.compiled else "erk"] if max_step is None else float(max_step)
-        self.hs, self._stride, self._jac, self._stats = _functions(self.model, self.tol, self.t_max, self.compiled,
-                                                                   self.max_step)
+        self._method = "erk"
+        self._pv = np.asarray(self.model.param_vector(self.params), float)
+        self.p = self._pv
+        self.hs, self._stride, self._jac, self._stats = _functions(self.massive_model, self.tol, self.t_max,
+                                                                   self.compiled, self.max_step)
+        #: the hybrid system (:class:`~stridemap.core.massive.MassiveSystem`)
+        self.hybrid = self.hs
+        self._count_lock = threading.Lock()
+        self._n_evaluations = 0
 
     @property
     def nx(self) -> int:
@@ -184,20 +205,39 @@ class MassiveMap:
     def nu(self) -> int:
         return len(self.model.input_names)
 
-    def __call__(self, x, u) -> np.ndarray:
-        """The next section state P(x, u)."""
-        return self.evaluate(x, u, jacobian=False).next
+    @property
+    def input_names(self) -> tuple[str, ...]:
+        """The setpoints of the flight servo (the columns of B)."""
+        return self.model.input_names
 
-    def evaluate(self, x, u, *, jacobian: bool = True) -> MassiveStride:
-        """One stride from ``x`` with setpoints ``u``; raises :class:`~stridemap.errors.StrideError`
-        where it faults or reaches no apex within t_max."""
-        x = np.asarray(x, float).reshape(-1)
-        u = np.atleast_1d(np.asarray(u, float)).reshape(-1)
-        if x.shape != (self.nx,) or u.shape != (self.nu,) or not (np.isfinite(x).all() and np.isfinite(u).all()):
-            raise ValueError(f"{self.model.name}: x must be {self.nx} finite numbers {self.model.state_names}, "
-                             f"u {self.nu} {self.model.input_names}")
+    def check_inputs(self, x, u, ground=None):
+        """The section state x and setpoints u, validated, as fresh 1-D float arrays (ValueError
+        naming the bad argument: a wrong size or type, a non-finite number, y <= 0, |θ| >= 90°,
+        uneven ground)."""
+        if ground is not None:
+            raise ValueError(f"model {self.model.name!r}: uneven ground needs massless legs")
+        names = self.model.state_names
+        x = real_vector(f"{self.model.name} section state x", x, len(names), labels=names)
+        u = real_vector(f"{self.model.name} setpoints u", u, self.nu, labels=self.input_names, scalar_ok=True)
+        for n, v in (*zip(names, x), *zip(self.input_names, u)):
+            if not math.isfinite(v):
+                raise ValueError(f"{n} must be finite, got {v}")
+        if x[0] <= 0:
+            raise ValueError(f"apex height y must be > 0 m, got {x[0]}")
+        k = self.model.pitch_index
+        if k is not None and k in self.model.apex_index:
+            j = self.model.apex_index.index(k)
+            if abs(x[j]) >= math.pi / 2:
+                raise ValueError(f"pitch angle {names[j]} must be within (-pi/2, pi/2) rad, got {x[j]}")
+        return x, u
+
+    def evaluate(self, x, u, *, jacobian: bool = True, ground=None) -> Stride:
+        """One stride from ``x`` with setpoints ``u`` (a :class:`~stridemap.core.stride.Stride`);
+        raises :class:`~stridemap.errors.StrideError` where it faults or reaches no apex within t_max."""
+        x, u = self.check_inputs(x, u, ground)
+        self._count()
         try:
-            out = (self._jac if jacobian else self._stride)(x, u, self.p)
+            out = (self._jac if jacobian else self._stride)(x, u, self._pv)
         except RuntimeError as exc:
             raise IntegrationError(f"{self.model.name}: the stride integration failed: {exc}") from exc
         Y, D = (np.asarray(o, float).ravel() for o in out[:2])
@@ -212,21 +252,60 @@ class MassiveMap:
                               time=o["stride_time"], events=seen)
         times["apex"] = o["stride_time"]
         seq = tuple(n for n, t in sorted(times.items(), key=lambda kv: kv[1]) if t >= 0)
-        A = B = J = None
+        kw = {}
         if jacobian:
             dx, du = np.asarray(out[2], float), np.asarray(out[3], float)
-            A, B, J = dx[:nx], du[:nx], np.hstack([dx, du])
-        return MassiveStride(
-            model=self.model.name, state=x, inputs=u, next=Y[:nx].copy(), x_advance=o["x_advance"],
-            stride_time=o["stride_time"], gamma_td=o["gamma_td"],
-            event_times={n: times[n] for n in seq}, sequence=seq,
-            impact_losses={"touchdown": o["impact_loss_touchdown"], "stop": o["impact_loss_stop"]},
-            hip_work=o["hip_work"], damper_loss=o["damper_loss"], energy_start=o["energy_start"],
-            energy_end=o["energy_end"], A=A, B=B, outputs=o, J_outputs=J)
+            k = nx + Y_NAMES.index("x_advance")
+            kw = dict(A=dx[:nx], B=du[:nx], dtimes_dx=dx[[k, k + 1]], dtimes_du=du[[k, k + 1]],
+                      J_outputs=np.hstack([dx, du]))
+        flows = {"hip_work": o["hip_work"], "damper_loss": o["damper_loss"],
+                 **{f"impact_loss_{e}": o[f"impact_loss_{e}"] for e in IMPACT_EVENTS}}
+        E0, E1 = o["energy_start"], o["energy_end"]
+        return Stride(
+            model=self.model.name, state=x, touchdown=np.array([o["gamma_td"]]), next=Y[:nx].copy(),
+            liftoff=np.full(self.model.nlegs, np.nan), x_advance=o["x_advance"], stride_time=o["stride_time"],
+            event_times={n: times[n] for n in seq}, sequence=seq, label=self.model.gait.name,
+            phases=_phases(seq), energy_start=E0, energy_end=E1, energy_drift=(E1 - E0) / E0,
+            inputs=u, flows=flows, outputs=o, **kw)
+
+    def energy(self, x) -> float:
+        """The total energy at a section state [J] (l = l0, ẏ = l̇ = 0)."""
+        x = real_vector(f"{self.model.name} section state x", x, self.nx, labels=self.model.state_names)
+        return self.model.apex_energy(x, self._pv)[0]
+
+    def energy_and_gradient(self, x: np.ndarray):
+        """(E [J], ∇E) at a section state x (a 1-D float array, not checked)."""
+        return self.model.apex_energy(np.asarray(x, float), self._pv)
+
+    def ground_heights(self, ground) -> np.ndarray:
+        """Flat ground only: zeros (ValueError for any other ground)."""
+        if ground is not None:
+            raise ValueError(f"model {self.model.name!r}: uneven ground needs massless legs")
+        return np.zeros(self.model.nlegs)
+
+    def integrator_stats(self, x, u) -> dict:
+        """The compiled driver's counters of one map + Jacobian evaluation
+        (:data:`stridemap.core.integrator.STATS`); ValueError on the interpreted path."""
+        if self._stats is None:
+            raise ValueError("stats are counted by the compiled driver (compiled=True)")
+        x, u = self.check_inputs(x, u)
+        c = np.asarray(self._stats(x, u, self._pv), float).ravel()
+        return {"method": "dop853", **dict(zip(dop853.STATS, c.astype(int).tolist()))}
 
     def stats(self, x, u) -> dict:
         """The compiled driver's counters of one map + Jacobian evaluation (:data:`integrator.STATS`)."""
-        if self._stats is None:
-            raise ValueError("stats are counted by the compiled driver (compiled=True)")
-        c = np.asarray(self._stats(np.asarray(x, float), np.atleast_1d(np.asarray(u, float)), self.p), float).ravel()
-        return dict(zip(dop853.STATS, c.astype(int).tolist()))
+        return {k: v for k, v in self.integrator_stats(x, u).items() if k != "method"}
+
+    def trajectory(self, x, u, n: int = 400, *, ground=None):
+        """Dense output is not available for massive legs yet (ValueError)."""
+        raise ValueError(f"model {self.model.name!r}: the sampled trajectory of a stride needs massless legs")
+
+
+def _phases(sequence) -> tuple:
+    """The leg's modes visited by a stride's events (:data:`~stridemap.core.massive.MODE_NAMES`)."""
+    mode = {"touchdown": 1, "liftoff": 2, "stop": 3}
+    out = [MODE_NAMES[0]]
+    for e in sequence:
+        if e in mode:
+            out.append(MODE_NAMES[mode[e]])
+    return tuple(out)

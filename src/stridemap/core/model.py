@@ -121,6 +121,13 @@ class Model:
     module: the generated module (None: ``stridemap._generated.<name>``).
     source: where the model came from (``built-in``, ``entry point …``, a path).
     damping: names of the leg-damping parameters (zeroed in the passive model).
+    kind: ``"massless"`` (the thesis's legs, the phases' generated equations) or ``"massive"``
+        (legs with mass: the generated mass matrix, contact Jacobians and impact maps of
+        :mod:`stridemap.core.massive`), as the generated module's ``TEMPLATE["kind"]`` says. A
+        massive template's section state is its ``state_names`` (``apex_index``: their places in
+        [q; q̇]), its map inputs the flight servo's setpoints (:attr:`input_names`), and its
+        :class:`~stridemap.core.returnmap.ReturnMap` integrates the hybrid system with impacts
+        (:class:`~stridemap.core.massivemap.MassiveMap`).
     """
 
     name: str
@@ -136,6 +143,21 @@ class Model:
     module: object = None
     source: str = "built-in"
     damping: tuple[str, ...] = ("b",)
+    kind: str = "massless"
+
+    @property
+    def massive(self) -> bool:
+        """The template's legs have mass (:attr:`kind` ``"massive"``)."""
+        return self.kind == "massive"
+
+    @cached_property
+    def massive_model(self):
+        """The :class:`~stridemap.core.massive.MassiveModel` of a massive template's generated module
+        (its mass matrix, toes, impact maps, parameter vector); ValueError for massless legs."""
+        if not self.massive:
+            raise ValueError(f"model {self.name!r} has massless legs: it has no massive-leg runtime model")
+        from .massive import MassiveModel   # (massive.py reads generated modules through this module)
+        return MassiveModel(self.generated)
 
     @cached_property
     def generated(self):
@@ -151,15 +173,36 @@ class Model:
         if not isinstance(meta, dict):
             raise ValueError(f"{getattr(module, '__file__', module)} is not a generated stridemap module "
                              f"(no TEMPLATE metadata); derive it again with `stridemap derive`")
-        if meta.get("kind") == "massive":
-            raise ValueError(f"{meta['name']} is a template with massive legs: its return map is "
-                             f"stridemap.core.massivemap.MassiveMap({meta['name']!r})")
+        if meta.get("kind", "massless") == "massive":
+            return cls._from_massive(module, meta, source)
         return cls(name=meta["name"], gait=gait_of(meta), params_type=params_class(meta),
                    state_names=tuple(meta["state_names"]), apex_index=tuple(meta["apex_index"]),
                    leg_suffix=tuple(meta["leg_suffix"]), hip_functions=tuple(meta["hip_functions"]),
                    additive_legs=bool(meta["additive_legs"]), pitch_index=meta["pitch_index"],
                    t_max=float(meta["t_max"]), module=module, source=source,
                    damping=tuple(meta["damping"]))
+
+    @classmethod
+    def _from_massive(cls, module, meta, source):
+        """The model of a generated massive-leg module: the section state and its indices, the
+        parameters (their dataclass named after the template), one phase per contact pattern
+        (``flight``; ``stance``, or ``<leg>_stance`` joined for several legs)."""
+        legs = tuple(leg["name"] for leg in meta["legs"])
+        n = len(legs)
+        phases = {}
+        for k in range(2 ** n):
+            pattern = tuple((k >> (n - 1 - i)) & 1 for i in range(n))
+            on = [legs[i] for i in range(n) if pattern[i]]
+            phases[pattern] = "flight" if not on else "_".join(filter(None, on + ["stance"]))
+        gait = Gait(name=meta["gait"], legs=legs, phases=phases, sequences={})
+        name = meta["name"]
+        pmeta = {"name": name, "params": meta["params"],
+                 "params_class": "".join(w.capitalize() for w in name.split("_")) + "Params"}
+        return cls(name=name, gait=gait, params_type=params_class(pmeta), state_names=tuple(meta["state_names"]),
+                   apex_index=tuple(meta["section_index"]), leg_suffix=tuple(leg["suffix"] for leg in meta["legs"]),
+                   hip_functions=(None,) * n, additive_legs=False, pitch_index=meta.get("pitch_index"),
+                   t_max=float(meta["t_max"]), module=module, source=source,
+                   damping=tuple(leg["damping"] for leg in meta["legs"]), kind="massive")
 
     @cached_property
     def digest(self) -> str:
@@ -232,6 +275,14 @@ class Model:
     def describe(self) -> dict:
         """What ``stridemap models --json`` prints for this model."""
         meta = self.metadata
+        if self.massive:
+            return {"name": self.name, "title": meta.get("title", ""), "source": self.source, "kind": self.kind,
+                    "states": list(self.state_names), "inputs": list(self.input_names),
+                    "legs": list(self.gait.legs), "phases": sorted(set(self.gait.phases.values())),
+                    "sequences": {}, "params": [{k: e[k] for k in ("name", "default", "unit", "range", "interval",
+                                                                   "description")} for e in meta["params"]],
+                    "pins": list(self.pins), "section": "apex", "t_max": self.t_max,
+                    "neutral_angle": False, "symmetric_scheme": False}
         return {"name": self.name, "title": meta.get("title", ""), "source": self.source,
                 "states": list(self.state_names), "inputs": list(self.input_names),
                 "legs": list(self.gait.legs), "phases": sorted(set(self.gait.phases.values())),
@@ -243,6 +294,8 @@ class Model:
 
     @property
     def nq(self) -> int:
+        if self.massive:
+            return len(self.metadata["coordinates"])
         return len(self.generated.PHASES[self.gait.phase_of((0,) * self.nlegs)]["cartesian"])
 
     @property
@@ -254,6 +307,8 @@ class Model:
         """Map inputs: the touchdown angle of each leg [rad] (one shared angle where the template
         says so, ``TEMPLATE["input_names"]``)."""
         names = self.metadata.get("input_names")
+        if self.massive:   # the flight servo's setpoints
+            return tuple(names)
         if names is not None and len(names) != self.nlegs:
             return tuple(names)
         return tuple(self.gait.event_name(i, "touchdown") + "_angle" for i in range(self.nlegs))
@@ -298,6 +353,8 @@ class Model:
         angle (the pitch angle is 0 at a symmetric apex, Eq. 3.26, not a free family parameter);
         from the metadata (``TEMPLATE["pins"]``) where it states them."""
         meta = getattr(self.generated, "TEMPLATE", None) or {}
+        if self.massive:   # the fixed-inputs scheme only: nothing to pin
+            return ()
         if "pins" in meta:
             return tuple(meta["pins"])
         return ("energy",) + tuple(n for n in self.state_names if n != self.pitch_state)
@@ -305,18 +362,23 @@ class Model:
     @property
     def has_neutral_angle(self) -> bool:
         """One leg, no pitch, apex section: the SLIP's neutral touchdown angle of Section 3.3 is defined."""
-        return self.nlegs == 1 and self.pitch_index is None and not self.general
+        return self.nlegs == 1 and self.pitch_index is None and not self.general and not self.massive
 
     @property
     def has_symmetric_scheme(self) -> bool:
         """Two legs on a pitching body: the symmetric scheme of Eqs. (4.1)-(4.4) applies."""
-        return self.nlegs == 2 and self.pitch_index is not None
+        return self.nlegs == 2 and self.pitch_index is not None and not self.massive
 
     @cached_property
     def apex_energy_casadi(self) -> ca.Function:
         """The CasADi Function ``(x, p) -> (E, ∇E)`` of :meth:`apex_energy` (SX, built once per model)."""
         nx, nl, nq = len(self.state_names), self.nlegs, self.nq
         x, pv = ca.SX.sym("x", nx), ca.SX.sym("p", self.n_param_vector)
+        if self.massive:   # at the section: l = l0 and ẏ = l̇ = 0, the energies of the generated module
+            mm = self.massive_model
+            z = mm.section_to_qqd([x[i] for i in range(nx)], pv)
+            E = mm.energies(ca.vertcat(*z[0:nq]), ca.vertcat(*z[nq:2 * nq]), pv)[2]
+            return ca.Function(f"{self.tag}_apex_energy", [x, pv], [E, ca.gradient(E, x)])
         z = ca.vertcat(*self.apex_to_qqd([x[i] for i in range(nx)]))
         if self.general:   # the energy in the contact state at the section (stance springs included)
             toe = ca.vertcat(*self.section_toes(z[0:nq], pv, x))
@@ -339,11 +401,17 @@ class Model:
         """Model parameters then inputs (torques), in the generated code's order."""
         if not isinstance(params, self.params_type):
             raise ValueError(f"model {self.name!r} needs {self.params_type.__name__}, got {type(params).__name__}")
-        return params.vector(self.generated.PARAMS) + params.vector(self.generated.INPUTS)
+        return params.vector(self.generated.PARAMS) + params.vector(self.torque_names)
+
+    @property
+    def torque_names(self) -> tuple[str, ...]:
+        """The template's constant hip-torque parameters (the generated ``INPUTS``; none for massive
+        legs, whose hip torques are the generated servo and stance laws)."""
+        return tuple(getattr(self.generated, "INPUTS", ()))
 
     @property
     def n_param_vector(self) -> int:
-        return len(self.generated.PARAMS) + len(self.generated.INPUTS)
+        return len(self.generated.PARAMS) + len(self.torque_names)
 
     def split_param_vector(self, pv):
         n = len(self.generated.PARAMS)
@@ -351,6 +419,8 @@ class Model:
 
     def is_passive(self, params) -> bool:
         """True for the passive conservative model: no damping and no torques (Section 3.4)."""
+        if self.massive:   # the impacts take energy at any parameters
+            return False
         return all(getattr(params, n) == 0 for n in (*self.damping, *self.generated.INPUTS))
 
     def passive_vector(self, pv):

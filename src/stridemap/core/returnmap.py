@@ -141,6 +141,16 @@ class ReturnMap:
     True
     """
 
+    def __new__(cls, *args, **kwargs):
+        """A model whose legs have mass (``Model.kind == "massive"``) gets its map of the massive
+        hybrid system, :class:`~stridemap.core.massivemap.MassiveMap` (a ReturnMap)."""
+        if cls is ReturnMap:
+            model = args[0] if args else kwargs.get("model")
+            if model is not None and get_model(model).massive:
+                from .massivemap import MassiveMap   # (it builds on this module)
+                return super().__new__(MassiveMap)
+        return super().__new__(cls)
+
     def __reduce__(self):
         raise TypeError("a ReturnMap cannot be pickled (it holds CasADi functions, per-thread buffers and its "
                         "generated model module): build one per process, e.g. with "
@@ -561,7 +571,7 @@ class ReturnMap:
             x_advance=Yl[lay.x_advance], stride_time=Yl[lay.stride_time], event_times=dict(ev), sequence=seq,
             label=label, phases=phases, energy_start=E0, energy_end=E1, energy_drift=(E1 - E0) / E0,
             A=A, B=B, dliftoff_dx=dlx, dliftoff_du=dlu, dtimes_dx=dtx, dtimes_du=dtu,
-            ground=None, B_ground=None, event_counts=None, inputs=None, flows=None)
+            ground=None, B_ground=None, event_counts=None, inputs=None, flows=None, outputs=None, J_outputs=None)
         return s
 
     def _interpreted_jac(self):

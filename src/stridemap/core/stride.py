@@ -65,7 +65,16 @@ class Stride:
         array): ``hip_work`` W_hip = ∫ Σ τ_i φ̇_i dt and ``damper_loss`` W_damp = ∫ Σ b_i l̇_i² dt
         [J], with E_end − E_start = W_hip − W_damp, then the actuation's own
         (:attr:`~stridemap.core.actuation.Actuation.flows`, e.g. ``battery_energy``). Each is also
-        an attribute: ``stride.hip_work``.
+        an attribute: ``stride.hip_work``. Of a template with massive legs: ``hip_work``,
+        ``damper_loss`` and the kinetic energy lost at each impact, ``impact_loss_touchdown`` and
+        ``impact_loss_stop`` [J], with E_end − E_start = W_hip − W_damp − ΔE_td − ΔE_stop.
+    outputs: of a template with massive legs, every continuous output of the stride by name
+        (:data:`stridemap.core.massivemap.Y_NAMES`: the event times, the touchdown angle, the toe
+        position, the flows, the energies), and J_outputs their Jacobian along (x, u) (rows in
+        that order) when requested.
+
+    With massive legs ``inputs`` are the flight servo's setpoints and ``touchdown`` the leg angle
+    at touchdown, a result of the stride; the lift-off angle is not recorded (NaN).
     """
 
     model: str
@@ -93,6 +102,8 @@ class Stride:
     event_counts: dict | None = None
     inputs: np.ndarray | None = None
     flows: dict | None = None
+    outputs: dict | None = field(default=None, repr=False)
+    J_outputs: np.ndarray | None = field(default=None, repr=False)
 
     def __getattr__(self, name):
         flows = self.__dict__.get("flows")   # (only called for a name that is not a field)
@@ -105,6 +116,21 @@ class Stride:
     def speed(self) -> float:
         """Average forward speed x_advance / stride_time [m/s]."""
         return self.x_advance / self.stride_time
+
+    @property
+    def impact_loss(self) -> float:
+        """The kinetic energy lost at all impacts of the stride [J] (the flows ``impact_loss_*``;
+        0 without impacts)."""
+        return float(sum(v for k, v in (self.flows or {}).items() if k.startswith("impact_loss_")))
+
+    @property
+    def energy_residual(self) -> float | None:
+        """(E_end − E_start) − (W_hip − W_damp − impact losses) [J] of a stride with flows: zero but
+        for the integration error; None without flows (no balance recorded)."""
+        f = self.flows
+        if f is None or "hip_work" not in f:
+            return None
+        return (self.energy_end - self.energy_start) - (f["hip_work"] - f["damper_loss"] - self.impact_loss)
 
 
 @dataclass(frozen=True)

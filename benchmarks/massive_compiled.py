@@ -24,7 +24,6 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 
 from stridemap import ReturnMap  # noqa: E402
-from stridemap.core.massivemap import MassiveMap  # noqa: E402
 from stridemap.util.atomic import write_atomic  # noqa: E402
 
 #: the target of the hopper's compiled map + A, B against the massless monopod's
@@ -49,7 +48,7 @@ def main(argv=None):
     args = ap.parse_args(argv)
     n = 20 if args.quick else 300
     g = math.radians(22.0)
-    hopper = MassiveMap("massive_hopper", compiled=True)
+    hopper = ReturnMap("massive_hopper", compiled=True)
     mono = ReturnMap("monopod")
     assert mono.compiled, "the monopod's compiled map needs a C compiler"
     x, u = hopper.model.example
@@ -61,7 +60,7 @@ def main(argv=None):
         m_w, m_c = timed(lambda: mono.evaluate(xm, um, jacobian=jac), n)
         res[tag] = {"hopper_ms": 1e3 * h_w, "hopper_cpu_ms": 1e3 * h_c, "monopod_ms": 1e3 * m_w,
                     "monopod_cpu_ms": 1e3 * m_c, "ratio_cpu": h_c / m_c, "ratio_wall": h_w / m_w}
-    res["hopper_counters"] = hopper.stats(x, u)
+    res["hopper_counters"] = hopper.stats(x, u)   # (integrator_stats without its "method")
     res["monopod_counters"] = mono.integrator_stats(xm, um)
     res["target_ratio"] = TARGET_RATIO
     res["within_target"] = res["jac"]["ratio_cpu"] <= TARGET_RATIO

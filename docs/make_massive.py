@@ -7,7 +7,7 @@ Usage::
 
 The template is ``examples/templates/massive_hopper.py``, written with the public API only
 (``stridemap.derive.MassiveLeg``, ``MassiveTemplate``) and registered by the ``stridemap-examples``
-package, so every number here comes through ``MassiveMap("massive_hopper")`` as a user gets it.
+package, so every number here comes through ``ReturnMap("massive_hopper")`` as a user gets it.
 The independent scipy peer (``tests/oracles/peer_massive.py``) is compared where it is present.
 Every number in the document is computed here; every output is written atomically.
 """
@@ -26,7 +26,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 from stridemap import ReturnMap  # noqa: E402
 from stridemap.core.compiled import compiler_available  # noqa: E402
-from stridemap.core.massivemap import MAX_STEP, MassiveMap  # noqa: E402
+from stridemap.core.massivemap import MAX_STEP  # noqa: E402
+from stridemap.core.model import get_model  # noqa: E402
 from stridemap.errors import StrideError  # noqa: E402
 from stridemap.util.atomic import write_atomic as _write_atomic  # noqa: E402
 
@@ -41,6 +42,12 @@ X_SWING = np.array([1.35, 0.03, 18 * DEG, 4.0, 0.2, -0.5])
 #: the massive-leg parameters scaled to zero in the massless limit (the servo's frequency stays)
 LEG = dict(mu=1.0, Iu=0.02, mf=0.5, If=0.01, kp=300.0, kd=15.0)
 EPS = (1.0, 0.3, 1e-1, 3e-2, 1e-2, 3e-3, 1e-3, 1e-4)
+
+
+def hopper(params=None, **kw) -> ReturnMap:
+    """The hopper's map with parameter overrides (name → value)."""
+    model = get_model("massive_hopper")
+    return ReturnMap(model, model.params_type(**(params or {})), **kw)
 
 
 def central(P, x, u, h=1e-6):
@@ -86,7 +93,7 @@ def massless_limit():
     mono = ReturnMap("monopod").evaluate([X[0], X[1], X[3], X[4]], [G_REF])
     rows = []
     for eps in EPS:
-        P = MassiveMap("massive_hopper", {k: v * eps for k, v in LEG.items()})
+        P = hopper({k: v * eps for k, v in LEG.items()})
         s = P.evaluate(X, [G_REF], jacobian=False)
         rows.append((eps, (LEG["mu"] + LEG["mf"]) * eps, np.abs(s.next[[0, 1, 3, 4]] - mono.next).max(),
                      s.impact_loss, s.next))
@@ -125,9 +132,9 @@ def main(argv=None):
     ap.add_argument("--figures", type=Path, default=ROOT / "docs" / "figures" / "massive")
     args = ap.parse_args(argv)
     t0 = time.time()
-    paths = {"interpreted (CasADi erk)": MassiveMap("massive_hopper", compiled=False)}
+    paths = {"interpreted (CasADi erk)": hopper(compiled=False)}
     if compiler_available():
-        paths["compiled (DOP853)"] = MassiveMap("massive_hopper", compiled=True)
+        paths["compiled (DOP853)"] = hopper(compiled=True)
     P = list(paths.values())[-1]
     m = P.model
     L = []
@@ -150,7 +157,7 @@ def main(argv=None):
       "the stop (the normal force λ_y falling through zero) is followed by the stop in free flight. The "
       "section state is (y, θ, φ, ẋ, θ̇, φ̇) at the apex, with l = l0 and ẏ = l̇ = 0.\n")
     w("| parameter | default | unit | |\n|---|---|---|---|")
-    for p in m.meta["params"]:
+    for p in m.metadata["params"]:
         w(f"| {p['name']} | {p['default']:g} | {p['unit']} | {p['description']} |")
     w("")
     w("## One stride\n")
@@ -160,9 +167,9 @@ def main(argv=None):
     w("| | " + " | ".join(strides) + " |\n|---|" + "---|" * len(strides))
     rowsd = [("events", lambda s: ", ".join(f"{n} {t:.9f} s" for n, t in s.event_times.items())),
              ("next apex", lambda s: "(" + ", ".join(f"{v:.9f}" for v in s.next) + ")"),
-             ("touchdown angle γ_td [deg]", lambda s: f"{s.gamma_td / DEG:.9f}"),
-             ("kinetic energy lost at touchdown [J]", lambda s: f"{s.impact_losses['touchdown']:.9f}"),
-             ("kinetic energy lost at the stop [J]", lambda s: f"{s.impact_losses['stop']:.9f}"),
+             ("touchdown angle γ_td [deg]", lambda s: f"{s.touchdown[0] / DEG:.9f}"),
+             ("kinetic energy lost at touchdown [J]", lambda s: f"{s.impact_loss_touchdown:.9f}"),
+             ("kinetic energy lost at the stop [J]", lambda s: f"{s.impact_loss_stop:.9f}"),
              ("hip work W_hip [J]", lambda s: f"{s.hip_work:.9f}"),
              ("damper loss W_damp [J]", lambda s: f"{s.damper_loss:.9f}"),
              ("E_start, E_end [J]", lambda s: f"{s.energy_start:.6f}, {s.energy_end:.6f}"),
@@ -195,7 +202,7 @@ def main(argv=None):
       f"rests at its setpoint, so from the states alone the steps would grow over the servo's period "
       f"while the tangents, which excite the servo, need it resolved; the steps are capped at "
       f"{MAX_STEP['dop853'] * 1e3:g} ms (DOP853) and {MAX_STEP['erk'] * 1e3:g} ms (erk) "
-      f"(`MassiveMap(max_step=)`).\n")
+      f"(`ReturnMap(\"massive_hopper\", max_step=)`).\n")
     w("`benchmarks/massive_compiled.py` times the compiled map + A, B against the massless monopod's in one "
       "run (`benchmarks/massive_compiled.json`): the hopper's servo and leg dynamics take about three times "
       "the monopod's steps, each about three times its work (the 5 × 5 mass matrix against a ballistic flight).\n")
@@ -210,12 +217,12 @@ def main(argv=None):
             s = jac[(list(paths)[-1], label)]
             A_ref, B_ref = peer.jacobians(x, G_REF)
             dt = max(abs(s.event_times[n] - t) for n, t in ref["events"])
-            dl = max(abs(s.impact_losses[n] - v) for n, v in ref["losses"].items())
+            dl = max(abs(s.flows[f"impact_loss_{n}"] - v) for n, v in ref["losses"].items())
             w(f"| {label} | {np.abs(s.next - ref['next']).max():.1e} | {dt:.1e} s | {dl:.1e} J | "
               f"{abs(s.hip_work - ref['W_hip']):.1e} J | {rel(s.A, A_ref):.1e} | {rel(s.B[:, 0], B_ref[:, 0]):.1e} |")
         w("")
     w("## A hopping cycle and its stability\n")
-    Pf = MassiveMap("massive_hopper", FP_PARAMS)
+    Pf = hopper(FP_PARAMS)
     xs, sf, its = fixed_point(Pf, [FP_GAMMA], FP_GUESS)
     ev = np.linalg.eigvals(sf.A)
     ev = ev[np.argsort(-np.abs(ev))]
@@ -223,7 +230,7 @@ def main(argv=None):
       f"γ_ref = {FP_GAMMA / DEG:g}°, Newton with the exact A converges in {its} iterations from "
       f"({', '.join(f'{v:g}' for v in FP_GUESS)}) to the fixed point\n")
     w(f"x* = ({', '.join(f'{v:.9f}' for v in xs)}),  |P(x*) − x*| {'<' if np.abs(sf.next - xs).max() < 1e-12 else '≥'} 1e-12,\n")
-    w(f"with ΔE_touchdown = {sf.impact_losses['touchdown']:.6f} J, ΔE_stop = {sf.impact_losses['stop']:.6f} J, "
+    w(f"with ΔE_touchdown = {sf.impact_loss_touchdown:.6f} J, ΔE_stop = {sf.impact_loss_stop:.6f} J, "
       f"W_hip = {sf.hip_work:.6f} J, a stride of {sf.stride_time:.6f} s and {sf.x_advance:.6f} m. "
       f"The eigenvalues of A:\n")
     w("| eigenvalue | modulus |\n|---|---|")
@@ -263,7 +270,7 @@ def main(argv=None):
       f"forward through the vertical soon after the stop: the toe strikes the ground before the apex. A "
       f"massless leg is placed at its touchdown angle without swinging.")
     try:
-        MassiveMap("massive_hopper", {"b": 20.0})(X, [G_REF])
+        hopper({"b": 20.0})(X, [G_REF])
         damp = "reaches the apex"
     except StrideError as exc:
         damp = (f"faults at t = {exc.time:.4f} s after " + ", ".join(n for n, _ in exc.events) + ": "

@@ -1,5 +1,6 @@
-"""The massive-leg hopper's return map: its stride, the impacts, exact A and B through them, the energy
-balance with impact losses, compiled against interpreted, and the massless limit."""
+"""The massive-leg hopper's return map (``ReturnMap`` of a model of kind ``"massive"``): its stride,
+the impacts, exact A and B through them, the energy balance with impact losses, compiled against
+interpreted, and the massless limit."""
 from __future__ import annotations
 
 import casadi as ca
@@ -9,10 +10,10 @@ import pytest
 from stridemap import ReturnMap
 from stridemap.core.compiled import compiler_available
 from stridemap.core.impacts import kinetic_loss, plastic_impact, saltation_matrix
-from importlib.metadata import entry_points
-
-from stridemap.core.massive import ENTRY_POINT_GROUP, MassiveSystem, massive_model
-from stridemap.core.massivemap import MassiveMap
+from stridemap.core.massive import MassiveSystem, massive_model
+from stridemap.core.massivemap import MassiveMap, MassiveStride
+from stridemap.core.model import available_models, get_model
+from stridemap.core.stride import Stride
 from stridemap.errors import StrideError
 
 G22 = np.radians(22.0)
@@ -24,19 +25,25 @@ LEG = dict(mu=1.0, Iu=0.02, mf=0.5, If=0.01, kp=300.0, kd=15.0)
 
 needs_cc = pytest.mark.skipif(not compiler_available(), reason="no C compiler")
 #: every registered template with massive legs (the generic checks below run at each one's example)
-MASSIVE = sorted(ep.name for ep in entry_points(group=ENTRY_POINT_GROUP))
+MASSIVE = sorted(n for n, m in available_models().items() if m.massive)
+
+
+def hopper(params=None, **kw) -> ReturnMap:
+    """The hopper's map with parameter overrides (name → value)."""
+    model = get_model("massive_hopper")
+    return ReturnMap(model, model.params_type(**(params or {})), **kw)
 
 
 @pytest.fixture(scope="module")
 def interpreted():
-    return MassiveMap("massive_hopper", compiled=False)
+    return hopper(compiled=False)
 
 
 @pytest.fixture(scope="module")
 def compiled():
     if not compiler_available():
         pytest.skip("no C compiler")
-    return MassiveMap("massive_hopper", compiled=True)
+    return hopper(compiled=True)
 
 
 def central(P, x, u, h=1e-6):
@@ -65,8 +72,8 @@ def test_the_example_stride(interpreted):
     s = interpreted.evaluate(X, U)
     assert s.sequence == ("touchdown", "stop", "apex")
     # the leg falls with the body at its setpoint: it touches down at γ_ref
-    assert s.gamma_td == pytest.approx(G22, abs=1e-12)
-    assert s.impact_losses["touchdown"] > 0 and s.impact_losses["stop"] > 0
+    assert s.touchdown[0] == pytest.approx(G22, abs=1e-12)
+    assert s.impact_loss_touchdown > 0 and s.impact_loss_stop > 0
     assert 0 < s.event_times["touchdown"] < s.event_times["stop"] < s.event_times["apex"] == s.stride_time
     assert s.next[0] > 1.0 and s.next[3] > 4.0
     assert s.damper_loss == 0.0           # b = 0
@@ -84,11 +91,11 @@ def test_the_spec_example_point_retouches(interpreted):
 def test_energy_balance_with_impact_losses(params):
     """E_end − E_start = W_hip − W_damp − ΔE_td − ΔE_stop to 1e-9 of E (with b = 1 N s/m the stride
     from X lifts off before the stop: the free-flight branch and its stop impact)."""
-    P = MassiveMap("massive_hopper", params, compiled=compiler_available())
+    P = hopper(params)
     for x in (X, X_SWING):
         s = P.evaluate(x, U, jacobian=False)
         assert abs(s.energy_residual) < 1e-9 * s.energy_start, (x, s.energy_residual)
-        assert min(s.impact_losses.values()) > 0
+        assert min(s.impact_loss_touchdown, s.impact_loss_stop) > 0
         if params.get("b"):
             assert s.damper_loss > 0
 
@@ -167,7 +174,7 @@ def test_the_massless_limit_is_the_monopod(eps):
     """Leg masses, inertias and servo gains → 0: the torso's next apex → the massless monopod's,
     linearly in eps, with the impact losses."""
     mono = ReturnMap("monopod").evaluate([1.3, 0.0, 4.5, 0.0], [G22])
-    P = MassiveMap("massive_hopper", {k: v * eps for k, v in LEG.items()}, compiled=compiler_available())
+    P = hopper({k: v * eps for k, v in LEG.items()})
     s = P.evaluate(X, U, jacobian=False)
     diff = np.abs(s.next[[0, 1, 3, 4]] - mono.next).max()
     assert diff < 0.2 * eps and s.impact_loss < 11 * eps
@@ -176,11 +183,61 @@ def test_the_massless_limit_is_the_monopod(eps):
 # -- generic: every registered template with massive legs, at its example point ------------------------
 def test_the_examples_template_is_registered():
     assert "massive_hopper" in MASSIVE
+    assert get_model("massive_hopper").kind == "massive" and get_model("monopod").kind == "massless"
+
+
+def test_one_map_and_one_stride_type():
+    """ReturnMap of a massive model is its MassiveMap; the stride is the one Stride, with the
+    setpoints as inputs, the touchdown angle a result and the impact losses among the flows."""
+    P = ReturnMap("massive_hopper", compiled=False)
+    assert isinstance(P, MassiveMap) and isinstance(P, ReturnMap) and MassiveStride is Stride
+    assert P.input_names == ("gamma_ref",) and P.nx == 6 and P.nu == 1
+    s = P.evaluate(X_SWING, U)
+    assert type(s) is Stride and s.label == "hop"
+    assert s.phases == ("locked flight", "stance", "locked flight after the stop")
+    assert set(s.flows) == {"hip_work", "damper_loss", "impact_loss_touchdown", "impact_loss_stop"}
+    assert s.impact_loss == s.impact_loss_touchdown + s.impact_loss_stop
+    np.testing.assert_array_equal(s.inputs, U)
+    assert s.touchdown[0] == s.outputs["gamma_td"] and s.dtimes_dx.shape == (2, 6)
+    assert s.energy_start == P.energy(X_SWING)
+    E, g = P.energy_and_gradient(X_SWING)
+    assert E == s.energy_start and g.shape == (6,)
+    np.testing.assert_array_equal(P(X_SWING, U), s.next)
+    assert P.iterate(X_SWING, U, 1).shape == (2, 6)
+
+
+@pytest.mark.parametrize("kw, match", [({"actuation": object()}, "actuation needs massless legs"),
+                                        ({"integrator": "cvodes"}, "integrator"),
+                                        ({"compiled": "yes"}, "compiled must be")])
+def test_what_massive_legs_do_not_take_is_refused(kw, match):
+    with pytest.raises(ValueError, match=match):
+        ReturnMap("massive_hopper", **kw)
+
+
+def test_bad_inputs_are_refused_by_name(interpreted):
+    with pytest.raises(ValueError, match="section state x"):
+        interpreted.evaluate(X[:5], U)
+    with pytest.raises(ValueError, match="gamma_ref must be finite"):
+        interpreted.evaluate(X, [np.nan])
+    with pytest.raises(ValueError, match="apex height y must be > 0"):
+        interpreted.evaluate(np.r_[-1.0, X[1:]], U)
+    with pytest.raises(ValueError, match="uneven ground needs massless legs"):
+        interpreted.evaluate(X, U, ground=[0.01])
+    with pytest.raises(ValueError, match="trajectory of a stride needs massless legs"):
+        interpreted.trajectory(X, U)
+    with pytest.raises(ValueError, match="massless legs"):
+        MassiveMap("monopod")
+
+
+def test_the_old_massive_model_lookup_is_the_registrys():
+    assert massive_model("massive_hopper") is get_model("massive_hopper").massive_model
+    with pytest.raises(ValueError, match="not a template with massive legs"):
+        massive_model("monopod")
 
 
 @pytest.mark.parametrize("name", MASSIVE)
 def test_generic_energy_balance_and_jacobians_at_the_example(name):
-    P = MassiveMap(name, compiled=compiler_available())
+    P = ReturnMap(name)
     x, u = P.model.example
     s = P.evaluate(x, u)
     assert abs(s.energy_residual) < 1e-9 * abs(s.energy_start)
@@ -193,7 +250,7 @@ def test_generic_energy_balance_and_jacobians_at_the_example(name):
 @pytest.mark.slow
 @pytest.mark.parametrize("name", MASSIVE)
 def test_generic_compiled_agrees_with_interpreted_at_the_example(name):
-    a, b = MassiveMap(name, compiled=True), MassiveMap(name, compiled=False)
+    a, b = ReturnMap(name, compiled=True), ReturnMap(name, compiled=False)
     x, u = a.model.example
     sa, sb = a.evaluate(x, u), b.evaluate(x, u)
     assert sa.sequence == sb.sequence

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from stridemap.core.compiled import compiler_available
-from stridemap.core.massivemap import MassiveMap
+from stridemap import ReturnMap, get_model
 from stridemap.errors import StrideError
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -33,7 +33,8 @@ def maps():
 def _map(maps, params):
     key = tuple(sorted(params.items()))
     if key not in maps:
-        maps[key] = MassiveMap("massive_hopper", params, compiled=compiler_available())
+        model = get_model("massive_hopper")
+        maps[key] = ReturnMap(model, model.params_type(**params), compiled=compiler_available())
     return maps[key]
 
 
@@ -50,9 +51,9 @@ def test_the_stride_agrees_with_the_peer(maps, point, pname):
     np.testing.assert_allclose(s.next, ref["next"], rtol=0, atol=1e-9 * scale)
     for name, t in ref["events"]:
         assert s.event_times[name] == pytest.approx(t, abs=1e-10)
-    assert s.gamma_td == pytest.approx(ref["gamma_td"], abs=1e-10)
+    assert s.touchdown[0] == pytest.approx(ref["gamma_td"], abs=1e-10)
     for name, loss in ref["losses"].items():
-        assert s.impact_losses[name] == pytest.approx(loss, rel=1e-8, abs=1e-9)
+        assert s.flows[f"impact_loss_{name}"] == pytest.approx(loss, rel=1e-8, abs=1e-9)
     for mine, theirs in ((s.hip_work, ref["W_hip"]), (s.damper_loss, ref["W_damp"])):
         assert mine == pytest.approx(theirs, rel=1e-8, abs=1e-9)
     assert s.energy_start == pytest.approx(ref["E_start"], rel=1e-13)

@@ -141,8 +141,9 @@ def test_examples_distribution_follows_the_convention():
     meta = tomllib.loads((ROOT / "examples" / "pyproject.toml").read_text())
     assert meta["project"]["name"] == "stridemap-examples"
     assert meta["tool"]["setuptools"]["package-dir"] == {"stridemap_examples": "generated"}
-    groups = meta["project"]["entry-points"]   # templates with massive legs have a group of their own
-    eps = groups["stridemap.templates"] | groups.get("stridemap.massive_templates", {})
+    groups = meta["project"]["entry-points"]   # one group: massless and massive templates alike
+    assert list(groups) == ["stridemap.templates"]
+    eps = groups["stridemap.templates"]
     stems = sorted(p.stem for p in (ROOT / "examples" / "templates").glob("*.py"))
     assert sorted(eps) == stems and all(eps[s] == f"stridemap_examples.{s}" for s in stems)
     makefile = (ROOT / "Makefile").read_text()

@@ -1,10 +1,11 @@
 """Every command over every registered template (built in and entry points) and a template file.
 
-``map``, ``solve``, ``control`` and ``sweep`` apply to every model; ``family`` needs the symmetric
-scheme (two legs on a pitching body) and ``simulate`` the controlled robot (a hip torque per leg on a
-pitching body): for a model without them the command refuses in one line that says why (exit status 2).
+``map``, ``solve`` and ``sweep`` apply to every model, legs with mass included (their map inputs are
+the flight servo's setpoints); ``control`` to every model with massless legs; ``family`` needs the symmetric scheme (two legs on a
+pitching body) and ``simulate`` the controlled robot (a hip torque per leg on a pitching body): for a
+model without them the command refuses in one line that says why (exit status 2).
 The point of each model is its template's example (``TEMPLATE["example"]``), or, where that is not
-near a fixed point of the fixed-touchdown scheme, a known one.
+near a fixed point of the fixed-touchdown scheme, a known one (with the parameters it needs).
 """
 import shutil
 from pathlib import Path
@@ -21,7 +22,11 @@ ROOT = Path(__file__).resolve().parents[2]
 #: a template file, derived on the fly (a copy of the example monopod's)
 TEMPLATE = ROOT / "examples" / "templates" / "monopod.py"
 #: fixed-point guesses (state, touchdown angles [deg]) where the template's example is not one
-GUESSES = {"slip": ([1.0, 7.0], [26.0])}
+GUESSES = {"slip": ([1.0, 7.0], [26.0]),
+           # docs/massive.md's hopping cycle: a stance torque feeds the impact losses
+           "massive_hopper": ([1.29, -0.05, 0.38, 3.2, 0.14, -0.6], [18.0])}
+#: the parameters (--param NAME=VALUE) at the guesses of GUESSES
+PARAMS = {"massive_hopper": ["--param", "tau_st=-12"]}
 MODELS = [*available_models(), "template-file"]
 
 
@@ -52,6 +57,11 @@ def _args(name, m):
     return ",".join(repr(v) for v in x), [f"{v:.12g}" for v in td]
 
 
+def _params(name, m):
+    """The --param options of the model's test point (with its GUESSES entry)."""
+    return PARAMS.get(m.name, []) if m.name in GUESSES and name == m.name else []
+
+
 def _run(capsys, argv):
     rc = main(argv)
     out, err = capsys.readouterr()
@@ -77,7 +87,7 @@ def test_map(model, capsys):
 def test_solve(model, capsys):
     name, m = model
     state, td = _args(name, m)
-    rc, out, err = _run(capsys, ["solve", name, "--guess", state, "--touchdown-deg", *td])
+    rc, out, err = _run(capsys, ["solve", name, "--guess", state, "--touchdown-deg", *td, *_params(name, m)])
     assert rc == 0, err
     assert out.startswith(f"{m.name} fixed_touchdown fixed point: converged")
 
@@ -99,14 +109,18 @@ def test_family(model, capsys):
 def test_control(model, capsys):
     name, m = model
     state, td = _args(name, m)
-    rc, out, err = _run(capsys, ["control", name, "--guess", state, "--touchdown-deg", *td, "--strides", "3"])
+    rc, out, err = _run(capsys, ["control", name, "--guess", state, "--touchdown-deg", *td, "--strides", "3",
+                                 *_params(name, m)])
+    if m.massive:
+        _refused_in_one_line(rc, err, "control needs massless legs", m.name)
+        return
     assert rc == 0, err
     assert out.startswith(f"{m.name} lqr controller at the fixed point")
 
 
 def _torques(m) -> bool:
     """A hip torque declared by every leg: what the bounding controller needs."""
-    return len(m.generated.INPUTS) == m.nlegs
+    return len(m.torque_names) == m.nlegs
 
 
 def _robot(m) -> bool:
@@ -124,6 +138,9 @@ def test_simulate(model, capsys):
     if _robot(m):
         assert rc == 0, err
         assert out.startswith(f"{m.name} controlled: ")
+        return
+    if m.massive:
+        _refused_in_one_line(rc, err, f"model {m.name!r}: the bounding controller and the drive need massless legs")
         return
     if not _torques(m):
         _refused_in_one_line(rc, err, f"model {m.name!r}: leg ", "declares no hip torque")

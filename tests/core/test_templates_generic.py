@@ -10,7 +10,12 @@ template is covered with no edit here. Each template states a representative poi
 * the compiled driver (DOP853 in C) against the interpreted CasADi ``erk`` integrator: the same
   events, next section state, Jacobians;
 * energy over one stride at the passive parameters (damping and hip torques zero): conserved,
-  both as the integrator's drift and as the energy of the two section states.
+  both as the integrator's drift and as the energy of the two section states; with massive legs
+  (whose impacts take energy at any parameters) the balance with the stride's flows instead.
+
+Templates with massive legs are registered and checked like the others: their map inputs are the
+flight servo's setpoints, and the leg angle at touchdown is their stride's result where a massless
+stride has its lift-off angles.
 
 Over every template whose source is in the repository (``derive/templates/*.py`` →
 ``generated/``, ``examples/templates/*.py`` → ``examples/generated/``): deriving twice, in two
@@ -27,10 +32,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from importlib.metadata import entry_points
-
 from stridemap import ReturnMap
-from stridemap.core.massive import ENTRY_POINT_GROUP as MASSIVE_GROUP
+from stridemap.core.massivemap import Y_NAMES
 from stridemap.core.model import available_models
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -61,7 +64,7 @@ def the_map(name, compiled=True, passive=False) -> ReturnMap:
         model = REGISTERED[name]
         params = None
         if passive:
-            zero = (*model.damping, *model.generated.INPUTS)
+            zero = (*model.damping, *model.torque_names)
             params = model.params_type(**{n: 0.0 for n in zero})
         _MAPS[key] = ReturnMap(model, params, compiled=compiled)
     return _MAPS[key]
@@ -85,10 +88,10 @@ def test_every_template_of_the_repository_is_registered():
     """A template in the repository that is not registered would escape every test below
     (the examples are registered by `pip install -e ./examples`, part of the Makefile's set-up)."""
     names = set(SOURCES)                       # template files are named after their template
-    massive = {ep.name for ep in entry_points(group=MASSIVE_GROUP)}   # legs with mass: MassiveMap's own
-    missing = sorted(names - set(NAMES) - massive)
+    missing = sorted(names - set(NAMES))
     assert missing == [], f"not registered: {missing}; install the examples: pip install -e ./examples"
-    assert {"slip", "scout2", "damped_slip"} <= names
+    assert {"slip", "scout2", "damped_slip", "massive_hopper"} <= names
+    assert REGISTERED["massive_hopper"].kind == "massive" and REGISTERED["slip"].kind == "massless"
 
 
 @pytest.mark.parametrize("gen", [g for _, g in TEMPLATE_DIRS], ids=lambda g: str(g.relative_to(ROOT)))
@@ -111,6 +114,21 @@ def test_example_point_is_in_the_metadata(name):
 
 
 # -- the numbers at the example point ----------------------------------------------------------------
+def results(s):
+    """A stride's angles other than its next state: the lift-off angles, or with massive legs the
+    touchdown angle (their lift-off angle is not recorded)."""
+    return s.touchdown if s.outputs is not None else s.liftoff
+
+
+def result_jacobians(s):
+    """(∂results/∂x, ∂results/∂u) of :func:`results`."""
+    if s.outputs is None:
+        return s.dliftoff_dx, s.dliftoff_du
+    nx = s.state.size
+    row = s.J_outputs[[nx + Y_NAMES.index("gamma_td")]]
+    return row[:, :nx], row[:, nx:]
+
+
 @pytest.mark.parametrize("name", NAMES)
 def test_exact_jacobians_match_central_differences(name):
     P = the_map(name)
@@ -124,15 +142,16 @@ def test_exact_jacobians_match_central_differences(name):
         assert lo.sequence == hi.sequence == s.sequence, (
             f"{name}: the event sequence changes within ±{e[j]:.1e} of the example point; choose one away "
             f"from coinciding events")
-        return np.concatenate([hi.next - lo.next, hi.liftoff - lo.liftoff]) / (2 * e[j])
+        return np.concatenate([hi.next - lo.next, results(hi) - results(lo)]) / (2 * e[j])
 
     Jx = np.column_stack([col(x, j, lambda z: P.evaluate(z, u, jacobian=False)) for j in range(x.size)])
     Ju = np.column_stack([col(u, j, lambda w: P.evaluate(x, w, jacobian=False)) for j in range(u.size)])
     n = P.nx
     assert rel_err(s.A, Jx[:n]) < 1e-6, (s.A, Jx[:n])
     assert rel_err(s.B, Ju[:n]) < 1e-6, (s.B, Ju[:n])
-    assert rel_err(s.dliftoff_dx, Jx[n:]) < 1e-6
-    assert rel_err(s.dliftoff_du, Ju[n:]) < 1e-6
+    Rx, Ru = result_jacobians(s)
+    assert rel_err(Rx, Jx[n:]) < 1e-6
+    assert rel_err(Ru, Ju[n:]) < 1e-6
     assert np.abs(s.A).max() > 0 and np.abs(s.B).max() > 0     # a point where the map actually moves
 
 
@@ -149,11 +168,22 @@ def test_compiled_matches_interpreted(name):
     assert max(abs(sa.event_times[k] - sb.event_times[k]) for k in sb.event_times) < 1e-10
     for key in ("A", "B", "dliftoff_dx", "dliftoff_du"):
         ref = getattr(sb, key)
+        if ref is None:   # (massive legs: no lift-off angle)
+            assert getattr(sa, key) is None and sb.outputs is not None, key
+            continue
         assert np.max(np.abs(getattr(sa, key) - ref)) < 1e-8 * max(1.0, np.max(np.abs(ref))), key
 
 
 @pytest.mark.parametrize("name", NAMES)
 def test_energy_is_conserved_over_a_stride_when_passive(name):
+    if REGISTERED[name].massive:   # the impacts take energy: the balance with the stride's flows
+        P = the_map(name)
+        x, u = example(name)
+        s = P.evaluate(x, u, jacobian=False)
+        assert s.impact_loss > 0 and abs(s.energy_residual) < 1e-9 * abs(s.energy_start)
+        assert s.energy_start == P.energy(x)           # (the end state's ẏ is zero to the event tolerance)
+        assert abs(s.energy_end - P.energy(s.next)) <= 1e-12 * s.energy_end
+        return
     P = the_map(name, passive=True)
     assert P.model.is_passive(P.params)
     x, u = example(name)

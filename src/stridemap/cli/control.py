@@ -92,6 +92,10 @@ def cmd_control(args):
     from .. import control as ctl
     from ..solvers import fixedpoint as fpm
     model = get_model(args.model)
+    if model.massive:
+        raise UsageError(f"control needs massless legs: the controllers' input limits keep each leg's touchdown "
+                         f"above the ground, and {model.name}'s inputs are the flight servo's setpoints (its legs "
+                         f"have mass); solve its fixed point with `stridemap solve`")
     check_scheme_options(args, model)
     params = model_params(model, args)
     if args.limit_deg is not None and args.design == "passive":

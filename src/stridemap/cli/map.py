@@ -21,7 +21,7 @@ from ..core.model import get_model
 from .options import model_params, return_map, state_vector, touchdown_radians
 from .output import echo, echo_json
 from .parsing import Number
-from .report import as_list, degree_list, input_dict, leg_dict, liftoff_angles, state_dict
+from .report import as_list, degree_list, input_dict, leg_dict, liftoff_angles, massive_json, state_dict
 
 __all__ = ["add_parser", "cmd_map"]
 
@@ -40,7 +40,8 @@ def add_parser(sub, common):
     pm.add_argument("--state", required=True, help="the section state (the apex for most models), comma-separated "
                                                    "in the model's state order (SI, rad; stridemap models lists it)")
     pm.add_argument("--touchdown-deg", type=Number("deg"), nargs="+", required=True,
-                    help="touchdown angle(s) [deg], one per map input (stridemap models lists them)")
+                    help="touchdown angle(s) [deg], one per map input (stridemap models lists them; with "
+                         "massive legs the flight servo's leg-angle setpoints)")
     pm.set_defaults(func=cmd_map)
 
 
@@ -53,14 +54,24 @@ def cmd_map(args):
     P = return_map(model, params, args)
     s = P.evaluate(x, u, jacobian=True)
     if args.json:
-        echo_json("map", {
+        out = {
             "model": model.name, "params": params.as_dict(), "state": state_dict(model, s.state),
-            "touchdown": input_dict(model, s.touchdown), "next": state_dict(model, s.next),
-            "liftoff": leg_dict(model, liftoff_angles(model, s)),
+            "touchdown": input_dict(model, s.inputs if model.massive else s.touchdown),
+            "next": state_dict(model, s.next), "liftoff": leg_dict(model, liftoff_angles(model, s)),
             "sequence": list(s.sequence), "sequence_label": s.label, "event_times": s.event_times,
             "stride_time": s.stride_time, "x_advance": s.x_advance, "energy": s.energy_start,
             "energy_next": s.energy_end, "energy_drift": s.energy_drift,
-            "A": as_list(s.A), "B": as_list(s.B)})
+            "A": as_list(s.A), "B": as_list(s.B)}
+        if model.massive:
+            out.update(massive_json(model, s))
+        echo_json("map", out)
+    elif model.massive:
+        echo(f"{model.name} stride: {' -> '.join(s.sequence)} ({s.label}), stride time {s.stride_time:.6f} s")
+        echo("  next apex: " + ", ".join(f"{n} = {v:.10g}" for n, v in zip(model.state_names, s.next)))
+        echo("  touchdown angle [deg]: " + degree_list(s.touchdown.tolist()))
+        echo("  flows [J]: " + ", ".join(f"{n} {v:.6f}" for n, v in s.flows.items()))
+        echo(f"  energy: start {s.energy_start:.6f} J, next {s.energy_end:.6f} J, balance residual "
+             f"{s.energy_residual:.2e} J")
     else:
         echo(f"{model.name} stride: {' -> '.join(s.sequence)} ({s.label}), stride time {s.stride_time:.6f} s")
         where = f"state at {model.gait.section.event}" if model.general else "apex"

@@ -29,6 +29,7 @@ import math
 import numpy as np
 
 __all__ = ["as_list", "state_dict", "input_dict", "leg_names", "leg_dict", "eigenvalue_pairs", "liftoff_angles",
+           "massive_json",
            "degree_list", "fixed_point_json"]
 
 
@@ -67,8 +68,8 @@ def liftoff_angles(model, stride) -> list:
     """Each leg's lift-off angle [rad], or None for a leg that did not lift off in the stride (a
     general stride: the stance leg at the section that is still in stance at its end)."""
     counts = stride.event_counts
-    return [None if counts is not None and counts.get(model.gait.event_name(i, "liftoff"), 1) == 0
-            else float(v) for i, v in enumerate(stride.liftoff)]
+    return [None if (counts is not None and counts.get(model.gait.event_name(i, "liftoff"), 1) == 0) or v != v
+            else float(v) for i, v in enumerate(stride.liftoff)]   # (v != v: NaN, not recorded: massive legs)
 
 
 def degree_list(values) -> str:
@@ -87,7 +88,8 @@ def fixed_point_json(model, fp, wall=None) -> dict:
         "model": model.name, "params": None, "scheme": fp.scheme, "converged": True,
         "iterations": fp.iterations, "residual": fp.residual, "full_residual": fp.full_residual,
         "evaluations": fp.evaluations,
-        "state": state_dict(model, fp.state), "touchdown": input_dict(model, fp.touchdown),
+        "state": state_dict(model, fp.state),
+        "touchdown": input_dict(model, fp.inputs if model.massive else fp.touchdown),
         "liftoff": leg_dict(model, liftoff_angles(model, fp.stride)),
         "energy": fp.energy, "energy_next": fp.stride.energy_end, "stride_time": fp.stride.stride_time,
         "x_advance": fp.stride.x_advance, "sequence": list(fp.stride.sequence), "sequence_label": fp.stride.label,
@@ -97,6 +99,15 @@ def fixed_point_json(model, fp, wall=None) -> dict:
         "spectral_radius": st.spectral_radius, "stable": st.stable, "verdict": st.verdict,
         "A": as_list(fp.stride.A), "B": as_list(fp.stride.B),
     }
+    if model.massive:
+        out.update(massive_json(model, fp.stride))
     if wall is not None:
         out["wall_time"] = wall
     return out
+
+
+def massive_json(model, stride) -> dict:
+    """What a stride of a template with massive legs adds to the JSON: the leg angle at touchdown
+    (a result) by leg, and the flows [J] (hip work, damper loss, each impact's loss) by name."""
+    return {"touchdown_angle": leg_dict(model, [float(v) for v in stride.touchdown]),
+            "flows": {k: float(v) for k, v in stride.flows.items()}}

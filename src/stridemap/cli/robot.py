@@ -54,6 +54,9 @@ def check_robot_model(model) -> None:
     (:func:`~stridemap.core.actuated.check_actuated`). A template without pitch has θ = 0."""
     from ..core.actuated import check_actuated
     from ..robot.controller import BoundingController
+    if model.massive:
+        raise UsageError(f"model {model.name!r}: the bounding controller and the drive need massless legs; its legs "
+                         f"have mass and their hips follow the template's flight servo and stance laws")
     legs = tuple(n or "leg" for n in model.gait.legs)
     n = len(legs)
     try:

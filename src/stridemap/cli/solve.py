@@ -139,7 +139,10 @@ def cmd_solve(args):
             x0 = [args.apex_height, args.speed] + [0.0] * (len(model.state_names) - 2)
         else:
             raise UsageError(f"{model.name}: give --guess {','.join(model.state_names)} (SI, rad)")
-        pin = _pin(args) or ("energy", P.energy(x0))
+        if model.massive and _pin(args):
+            raise UsageError(f"{model.name}: a fixed point of a template with massive legs is isolated (its impacts "
+                             f"take energy at every stride): no --pin")
+        pin = _pin(args) or (None if model.massive else ("energy", P.energy(x0)))
         fp = fpm.fixed_touchdown(P, touchdown_radians(model, td), x0, pin=pin)
     elif td:
         if len(td) != model.nlegs:
@@ -270,12 +273,19 @@ def _summary(model, fp):
     parts = [f"{model.name} {fp.scheme} fixed point: converged in {fp.iterations} iterations "
              f"(residual {fp.residual:.2e}, {fp.evaluations} map evaluations)"]
     parts.append(_state_text(model, fp.state))
-    parts.append("  touchdown [deg]: " + ", ".join(f"{deg(v):.6f}" for v in fp.touchdown)
-                 + "   lift-off [deg]: " + degree_list(liftoff_angles(model, fp.stride)))
+    if model.massive:   # the setpoints given, the touchdown angle a result, the energy flows
+        parts.append("  setpoints [deg]: " + ", ".join(f"{n} = {deg(v):.6f}" for n, v in zip(model.input_names,
+                                                                                            fp.inputs))
+                     + "   touchdown angle [deg]: " + degree_list(fp.touchdown.tolist()))
+        parts.append("  flows [J]: " + ", ".join(f"{n} {v:.6f}" for n, v in fp.stride.flows.items()))
+    else:
+        parts.append("  touchdown [deg]: " + ", ".join(f"{deg(v):.6f}" for v in fp.touchdown)
+                     + "   lift-off [deg]: " + degree_list(liftoff_angles(model, fp.stride)))
     parts.append(f"  energy {fp.energy:.6f} J, stride time {fp.stride.stride_time:.6f} s, "
                  f"sequence: {' -> '.join(fp.stride.sequence)} ({fp.stride.label})")
     parts.append(_eigenvalues_text(st))
-    parts.append(f"  spectral radius (without the energy eigenvalue) {st.spectral_radius:.6f}: {st.verdict}")
+    which = "" if model.massive else " (without the energy eigenvalue)"   # (massive legs: no energy eigenvalue)
+    parts.append(f"  spectral radius{which} {st.spectral_radius:.6f}: {st.verdict}")
     return "\n".join(parts)
 
 

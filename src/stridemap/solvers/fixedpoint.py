@@ -7,7 +7,10 @@ Schemes
     with Jacobian A − I. Energy conservation makes I − A singular at every
     fixed point (families, Section 4.3), so steps are minimum-norm (truncated
     SVD); a ``pin`` (``energy``, ``y``, ``xdot``, ``thetadot``) adds one equation
-    and picks the family member.
+    and picks the family member. The same scheme with any map's inputs fixed: for a
+    template with massive legs u are the flight servo's setpoints and x the section
+    state; the impacts take energy at every stride, so its fixed points are isolated
+    (no family, nothing to pin).
 ``symmetric`` (Eqs. 4.1-4.4, Scout II)
     Given y, ẋ and θ̇ at the apex; unknowns θ, γ_b^td, γ_f^td from
     θ' = θ, θ̇' = θ̇, γ_b^td = −γ_f^lo, γ_f^td = −γ_b^lo. The solution is then
@@ -191,7 +194,9 @@ class FixedPoint:
     (SI, rad); residual: max-norm of the scheme's residual; full_residual: ‖P(x,u) − x‖∞;
     iterations, evaluations (return-map calls), history (residual per iteration);
     energy [J]; stride: the :class:`~stridemap.core.returnmap.Stride` with A and B;
-    stability: :class:`~stridemap.solvers.stability.StabilityReport`.
+    stability: :class:`~stridemap.solvers.stability.StabilityReport`; inputs: the map inputs
+    where they are not the touchdown angles (the setpoints of massive legs, whose touchdown
+    angle is a result; an actuated map's inputs), else None (``Stride.inputs``).
     """
 
     model: str
@@ -207,6 +212,7 @@ class FixedPoint:
     energy: float
     stride: Stride
     stability: StabilityReport
+    inputs: np.ndarray | None = None
 
 
 def _same(a: np.ndarray, b) -> bool:
@@ -221,7 +227,8 @@ def finish_fixed_point(P: ReturnMap, scheme, res, x, u, stride: Stride | None = 
     Newton evaluation, when it was at exactly (x, u); else evaluated once more) and its stability
     (:func:`~stridemap.solvers.stability.analyse` with the exact energy gradient, Eq. 4.9)."""
     extra = 0
-    if stride is None or not (_same(stride.state, x) and _same(stride.touchdown, u)):
+    given = stride if stride is None or not P.model.massive else stride.inputs   # (massive: u are setpoints)
+    if stride is None or not (_same(stride.state, x) and _same(stride.touchdown if given is stride else given, u)):
         stride = P.evaluate(x, u, jacobian=True)
         extra = 1
     g = P.energy_and_gradient(stride.state)[1]   # = energy_gradient(P.model, P.params, stride.state)
@@ -231,7 +238,7 @@ def finish_fixed_point(P: ReturnMap, scheme, res, x, u, stride: Stride | None = 
         liftoff=stride.liftoff, residual=res.residual,
         full_residual=float(np.abs(stride.next - stride.state).max()), iterations=res.iterations,
         evaluations=res.evaluations + extra, history=res.history, energy=stride.energy_start,
-        stride=stride, stability=st)
+        stride=stride, stability=st, inputs=stride.inputs)
 
 
 def _pin_row(P: ReturnMap, pin, x):
@@ -279,8 +286,10 @@ def check_energy_balance(P: ReturnMap) -> None:
     """ValueError if the map has no fixed point because it only loses energy. A damped leg with no hip torque loses energy at every stance (W_damp = ∫ b l̇² dt > 0) and
     nothing puts it back, so no periodic gait exists: refuse before any Newton step stalls."""
     m, p = P.model, P.params
+    if m.massive:   # the impacts take energy at any damping; the servo and stance torques may put it back
+        return
     damped = {n: getattr(p, n) for n in m.damping if getattr(p, n) != 0}
-    driven = any(getattr(p, n) != 0 for n in m.generated.INPUTS)
+    driven = any(getattr(p, n) != 0 for n in m.torque_names)
     if damped and not driven:
         what = ", ".join(f"{n} = {v:g}" for n, v in damped.items())
         raise ValueError(f"{m.name}: leg damping {what} dissipates energy at every stance and no hip torque "
@@ -313,6 +322,9 @@ def check_pin(P: ReturnMap, pin) -> tuple:
     """
     if not (isinstance(pin, tuple) and len(pin) == 2):
         raise ValueError("pin must be a (name, value) pair, e.g. ('energy', 150.0)")
+    if P.model.massive:
+        raise ValueError(f"{P.model.name}: a fixed point of a template with massive legs is isolated (its impacts "
+                         f"take energy at every stride): there is no family member to pin")
     if pin[0] not in P.model.pins:
         raise ValueError(f"unknown pin {pin[0]!r} for {P.model.name}; valid: {', '.join(P.model.pins)}")
     pin = (pin[0], check_real(f"pin {pin[0]!r} value", pin[1], what=""))

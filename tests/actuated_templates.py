@@ -15,8 +15,8 @@ EXAMPLES = ROOT / "examples" / "templates"
 
 
 def capable(model) -> bool:
-    """The legs each declare a hip torque and the stride is apex to apex."""
-    return len(model.generated.INPUTS) == model.nlegs and not model.general
+    """The legs are massless, each declares a hip torque and the stride is apex to apex."""
+    return not model.massive and len(model.torque_names) == model.nlegs and not model.general
 
 
 def _with_torque(src: str, name: str, symbols: tuple[str, str], leg: tuple[str, str], param: tuple[str, str]) -> str:

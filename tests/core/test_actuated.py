@@ -213,10 +213,12 @@ def test_the_compiled_driver_runs_an_actuated_map(name):
     assert Rc.integrator_stats(x, u)["method"] == "dop853"
 
 
-@pytest.mark.parametrize("name", sorted(__import__("stridemap").available_models()))
+@pytest.mark.parametrize("name", sorted(n for n, m in __import__("stridemap").available_models().items()
+                                         if not m.massive))
 def test_every_template_records_each_legs_own_damping_and_torque(name):
     """The generated metadata names, per leg, the damping and torque parameters its declaration
-    gives; the torques are the template's torque parameters, one per leg or none."""
+    gives; the torques are the template's torque parameters, one per leg or none. (Massive legs
+    record their damping in ``TEMPLATE["legs"]``; their hip torques are the servo and stance laws.)"""
     m = get_model(name)
     assert "leg_damping" in m.metadata and "leg_torque" in m.metadata
     assert len(leg_damping(m)) == m.nlegs and set(leg_damping(m)) == set(m.damping)

@@ -213,8 +213,13 @@ def test_map_with_and_without_jacobian_agree_to_the_last_bit(name):
     assert checked >= 4
 
 
+#: the massless templates: their compiled drivers evaluate the start-apex checks (massive legs' maps
+#: check their inputs before the driver runs)
+MASSLESS = sorted(n for n, m in available_models().items() if not m.massive)
+
+
 @pytest.mark.skipif(not compiler_available(), reason="no C compiler")
-@pytest.mark.parametrize("name", sorted(available_models()))
+@pytest.mark.parametrize("name", MASSLESS)
 def test_driver_refuses_a_start_apex_that_fails_the_start_checks(name):
     """The compiled drivers evaluate the start-apex checks first and return START_REFUSED
     without integrating when one fails (evaluate's fast path then hands the input to the
@@ -238,7 +243,7 @@ def test_driver_refuses_a_start_apex_that_fails_the_start_checks(name):
 
 
 @pytest.mark.skipif(not compiler_available(), reason="no C compiler")
-@pytest.mark.parametrize("name", sorted(available_models()))
+@pytest.mark.parametrize("name", MASSLESS)
 def test_compiled_start_checks_are_casadis_own_values_bit_for_bit(name):
     """The start-apex check compiled into the stride library (which the drivers evaluate first)
     has, bit for bit, the values of CasADi's own evaluation of it (the interpreted path's): it

@@ -52,6 +52,7 @@ MAP_CASES = {
     "biped_walk": (["--state", "0.97,1.116,0", "--touchdown-deg", "21"]),
     "damped_slip": (["--state", "1,5", "--touchdown-deg", "25"]),
     "monopod": (["--state", "1.1,0,5,0", "--touchdown-deg", "25"]),
+    "massive_hopper": (["--state", "1.3,0,0.3839724354387525,4.5,0,0", "--touchdown-deg", "22"]),
 }
 
 
@@ -65,6 +66,35 @@ def test_map(capsys, name):
     assert list(d["liftoff"]) == [n or "leg" for n in m.gait.legs]
     assert d["energy_next"] == pytest.approx(d["energy"] * (1 + d["energy_drift"]), rel=1e-12)
     assert len(d["A"]) == len(m.state_names) and len(d["B"][0]) == len(m.input_names)
+
+
+def test_map_and_solve_of_a_template_with_massive_legs(capsys):
+    """The inputs are the servo's setpoints; the touchdown angle (a result) and the flows are added,
+    the lift-off angle is null (not recorded)."""
+    code, d, err = run_json(capsys, "map", "massive_hopper", *MAP_CASES["massive_hopper"])
+    assert code == 0, err
+    assert list(d["touchdown"]) == ["gamma_ref"] and d["liftoff"] == {"leg": None}
+    assert d["touchdown_angle"]["leg"] == pytest.approx(d["touchdown"]["gamma_ref"], abs=1e-12)
+    assert set(d["flows"]) == {"hip_work", "damper_loss", "impact_loss_touchdown", "impact_loss_stop"}
+    balance = d["flows"]["hip_work"] - d["flows"]["damper_loss"] - d["flows"]["impact_loss_touchdown"] \
+        - d["flows"]["impact_loss_stop"]
+    assert d["energy_next"] - d["energy"] == pytest.approx(balance, abs=1e-9 * d["energy"])
+    code, d, err = run_json(capsys, "solve", "massive_hopper", "--guess", "1.29,-0.05,0.38,3.2,0.14,-0.6",
+                            "--touchdown-deg", "18", "--param", "tau_st=-12")
+    assert code == 0, err
+    assert d["scheme"] == "fixed_touchdown" and d["full_residual"] < 1e-12
+    assert d["state"]["y"] == pytest.approx(1.288026726, abs=1e-9)
+    assert d["touchdown"]["gamma_ref"] == pytest.approx(0.3141592653589793, abs=1e-15)
+    assert d["spectral_radius"] == pytest.approx(7.168929, abs=1e-6) and d["verdict"] == "unstable"
+    code, d, err = run_json(capsys, "models")
+    hop = next(e for e in d["models"] if e["name"] == "massive_hopper")
+    assert hop["kind"] == "massive" and hop["pins"] == [] and hop["inputs"] == ["gamma_ref"]
+
+
+def test_a_pin_is_refused_for_massive_legs(capsys):
+    code, d, err = run_json(capsys, "solve", "massive_hopper", "--guess", "1.29,-0.05,0.38,3.2,0.14,-0.6",
+                            "--touchdown-deg", "18", "--pin", "energy=1400")
+    assert code == 2 and "isolated" in d["error"]["message"]
 
 
 def test_map_by_template_path(capsys):

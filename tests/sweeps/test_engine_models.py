@@ -278,3 +278,49 @@ def test_a_separate_scheduler_gives_the_same_store(name, template_spec, walker_s
     assert res.returncode == 0, res.stderr
     assert "0 failed" in res.stdout
     assert _open_strictly(tmp_path / "e.zarr").identical(references[name])
+
+
+#: a fixed-point sweep of the hopper whose leg has mass over its stance torque and its servo setpoint
+MASSIVE_SPEC = """\
+model = "massive_hopper"
+task = "fixed_touchdown"
+[fixed]
+y = 1.29
+theta = -0.05
+phi = 0.38
+xdot = 3.2
+thetadot = 0.14
+phidot = -0.6
+[axes]
+tau_st = [-12.0, -11.0]
+gamma_ref_deg = [18.0, 18.5]
+"""
+
+
+def test_a_fixed_point_sweep_over_a_template_with_massive_legs(tmp_path):
+    """Every cell: the generic solver's fixed point at the cell's setpoint and stance torque, bit for bit
+    (docs/massive.md's hopping cycle at tau_st = -12 N m, gamma_ref = 18 deg among them)."""
+    import numpy as np
+    from stridemap import ReturnMap
+    from stridemap.solvers.fixedpoint import fixed_touchdown
+    spec = parse_spec(MASSIVE_SPEC)
+    store = tmp_path / "hop.zarr"
+    summary = run_sweep(spec, store, local=True, progress=False)
+    assert summary.failures == 0 and summary.cells == 4
+    ds = open_store(store)
+    assert ds.attrs["model"] == "massive_hopper" and ds.attrs["model_sha256"] == get_model("massive_hopper").digest
+    assert (ds.status.values == "solved").all() and (ds.verdict.values == "unstable").all()
+    m = get_model("massive_hopper")
+    x0 = [1.29, -0.05, 0.38, 3.2, 0.14, -0.6]
+    fp = fixed_touchdown(ReturnMap(m, m.params_type(tau_st=-12.0)), [np.radians(18.0)], x0)
+    assert ds.apex.values[0, 0].tobytes() == fp.state.tobytes()
+    assert abs(fp.state[0] - 1.288026726) < 1e-9 and abs(fp.stability.spectral_radius - 7.168929) < 1e-6
+    # the touchdown angle is the stride's result, not the setpoint
+    assert ds.touchdown.values[0, 0].ravel()[0] == fp.touchdown[0] != np.radians(18.0)
+
+
+@pytest.mark.parametrize("option, match", [('pin = "energy"', "no family member to pin"),
+                                           ('guess = "scan"', "has none")])
+def test_a_massive_sweep_refuses_a_pin_and_a_scan(option, match):
+    with pytest.raises(SpecError, match=match):
+        parse_spec(MASSIVE_SPEC + f"[options]\n{option}\n")

@@ -54,12 +54,15 @@ def cmd_models(args):
     for d in rows:
         echo(f"{d['name']}: {d['title']}")
         echo(f"  source: {d['source']}")
+        if d.get("kind") == "massive":
+            echo("  legs with mass: impacts at touchdown and at the stop; the inputs are the flight servo's setpoints")
         echo(f"  states: {', '.join(d['states'])}   inputs: {', '.join(d['inputs'])}")
         echo("  params: " + ", ".join(f"{p['name']} = {p['default']:g} {p['unit']} {p['interval']}"
                                       for p in d["params"]))
         schemes = ["fixed_touchdown"] + (["neutral"] if d["neutral_angle"] else []) + (
             ["symmetric"] if d["symmetric_scheme"] else [])
-        echo(f"  schemes: {', '.join(schemes)}   pins: {', '.join(d['pins'])}   t_max: {d['t_max']:g} s")
+        pins = ", ".join(d["pins"]) or "none (isolated fixed points)"
+        echo(f"  schemes: {', '.join(schemes)}   pins: {pins}   t_max: {d['t_max']:g} s")
     for n, e in errors:
         echo(f"{n}: could not be loaded ({e})")
     for s in shadows:

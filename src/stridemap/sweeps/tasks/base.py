@@ -120,6 +120,9 @@ def parse_pin(model_name: str, value):
     ('energy', ('energy', 1200.0), 'y')
     """
     m = get_model(model_name)
+    if m.massive and value is not None:
+        raise ValueError(f"{m.name}: a fixed point of a template with massive legs is isolated (its impacts take "
+                         f"energy at every stride): there is no family member to pin; leave out the pin")
     names = ("energy",) + tuple(n for n in m.state_names)
     what = (f"pin must be one of the apex states {tuple(m.state_names)} or \"energy\" (the value from the "
             f"cell), or one pin with its value, e.g. {{energy = 1200.0}} (pins of {m.name}: {', '.join(m.pins)})")

@@ -7,7 +7,9 @@
   family (:func:`~stridemap.sweeps.tasks.base.parse_pin`): a state name keeps that state at the
   cell's value, ``"energy"`` the energy E(x) (Eq. 4.9) of the cell's apex state, a table
   ``{energy = 1200.0}`` (or ``{xdot = 5.0}``) that value in every cell; without a pin the member
-  is the one nearest the guess.
+  is the one nearest the guess. For a template with massive legs u are the flight servo's setpoints
+  (its inputs, e.g. ``gamma_ref_deg``) and the fixed point is isolated: no pin, no scan (the
+  ``continue`` guess tries the cell's state and the nearest solved cell's fixed point).
 
 Option ``guess`` (:mod:`stridemap.sweeps.guesses`):
 
@@ -129,6 +131,10 @@ class FixedTouchdownTask(FixedPointTask):
             parse_pin(spec.model, spec.option("pin"))
         except ValueError as exc:
             raise where.at(str(exc), where.of("options", "pin")) from None
+        if get_model(spec.model).massive and spec.option("guess") == "scan":
+            raise where.at(f"{get_model(spec.model).name}: guess = \"scan\" scans an energy level, and a template "
+                           f"with massive legs has none (its impacts take energy); use \"continue\" or \"fixed\"",
+                           where.of("options", "guess"))
         n = spec.option("scan_points")
         if n is not None and n < 2:
             raise where.at(f"scan_points must be at least 2, got {n}", where.of("options", "scan_points"))
@@ -161,11 +167,13 @@ class FixedTouchdownTask(FixedPointTask):
             near = nearest_solved(cell.index, cell.solved)
             if near is not None:       # with a pin the neighbour first; without, the cell's state picks the member
                 starts.insert(0 if pin is not None else 1, np.asarray(near["apex"], float))
-            for start in starts:
+            for k, start in enumerate(starts):
                 try:
                     return self.solved_record(fixedpoint.fixed_touchdown(P, u, start, pin=pin, maxiter=maxiter), n)
                 except (NoConvergenceError, StrideError):
-                    pass        # the next start; after the last, the scan
+                    if m.massive and k == len(starts) - 1:
+                        raise   # (no energy level to scan: the last start's error)
+                    # the next start; after the last, the scan
         return self.scanned(cell, u, pin or ("energy", P.energy(x0)), starts[0], maxiter)
 
     def scanned(self, cell: Cell, u, level, reference, maxiter) -> dict:

@@ -91,9 +91,10 @@ def test_map_and_solve_of_a_template_with_massive_legs(capsys):
     assert hop["kind"] == "massive" and hop["pins"] == [] and hop["inputs"] == ["gamma_ref"]
 
 
-def test_a_pin_is_refused_for_massive_legs(capsys):
+@pytest.mark.parametrize("option", [["--pin", "energy=1400"], ["--scan"]], ids=["pin", "scan"])
+def test_a_pin_and_a_scan_are_refused_for_massive_legs(capsys, option):
     code, d, err = run_json(capsys, "solve", "massive_hopper", "--guess", "1.29,-0.05,0.38,3.2,0.14,-0.6",
-                            "--touchdown-deg", "18", "--pin", "energy=1400")
+                            "--touchdown-deg", "18", *option)
     assert code == 2 and "isolated" in d["error"]["message"]
 
 

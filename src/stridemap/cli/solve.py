@@ -104,6 +104,9 @@ def cmd_solve(args):
     if td:
         touchdown_radians(model, td)
     _pin(args)
+    if getattr(args, "scan", False) and model.massive:
+        raise UsageError(f"--scan lists the fixed points on an energy level; {model.name}'s legs have mass, its "
+                         f"impacts take energy at every stride and its fixed points are isolated: solve from --guess")
     if getattr(args, "scan", False) and (args.neutral or not td):
         raise UsageError("--scan lists the fixed points at fixed touchdown angles: give --touchdown-deg "
                          "(and --pin energy=J, or a guess whose energy is the level)")

@@ -242,3 +242,24 @@ def test_the_default_guess_is_the_templates():
     a = fixed_touchdown(P, [16 * DEG, 12 * DEG])
     b = fixed_touchdown(P, [16 * DEG, 12 * DEG], THESIS_GUESS)
     assert np.array_equal(a.state, b.state)
+
+
+@pytest.mark.parametrize("change, words", [({"k_f": 5000.0}, "k_b = 7040, k_f = 5000"),
+                                           ({"tau_b": 1.0}, "tau_b = 1, tau_f = 0"),
+                                           ({"tau_b": 1.0, "tau_f": 1.0}, "hip torque is its negative")])
+def test_the_symmetric_scheme_refuses_a_body_that_is_not_its_own_mirror_image(change, words):
+    from stridemap.core.params import Scout2Params
+    from stridemap.solvers.fixedpoint import mirror_asymmetry, symmetric
+    P = ReturnMap("scout2", Scout2Params(**change), compiled=False)
+    assert words in mirror_asymmetry(P)
+    with pytest.raises(ValueError, match="needs a body symmetric front to back"):
+        symmetric(P, 0.35, 3.0, np.deg2rad(120.0))
+
+
+def test_a_symmetric_body_passes_the_mirror_check_and_a_mirrored_torque_pair_too():
+    from stridemap.core.params import Scout2Params
+    from stridemap.solvers.fixedpoint import mirror_asymmetry
+    assert mirror_asymmetry(ReturnMap("scout2", compiled=False)) is None
+    assert mirror_asymmetry(ReturnMap("scout2", Scout2Params(L=0.3, k_b=5000.0, k_f=5000.0), compiled=False)) is None
+    assert mirror_asymmetry(ReturnMap("scout2", Scout2Params(tau_b=1.0, tau_f=-1.0), compiled=False)) is None
+    assert mirror_asymmetry(ReturnMap("slip", compiled=False)) is None      # one leg: not the scheme's

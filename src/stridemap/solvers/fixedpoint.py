@@ -42,6 +42,7 @@ import functools
 import math
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
 
 from ..errors import NoConvergenceError, StrideError
@@ -53,7 +54,7 @@ from ..util.validation import check_real, real_vector
 
 __all__ = ["FixedPoint", "MAX_PITCH_RATE", "fixed_touchdown", "symmetric", "neutral_angle", "pronking_guess",
            "default_guess", "SymmetricLayout", "symmetric_layout", "neutral_layout", "symmetric_rows", "symmetric_residual",
-           "finish_fixed_point", "check_apex", "check_guess", "check_pin", "check_energy_balance", "state_slot",
+           "finish_fixed_point", "check_apex", "check_guess", "check_pin", "check_energy_balance", "mirror_asymmetry", "state_slot",
            "NoFixedPointError"]
 
 def default_guess(model) -> np.ndarray:
@@ -275,6 +276,50 @@ def check_apex(P: ReturnMap, **values):
     return values
 
 
+def mirror_asymmetry(P: ReturnMap) -> str | None:
+    """Why the body of ``P`` (its model with ``P.params``) is not symmetric front to back, or None.
+
+    The symmetric scheme (Eqs. 4.1-4.4) rests on the time-reversal symmetry of the bound, which
+    holds for a body that is its own mirror image with the legs exchanged: under the reflection
+    x → −x, θ → −θ the back leg's single stance must be the front leg's. Checked numerically on
+    the generated stance equations at one state: the front stance at the mirrored state has the
+    mirrored accelerations (ẍ, ÿ, θ̈) → (−ẍ, ÿ, −θ̈), to 1e-9 relative. A difference in the
+    legs' stiffness, rest length or damping, in the hips' distances from the centre of mass, or
+    in the hip torques fails it; the message names the parameters that differ between the legs.
+
+    >>> from stridemap import ReturnMap
+    >>> from stridemap.core.params import Scout2Params
+    >>> mirror_asymmetry(ReturnMap("scout2", compiled=False)) is None
+    True
+    >>> print(mirror_asymmetry(ReturnMap("scout2", Scout2Params(k_f=5000.0), compiled=False)))
+    the back leg's stance is not the mirror image of the front leg's (k_b = 7040, k_f = 5000)
+    """
+    m = P.model
+    if m.nlegs != 2 or m.nq != 3 or m.pitch_index != 2:
+        return None
+    pv = m.param_vector(P.params)
+    p, tau = m.split_param_vector(pv)
+    q, qd = [0.0, 0.3, 0.05], [1.0, -0.2, 0.3]
+    hx = float(m.hip(0, ca.DM(q), ca.DM(pv))[0])
+    toe = [hx + 0.05, 0.0]
+    back = np.asarray(m.phase_function(m.gait.phase_of((1, 0)))(q, qd, toe, p, tau)["qdd"]).ravel()
+    mq, mqd = [-q[0], q[1], -q[2]], [-qd[0], qd[1], -qd[2]]
+    front = np.asarray(m.phase_function(m.gait.phase_of((0, 1)))(mq, mqd, [0.0, -toe[0]], p, tau)["qdd"]).ravel()
+    mirrored = np.array([-back[0], back[1], -back[2]])
+    if np.abs(front - mirrored).max() <= 1e-9 * max(1.0, np.abs(back).max()):
+        return None
+    values = dataclasses.asdict(P.params)
+    pairs = [(a, b) for a in values for b in values
+             if a < b and a[:-1] == b[:-1] and len(a) > 1 and a[-1] in "bf" and b[-1] in "bf"
+             and values[a] != values[b]]
+    differ = "; ".join(f"{a} = {values[a]:g}, {b} = {values[b]:g}" for a, b in pairs)
+    if not differ and any(t != 0 for t in tau):
+        differ = (", ".join(f"{n} = {values[n]:g}" for n in m.generated.INPUTS)
+                  + ": the mirror image of a hip torque is its negative")
+    return ("the back leg's stance is not the mirror image of the front leg's"
+            + (f" ({differ})" if differ else " (the legs or the hips' distances from the centre of mass differ)"))
+
+
 def check_energy_balance(P: ReturnMap) -> None:
     """ValueError if the map has no fixed point because it only loses energy. A damped leg with no hip torque loses energy at every stance (W_damp = ∫ b l̇² dt > 0) and
     nothing puts it back, so no periodic gait exists: refuse before any Newton step stalls."""
@@ -361,6 +406,10 @@ def symmetric(P: ReturnMap, y, xdot, thetadot, guess=None, *, tol=None, maxiter=
     """
     lay = symmetric_layout(P.model)
     check_energy_balance(P)
+    why = mirror_asymmetry(P)
+    if why:
+        raise ValueError(f"the symmetric scheme (Eqs. 4.1-4.4) needs a body symmetric front to back: {why}; "
+                         f"for this body solve at fixed touchdown angles (fixed_touchdown; solve --touchdown-deg)")
     a = check_apex(P, y=y, xdot=xdot, thetadot=thetadot)
     y, xdot, thetadot = a["y"], a["xdot"], a["thetadot"]
     tol = _tol(tol, y, xdot, thetadot)

@@ -50,6 +50,7 @@ hooks:
 
 plugins:
   - search
+  - offline                   # search works on the site opened from the file system (file://)
   - autorefs
   - mkdocstrings:
       default_handler: python

@@ -103,6 +103,7 @@ _MISTAKES = {    # a one-line change of a correct template file, and what the me
     "gravity=m": (("gravity=g,", "gravity=m,"), "not linear in m"),
     "damping=k": (("damping=c)", "damping=k)"), "damping force not linear"),
     "angle=x": (("angle=gamma,", "angle=x,"), "constraint 0 is not satisfied"),
+    "no velocity": (("    P.set_vel(N, P.pos_from(O).dt(N))\n", "\n"), "Velocity of point P has not been defined"),
 }
 
 
@@ -122,6 +123,21 @@ def test_a_template_that_fails_its_derivation_checks_is_one_line_naming_the_file
     assert str(path) in err and "cannot derive the template" in err and words in err, err
     code, err = one_line(capsys, "map", str(path), "--state", "1,5", "--touchdown-deg", "25")
     assert code == 2 and words in err
+
+
+@pytest.mark.parametrize("old, new, words", [
+    ("bodies=[Particle(\"mass\", P, m)]", "bodies=[]", "bodies is empty"),
+    ("def template():", "def template():\n    return 42\n\n\ndef _unused():", "it returned int 42"),
+])
+def test_a_template_without_bodies_or_returning_something_else_is_named(capsys, tmp_path, old, new, words):
+    pytest.importorskip("sympy")
+    from pathlib import Path
+    base = (Path(__file__).parents[1] / "data" / "templates" / "named_leg_slip.py").read_text()
+    assert old in base
+    path = tmp_path / "t.py"
+    path.write_text(base.replace(old, new))
+    code, err = one_line(capsys, "derive", str(path), "--out", str(tmp_path / "gen"))
+    assert code == 2 and words in err, err
 
 
 @pytest.mark.parametrize("argv, words", [

@@ -50,7 +50,7 @@ def cmd_derive(args):
                        force=args.force)
     except TemplateError as exc:
         raise UsageError(str(exc)) from None
-    except DerivationError as exc:
+    except (DerivationError, ValueError) as exc:     # a derivation check, or sympy refusing the mechanics
         raise UsageError(underivable(args.template, exc)) from None
     except OSError as exc:     # a folder that cannot be created or written
         raise UsageError(f"cannot write the derived module into --out {args.out}: "

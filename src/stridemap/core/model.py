@@ -515,14 +515,19 @@ def underivable(path, exc) -> str:
     """The one-line message for a template file whose derivation failed a consistency check.
 
     ``exc`` is the :class:`~stridemap.derive.DerivationError` (its text names the template and
-    phase); the message adds the file and what usually causes it: a parameter used in two roles
-    (gravity, stiffness or damping given the symbol of another quantity) or a leg whose angle or
-    length is one of the bodies' coordinates.
+    phase; the message adds the file and what usually causes it: a parameter used in two roles,
+    gravity, stiffness or damping given the symbol of another quantity, or a leg whose angle or
+    length is one of the bodies' coordinates) or the ValueError of an incomplete mechanics object
+    (a point without a velocity).
 
     >>> underivable("my_slip.py", RuntimeError("my_slip/stance: equations not linear in m")).split(". ")[0]
     'my_slip.py: cannot derive the template: my_slip/stance: equations not linear in m'
     """
-    return (f"{path}: cannot derive the template: {exc}. Check that gravity, each leg's stiffness and "
+    text = " ".join(str(exc).split()).rstrip(".")
+    if not isinstance(exc, RuntimeError):     # sympy.physics.mechanics refusing an incomplete object
+        return (f"{path}: cannot derive the template: {text}. Complete the mechanics objects the template "
+                f"builds (e.g. each point's velocity: P.set_vel(N, P.pos_from(O).dt(N)))")
+    return (f"{path}: cannot derive the template: {text}. Check that gravity, each leg's stiffness and "
             f"damping are distinct parameter symbols meaning what they say, and that each leg's angle "
             f"and length are its own symbols, not coordinates of a body")
 
@@ -541,7 +546,7 @@ def _from_path(path: Path, source: str | None = None) -> Model:
     with _LOCK:
         if not done.exists():
             try:
-                from ..derive import DerivationError, build, load_template
+                from ..derive import DerivationError, TemplateError, build, load_template
             except ImportError as exc:
                 raise ValueError(f"{path} is a template file; deriving it needs sympy: "
                                  f"pip install 'stridemap[derive]' (or derive it elsewhere with "
@@ -549,7 +554,9 @@ def _from_path(path: Path, source: str | None = None) -> Model:
             tpl = load_template(path)
             try:
                 build(tpl, out, log=lambda *a: None)
-            except DerivationError as exc:
+            except TemplateError:
+                raise
+            except (DerivationError, ValueError) as exc:   # a derivation check, or sympy refusing the mechanics
                 raise ValueError(underivable(path, exc)) from None
             done.write_text(tpl.name + "\n")
         name = done.read_text().strip()

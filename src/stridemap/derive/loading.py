@@ -87,7 +87,8 @@ def load_template(path) -> Template:
         sys.modules.pop(modname, None)
     if not isinstance(tpl, (Template, MassiveTemplate)):
         raise TemplateError(f"{path}: a template file defines template() returning a "
-                            f"stridemap.derive.Template (or a module-level TEMPLATE); found none")
+                            f"stridemap.derive.Template (or a module-level TEMPLATE); "
+                            f"{'found none' if tpl is None else f'it returned {type(tpl).__name__} {tpl!r:.60}'}")
     return tpl
 
 

@@ -415,6 +415,9 @@ class Template:
     def _validate(self):
         if not (isinstance(self.name, str) and self.name.isidentifier()):
             raise TemplateError(f"template name must be a Python identifier, got {self.name!r}")
+        if not self.bodies:
+            raise TemplateError(f"{self.name}: bodies is empty; a template needs at least one body with mass "
+                                f"(a sympy.physics.mechanics Particle or RigidBody)")
         if self.params_class is None:
             self.params_class = "".join(w[:1].upper() + w[1:] for w in self.name.split("_")) + "Params"
         if isinstance(self.section, str):

@@ -50,7 +50,6 @@ hooks:
 
 plugins:
   - search
-  - offline                   # search works on the site opened from the file system (file://)
   - autorefs
   - mkdocstrings:
       default_handler: python

@@ -38,7 +38,7 @@ def test_the_setting_of_a_cell_is_the_preset_with_the_cell_s_changes():
     st = robot_setting(s, s.cell_params((0,)), s.cell_inputs((0,)))
     assert st.map_spec.params.b == PRESET.damping and st.map_spec.drive.i_max == 10.0
     np.testing.assert_allclose(st.u, [24 * DEG, 24 * DEG, PRESET.torque[0] + 1.0, 20.0, -5 * DEG, -5 * DEG])
-    assert robot_map(st.map_spec) is robot_map(RobotMapSpec.of(b=PRESET.damping, drive={"i_max": 10.0}))
+    assert robot_map(st.map_spec) is robot_map(RobotMapSpec.of(b=PRESET.damping, drive={"i_max": 10.0}, compiled=True))
 
 
 @pytest.mark.slow

@@ -131,7 +131,10 @@ def cmd_solve(args):
                 raise UsageError(f"--guess takes {len(model.state_names)} numbers: "
                                  f"{','.join(model.state_names)} (SI, rad)")
         elif tuple(model.state_names) == ("y", "xdot"):
-            require(args, "apex_height", "speed")
+            if args.apex_height is None or args.speed is None:
+                missing = [o for o, v in (("--apex-height", args.apex_height), ("--speed", args.speed)) if v is None]
+                raise UsageError(f"{model.name} at fixed touchdown angles needs a start: give {' and '.join(missing)} "
+                                 f"(the apex the search starts from), or --guess {','.join(model.state_names)}")
             x0 = [args.apex_height, args.speed]
         elif model.general and tuple(model.state_names[:2]) == ("y", "xdot"):
             # a section other than the apex: the guess is (y, xdot) with every other state 0

@@ -51,7 +51,7 @@ from .stride import Stride
 from ..util.validation import is_real, real_vector
 
 __all__ = ["MassiveMap", "MassiveStride", "massive_outputs", "erk_integrator", "Y_NAMES", "DEFAULT_TOL",
-           "MAX_STEP", "IMPACT_EVENTS"]
+           "MAX_STEP", "IMPACT_EVENTS", "LEG_OUTPUTS", "output_names"]
 
 #: the integration tolerance (rtol = atol) of both paths
 DEFAULT_TOL = 1e-12
@@ -74,17 +74,40 @@ IMPACT_EVENTS = ("touchdown", "stop")
 MassiveStride = Stride
 
 
+#: the per-leg outputs of a template with several legs (each name with the leg's suffix) and the
+#: states they read
+LEG_OUTPUTS = (("gamma_td", "gamma_td"), ("t_touchdown", "t_td"), ("t_stop", "t_stop"), ("t_liftoff", "t_lo"),
+               ("impact_loss_touchdown", "dE_td"), ("impact_loss_stop", "dE_stop"), ("x_toe", "toe"))
+
+
+def output_names(model: MassiveModel) -> tuple:
+    """The continuous outputs after the next section state: :data:`Y_NAMES` with one leg; with
+    several, ``x_advance``, ``stride_time``, per leg :data:`LEG_OUTPUTS` (``gamma_td_back``, ...),
+    then ``hip_work``, ``damper_loss``, ``energy_start``, ``energy_end``."""
+    if model.nlegs == 1:
+        return Y_NAMES
+    names = ["x_advance", "stride_time"]
+    for leg in model.legs:
+        names += [f"{n}{leg['suffix']}" for n, _ in LEG_OUTPUTS]
+    return tuple(names + ["hip_work", "damper_loss", "energy_start", "energy_end"])
+
+
 def massive_outputs(hs: MassiveSystem) -> ca.Function:
-    """``(zf, z0, pv) -> (Y, D, ∂Y/∂zf, ∂Y/∂z0)``: Y = the next section state, then :data:`Y_NAMES`;
-    D = (mode, done, fault) of the final hybrid state."""
+    """``(zf, z0, pv) -> (Y, D, ∂Y/∂zf, ∂Y/∂z0)``: Y = the next section state, then
+    :func:`output_names`; D = (mode, done, fault) of the final hybrid state."""
     m, I, nq = hs.model, hs.index, hs.model.nq
     zf, z0, pv = ca.SX.sym("zf", hs.nz), ca.SX.sym("z0", hs.nz), ca.SX.sym("pv", m.n_param_vector)
     nxt = [zf[i] for i in m.section_index]
     ok = ca.logic_and(zf[I["done"]] == 1, zf[I["fault"]] == 0)
     E = m.energy_function
-    Y = ca.vertcat(*nxt, zf[0], zf[I["clock"]], zf[I["gamma_td0"]], zf[I["t_td0"]], zf[I["t_stop0"]],
-                   zf[I["t_lo0"]], zf[I["dE_td0"]], zf[I["dE_stop0"]], zf[I["W_hip"]], zf[I["W_damp"]],
-                   E(z0[0:nq], z0[nq:2 * nq], pv), E(zf[0:nq], zf[nq:2 * nq], pv), zf[I["toe0"]])
+    if m.nlegs == 1:
+        Y = ca.vertcat(*nxt, zf[0], zf[I["clock"]], zf[I["gamma_td0"]], zf[I["t_td0"]], zf[I["t_stop0"]],
+                       zf[I["t_lo0"]], zf[I["dE_td0"]], zf[I["dE_stop0"]], zf[I["W_hip"]], zf[I["W_damp"]],
+                       E(z0[0:nq], z0[nq:2 * nq], pv), E(zf[0:nq], zf[nq:2 * nq], pv), zf[I["toe0"]])
+    else:
+        legs = [zf[I[f"{st}{i}"]] for i in range(m.nlegs) for _, st in LEG_OUTPUTS]
+        Y = ca.vertcat(*nxt, zf[0], zf[I["clock"]], *legs, zf[I["W_hip"]], zf[I["W_damp"]],
+                       E(z0[0:nq], z0[nq:2 * nq], pv), E(zf[0:nq], zf[nq:2 * nq], pv))
     D = ca.vertcat(zf[I["mode0"]], zf[I["done"]], zf[I["fault"]], ca.if_else(ok, 1, 0))
     return ca.Function("massive_outputs", [zf, z0, pv], [Y, D, ca.jacobian(Y, zf), ca.jacobian(Y, z0)])
 
@@ -243,8 +266,9 @@ class MassiveMap(ReturnMap):
         Y, D = (np.asarray(o, float).ravel() for o in out[:2])
         mode, done, fault, ok = D
         nx = self.nx
-        o = dict(zip(Y_NAMES, Y[nx:].tolist()))
-        times = {"touchdown": o["t_touchdown"], "stop": o["t_stop"], "liftoff": o["t_liftoff"]}
+        o = dict(zip(output_names(self.massive_model), Y[nx:].tolist()))
+        sfx = [leg["suffix"] for leg in self.massive_model.legs]
+        times = {f"{n}{s}": o[f"t_{n}{s}"] for s in sfx for n in ("touchdown", "stop", "liftoff")}
         if not ok:
             why = FAULT_NAMES.get(int(fault), f"fault {int(fault)}") if fault else f"no apex within t_max = {self.t_max} s"
             seen = sorted(((n, t) for n, t in times.items() if t >= 0), key=lambda e: e[1])
@@ -255,17 +279,17 @@ class MassiveMap(ReturnMap):
         kw = {}
         if jacobian:
             dx, du = np.asarray(out[2], float), np.asarray(out[3], float)
-            k = nx + Y_NAMES.index("x_advance")
+            k = nx + list(o).index("x_advance")
             kw = dict(A=dx[:nx], B=du[:nx], dtimes_dx=dx[[k, k + 1]], dtimes_du=du[[k, k + 1]],
                       J_outputs=np.hstack([dx, du]))
         flows = {"hip_work": o["hip_work"], "damper_loss": o["damper_loss"],
-                 **{f"impact_loss_{e}": o[f"impact_loss_{e}"] for e in IMPACT_EVENTS}}
+                 **{f"impact_loss_{e}{s}": o[f"impact_loss_{e}{s}"] for s in sfx for e in IMPACT_EVENTS}}
         E0, E1 = o["energy_start"], o["energy_end"]
         return Stride(
-            model=self.model.name, state=x, touchdown=np.array([o["gamma_td"]]), next=Y[:nx].copy(),
+            model=self.model.name, state=x, touchdown=np.array([o[f"gamma_td{s}"] for s in sfx]), next=Y[:nx].copy(),
             liftoff=np.full(self.model.nlegs, np.nan), x_advance=o["x_advance"], stride_time=o["stride_time"],
             event_times={n: times[n] for n in seq}, sequence=seq, label=self.model.gait.name,
-            phases=_phases(seq), energy_start=E0, energy_end=E1, energy_drift=(E1 - E0) / E0,
+            phases=_phases(self.model, seq), energy_start=E0, energy_end=E1, energy_drift=(E1 - E0) / E0,
             inputs=u, flows=flows, outputs=o, **kw)
 
     def energy(self, x) -> float:
@@ -301,11 +325,19 @@ class MassiveMap(ReturnMap):
         raise ValueError(f"model {self.model.name!r}: the sampled trajectory of a stride needs massless legs")
 
 
-def _phases(sequence) -> tuple:
-    """The leg's modes visited by a stride's events (:data:`~stridemap.core.massive.MODE_NAMES`)."""
-    mode = {"touchdown": 1, "liftoff": 2, "stop": 3}
-    out = [MODE_NAMES[0]]
+def _phases(model, sequence) -> tuple:
+    """The phases a stride's events visit: with one leg its modes
+    (:data:`~stridemap.core.massive.MODE_NAMES`), with several the gait's phase of each contact
+    pattern (a leg in contact from its touchdown to its lift-off or stop)."""
+    if model.nlegs == 1:
+        mode = {"touchdown": 1, "liftoff": 2, "stop": 3}
+        return (MODE_NAMES[0],) + tuple(MODE_NAMES[mode[e]] for e in sequence if e in mode)
+    sfx = [leg["suffix"] for leg in model.metadata["legs"]]
+    contact = [0] * model.nlegs
+    out = [model.gait.phase_of(contact)]
     for e in sequence:
-        if e in mode:
-            out.append(MODE_NAMES[mode[e]])
+        for i, s in enumerate(sfx):
+            if e in (f"touchdown{s}", f"liftoff{s}", f"stop{s}") and contact[i] != (e == f"touchdown{s}"):
+                contact[i] = int(e == f"touchdown{s}")
+                out.append(model.gait.phase_of(contact))
     return tuple(out)

@@ -147,6 +147,12 @@ def main(argv=None):
       "derived from the mass matrix and the contact Jacobians in sympy, and the map's Jacobians A and B are "
       "exact through them. The template is `examples/templates/massive_hopper.py`; this page is written "
       "by `docs/make_massive.py` (`make massive`).\n")
+    w("The template is registered like every other (`stridemap models` lists it, its kind read from the "
+      "generated module), and `ReturnMap(\"massive_hopper\")` is its return map: the map's inputs u are the "
+      "flight servo's setpoints, and each stride is a `Stride` whose `touchdown` is the leg angle at "
+      "touchdown (a result) and whose `flows` hold the hip work, the damper loss and the kinetic energy lost "
+      "at each impact. The solvers, `stridemap map`, `stridemap solve` and the sweeps take it as they take "
+      "any model.\n")
     w("## The model\n")
     w("q = (x, y, θ, φ, l): the torso's centre of mass, its pitch, the hip angle relative to the torso and "
       "the leg length; γ = θ + φ is the absolute leg angle. In flight the hip servo τ = kp (γ_ref − γ) − kd γ̇ "
@@ -243,6 +249,17 @@ def main(argv=None):
       f"setpoint. One eigenvalue is zero to rounding ({'below' if abs(ev[-1]) < 1e-12 else 'at'} 1e-12): the touchdown impact maps the four "
       f"velocities of locked flight onto the three of stance (five, the stop released, less the toe's two), "
       f"so one direction of the apex state is forgotten and A has rank {np.linalg.matrix_rank(sf.A, 1e-10)}.\n")
+    from stridemap.solvers.fixedpoint import fixed_touchdown
+    gen = fixed_touchdown(Pf, [FP_GAMMA], FP_GUESS)
+    w(f"The generic solver (`stridemap.solvers.fixedpoint.fixed_touchdown`: the setpoint fixed, the state "
+      f"solved; `stridemap solve massive_hopper --guess {','.join(f'{v:g}' for v in FP_GUESS)} --touchdown-deg "
+      f"{FP_GAMMA / DEG:g} --param tau_st={FP_PARAMS['tau_st']:g}`) finds the same fixed point "
+      f"(max difference {np.abs(gen.state - xs).max():.1e}) in {gen.iterations} iterations; the touchdown angle "
+      f"there is {gen.touchdown[0] / DEG:.6f}°, not quite the setpoint (the servo has not settled when the leg "
+      f"lands). A fixed-point sweep runs over the setpoint and the stance torque (`stridemap sweep` with "
+      f"`model = \"massive_hopper\"`, `task = \"fixed_touchdown\"`, axes `tau_st` and `gamma_ref_deg`). The "
+      f"impacts take energy at every stride, so the fixed point is isolated: there is no family and nothing to "
+      f"pin.\n")
     w("## The massless limit\n")
     mono, rows = massless_limit()
     w("Scaling the leg's masses, inertias and servo gains (mu, Iu, mf, If, kp, kd) by ε keeps the servo's "

@@ -33,7 +33,6 @@ import numpy as np
 import pytest
 
 from stridemap import ReturnMap
-from stridemap.core.massivemap import Y_NAMES
 from stridemap.core.model import available_models
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -124,9 +123,9 @@ def result_jacobians(s):
     """(∂results/∂x, ∂results/∂u) of :func:`results`."""
     if s.outputs is None:
         return s.dliftoff_dx, s.dliftoff_du
-    nx = s.state.size
-    row = s.J_outputs[[nx + Y_NAMES.index("gamma_td")]]
-    return row[:, :nx], row[:, nx:]
+    nx, names = s.state.size, list(s.outputs)   # (the outputs in the order of J_outputs' rows, after the state)
+    rows = s.J_outputs[[nx + names.index(n) for n in names if n.startswith("gamma_td")]]
+    return rows[:, :nx], rows[:, nx:]
 
 
 @pytest.mark.parametrize("name", NAMES)

@@ -20,7 +20,10 @@ One concept per module:
   integrator and its compiled C form;
 * :mod:`~stridemap.core.mapcache` — one ReturnMap per process and setting, shared by workers;
 * :mod:`~stridemap.core.returnmap` — :class:`~stridemap.core.returnmap.ReturnMap`, the map
-  P(x, u) with its exact Jacobians A = ∂P/∂x and B = ∂P/∂u.
+  P(x, u) with its exact Jacobians A = ∂P/∂x and B = ∂P/∂u;
+* legs with mass: :mod:`~stridemap.core.massive` (the hybrid system with impacts),
+  :mod:`~stridemap.core.impacts` (the plastic impacts and their Jacobians) and
+  :mod:`~stridemap.core.massivemap` (the ReturnMap of a massive model).
 
 Example
 -------

@@ -40,3 +40,26 @@ def test_passive_vector_zeroes_damping_and_torques():
     b = m.generated.PARAMS.index("b")
     assert out[b].is_zero() and all(out[len(m.generated.PARAMS) + i].is_zero() for i in range(2))
     assert m.is_passive(m.default_params()) and not m.is_passive(m.default_params().replace(b=45.0))
+
+
+def test_a_massive_template_is_a_model_of_the_one_registry():
+    """Its kind comes from the generated module's TEMPLATE, not from its name; the registry lists it,
+    by name, by the path of its generated module and of its template file alike."""
+    from stridemap.core.model import available_models
+    root = __import__("pathlib").Path(__file__).resolve().parents[2]
+    m = get_model("massive_hopper")
+    assert m.kind == "massive" and m.massive and "massive_hopper" in available_models()
+    assert get_model("slip").kind == "massless" and not get_model("slip").massive
+    assert get_model(str(root / "examples" / "generated" / "massive_hopper.py")).digest == m.digest
+    assert m.state_names == ("y", "theta", "phi", "xdot", "thetadot", "phidot") and m.input_names == ("gamma_ref",)
+    assert m.nq == 5 and m.apex_index == (1, 2, 3, 5, 7, 8) and m.torque_names == () and m.pins == ()
+    assert m.params_type.__name__ == "MassiveHopperParams" and m.default_params().tau_st == 0.0
+    assert m.param_vector(m.params_type(tau_st=-12.0)) == list(m.massive_model.param_vector({"tau_st": -12.0}))
+    assert not m.is_passive(m.default_params()) and not m.has_neutral_angle and not m.has_symmetric_scheme
+    d = m.describe()
+    assert d["kind"] == "massive" and d["inputs"] == ["gamma_ref"] and d["phases"] == ["flight", "stance"]
+    x, _ = m.example
+    E, g = m.apex_energy(x, np.asarray(m.param_vector(m.default_params())))
+    assert E > 0 and g.shape == (6,)
+    with pytest.raises(ValueError, match="massless legs"):
+        get_model("slip").massive_model

@@ -263,3 +263,19 @@ def test_a_symmetric_body_passes_the_mirror_check_and_a_mirrored_torque_pair_too
     assert mirror_asymmetry(ReturnMap("scout2", Scout2Params(L=0.3, k_b=5000.0, k_f=5000.0), compiled=False)) is None
     assert mirror_asymmetry(ReturnMap("scout2", Scout2Params(tau_b=1.0, tau_f=-1.0), compiled=False)) is None
     assert mirror_asymmetry(ReturnMap("slip", compiled=False)) is None      # one leg: not the scheme's
+
+
+def test_a_fixed_point_of_a_template_with_massive_legs():
+    """The setpoint fixed, the state solved (docs/massive.md's hopping cycle): the fixed point records
+    the setpoints as its inputs and the touchdown angle as a result; a pin is refused."""
+    from stridemap import ReturnMap, get_model
+    from stridemap.solvers.fixedpoint import fixed_touchdown
+    m = get_model("massive_hopper")
+    P = ReturnMap(m, m.params_type(tau_st=-12.0))
+    guess = [1.29, -0.05, 0.38, 3.2, 0.14, -0.6]
+    fp = fixed_touchdown(P, [np.radians(18.0)], guess)
+    assert fp.full_residual < 1e-12 and abs(fp.state[0] - 1.288026726) < 1e-9
+    assert fp.inputs.tolist() == [np.radians(18.0)] and abs(np.degrees(fp.touchdown[0]) - 18.000824) < 1e-6
+    assert fp.stability.unit_index is None and abs(fp.stability.spectral_radius - 7.168929) < 1e-6
+    with pytest.raises(ValueError, match="no family member to pin"):
+        fixed_touchdown(P, [np.radians(18.0)], guess, pin=("energy", 1400.0))

@@ -228,8 +228,8 @@ def finish_fixed_point(P: ReturnMap, scheme, res, x, u, stride: Stride | None = 
     Newton evaluation, when it was at exactly (x, u); else evaluated once more) and its stability
     (:func:`~stridemap.solvers.stability.analyse` with the exact energy gradient, Eq. 4.9)."""
     extra = 0
-    given = stride if stride is None or not P.model.massive else stride.inputs   # (massive: u are setpoints)
-    if stride is None or not (_same(stride.state, x) and _same(stride.touchdown if given is stride else given, u)):
+    given = None if stride is None else stride.inputs if P.model.massive else stride.touchdown   # (massive: setpoints)
+    if stride is None or not (_same(stride.state, x) and _same(given, u)):
         stride = P.evaluate(x, u, jacobian=True)
         extra = 1
     g = P.energy_and_gradient(stride.state)[1]   # = energy_gradient(P.model, P.params, stride.state)

@@ -223,10 +223,22 @@ def test_bad_inputs_are_refused_by_name(interpreted):
         interpreted.evaluate(np.r_[-1.0, X[1:]], U)
     with pytest.raises(ValueError, match="uneven ground needs massless legs"):
         interpreted.evaluate(X, U, ground=[0.01])
-    with pytest.raises(ValueError, match="trajectory of a stride needs massless legs"):
-        interpreted.trajectory(X, U)
     with pytest.raises(ValueError, match="massless legs"):
         MassiveMap("monopod")
+
+
+def test_the_trajectory_samples_the_stride(interpreted):
+    """Dense samples end at the stride's next apex, with the leg in contact from touchdown to the stop
+    and the hip work accumulated to the stride's."""
+    tr = interpreted.trajectory(X_SWING, U, 300)
+    s = tr.stride
+    m = interpreted.model
+    end = np.r_[tr.q[-1], tr.qd[-1]][list(m.apex_index)]
+    np.testing.assert_allclose(end, s.next, rtol=0, atol=1e-9)
+    inside = (tr.t > s.event_times["touchdown"]) & (tr.t < s.event_times["stop"])
+    assert tr.contact[inside, 0].all() and not tr.contact[~inside & (tr.t < s.event_times["touchdown"]), 0].any()
+    assert tr.states["W_hip"][-1] == pytest.approx(s.hip_work, abs=1e-9)
+    assert (tr.leg_length <= m.default_params().l0 + 1e-12).all()
 
 
 def test_the_old_massive_model_lookup_is_the_registrys():

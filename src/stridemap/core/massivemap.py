@@ -47,7 +47,7 @@ from .capture import quiet_casadi_event_warning
 from .functions import BUILD_LOCK
 from .massive import FAULT_NAMES, MODE_NAMES, MassiveModel, MassiveSystem
 from .returnmap import ReturnMap
-from .stride import Stride
+from .stride import Stride, Trajectory
 from ..util.validation import is_real, real_vector
 
 __all__ = ["MassiveMap", "MassiveStride", "massive_outputs", "erk_integrator", "Y_NAMES", "DEFAULT_TOL",
@@ -320,9 +320,31 @@ class MassiveMap(ReturnMap):
         """The compiled driver's counters of one map + Jacobian evaluation (:data:`integrator.STATS`)."""
         return {k: v for k, v in self.integrator_stats(x, u).items() if k != "method"}
 
-    def trajectory(self, x, u, n: int = 400, *, ground=None):
-        """Dense output is not available for massive legs yet (ValueError)."""
-        raise ValueError(f"model {self.model.name!r}: the sampled trajectory of a stride needs massless legs")
+    def trajectory(self, x, u, n: int = 400, *, ground=None) -> Trajectory:
+        """States, leg lengths, absolute leg angles γ and contacts sampled over one stride (for plots),
+        integrated by CasADi's ``erk`` on the sample grid (whichever path evaluates the map); the
+        modes of each leg (:data:`~stridemap.core.massive.MODE_NAMES`) and the integrated hip work
+        and damper loss are in ``Trajectory.states`` (``mode``, ``W_hip``, ``W_damp``)."""
+        if not (isinstance(n, (int, np.integer)) and 2 <= n <= 100000):
+            raise ValueError(f"trajectory needs 2 <= n <= 100000 samples, got {n!r}")
+        stride = self.evaluate(x, u, jacobian=False, ground=ground)
+        hs, mm = self.hs, self.massive_model
+        grid = list(np.linspace(0.0, stride.stride_time, int(n)))
+        F = erk_integrator("massive_dense", hs, self.tol, grid, self.max_step)
+        z0 = hs.initial_vector(stride.state, self._pv)
+        Zs = np.asarray(F(x0=z0, p=np.concatenate([stride.inputs, self._pv]))["xf"])
+        nq, nl = mm.nq, mm.nlegs
+        z, pv = ca.SX.sym("z", hs.nz), ca.SX.sym("p", mm.n_param_vector)
+        q, qd = z[0:nq], z[nq:2 * nq]
+        gam = ca.Function("gamma", [z, pv], [ca.vertcat(*[mm.leg_angle(i, q, qd, pv)[0] for i in range(nl)])])
+        G = np.asarray(gam.map(Zs.shape[1])(Zs, self._pv)).T
+        L = Zs[list(mm.length_index)].T
+        modes = np.stack([Zs[hs.index[f"mode{i}"]] for i in range(nl)], axis=1)
+        toes = np.stack([Zs[hs.index[f"toe{i}"]] for i in range(nl)], axis=1)
+        states = {"mode": modes.round().astype(int), "W_hip": Zs[hs.index["W_hip"]].copy(),
+                  "W_damp": Zs[hs.index["W_damp"]].copy()}
+        return Trajectory(t=np.array(grid), q=Zs[0:nq].T, qd=Zs[nq:2 * nq].T, leg_length=L, leg_angle=G,
+                          contact=modes == 1, toe=toes, stride=stride, states=states)
 
 
 def _phases(model, sequence) -> tuple:

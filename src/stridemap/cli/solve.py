@@ -211,7 +211,7 @@ def _solve_scan(args, model, params, P, td, t0):
         echo_json("solve", {"model": model.name, "params": params.as_dict(), "scheme": "scan",
                             "pin": {pin[0]: pin[1]}, "touchdown": dict(zip(model.input_names, map(math.radians, td))),
                             "coordinate": sc.coordinate, "bounds": list(sc.bounds), "samples": int(sc.samples.size),
-                            "brackets": [list(b) for b in sc.brackets], "failed_brackets": sc.failed,
+                            "brackets": [list(b) for b in sc.brackets], "failed_brackets": sc.failed, "backward_brackets": sc.backward,
                             "count": len(sc.points), "fixed_points": points, "evaluations": sc.evaluations,
                             "wall_time": wall})
         return 0

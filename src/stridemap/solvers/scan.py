@@ -74,7 +74,9 @@ class LevelScan:
     by the scan coordinate; coordinate: the state scanned; solved: the state solved from the pin
     (None for a state pin); bounds: (lo, hi); samples, values: s and f(s) (NaN where the stride
     failed or the level has no state); brackets: the (s_a, s_b) pairs where f changes sign;
-    failed: brackets whose Newton did not converge; evaluations: return-map evaluations in all.
+    failed: brackets whose Newton did not converge; backward: brackets dropped because the stride
+    there runs backwards (ẋ' = −ẋ: x_c' = x_c without a fixed point); evaluations: return-map
+    evaluations in all.
     """
 
     pin: tuple
@@ -87,6 +89,7 @@ class LevelScan:
     points: tuple
     failed: int
     evaluations: int
+    backward: int = 0
 
     def describe(self) -> str:
         """One line: the level, the line, what was found (for messages)."""
@@ -94,7 +97,10 @@ class LevelScan:
         level = f"{name} = {v:.6g}" + (" J" if name == "energy" else "")
         return (f"on the level {level}, {self.coordinate} in [{self.bounds[0]:.4g}, {self.bounds[1]:.4g}] "
                 f"({self.samples.size} samples): {len(self.brackets)} sign change(s) of "
-                f"{self.coordinate}' - {self.coordinate}, {len(self.points)} fixed point(s)")
+                f"{self.coordinate}' - {self.coordinate}, {len(self.points)} fixed point(s)"
+                + "".join(f"; {n} {why}" for n, why in ((self.backward, "dropped: the stride there runs backwards, "
+                                                          "its speed reversed (xdot' = -xdot), not a fixed point"),
+                                                         (self.failed, "where Newton did not converge")) if n))
 
 
 def level_line(P: ReturnMap, pin, guess, coordinate: str | None = None):
@@ -258,7 +264,7 @@ def scan_level(P: ReturnMap, touchdown, pin, guess=None, *, coordinate: str | No
     s, f = np.array(s), np.array(f)     # NaN: the stride failed, or the level has no admissible state there
     brackets = tuple((float(s[k]), float(s[k + 1])) for k in range(s.size - 1)
                      if np.isfinite(f[k]) and np.isfinite(f[k + 1]) and np.sign(f[k]) * np.sign(f[k + 1]) < 0)
-    points, failed = [], 0
+    points, failed, backward = [], 0, 0
     for a, b in brackets:
         k = int(np.searchsorted(s, a))
         fa, fb = f[k], f[k + 1]
@@ -278,7 +284,8 @@ def scan_level(P: ReturnMap, touchdown, pin, guess=None, *, coordinate: str | No
         if start is None:
             start = x_of(a)
         if solved is not None and _reversed(P, start, u, P.model.state_names.index(solved)):
-            continue        # x_c' = x_c with the forward speed reversed: a stride back, no fixed point
+            backward += 1   # x_c' = x_c with the forward speed reversed: a stride back, no fixed point
+            continue
         try:
             fp = fixed_touchdown(P, u, start, pin=pin, tol=tol, maxiter=maxiter)
         except (NoConvergenceError, StrideError, ValueError):
@@ -289,4 +296,5 @@ def scan_level(P: ReturnMap, touchdown, pin, guess=None, *, coordinate: str | No
             points.append(fp)
     points.sort(key=lambda fp: fp.state[c])
     return LevelScan(pin=pin, coordinate=coordinate, solved=solved, bounds=(float(lo), float(hi)), samples=s,
-                     values=f, brackets=brackets, points=tuple(points), failed=failed, evaluations=evals)
+                     values=f, brackets=brackets, points=tuple(points), failed=failed, evaluations=evals,
+                     backward=backward)

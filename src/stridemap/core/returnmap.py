@@ -85,6 +85,9 @@ class ReturnMap:
     ----------
     model: a registered template name (:func:`~stridemap.core.model.available_models`), the path of a
         template file or of a generated module, or a :class:`~stridemap.core.model.Model` (required).
+        A model whose legs have mass (``Model.kind == "massive"``) gets its
+        :class:`~stridemap.core.massivemap.MassiveMap`, a ReturnMap of the hybrid system with
+        impacts: its inputs are the flight servo's setpoints, and it takes ``max_step`` too.
     params: parameter dataclass (defaults: Table 3.1 / Table 2.3; docs/conventions.md).
     actuation: an :class:`~stridemap.core.actuation.Actuation` driving the hips (None: the
         template's own constant τ). The map's inputs u are then the actuation's

@@ -179,3 +179,5 @@ def test_sweep(model, capsys, tmp_path, template_dir):
         state = [v if s == "xdot" else x[k] for k, s in enumerate(m.state_names)]
         s = P.evaluate(state, np.radians(td), jacobian=True)
         assert ds.next_apex.values[i].tobytes() == np.asarray(s.next, float).tobytes()
+        if m.massive:   # the stride's energy flows
+            assert ds.impact_loss.values[i] == s.impact_loss and ds.hip_work.values[i] == s.hip_work

@@ -315,6 +315,7 @@ def test_a_fixed_point_sweep_over_a_template_with_massive_legs(tmp_path):
     fp = fixed_touchdown(ReturnMap(m, m.params_type(tau_st=-12.0)), [np.radians(18.0)], x0)
     assert ds.apex.values[0, 0].tobytes() == fp.state.tobytes()
     assert abs(fp.state[0] - 1.288026726) < 1e-9 and abs(fp.stability.spectral_radius - 7.168929) < 1e-6
+    assert ds.impact_loss.values[0, 0] == fp.stride.impact_loss and ds.hip_work.values[0, 0] == fp.stride.hip_work
     # the touchdown angle is the stride's result, not the setpoint
     assert ds.touchdown.values[0, 0].ravel()[0] == fp.touchdown[0] != np.radians(18.0)
 

@@ -8,8 +8,10 @@
   cell's value, ``"energy"`` the energy E(x) (Eq. 4.9) of the cell's apex state, a table
   ``{energy = 1200.0}`` (or ``{xdot = 5.0}``) that value in every cell; without a pin the member
   is the one nearest the guess. For a template with massive legs u are the flight servo's setpoints
-  (its inputs, e.g. ``gamma_ref_deg``) and the fixed point is isolated: no pin, no scan (the
-  ``continue`` guess tries the cell's state and the nearest solved cell's fixed point).
+  (its inputs, e.g. ``gamma_ref_deg``), ``touchdown`` stores the leg angle at touchdown (a result)
+  and ``hip_work``, ``damper_loss``, ``impact_loss`` the fixed point's energy flows; the fixed point
+  is isolated: no pin, no scan (the ``continue`` guess tries the cell's state and the nearest solved
+  cell's fixed point).
 
 Option ``guess`` (:mod:`stridemap.sweeps.guesses`):
 
@@ -46,7 +48,8 @@ from ...core.model import get_model
 from ...errors import NoConvergenceError, StrideError
 from ..guesses import GUESSES, RETRY_STATUSES, nearest_solved
 from .base import Cell, Option, SweepTask, parse_pin
-from .records import FIXED_POINT_VARIABLES, STATUS_VARIABLES, fixed_point_record, status_of
+from .records import (FIXED_POINT_VARIABLES, MASSIVE_FLOW_VARIABLES, STATUS_VARIABLES, fixed_point_record,
+                      flow_record, status_of)
 
 __all__ = ["SymmetricTask", "FixedTouchdownTask", "FixedPointTask", "pitch_inputs"]
 
@@ -124,6 +127,21 @@ class FixedTouchdownTask(FixedPointTask):
     chunk_cells = 128
     options = {"pin": Option(None, "pin"), "guess": Option("continue", "choice", GUESSES),
                "scan_points": Option(None, "count")}
+
+    def variables(self, spec):
+        out = super().variables(spec)
+        if spec is not None and get_model(spec.model).massive:   # the fixed point's energy flows
+            out.update(MASSIVE_FLOW_VARIABLES)
+        return out
+
+    @staticmethod
+    def solved_record(fp, n: int, **extra) -> dict:
+        """The record of a solved cell (:meth:`FixedPointTask.solved_record`), with massive legs
+        also the energy flows of its stride."""
+        rec = FixedPointTask.solved_record(fp, n, **extra)
+        if fp.stride.outputs is not None:   # (massive legs)
+            rec.update(flow_record(fp.stride))
+        return rec
 
     def check_options(self, spec, where):
         super().check_options(spec, where)

@@ -32,7 +32,7 @@ from ..guesses import STATUSES
 from .base import LABEL_LEN, MARGINAL_TOL, StoreVariable
 
 __all__ = ["FIXED_POINT_VARIABLES", "STATUS_VARIABLES", "fixed_point_record", "eig_record", "verdict",
-           "status_of"]
+           "status_of", "MASSIVE_FLOW_VARIABLES", "flow_record"]
 
 _F8, _I4, _LAB = np.dtype("f8"), np.dtype("i4"), np.dtype(f"<U{LABEL_LEN}")
 _NAN = np.nan
@@ -58,6 +58,21 @@ FIXED_POINT_VARIABLES = {
     "iterations": StoreVariable((), _I4, -1, {}),
     "evaluations": StoreVariable((), _I4, -1, {"description": "return-map evaluations"}),
 }
+
+
+#: The energy flows of a stride with massive legs (a map cell's stride, a fixed point's stride).
+MASSIVE_FLOW_VARIABLES = {
+    "hip_work": StoreVariable((), _F8, _NAN, {"units": "J", "description": "hip work W_hip over the stride"}),
+    "damper_loss": StoreVariable((), _F8, _NAN, {"units": "J", "description": "damper loss W_damp over the stride"}),
+    "impact_loss": StoreVariable((), _F8, _NAN, {"units": "J", "description": "kinetic energy lost at the stride's "
+                                                                          "impacts (touchdown and stop, every leg)"}),
+}
+
+
+def flow_record(stride) -> dict:
+    """The :data:`MASSIVE_FLOW_VARIABLES` of a stride with massive legs."""
+    return {"hip_work": float(stride.flows["hip_work"]), "damper_loss": float(stride.flows["damper_loss"]),
+            "impact_loss": stride.impact_loss}
 
 
 #: The status of a fixed-point cell and the fixed points its scan found.

@@ -4,7 +4,10 @@ A cell's inputs are every apex state and touchdown angle. It stores the start ap
 ``next_apex`` = P(x, u), the stride's angles, energy E(x) (Eq. 4.9) and relative energy drift
 (E_end − E_start)/E_start, time, advance and label, the eigenvalues of A (Eq. 4.8) and of A on
 the energy level (Eq. 4.10), the spectral radius without the energy eigenvalue (Eq. 4.11) and
-``full_residual`` = ‖P(x) − x‖∞ (one evaluation, no iterations).
+``full_residual`` = ‖P(x) − x‖∞ (one evaluation, no iterations). With massive legs the inputs are
+the flight servo's setpoints, ``touchdown`` is the leg angle at touchdown (a result), and the
+stride's hip work, damper loss and impact losses are stored too (``hip_work``, ``damper_loss``,
+``impact_loss``).
 
 Example
 -------
@@ -22,7 +25,8 @@ from functools import lru_cache
 import numpy as np
 
 from .base import LABEL_LEN, Cell, StoreVariable, SweepTask
-from .records import FIXED_POINT_VARIABLES, eig_record
+from ...core.model import get_model
+from .records import FIXED_POINT_VARIABLES, MASSIVE_FLOW_VARIABLES, eig_record, flow_record
 
 __all__ = ["MapTask"]
 
@@ -45,6 +49,8 @@ class MapTask(SweepTask):
         out["next_apex"] = StoreVariable(("state",), np.dtype("f8"), np.nan, {"description": "P(x, u), Eq. (3.19)"})
         out["energy_drift"] = StoreVariable((), np.dtype("f8"), np.nan,
                                             {"description": "(E_end - E_start) / E_start"})
+        if spec is not None and get_model(spec.model).massive:   # the stride's energy flows
+            out.update(MASSIVE_FLOW_VARIABLES)
         return out
 
     def compute(self, cell: Cell) -> dict:
@@ -76,4 +82,6 @@ class MapTask(SweepTask):
         rec["full_residual"] = float(np.max(np.abs(s.next - s.state)))
         rec["iterations"] = 0
         rec["evaluations"] = 1
+        if m.massive:
+            rec.update(flow_record(s))
         return rec

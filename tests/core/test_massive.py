@@ -268,3 +268,14 @@ def test_generic_compiled_agrees_with_interpreted_at_the_example(name):
     assert sa.sequence == sb.sequence
     assert np.abs(sa.next - sb.next).max() < 1e-9 * np.abs(sb.next).max()
     assert np.abs(sa.A - sb.A).max() < 1e-8 * np.abs(sb.A).max()
+
+
+def test_one_map_shared_by_threads_gives_the_single_threaded_strides(interpreted):
+    from concurrent.futures import ThreadPoolExecutor
+    xs = [X_SWING * (1 + 0.002 * k) for k in range(4)]
+    ref = [interpreted.evaluate(x, U) for x in xs]
+    n = interpreted.n_evaluations
+    with ThreadPoolExecutor(4) as pool:
+        got = list(pool.map(lambda x: interpreted.evaluate(x, U), xs * 2))
+    assert all(a.next.tobytes() == b.next.tobytes() and a.A.tobytes() == b.A.tobytes() for a, b in zip(ref * 2, got))
+    assert interpreted.n_evaluations == n + 8

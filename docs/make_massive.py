@@ -7,7 +7,7 @@ Usage::
 
 The template is ``examples/templates/massive_hopper.py``, written with the public API only
 (``stridemap.derive.MassiveLeg``, ``MassiveTemplate``) and registered by the ``stridemap-examples``
-package, so every number here comes through ``MassiveMap("massive_hopper")`` as a user gets it.
+package, so every number here comes through ``ReturnMap("massive_hopper")`` as a user gets it.
 The independent scipy peer (``tests/oracles/peer_massive.py``) is compared where it is present.
 Every number in the document is computed here; every output is written atomically.
 """
@@ -26,7 +26,8 @@ ROOT = Path(__file__).resolve().parents[1]
 
 from stridemap import ReturnMap  # noqa: E402
 from stridemap.core.compiled import compiler_available  # noqa: E402
-from stridemap.core.massivemap import MAX_STEP, MassiveMap  # noqa: E402
+from stridemap.core.massivemap import MAX_STEP  # noqa: E402
+from stridemap.core.model import get_model  # noqa: E402
 from stridemap.errors import StrideError  # noqa: E402
 from stridemap.util.atomic import write_atomic as _write_atomic  # noqa: E402
 
@@ -41,6 +42,12 @@ X_SWING = np.array([1.35, 0.03, 18 * DEG, 4.0, 0.2, -0.5])
 #: the massive-leg parameters scaled to zero in the massless limit (the servo's frequency stays)
 LEG = dict(mu=1.0, Iu=0.02, mf=0.5, If=0.01, kp=300.0, kd=15.0)
 EPS = (1.0, 0.3, 1e-1, 3e-2, 1e-2, 3e-3, 1e-3, 1e-4)
+
+
+def hopper(params=None, **kw) -> ReturnMap:
+    """The hopper's map with parameter overrides (name → value)."""
+    model = get_model("massive_hopper")
+    return ReturnMap(model, model.params_type(**(params or {})), **kw)
 
 
 def central(P, x, u, h=1e-6):
@@ -86,7 +93,7 @@ def massless_limit():
     mono = ReturnMap("monopod").evaluate([X[0], X[1], X[3], X[4]], [G_REF])
     rows = []
     for eps in EPS:
-        P = MassiveMap("massive_hopper", {k: v * eps for k, v in LEG.items()})
+        P = hopper({k: v * eps for k, v in LEG.items()})
         s = P.evaluate(X, [G_REF], jacobian=False)
         rows.append((eps, (LEG["mu"] + LEG["mf"]) * eps, np.abs(s.next[[0, 1, 3, 4]] - mono.next).max(),
                      s.impact_loss, s.next))
@@ -125,9 +132,9 @@ def main(argv=None):
     ap.add_argument("--figures", type=Path, default=ROOT / "docs" / "figures" / "massive")
     args = ap.parse_args(argv)
     t0 = time.time()
-    paths = {"interpreted (CasADi erk)": MassiveMap("massive_hopper", compiled=False)}
+    paths = {"interpreted (CasADi erk)": hopper(compiled=False)}
     if compiler_available():
-        paths["compiled (DOP853)"] = MassiveMap("massive_hopper", compiled=True)
+        paths["compiled (DOP853)"] = hopper(compiled=True)
     P = list(paths.values())[-1]
     m = P.model
     L = []
@@ -140,6 +147,12 @@ def main(argv=None):
       "derived from the mass matrix and the contact Jacobians in sympy, and the map's Jacobians A and B are "
       "exact through them. The template is `examples/templates/massive_hopper.py`; this page is written "
       "by `docs/make_massive.py` (`make massive`).\n")
+    w("The template is registered like every other (`stridemap models` lists it, its kind read from the "
+      "generated module), and `ReturnMap(\"massive_hopper\")` is its return map: the map's inputs u are the "
+      "flight servo's setpoints, and each stride is a `Stride` whose `touchdown` is the leg angle at "
+      "touchdown (a result) and whose `flows` hold the hip work, the damper loss and the kinetic energy lost "
+      "at each impact. The solvers, `stridemap map`, `stridemap solve` and the sweeps take it as they take "
+      "any model.\n")
     w("## The model\n")
     w("q = (x, y, θ, φ, l): the torso's centre of mass, its pitch, the hip angle relative to the torso and "
       "the leg length; γ = θ + φ is the absolute leg angle. In flight the hip servo τ = kp (γ_ref − γ) − kd γ̇ "
@@ -150,7 +163,7 @@ def main(argv=None):
       "the stop (the normal force λ_y falling through zero) is followed by the stop in free flight. The "
       "section state is (y, θ, φ, ẋ, θ̇, φ̇) at the apex, with l = l0 and ẏ = l̇ = 0.\n")
     w("| parameter | default | unit | |\n|---|---|---|---|")
-    for p in m.meta["params"]:
+    for p in m.metadata["params"]:
         w(f"| {p['name']} | {p['default']:g} | {p['unit']} | {p['description']} |")
     w("")
     w("## One stride\n")
@@ -160,9 +173,9 @@ def main(argv=None):
     w("| | " + " | ".join(strides) + " |\n|---|" + "---|" * len(strides))
     rowsd = [("events", lambda s: ", ".join(f"{n} {t:.9f} s" for n, t in s.event_times.items())),
              ("next apex", lambda s: "(" + ", ".join(f"{v:.9f}" for v in s.next) + ")"),
-             ("touchdown angle γ_td [deg]", lambda s: f"{s.gamma_td / DEG:.9f}"),
-             ("kinetic energy lost at touchdown [J]", lambda s: f"{s.impact_losses['touchdown']:.9f}"),
-             ("kinetic energy lost at the stop [J]", lambda s: f"{s.impact_losses['stop']:.9f}"),
+             ("touchdown angle γ_td [deg]", lambda s: f"{s.touchdown[0] / DEG:.9f}"),
+             ("kinetic energy lost at touchdown [J]", lambda s: f"{s.impact_loss_touchdown:.9f}"),
+             ("kinetic energy lost at the stop [J]", lambda s: f"{s.impact_loss_stop:.9f}"),
              ("hip work W_hip [J]", lambda s: f"{s.hip_work:.9f}"),
              ("damper loss W_damp [J]", lambda s: f"{s.damper_loss:.9f}"),
              ("E_start, E_end [J]", lambda s: f"{s.energy_start:.6f}, {s.energy_end:.6f}"),
@@ -195,7 +208,7 @@ def main(argv=None):
       f"rests at its setpoint, so from the states alone the steps would grow over the servo's period "
       f"while the tangents, which excite the servo, need it resolved; the steps are capped at "
       f"{MAX_STEP['dop853'] * 1e3:g} ms (DOP853) and {MAX_STEP['erk'] * 1e3:g} ms (erk) "
-      f"(`MassiveMap(max_step=)`).\n")
+      f"(`ReturnMap(\"massive_hopper\", max_step=)`).\n")
     w("`benchmarks/massive_compiled.py` times the compiled map + A, B against the massless monopod's in one "
       "run (`benchmarks/massive_compiled.json`): the hopper's servo and leg dynamics take about three times "
       "the monopod's steps, each about three times its work (the 5 × 5 mass matrix against a ballistic flight).\n")
@@ -210,12 +223,12 @@ def main(argv=None):
             s = jac[(list(paths)[-1], label)]
             A_ref, B_ref = peer.jacobians(x, G_REF)
             dt = max(abs(s.event_times[n] - t) for n, t in ref["events"])
-            dl = max(abs(s.impact_losses[n] - v) for n, v in ref["losses"].items())
+            dl = max(abs(s.flows[f"impact_loss_{n}"] - v) for n, v in ref["losses"].items())
             w(f"| {label} | {np.abs(s.next - ref['next']).max():.1e} | {dt:.1e} s | {dl:.1e} J | "
               f"{abs(s.hip_work - ref['W_hip']):.1e} J | {rel(s.A, A_ref):.1e} | {rel(s.B[:, 0], B_ref[:, 0]):.1e} |")
         w("")
     w("## A hopping cycle and its stability\n")
-    Pf = MassiveMap("massive_hopper", FP_PARAMS)
+    Pf = hopper(FP_PARAMS)
     xs, sf, its = fixed_point(Pf, [FP_GAMMA], FP_GUESS)
     ev = np.linalg.eigvals(sf.A)
     ev = ev[np.argsort(-np.abs(ev))]
@@ -223,7 +236,7 @@ def main(argv=None):
       f"γ_ref = {FP_GAMMA / DEG:g}°, Newton with the exact A converges in {its} iterations from "
       f"({', '.join(f'{v:g}' for v in FP_GUESS)}) to the fixed point\n")
     w(f"x* = ({', '.join(f'{v:.9f}' for v in xs)}),  |P(x*) − x*| {'<' if np.abs(sf.next - xs).max() < 1e-12 else '≥'} 1e-12,\n")
-    w(f"with ΔE_touchdown = {sf.impact_losses['touchdown']:.6f} J, ΔE_stop = {sf.impact_losses['stop']:.6f} J, "
+    w(f"with ΔE_touchdown = {sf.impact_loss_touchdown:.6f} J, ΔE_stop = {sf.impact_loss_stop:.6f} J, "
       f"W_hip = {sf.hip_work:.6f} J, a stride of {sf.stride_time:.6f} s and {sf.x_advance:.6f} m. "
       f"The eigenvalues of A:\n")
     w("| eigenvalue | modulus |\n|---|---|")
@@ -236,6 +249,17 @@ def main(argv=None):
       f"setpoint. One eigenvalue is zero to rounding ({'below' if abs(ev[-1]) < 1e-12 else 'at'} 1e-12): the touchdown impact maps the four "
       f"velocities of locked flight onto the three of stance (five, the stop released, less the toe's two), "
       f"so one direction of the apex state is forgotten and A has rank {np.linalg.matrix_rank(sf.A, 1e-10)}.\n")
+    from stridemap.solvers.fixedpoint import fixed_touchdown
+    gen = fixed_touchdown(Pf, [FP_GAMMA], FP_GUESS)
+    w(f"The generic solver (`stridemap.solvers.fixedpoint.fixed_touchdown`: the setpoint fixed, the state "
+      f"solved; `stridemap solve massive_hopper --guess {','.join(f'{v:g}' for v in FP_GUESS)} --touchdown-deg "
+      f"{FP_GAMMA / DEG:g} --param tau_st={FP_PARAMS['tau_st']:g}`) finds the same fixed point "
+      f"(max difference {np.abs(gen.state - xs).max():.1e}) in {gen.iterations} iterations; the touchdown angle "
+      f"there is {gen.touchdown[0] / DEG:.6f}°, not quite the setpoint (the servo has not settled when the leg "
+      f"lands). A fixed-point sweep runs over the setpoint and the stance torque (`stridemap sweep` with "
+      f"`model = \"massive_hopper\"`, `task = \"fixed_touchdown\"`, axes `tau_st` and `gamma_ref_deg`). The "
+      f"impacts take energy at every stride, so the fixed point is isolated: there is no family and nothing to "
+      f"pin.\n")
     w("## The massless limit\n")
     mono, rows = massless_limit()
     w("Scaling the leg's masses, inertias and servo gains (mu, Iu, mf, If, kp, kd) by ε keeps the servo's "
@@ -263,7 +287,7 @@ def main(argv=None):
       f"forward through the vertical soon after the stop: the toe strikes the ground before the apex. A "
       f"massless leg is placed at its touchdown angle without swinging.")
     try:
-        MassiveMap("massive_hopper", {"b": 20.0})(X, [G_REF])
+        hopper({"b": 20.0})(X, [G_REF])
         damp = "reaches the apex"
     except StrideError as exc:
         damp = (f"faults at t = {exc.time:.4f} s after " + ", ".join(n for n, _ in exc.events) + ": "

@@ -104,6 +104,9 @@ def cmd_solve(args):
     if td:
         touchdown_radians(model, td)
     _pin(args)
+    if getattr(args, "scan", False) and model.massive:
+        raise UsageError(f"--scan lists the fixed points on an energy level; {model.name}'s legs have mass, its "
+                         f"impacts take energy at every stride and its fixed points are isolated: solve from --guess")
     if getattr(args, "scan", False) and (args.neutral or not td):
         raise UsageError("--scan lists the fixed points at fixed touchdown angles: give --touchdown-deg "
                          "(and --pin energy=J, or a guess whose energy is the level)")
@@ -131,7 +134,10 @@ def cmd_solve(args):
                 raise UsageError(f"--guess takes {len(model.state_names)} numbers: "
                                  f"{','.join(model.state_names)} (SI, rad)")
         elif tuple(model.state_names) == ("y", "xdot"):
-            require(args, "apex_height", "speed")
+            if args.apex_height is None or args.speed is None:
+                missing = [o for o, v in (("--apex-height", args.apex_height), ("--speed", args.speed)) if v is None]
+                raise UsageError(f"{model.name} at fixed touchdown angles needs a start: give {' and '.join(missing)} "
+                                 f"(the apex the search starts from), or --guess {','.join(model.state_names)}")
             x0 = [args.apex_height, args.speed]
         elif model.general and tuple(model.state_names[:2]) == ("y", "xdot"):
             # a section other than the apex: the guess is (y, xdot) with every other state 0
@@ -139,7 +145,10 @@ def cmd_solve(args):
             x0 = [args.apex_height, args.speed] + [0.0] * (len(model.state_names) - 2)
         else:
             raise UsageError(f"{model.name}: give --guess {','.join(model.state_names)} (SI, rad)")
-        pin = _pin(args) or ("energy", P.energy(x0))
+        if model.massive and _pin(args):
+            raise UsageError(f"{model.name}: a fixed point of a template with massive legs is isolated (its impacts "
+                             f"take energy at every stride): no --pin")
+        pin = _pin(args) or (None if model.massive else ("energy", P.energy(x0)))
         fp = fpm.fixed_touchdown(P, touchdown_radians(model, td), x0, pin=pin)
     elif td:
         if len(td) != model.nlegs:
@@ -208,7 +217,7 @@ def _solve_scan(args, model, params, P, td, t0):
         echo_json("solve", {"model": model.name, "params": params.as_dict(), "scheme": "scan",
                             "pin": {pin[0]: pin[1]}, "touchdown": dict(zip(model.input_names, map(math.radians, td))),
                             "coordinate": sc.coordinate, "bounds": list(sc.bounds), "samples": int(sc.samples.size),
-                            "brackets": [list(b) for b in sc.brackets], "failed_brackets": sc.failed,
+                            "brackets": [list(b) for b in sc.brackets], "failed_brackets": sc.failed, "backward_brackets": sc.backward,
                             "count": len(sc.points), "fixed_points": points, "evaluations": sc.evaluations,
                             "wall_time": wall})
         return 0
@@ -270,12 +279,19 @@ def _summary(model, fp):
     parts = [f"{model.name} {fp.scheme} fixed point: converged in {fp.iterations} iterations "
              f"(residual {fp.residual:.2e}, {fp.evaluations} map evaluations)"]
     parts.append(_state_text(model, fp.state))
-    parts.append("  touchdown [deg]: " + ", ".join(f"{deg(v):.6f}" for v in fp.touchdown)
-                 + "   lift-off [deg]: " + degree_list(liftoff_angles(model, fp.stride)))
+    if model.massive:   # the setpoints given, the touchdown angle a result, the energy flows
+        parts.append("  setpoints [deg]: " + ", ".join(f"{n} = {deg(v):.6f}" for n, v in zip(model.input_names,
+                                                                                            fp.inputs))
+                     + "   touchdown angle [deg]: " + degree_list(fp.touchdown.tolist()))
+        parts.append("  flows [J]: " + ", ".join(f"{n} {v:.6f}" for n, v in fp.stride.flows.items()))
+    else:
+        parts.append("  touchdown [deg]: " + ", ".join(f"{deg(v):.6f}" for v in fp.touchdown)
+                     + "   lift-off [deg]: " + degree_list(liftoff_angles(model, fp.stride)))
     parts.append(f"  energy {fp.energy:.6f} J, stride time {fp.stride.stride_time:.6f} s, "
                  f"sequence: {' -> '.join(fp.stride.sequence)} ({fp.stride.label})")
     parts.append(_eigenvalues_text(st))
-    parts.append(f"  spectral radius (without the energy eigenvalue) {st.spectral_radius:.6f}: {st.verdict}")
+    which = "" if model.massive else " (without the energy eigenvalue)"   # (massive legs: no energy eigenvalue)
+    parts.append(f"  spectral radius{which} {st.spectral_radius:.6f}: {st.verdict}")
     return "\n".join(parts)
 
 

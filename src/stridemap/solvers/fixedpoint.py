@@ -7,7 +7,10 @@ Schemes
     with Jacobian A − I. Energy conservation makes I − A singular at every
     fixed point (families, Section 4.3), so steps are minimum-norm (truncated
     SVD); a ``pin`` (``energy``, ``y``, ``xdot``, ``thetadot``) adds one equation
-    and picks the family member.
+    and picks the family member. The same scheme with any map's inputs fixed: for a
+    template with massive legs u are the flight servo's setpoints and x the section
+    state; the impacts take energy at every stride, so its fixed points are isolated
+    (no family, nothing to pin).
 ``symmetric`` (Eqs. 4.1-4.4, Scout II)
     Given y, ẋ and θ̇ at the apex; unknowns θ, γ_b^td, γ_f^td from
     θ' = θ, θ̇' = θ̇, γ_b^td = −γ_f^lo, γ_f^td = −γ_b^lo. The solution is then
@@ -42,6 +45,7 @@ import functools
 import math
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
 
 from ..errors import NoConvergenceError, StrideError
@@ -53,7 +57,7 @@ from ..util.validation import check_real, real_vector
 
 __all__ = ["FixedPoint", "MAX_PITCH_RATE", "fixed_touchdown", "symmetric", "neutral_angle", "pronking_guess",
            "default_guess", "SymmetricLayout", "symmetric_layout", "neutral_layout", "symmetric_rows", "symmetric_residual",
-           "finish_fixed_point", "check_apex", "check_guess", "check_pin", "check_energy_balance", "state_slot",
+           "finish_fixed_point", "check_apex", "check_guess", "check_pin", "check_energy_balance", "mirror_asymmetry", "state_slot",
            "NoFixedPointError"]
 
 def default_guess(model) -> np.ndarray:
@@ -191,7 +195,9 @@ class FixedPoint:
     (SI, rad); residual: max-norm of the scheme's residual; full_residual: ‖P(x,u) − x‖∞;
     iterations, evaluations (return-map calls), history (residual per iteration);
     energy [J]; stride: the :class:`~stridemap.core.returnmap.Stride` with A and B;
-    stability: :class:`~stridemap.solvers.stability.StabilityReport`.
+    stability: :class:`~stridemap.solvers.stability.StabilityReport`; inputs: the map inputs
+    where they are not the touchdown angles (the setpoints of massive legs, whose touchdown
+    angle is a result; an actuated map's inputs), else None (``Stride.inputs``).
     """
 
     model: str
@@ -207,6 +213,7 @@ class FixedPoint:
     energy: float
     stride: Stride
     stability: StabilityReport
+    inputs: np.ndarray | None = None
 
 
 def _same(a: np.ndarray, b) -> bool:
@@ -221,7 +228,8 @@ def finish_fixed_point(P: ReturnMap, scheme, res, x, u, stride: Stride | None = 
     Newton evaluation, when it was at exactly (x, u); else evaluated once more) and its stability
     (:func:`~stridemap.solvers.stability.analyse` with the exact energy gradient, Eq. 4.9)."""
     extra = 0
-    if stride is None or not (_same(stride.state, x) and _same(stride.touchdown, u)):
+    given = None if stride is None else stride.inputs if P.model.massive else stride.touchdown   # (massive: setpoints)
+    if stride is None or not (_same(stride.state, x) and _same(given, u)):
         stride = P.evaluate(x, u, jacobian=True)
         extra = 1
     g = P.energy_and_gradient(stride.state)[1]   # = energy_gradient(P.model, P.params, stride.state)
@@ -231,7 +239,7 @@ def finish_fixed_point(P: ReturnMap, scheme, res, x, u, stride: Stride | None = 
         liftoff=stride.liftoff, residual=res.residual,
         full_residual=float(np.abs(stride.next - stride.state).max()), iterations=res.iterations,
         evaluations=res.evaluations + extra, history=res.history, energy=stride.energy_start,
-        stride=stride, stability=st)
+        stride=stride, stability=st, inputs=stride.inputs)
 
 
 def _pin_row(P: ReturnMap, pin, x):
@@ -275,12 +283,58 @@ def check_apex(P: ReturnMap, **values):
     return values
 
 
+def mirror_asymmetry(P: ReturnMap) -> str | None:
+    """Why the body of ``P`` (its model with ``P.params``) is not symmetric front to back, or None.
+
+    The symmetric scheme (Eqs. 4.1-4.4) rests on the time-reversal symmetry of the bound, which
+    holds for a body that is its own mirror image with the legs exchanged: under the reflection
+    x → −x, θ → −θ the back leg's single stance must be the front leg's. Checked numerically on
+    the generated stance equations at one state: the front stance at the mirrored state has the
+    mirrored accelerations (ẍ, ÿ, θ̈) → (−ẍ, ÿ, −θ̈), to 1e-9 relative. A difference in the
+    legs' stiffness, rest length or damping, in the hips' distances from the centre of mass, or
+    in the hip torques fails it; the message names the parameters that differ between the legs.
+
+    >>> from stridemap import ReturnMap
+    >>> from stridemap.core.params import Scout2Params
+    >>> mirror_asymmetry(ReturnMap("scout2", compiled=False)) is None
+    True
+    >>> print(mirror_asymmetry(ReturnMap("scout2", Scout2Params(k_f=5000.0), compiled=False)))
+    the back leg's stance is not the mirror image of the front leg's (k_b = 7040, k_f = 5000)
+    """
+    m = P.model
+    if m.nlegs != 2 or m.nq != 3 or m.pitch_index != 2:
+        return None
+    pv = m.param_vector(P.params)
+    p, tau = m.split_param_vector(pv)
+    q, qd = [0.0, 0.3, 0.05], [1.0, -0.2, 0.3]
+    hx = float(m.hip(0, ca.DM(q), ca.DM(pv))[0])
+    toe = [hx + 0.05, 0.0]
+    back = np.asarray(m.phase_function(m.gait.phase_of((1, 0)))(q, qd, toe, p, tau)["qdd"]).ravel()
+    mq, mqd = [-q[0], q[1], -q[2]], [-qd[0], qd[1], -qd[2]]
+    front = np.asarray(m.phase_function(m.gait.phase_of((0, 1)))(mq, mqd, [0.0, -toe[0]], p, tau)["qdd"]).ravel()
+    mirrored = np.array([-back[0], back[1], -back[2]])
+    if np.abs(front - mirrored).max() <= 1e-9 * max(1.0, np.abs(back).max()):
+        return None
+    values = dataclasses.asdict(P.params)
+    pairs = [(a, b) for a in values for b in values
+             if a < b and a[:-1] == b[:-1] and len(a) > 1 and a[-1] in "bf" and b[-1] in "bf"
+             and values[a] != values[b]]
+    differ = "; ".join(f"{a} = {values[a]:g}, {b} = {values[b]:g}" for a, b in pairs)
+    if not differ and any(t != 0 for t in tau):
+        differ = (", ".join(f"{n} = {values[n]:g}" for n in m.generated.INPUTS)
+                  + ": the mirror image of a hip torque is its negative")
+    return ("the back leg's stance is not the mirror image of the front leg's"
+            + (f" ({differ})" if differ else " (the legs or the hips' distances from the centre of mass differ)"))
+
+
 def check_energy_balance(P: ReturnMap) -> None:
     """ValueError if the map has no fixed point because it only loses energy. A damped leg with no hip torque loses energy at every stance (W_damp = ∫ b l̇² dt > 0) and
     nothing puts it back, so no periodic gait exists: refuse before any Newton step stalls."""
     m, p = P.model, P.params
+    if m.massive:   # the impacts take energy at any damping; the servo and stance torques may put it back
+        return
     damped = {n: getattr(p, n) for n in m.damping if getattr(p, n) != 0}
-    driven = any(getattr(p, n) != 0 for n in m.generated.INPUTS)
+    driven = any(getattr(p, n) != 0 for n in m.torque_names)
     if damped and not driven:
         what = ", ".join(f"{n} = {v:g}" for n, v in damped.items())
         raise ValueError(f"{m.name}: leg damping {what} dissipates energy at every stance and no hip torque "
@@ -313,6 +367,9 @@ def check_pin(P: ReturnMap, pin) -> tuple:
     """
     if not (isinstance(pin, tuple) and len(pin) == 2):
         raise ValueError("pin must be a (name, value) pair, e.g. ('energy', 150.0)")
+    if P.model.massive:
+        raise ValueError(f"{P.model.name}: a fixed point of a template with massive legs is isolated (its impacts "
+                         f"take energy at every stride): there is no family member to pin")
     if pin[0] not in P.model.pins:
         raise ValueError(f"unknown pin {pin[0]!r} for {P.model.name}; valid: {', '.join(P.model.pins)}")
     pin = (pin[0], check_real(f"pin {pin[0]!r} value", pin[1], what=""))
@@ -361,6 +418,10 @@ def symmetric(P: ReturnMap, y, xdot, thetadot, guess=None, *, tol=None, maxiter=
     """
     lay = symmetric_layout(P.model)
     check_energy_balance(P)
+    why = mirror_asymmetry(P)
+    if why:
+        raise ValueError(f"the symmetric scheme (Eqs. 4.1-4.4) needs a body symmetric front to back: {why}; "
+                         f"for this body solve at fixed touchdown angles (fixed_touchdown; solve --touchdown-deg)")
     a = check_apex(P, y=y, xdot=xdot, thetadot=thetadot)
     y, xdot, thetadot = a["y"], a["xdot"], a["thetadot"]
     tol = _tol(tol, y, xdot, thetadot)

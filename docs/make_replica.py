@@ -7,7 +7,7 @@ Usage::
 
 The template is ``examples/templates/scout2_replica.py`` (the public API: ``MassiveLeg``,
 ``MassiveTemplate``), registered by the ``stridemap-examples`` package; every number comes through
-``MassiveMap("scout2_replica")`` and, for the massless robot, ``ReturnMap("scout2")``. Every number
+``ReturnMap("scout2_replica")`` and, for the massless robot, ``ReturnMap("scout2")``. Every number
 in the document is computed here; the output is written atomically.
 """
 from __future__ import annotations
@@ -23,12 +23,11 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 
-from stridemap import ReturnMap  # noqa: E402
+from stridemap import ReturnMap, get_model  # noqa: E402
 from stridemap.core.capture import quiet_casadi_event_warning  # noqa: E402
 from stridemap.core.actuation import StanceTorque  # noqa: E402
 from stridemap.core.compiled import compiler_available  # noqa: E402
 from stridemap.core.massive import massive_model  # noqa: E402
-from stridemap.core.massivemap import MassiveMap  # noqa: E402
 from stridemap.core.params import Scout2Params  # noqa: E402
 from stridemap.errors import StrideError  # noqa: E402
 from stridemap.util.atomic import write_atomic as _write_atomic  # noqa: E402
@@ -39,6 +38,17 @@ DEG = math.pi / 180
 U = np.array([22.0, 17.0]) * DEG
 #: the template's example: the legs at their setpoints, turning with the torso
 X = np.array([0.36, 0.0, U[0], U[1], 1.4, 0.5, -0.5, -0.5])
+
+
+def replica(params=None, **kw):
+    """The replica's map (``ReturnMap`` of the registered model) with parameter overrides."""
+    model = get_model("scout2_replica")
+    return ReturnMap(model, model.params_type(**(params or {})), **kw)
+
+
+def losses(s) -> dict:
+    """The kinetic energy lost at each impact of a stride: event → J."""
+    return {k[len("impact_loss_"):]: v for k, v in s.flows.items() if k.startswith("impact_loss_")}
 
 
 def template_module():
@@ -63,9 +73,9 @@ def rel(a, b) -> float:
     return float(np.abs(a - b).max() / np.abs(b).max())
 
 
-def hybrid_states(P: MassiveMap, x, u, times):
+def hybrid_states(P, x, u, times):
     """The hybrid state of the stride from (x, u) at ``times`` (erk, the map's tolerance)."""
-    hs, m = P.hs, P.model
+    hs = P.hs
     z0 = hs.initial_vector(x, P.p)
     opts = {"transition": hs.transition, "max_event_iter": 50, "event_tol": 1e-14, "abstol": P.tol,
             "reltol": P.tol, "max_events": 4 * len(hs.events), "max_num_steps": 200000, "max_step_size": 0.004}
@@ -74,20 +84,21 @@ def hybrid_states(P: MassiveMap, x, u, times):
     return np.asarray(F(x0=z0, p=np.concatenate([u, P.p]))["xf"])
 
 
-def flight_pitch(P: MassiveMap, s):
+def flight_pitch(P, s):
     """θ̇ at the last stop (the last toe off the ground) and at the apex: the pitch rate change of
     the final flight, which the swinging legs cause (a massless robot's torso is ballistic)."""
     t_last = max(s.event_times[n] for n in s.event_times if n.startswith("stop"))
     Z = hybrid_states(P, s.state, s.inputs, [t_last + 1e-6, s.stride_time - 1e-9])
-    return Z[P.model.nq + 2, 0], Z[P.model.nq + 2, 1]
+    nq = P.massive_model.nq
+    return Z[nq + 2, 0], Z[nq + 2, 1]
 
 
-def contact_ends(P: MassiveMap, x, u):
+def contact_ends(P, x, u):
     """Per leg: the time its stance's normal force fell to zero (−1: none), whether it then slid,
     was held or left the ground (t_lo), from the final hybrid state."""
     Z = hybrid_states(P, x, u, [P.evaluate(x, u, jacobian=False).stride_time - 1e-9])[:, 0]
     I = P.hs.index
-    return [(Z[I[f"t_slip{i}"]], Z[I[f"t_lo{i}"]], Z[I[f"t_stop{i}"]]) for i in range(P.model.nlegs)]
+    return [(Z[I[f"t_slip{i}"]], Z[I[f"t_lo{i}"]], Z[I[f"t_stop{i}"]]) for i in range(P.massive_model.nlegs)]
 
 
 def fmt(v, n=6) -> str:
@@ -167,7 +178,7 @@ def main(argv=None):
     L.append("")
     # -- one stride ---------------------------------------------------------------------------------------
     paths = [("interpreted (CasADi erk)", False)] + ([("compiled (DOP853)", True)] if compiler_available() else [])
-    maps = {c: MassiveMap("scout2_replica", compiled=c) for _, c in paths}
+    maps = {c: replica(compiled=c) for _, c in paths}
     strides = {c: maps[c].evaluate(X, U) for _, c in paths}
     L.append("## One bounding stride")
     L.append("")
@@ -179,8 +190,8 @@ def main(argv=None):
     rows = [
         ("events", lambda s: ", ".join(f"{n} {t:.6f} s" for n, t in s.event_times.items())),
         ("next apex", lambda s: vec(s.next, 6)),
-        ("touchdown angles γ_td [deg]", lambda s: ", ".join(f"{g / DEG:.4f}" for g in s.gamma_td)),
-        ("kinetic energy lost [J]", lambda s: ", ".join(f"{n} {v:.6f}" for n, v in s.impact_losses.items())),
+        ("touchdown angles γ_td [deg]", lambda s: ", ".join(f"{g / DEG:.4f}" for g in s.touchdown)),
+        ("kinetic energy lost [J]", lambda s: ", ".join(f"{n} {v:.6f}" for n, v in losses(s).items())),
         ("hip work W_hip, damper loss W_damp [J]", lambda s: f"{s.hip_work:.6f}, {s.damper_loss:.6f}"),
         ("E_start, E_end [J]", lambda s: f"{s.energy_start:.6f}, {s.energy_end:.6f}"),
         ("balance residual / E_start", lambda s: f"{s.energy_residual / s.energy_start:.1e}"),
@@ -222,7 +233,7 @@ def main(argv=None):
     s = strides[False]
     M0 = ReturnMap("scout2", Scout2Params(b=par["b"]), actuation=StanceTorque(("back", "front")))
     x0 = np.array([X[0], X[1], X[4], X[5]])
-    s0 = M0.evaluate(x0, np.array([*s.gamma_td, par["tau_b"], par["tau_f"]]))
+    s0 = M0.evaluate(x0, np.array([*s.touchdown, par["tau_b"], par["tau_f"]]))
     w0, d0 = float(np.sum(s0.hip_work)), float(np.sum(s0.damper_loss))
     th_lo, th_apex = flight_pitch(maps[False], s)
     mtot = par["m"] + 4 * mleg
@@ -263,7 +274,7 @@ def main(argv=None):
     L.append("|---|---|---|---|---|---|")
     for frac, rc in ((0.5, 0.1), (0.25, 0.1), (0.75, 0.1), (0.5, 0.07), (0.5, 0.13)):
         p = tm.part_inertias(frac, rc, rc)
-        P = MassiveMap("scout2_replica", p | {"ru": rc, "cf": rc}, compiled=compiler_available())
+        P = replica(p | {"ru": rc, "cf": rc}, compiled=compiler_available())
         try:
             r = P.evaluate(X, U, jacobian=False)
             L.append(f"| {frac} | {rc} | {vec(r.next[[0, 1, 4, 5]], 4)} | {r.impact_loss:.3f} | {r.damper_loss:.3f} | "
@@ -285,7 +296,7 @@ def main(argv=None):
         for y0, xd in ((0.36, 1.4), (0.40, 1.4), (0.40, 2.0)):
             for gb, gf in ((22, 17), (20, 20)):
                 x = np.array([y0, 0.0, gb * DEG, gf * DEG, xd, 0.5, -0.5, -0.5])
-                P = MassiveMap("scout2_replica", {"tau_b": tau, "tau_f": tau}, compiled=Pc.compiled)
+                P = replica({"tau_b": tau, "tau_f": tau}, compiled=Pc.compiled)
                 n_all += 1
                 try:
                     r = P.evaluate(x, np.array([gb, gf]) * DEG, jacobian=False)

@@ -8,10 +8,11 @@ import casadi as ca
 import numpy as np
 import pytest
 
+from stridemap import ReturnMap, get_model
 from stridemap.core.compiled import compiler_available
 from stridemap.core.impacts import plastic_impact, schur_accelerations, schur_impact
 from stridemap.core.massive import MassiveSystem, massive_model
-from stridemap.core.massivemap import MassiveMap, output_names
+from stridemap.core.massivemap import output_names
 
 G = np.radians([22.0, 17.0])
 X = np.array([0.36, 0.0, G[0], G[1], 1.4, 0.5, -0.5, -0.5])   # the template's example
@@ -21,14 +22,24 @@ X_PRONK = np.array([0.36, 0.0, G_PRONK[0], G_PRONK[1], 1.0, 0.0, 0.0, 0.0])
 needs_cc = pytest.mark.skipif(not compiler_available(), reason="no C compiler")
 
 
+def replica(params=None, **kw):
+    """The replica's map (ReturnMap of the registered model) with parameter overrides."""
+    model = get_model("scout2_replica")
+    return ReturnMap(model, model.params_type(**(params or {})), **kw)
+
+
+def losses(s) -> dict:
+    return {k[len("impact_loss_"):]: v for k, v in s.flows.items() if k.startswith("impact_loss_")}
+
+
 @pytest.fixture(scope="module")
 def interpreted():
-    return MassiveMap("scout2_replica", compiled=False)
+    return replica(compiled=False)
 
 
 @pytest.fixture(scope="module")
 def undamped():
-    return MassiveMap("scout2_replica", {"b": 0.0}, compiled=False)
+    return replica({"b": 0.0}, compiled=False)
 
 
 def central(P, x, u, h=1e-6):
@@ -74,7 +85,7 @@ def test_the_bounding_stride_balances_its_energy(interpreted, undamped, damped):
     s = P.evaluate(X, G, jacobian=False)
     assert s.sequence[-1] == "apex" and {"touchdown_back", "touchdown_front", "stop_back", "stop_front"} <= set(
         s.sequence)
-    assert all(v > 0 for v in s.impact_losses.values())
+    assert len(losses(s)) == 4 and all(v > 0 for v in losses(s).values())
     assert (s.damper_loss > 1.0) == damped
     assert abs(s.energy_residual) < 1e-9 * s.energy_start
 
@@ -90,8 +101,8 @@ def test_a_double_touchdown_is_one_impact(undamped):
     s = undamped.evaluate(X_PRONK, G_PRONK, jacobian=False)
     t = s.event_times
     assert abs(t["touchdown_back"] - t["touchdown_front"]) < 1e-9
-    losses = s.impact_losses["touchdown_back"], s.impact_losses["touchdown_front"]
-    assert min(losses) == 0.0 and max(losses) > 0     # one impact, its loss recorded once
+    td = losses(s)["touchdown_back"], losses(s)["touchdown_front"]
+    assert min(td) == 0.0 and max(td) > 0     # one impact, its loss recorded once
     m = massive_model("scout2_replica")
     assert abs(s.energy_residual) < 1e-9 * s.energy_start
     # the generated double impact stops both toes
@@ -114,7 +125,7 @@ def test_a_damped_leg_slides_or_is_held_before_its_stop(interpreted):
 
 @needs_cc
 def test_compiled_agrees_with_interpreted(interpreted):
-    c = MassiveMap("scout2_replica", compiled=True)
+    c = replica(compiled=True)
     a, b = c.evaluate(X, G), interpreted.evaluate(X, G)
     assert a.sequence == b.sequence
     assert np.abs(a.next - b.next).max() < 1e-9 * np.abs(b.next).max()

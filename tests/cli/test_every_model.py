@@ -27,6 +27,9 @@ GUESSES = {"slip": ([1.0, 7.0], [26.0]),
            "massive_hopper": ([1.29, -0.05, 0.38, 3.2, 0.14, -0.6], [18.0])}
 #: the parameters (--param NAME=VALUE) at the guesses of GUESSES
 PARAMS = {"massive_hopper": ["--param", "tau_st=-12"]}
+#: models with no fixed point near their example (docs/replica.md: the replica's bounding strides
+#: with constant stance torques): solve fails there, naming the stalled residual
+NO_FIXED_POINT = {"scout2_replica"}
 MODELS = [*available_models(), "template-file"]
 
 
@@ -88,6 +91,9 @@ def test_solve(model, capsys):
     name, m = model
     state, td = _args(name, m)
     rc, out, err = _run(capsys, ["solve", name, "--guess", state, "--touchdown-deg", *td, *_params(name, m)])
+    if m.name in NO_FIXED_POINT:
+        assert rc == 1 and "NoConvergenceError" in err and "stalled" in err, err
+        return
     assert rc == 0, err
     assert out.startswith(f"{m.name} fixed_touchdown fixed point: converged")
 

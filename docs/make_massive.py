@@ -294,10 +294,11 @@ def main(argv=None):
                 + str(exc).split("fails: ")[-1].split(" at t=")[0])
     w(f"* With a damper of b = 20 N s/m the stride {damp}. The damper resists the extension, so the "
       f"normal force falls to zero before the lower leg reaches the stop; the lift-off releases the "
-      f"toe's tangential force too (the model has no sliding phase), and the compressed spring drives the "
-      f"free foot back into the ground.")
-    w("* The engine integrates one massive leg; the derivation and the impact solve (`plastic_impact` with "
-      "stacked rows: a double touchdown) hold for several.\n")
+      f"toe's tangential force too (the hopper's `liftoff=\"release\"`), and the compressed spring drives the "
+      f"free foot back into the ground. A template may ask for a sliding lift-off instead "
+      f"(`liftoff=\"slide\"`, the Scout II replica of docs/replica.md).")
+    w("* Several massive legs: the Scout II replica (docs/replica.md) bounds on two, with the double "
+      "touchdown as one impact.\n")
     write_atomic(args.out, "\n".join(L))
     print(f"wrote {args.out} in {time.time() - t0:.0f} s")
 

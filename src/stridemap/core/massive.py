@@ -20,7 +20,9 @@ integrate it. The leg's mode is a state, constant between events:
   system with J_T (J_T q̈ + J̇_T q̇ = 0), solved in the coordinates other than x, y
   (:func:`~stridemap.core.impacts.pinned_accelerations`), τ = the stance law;
 * 2 ``F`` free flight after a lift-off with l < l0: M q̈ = E τ_fl − h (from the factors of
-  M_rr by its Schur complement).
+  M_rr by its Schur complement);
+* 4 sliding (a template whose lift-off slides, below): the toe on the ground, its tangential
+  force released.
 
 Events (zero-crossings + → −; an inactive indicator is held at +1):
 
@@ -43,9 +45,35 @@ Jacobians through the impacts: each transition Δ (with the impact's KKT solve) 
 expression, so its derivative ∂Δ/∂z is exact, and the integrators apply the event-time terms
 (see :mod:`stridemap.core.impacts` for how they make up the saltation matrix).
 
-The engine integrates one massive leg; the derivation, the generated impact maps (with several
-legs also ``impact_touchdown_all``, a double touchdown as one impact) and
-:func:`~stridemap.core.impacts.plastic_impact` (stacked rows) are for any number.
+Several legs (the Scout II replica, ``examples/templates/scout2_replica.py``): each leg has its
+own mode, events (``touchdown_<leg>``, ``stop_<leg>``, ...) and impacts, and the apex is armed
+once every leg is back at its stop (mode 3). The field of each combination of the legs' kinds
+(locked, stance, free, sliding) eliminates the locked legs' lengths (q̈_l = 0) and adds the rows
+of the toes on the ground by the Schur complement of the remaining mass matrix
+(:func:`~stridemap.core.impacts.schur_accelerations`). An impact keeps the other legs'
+constraints (a toe in stance or sliding, a leg at its stop) through it: the plastic impact with
+the rows of the constraint set after the event (:func:`~stridemap.core.impacts.schur_impact`).
+A touchdown with the other toes at the ground within
+:data:`~stridemap.core.coincidence.COINCIDENT_TIME` is the double touchdown, one impact with every
+toe (the generated ``impact_touchdown_all``; its loss is recorded at the leg located first).
+
+Two choices a template makes (:class:`~stridemap.derive.massiveleg.MassiveTemplate`):
+
+* ``liftoff="slide"``: a damped leg's normal force falls to zero before the stop while the
+  no-slip contact still demands a tangential force; releasing both lets the compressed spring
+  drive the lower leg back into the ground. With ``"slide"``, at λ_y = 0 the toe leaves the
+  ground (mode 2) where its free vertical acceleration
+  (:meth:`MassiveSystem.free_toe_acceleration`) is upward; else the tangential force is released
+  and the toe slides (mode 4, the sliding contact's normal force λ_y,s holding it down, its
+  lift-off at λ_y,s = 0 with the same check); where neither is consistent the toe is held on the
+  ground until the stop (``held<i>``: its lift-off indicator disarmed). A sliding toe keeps the
+  stance torque; the stop from sliding is the stop impact.
+* ``swing="in_flight"``: a leg after its stop holds its absolute angle at the stop (its flight
+  law with its setpoint replaced by that angle) while another leg is on the ground, and swings to
+  its setpoint once no leg is.
+
+One leg with neither choice is integrated in the hopper's formulation above (its numbers to the
+last bit).
 
 Example
 -------
@@ -56,6 +84,7 @@ Example
 from __future__ import annotations
 
 from functools import cached_property
+from itertools import product
 
 import casadi as ca
 import numpy as np
@@ -203,7 +232,8 @@ class MassiveSystem:
 
     State (``index``): q, q̇, then per leg i ``mode<i>``, ``stance<i>`` (1 in stance, else 0),
     ``toe<i>`` (x_toe), ``t_td<i>``, ``gamma_td<i>``, ``t_stop<i>``, ``t_lo<i>``, ``dE_td<i>``,
-    ``dE_stop<i>`` (and ``t_slip<i>`` where the template's lift-off slides); then ``W_hip``,
+    ``dE_stop<i>`` (and ``t_slip<i>``, ``held<i>`` where the template's lift-off slides,
+    ``gamma_stop<i>`` where its legs swing in flight); then ``W_hip``,
     ``W_damp``, ``clock``, ``done``, ``fault``. Parameters P = (u, pv): the setpoints, then the
     parameter vector.
     """
@@ -318,11 +348,10 @@ class MassiveSystem:
             out = ca.if_else(self._kind_is(Z, i, kind), self._select(Z, value, rest, fixed | {i: kind}), out)
         return out
 
-    def _rows(self, kinds, q, pv):
-        """The constraint rows of a combination of leg kinds (toe rows of the legs in stance, the
-        toe's vertical row of a sliding leg, the stop row of a locked leg) and their biases J̇ q̇
-        as a function of q̇."""
-        m = self.model
+    @staticmethod
+    def _rows(kinds):
+        """The constraint rows of a combination of leg kinds: (``toe``, leg, its rows) of the legs
+        in stance (both rows) or sliding (the vertical row), (``stop``, leg, None) of a locked leg."""
         rows = []
         for i, kind in enumerate(kinds):
             if kind == "stance":
@@ -337,7 +366,7 @@ class MassiveSystem:
         """(J, J̇ q̇) of a combination of leg kinds (None where no leg is constrained)."""
         m = self.model
         J, c = [], []
-        for what, i, sl in self._rows(kinds, q, pv):
+        for what, i, sl in self._rows(kinds):
             if what == "toe":
                 J.append(m.toe_jacobian(i, q, pv)[sl, :])
                 c.append(m.toe_bias(i, q, qd, pv)[sl])
@@ -417,7 +446,6 @@ class MassiveSystem:
         key = (id(Z), id(P))
         cache = self.__dict__.setdefault("_combo_cache", {})
         if key not in cache:
-            from itertools import product
             cache[key] = (Z, P, {kinds: self._accelerations(kinds, Z, P)
                                  for kinds in product(self.kinds, repeat=self.model.nlegs)})
         return cache[key][2]

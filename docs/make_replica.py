@@ -101,6 +101,74 @@ def contact_ends(P, x, u):
     return [(Z[I[f"t_slip{i}"]], Z[I[f"t_lo{i}"]], Z[I[f"t_stop{i}"]]) for i in range(P.massive_model.nlegs)]
 
 
+#: a bounding cycle of the undamped replica (b = 0) at γ_ref = (18°, 14°), ẋ = 1 m/s: the section
+#: state and the stance torque c (tau_b = tau_f = −c), the start of the continuation in b
+CYCLE_U = np.array([18.0, 14.0]) * DEG
+CYCLE_GUESS = np.array([0.42221, 0.00214, 0.34041, 0.25902, 1.0, 0.39165, 0.58455, 0.53818, 10.52781])
+CYCLE_B = (0.0, 2.0, 5.0, 8.0, 10.0)
+
+
+def newton(F, z, tol=1e-10, maxit=40):
+    """Newton with a backtracking line search on ``F(z) -> (r, J, stride)``; (z, stride, iterations)
+    or (z, None, message) where it stops."""
+    try:
+        r, J, s = F(z)
+    except (StrideError, ValueError) as exc:
+        return z, None, str(exc).split("fails: ")[-1]
+    for it in range(maxit):
+        if np.abs(r).max() < tol:
+            return z, s, it
+        dz = np.linalg.lstsq(J, -r, rcond=None)[0]
+        lam = 1.0
+        while lam > 1e-4:
+            try:
+                r2, J2, s2 = F(z + lam * dz)
+                if np.abs(r2).max() < (1 - 0.1 * lam) * np.abs(r).max():
+                    break
+            except (StrideError, ValueError):
+                pass
+            lam /= 2
+        else:
+            return z, None, f"the line search stalls at a residual of {np.abs(r).max():.3g}"
+        z, r, J, s = z + lam * dz, r2, J2, s2
+    return z, None, f"no convergence in {maxit} iterations"
+
+
+def replica_cycle(z, b, u, xdot, compiled):
+    """The replica's cycle with ẋ pinned and the stance torque c (tau_b = tau_f = −c) solved:
+    P(x) = x, x_ẋ = xdot; ∂P/∂c by central differences (h = 1e-6 N m)."""
+    maps = {}
+
+    def P(c):
+        if c not in maps:
+            maps[c] = replica({"b": b, "tau_b": -c, "tau_f": -c}, compiled=compiled)
+        return maps[c]
+
+    def F(z):
+        x, c = z[:8], float(z[8])
+        s = P(c).evaluate(x, u)
+        h = 1e-6
+        dc = (P(c + h)(x, u) - P(c - h)(x, u)) / (2 * h)
+        J = np.zeros((9, 9))
+        J[:8, :8], J[:8, 8], J[8, 4] = s.A - np.eye(8), dc, 1.0
+        return np.concatenate([s.next - x, [x[4] - xdot]]), J, s
+    return newton(F, z)
+
+
+def massless_cycle(z, b, u, xdot):
+    """The massless template's cycle at touchdown angles u with ẋ pinned and the stance torque c
+    (tau_b = tau_f = −c) solved, as :func:`replica_cycle` (∂P/∂c exact: the torques are inputs)."""
+    M = ReturnMap("scout2", Scout2Params(b=b), actuation=StanceTorque(("back", "front")))
+
+    def F(z):
+        x, c = z[:4], float(z[4])
+        s = M.evaluate(x, np.array([*u, -c, -c]))
+        J = np.zeros((5, 5))
+        J[:4, :4], J[:4, 4], J[4, 2] = s.A - np.eye(4), -(s.B[:, 2] + s.B[:, 3]), 1.0
+        return np.concatenate([s.next - x, [x[2] - xdot]]), J, s
+    return newton(F, np.asarray(z, float))
+
+
 def fmt(v, n=6) -> str:
     return f"{v:.{n}f}"
 
@@ -346,6 +414,53 @@ def main(argv=None):
     else:
         L.append(f"A limit cycle at these torques and setpoints: Newton with the exact A and a line search from the "
                  f"example stops: {msg}. No bounding cycle with constant stance torques was found from there.")
+    L.append("")
+    L.append("## Limit cycles at light damping")
+    L.append("")
+    L.append("With the forward speed pinned at ẋ = 1 m/s and the stance torque (equal on both legs, tau_b = tau_f = "
+             "−c) solved with the state, Newton with the exact A (∂P/∂c by central differences) finds bounding "
+             "cycles of the undamped replica at γ_ref = (18°, 14°), continued in the leg damping b:")
+    L.append("")
+    L.append("| b [N s/m] | x* (y, θ, φ_b, φ_f, ẋ, θ̇, φ̇_b, φ̇_f) | c [N m] | stride [s] | speed [m/s] | "
+             "impact losses [J] | W_damp [J] | W_hip / (m g Δx) | ρ(A) | sequence |")
+    L.append("|---|---|---|---|---|---|---|---|---|---|")
+    z = CYCLE_GUESS.copy()
+    cycles = []
+    for b in CYCLE_B:
+        z_new, sc, info = replica_cycle(z, b, CYCLE_U, 1.0, Pc.compiled)
+        if sc is None:
+            L.append(f"| {b:g} | Newton stops: {info} | | | | | | | | |")
+            break
+        z = z_new
+        rho = float(np.abs(np.linalg.eigvals(sc.A)).max())
+        cycles.append((b, z.copy(), sc, rho))
+        L.append(f"| {b:g} | {vec(z[:8], 5)} | {z[8]:.4f} | {sc.stride_time:.4f} | {sc.x_advance / sc.stride_time:.4f} | "
+                 f"{sc.impact_loss:.3f} | {sc.damper_loss:.3f} | {sc.hip_work / (mtot * 9.81 * sc.x_advance):.4f} | "
+                 f"{rho:.3f} | {', '.join(sc.sequence)} |")
+    L.append("")
+    L.append("Every cycle found is unstable at its fixed setpoints and torques (ρ > 1). Along the family the apex "
+             "falls as the damping grows, and the continuation ends far below Table 2.3's 90 N s/m.")
+    L.append("")
+    L.append("The massless template at each damped cycle's touchdown angles, the same pinned speed and its own "
+             "torque solved (Newton from the replica's torso state and torque):")
+    L.append("")
+    L.append("| b [N s/m] | | y [m] | θ [deg] | θ̇ [deg/s] | c [N m] | speed [m/s] | impact losses [J] | "
+             "W_hip / (m g Δx) | ρ(A) |")
+    L.append("|---|---|---|---|---|---|---|---|---|---|")
+    for b, zc, sc, rho in cycles:
+        if b == 0:
+            continue
+        L.append(f"| {b:g} | replica | {zc[0]:.4f} | {zc[1] / DEG:.3f} | {zc[5] / DEG:.2f} | {zc[8]:.4f} | "
+                 f"{sc.x_advance / sc.stride_time:.4f} | {sc.impact_loss:.3f} | "
+                 f"{sc.hip_work / (mtot * 9.81 * sc.x_advance):.4f} | {rho:.3f} |")
+        xm, sm, info = massless_cycle(np.array([zc[0], zc[1], zc[4], zc[5], zc[8]]), b, sc.touchdown, 1.0)
+        if sm is None:
+            L.append(f"| {b:g} | massless | Newton stops: {info} | | | | | | | |")
+        else:
+            w = float(np.sum(sm.hip_work))
+            L.append(f"| {b:g} | massless | {xm[0]:.4f} | {xm[1] / DEG:.3f} | {xm[3] / DEG:.2f} | {xm[4]:.4f} | "
+                     f"{sm.x_advance / sm.stride_time:.4f} | 0 | {w / (par['m'] * 9.81 * sm.x_advance):.4f} | "
+                     f"{np.abs(np.linalg.eigvals(sm.A)).max():.3f} |")
     write_atomic(args.out, "\n".join(L) + "\n")
     print(f"wrote {args.out}")
 

@@ -27,7 +27,7 @@ from stridemap import ReturnMap, get_model  # noqa: E402
 from stridemap.core.capture import quiet_casadi_event_warning  # noqa: E402
 from stridemap.core.actuation import StanceTorque  # noqa: E402
 from stridemap.core.compiled import compiler_available  # noqa: E402
-from stridemap.core.massive import massive_model  # noqa: E402
+from stridemap.core.model import massive_model  # noqa: E402
 from stridemap.core.params import Scout2Params  # noqa: E402
 from stridemap.errors import StrideError  # noqa: E402
 from stridemap.util.atomic import write_atomic as _write_atomic  # noqa: E402

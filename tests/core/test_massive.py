@@ -10,7 +10,8 @@ import pytest
 from stridemap import ReturnMap
 from stridemap.core.compiled import compiler_available
 from stridemap.core.impacts import kinetic_loss, plastic_impact, saltation_matrix
-from stridemap.core.massive import MassiveSystem, massive_model
+from stridemap.core.massive import MassiveSystem
+from stridemap.core.model import massive_model
 from stridemap.core.massivemap import MassiveMap, MassiveStride
 from stridemap.core.model import available_models, get_model
 from stridemap.core.stride import Stride

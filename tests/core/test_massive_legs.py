@@ -11,7 +11,8 @@ import pytest
 from stridemap import ReturnMap, get_model
 from stridemap.core.compiled import compiler_available
 from stridemap.core.impacts import plastic_impact, schur_accelerations, schur_impact
-from stridemap.core.massive import MassiveSystem, massive_model
+from stridemap.core.massive import MassiveSystem
+from stridemap.core.model import massive_model
 from stridemap.core.massivemap import output_names
 
 G = np.radians([22.0, 17.0])

@@ -11,7 +11,7 @@ import sympy as sp
 from sympy.physics.mechanics import Point, ReferenceFrame, dynamicsymbols
 
 from stridemap.core.impacts import constrained_accelerations
-from stridemap.core.massive import massive_model
+from stridemap.core.model import massive_model
 from stridemap.derive import MassiveLeg, MassiveTemplate, Parameter, SetPoint, TemplateError, build, load_template
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -41,6 +41,7 @@ The engine imports no solver, controller, robot, sweep or command-line code.
 from .gait import Gait, Section, gait_of
 from .model import Model, available_models, get_model
 from .returnmap import ReturnMap, Stride, Trajectory
+from . import massivemap   # registers the map of legs with mass (ReturnMap of a massive model)
 
 __all__ = ["ReturnMap", "Stride", "Trajectory", "Model", "get_model", "available_models", "Gait", "Section",
            "gait_of"]

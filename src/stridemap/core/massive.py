@@ -3,9 +3,9 @@
 :class:`MassiveModel` reads a generated module of a
 :class:`~stridemap.derive.massiveleg.MassiveTemplate` (``TEMPLATE["kind"] == "massive"``): the
 mass matrix M(q), the bias h(q, q̇), the toe, its Jacobian J_T and J̇_T q̇, the leg angle and the
-hip-torque laws. :func:`massive_model` finds one by name (the one registry,
-:func:`~stridemap.core.model.get_model`: e.g. the examples' ``massive_hopper``) or by the path of
-a generated module.
+hip-torque laws. The one registry finds it: ``get_model(name).massive_model``
+(:func:`~stridemap.core.model.get_model`, :func:`~stridemap.core.model.massive_model`: e.g. the
+examples' ``massive_hopper``, or the path of a generated module).
 
 :class:`MassiveSystem` is the stride apex → apex as one hybrid ODE, in the interface of
 :class:`~stridemap.core.hybrid.HybridSystem` that the integrators read (``dae``, ``transition``,
@@ -77,7 +77,8 @@ last bit).
 
 Example
 -------
->>> hs = MassiveSystem(massive_model("massive_hopper"))
+>>> from stridemap.core.model import get_model
+>>> hs = MassiveSystem(get_model("massive_hopper").massive_model)
 >>> [e.name for e in hs.events]
 ['touchdown', 'stop', 'liftoff', 'stop', 'apex', 'ground', 'retouch']
 """
@@ -91,10 +92,9 @@ import numpy as np
 
 from .coincidence import COINCIDENT_TIME
 from .impacts import kinetic_energy, ldl_solve, pinned_accelerations, schur_accelerations, schur_impact
-from .model import get_model
 from .modes import FAULT_GROUND, FAULT_RETOUCH, EventSpec
 
-__all__ = ["MassiveModel", "MassiveSystem", "massive_model", "MODE_NAMES",
+__all__ = ["MassiveModel", "MassiveSystem", "MODE_NAMES",
            "FAULT_STOP_AT_TOUCHDOWN", "FAULT_TOE_STAYS", "RETOUCH_DEPTH", "FAULT_NAMES"]
 
 #: The leg's modes (the state ``mode0``).
@@ -214,17 +214,6 @@ class MassiveModel:
         """``(q, qd, pv) -> E``."""
         q, qd, p = ca.SX.sym("q", self.nq), ca.SX.sym("qd", self.nq), ca.SX.sym("pv", self.n_param_vector)
         return ca.Function(f"{self.name}_energy", [q, qd, p], [self.energies(q, qd, p)[2]])
-
-
-def massive_model(name_or_path) -> MassiveModel:
-    """The :class:`MassiveModel` of a template with massive legs: a registered name or path (as
-    :func:`~stridemap.core.model.get_model` takes it) or a :class:`~stridemap.core.model.Model`."""
-    if isinstance(name_or_path, MassiveModel):
-        return name_or_path
-    model = get_model(name_or_path)
-    if not model.massive:
-        raise ValueError(f"{model.name!r} is not a template with massive legs")
-    return model.massive_model
 
 
 class MassiveSystem:
@@ -515,7 +504,8 @@ class MassiveSystem:
         evaluate the stance's contact force (the lift-off indicator) and a stance step none of
         the flight indicators.
 
-        >>> hs = MassiveSystem(massive_model("massive_hopper"))
+        >>> from stridemap.core.model import get_model
+        >>> hs = MassiveSystem(get_model("massive_hopper").massive_model)
         >>> hs.constant_in_contact([0]), hs.constant_in_contact([1])
         ({11: 0.0}, {11: 1.0, 10: 1.0})
         """

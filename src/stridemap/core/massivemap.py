@@ -46,7 +46,7 @@ from .compiled import compiler_available
 from .capture import quiet_casadi_event_warning
 from .functions import BUILD_LOCK
 from .massive import FAULT_NAMES, MODE_NAMES, MassiveModel, MassiveSystem
-from .returnmap import ReturnMap
+from .returnmap import ReturnMap, register_map_kind
 from .stride import Stride, Trajectory
 from ..util.validation import is_real, real_vector
 
@@ -363,3 +363,6 @@ def _phases(model, sequence) -> tuple:
                 contact[i] = int(e == f"touchdown{s}")
                 out.append(model.gait.phase_of(contact))
     return tuple(out)
+
+
+register_map_kind("massive", MassiveMap)

@@ -49,7 +49,7 @@ from .gait import Gait, gait_of
 from .params import params_class
 
 __all__ = ["Model", "Constant", "Reduction", "get_model", "MODELS", "available_models", "load_module", "Shadow",
-           "shadowing"]
+           "shadowing", "massive_model", "underivable"]
 
 #: entry-point group through which installed packages register templates
 ENTRY_POINT_GROUP = "stridemap.templates"
@@ -579,6 +579,22 @@ def load_module(path) -> object:
 
 def _cache_dir() -> Path:
     return Path(os.environ.get("STRIDEMAP_CACHE") or Path.home() / ".cache" / "stridemap") / "templates"
+
+
+def massive_model(name_or_path):
+    """The :class:`~stridemap.core.massive.MassiveModel` of a template with massive legs: a
+    registered name or path (as :func:`get_model` takes it), a :class:`Model`, or a MassiveModel.
+
+    >>> massive_model("massive_hopper").nlegs
+    1
+    """
+    from .massive import MassiveModel   # (massive.py reads generated modules; it imports nothing of this one)
+    if isinstance(name_or_path, MassiveModel):
+        return name_or_path
+    model = get_model(name_or_path)
+    if not model.massive:
+        raise ValueError(f"{model.name!r} is not a template with massive legs")
+    return model.massive_model
 
 
 def underivable(path, exc) -> str:

@@ -51,7 +51,8 @@ from .model import get_model
 from .stride import COINCIDENT, Stride, Trajectory, diagnose, ordered_events
 from ..util.validation import check_int, is_real, real_vector
 
-__all__ = ["ReturnMap", "Stride", "Trajectory", "DEFAULT_TOL", "METHODS", "CVODES_COINCIDENT"]
+__all__ = ["ReturnMap", "Stride", "Trajectory", "DEFAULT_TOL", "METHODS", "CVODES_COINCIDENT", "MAP_KINDS",
+           "register_map_kind"]
 
 #: The default absolute and relative tolerance of the integrators.
 DEFAULT_TOL = 1e-12
@@ -76,6 +77,23 @@ def _plain_vector(v, n: int):
         return np.array(v, dtype=float)
     except OverflowError:   # an int too large for a float
         return None
+
+
+#: The map class of each model kind other than the massless legs' (``Model.kind`` → a ReturnMap
+#: subclass); :func:`register_map_kind` fills it, ``ReturnMap(model)`` reads it.
+MAP_KINDS: dict = {}
+
+
+def register_map_kind(kind: str, cls) -> None:
+    """Make ``ReturnMap(model)`` of a model of ``kind`` an instance of ``cls`` (a ReturnMap subclass).
+
+    The massive-leg map registers itself (``register_map_kind("massive", MassiveMap)`` in
+    :mod:`stridemap.core.massivemap`, imported with :mod:`stridemap.core`), so this module needs
+    no knowledge of it.
+    """
+    if not (isinstance(cls, type) and issubclass(cls, ReturnMap)):
+        raise ValueError(f"a map kind's class must be a ReturnMap subclass, got {cls!r}")
+    MAP_KINDS[kind] = cls
 
 
 class ReturnMap:
@@ -145,13 +163,17 @@ class ReturnMap:
     """
 
     def __new__(cls, *args, **kwargs):
-        """A model whose legs have mass (``Model.kind == "massive"``) gets its map of the massive
-        hybrid system, :class:`~stridemap.core.massivemap.MassiveMap` (a ReturnMap)."""
+        """A model of another kind than the thesis's massless legs (``Model.kind``, e.g. legs with
+        mass) gets the map registered for its kind (:func:`register_map_kind`; the massive-leg map
+        :class:`~stridemap.core.massivemap.MassiveMap`, a ReturnMap)."""
         if cls is ReturnMap:
             model = args[0] if args else kwargs.get("model")
-            if model is not None and get_model(model).massive:
-                from .massivemap import MassiveMap   # (it builds on this module)
-                return super().__new__(MassiveMap)
+            kind = "massless" if model is None else get_model(model).kind
+            if kind != "massless":
+                if kind not in MAP_KINDS:
+                    raise ValueError(f"no return map is registered for models of kind {kind!r} "
+                                     f"(stridemap.core.returnmap.register_map_kind)")
+                return super().__new__(MAP_KINDS[kind])
         return super().__new__(cls)
 
     def __reduce__(self):

@@ -38,11 +38,9 @@ def test_scan_without_a_fixed_point_and_refusals(capsys):
 
 
 def test_scan_json_follows_the_schema(capsys):
-    """Where the package ships the JSON Schema of --json output, the scan's object is valid in it."""
+    """The scan's object is valid in the JSON Schema the package ships (jsonschema: the test extra)."""
+    import jsonschema
     from stridemap.cli import output
-    if not hasattr(output, "load_schema"):
-        pytest.skip("this version ships no JSON schema")
-    jsonschema = pytest.importorskip("jsonschema")
     for argv in (["--pin", "energy=1784.8"], ["--apex-height", "1", "--speed", "5"]):
         for deg in ("22", "26"):
             code, out, _ = run(capsys, "solve", "slip", "--touchdown-deg", deg, *argv, "--scan", "--json")

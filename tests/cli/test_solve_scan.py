@@ -1,7 +1,6 @@
 """``stridemap solve MODEL --touchdown-deg ... --pin energy=... --scan``: every fixed point on the level."""
 import json
 
-
 from stridemap.cli.app import main
 
 

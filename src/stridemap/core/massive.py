@@ -223,11 +223,11 @@ class MassiveSystem:
     ``toe<i>`` (x_toe), ``t_td<i>``, ``gamma_td<i>``, ``t_stop<i>``, ``t_lo<i>``, ``dE_td<i>``,
     ``dE_stop<i>`` (and ``t_slip<i>``, ``held<i>`` where the template's lift-off slides,
     ``gamma_stop<i>`` where its legs swing in flight); then ``W_hip``,
-    ``W_damp``, ``clock``, ``done``, ``fault``. Parameters P = (u, pv): the setpoints, then the
-    parameter vector.
+    ``W_damp``, ``clock``, ``done``, ``fault``. Parameters P = (u, pv): the setpoints (with an
+    ``actuation``: its inputs, :mod:`stridemap.core.massiveactuated`), then the parameter vector.
     """
 
-    def __init__(self, model: MassiveModel):
+    def __init__(self, model: MassiveModel, actuation=None):
         qs, ps = ca.SX.sym("q", model.nq), ca.SX.sym("p", model.n_param_vector)
         for i in range(model.nlegs):
             Jxy = model.toe_jacobian(i, qs, ps)[:, :2]
@@ -239,7 +239,12 @@ class MassiveSystem:
         self.passive = False
         self.general = False
         self.cycle = False
-        self.actuation = None
+        #: what drives the hips on the ground in place of the template's stance law (None: the
+        #: template's laws; :mod:`stridemap.core.massiveactuated`)
+        self.actuation = actuation
+        if actuation is not None:
+            from .massiveactuated import check_massive_actuated
+            check_massive_actuated(model, actuation)
         #: the template's lift-off: ``"release"`` or ``"slide"`` (:class:`~stridemap.derive.MassiveTemplate`)
         self.liftoff = model.meta.get("liftoff", "release")
         self.slide = self.liftoff == "slide"
@@ -258,7 +263,10 @@ class MassiveSystem:
         self.state_names = tuple(names)
         self.index = {n: k for k, n in enumerate(names)}
         self.nz = len(names)
-        self.n_td = self.n_inputs = len(model.input_names)
+        #: the template's flight setpoints
+        self.n_setpoints = len(model.input_names)
+        # the map inputs (all differentiated): the setpoints, or an actuation's inputs
+        self.n_td = self.n_inputs = self.n_setpoints if actuation is None else len(actuation.input_names)
         self.td_index = tuple(range(self.n_td))
         self.np = self.n_inputs + model.n_param_vector
         self.flow_states = ("W_hip", "W_damp")
@@ -273,12 +281,43 @@ class MassiveSystem:
         events += [EventSpec("apex", "apex", None), EventSpec("ground", "ground", None)]
         events += [EventSpec(f"retouch{model.legs[i]['suffix']}", "retouch", i) for i in range(nl)]
         self.events = tuple(events)
+        if actuation is not None:
+            setpoints = [self.setpoint_index(i) for i in range(nl)]
+            if sorted(setpoints) != list(range(self.n_setpoints)):
+                raise ValueError(f"model {model.name!r}: the legs' flight laws read the setpoints {setpoints}; "
+                                 f"{actuation.name} needs each leg's own setpoint")
+            self._setpoint_of = tuple(setpoints)
         self._build()
 
     # -- helpers ------------------------------------------------------------------------
     def _parts(self, Z, P):
+        """(q, q̇, the template's setpoints, pv) of (Z, P); with an actuation the setpoint of leg i
+        is the actuation's touchdown input of leg i."""
         nq = self.model.nq
-        return Z[0:nq], Z[nq:2 * nq], P[:self.n_inputs], P[self.n_inputs:]
+        if self.actuation is None:
+            return Z[0:nq], Z[nq:2 * nq], P[:self.n_inputs], P[self.n_inputs:]
+        u = [None] * self.n_setpoints
+        for i, k in enumerate(self.actuation.touchdown_inputs):
+            u[self._setpoint_of[i]] = P[k]
+        return Z[0:nq], Z[nq:2 * nq], ca.vertcat(*u), P[self.n_inputs:]
+
+    def stance_torques(self, Z, P):
+        """Per leg the hip torque on the ground: the template's stance law, or with an actuation
+        its torques (:meth:`Actuation.field <stridemap.core.actuation.Actuation.field>` at the
+        :class:`~stridemap.core.massiveactuated.MassiveActuatedState` of (Z, P); cached on Z, P)."""
+        m = self.model
+        if self.actuation is None:
+            q, qd, u, pv = self._parts(Z, P)
+            return [m.torque(i, "stance", q, qd, pv, u) for i in range(m.nlegs)]
+        from .massiveactuated import MassiveActuatedState
+        key = (id(Z), id(P))
+        cache = self.__dict__.setdefault("_torque_cache", {})
+        if key not in cache:
+            fld = self.actuation.field(MassiveActuatedState(self, Z, P))
+            if len(fld.torques) != m.nlegs:
+                raise ValueError(f"{self.actuation.name} gave {len(fld.torques)} hip torque(s) for {m.nlegs} legs")
+            cache[key] = (Z, P, list(fld.torques))
+        return cache[key][2]
 
     def _s(self, Z, name):
         return Z[self.index[name]]
@@ -295,7 +334,8 @@ class MassiveSystem:
         M, h = m.mass_matrix(q, pv), m.bias(q, qd, pv)
         a, li = m.angle_index[0], m.length_index[0]
         e_a = self._unit(a)
-        tau_f, tau_s = m.torque(0, "flight", q, qd, pv, u), m.torque(0, "stance", q, qd, pv, u)
+        tau_f = m.torque(0, "flight", q, qd, pv, u)
+        tau_s = m.torque(0, "stance", q, qd, pv, u) if self.actuation is None else self.stance_torques(Z, P)[0]
         rhs_f = tau_f * e_a - h
         # locked flight: the rows r ≠ l, M_rr q̈_r = b_r; free flight from the same factors by the
         # Schur complement of M_rr: q̈_l = (b_l − M_lr M_rr⁻¹ b_r) / (M_ll − M_lr M_rr⁻¹ M_rl),
@@ -376,8 +416,13 @@ class MassiveSystem:
         M, h = m.mass_matrix(q, pv), m.bias(q, qd, pv)
         # a sliding toe is still on the ground: the hip keeps its stance law until the toe leaves
         # the ground (the stop or the sliding contact's lift-off)
-        taus = [m.torque(i, "stance" if k in ("stance", "slide") else "flight", q, qd, pv, u)
-                for i, k in enumerate(kinds)]
+        if self.actuation is None:
+            taus = [m.torque(i, "stance" if k in ("stance", "slide") else "flight", q, qd, pv, u)
+                    for i, k in enumerate(kinds)]
+        else:
+            ground = self.stance_torques(Z, P)
+            taus = [ground[i] if k in ("stance", "slide") else m.torque(i, "flight", q, qd, pv, u)
+                    for i, k in enumerate(kinds)]
         if self.swing == "in_flight" and any(k in ("stance", "slide") for k in kinds):
             # a leg after its stop holds its angle at the stop while another leg is on the ground
             for i, k in enumerate(kinds):
@@ -417,9 +462,9 @@ class MassiveSystem:
         on; a law that reads none or several cannot be held)."""
         m = self.model
         q, qd = ca.SX.sym("q", m.nq), ca.SX.sym("qd", m.nq)
-        pv, u = ca.SX.sym("pv", m.n_param_vector), ca.SX.sym("u", self.n_inputs)
+        pv, u = ca.SX.sym("pv", m.n_param_vector), ca.SX.sym("u", self.n_setpoints)
         tau = m.torque(leg, "flight", q, qd, pv, u)
-        k = [j for j in range(self.n_inputs) if ca.depends_on(tau, u[j])]
+        k = [j for j in range(self.n_setpoints) if ca.depends_on(tau, u[j])]
         if len(k) != 1:
             raise ValueError(f"{m.name}: the flight law of leg {leg} reads {len(k)} setpoints; swing='in_flight' "
                              f"needs one per leg")
@@ -428,7 +473,7 @@ class MassiveSystem:
     def _hold_inputs(self, Z, u, leg):
         """The setpoints with that of ``leg`` replaced by its angle at the stop."""
         k = self.setpoint_index(leg)
-        return ca.vertcat(*[self._s(Z, f"gamma_stop{leg}") if j == k else u[j] for j in range(self.n_inputs)])
+        return ca.vertcat(*[self._s(Z, f"gamma_stop{leg}") if j == k else u[j] for j in range(self.n_setpoints)])
 
     def _combos(self, Z, P):
         """{kinds: (q̈, [τ_i], [λ_y,i])} of every combination of leg kinds (cached on Z, P)."""

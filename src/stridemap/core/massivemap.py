@@ -33,6 +33,7 @@ True
 """
 from __future__ import annotations
 
+import hashlib
 import math
 import threading
 from functools import lru_cache
@@ -123,13 +124,16 @@ def erk_integrator(name, hs, tol, t_max, max_step, nfwd=0):
 
 
 @lru_cache(maxsize=None)
-def _functions(model: MassiveModel, tol: float, t_max: float, compiled: bool, max_step: float):
-    """(hs, stride, stride_jac, stats) of ``model``: ``stride(x, u, p) -> (Y, D)``,
-    ``stride_jac(x, u, p) -> (Y, D, dY/dx, dY/du)``; stats None on the interpreted path."""
+def _functions(model: MassiveModel, tol: float, t_max: float, compiled: bool, max_step: float, actuation=None):
+    """(hs, stride, stride_jac, stats) of ``model`` (driven by ``actuation``, or by its own laws):
+    ``stride(x, u, p) -> (Y, D)``, ``stride_jac(x, u, p) -> (Y, D, dY/dx, dY/du)``; stats None on
+    the interpreted path."""
     with BUILD_LOCK:
-        hs = MassiveSystem(model)
+        hs = MassiveSystem(model, actuation)
         outputs = massive_outputs(hs)
-        names = (f"{model.tag}_massive_c", f"{model.tag}_massive_jac_c")
+        tag = model.tag if actuation is None else (
+            f"{model.tag}_act{hashlib.sha256(repr(actuation.key).encode()).hexdigest()[:8]}")
+        names = (f"{tag}_massive_c", f"{tag}_massive_jac_c")
         if compiled:
             c_stride, c_jac, c_stats = dop853.compile_stride(names, hs, outputs, tol, t_max, max_step=max_step)
             return hs, c_stride, c_jac, c_stats
@@ -163,8 +167,11 @@ class MassiveMap(ReturnMap):
     model: a massive-leg template: its registered name, the path of its template file or generated
         module, or its :class:`~stridemap.core.model.Model`.
     params: the model's parameter dataclass (``model.params_type``; default its defaults).
-    actuation: not available for massive legs (their hips are driven by the template's servo and
-        stance laws); anything but None is refused.
+    actuation: what drives the hips on the ground in place of the template's stance law (an
+        :class:`~stridemap.core.actuation.Actuation` without discrete state, e.g.
+        :class:`~stridemap.core.actuation.StanceTorque`; its touchdown inputs become the flight
+        setpoints, its inputs the map's: :mod:`stridemap.core.massiveactuated`); None (default):
+        the template's own laws.
     tol: the integration tolerance (rtol = atol) of both paths (default 1e-12).
     t_max: the horizon [s] (default the template's).
     compiled: ``"auto"`` (the compiled DOP853 driver where a C compiler is available, else
@@ -188,8 +195,8 @@ class MassiveMap(ReturnMap):
             raise ValueError(f"params for {self.model.name!r} must be a "
                              f"{self.model.params_type.__name__}, got {type(self.params).__name__}")
         if actuation is not None:
-            raise ValueError(f"model {self.model.name!r}: an actuation needs massless legs; the hips of a template "
-                             f"with massive legs follow its own flight servo and stance laws")
+            from .massiveactuated import check_massive_actuated
+            check_massive_actuated(self.massive_model, actuation)
         if not (is_real(tol) and 1e-15 <= tol <= 1e-3):
             raise ValueError(f"tol must be a number in [1e-15, 1e-3], got {tol!r}")
         if integrator != "erk":
@@ -201,7 +208,8 @@ class MassiveMap(ReturnMap):
             compiled = bool(compiled)
         if compiled is not True and compiled is not False:
             raise ValueError(f"compiled must be 'auto', True or False, got {compiled!r}")
-        self.actuation = None
+        #: what drives the hips on the ground (None: the template's own laws)
+        self.actuation = actuation
         self.passive = False
         self.tol = float(tol)
         self.t_max = self.model.t_max if t_max is None else float(t_max)
@@ -214,7 +222,7 @@ class MassiveMap(ReturnMap):
         self._pv = np.asarray(self.model.param_vector(self.params), float)
         self.p = self._pv
         self.hs, self._stride, self._jac, self._stats = _functions(self.massive_model, self.tol, self.t_max,
-                                                                   self.compiled, self.max_step)
+                                                                   self.compiled, self.max_step, actuation)
         #: the hybrid system (:class:`~stridemap.core.massive.MassiveSystem`)
         self.hybrid = self.hs
         self._count_lock = threading.Lock()
@@ -226,12 +234,13 @@ class MassiveMap(ReturnMap):
 
     @property
     def nu(self) -> int:
-        return len(self.model.input_names)
+        return len(self.input_names)
 
     @property
     def input_names(self) -> tuple[str, ...]:
-        """The setpoints of the flight servo (the columns of B)."""
-        return self.model.input_names
+        """The columns of B: the setpoints of the flight servo, or with an actuation its inputs
+        (its touchdown inputs the setpoints)."""
+        return self.model.input_names if self.actuation is None else tuple(self.actuation.input_names)
 
     def check_inputs(self, x, u, ground=None):
         """The section state x and setpoints u, validated, as fresh 1-D float arrays (ValueError

@@ -1,0 +1,156 @@
+"""An :class:`~stridemap.core.actuation.Actuation` on legs with mass: what it sees and what it drives.
+
+A template with massive legs (:mod:`stridemap.core.massive`) has its own hip laws: a flight
+servo toward the setpoints and a stance law. ``ReturnMap(model, params, actuation=...)`` of such
+a template hands the hips in stance to the actuation:
+
+* **inputs**: the map's inputs are the actuation's (:attr:`Actuation.input_names`, in its
+  order: B has one column for each, exact). The actuation's touchdown input of leg i
+  (:attr:`Actuation.touchdown_inputs`) is the setpoint of that leg's flight servo (the template's
+  setpoint that its flight law reads, :meth:`MassiveSystem.setpoint_index
+  <stridemap.core.massive.MassiveSystem.setpoint_index>`): the massive leg swings toward it, and
+  the angle at touchdown is a result (``stride.touchdown``), not the input itself.
+* **hip torques**: on the ground (stance, and a toe sliding after its lift-off) the hip torque of
+  leg i is the actuation's τ_i (:meth:`Actuation.field`) in place of the template's stance law
+  (for the replica its constant parameters ``tau_b``, ``tau_f``, which no longer matter); in
+  flight the template's servo drives the hip as before.
+* **energy**: the hip work W_hip = ∫ Σ τ_i φ̇_i dt (φ_i the hip coordinate of leg i) and the
+  damper loss are integrated as for the template, so E_end − E_start = W_hip − W_damp − ΔE_td −
+  ΔE_stop holds with the actuation's torques.
+
+What the actuation sees (:class:`MassiveActuatedState`, the interface of
+:class:`~stridemap.core.actuated.ActuatedState`): per leg (l, γ, l̇, γ̇) — the leg length hip to
+toe, the absolute leg angle from the vertical (the template's ``leg_angle``) and their rates —,
+the pitch θ and θ̇ (0 and None without pitch), per leg the hip speed φ̇ (the rate of the leg's
+hip coordinate, the power τ φ̇), and per leg its mode in the actuation's terms
+(:data:`ACTUATION_MODE`): 0 flight before touchdown (the massive mode 0), 1 on the ground
+(stance, 1, and sliding, 4), 2 in the air after the lift-off (free flight, 2, and locked after the
+stop, 3).
+
+Today an actuation on massive legs has no discrete state of its own: actuations with flags,
+events, integrated flows or runtime constants (the bounding controller with its drive) are
+refused by name (:func:`check_massive_actuated`), as are templates without one flight setpoint per
+leg.
+
+Example
+-------
+>>> import numpy as np
+>>> from stridemap import ReturnMap
+>>> from stridemap.core.actuation import StanceTorque
+>>> P = ReturnMap("scout2_replica", actuation=StanceTorque(("back", "front")), compiled=False)
+>>> P.input_names
+('back_touchdown_angle', 'front_touchdown_angle', 'back_torque', 'front_torque')
+>>> x, u = P.model.example
+>>> s = P.evaluate(x, [*u, -12.0, -12.0])
+>>> s.B.shape
+(8, 4)
+>>> bool(abs(s.energy_residual) < 1e-9 * s.energy_start)
+True
+"""
+from __future__ import annotations
+
+import casadi as ca
+
+from .actuation import Actuation, missing_event_methods
+
+__all__ = ["MassiveActuatedState", "check_massive_actuated", "ACTUATION_MODE"]
+
+#: the massive leg's mode (:data:`~stridemap.core.massive.MODE_NAMES`) → the actuation's mode
+#: (0 flight before touchdown, 1 on the ground, 2 in the air after the lift-off)
+ACTUATION_MODE = {0: 0, 1: 1, 2: 2, 3: 2, 4: 1}
+
+
+def check_massive_actuated(model, actuation) -> None:
+    """Raise a ValueError, naming what is missing, unless ``actuation`` can drive the massive-leg
+    ``model`` (a :class:`~stridemap.core.massive.MassiveModel`): one leg per driven leg, one touchdown
+    input per leg, one flight setpoint per leg (the actuation's touchdown inputs take their place),
+    and an actuation without flags, events, flows or runtime constants.
+
+    >>> from stridemap import get_model
+    >>> from stridemap.core.actuation import StanceTorque
+    >>> check_massive_actuated(get_model("massive_hopper").massive_model, StanceTorque(("back", "front")))
+    Traceback (most recent call last):
+    ...
+    ValueError: the stance torque drives 2 leg(s); model 'massive_hopper' has 1
+    """
+    if not isinstance(actuation, Actuation):
+        raise ValueError(f"actuation must be a stridemap.core.actuation.Actuation, got {type(actuation).__name__}")
+    who, name = actuation.name, model.name
+    if actuation.nlegs != model.nlegs:
+        raise ValueError(f"{who} drives {actuation.nlegs} leg(s); model {name!r} has {model.nlegs}")
+    if len(actuation.touchdown_inputs) != model.nlegs:
+        raise ValueError(f"{who} names {len(actuation.touchdown_inputs)} touchdown input(s) for {model.nlegs} legs")
+    if len(model.input_names) != model.nlegs:
+        raise ValueError(f"model {name!r} has {len(model.input_names)} flight setpoint(s) "
+                         f"{tuple(model.input_names)} for {model.nlegs} leg(s); {who} needs one per leg "
+                         f"(its touchdown inputs become them)")
+    missing = missing_event_methods(actuation)
+    if missing:
+        raise ValueError(f"{who} ({type(actuation).__name__}) declares events {tuple(actuation.event_kinds)} but "
+                         f"does not define {' and '.join(m + '()' for m in missing)}")
+    extra = [w for w, v in (("flags", actuation.flags), ("events", actuation.event_kinds),
+                            ("flows", actuation.flows), ("runtime constants", actuation.parameter_names)) if v]
+    if extra:
+        raise ValueError(f"model {name!r} has massive legs: {who} ({type(actuation).__name__}) has "
+                         f"{' and '.join(extra)}, which an actuation on massive legs cannot have yet "
+                         f"(only hip torques from its inputs and the state)")
+
+
+class MassiveActuatedState:
+    """What an actuation sees of the hybrid state Z of a massive-leg stride, with P = (u, pv)
+    (CasADi symbols; the interface of :class:`~stridemap.core.actuated.ActuatedState`).
+
+    Attributes
+    ----------
+    legs: per leg (l, γ, l̇, γ̇): its length hip to toe, its absolute angle from the vertical, their rates
+    theta, theta_dot: the pitch and its rate (0 and None without pitch)
+    hip_speed: per leg φ̇, the rate of its hip coordinate (the hip torque's power is τ φ̇)
+    modes: per leg :data:`ACTUATION_MODE` of its mode: 0 flight before touchdown, 1 on the ground,
+        2 in the air after the lift-off
+    done: 1 once the stride has ended
+    Z, P: the hybrid state and parameters themselves
+    """
+
+    def __init__(self, hs, Z, P):
+        m = hs.model
+        nq, nu = m.nq, hs.n_inputs
+        q, qd = Z[0:nq], Z[nq:2 * nq]
+        self._hs, self.Z, self.P, self._pv = hs, Z, P, P[nu:]
+        self.done = Z[hs.index["done"]]
+        k = m.pitch_index
+        self.theta, self.theta_dot = (0.0, None) if k is None else (q[k], qd[k])
+        self.legs, self.hip_speed, self.modes = [], [], []
+        for i in range(m.nlegs):
+            g, gd = m.leg_angle(i, q, qd, self._pv)
+            li = m.length_index[i]
+            self.legs.append((q[li], g, qd[li], gd))
+            self.hip_speed.append(qd[m.angle_index[i]])
+            mode = Z[hs.index[f"mode{i}"]]
+            self.modes.append(ca.if_else(mode == 0, 0, ca.if_else(ca.logic_or(mode == 1, mode == 4), 1, 2)))
+
+    def flag(self, name: str, leg: int):
+        """Massive legs carry no actuation flags (KeyError)."""
+        raise KeyError(f"an actuation on massive legs has no flags, asked for {name!r} of leg {leg}")
+
+    def input(self, k: int):
+        """The actuation's input ``k`` (its index in :attr:`Actuation.input_names`)."""
+        return self.P[k]
+
+    def parameter(self, name: str):
+        """Massive legs take no runtime constants of an actuation (KeyError)."""
+        raise KeyError(f"an actuation on massive legs has no runtime constants, asked for {name!r}")
+
+    def damping(self, leg: int):
+        """The damping b_i [N s/m] of leg ``leg``."""
+        m = self._hs.model
+        return m.param(self._pv, m.legs[leg]["damping"])
+
+    def param(self, name: str):
+        """The model parameter ``name``."""
+        return self._hs.model.param(self._pv, name)
+
+    def updated(self, updates: dict) -> "MassiveActuatedState":
+        """Massive legs carry no flags: only the empty update (the state itself)."""
+        if updates:
+            raise KeyError("an actuation on massive legs has no flags to update")
+        return self

@@ -1,0 +1,112 @@
+"""An actuation on massive legs: the Scout II replica with the stance torque as map inputs (B
+columns for them, exact), compiled against interpreted, A and B against central differences, the
+energy balance with the actuation's hip work and the impact losses, refusals by name."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from stridemap import ReturnMap, get_model
+from stridemap.core.actuation import StanceTorque
+from stridemap.core.compiled import compiler_available
+from stridemap.core.massive import MassiveSystem
+from stridemap.core.massiveactuated import ACTUATION_MODE, check_massive_actuated
+
+G = np.radians([22.0, 17.0])
+X = np.array([0.36, 0.0, G[0], G[1], 1.4, 0.5, -0.5, -0.5])   # the template's example
+TAU = np.array([-10.0, -14.0])
+U = np.concatenate([G, TAU])
+needs_cc = pytest.mark.skipif(not compiler_available(), reason="no C compiler")
+
+
+def actuated(compiled=False, params=None):
+    model = get_model("scout2_replica")
+    return ReturnMap(model, model.params_type(**(params or {})), actuation=StanceTorque(("back", "front")),
+                     compiled=compiled)
+
+
+@pytest.fixture(scope="module")
+def interpreted():
+    return actuated()
+
+
+def central(P, x, u, h=1e-6):
+    nx, nu = len(x), len(u)
+    J = np.zeros((nx, nx + nu))
+    for j in range(nx + nu):
+        e = np.zeros(nx + nu)
+        e[j] = h
+        J[:, j] = (P(x + e[:nx], u + e[nx:]) - P(x - e[:nx], u - e[nx:])) / (2 * h)
+    return J[:, :nx], J[:, nx:]
+
+
+def test_the_actuation_inputs_are_the_map_inputs(interpreted):
+    P = interpreted
+    assert type(P).__name__ == "MassiveMap" and P.actuation == StanceTorque(("back", "front"))
+    assert P.input_names == ("back_touchdown_angle", "front_touchdown_angle", "back_torque", "front_torque")
+    s = P.evaluate(X, U)
+    assert s.B.shape == (8, 4) and s.inputs.tolist() == U.tolist()
+    assert s.sequence[-1] == "apex" and abs(s.energy_residual) < 1e-9 * s.energy_start
+    losses = [v for k, v in s.flows.items() if k.startswith("impact_loss_")]
+    assert len(losses) == 4 and all(v > 0 for v in losses)
+
+
+def test_the_template_torques_give_the_template_map(interpreted):
+    """With the template's constant stance torques as inputs, the actuated map is the template's
+    (its parameters tau_b, tau_f no longer matter)."""
+    base = ReturnMap(get_model("scout2_replica"), compiled=False)
+    p = base.params
+    u = np.array([*G, p.tau_b, p.tau_f])
+    a, b = interpreted.evaluate(X, u), base.evaluate(X, G)
+    assert a.sequence == b.sequence
+    assert np.abs(a.next - b.next).max() < 1e-12 * np.abs(b.next).max()
+    assert np.abs(a.A - b.A).max() < 1e-9 * np.abs(b.A).max()
+    assert np.abs(a.B[:, :2] - b.B).max() < 1e-9 * np.abs(b.B).max()
+    other = actuated(params={"tau_b": 3.0, "tau_f": 5.0}).evaluate(X, u)
+    assert np.abs(other.next - a.next).max() < 1e-12 * np.abs(a.next).max()
+
+
+def test_interpreted_A_B_agree_with_central_differences(interpreted):
+    s = interpreted.evaluate(X, U)
+    A, B = central(interpreted, X, U)
+    assert np.abs(s.A - A).max() < 1e-6 * np.abs(A).max()
+    assert np.abs(s.B - B).max() < 1e-6 * np.abs(B).max()
+    assert np.abs(s.B[:, 2:]).max() > 1e-3      # the torques move the next apex
+
+
+def test_the_hip_work_grows_with_the_stance_torque(interpreted):
+    a, b = interpreted.evaluate(X, U, jacobian=False), interpreted.evaluate(X, U * [1, 1, 1.2, 1.2], jacobian=False)
+    for s in (a, b):
+        assert abs(s.energy_residual) < 1e-9 * s.energy_start
+    assert b.hip_work != a.hip_work
+
+
+@needs_cc
+def test_compiled_agrees_with_interpreted(interpreted):
+    c = actuated(compiled=True)
+    a, b = c.evaluate(X, U), interpreted.evaluate(X, U)
+    assert a.sequence == b.sequence
+    assert np.abs(a.next - b.next).max() < 1e-9 * np.abs(b.next).max()
+    for M_a, M_b in ((a.A, b.A), (a.B, b.B)):
+        assert np.abs(M_a - M_b).max() < 1e-8 * np.abs(M_b).max()
+    assert abs(a.energy_residual) < 1e-9 * a.energy_start
+    A, B = central(c, X, U)
+    assert np.abs(a.A - A).max() < 1e-6 * np.abs(A).max()
+    assert np.abs(a.B - B).max() < 1e-6 * np.abs(B).max()
+
+
+def test_the_modes_an_actuation_sees():
+    assert ACTUATION_MODE == {0: 0, 1: 1, 2: 2, 3: 2, 4: 1}
+    hs = MassiveSystem(get_model("scout2_replica").massive_model, StanceTorque(("back", "front")))
+    assert hs.n_inputs == 4 and hs.np == 4 + hs.model.n_param_vector
+
+
+def test_what_cannot_take_the_actuation_is_refused_by_name():
+    from stridemap.robot.controller import BoundingController
+    with pytest.raises(ValueError, match="drives 1 leg.*'scout2_replica' has 2"):
+        ReturnMap("scout2_replica", actuation=StanceTorque(("back",)), compiled=False)
+    with pytest.raises(ValueError, match="drives 2 leg.*'massive_hopper' has 1"):
+        ReturnMap("massive_hopper", actuation=StanceTorque(("back", "front")), compiled=False)
+    c = BoundingController(touchdown=G, torque=[15.0, 15.0], sweep_limit=[0.0, 0.0])
+    with pytest.raises(ValueError, match="massive legs: the bounding controller"):
+        check_massive_actuated(get_model("scout2_replica").massive_model, c)

@@ -259,7 +259,14 @@ class MassiveSystem:
             names += [f"mode{i}", f"stance{i}", f"toe{i}", f"t_td{i}", f"gamma_td{i}", f"t_stop{i}", f"t_lo{i}",
                       f"dE_td{i}", f"dE_stop{i}"] + ([f"t_slip{i}", f"held{i}"] if self.slide else []) + (
                 [f"gamma_stop{i}"] if self.swing == "in_flight" else [])
-        names += ["W_hip", "W_damp", "clock", "done", "fault"]
+        act = actuation
+        if act is not None:    # its flags per leg, then its flows (:mod:`stridemap.core.massiveactuated`)
+            names += [f"{n}{i}" for i in range(nl) for n in act.flags]
+        names += ["W_hip", "W_damp"]
+        if act is not None:
+            for f in act.flows:
+                names += [f"{f.state}{i}" for i in range(nl)] if f.per_leg else [f.state]
+        names += ["clock", "done", "fault"]
         self.state_names = tuple(names)
         self.index = {n: k for k, n in enumerate(names)}
         self.nz = len(names)
@@ -267,6 +274,10 @@ class MassiveSystem:
         self.n_setpoints = len(model.input_names)
         # the map inputs (all differentiated): the setpoints, or an actuation's inputs
         self.n_td = self.n_inputs = self.n_setpoints if actuation is None else len(actuation.input_names)
+        if actuation is not None:
+            # the actuation's runtime constants follow its inputs in u (not differentiated)
+            self.n_inputs += len(actuation.parameter_names)
+            self.parameter_position = {n: self.n_td + j for j, n in enumerate(actuation.parameter_names)}
         self.td_index = tuple(range(self.n_td))
         self.np = self.n_inputs + model.n_param_vector
         self.flow_states = ("W_hip", "W_damp")
@@ -278,6 +289,10 @@ class MassiveSystem:
                        EventSpec(f"stop{sfx}", "stop_free", i)]
             if self.slide:
                 events.append(EventSpec(f"liftoff{sfx}", "slide_liftoff", i))
+        if actuation is not None:
+            for i in range(nl):
+                events += [EventSpec(f"{k}{model.legs[i]['suffix']}", f"actuation:{k}", i)
+                           for k in actuation.event_kinds]
         events += [EventSpec("apex", "apex", None), EventSpec("ground", "ground", None)]
         events += [EventSpec(f"retouch{model.legs[i]['suffix']}", "retouch", i) for i in range(nl)]
         self.events = tuple(events)
@@ -309,15 +324,53 @@ class MassiveSystem:
         if self.actuation is None:
             q, qd, u, pv = self._parts(Z, P)
             return [m.torque(i, "stance", q, qd, pv, u) for i in range(m.nlegs)]
+        return list(self.actuation_field(Z, P)[1].torques)
+
+    def actuated_state(self, Z, P):
+        """What the actuation sees of (Z, P) (:class:`~stridemap.core.massiveactuated.MassiveActuatedState`)."""
         from .massiveactuated import MassiveActuatedState
+        return MassiveActuatedState(self, Z, P)
+
+    def actuation_field(self, Z, P):
+        """(state, field) of the actuation at (Z, P) (cached on Z, P)."""
         key = (id(Z), id(P))
-        cache = self.__dict__.setdefault("_torque_cache", {})
+        cache = self.__dict__.setdefault("_field_cache", {})
         if key not in cache:
-            fld = self.actuation.field(MassiveActuatedState(self, Z, P))
-            if len(fld.torques) != m.nlegs:
-                raise ValueError(f"{self.actuation.name} gave {len(fld.torques)} hip torque(s) for {m.nlegs} legs")
-            cache[key] = (Z, P, list(fld.torques))
+            st = self.actuated_state(Z, P)
+            fld = self.actuation.field(st)
+            if len(fld.torques) != self.model.nlegs:
+                raise ValueError(f"{self.actuation.name} gave {len(fld.torques)} hip torque(s) for "
+                                 f"{self.model.nlegs} legs")
+            cache[key] = (Z, P, (st, fld))
         return cache[key][2]
+
+    def with_flags(self, Z, updates: dict):
+        """Z with the actuation's flag ``updates`` ``{(name, leg): value}`` applied."""
+        new = ca.SX(Z)
+        for (name, leg), value in updates.items():
+            new[self.index[f"{name}{leg}"]] = value
+        return new
+
+    def _actuation_after(self, Z, new, P):
+        """``new`` (the state after an engine event from Z) with the actuation's flags updated: its
+        :meth:`on_touchdown` for each leg that went from mode 0 to stance, its :meth:`on_liftoff`
+        for each leg whose toe left the ground (actuation mode 1 → 2), then its :meth:`settle`
+        where any did."""
+        if self.actuation is None:
+            return new
+        act, nl = self.actuation, self.model.nlegs
+        any_change = 0
+        for i in range(nl):
+            before, after = self._s(Z, f"mode{i}"), self._s(new, f"mode{i}")
+            td = ca.logic_and(before == 0, after == 1)
+            lo = ca.logic_and(ca.logic_or(before == 1, before == 4), ca.logic_or(after == 2, after == 3))
+            up = self.with_flags(new, act.on_touchdown(i, self.actuated_state(new, P)))
+            new = ca.if_else(td, up, new)
+            up = self.with_flags(new, act.on_liftoff(i, self.actuated_state(new, P)))
+            new = ca.if_else(lo, up, new)
+            any_change = ca.logic_or(any_change, ca.logic_or(td, lo))
+        settled = self.with_flags(new, act.settle(self.actuated_state(new, P)))
+        return ca.if_else(any_change, settled, new)
 
     def _s(self, Z, name):
         return Z[self.index[name]]
@@ -500,6 +553,14 @@ class MassiveSystem:
         ode[self.index["W_hip"]] = live * hip
         ode[self.index["W_damp"]] = live * damp
         ode[self.index["clock"]] = live
+        if self.actuation is not None:
+            rates = self.actuation_field(Z, P)[1].rates
+            for f in self.actuation.flows:
+                if f.per_leg:
+                    for i in range(m.nlegs):
+                        ode[self.index[f"{f.state}{i}"]] = live * rates[f.state][i]
+                else:
+                    ode[self.index[f.state]] = live * rates[f.state]
         return ode
 
     def _general_field(self, Z, P, fixed):
@@ -573,6 +634,9 @@ class MassiveSystem:
         for i in range(self.model.nlegs):
             for n in ("t_td", "t_stop", "t_lo") + (("t_slip",) if self.slide else ()):
                 z[self.index[f"{n}{i}"]] = -1
+            if self.actuation is not None:
+                for n in self.actuation.flags:
+                    z[self.index[f"{n}{i}"]] = self.actuation.initial_flags.get(n, 0)
         return z
 
     def initial_vector(self, x, pv, u=None) -> np.ndarray:
@@ -642,6 +706,9 @@ class MassiveSystem:
             elif e.kind == "slide_liftoff":
                 armed = ca.logic_and(mode == 4, self._s(Z, f"held{i}") == 0)
                 zero.append(ca.if_else(ca.logic_and(armed, live), lam_sl[i], one))
+            elif e.kind.startswith("actuation:"):
+                st, fld = self.actuation_field(Z, P)
+                zero.append(self.actuation.indicator(e.kind[len("actuation:"):], i, st, fld))
             elif e.kind == "apex":
                 armed = self._s(Z, "mode0") == 3
                 for j in range(1, m.nlegs):
@@ -763,7 +830,17 @@ class MassiveSystem:
     def apply(self, e, Z, P, cascade=True):
         """The state right after event ``e`` (its jump map Δ). With several legs and ``cascade``,
         a touchdown with the other legs' toes at the ground at the same instant is the double
-        touchdown, one impact with every toe."""
+        touchdown, one impact with every toe. With an actuation, its own events change its flags
+        (:meth:`Actuation.on_event <stridemap.core.actuation.Actuation.on_event>`), and the
+        engine's touchdowns and lift-offs are followed by its flag updates."""
+        if self.actuation is None:
+            return self._apply(e, Z, P, cascade)
+        if e.kind.startswith("actuation:"):
+            return self.with_flags(Z, self.actuation.on_event(e.kind[len("actuation:"):], e.leg,
+                                                              self.actuated_state(Z, P)))
+        return self._actuation_after(Z, self._apply(e, Z, P, cascade), P)
+
+    def _apply(self, e, Z, P, cascade=True):
         m = self.model
         new = ca.SX(Z)
         i = e.leg

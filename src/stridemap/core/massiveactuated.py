@@ -27,10 +27,17 @@ hip coordinate, the power τ φ̇), and per leg its mode in the actuation's term
 (stance, 1, and sliding, 4), 2 in the air after the lift-off (free flight, 2, and locked after the
 stop, 3).
 
-Today an actuation on massive legs has no discrete state of its own: actuations with flags,
-events, integrated flows or runtime constants (the bounding controller with its drive) are
-refused by name (:func:`check_massive_actuated`), as are templates without one flight setpoint per
-leg.
+* **discrete regimes, flows, runtime constants** as for massless legs (:mod:`stridemap.core.actuation`):
+  the actuation's flags are states ``f"{name}{i}"``, its events ``f"{kind}_{leg}"`` (its
+  indicators), its flows states after the hip work and the damper loss (outputs of the stride,
+  ``stride.flows``), its runtime constants entries of u after its inputs (no columns of B). Its
+  :meth:`~stridemap.core.actuation.Actuation.on_touchdown` follows each touchdown (a double
+  touchdown: each leg's), its :meth:`~stridemap.core.actuation.Actuation.on_liftoff` each toe
+  leaving the ground (the lift-off to free flight, the stop from stance or sliding, the sliding
+  toe's lift-off), then its :meth:`~stridemap.core.actuation.Actuation.settle`.
+
+A template without one flight setpoint per leg, or with another number of legs than the
+actuation's, is refused by name (:func:`check_massive_actuated`).
 
 Example
 -------
@@ -53,7 +60,10 @@ import casadi as ca
 
 from .actuation import Actuation, missing_event_methods
 
-__all__ = ["MassiveActuatedState", "check_massive_actuated", "ACTUATION_MODE"]
+__all__ = ["MassiveActuatedState", "check_massive_actuated", "ACTUATION_MODE", "MASSIVE_EVENTS"]
+
+#: the event kinds of the massive-leg engine: an actuation's events must be called otherwise
+MASSIVE_EVENTS = ("touchdown", "stop", "stop_free", "liftoff", "slip", "slide_liftoff", "apex", "ground", "retouch")
 
 #: the massive leg's mode (:data:`~stridemap.core.massive.MODE_NAMES`) → the actuation's mode
 #: (0 flight before touchdown, 1 on the ground, 2 in the air after the lift-off)
@@ -88,12 +98,9 @@ def check_massive_actuated(model, actuation) -> None:
     if missing:
         raise ValueError(f"{who} ({type(actuation).__name__}) declares events {tuple(actuation.event_kinds)} but "
                          f"does not define {' and '.join(m + '()' for m in missing)}")
-    extra = [w for w, v in (("flags", actuation.flags), ("events", actuation.event_kinds),
-                            ("flows", actuation.flows), ("runtime constants", actuation.parameter_names)) if v]
-    if extra:
-        raise ValueError(f"model {name!r} has massive legs: {who} ({type(actuation).__name__}) has "
-                         f"{' and '.join(extra)}, which an actuation on massive legs cannot have yet "
-                         f"(only hip torques from its inputs and the state)")
+    clash = [k for k in actuation.event_kinds if k in MASSIVE_EVENTS]
+    if clash:
+        raise ValueError(f"{who}: event kind(s) {clash} are the massive-leg engine's own; name them otherwise")
 
 
 class MassiveActuatedState:
@@ -115,7 +122,7 @@ class MassiveActuatedState:
         m = hs.model
         nq, nu = m.nq, hs.n_inputs
         q, qd = Z[0:nq], Z[nq:2 * nq]
-        self._hs, self.Z, self.P, self._pv = hs, Z, P, P[nu:]
+        self._hs, self.Z, self.P, self._pv = hs, Z, P, P[nu:]   # (u: inputs, then runtime constants)
         self.done = Z[hs.index["done"]]
         k = m.pitch_index
         self.theta, self.theta_dot = (0.0, None) if k is None else (q[k], qd[k])
@@ -129,16 +136,16 @@ class MassiveActuatedState:
             self.modes.append(ca.if_else(mode == 0, 0, ca.if_else(ca.logic_or(mode == 1, mode == 4), 1, 2)))
 
     def flag(self, name: str, leg: int):
-        """Massive legs carry no actuation flags (KeyError)."""
-        raise KeyError(f"an actuation on massive legs has no flags, asked for {name!r} of leg {leg}")
+        """The flag ``name`` of leg ``leg``."""
+        return self.Z[self._hs.index[f"{name}{leg}"]]
 
     def input(self, k: int):
         """The actuation's input ``k`` (its index in :attr:`Actuation.input_names`)."""
         return self.P[k]
 
     def parameter(self, name: str):
-        """Massive legs take no runtime constants of an actuation (KeyError)."""
-        raise KeyError(f"an actuation on massive legs has no runtime constants, asked for {name!r}")
+        """The actuation's runtime constant ``name`` (:attr:`Actuation.parameter_names`; in u after its inputs)."""
+        return self.P[self._hs.parameter_position[name]]
 
     def damping(self, leg: int):
         """The damping b_i [N s/m] of leg ``leg``."""
@@ -150,7 +157,5 @@ class MassiveActuatedState:
         return self._hs.model.param(self._pv, name)
 
     def updated(self, updates: dict) -> "MassiveActuatedState":
-        """Massive legs carry no flags: only the empty update (the state itself)."""
-        if updates:
-            raise KeyError("an actuation on massive legs has no flags to update")
-        return self
+        """The state with the flag ``updates`` ``{(name, leg): value}`` applied."""
+        return MassiveActuatedState(self._hs, self._hs.with_flags(self.Z, updates), self.P)

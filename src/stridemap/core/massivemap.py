@@ -51,7 +51,7 @@ from .returnmap import ReturnMap, register_map_kind
 from .stride import Stride, Trajectory
 from ..util.validation import is_real, real_vector
 
-__all__ = ["MassiveMap", "MassiveStride", "massive_outputs", "erk_integrator", "Y_NAMES", "DEFAULT_TOL",
+__all__ = ["MassiveMap", "MassiveStride", "massive_outputs", "flow_states", "erk_integrator", "Y_NAMES", "DEFAULT_TOL",
            "MAX_STEP", "IMPACT_EVENTS", "LEG_OUTPUTS", "output_names"]
 
 #: the integration tolerance (rtol = atol) of both paths
@@ -81,16 +81,27 @@ LEG_OUTPUTS = (("gamma_td", "gamma_td"), ("t_touchdown", "t_td"), ("t_stop", "t_
                ("impact_loss_touchdown", "dE_td"), ("impact_loss_stop", "dE_stop"), ("x_toe", "toe"))
 
 
-def output_names(model: MassiveModel) -> tuple:
+def output_names(model: MassiveModel, actuation=None) -> tuple:
     """The continuous outputs after the next section state: :data:`Y_NAMES` with one leg; with
     several, ``x_advance``, ``stride_time``, per leg :data:`LEG_OUTPUTS` (``gamma_td_back``, ...),
-    then ``hip_work``, ``damper_loss``, ``energy_start``, ``energy_end``."""
+    then ``hip_work``, ``damper_loss``, ``energy_start``, ``energy_end``; then the flows of an
+    ``actuation`` (their states: ``W_el``, per leg ``t_sweep0``, ...)."""
     if model.nlegs == 1:
-        return Y_NAMES
-    names = ["x_advance", "stride_time"]
-    for leg in model.legs:
-        names += [f"{n}{leg['suffix']}" for n, _ in LEG_OUTPUTS]
-    return tuple(names + ["hip_work", "damper_loss", "energy_start", "energy_end"])
+        names = list(Y_NAMES)
+    else:
+        names = ["x_advance", "stride_time"]
+        for leg in model.legs:
+            names += [f"{n}{leg['suffix']}" for n, _ in LEG_OUTPUTS]
+        names += ["hip_work", "damper_loss", "energy_start", "energy_end"]
+    return tuple(names + list(flow_states(model, actuation)))
+
+
+def flow_states(model: MassiveModel, actuation) -> tuple:
+    """The states of an actuation's flows, in order (per leg: ``f"{state}{i}"``); () without one."""
+    out = []
+    for f in (() if actuation is None else actuation.flows):
+        out += [f"{f.state}{i}" for i in range(model.nlegs)] if f.per_leg else [f.state]
+    return tuple(out)
 
 
 def massive_outputs(hs: MassiveSystem) -> ca.Function:
@@ -109,6 +120,8 @@ def massive_outputs(hs: MassiveSystem) -> ca.Function:
         legs = [zf[I[f"{st}{i}"]] for i in range(m.nlegs) for _, st in LEG_OUTPUTS]
         Y = ca.vertcat(*nxt, zf[0], zf[I["clock"]], *legs, zf[I["W_hip"]], zf[I["W_damp"]],
                        E(z0[0:nq], z0[nq:2 * nq], pv), E(zf[0:nq], zf[nq:2 * nq], pv))
+    if hs.actuation is not None:
+        Y = ca.vertcat(Y, *[zf[I[n]] for n in flow_states(m, hs.actuation)])
     D = ca.vertcat(zf[I["mode0"]], zf[I["done"]], zf[I["fault"]], ca.if_else(ok, 1, 0))
     return ca.Function("massive_outputs", [zf, z0, pv], [Y, D, ca.jacobian(Y, zf), ca.jacobian(Y, z0)])
 
@@ -135,7 +148,8 @@ def _functions(model: MassiveModel, tol: float, t_max: float, compiled: bool, ma
             f"{model.tag}_act{hashlib.sha256(repr(actuation.key).encode()).hexdigest()[:8]}")
         names = (f"{tag}_massive_c", f"{tag}_massive_jac_c")
         if compiled:
-            c_stride, c_jac, c_stats = dop853.compile_stride(names, hs, outputs, tol, t_max, max_step=max_step)
+            c_stride, c_jac, c_stats = dop853.compile_stride(names, hs, outputs, tol, t_max, n_dir=hs.n_td,
+                                                             max_step=max_step)
             return hs, c_stride, c_jac, c_stats
         nx, nu = len(model.state_names), hs.n_inputs
         x, u, pv = ca.MX.sym("x", nx), ca.MX.sym("u", nu), ca.MX.sym("p", model.n_param_vector)
@@ -145,10 +159,13 @@ def _functions(model: MassiveModel, tol: float, t_max: float, compiled: bool, ma
         Y, D, _, _ = outputs(F(x0=z0, p=p)["xf"], z0, pv)
         stride = ca.Function(f"{model.tag}_massive_stride", [x, u, pv], [Y, D], ["x", "u", "p"], ["Y", "D"])
         # forward sensitivities along w = (x, u) in one pass, mapped to dY/dx, dY/du by the chain rule
-        w = ca.vertcat(x, u)
+        # (u's differentiated inputs only: not an actuation's runtime constants after them)
+        w, nw = ca.vertcat(x, u), nx + hs.n_td
         dz0 = ca.DM(ca.evalf(ca.densify(ca.jacobian(z0, w))))
         dp = ca.DM(ca.evalf(ca.densify(ca.jacobian(p, w))))
-        Fs = erk_integrator("massive_ode_fwd", hs, tol, t_max, max_step, nfwd=nx + nu)
+        if nw < nx + nu:
+            dz0, dp = dz0[:, :nw], dp[:, :nw]
+        Fs = erk_integrator("massive_ode_fwd", hs, tol, t_max, max_step, nfwd=nx + hs.n_td)
         xf = Fs(x0=ca.horzcat(z0, dz0), p=ca.horzcat(p, dp))["xf"]
         Yj, Dj, dYdzf, dYdz0 = outputs(xf[:, 0], z0, pv)
         J = ca.mtimes(dYdzf, xf[:, 1:]) + ca.mtimes(dYdz0, dz0)
@@ -242,18 +259,28 @@ class MassiveMap(ReturnMap):
         (its touchdown inputs the setpoints)."""
         return self.model.input_names if self.actuation is None else tuple(self.actuation.input_names)
 
+    def _full_inputs(self, u):
+        """u with the actuation's runtime constants after it (what the Functions take)."""
+        if self.actuation is None or not self.actuation.parameter_names:
+            return u
+        return np.concatenate([u, np.asarray(self.actuation.parameter_values, float)])
+
     def check_inputs(self, x, u, ground=None):
         """The section state x and setpoints u, validated, as fresh 1-D float arrays (ValueError
         naming the bad argument: a wrong size or type, a non-finite number, y <= 0, |θ| >= 90°,
         uneven ground)."""
         if ground is not None:
             raise ValueError(f"model {self.model.name!r}: uneven ground needs massless legs")
+        if self.actuation is not None and not isinstance(u, np.ndarray) and hasattr(u, "inputs"):
+            u = u.inputs()                 # an actuation object (a controller) as its input vector
         names = self.model.state_names
         x = real_vector(f"{self.model.name} section state x", x, len(names), labels=names)
         u = real_vector(f"{self.model.name} setpoints u", u, self.nu, labels=self.input_names, scalar_ok=True)
         for n, v in (*zip(names, x), *zip(self.input_names, u)):
             if not math.isfinite(v):
                 raise ValueError(f"{n} must be finite, got {v}")
+        if self.actuation is not None:
+            u = np.asarray(self.actuation.check_inputs(u), float)
         if x[0] <= 0:
             raise ValueError(f"apex height y must be > 0 m, got {x[0]}")
         k = self.model.pitch_index
@@ -269,13 +296,13 @@ class MassiveMap(ReturnMap):
         x, u = self.check_inputs(x, u, ground)
         self._count()
         try:
-            out = (self._jac if jacobian else self._stride)(x, u, self._pv)
+            out = (self._jac if jacobian else self._stride)(x, self._full_inputs(u), self._pv)
         except RuntimeError as exc:
             raise IntegrationError(f"{self.model.name}: the stride integration failed: {exc}") from exc
         Y, D = (np.asarray(o, float).ravel() for o in out[:2])
         mode, done, fault, ok = D
         nx = self.nx
-        o = dict(zip(output_names(self.massive_model), Y[nx:].tolist()))
+        o = dict(zip(output_names(self.massive_model, self.actuation), Y[nx:].tolist()))
         sfx = [leg["suffix"] for leg in self.massive_model.legs]
         times = {f"{n}{s}": o[f"t_{n}{s}"] for s in sfx for n in ("touchdown", "stop", "liftoff")}
         if not ok:
@@ -293,6 +320,9 @@ class MassiveMap(ReturnMap):
                       J_outputs=np.hstack([dx, du]))
         flows = {"hip_work": o["hip_work"], "damper_loss": o["damper_loss"],
                  **{f"impact_loss_{e}{s}": o[f"impact_loss_{e}{s}"] for s in sfx for e in IMPACT_EVENTS}}
+        for f in (() if self.actuation is None else self.actuation.flows):
+            nl = self.massive_model.nlegs
+            flows[f.name] = np.array([o[f"{f.state}{i}"] for i in range(nl)]) if f.per_leg else o[f.state]
         E0, E1 = o["energy_start"], o["energy_end"]
         return Stride(
             model=self.model.name, state=x, touchdown=np.array([o[f"gamma_td{s}"] for s in sfx]), next=Y[:nx].copy(),
@@ -322,7 +352,7 @@ class MassiveMap(ReturnMap):
         if self._stats is None:
             raise ValueError("stats are counted by the compiled driver (compiled=True)")
         x, u = self.check_inputs(x, u)
-        c = np.asarray(self._stats(x, u, self._pv), float).ravel()
+        c = np.asarray(self._stats(x, self._full_inputs(u), self._pv), float).ravel()
         return {"method": "dop853", **dict(zip(dop853.STATS, c.astype(int).tolist()))}
 
     def stats(self, x, u) -> dict:
@@ -341,7 +371,7 @@ class MassiveMap(ReturnMap):
         grid = list(np.linspace(0.0, stride.stride_time, int(n)))
         F = erk_integrator("massive_dense", hs, self.tol, grid, self.max_step)
         z0 = hs.initial_vector(stride.state, self._pv)
-        Zs = np.asarray(F(x0=z0, p=np.concatenate([stride.inputs, self._pv]))["xf"])
+        Zs = np.asarray(F(x0=z0, p=np.concatenate([self._full_inputs(stride.inputs), self._pv]))["xf"])
         nq, nl = mm.nq, mm.nlegs
         z, pv = ca.SX.sym("z", hs.nz), ca.SX.sym("p", mm.n_param_vector)
         q, qd = z[0:nq], z[nq:2 * nq]

@@ -102,11 +102,50 @@ def test_the_modes_an_actuation_sees():
 
 
 def test_what_cannot_take_the_actuation_is_refused_by_name():
-    from stridemap.robot.controller import BoundingController
     with pytest.raises(ValueError, match="drives 1 leg.*'scout2_replica' has 2"):
         ReturnMap("scout2_replica", actuation=StanceTorque(("back",)), compiled=False)
     with pytest.raises(ValueError, match="drives 2 leg.*'massive_hopper' has 1"):
         ReturnMap("massive_hopper", actuation=StanceTorque(("back", "front")), compiled=False)
-    c = BoundingController(touchdown=G, torque=[15.0, 15.0], sweep_limit=[0.0, 0.0])
-    with pytest.raises(ValueError, match="massive legs: the bounding controller"):
-        check_massive_actuated(get_model("scout2_replica").massive_model, c)
+
+    class Clashing(StanceTorque):
+        event_kinds = ("stop",)
+
+        def indicator(self, kind, leg, s, field):
+            return 1.0
+
+        def on_event(self, kind, leg, s):
+            return {}
+    with pytest.raises(ValueError, match=r"\['stop'\] are the massive-leg engine's own"):
+        check_massive_actuated(get_model("scout2_replica").massive_model, Clashing(("back", "front")))
+
+
+# -- the bounding controller with its drive on the replica ---------------------------------
+#: sweeps past its limit in the back leg's stance (the sweep event), then coasts
+U_CTL = np.array([*G, 15.0, 15.0, np.radians(-15.0), np.radians(-15.0)])
+
+
+@pytest.fixture(scope="module")
+def controlled():
+    from stridemap.robot.controller import BoundingController
+    c = BoundingController(touchdown=G, torque=[15.0, 15.0], sweep_limit=np.radians([-15.0, -15.0]))
+    model = get_model("scout2_replica")
+    return ReturnMap(model, model.params_type(), actuation=c, compiled=False)
+
+
+def test_the_bounding_controller_drives_the_replica(controlled):
+    P = controlled
+    assert P.input_names[2:] == ("back_torque", "front_torque", "back_sweep_limit", "front_sweep_limit")
+    s = P.evaluate(X, U_CTL)
+    assert s.B.shape == (8, 6)
+    assert s.sequence[-1] == "apex" and abs(s.energy_residual) < 1e-9 * s.energy_start
+    assert s.flows["battery_energy"] > s.hip_work > 0           # the drive's losses and the auxiliary load
+    assert s.flows["sweep_time"].shape == (2,) and (s.flows["sweep_time"] > 0).all()
+    # the controller object itself is an input vector
+    assert np.array_equal(P.evaluate(X, P.actuation, jacobian=False).next, s.next)
+
+
+def test_the_controlled_replica_A_B_agree_with_central_differences(controlled):
+    s = controlled.evaluate(X, U_CTL)
+    A, B = central(controlled, X, U_CTL)
+    assert np.abs(s.A - A).max() < 1e-6 * np.abs(A).max()
+    assert np.abs(s.B - B).max() < 1e-6 * np.abs(B).max()

@@ -149,3 +149,17 @@ def test_the_controlled_replica_A_B_agree_with_central_differences(controlled):
     A, B = central(controlled, X, U_CTL)
     assert np.abs(s.A - A).max() < 1e-6 * np.abs(A).max()
     assert np.abs(s.B - B).max() < 1e-6 * np.abs(B).max()
+
+
+@needs_cc
+@pytest.mark.slow
+def test_the_controlled_replica_compiled_agrees_with_interpreted(controlled):
+    model = get_model("scout2_replica")
+    c = ReturnMap(model, model.params_type(), actuation=controlled.actuation, compiled=True)
+    a, b = c.evaluate(X, U_CTL), controlled.evaluate(X, U_CTL)
+    assert a.sequence == b.sequence
+    assert np.abs(a.next - b.next).max() < 1e-9 * np.abs(b.next).max()
+    for M_a, M_b in ((a.A, b.A), (a.B, b.B)):
+        assert np.abs(M_a - M_b).max() < 1e-8 * np.abs(M_b).max()
+    assert abs(a.flows["battery_energy"] - b.flows["battery_energy"]) < 1e-9 * b.flows["battery_energy"]
+    assert abs(a.energy_residual) < 1e-9 * a.energy_start

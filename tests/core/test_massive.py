@@ -207,7 +207,7 @@ def test_one_map_and_one_stride_type():
     assert P.iterate(X_SWING, U, 1).shape == (2, 6)
 
 
-@pytest.mark.parametrize("kw, match", [({"actuation": object()}, "actuation needs massless legs"),
+@pytest.mark.parametrize("kw, match", [({"actuation": object()}, "actuation must be a stridemap.core.actuation.Actuation"),
                                         ({"integrator": "cvodes"}, "integrator"),
                                         ({"compiled": "yes"}, "compiled must be")])
 def test_what_massive_legs_do_not_take_is_refused(kw, match):

@@ -86,9 +86,11 @@ Choices where the specification is open
    ``t^3`` (``lam_y`` is continuous, so the toe's vertical velocity and acceleration are both
    zero at the lift-off), and ``T_y`` as the re-touch indicator in F fires spuriously on
    integration noise (Radau and LSODA do, ~1e-7 s after the lift-off). In F the re-touch
-   indicator is therefore ``T_y - RETOUCH_CLEARANCE`` (1e-9 m): a re-touch is reported when
-   the toe comes back down to 1 nm. In L after the stop the toe leaves with a finite upward
-   velocity and the indicator is ``T_y`` itself.
+   indicator is therefore ``T_y + RETOUCH_CLEARANCE`` (1e-9 m): positive at the lift-off, a
+   re-touch is reported when the toe sinks 1 nm below the ground (a toe that starts at the
+   ground and goes down is caught; one that rises clear of it is not falsely stopped). In L
+   after the stop the toe leaves with a finite upward velocity and the indicator is ``T_y``
+   itself.
 
 Every angle is in radians, every rate in rad/s.
 """
@@ -152,7 +154,8 @@ EXAMPLE_CLEAR = (np.array([1.3, 0.0, math.radians(22.0), 4.5, 0.07, -0.07]), mat
 T_MAX = 4.0
 
 #: In F the toe leaves the ground tangentially (``T_y ~ t^3`` after ``lam_y`` crosses 0), so the
-#: re-touch indicator there is ``T_y - RETOUCH_CLEARANCE`` (choice 9 of the module docstring).
+#: re-touch indicator there is ``T_y + RETOUCH_CLEARANCE``: it fires when the toe sinks 1 nm below
+#: the ground (choice 9 of the module docstring).
 RETOUCH_CLEARANCE = 1e-9
 
 
@@ -551,7 +554,7 @@ def stride(s, gamma_ref, params=None, rtol=1e-12, atol=1e-12, method="DOP853"):
         out["mode_sequence"].append("F")
         name, t, z = _segment("F", False, z, t, {
             "stop": lambda t, z: p["l0"] - z[4],
-            "retouch": lambda t, z: _toe_height(z, p) - RETOUCH_CLEARANCE,
+            "retouch": lambda t, z: _toe_height(z, p) + RETOUCH_CLEARANCE,
             "ground": ground}, gamma_ref, p, rtol, atol, method)
         if name != "stop":
             return finish(name, t, z, faults[name])

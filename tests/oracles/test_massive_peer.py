@@ -74,3 +74,20 @@ def test_A_and_B_agree_with_the_peers_central_differences(maps, point):
     s = _map(maps, {}).evaluate(x, [g])
     assert np.abs(s.A - A_ref).max() < 1e-6 * np.abs(A_ref).max()
     assert np.abs(s.B[:, 0] - B_ref[:, 0]).max() < 1e-6 * np.abs(B_ref[:, 0]).max()
+
+
+def test_a_sinking_lower_leg_is_a_re_touch_for_the_peer_and_the_engine():
+    """At b = 20 N s/m the normal force reaches zero before the stop; with both contact forces
+    released there the spring drives the lower leg back into the ground: both report a re-touch
+    within a microsecond of each other."""
+    import dataclasses
+    import re
+    m = get_model("massive_hopper")
+    s, gamma = peer.EXAMPLE_CLEAR
+    r = peer.stride(s, gamma, {"b": 20.0})
+    assert r["fault"] == "retouch"
+    P = ReturnMap(m, dataclasses.replace(m.default_params(), b=20.0), compiled=False)
+    with pytest.raises(StrideError, match="touched the ground again before the apex") as e:
+        P.evaluate(s, [gamma])
+    t_engine = float(re.search(r"at t=([0-9.]+) s", str(e.value)).group(1))
+    assert abs(t_engine - r["events"][-1][1]) < 1e-5 and math.isfinite(t_engine)

@@ -155,9 +155,11 @@ def test_energy_balance(variant, point):
     r = pm.stride(s, GAMMA, VARIANTS[variant])
     lhs, rhs = _balance(r)
     assert abs(lhs - rhs) <= 1e-9 * abs(r["E_start"])
-    if point == "clear":
+    if point == "clear" and not VARIANTS[variant].get("b"):
         assert r["fault"] is None
         assert [n for n, _ in r["events"]][-1] == "apex"
+    elif point == "clear":     # the damper lifts the toe before the stop; the spring drives it back down
+        assert r["fault"] == "retouch" and [n for n, _ in r["events"]][-2:] == ["liftoff", "retouch"]
     if VARIANTS[variant].get("b"):
         assert r["W_damp"] > 1.0
     assert all(v >= 0 for v in r["losses"].values())
@@ -181,10 +183,15 @@ def test_clearing_point_sequence_and_section():
     assert r["mode_sequence"] == ["L", "S", "L"]
     assert r["lam_y_td"] > 0 and r["drift"] < 1e-10
     assert r["next"].shape == (6,)
-    # the damper pulls the toe off the ground before the stop: stance -> free flight -> stop
-    r = pm.stride(S_CLEAR, GAMMA, {"b": 50.0})
-    assert [n for n, _ in r["events"]] == ["touchdown", "liftoff", "stop", "apex"]
-    assert r["mode_sequence"] == ["L", "S", "F", "L"]
+    # the damper's pull takes the normal force to zero before the stop; released there, the
+    # compressed spring drives the light lower leg back into the ground within microseconds: a
+    # toe that sinks 1 nm below the ground is a re-touch (the engine reports the same, at b = 20)
+    for b in (20.0, 50.0):
+        r = pm.stride(S_CLEAR, GAMMA, {"b": b})
+        names = [n for n, _ in r["events"]]
+        assert names == ["touchdown", "liftoff", "retouch"] and r["fault"] == "retouch", (b, names)
+        assert r["mode_sequence"] == ["L", "S", "F"]
+        assert 0 < r["events"][2][1] - r["events"][1][1] < 1e-4
 
 
 @pytest.mark.parametrize("s, params, fault, names", [
@@ -240,7 +247,9 @@ def test_touchdown_conserves_angular_momentum_about_the_toe(impacts):
 
 
 def test_stop_conserves_linear_and_angular_momentum(impacts):
-    for states in impacts.values():
+    reached = [states for states in impacts.values() if "stop" in states]   # the damped strides re-touch first
+    assert len(reached) >= 2
+    for states in reached:
         q, qm, qp = states["stop"]
         np.testing.assert_allclose(pm.linear_momentum(q, qp), pm.linear_momentum(q, qm),
                                    rtol=1e-13, atol=1e-12)

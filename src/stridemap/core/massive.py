@@ -233,8 +233,10 @@ class MassiveSystem:
             Jxy = model.toe_jacobian(i, qs, ps)[:, :2]
             if not all(Jxy[r, c].is_constant() and float(ca.evalf(Jxy[r, c])) == (r == c)
                        for r in range(2) for c in range(2)):
-                raise NotImplementedError(f"{model.name}: the stance dynamics need toes that the body's x, y "
-                                          f"translate (their Jacobians [I | J_r])")
+                raise ValueError(f"{model.name}: leg {i}'s toe does not move one to one with the body's x, y "
+                                 f"(its Jacobian is not [I | J_r]); the massive-leg stance is solved in the "
+                                 f"coordinates other than x, y, so make x, y the first two coordinates and "
+                                 f"the translation of the body that carries the hips")
         self.model = model
         self.passive = False
         self.general = False

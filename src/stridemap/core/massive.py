@@ -75,6 +75,10 @@ Two choices a template makes (:class:`~stridemap.derive.massiveleg.MassiveTempla
 One leg with neither choice is integrated in the hopper's formulation above (its numbers to the
 last bit).
 
+With an ``actuation`` (:mod:`stridemap.core.massiveactuated`) the hip torque on the ground is the
+actuation's, its flags, events and flows are states, events and rates of the system, and its
+inputs and runtime constants the entries of u.
+
 Example
 -------
 >>> from stridemap.core.model import get_model

@@ -17,6 +17,12 @@ the massless maps. Each stride is a :class:`~stridemap.core.stride.Stride`: its 
 E_end − E_start = W_hip − W_damp − ΔE_td − ΔE_stop (:attr:`Stride.energy_residual
 <stridemap.core.stride.Stride.energy_residual>`).
 
+``ReturnMap(model, params, actuation=...)`` hands the hips on the ground to an
+:class:`~stridemap.core.actuation.Actuation` (the stance torque, the bounding controller with its
+drive): its inputs are the map's (B exact along each), its touchdown inputs the flight servo's
+setpoints, its flows (the battery energy) in ``stride.flows``; what it sees of the massive legs
+and when its regimes switch: :mod:`stridemap.core.massiveactuated`.
+
 Example
 -------
 >>> import numpy as np

@@ -169,6 +169,62 @@ def massless_cycle(z, b, u, xdot):
     return newton(F, np.asarray(z, float))
 
 
+#: the bounding controller on the replica: sweep torque T [N m] and sweep limit [rad] of both legs
+CTL_TORQUE, CTL_SWEEP = 15.0, -15.0 * DEG
+
+
+def controlled_section(x, u, mtot) -> list:
+    """The replica driven by the bounding controller and its drive (one stride from the example):
+    compiled against interpreted, A and B against central differences, the energy balance."""
+    from stridemap.robot.controller import BoundingController
+    c = BoundingController(touchdown=u, torque=[CTL_TORQUE] * 2, sweep_limit=[CTL_SWEEP] * 2)
+    model = get_model("scout2_replica")
+    Pi = ReturnMap(model, model.params_type(), actuation=c, compiled=False)
+    Pc = ReturnMap(model, model.params_type(), actuation=c, compiled=compiler_available())
+    uc = np.asarray(c.inputs(), float)
+    si, sc = Pi.evaluate(x, uc), Pc.evaluate(x, uc)
+    A, B = central(Pc, x, uc)
+    L = ["", "## Driven by the bounding controller and its drive", ""]
+    L.append("`ReturnMap(model, params, actuation=c)` with the bounding controller `c` (robot/controller.py) hands "
+             "the hips on the ground to the controller and its §2.6 drive (core/massiveactuated.py): its touchdown "
+             "angles are the flight servo's setpoints (the massive leg swings there; the angle at touchdown is a "
+             "result), its sweep torque and sweep limit map inputs with exact columns of B, its sweep and drive "
+             "regimes events of the stride, its battery energy a flow. The actuation sees per leg (l, γ, l̇, γ̇), "
+             "θ, θ̇, the hip speeds φ̇ and each leg's mode as flight before touchdown (mode 0), on the ground "
+             "(stance, sliding) or in the air after the lift-off (free flight, locked after the stop). The flight "
+             "servo stays the template's law (it does not go through the drive, and its work is part of the hip "
+             "work, not of the battery energy).")
+    L.append("")
+    L.append(f"One stride from the example at Table 2.3's damping, T = {CTL_TORQUE:g} N m and a sweep limit of "
+             f"{CTL_SWEEP / DEG:g}° on both legs, setpoints ({u[0] / DEG:g}°, {u[1] / DEG:g}°):")
+    L.append("")
+    L.append("| | value |")
+    L.append("|---|---|")
+    L.append(f"| sequence | {', '.join(sc.sequence)} |")
+    L.append(f"| next apex (y, θ, φ_b, φ_f, ẋ, θ̇, φ̇_b, φ̇_f) | {vec(sc.next, 4)} |")
+    L.append(f"| speed [m/s] | {sc.x_advance / sc.stride_time:.4f} |")
+    L.append(f"| hip work [J] / battery energy [J] | {sc.hip_work:.4f} / {sc.flows['battery_energy']:.4f} |")
+    L.append(f"| damper loss [J] / impact losses [J] | {sc.damper_loss:.4f} / {sc.impact_loss:.4f} |")
+    L.append(f"| W_hip / (m g Δx), W_el / (m g Δx) | {sc.hip_work / (mtot * 9.81 * sc.x_advance):.4f}, "
+             f"{sc.flows['battery_energy'] / (mtot * 9.81 * sc.x_advance):.4f} |")
+    L.append(f"| energy residual / E | {abs(sc.energy_residual) / sc.energy_start:.1e} |")
+    L.append(f"| compiled − interpreted: next, A, B (relative), battery energy [J] | "
+             f"{rel(sc.next, si.next):.1e}, {rel(sc.A, si.A):.1e}, {rel(sc.B, si.B):.1e}, "
+             f"{abs(sc.flows['battery_energy'] - si.flows['battery_energy']):.1e} |")
+    L.append(f"| A, B against central differences (relative) | {rel(sc.A, A):.1e}, {rel(sc.B, B):.1e} |")
+    L.append("")
+    try:
+        nxt = Pc.evaluate(sc.next, uc, jacobian=False)
+        then = f"the stride from there runs ({', '.join(nxt.sequence)})"
+    except StrideError as exc:
+        then = f"the stride from there fails: {str(exc).split('fails: ')[-1].split(' (events')[0]}"
+    L.append(f"It is one stride, not a cycle: at its apex the legs swing at φ̇ = ({sc.next[6]:.2f}, "
+             f"{sc.next[7]:.2f}) rad/s toward their setpoints, and {then}. This page shows no limit cycle under "
+             f"the controller.")
+    L.append("")
+    return L
+
+
 def fmt(v, n=6) -> str:
     return f"{v:.{n}f}"
 
@@ -461,6 +517,7 @@ def main(argv=None):
             L.append(f"| {b:g} | massless | {xm[0]:.4f} | {xm[1] / DEG:.3f} | {xm[3] / DEG:.2f} | {xm[4]:.4f} | "
                      f"{sm.x_advance / sm.stride_time:.4f} | 0 | {w / (par['m'] * 9.81 * sm.x_advance):.4f} | "
                      f"{np.abs(np.linalg.eigvals(sm.A)).max():.3f} |")
+    L += controlled_section(X, U, mtot)
     write_atomic(args.out, "\n".join(L) + "\n")
     print(f"wrote {args.out}")
 

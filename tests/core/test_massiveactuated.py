@@ -163,3 +163,18 @@ def test_the_controlled_replica_compiled_agrees_with_interpreted(controlled):
         assert np.abs(M_a - M_b).max() < 1e-8 * np.abs(M_b).max()
     assert abs(a.flows["battery_energy"] - b.flows["battery_energy"]) < 1e-9 * b.flows["battery_energy"]
     assert abs(a.energy_residual) < 1e-9 * a.energy_start
+
+
+def test_the_one_legged_hopper_takes_the_stance_torque():
+    """The hopper's own formulation (one leg, the generated impact maps) with the actuation: at its
+    template's stance torque (tau_st) the template's map, and a torque input with its B column."""
+    m = get_model("massive_hopper")
+    P, base = ReturnMap(m, actuation=StanceTorque(), compiled=False), ReturnMap(m, compiled=False)
+    x, u = m.example
+    assert P.input_names == ("touchdown_angle", "torque")
+    a, b = P.evaluate(x, [*u, base.params.tau_st]), base.evaluate(x, u)
+    assert np.abs(a.next - b.next).max() < 1e-12 * np.abs(b.next).max()
+    s = P.evaluate(x, [*u, 0.5])
+    assert s.B.shape == (6, 2) and abs(s.energy_residual) < 1e-9 * s.energy_start
+    A, B = central(P, x, np.array([*u, 0.5]))
+    assert np.abs(s.B - B).max() < 1e-6 * np.abs(B).max()

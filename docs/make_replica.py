@@ -30,6 +30,7 @@ from stridemap.core.compiled import compiler_available  # noqa: E402
 from stridemap.core.model import massive_model  # noqa: E402
 from stridemap.core.params import Scout2Params  # noqa: E402
 from stridemap.errors import StrideError  # noqa: E402
+from make_massive import central, rel  # noqa: E402  (the hopper report's checks, one copy)
 from stridemap.util.atomic import write_atomic as _write_atomic  # noqa: E402
 
 write_atomic = functools.partial(_write_atomic, parents=True)
@@ -59,18 +60,6 @@ def template_module():
     return mod
 
 
-def central(P, x, u, h=1e-6):
-    nx, nu = len(x), len(u)
-    J = np.zeros((nx, nx + nu))
-    for j in range(nx + nu):
-        e = np.zeros(nx + nu)
-        e[j] = h
-        J[:, j] = (P(x + e[:nx], u + e[nx:]) - P(x - e[:nx], u - e[nx:])) / (2 * h)
-    return J[:, :nx], J[:, nx:]
-
-
-def rel(a, b) -> float:
-    return float(np.abs(a - b).max() / np.abs(b).max())
 
 
 def hybrid_states(P, x, u, times):

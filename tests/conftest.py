@@ -91,3 +91,16 @@ def pytest_collection_modifyitems(config, items):
     if hasattr(config, "workerinput"):      # an xdist worker: every worker sorts alike (a stable sort)
         slow = {_test_file(item) for item in items if item.get_closest_marker("slow")}
         items.sort(key=lambda item: _test_file(item) not in slow)
+
+
+def central(P, x, u, h=1e-6):
+    """(A, B) of the map ``P`` at (x, u) by central differences with the step h in every variable
+    (the tests' independent check of the exact Jacobians)."""
+    x, u = np.asarray(x, float), np.asarray(u, float)
+    nx, nu = len(x), len(u)
+    J = np.zeros((nx, nx + nu))
+    for j in range(nx + nu):
+        e = np.zeros(nx + nu)
+        e[j] = h
+        J[:, j] = (P(x + e[:nx], u + e[nx:]) - P(x - e[:nx], u - e[nx:])) / (2 * h)
+    return J[:, :nx], J[:, nx:]

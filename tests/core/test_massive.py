@@ -16,6 +16,7 @@ from stridemap.core.massivemap import MassiveMap, MassiveStride
 from stridemap.core.model import available_models, get_model
 from stridemap.core.stride import Stride
 from stridemap.errors import StrideError
+from conftest import central
 
 G22 = np.radians(22.0)
 X = np.array([1.3, 0.0, G22, 4.5, 0.0, 0.0])       # the template's example: the leg at rest at its setpoint
@@ -46,16 +47,6 @@ def compiled():
         pytest.skip("no C compiler")
     return hopper(compiled=True)
 
-
-def central(P, x, u, h=1e-6):
-    """∂P/∂x, ∂P/∂u by central differences."""
-    nx, nu = len(x), len(u)
-    J = np.zeros((nx, nx + nu))
-    for j in range(nx + nu):
-        e = np.zeros(nx + nu)
-        e[j] = h
-        J[:, j] = (P(x + e[:nx], u + e[nx:]) - P(x - e[:nx], u - e[nx:])) / (2 * h)
-    return J[:, :nx], J[:, nx:]
 
 
 def test_the_model_reads_the_generated_module():

@@ -14,6 +14,7 @@ from stridemap.core.impacts import plastic_impact, schur_accelerations, schur_im
 from stridemap.core.massive import MassiveSystem
 from stridemap.core.model import massive_model
 from stridemap.core.massivemap import output_names
+from conftest import central
 
 G = np.radians([22.0, 17.0])
 X = np.array([0.36, 0.0, G[0], G[1], 1.4, 0.5, -0.5, -0.5])   # the template's example
@@ -42,15 +43,6 @@ def interpreted():
 def undamped():
     return replica({"b": 0.0}, compiled=False)
 
-
-def central(P, x, u, h=1e-6):
-    nx, nu = len(x), len(u)
-    J = np.zeros((nx, nx + nu))
-    for j in range(nx + nu):
-        e = np.zeros(nx + nu)
-        e[j] = h
-        J[:, j] = (P(x + e[:nx], u + e[nx:]) - P(x - e[:nx], u - e[nx:])) / (2 * h)
-    return J[:, :nx], J[:, nx:]
 
 
 def test_the_replica_has_two_legs_with_their_own_events():

@@ -11,6 +11,7 @@ from stridemap.core.actuation import StanceTorque
 from stridemap.core.compiled import compiler_available
 from stridemap.core.massive import MassiveSystem
 from stridemap.core.massiveactuated import ACTUATION_MODE, check_massive_actuated
+from conftest import central
 
 G = np.radians([22.0, 17.0])
 X = np.array([0.36, 0.0, G[0], G[1], 1.4, 0.5, -0.5, -0.5])   # the template's example
@@ -29,15 +30,6 @@ def actuated(compiled=False, params=None):
 def interpreted():
     return actuated()
 
-
-def central(P, x, u, h=1e-6):
-    nx, nu = len(x), len(u)
-    J = np.zeros((nx, nx + nu))
-    for j in range(nx + nu):
-        e = np.zeros(nx + nu)
-        e[j] = h
-        J[:, j] = (P(x + e[:nx], u + e[nx:]) - P(x - e[:nx], u - e[nx:])) / (2 * h)
-    return J[:, :nx], J[:, nx:]
 
 
 def test_the_actuation_inputs_are_the_map_inputs(interpreted):

@@ -74,15 +74,22 @@ def test_the_hip_work_grows_with_the_stance_torque(interpreted):
 
 
 @needs_cc
-def test_compiled_agrees_with_interpreted(interpreted):
-    c = actuated(compiled=True)
-    a, b = c.evaluate(X, U), interpreted.evaluate(X, U)
+def test_compiled_agrees_with_interpreted():
+    """The compiled driver with an actuation on massive legs, on the one-legged hopper (its library
+    builds in seconds; the two-legged replica's compiled actuated path is checked under the
+    bounding controller below): next apex, A, B, the hip work and the energy balance."""
+    m = get_model("massive_hopper")
+    x, u = m.example
+    u = np.array([*u, 0.5])
+    c, i = (ReturnMap(m, actuation=StanceTorque(), compiled=flag) for flag in (True, False))
+    a, b = c.evaluate(x, u), i.evaluate(x, u)
     assert a.sequence == b.sequence
     assert np.abs(a.next - b.next).max() < 1e-9 * np.abs(b.next).max()
     for M_a, M_b in ((a.A, b.A), (a.B, b.B)):
         assert np.abs(M_a - M_b).max() < 1e-8 * np.abs(M_b).max()
+    assert abs(a.hip_work - b.hip_work) < 1e-9 * abs(b.hip_work)
     assert abs(a.energy_residual) < 1e-9 * a.energy_start
-    A, B = central(c, X, U)
+    A, B = central(c, x, u)
     assert np.abs(a.A - A).max() < 1e-6 * np.abs(A).max()
     assert np.abs(a.B - B).max() < 1e-6 * np.abs(B).max()
 

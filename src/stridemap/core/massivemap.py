@@ -281,7 +281,8 @@ class MassiveMap(ReturnMap):
             u = u.inputs()                 # an actuation object (a controller) as its input vector
         names = self.model.state_names
         x = real_vector(f"{self.model.name} section state x", x, len(names), labels=names)
-        u = real_vector(f"{self.model.name} setpoints u", u, self.nu, labels=self.input_names, scalar_ok=True)
+        u = real_vector(f"{self.model.name} setpoints u", u, len(self.input_names), labels=self.input_names,
+                        scalar_ok=True)
         for n, v in (*zip(names, x), *zip(self.input_names, u)):
             if not math.isfinite(v):
                 raise ValueError(f"{n} must be finite, got {v}")

@@ -69,11 +69,12 @@ from .drive import DriveParams
 from .presets import DEFAULT as DEFAULT_PRESET
 from ..core.actuated import leg_damping
 from ..core.functions import METHODS
+from ..core.massivemap import MassiveMap
 from ..core.model import get_model
 from ..core.returnmap import DEFAULT_TOL, ReturnMap
 from ..core.stride import Stride
 
-__all__ = ["ControlledMap", "RobotStride", "sensitivity_inputs"]
+__all__ = ["ControlledMap", "ControlledMassiveMap", "RobotStride", "sensitivity_inputs"]
 
 
 @dataclass(frozen=True)
@@ -194,6 +195,18 @@ class ControlledMap(ReturnMap):
         (:meth:`with_damping`) reuses the library. ``trajectory`` samples the stride on ``erk``.
     """
 
+    def __new__(cls, params=None, **kwargs):
+        """A template of another kind than massless legs (``Model.kind``) gets the controlled map of
+        its kind: legs with mass :class:`ControlledMassiveMap`."""
+        if cls is ControlledMap:
+            model = kwargs.get("model")
+            kind = get_model(DEFAULT_PRESET.model if model is None else model).kind
+            if kind != "massless":
+                if kind not in CONTROLLED_KINDS:
+                    raise ValueError(f"no controlled map is registered for models of kind {kind!r}")
+                return super().__new__(CONTROLLED_KINDS[kind])
+        return super().__new__(cls)
+
     def __init__(self, params=None, *, drive: DriveParams | None = None, sweep_reference: str = "body",
                  model=None, tol: float = DEFAULT_TOL, t_max: float | None = None, compiled="auto",
                  integrator: str = "erk"):
@@ -201,7 +214,7 @@ class ControlledMap(ReturnMap):
         params = model.default_params() if params is None else params
         if not isinstance(params, model.params_type):
             raise ValueError(f"params must be a {model.params_type.__name__}, got {type(params).__name__}")
-        for n in model.generated.INPUTS:
+        for n in (model.generated.INPUTS if model.kind == "massless" else ()):
             if getattr(params, n) != 0:
                 raise ValueError(f"parameter {n!r} = {getattr(params, n)} must be 0 for the controlled robot: "
                                  f"the hip torques come from the controller through the drive")
@@ -331,3 +344,42 @@ class ControlledMap(ReturnMap):
         return {"t": tr.t, "q": tr.q.copy(), "qd": tr.qd.copy(), "leg_angle": tr.leg_angle, "leg_length": tr.leg_length,
                 "contact": tr.contact, "sweeping": st["sweep"], "limited": st["vlim"],
                 "W_hip": st["W_hip"], "W_damp": st["W_damp"], "W_el": st["W_el"], "stride": tr.stride}
+
+
+class ControlledMassiveMap(ControlledMap, MassiveMap):
+    """The controlled robot on legs with mass: the :class:`~stridemap.core.massivemap.MassiveMap`
+    of a massive-leg template driven by the :class:`~stridemap.robot.controller.BoundingController`
+    and its drive (:mod:`stridemap.core.massiveactuated`), with the robot's conveniences of
+    :class:`ControlledMap` (the controller or its vector as the input, :class:`RobotStride`,
+    :meth:`~ControlledMap.with_damping`, the damping), so that the robot's solvers
+    (:mod:`stridemap.robot.limitcycle`) and sweep tasks take it as they take the massless robot.
+
+    ``ControlledMap(params, model=...)`` of a massive-leg template is one of these. The controller's
+    touchdown angles are the flight servo's setpoints (the leg swings there; the angle at touchdown
+    is a result, ``RobotStride.touchdown``); its sweep torques and sweep limits drive the hips on
+    the ground. The template's own stance torques are not used. The map runs on the compiled
+    DOP853 driver or CasADi's ``erk`` (``integrator="erk"`` only).
+
+    Example
+    -------
+    >>> import numpy as np
+    >>> from stridemap.robot.controlled import ControlledMap
+    >>> R = ControlledMap(model="scout2_replica", compiled=False)
+    >>> type(R).__name__, R.damping, R.nu, R.input_names[:2]
+    ('ControlledMassiveMap', 90.0, 2, ('back_touchdown_angle', 'front_touchdown_angle'))
+    """
+
+    def parameter_sensitivities(self, x, controller, names=None) -> dict:
+        """Not available on legs with mass: differentiate :meth:`evaluate` (ValueError)."""
+        raise ValueError(f"model {self.model.name!r}: exact parameter sensitivities of the controlled map are "
+                         f"available for massless legs only; take central differences of evaluate()")
+
+    def trajectory(self, x, controller, n: int = 400, *, ground=None):
+        """One stride sampled at ``n`` instants: the
+        :class:`~stridemap.core.stride.Trajectory` of :meth:`MassiveMap.trajectory`."""
+        return MassiveMap.trajectory(self, x, self.controller(controller), n, ground=ground)
+
+
+#: The controlled map of each model kind other than massless legs (``ControlledMap(model=...)``
+#: dispatches on ``Model.kind``).
+CONTROLLED_KINDS = {"massive": ControlledMassiveMap}

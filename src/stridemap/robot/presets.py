@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["RobotPreset", "SCOUT2", "DEFAULT"]
+__all__ = ["RobotPreset", "SCOUT2", "DEFAULT", "PRESETS", "preset_for"]
 
 
 @dataclass(frozen=True)
@@ -53,3 +53,24 @@ SCOUT2 = RobotPreset(model="scout2", touchdown_deg=(25.065, 23.728), torque=(27.
 
 #: The preset used when none is named.
 DEFAULT = SCOUT2
+
+#: The presets by model name: what a robot sweep on that model starts from (its seed cycle).
+PRESETS: dict = {SCOUT2.model: SCOUT2}
+
+
+def preset_for(model) -> RobotPreset:
+    """The robot preset of ``model`` (a name or :class:`~stridemap.core.model.Model`): its own
+    (:data:`PRESETS`), else :data:`DEFAULT` where that fits the model (the same section state
+    size and number of legs), else a ValueError naming the presets.
+
+    >>> preset_for("scout2") is SCOUT2
+    True
+    """
+    from ..core.model import get_model
+    m = get_model(model)
+    if m.name in PRESETS:
+        return PRESETS[m.name]
+    if len(DEFAULT.start) == len(m.state_names) and len(DEFAULT.torque) == m.nlegs:
+        return DEFAULT
+    raise ValueError(f"model {m.name!r} has no robot preset (a controller, start apex and damping to start "
+                     f"from; presets: {', '.join(sorted(PRESETS))}): add one to stridemap.robot.presets.PRESETS")

@@ -2,8 +2,8 @@
 
 A cell is a setting of the controlled robot (:class:`~stridemap.robot.controlled.ControlledMap`, built
 by :func:`stridemap.sweeps.tasks.robotmap.robot_map`): the bounding controller's inputs, the drive and
-the leg damping. Its cell inputs (``[fixed]`` or ``[axes]``, all optional, the rest at the default
-preset :data:`stridemap.robot.presets.DEFAULT`):
+the leg damping. Its cell inputs (``[fixed]`` or ``[axes]``, all optional, the rest at the model's
+robot preset, :func:`stridemap.robot.presets.preset_for`):
 
 * controller inputs per leg — ``back_touchdown_angle``, ``front_touchdown_angle`` (rad, or ``_deg``),
   ``back_torque``, ``front_torque`` (N m), ``back_sweep_limit``, ``front_sweep_limit`` (rad, or
@@ -28,7 +28,7 @@ share of the sweep, the event-sequence label, the residual and the Newton counts
 previous cell along each axis (last axis first) has been tried; a solved one gives its apex state
 as the guess, extrapolated along the axis (secant) when the cell before it is solved too, then
 the plain neighbour. A cell with no solved neighbour — the first of a chunk, or one whose
-neighbours all failed — is reached from the *seed*, the default preset's limit cycle
+neighbours all failed — is reached from the *seed*, the limit cycle of the model's preset
 (:func:`~stridemap.sweeps.tasks.robotmap.seed_cycle`): its setting (controller, damping, drive) is
 moved to the cell's in steps (``seed_steps``, halved on failure down to :data:`MIN_SEED_STEP` of the
 way), Newton at each from the secant prediction of the last two. Only
@@ -62,7 +62,7 @@ from ...core.model import get_model
 from ...errors import NoConvergenceError, StrideError
 from .base import LABEL_LEN, Cell, Option, StoreVariable, SweepTask
 from .records import eig_record, verdict
-from ...robot.presets import DEFAULT as PRESET
+from ...robot.presets import preset_for
 from .robotmap import DRIVE_NAMES, RobotMapSpec, preset_inputs, robot_map, seed_cycle
 
 __all__ = ["RobotCycleTask", "CONTROLLER_KINDS", "STATUSES", "controller_names", "robot_angle_names", "robot_setting",
@@ -121,7 +121,7 @@ def robot_setting(spec, params, inputs: dict) -> RobotSetting:
     values, replaced by the both-legs values, shifted by the offsets, replaced by the per-leg values)."""
     m = get_model(spec.model)
     if "b" not in {n for n, _ in spec.params} | {a.name for a in spec.axes}:
-        params = params.replace(b=PRESET.damping)
+        params = params.replace(b=preset_for(m).damping)
     compiled = spec.option("compiled")
     ms = RobotMapSpec.of(model=spec.model, params=params, drive={n: inputs[n] for n in DRIVE_NAMES if n in inputs},
                          tol=spec.option("tol"), compiled=compiled)
@@ -179,9 +179,9 @@ def _newton(setting: RobotSetting, guess, maxiter: int):
 def _from_seed(setting: RobotSetting, steps: int, maxiter: int, att: _Attempts):
     """The cell's cycle reached from the seed cycle along the straight path of settings (see the
     module docstring); None if the path stops short (the failure noted in ``att``)."""
-    seed = seed_cycle(setting.map_spec.tol, setting.map_spec.compiled)
+    seed = seed_cycle(setting.map_spec.tol, setting.map_spec.compiled, setting.map_spec.model)
     start = RobotSetting(RobotMapSpec.of(model=setting.map_spec.model, params=setting.map_spec.params,
-                                         b=PRESET.damping, sweep_reference=setting.map_spec.sweep_reference,
+                                         b=preset_for(setting.map_spec.model).damping, sweep_reference=setting.map_spec.sweep_reference,
                                          tol=setting.map_spec.tol, compiled=setting.map_spec.compiled), seed.inputs)
     v0, v1 = start.vector(), setting.vector()
     if np.array_equal(v0, v1):
@@ -322,7 +322,7 @@ class RobotCycleTask(SweepTask):
         att = _Attempts()
         cycle, source = None, ""
         if spec.option("guess") == "fixed":
-            tries = [("fixed", np.asarray(PRESET.start, float))]
+            tries = [("fixed", np.asarray(preset_for(spec.model).start, float))]
         else:
             tries = self._guesses(cell)
         for label, guess in tries:

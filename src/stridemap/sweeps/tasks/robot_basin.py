@@ -35,7 +35,7 @@ from ...core.model import get_model
 from .basin import designed_once
 from .base import LABEL_LEN, Cell, Option, SweepTask
 from .robot import controller_names, robot_angle_names, robot_setting
-from ...robot.presets import DEFAULT as PRESET
+from ...robot.presets import preset_for
 from .robotmap import DRIVE_NAMES, robot_map
 
 __all__ = ["RobotBasinTask", "robot_basin_spec", "LQR_INPUTS", "DEFAULT_SCALES"]
@@ -59,7 +59,7 @@ def robot_basin_spec(spec):
     setting = robot_setting(spec, spec.cell_params(()), target)
     R = robot_map(setting.map_spec)
     m = R.model
-    x = np.array([target.get(n, v) for n, v in zip(m.state_names, PRESET.start)], float)
+    x = np.array([target.get(n, v) for n, v in zip(m.state_names, preset_for(m).start)], float)
     u = setting.u
     if spec.option("solve_target"):
         c = limit_cycle(R, u, x, maxiter=spec.option("maxiter"))

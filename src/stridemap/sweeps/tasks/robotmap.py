@@ -8,9 +8,10 @@ one argument ``compiled`` of the spec (option ``compiled`` of the robot tasks); 
 the map is nowhere else. A :class:`RobotMapSpec` is picklable and callable (``spec()`` is the map),
 so it can travel to a worker process inside a :class:`~stridemap.control.basin.BasinSpec`.
 
-The robot's *seed* is the default preset's limit cycle (:data:`stridemap.robot.presets.DEFAULT`: its
-controller, damping and start apex, the default drive): :func:`seed_cycle` solves it once per
-process and tolerance; the limit-cycle task continues every cell without a solved neighbour from it.
+The robot's *seed* is the limit cycle of its model's preset (:func:`stridemap.robot.presets.preset_for`,
+Scout II's :data:`~stridemap.robot.presets.DEFAULT` where the model has none: its controller, damping
+and start apex, the default drive): :func:`seed_cycle` solves it once per process, model and
+tolerance; the limit-cycle task continues every cell without a solved neighbour from it.
 
 Example
 -------
@@ -32,7 +33,7 @@ from ...core.mapcache import SHARED_MAPS
 from ...core.model import get_model
 from ...core.returnmap import DEFAULT_TOL
 from ...robot.drive import DriveParams
-from ...robot.presets import DEFAULT as PRESET
+from ...robot.presets import DEFAULT as PRESET, preset_for
 
 __all__ = ["RobotMapSpec", "robot_map", "seed_cycle", "preset_inputs", "DRIVE_NAMES", "INT_DRIVE_NAMES",
            "COMPILED"]
@@ -94,20 +95,22 @@ def robot_map(spec: RobotMapSpec):
 
 
 def preset_inputs(R) -> np.ndarray:
-    """The default preset's controller vector (touchdown angles [rad], torques [N m], sweep limits
-    [rad]) in the input order of map ``R``."""
-    c = PRESET.controller
+    """The controller vector of the preset of ``R``'s model (:func:`~stridemap.robot.presets.preset_for`:
+    touchdown angles [rad], torques [N m], sweep limits [rad]) in the input order of map ``R``."""
+    c = preset_for(R.model).controller
     return np.r_[np.radians(c["touchdown_deg"]), np.asarray(c["torque"], float), np.radians(c["sweep_limit_deg"])]
 
 
-def seed_cycle(tol: float = DEFAULT_TOL, compiled=False):
-    """The default preset's limit cycle (:class:`~stridemap.robot.limitcycle.LimitCycle`) at its damping and
-    controller with the default drive, solved once per process, tolerance and map path."""
+def seed_cycle(tol: float = DEFAULT_TOL, compiled=False, model: str | None = None):
+    """The limit cycle (:class:`~stridemap.robot.limitcycle.LimitCycle`) of the preset of ``model``
+    (default the default preset's; :func:`~stridemap.robot.presets.preset_for`) at its damping and
+    controller with the default drive, solved once per process, model, tolerance and map path."""
     from ...robot.limitcycle import limit_cycle
-    key = (float(tol), compiled)
+    preset = PRESET if model is None else preset_for(model)
+    key = (preset.model, float(tol), compiled)
     c = _SEEDS.get(key)
     if c is None:
-        spec = RobotMapSpec.of(b=PRESET.damping, tol=tol, compiled=compiled)
+        spec = RobotMapSpec.of(model=preset.model, b=preset.damping, tol=tol, compiled=compiled)
         R = robot_map(spec)
-        c = _SEEDS[key] = limit_cycle(R, preset_inputs(R), PRESET.start)
+        c = _SEEDS[key] = limit_cycle(R, preset_inputs(R), preset.start)
     return c

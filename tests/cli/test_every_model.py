@@ -16,7 +16,7 @@ import pytest
 from stridemap.cli import main
 from stridemap.core.model import available_models, get_model
 from stridemap.core.returnmap import ReturnMap
-from stridemap.robot.presets import DEFAULT as PRESET
+from stridemap.robot.presets import PRESETS
 
 ROOT = Path(__file__).resolve().parents[2]
 #: a template file, derived on the fly (a copy of the example monopod's)
@@ -125,13 +125,14 @@ def test_control(model, capsys):
 
 
 def _torques(m) -> bool:
-    """A hip torque declared by every leg: what the bounding controller needs."""
-    return len(m.torque_names) == m.nlegs
+    """A hip torque declared by every leg, or legs with mass (the controller replaces their stance
+    law): what the bounding controller needs."""
+    return m.massive or len(m.torque_names) == m.nlegs
 
 
 def _robot(m) -> bool:
-    """What ``simulate`` runs with no options: the template the robot preset is for."""
-    return m.name == PRESET.model
+    """What ``simulate`` runs with no options: a template a robot preset is for."""
+    return m.name in PRESETS
 
 
 @pytest.mark.slow
@@ -145,13 +146,10 @@ def test_simulate(model, capsys):
         assert rc == 0, err
         assert out.startswith(f"{m.name} controlled: ")
         return
-    if m.massive:
-        _refused_in_one_line(rc, err, f"model {m.name!r}: the bounding controller and the drive need massless legs")
-        return
     if not _torques(m):
         _refused_in_one_line(rc, err, f"model {m.name!r}: leg ", "declares no hip torque")
         return
-    _refused_in_one_line(rc, err, "is required: the robot preset's defaults are for", "--touchdown-deg")
+    _refused_in_one_line(rc, err, "is required: the robot presets' defaults are for", "--touchdown-deg")
     state, td = _args(name, m)
     n = m.nlegs
     rc, out, err = _run(capsys, ["simulate", name, "--strides", "1", "--state", state, "--touchdown-deg", *td,

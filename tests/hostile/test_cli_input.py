@@ -170,8 +170,8 @@ ROWS = [
     ("simulate slip", ["simulate", "slip", "--strides", "1"], 2,
      r"^error: model 'slip': leg 'leg' declares no hip torque; the bounding controller needs one per leg"),
     ("simulate monopod", ["simulate", "monopod", "--strides", "1"], 2,
-     r"^error: command-line options \[controller\] touchdown_deg is required: the robot preset's defaults are for "
-     r"'scout2' only \(give \[controller\] touchdown_deg in the configuration file, or --touchdown-deg"),
+     r"^error: command-line options \[controller\] touchdown_deg is required: the robot presets' defaults are for "
+     r"'scout2', 'scout2_replica' only \(give \[controller\] touchdown_deg in the configuration file, or --touchdown-deg"),
     ("solve robot slip", ["solve", "slip", "--robot"], 2, r"model 'slip': leg 'leg' declares no hip torque"),
 ]
 

@@ -46,7 +46,7 @@ def test_the_defaults_are_the_robot_preset():
     assert DEFAULT is SCOUT2 and DEFAULT_START == SCOUT2.start and DEFAULT_CONTROLLER == SCOUT2.controller
     assert SCOUT2.damping == get_model(SCOUT2.model).constants["virtual_damping"].value
     assert len(SCOUT2.start) == len(get_model(SCOUT2.model).state_names)
-    assert inspect.signature(ControlledMap).parameters["model"].default is None
+    assert inspect.signature(ControlledMap.__init__).parameters["model"].default is None
     other = RobotPreset(model="scout2", touchdown_deg=(20.0, 18.0), torque=(10.0, 11.0), sweep_limit_deg=(0.0, 0.0),
                         sweep_reference="ground", start=(0.33, 0.0, 1.2, 0.5), damping=45.0)
     cfg = build({}, preset=other)
@@ -57,7 +57,7 @@ def test_the_defaults_are_the_robot_preset():
 def test_without_a_preset_the_controller_and_start_must_be_given():
     """A model no robot preset is for takes none of its defaults (not its damping either)."""
     kw = dict(legs=("leg",), nstate=2, preset=None)
-    with pytest.raises(ValueError, match=r"\[controller\] touchdown_deg is required: the robot preset's defaults"):
+    with pytest.raises(ValueError, match=r"\[controller\] touchdown_deg is required: the robot presets' defaults"):
         build({}, **kw)
     ctrl = {"touchdown_deg": [25.0], "torque": [2.0], "sweep_limit_deg": [0.0]}
     with pytest.raises(ValueError, match=r"\[start\] state is required"):

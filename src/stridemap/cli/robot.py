@@ -53,15 +53,16 @@ def check_robot_model(model) -> None:
     can drive ``model``: a hip torque declared by every leg
     (:func:`~stridemap.core.actuated.check_actuated`). A template without pitch has θ = 0."""
     from ..core.actuated import check_actuated
+    from ..core.massiveactuated import check_massive_actuated
     from ..robot.controller import BoundingController
-    if model.massive:
-        raise UsageError(f"model {model.name!r}: the bounding controller and the drive need massless legs; its legs "
-                         f"have mass and their hips follow the template's flight servo and stance laws")
     legs = tuple(n or "leg" for n in model.gait.legs)
     n = len(legs)
+    c = BoundingController(touchdown=(0.1,) * n, torque=(0.0,) * n, sweep_limit=(0.0,) * n, legs=legs)
     try:
-        check_actuated(model, BoundingController(touchdown=(0.1,) * n, torque=(0.0,) * n, sweep_limit=(0.0,) * n,
-                                                 legs=legs))
+        if model.massive:
+            check_massive_actuated(model.massive_model, c)
+        else:
+            check_actuated(model, c)
     except ValueError as exc:
         raise UsageError(f"{exc} (stridemap models lists each model's inputs)") from None
 
@@ -100,10 +101,10 @@ def _check_controller_options(model, args) -> None:
 
 
 def robot_preset(model):
-    """The robot preset whose defaults apply to ``model`` (:data:`stridemap.robot.presets.DEFAULT` for
-    the template it is built on), or None: a model no preset is for takes no defaults."""
-    from ..robot.presets import DEFAULT
-    return DEFAULT if model.name == DEFAULT.model else None
+    """The robot preset whose defaults apply to ``model`` (its own in
+    :data:`stridemap.robot.presets.PRESETS`), or None: a model no preset is for takes no defaults."""
+    from ..robot.presets import PRESETS
+    return PRESETS.get(model.name)
 
 
 def robot_config(model, args):

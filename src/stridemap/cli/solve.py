@@ -298,7 +298,7 @@ def _summary(model, fp):
 def cmd_solve_robot(args):
     """``solve --robot``: the controlled robot's limit cycle, its case (isolated, or a member of
     the conservative family), energy flows, specific resistance and stability."""
-    from ..robot.limitcycle import limit_cycle
+    from ..robot.limitcycle import limit_cycle, robot_mass
     model = get_model(args.model)
     for opt in ("apex_height", "speed", "pitch_rate_deg", "pin"):
         if getattr(args, opt, None) is not None:
@@ -316,7 +316,7 @@ def cmd_solve_robot(args):
     cyc = limit_cycle(R, cfg.controller, cfg.start)
     s, st = cyc.stride, cyc.stability
     p = R.params
-    eps = cyc.specific_resistance(p.m, p.g)
+    eps = cyc.specific_resistance(robot_mass(R), p.g)
     what = ("isolated fixed point of the dissipative controlled map (Newton on all "
             f"{len(model.state_names)} states, every eigenvalue counts)" if cyc.case == "isolated" else
             "member of a family of the conservative map (no damping, no torque: the energy eigenvalue is removed)")

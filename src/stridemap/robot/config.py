@@ -42,7 +42,7 @@ from dataclasses import dataclass, field
 
 from .controller import BoundingController
 from .drive import DriveParams
-from .presets import DEFAULT, RobotPreset
+from .presets import DEFAULT, PRESETS, RobotPreset
 
 __all__ = ["RobotConfig", "DEFAULT_CONTROLLER", "DEFAULT_START", "DEFAULT_DAMPING", "load", "from_toml_text",
            "build"]
@@ -89,6 +89,10 @@ def _pair(src, table, key, v, n):
     return tuple(_num(src, table, key, x) for x in v)
 
 
+def _preset_models() -> str:
+    return ", ".join(repr(n) for n in sorted(PRESETS))
+
+
 def build(data: dict, *, source: str = "config ", legs=("back", "front"), nstate: int = 4,
           overrides: dict | None = None, params_type=None, preset: RobotPreset | None = DEFAULT) -> RobotConfig:
     """A :class:`RobotConfig` from parsed TOML ``data`` with command-line ``overrides``, on the
@@ -111,7 +115,7 @@ def build(data: dict, *, source: str = "config ", legs=("back", "front"), nstate
         if not isinstance(data[t], dict):
             raise ValueError(f"{src}{t} must be a table ([{t}]), got {data[t]!r}")
     n = len(legs)
-    params = {} if preset is None else {"b": preset.damping}
+    params = {} if preset is None else {"b": preset.damping, **dict(preset.params)}
     for k, v in {**data.get("params", {}), **ov.get("params", {})}.items():
         params[k] = _num(src, "params", k, v)
     if params.get("b", 0.0) < 0:
@@ -145,8 +149,8 @@ def build(data: dict, *, source: str = "config ", legs=("back", "front"), nstate
     vals = {}
     for k in ("touchdown_deg", "torque", "sweep_limit_deg"):
         if k not in ctrl:
-            raise ValueError(f"{_where(src, 'controller', k)} is required: the robot preset's defaults are for "
-                             f"{DEFAULT.model!r} only (give [controller] {k} in the configuration file, or "
+            raise ValueError(f"{_where(src, 'controller', k)} is required: the robot presets' defaults are for "
+                             f"{_preset_models()} only (give [controller] {k} in the configuration file, or "
                              f"--{k.replace('_', '-')} on the command line)")
         v = ctrl[k]
         vals[k] = _pair(src, "controller", k, list(v), n)
@@ -165,8 +169,8 @@ def build(data: dict, *, source: str = "config ", legs=("back", "front"), nstate
         raise ValueError(f"{_where(src, 'controller', key)}: {msg}") from None
     start = ov.get("start", data.get("start", {}).get("state", None if preset is None else preset.start))
     if start is None:
-        raise ValueError(f"{_where(src, 'start', 'state')} is required: the robot preset's defaults are for "
-                         f"{DEFAULT.model!r} only (give [start] state in the configuration file, or --state on "
+        raise ValueError(f"{_where(src, 'start', 'state')} is required: the robot presets' defaults are for "
+                         f"{_preset_models()} only (give [start] state in the configuration file, or --state on "
                          f"the command line)")
     extra = set(data.get("start", {})) - {"state"}
     if extra:

@@ -46,7 +46,7 @@ from .controlled import ControlledMap, RobotStride
 from ..solvers.stability import StabilityReport, analyse, energy_gradient
 from ..util.validation import real_vector
 
-__all__ = ["LimitCycle", "limit_cycle", "attract", "damping_homotopy", "input_family", "CASES"]
+__all__ = ["LimitCycle", "limit_cycle", "attract", "damping_homotopy", "input_family", "robot_mass", "CASES"]
 
 #: What a controlled fixed point can be: an isolated fixed point of a dissipative or forced map,
 #: or a member of a one-parameter family of the conservative (passive, undamped) map.
@@ -97,6 +97,22 @@ class LimitCycle:
     def specific_resistance(self, mass: float, g: float) -> float:
         """ε = P_el / (m g v) [-], the electrical power over weight times the average speed."""
         return self.electrical_power / (mass * g * self.speed)
+
+
+def robot_mass(R: ControlledMap) -> float:
+    """The mass [kg] a specific resistance P / (m g v) of ``R``'s robot divides by: the template's
+    mass ``m`` where the legs are massless (all of the robot's mass is the torso's); with legs with
+    mass the whole robot's, torso and every leg part (the x, x entry of the mass matrix M(q)).
+
+    >>> from stridemap.robot.controlled import ControlledMap
+    >>> robot_mass(ControlledMap(compiled=False)), round(robot_mass(ControlledMap(model="scout2_replica", compiled=False)), 2)
+    (19.32, 23.2)
+    """
+    if not R.model.massive:
+        return float(R.params.m)
+    import casadi as ca
+    mm = R.massive_model
+    return float(ca.DM(mm.mass_matrix(ca.DM.zeros(mm.nq), ca.DM(R.model.param_vector(R.params))))[0, 0])
 
 
 def _case(R: ControlledMap, u) -> str:

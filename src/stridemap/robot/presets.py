@@ -18,7 +18,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["RobotPreset", "SCOUT2", "DEFAULT", "PRESETS", "preset_for"]
+__all__ = ["RobotPreset", "SCOUT2", "SCOUT2_REPLICA", "DEFAULT", "PRESETS", "preset_for"]
 
 
 @dataclass(frozen=True)
@@ -28,7 +28,10 @@ class RobotPreset:
     model: the registered template name; touchdown_deg, torque, sweep_limit_deg: the bounding
     controller's touchdown angle [deg], backward sweep torque [N m] and sweep limit [deg], one per
     leg; sweep_reference: ``"body"`` or ``"ground"``; start: the start apex state (SI, rad, in the
-    template's state order); damping: the leg damping b [N s/m per virtual leg].
+    template's state order); damping: the leg damping b [N s/m per virtual leg]; params: other
+    template parameters the preset changes from the template's defaults, ``((name, value), ...)``
+    in the template's units (a robot configuration's ``[params]`` and a robot sweep's parameters
+    default to them).
     """
 
     model: str
@@ -38,6 +41,7 @@ class RobotPreset:
     sweep_reference: str
     start: tuple
     damping: float
+    params: tuple = ()
 
     @property
     def controller(self) -> dict:
@@ -51,11 +55,24 @@ SCOUT2 = RobotPreset(model="scout2", touchdown_deg=(25.065, 23.728), torque=(27.
                      sweep_limit_deg=(-5.0, -5.0), sweep_reference="body",
                      start=(0.3501, 0.02557, 1.4, -0.2003), damping=90.0)
 
+#: The Scout II Working Model replica (docs/replica.md): legs with 0.4 of Table 2.3's mass and
+#: inertia (mu = mf = 0.4 x 0.97 kg, Iu = If = 0.4 x 0.007231 kg m^2 per virtual leg), the flight
+#: servo at 8 Hz with a damping ratio of 0.7 for that leg (kp = I_hip ω², kd = 2 ζ I_hip ω,
+#: I_hip = 0.4 x 0.0724 kg m^2), b = 90 N s/m and the Scout II preset's controller: a stable limit
+#: cycle (ρ = 0.53) at 1.17 m/s reached from the massless robot's by a homotopy in the leg mass.
+SCOUT2_REPLICA = RobotPreset(model="scout2_replica", touchdown_deg=SCOUT2.touchdown_deg, torque=SCOUT2.torque,
+                             sweep_limit_deg=SCOUT2.sweep_limit_deg, sweep_reference="body",
+                             start=(0.354394730553521, 0.01268390808535705, 0.4127503108479207, 0.3970764257940316,
+                                    1.1716784550295647, -0.3404073540572576, 3.543469208849197, 1.3461231857730045),
+                             damping=90.0,
+                             params=(("mu", 0.388), ("mf", 0.388), ("Iu", 0.002892487), ("If", 0.002892487),
+                                     ("kp", 73.1704386929618), ("kd", 2.0379514760827866)))
+
 #: The preset used when none is named.
 DEFAULT = SCOUT2
 
 #: The presets by model name: what a robot sweep on that model starts from (its seed cycle).
-PRESETS: dict = {SCOUT2.model: SCOUT2}
+PRESETS: dict = {p.model: p for p in (SCOUT2, SCOUT2_REPLICA)}
 
 
 def preset_for(model) -> RobotPreset:

@@ -118,10 +118,13 @@ class RobotSetting:
 def robot_setting(spec, params, inputs: dict) -> RobotSetting:
     """The :class:`RobotSetting` of a cell: its template ``params`` (damping included; a spec that does
     not set ``b`` has the preset's), the drive fields among ``inputs`` and the controller vector (preset
-    values, replaced by the both-legs values, shifted by the offsets, replaced by the per-leg values)."""
+    values, replaced by the both-legs values, shifted by the offsets, replaced by the per-leg values). The
+    damping and the preset's own parameters (:attr:`~stridemap.robot.presets.RobotPreset.params`) are the
+    preset's where the spec does not set them."""
     m = get_model(spec.model)
-    if "b" not in {n for n, _ in spec.params} | {a.name for a in spec.axes}:
-        params = params.replace(b=preset_for(m).damping)
+    preset = preset_for(m)
+    given = {n for n, _ in spec.params} | {a.name for a in spec.axes}
+    params = params.replace(**{n: v for n, v in (("b", preset.damping), *preset.params) if n not in given})
     compiled = spec.option("compiled")
     ms = RobotMapSpec.of(model=spec.model, params=params, drive={n: inputs[n] for n in DRIVE_NAMES if n in inputs},
                          tol=spec.option("tol"), compiled=compiled)
@@ -348,7 +351,8 @@ class RobotCycleTask(SweepTask):
             return rec
         solved[cell.index] = cycle.state.copy()
         s, p = cycle.stride, setting.map_spec.params
-        weight_speed = p.m * p.g * cycle.speed
+        from ...robot.limitcycle import robot_mass
+        weight_speed = robot_mass(R) * p.g * cycle.speed
         rec.update({
             "status": "converged", "guess_from": source[:LABEL_LEN], "apex": cycle.state, "speed": cycle.speed,
             "stride_time": s.stride_time, "x_advance": s.x_advance, "hip_work": s.hip_work,

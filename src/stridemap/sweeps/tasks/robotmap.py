@@ -110,7 +110,8 @@ def seed_cycle(tol: float = DEFAULT_TOL, compiled=False, model: str | None = Non
     key = (preset.model, float(tol), compiled)
     c = _SEEDS.get(key)
     if c is None:
-        spec = RobotMapSpec.of(model=preset.model, b=preset.damping, tol=tol, compiled=compiled)
+        params = get_model(preset.model).default_params().replace(**dict(preset.params))
+        spec = RobotMapSpec.of(model=preset.model, params=params, b=preset.damping, tol=tol, compiled=compiled)
         R = robot_map(spec)
         c = _SEEDS[key] = limit_cycle(R, preset_inputs(R), preset.start)
     return c

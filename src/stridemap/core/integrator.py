@@ -228,7 +228,7 @@ def _sub_functions(prefix, hs, outputs, init, dirs, prune=False):
         ode_c = ca.substitute(ode_c, hs.dae["x"][hs.index["done"]], 0)
         # the indicators with the states known in this configuration (a controlled leg's flags
         # out of stance, HybridSystem.constant_in_contact) fixed: its regime indicators drop out
-        fixed = hs.constant_in_contact([(c >> i) & 1 for i in range(hs.model.nlegs)]) if len(fields) > 1 else {}
+        fixed = _configuration_constants(hs, c) if len(fields) > 1 else {}
         g_gd_c = g_gd if not fixed else ca.Function("g_gd", [Z, P, F], ca.substitute(
             list(g_gd(Z, P, F)), [ca.vertcat(*[Z[k] for k in fixed])], [ca.vertcat(*[ca.SX(v) for v in fixed.values()])]))
         step_rows |= {r for r in ode_c.sparsity().row() if not (ode_c[r].is_constant() and
@@ -383,10 +383,33 @@ def _cheaper(f: ca.Function) -> ca.Function:
     return ca.Function(f.name(), ins, res, f.name_in(), f.name_out())
 
 
+def _leg_kinds(hs, c):
+    """The group of constraint kinds of each leg in configuration c of a system with
+    ``mode_kinds`` (:meth:`MassiveSystem.ode_in_kinds <stridemap.core.massive.MassiveSystem.ode_in_kinds>`):
+    leg i in group ``hs.kind_groups[(c // ng**i) % ng]``, ng the number of groups."""
+    ng = len(hs.kind_groups)
+    return [hs.kind_groups[(c // ng ** i) % ng] for i in range(hs.model.nlegs)]
+
+
+def _configuration_constants(hs, c):
+    """The states known in configuration c of :func:`_contact_fields` (``{index: value}``)."""
+    if getattr(hs, "mode_kinds", None) is not None:
+        return hs.constant_in_kinds(_leg_kinds(hs, c))
+    return hs.constant_in_contact([(c >> i) & 1 for i in range(hs.model.nlegs)])
+
+
 def _contact_fields(hs):
     """The field of ``hs`` in each contact configuration c (leg i in stance iff bit i of c is set),
-    or the one full field when it cannot be split (:meth:`HybridSystem.ode_in_contact`)."""
+    or the one full field when it cannot be split (:meth:`HybridSystem.ode_in_contact`). A system
+    whose legs have more constraint kinds than stance and not (``hs.mode_kinds``: the mode of each
+    leg → its group of kinds, ``hs.kind_groups``; legs with mass: stance, locked, and free or
+    sliding) has one configuration per combination of groups instead, c = Σ_i group_i · ng^i
+    (:meth:`MassiveSystem.ode_in_kinds <stridemap.core.massive.MassiveSystem.ode_in_kinds>`): a
+    locked flight step then computes the accelerations of its own constraints only, not those of
+    every kind its modes select among."""
     nl = hs.model.nlegs
+    if getattr(hs, "mode_kinds", None) is not None:
+        return [hs.ode_in_kinds(_leg_kinds(hs, c)) for c in range(len(hs.kind_groups) ** nl)]
     fields = [hs.ode_in_contact([(c >> i) & 1 for i in range(nl)]) for c in range(2 ** nl)]
     return [hs.dae["ode"]] if any(f is None for f in fields) else fields
 
@@ -593,6 +616,9 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | No
         "N_CONTACT": sp["n_contact"], "N_LEGS": model.nlegs,
         "MODE_IDX": _c_array([hs.index[f"mode{i}"] for i in range(model.nlegs)]),
     })
+    if getattr(hs, "mode_kinds", None) is not None:   # configurations by the legs' kinds (_contact_fields)
+        defs.update({"N_KINDS": len(hs.kind_groups), "MODE_KIND": _c_array(hs.mode_kinds),
+                     "N_MODES": len(hs.mode_kinds)})
     if max_step is not None:
         defs["MAX_STEP_SIZE"] = repr(float(max_step))
     for k, f in subs.items():

@@ -610,6 +610,78 @@ class MassiveSystem:
         tau = ca.if_else(mode == 2, dyn["free"][1], dyn["locked"][1])
         return self._field(Z, P, qdd, tau)
 
+    @property
+    def kind_groups(self) -> tuple:
+        """The groups of constraint kinds (:attr:`kinds`) a leg's configuration distinguishes in the
+        compiled driver (:meth:`ode_in_kinds`): stance, locked flight (the long phases), and the
+        short ones after a lift-off (free flight, sliding) together."""
+        if self.single:
+            return (("stance",), ("locked",), ("free",))
+        return (("stance",), ("locked",), ("free", "slide") if self.slide else ("free",))
+
+    @property
+    def mode_kinds(self) -> tuple:
+        """The group in :attr:`kind_groups` of each leg mode 0..4 (:data:`MODE_NAMES`): locked for
+        0 and 3, stance 1, free 2, sliding 4 (locked where the template does not slide: its legs
+        never reach mode 4). The compiled driver picks the step of a state by it.
+
+        >>> from stridemap.core.model import get_model
+        >>> MassiveSystem(get_model("massive_hopper").massive_model).mode_kinds
+        (1, 0, 2, 1, 1)
+        """
+        kind = {0: "locked", 1: "stance", 2: "free", 3: "locked", 4: "slide" if self.slide else "locked"}
+        groups = self.kind_groups
+        return tuple(next(g for g, kinds in enumerate(groups) if kind[m] in kinds) for m in range(5))
+
+    def ode_in_kinds(self, groups):
+        """The field where each leg i is in one of the constraint kinds ``groups[i]`` (a tuple of
+        names of :attr:`kinds`, selected by the leg's mode where there are several): the
+        accelerations of those constraints only (:meth:`ode_in_contact` selects among all of a
+        flight leg's locked, free and sliding kinds, which evaluates each). Within one step the
+        modes are constant, so the compiled driver integrates each step with the field of its
+        configuration; the two agree wherever the modes are in ``groups``.
+
+        >>> from stridemap.core.model import get_model
+        >>> hs = MassiveSystem(get_model("massive_hopper").massive_model)
+        >>> hs.kinds, hs.ode_in_kinds([("free",)]).shape
+        (('stance', 'free', 'locked'), (24, 1))
+        """
+        Z, P = self.dae["x"], self.dae["p"]
+        groups = [tuple(g) for g in groups]
+        if self.single:
+            dyn, _ = self._dynamics(Z, P)
+            (kind,) = groups[0]
+            return self._field(Z, P, *dyn[kind])
+        combos = self._combos(Z, P)
+
+        def sel(f, i, fixed):   # nested if_else on the modes of legs i.. over their groups
+            if i == len(groups):
+                return f(tuple(fixed))
+            out = sel(f, i + 1, fixed + [groups[i][-1]])
+            for kind in reversed(groups[i][:-1]):
+                out = ca.if_else(self._kind_is(Z, i, kind), sel(f, i + 1, fixed + [kind]), out)
+            return out
+        qdd = sel(lambda k: combos[k][0], 0, [])
+        taus = [sel(lambda k, i=i: combos[k][1][i], 0, []) for i in range(self.model.nlegs)]
+        return self._field(Z, P, qdd, taus)
+
+    def constant_in_kinds(self, groups) -> dict:
+        """The states known where each leg i is in one of the kinds ``groups[i]``: those of
+        :meth:`constant_in_contact` (``stance<i>``, the mode in stance) and the mode of a leg in
+        free flight or sliding alone (a locked leg's mode is 0 or 3).
+
+        >>> from stridemap.core.model import get_model
+        >>> hs = MassiveSystem(get_model("massive_hopper").massive_model)
+        >>> hs.constant_in_kinds([("free",)])
+        {11: 0.0, 10: 2.0}
+        """
+        groups = [tuple(g) for g in groups]
+        out = self.constant_in_contact([g == ("stance",) for g in groups])
+        for i, g in enumerate(groups):
+            if g in (("free",), ("slide",)):
+                out[self.index[f"mode{i}"]] = 2.0 if g == ("free",) else 4.0
+        return out
+
     def constant_in_contact(self, legs_in_stance) -> dict:
         """The states known in a contact configuration: ``stance<i>`` (1 in stance, else 0) and, in
         stance, the mode (1); the compiled driver substitutes them, so that a flight step does not

@@ -154,8 +154,10 @@ def _functions(model: MassiveModel, tol: float, t_max: float, compiled: bool, ma
             f"{model.tag}_act{hashlib.sha256(repr(actuation.key).encode()).hexdigest()[:8]}")
         names = (f"{tag}_massive_c", f"{tag}_massive_jac_c")
         if compiled:
+            # the transitions (impacts, and with an actuation its drive's settling) and their
+            # Jacobians are most of the code and run a few times per stride: light_events
             c_stride, c_jac, c_stats = dop853.compile_stride(names, hs, outputs, tol, t_max, n_dir=hs.n_td,
-                                                             max_step=max_step)
+                                                             max_step=max_step, light_events=True)
             return hs, c_stride, c_jac, c_stats
         nx, nu = len(model.state_names), hs.n_inputs
         x, u, pv = ca.MX.sym("x", nx), ca.MX.sym("u", nu), ca.MX.sym("p", model.n_param_vector)

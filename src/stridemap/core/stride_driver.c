@@ -78,12 +78,24 @@ static int smap_initial_step(const casadi_real *z, const casadi_real *p, casadi_
 /* the contact configuration of z (bit i: leg i in stance), which selects the step and stage-Jacobian
    Functions of its phase (N_CONTACT of them; 1: one Function of the full field) */
 static const int smap_mode_idx[N_LEGS] = MODE_IDX;
+#ifdef MODE_KIND /* legs with several constraint kinds: c = sum_i kind(mode_i) N_KINDS^i */
+static const int smap_mode_kind[N_MODES] = MODE_KIND;
+static casadi_real smap_contact(const casadi_real *z) {
+  int c = 0, scale = 1;
+  for (int i = 0; i < N_LEGS; ++i, scale *= N_KINDS) {
+    int m = (int)z[smap_mode_idx[i]];
+    c += smap_mode_kind[m < 0 ? 0 : m >= N_MODES ? N_MODES - 1 : m] * scale;
+  }
+  return c;
+}
+#else
 static casadi_real smap_contact(const casadi_real *z) {
   int c = 0;
   if (N_CONTACT > 1)
     for (int i = 0; i < N_LEGS; ++i) c |= (z[smap_mode_idx[i]] == 1) << i;
   return c;
 }
+#endif
 
 /* the nominal step Φ_s(z): new state zt and its error norm; with Y, K (may be 0) also its 12
    stage states and stage derivatives (NZ x 12 each, column-major), for the sensitivity pass, and

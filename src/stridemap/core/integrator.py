@@ -44,7 +44,10 @@ Function per contact configuration serves every combination of regimes
 (:meth:`~stridemap.core.hybrid.HybridSystem.ode_in_contact`; a leg's flags out of stance are
 constants there). Its sensitivities are taken along the inputs it names (``compile_stride(...,
 inputs=)``: touchdown angles, torques and sweep limits, not the ground heights), and its
-per-event Functions, most of its code, are compiled lighter (``light_events``).
+per-event Functions, most of its code, are compiled lighter (``light_events``). A template with
+massive legs (:class:`~stridemap.core.massive.MassiveSystem`) has one step Function per
+configuration of its legs' constraint kinds (stance, locked, free flight or sliding), not of
+their contacts only, so that a flight step does not evaluate the other kinds' accelerations.
 
 Example
 -------
@@ -542,7 +545,8 @@ def compile_stride(names, hs, outputs, tol: float, t_max: float, n_dir: int | No
     event alone) at ``compiled.LIGHT_OPT`` and the whole transitions' Jacobians at
     ``compiled.LIGHTEST_OPT``, each in a translation unit of its own: for a hybrid system whose
     transitions are most of its code (the controlled robot: its drive settles at every touchdown,
-    lift-off and sweep limit), which run a few times per stride, against the steps' hundreds; and
+    lift-off and sweep limit; a massive-leg template: its impacts), which run a few times per
+    stride, against the steps' hundreds; and
     differentiate the transitions along the states whose tangents can be nonzero only
     (:func:`tangent_rows`: not along the leg modes and the drive's regime flags), which cuts the
     robot's whole-transition Jacobians by a quarter.

@@ -9,7 +9,8 @@ examples' ``massive_hopper``, or the path of a generated module).
 
 :class:`MassiveSystem` is the stride apex → apex as one hybrid ODE, in the interface of
 :class:`~stridemap.core.hybrid.HybridSystem` that the integrators read (``dae``, ``transition``,
-``events``, ``apply``, ``ode_in_contact``, ``initial_state``), so the same compiled DOP853 driver
+``events``, ``apply``, ``ode_in_contact``, ``initial_state``; and ``ode_in_kinds``, one field per
+configuration of the legs' constraint kinds), so the same compiled DOP853 driver
 (:func:`stridemap.core.integrator.compile_stride`) and CasADi's ``erk`` with event sensitivities
 integrate it. The leg's mode is a state, constant between events:
 

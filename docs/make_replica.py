@@ -208,8 +208,452 @@ def controlled_section(x, u, mtot) -> list:
     except StrideError as exc:
         then = f"the stride from there fails: {str(exc).split('fails: ')[-1].split(' (events')[0]}"
     L.append(f"It is one stride, not a cycle: at its apex the legs swing at φ̇ = ({sc.next[6]:.2f}, "
-             f"{sc.next[7]:.2f}) rad/s toward their setpoints, and {then}. This page shows no limit cycle under "
-             f"the controller.")
+             f"{sc.next[7]:.2f}) rad/s toward their setpoints, and {then}. The limit cycles under the controller "
+             f"are in the next section.")
+    L.append("")
+    return L
+
+
+# -- limit cycles under the bounding controller --------------------------------------------------------
+#: the flight servo of the cycles: a natural frequency [Hz] and damping ratio of the leg about its hip
+SERVO_HZ, SERVO_ZETA = 8.0, 0.7
+#: the steps of the leg-mass homotopy: first, largest, smallest step in ε
+EPS_START, EPS_STEP, EPS_MIN_STEP = 0.1, 0.05, 1e-3
+
+
+def leg_inertia_about_hip(tm=None) -> float:
+    """The virtual leg's inertia about its hip at its stop [kg m^2] (parallel axes on the two parts)."""
+    tm = template_module() if tm is None else tm
+    p = tm.part_inertias()
+    return p["Iu"] + p["mu"] * tm.RU ** 2 + p["If"] + p["mf"] * (tm.LEG_LENGTH - tm.CF) ** 2
+
+
+def servo_gains(eps: float = 1.0, hz: float = SERVO_HZ, zeta: float = SERVO_ZETA) -> dict:
+    """The flight servo's gains (kp, kd) that give the leg of mass ε × Table 2.3's, whose inertia about the
+    hip is then ε I_hip, the natural frequency ``hz`` and the damping ratio ``zeta``:
+    kp = ε I_hip ω², kd = 2 ζ ε I_hip ω with ω = 2π hz."""
+    I, w = eps * leg_inertia_about_hip(), 2 * math.pi * hz
+    return {"kp": I * w * w, "kd": 2 * zeta * I * w}
+
+
+def scaled_legs(eps: float, **gains) -> dict:
+    """Parameter overrides for legs of ε × Table 2.3's masses and inertias (mu, mf, Iu, If) with the servo
+    :func:`servo_gains` at ε (``gains`` overrides them)."""
+    d = get_model("scout2_replica").params_type()
+    return {"mu": d.mu * eps, "mf": d.mf * eps, "Iu": d.Iu * eps, "If": d.If * eps, **(gains or servo_gains(eps))}
+
+
+def default_robot():
+    """The massless robot's default limit cycle (robot/config.py's controller at b = 90 N s/m) and its map."""
+    from stridemap.robot.config import build
+    from stridemap.robot.controlled import ControlledMap
+    from stridemap.robot.limitcycle import limit_cycle
+    cfg = build({})
+    R = ControlledMap(Scout2Params(b=cfg.params["b"]))
+    return R, cfg.controller, limit_cycle(R, cfg.controller, cfg.start)
+
+
+def replica_apex(torso, touchdown) -> np.ndarray:
+    """The replica's section state from a massless apex (y, θ, ẋ, θ̇): the legs at the touchdown angles,
+    turning with the torso (φ = γ_td − θ, φ̇ = −θ̇)."""
+    y, th, xd, thd = torso
+    return np.array([y, th, touchdown[0] - th, touchdown[1] - th, xd, thd, -thd, -thd])
+
+
+def controlled_replica(controller, params=None, compiled=None):
+    """The replica driven by ``controller`` (its drive, the flight servo of the template) with overrides."""
+    model = get_model("scout2_replica")
+    return ReturnMap(model, model.params_type(**(params or {})), actuation=controller,
+                     compiled=compiler_available() if compiled is None else compiled)
+
+
+def clearance_samples(P, x, u, t_end, n=400):
+    """Per leg, sampled over [0, t_end] of the stride from (x, u) (erk, the map's tolerance): times, hip
+    heights, absolute leg angles γ, toe clearances y_hip − l cos γ and modes. Runs where the stride fails too
+    (t_end before the failure)."""
+    hs, mm = P.hs, P.massive_model
+    grid = list(np.linspace(0.0, t_end, n))
+    from stridemap.core.massivemap import erk_integrator
+    F = erk_integrator("replica_clearance", hs, P.tol, grid, P.max_step)
+    z0 = hs.initial_vector(x, P.p)
+    consts = np.asarray(P.actuation.parameter_values, float)    # the controller's runtime constants after u
+    Z = np.asarray(F(x0=z0, p=np.concatenate([np.asarray(u, float), consts, P.p]))["xf"])
+    L = P.massive_model.param(P.p, "L")
+    t, y, th = np.array(grid), Z[1], Z[2]
+    out = []
+    for i, (sgn, ia, il) in enumerate(((-1, 3, 4), (1, 5, 6))):
+        yh = y + sgn * L * np.sin(th)
+        g = th + Z[ia]
+        out.append({"t": t, "y_hip": yh, "gamma": g, "clearance": yh - Z[il] * np.cos(g),
+                    "mode": Z[hs.index[f"mode{i}"]].round().astype(int), "theta": th, "thetadot": Z[7 + 2],
+                    "phidot": Z[7 + ia], "gamma_stop": Z[hs.index[f"gamma_stop{i}"]]})
+    return out
+
+
+def servo_work(P, samples, u) -> list:
+    """Per leg, the flight servo's hip work over the sampled stride [J] (trapezoids on the samples), all and
+    its positive part: τ = kp (γ_ref − γ) − kd γ̇ while the leg is in the air (modes 0, 2, 3), γ_ref the
+    setpoint, or the angle at the stop while the leg, after its stop, waits for the other to leave the ground."""
+    kp, kd = (P.massive_model.param(P.p, n) for n in ("kp", "kd"))
+    out = []
+    for i, s in enumerate(samples):
+        other = samples[1 - i]["mode"]
+        air = np.isin(s["mode"], (0, 2, 3))
+        ref = np.where((s["mode"] == 3) & np.isin(other, (1, 4)), s["gamma_stop"], u[i])
+        gdot = s["thetadot"] + s["phidot"]
+        pw = np.where(air, (kp * (ref - s["gamma"]) - kd * gdot) * s["phidot"], 0.0)
+        out.append((float(np.trapezoid(pw, s["t"])), float(np.trapezoid(np.maximum(pw, 0.0), s["t"]))))
+    return out
+
+
+def swing_summary(samples) -> list:
+    """Per leg from :func:`clearance_samples`: (time it passes the vertical in the air, hip height and toe
+    clearance there, the least clearance in the air after its stop or lift-off and when)."""
+    rows = []
+    for s in samples:
+        air = np.isin(s["mode"], (2, 3))
+        g, t = s["gamma"], s["t"]
+        cross = np.where(air[1:] & air[:-1] & (np.sign(g[1:]) != np.sign(g[:-1])))[0]
+        k = cross[0] if cross.size else None
+        after = air & (t > (t[air][0] + 5e-3 if air.any() else 0))
+        j = int(np.argmin(np.where(after, s["clearance"], np.inf))) if after.any() else None
+        rows.append({"t_vertical": None if k is None else float(t[k]),
+                     "y_hip_vertical": None if k is None else float(s["y_hip"][k]),
+                     "clearance_vertical": None if k is None else float(s["clearance"][k]),
+                     "min_clearance": None if j is None else float(s["clearance"][j]),
+                     "t_min": None if j is None else float(t[j])})
+    return rows
+
+
+def _newton(fun, z, maxiter=30):
+    from stridemap.solvers.newton import gauss_newton
+    return gauss_newton(fun, z, tol=1e-10, maxiter=maxiter)
+
+
+def cycle_fixed(P, u, x, maxiter=30):
+    """Newton with the exact A on the apex state at the fixed controller inputs u: (x*, stride)."""
+    def fun(z):
+        s = P.evaluate(z, u)
+        return s.next - z, s.A - np.eye(8), s
+    r = _newton(fun, x, maxiter)
+    return r.z, r.data
+
+
+def cycle_pinned(P, u, z, free, xdot, maxiter=30):
+    """Newton (minimum-norm steps) on (x, u[free]) with P(x, u) = x and the apex speed pinned at xdot; the
+    columns of B for the controller's inputs are exact. (z*, stride)."""
+    free = list(free)
+
+    def fun(zz):
+        uu = u.copy()
+        uu[free] = zz[8:]
+        s = P.evaluate(zz[:8], uu)
+        J = np.zeros((9, 8 + len(free)))
+        J[:8, :8], J[:8, 8:], J[8, 4] = s.A - np.eye(8), s.B[:, free], 1.0
+        return np.concatenate([s.next - zz[:8], [zz[4] - xdot]]), J, s
+    r = _newton(fun, z, maxiter)
+    return r.z, r.data
+
+
+def mass_homotopy(controller, x0, *, free=(), log=None):
+    """Limit cycles of the replica with legs of ε × Table 2.3's mass and inertia under the bounding
+    controller, continued in ε from :data:`EPS_START` (a secant predictor, the step halved where Newton
+    fails, grown by 1.5 where it converges, at most :data:`EPS_STEP`), the servo of :func:`servo_gains` at
+    each ε. ``free``: the controller inputs solved with the state at the first cycle's apex speed (none: the
+    controller fixed). Returns (points [(ε, z, stride, ρ of A)], the last failure message)."""
+    from stridemap.errors import NoConvergenceError
+    u0 = np.asarray(controller.inputs(), float)
+    maps = {}
+
+    def P(eps):
+        if eps not in maps:
+            maps.clear()
+            maps[eps] = controlled_replica(controller, scaled_legs(eps))
+        return maps[eps]
+
+    def solve(eps, z, xdot):
+        if free:
+            zz, s = cycle_pinned(P(eps), u0, z, free, xdot)
+        else:
+            zz, s = cycle_fixed(P(eps), u0, z)
+        return zz, s
+
+    pts, eps, step, why = [], x0[0], EPS_STEP, ""
+    z = np.asarray(x0[1], float)
+    xdot = z[4]
+    z, s = solve(eps, z, xdot)
+    pts.append((eps, z, s, float(np.abs(np.linalg.eigvals(s.A)).max())))
+    while eps < 1.0 and step >= EPS_MIN_STEP:
+        e2 = min(1.0, eps + step)
+        guess = z if len(pts) < 2 else z + (z - pts[-2][1]) * (e2 - eps) / (eps - pts[-2][0])
+        try:
+            z2, s2 = solve(e2, guess, xdot)
+        except (NoConvergenceError, StrideError, ValueError) as exc:
+            why = str(exc).split("fails: ")[-1].split(" (events")[0].split("; this is")[0]
+            step /= 2
+            continue
+        eps, z, s = e2, z2, s2
+        pts.append((eps, z, s, float(np.abs(np.linalg.eigvals(s.A)).max())))
+        if log:
+            log(f"ε = {eps:.4f}: ρ = {pts[-1][3]:.3f}")
+        step = min(1.5 * step, EPS_STEP)
+    return pts, why
+
+
+def cycle_row(eps, z, s, rho, samples=None) -> dict:
+    """The measures of a replica cycle with legs of ε × Table 2.3's mass: speed, apex, energy per stride and
+    the specific resistances W / (m g Δx) with the robot's whole mass m = m_torso + 4 ε 0.97 kg."""
+    tm = template_module()
+    m = get_model("scout2_replica").params_type().m + 4 * eps * tm.TABLE_LEG_MASS
+    wg = m * 9.81 * s.x_advance
+    r = {"eps": eps, "z": z, "stride": s, "rho": rho, "mass": m, "speed": s.x_advance / s.stride_time,
+         "y": z[0], "theta": z[1], "xdot": z[4], "thetadot": z[5], "impact": s.impact_loss, "damper": s.damper_loss,
+         "hip": s.hip_work, "battery": s.flows["battery_energy"], "eps_mech": s.hip_work / wg,
+         "eps_el": s.flows["battery_energy"] / wg, "wg": wg}
+    if samples is not None:
+        t = samples[0]["t"]
+        t_stop = max(s.event_times[n] for n in s.event_times if n.startswith("stop"))
+        k = int(np.searchsorted(t, t_stop + 1e-6))
+        r["thetadot_stop"], r["thetadot_apex"] = samples[0]["thetadot"][k], samples[0]["thetadot"][-1]
+        r["theta_range"] = (samples[0]["theta"][k:].min(), samples[0]["theta"][k:].max())
+    return r
+
+
+@functools.lru_cache(maxsize=1)
+def replica_cycles(log=None) -> dict:
+    """Everything the cycle sections of docs/replica.md and docs/robot.md print: the massless default cycle,
+    the replica's strides from it at full leg mass (the diagnosis), the leg-mass homotopies at the fixed
+    default controller and with its touchdown angles and torques solved, and the failure beyond."""
+    R, c, cd = default_robot()
+    u = np.asarray(c.inputs(), float)
+    x1 = replica_apex(cd.state, c.touchdown)
+    out = {"massless": cd, "controller": c, "start": x1}
+    # the diagnosis: the template's servo and the servo of the cycles, full leg mass
+    for key, params in (("template_servo", {}), ("servo", servo_gains(1.0))):
+        P = controlled_replica(c, params)
+        strides, x = [], x1
+        for _ in range(2):
+            try:
+                s = P.evaluate(x, u, jacobian=False)
+            except StrideError as exc:
+                t_fail = exc.time if exc.time and exc.time > 0 else None
+                ev = getattr(exc, "events", None) or []
+                strides.append({"x": x, "fails": str(exc).split("fails: ")[-1].split(" (events")[0], "events": ev,
+                                "samples": None if t_fail is None else swing_summary(
+                                    clearance_samples(P, x, u, t_fail - 1e-4))})
+                break
+            smp = clearance_samples(P, x, u, s.stride_time)
+            strides.append({"x": x, "stride": s, "summary": swing_summary(smp), "samples": smp})
+            x = s.next
+        out[key] = strides
+    # the leg-mass homotopy at the fixed default controller
+    P0 = controlled_replica(c, scaled_legs(EPS_START))
+    x0 = P0.evaluate(x1, u, jacobian=False).next
+    fixed, why = mass_homotopy(c, (EPS_START, x0), log=log)
+    out["fixed"], out["fixed_end"] = fixed, why
+    # continued with the touchdown angles and torques solved at the last cycle's apex speed
+    e_end, z_end, _, _ = fixed[-1]
+    free = (0, 1, 2, 3)
+    freed, why2 = mass_homotopy(c, (e_end, np.concatenate([z_end, u[list(free)]])), free=free, log=log)
+    out["free"], out["free_end"], out["free_inputs"] = freed, why2, free
+    # what happens past the end: the map iterated from the last cycle at a leg mass a step above it
+    e_last, z_last, s_last, _ = freed[-1]
+    uu = u.copy()
+    uu[list(free)] = z_last[8:]
+    e_next = e_last + 0.01
+    P = controlled_replica(c.with_inputs(uu), scaled_legs(e_next))
+    x, n = z_last[:8].copy(), 0
+    msg = "no failure in 20 strides"
+    for n in range(1, 21):
+        try:
+            x = P.evaluate(x, uu, jacobian=False).next
+        except StrideError as exc:
+            msg = str(exc).split("fails: ")[-1]
+            break
+    out["beyond"] = (e_next, n, msg)
+    rows = []
+    for part in ("fixed", "free"):
+        for eps, z, s, rho in out[part]:
+            uu = u.copy()
+            if part == "free":
+                uu[list(free)] = z[8:]
+            P = controlled_replica(c.with_inputs(uu), scaled_legs(eps))
+            smp = clearance_samples(P, z[:8], uu, s.stride_time, 600)
+            r = cycle_row(eps, z, s, rho, smp)
+            r["part"], r["inputs"], r["servo"] = part, uu, servo_work(P, smp, uu)
+            r["summary"] = swing_summary(smp)
+            rows.append(r)
+    out["rows"] = rows
+    return out
+
+
+def _opt(v, f="{:.4f}"):
+    return "—" if v is None else f.format(v)
+
+
+def cycles_section() -> list:
+    """The section of docs/replica.md on the replica's limit cycles under the bounding controller."""
+    d = replica_cycles()
+    cd, c = d["massless"], d["controller"]
+    Ih = leg_inertia_about_hip()
+    g1 = servo_gains(1.0)
+    par = get_model("scout2_replica").params_type()
+    wn_t = math.sqrt(par.kp / Ih)
+    L = ["", "## Limit cycles under the bounding controller", ""]
+    L.append(f"The massless robot's default cycle (docs/robot.md; robot/config.py's controller: touchdown "
+             f"{c.touchdown[0] / DEG:.3f}°, {c.touchdown[1] / DEG:.3f}°, torques {c.torque[0]:g}, {c.torque[1]:g} "
+             f"N m, sweep limit {c.sweep_limit[0] / DEG:g}°, b = 90 N s/m) has its apex at (y, θ, ẋ, θ̇) = "
+             f"({cd.state[0]:.4f} m, {cd.state[1] / DEG:.3f}°, {cd.state[2]:.4f} m/s, {cd.state[3] / DEG:.2f}°/s). "
+             f"The replica starts there with its legs at the touchdown angles, turning with the torso: x = "
+             f"{vec(d['start'], 4)}.")
+    L.append("")
+    L.append("### Where the strides fail: toe clearance")
+    L.append("")
+    L.append("Per stride from there (full leg mass), each leg: when it passes the vertical in the air after its "
+             "stop (γ = 0), the hip height and the toe's clearance y_hip − l cos γ there, and the least clearance in "
+             "the air after its stop or lift-off (sampled on 400 points of the stride):")
+    L.append("")
+    L.append("| servo | stride | outcome | leg | passes the vertical [s] | hip height there [m] | clearance there [m] | "
+             "least clearance [m] (at [s]) |")
+    L.append("|---|---|---|---|---|---|---|---|")
+    names = {"template_servo": f"template's (kp = {par.kp:g}, kd = {par.kd:g})",
+             "servo": f"{SERVO_HZ:g} Hz (kp = {g1['kp']:.1f}, kd = {g1['kd']:.2f})"}
+    for key in ("template_servo", "servo"):
+        for n, st in enumerate(d[key], 1):
+            if "stride" in st:
+                s = st["stride"]
+                outc = (f"apex at {s.stride_time:.4f} s: y = {s.next[0]:.4f} m, ẋ = {s.next[4]:.4f} m/s, θ̇ = "
+                        f"{s.next[5]:.3f} rad/s, φ̇ = ({s.next[6]:.2f}, {s.next[7]:.2f}) rad/s")
+                summ = st["summary"]
+            else:
+                outc = f"fails: {st['fails']} (" + ", ".join(f"{e} {t:.4f} s" for e, t in st["events"]) + ")"
+                summ = st["samples"]
+            for i, leg in enumerate(("back", "front")):
+                r = summ[i] if summ else {}
+                L.append(f"| {names[key] if n == 1 and i == 0 else ''} | {n if i == 0 else ''} | "
+                         f"{outc if i == 0 else ''} | {leg} | {_opt(r.get('t_vertical'))} | "
+                         f"{_opt(r.get('y_hip_vertical'))} | {_opt(r.get('clearance_vertical'))} | "
+                         f"{_opt(r.get('min_clearance'))} ({_opt(r.get('t_min'))}) |")
+    L.append("")
+    s1 = d["template_servo"][0].get("stride")
+    L.append("The first stride runs, but it ends with the legs still swinging toward their touchdown angles and the "
+             "torso pitching nose down "
+             + (f"(θ̇ = {s1.next[5] / DEG:.1f}°/s at the apex against the massless cycle's {cd.state[3] / DEG:.1f}°/s)"
+                if s1 is not None else "")
+             + ": the swinging legs' reaction on the torso. The next stride lands nose first, the front leg reaches "
+             "its stop while the back leg is still on the ground, and the front toe, held at its angle at the stop, "
+             "touches the ground again as the torso pitches on: the toe clearance the thesis asks the flight "
+             "control to assure (§5) is lost in the back leg's stance, not as the legs swing through the vertical "
+             "(there the clearance is a few centimetres).")
+    L.append("")
+    L.append(f"**The flight servo of the cycles.** The template's servo (kp = {par.kp:g} N m/rad, kd = {par.kd:g} "
+             f"N m s/rad) gives the leg (inertia about the hip {Ih:.4f} kg m^2) {wn_t / (2 * math.pi):.2f} Hz and "
+             f"ζ = {par.kd / (2 * Ih * wn_t):.2f}: it settles (to 2 %) in about 4 / (ζ ω_n) = "
+             f"{4 / (par.kd / (2 * Ih)):.2f} s, longer than a flight phase (≈ 0.1–0.2 s). The real robot's hip "
+             f"servos are stiff position loops; the cycles below use a servo of {SERVO_HZ:g} Hz and ζ = "
+             f"{SERVO_ZETA:g} (kp = {g1['kp']:.1f} N m/rad, kd = {g1['kd']:.3f} N m s/rad, settling in "
+             f"{4 / (SERVO_ZETA * 2 * math.pi * SERVO_HZ):.3f} s). Its gains are parameters of the template, so the "
+             "compiled library of the controller-driven replica is reused.")
+    L.append("")
+    L.append("### A homotopy in the leg mass")
+    L.append("")
+    L.append(f"The legs' masses and inertias (mu, mf, Iu, If) are scaled by ε, the servo's gains with them (the same "
+             f"{SERVO_HZ:g} Hz and ζ = {SERVO_ZETA:g} at every ε). At ε = {EPS_START:g} the legs are light and the "
+             "massless default cycle nearly holds: one stride from it, then Newton with the exact A at the fixed "
+             "default controller converges. Continued in ε (secant predictor; the step halved where Newton fails, "
+             f"down to {EPS_MIN_STEP:g}), then, from the last cycle, with the touchdown angles and torques solved "
+             "with the state at that cycle's apex speed (minimum-norm Newton steps; B's columns for the controller's "
+             "inputs are exact). ρ: the spectral radius of the exact A at the cycle's fixed controller (stable below "
+             "1); m = 19.32 + 4 × 0.97 ε kg the robot's mass in the specific resistances W / (m g Δx):")
+    L.append("")
+    L.append("| controller | ε | apex (y, θ, ẋ, θ̇) | touchdown [deg], torques [N m] | speed [m/s] | ρ | "
+             "θ̇ last stop → apex [deg/s] | impact losses [J] | damper [J] | hip work [J] | battery [J] | "
+             "servo work (+) [J] | ε_mech | ε_el |")
+    L.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for r in d["rows"]:
+        u = r["inputs"]
+        sv = r["servo"]
+        L.append(f"| {'default, fixed' if r['part'] == 'fixed' else 'solved'} | {r['eps']:.4f} | "
+                 f"({r['y']:.4f}, {r['theta'] / DEG:.2f}°, {r['xdot']:.4f}, {r['thetadot'] / DEG:.1f}°/s) | "
+                 f"{u[0] / DEG:.2f}, {u[1] / DEG:.2f}; {u[2]:.2f}, {u[3]:.2f} | {r['speed']:.4f} | {r['rho']:.3f} | "
+                 f"{r['thetadot_stop'] / DEG:.1f} → {r['thetadot_apex'] / DEG:.1f} | {r['impact']:.3f} | "
+                 f"{r['damper']:.3f} | {r['hip']:.3f} | {r['battery']:.3f} | {sv[0][0] + sv[1][0]:.3f} "
+                 f"({sv[0][1] + sv[1][1]:.3f}) | {r['eps_mech']:.4f} | {r['eps_el']:.4f} |")
+    L.append("")
+    e_n, n, msg = d["beyond"]
+    last = d["rows"][-1]
+    L.append(f"At the fixed default controller the branch ends at ε = {d['fixed'][-1][0]:.4f} (Newton from the "
+             f"predictor at the next step: {d['fixed_end']}); with the touchdown angles and torques solved it ends at "
+             f"ε = {d['free'][-1][0]:.4f} ({d['free_end']}). Every cycle found is stable (ρ < 1), and ρ grows "
+             f"toward the end. Past the end, at ε = {e_n:.4f} with the last cycle's controller, the map iterated "
+             f"from the last cycle fails at stride {n}: {msg}. **No limit cycle of the replica at Table 2.3's leg "
+             "mass (ε = 1) was found**: the branches from the massless cycle end at about half the leg mass, where "
+             "the cycle's front leg, having lifted off and reached its stop while the back leg is on the ground, "
+             "comes to the ground again as the torso pitches (the re-touch above).")
+    L.append("")
+    L.append("**The servo's energy is not in the battery energy.** The flight servo is the template's law, not the "
+             "drive: its work is in the hip work W_hip (and so in ε_mech), not in the battery energy W_el (ε_el). "
+             "The servo work column is ∫ τ φ̇ dt of the servo over the stride (net, and its positive part in "
+             f"brackets; trapezoids on 600 samples). Through the §2.6 drive its positive part would cost at least "
+             f"itself over the gear efficiency (0.6528): at the last cycle ≥ "
+             f"{(last['servo'][0][1] + last['servo'][1][1]) / 0.6528:.3f} J per stride, ε_el + "
+             f"{(last['servo'][0][1] + last['servo'][1][1]) / 0.6528 / last['wg']:.4f}, before copper losses.")
+    L.append("")
+    return L
+
+
+def side_by_side(template_point, massless_cycle, massless_row) -> list:
+    """The section of docs/robot.md that sets the template, the massless robot, the replica (legs with
+    mass) and the experiments side by side: ``template_point`` the template's passive fixed point (a
+    FixedPoint), ``massless_cycle`` the massless robot's default cycle (a LimitCycle) and ``massless_row`` its
+    measures (make_robot's row: speed, eps_mech, eps)."""
+    d = replica_cycles()
+    fixed = [r for r in d["rows"] if r["part"] == "fixed"][-1]
+    stable = [r for r in d["rows"] if r["part"] == "free" and r["rho"] < 1]
+    free = d["rows"][-1]
+    fp, cd, q = template_point, massless_cycle, massless_row
+    sp = fp.stride
+    cols = [("template (passive, Fig. 3.10)", f"{sp.x_advance / sp.stride_time:.3f}", f"{fp.state[0]:.4f}",
+             f"constant, {math.degrees(fp.state[3]):.1f}°/s (ballistic torso)", "0", "0", "0"),
+            ("massless robot (default cycle)", f"{q['speed']:.3f}", f"{cd.state[0]:.4f}",
+             f"constant, {math.degrees(cd.state[3]):.1f}°/s (ballistic torso)", "0", f"{q['eps_mech']:.3f}",
+             f"{q['eps']:.3f}")]
+    for lab, r in ((f"replica, ε = {fixed['eps']:.3f} (default controller)", fixed),
+                   *(((f"replica, ε = {stable[-1]['eps']:.3f} (solved controller, the heaviest stable cycle)",
+                       stable[-1]),) if stable and stable[-1] is not free else ()),
+                   (f"replica, ε = {free['eps']:.3f} (solved controller, the branch's end)", free)):
+        cols.append((lab, f"{r['speed']:.3f}", f"{r['y']:.4f}",
+                     f"{math.degrees(r['thetadot_stop']):.1f} → {math.degrees(r['thetadot_apex']):.1f}°/s",
+                     f"{r['impact']:.3f}", f"{r['eps_mech']:.3f}", f"{r['eps_el']:.3f}"))
+    cols.append(("experiments (Scout II)", "0.9–1.3", "—", "not found in a source we could read", "—", "0.32",
+                 "1.0–1.4"))
+    L = ["## Legs with mass: template, massless robot, replica and experiments", ""]
+    L.append("The Working Model replica of §2.7 (docs/replica.md: legs with Table 2.3's mass and inertia, the "
+             "spring and damper between the leg's parts, the mechanical stop, the same bounding controller and "
+             "drive) has no limit cycle found at the full leg mass: its cycles are continued from this page's "
+             "default cycle in the leg mass, ε × Table 2.3's (docs/replica.md, \"A homotopy in the leg mass\"), "
+             f"with a {SERVO_HZ:g} Hz flight servo, and the branch ends at ε = {free['eps']:.3f}. Per stride, at "
+             "each cycle (ε = W / (m g Δx), m the whole robot: 19.32 kg massless, 19.32 + 3.88 ε kg with legs; the "
+             "replica's flight servo is not in its battery energy):")
+    L.append("")
+    L.append("| | speed [m/s] | apex height [m] | pitch rate in flight (last stop → apex) | impact losses [J] | "
+             "ε_mech | ε_el |")
+    L.append("|---|---|---|---|---|---|---|")
+    for c in cols:
+        L.append("| " + " | ".join(c) + " |")
+    L.append("")
+    em0, el0 = q["eps_mech"], q["eps"]
+    L.append(f"**The energy gap.** Against the massless robot (ε_mech {em0:.3f}, ε_el {el0:.3f}), legs with "
+             f"{free['eps']:.2f} of Table 2.3's mass, their impacts ({free['impact']:.2f} J per stride) and the stop "
+             f"give ε_mech {free['eps_mech']:.3f} and ε_el {free['eps_el']:.3f}: of the mechanical gap to 0.32 they "
+             f"close {(free['eps_mech'] - em0) / (0.32 - em0):.0%}, of the electrical gap to 1.0 "
+             f"{(free['eps_el'] - el0) / (1.0 - el0):.0%}. What they leave: the servo's electrical cost (at least "
+             f"{(free['servo'][0][1] + free['servo'][1][1]) / 0.6528 / free['wg']:.3f} more ε_el at the branch's "
+             "end, its positive work over the gear efficiency), the electronics and amplifier quiescent current "
+             "(i_aux = 0), the motor constants (representative, not Scout II's) and the rest of the leg mass "
+             "(ε = 1, where no cycle was found). The pitch motion in flight is where the legs with mass differ "
+             "most: the massless robot's torso is ballistic in flight, the replica's pitch rate changes by tens of "
+             "degrees per second as the legs swing forward.")
     L.append("")
     return L
 
@@ -507,6 +951,7 @@ def main(argv=None):
                      f"{sm.x_advance / sm.stride_time:.4f} | 0 | {w / (par['m'] * 9.81 * sm.x_advance):.4f} | "
                      f"{np.abs(np.linalg.eigvals(sm.A)).max():.3f} |")
     L += controlled_section(X, U, mtot)
+    L += cycles_section()
     write_atomic(args.out, "\n".join(L) + "\n")
     print(f"wrote {args.out}")
 

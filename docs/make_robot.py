@@ -835,6 +835,9 @@ def document(d, figs):
       "Fig. 3.10); the damped model's cycles have little pitch rate at the apex. We did not find the measured "
       "pitch motion in a source we could read, so this is not compared.")
     w("")
+    # legs with mass: docs/make_replica.py's cycles of the Working Model replica, side by side
+    from make_replica import side_by_side
+    L += side_by_side(hA["passive"], cd, rd)
     w("## What the model leaves out")
     w("")
     w("* **Leg mass**: legs are massless; leg swing in flight is free and instantaneous, and no impact losses "

@@ -1,0 +1,61 @@
+"""A limit cycle of the Scout II replica (legs with mass) under the bounding controller and its drive:
+the default controller of robot/config.py, the legs at 0.4 of Table 2.3's mass and inertia, the flight
+servo at 8 Hz and a damping ratio of 0.7 (docs/replica.md, "A homotopy in the leg mass"). The stored
+cycle is checked on the interpreted path (the controller-driven replica's functions, no new compiled
+library): its residual, its stability and the eigenvalues of the exact A against central differences."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from stridemap import ReturnMap, get_model
+from stridemap.robot.config import build
+
+EPS = 0.4                      # the legs' share of Table 2.3's mass and inertia
+SERVO_HZ, SERVO_ZETA = 8.0, 0.7
+#: the cycle's apex (y, θ, φ_b, φ_f, ẋ, θ̇, φ̇_b, φ̇_f), Newton with the exact A on the compiled map
+CYCLE = np.array([0.354394730553521, 0.01268390808535705, 0.4127503108479207, 0.3970764257940316,
+                  1.1716784550295647, -0.3404073540572576, 3.543469208849197, 1.3461231857730045])
+
+
+def scaled_params(model, eps=EPS):
+    """The replica's parameters with legs of eps × the template's masses and inertias and the servo of
+    SERVO_HZ, SERVO_ZETA for the leg's inertia about its hip (kp = I ω², kd = 2 ζ I ω)."""
+    d = model.params_type()
+    I_hip = d.Iu + d.mu * d.ru ** 2 + d.If + d.mf * (d.l0 - d.cf) ** 2
+    w, I = 2 * math.pi * SERVO_HZ, eps * I_hip
+    return model.params_type(mu=eps * d.mu, mf=eps * d.mf, Iu=eps * d.Iu, If=eps * d.If, kp=I * w * w,
+                             kd=2 * SERVO_ZETA * I * w)
+
+
+@pytest.fixture(scope="module")
+def cycle_map():
+    model = get_model("scout2_replica")
+    c = build({}).controller
+    return ReturnMap(model, scaled_params(model), actuation=c, compiled=False), np.asarray(c.inputs(), float)
+
+
+@pytest.mark.slow
+def test_the_stored_cycle_is_a_fixed_point_of_the_interpreted_map(cycle_map):
+    P, u = cycle_map
+    s = P.evaluate(CYCLE, u)
+    assert np.abs(s.next - CYCLE).max() < 1e-9
+    assert s.sequence == ("touchdown_front", "touchdown_back", "liftoff_front", "stop_front", "stop_back", "apex")
+    assert abs(s.energy_residual) < 1e-9 * s.energy_start
+    assert np.abs(np.linalg.eigvals(s.A)).max() < 0.6          # stable: ρ = 0.533
+    assert s.flows["battery_energy"] > s.hip_work > 0
+
+
+@pytest.mark.slow
+def test_the_cycle_eigenvalues_agree_with_central_differences(cycle_map):
+    P, u = cycle_map
+    s = P.evaluate(CYCLE, u)
+    h = 1e-6
+    A = np.column_stack([(P(CYCLE + h * e, u) - P(CYCLE - h * e, u)) / (2 * h) for e in np.eye(8)])
+    assert np.abs(s.A - A).max() < 1e-6 * np.abs(A).max()
+    ev, ev_fd = (np.sort_complex(np.linalg.eigvals(M)) for M in (s.A, A))
+    key = lambda e: (round(abs(e), 6), e.imag)
+    ev, ev_fd = sorted(ev, key=key), sorted(ev_fd, key=key)
+    assert np.abs(np.array(ev) - np.array(ev_fd)).max() < 1e-5

@@ -82,7 +82,7 @@ monopod: $(STAMP)
 massive: $(STAMP)
 	MPLBACKEND=Agg $(PY) docs/make_massive.py
 
-## docs/replica.md: the Scout II Working Model replica, bounding on legs with mass (a minute or two)
+## docs/replica.md: the Scout II Working Model replica, bounding on legs with mass (about ten minutes)
 replica: $(STAMP)
 	MPLBACKEND=Agg $(PY) docs/make_replica.py
 

@@ -2,13 +2,17 @@
 
 Usage::
 
-    python docs/make_replica.py                        # docs/replica.md (a minute or two)
+    python docs/make_replica.py                        # docs/replica.md (about ten minutes cold)
     python docs/make_replica.py --out /tmp/r.md        # elsewhere
 
 The template is ``examples/templates/scout2_replica.py`` (the public API: ``MassiveLeg``,
 ``MassiveTemplate``), registered by the ``stridemap-examples`` package; every number comes through
 ``ReturnMap("scout2_replica")`` and, for the massless robot, ``ReturnMap("scout2")``. Every number
 in the document is computed here; the output is written atomically.
+
+The replica's limit cycles under the bounding controller (:func:`replica_cycles`: a homotopy in the
+leg mass from the massless robot's default cycle, :func:`mass_homotopy`) are computed once per
+process; docs/make_robot.py's side-by-side section (:func:`side_by_side`) calls the same function.
 """
 from __future__ import annotations
 
@@ -487,6 +491,12 @@ def replica_cycles(log=None) -> dict:
     return out
 
 
+def short_sequence(seq) -> str:
+    """A stride's events, short: td touchdown, lo lift-off, st stop; _b back, _f front (the apex left out)."""
+    ab = {"touchdown": "td", "liftoff": "lo", "stop": "st"}
+    return " ".join(ab.get(e.rsplit("_", 1)[0], e) + "_" + e.rsplit("_", 1)[1][0] for e in seq if e != "apex")
+
+
 def _opt(v, f="{:.4f}"):
     return "—" if v is None else f.format(v)
 
@@ -563,13 +573,14 @@ def cycles_section() -> list:
              "default controller converges. Continued in ε (secant predictor; the step halved where Newton fails, "
              f"down to {EPS_MIN_STEP:g}), then, from the last cycle, with the touchdown angles and torques solved "
              "with the state at that cycle's apex speed (minimum-norm Newton steps; B's columns for the controller's "
-             "inputs are exact). ρ: the spectral radius of the exact A at the cycle's fixed controller (stable below "
+             "inputs are exact). Events: td touchdown, lo lift-off (the toe leaves the ground before the stop), st "
+             "the stop, _b back, _f front. ρ: the spectral radius of the exact A at the cycle's fixed controller (stable below "
              "1); m = 19.32 + 4 × 0.97 ε kg the robot's mass in the specific resistances W / (m g Δx):")
     L.append("")
     L.append("| controller | ε | apex (y, θ, ẋ, θ̇) | touchdown [deg], torques [N m] | speed [m/s] | ρ | "
              "θ̇ last stop → apex [deg/s] | impact losses [J] | damper [J] | hip work [J] | battery [J] | "
-             "servo work (+) [J] | ε_mech | ε_el |")
-    L.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+             "servo work (+) [J] | ε_mech | ε_el | events |")
+    L.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in d["rows"]:
         u = r["inputs"]
         sv = r["servo"]
@@ -578,18 +589,24 @@ def cycles_section() -> list:
                  f"{u[0] / DEG:.2f}, {u[1] / DEG:.2f}; {u[2]:.2f}, {u[3]:.2f} | {r['speed']:.4f} | {r['rho']:.3f} | "
                  f"{r['thetadot_stop'] / DEG:.1f} → {r['thetadot_apex'] / DEG:.1f} | {r['impact']:.3f} | "
                  f"{r['damper']:.3f} | {r['hip']:.3f} | {r['battery']:.3f} | {sv[0][0] + sv[1][0]:.3f} "
-                 f"({sv[0][1] + sv[1][1]:.3f}) | {r['eps_mech']:.4f} | {r['eps_el']:.4f} |")
+                 f"({sv[0][1] + sv[1][1]:.3f}) | {r['eps_mech']:.4f} | {r['eps_el']:.4f} | "
+                 f"{short_sequence(r['stride'].sequence)} |")
     L.append("")
     e_n, n, msg = d["beyond"]
     last = d["rows"][-1]
+    unstable = [r for r in d["rows"] if r["rho"] >= 1]
+    stab = ("Every cycle found is stable (ρ < 1)" if not unstable else
+            f"The cycles are stable (ρ < 1) up to ε = {max(r['eps'] for r in d['rows'] if r['rho'] < 1):.4f} and "
+            f"unstable from ε = {min(r['eps'] for r in unstable):.4f} (ρ = {unstable[0]['rho']:.3f})")
     L.append(f"At the fixed default controller the branch ends at ε = {d['fixed'][-1][0]:.4f} (Newton from the "
              f"predictor at the next step: {d['fixed_end']}); with the touchdown angles and torques solved it ends at "
-             f"ε = {d['free'][-1][0]:.4f} ({d['free_end']}). Every cycle found is stable (ρ < 1), and ρ grows "
-             f"toward the end. Past the end, at ε = {e_n:.4f} with the last cycle's controller, the map iterated "
-             f"from the last cycle fails at stride {n}: {msg}. **No limit cycle of the replica at Table 2.3's leg "
-             "mass (ε = 1) was found**: the branches from the massless cycle end at about half the leg mass, where "
-             "the cycle's front leg, having lifted off and reached its stop while the back leg is on the ground, "
-             "comes to the ground again as the torso pitches (the re-touch above).")
+             f"ε = {d['free'][-1][0]:.4f} ({d['free_end']}). {stab}. Past the end, at ε = {e_n:.4f} with the "
+             f"last cycle's controller, the map iterated from the last cycle "
+             + (f"runs {n} strides without failing" if msg.startswith("no failure") else f"fails at stride {n}: {msg}")
+             + ": Newton stops there, not the strides. **No limit cycle of the replica at Table 2.3's leg mass "
+             "(ε = 1) was found.** At the fixed default controller the branch ends where a step further puts the "
+             "front toe on the ground again in the back leg's stance (the re-touch above); solving the touchdown "
+             "angles and torques with the state carries the cycle further, but it turns unstable on the way.")
     L.append("")
     L.append("**The servo's energy is not in the battery energy.** The flight servo is the template's law, not the "
              "drive: its work is in the hip work W_hip (and so in ε_mech), not in the battery energy W_el (ε_el). "
@@ -643,6 +660,7 @@ def side_by_side(template_point, massless_cycle, massless_row) -> list:
         L.append("| " + " | ".join(c) + " |")
     L.append("")
     em0, el0 = q["eps_mech"], q["eps"]
+    dth = [abs(math.degrees(r["thetadot_apex"] - r["thetadot_stop"])) for r in d["rows"]]
     L.append(f"**The energy gap.** Against the massless robot (ε_mech {em0:.3f}, ε_el {el0:.3f}), legs with "
              f"{free['eps']:.2f} of Table 2.3's mass, their impacts ({free['impact']:.2f} J per stride) and the stop "
              f"give ε_mech {free['eps_mech']:.3f} and ε_el {free['eps_el']:.3f}: of the mechanical gap to 0.32 they "
@@ -652,8 +670,9 @@ def side_by_side(template_point, massless_cycle, massless_row) -> list:
              "end, its positive work over the gear efficiency), the electronics and amplifier quiescent current "
              "(i_aux = 0), the motor constants (representative, not Scout II's) and the rest of the leg mass "
              "(ε = 1, where no cycle was found). The pitch motion in flight is where the legs with mass differ "
-             "most: the massless robot's torso is ballistic in flight, the replica's pitch rate changes by tens of "
-             "degrees per second as the legs swing forward.")
+             "most: the massless robot's torso is ballistic in flight, the replica's pitch rate changes by "
+             f"{min(dth):.1f}–{max(dth):.1f}°/s between the last stop and the apex as the legs swing forward "
+             "(its reaction on the torso).")
     L.append("")
     return L
 

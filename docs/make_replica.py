@@ -423,6 +423,19 @@ def cycle_row(eps, z, s, rho, samples=None) -> dict:
     return r
 
 
+def iterate_past(controller, u, x, eps, strides=20):
+    """The map at leg mass ``eps`` iterated from ``x``: (eps, strides run, what ended them)."""
+    P = controlled_replica(controller, scaled_legs(eps))
+    x, msg, n = np.asarray(x, float).copy(), "no failure in 20 strides", 0
+    for n in range(1, strides + 1):
+        try:
+            x = P.evaluate(x, u, jacobian=False).next
+        except StrideError as exc:
+            msg = str(exc).split("fails: ")[-1]
+            break
+    return eps, n, msg
+
+
 @functools.lru_cache(maxsize=1)
 def replica_cycles(log=None) -> dict:
     """Everything the cycle sections of docs/replica.md and docs/robot.md print: the massless default cycle,
@@ -455,6 +468,7 @@ def replica_cycles(log=None) -> dict:
     x0 = P0.evaluate(x1, u, jacobian=False).next
     fixed, why = mass_homotopy(c, (EPS_START, x0), log=log)
     out["fixed"], out["fixed_end"] = fixed, why
+    out["beyond_fixed"] = iterate_past(c, u, fixed[-1][1], fixed[-1][0] + 0.01)
     # continued with the touchdown angles and torques solved at the last cycle's apex speed
     e_end, z_end, _, _ = fixed[-1]
     free = (0, 1, 2, 3)
@@ -464,20 +478,10 @@ def replica_cycles(log=None) -> dict:
     e_last, z_last, s_last, _ = freed[-1]
     uu = u.copy()
     uu[list(free)] = z_last[8:]
-    e_next = e_last + 0.01
-    P = controlled_replica(c.with_inputs(uu), scaled_legs(e_next))
-    x, n = z_last[:8].copy(), 0
-    msg = "no failure in 20 strides"
-    for n in range(1, 21):
-        try:
-            x = P.evaluate(x, uu, jacobian=False).next
-        except StrideError as exc:
-            msg = str(exc).split("fails: ")[-1]
-            break
-    out["beyond"] = (e_next, n, msg)
+    out["beyond"] = iterate_past(c.with_inputs(uu), uu, z_last[:8], e_last + 0.01)
     rows = []
     for part in ("fixed", "free"):
-        for eps, z, s, rho in out[part]:
+        for eps, z, s, rho in out[part][(part == "free"):]:     # the solved branch starts at the fixed one's end
             uu = u.copy()
             if part == "free":
                 uu[list(free)] = z[8:]
@@ -546,6 +550,8 @@ def cycles_section() -> list:
                          f"{_opt(r.get('min_clearance'))} ({_opt(r.get('t_min'))}) |")
     L.append("")
     s1 = d["template_servo"][0].get("stride")
+    cv = [r["clearance_vertical"] for k in ("template_servo", "servo") for st in d[k] if "summary" in st
+          for r in st["summary"] if r["clearance_vertical"] is not None]
     L.append("The first stride runs, but it ends with the legs still swinging toward their touchdown angles and the "
              "torso pitching nose down "
              + (f"(θ̇ = {s1.next[5] / DEG:.1f}°/s at the apex against the massless cycle's {cd.state[3] / DEG:.1f}°/s)"
@@ -554,7 +560,7 @@ def cycles_section() -> list:
              "its stop while the back leg is still on the ground, and the front toe, held at its angle at the stop, "
              "touches the ground again as the torso pitches on: the toe clearance the thesis asks the flight "
              "control to assure (§5) is lost in the back leg's stance, not as the legs swing through the vertical "
-             "(there the clearance is a few centimetres).")
+             f"(there the clearance is {min(cv):.3f}–{max(cv):.3f} m).")
     L.append("")
     L.append(f"**The flight servo of the cycles.** The template's servo (kp = {par.kp:g} N m/rad, kd = {par.kd:g} "
              f"N m s/rad) gives the leg (inertia about the hip {Ih:.4f} kg m^2) {wn_t / (2 * math.pi):.2f} Hz and "
@@ -593,6 +599,7 @@ def cycles_section() -> list:
                  f"{short_sequence(r['stride'].sequence)} |")
     L.append("")
     e_n, n, msg = d["beyond"]
+    ef, nf, mf = d["beyond_fixed"]
     last = d["rows"][-1]
     unstable = [r for r in d["rows"] if r["rho"] >= 1]
     stab = ("Every cycle found is stable (ρ < 1)" if not unstable else
@@ -603,10 +610,11 @@ def cycles_section() -> list:
              f"ε = {d['free'][-1][0]:.4f} ({d['free_end']}). {stab}. Past the end, at ε = {e_n:.4f} with the "
              f"last cycle's controller, the map iterated from the last cycle "
              + (f"runs {n} strides without failing" if msg.startswith("no failure") else f"fails at stride {n}: {msg}")
-             + ": Newton stops there, not the strides. **No limit cycle of the replica at Table 2.3's leg mass "
-             "(ε = 1) was found.** At the fixed default controller the branch ends where a step further puts the "
-             "front toe on the ground again in the back leg's stance (the re-touch above); solving the touchdown "
-             "angles and torques with the state carries the cycle further, but it turns unstable on the way.")
+             + f". At the fixed default controller, at ε = {ef:.4f}, the map iterated from that branch's last cycle "
+             + (f"runs {nf} strides without failing" if mf.startswith("no failure") else f"fails at stride {nf}: {mf}")
+             + ". **No limit cycle of the replica at Table 2.3's leg mass (ε = 1) was found**: the branches end "
+             "where Newton stalls, and solving the touchdown angles and torques with the state carries the cycle "
+             "further than the default controller does, but it turns unstable on the way.")
     L.append("")
     L.append("**The servo's energy is not in the battery energy.** The flight servo is the template's law, not the "
              "drive: its work is in the hip work W_hip (and so in ε_mech), not in the battery energy W_el (ε_el). "

@@ -657,8 +657,8 @@ def side_by_side(template_point, massless_cycle, massless_row) -> list:
              "spring and damper between the leg's parts, the mechanical stop, the same bounding controller and "
              "drive) has no limit cycle found at the full leg mass: its cycles are continued from this page's "
              "default cycle in the leg mass, ε × Table 2.3's (docs/replica.md, \"A homotopy in the leg mass\"), "
-             f"with a {SERVO_HZ:g} Hz flight servo, and the branch ends at ε = {free['eps']:.3f}. Per stride, at "
-             "each cycle (ε = W / (m g Δx), m the whole robot: 19.32 kg massless, 19.32 + 3.88 ε kg with legs; the "
+             f"with the flight servo at {SERVO_HZ:g} Hz, and the branch ends at ε = {free['eps']:.3f}. Per stride, at "
+             "each cycle (ε_mech, ε_el = W / (m g Δx) of the hip work and the battery energy, m the whole robot: 19.32 kg massless, 19.32 + 3.88 ε kg with legs; the "
              "replica's flight servo is not in its battery energy):")
     L.append("")
     L.append("| | speed [m/s] | apex height [m] | pitch rate in flight (last stop → apex) | impact losses [J] | "

@@ -115,3 +115,25 @@ def test_robot_basin_through_the_engine():
     with pytest.raises(SpecError, match="r must have 2 values"):
         parse_spec(text.format("lqr").replace("[axes]", "[target]\ntorque_offset = 1.0\n[axes]")
                    + 'lqr_inputs = "torque"\nr = [1.0, 1.0, 1.0]\n')
+
+
+@pytest.mark.slow
+def test_legs_with_mass_through_the_robot_sweep():
+    """The Scout II replica (legs with mass) in the robot_cycle task: its preset's cycle (0.4 of the leg
+    mass, the default controller) at the first cell and continued in the torque to the second, on the
+    compiled map; the specific resistances divide by the whole robot's mass."""
+    from stridemap.robot.limitcycle import robot_mass
+    from stridemap.robot.presets import SCOUT2_REPLICA
+    spec = parse_spec('model = "scout2_replica"\ntask = "robot_cycle"\n[axes]\ntorque_offset = [0.0, 0.5]\n')
+    a = compute_chunk(spec, 0)["arrays"]
+    assert a["status"].tolist() == ["converged", "converged"], a["error"]
+    assert a["guess_from"].tolist() == ["seed", "neighbour:torque_offset"]
+    assert a["apex"].shape == (2, 8) and a["eig_real"].shape == (2, 8)
+    np.testing.assert_allclose(a["apex"][0], SCOUT2_REPLICA.start, atol=1e-8)
+    assert (a["spectral_radius"] < 1).all() and a["torque"][1].tolist() == [27.5, 29.8]
+    st = robot_setting(spec, spec.cell_params((0,)), spec.cell_inputs((0,)))
+    R = robot_map(st.map_spec)
+    assert R.params.mu == dict(SCOUT2_REPLICA.params)["mu"] and R.damping == 90.0
+    s = R.evaluate(a["apex"][0], st.u, jacobian=False)
+    assert a["sr_el"][0] == pytest.approx(s.battery_energy / (robot_mass(R) * R.params.g * s.x_advance), rel=1e-9)
+    assert robot_mass(R) == pytest.approx(19.32 + 4 * 0.388)

@@ -144,3 +144,18 @@ def test_the_documented_simulate_examples_run(capsys, monkeypatch):
             assert len(out.out.strip().splitlines()) == n + 1          # header + one row per stride
         if "simulate scout2 --strides 20" in line:
             assert line in guide
+
+
+@pytest.mark.slow
+def test_solve_robot_on_legs_with_mass_solves_the_replica_preset(capsys):
+    """``solve scout2_replica --robot``: the replica's preset (its leg parameters, the default controller)
+    and its stable cycle on all eight states; the specific resistance per the whole robot's weight."""
+    from stridemap.robot.presets import SCOUT2_REPLICA
+    code, out, err = run(capsys, "solve", "scout2_replica", "--robot", "--json")
+    assert code == 0, err
+    d = json.loads(out)
+    assert d["converged"] and d["case"] == "isolated" and d["params"]["mu"] == dict(SCOUT2_REPLICA.params)["mu"]
+    assert np.allclose(list(d["state"].values()), SCOUT2_REPLICA.start, atol=1e-9)
+    assert d["stable"] and len(d["eigenvalues"]) == 8
+    assert d["specific_resistance"] == pytest.approx(
+        d["battery_energy"] / (d["stride_time"] * (19.32 + 4 * 0.388) * 9.81 * d["speed"]), rel=1e-9)

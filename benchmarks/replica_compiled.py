@@ -30,9 +30,6 @@ import argparse
 import json
 import os
 import statistics
-import subprocess
-import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -47,6 +44,8 @@ from stridemap.robot.controlled import ControlledMap  # noqa: E402
 from stridemap.robot.limitcycle import limit_cycle  # noqa: E402
 from stridemap.robot.presets import DEFAULT  # noqa: E402
 from stridemap.util.atomic import write_atomic  # noqa: E402
+
+from coldbuild import cold_run  # noqa: E402
 
 #: the target of the replica's compiled map + A, B against the massless controlled robot's
 TARGET_RATIO = 5.0
@@ -103,17 +102,7 @@ def medians(f, runs, batch=1):
 
 def cold_build(name: str) -> dict:
     """``make(name)`` in a fresh process on an empty compile cache."""
-    with tempfile.TemporaryDirectory(prefix="stridemap-cold-") as cache:
-        env = dict(os.environ, STRIDEMAP_CACHE=cache)
-        load0 = os.getloadavg()[0]
-        res = subprocess.run([sys.executable, "-c", _COLD, name], env=env, capture_output=True, text=True,
-                             check=True)
-        out = json.loads(res.stdout.strip().splitlines()[-1])
-        out["load_average"] = [round(load0, 2), round(os.getloadavg()[0], 2)]
-        libs = list(Path(cache).glob("*.so"))
-        out["libraries"] = len(libs)
-        out["library_kb"] = round(sum(p.stat().st_size for p in libs) / 1e3, 1)
-        return out
+    return cold_run(_COLD, name)
 
 
 def points() -> dict:

@@ -22,9 +22,6 @@ import argparse
 import json
 import os
 import statistics
-import subprocess
-import sys
-import tempfile
 import time
 from pathlib import Path
 
@@ -39,6 +36,8 @@ from stridemap.robot.controlled import ControlledMap  # noqa: E402
 from stridemap.robot.limitcycle import limit_cycle  # noqa: E402
 from stridemap.robot.presets import DEFAULT  # noqa: E402
 from stridemap.util.atomic import write_atomic  # noqa: E402
+
+from coldbuild import cold_run  # noqa: E402
 
 #: Targets of the compiled robot map (docs/performance.md)
 TARGET_MS, TARGET_RATIO, TARGET_BUILD_S = 1.0, 100.0, 30.0
@@ -106,17 +105,7 @@ def code_sizes(R) -> dict:
 
 def cold_build(b: float) -> dict:
     """``ControlledMap(compiled=True)`` in a fresh process on an empty compile cache."""
-    with tempfile.TemporaryDirectory(prefix="stridemap-cold-") as cache:
-        env = dict(os.environ, STRIDEMAP_CACHE=cache)
-        load0 = os.getloadavg()[0]
-        res = subprocess.run([sys.executable, "-c", _COLD, repr(b)], env=env, capture_output=True, text=True,
-                             check=True)
-        out = json.loads(res.stdout.strip().splitlines()[-1])
-        out["load_average"] = [round(load0, 2), round(os.getloadavg()[0], 2)]
-        libs = list(Path(cache).glob("*.so"))
-        out["libraries"] = len(libs)
-        out["library_kb"] = round(sum(p.stat().st_size for p in libs) / 1e3, 1)
-        return out
+    return cold_run(_COLD, repr(b))
 
 
 def main(argv=None):

@@ -177,3 +177,45 @@ def test_the_one_legged_hopper_takes_the_stance_torque():
     assert s.B.shape == (6, 2) and abs(s.energy_residual) < 1e-9 * s.energy_start
     A, B = central(P, x, np.array([*u, 0.5]))
     assert np.abs(s.B - B).max() < 1e-6 * np.abs(B).max()
+
+
+# -- an actuation's event at the instant of the leg's stop ----------------------------------
+#: a full-mass replica cycle under the controller (servo 8 Hz, ζ = 0.7; its sweep limits solved
+#: with the state): the back leg reaches its sweep limit at the instant of its stop
+X_COINCIDE = np.array([0.3522844534800306, 0.014963171078441315, 0.4744777157576629, 0.4566322392521805,
+                       1.139801138624776, 0.19414486598830827, 2.277689699537309, 0.47332394317665294])
+U_COINCIDE = np.array([0.4897267538866765, 0.4737446519352349, 29.077429983653474, 29.4147615584652,
+                       -0.09798836643070406, -0.08726646259971647])
+
+
+def coinciding(compiled):
+    from stridemap.robot.controlled import ControlledMap
+    d = get_model("scout2_replica").params_type()
+    I_hip = d.Iu + d.mu * d.ru ** 2 + d.If + d.mf * (d.l0 - d.cf) ** 2
+    w = 2 * np.pi * 8.0
+    return ControlledMap(d.replace(kp=I_hip * w * w, kd=2 * 0.7 * I_hip * w), model="scout2_replica",
+                         compiled=compiled)
+
+
+@pytest.mark.slow
+def test_a_sweep_limit_at_the_instant_of_the_stop_applies_both():
+    """The sweep-limit event and the stop of one leg at one instant (1e-12 s apart): the interpreted
+    integrator, which applies one event at a time, applies the stop with the sweep in one transition
+    (it lost the stop before, and the leg extended past it); the stride is the cycle it was solved as."""
+    s = coinciding(False).evaluate(X_COINCIDE, U_COINCIDE)
+    assert s.sequence == ("touchdown_back", "touchdown_front", "liftoff_front", "stop_front", "stop_back", "apex")
+    sweep_end = s.event_times["touchdown_back"] + s.sweep_time[0]
+    assert abs(sweep_end - s.event_times["stop_back"]) < 1e-9
+    assert np.abs(s.next - X_COINCIDE).max() < 1e-8
+    assert abs(s.energy_residual) < 1e-9 * s.energy_start
+
+
+@needs_cc
+@pytest.mark.slow
+def test_the_coinciding_sweep_and_stop_agree_on_both_paths():
+    a, b = coinciding(True).evaluate(X_COINCIDE, U_COINCIDE), coinciding(False).evaluate(X_COINCIDE, U_COINCIDE)
+    assert a.sequence == b.sequence
+    assert np.abs(a.next - b.next).max() < 1e-9 * np.abs(b.next).max()
+    for M_a, M_b in ((a.A, b.A), (a.B, b.B)):
+        assert np.abs(M_a - M_b).max() < 1e-8 * np.abs(M_b).max()
+    assert abs(a.battery_energy - b.battery_energy) < 1e-9 * b.battery_energy

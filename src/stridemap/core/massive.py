@@ -910,14 +910,35 @@ class MassiveSystem:
         """The state right after event ``e`` (its jump map Δ). With several legs and ``cascade``,
         a touchdown with the other legs' toes at the ground at the same instant is the double
         touchdown, one impact with every toe. With an actuation, its own events change its flags
-        (:meth:`Actuation.on_event <stridemap.core.actuation.Actuation.on_event>`), and the
-        engine's touchdowns and lift-offs are followed by its flag updates."""
+        (:meth:`Actuation.on_event <stridemap.core.actuation.Actuation.on_event>`), an event of a
+        leg at the instant of that leg's stop is followed by the stop in the same transition
+        (``_coinciding_stop``), and the engine's touchdowns and lift-offs are followed by its
+        flag updates."""
         if self.actuation is None:
             return self._apply(e, Z, P, cascade)
         if e.kind.startswith("actuation:"):
-            return self.with_flags(Z, self.actuation.on_event(e.kind[len("actuation:"):], e.leg,
-                                                              self.actuated_state(Z, P)))
+            new = self.with_flags(Z, self.actuation.on_event(e.kind[len("actuation:"):], e.leg,
+                                                             self.actuated_state(Z, P)))
+            if not cascade or e.leg is None:
+                return new
+            stop = next(ev for ev in self.events if ev.kind == "stop" and ev.leg == e.leg)
+            both = self._actuation_after(new, self._apply(stop, new, P, cascade), P)
+            return ca.if_else(self._coinciding_stop(new, P, e.leg), both, new)
         return self._actuation_after(Z, self._apply(e, Z, P, cascade), P)
+
+    def _coinciding_stop(self, Z, P, leg):
+        """1 where ``leg`` is in stance with its length within
+        :data:`~stridemap.core.coincidence.COINCIDENT_TIME` of the stop, extending: an actuation's
+        event of the leg at the instant of its stop, which is applied with it (one transition, as a
+        double touchdown is one impact; an integrator that applies one event at a time would
+        otherwise lose the stop, whose indicator the first transition leaves at zero)."""
+        m = self.model
+        q, qd, u, pv = self._parts(Z, P)
+        li = m.length_index[leg]
+        gap = m.param(pv, m.legs[leg]["rest_length"]) - q[li]
+        rate = qd[li]
+        near = ca.logic_and(rate > 0, ca.fabs(gap) <= COINCIDENT_TIME * rate)
+        return ca.logic_and(self._s(Z, f"mode{leg}") == 1, near)
 
     def _apply(self, e, Z, P, cascade=True):
         m = self.model

@@ -139,7 +139,11 @@ class ActuatedState:
     modes: per leg 0 (flight before touchdown), 1 (stance), 2 (flight after lift-off)
     done: 1 once the stride has ended
     Z, P: the hybrid state and parameters themselves
+    flight_torques: None: massless legs have no flight dynamics, so no hip torque in flight
+        (:class:`~stridemap.core.massiveactuated.MassiveActuatedState` gives the template's law there)
     """
+
+    flight_torques = None
 
     def __init__(self, hs, Z, P):
         m = hs.model

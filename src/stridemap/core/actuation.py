@@ -97,11 +97,15 @@ class ActuationField:
     rates: state name of each :class:`Flow` → its rate (per leg: a list, one per leg); the
         engine freezes them once the stride is done
     terms: anything the actuation wants to reuse in :meth:`Actuation.indicator` (e.g. its drive)
+    flight_torques: legs with mass only (:mod:`stridemap.core.massiveactuated`): per leg the hip
+        torque while the leg is in the air, in place of the template's flight law; None (default)
+        keeps the template's law (massless legs have no flight dynamics and ignore it)
     """
 
     torques: tuple
     rates: dict
     terms: object = None
+    flight_torques: tuple = None
 
 
 class Actuation(ABC):

@@ -333,6 +333,29 @@ class MassiveSystem:
             return [m.torque(i, "stance", q, qd, pv, u) for i in range(m.nlegs)]
         return list(self.actuation_field(Z, P)[1].torques)
 
+    def flight_law_torques(self, Z, P):
+        """Per leg the template's flight law at (Z, P), as the engine applies it in the air: the
+        servo τ = kp (γ_ref − γ) − kd γ̇ of the replica toward the leg's setpoint; where the template
+        swings in flight (``swing="in_flight"``), a leg after its stop (mode 3) while another leg is
+        on the ground (stance or sliding) holds its angle at the stop (its setpoint replaced by
+        ``gamma_stop<i>``). An actuation that drives the hips in the air too
+        (:attr:`ActuationField.flight_torques <stridemap.core.actuation.ActuationField>`) reads
+        these as its commands (:attr:`MassiveActuatedState.flight_torques
+        <stridemap.core.massiveactuated.MassiveActuatedState.flight_torques>`)."""
+        m = self.model
+        q, qd, u, pv = self._parts(Z, P)
+        taus = [m.torque(i, "flight", q, qd, pv, u) for i in range(m.nlegs)]
+        if self.swing == "in_flight":
+            modes = [self._s(Z, f"mode{j}") for j in range(m.nlegs)]
+            for i in range(m.nlegs):
+                ground = 0
+                for j in range(m.nlegs):
+                    if j != i:
+                        ground = ca.logic_or(ground, ca.logic_or(modes[j] == 1, modes[j] == 4))
+                hold = m.torque(i, "flight", q, qd, pv, self._hold_inputs(Z, u, i))
+                taus[i] = ca.if_else(ca.logic_and(modes[i] == 3, ground), hold, taus[i])
+        return taus
+
     def actuated_state(self, Z, P):
         """What the actuation sees of (Z, P) (:class:`~stridemap.core.massiveactuated.MassiveActuatedState`)."""
         from .massiveactuated import MassiveActuatedState
@@ -348,6 +371,9 @@ class MassiveSystem:
             if len(fld.torques) != self.model.nlegs:
                 raise ValueError(f"{self.actuation.name} gave {len(fld.torques)} hip torque(s) for "
                                  f"{self.model.nlegs} legs")
+            if fld.flight_torques is not None and len(fld.flight_torques) != self.model.nlegs:
+                raise ValueError(f"{self.actuation.name} gave {len(fld.flight_torques)} flight hip torque(s) for "
+                                 f"{self.model.nlegs} legs")
             cache[key] = (Z, P, (st, fld))
         return cache[key][2]
 
@@ -362,7 +388,9 @@ class MassiveSystem:
         """``new`` (the state after an engine event from Z) with the actuation's flags updated: its
         :meth:`on_touchdown` for each leg that went from mode 0 to stance, its :meth:`on_liftoff`
         for each leg whose toe left the ground (actuation mode 1 → 2), then its :meth:`settle`
-        where any did."""
+        where any did, or (an actuation that drives the hips in the air, :attr:`start_settle`)
+        where a leg in free flight reached its stop (the impact changes the velocities the
+        servo's command reads)."""
         if self.actuation is None:
             return new
         act, nl = self.actuation, self.model.nlegs
@@ -371,6 +399,8 @@ class MassiveSystem:
             before, after = self._s(Z, f"mode{i}"), self._s(new, f"mode{i}")
             td = ca.logic_and(before == 0, after == 1)
             lo = ca.logic_and(ca.logic_or(before == 1, before == 4), ca.logic_or(after == 2, after == 3))
+            if self.start_settle is not None:
+                any_change = ca.logic_or(any_change, ca.logic_and(before == 2, after == 3))
             up = self.with_flags(new, act.on_touchdown(i, self.actuated_state(new, P)))
             new = ca.if_else(td, up, new)
             up = self.with_flags(new, act.on_liftoff(i, self.actuated_state(new, P)))
@@ -395,6 +425,8 @@ class MassiveSystem:
         a, li = m.angle_index[0], m.length_index[0]
         e_a = self._unit(a)
         tau_f = m.torque(0, "flight", q, qd, pv, u)
+        if self.actuation is not None and self.actuation_field(Z, P)[1].flight_torques is not None:
+            tau_f = self.actuation_field(Z, P)[1].flight_torques[0]   # the actuation's drive delivering the law
         tau_s = m.torque(0, "stance", q, qd, pv, u) if self.actuation is None else self.stance_torques(Z, P)[0]
         rhs_f = tau_f * e_a - h
         # locked flight: the rows r ≠ l, M_rr q̈_r = b_r; free flight from the same factors by the
@@ -476,14 +508,24 @@ class MassiveSystem:
         M, h = m.mass_matrix(q, pv), m.bias(q, qd, pv)
         # a sliding toe is still on the ground: the hip keeps its stance law until the toe leaves
         # the ground (the stop or the sliding contact's lift-off)
+        air = None   # an actuation's hip torques in the air (its drive delivering the flight law), if it gives them
         if self.actuation is None:
             taus = [m.torque(i, "stance" if k in ("stance", "slide") else "flight", q, qd, pv, u)
                     for i, k in enumerate(kinds)]
         else:
-            ground = self.stance_torques(Z, P)
+            fld = self.actuation_field(Z, P)[1]
+            ground, air = list(fld.torques), fld.flight_torques
             taus = [ground[i] if k in ("stance", "slide") else m.torque(i, "flight", q, qd, pv, u)
                     for i, k in enumerate(kinds)]
-        if self.swing == "in_flight" and any(k in ("stance", "slide") for k in kinds):
+            if air is not None:
+                # the actuation's torque in the air where the leg is in the air; a leg on the ground
+                # taken as released (the lift-off's check of the free toe's acceleration,
+                # :meth:`free_toe_acceleration`) gets the template's law, its command
+                for i, k in enumerate(kinds):
+                    if k not in ("stance", "slide"):
+                        mode = self._s(Z, f"mode{i}")
+                        taus[i] = ca.if_else(ca.logic_or(mode == 1, mode == 4), taus[i], air[i])
+        if self.swing == "in_flight" and air is None and any(k in ("stance", "slide") for k in kinds):
             # a leg after its stop holds its angle at the stop while another leg is on the ground
             for i, k in enumerate(kinds):
                 if k == "locked":
@@ -716,10 +758,43 @@ class MassiveSystem:
             if self.actuation is not None:
                 for n in self.actuation.flags:
                     z[self.index[f"{n}{i}"]] = self.actuation.initial_flags.get(n, 0)
+        if self.start_settle is not None:
+            # the regimes of the drives already on at the start apex (an actuation driving the
+            # legs in flight): its settle at the start state (rule 2 of the bounding controller);
+            # 0/1 values through a comparison, so that ∂z0/∂(x, u) is structurally zero there
+            if u is None:
+                raise ValueError(f"initial_state of a MassiveSystem with {self.actuation.name} in flight needs "
+                                 "the map inputs u (the drive's regime at the start depends on them)")
+            keys, F = self.start_settle
+            vals = F(ca.vertcat(*z), ca.vertcat(*[u[k] for k in range(self.n_inputs)], pv))
+            for j, (name, leg) in enumerate(keys):
+                z[self.index[f"{name}{leg}"]] = ca.if_else(vals[j] > 0.5, 1, 0)
         return z
 
+    @cached_property
+    def start_settle(self):
+        """None, or (the flags, ``(Z, P) -> their values``) of the actuation's
+        :meth:`~stridemap.core.actuation.Actuation.settle` at the start apex, where the actuation
+        drives the hips in the air (its field gives :attr:`flight_torques
+        <stridemap.core.actuation.ActuationField.flight_torques>`): every leg is in flight there,
+        so its drive's regime is decided at the start as after a touchdown or lift-off."""
+        if self.actuation is None:
+            return None
+        Z, P = ca.SX.sym("z", self.nz), ca.SX.sym("p", self.np)
+        st = self.actuated_state(Z, P)
+        if self.actuation.field(st).flight_torques is None:
+            return None
+        updates = self.actuation.settle(st)
+        if not updates:
+            return None
+        keys = tuple(updates)
+        return keys, ca.Function("start_settle", [Z, P], [ca.vertcat(*[updates[k] for k in keys])])
+
     def initial_vector(self, x, pv, u=None) -> np.ndarray:
-        return np.asarray(ca.evalf(ca.vertcat(*self.initial_state([float(v) for v in x], ca.DM(pv)))),
+        """:meth:`initial_state` at a numeric apex ``x``, parameter vector ``pv`` (and map inputs
+        ``u``, needed where :attr:`start_settle` is not None), as an array."""
+        u = None if u is None else [float(v) for v in np.asarray(u, float).ravel()]
+        return np.asarray(ca.evalf(ca.vertcat(*self.initial_state([float(v) for v in x], ca.DM(pv), u))),
                           float).ravel()
 
     def _normal_forces(self, Z, P):

@@ -12,9 +12,22 @@ a template hands the hips in stance to the actuation:
   the angle at touchdown is a result (``stride.touchdown``), not the input itself.
 * **hip torques**: on the ground (stance, and a toe sliding after its lift-off) the hip torque of
   leg i is the actuation's τ_i (:meth:`Actuation.field`) in place of the template's stance law
-  (for the replica its constant parameters ``tau_b``, ``tau_f``, which no longer matter); in
-  flight the template's servo drives the hip as before.
-* **energy**: the hip work W_hip = ∫ Σ τ_i φ̇_i dt (φ_i the hip coordinate of leg i) and the
+  (for the replica its constant parameters ``tau_b``, ``tau_f``, which no longer matter).
+  In the air (modes 0, 2 and 3) the hip follows the template's flight law: the servo
+  τ_fl,i = kp (γ_ref − γ) − kd γ̇ of the replica toward the setpoint, and where the template swings in
+  flight a leg after its stop holding its angle at the stop while another leg is on the ground
+  (:meth:`MassiveSystem.flight_law_torques <stridemap.core.massive.MassiveSystem.flight_law_torques>`).
+  The actuation sees that law as :attr:`MassiveActuatedState.flight_torques` (the command), and
+  may deliver it itself: an :class:`~stridemap.core.actuation.ActuationField` with
+  ``flight_torques`` gives the hip torques in the air (the bounding controller's drive delivers
+  the servo's command, as the robot's motors do: :mod:`stridemap.robot.controller`); without them
+  (``flight_torques=None``, e.g. :class:`~stridemap.core.actuation.StanceTorque`) the template's
+  law acts on the hip directly, as without an actuation. Such an actuation's
+  :meth:`~stridemap.core.actuation.Actuation.settle` is also applied at the start apex
+  (:attr:`MassiveSystem.start_settle <stridemap.core.massive.MassiveSystem.start_settle>`): the
+  drives of the legs in flight are on from the start.
+* **energy**: the hip work W_hip = ∫ Σ τ_i φ̇_i dt (φ_i the hip coordinate of leg i, τ_i the torque
+  the hip receives, on the ground and in the air) and the
   damper loss are integrated as for the template, so E_end − E_start = W_hip − W_damp − ΔE_td −
   ΔE_stop holds with the actuation's torques.
 
@@ -55,6 +68,8 @@ Example
 True
 """
 from __future__ import annotations
+
+from functools import cached_property
 
 import casadi as ca
 
@@ -114,6 +129,9 @@ class MassiveActuatedState:
     hip_speed: per leg φ̇, the rate of its hip coordinate (the hip torque's power is τ φ̇)
     modes: per leg :data:`ACTUATION_MODE` of its mode: 0 flight before touchdown, 1 on the ground,
         2 in the air after the lift-off
+    flight_torques: per leg the template's flight-law torque at the state (the servo's command in
+        the air; :meth:`MassiveSystem.flight_law_torques
+        <stridemap.core.massive.MassiveSystem.flight_law_torques>`), built when first read
     done: 1 once the stride has ended
     Z, P: the hybrid state and parameters themselves
     """
@@ -134,6 +152,11 @@ class MassiveActuatedState:
             self.hip_speed.append(qd[m.angle_index[i]])
             mode = Z[hs.index[f"mode{i}"]]
             self.modes.append(ca.if_else(mode == 0, 0, ca.if_else(ca.logic_or(mode == 1, mode == 4), 1, 2)))
+
+    @cached_property
+    def flight_torques(self) -> list:
+        """Per leg the template's flight-law torque τ_fl,i at the state [N m] (see the class docstring)."""
+        return self._hs.flight_law_torques(self.Z, self.P)
 
     def flag(self, name: str, leg: int):
         """The flag ``name`` of leg ``leg``."""

@@ -379,7 +379,7 @@ class MassiveMap(ReturnMap):
         hs, mm = self.hs, self.massive_model
         grid = list(np.linspace(0.0, stride.stride_time, int(n)))
         F = erk_integrator("massive_dense", hs, self.tol, grid, self.max_step)
-        z0 = hs.initial_vector(stride.state, self._pv)
+        z0 = hs.initial_vector(stride.state, self._pv, self._full_inputs(stride.inputs))
         Zs = np.asarray(F(x0=z0, p=np.concatenate([self._full_inputs(stride.inputs), self._pv]))["xf"])
         nq, nl = mm.nq, mm.nlegs
         z, pv = ca.SX.sym("z", hs.nz), ca.SX.sym("p", mm.n_param_vector)

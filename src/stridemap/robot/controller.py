@@ -254,36 +254,71 @@ class BoundingController(Actuation):
         """The input vector ``u`` validated as a controller (:meth:`with_inputs`), as floats."""
         return np.asarray(self.with_inputs([float(v) for v in np.asarray(u, float).ravel()]).inputs(), float)
 
-    def _drive(self, s, sweep, vlim=None, drv=None):
-        """The drive (flag form) at the actuated state ``s`` with the sweep flags ``sweep`` and the
-        state's ``vlim``/``drv`` flags (or those given)."""
+    def commands(self, s, sweep):
+        """(commanded hip torques, their polarities, the legs whose drive is on) at the actuated
+        state ``s`` with the sweep flags ``sweep``.
+
+        Massless legs (``s.flight_torques`` is None): τ_cmd = −T sweep, polarity −sweep, on where
+        sweeping. Legs with mass: a leg on the ground as before; a leg in the air servos, τ_cmd =
+        τ_fl (the template's flight law, ``s.flight_torques``), polarity sign(τ_fl), always on.
+        """
         nl = self.nlegs
+        air = s.flight_torques
         cmd = [-s.input(nl + i) * sweep[i] for i in range(nl)]
+        pol = [-sw for sw in sweep]
+        if air is None:
+            return cmd, pol, list(sweep)
+        ground = [s.modes[i] == 1 for i in range(nl)]
+        return ([ca.if_else(ground[i], cmd[i], air[i]) for i in range(nl)],
+                [ca.if_else(ground[i], pol[i], ca.sign(air[i])) for i in range(nl)],
+                [ca.if_else(ground[i], sweep[i], 1) for i in range(nl)])
+
+    def _drive(self, s, sweep, vlim=None, drv=None):
+        """(the drive in flag form, the commands of :meth:`commands`) at the actuated state ``s``
+        with the sweep flags ``sweep`` and the state's ``vlim``/``drv`` flags (or those given)."""
+        nl = self.nlegs
+        cmds = self.commands(s, sweep)
         vlim = [s.flag("vlim", i) for i in range(nl)] if vlim is None else vlim
         drv = [s.flag("drv", i) for i in range(nl)] if drv is None else drv
         coef = DriveCoefficients.symbolic(lambda n: s.parameter(f"drive_{n}"))
-        return drive_flags(coef, cmd, s.hip_speed, [-sw for sw in sweep], vlim, drv)
+        return drive_flags(coef, cmds[0], s.hip_speed, cmds[1], vlim, drv), cmds
+
+    def _flow(self, s, dr, cmds, vlim):
+        """Per leg the power-flow indicator (> 0 driving): the drive's s φ̇ (current mode) or i_s
+        (voltage-limited) of a sweeping leg; τ_cmd φ̇ or i_s of a servoing leg in the air, whose
+        polarity changes with its command (τ_cmd φ̇ crosses zero smoothly where s φ̇ would jump)."""
+        if s.flight_torques is None:
+            return [leg.power_flow_indicator for leg in dr.legs]
+        out = []
+        for i, leg in enumerate(dr.legs):
+            servo = (1 - vlim[i]) * cmds[0][i] * s.hip_speed[i] + vlim[i] * leg.supply_current
+            out.append(ca.if_else(s.modes[i] == 1, leg.power_flow_indicator, servo))
+        return out
 
     def _h(self, s, i):
         """The sweep-limit indicator of leg i at ``s``, with the map's sweep-limit input."""
         return self.sweep_indicator(i, s.legs[i][1], s.theta, s.input(2 * self.nlegs + i))
 
     def field(self, s) -> ActuationField:
-        """The hip torques the drive delivers for the commanded −T of the sweeping legs; the rates
-        V_b i_b of the battery energy and the flags of the sweeping and limited times."""
+        """The hip torques the drive delivers for the commanded −T of the sweeping legs (and, on
+        legs with mass, for the servo's command of the legs in the air: ``flight_torques``); the
+        rates V_b i_b of the battery energy and the flags of the sweeping and limited times."""
         nl = self.nlegs
         sweep = [s.flag("sweep", i) for i in range(nl)]
-        dr = self._drive(s, sweep)
+        vlim = [s.flag("vlim", i) for i in range(nl)]
+        dr, cmds = self._drive(s, sweep)
         h = [self._h(s, i) for i in range(nl)]
-        return ActuationField(torques=tuple(dr.legs[i].torque for i in range(nl)),
-                              rates={"W_el": dr.battery_power, "t_sweep": sweep,
-                                     "t_vlim": [s.flag("vlim", i) for i in range(nl)]},
-                              terms=(sweep, dr, h))
+        torques = tuple(dr.legs[i].torque for i in range(nl))
+        return ActuationField(torques=torques,
+                              rates={"W_el": dr.battery_power, "t_sweep": sweep, "t_vlim": vlim},
+                              terms=(sweep, cmds[2], dr, h, self._flow(s, dr, cmds, vlim)),
+                              flight_torques=None if s.flight_torques is None else torques)
 
     def indicator(self, kind, leg, s, field):
         """The sweep limit h (armed while sweeping in stance), the regime ±g and the power flow
-        (armed while sweeping); +1 elsewhere and once the stride is done."""
-        sweep, dr, h = field.terms
+        (armed while the leg's drive is on: sweeping, or servoing in the air on legs with mass);
+        +1 elsewhere and once the stride is done."""
+        sweep, on_, dr, h, flow = field.terms
         i, one, done = leg, ca.SX(1), s.done
         if kind == "sweep":  # the sweep limit: h = φ − γ_sweep falls through zero
             on = ca.logic_and(ca.logic_and(s.modes[i] == 1, sweep[i] == 1), done == 0)
@@ -291,11 +326,11 @@ class BoundingController(Actuation):
         if kind == "regime":  # current mode ↔ voltage-limited: ±g falls through zero
             g = dr.legs[i].regime_indicator
             vl = s.flag("vlim", i)
-            return ca.if_else(ca.logic_and(sweep[i] == 1, done == 0), ca.if_else(vl == 1, -g, g), one)
+            return ca.if_else(ca.logic_and(on_[i] == 1, done == 0), ca.if_else(vl == 1, -g, g), one)
         # flow: driving ↔ back-driven: ±(power-flow indicator) falls through zero
-        g = dr.legs[i].power_flow_indicator
+        g = flow[i]
         dv = s.flag("drv", i)
-        return ca.if_else(ca.logic_and(sweep[i] == 1, done == 0), ca.if_else(dv == 1, g, -g), one)
+        return ca.if_else(ca.logic_and(on_[i] == 1, done == 0), ca.if_else(dv == 1, g, -g), one)
 
     def on_event(self, kind, leg, s) -> dict:
         """Sweep limit: the torque is removed and the drives settle (rule 2); regime and flow: the
@@ -318,27 +353,30 @@ class BoundingController(Actuation):
 
     def settle(self, s) -> dict:
         """Drive flags consistent with the state (rule 2): after a change of the commands every
-        sweeping leg is put in the regime its indicator selects. The regime sets are tried with
-        fewer voltage-limited legs first (as :func:`~stridemap.robot.drive.regimes_at`); the
-        battery equation has one solution, so the first consistent set is the regime."""
+        leg whose drive is on (sweeping; on legs with mass also servoing in the air) is put in the
+        regime its indicator selects. The regime sets are tried with fewer voltage-limited legs
+        first (as :func:`~stridemap.robot.drive.regimes_at`); the battery equation has one
+        solution, so the first consistent set is the regime."""
         nl = self.nlegs
         sweep = [s.flag("sweep", i) for i in range(nl)]
+        on = self.commands(s, sweep)[2]
         ones = [1] * nl
         sets = [c for n in range(nl + 1) for c in itertools.combinations(range(nl), n)]
         choice = [ca.SX(0) for _ in range(nl)]
         for chosen in reversed(sets):
-            vl = [sweep[i] * (1 if i in chosen else 0) for i in range(nl)]
-            dr = self._drive(s, sweep, vl, ones)
+            vl = [on[i] * (1 if i in chosen else 0) for i in range(nl)]
+            dr = self._drive(s, sweep, vl, ones)[0]
             ok = 1
             for i in range(nl):
                 g = dr.legs[i].regime_indicator
-                ok = ca.logic_and(ok, ca.logic_or(sweep[i] == 0, g <= 0 if i in chosen else g >= 0))
+                ok = ca.logic_and(ok, ca.logic_or(on[i] == 0, g <= 0 if i in chosen else g >= 0))
             choice = [ca.if_else(ok, vl[i], choice[i]) for i in range(nl)]
-        dr = self._drive(s, sweep, choice, ones)
+        dr, cmds = self._drive(s, sweep, choice, ones)
+        flow = self._flow(s, dr, cmds, choice)
         out = {}
         for i in range(nl):
             out[("vlim", i)] = choice[i]
-            out[("drv", i)] = ca.if_else(dr.legs[i].power_flow_indicator >= 0, 1, 0)
+            out[("drv", i)] = ca.if_else(flow[i] >= 0, 1, 0)
         return out
 
     # -- the controller -------------------------------------------------------------------

@@ -260,7 +260,10 @@ class BoundingController(Actuation):
 
         Massless legs (``s.flight_torques`` is None): τ_cmd = −T sweep, polarity −sweep, on where
         sweeping. Legs with mass: a leg on the ground as before; a leg in the air servos, τ_cmd =
-        τ_fl (the template's flight law, ``s.flight_torques``), polarity sign(τ_fl), always on.
+        τ_fl (the template's flight law, ``s.flight_torques``), always on, its polarity
+        σ = 1 − 2 sweep held in the ``sweep`` flag (1: the drive pushes the leg back, σ = −1, as
+        while sweeping), set to sign(τ_fl) by :meth:`settle` and flipped by the polarity event where
+        σ τ_fl falls through zero (:meth:`indicator`).
         """
         nl = self.nlegs
         air = s.flight_torques
@@ -270,7 +273,7 @@ class BoundingController(Actuation):
             return cmd, pol, list(sweep)
         ground = [s.modes[i] == 1 for i in range(nl)]
         return ([ca.if_else(ground[i], cmd[i], air[i]) for i in range(nl)],
-                [ca.if_else(ground[i], pol[i], ca.sign(air[i])) for i in range(nl)],
+                [ca.if_else(ground[i], pol[i], 1 - 2 * sweep[i]) for i in range(nl)],
                 [ca.if_else(ground[i], sweep[i], 1) for i in range(nl)])
 
     def _drive(self, s, sweep, vlim=None, drv=None):
@@ -282,18 +285,6 @@ class BoundingController(Actuation):
         drv = [s.flag("drv", i) for i in range(nl)] if drv is None else drv
         coef = DriveCoefficients.symbolic(lambda n: s.parameter(f"drive_{n}"))
         return drive_flags(coef, cmds[0], s.hip_speed, cmds[1], vlim, drv), cmds
-
-    def _flow(self, s, dr, cmds, vlim):
-        """Per leg the power-flow indicator (> 0 driving): the drive's s φ̇ (current mode) or i_s
-        (voltage-limited) of a sweeping leg; τ_cmd φ̇ or i_s of a servoing leg in the air, whose
-        polarity changes with its command (τ_cmd φ̇ crosses zero smoothly where s φ̇ would jump)."""
-        if s.flight_torques is None:
-            return [leg.power_flow_indicator for leg in dr.legs]
-        out = []
-        for i, leg in enumerate(dr.legs):
-            servo = (1 - vlim[i]) * cmds[0][i] * s.hip_speed[i] + vlim[i] * leg.supply_current
-            out.append(ca.if_else(s.modes[i] == 1, leg.power_flow_indicator, servo))
-        return out
 
     def _h(self, s, i):
         """The sweep-limit indicator of leg i at ``s``, with the map's sweep-limit input."""
@@ -309,16 +300,18 @@ class BoundingController(Actuation):
         dr, cmds = self._drive(s, sweep)
         h = [self._h(s, i) for i in range(nl)]
         torques = tuple(dr.legs[i].torque for i in range(nl))
+        massive = s.flight_torques is not None
+        t_sweep = [sweep[i] * (s.modes[i] == 1) for i in range(nl)] if massive else sweep
         return ActuationField(torques=torques,
-                              rates={"W_el": dr.battery_power, "t_sweep": sweep, "t_vlim": vlim},
-                              terms=(sweep, cmds[2], dr, h, self._flow(s, dr, cmds, vlim)),
-                              flight_torques=None if s.flight_torques is None else torques)
+                              rates={"W_el": dr.battery_power, "t_sweep": t_sweep, "t_vlim": vlim},
+                              terms=(sweep, cmds, dr, h),
+                              flight_torques=torques if massive else None)
 
     def indicator(self, kind, leg, s, field):
         """The sweep limit h (armed while sweeping in stance), the regime ±g and the power flow
         (armed while the leg's drive is on: sweeping, or servoing in the air on legs with mass);
         +1 elsewhere and once the stride is done."""
-        sweep, on_, dr, h, flow = field.terms
+        sweep, (cmd, pol, on_), dr, h = field.terms
         i, one, done = leg, ca.SX(1), s.done
         if kind == "sweep":  # the sweep limit: h = φ − γ_sweep falls through zero
             on = ca.logic_and(ca.logic_and(s.modes[i] == 1, sweep[i] == 1), done == 0)
@@ -328,19 +321,37 @@ class BoundingController(Actuation):
             vl = s.flag("vlim", i)
             return ca.if_else(ca.logic_and(on_[i] == 1, done == 0), ca.if_else(vl == 1, -g, g), one)
         # flow: driving ↔ back-driven: ±(power-flow indicator) falls through zero
-        g = flow[i]
+        g = dr.legs[i].power_flow_indicator
         dv = s.flag("drv", i)
-        return ca.if_else(ca.logic_and(on_[i] == 1, done == 0), ca.if_else(dv == 1, g, -g), one)
+        flow = ca.if_else(dv == 1, g, -g)
+        if s.flight_torques is not None:
+            # a servoing leg in the air: also its polarity, σ τ_cmd falling through zero
+            flow = ca.if_else(s.modes[i] == 1, flow, ca.fmin(pol[i] * cmd[i], flow))
+        return ca.if_else(ca.logic_and(on_[i] == 1, done == 0), flow, one)
 
     def on_event(self, kind, leg, s) -> dict:
         """Sweep limit: the torque is removed and the drives settle (rule 2); regime and flow: the
-        leg's flag toggles."""
+        leg's flag toggles. On legs with mass the flow event of a leg in the air is also its
+        polarity's: where σ τ_cmd is the indicator that fell through zero (the smaller of the two),
+        σ flips and the drives' regimes settle (the command changed sign), else drv toggles."""
         i = leg
         if kind == "sweep":
             up = {("sweep", i): 0}
             return {**up, **self.settle(s.updated(up))}
         name = "vlim" if kind == "regime" else "drv"
-        return {(name, i): 1 - s.flag(name, i)}
+        toggle = {(name, i): 1 - s.flag(name, i)}
+        if kind != "flow" or s.flight_torques is None:
+            return toggle
+        nl = self.nlegs
+        sweep = [s.flag("sweep", j) for j in range(nl)]
+        dr, (cmd, pol, _) = self._drive(s, sweep)
+        g = dr.legs[i].power_flow_indicator
+        flow = ca.if_else(s.flag("drv", i) == 1, g, -g)
+        polarity = ca.logic_and(s.modes[i] != 1, pol[i] * cmd[i] < flow)
+        flip = {("sweep", i): 1 - sweep[i]}
+        flipped = {**flip, **self.settle_regimes(s.updated(flip))}
+        return {k: ca.if_else(polarity, flipped.get(k, s.flag(*k)), toggle.get(k, s.flag(*k)))
+                for k in {**flipped, **toggle}}
 
     def on_touchdown(self, leg, s) -> dict:
         """The leg sweeps if a torque is commanded and it is ahead of its sweep limit (rule 3)."""
@@ -348,15 +359,27 @@ class BoundingController(Actuation):
         return {("sweep", leg): ca.if_else(ca.logic_and(s.input(self.nlegs + leg) > 0, h > 0), 1, 0)}
 
     def on_liftoff(self, leg, s) -> dict:
-        """No torque after lift-off: the amplifier is off (rule 4)."""
+        """The sweep ends at lift-off (rule 4): on massless legs the amplifier is off; on legs with
+        mass the servo takes the leg over (its polarity and regime set by :meth:`settle`, which follows)."""
         return {("sweep", leg): 0, ("vlim", leg): 0, ("drv", leg): 1}
 
     def settle(self, s) -> dict:
-        """Drive flags consistent with the state (rule 2): after a change of the commands every
-        leg whose drive is on (sweeping; on legs with mass also servoing in the air) is put in the
-        regime its indicator selects. The regime sets are tried with fewer voltage-limited legs
-        first (as :func:`~stridemap.robot.drive.regimes_at`); the battery equation has one
-        solution, so the first consistent set is the regime."""
+        """Drive flags consistent with the state (rule 2): on legs with mass each leg in the air
+        first gets the polarity of its servo's command (σ = sign τ_fl: ``sweep`` = 1 where τ_fl < 0),
+        then the regimes (:meth:`settle_regimes`)."""
+        pre = {}
+        if s.flight_torques is not None:
+            for i in range(self.nlegs):
+                pre[("sweep", i)] = ca.if_else(s.modes[i] == 1, s.flag("sweep", i),
+                                               ca.if_else(s.flight_torques[i] < 0, 1, 0))
+            s = s.updated(pre)
+        return {**pre, **self.settle_regimes(s)}
+
+    def settle_regimes(self, s) -> dict:
+        """The regimes of :meth:`settle`: every leg whose drive is on (sweeping; on legs with mass
+        also servoing in the air) is put in the regime its indicator selects. The regime sets are
+        tried with fewer voltage-limited legs first (as :func:`~stridemap.robot.drive.regimes_at`);
+        the battery equation has one solution, so the first consistent set is the regime."""
         nl = self.nlegs
         sweep = [s.flag("sweep", i) for i in range(nl)]
         on = self.commands(s, sweep)[2]
@@ -371,12 +394,11 @@ class BoundingController(Actuation):
                 g = dr.legs[i].regime_indicator
                 ok = ca.logic_and(ok, ca.logic_or(on[i] == 0, g <= 0 if i in chosen else g >= 0))
             choice = [ca.if_else(ok, vl[i], choice[i]) for i in range(nl)]
-        dr, cmds = self._drive(s, sweep, choice, ones)
-        flow = self._flow(s, dr, cmds, choice)
+        dr = self._drive(s, sweep, choice, ones)[0]
         out = {}
         for i in range(nl):
             out[("vlim", i)] = choice[i]
-            out[("drv", i)] = ca.if_else(flow[i] >= 0, 1, 0)
+            out[("drv", i)] = ca.if_else(dr.legs[i].power_flow_indicator >= 0, 1, 0)
         return out
 
     # -- the controller -------------------------------------------------------------------

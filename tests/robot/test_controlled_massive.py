@@ -51,3 +51,88 @@ def test_what_it_cannot_do_is_refused_in_a_sentence(robot):
         ControlledMap(model="scout2_replica", integrator="cvodes", compiled=False)
     with pytest.raises(ValueError, match="must be a Scout2ReplicaParams"):
         ControlledMap(get_model("scout2").default_params(), model="scout2_replica")
+
+
+# -- the flight servo through the drive ------------------------------------------------------
+def preset_map():
+    """The replica preset's map (0.4 of Table 2.3's leg mass, the 8 Hz servo) and its controller."""
+    from stridemap.robot.config import build
+    from stridemap.robot.presets import SCOUT2_REPLICA
+    m = get_model("scout2_replica")
+    cfg = build({}, preset=SCOUT2_REPLICA, params_type=m.params_type, nstate=8)
+    R = ControlledMap(m.params_type().replace(**cfg.params), model="scout2_replica", compiled=False)
+    return R, cfg.controller, np.array(SCOUT2_REPLICA.start)
+
+
+@pytest.fixture(scope="module")
+def preset():
+    return preset_map()
+
+
+def dense_drive(R, c, x, n_seg=3000):
+    """An independent reconstruction of the battery energy: the stride sampled densely between its
+    events (each piece on its own grid, so the integrand's jumps fall between pieces), at each sample
+    the commands in numpy (sweep −T; in the air the replica's servo kp (γ_ref − γ) − kd γ̇, γ_ref the
+    leg's setpoint, or its angle at the stop while the other leg is on the ground), the consistent
+    regimes and the drive from robot/drive.py (regimes_at, drive), and V_b i_b by the trapezoidal rule.
+    Returns (the stride, W_el by quadrature, ∫ Σ max(τ φ̇, 0)/η of the driving legs, max |τ_cmd| in the air,
+    whether a leg was voltage-limited in the air)."""
+    import casadi as ca
+    from dataclasses import asdict
+    from stridemap.core.massivemap import erk_integrator
+    from stridemap.robot.drive import drive, regimes_at
+    u = np.asarray(c.inputs(), float)
+    s = R.evaluate(x, u, jacobian=False)
+    hs, mm, p = R.hs, R.massive_model, R.params
+    pv = mm.param_vector(asdict(p))
+    full = np.concatenate([u, np.asarray(c.parameter_values, float)])
+    cuts = sorted({0.0, s.stride_time, *s.event_times.values(),
+                   *[s.event_times[f"touchdown_{leg}"] + s.sweep_time[i] for i, leg in enumerate(c.legs)]})
+    grid = np.concatenate([np.linspace(a + 1e-11, b - 1e-11, n_seg) for a, b in zip(cuts[:-1], cuts[1:]) if b - a > 1e-9])
+    F = erk_integrator("servo_dense", hs, R.tol, list(grid), R.max_step)
+    Zs = np.asarray(F(x0=hs.initial_vector(x, pv, full), p=np.concatenate([full, pv]))["xf"])
+    z, pp = ca.SX.sym("z", hs.nz), ca.SX.sym("p", mm.n_param_vector)
+    q, qd = z[:mm.nq], z[mm.nq:2 * mm.nq]
+    ang = ca.Function("ang", [z, pp], [ca.vertcat(*[ca.vertcat(*mm.leg_angle(i, q, qd, pp)) for i in range(2)])])
+    G = np.asarray(ang.map(Zs.shape[1])(Zs, pv)).T             # γ_b, γ̇_b, γ_f, γ̇_f
+    d, eta = c.drive, c.drive.efficiency
+    P_el, P_mech = np.empty(grid.size), np.empty(grid.size)
+    tau_air, limited_air = 0.0, False
+    for k in range(grid.size):
+        Z = Zs[:, k]
+        modes = [Z[hs.index[f"mode{i}"]] for i in range(2)]
+        cmds, air = [], []
+        for i in range(2):
+            if modes[i] in (1, 4):
+                cmds.append(-c.torque[i] if Z[hs.index[f"sweep{i}"]] == 1 else 0.0)
+                air.append(False)
+                continue
+            ref = c.touchdown[i]
+            if modes[i] == 3 and modes[1 - i] in (1, 4):
+                ref = Z[hs.index[f"gamma_stop{i}"]]
+            cmds.append(p.kp * (ref - G[k, 2 * i]) - p.kd * G[k, 2 * i + 1])
+            air.append(True)
+        speeds = [Z[mm.nq + mm.angle_index[i]] for i in range(2)]
+        reg = regimes_at(d, cmds, speeds)
+        out = drive(d, cmds, speeds, reg)
+        P_el[k] = out.battery_power
+        P_mech[k] = sum(max(leg.mechanical_power, 0.0) / eta for leg, r in zip(out.legs, reg) if r.driving and r.polarity)
+        for i in range(2):
+            if air[i]:
+                tau_air = max(tau_air, abs(cmds[i]))
+                limited_air = limited_air or reg[i].limited
+    pieces = np.split(np.arange(grid.size), range(n_seg, grid.size, n_seg))   # (each piece n_seg samples)
+    quad = lambda f: sum(np.trapezoid(f[ix], grid[ix]) for ix in pieces)   # noqa: E731
+    return s, quad(P_el), quad(P_mech), tau_air, limited_air
+
+
+def test_the_battery_energy_is_the_drive_s_V_b_i_b_with_the_servo(preset):
+    """W_el of the map against the drive's equations evaluated in numpy over a dense trajectory: the
+    servoing legs draw their current too (rule 1), and where they drive, at least their hip work over η."""
+    R, c, x = preset
+    s, W_el, W_drive, tau_air, limited_air = dense_drive(R, c, x)
+    assert abs(s.battery_energy - W_el) < 1e-6 * W_el
+    assert s.battery_energy >= W_drive > 0
+    assert tau_air < c.drive.max_hip_torque                       # the servo's command stays within i_max
+    assert limited_air                                             # the voltage limit binds in flight here
+    assert abs(s.energy_residual) < 1e-9 * s.energy_start

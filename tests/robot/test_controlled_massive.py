@@ -80,7 +80,7 @@ def dense_drive(R, c, x, n_seg=3000):
     import casadi as ca
     from dataclasses import asdict
     from stridemap.core.massivemap import erk_integrator
-    from stridemap.robot.drive import drive, regimes_at
+    from stridemap.robot.drive import LegRegime, drive, regimes_at
     u = np.asarray(c.inputs(), float)
     s = R.evaluate(x, u, jacobian=False)
     hs, mm, p = R.hs, R.massive_model, R.params
@@ -113,7 +113,14 @@ def dense_drive(R, c, x, n_seg=3000):
             cmds.append(p.kp * (ref - G[k, 2 * i]) - p.kd * G[k, 2 * i + 1])
             air.append(True)
         speeds = [Z[mm.nq + mm.angle_index[i]] for i in range(2)]
-        reg = regimes_at(d, cmds, speeds)
+        try:
+            reg = regimes_at(d, cmds, speeds)
+        except ValueError:
+            # a servo command crossing zero at the no-load speed (|τ| < 0.01 N m: the back EMF is
+            # beyond what −V_b can hold, outside the drive model): the map's flags there
+            assert min(abs(t) for t, a in zip(cmds, air) if a) < 0.01
+            reg = [LegRegime(int(np.sign(t)), bool(Z[hs.index[f"vlim{i}"]]) and t != 0, bool(Z[hs.index[f"drv{i}"]]))
+                   for i, t in enumerate(cmds)]
         out = drive(d, cmds, speeds, reg)
         P_el[k] = out.battery_power
         P_mech[k] = sum(max(leg.mechanical_power, 0.0) / eta for leg, r in zip(out.legs, reg) if r.driving and r.polarity)

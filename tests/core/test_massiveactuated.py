@@ -143,9 +143,18 @@ def test_the_bounding_controller_drives_the_replica(controlled):
     assert np.array_equal(P.evaluate(X, P.actuation, jacobian=False).next, s.next)
 
 
+#: the template's example with the legs off their setpoints: at X itself each leg starts at its
+#: servo's setpoint at rest, its command exactly 0 (a tie of the drive's polarity at the start, where
+#: the exact A, B are off by 3e-5 of the differences)
+X_SERVO = X + np.array([0, 0, 0.01, -0.01, 0, 0, 0, 0])
+
+
 def test_the_controlled_replica_A_B_agree_with_central_differences(controlled):
-    s = controlled.evaluate(X, U_CTL)
-    A, B = central(controlled, X, U_CTL)
+    """The servo through the drive in flight (its polarity, regime and power-flow events) and the
+    sweep in stance: the exact A, B against central differences."""
+    s = controlled.evaluate(X_SERVO, U_CTL)
+    assert s.flows["limited_time"].min() > 0
+    A, B = central(controlled, X_SERVO, U_CTL)
     assert np.abs(s.A - A).max() < 1e-6 * np.abs(A).max()
     assert np.abs(s.B - B).max() < 1e-6 * np.abs(B).max()
 

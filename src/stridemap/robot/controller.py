@@ -57,7 +57,12 @@ from ..core.actuation import Actuation, ActuationField, Flow
 from .drive import DriveCoefficients, DriveParams, LegRegime, drive_flags
 from ..util.validation import check_real
 
-__all__ = ["BoundingController", "commanded_torque", "sweep_indicator", "MODES"]
+__all__ = ["BoundingController", "commanded_torque", "sweep_indicator", "MODES", "POLARITY_MARGIN"]
+
+#: [N m] the polarity event of a servoing leg is σ τ_cmd + POLARITY_MARGIN falling through zero:
+#: a command that starts at exactly 0 (a leg at its setpoint at rest: σ = +1 there) and turns
+#: negative still flips σ, at a torque far below anything the hip feels.
+POLARITY_MARGIN = 1e-9
 
 #: The controller's per-leg modes: leg in the air, stance before and after the sweep limit.
 MODES = ("flight", "sweep", "coast")
@@ -326,7 +331,7 @@ class BoundingController(Actuation):
         flow = ca.if_else(dv == 1, g, -g)
         if s.flight_torques is not None:
             # a servoing leg in the air: also its polarity, σ τ_cmd falling through zero
-            flow = ca.if_else(s.modes[i] == 1, flow, ca.fmin(pol[i] * cmd[i], flow))
+            flow = ca.if_else(s.modes[i] == 1, flow, ca.fmin(pol[i] * cmd[i] + POLARITY_MARGIN, flow))
         return ca.if_else(ca.logic_and(on_[i] == 1, done == 0), flow, one)
 
     def on_event(self, kind, leg, s) -> dict:
@@ -347,7 +352,7 @@ class BoundingController(Actuation):
         dr, (cmd, pol, _) = self._drive(s, sweep)
         g = dr.legs[i].power_flow_indicator
         flow = ca.if_else(s.flag("drv", i) == 1, g, -g)
-        polarity = ca.logic_and(s.modes[i] != 1, pol[i] * cmd[i] < flow)
+        polarity = ca.logic_and(s.modes[i] != 1, pol[i] * cmd[i] + POLARITY_MARGIN < flow)
         flip = {("sweep", i): 1 - sweep[i]}
         flipped = {**flip, **self.settle_regimes(s.updated(flip))}
         return {k: ca.if_else(polarity, flipped.get(k, s.flag(*k)), toggle.get(k, s.flag(*k)))

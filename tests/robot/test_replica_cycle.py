@@ -15,9 +15,10 @@ from stridemap.robot.config import build
 
 EPS = 0.4                      # the legs' share of Table 2.3's mass and inertia
 SERVO_HZ, SERVO_ZETA = 8.0, 0.7
-#: the cycle's apex (y, θ, φ_b, φ_f, ẋ, θ̇, φ̇_b, φ̇_f), Newton with the exact A on the compiled map
-CYCLE = np.array([0.354394730553521, 0.01268390808535705, 0.4127503108479207, 0.3970764257940316,
-                  1.1716784550295647, -0.3404073540572576, 3.543469208849197, 1.3461231857730045])
+#: the cycle's apex (y, θ, φ_b, φ_f, ẋ, θ̇, φ̇_b, φ̇_f) with the flight servo through the drive, Newton
+#: with the exact A on the interpreted map (residual 8.3e-13)
+CYCLE = np.array([0.3558384513531549, 0.015295969349714562, 0.2645125906725895, 0.37510067804938324,
+                  1.1384118754755088, -0.4029239411634133, 6.116203116611454, 1.5985404476441023])
 
 
 def scaled_params(model, eps=EPS):
@@ -44,7 +45,7 @@ def test_the_stored_cycle_is_a_fixed_point_of_the_interpreted_map(cycle_map):
     assert np.abs(s.next - CYCLE).max() < 1e-9
     assert s.sequence == ("touchdown_front", "touchdown_back", "liftoff_front", "stop_front", "stop_back", "apex")
     assert abs(s.energy_residual) < 1e-9 * s.energy_start
-    assert np.abs(np.linalg.eigvals(s.A)).max() < 0.6          # stable: ρ = 0.533
+    assert np.abs(np.linalg.eigvals(s.A)).max() < 0.6          # stable: ρ = 0.558
     assert s.flows["battery_energy"] > s.hip_work > 0
 
 

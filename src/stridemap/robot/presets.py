@@ -59,11 +59,13 @@ SCOUT2 = RobotPreset(model="scout2", touchdown_deg=(25.065, 23.728), torque=(27.
 #: inertia (mu = mf = 0.4 x 0.97 kg, Iu = If = 0.4 x 0.007231 kg m^2 per virtual leg), the flight
 #: servo at 8 Hz with a damping ratio of 0.7 for that leg (kp = I_hip ω², kd = 2 ζ I_hip ω,
 #: I_hip = 0.4 x 0.0724 kg m^2), b = 90 N s/m and the Scout II preset's controller: a stable limit
-#: cycle (ρ = 0.53) at 1.17 m/s reached from the massless robot's by a homotopy in the leg mass.
+#: cycle (ρ = 0.56) at an apex speed of 1.14 m/s reached from the massless robot's by a homotopy in
+#: the leg mass, with the flight servo through the drive (Newton from the cycle with the servo
+#: acting directly).
 SCOUT2_REPLICA = RobotPreset(model="scout2_replica", touchdown_deg=SCOUT2.touchdown_deg, torque=SCOUT2.torque,
                              sweep_limit_deg=SCOUT2.sweep_limit_deg, sweep_reference="body",
-                             start=(0.354394730553521, 0.01268390808535705, 0.4127503108479207, 0.3970764257940316,
-                                    1.1716784550295647, -0.3404073540572576, 3.543469208849197, 1.3461231857730045),
+                             start=(0.3558384513531549, 0.015295969349714562, 0.2645125906725895, 0.37510067804938324,
+                                    1.1384118754755088, -0.4029239411634133, 6.116203116611454, 1.5985404476441023),
                              damping=90.0,
                              params=(("mu", 0.388), ("mf", 0.388), ("Iu", 0.002892487), ("If", 0.002892487),
                                      ("kp", 73.1704386929618), ("kd", 2.0379514760827866)))

@@ -223,6 +223,8 @@ def controlled_section(x, u, mtot) -> list:
 SERVO_HZ, SERVO_ZETA = 8.0, 0.7
 #: the steps of the leg-mass homotopy: first, largest, smallest step in ε
 EPS_START, EPS_STEP, EPS_MIN_STEP = 0.1, 0.05, 1e-3
+#: the sweep limits [rad] of the branch with the torque held until the stop: below any angle the legs reach
+HELD_SWEEP_LIMIT = -15 * DEG
 
 
 def leg_inertia_about_hip(tm=None) -> float:
@@ -423,6 +425,20 @@ def cycle_row(eps, z, s, rho, samples=None) -> dict:
     return r
 
 
+def sweep_limit_margin(controller, u, x, eps) -> float:
+    """The back leg's sweep-limit indicator h = φ_b − γ_sweep [rad] (the body reference) just before its stop
+    in the stride from ``x`` at leg mass ``eps``: positive, the limit is not reached and the torque lasts to
+    the stop; negative, the torque was removed before the stop; 0, the limit is reached at the stop."""
+    P = controlled_replica(controller, scaled_legs(eps))
+    s = P.evaluate(x, u, jacobian=False)
+    from stridemap.core.massivemap import erk_integrator
+    F = erk_integrator("replica_margin", P.hs, P.tol, [0.0, s.event_times["stop_back"] - 1e-9], P.max_step)
+    consts = np.asarray(P.actuation.parameter_values, float)    # the controller's runtime constants after u
+    Z = np.asarray(F(x0=P.hs.initial_vector(x, P.p), p=np.concatenate([np.asarray(u, float), consts, P.p]))["xf"])[:, -1]
+    m = P.massive_model
+    return float(Z[m.angle_index[0]] - u[2 * m.nlegs])
+
+
 def iterate_past(controller, u, x, eps, strides=20):
     """The map at leg mass ``eps`` iterated from ``x``: (eps, strides run, what ended them)."""
     P = controlled_replica(controller, scaled_legs(eps))
@@ -479,12 +495,34 @@ def replica_cycles(log=None) -> dict:
     uu = u.copy()
     uu[list(free)] = z_last[8:]
     out["beyond"] = iterate_past(c.with_inputs(uu), uu, z_last[:8], e_last + 0.01)
+    # the regime at the solved branch's end: does the back leg's sweep reach its limit before its stop?
+    out["free_end_gap"] = sweep_limit_margin(c.with_inputs(uu), uu, z_last[:8], e_last)
+    # past it: the sweep limits below any angle the legs reach (the torque held until the stop), the touchdown
+    # angles and torques solved, continued to the full leg mass
+    u_held = u.copy()
+    u_held[4:6] = HELD_SWEEP_LIMIT
+    c_held = c.with_inputs(u_held)
+    held, why3 = mass_homotopy(c_held, (e_last, z_last), free=free, log=log)
+    out["held"], out["held_end"], out["held_limit"] = held, why3, HELD_SWEEP_LIMIT
+    # at the held branch's end: the default sweep limits restored, Newton at that fixed controller
+    e_h, z_h, _, _ = held[-1]
+    ua = u_held.copy()
+    ua[list(free)] = z_h[8:]
+    ua[4:6] = u[4:6]
+    try:
+        xa, sa = cycle_fixed(controlled_replica(c.with_inputs(ua), scaled_legs(e_h)), ua, z_h[:8])
+        out["limited"] = [(e_h, xa, sa, float(np.abs(np.linalg.eigvals(sa.A)).max()))]
+        out["limited_gap"] = sweep_limit_margin(c.with_inputs(ua), ua, xa, e_h)
+    except (StrideError, ValueError) as exc:
+        out["limited"], out["limited_fail"] = [], str(exc).split("fails: ")[-1]
     rows = []
-    for part in ("fixed", "free"):
-        for eps, z, s, rho in out[part][(part == "free"):]:     # the solved branch starts at the fixed one's end
-            uu = u.copy()
-            if part == "free":
+    for part in ("fixed", "free", "held", "limited"):
+        for eps, z, s, rho in out[part][(part in ("free", "held")):]:   # each branch starts at the last one's end
+            uu = (u_held if part == "held" else u).copy()
+            if part in ("free", "held"):
                 uu[list(free)] = z[8:]
+            elif part == "limited":
+                uu = ua.copy()
             P = controlled_replica(c.with_inputs(uu), scaled_legs(eps))
             smp = clearance_samples(P, z[:8], uu, s.stride_time, 600)
             r = cycle_row(eps, z, s, rho, smp)
@@ -503,6 +541,10 @@ def short_sequence(seq) -> str:
 
 def _opt(v, f="{:.4f}"):
     return "—" if v is None else f.format(v)
+
+
+#: the controller column of the cycles table, per branch of :func:`replica_cycles`
+PART_LABEL = {"fixed": "default, fixed", "free": "solved", "held": "held", "limited": "limits restored"}
 
 
 def cycles_section() -> list:
@@ -590,7 +632,7 @@ def cycles_section() -> list:
     for r in d["rows"]:
         u = r["inputs"]
         sv = r["servo"]
-        L.append(f"| {'default, fixed' if r['part'] == 'fixed' else 'solved'} | {r['eps']:.4f} | "
+        L.append(f"| {PART_LABEL[r['part']]} | {r['eps']:.4f} | "
                  f"({r['y']:.4f}, {r['theta'] / DEG:.2f}°, {r['xdot']:.4f}, {r['thetadot'] / DEG:.1f}°/s) | "
                  f"{u[0] / DEG:.2f}, {u[1] / DEG:.2f}; {u[2]:.2f}, {u[3]:.2f} | {r['speed']:.4f} | {r['rho']:.3f} | "
                  f"{r['thetadot_stop'] / DEG:.1f} → {r['thetadot_apex'] / DEG:.1f} | {r['impact']:.3f} | "
@@ -605,16 +647,52 @@ def cycles_section() -> list:
     stab = ("Every cycle found is stable (ρ < 1)" if not unstable else
             f"The cycles are stable (ρ < 1) up to ε = {max(r['eps'] for r in d['rows'] if r['rho'] < 1):.4f} and "
             f"unstable from ε = {min(r['eps'] for r in unstable):.4f} (ρ = {unstable[0]['rho']:.3f})")
+    free_rows = [r for r in d["rows"] if r["part"] == "free"]
+    held_rows = [r for r in d["rows"] if r["part"] == "held"]
+    lim_rows = [r for r in d["rows"] if r["part"] == "limited"]
     L.append(f"At the fixed default controller the branch ends at ε = {d['fixed'][-1][0]:.4f} (Newton from the "
              f"predictor at the next step: {d['fixed_end']}); with the touchdown angles and torques solved it ends at "
-             f"ε = {d['free'][-1][0]:.4f} ({d['free_end']}). {stab}. Past the end, at ε = {e_n:.4f} with the "
+             f"ε = {d['free'][-1][0]:.4f} ({d['free_end']}). {stab}. Past that end, at ε = {e_n:.4f} with the "
              f"last cycle's controller, the map iterated from the last cycle "
              + (f"runs {n} strides without failing" if msg.startswith("no failure") else f"fails at stride {n}: {msg}")
              + f". At the fixed default controller, at ε = {ef:.4f}, the map iterated from that branch's last cycle "
              + (f"runs {nf} strides without failing" if mf.startswith("no failure") else f"fails at stride {nf}: {mf}")
-             + ". **No limit cycle of the replica at Table 2.3's leg mass (ε = 1) was found**: the branches end "
-             "where Newton stalls, and solving the touchdown angles and torques with the state carries the cycle "
-             "further than the default controller does, but it turns unstable on the way.")
+             + ".")
+    L.append("")
+    if len(free_rows) >= 2:
+        L.append(f"**Where the solved branch ends, the regime changes.** At ε = {free_rows[-1]['eps']:.4f} the back "
+                 "leg's sweep reaches its limit at its stop: the sweep-limit indicator h = φ_b − γ_sweep is "
+                 f"{d['free_end_gap'] / DEG:.2g}° just before the stop. The branch meets the boundary between the "
+                 "cycles whose sweep torque is removed at the sweep limit, before the stop, and those whose torque "
+                 "lasts until the stop; A is one-sided there, and ρ jumps from "
+                 f"{free_rows[-2]['rho']:.3f} at ε = {free_rows[-2]['eps']:.4f} to {free_rows[-1]['rho']:.3f}. "
+                 f"Past it the cycles are continued with the sweep limits at {d['held_limit'] / DEG:g}°, below any "
+                 "angle the legs reach (the torque held until the stop), with the touchdown angles and torques "
+                 "solved at the same apex speed (controller \"held\" in the table)"
+                 + (f": that branch reaches ε = {held_rows[-1]['eps']:.4f}" if held_rows else
+                    f": that branch does not leave ε = {free_rows[-1]['eps']:.4f}")
+                 + (f" ({d['held_end']})" if d["held_end"] else "") + ".")
+        if lim_rows:
+            r = lim_rows[-1]
+            st = r["stride"]
+            t_cut = st.event_times["stop_back"] - (st.event_times["touchdown_back"] + st.sweep_time[0])
+            L.append(f"At its end, with the default sweep limits ({c.sweep_limit[0] / DEG:g}°, "
+                     f"{c.sweep_limit[1] / DEG:g}°) restored at that controller, Newton with the exact A at the "
+                     f"fixed controller converges (controller \"limits restored\"): the back leg's torque is removed "
+                     f"at its sweep limit {1e3 * t_cut:.2f} ms before its stop, so this cycle's A is two-sided.")
+        elif "limited_fail" in d:
+            L.append(f"At its end, with the default sweep limits restored, Newton fails: {d['limited_fail']}.")
+        L.append("")
+    full = [r for r in d["rows"] if r["eps"] >= 1.0]
+    if full:
+        L.append("**At Table 2.3's leg mass (ε = 1) the replica has limit cycles under the bounding controller, and "
+                 "none found is stable**: ρ = " + ", ".join(
+                     f"{r['rho']:.3f} ({'torque held until the stop' if r['part'] == 'held' else 'the default sweep limits'})"
+                     for r in full) + ". The stable cycles found end at "
+                 f"ε = {max(r['eps'] for r in d['rows'] if r['rho'] < 1):.4f}.")
+    else:
+        L.append("**No limit cycle of the replica at Table 2.3's leg mass (ε = 1) was found**: the branches end "
+                 "where Newton stalls.")
     L.append("")
     L.append("**The servo's energy is not in the battery energy.** The flight servo is the template's law, not the "
              "drive: its work is in the hip work W_hip (and so in ε_mech), not in the battery energy W_el (ε_el). "
@@ -635,7 +713,9 @@ def side_by_side(template_point, massless_cycle, massless_row) -> list:
     d = replica_cycles()
     fixed = [r for r in d["rows"] if r["part"] == "fixed"][-1]
     stable = [r for r in d["rows"] if r["part"] == "free" and r["rho"] < 1]
-    free = d["rows"][-1]
+    full = [r for r in d["rows"] if r["eps"] >= 1.0]
+    # the heaviest cycle: at full leg mass the one with the default sweep limits, else the solved branch's end
+    heavy = ([r for r in full if r["part"] == "limited"] or full or [d["rows"][-1]])[-1]
     fp, cd, q = template_point, massless_cycle, massless_row
     sp = fp.stride
     cols = [("template (passive, Fig. 3.10)", f"{sp.x_advance / sp.stride_time:.3f}", f"{fp.state[0]:.4f}",
@@ -643,10 +723,12 @@ def side_by_side(template_point, massless_cycle, massless_row) -> list:
             ("massless robot (default cycle)", f"{q['speed']:.3f}", f"{cd.state[0]:.4f}",
              f"constant, {math.degrees(cd.state[3]):.1f}°/s (ballistic torso)", "0", f"{q['eps_mech']:.3f}",
              f"{q['eps']:.3f}")]
-    for lab, r in ((f"replica, ε = {fixed['eps']:.3f} (default controller)", fixed),
-                   *(((f"replica, ε = {stable[-1]['eps']:.3f} (solved controller, the heaviest stable cycle)",
-                       stable[-1]),) if stable and stable[-1] is not free else ()),
-                   (f"replica, ε = {free['eps']:.3f} (solved controller, the branch's end)", free)):
+    what = {"held": "torque held until the stop", "limited": "default sweep limits", "free": "solved controller"}
+    reps = [(f"replica, ε = {fixed['eps']:.3f} (default controller)", fixed)]
+    if stable:
+        reps.append((f"replica, ε = {stable[-1]['eps']:.3f} (solved controller, the heaviest stable cycle)", stable[-1]))
+    reps += [(f"replica, ε = {r['eps']:.3f} ({what[r['part']]}, ρ = {r['rho']:.2f})", r) for r in (full or [heavy])]
+    for lab, r in reps:
         cols.append((lab, f"{r['speed']:.3f}", f"{r['y']:.4f}",
                      f"{math.degrees(r['thetadot_stop']):.1f} → {math.degrees(r['thetadot_apex']):.1f}°/s",
                      f"{r['impact']:.3f}", f"{r['eps_mech']:.3f}", f"{r['eps_el']:.3f}"))
@@ -655,11 +737,13 @@ def side_by_side(template_point, massless_cycle, massless_row) -> list:
     L = ["## Legs with mass: template, massless robot, replica and experiments", ""]
     L.append("The Working Model replica of §2.7 (docs/replica.md: legs with Table 2.3's mass and inertia, the "
              "spring and damper between the leg's parts, the mechanical stop, the same bounding controller and "
-             "drive) has no limit cycle found at the full leg mass: its cycles are continued from this page's "
-             "default cycle in the leg mass, ε × Table 2.3's (docs/replica.md, \"A homotopy in the leg mass\"), "
-             f"with the flight servo at {SERVO_HZ:g} Hz, and the branch ends at ε = {free['eps']:.3f}. Per stride, at "
-             "each cycle (ε_mech, ε_el = W / (m g Δx) of the hip work and the battery energy, m the whole robot: 19.32 kg massless, 19.32 + 3.88 ε kg with legs; the "
-             "replica's flight servo is not in its battery energy):")
+             "drive): its cycles are continued from this page's default cycle in the leg mass, ε × Table 2.3's "
+             f"(docs/replica.md, \"A homotopy in the leg mass\"), with the flight servo at {SERVO_HZ:g} Hz; "
+             + ("at the full leg mass (ε = 1) the cycles found are unstable. " if full else
+                f"the branch ends at ε = {heavy['eps']:.3f}. ")
+             + "Per stride, at each cycle (ε_mech, ε_el = W / (m g Δx) of the hip work and the battery energy, m "
+             "the whole robot: 19.32 kg massless, 19.32 + 3.88 ε kg with legs; the replica's flight servo is not in "
+             "its battery energy):")
     L.append("")
     L.append("| | speed [m/s] | apex height [m] | pitch rate in flight (last stop → apex) | impact losses [J] | "
              "ε_mech | ε_el |")
@@ -669,16 +753,19 @@ def side_by_side(template_point, massless_cycle, massless_row) -> list:
     L.append("")
     em0, el0 = q["eps_mech"], q["eps"]
     dth = [abs(math.degrees(r["thetadot_apex"] - r["thetadot_stop"])) for r in d["rows"]]
+    r = heavy
     L.append(f"**The energy gap.** Against the massless robot (ε_mech {em0:.3f}, ε_el {el0:.3f}), legs with "
-             f"{free['eps']:.2f} of Table 2.3's mass, their impacts ({free['impact']:.2f} J per stride) and the stop "
-             f"give ε_mech {free['eps_mech']:.3f} and ε_el {free['eps_el']:.3f}: of the mechanical gap to 0.32 they "
-             f"close {(free['eps_mech'] - em0) / (0.32 - em0):.0%}, of the electrical gap to 1.0 "
-             f"{(free['eps_el'] - el0) / (1.0 - el0):.0%}. What they leave: the servo's electrical cost (at least "
-             f"{(free['servo'][0][1] + free['servo'][1][1]) / 0.6528 / free['wg']:.3f} more ε_el at the branch's "
-             "end, its positive work over the gear efficiency), the electronics and amplifier quiescent current "
-             "(i_aux = 0), the motor constants (representative, not Scout II's) and the rest of the leg mass "
-             "(ε = 1, where no cycle was found). The pitch motion in flight is where the legs with mass differ "
-             "most: the massless robot's torso is ballistic in flight, the replica's pitch rate changes by "
+             f"{'the full' if r['eps'] >= 1 else format(r['eps'], '.2f') + ' of'} Table 2.3's mass, their impacts "
+             f"({r['impact']:.2f} J per stride) and the stop give ε_mech {r['eps_mech']:.3f} and ε_el "
+             f"{r['eps_el']:.3f} (the cycle with the {what[r['part']]}): of the mechanical gap to 0.32 they close "
+             f"{(r['eps_mech'] - em0) / (0.32 - em0):.0%}, of the electrical gap to 1.0 "
+             f"{(r['eps_el'] - el0) / (1.0 - el0):.0%}. What they leave: the servo's electrical cost (at least "
+             f"{(r['servo'][0][1] + r['servo'][1][1]) / 0.6528 / r['wg']:.3f} more ε_el at that cycle, its positive "
+             "work over the gear efficiency), the electronics and amplifier quiescent current (i_aux = 0) and the "
+             "motor constants (representative, not Scout II's)"
+             + ("" if r["eps"] >= 1 else ", and the rest of the leg mass (ε = 1, where no cycle was found)")
+             + ". The pitch motion in flight is where the legs with mass differ most: the massless robot's torso is "
+             "ballistic in flight, the replica's pitch rate changes by "
              f"{min(dth):.1f}–{max(dth):.1f}°/s between the last stop and the apex as the legs swing forward "
              "(its reaction on the torso).")
     L.append("")

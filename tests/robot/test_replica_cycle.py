@@ -59,3 +59,31 @@ def test_the_cycle_eigenvalues_agree_with_central_differences(cycle_map):
     key = lambda e: (round(abs(e), 6), e.imag)
     ev, ev_fd = sorted(ev, key=key), sorted(ev_fd, key=key)
     assert np.abs(np.array(ev) - np.array(ev_fd)).max() < 1e-5
+
+
+#: a cycle at Table 2.3's full leg mass (docs/replica.md, "limits restored"): the touchdown angles and torques
+#: of the held branch's end, the default sweep limits (−5°), Newton with the exact A on the compiled map
+FULL_CYCLE = np.array([0.35300399653297027, 0.01641475148540398, 0.47331273690526793, 0.45506859361127483,
+                       1.1149065488744971, 0.1822601530862232, 2.214053818754083, 0.4873175851673427])
+FULL_INPUTS = np.array([0.4895465645436306, 0.4737743295451564, 29.077720718143663, 29.4147793244371,
+                        -0.08726646259971647, -0.08726646259971647])
+
+
+@pytest.mark.slow
+def test_a_full_mass_cycle_with_the_default_sweep_limits_is_unstable():
+    model = get_model("scout2_replica")
+    c = build({}).controller.with_inputs(FULL_INPUTS)
+    P = ReturnMap(model, scaled_params(model, 1.0), actuation=c, compiled=False)
+    assert P.params.mu == model.params_type().mu                                  # the full leg mass
+    s = P.evaluate(FULL_CYCLE, FULL_INPUTS)
+    assert np.abs(s.next - FULL_CYCLE).max() < 1e-9
+    assert s.sequence == ("touchdown_back", "touchdown_front", "liftoff_front", "stop_front", "stop_back", "apex")
+    # the back leg's torque is removed at its sweep limit before its stop: away from the coincidence, A two-sided
+    t_cut = s.event_times["stop_back"] - (s.event_times["touchdown_back"] + s.sweep_time[0])
+    assert 5e-4 < t_cut < 1.2e-3
+    h = 1e-6
+    A = np.column_stack([(P(FULL_CYCLE + h * e, FULL_INPUTS) - P(FULL_CYCLE - h * e, FULL_INPUTS)) / (2 * h)
+                         for e in np.eye(8)])
+    assert np.abs(s.A - A).max() < 1e-6 * np.abs(A).max()
+    rho, rho_fd = (np.abs(np.linalg.eigvals(M)).max() for M in (s.A, A))
+    assert rho == pytest.approx(1.3285, abs=1e-3) and rho_fd == pytest.approx(rho, abs=1e-5)   # unstable

@@ -96,7 +96,7 @@ def dense_drive(R, c, x, n_seg=3000):
     ang = ca.Function("ang", [z, pp], [ca.vertcat(*[ca.vertcat(*mm.leg_angle(i, q, qd, pp)) for i in range(2)])])
     G = np.asarray(ang.map(Zs.shape[1])(Zs, pv)).T             # γ_b, γ̇_b, γ_f, γ̇_f
     d, eta = c.drive, c.drive.efficiency
-    P_el, P_mech = np.empty(grid.size), np.empty(grid.size)
+    P_el, P_mech, P_air = np.empty(grid.size), np.empty(grid.size), np.empty(grid.size)
     tau_air, limited_air = 0.0, False
     for k in range(grid.size):
         Z = Zs[:, k]
@@ -123,6 +123,7 @@ def dense_drive(R, c, x, n_seg=3000):
                    for i, t in enumerate(cmds)]
         out = drive(d, cmds, speeds, reg)
         P_el[k] = out.battery_power
+        P_air[k] = sum(leg.electrical_power for leg, a in zip(out.legs, air) if a)
         P_mech[k] = sum(max(leg.mechanical_power, 0.0) / eta for leg, r in zip(out.legs, reg) if r.driving and r.polarity)
         for i in range(2):
             if air[i]:
@@ -130,6 +131,7 @@ def dense_drive(R, c, x, n_seg=3000):
                 limited_air = limited_air or reg[i].limited
     pieces = np.split(np.arange(grid.size), range(n_seg, grid.size, n_seg))   # (each piece n_seg samples)
     quad = lambda f: sum(np.trapezoid(f[ix], grid[ix]) for ix in pieces)   # noqa: E731
+    dense_drive.servo_energy = quad(P_air)    # (the servoing legs' share of W_el, for reports)
     return s, quad(P_el), quad(P_mech), tau_air, limited_air
 
 

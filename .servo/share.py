@@ -11,4 +11,4 @@ def drive(p, cmds, speeds, reg):
     out = orig(p, cmds, speeds, reg); rec.append(out); return out
 D.drive = drive
 s, W, Wd, tau_air, lim = T.dense_drive(R, c, x, n_seg=1500)
-print("W_el", s.battery_energy, "quad", W, "tau_air_max", tau_air, "limited_air", lim)
+print("servo", T.dense_drive.servo_energy, "share", T.dense_drive.servo_energy / s.battery_energy, "W_el", s.battery_energy, "quad", W, "tau_air_max", tau_air, "limited_air", lim)

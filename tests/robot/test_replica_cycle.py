@@ -63,9 +63,10 @@ def test_the_cycle_eigenvalues_agree_with_central_differences(cycle_map):
 
 
 #: a cycle at Table 2.3's full leg mass (docs/replica.md, "limits restored"): the touchdown angles and torques
-#: of the held branch's end, the default sweep limits (−5°), Newton with the exact A on the compiled map
-FULL_CYCLE = np.array([0.35300399653297027, 0.01641475148540398, 0.47331273690526793, 0.45506859361127483,
-                       1.1149065488744971, 0.1822601530862232, 2.214053818754083, 0.4873175851673427])
+#: of the held branch's end, the default sweep limits (−5°), the flight servo through the drive, Newton with
+#: the exact A on the interpreted map (residual 2.6e-13)
+FULL_CYCLE = np.array([0.3540309161639255, 0.022546014372063654, 0.28901609692208213, 0.42632397687278073,
+                       1.0449245711536606, 0.024174475707706658, 6.06283852990889, 1.1938545451292628])
 FULL_INPUTS = np.array([0.4895465645436306, 0.4737743295451564, 29.077720718143663, 29.4147793244371,
                         -0.08726646259971647, -0.08726646259971647])
 
@@ -87,4 +88,4 @@ def test_a_full_mass_cycle_with_the_default_sweep_limits_is_unstable():
                          for e in np.eye(8)])
     assert np.abs(s.A - A).max() < 1e-6 * np.abs(A).max()
     rho, rho_fd = (np.abs(np.linalg.eigvals(M)).max() for M in (s.A, A))
-    assert rho == pytest.approx(1.3285, abs=1e-3) and rho_fd == pytest.approx(rho, abs=1e-5)   # unstable
+    assert rho == pytest.approx(1.3682, abs=1e-3) and rho_fd == pytest.approx(rho, abs=1e-5)   # unstable

@@ -2,9 +2,11 @@
 
 Each leg is controlled on its own, with no body-state feedback:
 
-* **flight**: the leg is servoed to its touchdown angle. The legs are massless, so the leg is
-  simply placed there at touchdown: the absolute touchdown angle γ_td is the map's input, as
-  for the passive template (docs/conventions.md, "States, inputs and angles").
+* **flight**: the leg is servoed to its touchdown angle. Massless legs are simply placed there
+  at touchdown: the absolute touchdown angle γ_td is the map's input, as for the passive
+  template (docs/conventions.md, "States, inputs and angles"). Legs with mass swing there under
+  the template's flight servo (its setpoint is the touchdown input), whose command the same
+  drive delivers, as on the robot (:meth:`BoundingController.commands`).
 * **stance, sweep**: from touchdown the hip sweeps the leg back with a constant commanded
   torque T >= 0 until the leg reaches the sweep-limit angle γ_sweep;
 * **stance, coast**: then the torque is removed (commanded torque 0) until lift-off.
@@ -126,10 +128,12 @@ class BoundingController(Actuation):
 
     1. **Battery energy** is W_el = ∫ V_b i_b dt at the battery terminals, over the whole stride
        (flight included), with the auxiliary load i_aux drawn all the time: i_b = i_aux +
-       Σ n i_s of the sweeping legs (a leg that does not sweep draws nothing).
+       Σ n i_s of the legs whose drive is on: sweeping, and on legs with mass servoing in the air
+       (a coasting leg, and a massless leg in the air, draws nothing).
     2. **The regime is decided afresh** whenever the commands change: right after every
-       touchdown, sweep-limit event and lift-off (and the events coinciding with them), every
-       sweeping leg's drive is put in the regime its indicators select at that state
+       touchdown, sweep-limit event and lift-off (and the events coinciding with them; on legs
+       with mass also at the start apex, at a stop in free flight and where a servo's command
+       changes sign), every sweeping or servoing leg's drive is put in the regime its indicators select at that state
        (:meth:`settle`: the regime sets tried with fewer voltage-limited legs first, the first
        consistent one taken; driving where the power-flow indicator is >= 0), not kept from
        before: one leg starting or ending its sweep changes the battery voltage the others see.
@@ -140,7 +144,9 @@ class BoundingController(Actuation):
        (Section 4.2); a lifted-off leg whose hip comes down to l0 cos γ_lo above the ground, or
        that lifts off while its hip descends, ends the stride with an
        :class:`~stridemap.errors.ExtraTouchdownError` (the engine's rule, as for the passive
-       map). At lift-off the amplifier is switched off: sweep = vlim = 0, drv = 1.
+       map). At lift-off the sweep ends: sweep = vlim = 0, drv = 1; on massless legs the
+       amplifier is off, on legs with mass the servo takes over (its polarity σ = sign τ_fl in
+       the ``sweep`` flag, its regime settled).
     5. **A switch is taken once**: where a regime or power-flow switch puts the leg in a regime
        that sends its indicator straight back (a hip at φ̇ = 0 whose torque, η or 1/η times the
        motor's, pushes it back to the other side either way: a stall the drive model has no regime

@@ -43,7 +43,8 @@ import casadi as ca
 import numpy as np
 
 __all__ = ["kkt_matrix", "constrained_accelerations", "plastic_impact", "kinetic_energy", "kinetic_loss",
-           "saltation_matrix", "ldl_solve", "pinned_accelerations", "schur_accelerations", "schur_impact"]
+           "saltation_matrix", "ldl_solve", "pinned_accelerations", "schur_accelerations", "schur_impact",
+           "kkt_solve"]
 
 
 def kkt_matrix(M, J):
@@ -143,6 +144,34 @@ def schur_accelerations(M, rhs, J, bias):
     a0, WJ = W[:, 0], W[:, 1:]
     lam = ldl_solve(ca.mtimes(J, WJ), -bias - ca.mtimes(J, a0))
     return a0 + ca.mtimes(WJ, lam), lam[:m]
+
+
+def kkt_solve(M, J, A, B):
+    """(X, Y) of M X = A + Jᵀ Y, J X = B for matrices A (n × k) and B (m × k), by the Schur
+    complement of M (positive definite; J m × n of full row rank):
+
+        X = M⁻¹ A + M⁻¹ Jᵀ Y,   (J M⁻¹ Jᵀ) Y = B − J M⁻¹ A,
+
+    two small positive definite solves with k + m and k right-hand sides (:func:`ldl_solve`): the
+    system of :func:`schur_accelerations` with several right-hand sides. Its use: the derivative
+    of the constrained accelerations (M q̈ = rhs + Jᵀ λ, J q̈ + J̇ q̇ = 0) along w, by the implicit
+    function theorem, is (∂q̈/∂w, ∂λ/∂w) = ``kkt_solve(M, J, −∂R₁/∂w, −∂R₂/∂w)`` with the
+    residuals R₁ = M q̈ − rhs − Jᵀ λ and R₂ = J q̈ + J̇ q̇ differentiated at fixed (q̈, λ). J None
+    or with no rows: X = M⁻¹ A, Y empty.
+
+    >>> import casadi as ca
+    >>> X, Y = kkt_solve(ca.DM([[2.0, 0.0], [0.0, 1.0]]), ca.DM([[0.0, 1.0]]),
+    ...                  ca.DM([[2.0], [-1.0]]), ca.DM([[0.0]]))
+    >>> np.asarray(X).ravel().tolist(), float(Y)
+    ([1.0, 0.0], 1.0)
+    """
+    if J is None or J.shape[0] == 0:
+        return ldl_solve(M, A), type(M).zeros(0, A.shape[1])
+    k = A.shape[1]
+    W = ldl_solve(M, ca.horzcat(A, J.T))
+    WA, WJ = W[:, :k], W[:, k:]
+    Y = ldl_solve(ca.mtimes(J, WJ), B - ca.mtimes(J, WA))
+    return WA + ca.mtimes(WJ, Y), Y
 
 
 def schur_impact(M, J, qd_minus):

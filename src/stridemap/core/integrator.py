@@ -246,7 +246,9 @@ def _sub_functions(prefix, hs, outputs, init, dirs, prune=False):
                                           [z1, err, ca.horzcat(*Ys), ca.horzcat(*K[:12]), g1, gd1]))))
         # on the pattern of the full field's Jacobian (the configuration's is a subset: its field
         # is the full one with the contact flags fixed, which removes dependencies only)
-        jz_c, ju_c = ca.jacobian(ode_c, hs.dae["x"]), cols(ca.jacobian(ode_c, hs.dae["p"]))
+        given = _field_jacobians(hs, c)
+        jz_c, ju_c = (ca.jacobian(ode_c, hs.dae["x"]), cols(ca.jacobian(ode_c, hs.dae["p"]))) if given is None \
+            else (given[0], cols(given[1]))
         if not (jz_c.sparsity().is_subset(jz.sparsity()) and ju_c.sparsity().is_subset(ju.sparsity())):
             raise RuntimeError(f"{hs.model.name}: the field of contact configuration {c} depends on states "
                                f"the full field does not (HybridSystem.ode_in_contact is inconsistent)")
@@ -392,6 +394,16 @@ def _leg_kinds(hs, c):
     leg i in group ``hs.kind_groups[(c // ng**i) % ng]``, ng the number of groups."""
     ng = len(hs.kind_groups)
     return [hs.kind_groups[(c // ng ** i) % ng] for i in range(hs.model.nlegs)]
+
+
+def _field_jacobians(hs, c):
+    """(∂f/∂z, ∂f/∂p) of configuration c's field at done = 0 where the system gives them in a
+    cheaper form than the field's own derivative (:meth:`MassiveSystem.ode_jacobians_in_kinds
+    <stridemap.core.massive.MassiveSystem.ode_jacobians_in_kinds>`: legs with mass, by the implicit
+    function theorem), else None (differentiate the field)."""
+    if getattr(hs, "mode_kinds", None) is None or not hasattr(hs, "ode_jacobians_in_kinds"):
+        return None
+    return hs.ode_jacobians_in_kinds(_leg_kinds(hs, c))
 
 
 def _configuration_constants(hs, c):

@@ -96,7 +96,7 @@ import casadi as ca
 import numpy as np
 
 from .coincidence import COINCIDENT_TIME
-from .impacts import kinetic_energy, ldl_solve, pinned_accelerations, schur_accelerations, schur_impact
+from .impacts import kinetic_energy, kkt_solve, ldl_solve, pinned_accelerations, schur_accelerations, schur_impact
 from .modes import FAULT_GROUND, FAULT_RETOUCH, EventSpec
 
 __all__ = ["MassiveModel", "MassiveSystem", "MODE_NAMES",
@@ -466,11 +466,11 @@ class MassiveSystem:
             return None, None
         return ca.vertcat(*J), ca.vertcat(*c)
 
-    def _accelerations(self, kinds, Z, P):
-        """(q̈, [τ_i], [λ_y,i]) with the legs in ``kinds``: the locked legs' lengths eliminated
-        (q̈_l = 0), the toes' rows by the Schur complement of the remaining mass matrix
-        (:func:`~stridemap.core.impacts.schur_accelerations`); λ_y,i the normal force of a leg on
-        the ground (0 for the others)."""
+    def _constrained_problem(self, kinds, Z, P):
+        """(M_r, rhs_r, J, c, rest, [τ_i], own) of the legs in ``kinds``: M_r q̈_r = rhs_r + Jᵀ λ,
+        J q̈_r + c = 0 in the coordinates ``rest`` (the locked legs' lengths eliminated, q̈_l = 0;
+        J, c None without a toe on the ground), rhs = τ − h with the hip torques τ_i, and ``own``
+        the (leg, row of λ) of each normal force."""
         m = self.model
         q, qd, u, pv = self._parts(Z, P)
         M, h = m.mass_matrix(q, pv), m.bias(q, qd, pv)
@@ -507,8 +507,17 @@ class MassiveSystem:
                     J.append(Ji[1, rest])
                     c.append(ci[1])
                     own.append((i, sum(r.shape[0] for r in J) - 1))
-        qdd_r, lam = schur_accelerations(M[rest, rest], rhs[rest], ca.vertcat(*J) if J else None,
-                                         ca.vertcat(*c) if c else None)
+        return (M[rest, rest], rhs[rest], ca.vertcat(*J) if J else None, ca.vertcat(*c) if c else None,
+                rest, taus, own)
+
+    def _accelerations(self, kinds, Z, P):
+        """(q̈, [τ_i], [λ_y,i]) with the legs in ``kinds``: the locked legs' lengths eliminated
+        (q̈_l = 0), the toes' rows by the Schur complement of the remaining mass matrix
+        (:func:`~stridemap.core.impacts.schur_accelerations`); λ_y,i the normal force of a leg on
+        the ground (0 for the others)."""
+        m = self.model
+        M_r, rhs_r, J, c, rest, taus, own = self._constrained_problem(kinds, Z, P)
+        qdd_r, lam = schur_accelerations(M_r, rhs_r, J, c)
         qdd = ca.SX.zeros(m.nq)
         for k, r in enumerate(rest):
             qdd[r] = qdd_r[k]
@@ -516,6 +525,34 @@ class MassiveSystem:
         for i, row in own:
             lam_y[i] = lam[row]
         return qdd, taus, lam_y
+
+    def _acceleration_jacobian(self, kinds, Z, P):
+        """(q̈, ∂q̈/∂(Z, P), [τ_i]) with the legs in ``kinds`` (:meth:`_accelerations`), the
+        derivative by the implicit function theorem: with the residuals R₁ = M_r q̈_r − rhs_r − Jᵀ λ
+        and R₂ = J q̈_r + c, differentiated at fixed (q̈_r, λ) (the derivatives of explicit
+        expressions, no solve), M_r ∂q̈_r = −∂R₁ + Jᵀ ∂λ, J ∂q̈_r = −∂R₂
+        (:func:`~stridemap.core.impacts.kkt_solve`: the factors of M_r and of J M_r⁻¹ Jᵀ are those
+        of the accelerations themselves). The same derivative as differentiating q̈ through its
+        solve, in about half the operations."""
+        m = self.model
+        W = ca.vertcat(Z, P)
+        M_r, rhs_r, J, c, rest, taus, _ = self._constrained_problem(kinds, Z, P)
+        qdd_r, lam = schur_accelerations(M_r, rhs_r, J, c)
+        Q = ca.SX.sym("qdd_r", len(rest))
+        R1 = ca.mtimes(M_r, Q) - rhs_r
+        if J is None:
+            dR1 = ca.substitute(ca.jacobian(R1, W), Q, qdd_r)
+            dqdd_r, _ = kkt_solve(M_r, None, -dR1, None)
+        else:
+            L = ca.SX.sym("lambda", J.shape[0])
+            dR1 = ca.substitute(ca.jacobian(R1 - ca.mtimes(J.T, L), W), ca.vertcat(Q, L), ca.vertcat(qdd_r, lam))
+            dR2 = ca.substitute(ca.jacobian(ca.mtimes(J, Q) + c, W), Q, qdd_r)
+            dqdd_r, _ = kkt_solve(M_r, J, -dR1, -dR2)
+        qdd, dqdd = ca.SX.zeros(m.nq), ca.SX(m.nq, W.shape[0])
+        for k, r in enumerate(rest):
+            qdd[r] = qdd_r[k]
+            dqdd[r, :] = dqdd_r[k, :]
+        return qdd, dqdd, taus
 
     def setpoint_index(self, leg) -> int:
         """The index in u of the setpoint that the flight law of ``leg`` reads (the one it depends
@@ -665,6 +702,48 @@ class MassiveSystem:
         qdd = sel(lambda k: combos[k][0], 0, [])
         taus = [sel(lambda k, i=i: combos[k][1][i], 0, []) for i in range(self.model.nlegs)]
         return self._field(Z, P, qdd, taus)
+
+    def ode_jacobians_in_kinds(self, groups):
+        """(∂f/∂Z, ∂f/∂P) of the field :meth:`ode_in_kinds` ``(groups)`` at ``done`` = 0 (the
+        compiled driver stops at done), or None for the one-legged formulation (differentiated
+        directly). With f = F(Z, P, q̈(Z, P)) (the field's explicit rows: q̇, the flows, the
+        hips' work), ∂f/∂w = ∂F/∂w + ∂F/∂q̈ · ∂q̈/∂w, the accelerations' derivative by the implicit
+        function theorem (:meth:`_acceleration_jacobian`), selected by the modes as the
+        accelerations are: the compiled driver's stage Jacobians, the same as differentiating the
+        field in real arithmetic with half the operations in a stance.
+
+        >>> from stridemap.core.model import get_model
+        >>> hs = MassiveSystem(get_model("scout2_replica").massive_model)
+        >>> jz, jp = hs.ode_jacobians_in_kinds([("locked",), ("locked",)])
+        >>> jz.shape == (hs.nz, hs.nz), jp.shape == (hs.nz, hs.np)
+        (True, True)
+        """
+        if self.single:
+            return None
+        Z, P = self.dae["x"], self.dae["p"]
+        groups = [tuple(g) for g in groups]
+        jacs = {}
+
+        def part(kinds, j):
+            if kinds not in jacs:
+                jacs[kinds] = self._acceleration_jacobian(kinds, Z, P)
+            return jacs[kinds][j]
+
+        def sel(f, i, fixed):   # as in ode_in_kinds
+            if i == len(groups):
+                return f(tuple(fixed))
+            out = sel(f, i + 1, fixed + [groups[i][-1]])
+            for kind in reversed(groups[i][:-1]):
+                out = ca.if_else(self._kind_is(Z, i, kind), sel(f, i + 1, fixed + [kind]), out)
+            return out
+        qdd = sel(lambda k: part(k, 0), 0, [])
+        dqdd = sel(lambda k: part(k, 1), 0, [])
+        taus = [sel(lambda k, i=i: part(k, 2)[i], 0, []) for i in range(self.model.nlegs)]
+        Q = ca.SX.sym("qdd", self.model.nq)
+        F = ca.substitute(self._field(Z, P, Q, taus), Z[self.index["done"]], 0)
+        W = ca.vertcat(Z, P)
+        jac = ca.substitute(ca.jacobian(F, W) + ca.mtimes(ca.jacobian(F, Q), dqdd), Q, qdd)
+        return jac[:, :self.nz], jac[:, self.nz:]
 
     def constant_in_kinds(self, groups) -> dict:
         """The states known where each leg i is in one of the kinds ``groups[i]``: those of

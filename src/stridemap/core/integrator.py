@@ -215,6 +215,11 @@ def _sub_functions(prefix, hs, outputs, init, dirs, prune=False):
     # the stage Jacobians: ∂f/∂z and the columns ∂f/∂u of the differentiated inputs, as their
     # nonzeros; the C driver applies them to the tangents (the variational stages) itself
     jz = ca.jacobian(ode, hs.dae["x"])
+    frozen = _frozen_columns(hs)
+    if frozen:   # no columns for the states without tangents (a massive-leg system's flags and modes)
+        r, c = jz.sparsity().get_triplet()
+        kept = [(i, j) for i, j in zip(r, c) if j not in frozen]
+        jz = ca.project(jz, ca.Sparsity.triplet(nz, nz, [i for i, _ in kept], [j for _, j in kept]))
     ju = cols(ca.jacobian(ode, hs.dae["p"]))
     # the indicators at the step's end and their time derivatives ∇g(z1) · f(z1), with f(z1) = K[12]
     # (the step's last stage derivative): the driver's crossing checks need them after every step
@@ -313,6 +318,9 @@ def _sub_functions(prefix, hs, outputs, init, dirs, prune=False):
         keep = ca.Sparsity.triplet(nz, nz, [r for r in sorted(rows) for _ in range(nz)],
                                    [c for _ in sorted(rows) for c in range(nz)])
         sparsity["tangent_rows"] = sorted(rows)
+        if rows & set(frozen):
+            raise RuntimeError(f"{hs.model.name}: states {sorted(rows & set(frozen))} have tangents, but the stage "
+                               f"Jacobians leave them out (MassiveSystem.piecewise_constant_states)")
     fns["jump_jac_alone"], sparsity["jump_alone"] = jump_jacobians("jump_jac_alone", posts_s)
     fns["jump_jac"], sparsity["jump"] = jump_jacobians("jump_jac", posts)
     fns["init"] = init
@@ -401,9 +409,22 @@ def _field_jacobians(hs, c):
     cheaper form than the field's own derivative (:meth:`MassiveSystem.ode_jacobians_in_kinds
     <stridemap.core.massive.MassiveSystem.ode_jacobians_in_kinds>`: legs with mass, by the implicit
     function theorem), else None (differentiate the field)."""
-    if getattr(hs, "mode_kinds", None) is None or not hasattr(hs, "ode_jacobians_in_kinds"):
+    if not _gives_jacobians(hs):
         return None
     return hs.ode_jacobians_in_kinds(_leg_kinds(hs, c))
+
+
+def _gives_jacobians(hs) -> bool:
+    """Whether ``hs`` gives its stage Jacobians (:func:`_field_jacobians`): a massive-leg system
+    of several legs or a sliding toe (not the one-legged formulation)."""
+    return getattr(hs, "mode_kinds", None) is not None and hasattr(hs, "ode_jacobians_in_kinds") and not hs.single
+
+
+def _frozen_columns(hs) -> list:
+    """The columns of ∂f/∂z left out of the stage Jacobians (:attr:`MassiveSystem.piecewise_constant_states
+    <stridemap.core.massive.MassiveSystem.piecewise_constant_states>`: their tangents are zero) where
+    ``hs`` gives them, else none."""
+    return sorted(hs.piecewise_constant_states) if _gives_jacobians(hs) else []
 
 
 def _configuration_constants(hs, c):

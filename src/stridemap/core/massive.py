@@ -526,8 +526,8 @@ class MassiveSystem:
             lam_y[i] = lam[row]
         return qdd, taus, lam_y
 
-    def _acceleration_jacobian(self, kinds, Z, P):
-        """(q̈, ∂q̈/∂(Z, P), [τ_i]) with the legs in ``kinds`` (:meth:`_accelerations`), the
+    def _acceleration_jacobian(self, kinds, Z, P, W):
+        """(q̈, ∂q̈/∂W, [τ_i]) with the legs in ``kinds`` (W: entries of Z and P) (:meth:`_accelerations`), the
         derivative by the implicit function theorem: with the residuals R₁ = M_r q̈_r − rhs_r − Jᵀ λ
         and R₂ = J q̈_r + c, differentiated at fixed (q̈_r, λ) (the derivatives of explicit
         expressions, no solve), M_r ∂q̈_r = −∂R₁ + Jᵀ ∂λ, J ∂q̈_r = −∂R₂
@@ -535,7 +535,6 @@ class MassiveSystem:
         of the accelerations themselves). The same derivative as differentiating q̈ through its
         solve, in about half the operations."""
         m = self.model
-        W = ca.vertcat(Z, P)
         M_r, rhs_r, J, c, rest, taus, _ = self._constrained_problem(kinds, Z, P)
         qdd_r, lam = schur_accelerations(M_r, rhs_r, J, c)
         Q = ca.SX.sym("qdd_r", len(rest))
@@ -721,12 +720,15 @@ class MassiveSystem:
         if self.single:
             return None
         Z, P = self.dae["x"], self.dae["p"]
+        frozen = set(self.piecewise_constant_states)
+        live = [k for k in range(self.nz) if k not in frozen]
+        W = ca.vertcat(*[Z[k] for k in live], P)
         groups = [tuple(g) for g in groups]
         jacs = {}
 
         def part(kinds, j):
             if kinds not in jacs:
-                jacs[kinds] = self._acceleration_jacobian(kinds, Z, P)
+                jacs[kinds] = self._acceleration_jacobian(kinds, Z, P, W)
             return jacs[kinds][j]
 
         def sel(f, i, fixed):   # as in ode_in_kinds
@@ -741,9 +743,27 @@ class MassiveSystem:
         taus = [sel(lambda k, i=i: part(k, 2)[i], 0, []) for i in range(self.model.nlegs)]
         Q = ca.SX.sym("qdd", self.model.nq)
         F = ca.substitute(self._field(Z, P, Q, taus), Z[self.index["done"]], 0)
-        W = ca.vertcat(Z, P)
         jac = ca.substitute(ca.jacobian(F, W) + ca.mtimes(ca.jacobian(F, Q), dqdd), Q, qdd)
-        return jac[:, :self.nz], jac[:, self.nz:]
+        jz = ca.SX(self.nz, self.nz)
+        jz[:, live] = jac[:, :len(live)]
+        return jz, jac[:, len(live):]
+
+    @property
+    def piecewise_constant_states(self) -> tuple:
+        """The indices of the states that only the transitions set, to constants (the leg modes,
+        ``stance<i>``, ``held<i>``, an actuation's flags, ``done``, ``fault``): their tangents are
+        zero throughout a stride, so the stage Jacobians of :meth:`ode_jacobians_in_kinds` have no
+        columns for them (the compiled driver checks that no transition gives them a tangent).
+
+        >>> from stridemap.core.model import get_model
+        >>> hs = MassiveSystem(get_model("massive_hopper").massive_model)
+        >>> [hs.state_names[k] for k in hs.piecewise_constant_states]
+        ['mode0', 'stance0', 'done', 'fault']
+        """
+        names = [f"{n}{i}" for i in range(self.model.nlegs) for n in ("mode", "stance", "held")]
+        if self.actuation is not None:
+            names += [f"{n}{i}" for i in range(self.model.nlegs) for n in self.actuation.flags]
+        return tuple(self.index[n] for n in (*names, "done", "fault") if n in self.index)
 
     def constant_in_kinds(self, groups) -> dict:
         """The states known where each leg i is in one of the kinds ``groups[i]``: those of

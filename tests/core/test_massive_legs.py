@@ -10,7 +10,7 @@ import pytest
 
 from stridemap import ReturnMap, get_model
 from stridemap.core.compiled import compiler_available
-from stridemap.core.impacts import plastic_impact, schur_accelerations, schur_impact
+from stridemap.core.impacts import kkt_solve, plastic_impact, schur_accelerations, schur_impact
 from stridemap.core.massive import MassiveSystem
 from stridemap.core.model import massive_model
 from stridemap.core.massivemap import output_names
@@ -70,6 +70,53 @@ def test_schur_solves_agree_with_the_kkt_system():
     qdd, lam = schur_accelerations(M, rhs, J, bias)
     assert float(ca.norm_inf(ca.mtimes(M, qdd) - rhs - ca.mtimes(J.T, lam))) < 1e-12
     assert float(ca.norm_inf(ca.mtimes(J, qdd) + bias)) < 1e-12
+
+
+def test_kkt_solve_solves_the_kkt_system_for_several_right_hand_sides():
+    rng = np.random.default_rng(4)
+    A = rng.normal(size=(5, 5))
+    M = ca.DM(A @ A.T + 5 * np.eye(5))
+    J = ca.DM(rng.normal(size=(3, 5)))
+    R, B = ca.DM(rng.normal(size=(5, 4))), ca.DM(rng.normal(size=(3, 4)))
+    X, Y = kkt_solve(M, J, R, B)
+    assert float(ca.norm_inf(ca.mtimes(M, X) - R - ca.mtimes(J.T, Y))) < 1e-12
+    assert float(ca.norm_inf(ca.mtimes(J, X) - B)) < 1e-12
+    X0, Y0 = kkt_solve(M, None, R, None)
+    assert float(ca.norm_inf(ca.mtimes(M, X0) - R)) < 1e-12 and Y0.shape == (0, 4)
+
+
+@pytest.mark.parametrize("driven", [False, True])
+def test_the_stage_jacobians_are_the_fields_derivative(driven):
+    """MassiveSystem.ode_jacobians_in_kinds (the implicit function theorem through the constrained
+    solve) against CasADi's derivative of the field itself, in each group of leg kinds, at random
+    states in those kinds (the columns of the piecewise-constant states left out)."""
+    from stridemap.robot.config import build
+    m = massive_model("scout2_replica")
+    hs = MassiveSystem(m, build({}).controller if driven else None)
+    Z, P = hs.dae["x"], hs.dae["p"]
+    done = Z[hs.index["done"]]
+    frozen = hs.piecewise_constant_states
+    rng = np.random.default_rng(5)
+    for groups in ([("stance",), ("stance",)], [("locked",), ("stance",)], [("free", "slide"), ("stance",)],
+                   [("locked",), ("locked",)], [("free", "slide"), ("free", "slide")]):
+        ode = ca.substitute(hs.ode_in_kinds(groups), done, 0)
+        jz, jp = ca.jacobian(ode, Z), ca.jacobian(ode, P)
+        for k in frozen:
+            jz[:, k] = 0
+        gz, gp = hs.ode_jacobians_in_kinds(groups)
+        assert gz.sparsity().is_subset(ca.jacobian(ode, Z).sparsity())
+        f = ca.Function("f", [Z, P], [ca.densify(jz - gz), ca.densify(jp - gp), ca.densify(jz), ca.densify(jp)])
+        for mode in (2, 4):
+            z = rng.normal(size=hs.nz) * 0.3
+            z[1], z[hs.index["done"]], z[hs.index["fault"]] = 0.35, 0, 0
+            for i, g in enumerate(groups):
+                z[hs.index[f"mode{i}"]] = {("stance",): 1, ("locked",): 0}.get(g, mode)
+                z[hs.index[f"stance{i}"]] = float(g == ("stance",))
+            p = np.abs(rng.normal(size=hs.np)) + 0.5
+            p[hs.n_inputs:] = m.param_vector()
+            dz, dp, az, ap = (np.asarray(v) for v in f(z, p))
+            assert np.max(np.abs(dz)) <= 1e-11 * (1 + np.max(np.abs(az)))
+            assert np.max(np.abs(dp)) <= 1e-11 * (1 + np.max(np.abs(ap)))
 
 
 @pytest.mark.parametrize("damped", [True, False])

@@ -47,7 +47,10 @@ inputs=)``: touchdown angles, torques and sweep limits, not the ground heights),
 per-event Functions, most of its code, are compiled lighter (``light_events``). A template with
 massive legs (:class:`~stridemap.core.massive.MassiveSystem`) has one step Function per
 configuration of its legs' constraint kinds (stance, locked, free flight or sliding), not of
-their contacts only, so that a flight step does not evaluate the other kinds' accelerations.
+their contacts only, so that a flight step does not evaluate the other kinds' accelerations; with
+several legs it gives its stage Jacobians itself (:meth:`MassiveSystem.ode_jacobians_in_kinds
+<stridemap.core.massive.MassiveSystem.ode_jacobians_in_kinds>`: the accelerations' derivative by
+the implicit function theorem, without columns for its modes and flags, whose tangents are zero).
 
 Example
 -------

@@ -3,7 +3,7 @@
 ``python benchmarks/replica_compiled.py``.
 
 In one process, the median wall and CPU time of one stride with A and B and without, on the
-compiled driver, of
+compiled driver (every map timed in turn in each round, so that all see the same load), of
 
 * ``replica``: the Working Model replica (``ReturnMap("scout2_replica")``, legs with mass) under
   its template's own laws, at its example (the legs at their setpoints (22°, 17°));
@@ -87,17 +87,22 @@ print(json.dumps({"build_s": t1 - t0, "python_cpu_s": c1 - c0, "compiler_cpu_s":
 exec(_MAKE)   # defines make(name)
 
 
-def medians(f, runs, batch=1):
-    """(median wall ms, median CPU ms) per call of ``runs`` batches of ``batch`` calls, after one warm call."""
-    f()
-    wall, cpu = [], []
+def medians(fs: dict, runs, batches: dict) -> dict:
+    """name → (median wall ms, median CPU ms) per call of ``fs[name]``: ``runs`` rounds, each timing
+    one batch of ``batches[name]`` calls of every function in turn (after one warm call each), so
+    that every map is timed under the same load and a change of the load moves all alike."""
+    for f in fs.values():
+        f()
+    wall, cpu = {k: [] for k in fs}, {k: [] for k in fs}
     for _ in range(runs):
-        t, c = time.perf_counter(), time.process_time()
-        for _ in range(batch):
-            f()
-        cpu.append(time.process_time() - c)
-        wall.append(time.perf_counter() - t)
-    return 1e3 * statistics.median(wall) / batch, 1e3 * statistics.median(cpu) / batch
+        for k, f in fs.items():
+            t, c = time.perf_counter(), time.process_time()
+            for _ in range(batches[k]):
+                f()
+            cpu[k].append(time.process_time() - c)
+            wall[k].append(time.perf_counter() - t)
+    return {k: (1e3 * statistics.median(wall[k]) / batches[k], 1e3 * statistics.median(cpu[k]) / batches[k])
+            for k in fs}
 
 
 def cold_build(name: str) -> dict:
@@ -135,16 +140,20 @@ def main(argv=None):
     pts = points()
     res = {"runs": runs, "quick": args.quick, "load_average_start": [round(v, 2) for v in load0], "points": {},
            "times": {}, "counters": {}}
+    fs, batches = {}, {}
     for name, (P, x, u) in pts.items():
         s = P.evaluate(x, u)
         res["points"][name] = {"state": x.tolist(), "inputs": u.tolist(), "sequence": list(s.sequence),
                                "stride_time_s": s.stride_time}
-        batch = 2 if name.startswith("replica") else 20
-        jw, jc = medians(lambda: P.evaluate(x, u), runs, batch)
-        mw, mc = medians(lambda: P.evaluate(x, u, jacobian=False), runs, batch)
+        batches[name] = batches[name + "/map"] = 2 if name.startswith("replica") else 20
+        fs[name] = lambda P=P, x=x, u=u: P.evaluate(x, u)
+        fs[name + "/map"] = lambda P=P, x=x, u=u: P.evaluate(x, u, jacobian=False)
+        res["counters"][name] = {k: v for k, v in P.integrator_stats(x, u).items() if k != "method"}
+    med = medians(fs, runs, batches)
+    for name in pts:
+        (jw, jc), (mw, mc) = med[name], med[name + "/map"]
         res["times"][name] = {"map_AB_ms": round(jw, 4), "map_AB_cpu_ms": round(jc, 4),
                               "map_ms": round(mw, 4), "map_cpu_ms": round(mc, 4)}
-        res["counters"][name] = {k: v for k, v in P.integrator_stats(x, u).items() if k != "method"}
     t = res["times"]
     res["ratios_cpu_over_robot"] = {
         name: {"map_AB": round(t[name]["map_AB_cpu_ms"] / t["robot"]["map_AB_cpu_ms"], 2),

@@ -50,6 +50,7 @@ import numpy as np
 from . import integrator as dop853
 from ..errors import IntegrationError, StrideError
 from .compiled import compiler_available
+from .calls import BufferedCall
 from .capture import quiet_casadi_event_warning
 from .functions import BUILD_LOCK
 from .massive import FAULT_NAMES, MODE_NAMES, MassiveModel, MassiveSystem
@@ -252,6 +253,7 @@ class MassiveMap(ReturnMap):
         self.hybrid = self.hs
         self._count_lock = threading.Lock()
         self._n_evaluations = 0
+        self._local = threading.local()   # per thread: the compiled Functions' buffers (_buffers)
 
     @property
     def nx(self) -> int:
@@ -299,14 +301,27 @@ class MassiveMap(ReturnMap):
                 raise ValueError(f"pitch angle {names[j]} must be within (-pi/2, pi/2) rad, got {x[j]}")
         return x, u
 
+    def _buffers(self):
+        """This thread's ``(stride, stride_jac)`` :class:`~stridemap.core.calls.BufferedCall` buffers
+        of the compiled driver, on shared argument arrays (made on the thread's first call): no DM
+        conversions per stride."""
+        calls = getattr(self._local, "calls", None)
+        if calls is None:
+            first = BufferedCall(self._stride, 2)
+            calls = self._local.calls = (first, BufferedCall(self._jac, 2, first.args))
+        return calls
+
     def evaluate(self, x, u, *, jacobian: bool = True, ground=None) -> Stride:
         """One stride from ``x`` with setpoints ``u`` (a :class:`~stridemap.core.stride.Stride`);
         raises :class:`~stridemap.errors.StrideError` where it faults or reaches no apex within t_max."""
         x, u = self.check_inputs(x, u, ground)
         self._count()
         try:
-            out = (self._jac if jacobian else self._stride)(x, self._full_inputs(u), self._pv)
-        except RuntimeError as exc:
+            if self.compiled:
+                out = self._buffers()[1 if jacobian else 0](x, self._full_inputs(u), self._pv)
+            else:
+                out = (self._jac if jacobian else self._stride)(x, self._full_inputs(u), self._pv)
+        except (RuntimeError, IntegrationError) as exc:
             raise IntegrationError(f"{self.model.name}: the stride integration failed: {exc}") from exc
         Y, D = (np.asarray(o, float).ravel() for o in out[:2])
         mode, done, fault, ok = D

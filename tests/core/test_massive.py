@@ -122,6 +122,21 @@ def test_compiled_agrees_with_interpreted(compiled, interpreted, x):
         assert np.abs(M_a - M_b).max() < 1e-9 * np.abs(M_b).max() * 10
 
 
+@needs_cc
+def test_the_compiled_map_is_the_drivers_call_from_any_thread(compiled):
+    """evaluate calls the driver through this thread's buffers: the Function's own values, bit for
+    bit, and the same from other threads at once."""
+    from concurrent.futures import ThreadPoolExecutor
+    Y, D, dYdx, dYdu = (np.asarray(o, float) for o in compiled._jac(X_SWING, U, compiled._pv))
+    s = compiled.evaluate(X_SWING, U)
+    assert np.array_equal(s.next, Y.ravel()[:compiled.nx]) and np.array_equal(s.A, dYdx[:compiled.nx])
+    assert np.array_equal(s.B, dYdu[:compiled.nx])
+    assert np.array_equal(compiled.evaluate(X_SWING, U, jacobian=False).next, s.next)
+    with ThreadPoolExecutor(3) as pool:
+        runs = list(pool.map(lambda _: compiled.evaluate(X_SWING, U), range(6)))
+    assert all(np.array_equal(r.A, s.A) and np.array_equal(r.next, s.next) for r in runs)
+
+
 def test_the_impacts_make_the_constraints_hold_and_lose_energy():
     m = massive_model("massive_hopper")
     pv = ca.DM(m.defaults)

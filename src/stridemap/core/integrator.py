@@ -242,6 +242,11 @@ def _sub_functions(prefix, hs, outputs, init, dirs, prune=False):
         fixed = _configuration_constants(hs, c) if len(fields) > 1 else {}
         g_gd_c = g_gd if not fixed else ca.Function("g_gd", [Z, P, F], ca.substitute(
             list(g_gd(Z, P, F)), [ca.vertcat(*[Z[k] for k in fixed])], [ca.vertcat(*[ca.SX(v) for v in fixed.values()])]))
+        if _gives_jacobians(hs):   # and the indicators inactive in its kinds: their constant 1, rate 0
+            g_c, gd_c = g_gd_c(Z, P, F)
+            for k in hs.inactive_indicators(_leg_kinds(hs, c)):
+                g_c[k], gd_c[k] = 1, 0
+            g_gd_c = ca.Function("g_gd", [Z, P, F], [g_c, gd_c])
         step_rows |= {r for r in ode_c.sparsity().row() if not (ode_c[r].is_constant() and
                                                                float(ca.evalf(ode_c[r])) == 0.0)}
         f_c = ca.Function("f", [hs.dae["x"], hs.dae["p"]], [ode_c])

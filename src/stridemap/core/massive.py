@@ -748,6 +748,21 @@ class MassiveSystem:
         jz[:, live] = jac[:, :len(live)]
         return jz, jac[:, len(live):]
 
+    def inactive_indicators(self, groups) -> tuple:
+        """The indices of the events whose indicators are their inactive constant 1 wherever each
+        leg i is in one of the kinds ``groups[i]``: the sliding lift-off of a leg that cannot slide
+        there (its indicator reads the sliding contact's normal force, which ``if_else`` would
+        evaluate in every step). The compiled driver's steps take them as constants.
+
+        >>> from stridemap.core.model import get_model
+        >>> hs = MassiveSystem(get_model("scout2_replica").massive_model)
+        >>> [hs.events[k].name for k in hs.inactive_indicators([("locked",), ("free", "slide")])]
+        ['liftoff_back']
+        """
+        groups = [tuple(g) for g in groups]
+        return tuple(k for k, e in enumerate(self.events)
+                     if e.kind == "slide_liftoff" and "slide" not in groups[e.leg])
+
     @property
     def piecewise_constant_states(self) -> tuple:
         """The indices of the states that only the transitions set, to constants (the leg modes,

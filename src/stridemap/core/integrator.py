@@ -50,7 +50,9 @@ configuration of its legs' constraint kinds (stance, locked, free flight or slid
 their contacts only, so that a flight step does not evaluate the other kinds' accelerations; with
 several legs it gives its stage Jacobians itself (:meth:`MassiveSystem.ode_jacobians_in_kinds
 <stridemap.core.massive.MassiveSystem.ode_jacobians_in_kinds>`: the accelerations' derivative by
-the implicit function theorem, without columns for its modes and flags, whose tangents are zero).
+the implicit function theorem, without columns for its modes and flags, whose tangents are zero),
+and the indicators inactive in a configuration are constants of its step
+(:meth:`MassiveSystem.inactive_indicators <stridemap.core.massive.MassiveSystem.inactive_indicators>`).
 
 Example
 -------

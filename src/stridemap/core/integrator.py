@@ -47,7 +47,12 @@ inputs=)``: touchdown angles, torques and sweep limits, not the ground heights),
 per-event Functions, most of its code, are compiled lighter (``light_events``). A template with
 massive legs (:class:`~stridemap.core.massive.MassiveSystem`) has one step Function per
 configuration of its legs' constraint kinds (stance, locked, free flight or sliding), not of
-their contacts only, so that a flight step does not evaluate the other kinds' accelerations.
+their contacts only, so that a flight step does not evaluate the other kinds' accelerations; with
+several legs it gives its stage Jacobians itself (:meth:`MassiveSystem.ode_jacobians_in_kinds
+<stridemap.core.massive.MassiveSystem.ode_jacobians_in_kinds>`: the accelerations' derivative by
+the implicit function theorem, without columns for its modes and flags, whose tangents are zero),
+and the indicators inactive in a configuration are constants of its step
+(:meth:`MassiveSystem.inactive_indicators <stridemap.core.massive.MassiveSystem.inactive_indicators>`).
 
 Example
 -------
@@ -215,6 +220,11 @@ def _sub_functions(prefix, hs, outputs, init, dirs, prune=False):
     # the stage Jacobians: ∂f/∂z and the columns ∂f/∂u of the differentiated inputs, as their
     # nonzeros; the C driver applies them to the tangents (the variational stages) itself
     jz = ca.jacobian(ode, hs.dae["x"])
+    frozen = _frozen_columns(hs)
+    if frozen:   # no columns for the states without tangents (a massive-leg system's flags and modes)
+        r, c = jz.sparsity().get_triplet()
+        kept = [(i, j) for i, j in zip(r, c) if j not in frozen]
+        jz = ca.project(jz, ca.Sparsity.triplet(nz, nz, [i for i, _ in kept], [j for _, j in kept]))
     ju = cols(ca.jacobian(ode, hs.dae["p"]))
     # the indicators at the step's end and their time derivatives ∇g(z1) · f(z1), with f(z1) = K[12]
     # (the step's last stage derivative): the driver's crossing checks need them after every step
@@ -234,6 +244,11 @@ def _sub_functions(prefix, hs, outputs, init, dirs, prune=False):
         fixed = _configuration_constants(hs, c) if len(fields) > 1 else {}
         g_gd_c = g_gd if not fixed else ca.Function("g_gd", [Z, P, F], ca.substitute(
             list(g_gd(Z, P, F)), [ca.vertcat(*[Z[k] for k in fixed])], [ca.vertcat(*[ca.SX(v) for v in fixed.values()])]))
+        if _gives_jacobians(hs):   # and the indicators inactive in its kinds: their constant 1, rate 0
+            g_c, gd_c = g_gd_c(Z, P, F)
+            for k in hs.inactive_indicators(_leg_kinds(hs, c)):
+                g_c[k], gd_c[k] = 1, 0
+            g_gd_c = ca.Function("g_gd", [Z, P, F], [g_c, gd_c])
         step_rows |= {r for r in ode_c.sparsity().row() if not (ode_c[r].is_constant() and
                                                                float(ca.evalf(ode_c[r])) == 0.0)}
         f_c = ca.Function("f", [hs.dae["x"], hs.dae["p"]], [ode_c])
@@ -246,7 +261,9 @@ def _sub_functions(prefix, hs, outputs, init, dirs, prune=False):
                                           [z1, err, ca.horzcat(*Ys), ca.horzcat(*K[:12]), g1, gd1]))))
         # on the pattern of the full field's Jacobian (the configuration's is a subset: its field
         # is the full one with the contact flags fixed, which removes dependencies only)
-        jz_c, ju_c = ca.jacobian(ode_c, hs.dae["x"]), cols(ca.jacobian(ode_c, hs.dae["p"]))
+        given = _field_jacobians(hs, c)
+        jz_c, ju_c = (ca.jacobian(ode_c, hs.dae["x"]), cols(ca.jacobian(ode_c, hs.dae["p"]))) if given is None \
+            else (given[0], cols(given[1]))
         if not (jz_c.sparsity().is_subset(jz.sparsity()) and ju_c.sparsity().is_subset(ju.sparsity())):
             raise RuntimeError(f"{hs.model.name}: the field of contact configuration {c} depends on states "
                                f"the full field does not (HybridSystem.ode_in_contact is inconsistent)")
@@ -311,6 +328,9 @@ def _sub_functions(prefix, hs, outputs, init, dirs, prune=False):
         keep = ca.Sparsity.triplet(nz, nz, [r for r in sorted(rows) for _ in range(nz)],
                                    [c for _ in sorted(rows) for c in range(nz)])
         sparsity["tangent_rows"] = sorted(rows)
+        if rows & set(frozen):
+            raise RuntimeError(f"{hs.model.name}: states {sorted(rows & set(frozen))} have tangents, but the stage "
+                               f"Jacobians leave them out (MassiveSystem.piecewise_constant_states)")
     fns["jump_jac_alone"], sparsity["jump_alone"] = jump_jacobians("jump_jac_alone", posts_s)
     fns["jump_jac"], sparsity["jump"] = jump_jacobians("jump_jac", posts)
     fns["init"] = init
@@ -392,6 +412,29 @@ def _leg_kinds(hs, c):
     leg i in group ``hs.kind_groups[(c // ng**i) % ng]``, ng the number of groups."""
     ng = len(hs.kind_groups)
     return [hs.kind_groups[(c // ng ** i) % ng] for i in range(hs.model.nlegs)]
+
+
+def _field_jacobians(hs, c):
+    """(∂f/∂z, ∂f/∂p) of configuration c's field at done = 0 where the system gives them in a
+    cheaper form than the field's own derivative (:meth:`MassiveSystem.ode_jacobians_in_kinds
+    <stridemap.core.massive.MassiveSystem.ode_jacobians_in_kinds>`: legs with mass, by the implicit
+    function theorem), else None (differentiate the field)."""
+    if not _gives_jacobians(hs):
+        return None
+    return hs.ode_jacobians_in_kinds(_leg_kinds(hs, c))
+
+
+def _gives_jacobians(hs) -> bool:
+    """Whether ``hs`` gives its stage Jacobians (:func:`_field_jacobians`): a massive-leg system
+    of several legs or a sliding toe (not the one-legged formulation)."""
+    return getattr(hs, "mode_kinds", None) is not None and hasattr(hs, "ode_jacobians_in_kinds") and not hs.single
+
+
+def _frozen_columns(hs) -> list:
+    """The columns of ∂f/∂z left out of the stage Jacobians (:attr:`MassiveSystem.piecewise_constant_states
+    <stridemap.core.massive.MassiveSystem.piecewise_constant_states>`: their tangents are zero) where
+    ``hs`` gives them, else none."""
+    return sorted(hs.piecewise_constant_states) if _gives_jacobians(hs) else []
 
 
 def _configuration_constants(hs, c):

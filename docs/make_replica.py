@@ -185,8 +185,9 @@ def controlled_section(x, u, mtot) -> list:
              "regimes events of the stride, its battery energy a flow. The actuation sees per leg (l, γ, l̇, γ̇), "
              "θ, θ̇, the hip speeds φ̇ and each leg's mode as flight before touchdown (mode 0), on the ground "
              "(stance, sliding) or in the air after the lift-off (free flight, locked after the stop). The flight "
-             "servo stays the template's law (it does not go through the drive, and its work is part of the hip "
-             "work, not of the battery energy).")
+             "servo goes through the drive too: its command, the template's law, is delivered by the drive in its "
+             "regimes (current mode or voltage-limited, driving or back-driven), and its current is drawn from the "
+             "battery.")
     L.append("")
     L.append(f"One stride from the example at Table 2.3's damping, T = {CTL_TORQUE:g} N m and a sweep limit of "
              f"{CTL_SWEEP / DEG:g}° on both legs, setpoints ({u[0] / DEG:g}°, {u[1] / DEG:g}°):")
@@ -281,9 +282,10 @@ def clearance_samples(P, x, u, t_end, n=400):
     grid = list(np.linspace(0.0, t_end, n))
     from stridemap.core.massivemap import erk_integrator
     F = erk_integrator("replica_clearance", hs, P.tol, grid, P.max_step)
-    z0 = hs.initial_vector(x, P.p)
     consts = np.asarray(P.actuation.parameter_values, float)    # the controller's runtime constants after u
-    Z = np.asarray(F(x0=z0, p=np.concatenate([np.asarray(u, float), consts, P.p]))["xf"])
+    uc = np.concatenate([np.asarray(u, float), consts])
+    z0 = hs.initial_vector(x, P.p, uc)       # the drives' regimes at the start depend on u
+    Z = np.asarray(F(x0=z0, p=np.concatenate([uc, P.p]))["xf"])
     L = P.massive_model.param(P.p, "L")
     t, y, th = np.array(grid), Z[1], Z[2]
     out = []
@@ -292,24 +294,17 @@ def clearance_samples(P, x, u, t_end, n=400):
         g = th + Z[ia]
         out.append({"t": t, "y_hip": yh, "gamma": g, "clearance": yh - Z[il] * np.cos(g),
                     "mode": Z[hs.index[f"mode{i}"]].round().astype(int), "theta": th, "thetadot": Z[7 + 2],
-                    "phidot": Z[7 + ia], "gamma_stop": Z[hs.index[f"gamma_stop{i}"]]})
+                    "phidot": Z[7 + ia], "gamma_stop": Z[hs.index[f"gamma_stop{i}"]],
+                    "W_el": Z[hs.index["W_el"]] if "W_el" in hs.index else None})
     return out
 
 
-def servo_work(P, samples, u) -> list:
-    """Per leg, the flight servo's hip work over the sampled stride [J] (trapezoids on the samples), all and
-    its positive part: τ = kp (γ_ref − γ) − kd γ̇ while the leg is in the air (modes 0, 2, 3), γ_ref the
-    setpoint, or the angle at the stop while the leg, after its stop, waits for the other to leave the ground."""
-    kp, kd = (P.massive_model.param(P.p, n) for n in ("kp", "kd"))
-    out = []
-    for i, s in enumerate(samples):
-        other = samples[1 - i]["mode"]
-        air = np.isin(s["mode"], (0, 2, 3))
-        ref = np.where((s["mode"] == 3) & np.isin(other, (1, 4)), s["gamma_stop"], u[i])
-        gdot = s["thetadot"] + s["phidot"]
-        pw = np.where(air, (kp * (ref - s["gamma"]) - kd * gdot) * s["phidot"], 0.0)
-        out.append((float(np.trapezoid(pw, s["t"])), float(np.trapezoid(np.maximum(pw, 0.0), s["t"]))))
-    return out
+def flight_battery(samples) -> float:
+    """The battery energy [J] drawn while both legs are in the air (modes 0, 2, 3): the flight servos' share of
+    W_el (the auxiliary load is zero), summed over the sampled intervals whose ends are both in flight."""
+    air = np.isin(samples[0]["mode"], (0, 2, 3)) & np.isin(samples[1]["mode"], (0, 2, 3))
+    both = air[:-1] & air[1:]
+    return float(np.diff(samples[0]["W_el"])[both].sum())
 
 
 def swing_summary(samples) -> list:
@@ -434,7 +429,8 @@ def sweep_limit_margin(controller, u, x, eps) -> float:
     from stridemap.core.massivemap import erk_integrator
     F = erk_integrator("replica_margin", P.hs, P.tol, [0.0, s.event_times["stop_back"] - 1e-9], P.max_step)
     consts = np.asarray(P.actuation.parameter_values, float)    # the controller's runtime constants after u
-    Z = np.asarray(F(x0=P.hs.initial_vector(x, P.p), p=np.concatenate([np.asarray(u, float), consts, P.p]))["xf"])[:, -1]
+    uc = np.concatenate([np.asarray(u, float), consts])
+    Z = np.asarray(F(x0=P.hs.initial_vector(x, P.p, uc), p=np.concatenate([uc, P.p]))["xf"])[:, -1]
     m = P.massive_model
     return float(Z[m.angle_index[0]] - u[2 * m.nlegs])
 
@@ -526,7 +522,7 @@ def replica_cycles(log=None) -> dict:
             P = controlled_replica(c.with_inputs(uu), scaled_legs(eps))
             smp = clearance_samples(P, z[:8], uu, s.stride_time, 600)
             r = cycle_row(eps, z, s, rho, smp)
-            r["part"], r["inputs"], r["servo"] = part, uu, servo_work(P, smp, uu)
+            r["part"], r["inputs"], r["flight_battery"] = part, uu, flight_battery(smp)
             r["summary"] = swing_summary(smp)
             rows.append(r)
     out["rows"] = rows
@@ -627,17 +623,16 @@ def cycles_section() -> list:
     L.append("")
     L.append("| controller | ε | apex (y, θ, ẋ, θ̇) | touchdown [deg], torques [N m] | speed [m/s] | ρ | "
              "θ̇ last stop → apex [deg/s] | impact losses [J] | damper [J] | hip work [J] | battery [J] | "
-             "servo work (+) [J] | ε_mech | ε_el | events |")
+             "battery in flight [J] | ε_mech | ε_el | events |")
     L.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in d["rows"]:
         u = r["inputs"]
-        sv = r["servo"]
         L.append(f"| {PART_LABEL[r['part']]} | {r['eps']:.4f} | "
                  f"({r['y']:.4f}, {r['theta'] / DEG:.2f}°, {r['xdot']:.4f}, {r['thetadot'] / DEG:.1f}°/s) | "
                  f"{u[0] / DEG:.2f}, {u[1] / DEG:.2f}; {u[2]:.2f}, {u[3]:.2f} | {r['speed']:.4f} | {r['rho']:.3f} | "
                  f"{r['thetadot_stop'] / DEG:.1f} → {r['thetadot_apex'] / DEG:.1f} | {r['impact']:.3f} | "
-                 f"{r['damper']:.3f} | {r['hip']:.3f} | {r['battery']:.3f} | {sv[0][0] + sv[1][0]:.3f} "
-                 f"({sv[0][1] + sv[1][1]:.3f}) | {r['eps_mech']:.4f} | {r['eps_el']:.4f} | "
+                 f"{r['damper']:.3f} | {r['hip']:.3f} | {r['battery']:.3f} | {r['flight_battery']:.3f} | "
+                 f"{r['eps_mech']:.4f} | {r['eps_el']:.4f} | "
                  f"{short_sequence(r['stride'].sequence)} |")
     L.append("")
     e_n, n, msg = d["beyond"]
@@ -694,13 +689,12 @@ def cycles_section() -> list:
         L.append("**No limit cycle of the replica at Table 2.3's leg mass (ε = 1) was found**: the branches end "
                  "where Newton stalls.")
     L.append("")
-    L.append("**The servo's energy is not in the battery energy.** The flight servo is the template's law, not the "
-             "drive: its work is in the hip work W_hip (and so in ε_mech), not in the battery energy W_el (ε_el). "
-             "The servo work column is ∫ τ φ̇ dt of the servo over the stride (net, and its positive part in "
-             f"brackets; trapezoids on 600 samples). Through the §2.6 drive its positive part would cost at least "
-             f"itself over the gear efficiency (0.6528): at the last cycle ≥ "
-             f"{(last['servo'][0][1] + last['servo'][1][1]) / 0.6528:.3f} J per stride, ε_el + "
-             f"{(last['servo'][0][1] + last['servo'][1][1]) / 0.6528 / last['wg']:.4f}, before copper losses.")
+    L.append("**The servo's battery energy.** The flight servo's current is drawn from the battery through the drive "
+             "like the sweep's: the column battery in flight is the battery energy drawn while both legs are in the "
+             "air (the servos alone; sampled on 600 points), part of the battery energy W_el and so of ε_el. At the "
+             f"last cycle it is {last['flight_battery']:.3f} J of {last['battery']:.3f} J "
+             f"({last['flight_battery'] / last['battery']:.0%}); the servo of a leg in the air while the other is on "
+             "the ground draws more, not separated here.")
     L.append("")
     return L
 
@@ -742,8 +736,8 @@ def side_by_side(template_point, massless_cycle, massless_row) -> list:
              + ("at the full leg mass (ε = 1) the cycles found are unstable. " if full else
                 f"the branch ends at ε = {heavy['eps']:.3f}. ")
              + "Per stride, at each cycle (ε_mech, ε_el = W / (m g Δx) of the hip work and the battery energy, m "
-             "the whole robot: 19.32 kg massless, 19.32 + 3.88 ε kg with legs; the replica's flight servo is not in "
-             "its battery energy):")
+             "the whole robot: 19.32 kg massless, 19.32 + 3.88 ε kg with legs; the replica's flight servo draws its "
+             "current through the drive, in its battery energy):")
     L.append("")
     L.append("| | speed [m/s] | apex height [m] | pitch rate in flight (last stop → apex) | impact losses [J] | "
              "ε_mech | ε_el |")
@@ -759,10 +753,10 @@ def side_by_side(template_point, massless_cycle, massless_row) -> list:
              f"({r['impact']:.2f} J per stride) and the stop give ε_mech {r['eps_mech']:.3f} and ε_el "
              f"{r['eps_el']:.3f} (the cycle with the {what[r['part']]}): of the mechanical gap to 0.32 they close "
              f"{(r['eps_mech'] - em0) / (0.32 - em0):.0%}, of the electrical gap to 1.0 "
-             f"{(r['eps_el'] - el0) / (1.0 - el0):.0%}. What they leave: the servo's electrical cost (at least "
-             f"{(r['servo'][0][1] + r['servo'][1][1]) / 0.6528 / r['wg']:.3f} more ε_el at that cycle, its positive "
-             "work over the gear efficiency), the electronics and amplifier quiescent current (i_aux = 0) and the "
-             "motor constants (representative, not Scout II's)"
+             f"{(r['eps_el'] - el0) / (1.0 - el0):.0%}. The flight servo's current is in ε_el (through the "
+             f"drive; {r['flight_battery']:.2f} J of the battery energy is drawn with both legs in the air). What they "
+             "leave: the electronics and amplifier quiescent current (i_aux = 0) and the motor constants "
+             "(representative, not Scout II's)"
              + ("" if r["eps"] >= 1 else ", and the rest of the leg mass (ε = 1, where no cycle was found)")
              + ". The pitch motion in flight is where the legs with mass differ most: the massless robot's torso is "
              "ballistic in flight, the replica's pitch rate changes by "

@@ -189,12 +189,15 @@ def test_the_one_legged_hopper_takes_the_stance_torque():
 
 
 # -- an actuation's event at the instant of the leg's stop ----------------------------------
-#: a full-mass replica cycle under the controller (servo 8 Hz, ζ = 0.7; its sweep limits solved
-#: with the state): the back leg reaches its sweep limit at the instant of its stop
-X_COINCIDE = np.array([0.3522844534800306, 0.014963171078441315, 0.4744777157576629, 0.4566322392521805,
-                       1.139801138624776, 0.19414486598830827, 2.277689699537309, 0.47332394317665294])
+#: a full-mass replica cycle under the controller (servo 8 Hz, ζ = 0.7, through the drive), its
+#: back-leg torque held until the stop (sweep limit −15°; Newton with the exact A on the compiled
+#: map); U_COINCIDE puts the back leg's sweep limit at its angle at the stop (bisection on the
+#: boundary between a sweep removed before the stop and one held to it): the back leg reaches its
+#: sweep limit at the instant of its stop
+X_COINCIDE = np.array([0.3536333957496308, 0.021710390469753434, 0.28341664422686735, 0.42614244181801364,
+                       1.0630163386872582, 0.027394699051822517, 6.06022177698681, 1.238497721644617])
 U_COINCIDE = np.array([0.4897267538866765, 0.4737446519352349, 29.077429983653474, 29.4147615584652,
-                       -0.09798836643070406, -0.08726646259971647])
+                       -0.09567886774945916, -0.08726646259971647])
 
 
 def coinciding(compiled):
@@ -207,9 +210,6 @@ def coinciding(compiled):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason="X_COINCIDE was solved with the flight servo acting on the hip directly; with the servo "
-                          "through the drive the sweep limit ends 0.5 ms before the stop there: re-solve the state",
-                   strict=False)
 def test_a_sweep_limit_at_the_instant_of_the_stop_applies_both():
     """The sweep-limit event and the stop of one leg at one instant (1e-12 s apart): the interpreted
     integrator, which applies one event at a time, applies the stop with the sweep in one transition

@@ -732,17 +732,21 @@ class MassiveSystem:
             (kind,) = groups[0]
             return self._field(Z, P, *dyn[kind])
         combos = self._combos(Z, P)
+        qdd = self._by_kinds(Z, groups, lambda k: combos[k][0])
+        taus = [self._by_kinds(Z, groups, lambda k, i=i: combos[k][1][i]) for i in range(self.model.nlegs)]
+        return self._field(Z, P, qdd, taus)
 
-        def sel(f, i, fixed):   # nested if_else on the modes of legs i.. over their groups
+    def _by_kinds(self, Z, groups, f):
+        """``f(kinds)`` selected by the legs' modes over their kind ``groups``: nested ``if_else`` on
+        the modes of legs 0, 1, ..., the last kind of each group its default."""
+        def sel(i, fixed):
             if i == len(groups):
                 return f(tuple(fixed))
-            out = sel(f, i + 1, fixed + [groups[i][-1]])
+            out = sel(i + 1, fixed + [groups[i][-1]])
             for kind in reversed(groups[i][:-1]):
-                out = ca.if_else(self._kind_is(Z, i, kind), sel(f, i + 1, fixed + [kind]), out)
+                out = ca.if_else(self._kind_is(Z, i, kind), sel(i + 1, fixed + [kind]), out)
             return out
-        qdd = sel(lambda k: combos[k][0], 0, [])
-        taus = [sel(lambda k, i=i: combos[k][1][i], 0, []) for i in range(self.model.nlegs)]
-        return self._field(Z, P, qdd, taus)
+        return sel(0, [])
 
     def ode_jacobians_in_kinds(self, groups):
         """(∂f/∂Z, ∂f/∂P) of the field :meth:`ode_in_kinds` ``(groups)`` at ``done`` = 0 (the
@@ -773,16 +777,9 @@ class MassiveSystem:
                 jacs[kinds] = self._acceleration_jacobian(kinds, Z, P, W)
             return jacs[kinds][j]
 
-        def sel(f, i, fixed):   # as in ode_in_kinds
-            if i == len(groups):
-                return f(tuple(fixed))
-            out = sel(f, i + 1, fixed + [groups[i][-1]])
-            for kind in reversed(groups[i][:-1]):
-                out = ca.if_else(self._kind_is(Z, i, kind), sel(f, i + 1, fixed + [kind]), out)
-            return out
-        qdd = sel(lambda k: part(k, 0), 0, [])
-        dqdd = sel(lambda k: part(k, 1), 0, [])
-        taus = [sel(lambda k, i=i: part(k, 2)[i], 0, []) for i in range(self.model.nlegs)]
+        qdd = self._by_kinds(Z, groups, lambda k: part(k, 0))
+        dqdd = self._by_kinds(Z, groups, lambda k: part(k, 1))
+        taus = [self._by_kinds(Z, groups, lambda k, i=i: part(k, 2)[i]) for i in range(self.model.nlegs)]
         Q = ca.SX.sym("qdd", self.model.nq)
         F = ca.substitute(self._field(Z, P, Q, taus), Z[self.index["done"]], 0)
         jac = ca.substitute(ca.jacobian(F, W) + ca.mtimes(ca.jacobian(F, Q), dqdd), Q, qdd)

@@ -164,6 +164,8 @@ def massless_cycle(z, b, u, xdot):
 
 #: the bounding controller on the replica: sweep torque T [N m] and sweep limit [rad] of both legs
 CTL_TORQUE, CTL_SWEEP = 15.0, -15.0 * DEG
+#: the controlled stride's start: the example with the legs off their setpoints (φ_b + 0.01, φ_f − 0.01 rad)
+OFF_TIE = np.array([0.0, 0.0, 0.01, -0.01, 0.0, 0.0, 0.0, 0.0])
 
 
 def controlled_section(x, u, mtot) -> list:
@@ -175,6 +177,7 @@ def controlled_section(x, u, mtot) -> list:
     Pi = ReturnMap(model, model.params_type(), actuation=c, compiled=False)
     Pc = ReturnMap(model, model.params_type(), actuation=c, compiled=compiler_available())
     uc = np.asarray(c.inputs(), float)
+    x = np.asarray(x, float) + OFF_TIE
     si, sc = Pi.evaluate(x, uc), Pc.evaluate(x, uc)
     A, B = central(Pc, x, uc)
     L = ["", "## Driven by the bounding controller and its drive", ""]
@@ -189,7 +192,9 @@ def controlled_section(x, u, mtot) -> list:
              "regimes (current mode or voltage-limited, driving or back-driven), and its current is drawn from the "
              "battery.")
     L.append("")
-    L.append(f"One stride from the example at Table 2.3's damping, T = {CTL_TORQUE:g} N m and a sweep limit of "
+    L.append(f"One stride from the example with the legs {OFF_TIE[2]:g} rad off their setpoints (the back leg ahead, the "
+             "front behind: at its setpoint at rest a leg's servo command is zero, a tie in the drive's polarity where "
+             f"A and B are one-sided), at Table 2.3's damping, T = {CTL_TORQUE:g} N m and a sweep limit of "
              f"{CTL_SWEEP / DEG:g}° on both legs, setpoints ({u[0] / DEG:g}°, {u[1] / DEG:g}°):")
     L.append("")
     L.append("| | value |")
@@ -498,25 +503,41 @@ def replica_cycles(log=None) -> dict:
     u_held = u.copy()
     u_held[4:6] = HELD_SWEEP_LIMIT
     c_held = c.with_inputs(u_held)
-    held, why3 = mass_homotopy(c_held, (e_last, z_last), free=free, log=log)
+    from stridemap.errors import NoConvergenceError
+    try:
+        held, why3 = mass_homotopy(c_held, (e_last, z_last), free=free, log=log)
+    except (NoConvergenceError, StrideError, ValueError) as exc:
+        held, why3 = [], str(exc).split("fails: ")[-1].split(" (events")[0]
     out["held"], out["held_end"], out["held_limit"] = held, why3, HELD_SWEEP_LIMIT
     # at the held branch's end: the default sweep limits restored, Newton at that fixed controller
-    e_h, z_h, _, _ = held[-1]
-    ua = u_held.copy()
-    ua[list(free)] = z_h[8:]
-    ua[4:6] = u[4:6]
-    try:
-        xa, sa = cycle_fixed(controlled_replica(c.with_inputs(ua), scaled_legs(e_h)), ua, z_h[:8])
-        out["limited"] = [(e_h, xa, sa, float(np.abs(np.linalg.eigvals(sa.A)).max()))]
-        out["limited_gap"] = sweep_limit_margin(c.with_inputs(ua), ua, xa, e_h)
-    except (StrideError, ValueError) as exc:
-        out["limited"], out["limited_fail"] = [], str(exc).split("fails: ")[-1]
+    out["limited"] = []
+    ua = u.copy()
+    if len(held) > 1:
+        e_h, z_h, _, _ = held[-1]
+        ua = u_held.copy()
+        ua[list(free)] = z_h[8:]
+        ua[4:6] = u[4:6]
+        try:
+            xa, sa = cycle_fixed(controlled_replica(c.with_inputs(ua), scaled_legs(e_h)), ua, z_h[:8])
+            out["limited"] = [(e_h, xa, sa, float(np.abs(np.linalg.eigvals(sa.A)).max()))]
+        except (NoConvergenceError, StrideError, ValueError) as exc:
+            out["limited_fail"] = str(exc).split("fails: ")[-1]
+    # where the held branch does not start: the sweep limits solved too, from the solved branch's end
+    out["limits"], out["limits_end"], free6 = [], "", tuple(range(len(u)))
+    if len(held) <= 1:
+        try:
+            out["limits"], out["limits_end"] = mass_homotopy(
+                c, (e_last, np.concatenate([z_last, u[len(free):]])), free=free6, log=log)
+        except (NoConvergenceError, StrideError, ValueError) as exc:
+            out["limits_end"] = str(exc).split("fails: ")[-1].split(" (events")[0]
     rows = []
-    for part in ("fixed", "free", "held", "limited"):
-        for eps, z, s, rho in out[part][(part in ("free", "held")):]:   # each branch starts at the last one's end
+    for part in ("fixed", "free", "held", "limited", "limits"):
+        for eps, z, s, rho in out[part][(part in ("free", "held", "limits")):]:   # a branch starts at the last one's end
             uu = (u_held if part == "held" else u).copy()
             if part in ("free", "held"):
                 uu[list(free)] = z[8:]
+            elif part == "limits":
+                uu[list(free6)] = z[8:]
             elif part == "limited":
                 uu = ua.copy()
             P = controlled_replica(c.with_inputs(uu), scaled_legs(eps))
@@ -539,8 +560,25 @@ def _opt(v, f="{:.4f}"):
     return "—" if v is None else f.format(v)
 
 
+def stability_runs(rows) -> str:
+    """A sentence on where the cycles of ``rows`` (in ε order) are stable (ρ < 1): their runs of ε."""
+    runs = []
+    for r in rows:
+        st = r["rho"] < 1
+        if runs and runs[-1][0] == st:
+            runs[-1][2] = r["eps"]
+        else:
+            runs.append([st, r["eps"], r["eps"]])
+    if len(runs) == 1:
+        return "Every cycle found is " + ("stable (ρ < 1)" if runs[0][0] else "unstable (ρ ≥ 1)")
+    part = [f"{'stable' if st else 'unstable'} " + (f"at ε = {a:.4f}" if a == b else f"from ε = {a:.4f} to {b:.4f}")
+            for st, a, b in runs]
+    return "The cycles are " + ", ".join(part) + " (stable: ρ < 1)"
+
+
 #: the controller column of the cycles table, per branch of :func:`replica_cycles`
-PART_LABEL = {"fixed": "default, fixed", "free": "solved", "held": "held", "limited": "limits restored"}
+PART_LABEL = {"fixed": "default, fixed", "free": "solved", "held": "held", "limited": "limits restored",
+              "limits": "limits solved"}
 
 
 def cycles_section() -> list:
@@ -638,10 +676,7 @@ def cycles_section() -> list:
     e_n, n, msg = d["beyond"]
     ef, nf, mf = d["beyond_fixed"]
     last = d["rows"][-1]
-    unstable = [r for r in d["rows"] if r["rho"] >= 1]
-    stab = ("Every cycle found is stable (ρ < 1)" if not unstable else
-            f"The cycles are stable (ρ < 1) up to ε = {max(r['eps'] for r in d['rows'] if r['rho'] < 1):.4f} and "
-            f"unstable from ε = {min(r['eps'] for r in unstable):.4f} (ρ = {unstable[0]['rho']:.3f})")
+    stab = stability_runs(d["rows"])
     free_rows = [r for r in d["rows"] if r["part"] == "free"]
     held_rows = [r for r in d["rows"] if r["part"] == "held"]
     lim_rows = [r for r in d["rows"] if r["part"] == "limited"]
@@ -655,18 +690,30 @@ def cycles_section() -> list:
              + ".")
     L.append("")
     if len(free_rows) >= 2:
-        L.append(f"**Where the solved branch ends, the regime changes.** At ε = {free_rows[-1]['eps']:.4f} the back "
-                 "leg's sweep reaches its limit at its stop: the sweep-limit indicator h = φ_b − γ_sweep is "
-                 f"{d['free_end_gap'] / DEG:.2g}° just before the stop. The branch meets the boundary between the "
-                 "cycles whose sweep torque is removed at the sweep limit, before the stop, and those whose torque "
-                 "lasts until the stop; A is one-sided there, and ρ jumps from "
-                 f"{free_rows[-2]['rho']:.3f} at ε = {free_rows[-2]['eps']:.4f} to {free_rows[-1]['rho']:.3f}. "
-                 f"Past it the cycles are continued with the sweep limits at {d['held_limit'] / DEG:g}°, below any "
+        gap = d["free_end_gap"] / DEG
+        text = (f"**Where the solved branch ends.** At ε = {free_rows[-1]['eps']:.4f} the back leg's sweep-limit "
+                f"indicator h = φ_b − γ_sweep is {gap:.2g}° just before its stop")
+        if abs(gap) < 0.01:
+            text += (": the sweep reaches its limit at the stop. The branch meets the boundary between the cycles "
+                     "whose sweep torque is removed at the sweep limit, before the stop, and those whose torque lasts "
+                     f"until the stop; A is one-sided there, and ρ jumps from {free_rows[-2]['rho']:.3f} at ε = "
+                     f"{free_rows[-2]['eps']:.4f} to {free_rows[-1]['rho']:.3f}.")
+        elif gap > 0:
+            text += ": the limit is not reached, the torque lasts until the stop."
+        else:
+            text += ": the torque is removed at the sweep limit before the stop."
+        text += (f" From there the cycles are continued with the sweep limits at {d['held_limit'] / DEG:g}°, below any "
                  "angle the legs reach (the torque held until the stop), with the touchdown angles and torques "
                  "solved at the same apex speed (controller \"held\" in the table)"
                  + (f": that branch reaches ε = {held_rows[-1]['eps']:.4f}" if held_rows else
-                    f": that branch does not leave ε = {free_rows[-1]['eps']:.4f}")
+                    ": Newton fails at once")
                  + (f" ({d['held_end']})" if d["held_end"] else "") + ".")
+        lim6 = [r for r in d["rows"] if r["part"] == "limits"]
+        if len(held_rows) == 0 and (lim6 or d["limits_end"]):
+            text += (" With the sweep limits solved too, from the solved branch's end (controller \"limits solved\"), "
+                     + (f"the branch reaches ε = {lim6[-1]['eps']:.4f}" if lim6 else "Newton fails at once")
+                     + (f" ({d['limits_end']})" if d["limits_end"] else "") + ".")
+        L.append(text)
         if lim_rows:
             r = lim_rows[-1]
             st = r["stride"]
@@ -680,10 +727,11 @@ def cycles_section() -> list:
         L.append("")
     full = [r for r in d["rows"] if r["eps"] >= 1.0]
     if full:
-        L.append("**At Table 2.3's leg mass (ε = 1) the replica has limit cycles under the bounding controller, and "
-                 "none found is stable**: ρ = " + ", ".join(
-                     f"{r['rho']:.3f} ({'torque held until the stop' if r['part'] == 'held' else 'the default sweep limits'})"
-                     for r in full) + ". The stable cycles found end at "
+        how = {"held": "torque held until the stop", "limited": "the default sweep limits",
+               "limits": "the sweep limits solved", "free": "the solved controller", "fixed": "the default controller"}
+        L.append("**At Table 2.3's leg mass (ε = 1) the replica has limit cycles under the bounding controller"
+                 + (", and none found is stable" if all(r["rho"] >= 1 for r in full) else "") + "**: ρ = " + ", ".join(
+                     f"{r['rho']:.3f} ({how[r['part']]})" for r in full) + ". The stable cycles found end at "
                  f"ε = {max(r['eps'] for r in d['rows'] if r['rho'] < 1):.4f}.")
     else:
         L.append("**No limit cycle of the replica at Table 2.3's leg mass (ε = 1) was found**: the branches end "
@@ -717,7 +765,8 @@ def side_by_side(template_point, massless_cycle, massless_row) -> list:
             ("massless robot (default cycle)", f"{q['speed']:.3f}", f"{cd.state[0]:.4f}",
              f"constant, {math.degrees(cd.state[3]):.1f}°/s (ballistic torso)", "0", f"{q['eps_mech']:.3f}",
              f"{q['eps']:.3f}")]
-    what = {"held": "torque held until the stop", "limited": "default sweep limits", "free": "solved controller"}
+    what = {"held": "torque held until the stop", "limited": "default sweep limits", "free": "solved controller",
+            "limits": "sweep limits solved"}
     reps = [(f"replica, ε = {fixed['eps']:.3f} (default controller)", fixed)]
     if stable:
         reps.append((f"replica, ε = {stable[-1]['eps']:.3f} (solved controller, the heaviest stable cycle)", stable[-1]))
@@ -748,12 +797,14 @@ def side_by_side(template_point, massless_cycle, massless_row) -> list:
     em0, el0 = q["eps_mech"], q["eps"]
     dth = [abs(math.degrees(r["thetadot_apex"] - r["thetadot_stop"])) for r in d["rows"]]
     r = heavy
+    gm, ge = (r["eps_mech"] - em0) / (0.32 - em0), (r["eps_el"] - el0) / (1.0 - el0)
+    gaps = (f"of the mechanical gap to 0.32 they close {gm:.0%}, of the electrical gap to 1.0 {ge:.0%}" if gm >= 0 else
+            f"they widen the mechanical gap to 0.32 (ε_mech {r['eps_mech'] - em0:+.3f}) and close {ge:.0%} of the "
+            "electrical gap to 1.0")
+    mass = "Table 2.3's full mass" if r["eps"] >= 1 else f"{r['eps']:.2f} of Table 2.3's mass"
     L.append(f"**The energy gap.** Against the massless robot (ε_mech {em0:.3f}, ε_el {el0:.3f}), legs with "
-             f"{'the full' if r['eps'] >= 1 else format(r['eps'], '.2f') + ' of'} Table 2.3's mass, their impacts "
-             f"({r['impact']:.2f} J per stride) and the stop give ε_mech {r['eps_mech']:.3f} and ε_el "
-             f"{r['eps_el']:.3f} (the cycle with the {what[r['part']]}): of the mechanical gap to 0.32 they close "
-             f"{(r['eps_mech'] - em0) / (0.32 - em0):.0%}, of the electrical gap to 1.0 "
-             f"{(r['eps_el'] - el0) / (1.0 - el0):.0%}. The flight servo's current is in ε_el (through the "
+             f"{mass}, their impacts ({r['impact']:.2f} J per stride) and the stop give ε_mech {r['eps_mech']:.3f} "
+             f"and ε_el {r['eps_el']:.3f} (the cycle with the {what[r['part']]}): {gaps}. The flight servo's current is in ε_el (through the "
              f"drive; {r['flight_battery']:.2f} J of the battery energy is drawn with both legs in the air). What they "
              "leave: the electronics and amplifier quiescent current (i_aux = 0) and the motor constants "
              "(representative, not Scout II's)"

@@ -179,12 +179,14 @@ def test_faults_found_with_very_large_steps():
 @pytest.mark.skipif(not compiler_available(), reason="no C compiler")
 def test_sensitivity_pass_reuses_the_steps_stages(scout2):
     """The tangents of an accepted step come from that step's own stages: the nominal right-hand
-    side is evaluated only by the nominal steps (trial, event search, partial step to an event),
-    13 stages each, plus 2 for the initial step size; none by the sensitivity pass."""
+    side is evaluated only by the nominal steps (trial, event search, and a partial step to an
+    event unless the search's last probe is that step), 13 stages each, plus 2 for the initial
+    step size; none by the sensitivity pass."""
     for x, u in SCOUT2_DOUBLE_STANCE[:1] + SCOUT2_MID_FLIGHT[:1]:
         st = scout2.integrator_stats(x, u)
-        nominal = st["steps"] + st["rejected"] + st["event_search_steps"] + st["events"]
+        nominal = st["steps"] + st["rejected"] + st["event_search_steps"] + st["event_steps"]
         assert st["rhs_evaluations"] == 2 + 13 * nominal
+        assert 0 <= st["event_steps"] < st["events"]   # most events reuse the search's last probe
 
 
 @pytest.mark.skipif(not compiler_available(), reason="no C compiler")

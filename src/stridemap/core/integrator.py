@@ -76,7 +76,7 @@ __all__ = ["tableau", "compile_stride", "tangent_rows", "MAX_STEPS", "STATS", "R
 
 #: The counters returned by the compiled ``stats`` Function (one map + Jacobian evaluation).
 STATS = ("steps", "rejected", "events", "event_search_steps", "sensitivity_steps", "rhs_evaluations",
-         "tangent_evaluations", "cascaded_transitions")
+         "tangent_evaluations", "cascaded_transitions", "event_steps")
 #: Return codes of the compiled drivers (``stride_driver.c``) → what failed.
 RETURN_CODES = {
     1: "more than MAX_STEPS = 200000 steps (a very stiff or heavily damped leg?)",

@@ -32,7 +32,7 @@
 #define RK_STAGES 12
 #define LOOKAHEAD 2.0 /* see the step-size cap in smap_drive */
 #define JUMP_W (JUMP_NNZ > JUMP_ALONE_NNZ ? JUMP_NNZ : JUMP_ALONE_NNZ)
-#define OWN_W (7 * NZ + NP + 7 * NE + 2 * NZ * NTP + 2 * NZ * NW + 4 * RK_STAGES * NZ + (RK_STAGES + 2) * N_MOV * NTP \
+#define OWN_W (8 * NZ + NP + 7 * NE + 2 * NZ * NTP + 2 * NZ * NW + 4 * RK_STAGES * NZ + (RK_STAGES + 2) * N_MOV * NTP \
                + NNZ_JZ + NNZ_JU + JUMP_W + NZ * NL + NZ + NL)
 /* (S, S1 direction-contiguous, NZ NTP; S0, Sc column-major; Kd RK_STAGES LDK, Vm and acc LDK) */
 
@@ -249,26 +249,30 @@ static void smap_jump_tangent(const int *ptr, const int *col, int nc, const casa
 /* Safeguarded Newton for g_k(Φ_s(z)) = 0 on the bracket (a, b], g(a) = ga > 0 >= g(b) = gb,
    with the slope dg/ds = ∇g · f at the probe (f at Φ_s equals ∂Φ_s/∂s to the order of the
    method); a step leaving the bracket falls back to regula falsi / bisection. Returns in *s
-   a point on the crossed side, -1e-15 <= g <= 0, or the crossed end once the bracket closes. */
+   a point on the crossed side, -1e-15 <= g <= 0, or the crossed end once the bracket closes.
+   Every probe writes its stages to Y, K (may be 0); *fresh = 1 when *s is the last probe's
+   point, so that zt, Y and K hold the partial step to the event and the event needs no step of
+   its own (the same Function on the same arguments: the same bits as a step taken anew). */
 static int smap_locate(int k, const casadi_real *z, const casadi_real *p, casadi_real a,
                        casadi_real ga, casadi_real b, casadi_real gb, casadi_real *zt,
-                       casadi_real *gt, casadi_real *gdt, casadi_int *iw, casadi_real *w,
-                       casadi_real *s, long *n_evals) {
+                       casadi_real *gt, casadi_real *gdt, casadi_real *Y, casadi_real *K,
+                       casadi_int *iw, casadi_real *w, casadi_real *s, int *fresh, long *n_evals) {
   const casadi_real *arg[SZ_ARG];
   casadi_real *res[SZ_RES];
   casadi_real err;
   casadi_real ulp = 4 * 2.220446049250313e-16 * (1 + fabs(z[IDX_CLOCK]) + b);
   casadi_real xtol = 1e-15 * (1 + fabs(z[IDX_CLOCK]) + b);
+  *fresh = 0;
   if (gb == 0) { *s = b; return 0; }
   casadi_real c = b - gb * (b - a) / (gb - ga);
   for (int it = 0; it < 100; ++it) {
     if (!(c > a && c < b)) c = 0.5 * (a + b);
-    if (smap_step(z, p, c, zt, &err, 0, 0, gt, gdt, iw, w)) return 10;
+    if (smap_step(z, p, c, zt, &err, Y, K, gt, gdt, iw, w)) return 10;
     ++*n_evals;
     casadi_real gc = gt[k], dc = gdt[k];
     if (!isfinite(gc)) return 4;
     if (gc > 0) { a = c; ga = gc; } else { b = c; gb = gc; }
-    if (gc <= 0 && (gc >= -1e-15 || b - a <= xtol)) { *s = c; return 0; }
+    if (gc <= 0 && (gc >= -1e-15 || b - a <= xtol)) { *s = c; *fresh = 1; return 0; }
     if (b - a <= xtol) { *s = b; return 0; }
     casadi_real cn = (dc < 0 && isfinite(dc)) ? c - gc / dc : b - gb * (b - a) / (gb - ga);
     /* converged on the positive side: step a few ulps on to reach the crossed side */
@@ -417,9 +421,10 @@ static __attribute__((noinline)) int smap_start_checks(const casadi_real **arg, 
 
 /* stats (optional, NSTATS entries): accepted steps, rejected steps, events, event-search steps,
    sensitivity steps, right-hand-side evaluations (nominal), tangent evaluations (stage Jacobians,
-   each applied to all directions), transitions whose Jacobian included coinciding events. sens: 0
-   the map only, 1 also the tangents of (x, u). */
-#define NSTATS 8
+   each applied to all directions), transitions whose Jacobian included coinciding events, partial
+   steps to an event taken anew (not the event search's last probe). sens: 0 the map only, 1 also
+   the tangents of (x, u). */
+#define NSTATS 9
 
 static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw, casadi_real *w,
                       int sens, casadi_real *stats) {
@@ -429,6 +434,7 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
   casadi_real *z1 = w; w += NZ;
   casadi_real *zt = w; w += NZ;
   casadi_real *z0 = w; w += NZ;
+  casadi_real *zev = w; w += NZ; /* the state at a located event, from its last probe */
   casadi_real *dz = w; w += NZ;
   casadi_real *f0 = w; w += NZ;
   casadi_real *f1 = w; w += NZ;
@@ -462,7 +468,7 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
   casadi_real h, err;
   int rc, rejected = 0;
   int applied = -1; /* the event whose transition the current step starts from (-1: none) */
-  long n_steps = 0, n_events = 0, n_rejected = 0, n_locate = 0, n_sens = 0, n_cascaded = 0;
+  long n_steps = 0, n_events = 0, n_rejected = 0, n_locate = 0, n_sens = 0, n_cascaded = 0, n_restep = 0;
 
   arg[0] = in[0]; arg[1] = in[1]; arg[2] = in[2];
 #ifdef F_START
@@ -508,7 +514,7 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
       ++n_rejected;
       continue;
     }
-    int kbest = -1;
+    int kbest = -1, kfresh = -1; /* kfresh: the event whose partial step zev, Yev, Kev hold */
     casadi_real sbest = h;
     for (int k = 0; k < NE; ++k) {
       casadi_real a, ga, b, gb;
@@ -517,15 +523,24 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
       if (found < 0) return -found;
       if (found) {
         casadi_real s = b;
-        if (found == 1 && (rc = smap_locate(k, z, p, a, ga, b, gb, zt, gt, gdt, iw, w, &s, &n_locate))) return rc;
+        if (found == 1) {
+          int fresh;
+          if ((rc = smap_locate(k, z, p, a, ga, b, gb, zt, gt, gdt, sens ? Yev : 0, sens ? Kev : 0, iw, w, &s,
+                                &fresh, &n_locate))) return rc;
+          kfresh = fresh ? k : -1;   /* (its probes overwrote the stages of an earlier event's) */
+          if (fresh) memcpy(zev, zt, NZ * sizeof(casadi_real));
+        }
         if (kbest < 0 || s < sbest) { kbest = k; sbest = s; }
       }
     }
     if (kbest >= 0) {
       casadi_real kk = kbest;
       /* the state at the event from the nominal step, so that the map with and without the
-         Jacobian follows the same trajectory to the last bit */
-      if (smap_step(z, p, sbest, zt, &err, sens ? Yev : 0, sens ? Kev : 0, 0, 0, iw, w)) return 10;
+         Jacobian follows the same trajectory to the last bit: the located event's last probe,
+         or else the partial step taken here */
+      if (kfresh == kbest) memcpy(zt, zev, NZ * sizeof(casadi_real));
+      else if (smap_step(z, p, sbest, zt, &err, sens ? Yev : 0, sens ? Kev : 0, 0, 0, iw, w)) return 10;
+      else ++n_restep;
       /* the state after the transition from F_JUMP in both runs, so that the map with and without
          the Jacobian is the same to the last bit (F_JUMP_JAC's copy of it is other code, which
          the compiler may round differently); `cascaded` > 0: another leg's event coincided */
@@ -576,11 +591,11 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
     h *= fac;
   }
   if (stats) {
-    long n_nominal = n_steps + n_locate + n_events;
+    long n_nominal = n_steps + n_locate + n_restep;
     stats[0] = n_steps - n_rejected; stats[1] = n_rejected; stats[2] = n_events;
     stats[3] = n_locate; stats[4] = n_sens;
     stats[5] = 2 + (RK_STAGES + 1) * n_nominal; stats[6] = RK_STAGES * n_sens;
-    stats[7] = n_cascaded;
+    stats[7] = n_cascaded; stats[8] = n_restep;
   }
   if (sens) {
     for (int c = 0; c < NW; ++c)
@@ -598,7 +613,7 @@ static int smap_drive(const casadi_real **in, casadi_real **out, casadi_int *iw,
 static const casadi_int smap_sp_x[] = SP_X, smap_sp_u[] = SP_U, smap_sp_p[] = SP_P;
 static const casadi_int smap_sp_y[] = SP_Y, smap_sp_d[] = SP_D;
 static const casadi_int smap_sp_dydx[] = SP_DYDX, smap_sp_dydu[] = SP_DYDU;
-static const casadi_int smap_sp_stats[] = {NSTATS, 1, 0, NSTATS, 0, 1, 2, 3, 4, 5, 6, 7};
+static const casadi_int smap_sp_stats[] = {NSTATS, 1, 0, NSTATS, 0, 1, 2, 3, 4, 5, 6, 7, 8};
 
 #define SMAP_CAT2(a, b) a##b
 #define SMAP_CAT(a, b) SMAP_CAT2(a, b)

@@ -69,6 +69,57 @@ FP_PARAMS, FP_GAMMA = {"tau_st": -12.0}, 18 * DEG
 FP_GUESS = np.array([1.29, -0.05, 0.38, 3.2, 0.14, -0.6])
 
 
+#: the parameters of the sensitivity table: the leg's masses and inertias (through the mass matrix
+#: and the impacts), its geometry, spring and servo, the body's mass
+SENS_PARAMS = ("mu", "Iu", "mf", "If", "cf", "l0", "k", "kp", "kd", "m")
+
+
+def parameter_differences(P, x, u, names, rel_step=1e-5):
+    """∂x_{n+1}/∂θ by central differences of the map with θ moved (the same path as P)."""
+    out = {}
+    for n in names:
+        v = float(getattr(P.params, n))
+        h = rel_step * max(abs(v), 1e-3)
+        f = [hopper({**P.params.as_dict(), n: v + sg * h}, compiled=P.compiled).evaluate(x, u, jacobian=False).next
+             for sg in (1, -1)]
+        out[n] = (f[0] - f[1]) / (2 * h)
+    return out
+
+
+def parameter_section(w, paths, Pf, xs, sf):
+    """The exact parameter sensitivities, checked, and the fixed point's derivative along the leg mass."""
+    w("## Parameter sensitivities\n")
+    w("`P.parameter_sensitivities(x, u, names)` gives ∂P/∂θ of the next apex along template parameters θ, exact "
+      "as A and B are: the tangents are carried along θ (the variational equation with ∂f/∂θ, the impacts' "
+      "jump maps differentiated along θ, which reach the masses and inertias through the mass matrix, and "
+      "the event-time terms). The compiled path builds a library of its own for the parameters asked for "
+      "(once; the map's own is not rebuilt). At the leg-swinging start, against central differences of maps "
+      "with θ moved by 1e-5 of its value, the largest error relative to max(1, the largest entry):\n")
+    w("| θ | value | largest entry of ∂P/∂θ | " + " | ".join(f"{k.split()[0]} against differences" for k in paths)
+      + (" | compiled against interpreted |" if len(paths) == 2 else " |"))
+    w("|---|---|---|" + "---|" * len(paths) + ("---|" if len(paths) == 2 else ""))
+    d = {k: p.parameter_sensitivities(X_SWING, [G_REF], SENS_PARAMS) for k, p in paths.items()}
+    fd = {k: parameter_differences(p, X_SWING, [G_REF], SENS_PARAMS) for k, p in paths.items()}
+    last = list(paths)[-1]
+    for n in SENS_PARAMS:
+        v = getattr(paths[last].params, n)
+        cells = [f"{np.abs(d[k][n] - fd[k][n]).max() / max(1.0, np.abs(fd[k][n]).max()):.1e}" for k in paths]
+        a, b = (d[k][n] for k in paths)
+        both = f" | {np.abs(b - a).max() / np.abs(a).max():.1e} |" if len(paths) == 2 else " |"
+        w(f"| {n} | {v:g} | {np.abs(d[last][n]).max():.4g} | " + " | ".join(cells) + both)
+    w("")
+    # the fixed point's derivative: x* = P(x*, θ) gives (I − A) ∂x*/∂θ = ∂P/∂θ
+    dP = Pf.parameter_sensitivities(xs, [FP_GAMMA], ("mu",))["mu"]
+    dx = np.linalg.solve(np.eye(len(xs)) - sf.A, dP)
+    h = 1e-4
+    mu = Pf.params.mu
+    resolved = [fixed_point(hopper({**FP_PARAMS, "mu": mu + sg * h}), [FP_GAMMA], xs)[0] for sg in (1, -1)]
+    dx_fd = (resolved[0] - resolved[1]) / (2 * h)
+    w(f"The hopping cycle above moves with the lower leg's mass mu as (I − A) ∂x*/∂mu = ∂P/∂mu, one linear solve "
+      f"with the exact A and ∂P/∂mu: ∂x*/∂mu = ({', '.join(f'{v:.6f}' for v in dx)}) per kg, against the fixed "
+      f"points re-solved at mu ± {h:g} kg, largest difference {np.abs(dx - dx_fd).max():.1e}.\n")
+
+
 def fixed_point(P, u, x, tol=1e-12):
     """Newton on P(x, u) − x = 0 with the exact A: (x*, stride, iterations)."""
     for it in range(1, 30):
@@ -260,6 +311,7 @@ def main(argv=None):
       f"`model = \"massive_hopper\"`, `task = \"fixed_touchdown\"`, axes `tau_st` and `gamma_ref_deg`). The "
       f"impacts take energy at every stride, so the fixed point is isolated: there is no family and nothing to "
       f"pin.\n")
+    parameter_section(w, paths, Pf, xs, sf)
     w("## The massless limit\n")
     mono, rows = massless_limit()
     w("Scaling the leg's masses, inertias and servo gains (mu, Iu, mf, If, kp, kd) by ε keeps the servo's "

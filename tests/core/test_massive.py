@@ -286,3 +286,58 @@ def test_one_map_shared_by_threads_gives_the_single_threaded_strides(interpreted
         got = list(pool.map(lambda x: interpreted.evaluate(x, U), xs * 2))
     assert all(a.next.tobytes() == b.next.tobytes() and a.A.tobytes() == b.A.tobytes() for a, b in zip(ref * 2, got))
     assert interpreted.n_evaluations == n + 8
+
+
+#: the hopper's parameters whose sensitivities are checked: the leg's masses, inertias and
+#: geometry (through the mass matrix and the impacts), the spring, damper and servo, the body
+SENSITIVITY_PARAMS = ("k", "b", "mu", "Iu", "mf", "If", "cf", "ru", "kp", "kd", "m", "I", "l0", "d", "tau_st", "g")
+
+
+def _parameter_differences(P, x, u, names, rel=1e-5):
+    """∂x_{n+1}/∂θ of the hopper by differences of its map with θ moved (central; second-order
+    one-sided at a parameter that is 0 and must stay >= 0)."""
+    out = {}
+    for n in names:
+        v = float(getattr(P.params, n))
+        h = rel * max(abs(v), 1e-3)
+
+        def nxt(val):
+            return hopper({**{f: getattr(P.params, f) for f in P.params.names()}, n: val},
+                          compiled=P.compiled).evaluate(x, u, jacobian=False).next
+
+        out[n] = ((nxt(v + h) - nxt(v - h)) / (2 * h) if v != 0
+                  else (-3 * nxt(v) + 4 * nxt(v + h) - nxt(v + 2 * h)) / (2 * h))
+    return out
+
+
+@pytest.mark.parametrize("x", [X, X_SWING], ids=["at_rest", "swinging"])
+def test_parameter_sensitivities_agree_with_differences(interpreted, x):
+    """The exact ∂P/∂θ through the impacts (the jump maps differentiated along the masses and
+    inertias) against differences of the map, parameter by parameter."""
+    d = interpreted.parameter_sensitivities(x, U, SENSITIVITY_PARAMS)
+    fd = _parameter_differences(interpreted, x, U, SENSITIVITY_PARAMS)
+    for n in SENSITIVITY_PARAMS:
+        assert np.abs(d[n]).max() > 0, n
+        assert np.abs(d[n] - fd[n]).max() <= 5e-5 * max(1.0, np.abs(fd[n]).max()), (n, d[n], fd[n])
+
+
+@needs_cc
+@pytest.mark.parametrize("x", [X, X_SWING], ids=["at_rest", "swinging"])
+def test_compiled_parameter_sensitivities_agree_with_interpreted(compiled, interpreted, x):
+    """The compiled library along the parameters (the tangents and jump Jacobians in C) and CasADi's
+    erk with its event sensitivities: two implementations of the same derivative."""
+    a = compiled.parameter_sensitivities(x, U)
+    b = interpreted.parameter_sensitivities(x, U)
+    assert list(a) == list(compiled.model.generated.PARAMS)
+    scale = max(np.abs(v).max() for v in b.values())
+    for n in a:
+        assert np.abs(a[n] - b[n]).max() <= 1e-8 * scale, (n, a[n], b[n])
+    # the columns of B come with them, equal to the map's own B
+    J = compiled.parameter_columns(x, U, ("k",))
+    np.testing.assert_allclose(J[:, :1], compiled.evaluate(x, U).B, rtol=0, atol=1e-12 * np.abs(J).max())
+
+
+def test_parameter_sensitivities_refuse_unknown_names(interpreted):
+    with pytest.raises(ValueError, match=r"'k_leg' is neither a parameter of model 'massive_hopper' \(m, I"):
+        interpreted.parameter_sensitivities(X, U, ("k", "k_leg"))
+    assert interpreted.parameter_sensitivities(X, U, ()) == {}

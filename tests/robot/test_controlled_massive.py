@@ -44,9 +44,35 @@ def test_with_damping_keeps_the_kind(robot):
     assert not np.array_equal(R.evaluate(X, U, jacobian=False).next, robot.evaluate(X, U, jacobian=False).next)
 
 
+@pytest.mark.slow
+def test_parameter_sensitivities_match_central_differences(robot):
+    """∂P/∂b, ∂P/∂(drive fields) and ∂P/∂(leg inertia) of the massive robot (erk's forward and
+    event sensitivities along the damping and the drive's coefficients, chained to the drive's
+    fields; along a template parameter through MassiveMap) against central differences of maps
+    of the neighbouring damping, drives and legs."""
+    import dataclasses
+    c = BoundingController(touchdown=G, torque=[15.0, 15.0], sweep_limit=np.radians([-15.0, -15.0]))
+    names = ("b", "V_nom", "K_T")
+    d = robot.parameter_sensitivities(X, c, names)
+    fd = {"b": (robot.with_damping(90.0 + 1e-4).evaluate(X, c, jacobian=False).next
+                - robot.with_damping(90.0 - 1e-4).evaluate(X, c, jacobian=False).next) / 2e-4}
+    for n in names[1:]:
+        v = getattr(c.drive, n)
+        h = 1e-6 * abs(v)
+        f = []
+        for s in (1, -1):
+            dr = c.drive.replace(**{n: v + s * h})
+            R = ControlledMap(robot.params, drive=dr, model="scout2_replica", compiled=False)
+            f.append(R.evaluate(X, dataclasses.replace(c, drive=dr), jacobian=False).next)
+        fd[n] = (f[0] - f[1]) / (2 * h)
+    for n in names:
+        assert np.abs(d[n]).max() > 1e-4, n
+        assert np.abs(d[n] - fd[n]).max() <= 1e-5 * max(1.0, np.abs(fd[n]).max()), (n, d[n], fd[n])
+    with pytest.raises(ValueError, match="unknown parameter"):
+        robot.parameter_sensitivities(X, c, ("Iu",))      # (the template's: MassiveMap's own method)
+
+
 def test_what_it_cannot_do_is_refused_in_a_sentence(robot):
-    with pytest.raises(ValueError, match="massless legs only"):
-        robot.parameter_sensitivities(X, U)
     with pytest.raises(ValueError, match="integrator of a template with massive legs is 'erk'"):
         ControlledMap(model="scout2_replica", integrator="cvodes", compiled=False)
     with pytest.raises(ValueError, match="must be a Scout2ReplicaParams"):

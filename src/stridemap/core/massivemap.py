@@ -58,7 +58,7 @@ from .returnmap import ReturnMap, register_map_kind
 from .stride import Stride, Trajectory
 from ..util.validation import is_real, real_vector
 
-__all__ = ["MassiveMap", "MassiveStride", "massive_outputs", "flow_states", "erk_integrator", "Y_NAMES", "DEFAULT_TOL",
+__all__ = ["MassiveMap", "MassiveStride", "parameter_jacobian", "massive_outputs", "flow_states", "erk_integrator", "Y_NAMES", "DEFAULT_TOL",
            "MAX_STEP", "IMPACT_EVENTS", "LEG_OUTPUTS", "output_names"]
 
 #: the integration tolerance (rtol = atol) of both paths
@@ -182,6 +182,55 @@ def _functions(model: MassiveModel, tol: float, t_max: float, compiled: bool, ma
                           [Yj, Dj, ca.densify(J[:, :nx]), ca.densify(J[:, nx:])],
                           ["x", "u", "p"], ["Y", "D", "dYdx", "dYdu"])
         return hs, stride, jac, None
+
+
+@lru_cache(maxsize=None)
+def parameter_jacobian(model: MassiveModel, tol: float, t_max: float, compiled: bool, max_step: float, actuation,
+                       positions: tuple):
+    """``jac(x, u, p) -> (Y, D, dY/dx, dY/dw)`` of the massive-leg map, with the columns of dY/dw
+    along the map's differentiated inputs and then along the entries ``positions`` of the
+    Functions' parameter vector p = (u with the actuation's runtime constants, pv): an index below
+    ``hs.n_inputs`` is a runtime constant of the actuation, ``hs.n_inputs + j`` the model parameter
+    pv[j]. Exact as B is (the variational equation along the parameter, the jump maps' derivatives
+    along it, the event-time terms): on the compiled path a DOP853 library of its own (built once
+    per model, actuation, tolerance and parameters, about as long as the map's), interpreted
+    CasADi's ``erk`` with its forward and event sensitivities along the extra seeds. The columns
+    are those of the next section state: Y is the next section state only (the other outputs,
+    e.g. the energies, depend on pv directly, which the tangents do not carry)."""
+    positions = tuple(int(i) for i in positions)
+    with BUILD_LOCK:
+        hs = _functions(model, tol, t_max, compiled, max_step, actuation)[0]
+        if any(not 0 <= i < hs.np or i < hs.n_td for i in positions):
+            raise ValueError(f"parameter positions must be in [{hs.n_td}, {hs.np}), got {positions}")
+        full = massive_outputs(hs)
+        zf_, z0_, pv_ = (ca.SX.sym(n, full.sparsity_in(i)) for i, n in enumerate(("zf", "z0", "pv")))
+        Yf, Df, _, _ = full(zf_, z0_, pv_)
+        Yn = Yf[:len(model.state_names)]
+        outputs = ca.Function("massive_next_outputs", [zf_, z0_, pv_],
+                              [Yn, Df, ca.jacobian(Yn, zf_), ca.jacobian(Yn, z0_)])
+        dirs = list(range(hs.n_td)) + list(positions)
+        tag = model.tag if actuation is None else (
+            f"{model.tag}_act{hashlib.sha256(repr(actuation.key).encode()).hexdigest()[:8]}")
+        ptag = hashlib.sha256(repr(positions).encode()).hexdigest()[:8]
+        if compiled:
+            names = (f"{tag}_massive_p{ptag}_c", f"{tag}_massive_p{ptag}_jac_c")
+            return dop853.compile_stride(names, hs, outputs, tol, t_max, inputs=dirs, max_step=max_step,
+                                         light_events=True)[1]
+        nx, nu = len(model.state_names), hs.n_inputs
+        x, u, pv = ca.MX.sym("x", nx), ca.MX.sym("u", nu), ca.MX.sym("p", model.n_param_vector)
+        z0 = ca.vertcat(*hs.initial_state([x[i] for i in range(nx)], pv, u))
+        p = ca.vertcat(u, pv)
+        allw = ca.vertcat(x, u, pv)
+        cols = list(range(nx)) + [nx + i for i in dirs]
+        dz0 = ca.densify(ca.jacobian(z0, allw))[:, cols]     # (depends on pv where z0 does: symbolic)
+        dp = ca.densify(ca.jacobian(p, allw))[:, cols]
+        Fs = erk_integrator(f"massive_ode_fwd_p{ptag}", hs, tol, t_max, max_step, nfwd=len(cols))
+        xf = Fs(x0=ca.horzcat(z0, dz0), p=ca.horzcat(p, dp))["xf"]
+        Y, D, dYdzf, dYdz0 = outputs(xf[:, 0], z0, pv)
+        J = ca.mtimes(dYdzf, xf[:, 1:]) + ca.mtimes(dYdz0, dz0)
+        return ca.Function(f"{tag}_massive_stride_p{ptag}", [x, u, pv],
+                           [Y, D, ca.densify(J[:, :nx]), ca.densify(J[:, nx:])], ["x", "u", "p"],
+                           ["Y", "D", "dYdx", "dYdu"])
 
 
 class MassiveMap(ReturnMap):
@@ -354,6 +403,62 @@ class MassiveMap(ReturnMap):
             event_times={n: times[n] for n in seq}, sequence=seq, label=self.model.gait.name,
             phases=_phases(self.model, seq), energy_start=E0, energy_end=E1, energy_drift=(E1 - E0) / E0,
             inputs=u, flows=flows, outputs=o, **kw)
+
+    def parameter_positions(self, names) -> tuple:
+        """The positions in the Functions' parameter vector (see :func:`parameter_jacobian`) of the
+        parameters ``names``: the model's (``model.params_type`` fields) or the actuation's runtime
+        constants (:attr:`~stridemap.core.actuation.Actuation.parameter_names`)."""
+        hs, pnames = self.hs, tuple(self.model.generated.PARAMS)
+        consts = getattr(hs, "parameter_position", {})
+        pos = []
+        for n in names:
+            if n in consts:
+                pos.append(consts[n])
+            elif n in pnames:
+                pos.append(hs.n_inputs + pnames.index(n))
+            else:
+                what = f" or a runtime constant of {self.actuation.name} ({', '.join(consts)})" if consts else ""
+                raise ValueError(f"{n!r} is neither a parameter of model {self.model.name!r} "
+                                 f"({', '.join(pnames)}){what}")
+        return tuple(pos)
+
+    def parameter_columns(self, x, u, names) -> np.ndarray:
+        """∂x_{n+1}/∂(u, θ) at (x, u): the columns of B (the map's inputs), then one column per
+        parameter θ in ``names`` (:meth:`parameter_positions`), exact (:func:`parameter_jacobian`:
+        a library of its own on the compiled path, built on first use)."""
+        x, u = self.check_inputs(x, u)
+        self.evaluate(x, u, jacobian=False)     # (a failing stride raises its own error here)
+        jac = parameter_jacobian(self.massive_model, self.tol, self.t_max, self.compiled, self.max_step,
+                                 self.actuation, self.parameter_positions(names))
+        try:
+            out = jac(x, self._full_inputs(u), self._pv)
+        except (RuntimeError, IntegrationError) as exc:
+            raise IntegrationError(f"{self.model.name}: the stride integration failed: {exc}") from exc
+        return np.asarray(out[3], float)[:self.nx]
+
+    def parameter_sensitivities(self, x, u, names=None) -> dict:
+        """The exact ∂P/∂θ of the next section state along parameters θ of the template (its
+        masses, inertias, springs, damping, servo gains...) or of the actuation's runtime constants.
+
+        The tangents are carried along θ as along the inputs (:func:`parameter_jacobian`): the
+        variational equation, the impacts' jump maps differentiated along θ (the plastic touchdown
+        and stop through the mass matrix, M(q)(q̇⁺ − q̇⁻) = J_cᵀ Λ), and the event-time terms.
+        ``names``: default every model parameter. Returns ``{name: ∂x_{n+1}/∂θ}`` (arrays over
+        the section states, per unit of the parameter in the template's units, SI).
+
+        >>> import numpy as np
+        >>> from stridemap import ReturnMap
+        >>> P = ReturnMap("massive_hopper", compiled=False)
+        >>> d = P.parameter_sensitivities(*P.model.example, names=("k",))
+        >>> d["k"].shape
+        (6,)
+        """
+        names = tuple(self.model.generated.PARAMS) if names is None else tuple(names)
+        if not names:
+            return {}
+        J = self.parameter_columns(x, u, names)
+        n_td = self.hs.n_td
+        return {n: J[:, n_td + j].copy() for j, n in enumerate(names)}
 
     def energy(self, x) -> float:
         """The total energy at a section state [J] (l = l0, ẏ = l̇ = 0)."""

@@ -289,8 +289,11 @@ class ControlledMap(ReturnMap):
         terms — and a drive field's column is the chain rule through the coefficients,
         ∂P/∂θ = Σ_k ∂P/∂c_k ∂c_k/∂θ (:meth:`DriveCoefficients.jacobian`; an integer field such as
         ``motors_per_leg`` is differentiated as a real). ``names``: default the damping and every
-        drive field. Returns ``{name: ∂x_{n+1}/∂θ}`` (arrays over the apex states). Compiled maps
-        only (a library of its own, built once, about as long as the map's).
+        drive field. Returns ``{name: ∂x_{n+1}/∂θ}`` (arrays over the apex states). Massless legs:
+        compiled maps only (a library of its own, built once, about as long as the map's); legs
+        with mass: either path (:meth:`MassiveMap.parameter_sensitivities
+        <stridemap.core.massivemap.MassiveMap.parameter_sensitivities>`, which also takes the
+        template's other parameters).
 
         >>> import numpy as np
         >>> from stridemap.core.params import Scout2Params
@@ -300,10 +303,7 @@ class ControlledMap(ReturnMap):
         >>> d["b"].shape
         (4,)
         """
-        from ..core.functions import compiled_actuated_parameter_jacobian
         from .drive import DriveCoefficients
-        if not self.compiled:
-            raise ValueError("parameter_sensitivities needs the compiled map (compiled=True or 'auto' with a C compiler)")
         fields = DriveParams.names()
         names = (*self._dampers, *fields) if names is None else tuple(names)
         bad = [n for n in names if n not in self._dampers and n not in fields]
@@ -311,12 +311,8 @@ class ControlledMap(ReturnMap):
             raise ValueError(f"unknown parameter(s) {bad}: the legs' damping ({', '.join(self._dampers)}) or drive "
                              f"fields ({', '.join(fields)})")
         c = self.controller(controller)
-        self.evaluate(x, c, jacobian=False)   # (a failing stride raises its own error here)
-        params = (*self._dampers, *self.actuation.parameter_names)
-        jac = compiled_actuated_parameter_jacobian(self.model, self.actuation, self.tol, self.t_max, params)
         u = np.asarray(c.inputs(), float)
-        _, _, _, Jw = jac(np.asarray(x, float), self._p_inputs(u, self._flat), self._pv)
-        Jw = np.asarray(Jw)[self.layout.next]
+        Jw = self._parameter_columns(x, c, (*self._dampers, *self.actuation.parameter_names))
         nu, nd = len(u), len(self._dampers)
         out = {}
         dcoef = None
@@ -328,6 +324,17 @@ class ControlledMap(ReturnMap):
                     dcoef = DriveCoefficients.jacobian(self.drive)
                 out[n] = Jw[:, nu + nd:] @ dcoef[:, fields.index(n)]
         return out
+
+    def _parameter_columns(self, x, c, params) -> np.ndarray:
+        """∂x_{n+1}/∂(u, θ): the columns of B, then those along ``params`` (model parameters or the
+        drive's coefficients), from the compiled library of its own."""
+        from ..core.functions import compiled_actuated_parameter_jacobian
+        if not self.compiled:
+            raise ValueError("parameter_sensitivities needs the compiled map (compiled=True or 'auto' with a C compiler)")
+        self.evaluate(x, c, jacobian=False)   # (a failing stride raises its own error here)
+        jac = compiled_actuated_parameter_jacobian(self.model, self.actuation, self.tol, self.t_max, params)
+        _, _, _, Jw = jac(np.asarray(x, float), self._p_inputs(np.asarray(c.inputs(), float), self._flat), self._pv)
+        return np.asarray(Jw)[self.layout.next]
 
     def trajectory(self, x, controller, n: int = 400, *, ground=None) -> dict:
         """One stride sampled at ``n`` instants (for plots).
@@ -369,10 +376,10 @@ class ControlledMassiveMap(ControlledMap, MassiveMap):
     ('ControlledMassiveMap', 90.0, 2, ('back_touchdown_angle', 'front_touchdown_angle'))
     """
 
-    def parameter_sensitivities(self, x, controller, names=None) -> dict:
-        """Not available on legs with mass: differentiate :meth:`evaluate` (ValueError)."""
-        raise ValueError(f"model {self.model.name!r}: exact parameter sensitivities of the controlled map are "
-                         f"available for massless legs only; take central differences of evaluate()")
+    def _parameter_columns(self, x, c, params) -> np.ndarray:
+        """∂x_{n+1}/∂(u, θ) on legs with mass (:meth:`MassiveMap.parameter_columns
+        <stridemap.core.massivemap.MassiveMap.parameter_columns>`, either path)."""
+        return MassiveMap.parameter_columns(self, x, np.asarray(c.inputs(), float), params)
 
     def trajectory(self, x, controller, n: int = 400, *, ground=None):
         """One stride sampled at ``n`` instants: the

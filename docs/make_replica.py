@@ -229,6 +229,10 @@ def controlled_section(x, u, mtot) -> list:
 SERVO_HZ, SERVO_ZETA = 8.0, 0.7
 #: the steps of the leg-mass homotopy: first, largest, smallest step in ε
 EPS_START, EPS_STEP, EPS_MIN_STEP = 0.1, 0.05, 1e-3
+#: the largest correction of the apex state (max-norm, m, rad, m/s, rad/s) Newton may make from the predictor
+#: in one homotopy step: a larger one left the branch (with inputs solved, the cycles at one ε are a family
+#: and minimum-norm steps can land far along it); the step is halved instead
+MAX_CORRECTION = 0.1
 #: the sweep limits [rad] of the branch with the torque held until the stop: below any angle the legs reach
 HELD_SWEEP_LIMIT = -15 * DEG
 
@@ -364,7 +368,8 @@ def cycle_pinned(P, u, z, free, xdot, maxiter=30):
 def mass_homotopy(controller, x0, *, free=(), log=None):
     """Limit cycles of the replica with legs of ε × Table 2.3's mass and inertia under the bounding
     controller, continued in ε from :data:`EPS_START` (a secant predictor, the step halved where Newton
-    fails, grown by 1.5 where it converges, at most :data:`EPS_STEP`), the servo of :func:`servo_gains` at
+    fails or corrects the apex state by more than :data:`MAX_CORRECTION`, grown by 1.5 where it converges,
+    at most :data:`EPS_STEP`), the servo of :func:`servo_gains` at
     each ε. ``free``: the controller inputs solved with the state at the first cycle's apex speed (none: the
     controller fixed). Returns (points [(ε, z, stride, ρ of A)], the last failure message)."""
     from stridemap.errors import NoConvergenceError
@@ -396,6 +401,12 @@ def mass_homotopy(controller, x0, *, free=(), log=None):
             z2, s2 = solve(e2, guess, xdot)
         except (NoConvergenceError, StrideError, ValueError) as exc:
             why = str(exc).split("fails: ")[-1].split(" (events")[0].split("; this is")[0]
+            step /= 2
+            continue
+        jump = float(np.abs(z2[:8] - guess[:8]).max())
+        if jump > MAX_CORRECTION:
+            why = (f"Newton converged {jump:.3g} away from the predictor at ε = {e2:.4f} (more than "
+                   f"{MAX_CORRECTION:g}: another branch)")
             step /= 2
             continue
         eps, z, s = e2, z2, s2
@@ -652,8 +663,10 @@ def cycles_section() -> list:
     L.append(f"The legs' masses and inertias (mu, mf, Iu, If) are scaled by ε, the servo's gains with them (the same "
              f"{SERVO_HZ:g} Hz and ζ = {SERVO_ZETA:g} at every ε). At ε = {EPS_START:g} the legs are light and the "
              "massless default cycle nearly holds: one stride from it, then Newton with the exact A at the fixed "
-             "default controller converges. Continued in ε (secant predictor; the step halved where Newton fails, "
-             f"down to {EPS_MIN_STEP:g}), then, from the last cycle, with the touchdown angles and torques solved "
+             "default controller converges. Continued in ε (secant predictor; the step halved where Newton fails "
+             f"or where it corrects the apex state by more than {MAX_CORRECTION:g} (max-norm, SI and rad): a jump to "
+             f"another branch, which minimum-norm steps can make where the inputs are solved too; down to "
+             f"{EPS_MIN_STEP:g}), then, from the last cycle, with the touchdown angles and torques solved "
              "with the state at that cycle's apex speed (minimum-norm Newton steps; B's columns for the controller's "
              "inputs are exact). Events: td touchdown, lo lift-off (the toe leaves the ground before the stop), st "
              "the stop, _b back, _f front. ρ: the spectral radius of the exact A at the cycle's fixed controller (stable below "
@@ -696,8 +709,8 @@ def cycles_section() -> list:
         if abs(gap) < 0.01:
             text += (": the sweep reaches its limit at the stop. The branch meets the boundary between the cycles "
                      "whose sweep torque is removed at the sweep limit, before the stop, and those whose torque lasts "
-                     f"until the stop; A is one-sided there, and ρ jumps from {free_rows[-2]['rho']:.3f} at ε = "
-                     f"{free_rows[-2]['eps']:.4f} to {free_rows[-1]['rho']:.3f}.")
+                     f"until the stop; A is one-sided there (ρ {free_rows[-2]['rho']:.3f} at ε = "
+                     f"{free_rows[-2]['eps']:.4f}, {free_rows[-1]['rho']:.3f} at the end).")
         elif gap > 0:
             text += ": the limit is not reached, the torque lasts until the stop."
         else:
@@ -707,12 +720,14 @@ def cycles_section() -> list:
                  "solved at the same apex speed (controller \"held\" in the table)"
                  + (f": that branch reaches ε = {held_rows[-1]['eps']:.4f}" if held_rows else
                     ": Newton fails at once")
-                 + (f" ({d['held_end']})" if d["held_end"] else "") + ".")
+                 + (f" ({d['held_end']})" if d["held_end"] and not (held_rows and held_rows[-1]["eps"] >= 1.0)
+                    else "") + ".")
         lim6 = [r for r in d["rows"] if r["part"] == "limits"]
         if len(held_rows) == 0 and (lim6 or d["limits_end"]):
             text += (" With the sweep limits solved too, from the solved branch's end (controller \"limits solved\"), "
                      + (f"the branch reaches ε = {lim6[-1]['eps']:.4f}" if lim6 else "Newton fails at once")
-                     + (f" ({d['limits_end']})" if d["limits_end"] else "") + ".")
+                     + (f" ({d['limits_end']})" if d["limits_end"] and not (lim6 and lim6[-1]["eps"] >= 1.0)
+                        else "") + ".")
         L.append(text)
         if lim_rows:
             r = lim_rows[-1]

@@ -62,9 +62,9 @@ def test_the_cycle_eigenvalues_agree_with_central_differences(cycle_map):
     assert np.abs(np.array(ev) - np.array(ev_fd)).max() < 1e-5
 
 
-#: a cycle at Table 2.3's full leg mass (docs/replica.md, "limits restored"): the touchdown angles and torques
-#: of the held branch's end, the default sweep limits (−5°), the flight servo through the drive, Newton with
-#: the exact A on the interpreted map (residual 2.6e-13)
+#: a cycle at Table 2.3's full leg mass with the default sweep limits (−5°) and the flight servo through the
+#: drive (a controller found by a held-torque branch as in docs/replica.md, whose "limits restored" cycle is
+#: another of this kind), Newton with the exact A on the interpreted map (residual 2.6e-13)
 FULL_CYCLE = np.array([0.3540309161639255, 0.022546014372063654, 0.28901609692208213, 0.42632397687278073,
                        1.0449245711536606, 0.024174475707706658, 6.06283852990889, 1.1938545451292628])
 FULL_INPUTS = np.array([0.4895465645436306, 0.4737743295451564, 29.077720718143663, 29.4147793244371,

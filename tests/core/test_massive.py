@@ -340,4 +340,6 @@ def test_compiled_parameter_sensitivities_agree_with_interpreted(compiled, inter
 def test_parameter_sensitivities_refuse_unknown_names(interpreted):
     with pytest.raises(ValueError, match=r"'k_leg' is neither a parameter of model 'massive_hopper' \(m, I"):
         interpreted.parameter_sensitivities(X, U, ("k", "k_leg"))
+    with pytest.raises(ValueError, match="parameter names must be distinct"):
+        interpreted.parameter_sensitivities(X, U, ("k", "k"))
     assert interpreted.parameter_sensitivities(X, U, ()) == {}

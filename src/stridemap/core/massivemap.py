@@ -143,6 +143,13 @@ def erk_integrator(name, hs, tol, t_max, max_step, nfwd=0):
         return ca.integrator(name, "erk", hs.dae, 0.0, t_max, opts)
 
 
+def _library_tag(model: MassiveModel, actuation) -> str:
+    """The prefix of the compiled libraries' names: the model's tag, with an actuation its key's hash."""
+    if actuation is None:
+        return model.tag
+    return f"{model.tag}_act{hashlib.sha256(repr(actuation.key).encode()).hexdigest()[:8]}"
+
+
 @lru_cache(maxsize=None)
 def _functions(model: MassiveModel, tol: float, t_max: float, compiled: bool, max_step: float, actuation=None):
     """(hs, stride, stride_jac, stats) of ``model`` (driven by ``actuation``, or by its own laws):
@@ -151,8 +158,7 @@ def _functions(model: MassiveModel, tol: float, t_max: float, compiled: bool, ma
     with BUILD_LOCK:
         hs = MassiveSystem(model, actuation)
         outputs = massive_outputs(hs)
-        tag = model.tag if actuation is None else (
-            f"{model.tag}_act{hashlib.sha256(repr(actuation.key).encode()).hexdigest()[:8]}")
+        tag = _library_tag(model, actuation)
         names = (f"{tag}_massive_c", f"{tag}_massive_jac_c")
         if compiled:
             # the transitions (impacts, and with an actuation its drive's settling) and their
@@ -200,8 +206,8 @@ def parameter_jacobian(model: MassiveModel, tol: float, t_max: float, compiled: 
     positions = tuple(int(i) for i in positions)
     with BUILD_LOCK:
         hs = _functions(model, tol, t_max, compiled, max_step, actuation)[0]
-        if any(not 0 <= i < hs.np or i < hs.n_td for i in positions):
-            raise ValueError(f"parameter positions must be in [{hs.n_td}, {hs.np}), got {positions}")
+        if any(not 0 <= i < hs.np or i < hs.n_td for i in positions) or len(set(positions)) != len(positions):
+            raise ValueError(f"parameter positions must be distinct, in [{hs.n_td}, {hs.np}), got {positions}")
         full = massive_outputs(hs)
         zf_, z0_, pv_ = (ca.SX.sym(n, full.sparsity_in(i)) for i, n in enumerate(("zf", "z0", "pv")))
         Yf, Df, _, _ = full(zf_, z0_, pv_)
@@ -209,8 +215,7 @@ def parameter_jacobian(model: MassiveModel, tol: float, t_max: float, compiled: 
         outputs = ca.Function("massive_next_outputs", [zf_, z0_, pv_],
                               [Yn, Df, ca.jacobian(Yn, zf_), ca.jacobian(Yn, z0_)])
         dirs = list(range(hs.n_td)) + list(positions)
-        tag = model.tag if actuation is None else (
-            f"{model.tag}_act{hashlib.sha256(repr(actuation.key).encode()).hexdigest()[:8]}")
+        tag = _library_tag(model, actuation)
         ptag = hashlib.sha256(repr(positions).encode()).hexdigest()[:8]
         if compiled:
             names = (f"{tag}_massive_p{ptag}_c", f"{tag}_massive_p{ptag}_jac_c")
@@ -456,6 +461,8 @@ class MassiveMap(ReturnMap):
         names = tuple(self.model.generated.PARAMS) if names is None else tuple(names)
         if not names:
             return {}
+        if len(set(names)) != len(names):
+            raise ValueError(f"parameter names must be distinct, got {names}")
         J = self.parameter_columns(x, u, names)
         n_td = self.hs.n_td
         return {n: J[:, n_td + j].copy() for j, n in enumerate(names)}

@@ -115,8 +115,8 @@ def parameter_section(w, paths, Pf, xs, sf):
     mu = Pf.params.mu
     resolved = [fixed_point(hopper({**FP_PARAMS, "mu": mu + sg * h}), [FP_GAMMA], xs)[0] for sg in (1, -1)]
     dx_fd = (resolved[0] - resolved[1]) / (2 * h)
-    w(f"The hopping cycle above moves with the lower leg's mass mu as (I − A) ∂x*/∂mu = ∂P/∂mu, one linear solve "
-      f"with the exact A and ∂P/∂mu: ∂x*/∂mu = ({', '.join(f'{v:.6f}' for v in dx)}) per kg, against the fixed "
+    w(f"The hopping cycle above moves with the lower leg's mass mu as (I − A) ∂x\\*/∂mu = ∂P/∂mu, one linear solve "
+      f"with the exact A and ∂P/∂mu: ∂x\\*/∂mu = ({', '.join(f'{v:.6f}' for v in dx)}) per kg, against the fixed "
       f"points re-solved at mu ± {h:g} kg, largest difference {np.abs(dx - dx_fd).max():.1e}.\n")
 
 
@@ -286,7 +286,7 @@ def main(argv=None):
     w(f"With a stance torque tau_st = {FP_PARAMS['tau_st']:g} N m (its work in stance feeds the impact losses) and "
       f"γ_ref = {FP_GAMMA / DEG:g}°, Newton with the exact A converges in {its} iterations from "
       f"({', '.join(f'{v:g}' for v in FP_GUESS)}) to the fixed point\n")
-    w(f"x* = ({', '.join(f'{v:.9f}' for v in xs)}),  |P(x*) − x*| {'<' if np.abs(sf.next - xs).max() < 1e-12 else '≥'} 1e-12,\n")
+    w(f"x\\* = ({', '.join(f'{v:.9f}' for v in xs)}),  |P(x\\*) − x\\*| {'<' if np.abs(sf.next - xs).max() < 1e-12 else '≥'} 1e-12,\n")
     w(f"with ΔE_touchdown = {sf.impact_loss_touchdown:.6f} J, ΔE_stop = {sf.impact_loss_stop:.6f} J, "
       f"W_hip = {sf.hip_work:.6f} J, a stride of {sf.stride_time:.6f} s and {sf.x_advance:.6f} m. "
       f"The eigenvalues of A:\n")

@@ -46,17 +46,23 @@ def test_with_damping_keeps_the_kind(robot):
 
 @pytest.mark.slow
 def test_parameter_sensitivities_match_central_differences(robot):
-    """∂P/∂b, ∂P/∂(drive fields) and ∂P/∂(leg inertia) of the massive robot (erk's forward and
-    event sensitivities along the damping and the drive's coefficients, chained to the drive's
-    fields; along a template parameter through MassiveMap) against central differences of maps
-    of the neighbouring damping, drives and legs."""
+    """∂P/∂b, ∂P/∂(drive fields) and ∂P/∂(the lower leg's mass, the upper leg's inertia) of the
+    massive robot (erk's forward and event sensitivities along the template's parameters and the
+    drive's coefficients, chained to the drive's fields) against central differences of maps of
+    the neighbouring damping, drives and legs."""
     import dataclasses
     c = BoundingController(touchdown=G, torque=[15.0, 15.0], sweep_limit=np.radians([-15.0, -15.0]))
-    names = ("b", "V_nom", "K_T")
+    names = ("b", "mf", "Iu", "V_nom", "K_T")
     d = robot.parameter_sensitivities(X, c, names)
     fd = {"b": (robot.with_damping(90.0 + 1e-4).evaluate(X, c, jacobian=False).next
                 - robot.with_damping(90.0 - 1e-4).evaluate(X, c, jacobian=False).next) / 2e-4}
-    for n in names[1:]:
+    for n in names[1:3]:
+        v = getattr(robot.params, n)
+        h = 1e-5 * abs(v)
+        f = [ControlledMap(robot.params.replace(**{n: v + s * h}), model="scout2_replica", compiled=False)
+             .evaluate(X, c, jacobian=False).next for s in (1, -1)]
+        fd[n] = (f[0] - f[1]) / (2 * h)
+    for n in names[3:]:
         v = getattr(c.drive, n)
         h = 1e-6 * abs(v)
         f = []
@@ -69,7 +75,7 @@ def test_parameter_sensitivities_match_central_differences(robot):
         assert np.abs(d[n]).max() > 1e-4, n
         assert np.abs(d[n] - fd[n]).max() <= 1e-5 * max(1.0, np.abs(fd[n]).max()), (n, d[n], fd[n])
     with pytest.raises(ValueError, match="unknown parameter"):
-        robot.parameter_sensitivities(X, c, ("Iu",))      # (the template's: MassiveMap's own method)
+        robot.parameter_sensitivities(X, c, ("I_leg",))
 
 
 def test_what_it_cannot_do_is_refused_in_a_sentence(robot):

@@ -270,28 +270,35 @@ def test_compiled_and_interpreted_agree_on_every_stride_of_more_basin_cells(lqr_
 
 
 def test_parameter_sensitivities_match_central_differences():
-    """∂P/∂b and ∂P/∂(drive constants) of the compiled map (the tangents along the damping and the
-    drive's coefficients, chained to the drive's fields) against central differences of maps of
-    the neighbouring damping and drives (the same library: the drive is a runtime parameter)."""
+    """∂P/∂b, ∂P/∂(the template's spring, hip spacing, mass) and ∂P/∂(drive constants) of the
+    compiled map (the tangents along the template's parameters and the drive's coefficients,
+    chained to the drive's fields) against central differences of maps of the neighbouring
+    damping, robots and drives (the same library: parameters and drive are runtime arguments)."""
     x0, T, td, sw, ref = CASES["double_stance_saturated"]
     R = robot(VIRTUAL_DAMPING, ref, True)
     c = controller(T, td, sw, ref)
-    names = ("b", "V_nom", "R_in", "K_T", "planetary_efficiency", "K_omega")
+    names = ("b", "k_f", "L", "m", "V_nom", "R_in", "K_T", "planetary_efficiency", "K_omega")
     d = R.parameter_sensitivities(x0, c, names)
     u = c.inputs()
     fd = {"b": (R.with_damping(VIRTUAL_DAMPING + 1e-5).evaluate(x0, u, jacobian=False).next
                 - R.with_damping(VIRTUAL_DAMPING - 1e-5).evaluate(x0, u, jacobian=False).next) / 2e-5}
     for n in names[1:]:
-        v = getattr(R.drive, n)
+        template = n in R.model.generated.PARAMS
+        v = getattr(R.params if template else R.drive, n)
         h = 1e-6 * max(1.0, abs(v))
-        f = [ControlledMap(R.params, drive=R.drive.replace(**{n: v + s * h}), sweep_reference=ref)
+        f = [ControlledMap(R.params.replace(**{n: v + s * h}) if template else R.params,
+                           drive=R.drive if template else R.drive.replace(**{n: v + s * h}), sweep_reference=ref)
              .evaluate(x0, u, jacobian=False).next for s in (1, -1)]
         fd[n] = (f[0] - f[1]) / (2 * h)
     for n in names:
-        assert np.allclose(d[n], fd[n], rtol=1e-6, atol=1e-7), n
-        assert np.abs(d[n]).max() > 1e-4, n   # the voltage-limited sweeps feel every constant
-    with pytest.raises(ValueError, match="unknown parameter"):
-        R.parameter_sensitivities(x0, c, ("k",))
+        v = getattr(R.params if n in R.model.generated.PARAMS else R.drive, n)
+        scale = max(1.0, abs(v))      # (per relative change of the parameter where it is large)
+        assert np.allclose(d[n] * scale, fd[n] * scale, rtol=1e-6, atol=1e-7), n
+        assert np.abs(d[n]).max() * abs(v) > 1e-4, n   # (per relative change: every one is felt)
+    for bad, match in ((("k",), "unknown parameter"), (("b", "b"), "distinct")):
+        with pytest.raises(ValueError, match=match):
+            R.parameter_sensitivities(x0, c, bad)
+    assert R.parameter_sensitivities(x0, c, ()) == {}
 
 
 def test_one_library_serves_every_drive():

@@ -334,7 +334,9 @@ def compiled_actuated_parameter_jacobian(model: Model, actuation, tol: float, t_
     parameters (e.g. a leg's damping ``b``) or of the actuation's runtime constants
     (:attr:`~stridemap.core.actuation.Actuation.parameter_names`). Exact as the inputs' columns are
     (the variational equation along the parameter, the event-time terms). A library of its own,
-    built (or loaded from the compile cache) once per process, actuation key and parameters."""
+    built (or loaded from the compile cache) once per process, actuation key and parameters. Y is
+    the next apex only (:attr:`OutputLayout.next`: the stride's other outputs, e.g. its energies,
+    depend on model parameters directly, which the tangents do not carry)."""
     parameters = tuple(parameters)
     cache_key = (model, actuation.key, tol, t_max, parameters)
     with BUILD_LOCK:
@@ -353,8 +355,14 @@ def compiled_actuated_parameter_jacobian(model: Model, actuation, tol: float, t_
                                      f"nor a runtime constant of {actuation.name}")
             tag = hashlib.sha256(repr((actuation.key, parameters)).encode()).hexdigest()[:8]
             fn = (f"{model.tag}_actuated_p_{tag}", f"{model.tag}_actuated_p_jac_{tag}")
+            full = actuated_outputs(hs)
+            zf, z0, pv = (ca.SX.sym(n, full.sparsity_in(i)) for i, n in enumerate(("zf", "z0", "pv")))
+            Y, D, _, _ = full(zf, z0, pv)
+            Yn = Y[OutputLayout(model).next]
+            outputs = ca.Function("actuated_next_outputs", [zf, z0, pv],
+                                  [Yn, D, ca.jacobian(Yn, zf), ca.jacobian(Yn, z0)])
             got = _ACTUATED_PARAMETERS[cache_key] = dop853.compile_stride(
-                fn, hs, actuated_outputs(hs), tol, t_max, inputs=list(hs.input_position) + pos, light_events=True)[1]
+                fn, hs, outputs, tol, t_max, inputs=list(hs.input_position) + pos, light_events=True)[1]
         return got
 
 

@@ -280,20 +280,23 @@ class ControlledMap(ReturnMap):
         return RobotStride(**{n: getattr(s, n) for n in _STRIDE_FIELDS}, drive=self.drive, damping=self.damping)
 
     def parameter_sensitivities(self, x, controller, names=None) -> dict:
-        """The exact ∂P/∂θ of the next apex along parameters θ of the robot: the legs' damping
-        (e.g. ``"b"``) and the drive's constants (fields of :class:`~stridemap.robot.drive.DriveParams`).
+        """The exact ∂P/∂θ of the next apex along parameters θ of the robot: the template's (its
+        masses, inertias, geometry, springs, the legs' damping ``"b"``...) and the drive's constants
+        (fields of :class:`~stridemap.robot.drive.DriveParams`).
 
-        The compiled driver carries the tangents along the damping and along the drive's
-        coefficients (:class:`~stridemap.robot.drive.DriveCoefficients`, runtime parameters of the
-        map) as it does along the controller inputs — the variational equation and the event-time
-        terms — and a drive field's column is the chain rule through the coefficients,
+        The compiled driver carries the tangents along the template's parameters and along the
+        drive's coefficients (:class:`~stridemap.robot.drive.DriveCoefficients`, runtime
+        parameters of the map) as it does along the controller inputs — the variational equation
+        and the event-time terms, on legs with mass also the impacts' jump maps differentiated
+        along θ — and a drive field's column is the chain rule through the coefficients,
         ∂P/∂θ = Σ_k ∂P/∂c_k ∂c_k/∂θ (:meth:`DriveCoefficients.jacobian`; an integer field such as
         ``motors_per_leg`` is differentiated as a real). ``names``: default the damping and every
-        drive field. Returns ``{name: ∂x_{n+1}/∂θ}`` (arrays over the apex states). Massless legs:
-        compiled maps only (a library of its own, built once, about as long as the map's); legs
-        with mass: either path (:meth:`MassiveMap.parameter_sensitivities
-        <stridemap.core.massivemap.MassiveMap.parameter_sensitivities>`, which also takes the
-        template's other parameters).
+        drive field. Returns ``{name: ∂x_{n+1}/∂θ}`` (arrays over the apex states, per unit of the
+        parameter, SI). Massless legs: compiled maps only; legs with mass: either path
+        (:meth:`MassiveMap.parameter_columns
+        <stridemap.core.massivemap.MassiveMap.parameter_columns>`). On the compiled path each set
+        of template parameters asked for is a library of its own, built on first use (about as
+        long as the map's); the drive's fields share one.
 
         >>> import numpy as np
         >>> from stridemap.core.params import Scout2Params
@@ -305,24 +308,31 @@ class ControlledMap(ReturnMap):
         """
         from .drive import DriveCoefficients
         fields = DriveParams.names()
+        template = tuple(self.model.generated.PARAMS)
         names = (*self._dampers, *fields) if names is None else tuple(names)
-        bad = [n for n in names if n not in self._dampers and n not in fields]
+        if len(set(names)) != len(names):
+            raise ValueError(f"parameter names must be distinct, got {names}")
+        bad = [n for n in names if n not in template and n not in fields]
         if bad:
-            raise ValueError(f"unknown parameter(s) {bad}: the legs' damping ({', '.join(self._dampers)}) or drive "
-                             f"fields ({', '.join(fields)})")
+            raise ValueError(f"unknown parameter(s) {bad}: parameters of the template {self.model.name!r} "
+                             f"({', '.join(template)}) or drive fields ({', '.join(fields)})")
         c = self.controller(controller)
         u = np.asarray(c.inputs(), float)
-        Jw = self._parameter_columns(x, c, (*self._dampers, *self.actuation.parameter_names))
-        nu, nd = len(u), len(self._dampers)
+        own = tuple(n for n in names if n in template)
+        consts = tuple(self.actuation.parameter_names) if any(n in fields for n in names) else ()
+        if not names:
+            return {}
+        Jw = self._parameter_columns(x, c, (*own, *consts))
+        nu, nt = len(u), len(own)
         out = {}
         dcoef = None
         for n in names:
-            if n in self._dampers:
-                out[n] = Jw[:, nu + self._dampers.index(n)].copy()
+            if n in template:
+                out[n] = Jw[:, nu + own.index(n)].copy()
             else:
                 if dcoef is None:
                     dcoef = DriveCoefficients.jacobian(self.drive)
-                out[n] = Jw[:, nu + nd:] @ dcoef[:, fields.index(n)]
+                out[n] = Jw[:, nu + nt:] @ dcoef[:, fields.index(n)]
         return out
 
     def _parameter_columns(self, x, c, params) -> np.ndarray:
@@ -334,7 +344,7 @@ class ControlledMap(ReturnMap):
         self.evaluate(x, c, jacobian=False)   # (a failing stride raises its own error here)
         jac = compiled_actuated_parameter_jacobian(self.model, self.actuation, self.tol, self.t_max, params)
         _, _, _, Jw = jac(np.asarray(x, float), self._p_inputs(np.asarray(c.inputs(), float), self._flat), self._pv)
-        return np.asarray(Jw)[self.layout.next]
+        return np.asarray(Jw)     # (the library's Y is the next apex only)
 
     def trajectory(self, x, controller, n: int = 400, *, ground=None) -> dict:
         """One stride sampled at ``n`` instants (for plots).

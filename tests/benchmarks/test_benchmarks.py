@@ -8,6 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -81,3 +83,27 @@ def test_sweep_speed_script_quick(tmp_path):
     for key in ("loop", "loop_process", "task_loop", "command_workers_1", "command_default", "command_one_cell",
                 "chunk", "big_workers_1", "big_workers_2", "command_over_loop", "big_speedup_2_over_1"):
         assert key in res, key
+
+
+@pytest.mark.slow
+def test_replica_steps_script_shows_accuracy_limited_steps(tmp_path):
+    """benchmarks/replica_steps.py: scipy's DOP853 re-integrates every smooth segment of the
+    controller-driven replica's stride onto the sampled state, and the steps of the segment that
+    needs the most are set by accuracy (they grow with the tolerance, far inside the stability
+    limit), the claim benchmarks/README.md makes."""
+    out = tmp_path / "steps.json"
+    proc = subprocess.run([sys.executable, str(ROOT / "benchmarks" / "replica_steps.py"), "--out", str(out)],
+                          capture_output=True, text=True, timeout=600, cwd=ROOT / "benchmarks")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    res = json.loads(out.read_text())
+    assert 6.3 < res["dop853_stability_interval"] < 6.5       # (Hairer & Wanner: about 6.4)
+    segs = res["segments"]
+    assert len(segs) >= 10 and all(s["end_mismatch"] < 1e-10 for s in segs)
+    worst = next(s for s in segs if [s["t0"], s["t1"]] == res["most_steps_segment"])
+    n = worst["steps"]
+    assert n["1e-12"] > n["1e-10"] > n["1e-08"]
+    assert worst["mean_step_ms"] < worst["stability_step_ms"] / 5
+    totals = res["total_steps"]
+    assert totals["1e-12"] > totals["1e-10"] > totals["1e-08"]
+    # no one state (an energy integral, a timer, a coordinate) sets the steps: releasing it cuts few
+    assert min(res["steps_with_one_state_released"].values()) >= 0.8 * n["1e-12"]

@@ -20,9 +20,9 @@ asks whether the physics or the driver sets that number. Independently of the dr
    time left uncontrolled (its atol 1e3): if one state (an energy integral, a timer) set the
    steps, its release would cut them.
 
-Accuracy-limited steps shrink with the tolerance as tol^(1/8) and lie far inside the stability
-limit; steps set by stiffness would not move with the tolerance. Writes
-``benchmarks/replica_steps.json``. Takes about a minute; not part of ``make bench``.
+Accuracy-limited steps shrink with the tolerance and lie far inside the stability limit; steps
+set by stiffness would not move with the tolerance. Writes ``benchmarks/replica_steps.json``.
+Takes about 15 s; not part of ``make bench``.
 """
 from __future__ import annotations
 

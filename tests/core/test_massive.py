@@ -342,4 +342,20 @@ def test_parameter_sensitivities_refuse_unknown_names(interpreted):
         interpreted.parameter_sensitivities(X, U, ("k", "k_leg"))
     with pytest.raises(ValueError, match="parameter names must be distinct"):
         interpreted.parameter_sensitivities(X, U, ("k", "k"))
+    with pytest.raises(ValueError, match="parameter names must be distinct"):
+        interpreted.parameter_columns(X, U, ("k", "k"))
     assert interpreted.parameter_sensitivities(X, U, ()) == {}
+    with pytest.raises(ValueError, match="must be finite"):
+        interpreted.parameter_sensitivities([np.nan, *X[1:]], U, ())    # (x is checked even then)
+
+
+def test_parameter_names_in_any_order_or_one_string(interpreted):
+    """The same parameters in another order are the same columns (one library per set), and a
+    single name may be a string (not its letters)."""
+    a = interpreted.parameter_sensitivities(X_SWING, U, ("mu", "k"))
+    b = interpreted.parameter_sensitivities(X_SWING, U, ("k", "mu"))
+    assert list(a) == ["mu", "k"] and list(b) == ["k", "mu"]
+    assert all(np.array_equal(a[n], b[n]) for n in a)
+    J = interpreted.parameter_columns(X_SWING, U, ("mu", "k"))
+    assert np.array_equal(J[:, 1], a["mu"]) and np.array_equal(J[:, 2], a["k"])
+    assert interpreted.parameter_sensitivities(X_SWING, U, "k").keys() == {"k"}

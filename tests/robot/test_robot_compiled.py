@@ -18,6 +18,7 @@ from stridemap.core.params import Scout2Params
 from stridemap.core import returnmap as returnmap_module
 from stridemap.robot.controlled import ControlledMap, sensitivity_inputs
 from stridemap.robot.controller import BoundingController
+from stridemap.robot.drive import DriveParams
 from stridemap.robot.presets import SCOUT2
 
 pytestmark = pytest.mark.skipif(not compiler_available(), reason="no C compiler")
@@ -299,6 +300,24 @@ def test_parameter_sensitivities_match_central_differences():
         with pytest.raises(ValueError, match=match):
             R.parameter_sensitivities(x0, c, bad)
     assert R.parameter_sensitivities(x0, c, ()) == {}
+    with pytest.raises(ValueError, match="must be finite"):
+        R.parameter_sensitivities([np.nan, *x0[1:]], c, ())
+    # one name as a string; the template's parameters in another order: the same columns
+    np.testing.assert_allclose(R.parameter_sensitivities(x0, c, "V_nom")["V_nom"], d["V_nom"], rtol=1e-9,
+                               atol=1e-12)      # (another library: the drive's constants alone)
+    e = R.parameter_sensitivities(x0, c, ("m", "K_T", "L", "b", "k_f"))
+    assert all(np.array_equal(e[n], d[n]) for n in e)
+
+
+def test_parameter_sensitivities_refuse_a_name_of_both_kinds(monkeypatch):
+    """A template parameter named like a drive field is refused, not silently taken as one of them."""
+    x0, T, td, sw, ref = CASES["double_stance_saturated"]
+    R = robot(VIRTUAL_DAMPING, ref, True)
+    c = controller(T, td, sw, ref)
+    names = DriveParams.names()
+    monkeypatch.setattr(DriveParams, "names", classmethod(lambda cls: (*names, "L")))
+    with pytest.raises(ValueError, match=r"\['L'\] name both a parameter of the template 'scout2' and a drive field"):
+        R.parameter_sensitivities(x0, c, ("b", "L"))
 
 
 def test_one_library_serves_every_drive():

@@ -346,6 +346,9 @@ def compiled_actuated_parameter_jacobian(model: Model, actuation, tol: float, t_
             names = model.generated.PARAMS
             pos = []
             for n in parameters:
+                if n in hs.parameter_position and n in names:
+                    raise ValueError(f"{n!r} is both a parameter of model {model.name!r} and a runtime constant of "
+                                     f"{actuation.name}: rename one of them")
                 if n in hs.parameter_position:
                     pos.append(hs.parameter_position[n])
                 elif n in names:

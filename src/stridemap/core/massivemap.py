@@ -56,7 +56,7 @@ from .functions import BUILD_LOCK
 from .massive import FAULT_NAMES, MODE_NAMES, MassiveModel, MassiveSystem
 from .returnmap import ReturnMap, register_map_kind
 from .stride import Stride, Trajectory
-from ..util.validation import is_real, real_vector
+from ..util.validation import distinct_names, is_real, real_vector
 
 __all__ = ["MassiveMap", "MassiveStride", "parameter_jacobian", "massive_outputs", "flow_states", "erk_integrator", "Y_NAMES", "DEFAULT_TOL",
            "MAX_STEP", "IMPACT_EVENTS", "LEG_OUTPUTS", "output_names"]
@@ -416,7 +416,10 @@ class MassiveMap(ReturnMap):
         hs, pnames = self.hs, tuple(self.model.generated.PARAMS)
         consts = getattr(hs, "parameter_position", {})
         pos = []
-        for n in names:
+        for n in distinct_names("parameter names", names):
+            if n in consts and n in pnames:
+                raise ValueError(f"{n!r} is both a parameter of model {self.model.name!r} and a runtime constant "
+                                 f"of {self.actuation.name}: rename one of them")
             if n in consts:
                 pos.append(consts[n])
             elif n in pnames:
@@ -430,16 +433,21 @@ class MassiveMap(ReturnMap):
     def parameter_columns(self, x, u, names) -> np.ndarray:
         """∂x_{n+1}/∂(u, θ) at (x, u): the columns of B (the map's inputs), then one column per
         parameter θ in ``names`` (:meth:`parameter_positions`), exact (:func:`parameter_jacobian`:
-        a library of its own on the compiled path, built on first use)."""
+        a library of its own on the compiled path for each set of parameters, whatever their
+        order, built on first use)."""
         x, u = self.check_inputs(x, u)
+        pos = self.parameter_positions(names)
         self.evaluate(x, u, jacobian=False)     # (a failing stride raises its own error here)
+        canonical = tuple(sorted(pos))          # (one library per set of parameters)
         jac = parameter_jacobian(self.massive_model, self.tol, self.t_max, self.compiled, self.max_step,
-                                 self.actuation, self.parameter_positions(names))
+                                 self.actuation, canonical)
         try:
             out = jac(x, self._full_inputs(u), self._pv)
         except (RuntimeError, IntegrationError) as exc:
             raise IntegrationError(f"{self.model.name}: the stride integration failed: {exc}") from exc
-        return np.asarray(out[3], float)[:self.nx]
+        J = np.asarray(out[3], float)[:self.nx]
+        n_td = self.hs.n_td
+        return J[:, [*range(n_td), *(n_td + canonical.index(i) for i in pos)]]
 
     def parameter_sensitivities(self, x, u, names=None) -> dict:
         """The exact ∂P/∂θ of the next section state along parameters θ of the template (its
@@ -449,7 +457,9 @@ class MassiveMap(ReturnMap):
         variational equation, the impacts' jump maps differentiated along θ (the plastic touchdown
         and stop through the mass matrix, M(q)(q̇⁺ − q̇⁻) = J_cᵀ Λ), and the event-time terms.
         ``names``: default every model parameter. Returns ``{name: ∂x_{n+1}/∂θ}`` (arrays over
-        the section states, per unit of the parameter in the template's units, SI).
+        the section states, per unit of the parameter in the template's units, SI). A parameter
+        the actuation replaces (e.g. the template's own stance torques under a controller) has
+        the zero column it should have.
 
         >>> import numpy as np
         >>> from stridemap import ReturnMap
@@ -458,11 +468,10 @@ class MassiveMap(ReturnMap):
         >>> d["k"].shape
         (6,)
         """
-        names = tuple(self.model.generated.PARAMS) if names is None else tuple(names)
+        names = tuple(self.model.generated.PARAMS) if names is None else distinct_names("parameter names", names)
         if not names:
+            self.check_inputs(x, u)
             return {}
-        if len(set(names)) != len(names):
-            raise ValueError(f"parameter names must be distinct, got {names}")
         J = self.parameter_columns(x, u, names)
         n_td = self.hs.n_td
         return {n: J[:, n_td + j].copy() for j, n in enumerate(names)}

@@ -73,6 +73,7 @@ from ..core.massivemap import MassiveMap
 from ..core.model import get_model
 from ..core.returnmap import DEFAULT_TOL, ReturnMap
 from ..core.stride import Stride
+from ..util.validation import distinct_names
 
 __all__ = ["ControlledMap", "ControlledMassiveMap", "RobotStride", "sensitivity_inputs"]
 
@@ -309,19 +310,25 @@ class ControlledMap(ReturnMap):
         from .drive import DriveCoefficients
         fields = DriveParams.names()
         template = tuple(self.model.generated.PARAMS)
-        names = (*self._dampers, *fields) if names is None else tuple(names)
-        if len(set(names)) != len(names):
-            raise ValueError(f"parameter names must be distinct, got {names}")
+        both = set(template) & set(fields)
+        if names is None:
+            names = (*self._dampers, *(n for n in fields if n not in both))
+        names = distinct_names("parameter names", names)
         bad = [n for n in names if n not in template and n not in fields]
         if bad:
             raise ValueError(f"unknown parameter(s) {bad}: parameters of the template {self.model.name!r} "
                              f"({', '.join(template)}) or drive fields ({', '.join(fields)})")
+        clash = [n for n in names if n in both]
+        if clash:
+            raise ValueError(f"{clash} name both a parameter of the template {self.model.name!r} and a drive field: "
+                             f"rename the template's parameter to tell them apart")
         c = self.controller(controller)
         u = np.asarray(c.inputs(), float)
-        own = tuple(n for n in names if n in template)
-        consts = tuple(self.actuation.parameter_names) if any(n in fields for n in names) else ()
+        self.check_inputs(x, u)
         if not names:
             return {}
+        own = tuple(n for n in template if n in names)     # (in the template's order: one library per set)
+        consts = tuple(self.actuation.parameter_names) if any(n in fields for n in names) else ()
         Jw = self._parameter_columns(x, c, (*own, *consts))
         nu, nt = len(u), len(own)
         out = {}

@@ -31,7 +31,7 @@ import numbers
 
 import numpy as np
 
-__all__ = ["is_real", "check_real", "check_int", "real_vector"]
+__all__ = ["is_real", "check_real", "check_int", "real_vector", "distinct_names"]
 
 
 def is_real(value) -> bool:
@@ -127,3 +127,27 @@ def real_vector(name: str, value, size: int, *, labels=None, scalar_ok: bool = F
     if arr.size != size:
         raise ValueError(f"{name} needs {what}, got {arr.size}")
     return np.array(arr, dtype=float)
+
+
+def distinct_names(what: str, names) -> tuple:
+    """``names`` as a tuple of distinct strings; a single string is one name, not its letters.
+
+    >>> distinct_names("parameter names", "V_nom")
+    ('V_nom',)
+    >>> distinct_names("parameter names", ("k", "k"))
+    Traceback (most recent call last):
+    ...
+    ValueError: parameter names must be distinct, got ('k', 'k')
+    """
+    if isinstance(names, str):
+        return (names,)
+    try:
+        out = tuple(names)
+    except TypeError:
+        raise ValueError(f"{what} must be a name or a sequence of names, got {names!r}") from None
+    bad = [n for n in out if not isinstance(n, str)]
+    if bad:
+        raise ValueError(f"{what} must be strings, got {bad}")
+    if len(set(out)) != len(out):
+        raise ValueError(f"{what} must be distinct, got {out}")
+    return out

@@ -671,3 +671,37 @@ def test_exact_functions_are_a_unit_without_fused_multiply_adds(cache):
             assert float(lib["ex_exact"](a, b, c)) == vm
             fused += float(lib["ex_heavy"](a, b, c)) != vm
         assert fused > 0   # (-march=native fuses the heavy one: the pragma is what keeps the exact one)
+
+
+# ------------------------------------------------------------------- compilers at once
+JOBS_WRAPPER = r"""
+case " $* " in
+  *" -c "*) echo "start" >> "$CC_LOG"; sleep 0.3; gcc "$@"; rc=$?; echo "end" >> "$CC_LOG"; exit $rc ;;
+esac
+exec gcc "$@"
+"""
+
+
+def _three_units(k: float):
+    """Three Functions in three translation units (the main one, a light and a lightest one)."""
+    x = ca.SX.sym("x")
+    fs = [ca.Function(n, [x], [k * x + i]) for i, n in enumerate(("main_unit", "light_unit", "lightest_unit"))]
+    return fs, {"light": ("light_unit",), "lightest": ("lightest_unit",)}
+
+
+@pytest.mark.skipif(not compiler_available(), reason="no C compiler")
+def test_compile_jobs_bounds_the_compilers_running_at_once(cache, monkeypatch):
+    """With STRIDEMAP_COMPILE_JOBS=1 the units of a library compile one after the other (each
+    ends before the next starts) and the library still works; a bad value is refused by name."""
+    log = cache.base / "cc.log"
+    monkeypatch.setenv("CC", str(cache.script("cc-jobs", JOBS_WRAPPER)))
+    monkeypatch.setenv("CC_LOG", str(log))
+    monkeypatch.setenv("STRIDEMAP_COMPILE_JOBS", "1")
+    _clear_process_caches()
+    fs, kw = _three_units(2.0)
+    got = compile_functions("jobs_one", fs, **kw)
+    assert [float(got[f.name()](1.0)) for f in fs] == [2.0, 3.0, 4.0]
+    assert log.read_text().split() == ["start", "end"] * 3
+    monkeypatch.setenv("STRIDEMAP_COMPILE_JOBS", "0")
+    with pytest.raises(ValueError, match="STRIDEMAP_COMPILE_JOBS must be a whole number >= 1"):
+        compile_functions("jobs_zero", _three_units(5.0)[0], **kw)

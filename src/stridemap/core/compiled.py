@@ -38,6 +38,9 @@ Cache design
   processes (and threads) needing the same entry wait for the first and then load its
   result instead of compiling again. A cache hit takes no lock and runs no compiler: it
   verifies the checksum (≈1 ms for a 1 MB library) and loads.
+* **Compilers at once.** A library's translation units are compiled side by side, at most
+  :func:`compile_jobs` at a time (``$STRIDEMAP_COMPILE_JOBS``, default the CPUs the process may
+  use), then linked.
 * **Interruption.** The compiler runs in its own process group under a small supervisor
   that kills the whole group when the calling process dies (it watches a pipe to it), so
   a SIGKILL leaves no orphan compiler. Build directories whose entry lock is free and that
@@ -81,7 +84,7 @@ try:
 except ImportError:  # not POSIX: entries are still published atomically, builds just do not wait
     fcntl = None
 
-__all__ = ["compile_functions", "compiler_available", "cache_dir", "CacheWarning", "STALE_SECONDS"]
+__all__ = ["compile_functions", "compiler_available", "cache_dir", "compile_jobs", "CacheWarning", "STALE_SECONDS"]
 
 #: Age [s] after which a build directory whose entry lock is free counts as abandoned.
 STALE_SECONDS = 3600.0
@@ -103,6 +106,29 @@ def cache_dir() -> Path:
     """The configured cache directory: ``$STRIDEMAP_CACHE``, default ``~/.cache/stridemap``."""
     root = os.environ.get("STRIDEMAP_CACHE") or os.path.join(os.path.expanduser("~"), ".cache", "stridemap")
     return Path(root)
+
+
+def compile_jobs() -> int:
+    """How many compilers a build runs at the same time: ``$STRIDEMAP_COMPILE_JOBS`` (a whole
+    number >= 1), default the CPUs this process may use. A library's translation units (see
+    :func:`compile_functions`) are compiled at most this many at a time; ``1`` builds them one
+    after the other (on a machine shared with other work).
+
+    A value that is not a whole number >= 1 raises ``ValueError`` naming the variable.
+
+    >>> compile_jobs() >= 1
+    True
+    """
+    raw = os.environ.get("STRIDEMAP_COMPILE_JOBS", "").strip()
+    if not raw:
+        try:
+            return max(1, len(os.sched_getaffinity(0)))
+        except (AttributeError, OSError):
+            return max(1, os.cpu_count() or 1)
+    if not re.fullmatch(r"[0-9]+", raw) or int(raw) < 1:
+        raise ValueError(f"STRIDEMAP_COMPILE_JOBS must be a whole number >= 1 (the compilers a build runs at once), "
+                         f"got {raw!r}")
+    return int(raw)
 
 
 def _warn(message: str) -> None:
@@ -225,13 +251,17 @@ os._exit(rc if rc >= 0 else 128 - rc)
 
 
 def _run_compilers(cmds: list[list[str]], build: Path) -> list[tuple[int, str]]:
-    """Run the commands ``cmds`` at the same time in ``build`` (also their TMPDIR), each under its
-    own supervisor; returns (exit code, output) of each. If this process is interrupted while
-    they run, every supervisor sees its pipe close and kills its compiler."""
+    """Run the commands ``cmds`` in ``build`` (also their TMPDIR), at most :func:`compile_jobs` at
+    the same time (the next one starting as soon as any finishes), each under its own
+    supervisor; returns (exit code, output) of each. If this process is interrupted while they
+    run, every supervisor sees its pipe close and kills its compiler."""
+    jobs = compile_jobs()
     env = _compiler_env(TMPDIR=str(build))
     procs, logs = [], []
     try:
         for k, cmd in enumerate(cmds):
+            while sum(proc.poll() is None for proc in procs) >= jobs:
+                time.sleep(0.05)
             log_path = build / ("compile.log" if len(cmds) == 1 else f"compile{k}.log")
             logs.append(log_path)
             with open(log_path, "wb") as log:
@@ -460,7 +490,8 @@ def _compile_failure(rc: int, log: str, stem: str, tc: _Toolchain) -> Exception:
 
 def _build(root: Path, stem: str, tc: _Toolchain, flags, make_source, key_info: dict) -> None:
     """Compile ``make_source()`` (the translation units) and publish ``<stem>.so`` and
-    ``<stem>.json`` in ``root`` (lock held). Several units are compiled at the same time, then linked."""
+    ``<stem>.json`` in ``root`` (lock held). The units are compiled side by side (at most
+    :func:`compile_jobs` at a time), then linked."""
     units = make_source()
     build = Path(tempfile.mkdtemp(prefix=stem + _BUILD_MARK, dir=root))
     try:

@@ -689,7 +689,6 @@ def _three_units(k: float):
     return fs, {"light": ("light_unit",), "lightest": ("lightest_unit",)}
 
 
-@pytest.mark.skipif(not compiler_available(), reason="no C compiler")
 def test_compile_jobs_bounds_the_compilers_running_at_once(cache, monkeypatch):
     """With STRIDEMAP_COMPILE_JOBS=1 the units of a library compile one after the other (each
     ends before the next starts) and the library still works; a bad value is refused by name."""

@@ -80,6 +80,9 @@ def main(argv=None):
     args = ap.parse_args(argv)
     if args.runs < 1:
         ap.error(f"--runs must be at least 1, got {args.runs}")
+    bad = [t for t in args.tolerances if not 1e-15 <= t <= 1e-3]
+    if bad:
+        ap.error(f"--tolerances must lie in [1e-15, 1e-3] (the maps' range), got {bad}")
     load0 = os.getloadavg()
     R0 = robot(DEFAULT_TOL)
     cfg = build({})

@@ -61,15 +61,12 @@ def robot(tol):
     return ControlledMap(Scout2Params(b=DEFAULT.damping), compiled=True, tol=tol)
 
 
-def cpu_ms(f, n, runs):
-    """Median CPU time [ms] of one call of ``f`` over ``runs`` batches of ``n`` calls."""
-    ts = []
-    for _ in range(runs):
-        c = time.process_time()
-        for _ in range(n):
-            f()
-        ts.append((time.process_time() - c) / n)
-    return 1e3 * statistics.median(ts)
+def cpu_ms(f, n):
+    """CPU time [ms] of one call of ``f``, from a batch of ``n`` calls."""
+    c = time.process_time()
+    for _ in range(n):
+        f()
+    return 1e3 * (time.process_time() - c) / n
 
 
 def main(argv=None):
@@ -109,7 +106,7 @@ def main(argv=None):
     samples = {k: [] for k in fs}
     for _ in range(args.runs):     # every map in turn in each round: the same load for all
         for k, f in fs.items():
-            samples[k].append(cpu_ms(f, n[k], 1))
+            samples[k].append(cpu_ms(f, n[k]))
     med = {k: round(statistics.median(v), 4) for k, v in samples.items()}
     base = med["robot_default_map_AB"]
     res["robot_default_map_AB_cpu_ms"] = base

@@ -45,7 +45,7 @@ from .capture import quiet_casadi_event_warning
 from .hybrid import HybridSystem
 from .model import Model
 from .stride import OutputLayout, stride_outputs
-from ..util.validation import is_real
+from ..util.validation import distinct_names, is_real
 
 __all__ = ["METHODS", "CVODES_STEP", "CVODES_COINCIDENT", "CVODES_CASCADE_TIME", "BUILD_LOCK", "PROBE_LOCK",
            "hybrid_options", "cvodes_failure", "casadi_integrator", "cvodes_integrator", "jacobian_function",
@@ -324,6 +324,40 @@ def compiled_actuated_functions(model: Model, actuation, tol: float, t_max: floa
         return got
 
 
+def parameter_positions(model: Model, hs, actuation, names) -> tuple:
+    """The positions in a hybrid system's parameter vector p = (u with the actuation's runtime
+    constants, pv) of the parameters ``names``: the model's (``model.params_type`` fields, at
+    ``hs.n_inputs + j`` for pv[j]) or the actuation's runtime constants
+    (:attr:`~stridemap.core.actuation.Actuation.parameter_names`, at ``hs.parameter_position``).
+    A name that is both, or neither, is refused by name."""
+    pnames = tuple(model.generated.PARAMS)
+    consts = getattr(hs, "parameter_position", None) or {}
+    pos = []
+    for n in distinct_names("parameter names", names):
+        if n in consts and n in pnames:
+            raise ValueError(f"{n!r} is both a parameter of model {model.name!r} and a runtime constant "
+                             f"of {actuation.name}: rename one of them")
+        if n in consts:
+            pos.append(consts[n])
+        elif n in pnames:
+            pos.append(hs.n_inputs + pnames.index(n))
+        else:
+            what = f" or a runtime constant of {actuation.name} ({', '.join(consts)})" if consts else ""
+            raise ValueError(f"{n!r} is neither a parameter of model {model.name!r} ({', '.join(pnames)}){what}")
+    return tuple(pos)
+
+
+def next_state_outputs(full: ca.Function, rows, name: str) -> ca.Function:
+    """``full(zf, z0, pv) -> (Y, D, dY/dzf, dY/dz0)`` (a stride's outputs) with Y cut to its
+    ``rows`` (the next section state) and its Jacobians recomputed for them: the outputs of a
+    parameter-sensitivity library, whose tangents carry the next state only (the stride's other
+    outputs, e.g. its energies, depend on the model parameters directly)."""
+    zf, z0, pv = (ca.SX.sym(n, full.sparsity_in(i)) for i, n in enumerate(("zf", "z0", "pv")))
+    Y, D, _, _ = full(zf, z0, pv)
+    Yn = Y[rows]
+    return ca.Function(name, [zf, z0, pv], [Yn, D, ca.jacobian(Yn, zf), ca.jacobian(Yn, z0)])
+
+
 _ACTUATED_PARAMETERS = {}
 
 
@@ -343,29 +377,12 @@ def compiled_actuated_parameter_jacobian(model: Model, actuation, tol: float, t_
         got = _ACTUATED_PARAMETERS.get(cache_key)
         if got is None:
             hs = HybridSystem(model, actuation=actuation)
-            names = model.generated.PARAMS
-            pos = []
-            for n in parameters:
-                if n in hs.parameter_position and n in names:
-                    raise ValueError(f"{n!r} is both a parameter of model {model.name!r} and a runtime constant of "
-                                     f"{actuation.name}: rename one of them")
-                if n in hs.parameter_position:
-                    pos.append(hs.parameter_position[n])
-                elif n in names:
-                    pos.append(hs.n_inputs + names.index(n))
-                else:
-                    raise ValueError(f"{n!r} is neither a parameter of model {model.name!r} ({', '.join(names)}) "
-                                     f"nor a runtime constant of {actuation.name}")
+            pos = parameter_positions(model, hs, actuation, parameters)
             tag = hashlib.sha256(repr((actuation.key, parameters)).encode()).hexdigest()[:8]
             fn = (f"{model.tag}_actuated_p_{tag}", f"{model.tag}_actuated_p_jac_{tag}")
-            full = actuated_outputs(hs)
-            zf, z0, pv = (ca.SX.sym(n, full.sparsity_in(i)) for i, n in enumerate(("zf", "z0", "pv")))
-            Y, D, _, _ = full(zf, z0, pv)
-            Yn = Y[OutputLayout(model).next]
-            outputs = ca.Function("actuated_next_outputs", [zf, z0, pv],
-                                  [Yn, D, ca.jacobian(Yn, zf), ca.jacobian(Yn, z0)])
+            outputs = next_state_outputs(actuated_outputs(hs), OutputLayout(model).next, "actuated_next_outputs")
             got = _ACTUATED_PARAMETERS[cache_key] = dop853.compile_stride(
-                fn, hs, outputs, tol, t_max, inputs=list(hs.input_position) + pos, light_events=True)[1]
+                fn, hs, outputs, tol, t_max, inputs=[*hs.input_position, *pos], light_events=True)[1]
         return got
 
 

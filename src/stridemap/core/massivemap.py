@@ -52,7 +52,7 @@ from ..errors import IntegrationError, StrideError
 from .compiled import compiler_available
 from .calls import BufferedCall
 from .capture import quiet_casadi_event_warning
-from .functions import BUILD_LOCK
+from .functions import BUILD_LOCK, next_state_outputs, parameter_positions
 from .massive import FAULT_NAMES, MODE_NAMES, MassiveModel, MassiveSystem
 from .returnmap import ReturnMap, register_map_kind
 from .stride import Stride, Trajectory
@@ -208,12 +208,7 @@ def parameter_jacobian(model: MassiveModel, tol: float, t_max: float, compiled: 
         hs = _functions(model, tol, t_max, compiled, max_step, actuation)[0]
         if any(not 0 <= i < hs.np or i < hs.n_td for i in positions) or len(set(positions)) != len(positions):
             raise ValueError(f"parameter positions must be distinct, in [{hs.n_td}, {hs.np}), got {positions}")
-        full = massive_outputs(hs)
-        zf_, z0_, pv_ = (ca.SX.sym(n, full.sparsity_in(i)) for i, n in enumerate(("zf", "z0", "pv")))
-        Yf, Df, _, _ = full(zf_, z0_, pv_)
-        Yn = Yf[:len(model.state_names)]
-        outputs = ca.Function("massive_next_outputs", [zf_, z0_, pv_],
-                              [Yn, Df, ca.jacobian(Yn, zf_), ca.jacobian(Yn, z0_)])
+        outputs = next_state_outputs(massive_outputs(hs), slice(0, len(model.state_names)), "massive_next_outputs")
         dirs = list(range(hs.n_td)) + list(positions)
         tag = _library_tag(model, actuation)
         ptag = hashlib.sha256(repr(positions).encode()).hexdigest()[:8]
@@ -413,22 +408,7 @@ class MassiveMap(ReturnMap):
         """The positions in the Functions' parameter vector (see :func:`parameter_jacobian`) of the
         parameters ``names``: the model's (``model.params_type`` fields) or the actuation's runtime
         constants (:attr:`~stridemap.core.actuation.Actuation.parameter_names`)."""
-        hs, pnames = self.hs, tuple(self.model.generated.PARAMS)
-        consts = getattr(hs, "parameter_position", {})
-        pos = []
-        for n in distinct_names("parameter names", names):
-            if n in consts and n in pnames:
-                raise ValueError(f"{n!r} is both a parameter of model {self.model.name!r} and a runtime constant "
-                                 f"of {self.actuation.name}: rename one of them")
-            if n in consts:
-                pos.append(consts[n])
-            elif n in pnames:
-                pos.append(hs.n_inputs + pnames.index(n))
-            else:
-                what = f" or a runtime constant of {self.actuation.name} ({', '.join(consts)})" if consts else ""
-                raise ValueError(f"{n!r} is neither a parameter of model {self.model.name!r} "
-                                 f"({', '.join(pnames)}){what}")
-        return tuple(pos)
+        return parameter_positions(self.model, self.hs, self.actuation, names)
 
     def parameter_columns(self, x, u, names) -> np.ndarray:
         """∂x_{n+1}/∂(u, θ) at (x, u): the columns of B (the map's inputs), then one column per
